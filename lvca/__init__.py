@@ -1,0 +1,1 @@
+"""LVCA: collision avoidance acting on the linear velocity only."""

@@ -1,0 +1,1 @@
+"""Fixed-step co-simulation master: operators -> LVCA -> haptic -> plant FMUs."""
