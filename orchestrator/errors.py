@@ -1,0 +1,50 @@
+"""Exceptions of the co-simulation master.
+
+Callers catch the class, not the message: ``ScenarioError`` for anything wrong
+in a scenario file (raised before a run starts, listing every problem at once),
+``FMUError`` for an FMU that cannot be used or fails, ``SourceError`` for an
+operator source that produces unusable commands.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+class LVCAError(Exception):
+    """Base class of every error raised by the orchestrator."""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One problem found while validating a scenario.
+
+    ``file`` is the scenario (or referenced) file, ``key`` the dotted TOML key
+    (``robots[2].operator.k_h``), ``value`` the offending value (``None`` when the
+    key is missing) and ``message`` says what is wrong and what to do.
+    """
+
+    file: str
+    key: str
+    value: object
+    message: str
+
+    def __str__(self) -> str:
+        shown = "<missing>" if self.value is None else repr(self.value)
+        return f"{self.file}: {self.key} = {shown}: {self.message}"
+
+
+class ScenarioError(LVCAError, ValueError):
+    """A scenario is malformed. ``problems`` lists every problem found."""
+
+    def __init__(self, problems: list[Problem]):
+        self.problems = list(problems)
+        lines = "\n  ".join(str(p) for p in self.problems)
+        super().__init__(f"{len(self.problems)} problem(s) in the scenario:\n  {lines}")
+
+
+class FMUError(LVCAError, RuntimeError):
+    """An FMU cannot be loaded, lacks something, or failed during the run."""
+
+
+class SourceError(LVCAError, RuntimeError):
+    """An operator source returned a non-finite or otherwise unusable command."""
