@@ -1,0 +1,159 @@
+"""The fixed-step co-simulation master.
+
+At each communication point t_k = t0 + k*h (k an integer; time is never
+accumulated) the master does, in this order:
+
+1. ``read`` every unit: the plants publish their outputs, and the bus becomes
+   the frozen snapshot of step k;
+2.-5. ``step`` the zero-time units in schedule order: the operator sources, the
+   LVCA filter, the haptic block, the transport delay;
+6.-7. ``step`` the time-advancing units: each plant takes its inputs from the bus
+   and advances from t_k to t_{k+1};
+8. record the bus: the row of t_k holds the snapshot of t_k and the commands
+   computed from it. Plants write the bus only in ``read``, so the row is copied
+   as soon as the commands are complete; a plant that fails to step then still
+   leaves the row of its last commands.
+
+Every unit sees the same snapshot, so no result depends on the order of the
+robots. At the last point, k = n_steps, the master reads and computes but does
+not advance. A failure, or Ctrl-C, stops the run; the rows recorded so far are
+kept in the result together with the error.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from .errors import FMUError, LVCAError
+from .units import COLUMN, PLANT_OUTPUTS, SIGNALS, Bus, Unit
+
+
+@dataclass
+class RunResult:
+    """What a run computed.
+
+    ``signals`` has shape (n_rows, n_robots, n_signals), in the column order of
+    :data:`orchestrator.units.SIGNALS`; ``times`` (s) has n_rows entries, exactly
+    ``t0 + k*h``. ``error`` is the exception that stopped the run, or None.
+    """
+
+    robot_names: list[str]
+    h: float
+    times: np.ndarray
+    signals: np.ndarray
+    n_steps: int
+    wall_time: float
+    error: BaseException | None = None
+
+    @property
+    def completed(self) -> bool:
+        return self.error is None and len(self.times) == self.n_steps + 1
+
+    def signal(self, name: str) -> np.ndarray:
+        """(n_rows, n_robots) history of one signal."""
+        return self.signals[:, :, COLUMN[name]]
+
+    @property
+    def simulated_time(self) -> float:
+        """Simulated time covered (s)."""
+        return float(self.times[-1] - self.times[0]) if len(self.times) else 0.0
+
+
+ProgressCallback = Callable[[int, int], None]
+
+
+class Master:
+    """Steps ``units`` (in schedule order) on one bus with a fixed step ``h`` (s)."""
+
+    def __init__(self, units: list[Unit], bus: Bus, h: float, t0: float = 0.0):
+        if not (h > 0 and np.isfinite(h)):
+            raise ValueError(f"communication step h = {h!r} s must be positive and finite")
+        self.units = list(units)
+        self.bus = bus
+        self.h = float(h)
+        self.t0 = float(t0)
+        # zero-time units in their given order (steps 2-5), then the plants (6-7)
+        self.blocks = [u for u in self.units if not u.advances_time]
+        self.plants = [u for u in self.units if u.advances_time]
+        self.schedule = self.blocks + self.plants
+
+    def run(self, n_steps: int, progress: ProgressCallback | None = None) -> RunResult:
+        """Run from t0 to t0 + n_steps*h; never raises for a failing unit."""
+        bus, h, t0 = self.bus, self.h, self.t0
+        n_rows = n_steps + 1
+        record = np.empty((n_rows, *bus.data.shape))
+        plant_cols = slice(COLUMN[PLANT_OUTPUTS[0]], COLUMN[PLANT_OUTPUTS[-1]] + 1)
+        every = max(1, n_rows // 200)
+        error: BaseException | None = None
+        k = 0
+        rows = 0
+        unit: Unit | None = None
+        blocks, plants = self.blocks, self.plants
+        wall0 = time.perf_counter()
+        started: list[Unit] = []
+        try:
+            for unit in self.schedule:
+                started.append(unit)
+                unit.start(bus, h, t0)
+            for k in range(n_rows):
+                t = t0 + k * h
+                for unit in self.schedule:
+                    unit.read(k)
+                unit = None
+                if not np.isfinite(bus.data[:, plant_cols]).all():
+                    raise FMUError(self._non_finite_message(k, t))
+                for unit in blocks:
+                    unit.step(k, t)
+                # plants write the bus only in read(), so this copy is also the row
+                # after they advance; taken now, it survives a failing plant step
+                record[k] = bus.data
+                rows = k + 1
+                if k < n_steps:
+                    for unit in plants:
+                        unit.step(k, t)
+                unit = None
+                if progress is not None and (k % every == 0 or k == n_steps):
+                    progress(k, n_steps)
+        except (Exception, KeyboardInterrupt) as exc:
+            error = exc if isinstance(exc, LVCAError) else _wrap(exc, unit, k, t0 + k * h)
+        finally:
+            for u in started:
+                try:
+                    u.stop()
+                except Exception:
+                    pass  # a unit that fails to stop must not hide the run's own error
+        wall = time.perf_counter() - wall0
+        times = t0 + np.arange(rows) * h
+        return RunResult(list(bus.robot_names), h, times, record[:rows], n_steps, wall, error)
+
+    def _non_finite_message(self, k: int, t: float) -> str:
+        data = self.bus.data
+        for i, name in enumerate(self.bus.robot_names):
+            for s in PLANT_OUTPUTS:
+                value = data[i, COLUMN[s]]
+                if not np.isfinite(value):
+                    return (
+                        f"robot {name!r}: plant output {s!r} = {value!r} at t = {t:.6g} s (step {k}); "
+                        "the plant FMU diverged or was given bad parameters"
+                    )
+        return f"non-finite plant output at t = {t:.6g} s"
+
+
+class Interrupted(LVCAError):
+    """The user stopped the run (Ctrl-C)."""
+
+
+def _wrap(exc: BaseException, unit: Unit | None, k: int, t: float) -> BaseException:
+    """Give an unexpected exception the unit and the time at which it happened."""
+    if isinstance(exc, KeyboardInterrupt):
+        return Interrupted(f"interrupted by the user (Ctrl-C) at t = {t:.6g} s (step {k})")
+    who = f"unit {unit.name!r}" if unit is not None else "the master"
+    wrapped = LVCAError(f"{who} failed at t = {t:.6g} s (step {k}): {type(exc).__name__}: {exc}")
+    wrapped.__cause__ = exc
+    return wrapped
+
+
+__all__ = ["Master", "RunResult", "Interrupted", "SIGNALS"]

@@ -1,0 +1,220 @@
+"""The signal bus and the unit interface shared by FMUs and zero-time blocks.
+
+Every unit of a co-simulation, whether it advances time (a plant FMU) or acts in
+zero time (the operator sources, the LVCA filter, the haptic law, a transport
+delay), implements :class:`Unit`. The master calls, at every communication point
+``t_k = t0 + k*h``:
+
+1. ``read(k)`` on every unit: time-advancing units publish their outputs into the
+   bus, which then is the frozen snapshot of step k (zero-time units do nothing);
+2. ``step(k, t)`` on every unit, in the documented schedule order: zero-time
+   units compute their outputs from the bus; time-advancing units take their
+   inputs from the bus and advance from t_k to t_{k+1}.
+
+The bus holds one row per robot and one column per signal, so that a plant FMU
+reads and writes its robot's row in place through a pointer, with no copies.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import math
+
+import numpy as np
+
+import lvca
+
+from .errors import SourceError
+
+#: Columns of the bus, in storage order, with their units. The plant outputs
+#: come first and contiguously (x ... omega) so an FMU writes them with one
+#: getReal; the plant inputs (v_new, omega_new) are contiguous for one setReal.
+SIGNALS: tuple[tuple[str, str], ...] = (
+    ("x", "m"),
+    ("y", "m"),
+    ("theta", "rad"),
+    ("v", "m/s"),
+    ("omega", "rad/s"),
+    ("v_ref", "m/s"),
+    ("omega_ref", "rad/s"),
+    ("v_filter", "m/s"),
+    ("force", "N"),
+    ("v_new", "m/s"),
+    ("omega_new", "rad/s"),
+)
+COLUMN = {name: i for i, (name, _) in enumerate(SIGNALS)}
+PLANT_OUTPUTS = ("x", "y", "theta", "v", "omega")
+PLANT_INPUTS = ("v_new", "omega_new")
+
+
+class Bus:
+    """Signals of all robots at one communication point.
+
+    ``data`` has shape (n_robots, len(SIGNALS)), float64, C order, and is never
+    reallocated: units may keep pointers into it. Column views such as
+    ``bus["v_ref"]`` are writable views.
+    """
+
+    def __init__(self, robot_names: list[str]):
+        self.robot_names = list(robot_names)
+        self.data = np.zeros((len(robot_names), len(SIGNALS)), dtype=np.float64)
+
+    def __len__(self) -> int:
+        return len(self.robot_names)
+
+    def __getitem__(self, signal: str) -> np.ndarray:
+        return self.data[:, COLUMN[signal]]
+
+    def address(self, robot: int, signal: str) -> int:
+        """Memory address of ``data[robot, signal]``, for ctypes pointers."""
+        return self.data.ctypes.data + (robot * self.data.shape[1] + COLUMN[signal]) * 8
+
+
+class Unit(ABC):
+    """One unit of the co-simulation; see the module docstring for the call order."""
+
+    #: Name used in messages ("robot1", "lvca").
+    name: str = "unit"
+    #: True for units that advance time (FMUs); they are stepped after the blocks.
+    advances_time: bool = False
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        """Prepare for a run with communication step ``h`` (s) from ``t0`` (s)."""
+
+    def read(self, k: int) -> None:
+        """Publish outputs valid at t_k into the bus (time-advancing units only)."""
+
+    @abstractmethod
+    def step(self, k: int, t: float) -> None:
+        """Compute at t = t0 + k*h (s): zero-time blocks set outputs, FMUs advance."""
+
+    def stop(self) -> None:
+        """Release resources. Called once, also after a failure."""
+
+
+class SourcesBlock(Unit):
+    """Operator sources of every robot: writes v_ref and omega_ref.
+
+    Each robot's source is called with its robot's snapshot and the haptic force
+    of the previous communication point. Before ``t_start`` (s) the commands are
+    zero and the sources are not called (the paper starts after 3 s).
+    """
+
+    name = "operators"
+
+    def __init__(self, sources: list, t_start: float = 0.0):
+        self.sources = list(sources)
+        self.t_start = float(t_start)
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        self.bus = bus
+        # the first k whose time reaches t_start, so the gate is an integer test
+        self.k_start = max(0, int(np.ceil((self.t_start - t0) / h - 1e-9)))
+        for source in self.sources:
+            source.reset(h)
+
+    def step(self, k: int, t: float) -> None:
+        d = self.bus.data
+        cv, cw = COLUMN["v_ref"], COLUMN["omega_ref"]
+        if k < self.k_start:
+            d[:, cv] = 0.0
+            d[:, cw] = 0.0
+            return
+        cf = COLUMN["force"]
+        rows = d.tolist()  # one conversion for all robots beats per-element reads
+        for i, source in enumerate(self.sources):
+            x, y, theta, v, omega = rows[i][:5]
+            v_ref, omega_ref = source.step(k, t, x, y, theta, v, omega, rows[i][cf])
+            if not (math.isfinite(v_ref) and math.isfinite(omega_ref)):
+                raise SourceError(
+                    f"operator source of robot {self.bus.robot_names[i]!r} returned "
+                    f"v_ref={v_ref!r}, omega_ref={omega_ref!r} at t={t:.6g} s (step {k}); "
+                    "a source must return finite commands: check its parameters or input file"
+                )
+            d[i, cv] = v_ref
+            d[i, cw] = omega_ref
+
+
+class LVCABlock(Unit):
+    """The LVCA filter (lvca.md): v_filter from the snapshot and v_ref.
+
+    With ``enabled=False`` the command passes through (v_filter = v_ref), which is
+    the no-avoidance baseline. omega is never touched by this block.
+    """
+
+    name = "lvca"
+
+    def __init__(self, safety_radius, v_max, tau: float, enabled: bool = True):
+        self.radius = np.asarray(safety_radius, dtype=float)
+        self.v_max = np.asarray(v_max, dtype=float)
+        self.tau = float(tau)
+        self.enabled = bool(enabled)
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        self.bus = bus
+        c = COLUMN
+        self._pos = bus.data[:, c["x"] : c["y"] + 1]
+        self._theta, self._v = bus["theta"], bus["v"]
+        self._v_ref, self._v_filter = bus["v_ref"], bus["v_filter"]
+
+    def step(self, k: int, t: float) -> None:
+        if not self.enabled:
+            self._v_filter[:] = self._v_ref
+            return
+        self._v_filter[:] = lvca.lvca_filter(
+            self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau
+        )
+
+
+class HapticBlock(Unit):
+    """Haptic force of paper eq. 14, f = -k_v (v_ref - v_filter), in N; k_v in N*s/m."""
+
+    name = "haptic"
+
+    def __init__(self, k_v: float):
+        self.k_v = float(k_v)
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        self._v_ref, self._v_filter, self._force = bus["v_ref"], bus["v_filter"], bus["force"]
+
+    def step(self, k: int, t: float) -> None:
+        self._force[:] = lvca.haptic_force(self._v_ref, self._v_filter, self.k_v)
+
+
+class DelayBlock(Unit):
+    """Transport delay on each operator-to-robot channel.
+
+    Delays (v_filter, omega_ref) by ``delay`` seconds, which must be a whole
+    number of communication steps, and writes what the plant receives:
+    (v_new, omega_new). With no delay it is a pass-through; before the first
+    delayed sample arrives the plant receives 0.
+    """
+
+    name = "delay"
+
+    def __init__(self, delay: float = 0.0):
+        self.delay = float(delay)
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        m = round(self.delay / h)
+        if self.delay < 0 or abs(m * h - self.delay) > 1e-9 * max(1.0, self.delay):
+            raise ValueError(
+                f"transport delay {self.delay!r} s is not a whole number of steps of h = {h!r} s; "
+                "choose a delay that is a multiple of h"
+            )
+        self.m = m
+        self.bus = bus
+        self._ring = np.zeros((m + 1, len(bus), 2))
+        self._src = [COLUMN["v_filter"], COLUMN["omega_ref"]]
+        self._dst = slice(COLUMN["v_new"], COLUMN["omega_new"] + 1)
+
+    def step(self, k: int, t: float) -> None:
+        d = self.bus.data
+        if self.m == 0:
+            d[:, self._dst] = d[:, self._src]
+            return
+        self._ring[k % (self.m + 1)] = d[:, self._src]
+        if k >= self.m:
+            d[:, self._dst] = self._ring[(k - self.m) % (self.m + 1)]
+        else:
+            d[:, self._dst] = 0.0
