@@ -1,0 +1,358 @@
+"""Plant FMUs: checking them before a run, and stepping them fast during it.
+
+This is the one boundary between the orchestrator and fmpy. Before a run,
+:func:`check_plant_fmu` inspects an FMU against a robot's port mapping and lists
+every problem at once. During the run, :class:`FMUPlant` calls the FMI functions
+that fmpy has loaded from the FMU's shared library directly, with ctypes arrays
+prepared once, reading and writing the robot's row of the bus in place.
+"""
+from __future__ import annotations
+
+import ctypes
+import math
+import shutil
+import zipfile
+from collections import deque
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import fmpy
+from fmpy.model_description import ModelDescription
+
+from .errors import FMUError, Problem
+from .units import COLUMN, PLANT_INPUTS, PLANT_OUTPUTS, Bus, Unit
+
+#: Roles a plant FMU plays, and the variable names of our own plant.
+INPUT_ROLES = ("v_ref", "omega_ref")
+OUTPUT_ROLES = ("x", "y", "theta", "v", "omega")
+OPTIONAL_ROLES = ("omega",)
+DEFAULT_PORTS = {role: role for role in INPUT_ROLES + OUTPUT_ROLES}
+
+_STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pending"}
+_REAL_TYPES = ("Real", "Float64")
+
+
+@dataclass(frozen=True)
+class Port:
+    """A role mapped onto an FMU variable.
+
+    ``scale`` converts the FMU's unit to SI: value_SI = scale * value_FMU, for
+    inputs and outputs alike (for an FMU speed in km/h, scale = 1/3.6).
+    """
+
+    role: str
+    variable: str
+    scale: float = 1.0
+
+
+@dataclass
+class PlantSpec:
+    """What the master needs to load one robot's plant FMU."""
+
+    robot: str
+    fmu: Path
+    ports: dict[str, Port] = field(default_factory=dict)
+    parameters: dict[str, float] = field(default_factory=dict)
+
+
+def read_description(path: Path) -> tuple[ModelDescription | None, list[str]]:
+    """Read an FMU's model description; return it and the problems found."""
+    path = Path(path)
+    if not path.exists():
+        return None, [f"the FMU file {str(path)!r} does not exist; build it (python -m models.build) or fix the path"]
+    if not zipfile.is_zipfile(path):
+        return None, [f"{str(path)!r} is not a zip archive, so it is not an FMU; export it again from your tool"]
+    try:
+        md = fmpy.read_model_description(str(path), validate=False)
+    except Exception as exc:  # fmpy raises bare exceptions for malformed XML
+        return None, [f"{str(path)!r} has no readable modelDescription.xml ({exc}); export it again"]
+    return md, []
+
+
+def check_plant_fmu(spec: PlantSpec, md: ModelDescription | None = None) -> list[str]:
+    """Every reason why ``spec.fmu`` cannot serve as the plant of ``spec.robot``.
+
+    Each message names the robot, the FMU file, the variable and the fix.
+    """
+    where = f"robot {spec.robot!r}, FMU {str(spec.fmu)!r}"
+    if md is None:
+        md, problems = read_description(spec.fmu)
+        if md is None:
+            return [f"{where}: {p}" for p in problems]
+    problems: list[str] = []
+    if md.coSimulation is None:
+        problems.append(
+            f"{where}: the FMU supports only Model Exchange; export it as a Co-Simulation FMU "
+            "(the master steps FMUs with fixed communication intervals)"
+        )
+        return problems
+    platforms = fmpy.supported_platforms(str(spec.fmu))
+    if fmpy.platform not in platforms and "c-code" not in platforms:
+        problems.append(
+            f"{where}: no binary for this platform ({fmpy.platform}) and no C sources to build one; "
+            f"it has {platforms or 'nothing'}: export it for {fmpy.platform} or with sources"
+        )
+    variables = {v.name: v for v in md.modelVariables}
+    for role in INPUT_ROLES + OUTPUT_ROLES:
+        port = spec.ports.get(role)
+        if port is None:
+            if role not in OPTIONAL_ROLES:
+                problems.append(f"{where}: role {role!r} is not mapped; add ports.{role} = \"<variable>\"")
+            continue
+        want = "input" if role in INPUT_ROLES else "output"
+        var = variables.get(port.variable)
+        if var is None:
+            names = sorted(v.name for v in md.modelVariables if v.causality == want)
+            problems.append(
+                f"{where}: role {role!r} maps to {port.variable!r}, which the FMU does not have; "
+                f"its {want}s are {names}: set ports.{role} to one of them"
+            )
+            continue
+        if var.causality != want:
+            problems.append(
+                f"{where}: variable {port.variable!r} (role {role!r}) has causality "
+                f"{var.causality!r}, expected {want!r}; map the role to an {want} of the FMU"
+            )
+        if var.type not in _REAL_TYPES:
+            problems.append(
+                f"{where}: variable {port.variable!r} (role {role!r}) is of type {var.type}, "
+                "expected Real (FMI 2) or Float64 (FMI 3)"
+            )
+        if not (math.isfinite(port.scale) and port.scale != 0.0):
+            problems.append(f"{where}: ports.{role} scale = {port.scale!r} must be finite and non-zero")
+    for name, value in spec.parameters.items():
+        var = variables.get(name)
+        if var is None:
+            params = sorted(v.name for v in md.modelVariables if v.causality == "parameter")
+            problems.append(
+                f"{where}: parameter {name!r} = {value!r} does not exist in the FMU; "
+                f"its parameters are {params}"
+            )
+        elif var.causality not in ("parameter", "input") or var.variability == "constant":
+            problems.append(
+                f"{where}: {name!r} has causality {var.causality!r} and variability "
+                f"{var.variability!r}, so it cannot be set; only parameters can be set"
+            )
+        elif var.type not in _REAL_TYPES:
+            problems.append(f"{where}: parameter {name!r} is of type {var.type}; only Real/Float64 parameters can be set")
+    return problems
+
+
+class FMUPlant(Unit):
+    """One robot's plant FMU (FMI 2.0 or 3.0 Co-Simulation) stepped in place.
+
+    ``read`` copies the FMU outputs (x, y, theta, v, omega; m, rad, m/s, rad/s)
+    into the robot's row of the bus; ``step`` sets the FMU inputs from the bus
+    columns v_new and omega_new (m/s, rad/s) and advances the FMU by h.
+    """
+
+    advances_time = True
+
+    def __init__(self, spec: PlantSpec, row: int, unzip_dir: Path, md: ModelDescription):
+        self.name = spec.robot
+        self.spec = spec
+        self.row = row
+        self.unzip_dir = Path(unzip_dir)
+        self.md = md
+        self.fmi3 = md.fmiVersion.startswith("3")
+        self.log: deque[str] = deque(maxlen=20)
+        self._fmu = None
+        self._instantiated = False
+
+    # -- life cycle ---------------------------------------------------------
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        md = self.md
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        ports = self.spec.ports
+        kwargs = dict(
+            guid=md.guid,
+            unzipDirectory=str(self.unzip_dir),
+            modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=self.name,
+        )
+        try:
+            if self.fmi3:
+                self._fmu = fmpy.fmi3.FMU3Slave(**kwargs)
+                self._fmu.instantiate(logMessage=self._log3)
+            else:
+                self._fmu = fmpy.fmi2.FMU2Slave(**kwargs)
+                self._fmu.instantiate(callbacks=self._callbacks2())
+            self._instantiated = True
+            # parameters are start values: set them before initialisation
+            for name, value in self.spec.parameters.items():
+                self._set_real([vr[name]], [float(value)])
+            if self.fmi3:
+                self._fmu.enterInitializationMode(startTime=t0)
+            else:
+                self._fmu.setupExperiment(startTime=t0)
+                self._fmu.enterInitializationMode()
+            self._fmu.exitInitializationMode()
+        except Exception as exc:
+            raise FMUError(self._message(f"could not be initialised ({exc})", t0)) from exc
+
+        dll = self._fmu.dll
+        c_double_p = ctypes.POINTER(ctypes.c_double)
+        self._c = self._fmu.component
+        self._h = h
+        out_roles = [r for r in OUTPUT_ROLES if r in ports]
+        n_out = len(out_roles)
+        self._vr_out = (ctypes.c_uint * n_out)(*[vr[ports[r].variable] for r in out_roles])
+        self._vr_in = (ctypes.c_uint * 2)(*[vr[ports[r].variable] for r in INPUT_ROLES])
+        self._n_out = n_out
+        self._bus = bus
+        self._direct = out_roles == list(PLANT_OUTPUTS) and all(ports[r].scale == 1.0 for r in ports)
+        if self._direct:
+            # the FMU reads and writes the bus row itself: no copies on the hot path
+            self._out = ctypes.cast(bus.address(self.row, PLANT_OUTPUTS[0]), c_double_p)
+            self._in = ctypes.cast(bus.address(self.row, PLANT_INPUTS[0]), c_double_p)
+        else:
+            self._out_buf = (ctypes.c_double * n_out)()
+            self._in_buf = (ctypes.c_double * 2)()
+            self._out, self._in = self._out_buf, self._in_buf
+            self._out_cols = [COLUMN[r] for r in out_roles]
+            self._out_scale = [ports[r].scale for r in out_roles]
+            self._in_scale = [ports[r].scale for r in INPUT_ROLES]
+            self._theta_prev = None
+        if self.fmi3:
+            self._get, self._set, self._do = dll.fmi3GetFloat64, dll.fmi3SetFloat64, dll.fmi3DoStep
+            self._event = ctypes.pointer(ctypes.c_bool())
+            self._terminate = ctypes.pointer(ctypes.c_bool())
+            self._early = ctypes.pointer(ctypes.c_bool())
+            self._last_t = ctypes.pointer(ctypes.c_double())
+        else:
+            self._get, self._set, self._do = dll.fmi2GetReal, dll.fmi2SetReal, dll.fmi2DoStep
+
+    def stop(self) -> None:
+        f, self._fmu = self._fmu, None
+        if f is None:
+            return
+        try:
+            if self._instantiated:
+                f.terminate()
+        except Exception:
+            pass  # the instance may already be in an error state; free it anyway
+        try:
+            if self._instantiated:
+                f.freeInstance()
+            else:
+                f.freeLibrary()
+        except Exception:
+            pass
+
+    # -- hot path -----------------------------------------------------------
+    def read(self, k: int) -> None:
+        if self.fmi3:
+            s = self._get(self._c, self._vr_out, self._n_out, self._out, self._n_out)
+        else:
+            s = self._get(self._c, self._vr_out, self._n_out, self._out)
+        if s > 1:
+            self._fail("get outputs", s, k)
+        if not self._direct:
+            self._scatter_outputs()
+
+    def step(self, k: int, t: float) -> None:
+        if not self._direct:
+            d = self._bus.data[self.row]
+            self._in_buf[0] = d[COLUMN["v_new"]] / self._in_scale[0]
+            self._in_buf[1] = d[COLUMN["omega_new"]] / self._in_scale[1]
+        if self.fmi3:
+            s = self._set(self._c, self._vr_in, 2, self._in, 2)
+            if s > 1:
+                self._fail("set inputs", s, k)
+            s = self._do(self._c, t, self._h, True, self._event, self._terminate, self._early, self._last_t)
+            if s <= 1 and self._terminate[0]:
+                raise FMUError(self._message("asked to terminate the simulation", t))
+        else:
+            s = self._set(self._c, self._vr_in, 2, self._in)
+            if s > 1:
+                self._fail("set inputs", s, k)
+            s = self._do(self._c, t, self._h, 1)
+        if s > 1:
+            self._fail("doStep", s, k)
+
+    # -- helpers ------------------------------------------------------------
+    def _scatter_outputs(self) -> None:
+        d = self._bus.data[self.row]
+        for value, col, scale in zip(self._out_buf, self._out_cols, self._out_scale):
+            d[col] = scale * value
+        if "omega" not in self.spec.ports:
+            # no omega output: estimate it from theta, wrapped, over one step
+            theta = d[COLUMN["theta"]]
+            prev, self._theta_prev = self._theta_prev, theta
+            d[COLUMN["omega"]] = 0.0 if prev is None else math.remainder(theta - prev, math.tau) / self._h
+
+    def _set_real(self, vrs: list[int], values: list[float]) -> None:
+        n = len(vrs)
+        vr_arr = (ctypes.c_uint * n)(*vrs)
+        val_arr = (ctypes.c_double * n)(*values)
+        f = self._fmu
+        if self.fmi3:
+            f.fmi3SetFloat64(f.component, vr_arr, n, val_arr, n)
+        else:
+            f.fmi2SetReal(f.component, vr_arr, n, val_arr)
+
+    def _fail(self, what: str, status: int, k: int):
+        t = k * self._h  # for the message only; the master owns the exact grid
+        raise FMUError(self._message(f"{what} returned {_STATUS.get(status, status)}", t))
+
+    def _message(self, what: str, t: float) -> str:
+        log = "; ".join(self.log) if self.log else "no log message"
+        return f"robot {self.name!r} (FMU {str(self.spec.fmu)!r}) {what} at t = {t:.6g} s. FMU log: {log}"
+
+    def _log2(self, env, instance_name, status, category, message) -> None:
+        self.log.append(f"[{_STATUS.get(status, status)}] {message.decode(errors='replace') if message else ''}")
+
+    def _log3(self, env, status, category, message) -> None:
+        self.log.append(f"[{_STATUS.get(status, status)}] {message.decode(errors='replace') if message else ''}")
+
+    def _callbacks2(self):
+        cb = fmpy.fmi2.fmi2CallbackFunctions()
+        cb.logger = fmpy.fmi2.fmi2CallbackLoggerTYPE(self._log2)
+        cb.allocateMemory = fmpy.fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
+        cb.freeMemory = fmpy.fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(ctypes.byref(cb))  # formats the variadic message in C
+        except Exception:
+            pass
+        self._cb2 = cb  # keep the callbacks alive as long as the instance
+        return cb
+
+
+class FMUCache:
+    """Extracts each distinct FMU file once per run and removes it afterwards."""
+
+    def __init__(self):
+        self._dirs: dict[Path, tuple[Path, ModelDescription]] = {}
+
+    def get(self, path: Path) -> tuple[Path, ModelDescription]:
+        path = Path(path).resolve()
+        if path not in self._dirs:
+            md = fmpy.read_model_description(str(path), validate=False)
+            unzip = Path(fmpy.extract(str(path)))
+            platforms = fmpy.supported_platforms(str(path))
+            if fmpy.platform not in platforms:
+                _compile_from_sources(path, unzip, md)
+            self._dirs[path] = (unzip, md)
+        return self._dirs[path]
+
+    def close(self) -> None:
+        for unzip, _ in self._dirs.values():
+            shutil.rmtree(unzip, ignore_errors=True)
+        self._dirs.clear()
+
+
+def _compile_from_sources(path: Path, unzip: Path, md: ModelDescription) -> None:
+    """Build the platform binary of an FMU that ships only C sources."""
+    from fmpy.util import compile_platform_binary
+
+    try:
+        compile_platform_binary(str(path))
+    except Exception as exc:
+        raise FMUError(
+            f"FMU {str(path)!r} has no binary for {fmpy.platform} and building one from its "
+            f"sources failed: {exc}. Rebuild it with `fmpy compile {path}` and read the compiler output"
+        ) from exc
+    shutil.rmtree(unzip, ignore_errors=True)
+    fmpy.extract(str(path), unzipdir=str(unzip))

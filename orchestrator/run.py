@@ -1,0 +1,140 @@
+"""Running a scenario and writing what it computed.
+
+:func:`simulate` builds the units of a :class:`~orchestrator.scenario.Scenario`
+and runs the master; :func:`write_outputs` writes a run folder:
+
+- ``signals.csv``: one row per communication point, ``time`` and
+  ``<robot>.<signal>`` columns (see :data:`orchestrator.units.SIGNALS`);
+  ``v_new`` and ``omega_new`` are exactly what the plant received;
+- ``summary.json``: safety, transparency and timing figures, and the error if
+  the run stopped early;
+- ``scenario.toml``: a verbatim copy of the scenario;
+- ``commands/<robot>.csv`` and ``replay.toml``: the operator commands of the
+  run, and a scenario that replays them bit-identically.
+
+A run that fails part-way writes all of this for the rows it computed.
+"""
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .fmu import FMUCache, FMUPlant
+from .master import Master, ProgressCallback, RunResult
+from .scenario import Scenario
+from .summary import summarize
+from .units import SIGNALS, Bus, DelayBlock, HapticBlock, LVCABlock, SourcesBlock, Unit
+
+
+def build_units(scenario: Scenario, cache: FMUCache) -> tuple[list[Unit], Bus]:
+    """The units of a scenario in schedule order, and their bus."""
+    bus = Bus(scenario.robot_names)
+    robots = scenario.robots
+    units: list[Unit] = [
+        SourcesBlock([r.source for r in robots], t_start=scenario.start_delay),
+        LVCABlock(
+            [r.safety_radius for r in robots], [r.v_max for r in robots],
+            scenario.filter.tau, enabled=scenario.filter.enabled,
+        ),
+        HapticBlock(scenario.filter.k_v),
+        DelayBlock(scenario.delay),
+    ]
+    for i, r in enumerate(robots):
+        unzip, md = cache.get(r.plant.fmu)
+        units.append(FMUPlant(r.plant, i, unzip, md))
+    return units, bus
+
+
+def simulate(scenario: Scenario, progress: ProgressCallback | None = None) -> RunResult:
+    """Run a scenario from t = 0 to t_end; the result holds any error."""
+    cache = FMUCache()
+    try:
+        units, bus = build_units(scenario, cache)
+        return Master(units, bus, scenario.h).run(scenario.n_steps, progress)
+    except Exception as exc:  # an FMU that cannot even be extracted or loaded
+        empty = np.empty((0, len(scenario.robots), len(SIGNALS)))
+        return RunResult(scenario.robot_names, scenario.h, np.empty(0), empty, scenario.n_steps, 0.0, exc)
+    finally:
+        cache.close()
+
+
+def write_signals(path: Path, result: RunResult) -> None:
+    """signals.csv with round-trip precision, so equal runs give equal files."""
+    names = [f"{r}.{s}" for r in result.robot_names for s, _ in SIGNALS]
+    table = np.column_stack([result.times, result.signals.reshape(len(result.times), -1)])
+    np.savetxt(path, table, fmt="%.17g", delimiter=",", header=",".join(["time", *names]), comments="")
+
+
+def read_signals(path: Path) -> dict[str, np.ndarray]:
+    """signals.csv as a dict of column name -> array."""
+    with open(path) as f:
+        header = f.readline().strip().split(",")
+    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def write_outputs(out_dir: Path, result: RunResult, scenario: Scenario) -> dict:
+    """Write the run folder (see the module docstring); return the summary."""
+    from .operators import write_recorded_csv
+
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    write_signals(out_dir / "signals.csv", result)
+    (out_dir / "scenario.toml").write_text(scenario.text, encoding="utf-8")
+    commands = out_dir / "commands"
+    commands.mkdir(exist_ok=True)
+    v_ref, w_ref = result.signal("v_ref"), result.signal("omega_ref")
+    for i, name in enumerate(result.robot_names):
+        write_recorded_csv(commands / f"{name}.csv", result.times, v_ref[:, i], w_ref[:, i])
+    (out_dir / "replay.toml").write_text(replay_toml(scenario), encoding="utf-8")
+    summary = summarize(result, scenario)
+    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
+    return summary
+
+
+def replay_toml(scenario: Scenario) -> str:
+    """The scenario with each operator replaced by the commands this run recorded."""
+    lines = [f"# Replays the run of {str(scenario.path)!r} from commands/<robot>.csv", ""]
+    top = {
+        "name": scenario.name + "_replay", "h": scenario.h, "t_end": scenario.t_end,
+        "start_delay": scenario.start_delay, "delay": scenario.delay,
+        "goal_tolerance": scenario.goal_tolerance,
+    }
+    lines += [f"{k} = {_toml(v)}" for k, v in top.items()]
+    f = scenario.filter
+    lines += ["", "[filter]", f"enabled = {_toml(f.enabled)}", f"method = {_toml(f.method)}",
+              f"tau = {_toml(f.tau)}", f"k_v = {_toml(f.k_v)}"]
+    for r in scenario.robots:
+        lines += ["", "[[robots]]", f"name = {_toml(r.name)}", f"fmu = {_toml(str(r.plant.fmu))}",
+                  f"safety_radius = {_toml(r.safety_radius)}", f"footprint_radius = {_toml(r.footprint_radius)}",
+                  f"v_max = {_toml(r.v_max)}"]
+        if r.goal is not None:
+            lines.append(f"goal = {_toml(list(r.goal))}")
+        lines += ["[robots.parameters]"] + [f"{k} = {_toml(v)}" for k, v in r.plant.parameters.items()]
+        lines += ["[robots.ports]"]
+        for role, port in r.plant.ports.items():
+            lines.append(f"{role} = {{ variable = {_toml(port.variable)}, scale = {_toml(port.scale)} }}")
+        if "omega" not in r.plant.ports:
+            lines.append("omega = false")
+        lines += ["[robots.operator]", 'type = "recorded"', f"file = {_toml(f'commands/{r.name}.csv')}",
+                  'interpolation = "zoh"']
+    return "\n".join(lines) + "\n"
+
+
+def _toml(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a valid TOML basic string
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")
