@@ -1,0 +1,1052 @@
+"""Operator signal sources: recorded CSV, scripted signals, human-operator model.
+
+Every source implements :class:`OperatorSource`. The master calls ``reset(h)``
+once before a run, then ``step(k, t, x, y, theta, v, omega, force)`` at every
+communication point ``t = t0 + k*h`` from the first step after the start delay
+(``k = k0``) on, and sends the returned ``(v_ref, omega_ref)`` to the LVCA
+filter. ``force`` is the haptic force computed at the previous communication
+point, so it is the force the device rendered during ``[t_{k-1}, t_k]``.
+
+Sources (see ``shared/design/operators.md``):
+
+- :class:`RecordedSource` replays a CSV ``time,v_ref,omega_ref`` with
+  zero-order hold or linear interpolation. :func:`write_recorded_csv` writes a
+  run's commands in the same format with round-trip float precision, so a
+  replay at the same ``h`` reproduces them bit-identically.
+- :class:`ScriptedSource` sums constants, steps, ramps and sines in time.
+- :class:`HumanOperator` models an operator on a 1-DOF haptic handle: intent
+  toward a goal or waypoints, the right-veer habit, the handle held through an
+  arm impedance, a reaction delay on perception, and seeded noise.
+
+:func:`build_source` builds any of them from a scenario's ``[robots.operator]``
+table and reports every problem at once. :data:`PARAMETERS` documents every
+scenario key with its default and unit.
+"""
+from __future__ import annotations
+
+import bisect
+import dataclasses
+import difflib
+import math
+import pathlib
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Protocol, Sequence, runtime_checkable
+
+import numpy as np
+
+from orchestrator.errors import Problem, SourceError
+
+__all__ = [
+    "OperatorSource",
+    "RecordedSource",
+    "ScriptedSource",
+    "Constant",
+    "Step",
+    "Ramp",
+    "Sine",
+    "HumanParameters",
+    "HumanOperator",
+    "build_source",
+    "read_recorded_csv",
+    "write_recorded_csv",
+    "wrap_angle",
+    "time_tolerance",
+    "PARAMETERS",
+    "COMPONENT_PARAMETERS",
+    "RECORDED_HEADER",
+    "HANDLE_SUBSTEP",
+]
+
+#: Header line of a recorded-command CSV file.
+RECORDED_HEADER = "time,v_ref,omega_ref"
+
+#: Largest sub-step (s) of the handle integration when the workspace stop is near.
+HANDLE_SUBSTEP = 1e-3
+
+_MAX_CSV_PROBLEMS = 20
+
+
+def time_tolerance(t: float) -> float:
+    """Tolerance (s) for comparing a communication time with a tabulated time.
+
+    ``t = t0 + k*h`` is computed in floating point, so an event written at
+    ``3.0`` may be reached at ``2.9999999999999996``. Times within
+    ``1e-9*max(1, |t|)`` count as reached.
+    """
+    return 1e-9 * max(1.0, abs(t))
+
+
+def wrap_angle(angle: float) -> float:
+    """Wrap an angle (rad) to [-pi, pi]."""
+    return math.remainder(angle, math.tau)
+
+
+@runtime_checkable
+class OperatorSource(Protocol):
+    """What the master calls for every robot's operator."""
+
+    def reset(self, h: float) -> None:
+        """Reset all internal state before a run.
+
+        Parameters
+        ----------
+        h : float
+            Communication step (s).
+        """
+
+    def step(self, k: int, t: float, x: float, y: float, theta: float,
+             v: float, omega: float, force: float) -> tuple[float, float]:
+        """Return ``(v_ref, omega_ref)`` (m/s, rad/s) at ``t = t0 + k*h``.
+
+        ``x``, ``y`` (m), ``theta`` (rad), ``v`` (m/s) and ``omega`` (rad/s)
+        are the robot's measured outputs; ``force`` (N) is the haptic force of
+        the previous communication point (0 at the first one).
+        """
+
+
+def _check_step(h: float) -> float:
+    h = float(h)
+    if not (math.isfinite(h) and h > 0.0):
+        raise ValueError(f"communication step h must be a positive finite number of seconds, got {h!r}")
+    return h
+
+
+# --------------------------------------------------------------------------
+# Recorded commands
+# --------------------------------------------------------------------------
+
+class RecordedSource:
+    """Replay of recorded commands (operators.md source 1).
+
+    Outside the recorded time range the nearest row is held. Recorded values
+    are replayed as they are, without clamping, so that a run's own commands
+    come back bit-identically.
+
+    Parameters
+    ----------
+    times : sequence of float
+        Sample times (s), finite and strictly increasing, at least one.
+    v_ref : sequence of float
+        Linear velocity commands (m/s), one per time.
+    omega_ref : sequence of float
+        Angular velocity commands (rad/s), one per time.
+    interpolation : {"zoh", "linear"}
+        ``"zoh"``: the last row with ``time <= t`` (within
+        :func:`time_tolerance`). ``"linear"``: linear between the two rows
+        around ``t``; a row time hit within the tolerance returns that row
+        exactly.
+    """
+
+    __slots__ = ("times", "v_ref", "omega_ref", "interpolation", "_linear")
+
+    def __init__(self, times: Sequence[float], v_ref: Sequence[float],
+                 omega_ref: Sequence[float], interpolation: str = "zoh"):
+        times = [float(t) for t in times]
+        v_ref = [float(v) for v in v_ref]
+        omega_ref = [float(w) for w in omega_ref]
+        if not (len(times) == len(v_ref) == len(omega_ref)) or not times:
+            raise ValueError("times, v_ref and omega_ref must be non-empty and of equal length, got "
+                             f"{len(times)}, {len(v_ref)}, {len(omega_ref)}")
+        for i, t in enumerate(times):
+            if not math.isfinite(t) or (i and t <= times[i - 1]):
+                raise ValueError(f"times must be finite and strictly increasing; row {i} has time {t!r}")
+        if interpolation not in ("zoh", "linear"):
+            raise ValueError(f'interpolation must be "zoh" or "linear", got {interpolation!r}')
+        self.times = times
+        self.v_ref = v_ref
+        self.omega_ref = omega_ref
+        self.interpolation = interpolation
+        self._linear = interpolation == "linear"
+
+    @classmethod
+    def from_csv(cls, path: str | pathlib.Path, interpolation: str = "zoh") -> "RecordedSource":
+        """Load a CSV written by :func:`write_recorded_csv` (raises ``ScenarioError``)."""
+        times, v_ref, omega_ref = read_recorded_csv(path)
+        return cls(times, v_ref, omega_ref, interpolation)
+
+    def reset(self, h: float) -> None:
+        """Nothing to reset: the output is a function of ``t`` only."""
+        _check_step(h)
+
+    def step(self, k: int, t: float, x: float, y: float, theta: float,
+             v: float, omega: float, force: float) -> tuple[float, float]:
+        """Return the recorded ``(v_ref, omega_ref)`` (m/s, rad/s) at time ``t`` (s)."""
+        times = self.times
+        i = bisect.bisect_right(times, t + 1e-9 * max(1.0, abs(t))) - 1
+        if i < 0:
+            return self.v_ref[0], self.omega_ref[0]
+        if not self._linear or i == len(times) - 1:
+            return self.v_ref[i], self.omega_ref[i]
+        t0 = times[i]
+        if t - t0 <= 1e-9 * max(1.0, abs(t)):
+            return self.v_ref[i], self.omega_ref[i]
+        s = (t - t0) / (times[i + 1] - t0)
+        v0 = self.v_ref[i]
+        w0 = self.omega_ref[i]
+        return v0 + (self.v_ref[i + 1] - v0) * s, w0 + (self.omega_ref[i + 1] - w0) * s
+
+
+def write_recorded_csv(path: str | pathlib.Path, times: Iterable[float],
+                       v_ref: Iterable[float], omega_ref: Iterable[float]) -> None:
+    """Write commands as a recorded-source CSV ``time,v_ref,omega_ref``.
+
+    Floats are written with ``repr``, which round-trips exactly, so replaying
+    the file at the same communication step reproduces the commands
+    bit-identically. Non-finite values are written as they are (``nan``);
+    reading such a file reports the line.
+
+    Parameters
+    ----------
+    path : path-like
+        Output file, overwritten.
+    times : iterable of float
+        Communication times (s).
+    v_ref, omega_ref : iterable of float
+        Commands (m/s, rad/s), one per time.
+    """
+    times = list(times)
+    v_ref = list(v_ref)
+    omega_ref = list(omega_ref)
+    if not (len(times) == len(v_ref) == len(omega_ref)):
+        raise ValueError("times, v_ref and omega_ref must have equal length, got "
+                         f"{len(times)}, {len(v_ref)}, {len(omega_ref)}")
+    # float() first: repr of a numpy scalar is "np.float64(...)" in numpy 2.
+    lines = [RECORDED_HEADER]
+    lines.extend(f"{float(t)!r},{float(v)!r},{float(w)!r}" for t, v, w in zip(times, v_ref, omega_ref))
+    pathlib.Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _parse_recorded_csv(path: pathlib.Path, key: str, value: object
+                        ) -> tuple[list[float], list[float], list[float], list[Problem]]:
+    """Parse a recorded CSV; problems name the file, the line and the value."""
+    file = str(path)
+    problems: list[Problem] = []
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        return [], [], [], [Problem(file, key, value,
+                                    "file not found; give a path relative to the scenario file")]
+    except (OSError, UnicodeDecodeError) as exc:
+        return [], [], [], [Problem(file, key, value, f"cannot read the file ({exc}); give a readable UTF-8 CSV")]
+
+    times: list[float] = []
+    v_ref: list[float] = []
+    omega_ref: list[float] = []
+    header_seen = False
+    extra = 0
+
+    def report(line_no: int, shown: object, message: str) -> None:
+        nonlocal extra
+        if len(problems) < _MAX_CSV_PROBLEMS:
+            problems.append(Problem(file, key, shown, f"line {line_no}: {message}"))
+        else:
+            extra += 1
+
+    for line_no, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        if not stripped or stripped.startswith("#"):
+            continue
+        cells = [c.strip() for c in stripped.split(",")]
+        if not header_seen:
+            header_seen = True
+            if cells != RECORDED_HEADER.split(","):
+                report(line_no, stripped, f'the header must be "{RECORDED_HEADER}"; fix the first line')
+            continue
+        if len(cells) != 3:
+            report(line_no, stripped, f"expected 3 comma-separated numbers ({RECORDED_HEADER}), got {len(cells)}")
+            continue
+        row = []
+        for name, cell in zip(("time", "v_ref", "omega_ref"), cells):
+            try:
+                number = float(cell)
+            except ValueError:
+                report(line_no, cell, f"{name} is not a number; write a decimal number")
+                break
+            if not math.isfinite(number):
+                report(line_no, cell, f"{name} is not finite; write a finite number")
+                break
+            row.append(number)
+        else:
+            if times and row[0] <= times[-1]:
+                report(line_no, cells[0], f"time must be strictly increasing (previous time {times[-1]!r}); "
+                                          "sort the rows and remove duplicates")
+            else:
+                times.append(row[0])
+                v_ref.append(row[1])
+                omega_ref.append(row[2])
+    if not header_seen:
+        report(1, "", f'the file is empty; it needs the header "{RECORDED_HEADER}" and at least one row')
+    elif not times and not problems:
+        report(1, "", "the file has a header but no data rows; add at least one row")
+    if extra:
+        problems.append(Problem(file, key, value, f"... and {extra} more problem line(s) in this file"))
+    return times, v_ref, omega_ref, problems
+
+
+def read_recorded_csv(path: str | pathlib.Path) -> tuple[list[float], list[float], list[float]]:
+    """Read a recorded CSV into ``(times, v_ref, omega_ref)`` (s, m/s, rad/s).
+
+    Raises
+    ------
+    orchestrator.errors.ScenarioError
+        Listing every malformed line.
+    """
+    from orchestrator.errors import ScenarioError
+
+    path = pathlib.Path(path)
+    times, v_ref, omega_ref, problems = _parse_recorded_csv(path, "file", str(path))
+    if problems:
+        raise ScenarioError(problems)
+    return times, v_ref, omega_ref
+
+
+# --------------------------------------------------------------------------
+# Scripted signals
+# --------------------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Constant:
+    """A constant offset ``value`` (m/s or rad/s) for all t."""
+
+    value: float
+
+
+@dataclass(frozen=True)
+class Step:
+    """0 before time ``t`` (s), ``value`` (m/s or rad/s) from ``t`` on."""
+
+    t: float
+    value: float
+
+
+@dataclass(frozen=True)
+class Ramp:
+    """0 until ``t_start`` (s), linear to ``value`` at ``t_end`` (s), then held."""
+
+    t_start: float
+    t_end: float
+    value: float
+
+    def __post_init__(self):
+        if not self.t_end > self.t_start:
+            raise ValueError(f"ramp t_end ({self.t_end!r}) must be after t_start ({self.t_start!r})")
+
+
+@dataclass(frozen=True)
+class Sine:
+    """``amplitude*sin(2*pi*frequency*(t - t_start) + phase)`` from ``t_start`` on, 0 before.
+
+    ``amplitude`` in m/s or rad/s, ``frequency`` in Hz, ``phase`` in rad,
+    ``t_start`` in s.
+    """
+
+    amplitude: float
+    frequency: float
+    phase: float = 0.0
+    t_start: float = 0.0
+
+
+Component = Constant | Step | Ramp | Sine
+
+
+def _compile(components: Sequence[Component]) -> tuple[float, tuple[tuple, ...]]:
+    """Fold constants into one offset and turn the rest into plain tuples."""
+    offset = 0.0
+    compiled = []
+    for c in components:
+        if isinstance(c, Constant):
+            offset += float(c.value)
+        elif isinstance(c, Step):
+            compiled.append((0, float(c.t), float(c.value), 0.0))
+        elif isinstance(c, Ramp):
+            compiled.append((1, float(c.t_start), float(c.value), 1.0 / (float(c.t_end) - float(c.t_start))))
+        elif isinstance(c, Sine):
+            compiled.append((2, float(c.t_start), float(c.amplitude), (math.tau * float(c.frequency), float(c.phase))))
+        else:
+            raise TypeError(f"not a scripted component: {c!r}")
+    return offset, tuple(compiled)
+
+
+def _evaluate(offset: float, compiled: tuple[tuple, ...], t: float, tol: float) -> float:
+    total = offset
+    for kind, start, value, extra in compiled:
+        if t < start - tol:
+            continue
+        if kind == 0:
+            total += value
+        elif kind == 1:
+            total += value * min(1.0, max(0.0, (t - start) * extra))
+        else:
+            total += value * math.sin(extra[0] * (t - start) + extra[1])
+    return total
+
+
+class ScriptedSource:
+    """Commands as sums of constants, steps, ramps and sines in time (source 2).
+
+    Parameters
+    ----------
+    v_ref : sequence of Component
+        Components of the linear velocity command (m/s); the sum is clamped
+        to ``±v_max``.
+    omega_ref : sequence of Component
+        Components of the angular velocity command (rad/s), not clamped.
+    v_max : float
+        Largest admissible |v_ref| (m/s) of the robot.
+    """
+
+    __slots__ = ("v_components", "omega_components", "v_max", "_v", "_w")
+
+    def __init__(self, v_ref: Sequence[Component] = (), omega_ref: Sequence[Component] = (),
+                 *, v_max: float = math.inf):
+        if not v_max > 0.0:
+            raise ValueError(f"v_max must be positive, got {v_max!r}")
+        self.v_components = tuple(v_ref)
+        self.omega_components = tuple(omega_ref)
+        self.v_max = float(v_max)
+        self._v = _compile(self.v_components)
+        self._w = _compile(self.omega_components)
+
+    def reset(self, h: float) -> None:
+        """Nothing to reset: the output is a function of ``t`` only."""
+        _check_step(h)
+
+    def step(self, k: int, t: float, x: float, y: float, theta: float,
+             v: float, omega: float, force: float) -> tuple[float, float]:
+        """Return ``(v_ref, omega_ref)`` (m/s, rad/s) at time ``t`` (s)."""
+        tol = 1e-9 * max(1.0, abs(t))
+        v_ref = _evaluate(self._v[0], self._v[1], t, tol)
+        v_max = self.v_max
+        if v_ref > v_max:
+            v_ref = v_max
+        elif v_ref < -v_max:
+            v_ref = -v_max
+        return v_ref, _evaluate(self._w[0], self._w[1], t, tol)
+
+
+# --------------------------------------------------------------------------
+# Human-operator model
+# --------------------------------------------------------------------------
+
+def _param(default: Any, unit: str, doc: str, check: Callable[[Any], str | None]) -> Any:
+    metadata = {"unit": unit, "doc": doc, "check": check}
+    if default is dataclasses.MISSING:
+        return field(metadata=metadata)
+    return field(default=default, metadata=metadata)
+
+
+def _is_real(value: object) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
+def _real(value: object) -> str | None:
+    return None if _is_real(value) else "must be a finite number"
+
+
+def _positive(value: object) -> str | None:
+    return None if _is_real(value) and value > 0 else "must be a positive finite number"
+
+
+def _nonnegative(value: object) -> str | None:
+    return None if _is_real(value) and value >= 0 else "must be a finite number >= 0"
+
+
+def _seed(value: object) -> str | None:
+    ok = isinstance(value, int) and not isinstance(value, bool) and value >= 0
+    return None if ok else "must be an integer >= 0"
+
+
+def _is_point(value: object) -> bool:
+    return (isinstance(value, (list, tuple)) and len(value) == 2 and all(_is_real(c) for c in value))
+
+
+def _point(value: object) -> str | None:
+    return None if _is_point(value) else "must be a point [x, y] of two finite numbers (m)"
+
+
+def _points(value: object) -> str | None:
+    ok = isinstance(value, (list, tuple)) and all(_is_point(p) for p in value)
+    return None if ok else "must be a list of points [[x, y], ...] of finite numbers (m)"
+
+
+@dataclass(frozen=True)
+class HumanParameters:
+    """Parameters of the human-operator model; each is a scenario key.
+
+    Attributes
+    ----------
+    goal : (float, float)
+        Final target (m). Scenario default: the robot's goal.
+    waypoints : tuple of (float, float)
+        Targets (m) visited in order before the goal.
+    waypoint_tolerance : float
+        Distance (m) at which the operator switches to the next target.
+    goal_tolerance : float
+        Distance (m) to the goal at which the task is done: from then on the
+        intended speed v* and the intended turn rate are 0.
+    slow_radius : float
+        Distance (m) to the goal below which v* shrinks linearly to 0.
+    k_theta : float
+        Heading gain K_θ (1/s): ω_ref = clamp(K_θ·wrap(θ_des − θ), ±ω_max).
+    omega_max : float
+        Largest |ω_ref| (rad/s).
+    veer_max : float
+        Right-veer habit (rad): θ_des = bearing − veer_max·min(1, |f|/f_sat).
+        Positive veers right (clockwise); 0 switches the habit off.
+    f_sat : float
+        Force magnitude (N) at which the veer reaches veer_max.
+    g : float
+        Handle gain (m/s)/m: v_ref = g·q, q* = v*/g.
+    q_max : float
+        Handle workspace (m): |q| <= q_max; the handle stops at the limit.
+    m_d : float
+        Handle mass (kg).
+    k_h : float
+        Arm stiffness (N/m) holding the handle at q*.
+    b_h : float
+        Arm damping (N·s/m).
+    b_d : float
+        Device damping (N·s/m).
+    reaction_delay : float
+        Delay (s) on what the operator perceives: the robot pose used for the
+        intent and the force that triggers the veer. Rounded to whole steps.
+    noise_v : float
+        Standard deviation (m/s) of the noise added to v_ref.
+    noise_omega : float
+        Standard deviation (rad/s) of the noise added to ω_ref.
+    noise_tau : float
+        Correlation time (s) of the noise (Ornstein–Uhlenbeck); 0 gives white
+        noise, independent at every step.
+    seed : int
+        Seed of the noise generator (``numpy.random.default_rng``).
+    """
+
+    goal: tuple[float, float] = _param(dataclasses.MISSING, "m", "goal [x, y]; default: the robot's goal "
+                                       "from the scenario", _point)
+    waypoints: tuple[tuple[float, float], ...] = _param((), "m", "points [[x, y], ...] visited in order "
+                                                        "before the goal", _points)
+    waypoint_tolerance: float = _param(0.3, "m", "distance at which the operator switches to the next "
+                                       "waypoint", _positive)
+    goal_tolerance: float = _param(0.05, "m", "distance to the goal at which the task is done "
+                                   "(v* = 0, no turning)", _nonnegative)
+    slow_radius: float = _param(0.6, "m", "distance to the goal below which v* shrinks linearly to 0",
+                                _positive)
+    k_theta: float = _param(1.5, "1/s", "heading gain K_θ: ω_ref = clamp(K_θ·wrap(θ_des − θ), ±ω_max)",
+                            _nonnegative)
+    omega_max: float = _param(1.0, "rad/s", "largest |ω_ref|", _positive)
+    veer_max: float = _param(0.8, "rad", "right-veer habit: θ_des = bearing − veer_max·min(1, |f|/f_sat) "
+                             "(positive = right, 0 = off)", _real)
+    f_sat: float = _param(5.0, "N", "force magnitude at which the veer reaches veer_max", _positive)
+    g: float = _param(10.0, "(m/s)/m", "handle gain: v_ref = g·q", _positive)
+    q_max: float = _param(0.05, "m", "handle workspace |q| <= q_max", _positive)
+    m_d: float = _param(0.2, "kg", "handle mass", _positive)
+    k_h: float = _param(200.0, "N/m", "arm stiffness holding the handle at q* = v*/g", _positive)
+    b_h: float = _param(10.0, "N·s/m", "arm damping", _nonnegative)
+    b_d: float = _param(1.0, "N·s/m", "device damping", _nonnegative)
+    reaction_delay: float = _param(0.2, "s", "delay on what the operator perceives (pose and force), "
+                                   "rounded to whole steps", _nonnegative)
+    noise_v: float = _param(0.01, "m/s", "standard deviation of the noise on v_ref", _nonnegative)
+    noise_omega: float = _param(0.02, "rad/s", "standard deviation of the noise on ω_ref", _nonnegative)
+    noise_tau: float = _param(0.1, "s", "correlation time of the noise (0 = white)", _nonnegative)
+    seed: int = _param(0, "", "seed of the noise generator; give each robot its own", _seed)
+
+    def __post_init__(self):
+        messages = [f"{name} = {value!r} {message}" for name, value, message in self.problems()]
+        if messages:
+            raise ValueError("invalid human-operator parameters: " + "; ".join(messages))
+        object.__setattr__(self, "goal", (float(self.goal[0]), float(self.goal[1])))
+        object.__setattr__(self, "waypoints", tuple((float(p[0]), float(p[1])) for p in self.waypoints))
+
+    def problems(self) -> list[tuple[str, object, str]]:
+        """``(name, value, message)`` for every invalid field."""
+        found = []
+        for f in dataclasses.fields(self):
+            value = getattr(self, f.name)
+            message = f.metadata["check"](value)
+            if message:
+                found.append((f.name, value, message))
+        return found
+
+
+class HumanOperator:
+    """Human operator on a 1-DOF haptic handle (operators.md source 3).
+
+    At call k the model
+
+    1. advances the handle over ``[t_{k-1}, t_k]`` with the intent q* chosen at
+       call k−1 and the force of the previous communication point, both held
+       (no advance at the first call: the handle starts at rest at q = 0);
+    2. perceives the pose and the force through the reaction delay: a ring of
+       ``round(reaction_delay/h)`` samples, filled with the first sample at the
+       first call;
+    3. chooses the target (waypoints, then the goal) and the intent:
+       θ_des = bearing − veer_max·min(1, |f|/f_sat), e = wrap(θ_des − θ),
+       ω = clamp(K_θ·e, ±ω_max), v* = v_max·max(0, cos e)·min(1, d/slow_radius),
+       q* = v*/g; once within goal_tolerance of the goal, v* = 0 and ω = 0;
+    4. returns v_ref = clamp(g·q + n_v, ±v_max), ω_ref = clamp(ω + n_ω, ±ω_max).
+
+    The handle obeys m_d·q̈ = k_h·(q* − q) − (b_h + b_d)·q̇ + f. The force acts on
+    the handle mechanically, without the reaction delay: the arm impedance is
+    passive. (Delaying it by 0.2 s makes the k_v = 25 loop unstable.) The
+    linear part is integrated exactly (matrix exponential, closed form for the
+    2×2 system), so it is stable and accurate for any h. Over a whole step when
+    the handle stays inside its workspace; otherwise in sub-steps of at most
+    :data:`HANDLE_SUBSTEP`, after each of which q is clamped to ±q_max and q̇
+    zeroed when it hits the stop.
+
+    The noise is an Ornstein–Uhlenbeck process with standard deviation
+    noise_v / noise_omega and correlation time noise_tau, discretised
+    exactly, so its statistics do not depend on h.
+
+    Parameters
+    ----------
+    params : HumanParameters
+        Model parameters.
+    v_max : float
+        Largest admissible |v_ref| of the robot (m/s); v* = v_max when aligned.
+    """
+
+    __slots__ = (
+        "params", "v_max", "_h", "_n_delay", "_phi", "_phi_sub", "_n_sub", "_started", "_k_prev",
+        "_q", "_qd", "_q_star", "_ring_x", "_ring_y", "_ring_theta", "_ring_force", "_ring_i",
+        "_target_i", "_done", "_rng", "_normals", "_normal_i", "_noise_a", "_noise_cv", "_noise_cw",
+        "_nv", "_nw", "_noisy", "_v_star",
+    )
+
+    def __init__(self, params: HumanParameters, *, v_max: float):
+        if not (math.isfinite(v_max) and v_max > 0.0):
+            raise ValueError(f"v_max must be a positive finite speed (m/s), got {v_max!r}")
+        self.params = params
+        self.v_max = float(v_max)
+        self._h = None
+
+    # -- handle discretisation ------------------------------------------------
+    def _transition(self, dt: float) -> tuple[float, float, float, float]:
+        """exp(A·dt) for A = [[0, 1], [−k_h/m_d, −(b_h + b_d)/m_d]], in closed form.
+
+        With s = tr(A)/2 and M = A − s·I, M² = δ·I with δ = s² − det(A), so
+        exp(A·dt) = e^{s·dt}·(c·I + σ·M), where (c, σ) are (cosh, sinh/√δ),
+        (cos, sin/√−δ) or (1, dt) for δ > 0, δ < 0, δ = 0.
+        """
+        p = self.params
+        a21 = -p.k_h / p.m_d
+        a22 = -(p.b_h + p.b_d) / p.m_d
+        s = 0.5 * a22
+        delta = s * s + a21  # s² − det(A), det(A) = −a21
+        if delta > 0.0:
+            r = math.sqrt(delta)
+            c, sig = math.cosh(r * dt), math.sinh(r * dt) / r
+        elif delta < 0.0:
+            r = math.sqrt(-delta)
+            c, sig = math.cos(r * dt), math.sin(r * dt) / r
+        else:
+            c, sig = 1.0, dt
+        e = math.exp(s * dt)
+        # M = [[−s, 1], [a21, a22 − s]]
+        return (e * (c - sig * s), e * sig, e * sig * a21, e * (c + sig * (a22 - s)))
+
+    def reset(self, h: float) -> None:
+        """Reset the handle, the delay ring, the target and the noise generator.
+
+        Parameters
+        ----------
+        h : float
+            Communication step (s).
+        """
+        h = _check_step(h)
+        p = self.params
+        self._h = h
+        self._n_delay = int(round(p.reaction_delay / h))
+        n = max(1, math.ceil(h / HANDLE_SUBSTEP - 1e-9))
+        self._n_sub = n
+        self._phi = self._transition(h)
+        self._phi_sub = self._transition(h / n)
+        self._started = False
+        self._k_prev = 0
+        self._q = 0.0
+        self._qd = 0.0
+        self._q_star = 0.0
+        size = max(1, self._n_delay)
+        self._ring_x = [0.0] * size
+        self._ring_y = [0.0] * size
+        self._ring_theta = [0.0] * size
+        self._ring_force = [0.0] * size
+        self._ring_i = 0
+        self._target_i = 0
+        self._done = False
+        self._rng = np.random.default_rng(p.seed)
+        self._normals = []
+        self._normal_i = 0
+        self._noisy = p.noise_v > 0.0 or p.noise_omega > 0.0
+        a = math.exp(-h / p.noise_tau) if p.noise_tau > 0.0 else 0.0
+        self._noise_a = a
+        b = math.sqrt(1.0 - a * a)
+        self._noise_cv = p.noise_v * b
+        self._noise_cw = p.noise_omega * b
+        self._nv = 0.0
+        self._nw = 0.0
+        self._v_star = 0.0
+
+    @property
+    def handle_position(self) -> float:
+        """Handle position q (m) after the last step."""
+        return self._q
+
+    @property
+    def intended_speed(self) -> float:
+        """Intended speed v* (m/s) chosen at the last step."""
+        return self._v_star
+
+    @property
+    def target_index(self) -> int:
+        """Index of the current target: 0..len(waypoints)−1, then len(waypoints) for the goal."""
+        return self._target_i
+
+    def _normal(self) -> float:
+        # Draw in blocks: one scalar draw per call costs more than the whole model step.
+        i = self._normal_i
+        if i >= len(self._normals):
+            self._normals = self._rng.standard_normal(4096).tolist()
+            i = 0
+        self._normal_i = i + 1
+        return self._normals[i]
+
+    def _advance_handle(self, force: float) -> None:
+        p = self.params
+        q_max = p.q_max
+        q_eq = self._q_star + force / p.k_h
+        e = self._q - q_eq
+        qd = self._qd
+        p11, p12, p21, p22 = self._phi
+        q_end = q_eq + p11 * e + p12 * qd
+        if -q_max < q_end < q_max and -q_max < self._q < q_max:
+            # Inside the workspace over the whole step (to within the
+            # curvature of a 1/20-period arc): one exact step.
+            self._q = q_end
+            self._qd = p21 * e + p22 * qd
+            return
+        p11, p12, p21, p22 = self._phi_sub
+        for _ in range(self._n_sub):
+            e, qd = p11 * e + p12 * qd, p21 * e + p22 * qd
+            q = q_eq + e
+            if q >= q_max:
+                e, qd = q_max - q_eq, 0.0
+            elif q <= -q_max:
+                e, qd = -q_max - q_eq, 0.0
+        self._q = q_eq + e
+        self._qd = qd
+
+    def step(self, k: int, t: float, x: float, y: float, theta: float,
+             v: float, omega: float, force: float) -> tuple[float, float]:
+        """Return ``(v_ref, omega_ref)`` (m/s, rad/s); see the class docstring.
+
+        Parameters
+        ----------
+        k : int
+            Step index; must grow by one per call after the first.
+        t : float
+            Communication time (s); unused, the model counts calls.
+        x, y : float
+            Robot position (m).
+        theta : float
+            Robot heading (rad).
+        v, omega : float
+            Robot speeds (m/s, rad/s); unused by this model.
+        force : float
+            Haptic force of the previous communication point (N).
+        """
+        if self._h is None:
+            raise SourceError("HumanOperator.step called before reset(h)")
+        p = self.params
+        n_delay = self._n_delay
+        if self._started:
+            if k != self._k_prev + 1:
+                raise SourceError(f"human-operator model called at step {k} after step {self._k_prev}; "
+                                  "it must be called at every communication point")
+            self._advance_handle(force)
+        else:
+            self._started = True
+            if n_delay:
+                for ring, value in ((self._ring_x, x), (self._ring_y, y),
+                                    (self._ring_theta, theta), (self._ring_force, force)):
+                    for j in range(n_delay):
+                        ring[j] = value
+            if self._noisy:
+                self._nv = p.noise_v * self._normal()
+                self._nw = p.noise_omega * self._normal()
+        self._k_prev = k
+
+        # Perception through the reaction delay.
+        if n_delay:
+            i = self._ring_i
+            px = self._ring_x[i]
+            py = self._ring_y[i]
+            ptheta = self._ring_theta[i]
+            pforce = self._ring_force[i]
+            self._ring_x[i] = x
+            self._ring_y[i] = y
+            self._ring_theta[i] = theta
+            self._ring_force[i] = force
+            i += 1
+            self._ring_i = 0 if i == n_delay else i
+        else:
+            px, py, ptheta, pforce = x, y, theta, force
+
+        # Intent.
+        omega_int = 0.0
+        v_star = 0.0
+        if not self._done:
+            waypoints = p.waypoints
+            n_wp = len(waypoints)
+            ti = self._target_i
+            while ti < n_wp:
+                tx, ty = waypoints[ti]
+                if math.hypot(tx - px, ty - py) > p.waypoint_tolerance:
+                    break
+                ti += 1
+            self._target_i = ti
+            if ti < n_wp:
+                dx, dy = tx - px, ty - py
+                dist = math.hypot(dx, dy)
+                slow = 1.0
+            else:
+                dx, dy = p.goal[0] - px, p.goal[1] - py
+                dist = math.hypot(dx, dy)
+                slow = dist / p.slow_radius
+                if slow > 1.0:
+                    slow = 1.0
+                if dist <= p.goal_tolerance:
+                    self._done = True
+            if not self._done:
+                veer = abs(pforce) / p.f_sat
+                if veer > 1.0:
+                    veer = 1.0
+                err = math.remainder(math.atan2(dy, dx) - p.veer_max * veer - ptheta, math.tau)
+                omega_int = p.k_theta * err
+                c = math.cos(err)
+                if c > 0.0:
+                    v_star = self.v_max * c * slow
+        self._v_star = v_star
+        self._q_star = v_star / p.g
+
+        # Commands.
+        v_ref = p.g * self._q
+        omega_ref = omega_int
+        if self._noisy:
+            a = self._noise_a
+            self._nv = nv = a * self._nv + self._noise_cv * self._normal()
+            self._nw = nw = a * self._nw + self._noise_cw * self._normal()
+            v_ref += nv
+            omega_ref += nw
+        v_max = self.v_max
+        if v_ref > v_max:
+            v_ref = v_max
+        elif v_ref < -v_max:
+            v_ref = -v_max
+        w_max = p.omega_max
+        if omega_ref > w_max:
+            omega_ref = w_max
+        elif omega_ref < -w_max:
+            omega_ref = -w_max
+        return v_ref, omega_ref
+
+
+# --------------------------------------------------------------------------
+# Scenario keys
+# --------------------------------------------------------------------------
+
+_RECORDED_PARAMETERS = {
+    "file": (None, "", "CSV with header time,v_ref,omega_ref (s, m/s, rad/s), relative to the scenario "
+                       "file; required"),
+    "interpolation": ("zoh", "", '"zoh" (hold the last row with time <= t) or "linear"'),
+}
+
+_SCRIPTED_PARAMETERS = {
+    "v_ref": (0.0, "m/s", "a number, or a list of components {type = \"constant\" | \"step\" | \"ramp\" | "
+                          "\"sine\", ...} summed; the sum is clamped to ±v_max"),
+    "omega_ref": (0.0, "rad/s", "a number, or a list of components, summed (not clamped)"),
+}
+
+
+def _human_parameters_table() -> dict[str, tuple[object, str, str]]:
+    table = {}
+    for f in dataclasses.fields(HumanParameters):
+        default = None if f.default is dataclasses.MISSING else f.default
+        if isinstance(default, tuple):
+            default = list(default)
+        table[f.name] = (default, f.metadata["unit"], f.metadata["doc"])
+    return table
+
+
+#: Scenario keys of ``[robots.operator]`` per ``type`` (besides ``type``):
+#: key -> (default, unit, description). A default of None means required
+#: (``goal`` defaults to the robot's goal given by the scenario).
+PARAMETERS: dict[str, dict[str, tuple[object, str, str]]] = {
+    "recorded": _RECORDED_PARAMETERS,
+    "scripted": _SCRIPTED_PARAMETERS,
+    "human": _human_parameters_table(),
+}
+
+#: Keys of the scripted components, per component ``type``; same layout as
+#: :data:`PARAMETERS`. The unit of a value is that of its signal (m/s or rad/s).
+COMPONENT_PARAMETERS: dict[str, dict[str, tuple[object, str, str]]] = {
+    "constant": {"value": (None, "m/s | rad/s", "offset for all t; required")},
+    "step": {"t": (None, "s", "time of the step; required"),
+             "value": (None, "m/s | rad/s", "height of the step; required")},
+    "ramp": {"t_start": (None, "s", "start of the ramp (0 before); required"),
+             "t_end": (None, "s", "end of the ramp (> t_start; value held after); required"),
+             "value": (None, "m/s | rad/s", "value reached at t_end; required")},
+    "sine": {"amplitude": (None, "m/s | rad/s", "amplitude; required"),
+             "frequency": (None, "Hz", "frequency; required, >= 0"),
+             "phase": (0.0, "rad", "phase at t_start"),
+             "t_start": (0.0, "s", "start time (0 before)")},
+}
+
+
+def _unknown_keys(spec: dict, allowed: Iterable[str], file: str, key: str) -> list[Problem]:
+    allowed = sorted(allowed)
+    problems = []
+    for name in spec:
+        if name in allowed:
+            continue
+        close = difflib.get_close_matches(str(name), allowed, n=1, cutoff=0.6)
+        hint = f"did you mean {close[0]!r}?" if close else "known keys: " + ", ".join(allowed)
+        problems.append(Problem(file, f"{key}.{name}", spec[name], f"unknown key; {hint}"))
+    return problems
+
+
+def _parse_components(value: object, file: str, key: str, signal_unit: str
+                      ) -> tuple[list[Component], list[Problem]]:
+    """Parse a scripted signal: a number or a list of component tables."""
+    if _is_real(value):
+        return [Constant(float(value))], []
+    if not isinstance(value, list):
+        return [], [Problem(file, key, value, f"must be a number ({signal_unit}) or a list of components "
+                                              '{type = "constant" | "step" | "ramp" | "sine", ...}')]
+    components: list[Component] = []
+    problems: list[Problem] = []
+    for i, spec in enumerate(value):
+        ckey = f"{key}[{i}]"
+        if not isinstance(spec, dict):
+            problems.append(Problem(file, ckey, spec, 'must be a table {type = "step", ...}'))
+            continue
+        kind = spec.get("type")
+        if kind not in COMPONENT_PARAMETERS:
+            close = difflib.get_close_matches(str(kind), list(COMPONENT_PARAMETERS), n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            problems.append(Problem(file, f"{ckey}.type", kind,
+                                    'must be "constant", "step", "ramp" or "sine"' + hint))
+            continue
+        table = COMPONENT_PARAMETERS[kind]
+        found = _unknown_keys({k: v for k, v in spec.items() if k != "type"}, table, file, ckey)
+        args = {}
+        for name, (default, unit, _doc) in table.items():
+            if name not in spec:
+                if default is None:
+                    found.append(Problem(file, f"{ckey}.{name}", None, f"missing; a {kind} needs {name} ({unit})"))
+                else:
+                    args[name] = default
+                continue
+            if not _is_real(spec[name]):
+                found.append(Problem(file, f"{ckey}.{name}", spec[name], f"must be a finite number ({unit})"))
+                continue
+            args[name] = float(spec[name])
+        if not found:
+            if kind == "ramp" and not args["t_end"] > args["t_start"]:
+                found.append(Problem(file, f"{ckey}.t_end", spec["t_end"],
+                                     f"must be after t_start = {spec['t_start']!r}; use a step for a jump"))
+            if kind == "sine" and args["frequency"] < 0:
+                found.append(Problem(file, f"{ckey}.frequency", spec["frequency"], "must be >= 0 (Hz)"))
+        if found:
+            problems.extend(found)
+            continue
+        cls = {"constant": Constant, "step": Step, "ramp": Ramp, "sine": Sine}[kind]
+        components.append(cls(**args))
+    return components, problems
+
+
+def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: float,
+                 goal_default: Sequence[float] | None = None
+                 ) -> tuple[OperatorSource | None, list[Problem]]:
+    """Build an operator source from a scenario's ``[robots.operator]`` table.
+
+    Parameters
+    ----------
+    spec : dict
+        The TOML table; ``type`` is ``"recorded"``, ``"scripted"`` or
+        ``"human"``, the other keys are those of :data:`PARAMETERS`.
+    scenario_file : pathlib.Path
+        The scenario file; relative paths are resolved against its folder.
+    key : str
+        Dotted key of the table, used in problems (``"robots[2].operator"``).
+    v_max : float
+        Largest admissible |v| of the robot (m/s).
+    goal_default : (float, float), optional
+        The robot's goal (m), the default of a human operator's ``goal``.
+
+    Returns
+    -------
+    source : OperatorSource or None
+        The source, or None when there are problems.
+    problems : list of Problem
+        Every problem found (empty on success).
+    """
+    scenario_file = pathlib.Path(scenario_file)
+    file = str(scenario_file)
+    if not isinstance(spec, dict):
+        return None, [Problem(file, key, spec, 'must be a table with type = "recorded", "scripted" or "human"')]
+    kind = spec.get("type")
+    rest = {k: v for k, v in spec.items() if k != "type"}
+    if kind not in PARAMETERS:
+        close = difflib.get_close_matches(str(kind), list(PARAMETERS), n=1, cutoff=0.6) if kind else []
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        message = ("missing; " if kind is None else "unknown source type; ") + \
+            'set type = "recorded", "scripted" or "human"' + hint
+        return None, [Problem(file, f"{key}.type", kind, message)]
+    problems = _unknown_keys(rest, PARAMETERS[kind], file, key)
+    rest = {k: v for k, v in rest.items() if k in PARAMETERS[kind]}
+    source: OperatorSource | None = None
+
+    if kind == "recorded":
+        interpolation = rest.get("interpolation", "zoh")
+        if interpolation not in ("zoh", "linear"):
+            problems.append(Problem(file, f"{key}.interpolation", interpolation, 'must be "zoh" or "linear"'))
+        path_value = rest.get("file")
+        if not isinstance(path_value, str) or not path_value:
+            problems.append(Problem(file, f"{key}.file", path_value,
+                                    "missing or not a string; give the CSV path relative to the scenario file"))
+        else:
+            csv_path = scenario_file.parent / path_value
+            times, v_ref, omega_ref, csv_problems = _parse_recorded_csv(csv_path, f"{key}.file", path_value)
+            problems.extend(csv_problems)
+            if not problems:
+                source = RecordedSource(times, v_ref, omega_ref, interpolation)
+
+    elif kind == "scripted":
+        v_parts, p1 = _parse_components(rest.get("v_ref", 0.0), file, f"{key}.v_ref", "m/s")
+        w_parts, p2 = _parse_components(rest.get("omega_ref", 0.0), file, f"{key}.omega_ref", "rad/s")
+        problems.extend(p1 + p2)
+        if not problems:
+            source = ScriptedSource(v_parts, w_parts, v_max=v_max)
+
+    else:
+        values = dict(rest)
+        if "goal" not in values:
+            if goal_default is None:
+                problems.append(Problem(file, f"{key}.goal", None,
+                                        "missing; give goal = [x, y] (m) here or the robot's goal in the scenario"))
+            else:
+                values["goal"] = tuple(goal_default)
+        checks = {f.name: f.metadata["check"] for f in dataclasses.fields(HumanParameters)}
+        for name, value in values.items():
+            message = checks[name](value)
+            if message:
+                unit = PARAMETERS["human"][name][1]
+                problems.append(Problem(file, f"{key}.{name}", value,
+                                        message + (f" ({unit})" if unit and "(m)" not in message else "")))
+        if not problems:
+            if "waypoints" in values:
+                values["waypoints"] = tuple(tuple(p) for p in values["waypoints"])
+            source = HumanOperator(HumanParameters(**values), v_max=v_max)
+
+    return (None, problems) if problems else (source, [])
