@@ -36,7 +36,7 @@ def summarize(result: RunResult, scenario: Scenario) -> dict:
         },
     }
     if len(t) == 0:
-        out.update(wall_time=result.wall_time, real_time_factor=None)
+        out.update(robots={r.name: {} for r in scenario.robots}, wall_time=result.wall_time, real_time_factor=None)
         return out
 
     x, y = result.signal("x"), result.signal("y")
@@ -62,7 +62,12 @@ def summarize(result: RunResult, scenario: Scenario) -> dict:
 
     robots = {}
     for i, r in enumerate(scenario.robots):
-        entry: dict = {}
+        entry: dict = {
+            "start": list(r.start),
+            "goal": None if r.goal is None else list(r.goal),
+            "safety_radius": r.safety_radius,
+            "footprint_radius": r.footprint_radius,
+        }
         if r.goal is not None:
             dist = np.hypot(x[:, i] - r.goal[0], y[:, i] - r.goal[1])
             reached = dist <= scenario.goal_tolerance

@@ -1,0 +1,124 @@
+"""The ``lvca`` command line.
+
+``lvca run [SCENARIO] [--out DIR] [--step H] [--t-end T]`` runs a scenario (the
+paper's four robots by default) and writes a run folder; ``lvca plot DIR``
+draws its figures. Exit status: 0 on success, 1 if the run stopped on an error
+(the folder still holds what was computed), 2 for an invalid scenario, 130
+after Ctrl-C.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from .errors import ScenarioError
+from .master import Interrupted
+
+PROJECT = Path(__file__).resolve().parent.parent
+DEFAULT_SCENARIO = PROJECT / "scenarios" / "paper_four_robots.toml"
+
+
+class Progress:
+    """A one-line progress bar on stderr; sparse lines when not on a terminal."""
+
+    def __init__(self, h: float, stream=sys.stderr):
+        self.h, self.stream = h, stream
+        self.tty = stream.isatty()
+        self.last_decile = -1
+        self.t0 = time.perf_counter()
+
+    def __call__(self, k: int, n: int) -> None:
+        frac = k / n if n else 1.0
+        wall = time.perf_counter() - self.t0
+        rtf = k * self.h / wall if wall > 0 else float("inf")
+        line = f"t = {k * self.h:7.2f} / {n * self.h:.2f} s  {100 * frac:5.1f} %  {rtf:6.1f}x real time"
+        if self.tty:
+            bar = "#" * int(30 * frac)
+            self.stream.write(f"\r[{bar:<30}] {line}")
+            if k == n:
+                self.stream.write("\n")
+        elif int(10 * frac) > self.last_decile:
+            self.last_decile = int(10 * frac)
+            self.stream.write(line + "\n")
+        self.stream.flush()
+
+
+def cmd_run(args) -> int:
+    from .run import simulate, write_outputs
+    from .scenario import load_scenario
+
+    path = Path(args.scenario)
+    try:
+        scenario = load_scenario(path, h=args.step, t_end=args.t_end)
+    except ScenarioError as exc:
+        print(f"lvca run: {exc}", file=sys.stderr)
+        return 2
+    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    print(f"running {scenario.name!r}: {len(scenario.robots)} robots, h = {scenario.h} s, "
+          f"t_end = {scenario.t_end} s, filter {'on' if scenario.filter.enabled else 'off'}", file=sys.stderr)
+    result = simulate(scenario, progress=None if args.quiet else Progress(scenario.h))
+    summary = write_outputs(out, result, scenario)
+    if result.error is not None:
+        print(f"\nlvca run: the run stopped: {result.error}", file=sys.stderr)
+        print(f"lvca run: {len(result.times)} rows written to {out}/", file=sys.stderr)
+        return 130 if isinstance(result.error, Interrupted) else 1
+    print(_report(summary, out))
+    return 0
+
+
+def _report(s: dict, out: Path) -> str:
+    lines = [f"wrote {out}/signals.csv, summary.json, scenario.toml, commands/, replay.toml"]
+    lines.append(f"minimum centre distance {s['min_distance']:.3f} m; footprint overlaps: {s['footprint_overlaps']['count']}")
+    for name, r in s["robots"].items():
+        if "final_distance_to_goal" in r:
+            ct = r["completion_time"]
+            lines.append(f"  {name}: final distance to goal {r['final_distance_to_goal']:.3f} m, "
+                         f"reached at {'never' if ct is None else f'{ct:.2f} s'}")
+    lines.append(f"mean |v_ref - v_new| = {s['mean_abs_v_ref_minus_v_new']:.4f} m/s; "
+                 f"max |omega_new - omega_ref| = {s['max_abs_omega_new_minus_omega_ref']:.3g} rad/s")
+    lines.append(f"wall time {s['wall_time']:.2f} s, {s['real_time_factor']:.1f}x real time")
+    return "\n".join(lines)
+
+
+def cmd_plot(args) -> int:
+    from .plots import plot_run
+
+    run_dir = Path(args.dir)
+    if not (run_dir / "signals.csv").exists():
+        print(f"lvca plot: {run_dir}/signals.csv not found; give a folder written by `lvca run`", file=sys.stderr)
+        return 2
+    for path in plot_run(run_dir):
+        print(f"wrote {path}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="lvca", description=__doc__.split("\n\n")[1].replace("\n", " "))
+    sub = parser.add_subparsers(dest="command")
+    run = sub.add_parser("run", help="run a scenario and write a run folder")
+    run.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
+                     help="scenario TOML file (default: the paper's four robots)")
+    run.add_argument("--out", help="output folder (default: runs/<scenario name>)")
+    run.add_argument("--step", type=float, help="communication step h in s (overrides the scenario)")
+    run.add_argument("--t-end", type=float, help="end time in s (overrides the scenario)")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+    plot = sub.add_parser("plot", help="draw Figs. 9-11 of a run folder as PNG")
+    plot.add_argument("dir", nargs="?", default="runs/paper_four_robots", help="run folder")
+    plot.set_defaults(func=cmd_plot)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
