@@ -1,0 +1,205 @@
+"""Co-simulation speed: the master against a plain fmpy loop, in the same run.
+
+    python bench/bench_cosim.py [--quick]
+
+Times, on this machine and in this process:
+
+- the paper scenario at h = 0.01 s and h = 0.001 s;
+- a 100-robot scenario (robots on a circle swapping to the antipodes), h = 0.01 s;
+- the same scenarios stepped by a plain loop over fmpy's ``FMU2Slave``
+  (getReal / setReal / doStep per robot per step) with the same sources,
+  filter and haptic law.
+
+It prints the real-time factor, the wall time per FMU-step (whole loop divided
+by robots x steps), the time per FMU-step spent in the FMU calls alone, and
+ratios against the plain loop. Machines here are noisy: compare the ratios.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+import fmpy  # noqa: E402
+from fmpy.fmi2 import FMU2Slave  # noqa: E402
+
+import lvca  # noqa: E402
+from models import build  # noqa: E402
+from orchestrator.fmu import FMUCache  # noqa: E402
+from orchestrator.master import Master  # noqa: E402
+from orchestrator.run import build_units  # noqa: E402
+from orchestrator.scenario import load_scenario  # noqa: E402
+
+PAPER = ROOT / "scenarios" / "paper_four_robots.toml"
+
+
+def circle_scenario(n: int, radius: float, t_end: float, folder: Path) -> Path:
+    """n robots on a circle of ``radius`` (m), each driven to its antipode."""
+    fmu = build.fmu_path("Unicycle", 2)
+    lines = [f'name = "circle_{n}"', "h = 0.01", f"t_end = {t_end}", "start_delay = 0.0",
+             "[filter]", "tau = 5.0", "k_v = 25.0"]
+    for i in range(n):
+        a = 2 * math.pi * i / n
+        x, y = radius * math.cos(a), radius * math.sin(a)
+        lines += ["[[robots]]", f'name = "r{i}"', f'fmu = "{fmu}"', f"goal = [{-x!r}, {-y!r}]",
+                  "[robots.parameters]", f"x0 = {x!r}", f"y0 = {y!r}", f"theta0 = {a + math.pi!r}",
+                  "[robots.operator]", 'type = "human"', f"seed = {i}"]
+    path = folder / f"circle_{n}.toml"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def run_master(scenario):
+    """Wall time (s) of a whole run of the master, and the run's result."""
+    cache = FMUCache()
+    try:
+        units, bus = build_units(scenario, cache)
+        result = Master(units, bus, scenario.h).run(scenario.n_steps)
+        assert result.error is None, result.error
+        return result.wall_time, result
+    finally:
+        cache.close()
+
+
+def fmu_calls_master(scenario) -> float:
+    """Wall time (s) of the plants' hot path alone: read + step per robot per step."""
+    cache = FMUCache()
+    try:
+        units, bus = build_units(scenario, cache)
+        plants = [u for u in units if u.advances_time]
+        for p in plants:
+            p.start(bus, scenario.h, 0.0)
+        bus["v_new"][:] = 0.3
+        bus["omega_new"][:] = 0.1
+        h = scenario.h
+        t0 = time.perf_counter()
+        for k in range(scenario.n_steps):
+            t = k * h
+            for p in plants:
+                p.read(k)
+            for p in plants:
+                p.step(k, t)
+        wall = time.perf_counter() - t0
+        for p in plants:
+            p.stop()
+        return wall
+    finally:
+        cache.close()
+
+
+def _plain_fmus(scenario):
+    robots = scenario.robots
+    md = fmpy.read_model_description(str(robots[0].plant.fmu))
+    unzip = fmpy.extract(str(robots[0].plant.fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    fmus = []
+    for r in robots:
+        f = FMU2Slave(guid=md.guid, unzipDirectory=unzip, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=r.name)
+        f.instantiate()
+        for name, value in r.plant.parameters.items():
+            f.setReal([vr[name]], [value])
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        f.exitInitializationMode()
+        fmus.append(f)
+    out_vr = [vr[s] for s in ("x", "y", "theta", "v", "omega")]
+    in_vr = [vr["v_ref"], vr["omega_ref"]]
+    return fmus, out_vr, in_vr
+
+
+def _free(fmus):
+    for f in fmus:
+        f.terminate()
+        f.freeInstance()
+
+
+def run_plain(scenario):
+    """The same scenario stepped by a plain FMU2Slave loop: wall time (s) and final state."""
+    robots = scenario.robots
+    n = len(robots)
+    fmus, out_vr, in_vr = _plain_fmus(scenario)
+    for r in robots:
+        r.source.reset(scenario.h)
+    h, steps = scenario.h, scenario.n_steps
+    radius = np.array([r.safety_radius for r in robots])
+    v_max = np.array([r.v_max for r in robots])
+    k_start = math.ceil(scenario.start_delay / h - 1e-9)
+    force = np.zeros(n)
+    t_wall = time.perf_counter()
+    for k in range(steps + 1):
+        t = k * h
+        state = np.array([f.getReal(out_vr) for f in fmus])
+        v_ref = np.zeros(n)
+        w_ref = np.zeros(n)
+        if k >= k_start:
+            for i, r in enumerate(robots):
+                v_ref[i], w_ref[i] = r.source.step(k, t, *state[i], force[i])
+        v_new = lvca.lvca_filter(state[:, :2], state[:, 2], state[:, 3], v_ref, radius, v_max, scenario.filter.tau)
+        force = lvca.haptic_force(v_ref, v_new, scenario.filter.k_v)
+        if k == steps:
+            break
+        for i, f in enumerate(fmus):
+            f.setReal(in_vr, [v_new[i], w_ref[i]])
+            f.doStep(t, h)
+    wall = time.perf_counter() - t_wall
+    _free(fmus)
+    return wall, state
+
+
+def fmu_calls_plain(scenario) -> float:
+    """Wall time (s) of getReal + setReal + doStep per robot per step through FMU2Slave."""
+    fmus, out_vr, in_vr = _plain_fmus(scenario)
+    h = scenario.h
+    t0 = time.perf_counter()
+    for k in range(scenario.n_steps):
+        t = k * h
+        for f in fmus:
+            f.getReal(out_vr)
+        for f in fmus:
+            f.setReal(in_vr, [0.3, 0.1])
+            f.doStep(t, h)
+    wall = time.perf_counter() - t0
+    _free(fmus)
+    return wall
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="shorter runs (t_end 10 s)")
+    args = parser.parse_args()
+    build.ensure_built()
+    t_end = 10.0 if args.quick else 40.0
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = [
+            ("paper, h = 0.01 s", load_scenario(PAPER, h=0.01, t_end=t_end)),
+            ("paper, h = 0.001 s", load_scenario(PAPER, h=0.001, t_end=t_end)),
+            ("100-robot circle swap, h = 0.01 s",
+             load_scenario(circle_scenario(100, 25.0, t_end, Path(tmp)), t_end=t_end / 2)),
+        ]
+        print(f"{'case':36s} {'loop':>7s} {'RTF':>8s} {'us/FMU-step':>12s} {'us/FMU-step':>12s}")
+        print(f"{'':36s} {'':>7s} {'':>8s} {'(whole loop)':>12s} {'(FMU calls)':>12s}")
+        for label, sc in cases:
+            n_fmu_steps = len(sc.robots) * sc.n_steps
+            wall, result = run_master(sc)
+            wall_p, state = run_plain(sc)
+            fmu, fmu_p = fmu_calls_master(sc), fmu_calls_plain(sc)
+            # both loops must compute the same thing, or the comparison means nothing
+            same = np.allclose(result.signals[-1][:, :5], state, atol=1e-9)
+            for name, w, f in (("master", wall, fmu), ("plain", wall_p, fmu_p)):
+                print(f"{label:36s} {name:>7s} {sc.t_end / w:8.1f} {1e6 * w / n_fmu_steps:12.2f} "
+                      f"{1e6 * f / n_fmu_steps:12.2f}")
+            print(f"{'':36s} ratio plain/master: whole loop {wall_p / wall:5.2f}x, FMU calls {fmu_p / fmu:5.2f}x"
+                  f"{'' if same else '   (WARNING: final states differ)'}")
+
+
+if __name__ == "__main__":
+    main()
