@@ -399,8 +399,8 @@ class ScriptedSource:
 
     def __init__(self, v_ref: Sequence[Component] = (), omega_ref: Sequence[Component] = (),
                  *, v_max: float = math.inf):
-        if not v_max > 0.0:
-            raise ValueError(f"v_max must be positive, got {v_max!r}")
+        if not v_max >= 0.0:
+            raise ValueError(f"v_max must be >= 0 (m/s), got {v_max!r}")
         self.v_components = tuple(v_ref)
         self.omega_components = tuple(omega_ref)
         self.v_max = float(v_max)
@@ -614,8 +614,8 @@ class HumanOperator:
     )
 
     def __init__(self, params: HumanParameters, *, v_max: float):
-        if not (math.isfinite(v_max) and v_max > 0.0):
-            raise ValueError(f"v_max must be a positive finite speed (m/s), got {v_max!r}")
+        if not (math.isfinite(v_max) and v_max >= 0.0):
+            raise ValueError(f"v_max must be a finite speed >= 0 (m/s), got {v_max!r}")
         self.params = params
         self.v_max = float(v_max)
         self._h = None
@@ -726,14 +726,17 @@ class HumanOperator:
             self._qd = p21 * e + p22 * qd
             return
         p11, p12, p21, p22 = self._phi_sub
+        q = self._q
         for _ in range(self._n_sub):
-            e, qd = p11 * e + p12 * qd, p21 * e + p22 * qd
-            q = q_eq + e
+            e = q - q_eq
+            q = q_eq + p11 * e + p12 * qd
+            qd = p21 * e + p22 * qd
+            # the stop: the handle rests exactly on it, its velocity absorbed
             if q >= q_max:
-                e, qd = q_max - q_eq, 0.0
+                q, qd = q_max, 0.0
             elif q <= -q_max:
-                e, qd = -q_max - q_eq, 0.0
-        self._q = q_eq + e
+                q, qd = -q_max, 0.0
+        self._q = q
         self._qd = qd
 
     def step(self, k: int, t: float, x: float, y: float, theta: float,
