@@ -118,8 +118,8 @@ def test_handle_matches_solve_ivp_for_a_force_profile(h):
 
 @pytest.mark.parametrize("h", [0.01, 0.001])
 def test_handle_limited_to_workspace(h):
-    p = HumanParameters(goal=(100.0, 0.0), g=5.0, **QUIET)
-    src = human(h, g=5.0, **QUIET)
+    p = HumanParameters(goal=(100.0, 0.0), g=5.0, veer_max=0.0, **QUIET)
+    src = human(h, g=5.0, veer_max=0.0, **QUIET)  # the veer would move q*
     theta = 1.2  # q* = v_max cos(1.2)/g = 0.036 m, inside the workspace
     n = int(round(1.0 / h))
     forces = [0.0] + [60.0] * (n - 1) + [-60.0] * n + [0.0] * n
@@ -133,6 +133,13 @@ def test_handle_limited_to_workspace(h):
     assert np.all(q[n + n // 2:2 * n] == -p.q_max)
     assert v_ref[n - 1] == p.g * p.q_max  # 0.25 m/s < v_max: the stop, not the v_max clamp
     assert q[-1] == pytest.approx(V_MAX * math.cos(theta) / p.g, abs=1e-9)  # released, back at q*
+    # The stop absorbed the velocity: released, the handle moves off as from rest at -q_max.
+    solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
+    q_star = V_MAX * math.cos(theta) / p.g
+    t = np.arange(1, n + 1) * h
+    sol = solve_ivp(lambda _t, s: [s[1], (p.k_h * (q_star - s[0]) - (p.b_h + p.b_d) * s[1]) / p.m_d],
+                    (0.0, t[-1]), [-p.q_max, 0.0], t_eval=t, rtol=1e-12, atol=1e-14, method="DOP853")
+    assert np.max(np.abs(q[2 * n:] - sol.y[0])) < 1e-9
 
 
 # -- intent and the veer habit -------------------------------------------------
