@@ -1,0 +1,441 @@
+"""Build the plant FMUs from the C sources in ``models/`` into ``fmus/``.
+
+Usage::
+
+    python -m models.build               # build what is missing or stale
+    python -m models.build --force       # rebuild everything
+    python -m models.build --check       # exit 1 if an FMU is missing or stale
+    python -m models.build --reference   # also rewrite models/<M>/<M>_out.csv
+
+Every model folder (``models/<Name>/`` with ``config.h``, ``model.c``,
+``FMI2.xml`` and ``FMI3.xml``) gives two FMUs, ``fmus/2.0/<Name>.fmu`` and
+``fmus/3.0/<Name>.fmu``. Each holds the binary for this platform and its C
+sources (listed in the FMI 2.0 model description, and in
+``sources/buildDescription.xml`` for FMI 3.0), so ``fmpy compile`` or any FMI
+tool can rebuild it.
+
+Built FMUs are not committed. A build is pinned by the SHA-256 of everything
+that goes into it (sources, descriptions, compiler command, this script),
+stored with the FMU's own hash in ``<fmu>.sha256`` beside it; a target is
+rebuilt when either no longer matches. Set ``LVCA_FMU_DIR`` to build into
+another folder than ``<repo>/fmus``, and ``CC`` to choose the C compiler.
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import hashlib
+import json
+import os
+import platform
+import re
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+import time
+import xml.etree.ElementTree as ET
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterator
+
+MODELS_DIR = Path(__file__).resolve().parent
+REPO_DIR = MODELS_DIR.parent
+SHARED_SOURCES = MODELS_DIR / "src"
+FMI_HEADERS = MODELS_DIR / "include"
+FMI_VERSIONS = (2, 3)
+
+# Bump when the layout of a built FMU changes, so that old builds go stale.
+BUILD_FORMAT = "1"
+
+CFLAGS = [
+    "-std=c99", "-O2", "-fPIC", "-shared",
+    # only the fmi2*/fmi3* entry points are exported (FMI*_Export in the headers)
+    "-fvisibility=hidden",
+    # no fused multiply-add: the same source then gives the same bits everywhere
+    "-ffp-contract=off",
+    "-Wall", "-Wextra",
+]
+
+_FMI_HEADERS = {
+    2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+    3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
+}
+_SHARED = ("instance.c", "instance.h", "model.h")
+
+
+class BuildError(RuntimeError):
+    """A model's sources are inconsistent, or compiling them failed."""
+
+
+# ---- platform ---------------------------------------------------------------
+
+@dataclass(frozen=True)
+class Platform:
+    """Where an FMU keeps this machine's binary, and how to name it."""
+
+    fmi2_dir: str        #: binaries/<fmi2_dir>, e.g. ``linux64``
+    fmi3_dir: str        #: binaries/<fmi3_dir>, e.g. ``x86_64-linux``
+    extension: str       #: ``.so``, ``.dylib`` or ``.dll``
+    system: str          #: ``linux``, ``darwin`` or ``windows``
+
+    def binary_dir(self, fmi_version: int) -> str:
+        return self.fmi2_dir if fmi_version == 2 else self.fmi3_dir
+
+
+def host_platform() -> Platform:
+    """The FMI platform names of the running interpreter (FMI 2.0 §2.3, FMI 3.0 §2.5.1.1)."""
+    system = {"Linux": "linux", "Darwin": "darwin", "Windows": "windows"}.get(platform.system())
+    if system is None:
+        raise BuildError(f"unsupported operating system {platform.system()!r}")
+    bits = struct.calcsize("P") * 8  # the interpreter's width, not the kernel's
+    machine = platform.machine().lower()
+    if machine in ("x86_64", "amd64", "i386", "i686", "x86"):
+        arch = "x86_64" if bits == 64 else "x86"
+    elif machine in ("arm64", "aarch64"):
+        arch = "aarch64" if bits == 64 else "aarch32"
+    else:
+        arch = machine
+    fmi2_system = {"linux": "linux", "darwin": "darwin", "windows": "win"}[system]
+    extension = {"linux": ".so", "darwin": ".dylib", "windows": ".dll"}[system]
+    return Platform(f"{fmi2_system}{bits}", f"{arch}-{system}", extension, system)
+
+
+# ---- models and targets -------------------------------------------------------
+
+def model_names() -> list[str]:
+    """Names of the model folders under models/ (those with a config.h and model.c)."""
+    return sorted(p.name for p in MODELS_DIR.iterdir()
+                  if (p / "config.h").is_file() and (p / "model.c").is_file())
+
+
+def output_dir() -> Path:
+    """The folder that receives the FMUs: ``$LVCA_FMU_DIR`` or ``<repo>/fmus``."""
+    env = os.environ.get("LVCA_FMU_DIR")
+    return Path(env).resolve() if env else REPO_DIR / "fmus"
+
+
+def fmu_path(model: str = "Unicycle", fmi_version: int = 2, *, out_dir: Path | None = None) -> Path:
+    """Path of the built FMU, e.g. ``fmus/2.0/Unicycle.fmu`` (built or not; see ensure_built)."""
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"fmi_version = {fmi_version!r}: must be one of {FMI_VERSIONS}")
+    if model not in model_names():
+        raise ValueError(f"model = {model!r}: no folder models/{model}/ with config.h and model.c; "
+                         f"known models: {', '.join(model_names())}")
+    return (out_dir or output_dir()) / f"{fmi_version}.0" / f"{model}.fmu"
+
+
+@dataclass(frozen=True)
+class Target:
+    """One FMU to build: a model in one FMI version."""
+
+    model: str
+    fmi_version: int
+    fmu: Path
+    description: Path                 #: FMI2.xml or FMI3.xml, becomes modelDescription.xml
+    sources: tuple[tuple[str, Path], ...]  #: (name in sources/, file)
+
+    @property
+    def stamp(self) -> Path:
+        return self.fmu.with_name(self.fmu.name + ".sha256")
+
+    @property
+    def folder(self) -> Path:
+        return MODELS_DIR / self.model
+
+
+def targets(out_dir: Path | None = None) -> list[Target]:
+    result = []
+    for model in model_names():
+        folder = MODELS_DIR / model
+        for version in FMI_VERSIONS:
+            files = [(f"fmi{version}Functions.c", SHARED_SOURCES / f"fmi{version}Functions.c")]
+            files += [(name, SHARED_SOURCES / name) for name in _SHARED]
+            files += [(name, folder / name) for name in ("config.h", "model.c")]
+            files += [(name, FMI_HEADERS / name) for name in _FMI_HEADERS[version]]
+            if version == 3:
+                files.append(("buildDescription.xml", folder / "buildDescription.xml"))
+            result.append(Target(model, version, fmu_path(model, version, out_dir=out_dir),
+                                 folder / f"FMI{version}.xml", tuple(files)))
+    return result
+
+
+# ---- consistency of config.h and the descriptions ---------------------------
+
+_ENUM_ENTRY = re.compile(r"^\s*vr_(\w+)\s*=\s*(\d+)\s*,", re.MULTILINE)
+_TOKEN = re.compile(r'#define\s+INSTANTIATION_TOKEN\s+"([^"]+)"')
+_IDENTIFIER = re.compile(r"#define\s+MODEL_IDENTIFIER\s+(\w+)")
+
+
+def config_value_references(model: str) -> dict[str, int]:
+    """``{name: value reference}`` from the ``vr_<name> = <n>,`` entries of config.h."""
+    text = (MODELS_DIR / model / "config.h").read_text()
+    return {name: int(vr) for name, vr in _ENUM_ENTRY.findall(text)}
+
+
+def description_value_references(description: Path) -> list[tuple[str, int]]:
+    """``[(name, value reference)]`` in the order of ModelVariables."""
+    root = ET.parse(description).getroot()
+    variables = root.find("ModelVariables")
+    if variables is None:
+        return []
+    return [(v.get("name"), int(v.get("valueReference"))) for v in variables]
+
+
+def check_model(model: str) -> list[str]:
+    """Every disagreement between config.h, FMI2.xml, FMI3.xml and buildDescription.xml."""
+    folder = MODELS_DIR / model
+    config = (folder / "config.h").read_text()
+    problems: list[str] = []
+    enum = config_value_references(model)
+    token = _TOKEN.search(config)
+    identifier = _IDENTIFIER.search(config)
+    if identifier is None or identifier.group(1) != model:
+        problems.append(f"models/{model}/config.h: MODEL_IDENTIFIER must be {model}")
+    for version in FMI_VERSIONS:
+        path = folder / f"FMI{version}.xml"
+        if not path.is_file():
+            problems.append(f"models/{model}/{path.name} is missing")
+            continue
+        name = f"models/{model}/{path.name}"
+        root = ET.parse(path).getroot()
+        listed = description_value_references(path)
+        if dict(listed) != enum:
+            missing = sorted(set(enum) - set(dict(listed)))
+            extra = sorted(set(dict(listed)) - set(enum))
+            wrong = sorted(n for n, vr in listed if n in enum and enum[n] != vr)
+            problems.append(f"{name}: value references differ from config.h "
+                            f"(missing {missing}, not in config.h {extra}, different number {wrong})")
+        if [vr for _, vr in listed] != sorted(vr for _, vr in listed):
+            problems.append(f"{name}: variables must be listed in value-reference order")
+        key = "guid" if version == 2 else "instantiationToken"
+        if token is None or root.get(key) != token.group(1):
+            problems.append(f"{name}: {key} {root.get(key)!r} differs from INSTANTIATION_TOKEN in config.h")
+        interfaces = [e for e in root if e.tag in ("CoSimulation", "ModelExchange", "ScheduledExecution")]
+        for element in interfaces:
+            if element.get("modelIdentifier") != model:
+                problems.append(f"{name}: modelIdentifier must be {model!r}")
+    build_description = folder / "buildDescription.xml"
+    if build_description.is_file():
+        for config_element in ET.parse(build_description).getroot():
+            if config_element.get("modelIdentifier") != model:
+                problems.append(f"models/{model}/buildDescription.xml: modelIdentifier must be {model!r}")
+    else:
+        problems.append(f"models/{model}/buildDescription.xml is missing (needed for FMI 3.0)")
+    return problems
+
+
+# ---- hashing and staleness ------------------------------------------------------
+
+def _compiler() -> list[str]:
+    return [os.environ.get("CC", "cc")]
+
+
+def _compile_command(target: Target, sources_dir: Path, output: Path, plat: Platform) -> list[str]:
+    c_files = [str(sources_dir / name) for name, _ in target.sources if name.endswith(".c")]
+    link = ["-dynamiclib"] if plat.system == "darwin" else []
+    return [*_compiler(), *CFLAGS, *link, f"-I{sources_dir}", *c_files, "-o", str(output), "-lm"]
+
+
+def source_hash(target: Target) -> str:
+    """SHA-256 of everything the FMU is made from."""
+    plat = host_platform()
+    digest = hashlib.sha256()
+    recipe = [BUILD_FORMAT, plat.binary_dir(target.fmi_version), *_compiler(), *CFLAGS]
+    digest.update("\0".join(recipe).encode())
+    for name, path in [("modelDescription.xml", target.description), *target.sources,
+                       ("models/build.py", Path(__file__))]:
+        digest.update(b"\0" + name.encode() + b"\0")
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def _file_hash(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def staleness(target: Target) -> str | None:
+    """Why the target must be built (``"first use"``, ``"sources changed"``, ...), or None."""
+    if not target.fmu.is_file():
+        return "first use"
+    try:
+        stamp = json.loads(target.stamp.read_text())
+    except (OSError, ValueError):
+        return "no build stamp"
+    if stamp.get("sources") != source_hash(target):
+        return "sources changed"
+    if stamp.get("fmu") != _file_hash(target.fmu):
+        return "FMU modified since it was built"
+    return None
+
+
+# ---- building -----------------------------------------------------------------------
+
+def _relative(path: Path) -> str:
+    try:
+        return str(path.relative_to(REPO_DIR))
+    except ValueError:
+        return str(path)
+
+
+@contextlib.contextmanager
+def _build_lock(out_dir: Path) -> Iterator[None]:
+    """Serialises builds of several processes (tests, the orchestrator) on one folder."""
+    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # Windows: no concurrent builds expected there
+        yield
+        return
+    with open(out_dir / ".build.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
+def _write_zip(folder: Path, fmu: Path) -> None:
+    """A reproducible zip: sorted entries, fixed dates, forward slashes."""
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        for path in sorted(p for p in folder.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(folder).as_posix(), date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, path.read_bytes())
+
+
+def build_target(target: Target) -> Path:
+    """Compile one FMU and replace the old one atomically. Returns its path."""
+    problems = check_model(target.model)
+    if problems:
+        raise BuildError(f"models/{target.model} is inconsistent:\n  " + "\n  ".join(problems))
+    plat = host_platform()
+    if plat.system == "windows":
+        raise BuildError("building with models/build.py needs a Unix C compiler; on Windows build "
+                         "the FMU from its sources with `fmpy compile` (CMake + Visual Studio)")
+    compiler = shutil.which(_compiler()[0])
+    if compiler is None:
+        raise BuildError(f"no C compiler {_compiler()[0]!r} found: install gcc or clang "
+                         "(Debian: apt-get install gcc) or set CC")
+    target.fmu.parent.mkdir(parents=True, exist_ok=True)
+    digest = source_hash(target)
+    with tempfile.TemporaryDirectory(dir=target.fmu.parent, prefix=".build-") as tmp:
+        stage = Path(tmp) / "fmu"
+        sources = stage / "sources"
+        sources.mkdir(parents=True)
+        shutil.copyfile(target.description, stage / "modelDescription.xml")
+        for name, path in target.sources:
+            shutil.copyfile(path, sources / name)
+        binary_dir = stage / "binaries" / plat.binary_dir(target.fmi_version)
+        binary_dir.mkdir(parents=True)
+        binary = binary_dir / f"{target.model}{plat.extension}"
+        command = _compile_command(target, sources, binary, plat)
+        run = subprocess.run(command, capture_output=True, text=True)
+        if run.returncode != 0 or not binary.is_file():
+            raise BuildError(f"compiling {_relative(target.fmu)} failed:\n  {' '.join(command)}\n"
+                             f"{run.stdout}{run.stderr}")
+        if run.stderr.strip():
+            print(run.stderr, file=sys.stderr)  # warnings: show them, the FMU is still usable
+        partial = Path(tmp) / "partial.fmu"
+        _write_zip(stage, partial)
+        os.replace(partial, target.fmu)
+    stamp = {"sources": digest, "fmu": _file_hash(target.fmu),
+             "files": [name for name, _ in target.sources]}
+    target.stamp.write_text(json.dumps(stamp, indent=1) + "\n")
+    return target.fmu
+
+
+def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None = None) -> list[Path]:
+    """Build every model's FMI 2.0 and FMI 3.0 FMU that is missing or stale.
+
+    Parameters
+    ----------
+    force
+        Rebuild every FMU, stale or not.
+    quiet
+        Print nothing (errors are still raised).
+    out_dir
+        Folder for the FMUs; default ``$LVCA_FMU_DIR`` or ``<repo>/fmus``.
+
+    Returns
+    -------
+    list of pathlib.Path
+        The FMUs built by this call (empty when everything was up to date).
+
+    Raises
+    ------
+    BuildError
+        When a model is inconsistent or the compiler fails.
+    """
+    built: list[Path] = []
+    all_targets = targets(out_dir)
+    with _build_lock(all_targets[0].fmu.parent.parent if all_targets else output_dir()):
+        for target in all_targets:
+            reason = "forced" if force else staleness(target)
+            if reason is None:
+                if not quiet:
+                    print(f"{_relative(target.fmu)} is up to date")
+                continue
+            start = time.perf_counter()
+            build_target(target)
+            built.append(target.fmu)
+            if not quiet:
+                print(f"built {_relative(target.fmu)} from models/{target.model} ({reason}, "
+                      f"{time.perf_counter() - start:.1f} s)")
+    return built
+
+
+def ensure_built(quiet: bool = False, *, out_dir: Path | None = None) -> None:
+    """Build the FMUs that are missing or stale, saying so on stderr; silent when all are current.
+
+    The orchestrator calls this before it loads an FMU, so that a new user never
+    meets a missing or outdated FMU.
+    """
+    stale = [(t, r) for t in targets(out_dir) if (r := staleness(t)) is not None]
+    if not stale:
+        return
+    lock_dir = stale[0][0].fmu.parent.parent
+    with _build_lock(lock_dir):
+        for target, _ in stale:
+            reason = staleness(target)  # another process may have built it meanwhile
+            if reason is None:
+                continue
+            if not quiet:
+                print(f"building {_relative(target.fmu)} from models/{target.model} ({reason}) ...",
+                      file=sys.stderr, flush=True)
+            build_target(target)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m models.build", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--force", action="store_true", help="rebuild every FMU")
+    parser.add_argument("--quiet", action="store_true", help="print nothing")
+    parser.add_argument("--check", action="store_true",
+                        help="build nothing; exit 1 if an FMU is missing or stale")
+    parser.add_argument("--reference", action="store_true",
+                        help="after building, rewrite models/<Model>/<Model>_out.csv from the FMI 2.0 FMU")
+    args = parser.parse_args(argv)
+    try:
+        if args.check:
+            stale = [(t, r) for t in targets() if (r := staleness(t)) is not None]
+            for target, reason in stale:
+                print(f"{_relative(target.fmu)}: {reason}")
+            return 1 if stale else 0
+        build_all(force=args.force, quiet=args.quiet)
+        if args.reference:
+            from models import reference
+            for model in model_names():
+                path = reference.write_reference(model)
+                if not args.quiet:
+                    print(f"wrote {_relative(path)}")
+    except BuildError as error:
+        print(f"error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,177 @@
+"""Reference results beside each model (``models/<Model>/<Model>_out.csv``).
+
+The reference run drives an FMU with a fixed piecewise-constant input schedule
+on a fixed time grid and records every output. ``python -m models.build
+--reference`` rewrites the file; the tests compare fresh runs of both FMUs
+against it with :func:`compare`, the one tolerance-based comparison used for
+every reference result.
+
+CSV layout: a header line, then one row per communication point
+``t_k = k*step`` (s). The input columns hold the inputs applied over
+``[t_k, t_k + step)``; the output columns the outputs at ``t_k``.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from models.build import MODELS_DIR, ensure_built, fmu_path
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """Piecewise-constant inputs on a regular grid.
+
+    ``segments`` are ``(t_start, {input name: value})`` in increasing time; each
+    holds until the next one starts. ``step`` and ``stop_time`` are in s.
+    """
+
+    step: float
+    stop_time: float
+    segments: tuple[tuple[float, dict[str, float]], ...]
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.stop_time / self.step))
+
+    def times(self) -> np.ndarray:
+        """The grid t_k = k*step, k = 0..n_steps (never accumulated by addition)."""
+        return np.arange(self.n_steps + 1) * self.step
+
+    def inputs_at(self, t: float) -> dict[str, float]:
+        current = self.segments[0][1]
+        for start, values in self.segments:
+            if t >= start - 1e-9 * self.step:
+                current = values
+        return current
+
+
+OUTPUTS = ("x", "y", "theta", "v", "omega", "tau_left", "tau_right")
+INPUTS = ("v_ref", "omega_ref")
+
+#: The Unicycle reference: gentle (unsaturated), then hard (both wheels at
+#: tau_max), a turn the other way, reversing, and stopping.
+UNICYCLE_SCHEDULE = Schedule(
+    step=0.01,
+    stop_time=10.0,
+    segments=(
+        (0.0, {"v_ref": 0.1, "omega_ref": 0.02}),   # m/s, rad/s
+        (1.0, {"v_ref": 1.0, "omega_ref": 0.5}),
+        (4.0, {"v_ref": 0.5, "omega_ref": -1.0}),
+        (6.0, {"v_ref": -0.3, "omega_ref": 0.0}),
+        (8.0, {"v_ref": 0.0, "omega_ref": 0.0}),
+    ),
+)
+
+SCHEDULES = {"Unicycle": UNICYCLE_SCHEDULE}
+
+#: Tolerance of the regression check: loose enough for another compiler or
+#: libm (last-bit differences in sin/cos), tight enough to catch any change of
+#: the model.
+RTOL = 1e-9
+ATOL = 1e-9
+
+
+def reference_path(model: str = "Unicycle") -> Path:
+    return MODELS_DIR / model / f"{model}_out.csv"
+
+
+def simulate(fmu: Path, schedule: Schedule, parameters: dict[str, float] | None = None) -> dict[str, np.ndarray]:
+    """Run an FMI 2.0 or 3.0 Co-Simulation FMU through fmpy along ``schedule``.
+
+    Returns ``{"time": ..., <input>: ..., <output>: ...}`` arrays of length n_steps + 1.
+    """
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from fmpy.fmi3 import FMU3Slave
+
+    description = read_model_description(str(fmu))
+    vrs = {v.name: v.valueReference for v in description.modelVariables}
+    unzipdir = extract(str(fmu))
+    is_fmi2 = description.fmiVersion == "2.0"
+    cls = FMU2Slave if is_fmi2 else FMU3Slave
+    slave = cls(guid=description.guid, unzipDirectory=unzipdir,
+                modelIdentifier=description.coSimulation.modelIdentifier, instanceName="reference")
+    get = slave.getReal if is_fmi2 else slave.getFloat64
+    set_ = slave.setReal if is_fmi2 else slave.setFloat64
+    times = schedule.times()
+    result = {name: np.empty(len(times)) for name in ("time", *INPUTS, *OUTPUTS)}
+    result["time"][:] = times
+    out_vrs = [vrs[n] for n in OUTPUTS]
+    try:
+        slave.instantiate()
+        if is_fmi2:
+            slave.setupExperiment(startTime=0.0)
+        else:
+            slave.enterInitializationMode(startTime=0.0)
+        if parameters:
+            set_([vrs[n] for n in parameters], list(parameters.values()))
+        if is_fmi2:
+            slave.enterInitializationMode()
+        slave.exitInitializationMode()
+        for k, t in enumerate(times):
+            inputs = schedule.inputs_at(t)
+            set_([vrs[n] for n in INPUTS], [inputs[n] for n in INPUTS])
+            for name in INPUTS:
+                result[name][k] = inputs[name]
+            for name, value in zip(OUTPUTS, get(out_vrs)):
+                result[name][k] = value
+            if k < len(times) - 1:
+                slave.doStep(currentCommunicationPoint=t, communicationStepSize=schedule.step)
+        slave.terminate()
+    finally:
+        slave.freeInstance()
+        import shutil
+        shutil.rmtree(unzipdir, ignore_errors=True)
+    return result
+
+
+def write_csv(path: Path, result: dict[str, np.ndarray]) -> None:
+    columns = ["time", *INPUTS, *OUTPUTS]
+    with open(path, "w", newline="") as f:
+        writer = csv.writer(f, lineterminator="\n")
+        writer.writerow(columns)
+        for k in range(len(result["time"])):
+            writer.writerow([f"{result[c][k]:.15g}" for c in columns])
+
+
+def read_csv(path: Path) -> dict[str, np.ndarray]:
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    header, data = rows[0], np.array(rows[1:], dtype=float)
+    return {name: data[:, i] for i, name in enumerate(header)}
+
+
+def write_reference(model: str = "Unicycle") -> Path:
+    """Regenerate ``models/<model>/<model>_out.csv`` from the FMI 2.0 FMU."""
+    ensure_built()
+    path = reference_path(model)
+    write_csv(path, simulate(fmu_path(model, 2), SCHEDULES[model]))
+    return path
+
+
+def compare(result: dict[str, np.ndarray], reference: dict[str, np.ndarray],
+            rtol: float = RTOL, atol: float = ATOL) -> list[str]:
+    """Every column where ``result`` leaves ``|a - b| <= atol + rtol*|b|``, as messages.
+
+    An empty list means the result matches the reference.
+    """
+    problems = []
+    for name, expected in reference.items():
+        if name not in result:
+            problems.append(f"{name}: missing from the result")
+            continue
+        actual = np.asarray(result[name])
+        if actual.shape != expected.shape:
+            problems.append(f"{name}: {actual.shape[0]} rows, the reference has {expected.shape[0]}")
+            continue
+        error = np.abs(actual - expected)
+        bad = error > atol + rtol * np.abs(expected)
+        if bad.any():
+            k = int(np.argmax(error))
+            problems.append(f"{name}: {int(bad.sum())} rows outside atol={atol:g}, rtol={rtol:g}; "
+                            f"largest difference {error[k]:.3g} at time {reference['time'][k]:g} s")
+    return problems
