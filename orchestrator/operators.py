@@ -34,7 +34,7 @@ from typing import Any, Callable, Iterable, Protocol, Sequence, runtime_checkabl
 
 import numpy as np
 
-from orchestrator.errors import Problem, SourceError
+from orchestrator.errors import Problem, ScenarioError, SourceError
 
 __all__ = [
     "OperatorSource",
@@ -291,8 +291,6 @@ def read_recorded_csv(path: str | pathlib.Path) -> tuple[list[float], list[float
     orchestrator.errors.ScenarioError
         Listing every malformed line.
     """
-    from orchestrator.errors import ScenarioError
-
     path = pathlib.Path(path)
     times, v_ref, omega_ref, problems = _parse_recorded_csv(path, "file", str(path))
     if problems:
@@ -485,7 +483,10 @@ class HumanParameters:
         Distance (m) to the goal at which the task is done: from then on the
         intended speed v* and the intended turn rate are 0.
     slow_radius : float
-        Distance (m) to the goal below which v* shrinks linearly to 0.
+        Distance (m) to the goal below which v* shrinks linearly to 0. The
+        default 1 m asks a robot at 0.5 m/s for 0.25 m/s² of deceleration,
+        inside what the paper's plant can do (0.37 m/s²), so it stops on the
+        goal instead of overshooting it.
     k_theta : float
         Heading gain K_θ (1/s): ω_ref = clamp(K_θ·wrap(θ_des − θ), ±ω_max).
     omega_max : float
@@ -515,8 +516,12 @@ class HumanParameters:
     noise_omega : float
         Standard deviation (rad/s) of the noise added to ω_ref.
     noise_tau : float
-        Correlation time (s) of the noise (Ornstein–Uhlenbeck); 0 gives white
-        noise, independent at every step.
+        Correlation time (s) of the noise (Ornstein–Uhlenbeck); 0 makes the
+        samples independent.
+    noise_step : float
+        Time (s) between noise samples; the noise is held in between. The
+        samples sit on a fixed time grid, so the same seed gives the same noise
+        at any communication step h.
     seed : int
         Seed of the noise generator (``numpy.random.default_rng``).
     """
@@ -529,7 +534,7 @@ class HumanParameters:
                                        "waypoint", _positive)
     goal_tolerance: float = _param(0.05, "m", "distance to the goal at which the task is done "
                                    "(v* = 0, no turning)", _nonnegative)
-    slow_radius: float = _param(0.6, "m", "distance to the goal below which v* shrinks linearly to 0",
+    slow_radius: float = _param(1.0, "m", "distance to the goal below which v* shrinks linearly to 0",
                                 _positive)
     k_theta: float = _param(1.5, "1/s", "heading gain K_θ: ω_ref = clamp(K_θ·wrap(θ_des − θ), ±ω_max)",
                             _nonnegative)
@@ -547,13 +552,20 @@ class HumanParameters:
                                    "rounded to whole steps", _nonnegative)
     noise_v: float = _param(0.01, "m/s", "standard deviation of the noise on v_ref", _nonnegative)
     noise_omega: float = _param(0.02, "rad/s", "standard deviation of the noise on ω_ref", _nonnegative)
-    noise_tau: float = _param(0.1, "s", "correlation time of the noise (0 = white)", _nonnegative)
+    noise_tau: float = _param(0.1, "s", "correlation time of the noise (0 = independent samples)",
+                              _nonnegative)
+    noise_step: float = _param(0.01, "s", "time between noise samples, held in between; the same seed "
+                               "gives the same noise at any h", _positive)
     seed: int = _param(0, "", "seed of the noise generator; give each robot its own", _seed)
 
     def __post_init__(self):
         messages = [f"{name} = {value!r} {message}" for name, value, message in self.problems()]
         if messages:
             raise ValueError("invalid human-operator parameters: " + "; ".join(messages))
+        # TOML gives 200 for 200.0: store floats so equal parameters compare equal
+        for f in dataclasses.fields(self):
+            if f.type in ("float", float):
+                object.__setattr__(self, f.name, float(getattr(self, f.name)))
         object.__setattr__(self, "goal", (float(self.goal[0]), float(self.goal[1])))
         object.__setattr__(self, "waypoints", tuple((float(p[0]), float(p[1])) for p in self.waypoints))
 
@@ -595,8 +607,9 @@ class HumanOperator:
     zeroed when it hits the stop.
 
     The noise is an Ornstein–Uhlenbeck process with standard deviation
-    noise_v / noise_omega and correlation time noise_tau, discretised
-    exactly, so its statistics do not depend on h.
+    noise_v / noise_omega and correlation time noise_tau, sampled exactly on
+    a grid of noise_step seconds from the first call and held between
+    samples: neither its statistics nor its realisation depend on h.
 
     Parameters
     ----------
@@ -610,7 +623,7 @@ class HumanOperator:
         "params", "v_max", "_h", "_n_delay", "_phi", "_phi_sub", "_n_sub", "_started", "_k_prev",
         "_q", "_qd", "_q_star", "_ring_x", "_ring_y", "_ring_theta", "_ring_force", "_ring_i",
         "_target_i", "_done", "_rng", "_normals", "_normal_i", "_noise_a", "_noise_cv", "_noise_cw",
-        "_nv", "_nw", "_noisy", "_v_star",
+        "_nv", "_nw", "_noisy", "_v_star", "_calls", "_noise_m", "_noise_rate",
     )
 
     def __init__(self, params: HumanParameters, *, v_max: float):
@@ -678,13 +691,16 @@ class HumanOperator:
         self._normals = []
         self._normal_i = 0
         self._noisy = p.noise_v > 0.0 or p.noise_omega > 0.0
-        a = math.exp(-h / p.noise_tau) if p.noise_tau > 0.0 else 0.0
+        a = math.exp(-p.noise_step / p.noise_tau) if p.noise_tau > 0.0 else 0.0
         self._noise_a = a
         b = math.sqrt(1.0 - a * a)
         self._noise_cv = p.noise_v * b
         self._noise_cw = p.noise_omega * b
         self._nv = 0.0
         self._nw = 0.0
+        self._noise_rate = h / p.noise_step
+        self._noise_m = 0
+        self._calls = 0
         self._v_star = 0.0
 
     @property
@@ -778,6 +794,7 @@ class HumanOperator:
                 self._nv = p.noise_v * self._normal()
                 self._nw = p.noise_omega * self._normal()
         self._k_prev = k
+        self._calls += 1
 
         # Perception through the reaction delay.
         if n_delay:
@@ -836,11 +853,18 @@ class HumanOperator:
         v_ref = p.g * self._q
         omega_ref = omega_int
         if self._noisy:
-            a = self._noise_a
-            self._nv = nv = a * self._nv + self._noise_cv * self._normal()
-            self._nw = nw = a * self._nw + self._noise_cw * self._normal()
-            v_ref += nv
-            omega_ref += nw
+            # grid index of the model time (calls since the first) * h
+            m = int((self._calls - 1) * self._noise_rate + 1e-9)
+            if m > self._noise_m:
+                a = self._noise_a
+                nv, nw = self._nv, self._nw
+                for _ in range(m - self._noise_m):
+                    nv = a * nv + self._noise_cv * self._normal()
+                    nw = a * nw + self._noise_cw * self._normal()
+                self._nv, self._nw = nv, nw
+                self._noise_m = m
+            v_ref += self._nv
+            omega_ref += self._nw
         v_max = self.v_max
         if v_ref > v_max:
             v_ref = v_max
@@ -865,9 +889,9 @@ _RECORDED_PARAMETERS = {
 }
 
 _SCRIPTED_PARAMETERS = {
-    "v_ref": (0.0, "m/s", "a number, or a list of components {type = \"constant\" | \"step\" | \"ramp\" | "
+    "v_ref": (0.0, "m/s", "a number, a component table, or a list of components {type = \"constant\" | \"step\" | \"ramp\" | "
                           "\"sine\", ...} summed; the sum is clamped to ±v_max"),
-    "omega_ref": (0.0, "rad/s", "a number, or a list of components, summed (not clamped)"),
+    "omega_ref": (0.0, "rad/s", "a number, a component table, or a list of components, summed (not clamped)"),
 }
 
 
@@ -923,6 +947,8 @@ def _parse_components(value: object, file: str, key: str, signal_unit: str
     """Parse a scripted signal: a number or a list of component tables."""
     if _is_real(value):
         return [Constant(float(value))], []
+    if isinstance(value, dict):
+        value = [value]
     if not isinstance(value, list):
         return [], [Problem(file, key, value, f"must be a number ({signal_unit}) or a list of components "
                                               '{type = "constant" | "step" | "ramp" | "sine", ...}')]

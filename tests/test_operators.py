@@ -175,7 +175,7 @@ def test_intended_speed_follows_cos_of_heading_error(theta, factor):
 def test_slows_near_the_goal_and_stops_inside_the_tolerance():
     src = human(reaction_delay=0.0, goal=(0.3, 0.0), **QUIET)
     src.step(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-    assert src.intended_speed == pytest.approx(V_MAX * 0.3 / 0.6, abs=1e-12)  # slow_radius 0.6 m
+    assert src.intended_speed == pytest.approx(V_MAX * 0.3 / 1.0, abs=1e-12)  # slow_radius 1 m
     _, w = src.step(1, 0.01, 0.26, 0.02, 1.0, 0.0, 0.0, -5.0)  # 0.045 m from the goal
     assert src.intended_speed == 0.0 and w == 0.0
     # done is latched: drifting off the goal later does not restart the task
@@ -267,6 +267,23 @@ def test_noise_statistics_do_not_depend_on_the_step(h):
     assert np.corrcoef(nv[:-lag], nv[lag:])[0, 1] == pytest.approx(math.exp(-1), abs=0.1)
 
 
+def test_noise_realisation_does_not_depend_on_the_step():
+    def noise(h, t_end=3.0):
+        src = human(h, goal=(1000.0, 0.0), seed=9)
+        n = int(round(t_end / h))
+        out = []
+        for k in range(n):
+            v_ref, w = src.step(k, k * h, 0.0, 0.0, 0.5, 0.0, 0.0, 0.0)
+            out.append((v_ref - src.params.g * src.handle_position, w))
+        return np.asarray(out)
+
+    coarse, fine = noise(0.01), noise(0.001)
+    # both differences are the noise up to the rounding of g*q + n - g*q
+    assert np.allclose(fine[::10], coarse, rtol=0, atol=1e-15)
+    assert np.array_equal(fine[3::10, 1], coarse[:, 1])  # held for 10 fine steps
+    assert np.std(coarse[:, 0]) > 0.001
+
+
 # -- call contract ---------------------------------------------------------------------
 
 def test_first_call_at_any_k_and_calls_must_be_consecutive():
@@ -316,6 +333,8 @@ def test_closed_loop_robot_reaches_its_goal(theta0):
     src = human(goal=goal, seed=1)
     x, y = unicycle_run(src, (3.5, 3.5, theta0))
     assert math.hypot(x - goal[0], y - goal[1]) < 0.2
+    # slow_radius leaves the lagging robot time to stop on the goal, not past it
+    assert math.hypot(x - goal[0], y - goal[1]) < src.params.goal_tolerance
 
 
 # -- recorded commands ----------------------------------------------------------------
@@ -405,6 +424,9 @@ def test_scripted_v_ref_is_clamped_to_v_max_but_omega_is_not():
     assert src.step(0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) == (V_MAX, -3.0)
     src = ScriptedSource([Step(0.0, -2.0)], v_max=V_MAX)
     assert src.step(0, 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) == (-V_MAX, 0.0)
+    src, problems = build_source({"type": "scripted", "v_ref": {"type": "step", "t": 1, "value": 0.1}},
+                                 scenario_file=pathlib.Path("s.toml"), key="r", v_max=0.0)
+    assert problems == [] and src.step(0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) == (0.0, 0.0)
 
 
 def test_build_scripted_from_toml_table(tmp_path):
@@ -526,4 +548,7 @@ def test_every_parameter_is_documented_with_unit_and_default():
     src, _ = build_source({"type": "human", "goal": [0, 0]}, scenario_file=pathlib.Path("s.toml"),
                           key="r", v_max=V_MAX)
     assert src.params == HumanParameters(goal=(0.0, 0.0))
+    spec = {"type": "human", "goal": [0, 0], "k_h": 200, "g": 10, "seed": 0}
+    src, _ = build_source(spec, scenario_file=pathlib.Path("s.toml"), key="r", v_max=V_MAX)
+    assert src.params == HumanParameters(goal=(0.0, 0.0)) and type(src.params.k_h) is float
     assert PARAMETERS["human"]["veer_max"][0] == 0.8 and PARAMETERS["human"]["f_sat"][0] == 5.0
