@@ -601,10 +601,11 @@ class HumanOperator:
     the handle mechanically, without the reaction delay: the arm impedance is
     passive. (Delaying it by 0.2 s makes the k_v = 25 loop unstable.) The
     linear part is integrated exactly (matrix exponential, closed form for the
-    2×2 system), so it is stable and accurate for any h. Over a whole step when
-    the handle stays inside its workspace; otherwise in sub-steps of at most
-    :data:`HANDLE_SUBSTEP`, after each of which q is clamped to ±q_max and q̇
-    zeroed when it hits the stop.
+    2×2 system), so it is stable and accurate for any h: explicit Euler at
+    h = 0.01 s would not be (ω_n = √(k_h/m_d) ≈ 31.6 rad/s). The whole step is
+    taken at once when the handle starts and ends it inside its workspace and
+    h·ω_n <= 0.5; otherwise in sub-steps of at most :data:`HANDLE_SUBSTEP`,
+    after each of which q is clamped to ±q_max and q̇ zeroed at the stop.
 
     The noise is an Ornstein–Uhlenbeck process with standard deviation
     noise_v / noise_omega and correlation time noise_tau, sampled exactly on
@@ -623,7 +624,7 @@ class HumanOperator:
         "params", "v_max", "_h", "_n_delay", "_phi", "_phi_sub", "_n_sub", "_started", "_k_prev",
         "_q", "_qd", "_q_star", "_ring_x", "_ring_y", "_ring_theta", "_ring_force", "_ring_i",
         "_target_i", "_done", "_rng", "_normals", "_normal_i", "_noise_a", "_noise_cv", "_noise_cw",
-        "_nv", "_nw", "_noisy", "_v_star", "_calls", "_noise_m", "_noise_rate",
+        "_nv", "_nw", "_noisy", "_v_star", "_calls", "_noise_m", "_noise_rate", "_whole_steps",
     )
 
     def __init__(self, params: HumanParameters, *, v_max: float):
@@ -674,6 +675,8 @@ class HumanOperator:
         self._n_sub = n
         self._phi = self._transition(h)
         self._phi_sub = self._transition(h / n)
+        # h·ω_n = 0.32 for the defaults at h = 0.01 s: about 1/20 of a period
+        self._whole_steps = h * math.sqrt(p.k_h / p.m_d) <= 0.5
         self._started = False
         self._k_prev = 0
         self._q = 0.0
@@ -735,9 +738,9 @@ class HumanOperator:
         qd = self._qd
         p11, p12, p21, p22 = self._phi
         q_end = q_eq + p11 * e + p12 * qd
-        if -q_max < q_end < q_max and -q_max < self._q < q_max:
-            # Inside the workspace over the whole step (to within the
-            # curvature of a 1/20-period arc): one exact step.
+        if self._whole_steps and -q_max < q_end < q_max and -q_max < self._q < q_max:
+            # Starts and ends inside the workspace, and a step is too short a
+            # part of the handle's period to leave it and come back: one exact step.
             self._q = q_end
             self._qd = p21 * e + p22 * qd
             return

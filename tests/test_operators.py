@@ -88,7 +88,7 @@ def test_without_feedback_v_ref_settles_at_v_star():
     assert out[-1, 0] == pytest.approx(V_MAX * math.cos(1.0), abs=1e-9)
 
 
-@pytest.mark.parametrize("h", [0.01, 0.001])
+@pytest.mark.parametrize("h", [0.01, 0.001, 0.02])  # 0.02 s: h*omega_n > 0.5, always sub-stepped
 def test_handle_matches_solve_ivp_for_a_force_profile(h):
     solve_ivp = pytest.importorskip("scipy.integrate").solve_ivp
     p = HumanParameters(goal=(100.0, 0.0), veer_max=0.0, **QUIET)
