@@ -538,12 +538,12 @@ class HumanParameters:
                                 _positive)
     k_theta: float = _param(1.5, "1/s", "heading gain K_θ: ω_ref = clamp(K_θ·wrap(θ_des − θ), ±ω_max)",
                             _nonnegative)
-    omega_max: float = _param(1.0, "rad/s", "largest |ω_ref|", _positive)
-    veer_max: float = _param(0.8, "rad", "right-veer habit: θ_des = bearing − veer_max·min(1, |f|/f_sat) "
+    omega_max: float = _param(1.0, "rad/s", "largest magnitude of ω_ref", _positive)
+    veer_max: float = _param(0.8, "rad", "right-veer habit: θ_des = bearing − veer_max·min(1, abs(f)/f_sat) "
                              "(positive = right, 0 = off)", _real)
     f_sat: float = _param(5.0, "N", "force magnitude at which the veer reaches veer_max", _positive)
     g: float = _param(10.0, "(m/s)/m", "handle gain: v_ref = g·q", _positive)
-    q_max: float = _param(0.05, "m", "handle workspace |q| <= q_max", _positive)
+    q_max: float = _param(0.05, "m", "handle workspace: −q_max <= q <= q_max", _positive)
     m_d: float = _param(0.2, "kg", "handle mass", _positive)
     k_h: float = _param(200.0, "N/m", "arm stiffness holding the handle at q* = v*/g", _positive)
     b_h: float = _param(10.0, "N·s/m", "arm damping", _nonnegative)
@@ -892,8 +892,8 @@ _RECORDED_PARAMETERS = {
 }
 
 _SCRIPTED_PARAMETERS = {
-    "v_ref": (0.0, "m/s", "a number, a component table, or a list of components {type = \"constant\" | \"step\" | \"ramp\" | "
-                          "\"sine\", ...} summed; the sum is clamped to ±v_max"),
+    "v_ref": (0.0, "m/s", "a number, a component table, or a list of component tables (type = \"constant\", \"step\", "
+                          "\"ramp\" or \"sine\"), summed; the sum is clamped to ±v_max"),
     "omega_ref": (0.0, "rad/s", "a number, a component table, or a list of components, summed (not clamped)"),
 }
 
@@ -920,13 +920,13 @@ PARAMETERS: dict[str, dict[str, tuple[object, str, str]]] = {
 #: Keys of the scripted components, per component ``type``; same layout as
 #: :data:`PARAMETERS`. The unit of a value is that of its signal (m/s or rad/s).
 COMPONENT_PARAMETERS: dict[str, dict[str, tuple[object, str, str]]] = {
-    "constant": {"value": (None, "m/s | rad/s", "offset for all t; required")},
+    "constant": {"value": (None, "m/s or rad/s", "offset for all t; required")},
     "step": {"t": (None, "s", "time of the step; required"),
-             "value": (None, "m/s | rad/s", "height of the step; required")},
+             "value": (None, "m/s or rad/s", "height of the step; required")},
     "ramp": {"t_start": (None, "s", "start of the ramp (0 before); required"),
              "t_end": (None, "s", "end of the ramp (> t_start; value held after); required"),
-             "value": (None, "m/s | rad/s", "value reached at t_end; required")},
-    "sine": {"amplitude": (None, "m/s | rad/s", "amplitude; required"),
+             "value": (None, "m/s or rad/s", "value reached at t_end; required")},
+    "sine": {"amplitude": (None, "m/s or rad/s", "amplitude; required"),
              "frequency": (None, "Hz", "frequency; required, >= 0"),
              "phase": (0.0, "rad", "phase at t_start"),
              "t_start": (0.0, "s", "start time (0 before)")},

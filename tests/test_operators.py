@@ -543,6 +543,9 @@ def test_every_parameter_is_documented_with_unit_and_default():
         if name not in ("goal", "waypoints"):
             assert default == fields[name].default
     assert set(PARAMETERS) == {"recorded", "scripted", "human"}
+    for table in [*PARAMETERS.values(), *COMPONENT_PARAMETERS.values()]:
+        for name, (_default, unit, description) in table.items():
+            assert "|" not in unit + description, name  # rendered into Markdown tables
     assert set(COMPONENT_PARAMETERS) == {"constant", "step", "ramp", "sine"}
     # the documented defaults are what build_source uses
     src, _ = build_source({"type": "human", "goal": [0, 0]}, scenario_file=pathlib.Path("s.toml"),
