@@ -135,7 +135,9 @@ def write_csv(path: Path, result: dict[str, np.ndarray]) -> None:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(columns)
         for k in range(len(result["time"])):
-            writer.writerow([f"{result[c][k]:.15g}" for c in columns])
+            # time and inputs exactly (shortest round trip), outputs to 15 digits
+            writer.writerow([repr(float(result[c][k])) if c in ("time", *INPUTS)
+                             else f"{result[c][k]:.15g}" for c in columns])
 
 
 def read_csv(path: Path) -> dict[str, np.ndarray]:

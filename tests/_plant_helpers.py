@@ -146,12 +146,10 @@ class Plant:
         (self.slave.freeFMUState if self.fmi_version == 3 else self.slave.freeFMUstate)(state)
 
     def serialize(self, state) -> bytes:
-        fn = self.slave.serializeFMUState if self.fmi_version == 3 else self.slave.serializeFMUstate
-        return bytes(fn(state))
+        return bytes(self.slave.serializeFMUState(state))
 
     def deserialize(self, data: bytes):
-        fn = self.slave.deserializeFMUState if self.fmi_version == 3 else self.slave.deserializeFMUstate
-        return fn(bytearray(data))
+        return self.slave.deserializeFMUState(bytes(data))  # fmpy names it so for both versions
 
 
 @dataclass(frozen=True)

@@ -282,14 +282,15 @@ Status instance_deserialize(Instance *instance, const char *function,
                            function, INSTANTIATION_TOKEN);
         return STATUS_ERROR;
     }
-    /* check before allocating; *state is an output only (FMI: "a new FMU state") */
+    /* check before touching *state; a non-NULL *state is reused, as fmpy and
+     * the Reference FMUs do, otherwise a new one is allocated */
     memcpy(&checked, buffer + sizeof found, sizeof checked);
     if ((unsigned)checked.phase > PHASE_TERMINATED) {
         instance_log_error(instance, "%s: serialised state has an invalid phase %d", function,
                            (int)checked.phase);
         return STATUS_ERROR;
     }
-    copy = (InstanceState *)malloc(sizeof(InstanceState));
+    copy = (InstanceState *)(*state != NULL ? *state : malloc(sizeof(InstanceState)));
     if (copy == NULL) {
         instance_log_error(instance, "%s: out of memory", function);
         return STATUS_ERROR;

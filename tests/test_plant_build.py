@@ -1,0 +1,148 @@
+"""models.build (incremental, hash-pinned builds into fmus/), rebuilding an FMU
+from its own sources with fmpy, and the reference result models/Unicycle/Unicycle_out.csv."""
+from __future__ import annotations
+
+import shutil
+import zipfile
+from pathlib import Path
+
+import fmpy
+import numpy as np
+import pytest
+from fmpy import extract
+from fmpy.build import build_platform_binary
+
+from models import build, reference
+
+from _plant_helpers import Plant, Run, cleanup_unzipped, simulate
+
+
+@pytest.fixture(scope="module", autouse=True)
+def built_fmus():
+    build.ensure_built()
+    yield
+    cleanup_unzipped()
+
+
+def test_fmu_paths():
+    assert build.fmu_path() == build.output_dir() / "2.0" / "Unicycle.fmu"
+    assert build.fmu_path("Unicycle", 3).parts[-2:] == ("3.0", "Unicycle.fmu")
+    with pytest.raises(ValueError, match="fmi_version"):
+        build.fmu_path("Unicycle", 1)
+    with pytest.raises(ValueError, match="no folder models/Bicycle"):
+        build.fmu_path("Bicycle")
+
+
+def test_platform_names_agree_with_fmpy():
+    plat = build.host_platform()
+    assert plat.fmi2_dir == fmpy.platform
+    assert plat.fmi3_dir == fmpy.platform_tuple
+    assert plat.extension == fmpy.sharedLibraryExtension
+
+
+def test_build_is_incremental_and_pinned(tmp_path, capsys, monkeypatch):
+    built = build.build_all(out_dir=tmp_path)
+    assert built == [tmp_path / "2.0" / "Unicycle.fmu", tmp_path / "3.0" / "Unicycle.fmu"]
+    assert "built 2.0" in capsys.readouterr().out.replace(str(tmp_path) + "/", "")
+
+    assert build.build_all(out_dir=tmp_path) == []
+    assert capsys.readouterr().out.count("is up to date") == 2
+
+    # the builds are reproducible: same sources, same bytes
+    first = (tmp_path / "2.0" / "Unicycle.fmu").read_bytes()
+    assert build.build_all(force=True, quiet=True, out_dir=tmp_path) != []
+    assert (tmp_path / "2.0" / "Unicycle.fmu").read_bytes() == first
+    assert capsys.readouterr().out == ""
+
+    # a tampered FMU is noticed and replaced
+    with open(tmp_path / "3.0" / "Unicycle.fmu", "ab") as f:
+        f.write(b"tampered")
+    target3 = [t for t in build.targets(tmp_path) if t.fmi_version == 3][0]
+    assert build.staleness(target3) == "FMU modified since it was built"
+    assert build.build_all(quiet=True, out_dir=tmp_path) == [tmp_path / "3.0" / "Unicycle.fmu"]
+
+    # a change of the recipe (here the compiler flags) makes both stale
+    monkeypatch.setattr(build, "CFLAGS", build.CFLAGS + ["-DSOMETHING_NEW"])
+    assert {build.staleness(t) for t in build.targets(tmp_path)} == {"sources changed"}
+
+
+def test_ensure_built_says_what_it_builds(tmp_path, capsys):
+    build.ensure_built(out_dir=tmp_path)
+    err = capsys.readouterr().err
+    assert "building" in err and "2.0/Unicycle.fmu from models/Unicycle (first use) ..." in err
+    assert (tmp_path / "3.0" / "Unicycle.fmu").is_file()
+    build.ensure_built(out_dir=tmp_path)
+    assert capsys.readouterr().err == ""
+
+
+def test_inconsistent_value_references_are_caught(tmp_path, monkeypatch):
+    """check_model compares config.h with the descriptions; a wrong number is reported."""
+    fake = tmp_path / "Unicycle"
+    shutil.copytree(build.MODELS_DIR / "Unicycle", fake)
+    text = (fake / "FMI3.xml").read_text().replace('name="theta" valueReference="5"',
+                                                    'name="theta" valueReference="55"')
+    (fake / "FMI3.xml").write_text(text)
+    monkeypatch.setattr(build, "MODELS_DIR", tmp_path)
+    problems = build.check_model("Unicycle")
+    assert "FMI3.xml: value references differ" in problems[0] and "['theta']" in problems[0]
+    assert "FMI3.xml: variables must be listed in value-reference order" in problems[1]
+    with pytest.raises(build.BuildError, match="inconsistent"):
+        build.build_target(build.targets(tmp_path / "out")[1])
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_fmpy_rebuilds_the_binary_from_the_fmu_sources(tmp_path, fmi_version):
+    """What `fmpy compile` does: CMake over the sources the FMU lists. The
+    rebuilt binary must then simulate like the original."""
+    unzipdir = Path(extract(str(build.fmu_path("Unicycle", fmi_version)), unzipdir=tmp_path / "fmu"))
+    binary = next((unzipdir / "binaries").rglob("Unicycle.so"))
+    original = binary.read_bytes()
+    binary.unlink()
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(unzipdir, build_dir=tmp_path / "cmake")
+    assert binary.is_file() and binary.read_bytes() != original
+    run = Run.piecewise(0.01, [(1.0, 1.0, 0.5), (1.0, -0.2, -1.0)])
+    plant = Plant(fmi_version, unzipdir=str(unzipdir))
+    try:
+        plant.initialize()
+        rebuilt = simulate(plant, run)
+    finally:
+        plant.free()
+    plant = Plant(fmi_version)
+    try:
+        plant.initialize()
+        shipped = simulate(plant, run)
+    finally:
+        plant.free()
+    # other flags (-O3, FMA contraction on some CPUs) may move the last bits only
+    np.testing.assert_allclose(rebuilt, shipped, rtol=0, atol=1e-12)
+
+
+# ---- reference result ---------------------------------------------------------------------
+
+def test_reference_file_matches_its_schedule():
+    ref = reference.read_csv(reference.reference_path("Unicycle"))
+    schedule = reference.UNICYCLE_SCHEDULE
+    assert list(ref) == ["time", *reference.INPUTS, *reference.OUTPUTS]
+    assert np.array_equal(ref["time"], schedule.times())
+    for k in (0, 150, 450, 700, 999):
+        inputs = schedule.inputs_at(ref["time"][k])
+        assert ref["v_ref"][k] == inputs["v_ref"] and ref["omega_ref"][k] == inputs["omega_ref"]
+    # the reference exercises both regimes: below the torque limit at first, then at it
+    assert np.abs(ref["tau_right"][:100]).max() < 0.55
+    assert np.abs(ref["tau_right"]).max() == 0.55
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_reference_regression(fmi_version):
+    ref = reference.read_csv(reference.reference_path("Unicycle"))
+    result = reference.simulate(build.fmu_path("Unicycle", fmi_version), reference.UNICYCLE_SCHEDULE)
+    assert reference.compare(result, ref) == []
+
+
+def test_compare_reports_a_difference():
+    ref = reference.read_csv(reference.reference_path("Unicycle"))
+    changed = {k: v.copy() for k, v in ref.items()}
+    changed["v"][500] += 1e-6
+    problems = reference.compare(changed, ref)
+    assert len(problems) == 1 and problems[0].startswith("v: 1 rows") and "at time 5 s" in problems[0]
