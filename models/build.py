@@ -29,6 +29,7 @@ import json
 import os
 import platform
 import re
+import shlex
 import shutil
 import struct
 import subprocess
@@ -230,7 +231,7 @@ def check_model(model: str) -> list[str]:
 # ---- hashing and staleness ------------------------------------------------------
 
 def _compiler() -> list[str]:
-    return [os.environ.get("CC", "cc")]
+    return shlex.split(os.environ.get("CC", "cc"))  # CC may be "ccache gcc"
 
 
 def _compile_command(target: Target, sources_dir: Path, output: Path, plat: Platform) -> list[str]:

@@ -13,6 +13,7 @@ CSV layout: a header line, then one row per communication point
 from __future__ import annotations
 
 import csv
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -124,7 +125,6 @@ def simulate(fmu: Path, schedule: Schedule, parameters: dict[str, float] | None 
         slave.terminate()
     finally:
         slave.freeInstance()
-        import shutil
         shutil.rmtree(unzipdir, ignore_errors=True)
     return result
 

@@ -94,6 +94,7 @@ def test_inconsistent_value_references_are_caught(tmp_path, monkeypatch):
 def test_fmpy_rebuilds_the_binary_from_the_fmu_sources(tmp_path, fmi_version):
     """What `fmpy compile` does: CMake over the sources the FMU lists. The
     rebuilt binary must then simulate like the original."""
+    assert shutil.which("cmake"), "fmpy compile needs cmake (Debian: apt-get install cmake)"
     unzipdir = Path(extract(str(build.fmu_path("Unicycle", fmi_version)), unzipdir=tmp_path / "fmu"))
     binary = next((unzipdir / "binaries").rglob("Unicycle.so"))
     original = binary.read_bytes()
