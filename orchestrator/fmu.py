@@ -252,9 +252,7 @@ class FMUPlant(Unit):
 
     def step(self, k: int, t: float) -> None:
         if not self._direct:
-            d = self._bus.data[self.row]
-            self._in_buf[0] = d[COLUMN["v_new"]] / self._in_scale[0]
-            self._in_buf[1] = d[COLUMN["omega_new"]] / self._in_scale[1]
+            self._gather_inputs()
         if self.fmi3:
             s = self._set(self._c, self._vr_in, 2, self._in, 2)
             if s > 1:
@@ -271,6 +269,11 @@ class FMUPlant(Unit):
             self._fail("doStep", s, k)
 
     # -- helpers ------------------------------------------------------------
+    def _gather_inputs(self) -> None:
+        d = self._bus.data[self.row]
+        self._in_buf[0] = d[COLUMN["v_new"]] / self._in_scale[0]
+        self._in_buf[1] = d[COLUMN["omega_new"]] / self._in_scale[1]
+
     def _scatter_outputs(self) -> None:
         d = self._bus.data[self.row]
         for value, col, scale in zip(self._out_buf, self._out_cols, self._out_scale):

@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from . import fastcall
+from .fastcall import FMUFleet
 from .fmu import FMUCache, FMUPlant
 from .master import Master, ProgressCallback, RunResult
 from .scenario import Scenario
@@ -29,8 +31,12 @@ from .summary import summarize
 from .units import SIGNALS, Bus, DelayBlock, HapticBlock, LVCABlock, SourcesBlock, Unit
 
 
-def build_units(scenario: Scenario, cache: FMUCache) -> tuple[list[Unit], Bus]:
-    """The units of a scenario in schedule order, and their bus."""
+def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True) -> tuple[list[Unit], Bus]:
+    """The units of a scenario in schedule order, and their bus.
+
+    With ``fast`` the plants are stepped together by one C call per phase
+    (:mod:`orchestrator.fastcall`) where it can be compiled, else one by one.
+    """
     bus = Bus(scenario.robot_names)
     robots = scenario.robots
     units: list[Unit] = [
@@ -42,9 +48,12 @@ def build_units(scenario: Scenario, cache: FMUCache) -> tuple[list[Unit], Bus]:
         HapticBlock(scenario.filter.k_v),
         DelayBlock(scenario.delay),
     ]
+    plants = []
     for i, r in enumerate(robots):
         unzip, md = cache.get(r.plant.fmu)
-        units.append(FMUPlant(r.plant, i, unzip, md))
+        plants.append(FMUPlant(r.plant, i, unzip, md))
+    lib = fastcall.library() if fast else None
+    units += [FMUFleet(plants, lib)] if lib is not None else plants
     return units, bus
 
 

@@ -237,3 +237,31 @@ def test_plots_are_written(paper):
     assert main(["plot", str(out)]) == 0
     for f in ("fig9_velocities.png", "fig10_force.png", "fig11_trajectories.png"):
         assert (out / f).stat().st_size > 10_000
+
+
+def test_batched_plant_calls_equal_one_by_one_and_fmi3_equals_fmi2(tmp_path):
+    """The C loop over the plants makes the same FMI calls: results are identical, FMI 2 or 3."""
+    from orchestrator import fastcall
+    from orchestrator.fmu import FMUCache
+    from orchestrator.master import Master
+    from orchestrator.run import build_units
+
+    assert fastcall.library() is not None  # CI has a C compiler: the fast path must be tested
+    text = DEFAULT_SCENARIO.read_text().replace('fmu = "../fmus/', f'fmu = "{ROOT}/fmus/')
+    parts = text.split("[[robots]]")
+    for i in (2, 4):  # robots 2 and 4 on the FMI 3.0 FMU: a mixed fleet
+        parts[i] = parts[i].replace("/fmus/2.0/", "/fmus/3.0/")
+    mixed = tmp_path / "mixed.toml"
+    mixed.write_text("[[robots]]".join(parts))
+    runs = {}
+    for label, path, fast in (("fast", DEFAULT_SCENARIO, True), ("slow", DEFAULT_SCENARIO, False),
+                              ("mixed", mixed, True)):
+        sc = load_scenario(path, t_end=15.0)
+        cache = FMUCache()
+        units, bus = build_units(sc, cache, fast=fast)
+        assert any(type(u).__name__ == "FMUFleet" for u in units) == fast
+        runs[label] = Master(units, bus, sc.h).run(sc.n_steps)
+        cache.close()
+        assert runs[label].error is None
+    assert np.array_equal(runs["fast"].signals, runs["slow"].signals)
+    assert np.array_equal(runs["fast"].signals, runs["mixed"].signals)

@@ -1,0 +1,70 @@
+/* Steps many FMU instances in one call from Python.
+ *
+ * The master calls the FMI functions that fmpy loaded; from Python every ctypes
+ * call costs about a microsecond, more than one RK4 sub-step of our plant. This
+ * loop makes the same calls, in the same order, through the same function
+ * pointers, so results are identical to the per-unit path, with one crossing of
+ * the Python/C boundary per communication step instead of three per robot.
+ */
+#include <stdbool.h>
+#include <stddef.h>
+
+typedef int (*get2_t)(void *, const unsigned *, size_t, double *);
+typedef int (*set2_t)(void *, const unsigned *, size_t, const double *);
+typedef int (*do2_t)(void *, double, double, int);
+typedef int (*get3_t)(void *, const unsigned *, size_t, double *, size_t);
+typedef int (*set3_t)(void *, const unsigned *, size_t, const double *, size_t);
+typedef int (*do3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
+
+typedef struct {
+    int fmi_version;          /* 2 or 3 */
+    void *instance;
+    void *get, *set, *do_step;
+    const unsigned *vr_out;
+    size_t n_out;
+    double *out;
+    const unsigned *vr_in;
+    size_t n_in;
+    const double *in;
+} plant_t;
+
+/* FMI status above Warning is a failure for a fixed-step master. */
+#define FAILED(s) ((s) > 1)
+/* Returned in *status when an FMI 3 FMU asks to terminate the simulation. */
+#define TERMINATE_REQUESTED 100
+
+/* Reads every plant's outputs; returns the index of the first failure or -1. */
+long lvca_read_all(plant_t *p, size_t n, int *status)
+{
+    for (size_t i = 0; i < n; i++) {
+        int s = p[i].fmi_version == 3
+            ? ((get3_t)p[i].get)(p[i].instance, p[i].vr_out, p[i].n_out, p[i].out, p[i].n_out)
+            : ((get2_t)p[i].get)(p[i].instance, p[i].vr_out, p[i].n_out, p[i].out);
+        if (FAILED(s)) { *status = s; return (long)i; }
+    }
+    return -1;
+}
+
+/* Sets every plant's inputs and advances it from t by h (s); *phase says
+ * which call failed: 0 set, 1 doStep. Returns the failing index or -1. */
+long lvca_step_all(plant_t *p, size_t n, double t, double h, int *status, int *phase)
+{
+    bool event, terminate, early;
+    double last;
+    for (size_t i = 0; i < n; i++) {
+        int s;
+        if (p[i].fmi_version == 3) {
+            s = ((set3_t)p[i].set)(p[i].instance, p[i].vr_in, p[i].n_in, p[i].in, p[i].n_in);
+            if (FAILED(s)) { *status = s; *phase = 0; return (long)i; }
+            terminate = false;
+            s = ((do3_t)p[i].do_step)(p[i].instance, t, h, true, &event, &terminate, &early, &last);
+            if (!FAILED(s) && terminate) s = TERMINATE_REQUESTED;
+        } else {
+            s = ((set2_t)p[i].set)(p[i].instance, p[i].vr_in, p[i].n_in, p[i].in);
+            if (FAILED(s)) { *status = s; *phase = 0; return (long)i; }
+            s = ((do2_t)p[i].do_step)(p[i].instance, t, h, 1);
+        }
+        if (FAILED(s)) { *status = s; *phase = 1; return (long)i; }
+    }
+    return -1;
+}

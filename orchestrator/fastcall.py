@@ -1,0 +1,140 @@
+"""One call per communication step for all plant FMUs.
+
+Every ctypes call costs about a microsecond, which is more than one RK4
+sub-step of our plant. :class:`FMUFleet` therefore hands the FMI functions
+that fmpy loaded (their addresses, with the instances and the prepared arrays
+of every :class:`~orchestrator.fmu.FMUPlant`) to a small C loop,
+``csrc/fastcall.c``, that makes the same calls in the same order. Results are
+bit-identical to stepping the plants one by one; only the Python overhead goes.
+
+The loop is compiled on first use with the machine's C compiler (``CC``, as
+for the FMUs) into a cache folder (``$XDG_CACHE_HOME/lvca-cosim``). Without a
+compiler, or with ``LVCA_FASTCALL=0``, the master steps the plants one by one.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shlex
+import subprocess
+import tempfile
+from pathlib import Path
+
+from .errors import FMUError
+from .fmu import FMUPlant
+from .units import Bus, Unit
+
+SOURCE = Path(__file__).resolve().parent / "csrc" / "fastcall.c"
+TERMINATE_REQUESTED = 100
+
+
+class PlantRecord(ctypes.Structure):
+    """Mirror of ``plant_t`` in fastcall.c."""
+
+    _fields_ = [
+        ("fmi_version", ctypes.c_int),
+        ("instance", ctypes.c_void_p),
+        ("get", ctypes.c_void_p),
+        ("set", ctypes.c_void_p),
+        ("do_step", ctypes.c_void_p),
+        ("vr_out", ctypes.c_void_p),
+        ("n_out", ctypes.c_size_t),
+        ("out", ctypes.c_void_p),
+        ("vr_in", ctypes.c_void_p),
+        ("n_in", ctypes.c_size_t),
+        ("in_", ctypes.c_void_p),
+    ]
+
+
+_lib: ctypes.CDLL | None | bool = False  # False: not tried yet
+
+
+def library() -> ctypes.CDLL | None:
+    """The compiled loop, or None when it cannot be had here."""
+    global _lib
+    if _lib is False:
+        _lib = None if os.environ.get("LVCA_FASTCALL", "1") == "0" else _load()
+    return _lib
+
+
+def _load() -> ctypes.CDLL | None:
+    cc = shlex.split(os.environ.get("CC", "cc"))
+    flags = ["-O2", "-shared", "-fPIC", "-std=c99"]
+    key = hashlib.sha256(SOURCE.read_bytes() + " ".join(cc + flags).encode()).hexdigest()[:16]
+    cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lvca-cosim"
+    lib_path = cache / f"fastcall-{key}.so"
+    if not lib_path.exists():
+        try:
+            cache.mkdir(parents=True, exist_ok=True)
+            with tempfile.TemporaryDirectory(dir=cache) as tmp:
+                tmp_lib = Path(tmp) / lib_path.name
+                subprocess.run([*cc, *flags, "-o", str(tmp_lib), str(SOURCE)], check=True,
+                               capture_output=True, text=True)
+                os.replace(tmp_lib, lib_path)  # atomic, so parallel runs never load half a file
+        except (OSError, subprocess.CalledProcessError):
+            return None
+    lib = ctypes.CDLL(str(lib_path))
+    for name in ("lvca_read_all", "lvca_step_all"):
+        getattr(lib, name).restype = ctypes.c_long
+    lib.lvca_read_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.POINTER(ctypes.c_int)]
+    lib.lvca_step_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_double, ctypes.c_double,
+                                  ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int)]
+    return lib
+
+
+def _address(obj) -> int:
+    return ctypes.cast(obj, ctypes.c_void_p).value
+
+
+class FMUFleet(Unit):
+    """Several :class:`FMUPlant` stepped by one C call per phase."""
+
+    advances_time = True
+    name = "plants"
+
+    def __init__(self, plants: list[FMUPlant], lib: ctypes.CDLL):
+        self.plants = list(plants)
+        self.lib = lib
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        self._started: list[FMUPlant] = []
+        for p in self.plants:
+            self._started.append(p)
+            p.start(bus, h, t0)
+        n = len(self.plants)
+        self._records = (PlantRecord * n)()
+        for rec, p in zip(self._records, self.plants):
+            rec.fmi_version = 3 if p.fmi3 else 2
+            rec.instance = p._c
+            rec.get, rec.set, rec.do_step = _address(p._get), _address(p._set), _address(p._do)
+            rec.vr_out, rec.n_out, rec.out = _address(p._vr_out), p._n_out, _address(p._out)
+            rec.vr_in, rec.n_in, rec.in_ = _address(p._vr_in), 2, _address(p._in)
+        self._n = n
+        self._h = h
+        self._status = ctypes.c_int(0)
+        self._phase = ctypes.c_int(0)
+        self._status_p = ctypes.byref(self._status)
+        self._phase_p = ctypes.byref(self._phase)
+        self._scaled = [p for p in self.plants if not p._direct]
+
+    def read(self, k: int) -> None:
+        i = self.lib.lvca_read_all(self._records, self._n, self._status_p)
+        if i >= 0:
+            self.plants[i]._fail("get outputs", self._status.value, k)
+        for p in self._scaled:
+            p._scatter_outputs()
+
+    def step(self, k: int, t: float) -> None:
+        for p in self._scaled:
+            p._gather_inputs()
+        i = self.lib.lvca_step_all(self._records, self._n, t, self._h, self._status_p, self._phase_p)
+        if i >= 0:
+            p = self.plants[i]
+            if self._status.value == TERMINATE_REQUESTED:
+                raise FMUError(p._message("asked to terminate the simulation", t))
+            p._fail("set inputs" if self._phase.value == 0 else "doStep", self._status.value, k)
+
+    def stop(self) -> None:
+        for p in getattr(self, "_started", []):
+            p.stop()
