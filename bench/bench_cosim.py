@@ -69,11 +69,14 @@ def run_master(scenario):
         cache.close()
 
 
-def fmu_calls_master(scenario) -> float:
-    """Wall time (s) of the plants' hot path alone: read + step per robot per step."""
+def fmu_calls_master(scenario, fast: bool = True) -> float:
+    """Wall time (s) of the plants' hot path alone: read + step per robot per step.
+
+    ``fast``: one C call per phase for all plants; else one ctypes call per FMI call.
+    """
     cache = FMUCache()
     try:
-        units, bus = build_units(scenario, cache)
+        units, bus = build_units(scenario, cache, fast=fast)
         plants = [u for u in units if u.advances_time]
         for p in plants:
             p.start(bus, scenario.h, 0.0)
@@ -185,19 +188,22 @@ def main() -> None:
             ("100-robot circle swap, h = 0.01 s",
              load_scenario(circle_scenario(100, 25.0, t_end, Path(tmp)), t_end=t_end / 2)),
         ]
-        print(f"{'case':36s} {'loop':>7s} {'RTF':>8s} {'us/FMU-step':>12s} {'us/FMU-step':>12s}")
-        print(f"{'':36s} {'':>7s} {'':>8s} {'(whole loop)':>12s} {'(FMU calls)':>12s}")
+        print(f"{'case':36s} {'loop':>14s} {'RTF':>8s} {'us/FMU-step':>12s} {'us/FMU-step':>12s}")
+        print(f"{'':36s} {'':>14s} {'':>8s} {'(whole loop)':>12s} {'(FMU calls)':>12s}")
         for label, sc in cases:
             n_fmu_steps = len(sc.robots) * sc.n_steps
             wall, result = run_master(sc)
             wall_p, state = run_plain(sc)
-            fmu, fmu_p = fmu_calls_master(sc), fmu_calls_plain(sc)
+            fmu, fmu_ct, fmu_p = fmu_calls_master(sc), fmu_calls_master(sc, fast=False), fmu_calls_plain(sc)
             # both loops must compute the same thing, or the comparison means nothing
             same = np.allclose(result.signals[-1][:, :5], state, atol=1e-9)
-            for name, w, f in (("master", wall, fmu), ("plain", wall_p, fmu_p)):
-                print(f"{label:36s} {name:>7s} {sc.t_end / w:8.1f} {1e6 * w / n_fmu_steps:12.2f} "
-                      f"{1e6 * f / n_fmu_steps:12.2f}")
-            print(f"{'':36s} ratio plain/master: whole loop {wall_p / wall:5.2f}x, FMU calls {fmu_p / fmu:5.2f}x"
+            rows = (("master", wall, fmu), ("master, ctypes", None, fmu_ct), ("plain FMU2Slave", wall_p, fmu_p))
+            for name, w, f in rows:
+                rtf = f"{sc.t_end / w:8.1f}" if w else f"{'':8s}"
+                whole = f"{1e6 * w / n_fmu_steps:12.2f}" if w else f"{'':12s}"
+                print(f"{label:36s} {name:>14s} {rtf} {whole} {1e6 * f / n_fmu_steps:12.2f}")
+            print(f"{'':36s} plain/master: whole loop {wall_p / wall:5.2f}x, FMU calls {fmu_p / fmu:5.2f}x "
+                  f"(per-unit ctypes path {fmu_p / fmu_ct:4.2f}x)"
                   f"{'' if same else '   (WARNING: final states differ)'}")
 
 
