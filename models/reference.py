@@ -8,7 +8,9 @@ every reference result.
 
 CSV layout: a header line, then one row per communication point
 ``t_k = k*step`` (s). The input columns hold the inputs applied over
-``[t_k, t_k + step)``; the output columns the outputs at ``t_k``.
+``[t_k, t_k + step)``; the output columns the outputs at ``t_k``. The columns
+are the model's own inputs and outputs, in the order of its model description
+and in its units (e.g. km/h and deg for the KinematicLag).
 """
 from __future__ import annotations
 
@@ -50,6 +52,8 @@ class Schedule:
         return current
 
 
+#: The Unicycle's signals (the order of its CSV columns). Other models' signals
+#: come from their model description, see :func:`model_signals`.
 OUTPUTS = ("x", "y", "theta", "v", "omega", "tau_left", "tau_right")
 INPUTS = ("v_ref", "omega_ref")
 
@@ -67,7 +71,23 @@ UNICYCLE_SCHEDULE = Schedule(
     ),
 )
 
-SCHEDULES = {"Unicycle": UNICYCLE_SCHEDULE}
+#: The KinematicLag reference, in its own units: a gentle start below the
+#: acceleration limit, then a command above v_limit (saturated, and the
+#: acceleration limit active while it speeds up), a braking turn the other
+#: way (limit active again), reversing, and stopping.
+KINEMATIC_LAG_SCHEDULE = Schedule(
+    step=0.01,
+    stop_time=10.0,
+    segments=(
+        (0.0, {"speed_cmd": 0.36, "yaw_rate_cmd": 2.0}),   # km/h, deg/s
+        (1.0, {"speed_cmd": 5.4, "yaw_rate_cmd": 30.0}),
+        (4.0, {"speed_cmd": 1.8, "yaw_rate_cmd": -60.0}),
+        (6.0, {"speed_cmd": -1.08, "yaw_rate_cmd": 0.0}),
+        (8.0, {"speed_cmd": 0.0, "yaw_rate_cmd": 0.0}),
+    ),
+)
+
+SCHEDULES = {"Unicycle": UNICYCLE_SCHEDULE, "KinematicLag": KINEMATIC_LAG_SCHEDULE}
 
 #: Tolerance of the regression check: loose enough for another compiler or
 #: libm (last-bit differences in sin/cos), tight enough to catch any change of
@@ -80,10 +100,20 @@ def reference_path(model: str = "Unicycle") -> Path:
     return MODELS_DIR / model / f"{model}_out.csv"
 
 
+def model_signals(description) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """``(inputs, outputs)``: the names of a model description's inputs and outputs,
+    in the order they are listed (for the Unicycle: INPUTS, OUTPUTS)."""
+    variables = description.modelVariables
+    return (tuple(v.name for v in variables if v.causality == "input"),
+            tuple(v.name for v in variables if v.causality == "output"))
+
+
 def simulate(fmu: Path, schedule: Schedule, parameters: dict[str, float] | None = None) -> dict[str, np.ndarray]:
     """Run an FMI 2.0 or 3.0 Co-Simulation FMU through fmpy along ``schedule``.
 
-    Returns ``{"time": ..., <input>: ..., <output>: ...}`` arrays of length n_steps + 1.
+    Returns ``{"time": ..., <input>: ..., <output>: ...}`` arrays of length
+    n_steps + 1, with the FMU's inputs and outputs in the order of its model
+    description. Every segment of ``schedule`` must give every input.
     """
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
@@ -91,6 +121,11 @@ def simulate(fmu: Path, schedule: Schedule, parameters: dict[str, float] | None 
 
     description = read_model_description(str(fmu))
     vrs = {v.name: v.valueReference for v in description.modelVariables}
+    inputs, outputs = model_signals(description)
+    for start, values in schedule.segments:
+        if set(values) != set(inputs):
+            raise ValueError(f"the schedule segment at t = {start:g} s sets {sorted(values)}, "
+                             f"but {fmu.name} has the inputs {list(inputs)}: give each exactly once")
     unzipdir = extract(str(fmu))
     is_fmi2 = description.fmiVersion == "2.0"
     cls = FMU2Slave if is_fmi2 else FMU3Slave
@@ -99,9 +134,9 @@ def simulate(fmu: Path, schedule: Schedule, parameters: dict[str, float] | None 
     get = slave.getReal if is_fmi2 else slave.getFloat64
     set_ = slave.setReal if is_fmi2 else slave.setFloat64
     times = schedule.times()
-    result = {name: np.empty(len(times)) for name in ("time", *INPUTS, *OUTPUTS)}
+    result = {name: np.empty(len(times)) for name in ("time", *inputs, *outputs)}
     result["time"][:] = times
-    out_vrs = [vrs[n] for n in OUTPUTS]
+    out_vrs = [vrs[n] for n in outputs]
     try:
         slave.instantiate()
         if is_fmi2:
@@ -114,11 +149,11 @@ def simulate(fmu: Path, schedule: Schedule, parameters: dict[str, float] | None 
             slave.enterInitializationMode()
         slave.exitInitializationMode()
         for k, t in enumerate(times):
-            inputs = schedule.inputs_at(t)
-            set_([vrs[n] for n in INPUTS], [inputs[n] for n in INPUTS])
-            for name in INPUTS:
-                result[name][k] = inputs[name]
-            for name, value in zip(OUTPUTS, get(out_vrs)):
+            values = schedule.inputs_at(t)
+            set_([vrs[n] for n in inputs], [values[n] for n in inputs])
+            for name in inputs:
+                result[name][k] = values[name]
+            for name, value in zip(outputs, get(out_vrs)):
                 result[name][k] = value
             if k < len(times) - 1:
                 slave.doStep(currentCommunicationPoint=t, communicationStepSize=schedule.step)
@@ -129,14 +164,17 @@ def simulate(fmu: Path, schedule: Schedule, parameters: dict[str, float] | None 
     return result
 
 
-def write_csv(path: Path, result: dict[str, np.ndarray]) -> None:
-    columns = ["time", *INPUTS, *OUTPUTS]
+def write_csv(path: Path, result: dict[str, np.ndarray], inputs: tuple[str, ...] = INPUTS) -> None:
+    """Write ``result`` with its columns in their order; ``time`` and the ``inputs``
+    columns exactly, the others to 15 significant digits."""
+    columns = list(result)
+    exact = ("time", *inputs)
     with open(path, "w", newline="") as f:
         writer = csv.writer(f, lineterminator="\n")
         writer.writerow(columns)
         for k in range(len(result["time"])):
             # time and inputs exactly (shortest round trip), outputs to 15 digits
-            writer.writerow([repr(float(result[c][k])) if c in ("time", *INPUTS)
+            writer.writerow([repr(float(result[c][k])) if c in exact
                              else f"{result[c][k]:.15g}" for c in columns])
 
 
@@ -149,9 +187,16 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
 
 def write_reference(model: str = "Unicycle") -> Path:
     """Regenerate ``models/<model>/<model>_out.csv`` from the FMI 2.0 FMU."""
+    from fmpy import read_model_description
+
+    if model not in SCHEDULES:
+        raise ValueError(f"model = {model!r} has no reference schedule; add one to "
+                         f"models.reference.SCHEDULES (known: {', '.join(SCHEDULES)})")
     ensure_built()
     path = reference_path(model)
-    write_csv(path, simulate(fmu_path(model, 2), SCHEDULES[model]))
+    fmu = fmu_path(model, 2)
+    inputs, _ = model_signals(read_model_description(str(fmu)))
+    write_csv(path, simulate(fmu, SCHEDULES[model]), inputs)
     return path
 
 
