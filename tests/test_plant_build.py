@@ -40,13 +40,20 @@ def test_platform_names_agree_with_fmpy():
     assert plat.extension == fmpy.sharedLibraryExtension
 
 
+def test_every_model_folder_is_discovered():
+    assert {"Unicycle", "KinematicLag"} <= set(build.model_names())
+    assert {(t.model, t.fmi_version) for t in build.targets()} == {
+        (m, v) for m in build.model_names() for v in build.FMI_VERSIONS}
+
+
 def test_build_is_incremental_and_pinned(tmp_path, capsys, monkeypatch):
     built = build.build_all(out_dir=tmp_path)
-    assert built == [tmp_path / "2.0" / "Unicycle.fmu", tmp_path / "3.0" / "Unicycle.fmu"]
-    assert "built 2.0" in capsys.readouterr().out.replace(str(tmp_path) + "/", "")
+    every = [tmp_path / f"{v}.0" / f"{m}.fmu" for m in build.model_names() for v in build.FMI_VERSIONS]
+    assert built == every
+    assert "built 2.0/Unicycle.fmu" in capsys.readouterr().out.replace(str(tmp_path) + "/", "")
 
     assert build.build_all(out_dir=tmp_path) == []
-    assert capsys.readouterr().out.count("is up to date") == 2
+    assert capsys.readouterr().out.count("is up to date") == len(every)
 
     # the builds are reproducible: same sources, same bytes
     first = (tmp_path / "2.0" / "Unicycle.fmu").read_bytes()
@@ -57,7 +64,7 @@ def test_build_is_incremental_and_pinned(tmp_path, capsys, monkeypatch):
     # a tampered FMU is noticed and replaced
     with open(tmp_path / "3.0" / "Unicycle.fmu", "ab") as f:
         f.write(b"tampered")
-    target3 = [t for t in build.targets(tmp_path) if t.fmi_version == 3][0]
+    target3 = [t for t in build.targets(tmp_path) if t.fmi_version == 3 and t.model == "Unicycle"][0]
     assert build.staleness(target3) == "FMU modified since it was built"
     assert build.build_all(quiet=True, out_dir=tmp_path) == [tmp_path / "3.0" / "Unicycle.fmu"]
 
