@@ -1,6 +1,7 @@
 """Helpers for the plant FMU tests: a thin uniform wrapper over the FMI 2.0
-and FMI 3.0 FMUs (raw status codes, captured log messages) and an independent
-solution of shared/design/plant.md's equations with scipy's solve_ivp.
+and FMI 3.0 FMUs of any model in models/ (raw status codes, captured log
+messages; the Unicycle by default) and an independent solution of
+shared/design/plant.md's equations with scipy's solve_ivp.
 
 The reference solution is written from plant.md, not from model.c, so that a
 mistake in the C code cannot be copied into the check.
@@ -30,21 +31,23 @@ DEFAULTS = dict(m=30.0, I_c=0.45, d=0.05, L=0.2, r_w=0.1, tau_max=0.55,
                 Kp_v=60.0, Ki_v=1.0, Kd_v=0.0, Kp_w=10.0, Ki_w=4.0, Kd_w=0.3,
                 x0=0.0, y0=0.0, theta0=0.0, T_f=0.01, h_int=0.001)
 
-_DESCRIPTIONS: dict[int, object] = {}
-_UNZIPPED: dict[int, str] = {}
+_DESCRIPTIONS: dict[tuple[str, int], object] = {}
+_UNZIPPED: dict[tuple[str, int], str] = {}
 
 
-def description(fmi_version: int):
-    if fmi_version not in _DESCRIPTIONS:
-        _DESCRIPTIONS[fmi_version] = read_model_description(str(fmu_path("Unicycle", fmi_version)))
-    return _DESCRIPTIONS[fmi_version]
+def description(fmi_version: int, model: str = "Unicycle"):
+    key = (model, fmi_version)
+    if key not in _DESCRIPTIONS:
+        _DESCRIPTIONS[key] = read_model_description(str(fmu_path(model, fmi_version)))
+    return _DESCRIPTIONS[key]
 
 
-def unzipped(fmi_version: int) -> str:
-    """One extraction per FMI version and test session (the FMU does not change meanwhile)."""
-    if fmi_version not in _UNZIPPED:
-        _UNZIPPED[fmi_version] = extract(str(fmu_path("Unicycle", fmi_version)))
-    return _UNZIPPED[fmi_version]
+def unzipped(fmi_version: int, model: str = "Unicycle") -> str:
+    """One extraction per model, FMI version and test session (the FMU does not change meanwhile)."""
+    key = (model, fmi_version)
+    if key not in _UNZIPPED:
+        _UNZIPPED[key] = extract(str(fmu_path(model, fmi_version)))
+    return _UNZIPPED[key]
 
 
 def cleanup_unzipped() -> None:
@@ -58,17 +61,24 @@ class Plant:
     """One FMU instance with raw status codes (0 OK, 3 error) and a message log.
 
     ``set``/``do_step`` return the FMI status instead of raising, so that the
-    error tests can look at it; ``get`` raises on anything but OK.
+    error tests can look at it; ``get`` raises on anything but OK. ``get()``
+    without names reads the model's outputs in description order (for the
+    Unicycle: OUTPUTS).
     """
 
-    def __init__(self, fmi_version: int, name: str = "plant", unzipdir: str | None = None):
+    def __init__(self, fmi_version: int, name: str = "plant", unzipdir: str | None = None,
+                 model: str = "Unicycle"):
         self.fmi_version = fmi_version
+        self.model = model
         self.messages: list[tuple[int, str]] = []
-        md = description(fmi_version)
+        md = description(fmi_version, model)
         self.vr = {v.name: v.valueReference for v in md.modelVariables}
+        self.outputs = tuple(v.name for v in md.modelVariables if v.causality == "output")
+        # the Unicycle tests index the columns by OUTPUTS
+        assert model != "Unicycle" or self.outputs == OUTPUTS, self.outputs
         cls = FMU2Slave if fmi_version == 2 else FMU3Slave
-        self.slave = cls(guid=md.guid, unzipDirectory=unzipdir or unzipped(fmi_version),
-                         modelIdentifier="Unicycle", instanceName=name)
+        self.slave = cls(guid=md.guid, unzipDirectory=unzipdir or unzipped(fmi_version, model),
+                         modelIdentifier=model, instanceName=name)
         self.f = self.slave._functions  # the loaded ctypes functions, status returned as int
         if fmi_version == 2:
             self._callbacks = fmi2CallbackFunctions()
@@ -117,7 +127,7 @@ class Plant:
         return self.f["fmi3SetFloat64"](self.c, vrs, len(names), vals, len(names))
 
     def get(self, *names: str) -> np.ndarray:
-        names = names or OUTPUTS
+        names = names or self.outputs
         vrs = (ctypes.c_uint * len(names))(*[self.vr[n] for n in names])
         vals = (ctypes.c_double * len(names))()
         if self.fmi_version == 2:
