@@ -1,0 +1,182 @@
+"""Pure-Python execution path of the LVCA filter, for tiny n.
+
+At n = 4 a numpy call costs more than the arithmetic it does, so this path
+runs the pair kernel of :mod:`lvca.filter` and :mod:`lvca.geometry` on Python
+floats. It must give the same bits: every expression below repeats the
+vectorised one operation for operation, in the same order (see the
+functions named in each docstring). A test compares both paths with ==.
+
+Python floats are IEEE doubles and + - * / math.sqrt are correctly rounded,
+as in numpy. Headings arrive as cos/sin computed by numpy, so no
+trigonometry is evaluated here.
+"""
+from __future__ import annotations
+
+import math
+
+from .geometry import TOL
+
+_INF = math.inf
+_sqrt = math.sqrt
+# mirrors lvca.filter.PRUNE_REL / PRUNE_ABS (asserted equal by the tests)
+_PRUNE_REL = 1e-6
+_PRUNE_ABS = 1e-6
+
+
+def _in_cone(wx, wy, px, py, R2):
+    """v in VO^inf: :func:`lvca.geometry.vo_contains_xy` with tau = inf."""
+    ww = wx * wx + wy * wy
+    wp = wx * px + wy * py
+    t = wp / ww if ww > 0 else 0.0
+    if t < 0.0:
+        t = 0.0
+    ex = t * wx - px
+    ey = t * wy - py
+    return ex * ex + ey * ey <= R2
+
+
+def _line_entry(ax, ay, bx, by, px, py, R, R2, d2, tau, tol):
+    """:func:`lvca.geometry.line_entry_xy` on floats."""
+    L = _sqrt(d2 - R2)
+    s = _INF
+    cab = ax * by - ay * bx
+    kmin = (L / tau - tol) / d2
+    lr = R * py
+    lu = R * px
+    # left leg, entered clockwise
+    lx = L * px - lr
+    ly = L * py + lu
+    det = lx * by - ly * bx
+    if det < 0:
+        sl = (ax * ly - ay * lx) / det
+        if sl >= -tol and cab / det >= kmin:
+            s = sl
+    # right leg, entered counter-clockwise
+    lx = L * px + lr
+    ly = L * py - lu
+    det = lx * by - ly * bx
+    if det > 0:
+        sr = (ax * ly - ay * lx) / det
+        if sr >= -tol and cab / det >= kmin and sr < s:
+            s = sr
+    if tau != _INF:
+        # cap arc of |tau w - p| = R
+        ex = tau * ax - px
+        ey = tau * ay - py
+        A = bx * bx + by * by
+        beta = bx * ex + by * ey
+        C = ex * ex + ey * ey - R2
+        disc = beta * beta - A * C
+        ttol = tau * tol
+        if disc >= -2.0 * A * R * ttol:
+            sc = (-beta - _sqrt(disc if disc > 0.0 else 0.0)) / (tau * A)
+            st = sc * tau
+            if (sc >= -tol and sc < s
+                    and (ex + st * bx) * px + (ey + st * by) * py <= ttol * (abs(px) + abs(py)) - R2):
+                s = sc
+    return s if s > 0.0 else 0.0
+
+
+def _contact_time(w0x, w0y, px, py, R2, d2):
+    """:func:`lvca.geometry.contact_time_xy` on floats."""
+    wp = w0x * px + w0y * py
+    ww = w0x * w0x + w0y * w0y
+    q = d2 - R2
+    disc = wp * wp - ww * q
+    den = wp + _sqrt(disc if disc > 0.0 else 0.0)
+    return q / den if den > 0 else _INF
+
+
+def _overlap(sig, hx, hy, vxo, vyo, phx, phy):
+    """:func:`lvca.filter._overlap_bound` on floats."""
+    k = sig * (hx * phx + hy * phy)
+    if k > 0:
+        u = (vxo * phx + vyo * phy) / k
+        return u if u > 0.0 else 0.0
+    return _INF
+
+
+def _sign(x):
+    return 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+
+
+def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
+    """v_new (list of m/s) on Python floats; inputs already validated.
+
+    Parameters are lists: positions [[x, y], ...] (m), cos and sin of the
+    headings, speeds (m/s), v_ref (m/s), radius (m), v_max (m/s); tau (s).
+    """
+    n = len(P)
+    vx = [v[i] * hx[i] for i in range(n)]
+    vy = [v[i] * hy[i] for i in range(n)]
+    speed = [abs(s) for s in v]
+    sv = [_sign(s) for s in v]
+    sig = [_sign(s) for s in v_ref]
+    u = [min(abs(v_ref[i]), v_max[i]) for i in range(n)]
+    cap = list(u)
+    bx = [sig[i] * hx[i] for i in range(n)]
+    by = [sig[i] * hy[i] for i in range(n)]
+    nb = [abs(bx[i]) + abs(by[i]) for i in range(n)]
+    na = [abs(vx[i]) + abs(vy[i]) for i in range(n)]
+    grow = tau * (1.0 + _PRUNE_REL)
+    for i in range(n - 1):
+        xi, yi = P[i]
+        vxi, vyi, ri, si = vx[i], vy[i], radius[i], sig[i]
+        for j in range(i + 1, n):
+            xj, yj = P[j]
+            px = xj - xi
+            py = yj - yi
+            R = ri + radius[j]
+            R2 = R * R
+            d2 = px * px + py * py
+            vxj, vyj, sj = vx[j], vy[j], sig[j]
+            if d2 <= R2:
+                # overlap: neither may shrink the gap
+                dn = _sqrt(d2)
+                if dn == 0:
+                    b_i = _overlap(si, hx[i], hy[i], vxj, vyj, hx[i], hy[i])
+                    b_j = _overlap(sj, hx[j], hy[j], vxi, vyi, hx[j], hy[j])
+                else:
+                    ux = px / dn
+                    uy = py / dn
+                    b_i = _overlap(si, hx[i], hy[i], vxj, vyj, ux, uy)
+                    b_j = _overlap(sj, hx[j], hy[j], vxi, vyi, -ux, -uy)
+                if b_i < u[i]:
+                    u[i] = b_i
+                if b_j < u[j]:
+                    u[j] = b_j
+                continue
+            a_i = _in_cone(vxi, vyi, px, py, R2)
+            a_j = _in_cone(vxj, vyj, -px, -py, R2)
+            if a_i and a_j:
+                # in-in: one common factor lambda_lim = t_c / tau
+                tc = _contact_time(vxi - vxj, vyi - vyj, px, py, R2, d2)
+                lam = _INF if tc == _INF else tc / tau
+                if si == sv[i]:
+                    b = lam * speed[i]
+                    if b < u[i]:
+                        u[i] = b
+                if sj == sv[j]:
+                    b = lam * speed[j]
+                    if b < u[j]:
+                        u[j] = b
+                continue
+            if a_i:
+                k, o, qx, qy = i, j, px, py
+            elif a_j:
+                k, o, qx, qy = j, i, -px, -py
+            elif speed[i] < speed[j]:
+                k, o, qx, qy = i, j, px, py
+            else:
+                # equal speeds: the lower index (i) is the obstacle
+                k, o, qx, qy = j, i, -px, -py
+            if sig[k] == 0:
+                continue
+            reach = R + (cap[k] + speed[o]) * grow + _PRUNE_ABS
+            if d2 > reach * reach:
+                continue  # the ray cannot reach VO^tau below cap_k
+            tol = TOL * (nb[k] + na[o])
+            b = _line_entry(-vx[o], -vy[o], bx[k], by[k], qx, qy, R, R2, d2, tau, tol)
+            if b < u[k]:
+                u[k] = b
+    return [sig[i] * u[i] for i in range(n)]

@@ -1,0 +1,626 @@
+"""The LVCA filter: a new linear reference per robot (lvca.md; paper eqs. 7-13).
+
+``lvca_filter`` is the fast call the co-simulation master makes at every
+communication step; ``lvca_filter_diagnostics`` gives the same v_new together
+with what explains it (situations, bounds, binding neighbours, forces).
+
+Execution paths, chosen by :func:`choose_path`, all bit-identical:
+
+- ``"scalar"``: pure Python over all pairs, for tiny n (the paper's n = 4),
+  where numpy's per-call overhead would dominate (:mod:`lvca._scalar`);
+- ``"all_pairs"``: numpy over all unordered pairs, in chunks that keep memory
+  bounded; always used with tau = inf, where nothing can be pruned;
+- ``"pruned"``: a cKDTree neighbour search that skips pairs that cannot bind.
+
+Every path computes each pair's bound with the same floating-point
+operations in the same order, and a robot's bound is a minimum (exact, and
+independent of order), so the paths agree to the last bit.
+
+Pruning. A ray-mode pair cannot bind robot i when its gap |p| - R exceeds
+(u_i + |v_j|) tau, with u_i <= min(|v_ref_i|, v_max_i) (lvca.md, last
+paragraph). The spec states that bound for every pair, but it does not hold
+for the shared mode (in-in): there u_ij = (t_c / tau) |v_i|, and a slow robot
+heading at a fast one far away gets a bound below its command. Example:
+i at rest-ish (0.05 m/s) heading +x, j 20 m ahead at 0.5 m/s heading -x,
+tau = 5 s: u_ij = 0.345 m/s although the gap is 19 m. To stay identical to
+the all-pairs result, the pruned path also searches along each robot's own
+ray for such far in-in partners, up to the distance where their bound
+(>= gap |v_i| / (tau (|v_i| + |v_j|))) cannot go below the robot's bound
+from its near pairs.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum
+from functools import lru_cache
+
+import numpy as np
+
+from . import _scalar
+from .errors import InputError
+from .geometry import TOL, contact_time_xy, line_entry_xy, vo_contains_xy
+
+#: Largest n served by the pure-Python path.
+SCALAR_MAX_N = 8
+#: Smallest n served by the pruned path (finite tau only).
+PRUNED_MIN_N = 200
+#: Pairs per chunk of numpy work: bounds memory to a few tens of MB.
+CHUNK_PAIRS = 1 << 17
+#: Safety margins of the pruning tests (relative, absolute in m): they only
+#: keep more pairs than needed, so a skipped pair is far from binding even
+#: after rounding.
+PRUNE_REL = 1e-6
+PRUNE_ABS = 1e-6
+#: The pruned path gives way to chunked all pairs above this many candidate
+#: pairs (a crowd packed much tighter than its horizon).
+PRUNED_MAX_PAIRS = 1 << 23
+
+
+class Situation(IntEnum):
+    """Situation of an ordered pair (i, j), seen from robot i (paper §4.1-4.4).
+
+    ``IN`` means "heads toward the other as if it stood still":
+    v_i in VO^inf_{i|j}. The first word is robot i, the second robot j.
+    """
+
+    #: Diagonal sentinel of the (n, n) situation matrix: a robot and itself.
+    SELF = -1
+    #: Neither heads toward the other: the slower adapts (ties: higher index).
+    OUT_OUT = 0
+    #: i heads toward j, j does not: i adapts, j is the obstacle.
+    IN_OUT = 1
+    #: j heads toward i, i does not: j adapts, i is the obstacle (no bound on i).
+    OUT_IN = 2
+    #: Both head toward each other: both adapt by one factor (paper eq. 12).
+    IN_IN = 3
+    #: |p_j - p_i| <= r_i + r_j: the overlap rule applies to both.
+    OVERLAP = 4
+
+
+# Situation seen from j, indexed by the situation seen from i (SELF at -1).
+_SWAP = np.array([0, 2, 1, 3, 4, -1], dtype=np.int8)
+
+
+@dataclass(frozen=True)
+class FilterDiagnostics:
+    """What the filter computed, for one snapshot (n robots).
+
+    Attributes
+    ----------
+    v_new : numpy.ndarray, shape (n,)
+        New linear reference (m/s), identical to ``lvca_filter``'s.
+    situation : numpy.ndarray of int8, shape (n, n)
+        ``situation[i, j]`` is the :class:`Situation` of (i, j) seen from i;
+        the diagonal holds ``Situation.SELF`` (-1).
+    pair_bound : numpy.ndarray, shape (n, n)
+        u_ij (m/s), the bound pair (i, j) puts on sigma_i v_new_i; inf where
+        it puts none (i is the obstacle, the ray never enters, v_ref_i = 0,
+        the diagonal).
+    bound : numpy.ndarray, shape (n,)
+        u_i = min(|v_ref_i|, v_max_i, min_j u_ij) (m/s), 0 where v_ref_i = 0;
+        v_new = sign(v_ref) * bound (paper eq. 13).
+    binding : numpy.ndarray of int64, shape (n,)
+        The neighbour j whose u_ij is u_i and below min(|v_ref_i|, v_max_i)
+        (the lowest such index on ties), or -1 when no pair binds.
+    force : numpy.ndarray or None, shape (n,)
+        Haptic force (N) of paper eq. 14 when ``k_v`` was given, else None.
+    path : str
+        The execution path that computed ``v_new``.
+    """
+
+    v_new: np.ndarray
+    situation: np.ndarray
+    pair_bound: np.ndarray
+    bound: np.ndarray
+    binding: np.ndarray
+    force: np.ndarray | None
+    path: str
+
+
+# --------------------------------------------------------------------------
+# inputs
+# --------------------------------------------------------------------------
+
+_FIELDS = ("positions", "headings", "speeds", "v_ref", "radius", "v_max")
+
+
+def _as_float(name, value):
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name} must be numeric: {exc}") from None
+
+
+def _shaped(positions, headings, speeds, v_ref, radius, v_max, tau):
+    """Arrays of the right shapes, tau as float; finiteness is checked later."""
+    P = _as_float("positions", positions)
+    if P.ndim == 1 and P.size == 0:
+        P = P.reshape(0, 2)
+    if P.ndim != 2 or P.shape[1] != 2:
+        raise InputError(f"positions must have shape (n, 2) in m; got shape {P.shape}")
+    n = P.shape[0]
+    per_robot = []
+    for name, value in (("headings", headings), ("speeds", speeds), ("v_ref", v_ref)):
+        a = _as_float(name, value)
+        if a.shape != (n,):
+            raise InputError(
+                f"{name} has shape {a.shape} but positions has shape {P.shape}: expected ({n},)"
+            )
+        per_robot.append(a)
+    for name, value in (("radius", radius), ("v_max", v_max)):
+        a = _as_float(name, value)
+        if a.shape not in ((), (n,)):
+            raise InputError(
+                f"{name} has shape {a.shape} but positions has shape {P.shape}: "
+                f"expected a scalar or ({n},)"
+            )
+        per_robot.append(a)
+    try:
+        tau = float(tau)
+    except (TypeError, ValueError):
+        raise InputError(f"tau must be a number of seconds; got {tau!r}") from None
+    if not tau > 0:  # also catches NaN
+        raise InputError(f"tau = {tau!r} s: tau must be > 0 (math.inf is allowed)")
+    return (P, *per_robot, tau)
+
+
+def _bad_value(name, index, value):
+    where = f"{name}[{', '.join(map(str, index))}]" if index else name
+    robot = f" (robot {index[0]})" if index else ""
+    if not math.isfinite(value):
+        return InputError(f"{where} = {value!r}{robot}: every input must be finite (only tau may be inf)")
+    if name == "radius":
+        return InputError(f"{where} = {value!r}{robot}: radius must be > 0 m")
+    return InputError(f"{where} = {value!r}{robot}: v_max must be >= 0 m/s")
+
+
+def _check_values(arrays):
+    """Raise on the first non-finite value, radius <= 0 or v_max < 0 (numpy)."""
+    for name, a in zip(_FIELDS, arrays):
+        if name == "radius":
+            bad = ~(a > 0) | ~np.isfinite(a)
+        elif name == "v_max":
+            bad = ~(a >= 0) | ~np.isfinite(a)
+        else:
+            bad = ~np.isfinite(a)
+        if bad.any():
+            index = tuple(int(k) for k in np.argwhere(bad)[0])
+            raise _bad_value(name, index, float(a[index]))
+
+
+def _check_lists(lists, shapes):
+    """The same checks as :func:`_check_values`, on Python lists (tiny n)."""
+    isfinite = math.isfinite
+    for name, values, shape in zip(_FIELDS, lists, shapes):
+        if name == "positions":
+            for i, (px, py) in enumerate(values):
+                if not isfinite(px):
+                    raise _bad_value(name, (i, 0), px)
+                if not isfinite(py):
+                    raise _bad_value(name, (i, 1), py)
+            continue
+        for i, x in enumerate(values):
+            index = (i,) if shape else ()
+            if not isfinite(x):
+                raise _bad_value(name, index, x)
+            if name == "radius" and not x > 0:
+                raise _bad_value(name, index, x)
+            if name == "v_max" and not x >= 0:
+                raise _bad_value(name, index, x)
+            if not shape:
+                break
+
+
+# --------------------------------------------------------------------------
+# per-robot quantities (numpy); lvca._scalar computes the same ones in Python
+# --------------------------------------------------------------------------
+
+class _Robots:
+    """Per-robot arrays of one snapshot, derived once per call."""
+
+    __slots__ = ("n", "x", "y", "hx", "hy", "vx", "vy", "speed", "sv", "sig", "cap",
+                 "bx", "by", "nb", "na", "r", "v_ref")
+
+    def __init__(self, P, hx, hy, v, v_ref, radius, v_max):
+        n = P.shape[0]
+        self.n = n
+        self.x = np.ascontiguousarray(P[:, 0])
+        self.y = np.ascontiguousarray(P[:, 1])
+        self.hx, self.hy = hx, hy
+        self.vx = v * hx
+        self.vy = v * hy
+        self.speed = np.abs(v)
+        self.sv = np.sign(v)
+        self.sig = np.sign(v_ref)
+        self.v_ref = v_ref
+        self.cap = np.minimum(np.abs(v_ref), np.broadcast_to(v_max, (n,)))
+        self.bx = self.sig * hx
+        self.by = self.sig * hy
+        self.nb = np.abs(self.bx) + np.abs(self.by)
+        self.na = np.abs(self.vx) + np.abs(self.vy)
+        self.r = np.broadcast_to(radius, (n,))
+
+
+# --------------------------------------------------------------------------
+# the pair kernel, vectorised over unordered pairs (I < J not required)
+# --------------------------------------------------------------------------
+
+class _Pairs:
+    """Geometry and classification of pairs (I[k], J[k]), seen from I[k]."""
+
+    __slots__ = ("I", "J", "px", "py", "R", "R2", "d2", "over", "aI", "aJ")
+
+    def __init__(self, rb: _Robots, I, J):
+        self.I, self.J = I, J
+        self.px = rb.x[J] - rb.x[I]
+        self.py = rb.y[J] - rb.y[I]
+        self.R = rb.r[I] + rb.r[J]
+        self.R2 = self.R * self.R
+        self.d2 = self.px * self.px + self.py * self.py
+        self.over = self.d2 <= self.R2
+        # "heads toward the other as if it stood still": v in VO^inf
+        self.aI = vo_contains_xy(rb.vx[I], rb.vy[I], self.px, self.py, self.R2, math.inf)
+        self.aJ = vo_contains_xy(rb.vx[J], rb.vy[J], -self.px, -self.py, self.R2, math.inf)
+
+    def situation(self):
+        """Situation code of each pair seen from I (int8)."""
+        code = self.aI.astype(np.int8) + 2 * self.aJ.astype(np.int8)
+        return np.where(self.over, np.int8(Situation.OVERLAP), code).astype(np.int8)
+
+
+def _ray_tasks(rb: _Robots, pr: _Pairs, tau, prune):
+    """Ray-mode bounds: (adapter, obstacle, u) for pairs where one robot adapts."""
+    I, J = pr.I, pr.J
+    nov = ~pr.over
+    out_out = nov & ~pr.aI & ~pr.aJ
+    slower_I = rb.speed[I] < rb.speed[J]
+    # out-out: the slower adapts; on equal speeds the lower index is the obstacle
+    ray_I = (nov & pr.aI & ~pr.aJ) | (out_out & slower_I)
+    ray_J = (nov & ~pr.aI & pr.aJ) | (out_out & ~slower_I)
+    ray_I &= rb.sig[I] != 0
+    ray_J &= rb.sig[J] != 0
+    kI = np.flatnonzero(ray_I)
+    kJ = np.flatnonzero(ray_J)
+    A = np.concatenate((I[kI], J[kJ]))
+    O = np.concatenate((J[kI], I[kJ]))
+    px = np.concatenate((pr.px[kI], -pr.px[kJ]))
+    py = np.concatenate((pr.py[kI], -pr.py[kJ]))
+    k = np.concatenate((kI, kJ))
+    R, R2, d2 = pr.R[k], pr.R2[k], pr.d2[k]
+    if prune:
+        # the ray from -v_j reaches no further than cap_i + |v_j| within the cap
+        reach = R + (rb.cap[A] + rb.speed[O]) * tau * (1.0 + PRUNE_REL) + PRUNE_ABS
+        keep = np.flatnonzero(d2 <= reach * reach)
+        A, O, px, py, R, R2, d2 = A[keep], O[keep], px[keep], py[keep], R[keep], R2[keep], d2[keep]
+    tol = TOL * (rb.nb[A] + rb.na[O])
+    u = line_entry_xy(-rb.vx[O], -rb.vy[O], rb.bx[A], rb.by[A], px, py, R, R2, d2, tau, tol)
+    return A, O, u
+
+
+def _shared_bound(rb: _Robots, i, tc, tau):
+    """u_ij = lambda_lim |v_i| with lambda_lim = t_c / tau (paper eq. 12)."""
+    with np.errstate(invalid="ignore"):
+        lam = np.where(tc == np.inf, np.inf, tc / tau)
+    return np.where(rb.sig[i] == rb.sv[i], lam * rb.speed[i], np.inf)
+
+
+def _shared_tasks(rb: _Robots, pr: _Pairs, tau):
+    """Shared-mode bounds (in-in) for both robots of each pair."""
+    k = np.flatnonzero(~pr.over & pr.aI & pr.aJ)
+    I, J = pr.I[k], pr.J[k]
+    w0x = rb.vx[I] - rb.vx[J]
+    w0y = rb.vy[I] - rb.vy[J]
+    tc = contact_time_xy(w0x, w0y, pr.px[k], pr.py[k], pr.R2[k], pr.d2[k])
+    A = np.concatenate((I, J))
+    O = np.concatenate((J, I))
+    u = np.concatenate((_shared_bound(rb, I, tc, tau), _shared_bound(rb, J, tc, tau)))
+    return A, O, u
+
+
+def _overlap_bound(rb: _Robots, i, j, phx, phy):
+    """Overlap rule for robot i: keep the gap from shrinking (lvca.md, Overlap)."""
+    k = rb.sig[i] * (rb.hx[i] * phx + rb.hy[i] * phy)
+    num = rb.vx[j] * phx + rb.vy[j] * phy
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.maximum(0.0, num / k)
+    return np.where(k > 0, u, np.inf)
+
+
+def _overlap_tasks(rb: _Robots, pr: _Pairs):
+    """Overlap bounds for both robots of each overlapping pair."""
+    k = np.flatnonzero(pr.over)
+    I, J = pr.I[k], pr.J[k]
+    px, py = pr.px[k], pr.py[k]
+    dn = np.sqrt(pr.d2[k])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ux = px / dn
+        uy = py / dn
+    # coincident robots: each takes its own heading as the direction to the other
+    same = dn == 0
+    uI = _overlap_bound(rb, I, J, np.where(same, rb.hx[I], ux), np.where(same, rb.hy[I], uy))
+    uJ = _overlap_bound(rb, J, I, np.where(same, rb.hx[J], -ux), np.where(same, rb.hy[J], -uy))
+    return np.concatenate((I, J)), np.concatenate((J, I)), np.concatenate((uI, uJ))
+
+
+def _pair_tasks(rb: _Robots, I, J, tau, prune=False):
+    """All bounds that pairs (I, J) put on either robot: pairs, (A, O, u)."""
+    pr = _Pairs(rb, I, J)
+    parts = (_ray_tasks(rb, pr, tau, prune), _shared_tasks(rb, pr, tau), _overlap_tasks(rb, pr))
+    A = np.concatenate([p[0] for p in parts])
+    O = np.concatenate([p[1] for p in parts])
+    u = np.concatenate([p[2] for p in parts])
+    return pr, A, O, u
+
+
+# --------------------------------------------------------------------------
+# execution paths: each returns u_i (m/s), before the sign of v_ref
+# --------------------------------------------------------------------------
+
+@lru_cache(maxsize=16)
+def _upper_pairs(n):
+    I, J = np.triu_indices(n, 1)
+    return I.astype(np.intp), J.astype(np.intp)
+
+
+def _pair_chunks(n):
+    """Every unordered pair (i < j), in chunks of at most about CHUNK_PAIRS."""
+    if n * (n - 1) // 2 <= CHUNK_PAIRS:
+        yield _upper_pairs(n)
+        return
+    rows = max(1, CHUNK_PAIRS // n)
+    for i0 in range(0, n - 1, rows):
+        i1 = min(n - 1, i0 + rows)
+        counts = n - 1 - np.arange(i0, i1)
+        I = np.repeat(np.arange(i0, i1), counts)
+        # J runs from i+1 to n-1 within each row
+        start = np.cumsum(counts) - counts
+        J = np.arange(I.size) - np.repeat(start, counts) + I + 1
+        yield I, J
+
+
+def _solve_all_pairs(rb: _Robots, tau):
+    u = rb.cap.copy()
+    for I, J in _pair_chunks(rb.n):
+        _, A, _, ub = _pair_tasks(rb, I, J, tau)
+        np.minimum.at(u, A, ub)
+    return u
+
+
+def _solve_pruned(rb: _Robots, tau):
+    from scipy.spatial import cKDTree
+
+    n = rb.n
+    pts = np.column_stack((rb.x, rb.y))
+    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
+    r_max = float(rb.r.max())
+    sp_max = float(rb.speed.max())
+    # stage 1: every pair a ray-mode or overlap bound can come from
+    r1 = (2.0 * r_max + (float(rb.cap.max()) + sp_max) * tau) * (1.0 + PRUNE_REL) + PRUNE_ABS
+    if _too_many_pairs(pts, r1):
+        return _solve_all_pairs(rb, tau)
+    pairs = tree.query_pairs(r1, output_type="ndarray")
+    u = rb.cap.copy()
+    for c0 in range(0, len(pairs), CHUNK_PAIRS):
+        chunk = pairs[c0:c0 + CHUNK_PAIRS]
+        _, A, _, ub = _pair_tasks(rb, chunk[:, 0], chunk[:, 1], tau, prune=True)
+        np.minimum.at(u, A, ub)
+    # stage 2: far in-in partners (see the module docstring)
+    I, J = _far_in_in_candidates(rb, tree, pts, u, tau, r1, r_max, sp_max)
+    if I.size:
+        pr = _Pairs(rb, I, J)
+        k = np.flatnonzero(~pr.over & pr.aI & pr.aJ)
+        i, j = I[k], J[k]
+        tc = contact_time_xy(rb.vx[i] - rb.vx[j], rb.vy[i] - rb.vy[j],
+                             pr.px[k], pr.py[k], pr.R2[k], pr.d2[k])
+        np.minimum.at(u, i, _shared_bound(rb, i, tc, tau))
+    return u
+
+
+def _too_many_pairs(pts, r):
+    """Cheap upper bound on the pairs within r: pairs within r along x."""
+    n = len(pts)
+    if n * (n - 1) // 2 <= PRUNED_MAX_PAIRS:
+        return False
+    xs = np.sort(pts[:, 0])
+    strip = np.searchsorted(xs, xs + r, side="right") - np.arange(1, n + 1)
+    return int(strip.sum()) > PRUNED_MAX_PAIRS
+
+
+def _far_in_in_candidates(rb: _Robots, tree, pts, u, tau, r1, r_max, sp_max):
+    """Ordered pairs (i, j) beyond stage 1 whose in-in bound could be below u_i.
+
+    j must lie within R of the ray p_i + t sign(v_i) h_i (that is what
+    v_i in VO^inf means), at a gap below tau u_i (|v_i| + |v_j|) / |v_i|.
+    The ray is covered by balls of radius sqrt(2) R_max spaced 2 R_max.
+    """
+    speed = rb.speed
+    active = (rb.sig == rb.sv) & (rb.sv != 0)
+    with np.errstate(divide="ignore"):
+        reach = tau * u * (speed + sp_max) / speed
+    reach = reach * (1.0 + PRUNE_REL) + PRUNE_ABS + 2.0 * r_max
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    reach = np.minimum(reach, float(np.hypot(*(hi - lo))) + 2.0 * r_max)
+    t0 = max(0.0, r1 * (1.0 - PRUNE_REL) - 2.0 * r_max - PRUNE_ABS)
+    idx = np.flatnonzero(active & (reach > t0))
+    if idx.size == 0:
+        return np.empty(0, np.intp), np.empty(0, np.intp)
+    R_max = 2.0 * r_max
+    step = 2.0 * R_max
+    counts = np.ceil((reach[idx] - t0) / step).astype(np.intp) + 1
+    owner = np.repeat(idx, counts)
+    start = np.cumsum(counts) - counts
+    t = t0 + (np.arange(owner.size) - np.repeat(start, counts)) * step
+    sx = rb.sv[owner] * rb.hx[owner]
+    sy = rb.sv[owner] * rb.hy[owner]
+    samples = np.column_stack((rb.x[owner] + t * sx, rb.y[owner] + t * sy))
+    rho = math.sqrt(2.0) * R_max * (1.0 + PRUNE_REL) + PRUNE_ABS
+    hits = tree.query_ball_point(samples, rho, return_sorted=False)
+    lengths = np.fromiter(map(len, hits), dtype=np.intp, count=len(hits))
+    J = np.fromiter((j for h in hits for j in h), dtype=np.intp, count=int(lengths.sum()))
+    I = np.repeat(owner, lengths)
+    keep = I != J
+    return I[keep], J[keep]
+
+
+def choose_path(n, tau):
+    """The execution path ``lvca_filter`` uses for n robots and horizon tau (s).
+
+    Returns ``"scalar"`` for n <= :data:`SCALAR_MAX_N`, ``"pruned"`` for
+    n >= :data:`PRUNED_MIN_N` with finite tau, else ``"all_pairs"``.
+    """
+    if n <= SCALAR_MAX_N:
+        return "scalar"
+    if n >= PRUNED_MIN_N and tau != math.inf:
+        return "pruned"
+    return "all_pairs"
+
+
+PATHS = ("scalar", "all_pairs", "pruned")
+
+
+def _solve(shaped, path):
+    """v_new (m/s) from shaped inputs on the given path."""
+    P, th, v, vr, r, vm, tau = shaped
+    n = P.shape[0]
+    if path == "auto":
+        path = choose_path(n, tau)
+    if path not in PATHS:
+        raise ValueError(f"path must be 'auto' or one of {PATHS}; got {path!r}")
+    if n == 0:
+        return np.zeros(0)
+    if path == "scalar":
+        lists = (P.tolist(), th.tolist(), v.tolist(), vr.tolist(),
+                 r.tolist() if r.ndim else [float(r)], vm.tolist() if vm.ndim else [float(vm)])
+        _check_lists(lists, (P.shape, th.shape, v.shape, vr.shape, r.shape, vm.shape))
+        hx = np.cos(th).tolist()
+        hy = np.sin(th).tolist()
+        r_l = lists[4] if r.ndim else lists[4] * n
+        vm_l = lists[5] if vm.ndim else lists[5] * n
+        return np.array(_scalar.solve(lists[0], hx, hy, lists[2], lists[3], r_l, vm_l, tau))
+    _check_values((P, th, v, vr, r, vm))
+    rb = _Robots(P, np.cos(th), np.sin(th), v, vr, r, vm)
+    u = _solve_all_pairs(rb, tau) if path == "all_pairs" else _solve_pruned(rb, tau)
+    return rb.sig * u
+
+
+# --------------------------------------------------------------------------
+# public calls
+# --------------------------------------------------------------------------
+
+def lvca_filter(positions, headings, speeds, v_ref, radius, v_max, tau) -> np.ndarray:
+    """New linear velocity references v_new (lvca.md; paper eqs. 7-13).
+
+    v_new_i = sign(v_ref_i) * min(|v_ref_i|, v_max_i, min_j u_ij), where u_ij
+    is the bound pair (i, j) puts on robot i in its situation (paper
+    §4.1-4.4, eqs. 8-12, and the overlap rule). omega is not the filter's
+    business: the caller passes omega_ref through untouched. The filter holds
+    no state and uses one snapshot, so no result depends on robot order
+    (except the documented out-out tie: on equal speeds the lower index is
+    the obstacle).
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Robot positions p_i (m). Strided views are fine.
+    headings : array_like, shape (n,)
+        Headings theta_i (rad).
+    speeds : array_like, shape (n,)
+        Current signed forward speeds v_i (m/s), negative when reversing.
+    v_ref : array_like, shape (n,)
+        The operators' linear references (m/s).
+    radius : float or array_like, shape (n,)
+        Safety radii r_i (m), > 0.
+    v_max : float or array_like, shape (n,)
+        Largest admissible |v| per robot (m/s), >= 0.
+    tau : float
+        Time horizon (s), > 0; ``math.inf`` is allowed.
+
+    Returns
+    -------
+    numpy.ndarray, shape (n,)
+        v_new (m/s): |v_new| <= |v_ref|, and sign(v_new) = sign(v_ref) or 0.
+
+    Raises
+    ------
+    lvca.InputError (a ValueError)
+        On mismatched shapes (both shapes are given), a NaN or infinite value
+        (field and robot index are given), radius <= 0, v_max < 0, tau <= 0.
+    """
+    return _solve(_shaped(positions, headings, speeds, v_ref, radius, v_max, tau), "auto")
+
+
+def lvca_filter_path(path, positions, headings, speeds, v_ref, radius, v_max, tau) -> np.ndarray:
+    """``lvca_filter`` on a chosen execution path: "scalar", "all_pairs" or "pruned".
+
+    For tests and benchmarks; every path returns the same bits. Arguments
+    and result as :func:`lvca_filter`.
+    """
+    return _solve(_shaped(positions, headings, speeds, v_ref, radius, v_max, tau), path)
+
+
+def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, tau,
+                            k_v=None) -> FilterDiagnostics:
+    """``lvca_filter`` plus what explains its result, for analysis and plots.
+
+    Same arguments as :func:`lvca_filter`, plus ``k_v`` (N*s/m, optional):
+    the haptic gain of paper eq. 14 (paper: 25 N*s/m). Every pair is
+    evaluated (n^2 memory for the (n, n) matrices), whatever the path.
+
+    Returns
+    -------
+    FilterDiagnostics
+        v_new, the (n, n) situations and pair bounds, each robot's bound and
+        binding neighbour, and the force when k_v is given.
+    """
+    shaped = _shaped(positions, headings, speeds, v_ref, radius, v_max, tau)
+    P, th, v, vr, r, vm, tau = shaped
+    n = P.shape[0]
+    v_new = _solve(shaped, "auto")
+    situation = np.full((n, n), np.int8(Situation.SELF), dtype=np.int8)
+    pair_bound = np.full((n, n), np.inf)
+    if n:
+        rb = _Robots(P, np.cos(th), np.sin(th), v, vr, r, vm)
+        for I, J in _pair_chunks(n):
+            pr, A, O, u = _pair_tasks(rb, I, J, tau)
+            code = pr.situation()
+            situation[I, J] = code
+            situation[J, I] = _SWAP[code]
+            pair_bound[A, O] = u
+        limit = rb.cap
+    else:
+        limit = np.zeros(0)
+    best = pair_bound.argmin(axis=1) if n else np.zeros(0, dtype=np.int64)
+    best_u = pair_bound[np.arange(n), best] if n else np.zeros(0)
+    binding = np.where((best_u < limit) & (np.sign(vr) != 0), best, -1).astype(np.int64)
+    force = None if k_v is None else haptic_force(vr, v_new, k_v)
+    return FilterDiagnostics(
+        v_new=v_new,
+        situation=situation,
+        pair_bound=pair_bound,
+        bound=np.abs(v_new),
+        binding=binding,
+        force=force,
+        path=choose_path(n, tau),
+    )
+
+
+def haptic_force(v_ref, v_new, k_v) -> np.ndarray:
+    """Haptic force of paper eq. 14: f = -k_v (v_ref - v_new), in N.
+
+    Parameters
+    ----------
+    v_ref, v_new : array_like, same shape
+        Operator reference and filtered reference (m/s).
+    k_v : float
+        Gain (N*s/m), finite; the paper uses 25 N*s/m.
+
+    Returns
+    -------
+    numpy.ndarray
+        The force (N): zero when the command is not cut, and pushing against
+        the command when it is.
+    """
+    if not math.isfinite(k_v):
+        raise InputError(f"k_v = {k_v!r} N*s/m: the haptic gain must be finite")
+    return -k_v * (np.asarray(v_ref, dtype=float) - np.asarray(v_new, dtype=float))
