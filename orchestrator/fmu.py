@@ -226,6 +226,7 @@ class FMUPlant(Unit):
         f, self._fmu = self._fmu, None
         if f is None:
             return
+        _LOG_SINKS.pop(id(self), None)
         try:
             if self._instantiated:
                 f.terminate()
@@ -302,17 +303,17 @@ class FMUPlant(Unit):
         log = "; ".join(self.log) if self.log else "no log message"
         return f"robot {self.name!r} (FMU {str(self.spec.fmu)!r}) {what} at t = {t:.6g} s. FMU log: {log}"
 
-    def _log2(self, env, instance_name, status, category, message) -> None:
-        self.log.append(f"[{_STATUS.get(status, status)}] {message.decode(errors='replace') if message else ''}")
-
     def _log3(self, env, status, category, message) -> None:
-        self.log.append(f"[{_STATUS.get(status, status)}] {message.decode(errors='replace') if message else ''}")
+        self.log.append(_format_log(status, message))
 
     def _callbacks2(self):
         cb = fmpy.fmi2.fmi2CallbackFunctions()
-        cb.logger = fmpy.fmi2.fmi2CallbackLoggerTYPE(self._log2)
+        cb.logger = _LOGGER2
         cb.allocateMemory = fmpy.fmi2.fmi2CallbackAllocateMemoryTYPE(fmpy.calloc)
         cb.freeMemory = fmpy.fmi2.fmi2CallbackFreeMemoryTYPE(fmpy.free)
+        # the instance hands this back to the logger, which finds our log by it
+        cb.componentEnvironment = id(self)
+        _LOG_SINKS[id(self)] = self.log
         try:
             from fmpy.logging import addLoggerProxy
 
@@ -321,6 +322,25 @@ class FMUPlant(Unit):
             pass
         self._cb2 = cb  # keep the callbacks alive as long as the instance
         return cb
+
+
+def _format_log(status: int, message: bytes | None) -> str:
+    return f"[{_STATUS.get(status, status)}] {message.decode(errors='replace') if message else ''}"
+
+
+# fmpy's proxy that formats variadic FMI 2 log messages keeps a single Python
+# logger for the whole process, so one logger serves every instance and routes
+# each message by the instance's componentEnvironment.
+_LOG_SINKS: dict[int, deque] = {}
+
+
+def _dispatch_log2(env, instance_name, status, category, message) -> None:
+    sink = _LOG_SINKS.get(env or 0)
+    if sink is not None:
+        sink.append(_format_log(status, message))
+
+
+_LOGGER2 = fmpy.fmi2.fmi2CallbackLoggerTYPE(_dispatch_log2)
 
 
 class FMUCache:

@@ -127,26 +127,24 @@ def test_force_feedback_reduces_the_gap(paper):
 
 
 def test_step_size_convergence():
-    """h = 0.001 s and h = 0.01 s give the same trajectories within 5 cm (noise off)."""
-    from orchestrator.operators import build_source
+    """h = 0.001 s and h = 0.01 s give the same trajectories: stated tolerance 0.1 m at
+    every point of the 40 s run, 1 cm at the end and before the robots interact.
 
+    The operators' noise lives on its own time grid, so it is the same at both h. (With
+    the noise off, the four perfectly symmetric robots meet at a bifurcation and the
+    side each one passes on depends on rounding: that is not a property of h.)
+    """
     runs = {}
     for h in (0.01, 0.001):
-        sc = load_scenario(DEFAULT_SCENARIO, h=h, t_end=20.0)
-        for r in sc.robots:
-            spec = dict(r.operator, noise_v=0.0, noise_omega=0.0)
-            r.source, problems = build_source(spec, scenario_file=sc.path, key="operator", v_max=r.v_max,
-                                              goal_default=r.goal)
-            assert not problems
-        res = simulate(sc)
+        res = simulate(load_scenario(DEFAULT_SCENARIO, h=h))
         assert res.error is None
-        stride = round(0.01 / h)
-        runs[h] = res.signals[::stride]
+        runs[h] = res.signals[:: round(0.01 / h)]
     a, b = runs[0.01], runs[0.001]
-    assert a.shape == b.shape
-    pos = slice(0, 2)
-    err = np.abs(a[:, :, pos] - b[:, :, pos]).max()
-    assert err < 0.05, err
+    assert a.shape == b.shape == (4001, 4, a.shape[2])
+    err = np.abs(a[:, :, 0:2] - b[:, :, 0:2]).max(axis=(1, 2))
+    assert err.max() < 0.1, err.max()
+    assert err[-1] < 0.01, err[-1]
+    assert err[: 1000].max() < 0.01  # first 10 s: the robots have not met yet
 
 
 def test_nan_from_a_source_stops_the_run_and_keeps_the_rows(tmp_path):
@@ -173,18 +171,24 @@ def test_nan_from_a_source_stops_the_run_and_keeps_the_rows(tmp_path):
 
 
 def test_fmu_failure_mid_run_exits_nonzero_with_partial_output(tmp_path):
-    """A plant that diverges (zero mass) is stopped, named, and the rows before are written."""
+    """A plant that diverges mid-run is stopped, named, and the rows before are written.
+
+    A derivative filter far faster than the RK4 step (T_f = 1e-5 s, h_int = 1e-3 s)
+    is stable while the robot stands still and blows up once it turns, after 3 s.
+    """
     text = DEFAULT_SCENARIO.read_text().replace('fmu = "../fmus/', f'fmu = "{ROOT}/fmus/')
-    text = text.replace("x0 = 3.5\ny0 = 3.5\n", "x0 = 3.5\ny0 = 3.5\nm = 1e-300\n", 1)
+    text = text.replace("x0 = 3.5\ny0 = 3.5\n", "x0 = 3.5\ny0 = 3.5\nT_f = 1e-5\n", 1)
     bad = tmp_path / "bad.toml"
     bad.write_text(text)
     proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(bad), "--out", str(tmp_path / "o"),
                            "--quiet"], capture_output=True, text=True, cwd=ROOT)
     assert proc.returncode == 1, proc.stderr
-    assert "robot1" in proc.stderr and "t = " in proc.stderr
+    assert "robot1" in proc.stderr and "doStep" in proc.stderr and "non-finite" in proc.stderr
     summary = json.loads((tmp_path / "o" / "summary.json").read_text())
-    assert summary["error"] is not None and not summary["completed"]
-    assert (tmp_path / "o" / "signals.csv").exists()
+    assert summary["error"]["type"] == "FMUError" and not summary["completed"]
+    rows = read_signals(tmp_path / "o" / "signals.csv")["time"]
+    assert 300 < len(rows) < 4001
+    assert summary["error"]["time"] == rows[-1]
 
 
 def test_ctrl_c_writes_partial_results(tmp_path):
