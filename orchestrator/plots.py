@@ -70,7 +70,8 @@ def plot_run(run_dir: Path) -> list[Path]:
         ax.plot(x[0], y[0], "o", color=color, ms=8, mec="k")
         ax.annotate(name, (x[0], y[0]), textcoords="offset points", xytext=(6, 6), fontsize=9)
         if info.get("goal") is not None:
-            ax.plot(*info["goal"], "*", color=color, ms=14, mec="k")
+            # hollow, since each goal is another robot's start
+            ax.plot(*info["goal"], "*", mfc="none", mec=color, mew=1.8, ms=18)
         if k_min is not None:
             c = (x[k_min], y[k_min])
             ax.add_patch(plt.Circle(c, info["footprint_radius"], color=color, alpha=0.35))
