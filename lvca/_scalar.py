@@ -27,7 +27,8 @@ def _in_cone(wx, wy, px, py, R2):
     """v in VO^inf: :func:`lvca.geometry.vo_contains_xy` with tau = inf."""
     ww = wx * wx + wy * wy
     wp = wx * px + wy * py
-    t = wp / ww if ww > 0 else 0.0
+    # numpy's fmax(wp / ww, 0), including its IEEE answers for ww = 0
+    t = wp / ww if ww else (_INF if wp > 0 else 0.0)
     if t < 0.0:
         t = 0.0
     ex = t * wx - px
@@ -179,4 +180,4 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
             b = _line_entry(-vx[o], -vy[o], bx[k], by[k], qx, qy, R, R2, d2, tau, tol)
             if b < u[k]:
                 u[k] = b
-    return [sig[i] * u[i] for i in range(n)]
+    return [sig[i] * u[i] + 0.0 for i in range(n)]

@@ -45,8 +45,9 @@ from .geometry import TOL, contact_time_xy, line_entry_xy, vo_contains_xy
 SCALAR_MAX_N = 8
 #: Smallest n served by the pruned path (finite tau only).
 PRUNED_MIN_N = 200
-#: Pairs per chunk of numpy work: bounds memory to a few tens of MB.
-CHUNK_PAIRS = 1 << 17
+#: Pairs per chunk of numpy work: temporaries stay below 256 kB, which malloc
+#: recycles without page faults (4x cheaper per element than bigger chunks).
+CHUNK_PAIRS = 1 << 15
 #: Safety margins of the pruning tests (relative, absolute in m): they only
 #: keep more pairs than needed, so a skipped pair is far from binding even
 #: after rounding.
@@ -217,10 +218,10 @@ def _check_lists(lists, shapes):
 # --------------------------------------------------------------------------
 
 class _Robots:
-    """Per-robot arrays of one snapshot, derived once per call."""
+    """Per-robot arrays of one snapshot, derived once per call (numpy)."""
 
-    __slots__ = ("n", "x", "y", "hx", "hy", "vx", "vy", "speed", "sv", "sig", "cap",
-                 "bx", "by", "nb", "na", "r", "v_ref")
+    __slots__ = ("n", "x", "y", "hx", "hy", "vx", "vy", "ww", "speed", "sv", "sig",
+                 "cap", "bx", "by", "nb", "na", "r", "r_max")
 
     def __init__(self, P, hx, hy, v, v_ref, radius, v_max):
         n = P.shape[0]
@@ -230,38 +231,57 @@ class _Robots:
         self.hx, self.hy = hx, hy
         self.vx = v * hx
         self.vy = v * hy
+        self.ww = self.vx * self.vx + self.vy * self.vy
         self.speed = np.abs(v)
         self.sv = np.sign(v)
         self.sig = np.sign(v_ref)
-        self.v_ref = v_ref
-        self.cap = np.minimum(np.abs(v_ref), np.broadcast_to(v_max, (n,)))
+        self.cap = np.minimum(np.abs(v_ref), v_max)
         self.bx = self.sig * hx
         self.by = self.sig * hy
         self.nb = np.abs(self.bx) + np.abs(self.by)
         self.na = np.abs(self.vx) + np.abs(self.vy)
-        self.r = np.broadcast_to(radius, (n,))
+        # one radius for all (the usual case) saves the gathers of R per pair
+        self.r = float(radius) if radius.ndim == 0 else np.ascontiguousarray(radius)
+        self.r_max = float(np.max(radius)) if n else 0.0
+
+
+def _sub(a, k):
+    """a[k] for an array, a itself for a scalar (a radius shared by all)."""
+    return a if isinstance(a, float) else a.take(k)
 
 
 # --------------------------------------------------------------------------
-# the pair kernel, vectorised over unordered pairs (I < J not required)
+# the pair kernel, vectorised over pairs (I[k], J[k]), I[k] != J[k]
+#
+# Inside the kernel "no bound" is NaN or +inf, and bounds are combined with
+# fmin, because numpy's where and boolean indexing cost several times an
+# arithmetic operation. Callers run it under np.errstate(all="ignore").
 # --------------------------------------------------------------------------
 
 class _Pairs:
     """Geometry and classification of pairs (I[k], J[k]), seen from I[k]."""
 
-    __slots__ = ("I", "J", "px", "py", "R", "R2", "d2", "over", "aI", "aJ")
+    __slots__ = ("I", "J", "px", "py", "R", "R2", "d2", "over", "wpI", "wpJ", "aI", "aJ")
 
     def __init__(self, rb: _Robots, I, J):
         self.I, self.J = I, J
-        self.px = rb.x[J] - rb.x[I]
-        self.py = rb.y[J] - rb.y[I]
-        self.R = rb.r[I] + rb.r[J]
-        self.R2 = self.R * self.R
-        self.d2 = self.px * self.px + self.py * self.py
-        self.over = self.d2 <= self.R2
+        self.px = px = rb.x.take(J) - rb.x.take(I)
+        self.py = py = rb.y.take(J) - rb.y.take(I)
+        if isinstance(rb.r, float):
+            self.R = rb.r + rb.r
+        else:
+            self.R = rb.r.take(I) + rb.r.take(J)
+        self.R2 = R2 = self.R * self.R
+        self.d2 = px * px + py * py
+        self.over = self.d2 <= R2
+        vxI, vyI, vxJ, vyJ = rb.vx.take(I), rb.vy.take(I), rb.vx.take(J), rb.vy.take(J)
+        mpx, mpy = -px, -py
+        # v_I.p and v_J.(-p), which the ray-mode pruning reuses
+        self.wpI = vxI * px + vyI * py
+        self.wpJ = vxJ * mpx + vyJ * mpy
         # "heads toward the other as if it stood still": v in VO^inf
-        self.aI = vo_contains_xy(rb.vx[I], rb.vy[I], self.px, self.py, self.R2, math.inf)
-        self.aJ = vo_contains_xy(rb.vx[J], rb.vy[J], -self.px, -self.py, self.R2, math.inf)
+        self.aI = vo_contains_xy(vxI, vyI, px, py, R2, math.inf, rb.ww.take(I), self.wpI)
+        self.aJ = vo_contains_xy(vxJ, vyJ, mpx, mpy, R2, math.inf, rb.ww.take(J), self.wpJ)
 
     def situation(self):
         """Situation code of each pair seen from I (int8)."""
@@ -270,48 +290,69 @@ class _Pairs:
 
 
 def _ray_tasks(rb: _Robots, pr: _Pairs, tau, prune):
-    """Ray-mode bounds: (adapter, obstacle, u) for pairs where one robot adapts."""
+    """Ray-mode bounds: (adapter, obstacle, u) for pairs where one robot adapts.
+
+    With ``prune``, tasks whose ray cannot reach VO^tau before cap_i are
+    skipped: VO^tau lies in the half-plane w.p >= |p| (|p| - R) / tau, and
+    the ray's w(s).p for s in [0, cap_i] is at most
+    a.p + cap_i max(b.p, 0). Such a task's bound would exceed cap_i, so
+    v_new does not change; diagnostics do not prune.
+    """
     I, J = pr.I, pr.J
+    aI, aJ = pr.aI, pr.aJ
     nov = ~pr.over
-    out_out = nov & ~pr.aI & ~pr.aJ
-    slower_I = rb.speed[I] < rb.speed[J]
-    # out-out: the slower adapts; on equal speeds the lower index is the obstacle
-    ray_I = (nov & pr.aI & ~pr.aJ) | (out_out & slower_I)
-    ray_J = (nov & ~pr.aI & pr.aJ) | (out_out & ~slower_I)
-    ray_I &= rb.sig[I] != 0
-    ray_J &= rb.sig[J] != 0
-    kI = np.flatnonzero(ray_I)
-    kJ = np.flatnonzero(ray_J)
-    A = np.concatenate((I[kI], J[kJ]))
-    O = np.concatenate((J[kI], I[kJ]))
-    px = np.concatenate((pr.px[kI], -pr.px[kJ]))
-    py = np.concatenate((pr.py[kI], -pr.py[kJ]))
-    k = np.concatenate((kI, kJ))
-    R, R2, d2 = pr.R[k], pr.R2[k], pr.d2[k]
+    slower_I = rb.speed.take(I) < rb.speed.take(J)
+    # out-out: the slower adapts; on equal speeds the lower index is the
+    # obstacle (callers pass I < J). At most one robot of a pair adapts here.
+    ray_I = nov & ~aJ & (aI | slower_I)
+    ray_J = nov & ~aI & (aJ | ~slower_I)
+    k = np.flatnonzero(ray_I | ray_J)
+    is_I = ray_I.take(k)
+    Ik, Jk = I.take(k), J.take(k)
+    A = Jk + (Ik - Jk) * is_I
+    O = Ik + Jk - A
+    # p from the adapter to the obstacle: (px, py) or its exact negation
+    sgn = is_I * 2.0 - 1.0
+    px = pr.px.take(k) * sgn
+    py = pr.py.take(k) * sgn
+    d2 = pr.d2.take(k)
+    R = _sub(pr.R, k)
+    bx, by = rb.bx.take(A), rb.by.take(A)
     if prune:
-        # the ray from -v_j reaches no further than cap_i + |v_j| within the cap
-        reach = R + (rb.cap[A] + rb.speed[O]) * tau * (1.0 + PRUNE_REL) + PRUNE_ABS
-        keep = np.flatnonzero(d2 <= reach * reach)
-        A, O, px, py, R, R2, d2 = A[keep], O[keep], px[keep], py[keep], R[keep], R2[keep], d2[keep]
-    tol = TOL * (rb.nb[A] + rb.na[O])
-    u = line_entry_xy(-rb.vx[O], -rb.vy[O], rb.bx[A], rb.by[A], px, py, R, R2, d2, tau, tol)
+        cap = rb.cap.take(A)
+        # a.p with a = -v_O: v_J.(-p) when I adapts, v_I.p when J does
+        ap = pr.wpJ.take(k) * is_I + pr.wpI.take(k) * ~is_I
+        d = np.sqrt(d2)
+        reach = ap + cap * np.maximum(bx * px + by * py, 0.0)
+        slack = PRUNE_REL * (rb.na.take(O) + cap) * d + PRUNE_ABS * cap
+        keep = (reach + slack >= (d2 - R * d) / tau) & (cap > 0)
+    else:
+        keep = rb.sig.take(A) != 0
+    k = np.flatnonzero(keep)
+    A, O, px, py, d2, R = A.take(k), O.take(k), px.take(k), py.take(k), d2.take(k), _sub(R, k)
+    vxO, vyO = rb.vx.take(O), rb.vy.take(O)
+    tol = TOL * (rb.nb.take(A) + rb.na.take(O))
+    u = line_entry_xy(-vxO, -vyO, bx.take(k), by.take(k), px, py, R, R * R, d2, tau, tol)
     return A, O, u
 
 
 def _shared_bound(rb: _Robots, i, tc, tau):
     """u_ij = lambda_lim |v_i| with lambda_lim = t_c / tau (paper eq. 12)."""
-    with np.errstate(invalid="ignore"):
-        lam = np.where(tc == np.inf, np.inf, tc / tau)
-    return np.where(rb.sig[i] == rb.sv[i], lam * rb.speed[i], np.inf)
+    lam = np.where(tc == np.inf, np.inf, tc / tau)
+    return np.where(rb.sig.take(i) == rb.sv.take(i), lam * rb.speed.take(i), np.inf)
+
+
+def _contact_times(rb: _Robots, pr: _Pairs, k):
+    """t_c (s) of pairs k at their current relative velocity v_I - v_J."""
+    I, J = pr.I.take(k), pr.J.take(k)
+    w0x = rb.vx.take(I) - rb.vx.take(J)
+    w0y = rb.vy.take(I) - rb.vy.take(J)
+    return I, J, contact_time_xy(w0x, w0y, pr.px.take(k), pr.py.take(k), _sub(pr.R2, k), pr.d2.take(k))
 
 
 def _shared_tasks(rb: _Robots, pr: _Pairs, tau):
     """Shared-mode bounds (in-in) for both robots of each pair."""
-    k = np.flatnonzero(~pr.over & pr.aI & pr.aJ)
-    I, J = pr.I[k], pr.J[k]
-    w0x = rb.vx[I] - rb.vx[J]
-    w0y = rb.vy[I] - rb.vy[J]
-    tc = contact_time_xy(w0x, w0y, pr.px[k], pr.py[k], pr.R2[k], pr.d2[k])
+    I, J, tc = _contact_times(rb, pr, np.flatnonzero(~pr.over & pr.aI & pr.aJ))
     A = np.concatenate((I, J))
     O = np.concatenate((J, I))
     u = np.concatenate((_shared_bound(rb, I, tc, tau), _shared_bound(rb, J, tc, tau)))
@@ -320,33 +361,32 @@ def _shared_tasks(rb: _Robots, pr: _Pairs, tau):
 
 def _overlap_bound(rb: _Robots, i, j, phx, phy):
     """Overlap rule for robot i: keep the gap from shrinking (lvca.md, Overlap)."""
-    k = rb.sig[i] * (rb.hx[i] * phx + rb.hy[i] * phy)
-    num = rb.vx[j] * phx + rb.vy[j] * phy
-    with np.errstate(divide="ignore", invalid="ignore"):
-        u = np.maximum(0.0, num / k)
-    return np.where(k > 0, u, np.inf)
+    hx, hy = rb.hx.take(i), rb.hy.take(i)
+    k = rb.sig.take(i) * (hx * phx + hy * phy)
+    num = rb.vx.take(j) * phx + rb.vy.take(j) * phy
+    return np.where(k > 0, np.maximum(0.0, num / k), np.inf)
 
 
 def _overlap_tasks(rb: _Robots, pr: _Pairs):
     """Overlap bounds for both robots of each overlapping pair."""
     k = np.flatnonzero(pr.over)
-    I, J = pr.I[k], pr.J[k]
-    px, py = pr.px[k], pr.py[k]
-    dn = np.sqrt(pr.d2[k])
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ux = px / dn
-        uy = py / dn
+    I, J = pr.I.take(k), pr.J.take(k)
+    dn = np.sqrt(pr.d2.take(k))
+    ux = pr.px.take(k) / dn
+    uy = pr.py.take(k) / dn
     # coincident robots: each takes its own heading as the direction to the other
     same = dn == 0
-    uI = _overlap_bound(rb, I, J, np.where(same, rb.hx[I], ux), np.where(same, rb.hy[I], uy))
-    uJ = _overlap_bound(rb, J, I, np.where(same, rb.hx[J], -ux), np.where(same, rb.hy[J], -uy))
+    uI = _overlap_bound(rb, I, J, np.where(same, rb.hx.take(I), ux), np.where(same, rb.hy.take(I), uy))
+    uJ = _overlap_bound(rb, J, I, np.where(same, rb.hx.take(J), -ux), np.where(same, rb.hy.take(J), -uy))
     return np.concatenate((I, J)), np.concatenate((J, I)), np.concatenate((uI, uJ))
 
 
 def _pair_tasks(rb: _Robots, I, J, tau, prune=False):
-    """All bounds that pairs (I, J) put on either robot: pairs, (A, O, u)."""
+    """All bounds that pairs (I, J), I < J, put on either robot: pairs, (A, O, u)."""
     pr = _Pairs(rb, I, J)
-    parts = (_ray_tasks(rb, pr, tau, prune), _shared_tasks(rb, pr, tau), _overlap_tasks(rb, pr))
+    parts = [_ray_tasks(rb, pr, tau, prune), _shared_tasks(rb, pr, tau)]
+    if pr.over.any():
+        parts.append(_overlap_tasks(rb, pr))
     A = np.concatenate([p[0] for p in parts])
     O = np.concatenate([p[1] for p in parts])
     u = np.concatenate([p[2] for p in parts])
@@ -382,38 +422,33 @@ def _pair_chunks(n):
 def _solve_all_pairs(rb: _Robots, tau):
     u = rb.cap.copy()
     for I, J in _pair_chunks(rb.n):
-        _, A, _, ub = _pair_tasks(rb, I, J, tau)
-        np.minimum.at(u, A, ub)
+        _, A, _, ub = _pair_tasks(rb, I, J, tau, prune=True)
+        np.fmin.at(u, A, ub)
     return u
 
 
 def _solve_pruned(rb: _Robots, tau):
     from scipy.spatial import cKDTree
 
-    n = rb.n
     pts = np.column_stack((rb.x, rb.y))
-    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
-    r_max = float(rb.r.max())
     sp_max = float(rb.speed.max())
+    R_max = 2.0 * rb.r_max
     # stage 1: every pair a ray-mode or overlap bound can come from
-    r1 = (2.0 * r_max + (float(rb.cap.max()) + sp_max) * tau) * (1.0 + PRUNE_REL) + PRUNE_ABS
+    r1 = (R_max + (float(rb.cap.max()) + sp_max) * tau) * (1.0 + PRUNE_REL) + PRUNE_ABS
     if _too_many_pairs(pts, r1):
         return _solve_all_pairs(rb, tau)
+    tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)
     pairs = tree.query_pairs(r1, output_type="ndarray")
     u = rb.cap.copy()
     for c0 in range(0, len(pairs), CHUNK_PAIRS):
-        chunk = pairs[c0:c0 + CHUNK_PAIRS]
-        _, A, _, ub = _pair_tasks(rb, chunk[:, 0], chunk[:, 1], tau, prune=True)
-        np.minimum.at(u, A, ub)
+        chunk = pairs[c0:c0 + CHUNK_PAIRS].T.copy()
+        _, A, _, ub = _pair_tasks(rb, chunk[0], chunk[1], tau, prune=True)
+        np.fmin.at(u, A, ub)
     # stage 2: far in-in partners (see the module docstring)
-    I, J = _far_in_in_candidates(rb, tree, pts, u, tau, r1, r_max, sp_max)
-    if I.size:
+    for I, J in _far_in_in_candidates(rb, pts, u, tau, r1, R_max, sp_max):
         pr = _Pairs(rb, I, J)
-        k = np.flatnonzero(~pr.over & pr.aI & pr.aJ)
-        i, j = I[k], J[k]
-        tc = contact_time_xy(rb.vx[i] - rb.vx[j], rb.vy[i] - rb.vy[j],
-                             pr.px[k], pr.py[k], pr.R2[k], pr.d2[k])
-        np.minimum.at(u, i, _shared_bound(rb, i, tc, tau))
+        i, _, tc = _contact_times(rb, pr, np.flatnonzero(~pr.over & pr.aI & pr.aJ))
+        np.fmin.at(u, i, _shared_bound(rb, i, tc, tau))
     return u
 
 
@@ -427,40 +462,82 @@ def _too_many_pairs(pts, r):
     return int(strip.sum()) > PRUNED_MAX_PAIRS
 
 
-def _far_in_in_candidates(rb: _Robots, tree, pts, u, tau, r1, r_max, sp_max):
-    """Ordered pairs (i, j) beyond stage 1 whose in-in bound could be below u_i.
+#: Samples per chunk of the far in-in search.
+_FAR_CHUNK = 1 << 12
+_NEIGHBOUR_CELLS = np.array([(dx, dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1)], dtype=np.intp)
 
-    j must lie within R of the ray p_i + t sign(v_i) h_i (that is what
-    v_i in VO^inf means), at a gap below tau u_i (|v_i| + |v_j|) / |v_i|.
-    The ray is covered by balls of radius sqrt(2) R_max spaced 2 R_max.
+
+def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
+    """Chunks (I, J) of ordered pairs beyond stage 1 whose in-in bound may be below u_I.
+
+    v_i in VO^inf means that p_j lies within R of i's ray p_i + t s_i,
+    s_i = sign(v_i) h_i. Binding needs a gap below
+    G_i = tau u_i (|v_i| + max |v_j|) / |v_i|, since t_c >= gap / |w0|. The
+    search walks each ray from t0 = sqrt(r1^2 - R_max^2) (closer partners
+    were in stage 1) to G_i + R_max, on a grid of cells of side
+    g = 1.5 R_max: the 3 x 3 cells around samples spaced
+    2 sqrt(g^2 - R_max^2) cover the strip of half-width R_max, which is then
+    tested exactly (with the pruning margins). A partner may come twice.
     """
     speed = rb.speed
     active = (rb.sig == rb.sv) & (rb.sv != 0)
-    with np.errstate(divide="ignore"):
-        reach = tau * u * (speed + sp_max) / speed
-    reach = reach * (1.0 + PRUNE_REL) + PRUNE_ABS + 2.0 * r_max
-    lo, hi = pts.min(axis=0), pts.max(axis=0)
-    reach = np.minimum(reach, float(np.hypot(*(hi - lo))) + 2.0 * r_max)
-    t0 = max(0.0, r1 * (1.0 - PRUNE_REL) - 2.0 * r_max - PRUNE_ABS)
+    reach = tau * u * (speed + sp_max) / speed * (1.0 + PRUNE_REL) + PRUNE_ABS + R_max
+    lo = pts.min(axis=0)
+    span = pts.max(axis=0) - lo
+    reach = np.minimum(reach, float(np.hypot(span[0], span[1])) + R_max)
+    t0 = math.sqrt(max(0.0, (r1 * (1.0 - PRUNE_REL)) ** 2 - R_max * R_max)) - PRUNE_ABS
     idx = np.flatnonzero(active & (reach > t0))
     if idx.size == 0:
-        return np.empty(0, np.intp), np.empty(0, np.intp)
-    R_max = 2.0 * r_max
-    step = 2.0 * R_max
-    counts = np.ceil((reach[idx] - t0) / step).astype(np.intp) + 1
-    owner = np.repeat(idx, counts)
-    start = np.cumsum(counts) - counts
-    t = t0 + (np.arange(owner.size) - np.repeat(start, counts)) * step
-    sx = rb.sv[owner] * rb.hx[owner]
-    sy = rb.sv[owner] * rb.hy[owner]
-    samples = np.column_stack((rb.x[owner] + t * sx, rb.y[owner] + t * sy))
-    rho = math.sqrt(2.0) * R_max * (1.0 + PRUNE_REL) + PRUNE_ABS
-    hits = tree.query_ball_point(samples, rho, return_sorted=False)
-    lengths = np.fromiter(map(len, hits), dtype=np.intp, count=len(hits))
-    J = np.fromiter((j for h in hits for j in h), dtype=np.intp, count=int(lengths.sum()))
-    I = np.repeat(owner, lengths)
-    keep = I != J
-    return I[keep], J[keep]
+        return
+    # the grid: robots sorted by cell, with each cell's first slot and count
+    n = rb.n
+    g = 1.5 * R_max
+    if (span[0] // g + 1) * (span[1] // g + 1) > 4 * n + 4096:
+        # a sparse crowd (or outliers): coarser cells keep the grid O(n)
+        g = max(g, math.sqrt(span[0] * span[1] / (4 * n + 4096)) * 1.01)
+    cells_x = int(span[0] // g) + 1
+    cells_y = int(span[1] // g) + 1
+    step = 2.0 * math.sqrt(g * g - R_max * R_max)
+    cell = ((rb.y - lo[1]) // g).astype(np.intp) * cells_x + ((rb.x - lo[0]) // g).astype(np.intp)
+    order = np.argsort(cell, kind="stable")
+    # count and first slot of each cell, padded with an empty cell for "outside"
+    count = np.append(np.bincount(cell, minlength=cells_x * cells_y), 0)
+    first = np.cumsum(count) - count
+    outside = cells_x * cells_y
+    sx = rb.sv * rb.hx
+    sy = rb.sv * rb.hy
+    lat_max = R_max * (1.0 + PRUNE_REL) + PRUNE_ABS
+    n_samples = np.ceil((reach.take(idx) - t0) / step).astype(np.intp) + 1
+    csum = np.cumsum(n_samples)
+    splits = np.searchsorted(csum, np.arange(_FAR_CHUNK, int(csum[-1]), _FAR_CHUNK))
+    for own, ns in zip(np.split(idx, splits), np.split(n_samples, splits)):
+        if own.size == 0:
+            continue
+        owner = np.repeat(own, ns)
+        t = t0 + (np.arange(owner.size) - np.repeat(np.cumsum(ns) - ns, ns)) * step
+        qx = ((rb.x.take(owner) + t * sx.take(owner) - lo[0]) // g).astype(np.intp)
+        qy = ((rb.y.take(owner) + t * sy.take(owner) - lo[1]) // g).astype(np.intp)
+        # the 3 x 3 cells around each sample, at once
+        ox = (qx[:, None] + _NEIGHBOUR_CELLS[:, 0]).ravel()
+        oy = (qy[:, None] + _NEIGHBOUR_CELLS[:, 1]).ravel()
+        c = np.where((ox >= 0) & (ox < cells_x) & (oy >= 0) & (oy < cells_y), oy * cells_x + ox, outside)
+        cnt = count.take(c)
+        total = int(cnt.sum())
+        if total == 0:
+            continue
+        slot = np.repeat(first.take(c) - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
+        J = order.take(slot)
+        I = np.repeat(np.repeat(owner, len(_NEIGHBOUR_CELLS)), cnt)
+        # exact strip test: lateral offset <= R_max, ahead by t0 .. reach
+        dxp = rb.x.take(J) - rb.x.take(I)
+        dyp = rb.y.take(J) - rb.y.take(I)
+        sxi, syi = sx.take(I), sy.take(I)
+        along = dxp * sxi + dyp * syi
+        lateral = np.abs(sxi * dyp - syi * dxp)
+        keep = np.flatnonzero((lateral <= lat_max) & (along >= t0 - lat_max)
+                              & (along <= reach.take(I)) & (I != J))
+        if keep.size:
+            yield I.take(keep), J.take(keep)
 
 
 def choose_path(n, tau):
@@ -500,8 +577,10 @@ def _solve(shaped, path):
         return np.array(_scalar.solve(lists[0], hx, hy, lists[2], lists[3], r_l, vm_l, tau))
     _check_values((P, th, v, vr, r, vm))
     rb = _Robots(P, np.cos(th), np.sin(th), v, vr, r, vm)
-    u = _solve_all_pairs(rb, tau) if path == "all_pairs" else _solve_pruned(rb, tau)
-    return rb.sig * u
+    with np.errstate(all="ignore"):
+        u = _solve_all_pairs(rb, tau) if path == "all_pairs" else _solve_pruned(rb, tau)
+    # + 0.0 turns -0.0 into 0.0, so every path returns the same bytes
+    return rb.sig * u + 0.0
 
 
 # --------------------------------------------------------------------------
@@ -581,12 +660,13 @@ def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, t
     pair_bound = np.full((n, n), np.inf)
     if n:
         rb = _Robots(P, np.cos(th), np.sin(th), v, vr, r, vm)
-        for I, J in _pair_chunks(n):
-            pr, A, O, u = _pair_tasks(rb, I, J, tau)
-            code = pr.situation()
-            situation[I, J] = code
-            situation[J, I] = _SWAP[code]
-            pair_bound[A, O] = u
+        with np.errstate(all="ignore"):
+            for I, J in _pair_chunks(n):
+                pr, A, O, u = _pair_tasks(rb, I, J, tau)
+                code = pr.situation()
+                situation[I, J] = code
+                situation[J, I] = _SWAP[code]
+                pair_bound[A, O] = np.where(np.isnan(u), np.inf, u)
         limit = rb.cap
     else:
         limit = np.zeros(0)

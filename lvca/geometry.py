@@ -40,7 +40,7 @@ TOL = 1e-12
 # membership
 # --------------------------------------------------------------------------
 
-def vo_contains_xy(wx, wy, px, py, R2, tau):
+def vo_contains_xy(wx, wy, px, py, R2, tau, ww=None, wp=None):
     """Membership w in VO^tau (lvca.md, "Membership"), by components.
 
     Parameters
@@ -53,6 +53,8 @@ def vo_contains_xy(wx, wy, px, py, R2, tau):
         Squared combined radius R^2 (m^2).
     tau : float
         Time horizon (s), > 0, may be ``math.inf``.
+    ww, wp : array_like, optional
+        |w|^2 (m^2/s^2) and w.p (m^2/s) when the caller has them already.
 
     Returns
     -------
@@ -60,13 +62,14 @@ def vo_contains_xy(wx, wy, px, py, R2, tau):
         True where |t* w - p| <= R with t* = clamp(w.p / |w|^2, 0, tau); for
         w = 0, where |p| <= R. The set is closed: touching is inside.
     """
-    ww = wx * wx + wy * wy
-    wp = wx * px + wy * py
+    if ww is None:
+        ww = wx * wx + wy * wy
+    if wp is None:
+        wp = wx * px + wy * py
     with np.errstate(divide="ignore", invalid="ignore"):
-        t = wp / ww
-    # w = 0: t* = 0, so the test below becomes |p| <= R as the spec says
-    t = np.where(ww > 0, t, 0.0)
-    t = np.maximum(t, 0.0)
+        # w = 0 gives 0/0 = nan, which fmax turns into t* = 0: the test
+        # below then reads |p| <= R, as the spec says
+        t = np.fmax(wp / ww, 0.0)
     if tau != math.inf:
         t = np.minimum(t, tau)
     ex = t * wx - px
@@ -129,31 +132,38 @@ def leg_entries_xy(ax, ay, bx, by, px, py, R, d2, L, tau, tol):
     Returns
     -------
     (s_left, s_right) : numpy.ndarray
-        The crossing's s (>= -tol), or inf where that leg is not entered.
+        max(s, 0) of each leg's crossing, or NaN or +inf where that leg is
+        not entered (never a finite number then), so that ``numpy.fmin``
+        picks the entry.
     """
     # cross(a, b): the leg parameter's numerator, the same for both legs
     cab = ax * by - ay * bx
     # tangent point of the cap on the leg (the origin for tau = inf), minus slack
     kmin = (L / tau - tol) / d2
-    lr = R * py
-    lu = R * px
+    mtol = -tol
+    lp = L * px
+    lq = L * py
+    rq = R * py
+    rp = R * px
     out = []
     with np.errstate(divide="ignore", invalid="ignore"):
         for side in (1.0, -1.0):
             if side > 0:
-                # left leg: l = L p + R p_perp, the inside is clockwise of it
-                lx = L * px - lr
-                ly = L * py + lu
+                # left leg: l = L p + R p_perp; the inside is clockwise of it
+                lx = lp - rq
+                ly = lq + rp
+                det = lx * by - ly * bx
+                ok = det < 0
             else:
-                # right leg: l = L p - R p_perp, the inside is counter-clockwise
-                lx = L * px + lr
-                ly = L * py - lu
-            det = lx * by - ly * bx
+                # right leg: l = L p - R p_perp; the inside is counter-clockwise
+                lx = lp + rq
+                ly = lq - rp
+                det = lx * by - ly * bx
+                ok = det > 0
             s = (ax * ly - ay * lx) / det
-            kappa = cab / det
-            entering = det < 0 if side > 0 else det > 0
-            ok = entering & (s >= -tol) & (kappa >= kmin)
-            out.append(np.where(ok, s, np.inf))
+            ok &= (s >= mtol) & (cab / det >= kmin)
+            # dividing by False (0) leaves nan or +inf: "no entry" for fmin
+            out.append(np.maximum(s, 0.0) / ok)
     return out[0], out[1]
 
 
@@ -179,7 +189,7 @@ def cap_entry_xy(ax, ay, bx, by, px, py, R, R2, tau, tol):
     Returns
     -------
     numpy.ndarray
-        The entry's s (>= -tol), or inf where the cap is not entered.
+        max(s, 0) of the entry, or NaN or +inf where the cap is not entered.
     """
     ex = tau * ax - px
     ey = tau * ay - py
@@ -189,27 +199,30 @@ def cap_entry_xy(ax, ay, bx, by, px, py, R, R2, tau, tol):
     disc = beta * beta - A * C
     ttol = tau * tol
     # the line passes within R + tau*tol of the circle's centre: touching counts
-    hit = disc >= -2.0 * A * R * ttol
+    ok = disc >= -2.0 * A * R * ttol
     s = (-beta - np.sqrt(np.maximum(disc, 0.0))) / (tau * A)
     st = s * tau
-    near = (ex + st * bx) * px + (ey + st * by) * py <= ttol * (np.abs(px) + np.abs(py)) - R2
-    return np.where(hit & (s >= -tol) & near, s, np.inf)
+    # the entering root must lie on the arc that faces the origin
+    ok &= (s >= -tol) & ((ex + st * bx) * px + (ey + st * by) * py
+                         <= ttol * (np.abs(px) + np.abs(py)) - R2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.maximum(s, 0.0) / ok
 
 
 def line_entry_xy(ax, ay, bx, by, px, py, R, R2, d2, tau, tol):
     """Smallest s >= 0 at which a + s b enters VO^tau, by components.
 
-    The start a must lie outside VO^tau (the ray mode guarantees it). The
-    result is clamped at 0 (an entry within ``tol`` before the start means
-    "at once") and is inf where the line never enters. Arguments as in
+    The start a must lie outside VO^tau (the ray mode guarantees it); an
+    entry within ``tol`` before the start counts as s = 0. Returns NaN or
+    +inf where the line never enters. Arguments as in
     :func:`leg_entries_xy` and :func:`cap_entry_xy`.
     """
     L = np.sqrt(d2 - R2)
     s_left, s_right = leg_entries_xy(ax, ay, bx, by, px, py, R, d2, L, tau, tol)
-    s = np.minimum(s_left, s_right)
+    s = np.fmin(s_left, s_right)
     if tau != math.inf:
-        s = np.minimum(s, cap_entry_xy(ax, ay, bx, by, px, py, R, R2, tau, tol))
-    return np.maximum(s, 0.0)
+        s = np.fmin(s, cap_entry_xy(ax, ay, bx, by, px, py, R, R2, tau, tol))
+    return s
 
 
 def ray_entry(a, b, p, R, tau):
@@ -253,8 +266,8 @@ def ray_entry(a, b, p, R, tau):
         raise ValueError("ray_entry: some pair overlaps (|p| <= R); VO^tau is the whole plane there")
     tol = TOL * (np.abs(ax) + np.abs(ay) + np.abs(bx) + np.abs(by))
     s = line_entry_xy(ax, ay, bx, by, px, py, R, R2, d2, tau, tol)
-    inside = vo_contains_xy(ax, ay, px, py, R2, tau)
-    return np.where(inside, 0.0, s)
+    s = np.where(np.isnan(s), np.inf, s)
+    return np.where(vo_contains_xy(ax, ay, px, py, R2, tau), 0.0, s)
 
 
 # --------------------------------------------------------------------------

@@ -1,0 +1,637 @@
+"""ORCA baseline: optimal reciprocal collision avoidance for holonomic discs.
+
+This is the comparison method of issue 6: van den Berg, Guy, Lin and Manocha,
+"Reciprocal n-body collision avoidance" (ISRR 2009), as the RVO2 library does it,
+without static obstacles. Every agent i gets one half-plane of admissible velocities
+per neighbour j:
+
+    ORCA_{i|j} = { v : (v - (v_i + u/2)) . n >= 0 },
+
+where u is the smallest change of the relative velocity v_i - v_j that takes it to
+the boundary of the truncated velocity obstacle VO^tau_{i|j}, n is the outward normal
+there, and 1/2 is the responsibility each agent of the pair takes. The new velocity
+is the point of the intersection of the half-planes and the disc of radius v_max
+that is closest to the preferred velocity (a 2-D linear program, solved
+incrementally). When that intersection is empty, it is the point of the disc that
+minimises the largest violation of any half-plane (the 3-D linear program).
+
+A half-plane is stored as a line (``point``, unit ``direction``); its admissible side
+is the left of ``direction``. The violation of velocity v is
+det(direction, point - v), in m/s: positive on the wrong side, negative inside.
+
+``heading_tracking`` turns the holonomic velocity into (v, omega) for a unicycle.
+
+Everything is computed from one frozen snapshot; the module holds no state and knows
+nothing of FMI or the orchestrator.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "HalfPlanes",
+    "OrcaDiagnostics",
+    "heading_tracking",
+    "lp1_on_line",
+    "lp2_disc",
+    "lp3_min_violation",
+    "orca_half_planes",
+    "orca_velocities",
+]
+
+# |sin| of the angle between two line directions below which they count as
+# parallel: their crossing point would be ill-conditioned.
+_PARALLEL = 1e-12
+# Margin (m/s) a parallel line may be short of admitting a whole line before
+# the pair counts as infeasible; absorbs rounding of equal or touching lines.
+_FEASIBILITY_SLACK = 1e-12
+# Speeds (m/s) below this are "no velocity" for heading_tracking: atan2 of
+# rounding noise would be an arbitrary heading.
+_ZERO_SPEED = 1e-9
+
+
+# -- records -----------------------------------------------------------------
+
+@dataclass(frozen=True)
+class HalfPlanes:
+    """The ORCA half-planes of one agent, in the order the linear program used them.
+
+    Attributes
+    ----------
+    points : ndarray, shape (m, 2)
+        A point on each boundary line, m/s.
+    directions : ndarray, shape (m, 2)
+        Unit direction of each line; the admissible side is on its left.
+    neighbours : ndarray of int, shape (m,)
+        Index of the agent that produced each half-plane (nearest first).
+    """
+
+    points: np.ndarray
+    directions: np.ndarray
+    neighbours: np.ndarray
+
+    def violation(self, velocity) -> np.ndarray:
+        """Signed violation (m/s) of each half-plane by ``velocity`` (shape (2,)).
+
+        Positive: that far on the wrong side of the line; <= 0: admissible.
+        """
+        return _violation(self.points, self.directions, np.asarray(velocity, dtype=float))
+
+
+@dataclass(frozen=True)
+class OrcaDiagnostics:
+    """What ``orca_velocities`` did for each agent.
+
+    Attributes
+    ----------
+    half_planes : tuple of HalfPlanes, length n
+        The constraints of each agent.
+    fallback : ndarray of bool, shape (n,)
+        True where the 2-D program was infeasible and the 3-D fallback chose the
+        velocity.
+    violation : ndarray, shape (n,)
+        Largest violation (m/s) of the agent's half-planes by its new velocity,
+        floored at 0. It is 0 (up to rounding) where ``fallback`` is False, and the
+        minimised maximum violation where it is True.
+    """
+
+    half_planes: tuple[HalfPlanes, ...]
+    fallback: np.ndarray
+    violation: np.ndarray
+
+
+# -- geometry of one pair, vectorised over pairs --------------------------------
+
+def _det(a, b):
+    """z-component of the 2-D cross product, over the last axis."""
+    return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _violation(points, directions, velocity):
+    """Signed violation det(d, p - v), m/s, of lines (m, 2) by one velocity (2,)."""
+    return (directions[:, 0] * (points[:, 1] - velocity[1])
+            - directions[:, 1] * (points[:, 0] - velocity[0]))
+
+
+def orca_half_planes(rel_position, rel_velocity, velocity, combined_radius,
+                     inv_tau, inv_time_step, tie_sign=None):
+    """ORCA half-plane that neighbour j imposes on agent i, for many pairs (i, j).
+
+    Parameters
+    ----------
+    rel_position : array_like, shape (k, 2)
+        p_j - p_i, m.
+    rel_velocity : array_like, shape (k, 2)
+        v_i - v_j, m/s (current velocities).
+    velocity : array_like, shape (k, 2)
+        v_i, m/s: the half-plane is placed around agent i's current velocity.
+    combined_radius : array_like, shape (k,)
+        r_i + r_j, m.
+    inv_tau : float
+        1/tau, 1/s; 0 for an infinite horizon (the cone is not cut off).
+    inv_time_step : float
+        1/time_step, 1/s; sets the cut-off circle used when the discs overlap.
+    tie_sign : array_like, shape (k,), optional
+        +1 or -1 per pair, with opposite signs for (i, j) and (j, i). Used only
+        when two overlapping agents sit at the same point with the same velocity,
+        where no direction is preferred: agent i is then pushed along
+        -tie_sign * x. Default +1.
+
+    Returns
+    -------
+    points : ndarray, shape (k, 2)
+        v_i + u/2 for each pair, m/s.
+    directions : ndarray, shape (k, 2)
+        Unit direction of each line; the admissible side is on its left.
+
+    Notes
+    -----
+    The half-planes of (i, j) and (j, i) are point-symmetric: u_ji = -u_ij and the
+    directions are opposite, which is what makes the avoidance reciprocal.
+    """
+    p = np.asarray(rel_position, dtype=float)
+    w_rel = np.asarray(rel_velocity, dtype=float)
+    v_own = np.asarray(velocity, dtype=float)
+    R = np.asarray(combined_radius, dtype=float)
+    k = p.shape[0]
+    if tie_sign is None:
+        tie_sign = np.ones(k)
+    tie_sign = np.asarray(tie_sign, dtype=float)
+
+    dist_sq = np.einsum("ij,ij->i", p, p)
+    R_sq = R * R
+    u = np.zeros((k, 2))
+    direction = np.zeros((k, 2))
+
+    overlapping = dist_sq <= R_sq
+    # Vector from the cut-off centre p/tau to the relative velocity.
+    w = w_rel - inv_tau * p
+    w_sq = np.einsum("ij,ij->i", w, w)
+    w_dot_p = np.einsum("ij,ij->i", w, p)
+    on_cutoff = ~overlapping & (w_dot_p < 0.0) & (w_dot_p * w_dot_p > R_sq * w_sq)
+    on_legs = ~overlapping & ~on_cutoff
+
+    # Project on the cut-off circle: w points from its centre into the angular
+    # sector whose nearest boundary point lies on the arc.
+    if on_cutoff.any():
+        w_len = np.sqrt(w_sq[on_cutoff])
+        unit_w = w[on_cutoff] / w_len[:, None]
+        direction[on_cutoff] = np.column_stack((unit_w[:, 1], -unit_w[:, 0]))
+        u[on_cutoff] = (R[on_cutoff] * inv_tau - w_len)[:, None] * unit_w
+
+    if on_legs.any():
+        pl = p[on_legs]
+        Rl = R[on_legs]
+        dl = dist_sq[on_legs]
+        leg = np.sqrt(dl - Rl * Rl)
+        left = _det(pl, w[on_legs]) > 0.0
+        # Project on left leg: p turned counter-clockwise by asin(R/|p|), pointing
+        # away from the apex, so the cone lies on its right.
+        left_dir = np.column_stack((pl[:, 0] * leg - pl[:, 1] * Rl,
+                                    pl[:, 0] * Rl + pl[:, 1] * leg)) / dl[:, None]
+        # Project on right leg: p turned clockwise by asin(R/|p|), reversed so that
+        # the cone again lies on its right.
+        right_dir = -np.column_stack((pl[:, 0] * leg + pl[:, 1] * Rl,
+                                      -pl[:, 0] * Rl + pl[:, 1] * leg)) / dl[:, None]
+        d = np.where(left[:, None], left_dir, right_dir)
+        wr = w_rel[on_legs]
+        along = np.einsum("ij,ij->i", wr, d)
+        direction[on_legs] = d
+        u[on_legs] = along[:, None] * d - wr
+
+    # Already overlapping: leave the cut-off circle of one time step, the
+    # velocities that separate the discs by the end of the step.
+    if overlapping.any():
+        po = p[overlapping]
+        wo = w_rel[overlapping] - inv_time_step * po
+        wo_len = np.hypot(wo[:, 0], wo[:, 1])
+        scale = R[overlapping] * inv_time_step
+        degenerate = wo_len <= 1e-12 * np.maximum(scale, 1e-300)
+        unit_w = np.empty_like(wo)
+        unit_w[~degenerate] = wo[~degenerate] / wo_len[~degenerate, None]
+        if degenerate.any():
+            # Relative velocity exactly at the circle's centre: push i straight
+            # away from j, or along x by index order when they coincide.
+            pd = po[degenerate]
+            pd_len = np.hypot(pd[:, 0], pd[:, 1])
+            away = np.zeros_like(pd)
+            apart = pd_len > 0.0
+            away[apart] = -pd[apart] / pd_len[apart, None]
+            away[~apart, 0] = -tie_sign[overlapping][degenerate][~apart]
+            unit_w[degenerate] = away
+        direction[overlapping] = np.column_stack((unit_w[:, 1], -unit_w[:, 0]))
+        u[overlapping] = (scale - wo_len)[:, None] * unit_w
+
+    return v_own + 0.5 * u, direction
+
+
+def _ignorable_pairs(dist, combined_radius, speed, v_max, inv_tau):
+    """Mask (n, n) of pairs (i, j) whose half-plane contains agent i's whole disc.
+
+    Every relative velocity in VO^tau is at least (|p| - R)/tau long, so u is at
+    least that minus |v_i - v_j|; the half-plane then admits every |v| <= v_max_i
+    once |u|/2 >= v_max_i + |v_i|. Skipping those pairs changes no result.
+    """
+    gap_speed = (dist - combined_radius) * inv_tau
+    needed = 3.0 * speed[:, None] + speed[None, :] + 2.0 * v_max[:, None]
+    return gap_speed > needed
+
+
+# -- the linear programs ---------------------------------------------------------
+
+def lp1_on_line(points, directions, line, radius, target, optimise_direction=False):
+    """Best velocity on one line, subject to the earlier lines and the speed disc.
+
+    Parameters
+    ----------
+    points, directions : ndarray, shape (m, 2)
+        The half-planes (m/s; unit directions, admissible side on the left).
+    line : int
+        Index of the line to optimise on; lines ``0 .. line-1`` constrain it.
+    radius : float
+        Speed limit v_max, m/s.
+    target : ndarray, shape (2,)
+        Preferred velocity (m/s), or a unit direction if ``optimise_direction``.
+    optimise_direction : bool
+        False: the point closest to ``target``. True: the point furthest along
+        ``target``.
+
+    Returns
+    -------
+    feasible : bool
+        False if no point of the line is admissible.
+    velocity : ndarray, shape (2,) or None
+        The optimum on the line, m/s; None when infeasible.
+    """
+    p = points[line]
+    d = directions[line]
+    p_dot_d = p @ d
+    discriminant = p_dot_d * p_dot_d + radius * radius - p @ p
+    if discriminant < 0.0:
+        # The line misses the speed disc.
+        return False, None
+    root = math.sqrt(discriminant)
+    t_low = -p_dot_d - root
+    t_high = -p_dot_d + root
+
+    if line > 0:
+        # Along p + t d, line j's margin is a + t b.
+        a = _det(directions[:line], p - points[:line])
+        b = _det(directions[:line], d[None, :])
+        parallel = np.abs(b) <= _PARALLEL
+        if np.any(a[parallel] < -_FEASIBILITY_SLACK):
+            # A parallel line j excludes the whole line.
+            return False, None
+        crossing = -a[~parallel] / b[~parallel]
+        rising = b[~parallel] > 0.0
+        if rising.any():
+            # Line j bounds the segment from below.
+            t_low = max(t_low, float(crossing[rising].max()))
+        if (~rising).any():
+            # Line j bounds the segment from above.
+            t_high = min(t_high, float(crossing[~rising].min()))
+        if t_low > t_high:
+            return False, None
+
+    if optimise_direction:
+        # Linear objective: take the end of the segment furthest along target.
+        t = t_high if target @ d > 0.0 else t_low
+    else:
+        # Closest point to target: its projection, clamped to the segment.
+        t = min(max(float(d @ (target - p)), t_low), t_high)
+    return True, p + t * d
+
+
+def lp2_disc(points, directions, radius, target, optimise_direction=False):
+    """Best velocity in the intersection of the half-planes and the speed disc.
+
+    Incremental 2-D linear program: when the current optimum violates line k,
+    the new optimum lies on line k (``lp1_on_line``).
+
+    Parameters
+    ----------
+    points, directions : ndarray, shape (m, 2)
+        The half-planes (m/s; unit directions, admissible side on the left).
+    radius : float
+        Speed limit v_max, m/s.
+    target : ndarray, shape (2,)
+        Preferred velocity (m/s), or a unit direction if ``optimise_direction``.
+    optimise_direction : bool
+        False: closest point to ``target``. True: furthest along ``target``.
+
+    Returns
+    -------
+    velocity : ndarray, shape (2,)
+        The optimum, m/s. When infeasible, the optimum of lines
+        ``0 .. failed_line-1``, which satisfies those lines.
+    failed_line : int or None
+        Index of the first line that made the program infeasible; None if it is
+        feasible.
+    """
+    target = np.asarray(target, dtype=float)
+    if optimise_direction:
+        velocity = target * radius
+    else:
+        speed = math.hypot(target[0], target[1])
+        velocity = target * (radius / speed) if speed > radius else target.copy()
+
+    start = 0
+    m = points.shape[0]
+    while start < m:
+        violated = np.flatnonzero(_violation(points[start:], directions[start:], velocity) > 0.0)
+        if violated.size == 0:
+            break
+        line = start + int(violated[0])
+        feasible, on_line = lp1_on_line(points, directions, line, radius, target,
+                                        optimise_direction)
+        if not feasible:
+            return velocity, line
+        velocity = on_line
+        start = line + 1
+    return velocity, None
+
+
+def lp3_min_violation(points, directions, first_failed, radius, velocity):
+    """Velocity in the speed disc that minimises the largest half-plane violation.
+
+    The 3-D linear program min_{|v| <= radius} max_k det(d_k, p_k - v), solved one
+    line at a time: when line i is violated more than the current maximum, the new
+    optimum has line i as the worst one, so it is the point furthest into line i's
+    half-plane among those where no earlier line is violated more (a 2-D program
+    over bisector half-planes, ``lp2_disc`` with a direction objective).
+
+    Parameters
+    ----------
+    points, directions : ndarray, shape (m, 2)
+        The half-planes (m/s; unit directions, admissible side on the left).
+    first_failed : int
+        The ``failed_line`` of ``lp2_disc``; lines before it are all satisfied by
+        ``velocity``.
+    radius : float
+        Speed limit v_max, m/s.
+    velocity : ndarray, shape (2,)
+        The partial result of ``lp2_disc``, m/s.
+
+    Returns
+    -------
+    velocity : ndarray, shape (2,)
+        The minimax velocity, m/s.
+    violation : float
+        Its largest violation, m/s (> 0 when the 2-D program was infeasible).
+    """
+    velocity = np.asarray(velocity, dtype=float)
+    worst = 0.0
+    for i in range(first_failed, points.shape[0]):
+        p_i = points[i]
+        d_i = directions[i]
+        if _det(d_i, p_i - velocity) <= worst:
+            continue
+        # viol_i(v) - viol_j(v) = c + det(g, v) with g = d_j - d_i: the set where
+        # line j is violated no more than line i is a half-plane with direction g.
+        g = directions[:i] - d_i
+        c = _det(d_i, p_i) - _det(directions[:i], points[:i])
+        g_len = np.hypot(g[:, 0], g[:, 1])
+        # Same direction: the difference is a constant, already positive here.
+        keep = g_len > 0.5
+        g_unit = g[keep] / g_len[keep, None]
+        offset = c[keep] / g_len[keep]
+        # A point q on each bisector: det(g_unit, q) = -offset.
+        left_normal = np.column_stack((-g_unit[:, 1], g_unit[:, 0]))
+        bisector_points = -offset[:, None] * left_normal
+        into_line_i = np.array([-d_i[1], d_i[0]])
+        candidate, failed = lp2_disc(bisector_points, g_unit, radius, into_line_i,
+                                     optimise_direction=True)
+        if failed is None:
+            velocity = candidate
+        # else: rounding made the (non-empty) program look infeasible; keep the
+        # previous velocity.
+        worst = float(_det(d_i, p_i - velocity))
+    return velocity, worst
+
+
+# -- input checks -------------------------------------------------------------
+
+def _check_finite_rows(name, array):
+    bad = ~np.isfinite(array)
+    if bad.ndim > 1:
+        bad = bad.any(axis=tuple(range(1, bad.ndim)))
+    if bad.any():
+        i = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"{name}[{i}] (robot {i}) is not finite: {array[i].tolist()}")
+
+
+def _xy_array(name, value, reference_name=None, reference_shape=None):
+    array = np.asarray(value, dtype=float)
+    if reference_shape is None:
+        if array.ndim != 2 or array.shape[1] != 2:
+            raise ValueError(f"{name} must have shape (n, 2), got {array.shape}")
+    elif array.shape != reference_shape:
+        raise ValueError(f"{name} has shape {array.shape} but {reference_name} has shape "
+                         f"{reference_shape}; they must match")
+    _check_finite_rows(name, array)
+    return array
+
+
+def _per_robot(name, value, n, reference_name, reference_shape, unit, rule=None):
+    """A scalar or (n,) parameter as a finite (n,) array.
+
+    ``rule`` is None (any finite value), ">0" or ">=0".
+    """
+    array = np.asarray(value, dtype=float)
+    scalar = array.ndim == 0
+    if scalar:
+        if not math.isfinite(float(array)):
+            raise ValueError(f"{name} (all robots) is not finite: {float(array)}")
+        array = np.full(n, float(array))
+    elif array.shape == (n,):
+        _check_finite_rows(name, array)
+    else:
+        raise ValueError(f"{name} has shape {array.shape} but {reference_name} has shape "
+                         f"{reference_shape}; expected a scalar or shape ({n},)")
+    if rule is not None:
+        bad = array <= 0.0 if rule == ">0" else array < 0.0
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            label = f"{name} (all robots)" if scalar else f"{name}[{i}] (robot {i})"
+            raise ValueError(f"{label} must be {rule[0]} {rule[1:]} {unit}, got {array[i]}")
+    return array
+
+
+# -- ORCA for a snapshot of n agents --------------------------------------------------
+
+def orca_velocities(positions, velocities, preferred, radius, v_max, tau, time_step):
+    """New velocities of n holonomic disc agents by ORCA, from one snapshot.
+
+    Parameters
+    ----------
+    positions : array_like, shape (n, 2)
+        Agent centres, m.
+    velocities : array_like, shape (n, 2)
+        Current velocities, m/s.
+    preferred : array_like, shape (n, 2)
+        Preferred (desired) velocities v_pref, m/s.
+    radius : float or array_like, shape (n,)
+        Disc radii, m, > 0.
+    v_max : float or array_like, shape (n,)
+        Speed limits, m/s, >= 0.
+    tau : float
+        Time horizon, s, > 0. ``inf`` is allowed: the velocity obstacle is the
+        untruncated cone (the limit tau -> inf, i.e. 1/tau = 0), so every pair
+        constrains, however far apart.
+    time_step : float
+        Step length, s, > 0. Used only for pairs that already overlap: they must
+        leave the cut-off circle of radius R/time_step about p/time_step (as in
+        RVO2), i.e. separate by the end of the step.
+
+    Returns
+    -------
+    new_velocities : ndarray, shape (n, 2)
+        m/s, each within its agent's v_max.
+    diagnostics : OrcaDiagnostics
+        Half-planes per agent, where the 3-D fallback was used, and the remaining
+        violation.
+
+    Raises
+    ------
+    ValueError
+        A non-finite input (naming the field and robot index), mismatched shapes
+        (giving both), or a non-positive radius, tau or time step, or a negative
+        v_max.
+
+    Notes
+    -----
+    All pairs are considered, except pairs whose half-plane provably contains
+    agent i's whole speed disc (see ``_ignorable_pairs``), which cannot change the
+    result. Each agent's half-planes are ordered nearest neighbour first (ties by
+    index), so relabelling the agents relabels the result. The feasible optimum is
+    unique; the fallback's minimum violation is unique, its velocity may not be.
+    """
+    pos = _xy_array("positions", positions)
+    shape = pos.shape
+    vel = _xy_array("velocities", velocities, "positions", shape)
+    pref = _xy_array("preferred", preferred, "positions", shape)
+    n = shape[0]
+    r = _per_robot("radius", radius, n, "positions", shape, "m", ">0")
+    vmax = _per_robot("v_max", v_max, n, "positions", shape, "m/s", ">=0")
+    tau = float(tau)
+    if not tau > 0.0:  # also rejects nan
+        raise ValueError(f"tau must be > 0 s (inf allowed), got {tau}")
+    time_step = float(time_step)
+    if not (math.isfinite(time_step) and time_step > 0.0):
+        raise ValueError(f"time_step must be finite and > 0 s, got {time_step}")
+    inv_tau = 0.0 if math.isinf(tau) else 1.0 / tau
+
+    rel_position = pos[None, :, :] - pos[:, None, :]  # [i, j] = p_j - p_i
+    rel_velocity = vel[:, None, :] - vel[None, :, :]  # [i, j] = v_i - v_j
+    combined = r[:, None] + r[None, :]
+    own = np.broadcast_to(vel[:, None, :], (n, n, 2))
+    index = np.arange(n)
+    tie = np.sign(index[None, :] - index[:, None]).astype(float)
+    points, directions = orca_half_planes(
+        rel_position.reshape(-1, 2), rel_velocity.reshape(-1, 2), own.reshape(-1, 2),
+        combined.reshape(-1), inv_tau, 1.0 / time_step, tie.reshape(-1))
+    points = points.reshape(n, n, 2)
+    directions = directions.reshape(n, n, 2)
+
+    dist = np.hypot(rel_position[..., 0], rel_position[..., 1])
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    relevant = ~_ignorable_pairs(dist, combined, speed, vmax, inv_tau)
+    np.fill_diagonal(relevant, False)
+
+    new_velocities = np.empty((n, 2))
+    fallback = np.zeros(n, dtype=bool)
+    violation = np.zeros(n)
+    planes = []
+    for i in range(n):
+        neighbours = np.flatnonzero(relevant[i])
+        neighbours = neighbours[np.argsort(dist[i, neighbours], kind="stable")]
+        hp = HalfPlanes(points[i, neighbours].copy(), directions[i, neighbours].copy(),
+                        neighbours)
+        v, failed = lp2_disc(hp.points, hp.directions, vmax[i], pref[i])
+        if failed is not None:
+            v, _ = lp3_min_violation(hp.points, hp.directions, failed, vmax[i], v)
+            fallback[i] = True
+        new_velocities[i] = v
+        if neighbours.size:
+            violation[i] = max(0.0, float(hp.violation(v).max()))
+        planes.append(hp)
+    return new_velocities, OrcaDiagnostics(tuple(planes), fallback, violation)
+
+
+# -- holonomic velocity to unicycle commands ---------------------------------------
+
+def heading_tracking(velocity_xy, theta, v_current, v_max, omega_max, k_theta):
+    """Unicycle commands (v, omega) that track a holonomic velocity.
+
+    With the heading error e = wrap(atan2(v_y, v_x) - theta) in [-pi, pi]:
+
+        omega = clip(k_theta * e, -omega_max, omega_max)
+        v     = clip(|v_xy| * max(0, cos e), -v_max, v_max)
+
+    The robot turns toward the chosen velocity (counter-clockwise, omega > 0, when
+    it lies to the left) and drives forward at the projection of the chosen
+    velocity on its heading, so it slows down as the velocity moves off the
+    heading and stops when it is 90 degrees or more off. It never reverses. A
+    velocity shorter than 1e-9 m/s gives v = 0 and omega = 0 (atan2 of rounding
+    noise would be an arbitrary heading).
+
+    Parameters
+    ----------
+    velocity_xy : array_like, shape (n, 2) or (2,)
+        Chosen (e.g. ORCA) velocity in the world frame, m/s.
+    theta : float or array_like, shape (n,)
+        Current headings, rad, counter-clockwise from the x axis.
+    v_current : float or array_like, shape (n,)
+        Current signed forward speeds, m/s. Checked but not used by this law;
+        it is part of the call so that every filter block takes the same inputs.
+    v_max : float or array_like, shape (n,)
+        Largest |v|, m/s, >= 0.
+    omega_max : float or array_like, shape (n,)
+        Largest |omega|, rad/s, >= 0.
+    k_theta : float or array_like, shape (n,)
+        Heading gain, 1/s, >= 0.
+
+    Returns
+    -------
+    v : ndarray, shape (n,), or float
+        Forward speed command, m/s, in [0, v_max].
+    omega : ndarray, shape (n,), or float
+        Turn-rate command, rad/s, in [-omega_max, omega_max].
+        Floats when ``velocity_xy`` has shape (2,).
+
+    Raises
+    ------
+    ValueError
+        A non-finite input (naming the field and robot index), mismatched shapes
+        (giving both), or a negative limit or gain.
+    """
+    raw = np.asarray(velocity_xy, dtype=float)
+    single = raw.ndim == 1
+    vxy = _xy_array("velocity_xy", raw[None, :] if single and raw.shape == (2,) else raw)
+    n = vxy.shape[0]
+    shape = raw.shape
+
+    def robots(name, value, unit, rule=None):
+        array = np.asarray(value, dtype=float)
+        if single and array.shape == (1,):
+            array = array.reshape(())
+        return _per_robot(name, array, n, "velocity_xy", shape, unit, rule)
+
+    heading = robots("theta", theta, "rad")
+    robots("v_current", v_current, "m/s")
+    v_limit = robots("v_max", v_max, "m/s", ">=0")
+    omega_limit = robots("omega_max", omega_max, "rad/s", ">=0")
+    gain = robots("k_theta", k_theta, "1/s", ">=0")
+
+    speed = np.hypot(vxy[:, 0], vxy[:, 1])
+    moving = speed >= _ZERO_SPEED
+    error = np.mod(np.arctan2(vxy[:, 1], vxy[:, 0]) - heading + np.pi, 2.0 * np.pi) - np.pi
+    omega = np.where(moving, np.clip(gain * error, -omega_limit, omega_limit), 0.0)
+    forward = speed * np.maximum(0.0, np.cos(error))
+    v = np.where(moving, np.clip(forward, -v_limit, v_limit), 0.0)
+    if single:
+        return float(v[0]), float(omega[0])
+    return v, omega
