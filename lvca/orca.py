@@ -231,9 +231,15 @@ def orca_half_planes(rel_position, rel_velocity, velocity, combined_radius,
 def _ignorable_pairs(dist, combined_radius, speed, v_max, inv_tau):
     """Mask (n, n) of pairs (i, j) whose half-plane contains agent i's whole disc.
 
-    Every relative velocity in VO^tau is at least (|p| - R)/tau long, so u is at
+    Parameters: ``dist`` and ``combined_radius`` (n, n) in m, ``speed`` = |v_i|
+    and ``v_max`` (n,) in m/s, ``inv_tau`` in 1/s (0: nothing is ignorable).
+
+    Every relative velocity in VO^tau is at least (|p| - R)/tau long, so |u| is at
     least that minus |v_i - v_j|; the half-plane then admits every |v| <= v_max_i
-    once |u|/2 >= v_max_i + |v_i|. Skipping those pairs changes no result.
+    once |u|/2 >= v_max_i + |v_i|. Such a half-plane can never bind, so skipping it
+    changes neither the feasible optimum nor the fallback's minimum violation.
+    (A bound on v_max alone, (v_max_i + v_max_j) tau + R, would not be safe: it
+    misses current speeds above v_max and a slow neighbour's small |u|.)
     """
     gap_speed = (dist - combined_radius) * inv_tau
     needed = 3.0 * speed[:, None] + speed[None, :] + 2.0 * v_max[:, None]
@@ -395,7 +401,7 @@ def lp3_min_violation(points, directions, first_failed, radius, velocity):
         c = _det(d_i, p_i) - _det(directions[:i], points[:i])
         g_len = np.hypot(g[:, 0], g[:, 1])
         # Same direction: the difference is a constant, already positive here.
-        keep = g_len > 0.5
+        keep = g_len > _PARALLEL
         g_unit = g[keep] / g_len[keep, None]
         offset = c[keep] / g_len[keep]
         # A point q on each bisector: det(g_unit, q) = -offset.
