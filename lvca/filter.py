@@ -106,8 +106,6 @@ class FilterDiagnostics:
         (the lowest such index on ties), or -1 when no pair binds.
     force : numpy.ndarray or None, shape (n,)
         Haptic force (N) of paper eq. 14 when ``k_v`` was given, else None.
-    path : str
-        The execution path that computed ``v_new``.
     """
 
     v_new: np.ndarray
@@ -116,7 +114,6 @@ class FilterDiagnostics:
     bound: np.ndarray
     binding: np.ndarray
     force: np.ndarray | None
-    path: str
 
 
 # --------------------------------------------------------------------------
@@ -642,9 +639,18 @@ def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, t
                             k_v=None) -> FilterDiagnostics:
     """``lvca_filter`` plus what explains its result, for analysis and plots.
 
-    Same arguments as :func:`lvca_filter`, plus ``k_v`` (N*s/m, optional):
-    the haptic gain of paper eq. 14 (paper: 25 N*s/m). Every pair is
-    evaluated (n^2 memory for the (n, n) matrices), whatever the path.
+    Every pair is evaluated, with no pruning, into (n, n) matrices (so n^2
+    memory: meant for the paper's handful of robots, fine up to a few
+    thousand), and v_new is derived from them; it equals ``lvca_filter``'s
+    bit for bit, which the tests use to check the pruned paths.
+
+    Parameters
+    ----------
+    positions, headings, speeds, v_ref, radius, v_max, tau
+        As in :func:`lvca_filter`.
+    k_v : float, optional
+        Haptic gain of paper eq. 14 (N*s/m; the paper uses 25 N*s/m). When
+        given, the force is computed as well.
 
     Returns
     -------
@@ -652,13 +658,12 @@ def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, t
         v_new, the (n, n) situations and pair bounds, each robot's bound and
         binding neighbour, and the force when k_v is given.
     """
-    shaped = _shaped(positions, headings, speeds, v_ref, radius, v_max, tau)
-    P, th, v, vr, r, vm, tau = shaped
+    P, th, v, vr, r, vm, tau = _shaped(positions, headings, speeds, v_ref, radius, v_max, tau)
     n = P.shape[0]
-    v_new = _solve(shaped, "auto")
     situation = np.full((n, n), np.int8(Situation.SELF), dtype=np.int8)
     pair_bound = np.full((n, n), np.inf)
     if n:
+        _check_values((P, th, v, vr, r, vm))
         rb = _Robots(P, np.cos(th), np.sin(th), v, vr, r, vm)
         with np.errstate(all="ignore"):
             for I, J in _pair_chunks(n):
@@ -667,12 +672,13 @@ def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, t
                 situation[I, J] = code
                 situation[J, I] = _SWAP[code]
                 pair_bound[A, O] = np.where(np.isnan(u), np.inf, u)
-        limit = rb.cap
+        best = pair_bound.argmin(axis=1)
+        best_u = pair_bound[np.arange(n), best]
+        bound = np.minimum(rb.cap, best_u)
+        binding = np.where((best_u < rb.cap) & (rb.sig != 0), best, -1).astype(np.int64)
+        v_new = rb.sig * bound + 0.0
     else:
-        limit = np.zeros(0)
-    best = pair_bound.argmin(axis=1) if n else np.zeros(0, dtype=np.int64)
-    best_u = pair_bound[np.arange(n), best] if n else np.zeros(0)
-    binding = np.where((best_u < limit) & (np.sign(vr) != 0), best, -1).astype(np.int64)
+        v_new, bound, binding = np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64)
     force = None if k_v is None else haptic_force(vr, v_new, k_v)
     return FilterDiagnostics(
         v_new=v_new,
@@ -681,7 +687,6 @@ def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, t
         bound=np.abs(v_new),
         binding=binding,
         force=force,
-        path=choose_path(n, tau),
     )
 
 
