@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from .errors import ScenarioError
+from .errors import Problem, ScenarioError
 from .master import Interrupted
 
 PROJECT = Path(__file__).resolve().parent.parent
@@ -94,6 +94,54 @@ def cmd_plot(args) -> int:
     return 0
 
 
+def _plant_spec(args):
+    """The robot's plant spec from --scenario/--robot, or None for the default mapping."""
+    from .scenario import load_scenario
+
+    if not args.scenario:
+        return None
+    scenario = load_scenario(args.scenario, check_fmus=False)
+    names = scenario.robot_names
+    if args.robot is None and len(names) == 1:
+        return scenario.robots[0].plant
+    for r in scenario.robots:
+        if r.name == args.robot:
+            return r.plant
+    raise ScenarioError([Problem(str(args.scenario), "robots[].name", args.robot,
+                                 f"no robot of this name; give --robot with one of {names}")])
+
+
+def cmd_fmu_info(args) -> int:
+    from .fmu import describe_fmu
+
+    try:
+        spec = _plant_spec(args)
+    except ScenarioError as exc:
+        print(f"lvca fmu info: {exc}", file=sys.stderr)
+        return 2
+    if spec is not None:
+        spec.fmu = Path(args.fmu)
+    print(describe_fmu(Path(args.fmu), spec))
+    return 0
+
+
+def cmd_fmu_validate(args) -> int:
+    from .fmu import validate_plant_fmu
+
+    try:
+        spec = _plant_spec(args)
+    except ScenarioError as exc:
+        print(f"lvca fmu validate: {exc}", file=sys.stderr)
+        return 2
+    if spec is not None:
+        spec.fmu = Path(args.fmu)
+    problems = validate_plant_fmu(Path(args.fmu), spec)
+    for p in problems:
+        print(p)
+    print(f"{args.fmu}: {'OK' if not problems else f'{len(problems)} problem(s)'}")
+    return 1 if problems else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lvca", description=__doc__.split("\n\n")[1].replace("\n", " "))
     sub = parser.add_subparsers(dest="command")
@@ -108,6 +156,15 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="draw Figs. 9-11 of a run folder as PNG")
     plot.add_argument("dir", nargs="?", default="runs/paper_four_robots", help="run folder")
     plot.set_defaults(func=cmd_plot)
+    fmu = sub.add_parser("fmu", help="inspect or validate a plant FMU")
+    fmu_sub = fmu.add_subparsers(dest="fmu_command", required=True)
+    for name, func, text in (("info", cmd_fmu_info, "variables, capabilities and the port mapping check"),
+                             ("validate", cmd_fmu_validate, "fmpy's validation and our plant checks")):
+        p = fmu_sub.add_parser(name, help=text)
+        p.add_argument("fmu", help="the FMU file")
+        p.add_argument("--scenario", help="check the mapping of a robot of this scenario")
+        p.add_argument("--robot", help="the robot's name (needed when the scenario has several)")
+        p.set_defaults(func=func)
     return parser
 
 

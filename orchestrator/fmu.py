@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import fmpy
+import fmpy.validation
 from fmpy.model_description import ModelDescription
 
 from .errors import FMUError, Problem
@@ -32,17 +33,76 @@ _STATUS = {0: "OK", 1: "Warning", 2: "Discard", 3: "Error", 4: "Fatal", 5: "Pend
 _REAL_TYPES = ("Real", "Float64")
 
 
+#: SI unit and base-unit exponents of each role (rad may be absent for angles).
+ROLE_UNITS = {
+    "x": ("m", {"m": 1}), "y": ("m", {"m": 1}), "theta": ("rad", {"rad": 1}),
+    "v": ("m/s", {"m": 1, "s": -1}), "omega": ("rad/s", {"rad": 1, "s": -1}),
+    "v_ref": ("m/s", {"m": 1, "s": -1}), "omega_ref": ("rad/s", {"rad": 1, "s": -1}),
+}
+_SI_NAMES = {"m": 1.0, "rad": 1.0, "m/s": 1.0, "rad/s": 1.0, "1/s": 1.0}
+_BASE = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+
+
 @dataclass(frozen=True)
 class Port:
     """A role mapped onto an FMU variable.
 
     ``scale`` converts the FMU's unit to SI: value_SI = scale * value_FMU, for
-    inputs and outputs alike (for an FMU speed in km/h, scale = 1/3.6).
+    inputs and outputs alike (for an FMU speed in km/h, scale = 1/3.6). None
+    means: take it from the unit the FMU declares for the variable (its
+    UnitDefinitions factor), or 1 if it declares none.
     """
 
     role: str
     variable: str
-    scale: float = 1.0
+    scale: float | None = None
+
+
+def _unit_of(md: ModelDescription, var) -> tuple[str | None, object]:
+    """The variable's unit name and its fmpy BaseUnit (None if not defined)."""
+    name = var.unit or (var.declaredType.unit if var.declaredType is not None else None)
+    if not name:
+        return None, None
+    for u in md.unitDefinitions:
+        if u.name == name:
+            return name, u.baseUnit
+    return name, None
+
+
+def resolve_port(md: ModelDescription, port: Port) -> tuple[Port, str | None]:
+    """The port with its scale settled, and a problem (or None).
+
+    An explicit scale is kept. Otherwise the scale is the factor of the unit the
+    FMU declares, after checking that the unit has the role's dimension.
+    """
+    var = next((v for v in md.modelVariables if v.name == port.variable), None)
+    if var is None:
+        return port, None  # reported by check_plant_fmu
+    si, dims = ROLE_UNITS[port.role]
+    unit, base = _unit_of(md, var)
+    if port.scale is not None:
+        return port, None
+    if unit is None:
+        return Port(port.role, port.variable, 1.0), None
+    if base is None:
+        if unit in _SI_NAMES:
+            return Port(port.role, port.variable, 1.0), None
+        return Port(port.role, port.variable, 1.0), (
+            f"variable {port.variable!r} (role {port.role!r}) has unit {unit!r} without a unit "
+            f"definition, so its factor to {si} is unknown; give ports.{port.role} = "
+            f"{{ variable = {port.variable!r}, scale = <factor to {si}> }}"
+        )
+    got = {k: getattr(base, k) for k in _BASE if getattr(base, k)}
+    want = dict(dims)
+    if "rad" in want and "rad" not in got:
+        want.pop("rad")  # many tools declare angles as dimensionless
+    if got != want or base.offset != 0.0:
+        return Port(port.role, port.variable, 1.0), (
+            f"variable {port.variable!r} (role {port.role!r}) has unit {unit!r}, which is not "
+            f"convertible to {si} by a factor; map the role to a variable in {si}, "
+            "or give an explicit scale"
+        )
+    return Port(port.role, port.variable, float(base.factor)), None
 
 
 @dataclass
@@ -103,9 +163,10 @@ def check_plant_fmu(spec: PlantSpec, md: ModelDescription | None = None) -> list
         var = variables.get(port.variable)
         if var is None:
             names = sorted(v.name for v in md.modelVariables if v.causality == want)
+            alt = f", or {role} = false to estimate it from theta" if role in OPTIONAL_ROLES else ""
             problems.append(
                 f"{where}: role {role!r} maps to {port.variable!r}, which the FMU does not have; "
-                f"its {want}s are {names}: set ports.{role} to one of them"
+                f"its {want}s are {names}: set ports.{role} to one of them{alt}"
             )
             continue
         if var.causality != want:
@@ -118,8 +179,11 @@ def check_plant_fmu(spec: PlantSpec, md: ModelDescription | None = None) -> list
                 f"{where}: variable {port.variable!r} (role {role!r}) is of type {var.type}, "
                 "expected Real (FMI 2) or Float64 (FMI 3)"
             )
-        if not (math.isfinite(port.scale) and port.scale != 0.0):
+        if port.scale is not None and not (math.isfinite(port.scale) and port.scale != 0.0):
             problems.append(f"{where}: ports.{role} scale = {port.scale!r} must be finite and non-zero")
+        _, unit_problem = resolve_port(md, port)
+        if unit_problem:
+            problems.append(f"{where}: {unit_problem}")
     for name, value in spec.parameters.items():
         var = variables.get(name)
         if var is None:
@@ -155,6 +219,7 @@ class FMUPlant(Unit):
         self.unzip_dir = Path(unzip_dir)
         self.md = md
         self.fmi3 = md.fmiVersion.startswith("3")
+        self.ports = {role: resolve_port(md, p)[0] for role, p in spec.ports.items()}
         self.log: deque[str] = deque(maxlen=20)
         self._fmu = None
         self._instantiated = False
@@ -163,7 +228,7 @@ class FMUPlant(Unit):
     def start(self, bus: Bus, h: float, t0: float) -> None:
         md = self.md
         vr = {v.name: v.valueReference for v in md.modelVariables}
-        ports = self.spec.ports
+        ports = self.ports
         kwargs = dict(
             guid=md.guid,
             unzipDirectory=str(self.unzip_dir),
@@ -279,7 +344,7 @@ class FMUPlant(Unit):
         d = self._bus.data[self.row]
         for value, col, scale in zip(self._out_buf, self._out_cols, self._out_scale):
             d[col] = scale * value
-        if "omega" not in self.spec.ports:
+        if "omega" not in self.ports:
             # no omega output: estimate it from theta, wrapped, over one step
             theta = d[COLUMN["theta"]]
             prev, self._theta_prev = self._theta_prev, theta
@@ -367,15 +432,71 @@ class FMUCache:
 
 
 def _compile_from_sources(path: Path, unzip: Path, md: ModelDescription) -> None:
-    """Build the platform binary of an FMU that ships only C sources."""
-    from fmpy.util import compile_platform_binary
+    """Build the platform binary of an FMU that ships only C sources, in its extracted copy."""
+    from fmpy.build import build_platform_binary
 
     try:
-        compile_platform_binary(str(path))
+        build_platform_binary(str(unzip))
     except Exception as exc:
         raise FMUError(
             f"FMU {str(path)!r} has no binary for {fmpy.platform} and building one from its "
-            f"sources failed: {exc}. Rebuild it with `fmpy compile {path}` and read the compiler output"
+            f"sources failed: {exc}. Try `fmpy compile {path}` and read the compiler output"
         ) from exc
-    shutil.rmtree(unzip, ignore_errors=True)
-    fmpy.extract(str(path), unzipdir=str(unzip))
+
+
+def describe_fmu(path: Path, spec: PlantSpec | None = None) -> str:
+    """A human-readable account of an FMU: capabilities, variables, mapping check."""
+    path = Path(path)
+    md, problems = read_description(path)
+    if md is None:
+        return "\n".join(problems)
+    cs = md.coSimulation
+    lines = [
+        f"{path}",
+        f"  FMI {md.fmiVersion}, model {md.modelName!r}, generated by {md.generationTool or 'unknown tool'}",
+        f"  interfaces: {'Co-Simulation' if cs else ''}{' ' if cs and md.modelExchange else ''}"
+        f"{'Model Exchange' if md.modelExchange else ''}",
+        f"  platforms: {', '.join(fmpy.supported_platforms(str(path))) or 'none'}",
+    ]
+    if cs is not None:
+        caps = {
+            "variable communication step": cs.canHandleVariableCommunicationStepSize,
+            "get/set FMU state": cs.canGetAndSetFMUstate,
+            "serialize FMU state": cs.canSerializeFMUstate,
+            "only one instance per process": cs.canBeInstantiatedOnlyOncePerProcess,
+        }
+        lines.append("  capabilities: " + ", ".join(f"{k}: {'yes' if v else 'no'}" for k, v in caps.items()))
+    lines.append("  variables:")
+    lines.append(f"    {'name':18s} {'causality':11s} {'variability':11s} {'type':8s} {'unit':8s} {'start':>10s}  description")
+    for v in md.modelVariables:
+        unit, _ = _unit_of(md, v)
+        lines.append(f"    {v.name:18s} {str(v.causality):11s} {str(v.variability):11s} {v.type:8s} "
+                     f"{unit or '':8s} {str(v.start) if v.start is not None else '':>10s}  {v.description or ''}")
+    if spec is not None:
+        lines.append(f"  mapping for robot {spec.robot!r}:")
+        for role in INPUT_ROLES + OUTPUT_ROLES:
+            port = spec.ports.get(role)
+            if port is None:
+                lines.append(f"    {role:10s} -> (none: estimated from theta)")
+                continue
+            resolved, _ = resolve_port(md, port)
+            how = "given" if port.scale is not None else "from the FMU's unit"
+            lines.append(f"    {role:10s} -> {port.variable:14s} scale {resolved.scale!r} ({how}); "
+                         f"SI unit {ROLE_UNITS[role][0]}")
+        found = check_plant_fmu(spec, md)
+        lines.append("  check: " + ("OK" if not found else f"{len(found)} problem(s)"))
+        lines += [f"    - {p}" for p in found]
+    return "\n".join(lines)
+
+
+def validate_plant_fmu(path: Path, spec: PlantSpec | None = None) -> list[str]:
+    """fmpy's validation of the FMU plus our checks of it as a robot plant."""
+    path = Path(path)
+    md, problems = read_description(path)
+    if md is None:
+        return problems
+    problems = [f"fmpy validation: {p}" for p in fmpy.validation.validate_fmu(str(path))]
+    if spec is None:
+        spec = PlantSpec(robot="(default mapping)", fmu=path,
+                         ports={r: Port(r, v) for r, v in DEFAULT_PORTS.items()})
+    return problems + check_plant_fmu(spec, md)

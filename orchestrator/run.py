@@ -125,7 +125,8 @@ def replay_toml(scenario: Scenario) -> str:
         lines += ["[robots.parameters]"] + [f"{k} = {_toml(v)}" for k, v in r.plant.parameters.items()]
         lines += ["[robots.ports]"]
         for role, port in r.plant.ports.items():
-            lines.append(f"{role} = {{ variable = {_toml(port.variable)}, scale = {_toml(port.scale)} }}")
+            scale = "" if port.scale is None else f", scale = {_toml(port.scale)}"
+            lines.append(f"{role} = {{ variable = {_toml(port.variable)}{scale} }}")
         if "omega" not in r.plant.ports:
             lines.append("omega = false")
         lines += ["[robots.operator]", 'type = "recorded"', f"file = {_toml(f'commands/{r.name}.csv')}",

@@ -65,12 +65,6 @@ class RobotConfig:
     operator: dict
     source: object = None
 
-    @property
-    def start(self) -> tuple[float, float]:
-        """Initial position (m), from the plant parameters x0 and y0."""
-        p = self.plant.parameters
-        return float(p.get("x0", 0.0)), float(p.get("y0", 0.0))
-
 
 @dataclass
 class Scenario:
@@ -212,7 +206,7 @@ def _ports(table, prefix: str, c: _Collector) -> dict[str, Port]:
             ports[role] = Port(role, value)
         elif isinstance(value, dict) and isinstance(value.get("variable"), str):
             c.unknown(value, ("variable", "scale"), f"{prefix}{role}.")
-            scale = c.number(value, "scale", 1.0, f"{prefix}{role}.")
+            scale = c.number(value, "scale", 1.0, f"{prefix}{role}.") if "scale" in value else None
             ports[role] = Port(role, value["variable"], scale)
         elif value is False and role == "omega":
             del ports[role]  # the FMU has no omega output; it is estimated from theta

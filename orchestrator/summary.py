@@ -63,7 +63,7 @@ def summarize(result: RunResult, scenario: Scenario) -> dict:
     robots = {}
     for i, r in enumerate(scenario.robots):
         entry: dict = {
-            "start": list(r.start),
+            "start": [float(x[0, i]), float(y[0, i])],
             "goal": None if r.goal is None else list(r.goal),
             "safety_radius": r.safety_radius,
             "footprint_radius": r.footprint_radius,
