@@ -1,0 +1,13 @@
+"""Exceptions of the analysis package.
+
+Callers catch :class:`AnalysisError` (or the orchestrator's ``LVCAError``, which
+it subclasses) without parsing messages. Each message says what failed, with
+which value, and what to do.
+"""
+from __future__ import annotations
+
+from orchestrator.errors import LVCAError
+
+
+class AnalysisError(LVCAError, ValueError):
+    """The analysis cannot be done: an unsuitable FMU, parameter, robot or run."""
