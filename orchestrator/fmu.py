@@ -169,7 +169,8 @@ def check_plant_fmu(spec: PlantSpec, md: ModelDescription | None = None) -> list
                 f"its {want}s are {names}: set ports.{role} to one of them{alt}"
             )
             continue
-        if var.causality != want:
+        wrong_causality = var.causality != want
+        if wrong_causality:
             problems.append(
                 f"{where}: variable {port.variable!r} (role {role!r}) has causality "
                 f"{var.causality!r}, expected {want!r}; map the role to an {want} of the FMU"
@@ -182,7 +183,7 @@ def check_plant_fmu(spec: PlantSpec, md: ModelDescription | None = None) -> list
         if port.scale is not None and not (math.isfinite(port.scale) and port.scale != 0.0):
             problems.append(f"{where}: ports.{role} scale = {port.scale!r} must be finite and non-zero")
         _, unit_problem = resolve_port(md, port)
-        if unit_problem:
+        if unit_problem and not wrong_causality:  # a wrong variable's unit is no extra news
             problems.append(f"{where}: {unit_problem}")
     for name, value in spec.parameters.items():
         var = variables.get(name)
