@@ -201,12 +201,19 @@ def write_reference(model: str = "Unicycle") -> Path:
 
 
 def compare(result: dict[str, np.ndarray], reference: dict[str, np.ndarray],
-            rtol: float = RTOL, atol: float = ATOL) -> list[str]:
+            rtol: float = RTOL, atol: float = ATOL,
+            tolerances: dict[str, tuple[float, float]] | None = None) -> list[str]:
     """Every column where ``result`` leaves ``|a - b| <= atol + rtol*|b|``, as messages.
 
-    An empty list means the result matches the reference.
+    The one comparison helper of the project, for model references and run
+    regressions alike. ``tolerances`` maps a column name, or its last dotted part
+    (``"x"`` for ``"robot1.x"``), to its own ``(atol, rtol)``. Each message names
+    the column, the first time it departs, by how much, and the largest
+    difference. An empty list means the result matches the reference.
     """
+    tolerances = tolerances or {}
     problems = []
+    times = reference.get("time")
     for name, expected in reference.items():
         if name not in result:
             problems.append(f"{name}: missing from the result")
@@ -215,10 +222,15 @@ def compare(result: dict[str, np.ndarray], reference: dict[str, np.ndarray],
         if actual.shape != expected.shape:
             problems.append(f"{name}: {actual.shape[0]} rows, the reference has {expected.shape[0]}")
             continue
+        a_tol, r_tol = tolerances.get(name, tolerances.get(name.rsplit(".", 1)[-1], (atol, rtol)))
         error = np.abs(actual - expected)
-        bad = error > atol + rtol * np.abs(expected)
+        # NaN on either side counts as a departure unless both are NaN
+        bad = ~(error <= a_tol + r_tol * np.abs(expected)) & ~(np.isnan(actual) & np.isnan(expected))
         if bad.any():
-            k = int(np.argmax(error))
-            problems.append(f"{name}: {int(bad.sum())} rows outside atol={atol:g}, rtol={rtol:g}; "
-                            f"largest difference {error[k]:.3g} at time {reference['time'][k]:g} s")
+            first = int(np.argmax(bad))
+            k = int(np.nanargmax(np.where(bad, error, -np.inf)))
+            when = (lambda i: f"at time {times[i]:g} s") if times is not None else (lambda i: f"in row {i}")
+            problems.append(f"{name}: {int(bad.sum())} rows outside atol={a_tol:g}, rtol={r_tol:g}; "
+                            f"first departs {when(first)} by {error[first]:.3g}; "
+                            f"largest difference {error[k]:.3g} {when(k)}")
     return problems

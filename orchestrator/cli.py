@@ -142,6 +142,32 @@ def cmd_fmu_validate(args) -> int:
     return 1 if problems else 0
 
 
+def cmd_regress(args) -> int:
+    from . import regress
+
+    cases = args.cases or list(regress.CASES)
+    unknown = [c for c in cases if c not in regress.CASES]
+    if unknown:
+        print(f"lvca regress: unknown case(s) {unknown}; the cases are {list(regress.CASES)}", file=sys.stderr)
+        return 2
+    failed = 0
+    for case in cases:
+        report = regress.update(case) if args.update else regress.check(case)
+        if args.update:
+            verb = "updated" if report.differences or report.notes != ["new reference"] else "created"
+            print(f"{case}: {verb} {regress.REFERENCES.name}/{case}/")
+            for d in report.differences:
+                print(f"  changed: {d}")
+            for n in report.notes:
+                print(f"  note: {n}")
+            if not report.differences and report.notes != ["new reference"]:
+                print("  the results are unchanged within the tolerances")
+        else:
+            print(report)
+            failed += not report.ok
+    return 1 if failed else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lvca", description=__doc__.split("\n\n")[1].replace("\n", " "))
     sub = parser.add_subparsers(dest="command")
@@ -156,6 +182,10 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="draw Figs. 9-11 of a run folder as PNG")
     plot.add_argument("dir", nargs="?", default="runs/paper_four_robots", help="run folder")
     plot.set_defaults(func=cmd_plot)
+    reg = sub.add_parser("regress", help="compare runs with their fixed-step references, or regenerate them")
+    reg.add_argument("cases", nargs="*", help="cases (default: all)")
+    reg.add_argument("--update", action="store_true", help="deliberately regenerate the references")
+    reg.set_defaults(func=cmd_regress)
     fmu = sub.add_parser("fmu", help="inspect or validate a plant FMU")
     fmu_sub = fmu.add_subparsers(dest="fmu_command", required=True)
     for name, func, text in (("info", cmd_fmu_info, "variables, capabilities and the port mapping check"),
