@@ -438,8 +438,8 @@ def lvca_approach(plant: AnalysedPlant, *, start_gap: float | None = None,
     R = 2.0 * plant.safety_radius
     gap0 = plant.v_max * plant.tau + 1.0 if start_gap is None else float(start_gap)
     if not math.isfinite(gap0):
-        gap0 = 3.0  # tau = inf: no gradual cut, the robot runs at v_max until the discs touch
-    duration = gap0 / max(plant.v_max, 1e-9) + (settle * plant.tau if math.isfinite(plant.tau) else 10.0)
+        gap0 = 3.0  # tau = inf: LVCA keeps the robot at rest, any start gap shows it
+    duration = gap0 / plant.v_max + (settle * plant.tau if math.isfinite(plant.tau) else 10.0)
     n = round(max(duration, 40.0) / plant.h)
     theta0 = plant.parameters.theta0
     heading = (math.cos(theta0), math.sin(theta0))
@@ -451,8 +451,8 @@ def lvca_approach(plant: AnalysedPlant, *, start_gap: float | None = None,
         gap = gap0 - ((out["x"] - start[0]) * heading[0] + (out["y"] - start[1]) * heading[1])
         if gap <= 0:
             return 0.0, 0.0  # the discs touch: the overlap rule admits only v_new = 0
-        bound = gap / plant.tau if math.isfinite(plant.tau) else math.inf
-        return min(plant.v_max, bound), 0.0
+        # the ray enters the cap at s·tau = gap; with tau = inf the cone admits no s > 0 (bound 0)
+        return min(plant.v_max, gap / plant.tau), 0.0
 
     trace = simulate_closed_loop(plant.fmu, plant.overrides, plant.h, n, policy, plant.ports)
     gap = gap0 - ((trace["x"] - start[0]) * heading[0] + (trace["y"] - start[1]) * heading[1])

@@ -299,9 +299,13 @@ def _markdown(a: Analysis) -> str:
         "and velocities, so that the safety discs would not touch within tau if the robots moved at "
         "v_new. Closing at v_new, and the shrinking of v_new as the gap closes, are therefore covered. "
         "What it does not account for is that the robot is not at v_new: it runs ahead by "
-        "∫(v − v_new) dt. On a head-on approach to a robot at rest, LVCA's cut is gradual "
-        f"(v_new = gap/tau, a deceleration of at most v_max/tau = {plant.v_max / plant.tau:.3g} m/s², "
-        f"below a_max), and the FMU follows it closely: the smallest gap between the safety discs was "
+        "∫(v − v_new) dt. "
+        + (f"On a head-on approach to a robot at rest, LVCA's cut is gradual (v_new = gap/tau, a "
+           f"deceleration of at most v_max/tau = {plant.v_max / plant.tau:.3g} m/s², "
+           + ("below" if plant.v_max / plant.tau < p.a_max else "not below") + " a_max), and "
+           if math.isfinite(plant.tau) else
+           "With tau = ∞ LVCA does not let a robot head straight at a neighbour at all (v_new = 0), and ")
+        + f"on that approach the smallest gap between the safety discs was "
         f"{ap.min_gap * 1000:.1f} mm (from {ap.start_gap:.2f} m), i.e. a penetration of "
         f"{ap.penetration * 1000:.1f} mm.\n")
     add("The margin has to cover the sudden cut: LVCA leaves ω to the operator, so a robot can turn "
