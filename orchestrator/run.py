@@ -28,7 +28,7 @@ from .fmu import FMUCache, FMUPlant
 from .master import Master, ProgressCallback, RunResult
 from .scenario import Scenario
 from .summary import summarize
-from .units import SIGNALS, Bus, DelayBlock, HapticBlock, LVCABlock, SourcesBlock, Unit
+from .units import SIGNALS, Bus, DelayBlock, HapticBlock, LVCABlock, ORCABlock, SourcesBlock, Unit
 
 
 def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True) -> tuple[list[Unit], Bus]:
@@ -39,13 +39,16 @@ def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True) -> tuple
     """
     bus = Bus(scenario.robot_names)
     robots = scenario.robots
+    f = scenario.filter
+    radius, v_max = [r.safety_radius for r in robots], [r.v_max for r in robots]
+    if f.method == "orca":
+        avoidance: Unit = ORCABlock(radius, v_max, f.tau, k_theta=f.k_theta, omega_max=f.omega_max)
+    else:
+        avoidance = LVCABlock(radius, v_max, f.tau, enabled=f.method == "lvca")
     units: list[Unit] = [
         SourcesBlock([r.source for r in robots], t_start=scenario.start_delay),
-        LVCABlock(
-            [r.safety_radius for r in robots], [r.v_max for r in robots],
-            scenario.filter.tau, enabled=scenario.filter.enabled,
-        ),
-        HapticBlock(scenario.filter.k_v),
+        avoidance,
+        HapticBlock(f.k_v),
         DelayBlock(scenario.delay),
     ]
     plants = []
@@ -114,8 +117,8 @@ def replay_toml(scenario: Scenario) -> str:
     }
     lines += [f"{k} = {_toml(v)}" for k, v in top.items()]
     f = scenario.filter
-    lines += ["", "[filter]", f"enabled = {_toml(f.enabled)}", f"method = {_toml(f.method)}",
-              f"tau = {_toml(f.tau)}", f"k_v = {_toml(f.k_v)}"]
+    lines += ["", "[filter]", f"method = {_toml(f.method)}", f"tau = {_toml(f.tau)}", f"k_v = {_toml(f.k_v)}",
+              f"k_theta = {_toml(f.k_theta)}", f"omega_max = {_toml(f.omega_max)}"]
     for r in scenario.robots:
         lines += ["", "[[robots]]", f"name = {_toml(r.name)}", f"fmu = {_toml(str(r.plant.fmu))}",
                   f"safety_radius = {_toml(r.safety_radius)}", f"footprint_radius = {_toml(r.footprint_radius)}",

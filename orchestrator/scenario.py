@@ -27,8 +27,9 @@ TOP_KEYS = {
     "filter": (None, ""),
     "robots": (None, ""),
 }
-FILTER_KEYS = {"enabled": (True, ""), "method": ("lvca", ""), "tau": (5.0, "s"), "k_v": (25.0, "N*s/m")}
-FILTER_METHODS = ("lvca", "none")
+FILTER_KEYS = {"enabled": (True, ""), "method": ("lvca", ""), "tau": (5.0, "s"), "k_v": (25.0, "N*s/m"),
+               "k_theta": (2.0, "1/s"), "omega_max": (1.0, "rad/s")}
+FILTER_METHODS = ("lvca", "orca", "none")
 ROBOT_KEYS = {
     "name": (None, ""),
     "fmu": (None, ""),
@@ -44,12 +45,16 @@ ROBOT_KEYS = {
 
 @dataclass
 class FilterConfig:
-    """The avoidance filter: ``tau`` (s, may be inf), ``k_v`` (N*s/m)."""
+    """The avoidance filter: ``method`` lvca | orca | none, ``tau`` (s, may be inf),
+    ``k_v`` (N*s/m); ORCA's heading-tracking gain ``k_theta`` (1/s) and ``omega_max`` (rad/s).
+    """
 
     enabled: bool = True
     method: str = "lvca"
     tau: float = 5.0
     k_v: float = 25.0
+    k_theta: float = 2.0
+    omega_max: float = 1.0
 
 
 @dataclass
@@ -190,7 +195,12 @@ def _filter(table, c: _Collector) -> FilterConfig:
         c.add("filter.method", method, f"must be one of {list(FILTER_METHODS)}")
     tau = c.number(table, "tau", 5.0, "filter.", minimum=0.0, strict=True, allow_inf=True, unit="s")
     k_v = c.number(table, "k_v", 25.0, "filter.", minimum=0.0, unit="N*s/m")
-    return FilterConfig(enabled=bool(enabled) and method != "none", method=str(method), tau=tau, k_v=k_v)
+    k_theta = c.number(table, "k_theta", 2.0, "filter.", minimum=0.0, strict=True, unit="1/s")
+    omega_max = c.number(table, "omega_max", 1.0, "filter.", minimum=0.0, strict=True, unit="rad/s")
+    if not enabled:
+        method = "none"
+    return FilterConfig(enabled=method != "none", method=str(method), tau=tau, k_v=k_v,
+                        k_theta=k_theta, omega_max=omega_max)
 
 
 def _ports(table, prefix: str, c: _Collector) -> dict[str, Port]:

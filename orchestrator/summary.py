@@ -48,17 +48,27 @@ def summarize(result: RunResult, scenario: Scenario) -> dict:
             k = int(np.argmin(d))
             pairs.append({"pair": [names[i], names[j]], "min_distance": _f(d[k]), "time": _f(t[k])})
             depth = footprint[i] + footprint[j] - d
+            pairs[-1]["min_separation"] = _f(-depth.max())
             hit = depth > 0
             if hit.any():
+                # an event is one contiguous stretch of overlap
+                events = int(np.count_nonzero(np.diff(hit.astype(np.int8)) == 1) + hit[0])
                 overlaps.append({
                     "pair": [names[i], names[j]],
+                    "events": events,
                     "steps": int(hit.sum()),
                     "first_time": _f(t[np.argmax(hit)]),
                     "max_depth": _f(depth.max()),
                 })
     out["pairs"] = pairs
     out["min_distance"] = min((p["min_distance"] for p in pairs), default=None)
-    out["footprint_overlaps"] = {"count": len(overlaps), "pairs": overlaps}
+    out["min_separation"] = min((p["min_separation"] for p in pairs), default=None)
+    out["footprint_overlaps"] = {
+        "count": len(overlaps),
+        "events": sum(o["events"] for o in overlaps),
+        "max_depth": max((o["max_depth"] for o in overlaps), default=0.0),
+        "pairs": overlaps,
+    }
 
     robots = {}
     for i, r in enumerate(scenario.robots):
@@ -86,6 +96,17 @@ def summarize(result: RunResult, scenario: Scenario) -> dict:
     out["max_abs_omega_new_minus_omega_ref"] = _f(np.abs(w_new - w_ref).max())
     out["mean_abs_v_ref_minus_v_new"] = _f(gap[active].mean()) if active.any() else None
     out["mean_abs_v_ref_minus_v_new_note"] = "over all robots, from start_delay on"
+    dw = np.abs(w_new - w_ref)[active]
+    dv = gap[active]
+    force = np.abs(result.signal("force"))[active]
+    if active.any():
+        out["transparency"] = {
+            "omega_rms": _f(np.sqrt(np.mean(dw**2))), "omega_max": _f(dw.max()),
+            "v_rms": _f(np.sqrt(np.mean(dv**2))), "v_max": _f(dv.max()),
+            "note": "|applied - operator| over all robots from start_delay on; rad/s and m/s",
+        }
+        out["force"] = {"mean_abs": _f(force.mean()), "peak_abs": _f(force.max())}
+    out["method"] = scenario.filter.method
     out["wall_time"] = result.wall_time
     out["real_time_factor"] = _f(result.simulated_time / result.wall_time) if result.wall_time > 0 else None
     return out

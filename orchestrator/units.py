@@ -38,6 +38,7 @@ SIGNALS: tuple[tuple[str, str], ...] = (
     ("v_ref", "m/s"),
     ("omega_ref", "rad/s"),
     ("v_filter", "m/s"),
+    ("omega_filter", "rad/s"),
     ("force", "N"),
     ("v_new", "m/s"),
     ("omega_new", "rad/s"),
@@ -138,8 +139,8 @@ class SourcesBlock(Unit):
 class LVCABlock(Unit):
     """The LVCA filter (lvca.md): v_filter from the snapshot and v_ref.
 
-    With ``enabled=False`` the command passes through (v_filter = v_ref), which is
-    the no-avoidance baseline. omega is never touched by this block.
+    omega_filter is omega_ref, copied: LVCA never touches the angular velocity.
+    With ``enabled=False`` the commands pass through (the "none" baseline).
     """
 
     name = "lvca"
@@ -151,19 +152,71 @@ class LVCABlock(Unit):
         self.enabled = bool(enabled)
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
-        self.bus = bus
         c = COLUMN
         self._pos = bus.data[:, c["x"] : c["y"] + 1]
         self._theta, self._v = bus["theta"], bus["v"]
         self._v_ref, self._v_filter = bus["v_ref"], bus["v_filter"]
+        self._omega_ref, self._omega_filter = bus["omega_ref"], bus["omega_filter"]
 
     def step(self, k: int, t: float) -> None:
+        self._omega_filter[:] = self._omega_ref
         if not self.enabled:
             self._v_filter[:] = self._v_ref
             return
         self._v_filter[:] = lvca.lvca_filter(
             self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau
         )
+
+
+class ORCABlock(Unit):
+    """The ORCA baseline (van den Berg et al. 2009) for unicycles, in zero time.
+
+    The operator's command is read as a preferred holonomic velocity along the
+    heading, v_pref = v_ref*(cos theta, sin theta) (m/s); the robots' current
+    velocities are v*(cos theta, sin theta). ORCA (``lvca.orca``) returns a new
+    holonomic velocity v_o per robot, which a heading-tracking law turns back
+    into commands, relative to the operator's own:
+
+    - omega_filter = clamp(omega_ref + k_theta*e, +-omega_max), with
+      e = wrap(angle(v_o) - angle(v_pref)) (rad): the robot turns toward v_o;
+    - v_filter = sign(v_ref)*min(|v_o|*max(0, cos e), v_max): it slows down
+      when v_o is far off the direction it is driving in.
+
+    Where ORCA leaves v_pref unchanged the commands pass through exactly, so
+    ORCA and LVCA differ only where they act.
+    """
+
+    name = "orca"
+
+    def __init__(self, safety_radius, v_max, tau: float, k_theta: float = 2.0, omega_max: float = 1.0):
+        self.radius = np.asarray(safety_radius, dtype=float)
+        self.v_max = np.asarray(v_max, dtype=float)
+        self.tau = float(tau)
+        self.k_theta = float(k_theta)
+        self.omega_max = float(omega_max)
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        self.bus = bus
+        self.h = h
+
+    def step(self, k: int, t: float) -> None:
+        from lvca.orca import orca_velocities
+
+        b = self.bus
+        theta, v, v_ref, omega_ref = b["theta"], b["v"], b["v_ref"], b["omega_ref"]
+        heading = np.column_stack([np.cos(theta), np.sin(theta)])
+        pos = b.data[:, COLUMN["x"] : COLUMN["y"] + 1]
+        preferred = v_ref[:, None] * heading
+        v_o, _ = orca_velocities(pos, v[:, None] * heading, preferred, self.radius, self.v_max,
+                                 self.tau, self.h)
+        e = np.remainder(np.arctan2(v_o[:, 1], v_o[:, 0]) - np.arctan2(preferred[:, 1], preferred[:, 0])
+                         + np.pi, 2 * np.pi) - np.pi
+        speed = np.hypot(v_o[:, 0], v_o[:, 1])
+        omega = np.clip(omega_ref + self.k_theta * e, -self.omega_max, self.omega_max)
+        v_new = np.sign(v_ref) * np.minimum(speed * np.maximum(0.0, np.cos(e)), self.v_max)
+        same = (v_o == preferred).all(axis=1) | (speed == 0.0) & (v_ref == 0.0)
+        b["v_filter"][:] = np.where(same, v_ref, v_new)
+        b["omega_filter"][:] = np.where(same, omega_ref, omega)
 
 
 class HapticBlock(Unit):
@@ -184,7 +237,7 @@ class HapticBlock(Unit):
 class DelayBlock(Unit):
     """Transport delay on each operator-to-robot channel.
 
-    Delays (v_filter, omega_ref) by ``delay`` seconds, which must be a whole
+    Delays (v_filter, omega_filter) by ``delay`` seconds, which must be a whole
     number of communication steps, and writes what the plant receives:
     (v_new, omega_new). With no delay it is a pass-through; before the first
     delayed sample arrives the plant receives 0.
@@ -205,7 +258,7 @@ class DelayBlock(Unit):
         self.m = m
         self.bus = bus
         self._ring = np.zeros((m + 1, len(bus), 2))
-        self._src = [COLUMN["v_filter"], COLUMN["omega_ref"]]
+        self._src = [COLUMN["v_filter"], COLUMN["omega_filter"]]
         self._dst = slice(COLUMN["v_new"], COLUMN["omega_new"] + 1)
 
     def step(self, k: int, t: float) -> None:

@@ -242,7 +242,7 @@ def test_delay_block_shifts_by_whole_steps():
     out = []
     for k in range(8):
         bus["v_filter"][:] = k + 1.0
-        bus["omega_ref"][:] = -(k + 1.0)
+        bus["omega_filter"][:] = -(k + 1.0)
         delay.step(k, k * 0.1)
         out.append((bus["v_new"][0], bus["omega_new"][0]))
     assert out == [(0, 0)] * 3 + [(k + 1.0, -(k + 1.0)) for k in range(5)]
