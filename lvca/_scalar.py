@@ -44,21 +44,23 @@ def _line_entry(ax, ay, bx, by, px, py, R, R2, d2, tau, tol):
     kmin = (L / tau - tol) / d2
     lr = R * py
     lu = R * px
-    # left leg, entered clockwise
-    lx = L * px - lr
-    ly = L * py + lu
-    det = lx * by - ly * bx
-    if det < 0:
-        sl = (ax * ly - ay * lx) / det
-        if sl >= -tol and cab / det >= kmin:
+    # left leg, entered clockwise; right leg, entered counter-clockwise
+    llx = L * px - lr
+    lly = L * py + lu
+    rlx = L * px + lr
+    rly = L * py - lu
+    det_l = llx * by - lly * bx
+    det_r = rlx * by - rly * bx
+    if det_l < 0:
+        sl = (ax * lly - ay * llx) / det_l
+        kappa = cab / det_l
+        # at the apex both legs meet: the line must head inside the other one too
+        if sl >= -tol and kappa >= kmin and (kappa > 0 or det_r >= 0):
             s = sl
-    # right leg, entered counter-clockwise
-    lx = L * px + lr
-    ly = L * py - lu
-    det = lx * by - ly * bx
-    if det > 0:
-        sr = (ax * ly - ay * lx) / det
-        if sr >= -tol and cab / det >= kmin and sr < s:
+    if det_r > 0:
+        sr = (ax * rly - ay * rlx) / det_r
+        kappa = cab / det_r
+        if sr >= -tol and kappa >= kmin and (kappa > 0 or det_l <= 0) and sr < s:
             s = sr
     if tau != _INF:
         # cap arc of |tau w - p| = R

@@ -145,23 +145,21 @@ def leg_entries_xy(ax, ay, bx, by, px, py, R, d2, L, tau, tol):
     lq = L * py
     rq = R * py
     rp = R * px
+    # left leg: l = L p + R p_perp, the inside is clockwise of it;
+    # right leg: l = L p - R p_perp, the inside is counter-clockwise of it
+    llx, lly = lp - rq, lq + rp
+    rlx, rly = lp + rq, lq - rp
+    det_l = llx * by - lly * bx
+    det_r = rlx * by - rly * bx
     out = []
     with np.errstate(divide="ignore", invalid="ignore"):
-        for side in (1.0, -1.0):
-            if side > 0:
-                # left leg: l = L p + R p_perp; the inside is clockwise of it
-                lx = lp - rq
-                ly = lq + rp
-                det = lx * by - ly * bx
-                ok = det < 0
-            else:
-                # right leg: l = L p - R p_perp; the inside is counter-clockwise
-                lx = lp + rq
-                ly = lq - rp
-                det = lx * by - ly * bx
-                ok = det > 0
+        for lx, ly, det, ok, other in ((llx, lly, det_l, det_l < 0, det_r >= 0),
+                                       (rlx, rly, det_r, det_r > 0, det_l <= 0)):
             s = (ax * ly - ay * lx) / det
-            ok &= (s >= mtol) & (cab / det >= kmin)
+            kappa = cab / det
+            # at the apex (tau = inf, kappa = 0) both legs meet: the line
+            # enters only if it also heads inside the other leg
+            ok &= (s >= mtol) & (kappa >= kmin) & ((kappa > 0) | other)
             # dividing by False (0) leaves nan or +inf: "no entry" for fmin
             out.append(np.maximum(s, 0.0) / ok)
     return out[0], out[1]
