@@ -57,7 +57,7 @@ def cmd_run(args) -> int:
         return 2
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     print(f"running {scenario.name!r}: {len(scenario.robots)} robots, h = {scenario.h} s, "
-          f"t_end = {scenario.t_end} s, filter {'on' if scenario.filter.enabled else 'off'}", file=sys.stderr)
+          f"t_end = {scenario.t_end} s, filter {scenario.filter.method}", file=sys.stderr)
     result = simulate(scenario, progress=None if args.quiet else Progress(scenario.h))
     summary = write_outputs(out, result, scenario)
     if result.error is not None:
@@ -168,6 +168,29 @@ def cmd_regress(args) -> int:
     return 1 if failed else 0
 
 
+def cmd_compare(args) -> int:
+    from .compare import METHODS, compare_methods, format_table
+
+    methods = [m.strip() for m in args.methods.split(",") if m.strip()]
+    bad = [m for m in methods if m not in METHODS]
+    if bad or not methods:
+        print(f"lvca compare: unknown method(s) {bad}; choose from {list(METHODS)}", file=sys.stderr)
+        return 2
+    out = Path(args.out)
+    try:
+        summaries = compare_methods(Path(args.scenario), out, methods,
+                                    progress_factory=None if args.quiet else lambda m, sc: Progress(sc.h))
+    except ScenarioError as exc:
+        print(f"lvca compare: {exc}", file=sys.stderr)
+        return 2
+    except Exception as exc:  # a failed run: its folder holds what it computed
+        print(f"lvca compare: a run stopped: {exc}", file=sys.stderr)
+        return 1
+    print(format_table(summaries))
+    print(f"wrote {out}/comparison.md, comparison.png and one run folder per method")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="lvca", description=__doc__.split("\n\n")[1].replace("\n", " "))
     sub = parser.add_subparsers(dest="command")
@@ -182,6 +205,15 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="draw Figs. 9-11 of a run folder as PNG")
     plot.add_argument("dir", nargs="?", default="runs/paper_four_robots", help="run folder")
     plot.set_defaults(func=cmd_plot)
+    cmp_ = sub.add_parser("compare", help="run a scenario once per avoidance method and compare them")
+    cmp_.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario (default: the paper's)")
+    cmp_.add_argument("--methods", default="lvca,orca,none", help="comma-separated: lvca, orca, none")
+    cmp_.add_argument("--out", default="runs/compare", help="output folder (default runs/compare)")
+    cmp_.add_argument("--quiet", action="store_true", help="no progress bar")
+    cmp_.set_defaults(func=cmd_compare)
+    # parsed by analysis.cli (see main); listed here for the help text
+    sub.add_parser("analyze", help="python-control analysis of the plant's velocity loops: "
+                   "lvca analyze [SCENARIO | --fmu FMU] [--robot NAME] [--out DIR]")
     reg = sub.add_parser("regress", help="compare runs with their fixed-step references, or regenerate them")
     reg.add_argument("cases", nargs="*", help="cases (default: all)")
     reg.add_argument("--update", action="store_true", help="deliberately regenerate the references")
@@ -199,6 +231,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["analyze"]:  # its own parser, so that its --help and flags pass through
+        from analysis.cli import main as analyze
+
+        return analyze(argv[1:])
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

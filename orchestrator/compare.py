@@ -1,0 +1,117 @@
+"""One scenario, several avoidance methods: the paper's claims as numbers.
+
+:func:`compare_methods` runs a scenario once per method (``lvca``, ``orca``,
+``none``) on identical operators and plants, writes each run folder under
+``OUT/<method>/``, a table ``OUT/comparison.md`` and a figure
+``OUT/comparison.png`` (the trajectories per method, and how far each method
+moved omega away from the operator's command).
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from .run import simulate, write_outputs
+from .scenario import load_scenario
+
+METHODS = ("lvca", "orca", "none")
+
+#: (header, unit, function of a summary) per column of the table.
+COLUMNS = (
+    ("overlap events", "", lambda s: s["footprint_overlaps"]["events"]),
+    ("deepest overlap", "m", lambda s: s["footprint_overlaps"]["max_depth"]),
+    ("min separation", "m", lambda s: s["min_separation"]),
+    ("ω dev. RMS", "rad/s", lambda s: s["transparency"]["omega_rms"]),
+    ("ω dev. max", "rad/s", lambda s: s["transparency"]["omega_max"]),
+    ("v dev. RMS", "m/s", lambda s: s["transparency"]["v_rms"]),
+    ("v dev. max", "m/s", lambda s: s["transparency"]["v_max"]),
+    ("arrived", "", lambda s: sum(r.get("completion_time") is not None for r in s["robots"].values())),
+    ("mean completion", "s", lambda s: _mean_completion(s)),
+    ("mean force", "N", lambda s: s["force"]["mean_abs"]),
+    ("peak force", "N", lambda s: s["force"]["peak_abs"]),
+)
+
+
+def _mean_completion(s: dict) -> float | None:
+    times = [r["completion_time"] for r in s["robots"].values() if r.get("completion_time") is not None]
+    return float(np.mean(times)) if times else None
+
+
+def compare_methods(scenario_path: Path, out_dir: Path, methods=METHODS, progress_factory=None) -> dict[str, dict]:
+    """Run the scenario once per method; return {method: summary} and write the outputs."""
+    out_dir = Path(out_dir)
+    summaries = {}
+    for method in methods:
+        scenario = load_scenario(scenario_path)
+        scenario.filter = replace(scenario.filter, method=method, enabled=method != "none")
+        result = simulate(scenario, progress=progress_factory(method, scenario) if progress_factory else None)
+        summaries[method] = write_outputs(out_dir / method, result, scenario)
+        if result.error is not None:
+            raise result.error
+    (out_dir / "comparison.md").write_text(format_table(summaries) + "\n", encoding="utf-8")
+    (out_dir / "comparison.json").write_text(json.dumps(
+        {m: {h: f(s) for h, _, f in COLUMNS} for m, s in summaries.items()}, indent=2), encoding="utf-8")
+    plot_comparison(out_dir, list(methods))
+    return summaries
+
+
+def format_table(summaries: dict[str, dict]) -> str:
+    """A Markdown table, one row per method."""
+    head = "| method | " + " | ".join(f"{h} [{u}]" if u else h for h, u, _ in COLUMNS) + " |"
+    rule = "|---|" + "---:|" * len(COLUMNS)
+    rows = []
+    for method, s in summaries.items():
+        cells = []
+        for _, _, f in COLUMNS:
+            v = f(s)
+            cells.append("–" if v is None else (f"{v:d}" if isinstance(v, int) else f"{v:.3g}"))
+        rows.append(f"| {method} | " + " | ".join(cells) + " |")
+    return "\n".join([head, rule, *rows])
+
+
+def plot_comparison(out_dir: Path, methods: list[str]) -> Path:
+    """Trajectories per method (top) and |omega_new - omega_ref| over time (bottom)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from .run import read_signals
+
+    runs = {m: read_signals(out_dir / m / "signals.csv") for m in methods}
+    names = sorted({c.split(".")[0] for c in runs[methods[0]] if "." in c})
+    fig = plt.figure(figsize=(4.2 * len(methods), 7.5))
+    grid = fig.add_gridspec(2, len(methods), height_ratios=[3, 1.4])
+    for k, m in enumerate(methods):
+        ax = fig.add_subplot(grid[0, k])
+        sig = runs[m]
+        for i, n in enumerate(names):
+            ax.plot(sig[f"{n}.x"], sig[f"{n}.y"], color=f"C{i}", lw=1.6, label=n)
+            ax.plot(sig[f"{n}.x"][0], sig[f"{n}.y"][0], "o", color=f"C{i}", mec="k")
+        s = json.loads((out_dir / m / "summary.json").read_text())
+        ax.set_title(f"{m}: min separation {s['min_separation']:.2f} m,\n"
+                     f"{s['footprint_overlaps']['events']} overlap event(s)", fontsize=10)
+        ax.set_aspect("equal")
+        ax.grid(alpha=0.3)
+        ax.set_xlabel("x [m]")
+        if k == 0:
+            ax.set_ylabel("y [m]")
+            ax.legend(fontsize=8, loc="lower left")
+    ax = fig.add_subplot(grid[1, :])
+    for k, m in enumerate(methods):
+        sig = runs[m]
+        dev = np.max([np.abs(sig[f"{n}.omega_new"] - sig[f"{n}.omega_ref"]) for n in names], axis=0)
+        ax.plot(sig["time"], dev, label=m, color=f"C{k + 4}")
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("max over robots of\n|ω_new − ω_ref| [rad/s]")
+    ax.set_title("How much each method overrides the operator's steering")
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    path = out_dir / "comparison.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
