@@ -121,7 +121,6 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
     by = [sig[i] * hy[i] for i in range(n)]
     nb = [abs(bx[i]) + abs(by[i]) for i in range(n)]
     na = [abs(vx[i]) + abs(vy[i]) for i in range(n)]
-    grow = tau * (1.0 + _PRUNE_REL)
     for i in range(n - 1):
         xi, yi = P[i]
         vxi, vyi, ri, si = vx[i], vy[i], radius[i], sig[i]
@@ -175,11 +174,19 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
                 k, o, qx, qy = j, i, -px, -py
             if sig[k] == 0:
                 continue
-            reach = R + (cap[k] + speed[o]) * grow + _PRUNE_ABS
-            if d2 > reach * reach:
-                continue  # the ray cannot reach VO^tau below cap_k
+            ax, ay, bkx, bky, ck = -vx[o], -vy[o], bx[k], by[k], cap[k]
+            if ck <= 0:
+                continue
+            # VO^tau lies in w.p >= |p| (|p| - R) / tau: skip rays that stay short
+            # of it up to cap_k (lvca.filter._ray_tasks, same margins)
+            bp = bkx * qx + bky * qy
+            d = _sqrt(d2)
+            reach = ax * qx + ay * qy + ck * (bp if bp > 0.0 else 0.0)
+            reach += _PRUNE_REL * (na[o] + nb[k] + ck) * d + _PRUNE_ABS * ck
+            if reach < (d2 - R * d) / tau:
+                continue
             tol = TOL * (nb[k] + na[o])
-            b = _line_entry(-vx[o], -vy[o], bx[k], by[k], qx, qy, R, R2, d2, tau, tol)
+            b = _line_entry(ax, ay, bkx, bky, qx, qy, R, R2, d2, tau, tol)
             if b < u[k]:
                 u[k] = b
     return [sig[i] * u[i] + 0.0 for i in range(n)]

@@ -321,7 +321,8 @@ def _ray_tasks(rb: _Robots, pr: _Pairs, tau, prune):
         ap = pr.wpJ.take(k) * is_I + pr.wpI.take(k) * ~is_I
         d = np.sqrt(d2)
         reach = ap + cap * np.maximum(bx * px + by * py, 0.0)
-        slack = PRUNE_REL * (rb.na.take(O) + cap) * d + PRUNE_ABS * cap
+        # the margin also covers the entry tests' own slack (TOL * (|a| + |b|))
+        slack = PRUNE_REL * (rb.na.take(O) + rb.nb.take(A) + cap) * d + PRUNE_ABS * cap
         keep = (reach + slack >= (d2 - R * d) / tau) & (cap > 0)
     else:
         keep = rb.sig.take(A) != 0
@@ -431,7 +432,9 @@ def _solve_pruned(rb: _Robots, tau):
     sp_max = float(rb.speed.max())
     R_max = 2.0 * rb.r_max
     # stage 1: every pair a ray-mode or overlap bound can come from
-    r1 = (R_max + (float(rb.cap.max()) + sp_max) * tau) * (1.0 + PRUNE_REL) + PRUNE_ABS
+    # (the margin also covers the entry tests' slack, see _ray_tasks)
+    r1 = ((R_max + (float(rb.cap.max()) + sp_max) * tau) * (1.0 + PRUNE_REL) + PRUNE_ABS
+          + tau * PRUNE_REL * (float(rb.na.max()) + 2.0))
     if _too_many_pairs(pts, r1):
         return _solve_all_pairs(rb, tau)
     tree = cKDTree(pts, balanced_tree=False, compact_nodes=False)

@@ -10,7 +10,9 @@ contract: the pure-Python path in :mod:`lvca._scalar` repeats these exact
 operations, so both give bit-identical results.
 
 Only + - * / and sqrt are used per pair (no trigonometry, no hypot): they
-are correctly rounded in IEEE 754, in numpy and in Python alike.
+are correctly rounded in IEEE 754, in numpy and in Python alike. The
+``_xy`` kernels let NaN and inf flow (they mean "no entry"); run them under
+``np.errstate(all="ignore")``, as the public wrappers and the filter do.
 
 Conventions, for one pair (i, j) seen from robot i:
 
@@ -66,10 +68,9 @@ def vo_contains_xy(wx, wy, px, py, R2, tau, ww=None, wp=None):
         ww = wx * wx + wy * wy
     if wp is None:
         wp = wx * px + wy * py
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # w = 0 gives 0/0 = nan, which fmax turns into t* = 0: the test
-        # below then reads |p| <= R, as the spec says
-        t = np.fmax(wp / ww, 0.0)
+    # w = 0 gives 0/0 = nan, which fmax turns into t* = 0: the test below
+    # then reads |p| <= R, as the spec says
+    t = np.fmax(wp / ww, 0.0)
     if tau != math.inf:
         t = np.minimum(t, tau)
     ex = t * wx - px
@@ -99,7 +100,8 @@ def vo_contains(w, p, R, tau):
     w = np.asarray(w, dtype=float)
     p = np.asarray(p, dtype=float)
     R = np.asarray(R, dtype=float)
-    return vo_contains_xy(w[..., 0], w[..., 1], p[..., 0], p[..., 1], R * R, tau)
+    with np.errstate(all="ignore"):
+        return vo_contains_xy(w[..., 0], w[..., 1], p[..., 0], p[..., 1], R * R, tau)
 
 
 # --------------------------------------------------------------------------
@@ -152,16 +154,15 @@ def leg_entries_xy(ax, ay, bx, by, px, py, R, d2, L, tau, tol):
     det_l = llx * by - lly * bx
     det_r = rlx * by - rly * bx
     out = []
-    with np.errstate(divide="ignore", invalid="ignore"):
-        for lx, ly, det, ok, other in ((llx, lly, det_l, det_l < 0, det_r >= 0),
-                                       (rlx, rly, det_r, det_r > 0, det_l <= 0)):
-            s = (ax * ly - ay * lx) / det
-            kappa = cab / det
-            # at the apex (tau = inf, kappa = 0) both legs meet: the line
-            # enters only if it also heads inside the other leg
-            ok &= (s >= mtol) & (kappa >= kmin) & ((kappa > 0) | other)
-            # dividing by False (0) leaves nan or +inf: "no entry" for fmin
-            out.append(np.maximum(s, 0.0) / ok)
+    for lx, ly, det, ok, other in ((llx, lly, det_l, det_l < 0, det_r >= 0),
+                                   (rlx, rly, det_r, det_r > 0, det_l <= 0)):
+        s = (ax * ly - ay * lx) / det
+        kappa = cab / det
+        # at the apex (tau = inf, kappa = 0) both legs meet: the line enters
+        # only if it also heads inside the other leg
+        ok &= (s >= mtol) & (kappa >= kmin) & ((kappa > 0) | other)
+        # dividing by False (0) leaves nan or +inf: "no entry" for fmin
+        out.append(np.maximum(s, 0.0) / ok)
     return out[0], out[1]
 
 
@@ -203,8 +204,7 @@ def cap_entry_xy(ax, ay, bx, by, px, py, R, R2, tau, tol):
     # the entering root must lie on the arc that faces the origin
     ok &= (s >= -tol) & ((ex + st * bx) * px + (ey + st * by) * py
                          <= ttol * (np.abs(px) + np.abs(py)) - R2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.maximum(s, 0.0) / ok
+    return np.maximum(s, 0.0) / ok
 
 
 def line_entry_xy(ax, ay, bx, by, px, py, R, R2, d2, tau, tol):
@@ -263,9 +263,10 @@ def ray_entry(a, b, p, R, tau):
     if np.any(d2 <= R2):
         raise ValueError("ray_entry: some pair overlaps (|p| <= R); VO^tau is the whole plane there")
     tol = TOL * (np.abs(ax) + np.abs(ay) + np.abs(bx) + np.abs(by))
-    s = line_entry_xy(ax, ay, bx, by, px, py, R, R2, d2, tau, tol)
-    s = np.where(np.isnan(s), np.inf, s)
-    return np.where(vo_contains_xy(ax, ay, px, py, R2, tau), 0.0, s)
+    with np.errstate(all="ignore"):
+        s = line_entry_xy(ax, ay, bx, by, px, py, R, R2, d2, tau, tol)
+        s = np.where(np.isnan(s), np.inf, s)
+        return np.where(vo_contains_xy(ax, ay, px, py, R2, tau), 0.0, s)
 
 
 # --------------------------------------------------------------------------
@@ -286,9 +287,7 @@ def contact_time_xy(w0x, w0y, px, py, R2, d2):
     q = d2 - R2
     disc = wp * wp - ww * q
     den = wp + np.sqrt(np.maximum(disc, 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = q / den
-    return np.where(den > 0, t, np.inf)
+    return np.where(den > 0, q / den, np.inf)
 
 
 def contact_time(w0, p, R):
@@ -312,4 +311,5 @@ def contact_time(w0, p, R):
     p = np.asarray(p, dtype=float)
     R = np.asarray(R, dtype=float)
     px, py = p[..., 0], p[..., 1]
-    return contact_time_xy(w0[..., 0], w0[..., 1], px, py, R * R, px * px + py * py)
+    with np.errstate(all="ignore"):
+        return contact_time_xy(w0[..., 0], w0[..., 1], px, py, R * R, px * px + py * py)
