@@ -4,7 +4,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import lvca
@@ -109,8 +109,17 @@ def test_safety_certificate_in_ray_mode(scene):
             assert not lvca.vo_contains(w, P[j] - P[i], shrunk_R, t * (1 - 1e-6)), (i, j)
 
 
+# found by hypothesis: a tiny command (cap ~ 1e-308) next to a barely moving
+# obstacle; the pruning margin must cover the entry tests' own slack
+_TINY = (np.array([[0.0, 0.0], [0.0, 0.0], [-1.0, 2.0], [1.0, 1.0], [0.0, 0.0], [0.0, 0.0]]),
+         np.array([0.0, 0.0, 3.0, 2.0, 0.0, 0.0]),
+         np.array([0.0, 0.0, 0.0, -1.25476293e-121, 0.0, 0.0]),
+         np.array([0.0, 0.0, -2.34694608e-308, 0.0, 0.0, 0.0]), 0.5, 0.5, math.inf)
+
+
 @SETTINGS
 @given(scenes(n_max=8))
+@example(_TINY)
 def test_every_path_gives_the_same_bits(scene):
     reference = lvca.lvca_filter_diagnostics(*scene).v_new.tobytes()
     for path in lvca.filter.PATHS:
