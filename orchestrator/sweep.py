@@ -203,22 +203,7 @@ class SweepConfig:
             value = getattr(self, key)
             if not _is_number(value) or not (0 <= value < math.inf):
                 bad(key, value, "must be a finite number >= 0")
-        if p:
-            return p  # the checks below combine values that are known to be fine
-        n = round(self.t_end / self.h)
-        if abs(n * self.h - self.t_end) > 1e-9 * max(1.0, self.t_end):
-            bad("t_end", self.t_end, f"must be a whole number of steps h = {self.h!r} s; try {n * self.h!r}")
-        if self.safety_radius < self.footprint_radius:
-            bad("safety_radius", self.safety_radius,
-                f"is smaller than footprint_radius = {self.footprint_radius}; footprints could overlap")
-        side = self.arena - 2 * self.safety_radius
-        if side <= 0:
-            bad("arena", self.arena, f"leaves no room inside the walls for safety_radius = {self.safety_radius} m")
-        elif self.min_goal_distance >= side * math.sqrt(2):
-            bad("min_goal_distance", self.min_goal_distance,
-                f"cannot fit in the arena: the farthest two points are {side * math.sqrt(2):.3g} m apart")
-        elif self.robots * (self.spacing / 2) ** 2 * math.pi > 0.5 * (side + self.spacing) ** 2:
-            bad("robots", self.robots, f"too many for a {self.arena} m arena with starts {self.spacing} m apart")
+        basic_ok = not p
         human = PARAMETERS["human"]
         rangeable = sorted(k for k, (default, _, _) in human.items()
                            if isinstance(default, float) and not isinstance(default, bool))
@@ -240,6 +225,22 @@ class SweepConfig:
                 message = checks[key](float(b))
                 if message:
                     bad(f"operator.{key}", b, message)
+        if not basic_ok:
+            return p  # the checks below combine values that must each be fine
+        n = round(self.t_end / self.h)
+        if abs(n * self.h - self.t_end) > 1e-9 * max(1.0, self.t_end):
+            bad("t_end", self.t_end, f"must be a whole number of steps h = {self.h!r} s; try {n * self.h!r}")
+        if self.safety_radius < self.footprint_radius:
+            bad("safety_radius", self.safety_radius,
+                f"is smaller than footprint_radius = {self.footprint_radius}; footprints could overlap")
+        side = self.arena - 2 * self.safety_radius
+        if side <= 0:
+            bad("arena", self.arena, f"leaves no room inside the walls for safety_radius = {self.safety_radius} m")
+        elif self.min_goal_distance >= side * math.sqrt(2):
+            bad("min_goal_distance", self.min_goal_distance,
+                f"cannot fit in the arena: the farthest two points are {side * math.sqrt(2):.3g} m apart")
+        elif self.robots * (self.spacing / 2) ** 2 * math.pi > 0.5 * (side + self.spacing) ** 2:
+            bad("robots", self.robots, f"too many for a {self.arena} m arena with starts {self.spacing} m apart")
         return p
 
     def validated(self, file: str = "<sweep config>") -> "SweepConfig":
@@ -858,7 +859,7 @@ def _dispatch(config, todo, out: ResultsFile, outcome: SweepOutcome, client, sch
                 try:
                     cluster = stack.enter_context(LocalCluster(
                         n_workers=workers, threads_per_worker=1, processes=True,
-                        dashboard_address=None, silence_logs=logging.ERROR))
+                        dashboard_address=":0", silence_logs=logging.ERROR))
                 finally:
                     signal.signal(signal.SIGINT, previous)
                 client = stack.enter_context(Client(cluster))
