@@ -42,9 +42,9 @@ from .errors import InputError
 from .geometry import TOL, contact_time_xy, line_entry_xy, vo_contains_xy
 
 #: Largest n served by the pure-Python path.
-SCALAR_MAX_N = 8
+SCALAR_MAX_N = 16
 #: Smallest n served by the pruned path (finite tau only).
-PRUNED_MIN_N = 200
+PRUNED_MIN_N = 100
 #: Pairs per chunk of numpy work: temporaries stay below 256 kB, which malloc
 #: recycles without page faults (4x cheaper per element than bigger chunks).
 CHUNK_PAIRS = 1 << 15
@@ -218,7 +218,7 @@ class _Robots:
     """Per-robot arrays of one snapshot, derived once per call (numpy)."""
 
     __slots__ = ("n", "x", "y", "hx", "hy", "vx", "vy", "ww", "speed", "sv", "sig",
-                 "cap", "bx", "by", "nb", "na", "r", "r_max")
+                 "cap", "bx", "by", "nb", "na", "r", "r_max", "prune_slack")
 
     def __init__(self, P, hx, hy, v, v_ref, radius, v_max):
         n = P.shape[0]
@@ -240,6 +240,10 @@ class _Robots:
         # one radius for all (the usual case) saves the gathers of R per pair
         self.r = float(radius) if radius.ndim == 0 else np.ascontiguousarray(radius)
         self.r_max = float(np.max(radius)) if n else 0.0
+        # pruning margin per metre of |p| (m/s): relative to the largest
+        # |a|, |b| and cap, so that it dwarfs the entry tests' TOL slack
+        self.prune_slack = (PRUNE_REL * (float(self.na.max()) + 2.0 + float(self.cap.max()))
+                            + PRUNE_ABS if n else 0.0)
 
 
 def _sub(a, k):
@@ -303,6 +307,23 @@ def _ray_tasks(rb: _Robots, pr: _Pairs, tau, prune):
     # obstacle (callers pass I < J). At most one robot of a pair adapts here.
     ray_I = nov & ~aJ & (aI | slower_I)
     ray_J = nov & ~aI & (aJ | ~slower_I)
+    if prune:
+        px, py, d2 = pr.px, pr.py, pr.d2
+        d = np.sqrt(d2)
+        far = (d2 - pr.R * d) / tau
+        # one margin for all, which also covers the entry tests' slack
+        far -= rb.prune_slack * d
+        capI, capJ = rb.cap.take(I), rb.cap.take(J)
+        # a.p + cap max(b.p, 0) with a = -v_obstacle, p from adapter to obstacle
+        bp = rb.bx.take(I) * px + rb.by.take(I) * py
+        ray_I &= pr.wpJ + capI * np.maximum(bp, 0.0) >= far
+        bp = rb.bx.take(J) * px + rb.by.take(J) * py
+        ray_J &= pr.wpI + capJ * np.maximum(-bp, 0.0) >= far
+        ray_I &= capI > 0
+        ray_J &= capJ > 0
+    else:
+        ray_I &= rb.sig.take(I) != 0
+        ray_J &= rb.sig.take(J) != 0
     k = np.flatnonzero(ray_I | ray_J)
     is_I = ray_I.take(k)
     Ik, Jk = I.take(k), J.take(k)
@@ -314,23 +335,9 @@ def _ray_tasks(rb: _Robots, pr: _Pairs, tau, prune):
     py = pr.py.take(k) * sgn
     d2 = pr.d2.take(k)
     R = _sub(pr.R, k)
-    bx, by = rb.bx.take(A), rb.by.take(A)
-    if prune:
-        cap = rb.cap.take(A)
-        # a.p with a = -v_O: v_J.(-p) when I adapts, v_I.p when J does
-        ap = pr.wpJ.take(k) * is_I + pr.wpI.take(k) * ~is_I
-        d = np.sqrt(d2)
-        reach = ap + cap * np.maximum(bx * px + by * py, 0.0)
-        # the margin also covers the entry tests' own slack (TOL * (|a| + |b|))
-        slack = PRUNE_REL * (rb.na.take(O) + rb.nb.take(A) + cap) * d + PRUNE_ABS * cap
-        keep = (reach + slack >= (d2 - R * d) / tau) & (cap > 0)
-    else:
-        keep = rb.sig.take(A) != 0
-    k = np.flatnonzero(keep)
-    A, O, px, py, d2, R = A.take(k), O.take(k), px.take(k), py.take(k), d2.take(k), _sub(R, k)
     vxO, vyO = rb.vx.take(O), rb.vy.take(O)
     tol = TOL * (rb.nb.take(A) + rb.na.take(O))
-    u = line_entry_xy(-vxO, -vyO, bx.take(k), by.take(k), px, py, R, R * R, d2, tau, tol)
+    u = line_entry_xy(-vxO, -vyO, rb.bx.take(A), rb.by.take(A), px, py, R, R * R, d2, tau, tol)
     return A, O, u
 
 
