@@ -88,10 +88,25 @@ def test_reordering_the_robots_reorders_v_new(scene, rnd):
     assert out.tobytes() == lvca.lvca_filter(*scene)[perm].tobytes()
 
 
+_AROUND = 1e-9 * np.array([(math.cos(k * PI / 4), math.sin(k * PI / 4)) for k in range(8)])
+
+
+# found by hypothesis: the ray grazes the apex of VO^inf within 1e-16 m/s
+_APEX = (np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 0.0], [0.0, 1.75]]), np.array([0.0, 0.0, 0.0, PI]),
+         np.array([0.0, 0.0, 0.5, 0.0]), np.array([0.0, 0.0, 0.0, -0.5]), 0.5, 0.5, math.inf)
+
+
 @SETTINGS
 @given(scenes())
+@example(_APEX)
 def test_safety_certificate_in_ray_mode(scene):
-    """Where i adapts in ray mode, v_new_i h_i - v_j is outside the interior of VO^tau."""
+    """Where i adapts in ray mode, v_new_i h_i - v_j is outside the interior of VO^tau.
+
+    "Interior" with a tolerance: w is a violation when the eight points at
+    1e-9 m/s around it are all in VO^tau (VO^tau is convex, so w is then at
+    least that deep inside). Rounding may leave w on the boundary, or in a
+    sliver of one ulp near the apex, but never deeper.
+    """
     P, th, v, v_ref, r, vm, t = scene
     n = len(th)
     r = per_robot(r, n)
@@ -105,8 +120,8 @@ def test_safety_certificate_in_ray_mode(scene):
             if not ray:
                 continue
             w = d.v_new[i] * h[i] - v[j] * h[j]
-            shrunk_R = (r[i] + r[j]) * (1 - 1e-6)
-            assert not lvca.vo_contains(w, P[j] - P[i], shrunk_R, t * (1 - 1e-6)), (i, j)
+            around = lvca.vo_contains(w + _AROUND, np.broadcast_to(P[j] - P[i], (8, 2)), r[i] + r[j], t)
+            assert not around.all(), (i, j, w)
 
 
 # found by hypothesis: a tiny command (cap ~ 1e-308) next to a barely moving
