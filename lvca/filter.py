@@ -483,8 +483,9 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
     search walks each ray from t0 = sqrt(r1^2 - R_max^2) (closer partners
     were in stage 1) to G_i + R_max, on a grid of cells of side
     g = 1.5 R_max: the 3 x 3 cells around samples spaced
-    2 sqrt(g^2 - R_max^2) cover the strip of half-width R_max, which is then
-    tested exactly (with the pruning margins). A partner may come twice.
+    step = 2 sqrt(g^2 - R_max^2) cover the strip of half-width R_max over
+    step/2 on either side of the sample; the candidates are then tested
+    exactly (with the pruning margins). A partner may come twice.
     """
     speed = rb.speed
     active = (rb.sig == rb.sv) & (rb.sv != 0)
@@ -504,7 +505,8 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
         g = max(g, math.sqrt(span[0] * span[1] / (4 * n + 4096)) * 1.01)
     cells_x = int(span[0] // g) + 1
     cells_y = int(span[1] // g) + 1
-    step = 2.0 * math.sqrt(g * g - R_max * R_max)
+    # (1.01: the strip test's margins must stay inside the 3 x 3 cells)
+    step = 2.0 * math.sqrt(g * g - (1.01 * R_max) ** 2)
     cell = ((rb.y - lo[1]) // g).astype(np.intp) * cells_x + ((rb.x - lo[0]) // g).astype(np.intp)
     order = np.argsort(cell, kind="stable")
     # count and first slot of each cell, padded with an empty cell for "outside"
@@ -514,14 +516,15 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
     sx = rb.sv * rb.hx
     sy = rb.sv * rb.hy
     lat_max = R_max * (1.0 + PRUNE_REL) + PRUNE_ABS
-    n_samples = np.ceil((reach.take(idx) - t0) / step).astype(np.intp) + 1
+    # sample k sits at t0 + (k + 1/2) step and covers step/2 on either side
+    n_samples = np.ceil((reach.take(idx) - t0) / step).astype(np.intp)
     csum = np.cumsum(n_samples)
     splits = np.searchsorted(csum, np.arange(_FAR_CHUNK, int(csum[-1]), _FAR_CHUNK))
     for own, ns in zip(np.split(idx, splits), np.split(n_samples, splits)):
         if own.size == 0:
             continue
         owner = np.repeat(own, ns)
-        t = t0 + (np.arange(owner.size) - np.repeat(np.cumsum(ns) - ns, ns)) * step
+        t = t0 + (np.arange(owner.size) - np.repeat(np.cumsum(ns) - ns, ns) + 0.5) * step
         qx = ((rb.x.take(owner) + t * sx.take(owner) - lo[0]) // g).astype(np.intp)
         qy = ((rb.y.take(owner) + t * sy.take(owner) - lo[1]) // g).astype(np.intp)
         # the 3 x 3 cells around each sample, at once
