@@ -214,6 +214,9 @@ def build_parser() -> argparse.ArgumentParser:
     # parsed by analysis.cli (see main); listed here for the help text
     sub.add_parser("analyze", help="python-control analysis of the plant's velocity loops: "
                    "lvca analyze [SCENARIO | --fmu FMU] [--robot NAME] [--out DIR]")
+    from .sweep import add_parser as add_sweep_parser
+
+    add_sweep_parser(sub)
     reg = sub.add_parser("regress", help="compare runs with their fixed-step references, or regenerate them")
     reg.add_argument("cases", nargs="*", help="cases (default: all)")
     reg.add_argument("--update", action="store_true", help="deliberately regenerate the references")
