@@ -513,7 +513,8 @@ def run_task(config: SweepConfig, episode: Episode, method: str) -> dict:
         ``min_separation`` and ``min_distance`` (m), ``transparency``
         (``omega_rms``, ``omega_max`` in rad/s, ``v_rms``, ``v_max`` in m/s),
         ``force`` (``mean_abs``, ``peak_abs`` in N), ``completion_times`` (s
-        per robot, None if not reached), ``completion_rate`` (fraction of
+        per robot, None if not reached), ``final_distances`` (m per robot,
+        to its goal at the end), ``completion_rate`` (fraction of
         robots that reached their goal), ``mean_completion_time`` (s, over
         those that did), ``completed`` (the run reached t_end), ``error``,
         ``wall_time`` (s, the task's, including loading).
@@ -567,6 +568,7 @@ def _metrics(s: dict) -> dict:
         "transparency": {k: transparency.get(k) for k in ("omega_rms", "omega_max", "v_rms", "v_max")},
         "force": {k: force.get(k) for k in ("mean_abs", "peak_abs")},
         "completion_times": times,
+        "final_distances": [r.get("final_distance_to_goal") for r in s.get("robots", {}).values()],
         "completion_rate": len(reached) / len(times) if times else None,
         "mean_completion_time": sum(reached) / len(reached) if reached else None,
         "completed": bool(s.get("completed", False)),

@@ -167,6 +167,7 @@ def test_head_on_collides_without_avoidance_and_not_with_lvca():
     assert none["completion_rate"] == 1.0 and none["mean_completion_time"] == pytest.approx(
         sum(none["completion_times"]) / 2)
     assert none["params"] == lvca["params"] == head_on().to_dict()
+    assert all(d <= 0.2 for d in none["final_distances"])  # both drove through: the goals are reached
     json.dumps(none, allow_nan=False)
 
 
