@@ -404,8 +404,9 @@ def _pair_tasks(rb: _Robots, I, J, tau, prune=False):
 
 @lru_cache(maxsize=16)
 def _upper_pairs(n):
-    I, J = np.triu_indices(n, 1)
-    return I.astype(np.intp), J.astype(np.intp)
+    I, J = (a.astype(np.intp) for a in np.triu_indices(n, 1))
+    I.flags.writeable = J.flags.writeable = False  # shared by every call
+    return I, J
 
 
 def _pair_chunks(n):
@@ -687,9 +688,9 @@ def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, t
                 pair_bound[A, O] = np.where(np.isnan(u), np.inf, u)
         best = pair_bound.argmin(axis=1)
         best_u = pair_bound[np.arange(n), best]
-        bound = np.minimum(rb.cap, best_u)
         binding = np.where((best_u < rb.cap) & (rb.sig != 0), best, -1).astype(np.int64)
-        v_new = rb.sig * bound + 0.0
+        # paper eq. 13: v_new = sigma min(|v_ref|, v_max, min_j u_ij)
+        v_new = rb.sig * np.minimum(rb.cap, best_u) + 0.0
     else:
         v_new, bound, binding = np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64)
     force = None if k_v is None else haptic_force(vr, v_new, k_v)
