@@ -14,19 +14,24 @@ Execution paths, chosen by :func:`choose_path`, all bit-identical:
 
 Every path computes each pair's bound with the same floating-point
 operations in the same order, and a robot's bound is a minimum (exact, and
-independent of order), so the paths agree to the last bit.
+independent of order), so the paths agree to the last bit (the tests check
+every path against the unpruned ``lvca_filter_diagnostics``).
 
-Pruning. A ray-mode pair cannot bind robot i when its gap |p| - R exceeds
-(u_i + |v_j|) tau, with u_i <= min(|v_ref_i|, v_max_i) (lvca.md, last
-paragraph). The spec states that bound for every pair, but it does not hold
-for the shared mode (in-in): there u_ij = (t_c / tau) |v_i|, and a slow robot
-heading at a fast one far away gets a bound below its command. Example:
-i at rest-ish (0.05 m/s) heading +x, j 20 m ahead at 0.5 m/s heading -x,
-tau = 5 s: u_ij = 0.345 m/s although the gap is 19 m. To stay identical to
-the all-pairs result, the pruned path also searches along each robot's own
-ray for such far in-in partners, up to the distance where their bound
-(>= gap |v_i| / (tau (|v_i| + |v_j|))) cannot go below the robot's bound
-from its near pairs.
+Pruning. VO^tau lies in the half-plane w.p >= |p| (|p| - R) / tau, so a
+ray-mode task whose ray w(s), s in [0, cap_i], stays out of it cannot bind
+robot i (cap_i = min(|v_ref_i|, v_max_i)); every path skips such tasks,
+with margins far above rounding. This implies the spec's last paragraph:
+a pair whose gap exceeds (v_i^max + |v_j|) tau cannot bind in ray mode, and
+the pruned path's cKDTree search keeps only pairs within
+2 max r + (max cap + max |v|) tau. But the spec's bound does not hold for
+the shared mode (in-in): there u_ij = (t_c / tau) |v_i|, and a slow robot
+heading at a fast one far away gets a bound below its command. Example: i
+creeping at 0.05 m/s along +x, j 20 m ahead at 0.5 m/s along -x, R = 1 m,
+tau = 5 s: u_ij = 19 / 0.55 / 5 * 0.05 = 0.345 m/s although the gap is
+19 m. To stay identical to the all-pairs result, the pruned path also walks
+each robot's own ray for such far in-in partners, up to the distance where
+their bound (>= gap |v_i| / (tau (|v_i| + |v_j|))) cannot go below the
+robot's bound from its near pairs.
 """
 from __future__ import annotations
 
