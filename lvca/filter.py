@@ -581,6 +581,7 @@ def _solve(shaped, path):
     if path not in PATHS:
         raise ValueError(f"path must be 'auto' or one of {PATHS}; got {path!r}")
     if n == 0:
+        _check_values((P, th, v, vr, r, vm))  # a scalar radius or v_max may still be wrong
         return np.zeros(0)
     if path == "scalar":
         lists = (P.tolist(), th.tolist(), v.tolist(), vr.tolist(),
@@ -681,8 +682,8 @@ def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, t
     n = P.shape[0]
     situation = np.full((n, n), np.int8(Situation.SELF), dtype=np.int8)
     pair_bound = np.full((n, n), np.inf)
+    _check_values((P, th, v, vr, r, vm))
     if n:
-        _check_values((P, th, v, vr, r, vm))
         rb = _Robots(P, np.cos(th), np.sin(th), v, vr, r, vm)
         with np.errstate(all="ignore"):
             for I, J in _pair_chunks(n):

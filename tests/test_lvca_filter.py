@@ -60,6 +60,8 @@ class TestEdges:
         assert out.shape == (0,) and out.dtype == float
         d = lvca.lvca_filter_diagnostics([], [], [], [], 0.5, 0.5, 5.0, k_v=25.0)
         assert d.situation.shape == (0, 0) and d.v_new.shape == (0,) and d.force.shape == (0,)
+        with pytest.raises(ValueError, match="radius"):
+            run(path, np.empty((0, 2)), [], [], [], -1.0, 0.5, 5.0)
 
     def test_one_robot_is_only_limited_by_v_max(self, path):
         assert run(path, [[1.0, 2.0]], [0.3], [0.1], [0.4], 0.5, 0.5, 5.0).tolist() == [0.4]
