@@ -110,17 +110,20 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
     headings, speeds (m/s), v_ref (m/s), radius (m), v_max (m/s); tau (s).
     """
     n = len(P)
-    vx = [v[i] * hx[i] for i in range(n)]
-    vy = [v[i] * hy[i] for i in range(n)]
-    speed = [abs(s) for s in v]
-    sv = [_sign(s) for s in v]
-    sig = [_sign(s) for s in v_ref]
-    u = [min(abs(v_ref[i]), v_max[i]) for i in range(n)]
-    cap = list(u)
-    bx = [sig[i] * hx[i] for i in range(n)]
-    by = [sig[i] * hy[i] for i in range(n)]
-    nb = [abs(bx[i]) + abs(by[i]) for i in range(n)]
-    na = [abs(vx[i]) + abs(vy[i]) for i in range(n)]
+    vx, vy, speed, sv, sig, cap, bx, by, nb, na = ([0.0] * n for _ in range(10))
+    for i in range(n):
+        vi, ci, si = v[i], hx[i], hy[i]
+        vx[i] = vxi = vi * ci
+        vy[i] = vyi = vi * si
+        speed[i] = abs(vi)
+        sv[i] = _sign(vi)
+        sig[i] = g = _sign(v_ref[i])
+        cap[i] = min(abs(v_ref[i]), v_max[i])
+        bx[i] = bxi = g * ci
+        by[i] = byi = g * si
+        nb[i] = abs(bxi) + abs(byi)
+        na[i] = abs(vxi) + abs(vyi)
+    u = list(cap)
     for i in range(n - 1):
         xi, yi = P[i]
         vxi, vyi, ri, si = vx[i], vy[i], radius[i], sig[i]

@@ -195,6 +195,11 @@ def _check_values(arrays):
 def _check_lists(lists, shapes):
     """The same checks as :func:`_check_values`, on Python lists (tiny n)."""
     isfinite = math.isfinite
+    # fast answer for good inputs: a sum is finite unless a term is not (or
+    # it overflows, which the detailed pass below then clears)
+    total = sum(lists[1]) + sum(lists[2]) + sum(lists[3]) + sum(lists[4]) + sum(lists[5])
+    if isfinite(total + sum(map(sum, lists[0]))) and min(lists[4]) > 0 and min(lists[5]) >= 0:
+        return
     for name, values, shape in zip(_FIELDS, lists, shapes):
         if name == "positions":
             for i, (px, py) in enumerate(values):
