@@ -679,8 +679,8 @@ class ResultsFile:
                 text = text[: text.rfind("\n") + 1]
             self.header, self.records = _parse(self.path, text)
             if self.header is None:
-                self._write(header(config))
                 self.header = header(config)
+                self._write(self.header)
             else:
                 diff = config_differences(self.header.get("config", {}), config.to_dict())
                 if diff:
