@@ -518,12 +518,14 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
     cells_y = int(span[1] // g) + 1
     # (1.01: the strip test's margins must stay inside the 3 x 3 cells)
     step = 2.0 * math.sqrt(g * g - (1.01 * R_max) ** 2)
-    cell = ((rb.y - lo[1]) // g).astype(np.intp) * cells_x + ((rb.x - lo[0]) // g).astype(np.intp)
+    # two empty cells of padding on each side: the 3 x 3 cells around any
+    # sample within one cell of the crowd are inside, with no bounds checks
+    width = cells_x + 4
+    cell = (((rb.y - lo[1]) // g).astype(np.intp) + 2) * width + ((rb.x - lo[0]) // g).astype(np.intp) + 2
     order = np.argsort(cell, kind="stable")
-    # count and first slot of each cell, padded with an empty cell for "outside"
-    count = np.append(np.bincount(cell, minlength=cells_x * cells_y), 0)
+    count = np.bincount(cell, minlength=width * (cells_y + 4))
     first = np.cumsum(count) - count
-    outside = cells_x * cells_y
+    around = (_NEIGHBOUR_CELLS[:, 1] * width + _NEIGHBOUR_CELLS[:, 0])[None, :]
     sx = rb.sv * rb.hx
     sy = rb.sv * rb.hy
     lat_max = R_max * (1.0 + PRUNE_REL) + PRUNE_ABS
@@ -538,10 +540,10 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
         t = t0 + (np.arange(owner.size) - np.repeat(np.cumsum(ns) - ns, ns) + 0.5) * step
         qx = ((rb.x.take(owner) + t * sx.take(owner) - lo[0]) // g).astype(np.intp)
         qy = ((rb.y.take(owner) + t * sy.take(owner) - lo[1]) // g).astype(np.intp)
-        # the 3 x 3 cells around each sample, at once
-        ox = (qx[:, None] + _NEIGHBOUR_CELLS[:, 0]).ravel()
-        oy = (qy[:, None] + _NEIGHBOUR_CELLS[:, 1]).ravel()
-        c = np.where((ox >= 0) & (ox < cells_x) & (oy >= 0) & (oy < cells_y), oy * cells_x + ox, outside)
+        # samples more than one cell off the crowd see no robot
+        near = np.flatnonzero((qx >= -1) & (qx <= cells_x) & (qy >= -1) & (qy <= cells_y))
+        owner = owner.take(near)
+        c = (((qy.take(near) + 2) * width + qx.take(near) + 2)[:, None] + around).ravel()
         cnt = count.take(c)
         total = int(cnt.sum())
         if total == 0:
