@@ -201,7 +201,8 @@ def cap_entry_xy(ax, ay, bx, by, px, py, R, R2, tau, tol):
     ok = disc >= -2.0 * A * R * ttol
     s = (-beta - np.sqrt(np.maximum(disc, 0.0))) / (tau * A)
     st = s * tau
-    # the entering root must lie on the arc that faces the origin
+    # the entering root must lie on the arc that faces the origin (one on the
+    # far arc is never the first entry: the line crossed a leg before it)
     ok &= (s >= -tol) & ((ex + st * bx) * px + (ey + st * by) * py
                          <= ttol * (np.abs(px) + np.abs(py)) - R2)
     return np.maximum(s, 0.0) / ok
@@ -216,9 +217,11 @@ def line_entry_xy(ax, ay, bx, by, px, py, R, R2, d2, tau, tol):
     :func:`leg_entries_xy` and :func:`cap_entry_xy`.
     """
     L = np.sqrt(d2 - R2)
+    # left and right legs: the whole boundary when tau = inf
     s_left, s_right = leg_entries_xy(ax, ay, bx, by, px, py, R, d2, L, tau, tol)
     s = np.fmin(s_left, s_right)
     if tau != math.inf:
+        # the cap arc between the legs' starting points
         s = np.fmin(s, cap_entry_xy(ax, ay, bx, by, px, py, R, R2, tau, tol))
     return s
 
