@@ -256,7 +256,11 @@ def test_cli_reports_bad_input_with_status_2(tmp_path, capsys):
 
 
 def test_the_core_does_not_import_analysis():
+    """Only the command-line front end (lvca analyze) reaches analysis, and only lazily."""
     pattern = re.compile(r"^\s*(from|import)\s+analysis\b", re.MULTILINE)
     for package in ("lvca", "orchestrator"):
         for source in (REPO / package).rglob("*.py"):
+            if source == REPO / "orchestrator" / "cli.py":
+                assert not re.search(r"^(from|import)\s+analysis\b", source.read_text(), re.MULTILINE)
+                continue
             assert not pattern.search(source.read_text(encoding="utf-8")), source
