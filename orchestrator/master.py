@@ -21,6 +21,7 @@ kept in the result together with the error.
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -85,7 +86,7 @@ class Master:
         bus, h, t0 = self.bus, self.h, self.t0
         n_rows = n_steps + 1
         record = np.empty((n_rows, *bus.data.shape))
-        plant_cols = slice(COLUMN[PLANT_OUTPUTS[0]], COLUMN[PLANT_OUTPUTS[-1]] + 1)
+        plant_view = bus.data[:, COLUMN[PLANT_OUTPUTS[0]] : COLUMN[PLANT_OUTPUTS[-1]] + 1]
         every = max(1, n_rows // 200)
         error: BaseException | None = None
         k = 0
@@ -103,7 +104,8 @@ class Master:
                 for unit in self.schedule:
                     unit.read(k)
                 unit = None
-                if not np.isfinite(bus.data[:, plant_cols]).all():
+                # a sum is finite unless a term is not (or it overflows: then look closer)
+                if not math.isfinite(plant_view.sum()) and not np.isfinite(plant_view).all():
                     raise FMUError(self._non_finite_message(k, t))
                 for unit in blocks:
                     unit.step(k, t)

@@ -260,11 +260,14 @@ class DelayBlock(Unit):
         self._ring = np.zeros((m + 1, len(bus), 2))
         self._src = [COLUMN["v_filter"], COLUMN["omega_filter"]]
         self._dst = slice(COLUMN["v_new"], COLUMN["omega_new"] + 1)
+        # column views: a pass-through is two copies, no temporaries
+        self._pairs = ((bus["v_new"], bus["v_filter"]), (bus["omega_new"], bus["omega_filter"]))
 
     def step(self, k: int, t: float) -> None:
         d = self.bus.data
         if self.m == 0:
-            d[:, self._dst] = d[:, self._src]
+            for dst, src in self._pairs:
+                np.copyto(dst, src)
             return
         self._ring[k % (self.m + 1)] = d[:, self._src]
         if k >= self.m:
