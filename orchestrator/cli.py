@@ -111,30 +111,19 @@ def _plant_spec(args):
                                  f"no robot of this name; give --robot with one of {names}")])
 
 
-def cmd_fmu_info(args) -> int:
-    from .fmu import describe_fmu
+def cmd_fmu(args) -> int:
+    from .fmu import describe_fmu, validate_plant_fmu
 
     try:
         spec = _plant_spec(args)
     except ScenarioError as exc:
-        print(f"lvca fmu info: {exc}", file=sys.stderr)
+        print(f"lvca fmu {args.fmu_command}: {exc}", file=sys.stderr)
         return 2
     if spec is not None:
         spec.fmu = Path(args.fmu)
-    print(describe_fmu(Path(args.fmu), spec))
-    return 0
-
-
-def cmd_fmu_validate(args) -> int:
-    from .fmu import validate_plant_fmu
-
-    try:
-        spec = _plant_spec(args)
-    except ScenarioError as exc:
-        print(f"lvca fmu validate: {exc}", file=sys.stderr)
-        return 2
-    if spec is not None:
-        spec.fmu = Path(args.fmu)
+    if args.fmu_command == "info":
+        print(describe_fmu(Path(args.fmu), spec))
+        return 0
     problems = validate_plant_fmu(Path(args.fmu), spec)
     for p in problems:
         print(p)
@@ -223,13 +212,13 @@ def build_parser() -> argparse.ArgumentParser:
     reg.set_defaults(func=cmd_regress)
     fmu = sub.add_parser("fmu", help="inspect or validate a plant FMU")
     fmu_sub = fmu.add_subparsers(dest="fmu_command", required=True)
-    for name, func, text in (("info", cmd_fmu_info, "variables, capabilities and the port mapping check"),
-                             ("validate", cmd_fmu_validate, "fmpy's validation and our plant checks")):
+    for name, text in (("info", "variables, capabilities and the port mapping check"),
+                       ("validate", "fmpy's validation and our plant checks")):
         p = fmu_sub.add_parser(name, help=text)
         p.add_argument("fmu", help="the FMU file")
         p.add_argument("--scenario", help="check the mapping of a robot of this scenario")
         p.add_argument("--robot", help="the robot's name (needed when the scenario has several)")
-        p.set_defaults(func=func)
+        p.set_defaults(func=cmd_fmu)
     return parser
 
 

@@ -33,13 +33,22 @@ class Problem:
         return f"{self.file}: {self.key} = {shown}: {self.message}"
 
 
-class ScenarioError(LVCAError, ValueError):
-    """A scenario is malformed. ``problems`` lists every problem found."""
+class ProblemsError(LVCAError, ValueError):
+    """An input file is malformed. ``problems`` lists every problem found."""
+
+    #: What was read, for the message ("scenario", "sweep config").
+    subject = "input"
 
     def __init__(self, problems: list[Problem]):
         self.problems = list(problems)
         lines = "\n  ".join(str(p) for p in self.problems)
-        super().__init__(f"{len(self.problems)} problem(s) in the scenario:\n  {lines}")
+        super().__init__(f"{len(self.problems)} problem(s) in the {self.subject}:\n  {lines}")
+
+
+class ScenarioError(ProblemsError):
+    """A scenario is malformed. ``problems`` lists every problem found."""
+
+    subject = "scenario"
 
 
 class FMUError(LVCAError, RuntimeError):

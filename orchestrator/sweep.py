@@ -46,7 +46,7 @@ from typing import Callable, Iterable
 
 import numpy as np
 
-from .errors import LVCAError, Problem
+from .errors import LVCAError, Problem, ProblemsError
 from .scenario import FILTER_METHODS
 
 #: Results file written when ``--results`` is not given (relative to the working directory).
@@ -71,13 +71,10 @@ _PLACEMENT_TRIES = 1000
 _EPISODE_RESTARTS = 100
 
 
-class SweepConfigError(LVCAError, ValueError):
+class SweepConfigError(ProblemsError):
     """A sweep config (flags or TOML file) is invalid; ``problems`` lists every problem."""
 
-    def __init__(self, problems: list[Problem]):
-        self.problems = list(problems)
-        lines = "\n  ".join(str(p) for p in self.problems)
-        super().__init__(f"{len(self.problems)} problem(s) in the sweep config:\n  {lines}")
+    subject = "sweep config"
 
 
 class ResultsMismatch(LVCAError, ValueError):
