@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 import lvca
+from lvca.orca import orca_velocities
 
 from .errors import SourceError
 
@@ -200,8 +201,6 @@ class ORCABlock(Unit):
         self.h = h
 
     def step(self, k: int, t: float) -> None:
-        from lvca.orca import orca_velocities
-
         b = self.bus
         theta, v, v_ref, omega_ref = b["theta"], b["v"], b["v_ref"], b["omega_ref"]
         heading = np.column_stack([np.cos(theta), np.sin(theta)])
