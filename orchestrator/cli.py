@@ -181,7 +181,13 @@ def cmd_compare(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="lvca", description=__doc__.split("\n\n")[1].replace("\n", " "))
+    parser = argparse.ArgumentParser(
+        prog="lvca",
+        description="Co-simulation of multi-operator, multi-robot teleoperation with collision avoidance "
+                    "on the linear velocity only (LVCA), through FMI. `lvca run && lvca plot` runs the "
+                    "paper's four-robot test; `lvca COMMAND -h` gives a command's options.",
+        epilog="Exit status: 0 on success, 1 if a run stopped on an error (its folder still holds what "
+               "was computed), 2 for invalid input, 130 after Ctrl-C.")
     sub = parser.add_subparsers(dest="command")
     run = sub.add_parser("run", help="run a scenario and write a run folder")
     run.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
