@@ -156,8 +156,8 @@ def main() -> int:
     finally:
         shutil.rmtree(workdir, ignore_errors=True)
 
-    print(f"Unicycle FMU (FMI 2.0), microseconds per 1 ms doStep (one RK4 sub-step); "
-          f"ratio = time / FMU2Slave 1-instance time")
+    print("Unicycle FMU (FMI 2.0), microseconds per 1 ms doStep (one RK4 sub-step); "
+          "ratio = time / FMU2Slave 1-instance time")
     print(f"{'':52s} {'doStep':>9s} {'ratio':>7s}   {'set+doStep+get':>14s} {'ratio':>7s}")
     for label, step, cycle in rows:
         print(f"{label:52s} {step:9.3f} {step / base_step:7.3f}   {cycle:14.3f} {cycle / base_cycle:7.3f}")

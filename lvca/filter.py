@@ -705,7 +705,7 @@ def lvca_filter_diagnostics(positions, headings, speeds, v_ref, radius, v_max, t
         # paper eq. 13: v_new = sigma min(|v_ref|, v_max, min_j u_ij)
         v_new = rb.sig * np.minimum(rb.cap, best_u) + 0.0
     else:
-        v_new, bound, binding = np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64)
+        v_new, binding = np.zeros(0), np.zeros(0, dtype=np.int64)
     force = None if k_v is None else haptic_force(vr, v_new, k_v)
     return FilterDiagnostics(
         v_new=v_new,

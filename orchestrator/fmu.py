@@ -20,7 +20,7 @@ import fmpy
 import fmpy.validation
 from fmpy.model_description import ModelDescription
 
-from .errors import FMUError, Problem
+from .errors import FMUError
 from .units import COLUMN, PLANT_INPUTS, PLANT_OUTPUTS, Bus, Unit
 
 #: Roles a plant FMU plays, and the variable names of our own plant.

@@ -10,8 +10,7 @@ from __future__ import annotations
 
 import ctypes
 import shutil
-from dataclasses import dataclass, field, replace
-from pathlib import Path
+from dataclasses import dataclass
 
 import numpy as np
 from scipy.integrate import solve_ivp

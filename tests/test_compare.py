@@ -2,15 +2,13 @@
 from __future__ import annotations
 
 import json
-from pathlib import Path
-
 import numpy as np
 import pytest
 
 from models import build
 from orchestrator.cli import DEFAULT_SCENARIO, main
 from orchestrator.run import read_signals
-from orchestrator.units import COLUMN, Bus, ORCABlock
+from orchestrator.units import Bus, ORCABlock
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import signal
 import subprocess
 import sys
@@ -16,7 +15,7 @@ import pytest
 
 from models import build
 from orchestrator.cli import DEFAULT_SCENARIO, main
-from orchestrator.errors import FMUError, ScenarioError, SourceError
+from orchestrator.errors import ScenarioError, SourceError
 from orchestrator.run import read_signals, simulate, write_outputs
 from orchestrator.scenario import load_scenario
 

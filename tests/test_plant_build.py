@@ -3,7 +3,6 @@ from its own sources with fmpy, and the reference result models/Unicycle/Unicycl
 from __future__ import annotations
 
 import shutil
-import zipfile
 from pathlib import Path
 
 import fmpy

@@ -23,7 +23,7 @@ from fmpy.validation import validate_fmu
 from models.build import check_model, config_value_references, ensure_built, fmu_path
 
 from _plant_helpers import (DEFAULTS, OUTPUTS, Physics, Plant, Run, cleanup_unzipped, description,
-                            reference, run_fmu, simulate)
+                            reference, run_fmu)
 
 UNSATURATED_TOL = 1e-6
 SATURATED_STATE_TOL = 1e-5
