@@ -268,3 +268,18 @@ def test_batched_plant_calls_equal_one_by_one_and_fmi3_equals_fmi2(tmp_path):
         assert runs[label].error is None
     assert np.array_equal(runs["fast"].signals, runs["slow"].signals)
     assert np.array_equal(runs["fast"].signals, runs["mixed"].signals)
+
+
+def test_no_result_depends_on_the_order_of_the_robots(tmp_path):
+    """The paper scenario with its robots listed in reverse gives the same run, permuted, bit for bit."""
+    text = DEFAULT_SCENARIO.read_text().replace('fmu = "../fmus/', f'fmu = "{ROOT}/fmus/')
+    head, *robots = text.split("[[robots]]")
+    robots = [r if r.endswith("\n") else r + "\n" for r in robots]
+    order = [2, 0, 3, 1]
+    shuffled = tmp_path / "shuffled.toml"
+    shuffled.write_text(head + "[[robots]]" + "[[robots]]".join(robots[i] for i in order))
+    a = simulate(load_scenario(DEFAULT_SCENARIO, t_end=25.0))
+    b = simulate(load_scenario(shuffled, t_end=25.0))
+    assert a.error is None and b.error is None
+    assert b.robot_names == [a.robot_names[i] for i in order]
+    assert np.array_equal(a.signals[:, order], b.signals)
