@@ -81,51 +81,17 @@ static inline void derivatives(const ModelData *m, const double *s, double *ds) 
     ds[S_OMEGA] = (m->omega_target - s[S_OMEGA]) * m->inv_T_w;
 }
 
-static void rk4_step(ModelData *m, double dt) {
-    double k1[N_STATES], k2[N_STATES], k3[N_STATES], k4[N_STATES], tmp[N_STATES];
-    double *s = m->s;
-    const double half = 0.5 * dt;
-    const double sixth = dt / 6.0;
-    int i;
-
-    derivatives(m, s, k1);
-    for (i = 0; i < N_STATES; i++) tmp[i] = s[i] + half * k1[i];
-    derivatives(m, tmp, k2);
-    for (i = 0; i < N_STATES; i++) tmp[i] = s[i] + half * k2[i];
-    derivatives(m, tmp, k3);
-    for (i = 0; i < N_STATES; i++) tmp[i] = s[i] + dt * k3[i];
-    derivatives(m, tmp, k4);
-    for (i = 0; i < N_STATES; i++) s[i] += sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i]);
-}
-
-/* The largest number of sub-steps one doStep may take; beyond it a step would
- * stall the host for minutes, which is a master's mistake worth reporting. */
-#define MAX_SUBSTEPS 100000000.0
+#include "rk4.h"
 
 ModelStatus model_do_step(ModelData *m, double h, char *message, size_t message_size) {
-    /* h/h_int is often a whole number that floating point lands just above
-     * (0.01/0.001 = 10.000000000000002); the 1e-9 keeps that at 10 sub-steps. */
-    const double ratio = ceil(h / m->h_int - 1e-9);
-    if (!(ratio <= MAX_SUBSTEPS)) {
+    long bad;
+    if (rk4_advance(m, h, m->h_int, &bad, message, message_size) != MODEL_OK) return MODEL_ERROR;
+    if (bad >= 0) {
         snprintf(message, message_size,
-                 "communication step %g s needs more than %.0f RK4 sub-steps of h_int = %g s",
-                 h, MAX_SUBSTEPS, m->h_int);
+                 "the state became non-finite (component %ld = %g); "
+                 "check the parameters, e.g. h_int = %g s against T_v = %g s and T_w = %g s",
+                 bad, m->s[bad], m->h_int, m->T_v, m->T_w);
         return MODEL_ERROR;
-    }
-    const long n = ratio < 1.0 ? 1 : (long)ratio;
-    const double dt = h / (double)n;
-    long k;
-
-    for (k = 0; k < n; k++) rk4_step(m, dt);
-
-    for (k = 0; k < N_STATES; k++) {
-        if (!isfinite(m->s[k])) {
-            snprintf(message, message_size,
-                     "the state became non-finite (component %ld = %g); "
-                     "check the parameters, e.g. h_int = %g s against T_v = %g s and T_w = %g s",
-                     k, m->s[k], m->h_int, m->T_v, m->T_w);
-            return MODEL_ERROR;
-        }
     }
     return MODEL_OK;
 }
