@@ -176,7 +176,8 @@ def test_fmu_failure_mid_run_exits_nonzero_with_partial_output(tmp_path):
     is stable while the robot stands still and blows up once it turns, after 3 s.
     """
     text = DEFAULT_SCENARIO.read_text().replace('fmu = "../fmus/', f'fmu = "{ROOT}/fmus/')
-    text = text.replace("x0 = 3.5\ny0 = 3.5\n", "x0 = 3.5\ny0 = 3.5\nT_f = 1e-5\n", 1)
+    assert "T_f = 0.01 " in text
+    text = text.replace("T_f = 0.01 ", "T_f = 1e-5 ", 1)  # robot1 only
     bad = tmp_path / "bad.toml"
     bad.write_text(text)
     proc = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(bad), "--out", str(tmp_path / "o"),
