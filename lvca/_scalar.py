@@ -110,15 +110,17 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
     headings, speeds (m/s), v_ref (m/s), radius (m), v_max (m/s); tau (s).
     """
     n = len(P)
-    vx, vy, speed, sv, sig, cap, bx, by, nb, na = ([0.0] * n for _ in range(10))
+    vx, vy, speed, sv, sig, cap, bx, by, nb, na, ww = ([0.0] * n for _ in range(11))
     for i in range(n):
         vi, ci, si = v[i], hx[i], hy[i]
         vx[i] = vxi = vi * ci
         vy[i] = vyi = vi * si
+        ww[i] = vxi * vxi + vyi * vyi
         speed[i] = abs(vi)
-        sv[i] = _sign(vi)
-        sig[i] = g = _sign(v_ref[i])
-        cap[i] = min(abs(v_ref[i]), v_max[i])
+        sv[i] = 1.0 if vi > 0 else (-1.0 if vi < 0 else 0.0)
+        x = v_ref[i]
+        sig[i] = g = 1.0 if x > 0 else (-1.0 if x < 0 else 0.0)
+        cap[i] = min(abs(x), v_max[i])
         bx[i] = bxi = g * ci
         by[i] = byi = g * si
         nb[i] = abs(bxi) + abs(byi)
@@ -126,7 +128,7 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
     u = list(cap)
     for i in range(n - 1):
         xi, yi = P[i]
-        vxi, vyi, ri, si = vx[i], vy[i], radius[i], sig[i]
+        vxi, vyi, ri, si, wwi = vx[i], vy[i], radius[i], sig[i], ww[i]
         for j in range(i + 1, n):
             xj, yj = P[j]
             px = xj - xi
@@ -151,8 +153,25 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
                 if b_j < u[j]:
                     u[j] = b_j
                 continue
-            a_i = _in_cone(vxi, vyi, px, py, R2)
-            a_j = _in_cone(vxj, vyj, -px, -py, R2)
+            # a_i = _in_cone(vxi, vyi, px, py, R2), inlined
+            wp = vxi * px + vyi * py
+            t = wp / wwi if wwi else (_INF if wp > 0 else 0.0)
+            if t < 0.0:
+                t = 0.0
+            ex = t * vxi - px
+            ey = t * vyi - py
+            a_i = ex * ex + ey * ey <= R2
+            # a_j = _in_cone(vxj, vyj, -px, -py, R2), inlined
+            mpx = -px
+            mpy = -py
+            wwj = ww[j]
+            wp = vxj * mpx + vyj * mpy
+            t = wp / wwj if wwj else (_INF if wp > 0 else 0.0)
+            if t < 0.0:
+                t = 0.0
+            ex = t * vxj - mpx
+            ey = t * vyj - mpy
+            a_j = ex * ex + ey * ey <= R2
             if a_i and a_j:
                 # in-in: one common factor lambda_lim = t_c / tau
                 tc = _contact_time(vxi - vxj, vyi - vyj, px, py, R2, d2)
