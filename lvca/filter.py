@@ -501,9 +501,10 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
     speed = rb.speed
     active = (rb.sig == rb.sv) & (rb.sv != 0)
     reach = tau * u * (speed + sp_max) / speed * (1.0 + PRUNE_REL) + PRUNE_ABS + R_max
-    lo = pts.min(axis=0)
-    span = pts.max(axis=0) - lo
-    reach = np.minimum(reach, float(np.hypot(span[0], span[1])) + R_max)
+    # (per coordinate: contiguous reductions are much cheaper than axis=0 on pts)
+    lo_x, lo_y = rb.x.min(), rb.y.min()
+    span_x, span_y = rb.x.max() - lo_x, rb.y.max() - lo_y
+    reach = np.minimum(reach, float(np.hypot(span_x, span_y)) + R_max)
     t0 = math.sqrt(max(0.0, (r1 * (1.0 - PRUNE_REL)) ** 2 - R_max * R_max)) - PRUNE_ABS
     idx = np.flatnonzero(active & (reach > t0))
     if idx.size == 0:
@@ -511,19 +512,21 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
     # the grid: robots sorted by cell, with each cell's first slot and count
     n = rb.n
     g = 1.5 * R_max
-    if (span[0] // g + 1) * (span[1] // g + 1) > 4 * n + 4096:
+    if (span_x // g + 1) * (span_y // g + 1) > 4 * n + 4096:
         # a sparse crowd (or outliers): coarser cells keep the grid O(n)
-        g = max(g, math.sqrt(span[0] * span[1] / (4 * n + 4096)) * 1.01)
-    cells_x = int(span[0] // g) + 1
-    cells_y = int(span[1] // g) + 1
+        g = max(g, math.sqrt(span_x * span_y / (4 * n + 4096)) * 1.01)
+    cells_x = int(span_x // g) + 1
+    cells_y = int(span_y // g) + 1
     # (1.01: the strip test's margins must stay inside the 3 x 3 cells)
     step = 2.0 * math.sqrt(g * g - (1.01 * R_max) ** 2)
     # two empty cells of padding on each side: the 3 x 3 cells around any
     # sample within one cell of the crowd are inside, with no bounds checks
     width = cells_x + 4
-    cell = (((rb.y - lo[1]) // g).astype(np.intp) + 2) * width + ((rb.x - lo[0]) // g).astype(np.intp) + 2
-    order = np.argsort(cell, kind="stable")
-    count = np.bincount(cell, minlength=width * (cells_y + 4))
+    cell = (((rb.y - lo_y) // g).astype(np.intp) + 2) * width + ((rb.x - lo_x) // g).astype(np.intp) + 2
+    n_cells = width * (cells_y + 4)
+    # the same stable order; 16-bit keys take numpy's radix sort
+    order = np.argsort(cell.astype(np.int16) if n_cells <= 1 << 15 else cell, kind="stable")
+    count = np.bincount(cell, minlength=n_cells)
     first = np.cumsum(count) - count
     around = (_NEIGHBOUR_CELLS[:, 1] * width + _NEIGHBOUR_CELLS[:, 0])[None, :]
     sx = rb.sv * rb.hx
@@ -538,8 +541,8 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
             continue
         owner = np.repeat(own, ns)
         t = t0 + (np.arange(owner.size) - np.repeat(np.cumsum(ns) - ns, ns) + 0.5) * step
-        qx = ((rb.x.take(owner) + t * sx.take(owner) - lo[0]) // g).astype(np.intp)
-        qy = ((rb.y.take(owner) + t * sy.take(owner) - lo[1]) // g).astype(np.intp)
+        qx = ((rb.x.take(owner) + t * sx.take(owner) - lo_x) // g).astype(np.intp)
+        qy = ((rb.y.take(owner) + t * sy.take(owner) - lo_y) // g).astype(np.intp)
         # samples more than one cell off the crowd see no robot
         near = np.flatnonzero((qx >= -1) & (qx <= cells_x) & (qy >= -1) & (qy <= cells_y))
         owner = owner.take(near)
@@ -548,9 +551,13 @@ def _far_in_in_candidates(rb: _Robots, pts, u, tau, r1, R_max, sp_max):
         total = int(cnt.sum())
         if total == 0:
             continue
-        slot = np.repeat(first.take(c) - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)
+        # the non-empty cells, and one repeat: each candidate's cell among them
+        nz = np.flatnonzero(cnt)
+        cnt = cnt.take(nz)
+        k = np.repeat(np.arange(nz.size), cnt)
+        slot = (first.take(c.take(nz)) - (np.cumsum(cnt) - cnt)).take(k) + np.arange(total)
         J = order.take(slot)
-        I = np.repeat(np.repeat(owner, len(_NEIGHBOUR_CELLS)), cnt)
+        I = owner.take(nz.take(k) // len(_NEIGHBOUR_CELLS))
         # exact strip test: lateral offset <= R_max, ahead by t0 .. reach
         dxp = rb.x.take(J) - rb.x.take(I)
         dyp = rb.y.take(J) - rb.y.take(I)
