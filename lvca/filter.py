@@ -135,9 +135,17 @@ def _as_float(name, value):
         raise InputError(f"{name} must be numeric: {exc}") from None
 
 
+_NDARRAY = np.ndarray
+_FLOAT64 = np.dtype(float)
+
+
 def _shaped(positions, headings, speeds, v_ref, radius, v_max, tau):
     """Arrays of the right shapes, tau as float; finiteness is checked later."""
-    P = _as_float("positions", positions)
+    # (a float64 ndarray is its own np.asarray: skip the call, for tiny n)
+    if type(positions) is _NDARRAY and positions.dtype is _FLOAT64:
+        P = positions
+    else:
+        P = _as_float("positions", positions)
     if P.ndim == 1 and P.size == 0:
         P = P.reshape(0, 2)
     if P.ndim != 2 or P.shape[1] != 2:
@@ -145,14 +153,14 @@ def _shaped(positions, headings, speeds, v_ref, radius, v_max, tau):
     n = P.shape[0]
     per_robot = []
     for name, value in (("headings", headings), ("speeds", speeds), ("v_ref", v_ref)):
-        a = _as_float(name, value)
+        a = value if type(value) is _NDARRAY and value.dtype is _FLOAT64 else _as_float(name, value)
         if a.shape != (n,):
             raise InputError(
                 f"{name} has shape {a.shape} but positions has shape {P.shape}: expected ({n},)"
             )
         per_robot.append(a)
     for name, value in (("radius", radius), ("v_max", v_max)):
-        a = _as_float(name, value)
+        a = value if type(value) is _NDARRAY and value.dtype is _FLOAT64 else _as_float(name, value)
         if a.shape not in ((), (n,)):
             raise InputError(
                 f"{name} has shape {a.shape} but positions has shape {P.shape}: "
@@ -192,14 +200,19 @@ def _check_values(arrays):
             raise _bad_value(name, index, float(a[index]))
 
 
-def _check_lists(lists, shapes):
-    """The same checks as :func:`_check_values`, on Python lists (tiny n)."""
+def _check_lists(lists, arrays):
+    """The same checks as :func:`_check_values`, on Python lists (tiny n).
+
+    ``arrays`` starts with the six arrays the lists came from (only their
+    shapes are used, and only to report a bad value).
+    """
     isfinite = math.isfinite
     # fast answer for good inputs: a sum is finite unless a term is not (or
     # it overflows, which the detailed pass below then clears)
     total = sum(lists[1]) + sum(lists[2]) + sum(lists[3]) + sum(lists[4]) + sum(lists[5])
     if isfinite(total + sum(map(sum, lists[0]))) and min(lists[4]) > 0 and min(lists[5]) >= 0:
         return
+    shapes = [a.shape for a in arrays[:6]]
     for name, values, shape in zip(_FIELDS, lists, shapes):
         if name == "positions":
             for i, (px, py) in enumerate(values):
@@ -600,7 +613,7 @@ def _solve(shaped, path):
     if path == "scalar":
         lists = (P.tolist(), th.tolist(), v.tolist(), vr.tolist(),
                  r.tolist() if r.ndim else [float(r)], vm.tolist() if vm.ndim else [float(vm)])
-        _check_lists(lists, (P.shape, th.shape, v.shape, vr.shape, r.shape, vm.shape))
+        _check_lists(lists, shaped)
         hx = np.cos(th).tolist()
         hy = np.sin(th).tolist()
         r_l = lists[4] if r.ndim else lists[4] * n
