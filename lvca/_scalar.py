@@ -109,8 +109,12 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
     Parameters are lists: positions [[x, y], ...] (m), cos and sin of the
     headings, speeds (m/s), v_ref (m/s), radius (m), v_max (m/s); tau (s).
     """
+    # module constants as locals (cheaper lookups in the pair loop)
+    prune_rel, prune_abs, inf, sqrt, tol_rel = _PRUNE_REL, _PRUNE_ABS, _INF, _sqrt, TOL
     n = len(P)
-    vx, vy, speed, sv, sig, cap, bx, by, nb, na, ww = ([0.0] * n for _ in range(11))
+    z = [0.0] * n
+    vx, vy, speed, sv, sig, cap, bx, by, nb, na, ww = (
+        z, z[:], z[:], z[:], z[:], z[:], z[:], z[:], z[:], z[:], z[:])
     for i in range(n):
         vi, ci, si = v[i], hx[i], hy[i]
         vx[i] = vxi = vi * ci
@@ -139,7 +143,7 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
             vxj, vyj, sj = vx[j], vy[j], sig[j]
             if d2 <= R2:
                 # overlap: neither may shrink the gap
-                dn = _sqrt(d2)
+                dn = sqrt(d2)
                 if dn == 0:
                     b_i = _overlap(si, hx[i], hy[i], vxj, vyj, hx[i], hy[i])
                     b_j = _overlap(sj, hx[j], hy[j], vxi, vyi, hx[j], hy[j])
@@ -155,7 +159,7 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
                 continue
             # a_i = _in_cone(vxi, vyi, px, py, R2), inlined
             wp = vxi * px + vyi * py
-            t = wp / wwi if wwi else (_INF if wp > 0 else 0.0)
+            t = wp / wwi if wwi else (inf if wp > 0 else 0.0)
             if t < 0.0:
                 t = 0.0
             ex = t * vxi - px
@@ -166,7 +170,7 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
             mpy = -py
             wwj = ww[j]
             wp = vxj * mpx + vyj * mpy
-            t = wp / wwj if wwj else (_INF if wp > 0 else 0.0)
+            t = wp / wwj if wwj else (inf if wp > 0 else 0.0)
             if t < 0.0:
                 t = 0.0
             ex = t * vxj - mpx
@@ -175,7 +179,7 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
             if a_i and a_j:
                 # in-in: one common factor lambda_lim = t_c / tau
                 tc = _contact_time(vxi - vxj, vyi - vyj, px, py, R2, d2)
-                lam = _INF if tc == _INF else tc / tau
+                lam = inf if tc == inf else tc / tau
                 if si == sv[i]:
                     b = lam * speed[i]
                     if b < u[i]:
@@ -202,12 +206,12 @@ def solve(P, hx, hy, v, v_ref, radius, v_max, tau):
             # VO^tau lies in w.p >= |p| (|p| - R) / tau: skip rays that stay short
             # of it up to cap_k (lvca.filter._ray_tasks, same margins)
             bp = bkx * qx + bky * qy
-            d = _sqrt(d2)
+            d = sqrt(d2)
             reach = ax * qx + ay * qy + ck * (bp if bp > 0.0 else 0.0)
-            reach += _PRUNE_REL * (na[o] + nb[k] + ck) * d + _PRUNE_ABS * ck
+            reach += prune_rel * (na[o] + nb[k] + ck) * d + prune_abs * ck
             if reach < (d2 - R * d) / tau:
                 continue
-            tol = TOL * (nb[k] + na[o])
+            tol = tol_rel * (nb[k] + na[o])
             b = _line_entry(ax, ay, bkx, bky, qx, qy, R, R2, d2, tau, tol)
             if b < u[k]:
                 u[k] = b
