@@ -64,7 +64,7 @@ _FMI_HEADERS = {
     2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
     3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
 }
-_SHARED = ("instance.c", "instance.h", "model.h", "rk4.h")
+_SHARED = ("instance.c", "instance.h", "model.h", "rk4.h", "setters.h")
 
 
 class BuildError(RuntimeError):

@@ -137,10 +137,11 @@ ModelStatus model_get_float64(const ModelData *m, ValueReference vr, double *val
     return MODEL_OK;
 }
 
+#include "setters.h"
+
 /* Where a parameter lives, and the smallest value it may take: the time
  * constants divide, a_max = 0 would freeze the robot, h_int sets a step size;
  * v_limit = 0 (a robot that may only turn) is allowed. */
-typedef struct { double *slot; int must_be_positive; int must_be_nonnegative; } ParameterSlot;
 
 static ParameterSlot parameter_slot(ModelData *m, ValueReference vr) {
     ParameterSlot p = { NULL, 0, 0 };
@@ -162,16 +163,7 @@ ModelStatus model_set_float64(ModelData *m, ValueReference vr, double value,
                               bool parameters_locked, char *message, size_t message_size) {
     const char *name = model_variable_name(vr);
 
-    if ((unsigned)vr >= N_VARIABLES) {
-        snprintf(message, message_size, "unknown value reference %u", (unsigned)vr);
-        return MODEL_ERROR;
-    }
-    if (!isfinite(value)) {
-        /* a NaN would silently poison every later output, so refuse it here */
-        snprintf(message, message_size,
-                 "%s = %g is not a finite number; the value was not set", name, value);
-        return MODEL_ERROR;
-    }
+    if (setter_check_value(vr, name, value, message, message_size) != MODEL_OK) return MODEL_ERROR;
     if (vr == vr_speed_cmd || vr == vr_yaw_rate_cmd) {
         if (vr == vr_speed_cmd) m->speed_cmd = value;
         else m->yaw_rate_cmd = value;
@@ -179,29 +171,9 @@ ModelStatus model_set_float64(ModelData *m, ValueReference vr, double value,
         return MODEL_OK;
     }
 
-    ParameterSlot p = parameter_slot(m, vr);
-    if (p.slot == NULL) {
-        snprintf(message, message_size,
-                 "%s (value reference %u) is not an input or a parameter and cannot be set",
-                 name, (unsigned)vr);
+    if (setter_set_parameter(parameter_slot(m, vr), vr, name, value, parameters_locked,
+                             message, message_size) != MODEL_OK)
         return MODEL_ERROR;
-    }
-    if (parameters_locked) {
-        snprintf(message, message_size,
-                 "%s is a fixed parameter and cannot be set after initialisation "
-                 "(value %g refused); set it before ExitInitializationMode or reset the FMU",
-                 name, value);
-        return MODEL_ERROR;
-    }
-    if (p.must_be_positive && !(value > 0.0)) {
-        snprintf(message, message_size, "%s = %g is out of range: it must be > 0", name, value);
-        return MODEL_ERROR;
-    }
-    if (p.must_be_nonnegative && !(value >= 0.0)) {
-        snprintf(message, message_size, "%s = %g is out of range: it must be >= 0", name, value);
-        return MODEL_ERROR;
-    }
-    *p.slot = value;
     /* keep the outputs (pos_x = start_x, ...) and derived constants valid during initialisation */
     model_initialize(m);
     return MODEL_OK;

@@ -219,9 +219,10 @@ ModelStatus model_get_float64(const ModelData *m, ValueReference vr, double *val
     return MODEL_OK;
 }
 
+#include "setters.h"
+
 /* Where a parameter lives, and the smallest value it may take: positive
  * quantities divide somewhere (1/m, 1/J, 1/r_w, 1/T_f) or set a step size. */
-typedef struct { double *slot; int must_be_positive; int must_be_nonnegative; } ParameterSlot;
 
 static ParameterSlot parameter_slot(ModelData *m, ValueReference vr) {
     ParameterSlot p = { NULL, 0, 0 };
@@ -252,42 +253,13 @@ ModelStatus model_set_float64(ModelData *m, ValueReference vr, double value,
                               bool parameters_locked, char *message, size_t message_size) {
     const char *name = model_variable_name(vr);
 
-    if ((unsigned)vr >= N_VARIABLES) {
-        snprintf(message, message_size, "unknown value reference %u", (unsigned)vr);
-        return MODEL_ERROR;
-    }
-    if (!isfinite(value)) {
-        /* a NaN would silently poison every later output, so refuse it here */
-        snprintf(message, message_size,
-                 "%s = %g is not a finite number; the value was not set", name, value);
-        return MODEL_ERROR;
-    }
+    if (setter_check_value(vr, name, value, message, message_size) != MODEL_OK) return MODEL_ERROR;
     if (vr == vr_v_ref) { m->v_ref = value; return MODEL_OK; }
     if (vr == vr_omega_ref) { m->omega_ref = value; return MODEL_OK; }
 
-    ParameterSlot p = parameter_slot(m, vr);
-    if (p.slot == NULL) {
-        snprintf(message, message_size,
-                 "%s (value reference %u) is not an input or a parameter and cannot be set",
-                 name, (unsigned)vr);
+    if (setter_set_parameter(parameter_slot(m, vr), vr, name, value, parameters_locked,
+                             message, message_size) != MODEL_OK)
         return MODEL_ERROR;
-    }
-    if (parameters_locked) {
-        snprintf(message, message_size,
-                 "%s is a fixed parameter and cannot be set after initialisation "
-                 "(value %g refused); set it before ExitInitializationMode or reset the FMU",
-                 name, value);
-        return MODEL_ERROR;
-    }
-    if (p.must_be_positive && !(value > 0.0)) {
-        snprintf(message, message_size, "%s = %g is out of range: it must be > 0", name, value);
-        return MODEL_ERROR;
-    }
-    if (p.must_be_nonnegative && !(value >= 0.0)) {
-        snprintf(message, message_size, "%s = %g is out of range: it must be >= 0", name, value);
-        return MODEL_ERROR;
-    }
-    *p.slot = value;
     /* keep the outputs (x = x0, ...) and derived constants valid during initialisation */
     model_initialize(m);
     return MODEL_OK;
