@@ -46,7 +46,7 @@ def compare_methods(scenario_path: Path, out_dir: Path, methods=METHODS, progres
     summaries = {}
     for method in methods:
         scenario = load_scenario(scenario_path)
-        scenario.filter = replace(scenario.filter, method=method, enabled=method != "none")
+        scenario.filter = replace(scenario.filter, method=method)
         result = simulate(scenario, progress=progress_factory(method, scenario) if progress_factory else None)
         summaries[method] = write_outputs(out_dir / method, result, scenario)
         if result.error is not None:

@@ -49,12 +49,16 @@ class FilterConfig:
     ``k_v`` (N*s/m); ORCA's heading-tracking gain ``k_theta`` (1/s) and ``omega_max`` (rad/s).
     """
 
-    enabled: bool = True
     method: str = "lvca"
     tau: float = 5.0
     k_v: float = 25.0
     k_theta: float = 2.0
     omega_max: float = 1.0
+
+    @property
+    def enabled(self) -> bool:
+        """Whether any avoidance acts (``enabled = false`` in a file is method "none")."""
+        return self.method != "none"
 
 
 @dataclass
@@ -199,7 +203,7 @@ def _filter(table, c: _Collector) -> FilterConfig:
     omega_max = c.number(table, "omega_max", 1.0, "filter.", minimum=0.0, strict=True, unit="rad/s")
     if not enabled:
         method = "none"
-    return FilterConfig(enabled=method != "none", method=str(method), tau=tau, k_v=k_v,
+    return FilterConfig(method=str(method), tau=tau, k_v=k_v,
                         k_theta=k_theta, omega_max=omega_max)
 
 
