@@ -17,7 +17,6 @@ A run that fails part-way writes all of this for the rows it computed.
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -26,7 +25,7 @@ from . import fastcall
 from .fastcall import FMUFleet
 from .fmu import FMUCache, FMUPlant
 from .master import Master, ProgressCallback, RunResult
-from .scenario import Scenario
+from .scenario import Scenario, toml_value
 from .summary import summarize
 from .units import SIGNALS, Bus, DelayBlock, HapticBlock, LVCABlock, ORCABlock, SourcesBlock, Unit
 
@@ -115,39 +114,23 @@ def replay_toml(scenario: Scenario) -> str:
         "start_delay": scenario.start_delay, "delay": scenario.delay,
         "goal_tolerance": scenario.goal_tolerance,
     }
-    lines += [f"{k} = {_toml(v)}" for k, v in top.items()]
+    lines += [f"{k} = {toml_value(v)}" for k, v in top.items()]
     f = scenario.filter
-    lines += ["", "[filter]", f"method = {_toml(f.method)}", f"tau = {_toml(f.tau)}", f"k_v = {_toml(f.k_v)}",
-              f"k_theta = {_toml(f.k_theta)}", f"omega_max = {_toml(f.omega_max)}"]
+    lines += ["", "[filter]", f"method = {toml_value(f.method)}", f"tau = {toml_value(f.tau)}", f"k_v = {toml_value(f.k_v)}",
+              f"k_theta = {toml_value(f.k_theta)}", f"omega_max = {toml_value(f.omega_max)}"]
     for r in scenario.robots:
-        lines += ["", "[[robots]]", f"name = {_toml(r.name)}", f"fmu = {_toml(str(r.plant.fmu))}",
-                  f"safety_radius = {_toml(r.safety_radius)}", f"footprint_radius = {_toml(r.footprint_radius)}",
-                  f"v_max = {_toml(r.v_max)}"]
+        lines += ["", "[[robots]]", f"name = {toml_value(r.name)}", f"fmu = {toml_value(str(r.plant.fmu))}",
+                  f"safety_radius = {toml_value(r.safety_radius)}", f"footprint_radius = {toml_value(r.footprint_radius)}",
+                  f"v_max = {toml_value(r.v_max)}"]
         if r.goal is not None:
-            lines.append(f"goal = {_toml(list(r.goal))}")
-        lines += ["[robots.parameters]"] + [f"{k} = {_toml(v)}" for k, v in r.plant.parameters.items()]
+            lines.append(f"goal = {toml_value(list(r.goal))}")
+        lines += ["[robots.parameters]"] + [f"{k} = {toml_value(v)}" for k, v in r.plant.parameters.items()]
         lines += ["[robots.ports]"]
         for role, port in r.plant.ports.items():
-            scale = "" if port.scale is None else f", scale = {_toml(port.scale)}"
-            lines.append(f"{role} = {{ variable = {_toml(port.variable)}{scale} }}")
+            scale = "" if port.scale is None else f", scale = {toml_value(port.scale)}"
+            lines.append(f"{role} = {{ variable = {toml_value(port.variable)}{scale} }}")
         if "omega" not in r.plant.ports:
             lines.append("omega = false")
-        lines += ["[robots.operator]", 'type = "recorded"', f"file = {_toml(f'commands/{r.name}.csv')}",
+        lines += ["[robots.operator]", 'type = "recorded"', f"file = {toml_value(f'commands/{r.name}.csv')}",
                   'interpolation = "zoh"']
     return "\n".join(lines) + "\n"
-
-
-def _toml(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, str):
-        return json.dumps(value)  # a JSON string is a valid TOML basic string
-    if isinstance(value, list):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    raise TypeError(f"cannot write {value!r} as TOML")

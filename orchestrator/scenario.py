@@ -7,6 +7,7 @@ each naming the file, the key and the value. See the README for the keys.
 from __future__ import annotations
 
 import difflib
+import json
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -295,6 +296,23 @@ def _robots(items, path: Path, c: _Collector, check_fmus: bool) -> list[RobotCon
                 c.add(p + "fmu", fmu, message)
         robots.append(RobotConfig(name, spec, safety, footprint, v_max, goal, operator, source))
     return robots
+
+
+def toml_value(value) -> str:
+    """A Python value written as TOML, floats with round-trip precision (inf included)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        return repr(value)  # round-trips exactly, and is valid TOML
+    if isinstance(value, str):
+        return json.dumps(value)  # a JSON string is a valid TOML basic string
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_value(v) for v in value) + "]"
+    raise TypeError(f"cannot write {value!r} as TOML")
 
 
 def _ensure_project_fmu(fmu_path: Path) -> None:

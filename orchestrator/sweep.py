@@ -47,7 +47,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .errors import LVCAError, Problem, ProblemsError
-from .scenario import FILTER_METHODS
+from .scenario import FILTER_METHODS, toml_value
 
 #: Results file written when ``--results`` is not given (relative to the working directory).
 DEFAULT_RESULTS = Path("runs") / "sweep" / "results.jsonl"
@@ -446,53 +446,37 @@ def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str |
     """The scenario file of ``episode`` run with ``method``; ``fmu`` is the plant FMU's absolute path."""
     lines = [
         f"# lvca sweep: episode {episode.index} of seed {config.seed}, method {method}",
-        f"name = {_toml(f'sweep_{episode.index:05d}_{method}')}",
-        f"h = {_toml(config.h)}",
-        f"t_end = {_toml(config.t_end)}",
-        f"start_delay = {_toml(config.start_delay)}",
-        f"goal_tolerance = {_toml(config.goal_tolerance)}",
+        f"name = {toml_value(f'sweep_{episode.index:05d}_{method}')}",
+        f"h = {toml_value(config.h)}",
+        f"t_end = {toml_value(config.t_end)}",
+        f"start_delay = {toml_value(config.start_delay)}",
+        f"goal_tolerance = {toml_value(config.goal_tolerance)}",
         "",
         "[filter]",
-        f"method = {_toml(method)}",
-        f"tau = {_toml(config.tau)}",
-        f"k_v = {_toml(config.k_v)}",
+        f"method = {toml_value(method)}",
+        f"tau = {toml_value(config.tau)}",
+        f"k_v = {toml_value(config.k_v)}",
     ]
     for i, (start, goal, heading, op) in enumerate(zip(episode.starts, episode.goals, episode.headings,
                                                         episode.operators)):
         lines += [
             "",
             "[[robots]]",
-            f"name = {_toml(f'robot{i + 1}')}",
-            f"fmu = {_toml(str(fmu))}",
-            f"safety_radius = {_toml(config.safety_radius)}",
-            f"footprint_radius = {_toml(config.footprint_radius)}",
-            f"v_max = {_toml(config.v_max)}",
-            f"goal = {_toml(list(goal))}",
+            f"name = {toml_value(f'robot{i + 1}')}",
+            f"fmu = {toml_value(str(fmu))}",
+            f"safety_radius = {toml_value(config.safety_radius)}",
+            f"footprint_radius = {toml_value(config.footprint_radius)}",
+            f"v_max = {toml_value(config.v_max)}",
+            f"goal = {toml_value(list(goal))}",
             "[robots.parameters]",
-            f"x0 = {_toml(start[0])}",
-            f"y0 = {_toml(start[1])}",
-            f"theta0 = {_toml(heading)}",
+            f"x0 = {toml_value(start[0])}",
+            f"y0 = {toml_value(start[1])}",
+            f"theta0 = {toml_value(heading)}",
             "[robots.operator]",
             'type = "human"',
         ]
-        lines += [f"{k} = {_toml(v)}" for k, v in op.items()]
+        lines += [f"{k} = {toml_value(v)}" for k, v in op.items()]
     return "\n".join(lines) + "\n"
-
-
-def _toml(value) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(value)
-    if isinstance(value, float):
-        if math.isinf(value):
-            return "inf" if value > 0 else "-inf"
-        return repr(value)  # round-trips exactly, and is valid TOML
-    if isinstance(value, str):
-        return json.dumps(value)  # a JSON string is a valid TOML basic string
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    raise TypeError(f"cannot write {value!r} as TOML")
 
 
 def run_task(config: SweepConfig, episode: Episode, method: str) -> dict:
