@@ -15,34 +15,26 @@ from pathlib import Path
 
 from .errors import Problem, ScenarioError
 from .master import Interrupted
+from .progress import ProgressBar
 
 PROJECT = Path(__file__).resolve().parent.parent
 DEFAULT_SCENARIO = PROJECT / "scenarios" / "paper_four_robots.toml"
 
 
 class Progress:
-    """A one-line progress bar on stderr; sparse lines when not on a terminal."""
+    """Progress of a run on stderr: simulated time, percentage, real-time factor."""
 
-    def __init__(self, h: float, stream=sys.stderr):
-        self.h, self.stream = h, stream
-        self.tty = stream.isatty()
-        self.last_decile = -1
+    def __init__(self, h: float, stream=None):
+        self.h = h
+        self.bar = ProgressBar(stream)
         self.t0 = time.perf_counter()
 
     def __call__(self, k: int, n: int) -> None:
-        frac = k / n if n else 1.0
         wall = time.perf_counter() - self.t0
         rtf = k * self.h / wall if wall > 0 else float("inf")
-        line = f"t = {k * self.h:7.2f} / {n * self.h:.2f} s  {100 * frac:5.1f} %  {rtf:6.1f}x real time"
-        if self.tty:
-            bar = "#" * int(30 * frac)
-            self.stream.write(f"\r[{bar:<30}] {line}")
-            if k == n:
-                self.stream.write("\n")
-        elif int(10 * frac) > self.last_decile:
-            self.last_decile = int(10 * frac)
-            self.stream.write(line + "\n")
-        self.stream.flush()
+        frac = k / n if n else 1.0
+        self.bar.show(frac, f"t = {k * self.h:7.2f} / {n * self.h:.2f} s  {100 * frac:5.1f} %  "
+                            f"{rtf:6.1f}x real time")
 
 
 def cmd_run(args) -> int:

@@ -47,6 +47,7 @@ from typing import Callable, Iterable
 import numpy as np
 
 from .errors import LVCAError, Problem, ProblemsError
+from .progress import ProgressBar
 from .scenario import FILTER_METHODS, toml_value
 
 #: Results file written when ``--results`` is not given (relative to the working directory).
@@ -712,13 +713,11 @@ class ResultsFile:
 # --------------------------------------------------------------------------
 
 class SweepProgress:
-    """done/total of a sweep on stderr: a one-line bar on a terminal, a line per 10 % otherwise."""
+    """done/total of a sweep on stderr (see :class:`orchestrator.progress.ProgressBar`)."""
 
     def __init__(self, total: int, already: int = 0, stream=None):
-        self.stream = sys.stderr if stream is None else stream
         self.total, self.already = total, already
-        self.tty = self.stream.isatty()
-        self.last_decile = -1
+        self.bar = ProgressBar(stream)
         self.t0 = time.perf_counter()
 
     def __call__(self, done: int, failed: int = 0) -> None:
@@ -728,25 +727,13 @@ class SweepProgress:
         frac = n / self.total if self.total else 1.0
         wall = time.perf_counter() - self.t0
         eta = wall / (done + failed) * (self.total - n) if done + failed else math.nan
-        line = (f"{n:5d} / {self.total} tasks  {100 * frac:5.1f} %  {_clock(wall)} elapsed"
-                f"{'' if math.isnan(eta) else f', {_clock(eta)} left'}{f'  {failed} failed' if failed else ''}")
-        if self.tty:
-            bar = "#" * int(30 * frac)
-            self.stream.write(f"\r[{bar:<30}] {line}")
-            if n >= self.total:
-                self.stream.write("\n")
-        elif int(10 * frac) > self.last_decile:
-            self.last_decile = int(10 * frac)
-            self.stream.write(line + "\n")
-        self.stream.flush()
-        self.open_line = self.tty and n < self.total
+        self.bar.show(frac, f"{n:5d} / {self.total} tasks  {100 * frac:5.1f} %  {_clock(wall)} elapsed"
+                            f"{'' if math.isnan(eta) else f', {_clock(eta)} left'}"
+                            f"{f'  {failed} failed' if failed else ''}")
 
     def close(self) -> None:
         """End an unfinished bar's line (after Ctrl-C or a failure)."""
-        if getattr(self, "open_line", False):
-            self.stream.write("\n")
-            self.stream.flush()
-            self.open_line = False
+        self.bar.close()
 
 
 def _clock(seconds: float) -> str:
