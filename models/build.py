@@ -137,6 +137,10 @@ class Target:
     fmu: Path
     description: Path                 #: FMI2.xml or FMI3.xml, becomes modelDescription.xml
     sources: tuple[tuple[str, Path], ...]  #: (name in sources/, file)
+    #: the model's folder, when it is not models/<model>/ (e.g. a test model)
+    model_dir: Path | None = None
+    #: the FMI versions the folder describes (all of them are checked before a build)
+    versions: tuple[int, ...] = FMI_VERSIONS
 
     @property
     def stamp(self) -> Path:
@@ -144,23 +148,31 @@ class Target:
 
     @property
     def folder(self) -> Path:
-        return MODELS_DIR / self.model
+        return self.model_dir or MODELS_DIR / self.model
+
+
+def model_targets(folder: Path, out_dir: Path, versions: tuple[int, ...] = FMI_VERSIONS) -> list[Target]:
+    """The targets of one model folder anywhere (``config.h``, ``model.c``, ``FMI<v>.xml``),
+    built with the shared sources of models/src into ``out_dir/<v>.0/<folder name>.fmu``."""
+    folder = Path(folder).resolve()
+    model = folder.name
+    result = []
+    for version in versions:
+        files = [(f"fmi{version}Functions.c", SHARED_SOURCES / f"fmi{version}Functions.c")]
+        files += [(name, SHARED_SOURCES / name) for name in _SHARED]
+        files += [(name, folder / name) for name in ("config.h", "model.c")]
+        files += [(name, FMI_HEADERS / name) for name in _FMI_HEADERS[version]]
+        if version == 3:
+            files.append(("buildDescription.xml", folder / "buildDescription.xml"))
+        result.append(Target(model, version, Path(out_dir) / f"{version}.0" / f"{model}.fmu",
+                             folder / f"FMI{version}.xml", tuple(files),
+                             None if folder == (MODELS_DIR / model).resolve() else folder, tuple(versions)))
+    return result
 
 
 def targets(out_dir: Path | None = None) -> list[Target]:
-    result = []
-    for model in model_names():
-        folder = MODELS_DIR / model
-        for version in FMI_VERSIONS:
-            files = [(f"fmi{version}Functions.c", SHARED_SOURCES / f"fmi{version}Functions.c")]
-            files += [(name, SHARED_SOURCES / name) for name in _SHARED]
-            files += [(name, folder / name) for name in ("config.h", "model.c")]
-            files += [(name, FMI_HEADERS / name) for name in _FMI_HEADERS[version]]
-            if version == 3:
-                files.append(("buildDescription.xml", folder / "buildDescription.xml"))
-            result.append(Target(model, version, fmu_path(model, version, out_dir=out_dir),
-                                 folder / f"FMI{version}.xml", tuple(files)))
-    return result
+    return [t for model in model_names()
+            for t in model_targets(MODELS_DIR / model, out_dir or output_dir())]
 
 
 # ---- consistency of config.h and the descriptions ---------------------------
@@ -170,9 +182,9 @@ _TOKEN = re.compile(r'#define\s+INSTANTIATION_TOKEN\s+"([^"]+)"')
 _IDENTIFIER = re.compile(r"#define\s+MODEL_IDENTIFIER\s+(\w+)")
 
 
-def config_value_references(model: str) -> dict[str, int]:
+def config_value_references(model: str, folder: Path | None = None) -> dict[str, int]:
     """``{name: value reference}`` from the ``vr_<name> = <n>,`` entries of config.h."""
-    text = (MODELS_DIR / model / "config.h").read_text()
+    text = ((folder or MODELS_DIR / model) / "config.h").read_text()
     return {name: int(vr) for name, vr in _ENUM_ENTRY.findall(text)}
 
 
@@ -185,22 +197,25 @@ def description_value_references(description: Path) -> list[tuple[str, int]]:
     return [(v.get("name"), int(v.get("valueReference"))) for v in variables]
 
 
-def check_model(model: str) -> list[str]:
-    """Every disagreement between config.h, FMI2.xml, FMI3.xml and buildDescription.xml."""
-    folder = MODELS_DIR / model
+def check_model(model: str, folder: Path | None = None,
+                versions: tuple[int, ...] = FMI_VERSIONS) -> list[str]:
+    """Every disagreement between config.h, FMI2.xml, FMI3.xml and buildDescription.xml
+    (of ``folder``, default models/<model>/; only the descriptions of ``versions``)."""
+    folder = folder or MODELS_DIR / model
+    where = _relative(folder)
     config = (folder / "config.h").read_text()
     problems: list[str] = []
-    enum = config_value_references(model)
+    enum = config_value_references(model, folder)
     token = _TOKEN.search(config)
     identifier = _IDENTIFIER.search(config)
     if identifier is None or identifier.group(1) != model:
-        problems.append(f"models/{model}/config.h: MODEL_IDENTIFIER must be {model}")
-    for version in FMI_VERSIONS:
+        problems.append(f"{where}/config.h: MODEL_IDENTIFIER must be {model}")
+    for version in versions:
         path = folder / f"FMI{version}.xml"
         if not path.is_file():
-            problems.append(f"models/{model}/{path.name} is missing")
+            problems.append(f"{where}/{path.name} is missing")
             continue
-        name = f"models/{model}/{path.name}"
+        name = f"{where}/{path.name}"
         root = ET.parse(path).getroot()
         listed = description_value_references(path)
         if dict(listed) != enum:
@@ -219,12 +234,14 @@ def check_model(model: str) -> list[str]:
             if element.get("modelIdentifier") != model:
                 problems.append(f"{name}: modelIdentifier must be {model!r}")
     build_description = folder / "buildDescription.xml"
-    if build_description.is_file():
+    if 3 not in versions:
+        pass  # only FMI 3.0 needs a build description
+    elif build_description.is_file():
         for config_element in ET.parse(build_description).getroot():
             if config_element.get("modelIdentifier") != model:
-                problems.append(f"models/{model}/buildDescription.xml: modelIdentifier must be {model!r}")
+                problems.append(f"{where}/buildDescription.xml: modelIdentifier must be {model!r}")
     else:
-        problems.append(f"models/{model}/buildDescription.xml is missing (needed for FMI 3.0)")
+        problems.append(f"{where}/buildDescription.xml is missing (needed for FMI 3.0)")
     return problems
 
 
@@ -310,9 +327,9 @@ def _write_zip(folder: Path, fmu: Path) -> None:
 
 def build_target(target: Target) -> Path:
     """Compile one FMU and replace the old one atomically. Returns its path."""
-    problems = check_model(target.model)
+    problems = check_model(target.model, target.folder, target.versions)
     if problems:
-        raise BuildError(f"models/{target.model} is inconsistent:\n  " + "\n  ".join(problems))
+        raise BuildError(f"{_relative(target.folder)} is inconsistent:\n  " + "\n  ".join(problems))
     plat = host_platform()
     if plat.system == "windows":
         raise BuildError("building with models/build.py needs a Unix C compiler; on Windows build "
@@ -384,7 +401,7 @@ def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None 
             build_target(target)
             built.append(target.fmu)
             if not quiet:
-                print(f"built {_relative(target.fmu)} from models/{target.model} ({reason}, "
+                print(f"built {_relative(target.fmu)} from {_relative(target.folder)} ({reason}, "
                       f"{time.perf_counter() - start:.1f} s)")
     return built
 
@@ -405,7 +422,7 @@ def ensure_built(quiet: bool = False, *, out_dir: Path | None = None) -> None:
             if reason is None:
                 continue
             if not quiet:
-                print(f"building {_relative(target.fmu)} from models/{target.model} ({reason}) ...",
+                print(f"building {_relative(target.fmu)} from {_relative(target.folder)} ({reason}) ...",
                       file=sys.stderr, flush=True)
             build_target(target)
 
