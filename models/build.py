@@ -6,10 +6,15 @@ Usage::
     python -m models.build --force       # rebuild everything
     python -m models.build --check       # exit 1 if an FMU is missing or stale
     python -m models.build --reference   # also rewrite models/<M>/<M>_out.csv
+    python -m models.build --lvca-robots 8   # also build fmus/<v>.0/LVCA_8.fmu
 
 Every model folder (``models/<Name>/`` with ``config.h``, ``model.c``,
 ``FMI2.xml`` and ``FMI3.xml``) gives two FMUs, ``fmus/2.0/<Name>.fmu`` and
-``fmus/3.0/<Name>.fmu``. Each holds the binary for this platform and its C
+``fmus/3.0/<Name>.fmu``. The LVCA filter FMU (``models/LVCA``, with the
+kernel sources of ``lvca/csrc``) has its number of robots fixed at build
+time: ``LVCA.fmu`` has 4, and ``python -m models.build --lvca-robots N``
+also builds ``fmus/<v>.0/LVCA_<N>.fmu`` for N robots, from descriptions
+generated for N. Each holds the binary for this platform and its C
 sources (listed in the FMI 2.0 model description, and in
 ``sources/buildDescription.xml`` for FMI 3.0), so ``fmpy compile`` or any FMI
 tool can rebuild it.
@@ -38,7 +43,7 @@ import tempfile
 import time
 import xml.etree.ElementTree as ET
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator
 
@@ -171,8 +176,276 @@ def model_targets(folder: Path, out_dir: Path, versions: tuple[int, ...] = FMI_V
 
 
 def targets(out_dir: Path | None = None) -> list[Target]:
+    """Every model's FMI 2.0 and 3.0 targets, the LVCA FMU for LVCA_DEFAULT_ROBOTS robots included."""
+    out = out_dir or output_dir()
     return [t for model in model_names()
-            for t in model_targets(MODELS_DIR / model, out_dir or output_dir())]
+            for t in (lvca_targets(LVCA_DEFAULT_ROBOTS, out) if model == LVCA
+                      else model_targets(MODELS_DIR / model, out))]
+
+
+# ---- the LVCA filter FMU: N robots fixed at build time ----------------------------
+#
+# models/LVCA/ holds config.h, model.c and buildDescription.xml for any N, and
+# FMI2.xml and FMI3.xml for N = LVCA_DEFAULT_ROBOTS. The descriptions are
+# generated from config.h (the value-reference layout) and the table below
+# (names, units, start values), so they can never disagree with the C; for
+# another N the build writes a complete model folder with config.h's N_ROBOTS
+# and INSTANTIATION_TOKEN lines rewritten, under <out_dir>/.lvca/<N>/LVCA/.
+# The kernel sources (lvca/csrc) are copied into the FMU's sources/ like the
+# shared ones, so the FMU rebuilds on its own with `fmpy compile`.
+
+LVCA = "LVCA"
+LVCA_DEFAULT_ROBOTS = 4
+LVCA_MAX_ROBOTS = 100_000  #: far more than a co-simulation can step, still a small binary
+KERNEL_DIR = REPO_DIR / "lvca" / "csrc"
+_KERNEL = ("lvca_kernel.c", "lvca_kernel.h")
+_LVCA_TOKEN = "{{6d0e3c2a-8f4b-4e51-a7c9-{n:012x}}}"  # the last group is N, in hex
+
+
+@dataclass(frozen=True)
+class LvcaVariable:
+    """One row of the LVCA model description (a global, or a per-robot field)."""
+
+    causality: str          #: independent, input, parameter or output
+    unit: str
+    description: str        #: ``{i}`` is replaced by the robot's number
+    start: float | None = None
+
+
+#: The globals (by their config.h name after ``vr_``) and the per-robot fields
+#: (after ``ro_``). Parameter start values are model.c's DEFAULT_* (a test
+#: reads them back through both FMUs); inputs start at 0.
+LVCA_GLOBALS = {
+    "time": LvcaVariable("independent", "s", "Simulation time"),
+    "tau": LvcaVariable("parameter", "s", "Time horizon of the velocity obstacles, > 0 (paper: 5 s). "
+                        "+inf (no horizon, VO^inf) can be set through fmi2SetReal/fmi3SetFloat64; "
+                        "a start value holds finite numbers only", 5.0),
+    "k_v": LvcaVariable("parameter", "N.s/m", "Haptic gain of paper eq. 14 (paper: 25 N.s/m)", 25.0),
+}
+LVCA_FIELDS = {
+    "x": LvcaVariable("input", "m", "x coordinate of robot {i} (its plant's output)", 0.0),
+    "y": LvcaVariable("input", "m", "y coordinate of robot {i} (its plant's output)", 0.0),
+    "theta": LvcaVariable("input", "rad", "Heading of robot {i}, counter-clockwise from the x axis", 0.0),
+    "v": LvcaVariable("input", "m/s", "Measured signed forward speed of robot {i}, negative when "
+                      "reversing", 0.0),
+    "v_ref": LvcaVariable("input", "m/s", "Linear velocity reference of robot {i}'s operator", 0.0),
+    "radius": LvcaVariable("parameter", "m", "Safety radius of robot {i}: the disc the filter keeps "
+                           "apart from the others, > 0", 0.5),
+    "v_max": LvcaVariable("parameter", "m/s", "Largest admissible |v| of robot {i}, >= 0", 0.5),
+    "v_new": LvcaVariable("output", "m/s", "New linear velocity reference of robot {i} (paper eq. 13): "
+                          "|v_new| <= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the "
+                          "filter untouched"),
+    "force": LvcaVariable("output", "N", "Haptic force for robot {i}'s operator, -k_v (v_ref - v_new) "
+                          "(paper eq. 14)"),
+}
+_LVCA_UNITS = {"m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "m/s": {"m": 1, "s": -1},
+               "N": {"kg": 1, "m": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}}
+
+
+def lvca_config(n_robots: int) -> str:
+    """models/LVCA/config.h for ``n_robots`` robots: N_ROBOTS and the token rewritten."""
+    if not 1 <= n_robots <= LVCA_MAX_ROBOTS:
+        raise BuildError(f"--lvca-robots {n_robots}: the LVCA FMU needs 1 to {LVCA_MAX_ROBOTS} robots")
+    text = (MODELS_DIR / LVCA / "config.h").read_text()
+    text, found_n = re.subn(r"(#define\s+N_ROBOTS\s+)\d+", rf"\g<1>{n_robots}", text)
+    text, found_token = re.subn(r'(#define\s+INSTANTIATION_TOKEN\s+)"[^"]*"',
+                                lambda m: f'{m.group(1)}"{_LVCA_TOKEN.format(n=n_robots)}"', text)
+    if (found_n, found_token) != (1, 1):
+        raise BuildError("models/LVCA/config.h must define N_ROBOTS and INSTANTIATION_TOKEN once each")
+    return text
+
+
+@dataclass(frozen=True)
+class _LvcaRow:
+    name: str
+    vr: int
+    robot: int | None       #: 1-based, None for a global
+    field: str
+    meta: LvcaVariable
+
+
+def _lvca_rows(config: str) -> list[_LvcaRow]:
+    """The variables of the LVCA model in value-reference order, from config.h's text."""
+    n, base, stride = (_define(config, key) for key in ("N_ROBOTS", "ROBOT_BASE", "ROBOT_STRIDE"))
+    globals_ = {name: int(vr) for name, vr in _ENUM_ENTRY.findall(config)}
+    fields = {name: int(k) for name, k in _ROBOT_FIELD.findall(config)}
+    if set(globals_) != set(LVCA_GLOBALS) or set(fields) != set(LVCA_FIELDS) or None in (n, base, stride):
+        raise BuildError("models/LVCA/config.h and the LVCA tables of models/build.py name different "
+                         f"variables: vr_{sorted(globals_)} / ro_{sorted(fields)} against "
+                         f"{sorted(LVCA_GLOBALS)} / {sorted(LVCA_FIELDS)}")
+    rows = [_LvcaRow(name, vr, None, name, LVCA_GLOBALS[name]) for name, vr in globals_.items()]
+    rows += [_LvcaRow(f"robot{i}.{field}", base + stride * (i - 1) + k, i, field, LVCA_FIELDS[field])
+             for i in range(1, n + 1) for field, k in fields.items()]
+    return sorted(rows, key=lambda r: r.vr)
+
+
+def _lvca_dependencies(rows: list[_LvcaRow], row: _LvcaRow, initial: bool) -> list[_LvcaRow]:
+    """What an output depends on: every robot's x, y, theta, v (the pairs), its own v_ref; at
+    initialisation also every radius (R = r_i + r_j), its own v_max, tau, and k_v for the force."""
+    def needed(other: _LvcaRow) -> bool:
+        if other.meta.causality == "input":
+            return other.field != "v_ref" or other.robot == row.robot
+        if not initial or other.meta.causality != "parameter":
+            return False
+        if other.field == "v_max":
+            return other.robot == row.robot
+        return other.field in ("radius", "tau") or (other.field == "k_v" and row.field == "force")
+    return [other for other in rows if needed(other)]
+
+
+def _xml(text: str) -> str:
+    """Text for a double-quoted XML attribute."""
+    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
+
+
+def _number(value: float) -> str:
+    return repr(float(value)).removesuffix(".0")
+
+
+def lvca_description(n_robots: int, fmi_version: int) -> str:
+    """The FMI 2.0 or 3.0 model description of the LVCA FMU for ``n_robots`` robots."""
+    config = lvca_config(n_robots)
+    rows = _lvca_rows(config)
+    token = _TOKEN.search(config).group(1)
+    about = (f"LVCA collision avoidance on the linear velocity only, for {n_robots} robots "
+             "(docs/method.md; paper eqs. 7-14): a zero-time block with direct feedthrough")
+    units = "\n".join(f'    <Unit name="{name}">\n      <BaseUnit '
+                      + " ".join(f'{k}="{v}"' for k, v in base.items()) + "/>\n    </Unit>"
+                      for name, base in _LVCA_UNITS.items())
+    outputs = [r for r in rows if r.meta.causality == "output"]
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f"<!-- FMI {fmi_version}.0 model description of the LVCA filter for {n_robots} robots, generated",
+             "     by models/build.py from models/LVCA/config.h: do not edit. Robots are numbered",
+             "     from 1; robot i's variables are robot<i>.<field>. -->"]
+    if fmi_version == 2:
+        index = {r.vr: r.vr + 1 for r in rows}  # listed in value-reference order
+        lines += ["<fmiModelDescription", '  fmiVersion="2.0"', f'  modelName="{LVCA}"', f'  guid="{token}"',
+                  f'  description="{about}"', '  generationTool="lvca-cosim models/build.py"',
+                  '  variableNamingConvention="structured"', '  numberOfEventIndicators="0">', "",
+                  "  <CoSimulation", f'    modelIdentifier="{LVCA}"',
+                  '    canHandleVariableCommunicationStepSize="true"', '    canInterpolateInputs="false"',
+                  '    maxOutputDerivativeOrder="0"', '    canRunAsynchronuously="false"',
+                  '    canBeInstantiatedOnlyOncePerProcess="false"',
+                  '    canNotUseMemoryManagementFunctions="true"', '    canGetAndSetFMUstate="true"',
+                  '    canSerializeFMUstate="true"', '    providesDirectionalDerivative="false">',
+                  "    <SourceFiles>"]
+        lines += [f'      <File name="{name}"/>' for name in ("fmi2Functions.c", "instance.c", "model.c",
+                                                              "lvca_kernel.c")]
+        lines += ["    </SourceFiles>", "  </CoSimulation>", "", "  <UnitDefinitions>", units,
+                  "  </UnitDefinitions>", "", "  <LogCategories>",
+                  '    <Category name="logStatusError" description="Errors: the call returned fmi2Error; '
+                  'the message says why"/>', "  </LogCategories>", "",
+                  '  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.01"/>', "",
+                  "  <ModelVariables>"]
+        for r in rows:
+            attributes = f'name="{r.name}" valueReference="{r.vr}" causality="{r.meta.causality}"'
+            if r.meta.causality == "parameter":
+                attributes += ' variability="fixed" initial="exact"'
+            elif r.meta.causality in ("input", "output"):
+                attributes += ' variability="continuous"'
+            if r.meta.causality == "output":
+                attributes += ' initial="calculated"'
+            start = "" if r.meta.start is None else f' start="{_number(r.meta.start)}"'
+            description = _xml(r.meta.description.format(i=r.robot))
+            lines += [f"    <!-- index {index[r.vr]} -->",
+                      f'    <ScalarVariable {attributes} description="{description}">',
+                      f'      <Real unit="{r.meta.unit}"{start}/>', "    </ScalarVariable>"]
+        lines += ["  </ModelVariables>", "", "  <ModelStructure>", "    <Outputs>"]
+        lines += [f'      <Unknown index="{index[o.vr]}" dependencies="'
+                  + " ".join(str(index[d.vr]) for d in _lvca_dependencies(rows, o, False)) + '"/>'
+                  for o in outputs]
+        lines += ["    </Outputs>", "    <InitialUnknowns>"]
+        lines += [f'      <Unknown index="{index[o.vr]}" dependencies="'
+                  + " ".join(str(index[d.vr]) for d in _lvca_dependencies(rows, o, True)) + '"/>'
+                  for o in outputs]
+        lines += ["    </InitialUnknowns>", "  </ModelStructure>", "", "</fmiModelDescription>"]
+    else:
+        lines += ["<fmiModelDescription", '  fmiVersion="3.0"', f'  modelName="{LVCA}"',
+                  f'  instantiationToken="{token}"', f'  description="{about}"',
+                  '  generationTool="lvca-cosim models/build.py"', '  variableNamingConvention="structured">',
+                  "", "  <CoSimulation", f'    modelIdentifier="{LVCA}"',
+                  '    canHandleVariableCommunicationStepSize="true"',
+                  '    canBeInstantiatedOnlyOncePerProcess="false"', '    canGetAndSetFMUState="true"',
+                  '    canSerializeFMUState="true"', '    providesDirectionalDerivatives="false"',
+                  '    providesAdjointDerivatives="false"', '    maxOutputDerivativeOrder="0"',
+                  '    hasEventMode="false"', '    providesIntermediateUpdate="false"',
+                  '    canReturnEarlyAfterIntermediateUpdate="false"/>', "", "  <UnitDefinitions>", units,
+                  "  </UnitDefinitions>", "", "  <LogCategories>",
+                  '    <Category name="logStatusError" description="Errors: the call returned fmi3Error; '
+                  'the message says why"/>', "  </LogCategories>", "",
+                  '  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.01"/>', "",
+                  "  <ModelVariables>"]
+        for r in rows:
+            attributes = f'name="{r.name}" valueReference="{r.vr}" causality="{r.meta.causality}"'
+            if r.meta.causality == "parameter":
+                attributes += ' variability="fixed" initial="exact"'
+            else:
+                attributes += ' variability="continuous"'
+            if r.meta.causality == "output":
+                attributes += ' initial="calculated"'
+            if r.meta.start is not None:
+                attributes += f' start="{_number(r.meta.start)}"'
+            lines += [f'    <Float64 {attributes} unit="{r.meta.unit}"',
+                      f'      description="{_xml(r.meta.description.format(i=r.robot))}"/>']
+        lines += ["  </ModelVariables>", "", "  <ModelStructure>"]
+        for kind, initial in (("Output", False), ("InitialUnknown", True)):
+            lines += [f'    <{kind} valueReference="{o.vr}" dependencies="'
+                      + " ".join(str(d.vr) for d in _lvca_dependencies(rows, o, initial)) + '"/>'
+                      for o in outputs]
+        lines += ["  </ModelStructure>", "", "</fmiModelDescription>"]
+    return "\n".join(lines) + "\n"
+
+
+def _write_if_changed(path: Path, text: str) -> None:
+    if not path.is_file() or path.read_text() != text:
+        path.write_text(text)
+
+
+def lvca_model_dir(n_robots: int, out_dir: Path) -> Path:
+    """The model folder of the LVCA FMU for ``n_robots``: models/LVCA/ for the default,
+    else a generated copy under ``<out_dir>/.lvca/<n>/LVCA/`` (rewritten only when it changed)."""
+    if n_robots == LVCA_DEFAULT_ROBOTS:
+        return MODELS_DIR / LVCA
+    folder = Path(out_dir) / ".lvca" / str(n_robots) / LVCA
+    folder.mkdir(parents=True, exist_ok=True)
+    _write_if_changed(folder / "config.h", lvca_config(n_robots))
+    for name in ("model.c", "buildDescription.xml"):
+        _write_if_changed(folder / name, (MODELS_DIR / LVCA / name).read_text())
+    for version in FMI_VERSIONS:
+        _write_if_changed(folder / f"FMI{version}.xml", lvca_description(n_robots, version))
+    return folder
+
+
+def lvca_fmu_path(fmi_version: int = 2, n_robots: int = LVCA_DEFAULT_ROBOTS, *,
+                  out_dir: Path | None = None) -> Path:
+    """``<out_dir>/<v>.0/LVCA.fmu`` for the default number of robots, ``LVCA_<n>.fmu`` otherwise."""
+    if fmi_version not in FMI_VERSIONS:
+        raise ValueError(f"fmi_version = {fmi_version!r}: must be one of {FMI_VERSIONS}")
+    name = LVCA if n_robots == LVCA_DEFAULT_ROBOTS else f"{LVCA}_{n_robots}"
+    return (out_dir or output_dir()) / f"{fmi_version}.0" / f"{name}.fmu"
+
+
+def lvca_targets(n_robots: int = LVCA_DEFAULT_ROBOTS, out_dir: Path | None = None) -> list[Target]:
+    """The FMI 2.0 and 3.0 targets of the LVCA FMU for ``n_robots``, with the kernel's sources."""
+    out = Path(out_dir or output_dir())
+    kernel = tuple((name, KERNEL_DIR / name) for name in _KERNEL)
+    missing = [str(path) for _, path in kernel if not path.is_file()]
+    if missing:
+        raise BuildError(f"the LVCA FMU needs the kernel sources {', '.join(missing)}")
+    return [replace(t, fmu=lvca_fmu_path(t.fmi_version, n_robots, out_dir=out), sources=t.sources + kernel)
+            for t in model_targets(lvca_model_dir(n_robots, out), out)]
+
+
+def _lvca_problems(folder: Path) -> list[str]:
+    """Where the LVCA folder's descriptions differ from those generated from its config.h."""
+    n = _define((folder / "config.h").read_text(), "N_ROBOTS")
+    if n is None:
+        return [f"{_relative(folder)}/config.h: N_ROBOTS is not defined"]
+    return [f"{_relative(folder)}/FMI{v}.xml differs from the description generated from config.h; "
+            "regenerate it with `python -m models.build --lvca-descriptions`"
+            for v in FMI_VERSIONS
+            if not (folder / f"FMI{v}.xml").is_file()
+            or (folder / f"FMI{v}.xml").read_text() != lvca_description(n, v)]
 
 
 # ---- consistency of config.h and the descriptions ---------------------------
@@ -182,10 +455,30 @@ _TOKEN = re.compile(r'#define\s+INSTANTIATION_TOKEN\s+"([^"]+)"')
 _IDENTIFIER = re.compile(r"#define\s+MODEL_IDENTIFIER\s+(\w+)")
 
 
+_ROBOT_FIELD = re.compile(r"^\s*ro_(\w+)\s*=\s*(\d+)\s*,?", re.MULTILINE)
+
+
+def _define(text: str, name: str) -> int | None:
+    found = re.search(rf"#define\s+{name}\s+(\d+)", text)
+    return int(found.group(1)) if found else None
+
+
 def config_value_references(model: str, folder: Path | None = None) -> dict[str, int]:
-    """``{name: value reference}`` from the ``vr_<name> = <n>,`` entries of config.h."""
+    """``{name: value reference}`` from the ``vr_<name> = <n>,`` entries of config.h.
+
+    A config.h with per-robot blocks (``N_ROBOTS``, ``ROBOT_BASE``,
+    ``ROBOT_STRIDE`` and ``ro_<field> = <k>,`` entries, as models/LVCA has)
+    also gives ``robot<i>.<field>`` = ROBOT_BASE + ROBOT_STRIDE (i - 1) + k
+    for i = 1..N_ROBOTS.
+    """
     text = ((folder or MODELS_DIR / model) / "config.h").read_text()
-    return {name: int(vr) for name, vr in _ENUM_ENTRY.findall(text)}
+    result = {name: int(vr) for name, vr in _ENUM_ENTRY.findall(text)}
+    n, base, stride = (_define(text, key) for key in ("N_ROBOTS", "ROBOT_BASE", "ROBOT_STRIDE"))
+    if None not in (n, base, stride):
+        for i in range(1, n + 1):
+            for field, k in _ROBOT_FIELD.findall(text):
+                result[f"robot{i}.{field}"] = base + stride * (i - 1) + int(k)
+    return result
 
 
 def description_value_references(description: Path) -> list[tuple[str, int]]:
@@ -242,6 +535,8 @@ def check_model(model: str, folder: Path | None = None,
                 problems.append(f"{where}/buildDescription.xml: modelIdentifier must be {model!r}")
     else:
         problems.append(f"{where}/buildDescription.xml is missing (needed for FMI 3.0)")
+    if model == LVCA:
+        problems += _lvca_problems(folder)
     return problems
 
 
@@ -366,7 +661,8 @@ def build_target(target: Target) -> Path:
     return target.fmu
 
 
-def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None = None) -> list[Path]:
+def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None = None,
+              lvca_robots: int = LVCA_DEFAULT_ROBOTS) -> list[Path]:
     """Build every model's FMI 2.0 and FMI 3.0 FMU that is missing or stale.
 
     Parameters
@@ -377,6 +673,9 @@ def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None 
         Print nothing (errors are still raised).
     out_dir
         Folder for the FMUs; default ``$LVCA_FMU_DIR`` or ``<repo>/fmus``.
+    lvca_robots
+        Also build the LVCA FMU for this many robots (``<v>.0/LVCA_<n>.fmu``)
+        besides the default ``LVCA.fmu`` for LVCA_DEFAULT_ROBOTS.
 
     Returns
     -------
@@ -390,6 +689,8 @@ def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None 
     """
     built: list[Path] = []
     all_targets = targets(out_dir)
+    if lvca_robots != LVCA_DEFAULT_ROBOTS:
+        all_targets += lvca_targets(lvca_robots, out_dir)
     with _build_lock(all_targets[0].fmu.parent.parent if all_targets else output_dir()):
         for target in all_targets:
             reason = "forced" if force else staleness(target)
@@ -435,17 +736,29 @@ def main(argv: list[str] | None = None) -> int:
                         help="build nothing; exit 1 if an FMU is missing or stale")
     parser.add_argument("--reference", action="store_true",
                         help="after building, rewrite models/<Model>/<Model>_out.csv from the FMI 2.0 FMU")
+    parser.add_argument("--lvca-robots", type=int, default=LVCA_DEFAULT_ROBOTS, metavar="N",
+                        help=f"also build the LVCA FMU for N robots, as <v>.0/LVCA_<N>.fmu "
+                             f"(LVCA.fmu always has {LVCA_DEFAULT_ROBOTS})")
+    parser.add_argument("--lvca-descriptions", action="store_true",
+                        help=f"rewrite models/LVCA/FMI2.xml and FMI3.xml from models/LVCA/config.h "
+                             f"(after changing the variables), then build")
     args = parser.parse_args(argv)
     try:
+        if args.lvca_descriptions:
+            for version in FMI_VERSIONS:
+                path = MODELS_DIR / LVCA / f"FMI{version}.xml"
+                path.write_text(lvca_description(LVCA_DEFAULT_ROBOTS, version))
+                if not args.quiet:
+                    print(f"wrote {_relative(path)}")
         if args.check:
             stale = [(t, r) for t in targets() if (r := staleness(t)) is not None]
             for target, reason in stale:
                 print(f"{_relative(target.fmu)}: {reason}")
             return 1 if stale else 0
-        build_all(force=args.force, quiet=args.quiet)
+        build_all(force=args.force, quiet=args.quiet, lvca_robots=args.lvca_robots)
         if args.reference:
             from models import reference
-            for model in model_names():
+            for model in reference.SCHEDULES:  # the LVCA FMU has no reference run
                 path = reference.write_reference(model)
                 if not args.quiet:
                     print(f"wrote {_relative(path)}")
