@@ -87,7 +87,8 @@ def cmd_plot(args) -> int:
 
 
 def _plant_spec(args):
-    """The robot's plant spec from --scenario/--robot, or None for the default mapping."""
+    """The robot's plant spec and the scenario's step h (s) from --scenario/--robot,
+    or None for the default mapping."""
     from .scenario import load_scenario
 
     if not args.scenario:
@@ -95,28 +96,37 @@ def _plant_spec(args):
     scenario = load_scenario(args.scenario, check_fmus=False)
     names = scenario.robot_names
     if args.robot is None and len(names) == 1:
-        return scenario.robots[0].plant
+        return scenario.robots[0].plant, scenario.h
     for r in scenario.robots:
         if r.name == args.robot:
-            return r.plant
+            return r.plant, scenario.h
     raise ScenarioError([Problem(str(args.scenario), "robots[].name", args.robot,
                                  f"no robot of this name; give --robot with one of {names}")])
 
 
 def cmd_fmu(args) -> int:
-    from .fmu import describe_fmu, validate_plant_fmu
+    """``lvca fmu info`` and ``lvca fmu validate``: exit 1 for a file that is no FMU, or
+    (validate) any problem, including those found by loading and initialising it."""
+    from .fmu import describe_fmu, read_description, validate_plant_fmu
 
     try:
         spec = _plant_spec(args)
     except ScenarioError as exc:
         print(f"lvca fmu {args.fmu_command}: {exc}", file=sys.stderr)
         return 2
+    h = 0.01
     if spec is not None:
+        spec, h = spec
         spec.fmu = Path(args.fmu)
     if args.fmu_command == "info":
+        md, problems = read_description(Path(args.fmu))
+        if md is None:
+            for p in problems:
+                print(f"lvca fmu info: {p}", file=sys.stderr)
+            return 1
         print(describe_fmu(Path(args.fmu), spec))
         return 0
-    problems = validate_plant_fmu(Path(args.fmu), spec)
+    problems = validate_plant_fmu(Path(args.fmu), spec, h=h)
     for p in problems:
         print(p)
     print(f"{args.fmu}: {'OK' if not problems else f'{len(problems)} problem(s)'}")
