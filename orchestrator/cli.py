@@ -38,30 +38,63 @@ class Progress:
 
 
 def cmd_run(args) -> int:
-    from .run import simulate, write_outputs
+    from .errors import OutputError, Terminated
+    from .output.folder import FolderRefused
+    from .run import run_to_folder
     from .scenario import load_scenario
 
     path = Path(args.scenario)
     try:
-        scenario = load_scenario(path, h=args.step, t_end=args.t_end)
+        scenario = load_scenario(path, h=args.step, t_end=args.t_end, output_interval=args.output_interval,
+                                 output_format=args.format, step_timeout=args.step_timeout,
+                                 isolation="process" if args.isolate else None)
     except ScenarioError as exc:
         print(f"lvca run: {exc}", file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     print(f"running {scenario.name!r}: {len(scenario.robots)} robots, h = {scenario.h} s, "
-          f"t_end = {scenario.t_end} s, filter {scenario.filter.method}", file=sys.stderr)
-    result = simulate(scenario, progress=None if args.quiet else Progress(scenario.h))
-    summary = write_outputs(out, result, scenario)
+          f"t_end = {scenario.t_end} s, filter {scenario.filter.method}"
+          f"{', plants isolated in worker processes' if scenario.isolation == 'process' else ''}", file=sys.stderr)
+    try:
+        result, summary = run_to_folder(scenario, out, progress=None if args.quiet else Progress(scenario.h),
+                                        guard=True)
+    except FolderRefused as exc:
+        print(f"lvca run: {exc}", file=sys.stderr)
+        return 2
+    except OutputError as exc:
+        print(f"lvca run: {exc}", file=sys.stderr)
+        return 1
     if result.error is not None:
-        print(f"\nlvca run: the run stopped: {result.error}", file=sys.stderr)
-        print(f"lvca run: {len(result.times)} rows written to {out}/", file=sys.stderr)
-        return 130 if isinstance(result.error, Interrupted) else 1
+        print(f"\nlvca run: the run stopped ({summary['status']}): {result.error}", file=sys.stderr)
+        print(f"lvca run: {summary['rows_written']} rows written to {out}/", file=sys.stderr)
+        if isinstance(result.error, Interrupted):
+            return 130
+        if isinstance(result.error, Terminated):
+            return 128 + result.error.signum
+        return 1
     print(_report(summary, out))
     return 0
 
 
+def cmd_summarize(args) -> int:
+    from .output.summarize import rebuild_summary
+
+    try:
+        summary, note = rebuild_summary(Path(args.dir))
+    except (OSError, ValueError, ScenarioError) as exc:
+        print(f"lvca summarize: {exc}", file=sys.stderr)
+        return 2
+    print(note)
+    print(_report(summary, Path(args.dir)))
+    return 0
+
+
 def _report(s: dict, out: Path) -> str:
-    lines = [f"wrote {out}/signals.csv, summary.json, scenario.toml, commands/, replay.toml"]
+    signals = "signals.parquet/" if s.get("output_format") == "parquet" else "signals.csv"
+    lines = [f"wrote {out}/{signals} ({s.get('rows_written', s.get('rows_recorded'))} rows), summary.json, "
+             "scenario.toml, commands/, replay.toml"]
+    if s.get("min_distance") is None:
+        return "\n".join(lines + ["no robot pair to report"])
     lines.append(f"minimum centre distance {s['min_distance']:.3f} m; footprint overlaps: {s['footprint_overlaps']['count']}")
     for name, r in s["robots"].items():
         if "final_distance_to_goal" in r:
@@ -189,7 +222,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "on the linear velocity only (LVCA), through FMI. `lvca run && lvca plot` runs the "
                     "paper's four-robot test; `lvca COMMAND -h` gives a command's options.",
         epilog="Exit status: 0 on success, 1 if a run stopped on an error (its folder still holds what "
-               "was computed), 2 for invalid input, 130 after Ctrl-C.")
+               "was computed), 2 for invalid input, 130 after Ctrl-C, 143 after SIGTERM, 129 after SIGHUP.")
     sub = parser.add_subparsers(dest="command")
     run = sub.add_parser("run", help="run a scenario and write a run folder")
     run.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
@@ -197,8 +230,21 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", help="output folder (default: runs/<scenario name>)")
     run.add_argument("--step", type=float, help="communication step h in s (overrides the scenario)")
     run.add_argument("--t-end", type=float, help="end time in s (overrides the scenario)")
+    run.add_argument("--output-interval", type=float, metavar="T",
+                     help="record a row every T s, a whole number of steps (default: every step); "
+                          "the simulation itself is unchanged")
+    run.add_argument("--format", choices=("csv", "parquet"),
+                     help="signals as CSV (default) or as a Parquet dataset folder (needs pyarrow)")
+    run.add_argument("--isolate", action="store_true",
+                     help="run each plant FMU in its own worker process, so a crashing FMU cannot take the run down")
+    run.add_argument("--step-timeout", type=float, metavar="S",
+                     help="s an FMU call may take before the FMU counts as hung (default 10)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
+    summ = sub.add_parser("summarize", help="rebuild a run folder's summary.json from the rows on disk "
+                                            "(after a kill)")
+    summ.add_argument("dir", help="run folder")
+    summ.set_defaults(func=cmd_summarize)
     plot = sub.add_parser("plot", help="draw Figs. 9-11 of a run folder as PNG")
     plot.add_argument("dir", nargs="?", default="runs/paper_four_robots", help="run folder")
     plot.set_defaults(func=cmd_plot)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .run import simulate, write_outputs
+from .run import run_to_folder
 from .scenario import load_scenario
 
 METHODS = ("lvca", "orca", "none")
@@ -47,8 +47,8 @@ def compare_methods(scenario_path: Path, out_dir: Path, methods=METHODS, progres
     for method in methods:
         scenario = load_scenario(scenario_path)
         scenario.filter = replace(scenario.filter, method=method)
-        result = simulate(scenario, progress=progress_factory(method, scenario) if progress_factory else None)
-        summaries[method] = write_outputs(out_dir / method, result, scenario)
+        result, summaries[method] = run_to_folder(
+            scenario, out_dir / method, progress=progress_factory(method, scenario) if progress_factory else None)
         if result.error is not None:
             raise result.error
     (out_dir / "comparison.md").write_text(format_table(summaries) + "\n", encoding="utf-8")
@@ -79,9 +79,9 @@ def plot_comparison(out_dir: Path, methods: list[str]) -> Path:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from .run import read_signals
+    from .output import read_signals
 
-    runs = {m: read_signals(out_dir / m / "signals.csv") for m in methods}
+    runs = {m: read_signals(out_dir / m) for m in methods}
     names = sorted({c.split(".")[0] for c in runs[methods[0]] if "." in c})
     fig = plt.figure(figsize=(4.2 * len(methods), 7.5))
     grid = fig.add_gridspec(2, len(methods), height_ratios=[3, 1.4])

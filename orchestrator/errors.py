@@ -57,3 +57,18 @@ class FMUError(LVCAError, RuntimeError):
 
 class SourceError(LVCAError, RuntimeError):
     """An operator source returned a non-finite or otherwise unusable command."""
+
+
+class OutputError(LVCAError, OSError):
+    """Writing the run folder failed: a full disk, a file-size limit, permissions."""
+
+    def __str__(self) -> str:
+        return self.strerror or super().__str__()
+
+
+class Terminated(LVCAError):
+    """The run was stopped by a signal (SIGINT, SIGTERM, SIGHUP); ``signum`` says which."""
+
+    def __init__(self, message: str, signum: int):
+        super().__init__(message)
+        self.signum = signum

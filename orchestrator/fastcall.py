@@ -77,9 +77,10 @@ def _load() -> ctypes.CDLL | None:
     lib = ctypes.CDLL(str(lib_path))
     for name in ("lvca_read_all", "lvca_step_all"):
         getattr(lib, name).restype = ctypes.c_long
-    lib.lvca_read_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.POINTER(ctypes.c_int)]
+    c_int_p, c_long_p = ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_long)
+    lib.lvca_read_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, c_int_p, c_long_p]
     lib.lvca_step_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_double, ctypes.c_double,
-                                  ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_int)]
+                                  c_int_p, c_int_p, c_long_p]
     return lib
 
 
@@ -116,10 +117,12 @@ class FMUFleet(Unit):
         self._phase = ctypes.c_int(0)
         self._status_p = ctypes.byref(self._status)
         self._phase_p = ctypes.byref(self._phase)
+        self._current = ctypes.c_long(-1)
+        self._current_p = ctypes.byref(self._current)
         self._scaled = [p for p in self.plants if not p._direct]
 
     def read(self, k: int) -> None:
-        i = self.lib.lvca_read_all(self._records, self._n, self._status_p)
+        i = self.lib.lvca_read_all(self._records, self._n, self._status_p, self._current_p)
         if i >= 0:
             self.plants[i]._fail("get outputs", self._status.value, k)
         for p in self._scaled:
@@ -128,12 +131,19 @@ class FMUFleet(Unit):
     def step(self, k: int, t: float) -> None:
         for p in self._scaled:
             p._gather_inputs()
-        i = self.lib.lvca_step_all(self._records, self._n, t, self._h, self._status_p, self._phase_p)
+        i = self.lib.lvca_step_all(self._records, self._n, t, self._h, self._status_p, self._phase_p,
+                                   self._current_p)
         if i >= 0:
             p = self.plants[i]
             if self._status.value == TERMINATE_REQUESTED:
                 raise FMUError(p._message("asked to terminate the simulation", t))
             p._fail("set inputs" if self._phase.value == 0 else "doStep", self._status.value, k)
+
+    @property
+    def current(self) -> FMUPlant | None:
+        """The plant being called (read from another thread by a watchdog)."""
+        i = self._current.value if hasattr(self, "_current") else -1
+        return self.plants[i] if 0 <= i < len(self.plants) else None
 
     def stop(self) -> None:
         for p in getattr(self, "_started", []):

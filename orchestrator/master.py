@@ -10,14 +10,15 @@ accumulated) the master does, in this order:
 6.-7. ``step`` the time-advancing units: each plant takes its inputs from the bus
    and advances from t_k to t_{k+1};
 8. record the bus: the row of t_k holds the snapshot of t_k and the commands
-   computed from it. Plants write the bus only in ``read``, so the row is copied
-   as soon as the commands are complete; a plant that fails to step then still
-   leaves the row of its last commands.
+   computed from it. Plants write the bus only in ``read``, so the row is handed
+   to the recorder as soon as the commands are complete; a plant that fails to
+   step then still leaves the row of its last commands.
 
 Every unit sees the same snapshot, so no result depends on the order of the
 robots. At the last point, k = n_steps, the master reads and computes but does
 not advance. A failure, or Ctrl-C, stops the run; the rows recorded so far are
-kept in the result together with the error.
+kept (by the recorder: in memory, or streamed to a run folder by
+:class:`orchestrator.output.Recorder`) together with the error.
 """
 from __future__ import annotations
 
@@ -30,6 +31,18 @@ import numpy as np
 
 from .errors import FMUError, LVCAError
 from .units import COLUMN, PLANT_OUTPUTS, SIGNALS, Bus, Unit
+
+
+class MemoryRecorder:
+    """Keeps every row in memory, for :attr:`RunResult.signals` (O(steps) memory)."""
+
+    def __init__(self, n_rows: int, shape: tuple[int, int]):
+        self.data = np.empty((n_rows, *shape))
+        self.rows = 0
+
+    def row(self, data: np.ndarray) -> None:
+        self.data[self.rows] = data
+        self.rows += 1
 
 
 @dataclass
@@ -48,10 +61,16 @@ class RunResult:
     n_steps: int
     wall_time: float
     error: BaseException | None = None
+    #: rows the master computed (0 ... n_steps + 1); ``times`` holds them when kept in memory
+    rows: int | None = None
+
+    def __post_init__(self):
+        if self.rows is None:
+            self.rows = len(self.times)
 
     @property
     def completed(self) -> bool:
-        return self.error is None and len(self.times) == self.n_steps + 1
+        return self.error is None and self.rows == self.n_steps + 1
 
     def signal(self, name: str) -> np.ndarray:
         """(n_rows, n_robots) history of one signal."""
@@ -60,7 +79,7 @@ class RunResult:
     @property
     def simulated_time(self) -> float:
         """Simulated time covered (s)."""
-        return float(self.times[-1] - self.times[0]) if len(self.times) else 0.0
+        return (self.rows - 1) * self.h if self.rows else 0.0
 
 
 ProgressCallback = Callable[[int, int], None]
@@ -80,12 +99,22 @@ class Master:
         self.blocks = [u for u in self.units if not u.advances_time]
         self.plants = [u for u in self.units if u.advances_time]
         self.schedule = self.blocks + self.plants
+        #: the unit being called and the phase, for a watchdog in another thread
+        self.unit: Unit | None = None
+        self.phase = "start"
 
-    def run(self, n_steps: int, progress: ProgressCallback | None = None) -> RunResult:
-        """Run from t0 to t0 + n_steps*h; never raises for a failing unit."""
+    def run(self, n_steps: int, progress: ProgressCallback | None = None, recorder=None) -> RunResult:
+        """Run from t0 to t0 + n_steps*h; never raises for a failing unit.
+
+        ``recorder.row(data)`` takes the bus of every communication point in
+        turn; by default a :class:`MemoryRecorder` keeps them all in the result.
+        """
         bus, h, t0 = self.bus, self.h, self.t0
         n_rows = n_steps + 1
-        record = np.empty((n_rows, *bus.data.shape))
+        memory = recorder is None
+        if memory:
+            recorder = MemoryRecorder(n_rows, bus.data.shape)
+        record = recorder.row
         plant_view = bus.data[:, COLUMN[PLANT_OUTPUTS[0]] : COLUMN[PLANT_OUTPUTS[-1]] + 1]
         every = max(1, n_rows // 200)
         error: BaseException | None = None
@@ -98,25 +127,32 @@ class Master:
         try:
             for unit in self.schedule:
                 started.append(unit)
+                self.unit = unit
                 unit.start(bus, h, t0)
             for k in range(n_rows):
                 t = t0 + k * h
+                self.phase = "read"
                 for unit in self.schedule:
+                    self.unit = unit
                     unit.read(k)
-                unit = None
+                unit = self.unit = None
                 # a sum is finite unless a term is not (or it overflows: then look closer)
                 if not math.isfinite(plant_view.sum()) and not np.isfinite(plant_view).all():
                     raise FMUError(self._non_finite_message(k, t))
+                self.phase = "step"
                 for unit in blocks:
+                    self.unit = unit
                     unit.step(k, t)
                 # plants write the bus only in read(), so this copy is also the row
                 # after they advance; taken now, it survives a failing plant step
-                record[k] = bus.data
+                unit = self.unit = None
+                record(bus.data)
                 rows = k + 1
                 if k < n_steps:
                     for unit in plants:
+                        self.unit = unit
                         unit.step(k, t)
-                unit = None
+                unit = self.unit = None
                 if progress is not None and (k % every == 0 or k == n_steps):
                     progress(k, n_steps)
         except (Exception, KeyboardInterrupt) as exc:
@@ -128,8 +164,11 @@ class Master:
                 except Exception:
                     pass  # a unit that fails to stop must not hide the run's own error
         wall = time.perf_counter() - wall0
-        times = t0 + np.arange(rows) * h
-        return RunResult(list(bus.robot_names), h, times, record[:rows], n_steps, wall, error)
+        if memory:
+            times, signals = t0 + np.arange(rows) * h, recorder.data[:rows]
+        else:
+            times, signals = np.empty(0), np.empty((0, *bus.data.shape))
+        return RunResult(list(bus.robot_names), h, times, signals, n_steps, wall, error, rows)
 
     def _non_finite_message(self, k: int, t: float) -> str:
         data = self.bus.data

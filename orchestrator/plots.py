@@ -15,12 +15,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.collections import LineCollection  # noqa: E402
 
-from .run import read_signals  # noqa: E402
+from .output import read_signals  # noqa: E402
 
 
 def _load(run_dir: Path):
     run_dir = Path(run_dir)
-    sig = read_signals(run_dir / "signals.csv")
+    sig = read_signals(run_dir)
     summary = json.loads((run_dir / "summary.json").read_text())
     names = list(summary["robots"])
     return sig, summary, names

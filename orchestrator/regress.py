@@ -23,7 +23,8 @@ import numpy as np
 
 from models.reference import compare
 
-from .run import read_signals, simulate
+from .output import read_signals
+from .run import simulate
 from .scenario import Scenario, load_scenario
 from .units import SIGNALS
 

@@ -1,40 +1,53 @@
 """Running a scenario and writing what it computed.
 
 :func:`simulate` builds the units of a :class:`~orchestrator.scenario.Scenario`
-and runs the master; :func:`write_outputs` writes a run folder:
+and runs the master with every row in memory; :func:`run_to_folder` streams
+the rows into a run folder instead (memory independent of the run's length):
 
-- ``signals.csv``: one row per communication point, ``time`` and
-  ``<robot>.<signal>`` columns (see :data:`orchestrator.units.SIGNALS`);
+- ``signals.csv`` (or ``signals.parquet/``, ``output_format = "parquet"``):
+  ``time`` and ``<robot>.<signal>`` columns (see
+  :data:`orchestrator.units.SIGNALS`), every ``output_interval``;
   ``v_new`` and ``omega_new`` are exactly what the plant received;
-- ``summary.json``: safety, transparency and timing figures, and the error if
+- ``summary.json``: ``"status": "running"`` from the start, then the final
+  status with the safety, transparency and timing figures, and the error if
   the run stopped early;
 - ``scenario.toml``: a verbatim copy of the scenario;
 - ``commands/<robot>.csv`` and ``replay.toml``: the operator commands of the
-  run, and a scenario that replays them bit-identically.
+  run at every step, and a scenario that replays them bit-identically.
 
-A run that fails part-way writes all of this for the rows it computed.
+Whatever stops a run (an FMU error, a crash in an isolated FMU, a hung FMU,
+Ctrl-C, SIGTERM, SIGHUP, a full disk), the folder holds every row computed up
+to the last write, and a summary that says so. See
+:mod:`orchestrator.output.folder` for the folder's life cycle.
 """
 from __future__ import annotations
 
-import json
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from . import fastcall
+from .errors import FMUError, OutputError
 from .fastcall import FMUFleet
 from .fmu import FMUCache, FMUPlant
 from .master import Master, ProgressCallback, RunResult
+from .output import Recorder, RunFolder, read_signals, status_of
+from .output.folder import BYTES_PER_VALUE
 from .scenario import Scenario, toml_value
-from .summary import summarize
+from .summary import SummaryBuilder, finish, header
 from .units import SIGNALS, Bus, DelayBlock, HapticBlock, LVCABlock, ORCABlock, SourcesBlock, Unit
+
+__all__ = ["build_units", "simulate", "run_to_folder", "read_signals", "replay_toml"]
 
 
 def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True) -> tuple[list[Unit], Bus]:
     """The units of a scenario in schedule order, and their bus.
 
     With ``fast`` the plants are stepped together by one C call per phase
-    (:mod:`orchestrator.fastcall`) where it can be compiled, else one by one.
+    (:mod:`orchestrator.fastcall`) where it can be compiled, else one by one;
+    with ``scenario.isolation == "process"`` each in its own worker process.
     """
     bus = Bus(scenario.robot_names)
     robots = scenario.robots
@@ -50,60 +63,159 @@ def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True) -> tuple
         HapticBlock(f.k_v),
         DelayBlock(scenario.delay),
     ]
+    isolated = scenario.isolation == "process"
+    if isolated:
+        from .isolation import IsolatedPlant
     plants = []
     for i, r in enumerate(robots):
-        unzip, md = cache.get(r.plant.fmu)
-        plants.append(FMUPlant(r.plant, i, unzip, md))
-    lib = fastcall.library() if fast else None
+        try:
+            unzip, md = cache.get(r.plant.fmu)
+        except Exception as exc:
+            raise FMUError(f"robot {r.name!r} (FMU {str(r.plant.fmu)!r}) could not be loaded: "
+                           f"{type(exc).__name__}: {exc}") from exc
+        if isolated:
+            plants.append(IsolatedPlant(r.plant, i, unzip, md, step_timeout=scenario.step_timeout))
+        else:
+            plants.append(FMUPlant(r.plant, i, unzip, md))
+    lib = fastcall.library() if fast and not isolated else None
     units += [FMUFleet(plants, lib)] if lib is not None else plants
     return units, bus
 
 
 def simulate(scenario: Scenario, progress: ProgressCallback | None = None) -> RunResult:
-    """Run a scenario from t = 0 to t_end; the result holds any error."""
+    """Run a scenario from t = 0 to t_end with every row in memory; the result holds any error."""
     cache = FMUCache()
     try:
         units, bus = build_units(scenario, cache)
         return Master(units, bus, scenario.h).run(scenario.n_steps, progress)
     except Exception as exc:  # an FMU that cannot even be extracted or loaded
-        empty = np.empty((0, len(scenario.robots), len(SIGNALS)))
-        return RunResult(scenario.robot_names, scenario.h, np.empty(0), empty, scenario.n_steps, 0.0, exc)
+        return _empty(scenario, exc)
     finally:
         cache.close()
 
 
-def write_signals(path: Path, result: RunResult) -> None:
-    """signals.csv with round-trip precision, so equal runs give equal files."""
-    names = [f"{r}.{s}" for r in result.robot_names for s, _ in SIGNALS]
-    table = np.column_stack([result.times, result.signals.reshape(len(result.times), -1)])
-    np.savetxt(path, table, fmt="%.17g", delimiter=",", header=",".join(["time", *names]), comments="")
+def estimate_bytes(scenario: Scenario) -> int:
+    """A generous estimate of a run folder's size (bytes), for the free-space check."""
+    n = len(scenario.robots)
+    rows = scenario.n_steps // scenario.output_stride + 1
+    per_value = BYTES_PER_VALUE if scenario.output_format == "csv" else 8
+    signals = rows * (1 + n * len(SIGNALS)) * per_value
+    commands = (scenario.n_steps + 1) * n * 3 * BYTES_PER_VALUE
+    return signals + commands
 
 
-def read_signals(path: Path) -> dict[str, np.ndarray]:
-    """signals.csv as a dict of column name -> array."""
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    return {name: data[:, i] for i, name in enumerate(header)}
+def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback | None = None,
+                  guard: bool = False, log=None) -> tuple[RunResult, dict]:
+    """Run a scenario, streaming its rows into ``out_dir``; return the result and the summary.
+
+    The result holds no rows (they are on disk; see :func:`read_signals`).
+    With ``guard`` (for the process that owns the terminal: the command line),
+    SIGINT, SIGTERM and SIGHUP stop the run cleanly, and an FMU call that does
+    not return within ``scenario.step_timeout`` s ends the run as failed
+    (:mod:`orchestrator.guard`).
+
+    Raises
+    ------
+    OutputError
+        Before the run: the folder cannot be used (see
+        :meth:`orchestrator.output.RunFolder.prepare`).
+    """
+    log = sys.stderr if log is None else log
+    n = scenario.n_steps
+    head = {**header(scenario, n), "scenario_file": str(Path(scenario.path).resolve()),
+            "output_format": scenario.output_format,
+            "output_interval": scenario.output_interval, "isolation": scenario.isolation}
+    folder = RunFolder.prepare(out_dir, head, {"scenario.toml": scenario.text, "replay.toml": replay_toml(scenario)},
+                               estimate_bytes(scenario))
+    builder = SummaryBuilder(scenario, warn=lambda text: print(f"lvca: warning: {text}", file=log))
+    wall0 = time.perf_counter()
+    error: BaseException | None = None
+    try:
+        recorder = Recorder(out_dir, scenario.robot_names, scenario.h, builder,
+                            stride=scenario.output_stride, fmt=scenario.output_format)
+    except OutputError as exc:
+        return _empty(scenario, exc), _final(folder, builder, n, 0.0, exc)
+    cache = FMUCache()
+    master: Master | None = None
+    try:
+        try:
+            units, bus = build_units(scenario, cache)
+        except Exception as exc:
+            error = exc
+        else:
+            master = Master(units, bus, scenario.h)
+            if guard:
+                from .guard import RunGuard
+
+                def abandon(message: str, code: int) -> None:
+                    recorder.flush(timeout=2.0)
+                    stop = FMUError(message) if code == 1 else _signal_error(message, code)
+                    folder.finish(finish(builder, n, time.perf_counter() - wall0, stop), status_of(stop))
+
+                with RunGuard(lambda: recorder.rows, lambda: _describe(master, recorder), abandon,
+                              step_timeout=_watchdog_timeout(scenario), stream=log) as g:
+                    result = master.run(n, progress, recorder)
+                    with g.finishing():
+                        return _close(result, recorder, folder, builder, n, wall0)
+            result = master.run(n, progress, recorder)
+            return _close(result, recorder, folder, builder, n, wall0)
+    finally:
+        cache.close()
+    return _close(_empty(scenario, error), recorder, folder, builder, n, wall0)
 
 
-def write_outputs(out_dir: Path, result: RunResult, scenario: Scenario) -> dict:
-    """Write the run folder (see the module docstring); return the summary."""
-    from .operators import write_recorded_csv
+def _empty(scenario: Scenario, error: BaseException) -> RunResult:
+    """The result of a run that stopped before its first row."""
+    signals = np.empty((0, len(scenario.robots), len(SIGNALS)))
+    return RunResult(scenario.robot_names, scenario.h, np.empty(0), signals, scenario.n_steps, 0.0, error, 0)
 
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    write_signals(out_dir / "signals.csv", result)
-    (out_dir / "scenario.toml").write_text(scenario.text, encoding="utf-8")
-    commands = out_dir / "commands"
-    commands.mkdir(exist_ok=True)
-    v_ref, w_ref = result.signal("v_ref"), result.signal("omega_ref")
-    for i, name in enumerate(result.robot_names):
-        write_recorded_csv(commands / f"{name}.csv", result.times, v_ref[:, i], w_ref[:, i])
-    (out_dir / "replay.toml").write_text(replay_toml(scenario), encoding="utf-8")
-    summary = summarize(result, scenario)
-    (out_dir / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
-    return summary
+
+def _close(result: RunResult, recorder: Recorder, folder: RunFolder, builder: SummaryBuilder,
+           n: int, wall0: float) -> tuple[RunResult, dict]:
+    try:
+        recorder.close()
+    except OutputError as exc:
+        if result.error is None:
+            result.error = exc
+    if recorder.error is not None and result.error is None:
+        result.error = recorder.error
+    return result, _final(folder, builder, n, time.perf_counter() - wall0, result.error, recorder.rows_written)
+
+
+def _final(folder: RunFolder, builder: SummaryBuilder, n: int, wall: float, error, rows_written: int = 0) -> dict:
+    summary = finish(builder, n, wall, error)
+    summary["rows_written"] = rows_written
+    folder.finish(summary, status_of(error))
+    return {**folder.head, **summary, "status": status_of(error)}
+
+
+def _signal_error(message: str, code: int) -> BaseException:
+    from .errors import Terminated
+    from .master import Interrupted
+
+    return Interrupted(message) if code == 130 else Terminated(message, code - 128)
+
+
+def _watchdog_timeout(scenario: Scenario) -> float:
+    # isolated plants time out by themselves, with a precise message; this is the backstop
+    t = scenario.step_timeout
+    return t if scenario.isolation == "none" else 2 * t + 5.0
+
+
+def _describe(master: Master, recorder: Recorder) -> str:
+    """What the master is calling now, for the hung-FMU message."""
+    unit = master.unit
+    k = recorder.rows - 1 if master.phase == "step" else recorder.rows
+    t = max(k, 0) * master.h
+    if isinstance(unit, FMUFleet):
+        unit = unit.current or unit
+    call = {"start": "instantiation and initialisation", "read": "get outputs", "step": "doStep"}[master.phase]
+    if isinstance(unit, FMUPlant):
+        log = "; ".join(unit.log) if unit.log else "no log message"
+        return f"robot {unit.name!r} (FMU {str(unit.spec.fmu)!r}) {call} at t = {t:.6g} s (FMU log: {log})"
+    if unit is None:
+        return f"the master at t = {t:.6g} s"
+    return f"unit {unit.name!r} ({call}) at t = {t:.6g} s"
 
 
 def replay_toml(scenario: Scenario) -> str:
@@ -112,8 +224,10 @@ def replay_toml(scenario: Scenario) -> str:
     top = {
         "name": scenario.name + "_replay", "h": scenario.h, "t_end": scenario.t_end,
         "start_delay": scenario.start_delay, "delay": scenario.delay,
-        "goal_tolerance": scenario.goal_tolerance,
+        "goal_tolerance": scenario.goal_tolerance, "output_format": scenario.output_format,
     }
+    if scenario.output_interval is not None:
+        top["output_interval"] = scenario.output_interval
     lines += [f"{k} = {toml_value(v)}" for k, v in top.items()]
     f = scenario.filter
     lines += ["", "[filter]", f"method = {toml_value(f.method)}", f"tau = {toml_value(f.tau)}", f"k_v = {toml_value(f.k_v)}",

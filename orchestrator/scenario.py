@@ -9,6 +9,7 @@ from __future__ import annotations
 import difflib
 import json
 import math
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,12 +26,20 @@ TOP_KEYS = {
     "start_delay": (0.0, "s"),
     "delay": (0.0, "s"),
     "goal_tolerance": (0.2, "m"),
+    "output_interval": (None, "s"),
+    "output_format": ("csv", ""),
+    "isolation": ("none", ""),
+    "step_timeout": (10.0, "s"),
     "filter": (None, ""),
     "robots": (None, ""),
 }
 FILTER_KEYS = {"enabled": (True, ""), "method": ("lvca", ""), "tau": (5.0, "s"), "k_v": (25.0, "N*s/m"),
                "k_theta": (2.0, "1/s"), "omega_max": (1.0, "rad/s")}
 FILTER_METHODS = ("lvca", "orca", "none")
+OUTPUT_FORMATS = ("csv", "parquet")
+ISOLATION_MODES = ("none", "process")
+#: A scenario name becomes a folder name under runs/: one path component, no surprises.
+NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,127}")
 ROBOT_KEYS = {
     "name": (None, ""),
     "fmu": (None, ""),
@@ -91,10 +100,23 @@ class Scenario:
     goal_tolerance: float
     filter: FilterConfig
     robots: list[RobotConfig] = field(default_factory=list)
+    #: s between recorded rows, a whole number of steps; None records every step
+    output_interval: float | None = None
+    #: "csv" (default, the FMI cross-check convention) or "parquet" (needs pyarrow)
+    output_format: str = "csv"
+    #: "none": plants in this process; "process": each plant FMU in its own worker process
+    isolation: str = "none"
+    #: s a communication step (or an FMU's start) may take before the FMU is declared hung
+    step_timeout: float = 10.0
 
     @property
     def n_steps(self) -> int:
         return round(self.t_end / self.h)
+
+    @property
+    def output_stride(self) -> int:
+        """Steps between recorded rows (1 records every step)."""
+        return 1 if self.output_interval is None else round(self.output_interval / self.h)
 
     @property
     def robot_names(self) -> list[str]:
@@ -141,15 +163,18 @@ class _Collector:
 
 
 def load_scenario(path, *, h: float | None = None, t_end: float | None = None,
-                  check_fmus: bool = True) -> Scenario:
+                  check_fmus: bool = True, text: str | None = None, **overrides) -> Scenario:
     """Read and validate a scenario file; raise ScenarioError listing every problem.
 
-    ``h`` (s) and ``t_end`` (s) override the file's values.
+    ``h`` (s) and ``t_end`` (s) override the file's values, and so does any
+    other top-level key given in ``overrides`` (``output_interval=0.1``,
+    ``isolation="process"``...) unless it is None. ``text`` is read instead
+    of the file (whose folder still anchors relative paths).
     """
     path = Path(path)
     c = _Collector(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8") if text is None else text
     except OSError as exc:
         raise ScenarioError([Problem(str(path), "<file>", None, f"cannot read the scenario: {exc}")]) from exc
     try:
@@ -160,6 +185,7 @@ def load_scenario(path, *, h: float | None = None, t_end: float | None = None,
         raw["h"] = h
     if t_end is not None:
         raw["t_end"] = t_end
+    raw.update({k: v for k, v in overrides.items() if v is not None})
 
     c.unknown(raw, TOP_KEYS, "")
     step = c.number(raw, "h", 0.01, "", minimum=0.0, strict=True, unit="s")
@@ -176,15 +202,40 @@ def load_scenario(path, *, h: float | None = None, t_end: float | None = None,
         if abs(m * step - delay) > 1e-9 * max(1.0, delay):
             c.add("delay", delay, f"must be a whole number of steps h = {step!r} s; try {m * step!r}")
 
+    interval = None
+    if "output_interval" in raw:
+        interval = c.number(raw, "output_interval", None, "", minimum=0.0, strict=True, unit="s")
+        if math.isfinite(interval) and math.isfinite(step):
+            m = round(interval / step)
+            if m < 1 or abs(m * step - interval) > 1e-9 * max(1.0, interval):
+                c.add("output_interval", interval,
+                      f"must be a whole number of steps h = {step!r} s; try {max(1, m) * step!r}")
+    fmt = _choice(raw, "output_format", OUTPUT_FORMATS, c)
+    isolation = _choice(raw, "isolation", ISOLATION_MODES, c)
+    step_timeout = c.number(raw, "step_timeout", 10.0, "", minimum=0.0, strict=True, allow_inf=True, unit="s")
+    name = raw.get("name", path.stem)
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or name in (".", ".."):
+        c.add("name", name, "must be a plain folder name (letters, digits, '_', '-', '.', '+'; "
+                            "not starting with '.' or '-'), since the run goes to runs/<name>/")
+
     filt = _filter(raw.get("filter", {}), c)
     robots = _robots(raw.get("robots"), path, c, check_fmus)
     if c.problems:
         raise ScenarioError(c.problems)
     return Scenario(
-        path=path, text=text, name=str(raw.get("name", path.stem)),
+        path=path, text=text, name=name,
         description=str(raw.get("description", "")), h=step, t_end=end,
         start_delay=start_delay, delay=delay, goal_tolerance=goal_tol, filter=filt, robots=robots,
+        output_interval=interval, output_format=fmt, isolation=isolation, step_timeout=step_timeout,
     )
+
+
+def _choice(raw: dict, key: str, choices: tuple[str, ...], c: _Collector) -> str:
+    value = raw.get(key, choices[0])
+    if value not in choices:
+        c.add(key, value, f"must be one of {list(choices)}")
+        return choices[0]
+    return value
 
 
 def _filter(table, c: _Collector) -> FilterConfig:

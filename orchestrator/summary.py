@@ -1,4 +1,12 @@
-"""Figures of merit of a run, as written to summary.json."""
+"""Figures of merit of a run, as written to summary.json.
+
+:class:`SummaryBuilder` takes the rows of a run block by block, as the master
+computes them, and keeps only O(robots²) running figures, so a run of any
+length is summarised in bounded memory. Every step is summarised, also when
+only some rows are recorded (``output_interval``), so thinning the output
+never hides a collision. :func:`summarize` is the one-shot form for a
+:class:`~orchestrator.master.RunResult` held in memory.
+"""
 from __future__ import annotations
 
 import math
@@ -7,6 +15,7 @@ import numpy as np
 
 from .master import RunResult
 from .scenario import Scenario
+from .units import COLUMN
 
 
 def _f(x) -> float | None:
@@ -15,98 +24,195 @@ def _f(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def summarize(result: RunResult, scenario: Scenario) -> dict:
-    """Safety, transparency and timing figures of a (possibly partial) run.
+class SummaryBuilder:
+    """Running safety, transparency and completion figures of one run.
 
-    Distances in m, speeds in m/s, angular rates in rad/s, times in s.
+    Distances in m, speeds in m/s, angular rates in rad/s, forces in N, times in s.
     """
-    names = result.robot_names
-    t = result.times
-    out: dict = {
-        "scenario": scenario.name,
-        "h": result.h,
-        "t_end": scenario.t_end,
-        "steps_planned": result.n_steps,
-        "rows_recorded": int(len(t)),
-        "completed": result.completed,
-        "error": None if result.error is None else {
-            "type": type(result.error).__name__,
-            "message": str(result.error),
-            "time": _f(t[-1]) if len(t) else None,
-        },
-    }
-    if len(t) == 0:
-        out.update(robots={r.name: {} for r in scenario.robots}, wall_time=result.wall_time, real_time_factor=None)
+
+    def __init__(self, scenario: Scenario, warn=None):
+        self.scenario = scenario
+        self.warn = warn
+        n = len(scenario.robots)
+        self.n = n
+        self.rows = 0
+        self.last_time: float | None = None
+        self._iu, self._ju = np.triu_indices(n, 1)
+        p = len(self._iu)
+        footprint = np.array([r.footprint_radius for r in scenario.robots])
+        self._contact = footprint[self._iu] + footprint[self._ju]
+        self._min_d = np.full(p, np.inf)
+        self._min_d_t = np.full(p, np.nan)
+        self._events = np.zeros(p, dtype=np.int64)
+        self._hit_steps = np.zeros(p, dtype=np.int64)
+        self._first_hit = np.full(p, np.nan)
+        self._max_depth = np.full(p, -np.inf)
+        self._was_hit = np.zeros(p, dtype=bool)
+        self._goals = np.array([r.goal if r.goal is not None else (np.nan, np.nan) for r in scenario.robots])
+        self._reached = np.full(n, np.nan)
+        self._final_dist = np.full(n, np.nan)
+        self._start: np.ndarray | None = None
+        # sums over the active rows (t >= start_delay), per robot
+        self._active_rows = 0
+        self._gap_sum = np.zeros(n)
+        self._gap_sq = 0.0
+        self._gap_max = 0.0
+        self._dw_sq = 0.0
+        self._dw_max = 0.0
+        self._force_sum = 0.0
+        self._force_max = 0.0
+        self._v_excess = -np.inf
+        self._w_dev = 0.0
+        self.start_overlaps: list[tuple[str, str, float]] = []
+
+    def update(self, times: np.ndarray, rows: np.ndarray) -> None:
+        """Take m more rows: ``times`` (m,) s, ``rows`` (m, n_robots, n_signals)."""
+        m = len(times)
+        if m == 0:
+            return
+        x, y = rows[:, :, COLUMN["x"]], rows[:, :, COLUMN["y"]]
+        if self._start is None:
+            self._start = np.column_stack([x[0], y[0]])
+        if self.n > 1:
+            d = np.hypot(x[:, self._ju] - x[:, self._iu], y[:, self._ju] - y[:, self._iu])
+            k = np.argmin(d, axis=0)
+            best = d[k, np.arange(d.shape[1])]
+            better = best < self._min_d
+            self._min_d[better] = best[better]
+            self._min_d_t[better] = times[k[better]]
+            depth = self._contact - d
+            self._max_depth = np.maximum(self._max_depth, depth.max(axis=0))
+            hit = depth > 0
+            if self.rows == 0:
+                names = self.scenario.robot_names
+                for q in np.flatnonzero(hit[0]):
+                    a, b, dq = names[self._iu[q]], names[self._ju[q]], float(depth[0, q])
+                    self.start_overlaps.append((a, b, dq))
+                    if self.warn is not None:
+                        self.warn(f"robots {a!r} and {b!r} start with their footprints overlapping by {dq:.3g} m; "
+                                  "the filter can only keep them from closing in further")
+            # an event is one contiguous stretch of overlap, also across blocks
+            prev = np.vstack([self._was_hit, hit[:-1]])
+            self._events += np.count_nonzero(hit & ~prev, axis=0)
+            self._hit_steps += hit.sum(axis=0)
+            first = np.argmax(hit, axis=0)
+            new_first = np.isnan(self._first_hit) & hit.any(axis=0)
+            self._first_hit[new_first] = times[first[new_first]]
+            self._was_hit = hit[-1]
+        dist = np.hypot(x - self._goals[:, 0], y - self._goals[:, 1])
+        reached = dist <= self.scenario.goal_tolerance
+        first = np.argmax(reached, axis=0)
+        new = np.isnan(self._reached) & reached.any(axis=0)
+        self._reached[new] = times[first[new]]
+        self._final_dist = dist[-1]
+
+        sd = self.scenario.start_delay
+        active = times >= sd - 1e-9 * max(1.0, sd)
+        v_ref, v_new = rows[:, :, COLUMN["v_ref"]], rows[:, :, COLUMN["v_new"]]
+        w_ref, w_new = rows[:, :, COLUMN["omega_ref"]], rows[:, :, COLUMN["omega_new"]]
+        with np.errstate(invalid="ignore"):
+            self._v_excess = max(self._v_excess, float((np.abs(v_new) - np.abs(v_ref)).max()))
+            dw_all = np.abs(w_new - w_ref)
+            self._w_dev = max(self._w_dev, float(dw_all.max()))
+            if active.any():
+                gap = np.abs(v_ref - v_new)[active]
+                dw = dw_all[active]
+                force = np.abs(rows[active, :, COLUMN["force"]])
+                self._active_rows += int(active.sum())
+                self._gap_sum += gap.sum(axis=0)
+                self._gap_sq += float((gap**2).sum())
+                self._gap_max = max(self._gap_max, float(gap.max()))
+                self._dw_sq += float((dw**2).sum())
+                self._dw_max = max(self._dw_max, float(dw.max()))
+                self._force_sum += float(force.sum())
+                self._force_max = max(self._force_max, float(force.max()))
+        self.rows += m
+        self.last_time = float(times[-1])
+
+    def result(self) -> dict:
+        """The figures so far (see the README's description of summary.json)."""
+        sc = self.scenario
+        names = sc.robot_names
+        out: dict = {}
+        if self.rows == 0:
+            out["robots"] = {name: {} for name in names}
+            return out
+        pairs, overlaps = [], []
+        for q, (i, j) in enumerate(zip(self._iu, self._ju)):
+            pairs.append({"pair": [names[i], names[j]], "min_distance": _f(self._min_d[q]),
+                          "time": _f(self._min_d_t[q]), "min_separation": _f(-self._max_depth[q])})
+            if self._hit_steps[q]:
+                overlaps.append({"pair": [names[i], names[j]], "events": int(self._events[q]),
+                                 "steps": int(self._hit_steps[q]), "first_time": _f(self._first_hit[q]),
+                                 "max_depth": _f(self._max_depth[q])})
+        out["pairs"] = pairs
+        out["min_distance"] = min((p["min_distance"] for p in pairs), default=None)
+        out["min_separation"] = min((p["min_separation"] for p in pairs), default=None)
+        out["footprint_overlaps"] = {
+            "count": len(overlaps),
+            "events": sum(o["events"] for o in overlaps),
+            "max_depth": max((o["max_depth"] for o in overlaps), default=0.0),
+            "pairs": overlaps,
+        }
+        if self.start_overlaps:
+            out["start_overlaps"] = [{"pair": [a, b], "depth": _f(d)} for a, b, d in self.start_overlaps]
+        robots = {}
+        n_act = self._active_rows
+        for i, r in enumerate(sc.robots):
+            entry: dict = {
+                "start": [float(v) for v in self._start[i]],
+                "goal": None if r.goal is None else list(r.goal),
+                "safety_radius": r.safety_radius,
+                "footprint_radius": r.footprint_radius,
+            }
+            if r.goal is not None:
+                entry["completion_time"] = _f(self._reached[i])
+                entry["final_distance_to_goal"] = _f(self._final_dist[i])
+            entry["mean_abs_v_ref_minus_v_new"] = _f(self._gap_sum[i] / n_act) if n_act else None
+            robots[r.name] = entry
+        out["robots"] = robots
+        out["max_abs_v_new_minus_abs_v_ref"] = _f(self._v_excess)
+        out["max_abs_omega_new_minus_omega_ref"] = _f(self._w_dev)
+        total = n_act * self.n
+        out["mean_abs_v_ref_minus_v_new"] = _f(self._gap_sum.sum() / total) if n_act else None
+        out["mean_abs_v_ref_minus_v_new_note"] = "over all robots, from start_delay on"
+        if n_act:
+            out["transparency"] = {
+                "omega_rms": _f(math.sqrt(self._dw_sq / total)), "omega_max": _f(self._dw_max),
+                "v_rms": _f(math.sqrt(self._gap_sq / total)), "v_max": _f(self._gap_max),
+                "note": "|applied - operator| over all robots from start_delay on; rad/s and m/s",
+            }
+            out["force"] = {"mean_abs": _f(self._force_sum / total), "peak_abs": _f(self._force_max)}
         return out
 
-    x, y = result.signal("x"), result.signal("y")
-    footprint = np.array([r.footprint_radius for r in scenario.robots])
-    pairs, overlaps = [], []
-    for i in range(len(names)):
-        for j in range(i + 1, len(names)):
-            d = np.hypot(x[:, j] - x[:, i], y[:, j] - y[:, i])
-            k = int(np.argmin(d))
-            pairs.append({"pair": [names[i], names[j]], "min_distance": _f(d[k]), "time": _f(t[k])})
-            depth = footprint[i] + footprint[j] - d
-            pairs[-1]["min_separation"] = _f(-depth.max())
-            hit = depth > 0
-            if hit.any():
-                # an event is one contiguous stretch of overlap
-                events = int(np.count_nonzero(np.diff(hit.astype(np.int8)) == 1) + hit[0])
-                overlaps.append({
-                    "pair": [names[i], names[j]],
-                    "events": events,
-                    "steps": int(hit.sum()),
-                    "first_time": _f(t[np.argmax(hit)]),
-                    "max_depth": _f(depth.max()),
-                })
-    out["pairs"] = pairs
-    out["min_distance"] = min((p["min_distance"] for p in pairs), default=None)
-    out["min_separation"] = min((p["min_separation"] for p in pairs), default=None)
-    out["footprint_overlaps"] = {
-        "count": len(overlaps),
-        "events": sum(o["events"] for o in overlaps),
-        "max_depth": max((o["max_depth"] for o in overlaps), default=0.0),
-        "pairs": overlaps,
-    }
 
-    robots = {}
-    for i, r in enumerate(scenario.robots):
-        entry: dict = {
-            "start": [float(x[0, i]), float(y[0, i])],
-            "goal": None if r.goal is None else list(r.goal),
-            "safety_radius": r.safety_radius,
-            "footprint_radius": r.footprint_radius,
-        }
-        if r.goal is not None:
-            dist = np.hypot(x[:, i] - r.goal[0], y[:, i] - r.goal[1])
-            reached = dist <= scenario.goal_tolerance
-            entry["completion_time"] = _f(t[np.argmax(reached)]) if reached.any() else None
-            entry["final_distance_to_goal"] = _f(dist[-1])
-        robots[r.name] = entry
+def header(scenario: Scenario, n_steps: int) -> dict:
+    """The part of summary.json known before a run starts."""
+    return {"scenario": scenario.name, "h": scenario.h, "t_end": scenario.t_end, "steps_planned": n_steps,
+            "method": scenario.filter.method}
 
-    v_ref, v_new = result.signal("v_ref"), result.signal("v_new")
-    w_ref, w_new = result.signal("omega_ref"), result.signal("omega_new")
-    active = t >= scenario.start_delay - 1e-9 * max(1.0, scenario.start_delay)
-    gap = np.abs(v_ref - v_new)
-    for i, r in enumerate(scenario.robots):
-        robots[r.name]["mean_abs_v_ref_minus_v_new"] = _f(gap[active, i].mean()) if active.any() else None
-    out["robots"] = robots
-    out["max_abs_v_new_minus_abs_v_ref"] = _f((np.abs(v_new) - np.abs(v_ref)).max())
-    out["max_abs_omega_new_minus_omega_ref"] = _f(np.abs(w_new - w_ref).max())
-    out["mean_abs_v_ref_minus_v_new"] = _f(gap[active].mean()) if active.any() else None
-    out["mean_abs_v_ref_minus_v_new_note"] = "over all robots, from start_delay on"
-    dw = np.abs(w_new - w_ref)[active]
-    dv = gap[active]
-    force = np.abs(result.signal("force"))[active]
-    if active.any():
-        out["transparency"] = {
-            "omega_rms": _f(np.sqrt(np.mean(dw**2))), "omega_max": _f(dw.max()),
-            "v_rms": _f(np.sqrt(np.mean(dv**2))), "v_max": _f(dv.max()),
-            "note": "|applied - operator| over all robots from start_delay on; rad/s and m/s",
-        }
-        out["force"] = {"mean_abs": _f(force.mean()), "peak_abs": _f(force.max())}
-    out["method"] = scenario.filter.method
-    out["wall_time"] = result.wall_time
-    out["real_time_factor"] = _f(result.simulated_time / result.wall_time) if result.wall_time > 0 else None
+
+def finish(builder: SummaryBuilder, n_steps: int, wall_time: float, error: BaseException | None) -> dict:
+    """summary.json's figures of a (possibly partial) run."""
+    sc = builder.scenario
+    rows = builder.rows
+    out = header(sc, n_steps)
+    out.update({
+        "rows_recorded": rows,
+        "completed": error is None and rows == n_steps + 1,
+        "error": None if error is None else {
+            "type": type(error).__name__, "message": str(error), "time": builder.last_time,
+        },
+    })
+    out.update(builder.result())
+    out["wall_time"] = wall_time
+    simulated = (rows - 1) * sc.h if rows else 0.0
+    out["real_time_factor"] = _f(simulated / wall_time) if rows and wall_time else None
     return out
+
+
+def summarize(result: RunResult, scenario: Scenario) -> dict:
+    """Safety, transparency and timing figures of a run held in memory."""
+    builder = SummaryBuilder(scenario)
+    builder.update(result.times, result.signals)
+    return finish(builder, result.n_steps, result.wall_time, result.error)

@@ -16,7 +16,8 @@ import pytest
 from models import build
 from orchestrator.cli import DEFAULT_SCENARIO, main
 from orchestrator.errors import ScenarioError, SourceError
-from orchestrator.run import read_signals, simulate, write_outputs
+from orchestrator.output import read_signals
+from orchestrator.run import run_to_folder, simulate
 from orchestrator.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -163,8 +164,9 @@ def test_nan_from_a_source_stops_the_run_and_keeps_the_rows(tmp_path):
     assert isinstance(result.error, SourceError)
     assert "robot3" in str(result.error) and "t=5" in str(result.error)
     assert len(result.times) == 500
-    summary = write_outputs(tmp_path, result, sc)
-    assert summary["error"]["type"] == "SourceError"
+    streamed, summary = run_to_folder(sc, tmp_path)
+    assert isinstance(streamed.error, SourceError) and streamed.rows == 500
+    assert summary["error"]["type"] == "SourceError" and summary["status"] == "failed"
     assert len(read_signals(tmp_path / "signals.csv")["time"]) == 500
     assert json.loads((tmp_path / "summary.json").read_text())["completed"] is False
 

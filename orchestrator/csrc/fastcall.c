@@ -33,10 +33,12 @@ typedef struct {
 /* Returned in *status when an FMI 3 FMU asks to terminate the simulation. */
 #define TERMINATE_REQUESTED 100
 
-/* Reads every plant's outputs; returns the index of the first failure or -1. */
-long lvca_read_all(plant_t *p, size_t n, int *status)
+/* Reads every plant's outputs; returns the index of the first failure or -1.
+ * *current names the plant being called, for a watchdog in another thread. */
+long lvca_read_all(plant_t *p, size_t n, int *status, volatile long *current)
 {
     for (size_t i = 0; i < n; i++) {
+        *current = (long)i;
         int s = p[i].fmi_version == 3
             ? ((get3_t)p[i].get)(p[i].instance, p[i].vr_out, p[i].n_out, p[i].out, p[i].n_out)
             : ((get2_t)p[i].get)(p[i].instance, p[i].vr_out, p[i].n_out, p[i].out);
@@ -47,12 +49,14 @@ long lvca_read_all(plant_t *p, size_t n, int *status)
 
 /* Sets every plant's inputs and advances it from t by h (s); *phase says
  * which call failed: 0 set, 1 doStep. Returns the failing index or -1. */
-long lvca_step_all(plant_t *p, size_t n, double t, double h, int *status, int *phase)
+long lvca_step_all(plant_t *p, size_t n, double t, double h, int *status, int *phase,
+                   volatile long *current)
 {
     bool event, terminate, early;
     double last;
     for (size_t i = 0; i < n; i++) {
         int s;
+        *current = (long)i;
         if (p[i].fmi_version == 3) {
             s = ((set3_t)p[i].set)(p[i].instance, p[i].vr_in, p[i].n_in, p[i].in, p[i].n_in);
             if (FAILED(s)) { *status = s; *phase = 0; return (long)i; }

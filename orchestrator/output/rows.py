@@ -1,0 +1,160 @@
+"""Append-only row files for signals: CSV (the default) and Parquet.
+
+Both take blocks of rows and put them on disk as they come, so a run's memory
+does not grow with its length, and both keep the file readable whatever stops
+the process: a block reaches the file whole or not at all.
+
+- CSV: each block is formatted first, then written with ``os.write`` until
+  done. If a write fails part-way (a full disk, a file-size limit), the file
+  is cut back to the last whole block, so it never ends in a torn line.
+- Parquet: each block becomes one file of a Parquet dataset folder
+  (``signals.parquet/part-00000.parquet``, ...), written under a temporary
+  name and renamed into place. pandas, polars and pyarrow read the folder as
+  one table.
+"""
+from __future__ import annotations
+
+import errno
+import os
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import OutputError
+
+#: Round-trip precision, so equal runs give byte-equal files.
+FLOAT_FORMAT = "%.17g"
+
+
+def describe_os_error(exc: OSError, path: Path, rows: int) -> str:
+    """What went wrong writing ``path``, in words a user can act on."""
+    if exc.errno == errno.ENOSPC:
+        what = "the disk is full"
+        hint = "free some space, or record fewer rows (--output-interval) or to another --out"
+    elif exc.errno == errno.EFBIG:
+        what = "the file reached the size limit of this process or file system"
+        hint = "raise the limit (ulimit -f), or record fewer rows (--output-interval, --format parquet)"
+    else:
+        what = os.strerror(exc.errno) if exc.errno else str(exc)
+        hint = "check the output folder"
+    return f"writing {path} failed after {rows} row(s): {what} ({errno.errorcode.get(exc.errno, exc.errno)}); {hint}"
+
+
+class CSVRows:
+    """``time`` and one column per name, one line per row, appended by block."""
+
+    suffix = ".csv"
+
+    def __init__(self, path: Path, columns: list[str], *, header: str | None = None):
+        self.path = Path(path)
+        self.rows = 0
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        self._size = 0
+        self._line = ",".join([FLOAT_FORMAT] * (len(columns) + 1)) + "\n"
+        self._write(((",".join(["time", *columns]) if header is None else header) + "\n").encode())
+
+    def append(self, times: np.ndarray, values: np.ndarray) -> None:
+        """Append rows: ``times`` (m,) s and ``values`` (m, n_columns)."""
+        m = len(times)
+        if m == 0:
+            return
+        table = np.column_stack([times, values.reshape(m, -1)])
+        self._write(((self._line * m) % tuple(table.ravel().tolist())).encode())
+        self.rows += m
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        done = 0
+        try:
+            while done < len(view):
+                done += os.write(self._fd, view[done:])
+        except OSError as exc:
+            if done:
+                os.ftruncate(self._fd, self._size)  # no torn line
+            raise OutputError(exc.errno, describe_os_error(exc, self.path, self.rows)) from exc
+        self._size += done
+
+    def sync(self) -> None:
+        os.fsync(self._fd)
+
+    def close(self) -> None:
+        fd, self._fd = self._fd, -1
+        if fd >= 0:
+            os.close(fd)
+
+
+class ParquetRows:
+    """A Parquet dataset folder, one part file per block (pyarrow, optional)."""
+
+    suffix = ".parquet"
+
+    def __init__(self, path: Path, columns: list[str]):
+        try:
+            import pyarrow  # noqa: F401
+            import pyarrow.parquet  # noqa: F401
+        except ImportError as exc:
+            raise OutputError(0, "output_format = \"parquet\" needs pyarrow: pip install \"lvca-cosim[parquet]\" "
+                              "(or pip install pyarrow), or use the default CSV") from exc
+        self.path = Path(path)
+        self.path.mkdir()
+        self.columns = ["time", *columns]
+        self.rows = 0
+        self._parts = 0
+
+    def append(self, times: np.ndarray, values: np.ndarray) -> None:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        m = len(times)
+        if m == 0:
+            return
+        table = np.column_stack([times, values.reshape(m, -1)])
+        arrow = pa.table({name: table[:, i] for i, name in enumerate(self.columns)})
+        part = self.path / f"part-{self._parts:05d}.parquet"
+        tmp = self.path / f".{part.name}.tmp"
+        try:
+            pq.write_table(arrow, tmp, compression="zstd")
+            os.replace(tmp, part)
+        except OSError as exc:
+            tmp.unlink(missing_ok=True)
+            raise OutputError(exc.errno, describe_os_error(exc, self.path, self.rows)) from exc
+        self._parts += 1
+        self.rows += m
+
+    def sync(self) -> None:
+        fd = os.open(self.path, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+    def close(self) -> None:
+        pass
+
+
+FORMATS = {"csv": CSVRows, "parquet": ParquetRows}
+
+
+def read_rows(path: Path) -> dict[str, np.ndarray]:
+    """A row file (CSV, or a Parquet dataset folder) as column name -> array.
+
+    A CSV whose last line is incomplete (a file copied while it was written)
+    is read up to its last whole line.
+    """
+    path = Path(path)
+    if path.is_dir():
+        import pyarrow.parquet as pq
+
+        parts = sorted(path.glob("part-*.parquet"))
+        if not parts:
+            raise FileNotFoundError(f"{path} holds no part-*.parquet file")
+        table = pq.read_table(parts)
+        return {name: table.column(name).to_numpy() for name in table.column_names}
+    with open(path, "rb") as f:
+        data = f.read()
+    header, _, body = data.partition(b"\n")
+    names = header.decode().strip().split(",")
+    end = body.rfind(b"\n") + 1  # whole lines only
+    values = np.array(body[:end].replace(b"\n", b",").split(b",")[:-1], dtype=float) if end else np.empty(0)
+    values = values.reshape(-1, len(names))
+    return {name: values[:, i] for i, name in enumerate(names)}
