@@ -1,0 +1,306 @@
+/*
+ * _kernelmodule.c - lvca._kernel, the CPython wrapper of lvca_kernel.c.
+ *
+ * The fast kind of input is what the co-simulation passes: float64 numpy
+ * arrays (any strides) of the right shapes, radius and v_max as a Python
+ * float or a 0-d or (n,) float64 array, tau a float or an int. solve() and
+ * diagnose() take that kind only and return None for anything else, or for
+ * a bad value; lvca.filter then converts, checks and words the error, in
+ * Python, off the fast path. The GIL is held throughout, which is what
+ * makes the module's one workspace safe.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#define NPY_NO_DEPRECATED_API NPY_1_7_API_VERSION
+#include <numpy/arrayobject.h>
+
+#include <limits.h>
+
+#include "lvca_kernel.h"
+
+static lvca_workspace *workspace;
+static double *packed;       /* 7 n contiguous inputs */
+static Py_ssize_t packed_n;
+
+/* A behaved float64 ndarray of ndim dimensions, or NULL. */
+static PyArrayObject *f64(PyObject *o, int ndim)
+{
+    if (!PyArray_Check(o))
+        return NULL;
+    PyArrayObject *a = (PyArrayObject *)o;
+    if (PyArray_TYPE(a) != NPY_DOUBLE || PyArray_NDIM(a) != ndim || !PyArray_ISBEHAVED_RO(a))
+        return NULL;
+    return a;
+}
+
+/* Copies a 1-d float64 array's n values (any stride) into dst. */
+static void gather(PyArrayObject *a, double *dst, Py_ssize_t n)
+{
+    const char *p = PyArray_BYTES(a);
+    npy_intp s = n ? PyArray_STRIDE(a, 0) : 0;
+    for (Py_ssize_t i = 0; i < n; i++)
+        dst[i] = *(const double *)(p + i * s);
+}
+
+/* radius or v_max: a float, a 0-d array or an (n,) array, into dst[n];
+ * *count is 1 for a shared value. Returns 0 when not of the fast kind. */
+static int per_robot(PyObject *o, double *dst, Py_ssize_t n, int *count)
+{
+    double value;
+    if (PyFloat_CheckExact(o)) {
+        value = PyFloat_AS_DOUBLE(o);
+    } else {
+        PyArrayObject *a = f64(o, 0);
+        if (a) {
+            value = *(const double *)PyArray_DATA(a);
+        } else if ((a = f64(o, 1)) && PyArray_DIM(a, 0) == n) {
+            gather(a, dst, n);
+            *count = (int)n;
+            return 1;
+        } else {
+            return 0;
+        }
+    }
+    dst[0] = value;  /* checked before it is broadcast (n may be 0) */
+    *count = 1;
+    return 1;
+}
+
+typedef struct {
+    Py_ssize_t n;
+    double *x, *y, *theta, *v, *v_ref, *radius, *v_max;
+    double tau;
+} inputs;
+
+/* The seven arguments as contiguous, checked doubles; 0 when they are not
+ * of the fast kind or hold a bad value, -1 on a memory error. */
+static int unpack(PyObject *const *args, inputs *in)
+{
+    PyArrayObject *P = f64(args[0], 2);
+    if (!P || PyArray_DIM(P, 1) != 2)
+        return 0;
+    Py_ssize_t n = PyArray_DIM(P, 0);
+    if (n > INT_MAX / 8)
+        return 0;
+    PyArrayObject *per[3];
+    for (int k = 0; k < 3; k++)
+        if (!(per[k] = f64(args[1 + k], 1)) || PyArray_DIM(per[k], 0) != n)
+            return 0;
+    double tau;
+    if (PyFloat_Check(args[6]))
+        tau = PyFloat_AS_DOUBLE(args[6]);
+    else if (PyLong_CheckExact(args[6])) {
+        tau = PyLong_AsDouble(args[6]);
+        if (tau == -1.0 && PyErr_Occurred()) {
+            PyErr_Clear();
+            return 0;
+        }
+    } else
+        return 0;
+    Py_ssize_t need = n < 1 ? 1 : n;
+    if (need > packed_n) {
+        double *p = PyMem_Realloc(packed, (size_t)need * 7 * sizeof(double));
+        if (!p) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        packed = p;
+        packed_n = need;
+    }
+    double *b = packed;
+    in->n = n;
+    in->x = b;
+    in->y = b + need;
+    in->theta = b + 2 * need;
+    in->v = b + 3 * need;
+    in->v_ref = b + 4 * need;
+    in->radius = b + 5 * need;
+    in->v_max = b + 6 * need;
+    in->tau = tau;
+    const char *pd = PyArray_BYTES(P);
+    npy_intp s0 = PyArray_STRIDE(P, 0), s1 = PyArray_STRIDE(P, 1);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        in->x[i] = *(const double *)(pd + i * s0);
+        in->y[i] = *(const double *)(pd + i * s0 + s1);
+    }
+    gather(per[0], in->theta, n);
+    gather(per[1], in->v, n);
+    gather(per[2], in->v_ref, n);
+    int n_radius, n_v_max;
+    if (!per_robot(args[4], in->radius, n, &n_radius) || !per_robot(args[5], in->v_max, n, &n_v_max))
+        return 0;
+    int index;
+    if (lvca_find_bad_input((int)n, in->x, in->y, in->theta, in->v, in->v_ref, in->radius,
+                            n_radius, in->v_max, n_v_max, tau, &index) != LVCA_FIELD_NONE)
+        return 0;
+    for (Py_ssize_t i = 1; i < n; i++) {
+        if (n_radius == 1)
+            in->radius[i] = in->radius[0];
+        if (n_v_max == 1)
+            in->v_max[i] = in->v_max[0];
+    }
+    return 1;
+}
+
+static int ensure_workspace(void)
+{
+    if (!workspace && !(workspace = lvca_workspace_new())) {
+        PyErr_NoMemory();
+        return 0;
+    }
+    return 1;
+}
+
+static PyObject *kernel_error(int rc)
+{
+    if (rc == LVCA_ERR_NOMEM)
+        return PyErr_NoMemory();
+    PyErr_Format(PyExc_RuntimeError, "lvca kernel: unexpected return code %d", rc);
+    return NULL;
+}
+
+PyDoc_STRVAR(solve_doc,
+"solve(positions, headings, speeds, v_ref, radius, v_max, tau) -> v_new or None\n\n"
+"lvca_solve on the fast kind of input (see the module docstring); None\n"
+"for any other kind, or a bad value.");
+
+static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "solve() takes 7 arguments");
+        return NULL;
+    }
+    inputs in;
+    int ok = unpack(args, &in);
+    if (ok <= 0) {
+        if (ok < 0)
+            return NULL;
+        Py_RETURN_NONE;
+    }
+    if (!ensure_workspace())
+        return NULL;
+    npy_intp dim = in.n;
+    PyObject *out = PyArray_SimpleNew(1, &dim, NPY_DOUBLE);
+    if (!out)
+        return NULL;
+    int rc = lvca_solve((int)in.n, in.x, in.y, in.theta, in.v, in.v_ref, in.radius, in.v_max,
+                        in.tau, 0.0, (double *)PyArray_DATA((PyArrayObject *)out), NULL,
+                        workspace);
+    if (rc != LVCA_OK) {
+        Py_DECREF(out);
+        return kernel_error(rc);
+    }
+    return out;
+}
+
+PyDoc_STRVAR(diagnose_doc,
+"diagnose(positions, headings, speeds, v_ref, radius, v_max, tau)\n"
+"    -> (situation, pair_bound, binding, v_new) or None\n\n"
+"lvca_diagnose: every pair, unpruned; (n, n) int8 situations and pair\n"
+"bounds (m/s), int64 binding neighbours, v_new (m/s). None as solve().");
+
+static PyObject *diagnose(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 7) {
+        PyErr_SetString(PyExc_TypeError, "diagnose() takes 7 arguments");
+        return NULL;
+    }
+    inputs in;
+    int ok = unpack(args, &in);
+    if (ok <= 0) {
+        if (ok < 0)
+            return NULL;
+        Py_RETURN_NONE;
+    }
+    if (!ensure_workspace())
+        return NULL;
+    npy_intp nn[2] = {in.n, in.n}, n1 = in.n;
+    PyObject *sit = PyArray_SimpleNew(2, nn, NPY_INT8);
+    PyObject *pb = PyArray_SimpleNew(2, nn, NPY_DOUBLE);
+    PyObject *bind = PyArray_SimpleNew(1, &n1, NPY_INT64);
+    PyObject *v_new = PyArray_SimpleNew(1, &n1, NPY_DOUBLE);
+    if (!sit || !pb || !bind || !v_new)
+        goto fail;
+    int rc = lvca_diagnose((int)in.n, in.x, in.y, in.theta, in.v, in.v_ref, in.radius, in.v_max,
+                           in.tau, (int8_t *)PyArray_DATA((PyArrayObject *)sit),
+                           (double *)PyArray_DATA((PyArrayObject *)pb),
+                           (int64_t *)PyArray_DATA((PyArrayObject *)bind),
+                           (double *)PyArray_DATA((PyArrayObject *)v_new), workspace);
+    if (rc != LVCA_OK) {
+        kernel_error(rc);
+        goto fail;
+    }
+    return Py_BuildValue("(NNNN)", sit, pb, bind, v_new);
+fail:
+    Py_XDECREF(sit);
+    Py_XDECREF(pb);
+    Py_XDECREF(bind);
+    Py_XDECREF(v_new);
+    return NULL;
+}
+
+PyDoc_STRVAR(headings_doc,
+"headings(theta) -> (cos theta, sin theta)\n\n"
+"The kernel's own cos and sin (lvca_headings), elementwise, as float64\n"
+"arrays of theta's shape: the numpy reference takes them from here.");
+
+static PyObject *headings(PyObject *self, PyObject *arg)
+{
+    (void)self;
+    PyArrayObject *th = (PyArrayObject *)PyArray_FROMANY(arg, NPY_DOUBLE, 0, 0,
+                                                         NPY_ARRAY_IN_ARRAY);
+    if (!th)
+        return NULL;
+    npy_intp size = PyArray_SIZE(th);
+    if (size > INT_MAX) {
+        Py_DECREF(th);
+        PyErr_SetString(PyExc_ValueError, "headings: too many values");
+        return NULL;
+    }
+    PyObject *hx = PyArray_SimpleNew(PyArray_NDIM(th), PyArray_DIMS(th), NPY_DOUBLE);
+    PyObject *hy = PyArray_SimpleNew(PyArray_NDIM(th), PyArray_DIMS(th), NPY_DOUBLE);
+    if (!hx || !hy) {
+        Py_DECREF(th);
+        Py_XDECREF(hx);
+        Py_XDECREF(hy);
+        return NULL;
+    }
+    lvca_headings((int)size, (const double *)PyArray_DATA(th),
+                  (double *)PyArray_DATA((PyArrayObject *)hx),
+                  (double *)PyArray_DATA((PyArrayObject *)hy));
+    Py_DECREF(th);
+    return Py_BuildValue("(NN)", hx, hy);
+}
+
+static PyMethodDef methods[] = {
+    {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL, solve_doc},
+    {"diagnose", (PyCFunction)(void (*)(void))diagnose, METH_FASTCALL, diagnose_doc},
+    {"headings", headings, METH_O, headings_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "_kernel",
+    "The LVCA kernel (lvca/csrc/lvca_kernel.c) for lvca.filter; see docs/method.md.",
+    -1, methods, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__kernel(void)
+{
+    import_array();
+    PyObject *m = PyModule_Create(&module);
+    if (!m)
+        return NULL;
+    if (PyModule_AddIntConstant(m, "SELF", LVCA_SELF) < 0 || PyModule_AddIntConstant(m, "OUT_OUT", LVCA_OUT_OUT) < 0
+        || PyModule_AddIntConstant(m, "IN_OUT", LVCA_IN_OUT) < 0
+        || PyModule_AddIntConstant(m, "OUT_IN", LVCA_OUT_IN) < 0
+        || PyModule_AddIntConstant(m, "IN_IN", LVCA_IN_IN) < 0
+        || PyModule_AddIntConstant(m, "OVERLAP", LVCA_OVERLAP) < 0
+        || PyModule_AddObject(m, "TOL", PyFloat_FromDouble(LVCA_TOL)) < 0) {
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}

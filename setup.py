@@ -1,0 +1,28 @@
+"""Builds lvca._kernel, the C kernel of the LVCA filter (lvca/csrc), at install.
+
+Everything else about the package is in pyproject.toml. The flags are part
+of the kernel's contract (lvca/csrc/lvca_kernel.h): no FMA contraction and
+no fast-math, so that the kernel rounds exactly as the numpy reference does.
+The LVCA FMU (models/LVCA) compiles the same sources with the same flags.
+"""
+import sys
+
+import numpy
+from setuptools import Extension, setup
+
+#: C flags of the kernel (GCC and Clang; MSVC does not contract by default).
+KERNEL_CFLAGS = [] if sys.platform == "win32" else [
+    "-std=c99", "-O2", "-ffp-contract=off", "-fno-fast-math", "-Wall", "-Wextra"]
+
+setup(
+    ext_modules=[
+        Extension(
+            "lvca._kernel",
+            sources=["lvca/csrc/_kernelmodule.c", "lvca/csrc/lvca_kernel.c"],
+            depends=["lvca/csrc/lvca_kernel.h"],
+            include_dirs=["lvca/csrc", numpy.get_include()],
+            extra_compile_args=KERNEL_CFLAGS,
+            libraries=[] if sys.platform == "win32" else ["m"],
+        )
+    ]
+)
