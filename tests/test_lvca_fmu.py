@@ -1,0 +1,377 @@
+"""The LVCA filter FMU (models/LVCA, built by models.build): the same bits as
+lvca.lvca_filter and lvca.haptic_force, a clean fmpy validation, a declared
+direct feedthrough, and runs in fmpy, ecospy (FMI 2.0 and 3.0) and libcosimpy
+(FMI 2.0; its libcosim has no FMI 3.0 loader)."""
+from __future__ import annotations
+
+import math
+import shutil
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import extract, read_model_description, simulate_fmu
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+from fmpy.fmi3 import FMU3Slave
+from fmpy.validation import validate_fmu
+
+from lvca import haptic_force, lvca_filter
+from models import build
+
+FIELDS = ("x", "y", "theta", "v", "v_ref")
+OTHER_N = 3  #: a second number of robots, built into a temporary folder
+
+
+@pytest.fixture(scope="module")
+def fmus(tmp_path_factory) -> dict[tuple[int, int], Path]:
+    """``{(fmi_version, n_robots): FMU}`` for the default N (in fmus/) and OTHER_N (in a tmp dir)."""
+    build.ensure_built(quiet=True)
+    out = tmp_path_factory.mktemp("lvca_fmus")
+    result = {(v, build.LVCA_DEFAULT_ROBOTS): build.lvca_fmu_path(v) for v in build.FMI_VERSIONS}
+    for target in build.lvca_targets(OTHER_N, out):
+        result[(target.fmi_version, OTHER_N)] = build.build_target(target)
+    return result
+
+
+class Filter:
+    """One LVCA FMU instance driven through fmpy's FMU2Slave / FMU3Slave."""
+
+    def __init__(self, fmu: Path, parameters: dict[str, float] | None = None, *,
+                 unzipdir: str | None = None):
+        self.description = read_model_description(str(fmu))
+        self.unzipdir = unzipdir or extract(str(fmu))
+        self._own_dir = unzipdir is None
+        self.vr = {v.name: v.valueReference for v in self.description.modelVariables}
+        self.n = sum(name.endswith(".v_new") for name in self.vr)
+        self.fmi2 = self.description.fmiVersion == "2.0"
+        cls = FMU2Slave if self.fmi2 else FMU3Slave
+        self.slave = cls(guid=self.description.guid, unzipDirectory=self.unzipdir,
+                         modelIdentifier="LVCA", instanceName="lvca")
+        self.slave.instantiate()
+        self.set = self.slave.setReal if self.fmi2 else self.slave.setFloat64
+        self.get = self.slave.getReal if self.fmi2 else self.slave.getFloat64
+        if self.fmi2:
+            self.slave.setupExperiment(startTime=0.0)
+        else:
+            self.slave.enterInitializationMode(startTime=0.0)
+        try:
+            if parameters:
+                self.set([self.vr[k] for k in parameters], list(parameters.values()))
+            if self.fmi2:
+                self.slave.enterInitializationMode()
+            self.slave.exitInitializationMode()
+        except FMICallException:
+            self.slave.freeInstance()
+            raise
+        self.inputs = [self.vr[f"robot{i}.{f}"] for f in FIELDS for i in range(1, self.n + 1)]
+        self.outputs = [self.vr[f"robot{i}.{f}"] for f in ("v_new", "force") for i in range(1, self.n + 1)]
+        self.k = 0
+
+    def __call__(self, positions, theta, v, v_ref) -> tuple[np.ndarray, np.ndarray]:
+        """Set the inputs, read (v_new, force); then one step, which must change nothing."""
+        self.set(self.inputs, [*positions[:, 0], *positions[:, 1], *theta, *v, *v_ref])
+        out = np.array(self.get(self.outputs))
+        self.slave.doStep(currentCommunicationPoint=self.k * 0.01, communicationStepSize=0.01)
+        self.k += 1
+        return out[:self.n], out[self.n:]
+
+    def free(self):
+        self.slave.terminate()
+        self.slave.freeInstance()
+        if self._own_dir:
+            shutil.rmtree(self.unzipdir, ignore_errors=True)
+
+
+def scenes(n: int, count: int, seed: int):
+    """Random scenes of n robots that exercise every situation: crowded (overlaps, in-in, ray
+    mode), robots at rest, zero and reversed commands."""
+    rng = np.random.default_rng(seed)
+    for k in range(count):
+        spread = (0.5, 2.0, 6.0)[k % 3]
+        positions = rng.uniform(-spread, spread, (n, 2))
+        theta = rng.uniform(-4.0, 4.0, n)
+        v = rng.uniform(-0.3, 0.7, n) * (rng.random(n) > 0.15)
+        v_ref = rng.uniform(-0.8, 1.0, n) * (rng.random(n) > 0.1)
+        yield positions, theta, v, v_ref
+
+
+def same_bits(a, b) -> bool:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("n", [build.LVCA_DEFAULT_ROBOTS, OTHER_N])
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_bit_identical_to_the_python_filter(fmus, fmi_version, n):
+    rng = np.random.default_rng(n)
+    radius, v_max = rng.uniform(0.2, 0.6, n), rng.uniform(0.2, 1.0, n)
+    tau, k_v = 4.0, 25.0
+    parameters = {"tau": tau, "k_v": k_v}
+    parameters |= {f"robot{i + 1}.radius": radius[i] for i in range(n)}
+    parameters |= {f"robot{i + 1}.v_max": v_max[i] for i in range(n)}
+    f = Filter(fmus[(fmi_version, n)], parameters)
+    cut = 0
+    try:
+        assert f.n == n
+        for positions, theta, v, v_ref in scenes(n, 400, seed=fmi_version):
+            v_new, force = f(positions, theta, v, v_ref)
+            expected = lvca_filter(positions, theta, v, v_ref, radius, v_max, tau)
+            assert same_bits(v_new, expected), (positions, theta, v, v_ref, v_new, expected)
+            assert same_bits(force, haptic_force(v_ref, expected, k_v))
+            cut += int(np.any(np.abs(expected) < np.minimum(np.abs(v_ref), v_max)))
+    finally:
+        f.free()
+    assert cut > 100  # the scenes do make the filter cut, so the equality means something
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_infinite_horizon_and_the_papers_head_on_check(fmus, fmi_version):
+    """tau = +inf is set through the API; the head-on worked check of docs/method.md."""
+    f = Filter(fmus[(fmi_version, 4)], {"tau": math.inf, "k_v": 10.0})
+    try:
+        assert f.get([f.vr["tau"]]) == [math.inf]
+        for positions, theta, v, v_ref in scenes(4, 100, seed=7):
+            v_new, _ = f(positions, theta, v, v_ref)
+            assert same_bits(v_new, lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, math.inf))
+    finally:
+        f.free()
+    f = Filter(fmus[(fmi_version, 4)], {"tau": 5.0, "k_v": 25.0})
+    try:
+        far = [[100.0, 0.0], [100.0, 10.0]]  # robots 3 and 4 far away, at rest
+        v_new, force = f(np.array([[0.0, 0.0], [3.0, 0.0], *far]), np.array([0.0, math.pi, 0, 0]),
+                         np.array([0.5, 0.5, 0, 0]), np.array([0.5, 0.5, 0, 0]))
+        np.testing.assert_allclose(v_new[:2], [0.2, 0.2], rtol=1e-12)
+        np.testing.assert_allclose(force[:2], [-7.5, -7.5], rtol=1e-12)  # -25 (0.5 - 0.2)
+    finally:
+        f.free()
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_outputs_follow_the_inputs_without_a_step(fmus, fmi_version):
+    """Direct feedthrough: a set is seen by the next get at the same time; doStep changes nothing."""
+    f = Filter(fmus[(fmi_version, 4)])
+    try:
+        positions = np.array([[0.0, 0.0], [3.0, 0.0], [0.0, 5.0], [5.0, 5.0]])
+        theta, v = np.array([0.0, math.pi, 0.0, 0.0]), np.array([0.5, 0.5, 0.0, 0.0])
+        f.set(f.inputs, [*positions[:, 0], *positions[:, 1], *theta, *v, 0.5, 0.5, 0.3, -0.3])
+        before = f.get(f.outputs)
+        f.set([f.vr["robot1.v_ref"]], [0.1])  # below the bound 0.2: not cut
+        assert f.get([f.vr["robot1.v_new"], f.vr["robot1.force"]]) == [0.1, 0.0]
+        f.set([f.vr["robot1.v_ref"]], [0.5])
+        assert f.get(f.outputs) == before
+        f.slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.5)
+        assert f.get(f.outputs) == before
+        assert f.get([f.vr["time"]]) == [0.5]
+    finally:
+        f.free()
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_start_values_are_the_c_defaults_and_bad_values_are_refused(fmus, fmi_version):
+    fmu = fmus[(fmi_version, 4)]
+    description = read_model_description(str(fmu))
+    starts = {v.name: float(v.start) for v in description.modelVariables if v.start is not None}
+    assert starts["tau"] == 5.0 and starts["k_v"] == 25.0 and starts["robot4.radius"] == 0.5
+    f = Filter(fmu)
+    try:
+        assert f.get([f.vr[name] for name in starts]) == list(starts.values())
+    finally:
+        f.free()
+    for name, value in (("robot2.radius", 0.0), ("tau", -1.0), ("tau", -math.inf), ("tau", math.nan),
+                        ("robot3.v_max", -0.1), ("k_v", math.inf)):
+        with pytest.raises(FMICallException):
+            Filter(fmu, {name: value})
+    f = Filter(fmu)
+    try:
+        with pytest.raises(FMICallException):
+            f.set([f.vr["robot1.x"]], [math.nan])
+        with pytest.raises(FMICallException):  # parameters are fixed after initialisation
+            f.set([f.vr["k_v"]], [1.0])
+        assert f.get([f.vr["k_v"], f.vr["robot2.radius"], f.vr["robot1.x"]]) == [25.0, 0.5, 0.0]
+    finally:
+        f.free()
+
+
+@pytest.mark.parametrize("n", [build.LVCA_DEFAULT_ROBOTS, OTHER_N])
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_fmpy_validates_the_fmu(fmus, fmi_version, n):
+    assert validate_fmu(str(fmus[(fmi_version, n)])) == []
+    description = read_model_description(str(fmus[(fmi_version, n)]))
+    assert f"for {n} robots" in description.description
+    assert description.guid.endswith(f"{n:012x}}}")
+
+
+def test_descriptions_are_generated_from_config_h(fmus, tmp_path):
+    assert build.check_model(build.LVCA) == []
+    for version in build.FMI_VERSIONS:
+        committed = (build.MODELS_DIR / "LVCA" / f"FMI{version}.xml").read_text()
+        assert committed == build.lvca_description(build.LVCA_DEFAULT_ROBOTS, version)
+    folder = build.lvca_model_dir(OTHER_N, tmp_path)
+    expected = build.config_value_references(build.LVCA, folder)
+    assert len(expected) == 3 + 9 * OTHER_N and expected["robot3.force"] == 3 + 9 * 2 + 8
+    for version in build.FMI_VERSIONS:
+        assert dict(build.description_value_references(folder / f"FMI{version}.xml")) == expected
+    # an edited description is caught before a build
+    text = (folder / "FMI3.xml").read_text()
+    (folder / "FMI3.xml").write_text(text.replace('unit="N"', 'unit="N.s/m"', 1))
+    assert any("FMI3.xml differs" in p for p in build.check_model(build.LVCA, folder))
+    with pytest.raises(build.BuildError, match="robots"):
+        build.lvca_config(0)
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_feedthrough_is_declared(fmus, fmi_version):
+    """v_new_i and force_i depend on every robot's x, y, theta, v and on robot i's own v_ref."""
+    description = read_model_description(str(fmus[(fmi_version, OTHER_N)]))
+    outputs = {u.variable.name: {d.name for d in u.dependencies} for u in description.outputs}
+    assert sorted(outputs) == sorted(f"robot{i}.{f}" for i in range(1, OTHER_N + 1) for f in ("v_new", "force"))
+    for i in range(1, OTHER_N + 1):
+        expected = {f"robot{j}.{f}" for j in range(1, OTHER_N + 1) for f in FIELDS[:4]} | {f"robot{i}.v_ref"}
+        assert outputs[f"robot{i}.v_new"] == expected == outputs[f"robot{i}.force"]
+    initial = {u.variable.name: {d.name for d in u.dependencies} for u in description.initialUnknowns}
+    assert "k_v" in initial["robot2.force"] and "k_v" not in initial["robot2.v_new"]
+    assert {"tau", "robot1.radius", "robot3.radius", "robot2.v_max"} <= initial["robot2.v_new"]
+    # no state: a Co-Simulation FMU without derivatives
+    assert description.derivatives == [] and description.modelExchange is None
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_simulate_fmu_with_inputs(fmus, fmi_version):
+    """fmpy's own master, with a structured input signal and parameters as start values."""
+    scene = next(scenes(4, 3, seed=11))
+    positions, theta, v, v_ref = scene
+    names = [f"robot{i}.{f}" for f in FIELDS for i in range(1, 5)]
+    values = [*positions[:, 0], *positions[:, 1], *theta, *v, *v_ref]
+    signal = np.array([(0.0, *values), (1.0, *values)], dtype=[("time", float)] + [(n, float) for n in names])
+    result = simulate_fmu(str(fmus[(fmi_version, 4)]), stop_time=1.0, output_interval=0.25, input=signal,
+                          start_values={"tau": 3.0, "k_v": 2.0},
+                          output=[f"robot{i}.{f}" for f in ("v_new", "force") for i in range(1, 5)])
+    expected = lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, 3.0)
+    assert len(result) == 5
+    for row in result:
+        assert same_bits([row[f"robot{i}.v_new"] for i in range(1, 5)], expected)
+        assert same_bits([row[f"robot{i}.force"] for i in range(1, 5)], haptic_force(v_ref, expected, 2.0))
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_fmpy_rebuilds_the_fmu_from_its_sources(fmus, fmi_version, tmp_path):
+    """The FMU is self-contained: `fmpy compile` (CMake over sources/) gives a binary with the
+    same results, as long as the compiler does not contract multiply-adds."""
+    from fmpy.build import build_platform_binary
+
+    assert shutil.which("cmake"), "fmpy compile needs cmake (Debian: apt-get install cmake)"
+    unzipdir = Path(extract(str(fmus[(fmi_version, 4)]), unzipdir=tmp_path / "fmu"))
+    assert {"lvca_kernel.c", "lvca_kernel.h", "model.c", "config.h"} <= {
+        p.name for p in (unzipdir / "sources").iterdir()}
+    binary = next((unzipdir / "binaries").rglob("LVCA.so"))
+    binary.unlink()
+    (tmp_path / "cmake").mkdir()
+    build_platform_binary(unzipdir, build_dir=tmp_path / "cmake")
+    assert binary.is_file()
+    f = Filter(fmus[(fmi_version, 4)], unzipdir=str(unzipdir))
+    try:
+        for positions, theta, v, v_ref in scenes(4, 50, seed=3):
+            v_new, _ = f(positions, theta, v, v_ref)
+            assert same_bits(v_new, lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, 5.0))
+    finally:
+        f.free()
+
+
+def test_lvca_robots_option_builds_another_n(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("LVCA_FMU_DIR", str(tmp_path))
+    assert build.main(["--lvca-robots", "2"]) == 0
+    out = capsys.readouterr().out
+    assert "built 2.0/LVCA_2.fmu" in out.replace(str(tmp_path) + "/", "")
+    assert "built 3.0/LVCA.fmu" in out.replace(str(tmp_path) + "/", "")
+    names = [v.name for v in read_model_description(str(tmp_path / "3.0" / "LVCA_2.fmu")).modelVariables]
+    assert "robot2.force" in names and "robot3.x" not in names
+    assert build.main(["--lvca-robots", "2"]) == 0  # incremental: nothing rebuilt
+    assert "built" not in capsys.readouterr().out
+    assert build.main(["--lvca-robots", "0"]) == 2
+
+
+# ---- other FMI tools -----------------------------------------------------------------------
+
+def load_ecospy():
+    """ecospy, or skip when it is not installed (the `cosim` extra). Its libecosc.so needs
+    libtbb.so.12, which the `tbb` wheel puts in <venv>/lib, outside the loader's path."""
+    from orchestrator.ssp import load_ecospy as load
+    try:
+        return load()
+    except ImportError as error:
+        pytest.skip(f"ecospy cannot be loaded: {error}")
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_runs_in_ecospy(fmus, fmi_version):
+    ecospy = load_ecospy()
+    scene = next(scenes(4, 1, seed=5))
+    positions, theta, v, v_ref = scene
+    with ecospy.EcosSimulationStructure() as structure:
+        structure.add_model("lvca", str(fmus[(fmi_version, 4)]))
+        structure.add_parameter_set("initial", {"lvca::tau": 2.0, "lvca::k_v": 3.0})
+        with ecospy.EcosSimulation(structure=structure, step_size=0.01) as sim:
+            sim.init(parameter_set="initial")
+            for i in range(4):
+                for name, value in zip(FIELDS, (positions[i, 0], positions[i, 1], theta[i], v[i], v_ref[i])):
+                    sim.set_real(f"lvca::robot{i + 1}.{name}", float(value))
+            sim.step(1)
+            v_new = [sim.get_real(f"lvca::robot{i}.v_new") for i in range(1, 5)]
+            force = [sim.get_real(f"lvca::robot{i}.force") for i in range(1, 5)]
+            assert sim.get_real("lvca::tau") == 2.0
+            sim.terminate()
+    expected = lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, 2.0)
+    assert same_bits(v_new, expected) and same_bits(force, haptic_force(v_ref, expected, 3.0))
+
+
+def test_runs_in_libcosimpy(fmus):
+    libcosimpy = pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimManipulator import CosimManipulator
+    from libcosimpy.CosimObserver import CosimObserver
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    assert libcosimpy
+    log_output_level(CosimLogLevel.ERROR)
+    execution = CosimExecution.from_step_size(step_size=10_000_000)  # ns
+    slave = CosimLocalSlave(fmu_path=str(fmus[(2, 4)]), instance_name="lvca")
+    index = execution.add_local_slave(local_slave=slave)
+    vr = {v.name.decode(): v.reference for v in execution.slave_variables(index)}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    manipulator = CosimManipulator.create_override()
+    execution.add_manipulator(manipulator)
+    execution.real_initial_value(index, vr["k_v"], 4.0)
+    scenes_ = list(scenes(4, 3, seed=9))
+    positions, theta, v, v_ref = scenes_[0]
+    refs = [vr[f"robot{i}.{f}"] for f in FIELDS for i in range(1, 5)]
+    for vref, value in zip(refs, [*positions[:, 0], *positions[:, 1], *theta, *v, *v_ref]):
+        execution.real_initial_value(index, vref, float(value))
+    assert execution.step(1)
+    outputs = [vr[f"robot{i}.{f}"] for f in ("v_new", "force") for i in range(1, 5)]
+    values = observer.last_real_values(index, outputs)
+    expected = lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, 5.0)
+    assert same_bits(values[:4], expected) and same_bits(values[4:], haptic_force(v_ref, expected, 4.0))
+    # the override manipulator changes inputs between steps
+    positions, theta, v, v_ref = scenes_[2]
+    manipulator.slave_real_values(index, refs, [*positions[:, 0], *positions[:, 1], *theta, *v, *v_ref])
+    assert execution.step(1)
+    values = observer.last_real_values(index, outputs)
+    assert same_bits(values[:4], lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, 5.0))
+
+
+def test_libcosimpy_has_no_fmi3_loader(fmus):
+    """Why the tests run libcosimpy on FMI 2.0 only: libcosim refuses the FMU (and libcosimpy
+    would pass the NULL slave on and crash, so the creation is checked, not the addition)."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy._internal import get_last_error_message
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimSlave import CosimLocalSlave
+
+    log_output_level(CosimLogLevel.ERROR)
+    slave = CosimLocalSlave(fmu_path=str(fmus[(3, 4)]), instance_name="lvca")
+    assert not slave.ptr()
+    assert "Unsupported FMI version" in get_last_error_message()
