@@ -103,7 +103,8 @@ def _report(s: dict, out: Path) -> str:
                          f"reached at {'never' if ct is None else f'{ct:.2f} s'}")
     lines.append(f"mean |v_ref - v_new| = {s['mean_abs_v_ref_minus_v_new']:.4f} m/s; "
                  f"max |omega_new - omega_ref| = {s['max_abs_omega_new_minus_omega_ref']:.3g} rad/s")
-    lines.append(f"wall time {s['wall_time']:.2f} s, {s['real_time_factor']:.1f}x real time")
+    if s.get("wall_time") is not None and s.get("real_time_factor") is not None:
+        lines.append(f"wall time {s['wall_time']:.2f} s, {s['real_time_factor']:.1f}x real time")
     return "\n".join(lines)
 
 

@@ -1,25 +1,26 @@
 """Termination signals and the hung-FMU watchdog of a run in the main thread.
 
-While a :class:`RunGuard` is active, SIGINT, SIGTERM and SIGHUP are blocked in
-the main thread and taken by a watcher thread instead. That thread
+While a :class:`RunGuard` is active:
 
-- turns a signal into an exception in the main thread (``KeyboardInterrupt``
-  for SIGINT, :class:`~orchestrator.errors.Terminated` for the others), so the
-  run stops at the next Python instruction and writes its folder;
-- if the main thread does not come back within ``grace`` s (it is stuck inside
-  an FMU call, where Python cannot interrupt it), or if no row was recorded
-  for ``step_timeout`` s (a hung FMU), calls ``on_abandon(message, code)`` to
-  write the folder from the rows flushed so far, then ends the process with
-  exit status ``code``;
-- during :meth:`RunGuard.finishing` only says it is still writing, so a second
-  Ctrl-C cannot tear the folder.
+- SIGINT, SIGTERM and SIGHUP raise ``KeyboardInterrupt`` (SIGINT) or
+  :class:`~orchestrator.errors.Terminated` in the main thread, once, so the run
+  stops at the next Python instruction and writes its folder; a second signal
+  while that happens only gets a "still writing" note, so it cannot tear the
+  folder;
+- a watcher thread hears every signal too (through the wakeup file descriptor,
+  which the C-level handler writes even while the main thread is stuck inside
+  an FMU call, where Python cannot interrupt it). If the main thread has not
+  started to write the folder ``grace`` s after a signal, or if no row was
+  recorded for ``step_timeout`` s (a hung FMU), the thread calls
+  ``on_abandon(message, code)`` to write the folder from the rows flushed so
+  far, then ends the process with exit status ``code``.
 
 Only the process that owns the terminal should use it: the command line.
 """
 from __future__ import annotations
 
-import _thread
 import os
+import select
 import signal
 import sys
 import threading
@@ -32,11 +33,6 @@ from .errors import Terminated
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: Exit status after a signal: 128 + its number (130, 143, 129), as shells report it.
 EXIT = {s: 128 + int(s) for s in SIGNALS}
-
-
-def _raise_terminated(signum, frame):
-    name = signal.Signals(signum).name
-    raise Terminated(f"terminated by {name}", signum)
 
 
 class RunGuard:
@@ -62,17 +58,21 @@ class RunGuard:
         self.step_timeout, self.grace = step_timeout, grace
         self.stream = stream or sys.stderr
         self.signum: int | None = None
+        self._asked: float | None = None
         self._finishing = False
+        self._writer = threading.Lock()  # whoever writes the folder holds it: main thread or watcher
         self._done = threading.Event()
         self._thread: threading.Thread | None = None
 
     def __enter__(self) -> "RunGuard":
         if threading.current_thread() is not threading.main_thread():
             return self  # signals reach only the main thread; nothing to guard
-        self._old = {s: signal.signal(s, _raise_terminated) for s in (signal.SIGTERM, signal.SIGHUP)}
-        self._old[signal.SIGINT] = signal.signal(signal.SIGINT, signal.default_int_handler)
+        self._old = {s: signal.signal(s, self._on_signal) for s in SIGNALS}
         self._old_xfsz = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # EFBIG instead of a core dump
-        signal.pthread_sigmask(signal.SIG_BLOCK, SIGNALS)
+        self._r, w = os.pipe()
+        os.set_blocking(w, False)
+        self._w = w
+        self._old_fd = signal.set_wakeup_fd(w, warn_on_full_buffer=False)
         self._thread = threading.Thread(target=self._watch, name="lvca-guard", daemon=True)
         self._thread.start()
         return self
@@ -82,19 +82,32 @@ class RunGuard:
             return
         self._done.set()
         self._thread.join()
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, SIGNALS)
+        signal.set_wakeup_fd(self._old_fd)
         for s, old in self._old.items():
             signal.signal(s, old)
         signal.signal(signal.SIGXFSZ, self._old_xfsz)
+        os.close(self._r)
+        os.close(self._w)
+
+    def _on_signal(self, signum, frame) -> None:
+        if self._finishing or self.signum is not None:
+            if self._finishing:
+                self._say("still writing the run folder; it will be complete in a moment")
+            return
+        self.signum = signum
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt
+        raise Terminated(f"terminated by {signal.Signals(signum).name}", signum)
 
     @contextmanager
     def finishing(self):
-        """Signals are only acknowledged while the folder is written."""
-        self._finishing = True
-        try:
-            yield
-        finally:
-            self._finishing = False
+        """The main thread writes the folder; signals are only acknowledged meanwhile."""
+        with self._writer:
+            self._finishing = True
+            try:
+                yield
+            finally:
+                self._finishing = False
 
     def _say(self, text: str) -> None:
         try:
@@ -104,24 +117,20 @@ class RunGuard:
 
     def _watch(self) -> None:
         beat, since = self.heartbeat(), time.monotonic()
-        asked: float | None = None
         while not self._done.is_set():
-            got = signal.sigtimedwait(SIGNALS, 0.1)
+            ready, _, _ = select.select([self._r], [], [], 0.1)
             now = time.monotonic()
-            if got is not None:
-                if self._finishing:
-                    self._say("still writing the run folder; it will be complete in a moment")
-                elif asked is None:
-                    self.signum, asked = got.si_signo, now
-                    _thread.interrupt_main(got.si_signo)
-                else:  # a second signal: the user means it
-                    asked = now - self.grace
+            if ready:
+                got = os.read(self._r, 64)
+                if got and self._asked is None and not self._finishing:
+                    self._asked, self._asked_signal = now, got[0]
             if self._finishing:
                 continue
-            if asked is not None and now - asked >= self.grace:
-                name = signal.Signals(self.signum).name
+            if self._asked is not None and now - self._asked >= self.grace:
+                signum = self.signum or self._asked_signal
+                name = signal.Signals(signum).name
                 self._abandon(f"{name} received while the run was inside {self.describe()}, which did not "
-                              f"return within {self.grace:g} s; stopped there", EXIT[self.signum])
+                              f"return within {self.grace:g} s; stopped there", EXIT[signum])
                 return
             b = self.heartbeat()
             if b != beat:
@@ -133,7 +142,8 @@ class RunGuard:
                 return
 
     def _abandon(self, message: str, code: int) -> None:
-        self._finishing = True
+        if not self._writer.acquire(blocking=False):
+            return  # the main thread came back and is writing the folder itself
         self._say(message)
         try:
             self.on_abandon(message, code)

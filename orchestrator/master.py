@@ -172,13 +172,18 @@ class Master:
 
     def _non_finite_message(self, k: int, t: float) -> str:
         data = self.bus.data
+        fmus = {}
+        for unit in self.plants:
+            for p in getattr(unit, "plants", [unit]):
+                if hasattr(p, "spec"):
+                    fmus[p.spec.robot] = f" (FMU {str(p.spec.fmu)!r})"
         for i, name in enumerate(self.bus.robot_names):
             for s in PLANT_OUTPUTS:
                 value = data[i, COLUMN[s]]
                 if not np.isfinite(value):
                     return (
-                        f"robot {name!r}: plant output {s!r} = {value!r} at t = {t:.6g} s (step {k}); "
-                        "the plant FMU diverged or was given bad parameters"
+                        f"robot {name!r}{fmus.get(name, '')}: plant output {s!r} = {value!r} is non-finite at "
+                        f"t = {t:.6g} s (step {k}); the plant FMU diverged or was given bad parameters"
                     )
         return f"non-finite plant output at t = {t:.6g} s"
 

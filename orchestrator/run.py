@@ -150,7 +150,7 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
                 def abandon(message: str, code: int) -> None:
                     recorder.flush(timeout=2.0)
                     stop = FMUError(message) if code == 1 else _signal_error(message, code)
-                    folder.finish(finish(builder, n, time.perf_counter() - wall0, stop), status_of(stop))
+                    _final(folder, builder, n, time.perf_counter() - wall0, stop, recorder.rows_written)
 
                 with RunGuard(lambda: recorder.rows, lambda: _describe(master, recorder), abandon,
                               step_timeout=_watchdog_timeout(scenario), stream=log) as g:

@@ -33,7 +33,7 @@ SUMMARY = "summary.json"
 #: Files and folders a run writes; a folder holding only these (and figures) is an earlier run.
 RUN_FILES = ("summary.json", "signals.csv", "signals.parquet", "scenario.toml", "replay.toml", "commands")
 RESERVE = ".reserve"
-RESERVE_BYTES = 1 << 20
+RESERVE_BYTES = 1 << 18
 #: Bytes of CSV per recorded value, a generous estimate ("%.17g" and a comma).
 BYTES_PER_VALUE = 24
 
