@@ -1,6 +1,6 @@
 """LVCA: collision avoidance acting on the linear velocity only.
 
-The filter of ``shared/design/lvca.md`` (S. Garcia, INAUT): each operator's
+The filter of ``docs/method.md`` (S. Garcia, INAUT): each operator's
 linear reference v_ref is cut to v_new so that no pair of robots collides
 within the horizon tau; the angular reference passes untouched, and the cut
 is fed back to the operator as a haptic force (paper eq. 14).
@@ -9,19 +9,19 @@ is fed back to the operator as a haptic force (paper eq. 14).
 - :func:`lvca_filter_diagnostics` - the same plus situations, bounds,
   binding neighbours and forces (:class:`FilterDiagnostics`);
 - :func:`haptic_force` - f = -k_v (v_ref - v_new), N;
-- :mod:`lvca.geometry` - the closed-form velocity-obstacle geometry.
+- :mod:`lvca.geometry` - the closed-form velocity-obstacle geometry, and
+  :mod:`lvca.reference` - the readable numpy reference of the kernel.
 
-Pure numpy (scipy's cKDTree for large crowds); no FMI here.
+One C kernel (``lvca/csrc``, the extension ``lvca._kernel``) computes the
+filter; no FMI here.
 """
 from .errors import InputError
 from .filter import (
     FilterDiagnostics,
     Situation,
-    choose_path,
     haptic_force,
     lvca_filter,
     lvca_filter_diagnostics,
-    lvca_filter_path,
 )
 from .geometry import contact_time, ray_entry, vo_contains
 
@@ -29,12 +29,10 @@ __all__ = [
     "FilterDiagnostics",
     "InputError",
     "Situation",
-    "choose_path",
     "contact_time",
     "haptic_force",
     "lvca_filter",
     "lvca_filter_diagnostics",
-    "lvca_filter_path",
     "ray_entry",
     "vo_contains",
 ]

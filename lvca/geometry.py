@@ -1,16 +1,16 @@
-"""Geometry of the truncated velocity obstacle VO^tau (lvca.md, paper eq. 1).
+"""Geometry of the truncated velocity obstacle VO^tau (docs/method.md, paper eq. 1).
 
 Everything here is a pure function, vectorised over pairs by numpy
 broadcasting. The public functions take vectors as arrays of shape (..., 2);
 the ``_xy`` kernels below them take the x and y components as separate
-arrays, which is what :mod:`lvca.filter` calls, because keeping the two
+arrays, which is what :mod:`lvca.reference` calls, because keeping the two
 components apart lets every dot and cross product be written as
 ``ax*bx + ay*by`` with a fixed order of operations. That order is part of the
-contract: the pure-Python path in :mod:`lvca._scalar` repeats these exact
+contract: the C kernel (``lvca/csrc/lvca_kernel.c``) repeats these exact
 operations, so both give bit-identical results.
 
 Only + - * / and sqrt are used per pair (no trigonometry, no hypot): they
-are correctly rounded in IEEE 754, in numpy and in Python alike. The
+are correctly rounded in IEEE 754, in numpy and in C alike. The
 ``_xy`` kernels let NaN and inf flow (they mean "no entry"); run them under
 ``np.errstate(all="ignore")``, as the public wrappers and the filter do.
 
@@ -43,7 +43,7 @@ TOL = 1e-12
 # --------------------------------------------------------------------------
 
 def vo_contains_xy(wx, wy, px, py, R2, tau, ww=None, wp=None):
-    """Membership w in VO^tau (lvca.md, "Membership"), by components.
+    """Membership w in VO^tau (docs/method.md, "Membership"), by components.
 
     Parameters
     ----------
@@ -79,7 +79,7 @@ def vo_contains_xy(wx, wy, px, py, R2, tau, ww=None, wp=None):
 
 
 def vo_contains(w, p, R, tau):
-    """Membership w in VO^tau_{i|j} (lvca.md; paper eq. 1).
+    """Membership w in VO^tau_{i|j} (docs/method.md; paper eq. 1).
 
     Parameters
     ----------
@@ -229,7 +229,7 @@ def line_entry_xy(ax, ay, bx, by, px, py, R, R2, d2, tau, tol):
 def ray_entry(a, b, p, R, tau):
     """First s >= 0 at which the line w(s) = a + s b is in VO^tau (closed form).
 
-    This is the ray-mode bound of lvca.md (paper eqs. 8-10, lambda_lim * |v_i|
+    This is the ray-mode bound of docs/method.md (paper eqs. 8-10, lambda_lim * |v_i|
     per unit of heading): with a = -v_j and b = sigma h_i it is u_ij.
 
     Parameters
@@ -279,7 +279,7 @@ def ray_entry(a, b, p, R, tau):
 def contact_time_xy(w0x, w0y, px, py, R2, d2):
     """First time of contact t_c (s) at constant relative velocity w0.
 
-    t_c = (w0.p - sqrt((w0.p)^2 - |w0|^2 (|p|^2 - R^2))) / |w0|^2 (lvca.md,
+    t_c = (w0.p - sqrt((w0.p)^2 - |w0|^2 (|p|^2 - R^2))) / |w0|^2 (docs/method.md,
     shared mode), evaluated in the equivalent form
     (|p|^2 - R^2) / (w0.p + sqrt(...)), which does not cancel when the
     contact is close. Assumes w0 in VO^inf and |p| > R; returns inf where the

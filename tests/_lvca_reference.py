@@ -1,4 +1,4 @@
-"""A brute-force LVCA, written from lvca.md for the tests, sharing no code with lvca.
+"""A brute-force LVCA, written from docs/method.md for the tests, sharing no code with lvca.
 
 Entries into VO^tau are found by scanning along the line with a small step
 and bisecting, using nothing but the membership test of the spec, which is

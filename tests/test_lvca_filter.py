@@ -4,13 +4,15 @@ from __future__ import annotations
 import math
 import subprocess
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import lvca
-from lvca import Situation
+from lvca import Situation, reference
+from lvca.filter import _checked
 
 ROOT = Path(__file__).resolve().parents[1]
 PI = math.pi
@@ -21,108 +23,117 @@ def two(p_j, theta_i, theta_j, v_i, v_j, v_ref=(0.5, 0.5), tau=5.0, r=0.5, v_max
     return ([[0.0, 0.0], list(p_j)], [theta_i, theta_j], [v_i, v_j], list(v_ref), r, v_max, tau)
 
 
-@pytest.fixture(params=lvca.filter.PATHS)
-def path(request):
+#: v_new three ways: the kernel's filter, its unpruned diagnostics, and the
+#: numpy reference (lvca.reference), which the kernel must equal bit for bit
+WAYS = {
+    "filter": lvca.lvca_filter,
+    "diagnostics": lambda *args: lvca.lvca_filter_diagnostics(*args).v_new,
+    "reference": lambda *args: reference.diagnose(*_checked(*args))[3],
+}
+
+
+@pytest.fixture(params=WAYS)
+def way(request):
     return request.param
 
 
-def run(path, *args):
-    return lvca.lvca_filter_path(path, *args)
+def run(way, *args):
+    return WAYS[way](*args)
 
 
 class TestWorkedChecks:
-    """lvca.md, "Worked checks": R = 1 m, tau = 5 s, on every execution path."""
+    """docs/method.md, "Worked checks": R = 1 m, tau = 5 s, kernel and reference."""
 
-    def test_head_on_in_in(self, path):
+    def test_head_on_in_in(self, way):
         args = two((3.0, 0.0), 0.0, PI, 0.5, 0.5)
-        assert run(path, *args).tolist() == [0.2, 0.2]
+        assert run(way, *args).tolist() == [0.2, 0.2]
         d = lvca.lvca_filter_diagnostics(*args)
         assert d.situation[0, 1] == Situation.IN_IN and d.situation[1, 0] == Situation.IN_IN
         assert d.pair_bound[0, 1] == 0.2 and d.pair_bound[1, 0] == 0.2
 
-    def test_static_obstacle_in_out(self, path):
+    def test_static_obstacle_in_out(self, way):
         args = two((3.0, 0.0), 0.0, PI, 0.5, 0.0)
-        assert run(path, *args).tolist() == [0.4, 0.5]
+        assert run(way, *args).tolist() == [0.4, 0.5]
         d = lvca.lvca_filter_diagnostics(*args)
         assert d.situation[0, 1] == Situation.IN_OUT and d.situation[1, 0] == Situation.OUT_IN
         assert d.binding.tolist() == [1, -1]
 
-    def test_parallel_out_out(self, path):
+    def test_parallel_out_out(self, way):
         args = two((0.0, 2.0), 0.0, 0.0, 0.5, 0.5)
-        assert run(path, *args).tolist() == [0.5, 0.5]
+        assert run(way, *args).tolist() == [0.5, 0.5]
         d = lvca.lvca_filter_diagnostics(*args)
         assert d.situation[0, 1] == Situation.OUT_OUT and d.binding.tolist() == [-1, -1]
 
 
 class TestEdges:
-    def test_no_robots(self, path):
-        out = run(path, np.empty((0, 2)), [], [], [], 0.5, 0.5, 5.0)
+    def test_no_robots(self, way):
+        out = run(way, np.empty((0, 2)), [], [], [], 0.5, 0.5, 5.0)
         assert out.shape == (0,) and out.dtype == float
         d = lvca.lvca_filter_diagnostics([], [], [], [], 0.5, 0.5, 5.0, k_v=25.0)
         assert d.situation.shape == (0, 0) and d.v_new.shape == (0,) and d.force.shape == (0,)
         with pytest.raises(ValueError, match="radius"):
-            run(path, np.empty((0, 2)), [], [], [], -1.0, 0.5, 5.0)
+            run(way, np.empty((0, 2)), [], [], [], -1.0, 0.5, 5.0)
 
-    def test_one_robot_is_only_limited_by_v_max(self, path):
-        assert run(path, [[1.0, 2.0]], [0.3], [0.1], [0.4], 0.5, 0.5, 5.0).tolist() == [0.4]
-        assert run(path, [[1.0, 2.0]], [0.3], [0.1], [-0.9], 0.5, 0.5, 5.0).tolist() == [-0.5]
+    def test_one_robot_is_only_limited_by_v_max(self, way):
+        assert run(way, [[1.0, 2.0]], [0.3], [0.1], [0.4], 0.5, 0.5, 5.0).tolist() == [0.4]
+        assert run(way, [[1.0, 2.0]], [0.3], [0.1], [-0.9], 0.5, 0.5, 5.0).tolist() == [-0.5]
 
-    def test_zero_command_gives_zero(self, path):
-        out = run(path, *two((2.0, 0.0), 0.0, PI, 0.5, 0.5, v_ref=(0.0, -0.0)))
+    def test_zero_command_gives_zero(self, way):
+        out = run(way, *two((2.0, 0.0), 0.0, PI, 0.5, 0.5, v_ref=(0.0, -0.0)))
         assert out.tolist() == [0.0, 0.0] and not np.signbit(out).any()
 
-    def test_v_max_zero_stops(self, path):
-        assert run(path, *two((9.0, 0.0), 0.0, 0.0, 0.0, 0.0, v_max=0.0)).tolist() == [0.0, 0.0]
+    def test_v_max_zero_stops(self, way):
+        assert run(way, *two((9.0, 0.0), 0.0, 0.0, 0.0, 0.0, v_max=0.0)).tolist() == [0.0, 0.0]
 
-    def test_both_at_rest_facing_each_other(self, path):
+    def test_both_at_rest_facing_each_other(self, way):
         # out-out at equal speeds (0 = 0): the lower index is the obstacle and
         # robot 1 adapts in ray mode, entering the cap at (3 - 1) / 5
         args = two((3.0, 0.0), 0.0, PI, 0.0, 0.0)
-        assert run(path, *args).tolist() == pytest.approx([0.5, 0.4], abs=1e-15)
+        assert run(way, *args).tolist() == pytest.approx([0.5, 0.4], abs=1e-15)
         assert lvca.lvca_filter_diagnostics(*args).situation[0, 1] == Situation.OUT_OUT
 
-    def test_reversing_toward_an_obstacle(self, path):
+    def test_reversing_toward_an_obstacle(self, way):
         # robot 0 faces away (theta = pi) from robot 1 at rest and reverses toward it
-        out = run(path, *two((3.0, 0.0), PI, 0.0, -0.3, 0.0, v_ref=(-0.5, 0.5)))
+        out = run(way, *two((3.0, 0.0), PI, 0.0, -0.3, 0.0, v_ref=(-0.5, 0.5)))
         assert out[0] == pytest.approx(-0.4, abs=1e-12) and out[1] == 0.5
 
-    def test_reversing_against_the_motion_is_free_in_in(self, path):
+    def test_reversing_against_the_motion_is_free_in_in(self, way):
         # in-in, but robot 0 commands the other sign: paper eqs. 8-9 leave it free
-        out = run(path, *two((3.0, 0.0), 0.0, PI, 0.5, 0.5, v_ref=(-0.5, 0.5)))
+        out = run(way, *two((3.0, 0.0), 0.0, PI, 0.5, 0.5, v_ref=(-0.5, 0.5)))
         assert out.tolist() == [-0.5, 0.2]
 
-    def test_touching_robots_use_the_overlap_rule(self, path):
+    def test_touching_robots_use_the_overlap_rule(self, way):
         args = two((1.0, 0.0), 0.0, 0.0, 0.0, 0.3)  # |p| = R exactly, j moves away at 0.3
         assert lvca.lvca_filter_diagnostics(*args).situation[0, 1] == Situation.OVERLAP
-        assert run(path, *args).tolist() == pytest.approx([0.3, 0.5])
+        assert run(way, *args).tolist() == pytest.approx([0.3, 0.5])
 
-    def test_overlap_toward_the_other_stops_away_is_free(self, path):
-        assert run(path, *two((0.5, 0.0), 0.0, 0.0, 0.0, 0.0)).tolist() == [0.0, 0.5]
-        assert run(path, *two((0.5, 0.0), PI, PI, 0.0, 0.0)).tolist() == [0.5, 0.0]
+    def test_overlap_toward_the_other_stops_away_is_free(self, way):
+        assert run(way, *two((0.5, 0.0), 0.0, 0.0, 0.0, 0.0)).tolist() == [0.0, 0.5]
+        assert run(way, *two((0.5, 0.0), PI, PI, 0.0, 0.0)).tolist() == [0.5, 0.0]
 
-    def test_coincident_robots_use_their_own_heading(self, path):
+    def test_coincident_robots_use_their_own_heading(self, way):
         # p = 0: each takes its heading as the direction to the other
         args = ([[1.0, 1.0], [1.0, 1.0]], [0.0, PI / 2], [0.0, 0.3], [0.5, 0.5], 0.5, 0.5, 5.0)
-        out = run(path, *args)
+        out = run(way, *args)
         # robot 0 along +x: v_j . x_hat = 0.3 cos(pi/2) ~ 0; robot 1 along +y: v_i = 0
         assert out[0] == pytest.approx(0.0, abs=1e-15) and out[1] == 0.0
 
-    def test_tangent_heading_counts_as_heading_toward(self, path):
+    def test_tangent_heading_counts_as_heading_toward(self, way):
         # j at (3, 1), R = 1: the x axis is tangent to D(p, R), and v_i = (0.5, 0) exactly
         args = two((3.0, 1.0), 0.0, 0.0, 0.5, 0.0, tau=10.0)
         assert lvca.lvca_filter_diagnostics(*args).situation[0, 1] == Situation.IN_OUT
-        assert run(path, *args)[0] == pytest.approx(0.3, abs=1e-12)  # L / tau = 3 / 10
+        assert run(way, *args)[0] == pytest.approx(0.3, abs=1e-12)  # L / tau = 3 / 10
 
-    def test_infinite_horizon(self, path):
+    def test_infinite_horizon(self, way):
         inf = math.inf
-        assert run(path, *two((3.0, 0.0), 0.0, PI, 0.5, 0.5, tau=inf)).tolist() == [0.0, 0.0]
-        assert run(path, *two((3.0, 0.0), 0.0, PI, 0.5, 0.0, tau=inf)).tolist() == [0.0, 0.5]
-        assert run(path, *two((0.0, 2.0), 0.0, 0.0, 0.5, 0.5, tau=inf)).tolist() == [0.5, 0.5]
+        assert run(way, *two((3.0, 0.0), 0.0, PI, 0.5, 0.5, tau=inf)).tolist() == [0.0, 0.0]
+        assert run(way, *two((3.0, 0.0), 0.0, PI, 0.5, 0.0, tau=inf)).tolist() == [0.0, 0.5]
+        assert run(way, *two((0.0, 2.0), 0.0, 0.0, 0.5, 0.5, tau=inf)).tolist() == [0.5, 0.5]
         # following a robot that drives away at 0.3 m/s: not faster than it
-        out = run(path, *two((3.0, 0.0), 0.0, 0.0, 0.3, 0.3, tau=inf))
+        out = run(way, *two((3.0, 0.0), 0.0, 0.0, 0.3, 0.3, tau=inf))
         assert out == pytest.approx([0.3, 0.5], abs=1e-12)
 
-    def test_strided_views_from_a_bus(self, path):
+    def test_strided_views_from_a_bus(self, way):
         rng = np.random.default_rng(3)
         n = 6
         bus = np.zeros((n, 11))
@@ -134,15 +145,15 @@ class TestEdges:
         views = (bus[:, 0:2], bus[:, 2], bus[:, 3], bus[:, 5], radius, np.asarray(0.5), 5.0)
         copies = tuple(np.array(a) for a in views[:6]) + (5.0,)
         assert not views[0].flags.c_contiguous
-        assert np.array_equal(run(path, *views), run(path, *copies))
+        assert np.array_equal(run(way, *views), run(way, *copies))
 
-    def test_lists_and_per_robot_radii(self, path):
-        out = run(path, [[0, 0], [3, 0]], [0, PI], [0.5, 0.5], [0.5, 0.5], [0.4, 0.6], [0.5, 0.5], 5)
+    def test_lists_and_per_robot_radii(self, way):
+        out = run(way, [[0, 0], [3, 0]], [0, PI], [0.5, 0.5], [0.5, 0.5], [0.4, 0.6], [0.5, 0.5], 5)
         assert out.tolist() == [0.2, 0.2]
 
 
 class TestInputErrors:
-    N_VALUES = (3, 20)  # the pure-Python path and a numpy path
+    N_VALUES = (3, 60)  # the kernel visits all pairs, or a grid
 
     @staticmethod
     def args(n):
@@ -205,9 +216,122 @@ class TestInputErrors:
         with pytest.raises(ValueError, match=r"\(n, 2\).*\(4, 3\)"):
             lvca.lvca_filter(*args)
 
-    def test_unknown_path(self):
-        with pytest.raises(ValueError, match="path"):
-            lvca.lvca_filter_path("fast", *self.args(3))
+    @pytest.mark.parametrize("field", range(6))
+    def test_bool_arrays_are_refused(self, field):
+        args = self.args(4)
+        args[field] = np.ones(np.shape(args[field]), dtype=bool)
+        name = ("positions", "headings", "speeds", "v_ref", "radius", "v_max")[field]
+        with pytest.raises(lvca.InputError, match=rf"^{name} must be real numbers.*booleans"):
+            lvca.lvca_filter(*args)
+        with pytest.raises(lvca.InputError, match=rf"^{name} "):
+            lvca.lvca_filter_diagnostics(*args)
+
+    @pytest.mark.parametrize("field", range(6))
+    def test_object_arrays_are_refused(self, field):
+        args = self.args(4)
+        args[field] = np.asarray(args[field], dtype=object)  # even when the objects are floats
+        name = ("positions", "headings", "speeds", "v_ref", "radius", "v_max")[field]
+        with pytest.raises(lvca.InputError, match=rf"^{name} must be real numbers.*objects"):
+            lvca.lvca_filter(*args)
+
+    def test_complex_positions_are_refused(self):
+        args = self.args(4)
+        args[0] = args[0] + 0j  # a zero imaginary part too: numpy would drop it silently
+        with pytest.raises(lvca.InputError, match=r"^positions must be real numbers.*complex"):
+            lvca.lvca_filter(*args)
+        args[0] = [[1 + 2j, 0], [3, 0], [0, 3], [3, 3]]
+        with pytest.raises(lvca.InputError, match=r"^positions "):
+            lvca.lvca_filter(*args)
+
+    @pytest.mark.parametrize("tau", ["5", "5.0", b"5", True, np.True_, 5 + 0j, None, [5.0], np.array([5.0])])
+    def test_tau_must_be_a_real_number(self, tau):
+        args = self.args(3)
+        args[6] = tau
+        with pytest.raises(lvca.InputError, match=r"^tau must be a number of seconds"):
+            lvca.lvca_filter(*args)
+        with pytest.raises(lvca.InputError, match=r"^tau "):
+            lvca.lvca_filter_diagnostics(*args)
+
+    def test_real_numbers_of_other_kinds_are_fine(self):
+        args = self.args(5)
+        expected = lvca.lvca_filter(*args)
+        other = [args[0].astype(np.float32).astype(">f8"), args[1].tolist(), args[2].astype(">f8"),
+                 np.full(5, 1, dtype=np.int16) / 2, np.float64(0.5), np.asarray(0.5, dtype=np.float32),
+                 np.int64(5)]
+        assert lvca.lvca_filter(*other).tolist() == lvca.lvca_filter(
+            args[0].astype(np.float32).astype(float), *args[1:]).tolist()
+        assert lvca.lvca_filter(*args[:6], 5).tobytes() == expected.tobytes()
+        assert lvca.lvca_filter(*args[:6], np.float64(5.0)).tobytes() == expected.tobytes()
+
+    def test_huge_ints_are_refused_not_overflowed(self):
+        args = self.args(3)
+        args[6] = 10 ** 400
+        with pytest.raises(lvca.InputError, match="tau"):
+            lvca.lvca_filter(*args)
+        args = self.args(3)
+        args[2] = [0, 10 ** 400, 0]
+        with pytest.raises(lvca.InputError, match="speeds"):
+            lvca.lvca_filter(*args)
+
+
+class TestFastPath:
+    """Float64 arrays go straight to the kernel; everything else through _checked."""
+
+    def test_float64_arrays_and_floats_are_the_fast_kind(self):
+        args = TestInputErrors.args(4)
+        assert lvca.filter._solve(*args) is not None
+        assert lvca.filter._solve(*args[:4], np.asarray(0.5), np.full(4, 0.5), 5) is not None
+
+    @pytest.mark.parametrize("field, value", [(0, [[0.0, 0.0]] * 4), (2, np.zeros(4, dtype=np.float32)),
+                                              (4, np.float32(0.5)), (3, np.zeros(4, dtype=bool)),
+                                              (6, "5"), (6, True), (1, np.zeros(4)[::-1].astype(">f8"))])
+    def test_other_kinds_leave_the_fast_path(self, field, value):
+        args = TestInputErrors.args(4)
+        args[field] = value
+        assert lvca.filter._solve(*args) is None
+
+    def test_bad_values_leave_the_fast_path(self):
+        for field, index in ((0, (1, 1)), (1, (2,)), (4, (3,)), (5, (0,))):
+            args = TestInputErrors.args(4)
+            args[field][index] = math.nan
+            assert lvca.filter._solve(*args) is None
+        args = TestInputErrors.args(4)
+        assert lvca.filter._solve(*args[:4], 0.0, 0.5, 5.0) is None
+        assert lvca.filter._solve(*args[:4], 0.5, -1e-300, 5.0) is None
+        assert lvca.filter._solve(*args[:6], -math.inf) is None
+
+
+class TestNoWarnings:
+    """Overflowing inputs give IEEE results silently (issue 9): no numpy warning."""
+
+    HUGE = ([[0.0, 0.0], [1e300, -1e300], [-1e308, 1e308]], [0.0, 3.0, -1.0], [1e200, -1e300, 1e308],
+            [1e308, -1e308, 1e-320], [1e300, 0.5, 1e-300], [1e308, 1e300, 0.5], 1e308)
+
+    def test_no_warning_in_process(self):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            lvca.lvca_filter(*self.HUGE)
+            lvca.lvca_filter_diagnostics(*self.HUGE, k_v=1e308)
+            reference.diagnose(*_checked(*self.HUGE))
+            lvca.haptic_force([1e308], [-1e308], 1e308)
+            with pytest.raises(lvca.InputError):
+                lvca.lvca_filter(np.array([[1e308, np.longdouble(1e308) * 10]], dtype=np.longdouble),
+                                 [0.0], [0.0], [0.0], 0.5, 0.5, 5.0)
+
+    def test_kernel_equals_reference_on_huge_values(self):
+        got = lvca.lvca_filter_diagnostics(*self.HUGE)
+        ref = reference.diagnose(*_checked(*self.HUGE))
+        assert got.situation.tobytes() == ref[0].tobytes()
+        assert got.pair_bound.tobytes() == ref[1].tobytes()
+        assert got.v_new.tobytes() == ref[3].tobytes() == lvca.lvca_filter(*self.HUGE).tobytes()
+
+    def test_nothing_reaches_stderr(self):
+        code = ("import lvca\n"
+                f"args = {self.HUGE!r}\n"
+                "lvca.lvca_filter(*args); lvca.lvca_filter_diagnostics(*args, k_v=1e308)\n"
+                "lvca.haptic_force([1e308], [-1e308], 1e308)\n")
+        done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True)
+        assert done.returncode == 0 and done.stderr == "", done.stderr
 
 
 class TestHaptic:

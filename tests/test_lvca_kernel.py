@@ -1,4 +1,10 @@
-"""The execution paths agree to the last bit, on crowds large enough to prune."""
+"""The C kernel equals the numpy reference (lvca.reference) to the last bit.
+
+On crowds large enough for the kernel's grid and pruning to skip most
+pairs, ``lvca_filter`` must still return the all-pairs reference's v_new,
+and the unpruned diagnostics must return the reference's situations, pair
+bounds and binding neighbours. Comparisons are of the bytes.
+"""
 from __future__ import annotations
 
 import math
@@ -7,7 +13,8 @@ import numpy as np
 import pytest
 
 import lvca
-from lvca import filter as F
+from lvca import _kernel, reference
+from lvca.filter import _checked
 
 
 def crowd(n, seed, *, density=0.25, speeds=(0.0, 0.5), v_ref=0.5, radius=0.5, v_max=0.5, tau=5.0):
@@ -22,12 +29,24 @@ def crowd(n, seed, *, density=0.25, speeds=(0.0, 0.5), v_ref=0.5, radius=0.5, v_
     return P, th, v, vr, r, v_max, tau
 
 
-def assert_same_bits(args, paths=("all_pairs", "pruned")):
-    reference = lvca.lvca_filter_diagnostics(*args).v_new
-    for path in paths:
-        got = lvca.lvca_filter_path(path, *args)
-        assert got.tobytes() == reference.tobytes(), (path, np.flatnonzero(got != reference))
-    return reference
+def assert_same_bits(args, diagnostics=True):
+    """lvca_filter (and the diagnostics) against the reference; the reference's v_new."""
+    ref = reference.diagnose(*_checked(*args))
+    got = lvca.lvca_filter(*args)
+    assert got.tobytes() == ref[3].tobytes(), np.flatnonzero(got != ref[3])
+    if diagnostics:
+        d = lvca.lvca_filter_diagnostics(*args)
+        for name, a, b in zip(("situation", "pair_bound", "binding", "v_new"),
+                              (d.situation, d.pair_bound, d.binding, d.v_new), ref):
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes(), (name, np.argwhere(a != b)[:5])
+    return ref[3]
+
+
+def evaluated_share(args):
+    """Share of the n (n - 1) / 2 pairs the last lvca_filter evaluated in full."""
+    lvca.lvca_filter(*args)
+    n = len(args[0])
+    return _kernel.evaluated() / (n * (n - 1) / 2)
 
 
 CROWDS = {
@@ -38,14 +57,23 @@ CROWDS = {
     "short horizon": dict(tau=1.0),
     "long horizon": dict(tau=30.0, density=0.05),
     "fast": dict(speeds=(0.0, 2.0), v_ref=2.0, v_max=2.0),
+    "sparse": dict(density=0.02),
 }
 
 
 @pytest.mark.parametrize("name", CROWDS)
 @pytest.mark.parametrize("n, seed", [(200, 1), (350, 2), (600, 3)])
-def test_pruned_equals_all_pairs(name, n, seed):
-    v_new = assert_same_bits(crowd(n, seed, **CROWDS[name]))
-    assert np.sum(v_new != crowd(n, seed, **CROWDS[name])[3]) > n // 20  # the crowd does interact
+def test_kernel_equals_reference_on_crowds(name, n, seed):
+    args = crowd(n, seed, **CROWDS[name])
+    v_new = assert_same_bits(args, diagnostics=n < 600)
+    assert np.sum(v_new != args[3]) > n // 50  # the crowd does interact
+    assert evaluated_share(args) < 0.25  # and the kernel pruned most pairs
+
+
+def test_large_crowd():
+    args = crowd(3000, 11)
+    assert_same_bits(args, diagnostics=False)
+    assert evaluated_share(args) < 0.01
 
 
 def test_far_in_in_pairs_are_not_pruned_away():
@@ -53,37 +81,27 @@ def test_far_in_in_pairs_are_not_pruned_away():
 
     i creeps at 0.05 m/s toward j, 20 m away and coming at 0.5 m/s: in-in,
     u_i = (t_c / tau) |v_i| = (19 / 0.55 / 5) * 0.05 = 0.345 m/s < v_ref.
-    Around them, a crowd of 300 robots makes the pruned path the default.
+    Around them a crowd of 300 robots; only the kernel's walk along i's ray
+    (beyond the 6 m of the near-pair search) finds j.
     """
     P, th, v, vr, r, vm, tau = crowd(300, 9, density=0.02)
     P[0], th[0], v[0] = (0.0, -50.0), 0.0, 0.05
     P[1], th[1], v[1] = (20.0, -50.0), math.pi, 0.5
     args = (P, th, v, vr, r, vm, tau)
-    assert lvca.choose_path(300, tau) == "pruned"
     d = lvca.lvca_filter_diagnostics(*args)
     assert d.situation[0, 1] == lvca.Situation.IN_IN and d.binding[0] == 1
     assert d.v_new[0] == pytest.approx(19 / 0.55 / 5 * 0.05, rel=1e-12)
+    assert lvca.lvca_filter(*args)[0] == d.v_new[0]
     assert_same_bits(args)
+    assert evaluated_share(args) < 0.05
 
 
-def test_chunked_all_pairs_equal_one_chunk(monkeypatch):
-    args = crowd(250, 4, density=1.0)
-    one = lvca.lvca_filter_path("all_pairs", *args)
-    monkeypatch.setattr(F, "CHUNK_PAIRS", 997)
-    assert lvca.lvca_filter_path("all_pairs", *args).tobytes() == one.tobytes()
-    assert lvca.lvca_filter_path("pruned", *args).tobytes() == one.tobytes()
-    assert lvca.lvca_filter_diagnostics(*args).v_new.tobytes() == one.tobytes()
-
-
-def test_infinite_horizon_uses_all_pairs():
-    args = crowd(220, 5, tau=math.inf)
-    assert lvca.choose_path(220, math.inf) == "all_pairs"
-    assert_same_bits(args)
-
-
-def test_too_dense_for_pruning_falls_back(monkeypatch):
-    monkeypatch.setattr(F, "PRUNED_MAX_PAIRS", 100)
-    assert_same_bits(crowd(300, 6))
+def test_far_in_in_across_a_sparse_crowd():
+    """Many slow robots heading at fast ones far away, in a crowd with coarse cells."""
+    P, th, v, vr, r, vm, tau = crowd(400, 13, density=0.01)
+    v[::3] = 0.02
+    P[0] = (-3000.0, 4000.0)  # an outlier coarsens the grid
+    assert_same_bits((P, th, v, vr, r, vm, tau))
 
 
 def test_outlier_makes_a_coarse_grid():
@@ -93,24 +111,43 @@ def test_outlier_makes_a_coarse_grid():
     assert_same_bits((P, th, v, vr, r, vm, tau))
 
 
-def test_scalar_path_equals_numpy_paths():
+def test_crowd_within_one_horizon_visits_all_pairs():
+    args = crowd(300, 6, density=8.0)
+    assert_same_bits(args)
+
+
+def test_infinite_horizon_prunes_nothing_by_distance():
+    args = crowd(220, 5, tau=math.inf)
+    assert_same_bits(args)
+
+
+@pytest.mark.parametrize("n", [2, 47, 48, 49, 50, 120])
+def test_around_the_grid_threshold(n):
+    for seed in range(5):
+        assert_same_bits(crowd(n, 100 + seed, density=1.0, speeds=(-0.5, 0.5), v_ref=(-0.6, 0.6)))
+
+
+def test_small_scenes_equal_the_reference():
     rng = np.random.default_rng(12)
     for k in range(400):
-        n = int(rng.integers(1, F.SCALAR_MAX_N + 1))
+        n = int(rng.integers(1, 17))
         args = (rng.uniform(-3, 3, (n, 2)), rng.uniform(-math.pi, math.pi, n), rng.uniform(-0.5, 0.5, n),
                 rng.uniform(-0.6, 0.6, n), rng.uniform(0.2, 0.6, n) if k % 2 else 0.5, 0.5,
                 [0.5, 5.0, math.inf][k % 3])
-        assert_same_bits(args, paths=lvca.filter.PATHS)
+        assert_same_bits(args)
 
 
-def test_choose_path():
-    assert lvca.choose_path(4, 5.0) == "scalar"
-    assert lvca.choose_path(F.SCALAR_MAX_N + 1, 5.0) == "all_pairs"
-    assert lvca.choose_path(F.PRUNED_MIN_N, 5.0) == "pruned"
-    assert lvca.choose_path(10_000, math.inf) == "all_pairs"
+def test_headings_come_from_the_kernel():
+    """The reference's cos and sin are the kernel's (one libm call site)."""
+    theta = np.random.default_rng(1).uniform(-10, 10, 1000)
+    hx, hy = _kernel.headings(theta)
+    rb = reference.robots(theta, np.ones(1000), np.ones(1000), np.ones(1000))
+    assert rb.hx.tobytes() == hx.tobytes() and rb.hy.tobytes() == hy.tobytes()
+    assert np.allclose(hx, np.cos(theta), rtol=0, atol=1e-15) and np.allclose(hy, np.sin(theta), rtol=0, atol=1e-15)
+    assert _kernel.headings(theta.reshape(10, 100))[0].shape == (10, 100)
 
 
-def test_scalar_margins_mirror_the_vectorised_ones():
-    from lvca import _scalar
+def test_tolerances_match():
+    from lvca import geometry
 
-    assert (_scalar._PRUNE_REL, _scalar._PRUNE_ABS) == (F.PRUNE_REL, F.PRUNE_ABS)
+    assert _kernel.TOL == geometry.TOL

@@ -1,4 +1,4 @@
-"""Properties of the LVCA filter (lvca.md design rules), checked with hypothesis."""
+"""Properties of the LVCA filter (docs/method.md design rules), checked with hypothesis."""
 from __future__ import annotations
 
 import math
@@ -8,7 +8,8 @@ from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 import lvca
-from lvca import Situation
+from lvca import Situation, reference
+from lvca.filter import _checked
 
 PI = math.pi
 SETTINGS = settings(max_examples=250, deadline=None)
@@ -135,8 +136,11 @@ _TINY = (np.array([[0.0, 0.0], [0.0, 0.0], [-1.0, 2.0], [1.0, 1.0], [0.0, 0.0], 
 @SETTINGS
 @given(scenes(n_max=8))
 @example(_TINY)
-def test_every_path_gives_the_same_bits(scene):
-    reference = lvca.lvca_filter_diagnostics(*scene).v_new.tobytes()
-    for path in lvca.filter.PATHS:
-        assert lvca.lvca_filter_path(path, *scene).tobytes() == reference, path
-    assert lvca.lvca_filter(*scene).tobytes() == reference
+def test_kernel_gives_the_reference_bits(scene):
+    ref = reference.diagnose(*_checked(*scene))
+    d = lvca.lvca_filter_diagnostics(*scene)
+    assert d.situation.tobytes() == ref[0].tobytes()
+    assert d.pair_bound.tobytes() == ref[1].tobytes()
+    assert d.binding.tobytes() == ref[2].tobytes()
+    assert d.v_new.tobytes() == ref[3].tobytes()
+    assert lvca.lvca_filter(*scene).tobytes() == ref[3].tobytes()

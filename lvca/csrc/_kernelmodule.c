@@ -274,10 +274,22 @@ static PyObject *headings(PyObject *self, PyObject *arg)
     return Py_BuildValue("(NN)", hx, hy);
 }
 
+PyDoc_STRVAR(evaluated_doc,
+"evaluated() -> int\n\n"
+"How many pairs the last solve() evaluated in full; the others were pruned.");
+
+static PyObject *evaluated(PyObject *self, PyObject *unused)
+{
+    (void)self;
+    (void)unused;
+    return PyLong_FromLongLong(workspace ? lvca_workspace_evaluated(workspace) : 0);
+}
+
 static PyMethodDef methods[] = {
     {"solve", (PyCFunction)(void (*)(void))solve, METH_FASTCALL, solve_doc},
     {"diagnose", (PyCFunction)(void (*)(void))diagnose, METH_FASTCALL, diagnose_doc},
     {"headings", headings, METH_O, headings_doc},
+    {"evaluated", evaluated, METH_NOARGS, evaluated_doc},
     {NULL, NULL, 0, NULL},
 };
 

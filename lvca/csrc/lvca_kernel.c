@@ -27,11 +27,12 @@ struct lvca_workspace {
     int *order;        /* robots sorted by cell (stable) */
     long cells_alloc;
     int *first;        /* first slot of each cell in order, plus one end slot */
+    long long evaluated; /* pairs evaluated by the last lvca_solve */
 };
 
 /* per-robot arrays held in ws->robots */
 enum { R_HX, R_HY, R_VX, R_VY, R_WW, R_SPEED, R_SV, R_SIG, R_CAP, R_BX, R_BY, R_NB, R_NA, R_U,
-       LVCA_NROBOT };
+       R_GX, R_GY, LVCA_NROBOT };  /* R_GX, R_GY: positions in grid order */
 
 /* What the pair code reads: the inputs and the per-robot quantities. */
 typedef struct {
@@ -39,6 +40,7 @@ typedef struct {
     const double *hx, *hy, *vx, *vy, *ww, *speed, *sv, *sig, *cap, *bx, *by, *nb, *na;
     double tau;
     double slack;  /* pruning margin per metre of |p| (m/s) */
+    long long evaluated;  /* pair_bounds calls (lvca_workspace_evaluated) */
 } ctx;
 
 /* -------------------------------------------------------------------- */
@@ -245,7 +247,7 @@ static int shared_may_bind(const ctx *c, int i, int j, double gap, const double 
 /* Lowers u[I] and u[J] (running bounds, m/s) by the bounds of pair (I, J),
  * I < J, skipping every task that cannot go below them (docs/method.md,
  * "Pruning"); the tasks it evaluates are pair_bounds' own. */
-static void pair_update(const ctx *c, int I, int J, double *u)
+static void pair_update(ctx *c, int I, int J, double *u)
 {
     double px = c->x[J] - c->x[I];
     double py = c->y[J] - c->y[I];
@@ -254,6 +256,12 @@ static void pair_update(const ctx *c, int I, int J, double *u)
     if (d2 > R * R) {
         double wpI = c->vx[I] * px + c->vy[I] * py;
         double wpJ = -(c->vx[J] * px + c->vy[J] * py);
+        /* the test below implies gap <= tau (|v_O| + u_A + slack) (the
+         * spec's rule): first that, without a square root */
+        double lim_I = (R + c->tau * (c->speed[J] + u[I] + c->slack)) * (1.0 + 1e-9);
+        double lim_J = (R + c->tau * (c->speed[I] + u[J] + c->slack)) * (1.0 + 1e-9);
+        if (d2 > lim_I * lim_I && d2 > lim_J * lim_J && !(wpI > 0.0 && wpJ > 0.0))
+            return;
         /* VO^tau lies in w.p >= |p| (|p| - R) / tau, and the ray's w(s).p for
          * s in [0, u_A] is at most a.p + u_A max(b.p, 0) (a = -v_O, p from A
          * to O): a ray that stays short of it, by a margin that dwarfs the
@@ -275,6 +283,7 @@ static void pair_update(const ctx *c, int I, int J, double *u)
         }
     }
     double uI, uJ;
+    c->evaluated++;
     pair_bounds(c, I, J, MODE_ALL, &uI, &uJ);
     /* a NaN bound (overflowed inputs) is no bound, as numpy's fmin */
     if (uI < u[I])
@@ -334,6 +343,8 @@ int lvca_find_bad_input(int n, const double *x, const double *y, const double *t
 }
 
 lvca_workspace *lvca_workspace_new(void) { return calloc(1, sizeof(lvca_workspace)); }
+
+long long lvca_workspace_evaluated(const lvca_workspace *ws) { return ws->evaluated; }
 
 void lvca_workspace_free(lvca_workspace *ws)
 {
@@ -435,6 +446,7 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, const double *x, const do
     /* relative to the largest |a|, |b| and cap, so that it dwarfs the entry
      * tests' TOL slack */
     c->slack = LVCA_PRUNE_REL * (na_max + 2.0 + cap_max) + LVCA_PRUNE_ABS;
+    c->evaluated = 0;
 }
 
 /* -------------------------------------------------------------------- */
@@ -444,7 +456,7 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, const double *x, const do
 /* Up to this many robots, every pair is visited (cheaper than a grid). */
 #define ALL_PAIRS_MAX_N 48
 
-static void all_pairs(const ctx *c, int n, double *u)
+static void all_pairs(ctx *c, int n, double *u)
 {
     for (int I = 0; I < n; I++)
         for (int J = I + 1; J < n; J++) {
@@ -457,7 +469,7 @@ static void all_pairs(const ctx *c, int n, double *u)
  * every pair within r1, beyond which no ray-mode or overlap bound can bind;
  * stage 2 walks each robot's own ray for far in-in partners, whose shared
  * bound lambda_lim |v_i| does not fall with the gap as fast. */
-static int grid_solve(const ctx *c, lvca_workspace *ws, int n, double *u)
+static int grid_solve(ctx *c, lvca_workspace *ws, int n, double *u)
 {
     const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS, tau = c->tau;
     if (n < 2)
@@ -517,6 +529,12 @@ static int grid_solve(const ctx *c, lvca_workspace *ws, int n, double *u)
     for (long k = cells; k > 0; k--)
         first[k] = first[k - 1];
     first[0] = 0;
+    double *gx = ws->robots + (size_t)R_GX * (size_t)ws->n_alloc;
+    double *gy = ws->robots + (size_t)R_GY * (size_t)ws->n_alloc;
+    for (int sl = 0; sl < n; sl++) {
+        gx[sl] = c->x[order[sl]];
+        gy[sl] = c->y[order[sl]];
+    }
 
     /* stage 1: the pairs within r1, each once: a cell with itself and with
      * four of its neighbours */
@@ -527,6 +545,7 @@ static int grid_solve(const ctx *c, lvca_workspace *ws, int n, double *u)
             long k = qy * cx + qx;
             for (int sa = first[k]; sa < first[k + 1]; sa++) {
                 int a = order[sa];
+                double xa = gx[sa], ya = gy[sa];
                 for (int e = -1; e < 4; e++) {
                     int sb0, sb1;
                     if (e < 0) {
@@ -540,12 +559,11 @@ static int grid_solve(const ctx *c, lvca_workspace *ws, int n, double *u)
                         sb1 = first[ny * cx + nx + 1];
                     }
                     for (int sb = sb0; sb < sb1; sb++) {
-                        int b = order[sb];
-                        int I = a < b ? a : b, J = a < b ? b : a;
-                        double dx = c->x[J] - c->x[I], dy = c->y[J] - c->y[I];
+                        double dx = gx[sb] - xa, dy = gy[sb] - ya;
                         if (dx * dx + dy * dy > r1sq)
                             continue;
-                        pair_update(c, I, J, u);
+                        int b = order[sb];
+                        pair_update(c, a < b ? a : b, a < b ? b : a, u);
                     }
                 }
             }
@@ -586,18 +604,20 @@ static int grid_solve(const ctx *c, lvca_workspace *ws, int n, double *u)
                         continue;
                     long k = ny * cx + nx;
                     for (int sb = first[k]; sb < first[k + 1]; sb++) {
-                        int j = order[sb];
-                        double dx = c->x[j] - xi, dy = c->y[j] - yi;
+                        double dx = gx[sb] - xi, dy = gy[sb] - yi;
                         double along = dx * sx + dy * sy;
                         double lateral = fabs(sx * dy - sy * dx);
-                        if (j == i || !(lateral <= lat_max) || !(along >= t0 - lat_max)
-                            || !(along <= reach))
+                        if (!(lateral <= lat_max) || !(along >= t0 - lat_max) || !(along <= reach))
+                            continue;
+                        int j = order[sb];
+                        if (j == i)
                             continue;
                         double d = sqrt(dx * dx + dy * dy);
                         double R = c->r[i] + c->r[j];
                         if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
                             continue;
                         double ui, unused;
+                        c->evaluated++;
                         pair_bounds(c, i, j, MODE_SHARED, &ui, &unused);
                         if (ui < u[i])
                             u[i] = ui;
@@ -627,6 +647,7 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
         prepare(&c, ws, n, x, y, theta, v, v_ref, radius, v_max, tau);
         double *u = ws->robots + (size_t)R_U * (size_t)ws->n_alloc;
         rc = grid_solve(&c, ws, n, u);
+        ws->evaluated = c.evaluated;
         if (rc == LVCA_OK)
             for (int i = 0; i < n; i++) {
                 /* paper eq. 13; + 0.0 turns -0.0 into 0.0 */

@@ -77,6 +77,9 @@ typedef struct lvca_workspace lvca_workspace;
 lvca_workspace *lvca_workspace_new(void);
 /* Releases a workspace (NULL is fine). */
 void lvca_workspace_free(lvca_workspace *ws);
+/* How many pairs the last lvca_solve on ws evaluated in full (the rest
+ * were pruned): for tests and benchmarks. */
+long long lvca_workspace_evaluated(const lvca_workspace *ws);
 
 /* Heading vectors h_i = (cos theta_i, sin theta_i): the one place where the
  * kernel (and the numpy reference, through the Python module) evaluates
