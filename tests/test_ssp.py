@@ -1,0 +1,227 @@
+"""`lvca export SCENARIO --ssp OUT.ssp` (orchestrator.ssp): the package's contents, and its
+runs in ecospy (FMI 2.0 and 3.0) and libcosimpy (FMI 2.0) against `lvca run` on the same
+commands.
+
+The relation under test (orchestrator/ssp.py's docstring): the tools step the LVCA FMU in
+parallel with the plants, so v_new reaches a plant one step late, and the command table
+delays omega_ref by the same step. The package's plant outputs then equal those of
+`lvca run` with ``delay = h`` bit for bit (libcosimpy: when h is exact in its nanosecond
+clock), and the LVCA FMU's v_new and force equal that run's v_filter and force.
+"""
+from __future__ import annotations
+
+import re
+import xml.etree.ElementTree as ET
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from models import build
+from orchestrator.cli import main
+from orchestrator.run import read_signals
+from orchestrator.ssp import PARAMETER_SET, ExportError, export_ssp
+
+HEAD_ON = Path(__file__).resolve().parent.parent / "scenarios" / "scripted_head_on.toml"
+T_END = 8.0  # s: the pair meets and LVCA cuts both commands from about 2.5 s on
+PLANT = ("x", "y", "theta", "v")
+SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
+SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
+
+
+def head_on(tmp: Path, plant_version: int) -> Path:
+    """The scripted head-on pair with both plants in one FMI version (absolute paths)."""
+    build.ensure_built(quiet=True)
+    text = re.sub(r'fmu = "[^"]*"', f'fmu = "{build.fmu_path("Unicycle", plant_version).as_posix()}"',
+                  HEAD_ON.read_text())
+    path = tmp / f"head_on_fmi{plant_version}.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture(scope="module")
+def case(tmp_path_factory):
+    """Build a case once per (plant FMI version, h): the scenario, its run (the commands),
+    that run replayed with delay = h (the reference), and the package."""
+    cache: dict[tuple[int, float, int], dict] = {}
+
+    def make(plant_version: int, h: float, fmi_version: int) -> dict:
+        key = (plant_version, h, fmi_version)
+        if key not in cache:
+            tmp = tmp_path_factory.mktemp(f"ssp_{plant_version}_{fmi_version}")
+            scenario = head_on(tmp, plant_version)
+            run = tmp / "run"
+            assert main(["run", str(scenario), "--out", str(run), "--step", repr(h),
+                         "--t-end", repr(T_END), "--quiet"]) == 0
+            replay = (run / "replay.toml").read_text()
+            assert "\ndelay = 0.0\n" in replay
+            delayed = run / "replay_delay.toml"  # beside commands/, which it names relatively
+            delayed.write_text(replay.replace("\ndelay = 0.0\n", f"\ndelay = {h!r}\n"))
+            assert main(["run", str(delayed), "--out", str(tmp / "delayed"), "--quiet"]) == 0
+            ssp = tmp / "head_on.ssp"
+            assert main(["export", str(scenario), "--ssp", str(ssp), "--commands", str(run),
+                         "--fmi-version", str(fmi_version), "--step", repr(h), "--t-end", repr(T_END)]) == 0
+            cache[key] = {"ssp": ssp, "h": h, "n": round(T_END / h), "robots": ("left", "right"),
+                          "run": read_signals(run), "delayed": read_signals(tmp / "delayed")}
+        return cache[key]
+
+    return make
+
+
+# ---- the package ---------------------------------------------------------------------------
+
+def test_package_holds_the_plants_the_filter_the_commands_and_the_bindings(case):
+    c = case(2, 0.01, 2)
+    with zipfile.ZipFile(c["ssp"]) as zf:
+        assert sorted(zf.namelist()) == ["SystemStructure.ssd", "resources/LVCA.fmu",
+                                         "resources/OperatorCommands.fmu", "resources/Unicycle.fmu"]
+        root = ET.fromstring(zf.read("SystemStructure.ssd"))
+    assert root.tag == f"{SSD}SystemStructureDescription" and root.get("version") == "1.0"
+    components = {e.get("name"): e for e in root.iter(f"{SSD}Component")}
+    assert set(components) == {"left", "right", "lvca", "operators"}
+    assert components["left"].get("source") == "resources/Unicycle.fmu"
+
+    def bound(name):
+        sets = list(components[name].iter(f"{SSV}ParameterSet"))
+        assert [s.get("name") for s in sets] == [PARAMETER_SET]
+        return {p.get("name"): float(p[0].get("value")) for p in sets[0].iter(f"{SSV}Parameter")}
+
+    assert bound("right") == {"x0": 3.0, "y0": 0.1, "theta0": 3.141592653589793}
+    assert bound("lvca") == {"tau": 5.0, "k_v": 25.0, "robot1.radius": 0.5, "robot1.v_max": 0.5,
+                             "robot2.radius": 0.5, "robot2.v_max": 0.5}
+    connections = {(e.get("startElement"), e.get("startConnector"), e.get("endElement"), e.get("endConnector"))
+                   for e in root.iter(f"{SSD}Connection")}
+    assert len(connections) == 2 * 7
+    assert ("right", "theta", "lvca", "robot2.theta") in connections
+    assert ("lvca", "robot1.v_new", "left", "v_ref") in connections
+    assert ("operators", "robot2.omega_ref", "right", "omega_ref") in connections
+    assert ("operators", "robot1.v_ref", "lvca", "robot1.v_ref") in connections
+
+
+def test_export_refuses_what_it_cannot_carry(tmp_path):
+    scenario = head_on(tmp_path, 2)
+    with pytest.raises(ExportError, match="--commands RUN_DIR"):
+        export_ssp(scenario, tmp_path / "a.ssp")
+    with pytest.raises(ExportError, match=r"has no left\.csv, right\.csv"):
+        export_ssp(scenario, tmp_path / "a.ssp", commands=tmp_path)
+    orca = tmp_path / "orca.toml"
+    orca.write_text(scenario.read_text().replace("[filter]\n", '[filter]\nmethod = "orca"\n'))
+    with pytest.raises(ExportError, match="only method"):
+        export_ssp(orca, tmp_path / "a.ssp", commands=tmp_path)
+    delayed = tmp_path / "delayed.toml"
+    delayed.write_text(scenario.read_text().replace("start_delay = 1.0\n", "start_delay = 1.0\ndelay = 0.02\n"))
+    with pytest.raises(ExportError, match="no transport delay"):
+        export_ssp(delayed, tmp_path / "a.ssp", commands=tmp_path)
+    assert main(["export", str(scenario), "--ssp", str(tmp_path / "a.ssp")]) == 2
+    assert not (tmp_path / "a.ssp").exists()
+
+
+# ---- the tools -------------------------------------------------------------------------------
+
+def ecospy_run(c: dict, parameter_set: str | None = PARAMETER_SET) -> dict[str, np.ndarray]:
+    """Every plant output and the filter's outputs at t_k, k = 0..n, as ecospy shows them."""
+    from orchestrator.ssp import load_ecospy
+
+    try:
+        ecospy = load_ecospy()
+    except ImportError as error:
+        pytest.skip(f"ecospy cannot be loaded: {error}")
+    names = [f"{r}.{s}" for r in c["robots"] for s in PLANT]
+    names += [f"lvca.robot{i}.{s}" for i in (1, 2) for s in ("v_new", "force")]
+    rows = []
+    with ecospy.EcosSimulation(step_size=c["h"], ssp_path=str(c["ssp"])) as sim:
+        sim.init(parameter_set=parameter_set)
+        for k in range(c["n"] + 1):
+            rows.append([sim.get_time()] + [sim.get_real(n.replace(".", "::", 1)) for n in names])
+            if k < c["n"]:
+                sim.step(1)
+        sim.terminate()
+    data = np.array(rows)
+    return {"time": data[:, 0]} | {n: data[:, j + 1] for j, n in enumerate(names)}
+
+
+def libcosimpy_run(c: dict) -> dict[str, np.ndarray]:
+    """The same at t_k, k = 1..n, as libcosimpy's last-value observer shows them after each step."""
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+    from libcosimpy.CosimObserver import CosimObserver
+
+    log_output_level(CosimLogLevel.ERROR)
+    step_ns = round(c["h"] * 1e9)
+    execution = CosimExecution.from_ssp_file(ssp_path=str(c["ssp"]), step_size=step_ns)
+    index = {s.name.decode(): s.index for s in execution.slave_infos()}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    names = [(r, s) for r in c["robots"] for s in PLANT]
+    names += [("lvca", f"robot{i}.{s}") for i in (1, 2) for s in ("v_new", "force")]
+    refs = []
+    for slave, variable in names:
+        refs.append(next(v.reference for v in execution.slave_variables(index[slave])
+                         if v.name.decode() == variable))
+    rows = []
+    for _ in range(c["n"]):
+        assert execution.step(1)
+        rows.append([execution.status().current_time * 1e-9]
+                    + [observer.last_real_values(index[s], [r])[0] for (s, _), r in zip(names, refs)])
+    data = np.array(rows)
+    return {"time": data[:, 0]} | {f"{s}.{v}": data[:, j + 1] for j, (s, v) in enumerate(names)}
+
+
+def assert_plants_equal(tool: dict, run: dict, rows: slice, atol: float = 0.0):
+    for name in (f"{r}.{s}" for r in ("left", "right") for s in PLANT):
+        expected = run[name][rows]
+        if atol == 0.0:
+            assert np.array_equal(tool[name], expected), name
+        else:
+            np.testing.assert_allclose(tool[name], expected, rtol=0, atol=atol, err_msg=name)
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_ecospy_equals_lvca_run_with_a_one_step_delay(case, fmi_version):
+    c = case(fmi_version, 0.01, fmi_version)  # plants and the package's own FMUs in one version
+    tool = ecospy_run(c)
+    run, delayed = c["run"], c["delayed"]
+    np.testing.assert_allclose(tool["time"], run["time"], rtol=0, atol=1e-9)
+    assert_plants_equal(tool, delayed, slice(None))
+    # ecospy shows the filter's outputs for the inputs it just passed on: those of the
+    # delayed run's filter at the same t_k (which its plant receives at t_k+1)
+    for i, robot in ((1, "left"), (2, "right")):
+        assert np.array_equal(tool[f"lvca.robot{i}.v_new"], delayed[f"{robot}.v_filter"])
+        assert np.array_equal(tool[f"lvca.robot{i}.force"], delayed[f"{robot}.force"])
+        assert np.array_equal(delayed[f"{robot}.v_new"][1:], delayed[f"{robot}.v_filter"][:-1])
+    assert np.abs(tool["lvca.robot1.force"]).max() > 1.0  # the filter did cut
+    # the delay is real: the run without it differs
+    assert not np.array_equal(tool["left.x"], run["left.x"])
+    # the commands are those of the original run: open loop, the same v_ref in both runs
+    assert np.array_equal(run["left.v_ref"], delayed["left.v_ref"])
+
+
+def test_ecospy_without_the_parameter_set_leaves_the_robots_at_the_origin(case):
+    """Why the set's name is documented: ecospy applies no parameters unless asked."""
+    c = case(2, 0.01, 2)
+    tool = ecospy_run(c, parameter_set=None)
+    assert tool["right.x"][0] == 0.0 and c["delayed"]["right.x"][0] == 3.0
+
+
+def test_libcosimpy_equals_lvca_run_with_a_one_step_delay(case):
+    """h = 2^-7 s is exact both in binary and in libcosim's nanosecond clock: bit for bit."""
+    c = case(2, 0.0078125, 2)
+    tool = libcosimpy_run(c)
+    k = np.arange(1, c["n"] + 1)
+    np.testing.assert_allclose(tool["time"], c["delayed"]["time"][k], rtol=0, atol=1e-9)
+    assert_plants_equal(tool, c["delayed"], k)
+    # the observer reads the filter before the inputs of t_k reach it: its outputs of t_k-1
+    for i, robot in ((1, "left"), (2, "right")):
+        assert np.array_equal(tool[f"lvca.robot{i}.v_new"], c["delayed"][f"{robot}.v_filter"][k - 1])
+        assert np.array_equal(tool[f"lvca.robot{i}.force"], c["delayed"][f"{robot}.force"][k - 1])
+    assert np.abs(tool["lvca.robot2.force"]).max() > 1.0
+
+
+def test_libcosimpy_at_h_0_01_is_within_rounding(case):
+    """At h = 0.01 s libcosim's nanosecond clock hands the plants step sizes and times that
+    differ from k h in the last bits: the same trajectories to 1e-12 m, not bit for bit."""
+    c = case(2, 0.01, 2)
+    tool = libcosimpy_run(c)
+    assert_plants_equal(tool, c["delayed"], np.arange(1, c["n"] + 1), atol=1e-12)
