@@ -25,6 +25,7 @@ struct lvca_workspace {
     double *robots;    /* LVCA_NROBOT arrays of n_alloc doubles */
     int *cell_of;      /* grid cell of each robot */
     int *order;        /* robots sorted by cell (stable) */
+    int *masks;        /* near_pairs' screening */
     long cells_alloc;
     int *first;        /* first slot of each cell in order, plus one end slot */
     long long evaluated; /* pairs evaluated by the last lvca_solve */
@@ -32,7 +33,7 @@ struct lvca_workspace {
 
 /* per-robot arrays held in ws->robots */
 enum { R_HX, R_HY, R_VX, R_VY, R_WW, R_SPEED, R_SV, R_SIG, R_CAP, R_BX, R_BY, R_NB, R_NA, R_U,
-       R_GX, R_GY, LVCA_NROBOT };  /* R_GX, R_GY: positions in grid order */
+       R_INPUTS, LVCA_NROBOT = R_INPUTS + 7 };  /* R_INPUTS: 7 inputs in grid order */
 
 /* What the pair code reads: the inputs and the per-robot quantities. */
 typedef struct {
@@ -244,54 +245,6 @@ static int shared_may_bind(const ctx *c, int i, int j, double gap, const double 
     return !(gap * c->speed[i] >= u[i] * (c->speed[i] + c->speed[j]) * c->tau * (1.0 + LVCA_PRUNE_REL));
 }
 
-/* Lowers u[I] and u[J] (running bounds, m/s) by the bounds of pair (I, J),
- * I < J, skipping every task that cannot go below them (docs/method.md,
- * "Pruning"); the tasks it evaluates are pair_bounds' own. */
-static void pair_update(ctx *c, int I, int J, double *u)
-{
-    double px = c->x[J] - c->x[I];
-    double py = c->y[J] - c->y[I];
-    double R = c->r[I] + c->r[J];
-    double d2 = px * px + py * py;
-    if (d2 > R * R) {
-        double wpI = c->vx[I] * px + c->vy[I] * py;
-        double wpJ = -(c->vx[J] * px + c->vy[J] * py);
-        /* the test below implies gap <= tau (|v_O| + u_A + slack) (the
-         * spec's rule): first that, without a square root */
-        double lim_I = (R + c->tau * (c->speed[J] + u[I] + c->slack)) * (1.0 + 1e-9);
-        double lim_J = (R + c->tau * (c->speed[I] + u[J] + c->slack)) * (1.0 + 1e-9);
-        if (d2 > lim_I * lim_I && d2 > lim_J * lim_J && !(wpI > 0.0 && wpJ > 0.0))
-            return;
-        /* VO^tau lies in w.p >= |p| (|p| - R) / tau, and the ray's w(s).p for
-         * s in [0, u_A] is at most a.p + u_A max(b.p, 0) (a = -v_O, p from A
-         * to O): a ray that stays short of it, by a margin that dwarfs the
-         * entry tests' TOL slack, cannot go below u_A */
-        double d = sqrt(d2);
-        double far = (d2 - R * d) / c->tau;
-        far -= c->slack * d;
-        double bpI = c->bx[I] * px + c->by[I] * py;
-        double bpJ = c->bx[J] * px + c->by[J] * py;
-        int ray_I = u[I] > 0.0 && wpJ + u[I] * pos(bpI) >= far;
-        int ray_J = u[J] > 0.0 && wpI + u[J] * pos(-bpJ) >= far;
-        if (!ray_I && !ray_J) {
-            /* only an in-in bound is left: both must head toward the other */
-            if (!(wpI > 0.0 && wpJ > 0.0))
-                return;
-            double gap = (d - R) - LVCA_PRUNE_REL * d;
-            if (!shared_may_bind(c, I, J, gap, u) && !shared_may_bind(c, J, I, gap, u))
-                return;
-        }
-    }
-    double uI, uJ;
-    c->evaluated++;
-    pair_bounds(c, I, J, MODE_ALL, &uI, &uJ);
-    /* a NaN bound (overflowed inputs) is no bound, as numpy's fmin */
-    if (uI < u[I])
-        u[I] = uI;
-    if (uJ < u[J])
-        u[J] = uJ;
-}
-
 /* -------------------------------------------------------------------- */
 /* inputs, workspace, per-robot quantities                               */
 /* -------------------------------------------------------------------- */
@@ -353,6 +306,7 @@ void lvca_workspace_free(lvca_workspace *ws)
     free(ws->robots);
     free(ws->cell_of);
     free(ws->order);
+    free(ws->masks);
     free(ws->first);
     free(ws);
 }
@@ -365,18 +319,22 @@ static int reserve_robots(lvca_workspace *ws, int n)
     double *robots = malloc((size_t)m * LVCA_NROBOT * sizeof(double));
     int *cell_of = malloc((size_t)m * sizeof(int));
     int *order = malloc((size_t)m * sizeof(int));
-    if (!robots || !cell_of || !order) {
+    int *masks = malloc((size_t)m * sizeof(int));
+    if (!robots || !cell_of || !order || !masks) {
         free(robots);
         free(cell_of);
         free(order);
+        free(masks);
         return LVCA_ERR_NOMEM;
     }
     free(ws->robots);
     free(ws->cell_of);
     free(ws->order);
+    free(ws->masks);
     ws->robots = robots;
     ws->cell_of = cell_of;
     ws->order = order;
+    ws->masks = masks;
     ws->n_alloc = m;
     return LVCA_OK;
 }
@@ -450,138 +408,208 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, const double *x, const do
 }
 
 /* -------------------------------------------------------------------- */
-/* the solver                                                            */
+/* pruning (docs/method.md, "Pruning"): which pairs can bind             */
 /* -------------------------------------------------------------------- */
 
 /* Up to this many robots, every pair is visited (cheaper than a grid). */
 #define ALL_PAIRS_MAX_N 48
 
+/* Which tasks of pair (a, b) may lower u[a] or u[b] (the running bounds,
+ * m/s)? Every test is a necessary condition of such a bound, with margins
+ * (slack, m/s) far above rounding and above the entry tests' TOL slack.
+ * First, without square roots or divisions, for p = (px, py) from a to b:
+ * MAY_KEEP (overlap, or something non-finite: evaluate the pair),
+ * MAY_RAY_A / MAY_RAY_B (the ray of a, or of b, meets the half-plane
+ * w.q >= |q| (|q| - R) / tau that holds VO^tau, within u_A: with
+ * X = tau (a.q + u_A max(b.q, 0)) and R' = R + tau slack, X >= d2 - |q| R',
+ * squared; this implies the spec's rule gap <= (|v_O| + u_A) tau), and
+ * MAY_SHARED (both head toward the other: p within R of each one's ray,
+ * where that test is well conditioned). 0: the pair cannot bind. */
+enum { MAY_KEEP = 1, MAY_RAY_A = 2, MAY_RAY_B = 4, MAY_SHARED = 8 };
+
+static int may_be_near(const ctx *c, int a, int b, double px, double py, const double *u)
+{
+    const double tau = c->tau;
+    double R = c->r[a] + c->r[b], R2 = R * R, d2 = px * px + py * py;
+    double ua = u[a], ub = u[b];
+    double wpa = c->vx[a] * px + c->vy[a] * py, wpb = -(c->vx[b] * px + c->vy[b] * py);
+    double bpa = c->bx[a] * px + c->by[a] * py, bpb = c->bx[b] * px + c->by[b] * py;
+    double ra = wpb + ua * pos(bpa), rb = wpa + ub * pos(-bpb);
+    int ray_a, ray_b;
+    double all;
+    if (tau == INF) {  /* the half-plane through the apex: w.q >= 0 */
+        double far = -c->slack * sqrt(d2);
+        ray_a = (ua > 0.0) & (ra >= far);
+        ray_b = (ub > 0.0) & (rb >= far);
+        all = ra + rb + far;
+    } else {
+        double Rs = R + tau * c->slack, Rs2d2 = Rs * Rs * d2 * (1.0 + 1e-9);
+        double ea = d2 - tau * ra, eb = d2 - tau * rb;
+        ray_a = (ua > 0.0) & ((ea <= 0.0) | (ea * ea <= Rs2d2));
+        ray_b = (ub > 0.0) & ((eb <= 0.0) | (eb * eb <= Rs2d2));
+        all = ea * ea + eb * eb + Rs2d2;
+    }
+    double cra = px * c->vy[a] - py * c->vx[a], crb = px * c->vy[b] - py * c->vx[b];
+    int toward = (wpa > 0.0) & (wpb > 0.0);
+    int tight = (d2 < 1e6 * R2) & (c->ww[a] > 1e-250) & (c->ww[b] > 1e-250);
+    toward &= (!tight) | ((cra * cra <= R2 * c->ww[a] * (1.0 + 1e-6))
+                          & (crb * crb <= R2 * c->ww[b] * (1.0 + 1e-6)));
+    all += cra * cra + crb * crb + R2 * (c->ww[a] + c->ww[b]);
+    int keep = (d2 <= R2) | !(all - all == 0.0);
+    return keep * MAY_KEEP | ray_a * MAY_RAY_A | ray_b * MAY_RAY_B | toward * MAY_SHARED;
+}
+
+/* Does the ray e0 + s b, s in [0, s_max], come within `margin` (m/s) of the
+ * cone f+ >= 0, f- >= 0 around q that holds VO^tau? f(w) = R q.w -+ L q x w
+ * is linear, and f / |q|^2 is the distance to a leg's line: the ray misses
+ * when both its ends lie beyond one leg. Arguments are q.e0, q x e0, q.b,
+ * q x b. */
+static int ray_meets_cone(double dt0, double cr0, double dtb, double crb, double s_max,
+                          double R, double L, double d2, double margin)
+{
+    double m = -margin * d2;
+    double fp0 = R * dt0 - L * cr0, fpb = R * dtb - L * crb;
+    double fm0 = R * dt0 + L * cr0, fmb = R * dtb + L * crb;
+    double all = fp0 + fpb + fm0 + fmb;
+    return (!((fp0 < m) & (fp0 + s_max * fpb < m)) & !((fm0 < m) & (fm0 + s_max * fmb < m)))
+           | !(all - all == 0.0);
+}
+
+/* The rest of the tests, for the tasks may_be_near left (mask): the cone of
+ * each ray, and the shared bound (t_c / tau) |v| >= gap |v| / ((|v_a| +
+ * |v_b|) tau) against the running bound. 1 if a task may bind. */
+static int may_bind(const ctx *c, int a, int b, int mask, const double *u)
+{
+    if (mask & MAY_KEEP)
+        return 1;
+    double px = c->x[b] - c->x[a], py = c->y[b] - c->y[a];
+    double R = c->r[a] + c->r[b], R2 = R * R, d2 = px * px + py * py;
+    if (mask & MAY_SHARED) {
+        double d = sqrt(d2);
+        double gap = (d - R) - LVCA_PRUNE_REL * d;
+        if (shared_may_bind(c, a, b, gap, u) || shared_may_bind(c, b, a, gap, u))
+            return 1;
+    }
+    if (!(mask & (MAY_RAY_A | MAY_RAY_B)))
+        return 0;
+    double L = sqrt(d2 - R2);
+    /* the ray of a: q = p, from -v_b along b_a */
+    if ((mask & MAY_RAY_A)
+        && ray_meets_cone(-(c->vx[b] * px + c->vy[b] * py), -(px * c->vy[b] - py * c->vx[b]),
+                          c->bx[a] * px + c->by[a] * py, px * c->by[a] - py * c->bx[a], u[a], R, L,
+                          d2, c->slack))
+        return 1;
+    /* the ray of b: q = -p, from -v_a along b_b */
+    return (mask & MAY_RAY_B)
+           && ray_meets_cone(c->vx[a] * px + c->vy[a] * py, px * c->vy[a] - py * c->vx[a],
+                             -(c->bx[b] * px + c->by[b] * py), -(px * c->by[b] - py * c->bx[b]),
+                             u[b], R, L, d2, c->slack);
+}
+
+/* Lowers u[I] and u[J] by the bounds of pair (I, J): pair_bounds' own, so
+ * that the result is the unpruned one. I must be the robot of the lower
+ * index in the caller's numbering (the out-out tie rule). */
+static void lower(ctx *c, int I, int J, double *u)
+{
+    double uI, uJ;
+    c->evaluated++;
+    pair_bounds(c, I, J, MODE_ALL, &uI, &uJ);
+    /* a NaN bound (overflowed inputs) is no bound, as numpy's fmin */
+    if (uI < u[I])
+        u[I] = uI;
+    if (uJ < u[J])
+        u[J] = uJ;
+}
+
 static void all_pairs(ctx *c, int n, double *u)
 {
     for (int I = 0; I < n; I++)
         for (int J = I + 1; J < n; J++) {
-            pair_update(c, I, J, u);
+            int mask = may_be_near(c, I, J, c->x[J] - c->x[I], c->y[J] - c->y[I], u);
+            if (mask && may_bind(c, I, J, mask, u))
+                lower(c, I, J, u);
         }
 }
 
-/* u_i = min(cap_i, min_j u_ij) over the pairs that can bind (docs/method.md,
- * "Pruning"): on a uniform grid of cells of side g >= r1, stage 1 visits
- * every pair within r1, beyond which no ray-mode or overlap bound can bind;
- * stage 2 walks each robot's own ray for far in-in partners, whose shared
- * bound lambda_lim |v_i| does not fall with the gap as fast. */
-static int grid_solve(ctx *c, lvca_workspace *ws, int n, double *u)
-{
-    const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS, tau = c->tau;
-    if (n < 2)
-        return LVCA_OK;
-    double sp_max = 0.0, r_max = 0.0, cap_max = 0.0, na_max = 0.0;
-    double lo_x = c->x[0], hi_x = c->x[0], lo_y = c->y[0], hi_y = c->y[0];
-    for (int i = 0; i < n; i++) {
-        sp_max = c->speed[i] > sp_max ? c->speed[i] : sp_max;
-        r_max = c->r[i] > r_max ? c->r[i] : r_max;
-        cap_max = c->cap[i] > cap_max ? c->cap[i] : cap_max;
-        na_max = c->na[i] > na_max ? c->na[i] : na_max;
-        lo_x = c->x[i] < lo_x ? c->x[i] : lo_x;
-        hi_x = c->x[i] > hi_x ? c->x[i] : hi_x;
-        lo_y = c->y[i] < lo_y ? c->y[i] : lo_y;
-        hi_y = c->y[i] > hi_y ? c->y[i] : hi_y;
-    }
-    double R_max = 2.0 * r_max;
-    /* every pair a ray-mode or overlap bound can come from (the margin also
-     * covers the entry tests' slack) */
-    double r1 = (R_max + (cap_max + sp_max) * tau) * (1.0 + PR) + PA + tau * PR * (na_max + 2.0);
-    double span_x = hi_x - lo_x, span_y = hi_y - lo_y;
-    if (n <= ALL_PAIRS_MAX_N || !isfinite(r1) || !isfinite(span_x) || !isfinite(span_y)
-        || r1 >= span_x + span_y) {
-        all_pairs(c, n, u);
-        return LVCA_OK;
-    }
-    double lat_max = R_max * (1.0 + PR) + PA;
-    double g = r1 * (1.0 + 1e-9);
-    if (g < 1.5 * lat_max)
-        g = 1.5 * lat_max;
-    double max_cells = 4.0 * n + 4096.0;
-    if ((span_x / g + 1.0) * (span_y / g + 1.0) > max_cells) {
-        /* a sparse crowd (or outliers): coarser cells keep the grid O(n) */
-        double g2 = sqrt(span_x * span_y / max_cells) * 1.01;
-        g = g2 > g ? g2 : g;
-        if ((span_x / g + 1.0) * (span_y / g + 1.0) > 4.0 * max_cells)
-            g = (span_x > span_y ? span_x : span_y) / sqrt(max_cells);
-    }
-    long cx = (long)(span_x / g) + 1, cy = (long)(span_y / g) + 1;
-    if (reserve_cells(ws, cx * cy) != LVCA_OK)
-        return LVCA_ERR_NOMEM;
-    int *cell_of = ws->cell_of, *order = ws->order, *first = ws->first;
-    long cells = cx * cy;
-    memset(first, 0, (size_t)(cells + 1) * sizeof(int));
-    for (int i = 0; i < n; i++) {
-        long qx = (long)((c->x[i] - lo_x) / g), qy = (long)((c->y[i] - lo_y) / g);
-        qx = qx < cx ? qx : cx - 1;
-        qy = qy < cy ? qy : cy - 1;
-        cell_of[i] = (int)(qy * cx + qx);
-        first[cell_of[i] + 1]++;
-    }
-    for (long k = 0; k < cells; k++)
-        first[k + 1] += first[k];
-    /* counting sort, stable; first[k] is then the end of cell k - 1 */
-    for (int i = 0; i < n; i++)
-        order[first[cell_of[i]]++] = i;
-    for (long k = cells; k > 0; k--)
-        first[k] = first[k - 1];
-    first[0] = 0;
-    double *gx = ws->robots + (size_t)R_GX * (size_t)ws->n_alloc;
-    double *gy = ws->robots + (size_t)R_GY * (size_t)ws->n_alloc;
-    for (int sl = 0; sl < n; sl++) {
-        gx[sl] = c->x[order[sl]];
-        gy[sl] = c->y[order[sl]];
-    }
+/* The uniform grid: robots sorted by cell (stable), cells of side g. */
+typedef struct {
+    double lo_x, lo_y, g;
+    long cx, cy;
+    int *first;  /* first slot of each cell, and the end */
+    int *order;  /* robot of each slot */
+} grid;
 
-    /* stage 1: the pairs within r1, each once: a cell with itself and with
-     * four of its neighbours */
-    double r1sq = r1 * r1;
+/* Stage 1: every pair within r1 (beyond it no ray-mode or overlap bound
+ * can bind), each once: a cell with itself and four of its neighbours.
+ * Robots are numbered by slot here; orig gives the caller's index, whose
+ * order decides the out-out tie. The candidates of one robot are first
+ * screened by may_be_near, into `keep` and `masks` (n each), and then by
+ * may_bind, and evaluated. */
+static void near_pairs(ctx *c, const grid *G, int n, double r1, double *u, int *keep, int *masks)
+{
     static const int fwd[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
-    for (long qy = 0; qy < cy; qy++)
-        for (long qx = 0; qx < cx; qx++) {
-            long k = qy * cx + qx;
-            for (int sa = first[k]; sa < first[k + 1]; sa++) {
-                int a = order[sa];
-                double xa = gx[sa], ya = gy[sa];
+    const int *first = G->first, *orig = G->order;
+    double r1sq = r1 * r1;
+    (void)n;
+    for (long qy = 0; qy < G->cy; qy++)
+        for (long qx = 0; qx < G->cx; qx++) {
+            long k = qy * G->cx + qx;
+            for (int a = first[k]; a < first[k + 1]; a++) {
+                double xa = c->x[a], ya = c->y[a];
+                int kept = 0;
                 for (int e = -1; e < 4; e++) {
-                    int sb0, sb1;
+                    int b0, b1;
                     if (e < 0) {
-                        sb0 = sa + 1;
-                        sb1 = first[k + 1];
+                        b0 = a + 1;
+                        b1 = first[k + 1];
                     } else {
                         long nx = qx + fwd[e][0], ny = qy + fwd[e][1];
-                        if (nx < 0 || nx >= cx || ny >= cy)
+                        if (nx < 0 || nx >= G->cx || ny >= G->cy)
                             continue;
-                        sb0 = first[ny * cx + nx];
-                        sb1 = first[ny * cx + nx + 1];
+                        b0 = first[ny * G->cx + nx];
+                        b1 = first[ny * G->cx + nx + 1];
                     }
-                    for (int sb = sb0; sb < sb1; sb++) {
-                        double dx = gx[sb] - xa, dy = gy[sb] - ya;
+                    for (int b = b0; b < b1; b++) {
+                        double dx = c->x[b] - xa, dy = c->y[b] - ya;
                         if (dx * dx + dy * dy > r1sq)
                             continue;
-                        int b = order[sb];
-                        pair_update(c, a < b ? a : b, a < b ? b : a, u);
+                        int mask = may_be_near(c, a, b, dx, dy, u);
+                        keep[kept] = b;
+                        masks[kept] = mask;
+                        kept += mask != 0;
                     }
+                }
+                for (int s = 0; s < kept; s++) {
+                    int b = keep[s];
+                    if (!may_bind(c, a, b, masks[s], u))
+                        continue;
+                    if (orig[a] < orig[b])
+                        lower(c, a, b, u);
+                    else
+                        lower(c, b, a, u);
                 }
             }
         }
+}
 
-    /* stage 2: far in-in partners. v_i in VO^inf puts p_j within R of i's
-     * ray p_i + t s_i (s_i = sign(v_i) h_i), and binding needs a gap below
-     * tau u_i (|v_i| + max |v_j|) / |v_i|, since t_c >= gap / |w0|. Samples
-     * every `step` along the ray from t0 (closer partners were in stage 1):
-     * the 3 x 3 cells around a sample hold the disc of radius g about it,
-     * so the strip of half-width lat_max over step/2 on either side. */
+/* Stage 2: far in-in partners. v_i in VO^inf puts p_j within R of i's ray
+ * p_i + t s_i (s_i = sign(v_i) h_i), and binding needs a gap below
+ * tau u_i (|v_i| + max |v_j|) / |v_i|, since t_c >= gap / |w0|. Samples
+ * every `step` along the ray from t0 (closer partners were in stage 1): the
+ * 3 x 3 cells around a sample hold the disc of radius g about it, so the
+ * strip of half-width lat_max over step/2 on either side. */
+static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, double sp_max,
+                      double diag, double *u)
+{
+    const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS, tau = c->tau, g = G->g;
+    const int *first = G->first;
+    double lat_max = R_max * (1.0 + PR) + PA;
     double t0sq = (r1 * (1.0 - PR)) * (r1 * (1.0 - PR)) - R_max * R_max;
     double t0 = sqrt(t0sq > 0.0 ? t0sq : 0.0) - PA;
-    double diag = sqrt(span_x * span_x + span_y * span_y) + R_max;
     double step = 2.0 * sqrt((0.99 * g) * (0.99 * g) - lat_max * lat_max);
     for (int i = 0; i < n; i++) {
         if (!(c->sig[i] == c->sv[i] && c->sv[i] != 0.0))
-            continue;
+            continue;  /* no shared bound on i */
         double speed = c->speed[i];
         double reach = tau * u[i] * (speed + sp_max) / speed * (1.0 + PR) + PA + R_max;
         reach = reach < diag ? reach : diag;
@@ -592,48 +620,46 @@ static int grid_solve(ctx *c, lvca_workspace *ws, int n, double *u)
         long ns = (long)ceil((reach - t0) / step);
         for (long s = 0; s < ns; s++) {
             double t = t0 + ((double)s + 0.5) * step;
-            double fx = floor((xi + t * sx - lo_x) / g), fy = floor((yi + t * sy - lo_y) / g);
-            if (fx < -1.0 || fx > (double)cx || fy < -1.0 || fy > (double)cy)
+            double fx = floor((xi + t * sx - G->lo_x) / g), fy = floor((yi + t * sy - G->lo_y) / g);
+            if (fx < -1.0 || fx > (double)G->cx || fy < -1.0 || fy > (double)G->cy)
                 continue;  /* more than one cell off the crowd: no robot near */
             long qx = (long)fx, qy = (long)fy;
             for (long ny = qy - 1; ny <= qy + 1; ny++) {
-                if (ny < 0 || ny >= cy)
+                if (ny < 0 || ny >= G->cy)
                     continue;
-                for (long nx = qx - 1; nx <= qx + 1; nx++) {
-                    if (nx < 0 || nx >= cx)
+                long nx0 = qx - 1 < 0 ? 0 : qx - 1, nx1 = qx + 1 < G->cx ? qx + 1 : G->cx - 1;
+                if (nx0 > nx1)
+                    continue;
+                /* cells nx0 .. nx1 of a row are consecutive slots */
+                for (int j = first[ny * G->cx + nx0]; j < first[ny * G->cx + nx1 + 1]; j++) {
+                    double dx = c->x[j] - xi, dy = c->y[j] - yi;
+                    double along = dx * sx + dy * sy, lateral = fabs(sx * dy - sy * dx);
+                    if (!((lateral <= lat_max) & (along >= t0 - lat_max) & (along <= reach)) || j == i)
                         continue;
-                    long k = ny * cx + nx;
-                    for (int sb = first[k]; sb < first[k + 1]; sb++) {
-                        double dx = gx[sb] - xi, dy = gy[sb] - yi;
-                        double along = dx * sx + dy * sy;
-                        double lateral = fabs(sx * dy - sy * dx);
-                        if (!(lateral <= lat_max) || !(along >= t0 - lat_max) || !(along <= reach))
-                            continue;
-                        int j = order[sb];
-                        if (j == i)
-                            continue;
-                        double d = sqrt(dx * dx + dy * dy);
-                        double R = c->r[i] + c->r[j];
-                        if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
-                            continue;
-                        double ui, unused;
-                        c->evaluated++;
-                        pair_bounds(c, i, j, MODE_SHARED, &ui, &unused);
-                        if (ui < u[i])
-                            u[i] = ui;
-                    }
+                    double d = sqrt(dx * dx + dy * dy), R = c->r[i] + c->r[j];
+                    if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
+                        continue;
+                    double ui, unused;
+                    c->evaluated++;
+                    pair_bounds(c, i, j, MODE_SHARED, &ui, &unused);
+                    if (ui < u[i])
+                        u[i] = ui;
                 }
             }
         }
     }
-    return LVCA_OK;
 }
+
+/* -------------------------------------------------------------------- */
+/* the solver                                                            */
+/* -------------------------------------------------------------------- */
 
 int lvca_solve(int n, const double *x, const double *y, const double *theta,
                const double *v, const double *v_ref, const double *radius,
                const double *v_max, double tau, double k_v, double *v_new,
                double *force, lvca_workspace *ws)
 {
+    const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS;
     int index;
     if (lvca_find_bad_input(n, x, y, theta, v, v_ref, radius, n, v_max, n, tau, &index)
         != LVCA_FIELD_NONE)
@@ -642,20 +668,100 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
     if (!ws && !(ws = own = lvca_workspace_new()))
         return LVCA_ERR_NOMEM;
     int rc = reserve_robots(ws, n);
-    if (rc == LVCA_OK) {
-        ctx c;
-        prepare(&c, ws, n, x, y, theta, v, v_ref, radius, v_max, tau);
-        double *u = ws->robots + (size_t)R_U * (size_t)ws->n_alloc;
-        rc = grid_solve(&c, ws, n, u);
-        ws->evaluated = c.evaluated;
-        if (rc == LVCA_OK)
-            for (int i = 0; i < n; i++) {
-                /* paper eq. 13; + 0.0 turns -0.0 into 0.0 */
-                v_new[i] = c.sig[i] * u[i] + 0.0;
-                if (force)
-                    force[i] = -k_v * (v_ref[i] - v_new[i]);  /* eq. 14 */
-            }
+    if (rc != LVCA_OK)
+        goto done;
+    /* the extent of the crowd, and r1 with |v h|_1 <= sqrt(2) |v| for the
+     * largest |v_x| + |v_y| (a larger r1 is only slower) */
+    double sp_max = 0.0, r_max = 0.0, cap_max = 0.0;
+    double lo_x = n ? x[0] : 0.0, hi_x = lo_x, lo_y = n ? y[0] : 0.0, hi_y = lo_y;
+    for (int i = 0; i < n; i++) {
+        double s = fabs(v[i]), a = fabs(v_ref[i]), cap = a <= v_max[i] ? a : v_max[i];
+        sp_max = s > sp_max ? s : sp_max;
+        r_max = radius[i] > r_max ? radius[i] : r_max;
+        cap_max = cap > cap_max ? cap : cap_max;
+        lo_x = x[i] < lo_x ? x[i] : lo_x;
+        hi_x = x[i] > hi_x ? x[i] : hi_x;
+        lo_y = y[i] < lo_y ? y[i] : lo_y;
+        hi_y = y[i] > hi_y ? y[i] : hi_y;
     }
+    double R_max = 2.0 * r_max;
+    double r1 = (R_max + (cap_max + sp_max) * tau) * (1.0 + PR) + PA
+                + tau * PR * (1.4142135623730951 * sp_max * (1.0 + 1e-12) + 2.0);
+    double span_x = hi_x - lo_x, span_y = hi_y - lo_y;
+    size_t m = (size_t)ws->n_alloc;
+    double *u = ws->robots + (size_t)R_U * m;
+    ctx c;
+    if (n <= ALL_PAIRS_MAX_N || !isfinite(r1) || !isfinite(span_x) || !isfinite(span_y)
+        || r1 >= span_x + span_y) {
+        prepare(&c, ws, n, x, y, theta, v, v_ref, radius, v_max, tau);
+        all_pairs(&c, n, u);
+        for (int i = 0; i < n; i++) {
+            /* paper eq. 13; + 0.0 turns -0.0 into 0.0 */
+            v_new[i] = c.sig[i] * u[i] + 0.0;
+            if (force)
+                force[i] = -k_v * (v_ref[i] - v_new[i]);  /* eq. 14 */
+        }
+        ws->evaluated = c.evaluated;
+        goto done;
+    }
+    /* the grid: cells of side g >= r1, coarser for a sparse crowd (or
+     * outliers) so that it stays O(n) */
+    double lat_max = R_max * (1.0 + PR) + PA;
+    double g = r1 * (1.0 + 1e-9);
+    g = g < 1.5 * lat_max ? 1.5 * lat_max : g;
+    double max_cells = 4.0 * n + 4096.0;
+    if ((span_x / g + 1.0) * (span_y / g + 1.0) > max_cells) {
+        double g2 = sqrt(span_x * span_y / max_cells) * 1.01;
+        g = g2 > g ? g2 : g;
+        if ((span_x / g + 1.0) * (span_y / g + 1.0) > 4.0 * max_cells)
+            g = (span_x > span_y ? span_x : span_y) / sqrt(max_cells);
+    }
+    grid G = {lo_x, lo_y, g, (long)(span_x / g) + 1, (long)(span_y / g) + 1, NULL, ws->order};
+    long cells = G.cx * G.cy;
+    if ((rc = reserve_cells(ws, cells)) != LVCA_OK)
+        goto done;
+    G.first = ws->first;
+    int *cell_of = ws->cell_of, *first = G.first, *order = G.order;
+    memset(first, 0, (size_t)(cells + 1) * sizeof(int));
+    for (int i = 0; i < n; i++) {
+        long qx = (long)((x[i] - lo_x) / g), qy = (long)((y[i] - lo_y) / g);
+        qx = qx < G.cx ? qx : G.cx - 1;
+        qy = qy < G.cy ? qy : G.cy - 1;
+        cell_of[i] = (int)(qy * G.cx + qx);
+        first[cell_of[i] + 1]++;
+    }
+    for (long k = 0; k < cells; k++)
+        first[k + 1] += first[k];
+    for (int i = 0; i < n; i++)  /* counting sort; first[k] ends as the start of k + 1 */
+        order[first[cell_of[i]]++] = i;
+    for (long k = cells; k > 0; k--)
+        first[k] = first[k - 1];
+    first[0] = 0;
+    /* the inputs in slot order, so that neighbours are neighbours in memory */
+    double *in = ws->robots + (size_t)R_INPUTS * m;
+    double *sx = in, *sy = in + m, *sth = in + 2 * m, *sv = in + 3 * m, *svr = in + 4 * m;
+    double *sr = in + 5 * m, *svm = in + 6 * m;
+    for (int s = 0; s < n; s++) {
+        int i = order[s];
+        sx[s] = x[i];
+        sy[s] = y[i];
+        sth[s] = theta[i];
+        sv[s] = v[i];
+        svr[s] = v_ref[i];
+        sr[s] = radius[i];
+        svm[s] = v_max[i];
+    }
+    prepare(&c, ws, n, sx, sy, sth, sv, svr, sr, svm, tau);
+    near_pairs(&c, &G, n, r1, u, cell_of, ws->masks);  /* cell_of is free now */
+    far_in_in(&c, &G, n, r1, R_max, sp_max, sqrt(span_x * span_x + span_y * span_y) + R_max, u);
+    for (int s = 0; s < n; s++) {
+        int i = order[s];
+        v_new[i] = c.sig[s] * u[s] + 0.0;
+        if (force)
+            force[i] = -k_v * (v_ref[i] - v_new[i]);
+    }
+    ws->evaluated = c.evaluated;
+done:
     lvca_workspace_free(own);
     return rc;
 }
