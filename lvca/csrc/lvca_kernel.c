@@ -427,7 +427,7 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, const double *x, const do
  * where that test is well conditioned). 0: the pair cannot bind. */
 enum { MAY_KEEP = 1, MAY_RAY_A = 2, MAY_RAY_B = 4, MAY_SHARED = 8 };
 
-static int may_be_near(const ctx *c, int a, int b, double px, double py, const double *u)
+static inline int may_be_near(const ctx *c, int a, int b, double px, double py, const double *u)
 {
     const double tau = c->tau;
     double R = c->r[a] + c->r[b], R2 = R * R, d2 = px * px + py * py;
