@@ -20,6 +20,13 @@
 
 #define INF INFINITY
 
+/* for the screening in the innermost loops */
+#if defined(__GNUC__)
+#define LVCA_INLINE static inline __attribute__((always_inline))
+#else
+#define LVCA_INLINE static inline
+#endif
+
 struct lvca_workspace {
     int n_alloc;       /* robots the per-robot buffers hold */
     double *robots;    /* LVCA_NROBOT arrays of n_alloc doubles */
@@ -427,7 +434,7 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, const double *x, const do
  * where that test is well conditioned). 0: the pair cannot bind. */
 enum { MAY_KEEP = 1, MAY_RAY_A = 2, MAY_RAY_B = 4, MAY_SHARED = 8 };
 
-static inline int may_be_near(const ctx *c, int a, int b, double px, double py, const double *u)
+LVCA_INLINE int may_be_near(const ctx *c, int a, int b, double px, double py, const double *u)
 {
     const double tau = c->tau;
     double R = c->r[a] + c->r[b], R2 = R * R, d2 = px * px + py * py;
@@ -594,19 +601,18 @@ static void near_pairs(ctx *c, const grid *G, int n, double r1, double *u, int *
 
 /* Stage 2: far in-in partners. v_i in VO^inf puts p_j within R of i's ray
  * p_i + t s_i (s_i = sign(v_i) h_i), and binding needs a gap below
- * tau u_i (|v_i| + max |v_j|) / |v_i|, since t_c >= gap / |w0|. Samples
- * every `step` along the ray from t0 (closer partners were in stage 1): the
- * 3 x 3 cells around a sample hold the disc of radius g about it, so the
- * strip of half-width lat_max over step/2 on either side. */
+ * tau u_i (|v_i| + max |v_j|) / |v_i|, since t_c >= gap / |w0|. The ray is
+ * walked from t0 (closer partners were in stage 1) in pieces of length g;
+ * the cells that meet the bounding box of a piece's strip of half-width
+ * lat_max hold every robot of that strip. */
 static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, double sp_max,
                       double diag, double *u)
 {
     const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS, tau = c->tau, g = G->g;
     const int *first = G->first;
-    double lat_max = R_max * (1.0 + PR) + PA;
+    double lat_max = R_max * (1.0 + PR) + PA, box = lat_max + 1e-9 * g;
     double t0sq = (r1 * (1.0 - PR)) * (r1 * (1.0 - PR)) - R_max * R_max;
     double t0 = sqrt(t0sq > 0.0 ? t0sq : 0.0) - PA;
-    double step = 2.0 * sqrt((0.99 * g) * (0.99 * g) - lat_max * lat_max);
     for (int i = 0; i < n; i++) {
         if (!(c->sig[i] == c->sv[i] && c->sv[i] != 0.0))
             continue;  /* no shared bound on i */
@@ -617,26 +623,35 @@ static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, dou
             continue;
         double sx = c->sv[i] * c->hx[i], sy = c->sv[i] * c->hy[i];
         double xi = c->x[i], yi = c->y[i];
-        long ns = (long)ceil((reach - t0) / step);
-        for (long s = 0; s < ns; s++) {
-            double t = t0 + ((double)s + 0.5) * step;
-            double fx = floor((xi + t * sx - G->lo_x) / g), fy = floor((yi + t * sy - G->lo_y) / g);
-            if (fx < -1.0 || fx > (double)G->cx || fy < -1.0 || fy > (double)G->cy)
-                continue;  /* more than one cell off the crowd: no robot near */
-            long qx = (long)fx, qy = (long)fy;
-            for (long ny = qy - 1; ny <= qy + 1; ny++) {
-                if (ny < 0 || ny >= G->cy)
-                    continue;
-                long nx0 = qx - 1 < 0 ? 0 : qx - 1, nx1 = qx + 1 < G->cx ? qx + 1 : G->cx - 1;
-                if (nx0 > nx1)
-                    continue;
-                /* cells nx0 .. nx1 of a row are consecutive slots */
-                for (int j = first[ny * G->cx + nx0]; j < first[ny * G->cx + nx1 + 1]; j++) {
+        long pieces = (long)ceil((reach - (t0 - lat_max)) / g);
+        for (long k = 0; k < pieces; k++) {
+            double ta = t0 - lat_max + (double)k * g, tb = ta + g < reach ? ta + g : reach;
+            double xa = xi + ta * sx, xb = xi + tb * sx, ya = yi + ta * sy, yb = yi + tb * sy;
+            double x0 = (xa < xb ? xa : xb) - box, x1 = (xa < xb ? xb : xa) + box;
+            double y0 = (ya < yb ? ya : yb) - box, y1 = (ya < yb ? yb : ya) + box;
+            double fx0 = floor((x0 - G->lo_x) / g), fx1 = floor((x1 - G->lo_x) / g);
+            double fy0 = floor((y0 - G->lo_y) / g), fy1 = floor((y1 - G->lo_y) / g);
+            /* cells off the crowd hold nobody */
+            long cx0 = fx0 < 0.0 ? 0 : (long)fx0, cy0 = fy0 < 0.0 ? 0 : (long)fy0;
+            long cx1 = fx1 >= (double)G->cx ? G->cx - 1 : (long)fx1;
+            long cy1 = fy1 >= (double)G->cy ? G->cy - 1 : (long)fy1;
+            for (long ny = cy0; ny <= cy1; ny++) {
+                if (cx0 > cx1)
+                    break;
+                /* cells cx0 .. cx1 of a row are consecutive slots */
+                for (int j = first[ny * G->cx + cx0]; j < first[ny * G->cx + cx1 + 1]; j++) {
                     double dx = c->x[j] - xi, dy = c->y[j] - yi;
                     double along = dx * sx + dy * sy, lateral = fabs(sx * dy - sy * dx);
                     if (!((lateral <= lat_max) & (along >= t0 - lat_max) & (along <= reach)) || j == i)
                         continue;
-                    double d = sqrt(dx * dx + dy * dy), R = c->r[i] + c->r[j];
+                    /* j must head toward i as well: p_i within R of j's ray */
+                    double wpj = -(c->vx[j] * dx + c->vy[j] * dy), d2 = dx * dx + dy * dy;
+                    double R = c->r[i] + c->r[j], R2 = R * R, ww = c->ww[j];
+                    double crj = dx * c->vy[j] - dy * c->vx[j];
+                    if (!(wpj > 0.0) || (d2 < 1e6 * R2 && ww > 1e-250 && isfinite(crj * crj)
+                                         && crj * crj > R2 * ww * (1.0 + 1e-6)))
+                        continue;
+                    double d = sqrt(d2);
                     if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
                         continue;
                     double ui, unused;
