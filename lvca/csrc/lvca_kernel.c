@@ -550,41 +550,44 @@ typedef struct {
  * can bind), each once: a cell with itself and four of its neighbours.
  * Robots are numbered by slot here; orig gives the caller's index, whose
  * order decides the out-out tie. The candidates of one robot are first
- * screened by may_be_near, into `keep` and `masks` (n each), and then by
+ * screened by may_be_near, into `keep` and `masks` (n ints each), then by
  * may_bind, and evaluated. */
-static void near_pairs(ctx *c, const grid *G, int n, double r1, double *u, int *keep, int *masks)
+static void near_pairs(ctx *c, const grid *G, double r1, double *u, int *keep, int *masks)
 {
-    static const int fwd[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
     const int *first = G->first, *orig = G->order;
+    const long cx = G->cx, cy = G->cy;
     double r1sq = r1 * r1;
-    (void)n;
-    for (long qy = 0; qy < G->cy; qy++)
-        for (long qx = 0; qx < G->cx; qx++) {
-            long k = qy * G->cx + qx;
+    for (long qy = 0; qy < cy; qy++)
+        for (long qx = 0; qx < cx; qx++) {
+            long k = qy * cx + qx;
+            /* the rest of this cell and the next one in the row, then the
+             * three cells above: two runs of consecutive slots */
+            int end0 = first[qx + 1 < cx ? k + 2 : k + 1];
+            long lo = qx > 0 ? qx - 1 : 0, hi = qx + 1 < cx ? qx + 1 : cx - 1;
+            int b1 = qy + 1 < cy ? first[(qy + 1) * cx + lo] : 0;
+            int e1 = qy + 1 < cy ? first[(qy + 1) * cx + hi + 1] : 0;
             for (int a = first[k]; a < first[k + 1]; a++) {
                 double xa = c->x[a], ya = c->y[a];
+                /* within r1, without branches: candidates into keep */
+                int found = 0;
+                for (int b = a + 1; b < end0; b++) {
+                    double dx = c->x[b] - xa, dy = c->y[b] - ya;
+                    keep[found] = b;
+                    found += dx * dx + dy * dy <= r1sq;
+                }
+                for (int b = b1; b < e1; b++) {
+                    double dx = c->x[b] - xa, dy = c->y[b] - ya;
+                    keep[found] = b;
+                    found += dx * dx + dy * dy <= r1sq;
+                }
+                /* the cheap screening, compacting keep in place */
                 int kept = 0;
-                for (int e = -1; e < 4; e++) {
-                    int b0, b1;
-                    if (e < 0) {
-                        b0 = a + 1;
-                        b1 = first[k + 1];
-                    } else {
-                        long nx = qx + fwd[e][0], ny = qy + fwd[e][1];
-                        if (nx < 0 || nx >= G->cx || ny >= G->cy)
-                            continue;
-                        b0 = first[ny * G->cx + nx];
-                        b1 = first[ny * G->cx + nx + 1];
-                    }
-                    for (int b = b0; b < b1; b++) {
-                        double dx = c->x[b] - xa, dy = c->y[b] - ya;
-                        if (dx * dx + dy * dy > r1sq)
-                            continue;
-                        int mask = may_be_near(c, a, b, dx, dy, u);
-                        keep[kept] = b;
-                        masks[kept] = mask;
-                        kept += mask != 0;
-                    }
+                for (int s = 0; s < found; s++) {
+                    int b = keep[s];
+                    int mask = may_be_near(c, a, b, c->x[b] - xa, c->y[b] - ya, u);
+                    keep[kept] = b;
+                    masks[kept] = mask;
+                    kept += mask != 0;
                 }
                 for (int s = 0; s < kept; s++) {
                     int b = keep[s];
@@ -604,9 +607,9 @@ static void near_pairs(ctx *c, const grid *G, int n, double r1, double *u, int *
  * tau u_i (|v_i| + max |v_j|) / |v_i|, since t_c >= gap / |w0|. The ray is
  * walked from t0 (closer partners were in stage 1) in pieces of length g;
  * the cells that meet the bounding box of a piece's strip of half-width
- * lat_max hold every robot of that strip. */
+ * lat_max hold every robot of that strip (cand: room for n ints). */
 static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, double sp_max,
-                      double diag, double *u)
+                      double diag, double *u, int *cand)
 {
     const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS, tau = c->tau, g = G->g;
     const int *first = G->first;
@@ -635,31 +638,34 @@ static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, dou
             long cx0 = fx0 < 0.0 ? 0 : (long)fx0, cy0 = fy0 < 0.0 ? 0 : (long)fy0;
             long cx1 = fx1 >= (double)G->cx ? G->cx - 1 : (long)fx1;
             long cy1 = fy1 >= (double)G->cy ? G->cy - 1 : (long)fy1;
-            for (long ny = cy0; ny <= cy1; ny++) {
-                if (cx0 > cx1)
-                    break;
+            /* the robots of the strip, without branches, into cand */
+            int found = 0;
+            for (long ny = cy0; ny <= cy1 && cx0 <= cx1; ny++)
                 /* cells cx0 .. cx1 of a row are consecutive slots */
                 for (int j = first[ny * G->cx + cx0]; j < first[ny * G->cx + cx1 + 1]; j++) {
                     double dx = c->x[j] - xi, dy = c->y[j] - yi;
                     double along = dx * sx + dy * sy, lateral = fabs(sx * dy - sy * dx);
-                    if (!((lateral <= lat_max) & (along >= t0 - lat_max) & (along <= reach)) || j == i)
-                        continue;
-                    /* j must head toward i as well: p_i within R of j's ray */
-                    double wpj = -(c->vx[j] * dx + c->vy[j] * dy), d2 = dx * dx + dy * dy;
-                    double R = c->r[i] + c->r[j], R2 = R * R, ww = c->ww[j];
-                    double crj = dx * c->vy[j] - dy * c->vx[j];
-                    if (!(wpj > 0.0) || (d2 < 1e6 * R2 && ww > 1e-250 && isfinite(crj * crj)
-                                         && crj * crj > R2 * ww * (1.0 + 1e-6)))
-                        continue;
-                    double d = sqrt(d2);
-                    if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
-                        continue;
-                    double ui, unused;
-                    c->evaluated++;
-                    pair_bounds(c, i, j, MODE_SHARED, &ui, &unused);
-                    if (ui < u[i])
-                        u[i] = ui;
+                    cand[found] = j;
+                    found += (lateral <= lat_max) & (along >= t0 - lat_max) & (along <= reach) & (j != i);
                 }
+            for (int s = 0; s < found; s++) {
+                int j = cand[s];
+                double dx = c->x[j] - xi, dy = c->y[j] - yi;
+                /* j must head toward i as well: p_i within R of j's ray */
+                double wpj = -(c->vx[j] * dx + c->vy[j] * dy), d2 = dx * dx + dy * dy;
+                double R = c->r[i] + c->r[j], R2 = R * R, ww = c->ww[j];
+                double crj = dx * c->vy[j] - dy * c->vx[j];
+                if (!(wpj > 0.0) || (d2 < 1e6 * R2 && ww > 1e-250 && isfinite(crj * crj)
+                                     && crj * crj > R2 * ww * (1.0 + 1e-6)))
+                    continue;
+                double d = sqrt(d2);
+                if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
+                    continue;
+                double ui, unused;
+                c->evaluated++;
+                pair_bounds(c, i, j, MODE_SHARED, &ui, &unused);
+                if (ui < u[i])
+                    u[i] = ui;
             }
         }
     }
@@ -767,8 +773,9 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
         svm[s] = v_max[i];
     }
     prepare(&c, ws, n, sx, sy, sth, sv, svr, sr, svm, tau);
-    near_pairs(&c, &G, n, r1, u, cell_of, ws->masks);  /* cell_of is free now */
-    far_in_in(&c, &G, n, r1, R_max, sp_max, sqrt(span_x * span_x + span_y * span_y) + R_max, u);
+    near_pairs(&c, &G, r1, u, cell_of, ws->masks);  /* cell_of is free now */
+    far_in_in(&c, &G, n, r1, R_max, sp_max, sqrt(span_x * span_x + span_y * span_y) + R_max, u,
+              ws->masks);
     for (int s = 0; s < n; s++) {
         int i = order[s];
         v_new[i] = c.sig[s] * u[s] + 0.0;
