@@ -194,7 +194,9 @@ def cmd_regress(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from .compare import METHODS, compare_methods, format_table
+    """``lvca compare``: exit 2 for an invalid scenario, 1 when a run stopped (with the run's
+    own message: robot, FMU, call, FMU log), 130 after Ctrl-C."""
+    from .compare import METHODS, MethodRunError, compare_methods, format_table
 
     methods = [m.strip() for m in args.methods.split(",") if m.strip()]
     bad = [m for m in methods if m not in METHODS]
@@ -208,8 +210,13 @@ def cmd_compare(args) -> int:
     except ScenarioError as exc:
         print(f"lvca compare: {exc}", file=sys.stderr)
         return 2
-    except Exception as exc:  # a failed run: its folder holds what it computed
-        print(f"lvca compare: a run stopped: {exc}", file=sys.stderr)
+    except MethodRunError as exc:
+        print(f"\nlvca compare: {exc}", file=sys.stderr)
+        print(f"lvca compare: {exc.folder}/ holds what the {exc.method} run computed; "
+              "no comparison was written", file=sys.stderr)
+        return 130 if isinstance(exc.error, Interrupted) else 1
+    except Exception as exc:  # anything else still gets a message, not a traceback
+        print(f"lvca compare: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
     print(format_table(summaries))
     print(f"wrote {out}/comparison.md, comparison.png and one run folder per method")

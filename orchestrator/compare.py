@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .errors import LVCAError
 from .run import run_to_folder
 from .scenario import load_scenario
 
@@ -40,8 +41,26 @@ def _mean_completion(s: dict) -> float | None:
     return float(np.mean(times)) if times else None
 
 
+class MethodRunError(LVCAError, RuntimeError):
+    """One method's run of a comparison stopped: ``method``, ``error`` (the run's own
+    exception, e.g. an FMUError naming the robot, the FMU and the FMU's log line) and
+    ``folder``, which holds what the run computed."""
+
+    def __init__(self, method: str, error: BaseException, folder: Path):
+        super().__init__(f"the {method} run stopped: {error}")
+        self.method, self.error, self.folder = method, error, Path(folder)
+
+
 def compare_methods(scenario_path: Path, out_dir: Path, methods=METHODS, progress_factory=None) -> dict[str, dict]:
-    """Run the scenario once per method; return {method: summary} and write the outputs."""
+    """Run the scenario once per method; return {method: summary} and write the outputs.
+
+    Raises
+    ------
+    ScenarioError
+        Before any run, for an invalid scenario.
+    MethodRunError
+        When a method's run stops on an error (its folder is written first).
+    """
     out_dir = Path(out_dir)
     summaries = {}
     for method in methods:
@@ -50,7 +69,7 @@ def compare_methods(scenario_path: Path, out_dir: Path, methods=METHODS, progres
         result, summaries[method] = run_to_folder(
             scenario, out_dir / method, progress=progress_factory(method, scenario) if progress_factory else None)
         if result.error is not None:
-            raise result.error
+            raise MethodRunError(method, result.error, out_dir / method) from result.error
     (out_dir / "comparison.md").write_text(format_table(summaries) + "\n", encoding="utf-8")
     (out_dir / "comparison.json").write_text(json.dumps(
         {m: {h: f(s) for h, _, f in COLUMNS} for m, s in summaries.items()}, indent=2), encoding="utf-8")

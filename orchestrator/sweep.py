@@ -86,6 +86,14 @@ class ResultsLocked(LVCAError, RuntimeError):
     """Another sweep is appending to the same results file."""
 
 
+class SchedulerError(LVCAError, OSError):
+    """``--scheduler`` is malformed (``malformed`` True) or no Dask scheduler answers there."""
+
+    def __init__(self, message: str, malformed: bool = False):
+        super().__init__(message)
+        self.malformed = malformed
+
+
 # --------------------------------------------------------------------------
 # Config
 # --------------------------------------------------------------------------
@@ -131,6 +139,13 @@ class SweepConfig:
         Human-operator parameter -> (low, high), drawn uniformly per robot;
         ``low == high`` fixes it. Keys and units are those of the README's
         "Operator sources" table; unlisted ones keep their defaults.
+    fmu : str or None
+        Plant FMU of every robot (an absolute path; relative to the config
+        file in a TOML file); None (the default) is our Unicycle. It must have
+        our plant's port names and the parameters x0, y0, theta0.
+    parameters : dict
+        Extra FMU parameters set on every robot (name -> number, in the FMU's
+        units); x0, y0 and theta0 come from the episode.
     """
 
     episodes: int = 20
@@ -150,6 +165,8 @@ class SweepConfig:
     tau: float = 5.0
     k_v: float = 25.0
     operator: dict = field(default_factory=lambda: dict(DEFAULT_OPERATOR_RANGES))
+    fmu: str | None = None
+    parameters: dict = field(default_factory=dict)
 
     @property
     def spacing(self) -> float:
@@ -157,11 +174,16 @@ class SweepConfig:
         return 2.0 * self.safety_radius + self.spacing_margin
 
     def to_dict(self) -> dict:
-        """JSON-ready (lists for tuples; inf as the string ``"inf"``)."""
+        """JSON-ready (lists for tuples; inf as the string ``"inf"``). ``fmu`` and
+        ``parameters`` appear only when set, so headers of older sweeps still match."""
         out = {}
         for f in dataclasses.fields(self):
             value = getattr(self, f.name)
-            if f.name == "methods":
+            if f.name in _OPTIONAL_KEYS and not value:
+                continue
+            if f.name == "parameters":
+                value = {k: _json_float(v) if _is_number(v) else v for k, v in sorted(value.items())}
+            elif f.name == "methods":
                 value = list(value)
             elif f.name == "operator":
                 value = {k: [_json_float(lo), _json_float(hi)] for k, (lo, hi) in sorted(value.items())}
@@ -201,6 +223,16 @@ class SweepConfig:
             value = getattr(self, key)
             if not _is_number(value) or not (0 <= value < math.inf):
                 bad(key, value, "must be a finite number >= 0")
+        if self.fmu is not None and not (isinstance(self.fmu, str) and Path(self.fmu).is_file()):
+            bad("fmu", self.fmu, "must be the path of an existing FMU file (relative to the config file)")
+        if not isinstance(self.parameters, dict):
+            bad("parameters", self.parameters, "must be a table: [parameters] name = number")
+        else:
+            for key, value in self.parameters.items():
+                if key in _EPISODE_PARAMETERS:
+                    bad(f"parameters.{key}", value, "is set by each episode (its start and heading)")
+                elif not _is_number(value) or not math.isfinite(value):
+                    bad(f"parameters.{key}", value, "must be a finite number")
         basic_ok = not p
         human = PARAMETERS["human"]
         rangeable = sorted(k for k, (default, _, _) in human.items()
@@ -247,6 +279,12 @@ class SweepConfig:
         if problems:
             raise SweepConfigError(problems)
         return self
+
+
+#: Config keys written to the header only when set (added after the first results format).
+_OPTIONAL_KEYS = ("fmu", "parameters")
+#: Plant parameters each episode sets per robot.
+_EPISODE_PARAMETERS = ("x0", "y0", "theta0")
 
 
 def _human_checks() -> dict[str, Callable[[object], str | None]]:
@@ -327,6 +365,12 @@ def load_config(path: str | Path | None = None, **overrides) -> SweepConfig:
             values[key] = float(values[key])  # TOML gives 8 for 8.0: keep headers comparable
     if "tau" in values and values["tau"] == "inf":
         values["tau"] = math.inf
+    if isinstance(values.get("fmu"), str) and path is not None:
+        values["fmu"] = str((Path(path).parent / values["fmu"]).resolve())
+    elif isinstance(values.get("fmu"), (str, Path)):
+        values["fmu"] = str(Path(values["fmu"]).resolve())
+    if isinstance(values.get("parameters"), dict):
+        values["parameters"] = {k: float(v) if _is_int(v) else v for k, v in values["parameters"].items()}
     config = SweepConfig(**values)
     problems += config.problems(file)
     if problems:
@@ -473,6 +517,7 @@ def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str |
             f"x0 = {toml_value(start[0])}",
             f"y0 = {toml_value(start[1])}",
             f"theta0 = {toml_value(heading)}",
+            *(f"{k} = {toml_value(float(v))}" for k, v in sorted(config.parameters.items())),
             "[robots.operator]",
             'type = "human"',
         ]
@@ -512,8 +557,8 @@ def run_task(config: SweepConfig, episode: Episode, method: str) -> dict:
         from .scenario import load_scenario
         from .summary import summarize
 
-        # the worker's own copy of the FMU, so that a remote cluster needs no shared paths
-        fmu = build.fmu_path("Unicycle", 2)
+        # the worker's own copy of our FMU, so that a remote cluster needs no shared paths
+        fmu = Path(config.fmu) if config.fmu else build.fmu_path("Unicycle", 2)
         with tempfile.TemporaryDirectory(prefix="lvca-sweep-") as tmp:
             path = Path(tmp) / f"episode{episode.index:05d}_{method}.toml"
             path.write_text(scenario_toml(config, episode, method, fmu), encoding="utf-8")
@@ -591,41 +636,75 @@ def header(config: SweepConfig) -> dict:
 
 
 def read_results(path: str | Path) -> tuple[dict | None, list[dict]]:
-    """The header and records of a results file (``(None, [])`` if it is missing or empty).
+    """The header and valid records of a results file (``(None, [])`` if it is missing or empty).
 
-    A last line without its newline (a sweep killed while writing) is ignored.
+    A last line without its newline (a sweep killed while writing) is ignored, and
+    so are rejected lines (see :func:`record_problem`); :class:`ResultsFile` moves
+    those aside.
 
     Raises
     ------
     ResultsMismatch
-        The file is not a results file, or a complete line is not valid JSON.
+        The file is not a results file: its first line is not our header.
     """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         return None, []
-    return _parse(path, text)
+    head, records, _ = _parse(path, text)
+    return head, records
 
 
-def _parse(path: Path, text: str) -> tuple[dict | None, list[dict]]:
+#: Keys every record has (see :func:`run_task`); a line without them is rejected.
+RECORD_KEYS = ("episode", "method", "collided", "overlap_events", "max_depth", "min_separation",
+               "transparency", "force", "completion_times", "error")
+
+
+def record_problem(row) -> str | None:
+    """Why a parsed line after the header is not a usable record, or None."""
+    if not isinstance(row, dict) or row.get("type") != "record":
+        return "not a record (no \"type\": \"record\")"
+    missing = [k for k in RECORD_KEYS if k not in row]
+    if missing:
+        return f"a record without the key(s) {missing}"
+    if not _is_int(row["episode"]) or row["episode"] < 0 or not isinstance(row["method"], str):
+        return f"episode {row['episode']!r} / method {row['method']!r} are not an integer >= 0 and a name"
+    if (not isinstance(row["transparency"], dict) or not isinstance(row["force"], dict)
+            or not isinstance(row["completion_times"], list)):
+        return "transparency, force or completion_times has the wrong type"
+    missing = [f"transparency.{k}" for k in ("omega_rms", "omega_max", "v_rms") if k not in row["transparency"]]
+    missing += ["force.mean_abs"] if "mean_abs" not in row["force"] else []
+    return f"a record without the key(s) {missing}" if missing else None
+
+
+def _parse(path: Path, text: str) -> tuple[dict | None, list[dict], list[tuple[int, str, str]]]:
+    """The header, the valid records and the rejected lines ``(line number, text, why)``."""
     lines = text.split("\n")
     lines.pop()  # the text after the last newline: "" or a torn write
     if not lines:
-        return None, []
-    rows = []
-    for n, line in enumerate(lines, 1):
-        try:
-            rows.append(json.loads(line))
-        except json.JSONDecodeError as exc:
-            raise ResultsMismatch(f"{path}:{n}: not a JSON line ({exc}); this is not a results file "
-                                  "of lvca sweep, or it was edited; give another --results file") from None
-    head = rows[0]
+        return None, [], []
+    try:
+        head = json.loads(lines[0])
+    except json.JSONDecodeError as exc:
+        raise ResultsMismatch(f"{path}:1: not a JSON line ({exc}); this is not a results file "
+                              "of lvca sweep, or it was edited; give another --results file") from None
     if not isinstance(head, dict) or head.get("type") != "header" or head.get("format") != RESULTS_FORMAT:
         raise ResultsMismatch(f"{path}: the first line is not a {RESULTS_FORMAT} header; "
                               "give another --results file")
-    records = [r for r in rows[1:] if isinstance(r, dict) and r.get("type") == "record"]
-    return head, records
+    records, rejected = [], []
+    for n, line in enumerate(lines[1:], 2):
+        try:
+            row = json.loads(line)
+        except json.JSONDecodeError as exc:
+            rejected.append((n, line, f"not a JSON line ({exc})"))
+            continue
+        problem = record_problem(row)
+        if problem:
+            rejected.append((n, line, problem))
+        else:
+            records.append(row)
+    return head, records, rejected
 
 
 def config_differences(old: dict, new: dict) -> list[str]:
@@ -646,6 +725,9 @@ class ResultsFile:
     def __init__(self, path: str | Path, config: SweepConfig):
         self.path = Path(path)
         self.config = config
+        # what this sweep creates, it removes again if it writes no record
+        self._new_dir = not self.path.parent.exists()
+        self._new_file = not self.path.exists()
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._f = open(self.path, "a+", encoding="utf-8")
         try:
@@ -659,10 +741,14 @@ class ResultsFile:
                       file=sys.stderr)
                 self._f.truncate(keep)
                 text = text[: text.rfind("\n") + 1]
-            self.header, self.records = _parse(self.path, text)
+            self.header, self.records, rejected = _parse(self.path, text)
+            if rejected:
+                self._move_aside(text, rejected)
+            # the header of a new file is written with its first record, so that a sweep
+            # that fails before any record leaves no header-only file behind
+            self._header_written = self.header is not None
             if self.header is None:
                 self.header = header(config)
-                self._write(self.header)
             else:
                 diff = config_differences(self.header.get("config", {}), config.to_dict())
                 if diff:
@@ -688,7 +774,27 @@ class ResultsFile:
         """The (episode, method) pairs already in the file."""
         return {(r["episode"], r["method"]) for r in self.records}
 
+    def _move_aside(self, text: str, rejected: list[tuple[int, str, str]]) -> None:
+        """Append the rejected lines to ``<results>.rejected``, then drop them from the file."""
+        aside = self.path.with_name(self.path.name + ".rejected")
+        with open(aside, "a", encoding="utf-8") as f:
+            f.writelines(line + "\n" for _, line, _ in rejected)
+            f.flush()
+            os.fsync(f.fileno())  # saved before the results file loses them
+        for n, _, why in rejected:
+            print(f"lvca sweep: warning: {self.path}:{n}: {why}; moved to {aside}", file=sys.stderr)
+        drop = {n for n, _, _ in rejected}
+        keep = [line + "\n" for n, line in enumerate(text.split("\n")[:-1], 1) if n not in drop]
+        self._f.seek(0)
+        self._f.truncate()
+        self._f.writelines(keep)
+        self._f.flush()
+        os.fsync(self._f.fileno())
+
     def append(self, record: dict) -> None:
+        if not self._header_written:
+            self._write(self.header)
+            self._header_written = True
         self._write(record)
         self.records.append(record)
 
@@ -699,6 +805,12 @@ class ResultsFile:
         os.fsync(self._f.fileno())  # an interrupted sweep keeps every record it reported
 
     def close(self) -> None:
+        if self._new_file and not self._header_written:
+            with contextlib.suppress(OSError):
+                self.path.unlink()  # still locked by us: nobody else has written to it
+            if self._new_dir:
+                with contextlib.suppress(OSError):
+                    self.path.parent.rmdir()
         self._f.close()
 
     def __enter__(self) -> "ResultsFile":
@@ -747,7 +859,8 @@ class SweepOutcome:
 
     ``ran`` tasks finished now (their records appended), ``skipped`` were in
     the file already, ``failed`` lists ``(episode, method, message)`` of tasks
-    whose worker failed (not written, so a rerun retries them); ``records``
+    whose worker failed (not written, so a rerun retries them); ``errored`` those
+    written now with an error (a run that failed, or killed its worker process); ``records``
     are the file's records of the requested tasks; ``interrupted`` after Ctrl-C.
     """
 
@@ -756,6 +869,8 @@ class SweepOutcome:
     ran: int = 0
     skipped: int = 0
     failed: list[tuple[int, str, str]] = field(default_factory=list)
+    #: (episode, method, error) of the records written now with an error (a crash included)
+    errored: list[tuple[int, str, str]] = field(default_factory=list)
     interrupted: bool = False
     records: list[dict] = field(default_factory=list)
 
@@ -808,31 +923,23 @@ def run_sweep(config: SweepConfig, results: str | Path = DEFAULT_RESULTS, *, cli
 
 def _dispatch(config, todo, out: ResultsFile, outcome: SweepOutcome, client, scheduler, workers,
               progress, log) -> None:
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
+    from distributed.scheduler import KilledWorker
 
     from models import build
 
     build.ensure_built()  # once here, rather than racing in every worker
     episodes = {i: make_episode(config, i) for i in sorted({i for i, _ in todo})}
+    deaths = _WorkerDeaths()
+    local = False
     with contextlib.ExitStack() as stack:
         if client is None:
             if scheduler:
-                client = stack.enter_context(Client(scheduler, timeout="20s"))
+                client = stack.enter_context(connect(scheduler))
                 where = f"the cluster at {scheduler}"
             else:
-                import logging
-                import signal
-
-                # the worker processes inherit an ignored SIGINT, so a Ctrl-C at the
-                # terminal reaches only this process, which then stops them cleanly
-                previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-                try:
-                    cluster = stack.enter_context(LocalCluster(
-                        n_workers=workers, threads_per_worker=1, processes=True,
-                        dashboard_address=":0", silence_logs=logging.ERROR))
-                finally:
-                    signal.signal(signal.SIGINT, previous)
-                client = stack.enter_context(Client(cluster))
+                client = _local_cluster(stack, workers, deaths)
+                local = True
                 where = f"a local cluster of {workers} worker process(es)"
         else:
             where = f"the cluster at {client.scheduler.address}"
@@ -840,18 +947,41 @@ def _dispatch(config, todo, out: ResultsFile, outcome: SweepOutcome, client, sch
               f"{config.robots} robots, {config.t_end} s), {outcome.skipped} already in {out.path}, "
               f"{len(todo)} to run on {where}", file=log, flush=True)
         futures = {}
-        for i, m in todo:
+        queue = list(reversed(todo))
+
+        def submit() -> None:
+            i, m = queue.pop()
             # pure=False: every submission runs; the key names the task in the dashboard
             f = client.submit(run_task, config, episodes[i], m, pure=False, key=f"sweep-e{i}-{m}-{os.urandom(4).hex()}")
             futures[f] = (i, m)
+            running.add(f)
+
+        running = as_completed()
+        # the local cluster gets one task per idle worker thread, so that a worker that dies
+        # takes only the task it ran with it (a queued task would be charged its death too)
+        throttle = local
+        while queue and (not throttle or len(running.futures) < max(1, _threads(client))):
+            submit()
         if progress is not None:
             progress(0, 0)
         try:
-            for future in as_completed(futures):
+            for future in running:
+                if throttle and queue:
+                    if _threads(client) == 0:
+                        client.wait_for_workers(1, timeout=60)  # the nannies restart dead workers
+                    while queue and len(running.futures) < max(1, _threads(client)):
+                        submit()
                 i, m = futures[future]
                 if future.status != "finished":
                     exc = future.exception()
-                    outcome.failed.append((i, m, f"{type(exc).__name__}: {exc}"))
+                    if isinstance(exc, KilledWorker):
+                        # the run took its worker process down (a crashing FMU): a failed record
+                        record = _killed_record(config, episodes[i], m, exc, deaths)
+                        out.append(record)
+                        outcome.ran += 1
+                        outcome.errored.append((i, m, record["error"]))
+                    else:
+                        outcome.failed.append((i, m, f"{type(exc).__name__}: {exc}"))
                 else:
                     record = future.result()
                     if record.get("interrupted"):
@@ -860,6 +990,8 @@ def _dispatch(config, todo, out: ResultsFile, outcome: SweepOutcome, client, sch
                     record.pop("interrupted", None)
                     out.append(record)
                     outcome.ran += 1
+                    if record.get("error"):
+                        outcome.errored.append((i, m, record["error"]))
                 if progress is not None:
                     progress(outcome.ran, len(outcome.failed))
         except KeyboardInterrupt:
@@ -869,6 +1001,179 @@ def _dispatch(config, todo, out: ResultsFile, outcome: SweepOutcome, client, sch
             if pending:
                 with contextlib.suppress(Exception):
                     client.cancel(pending)
+
+
+def _threads(client) -> int:
+    """Worker threads the cluster has now (0 while its workers restart)."""
+    return sum(client.nthreads().values())
+
+
+def connect(scheduler: str, timeout: float = 3.0):
+    """A ``distributed.Client`` of the scheduler at ``scheduler``, or :class:`SchedulerError`
+    within about ``timeout`` s (a malformed address at once, with what is wrong).
+
+    The scheduler is asked who it is before the Client is made: a Client waits for
+    good on a port that accepts connections but never answers.
+    """
+    import asyncio
+    import gc
+    import socket
+
+    from distributed import Client
+    from distributed.comm.addressing import parse_address, parse_host_port
+    from distributed.comm.registry import backends
+    from distributed.core import rpc
+
+    def malformed(why: str) -> SchedulerError:
+        return SchedulerError(f"--scheduler {scheduler!r} is not a Dask scheduler address ({why}); "
+                              "give it as tcp://HOST:PORT, e.g. tcp://127.0.0.1:8786", malformed=True)
+
+    try:
+        scheme, location = parse_address(scheduler)
+        if scheme not in backends:
+            raise ValueError(f"unknown address scheme {scheme!r}; the schemes are {sorted(backends)}")
+        if scheme in ("tcp", "tls", "ws", "wss"):
+            host, port = parse_host_port(location)
+            if not 0 < int(port) < 65536:
+                raise ValueError(f"port {port} is not in 1-65535")
+    except (ValueError, TypeError) as exc:
+        raise malformed(str(exc)) from None
+    where = f"the Dask scheduler at {scheduler}"
+    hint = "check that it runs (`dask scheduler` prints its address) and that this machine can reach it"
+    deadline = time.monotonic() + timeout
+    if scheme in ("tcp", "tls", "ws", "wss"):
+        # a plain TCP connection fails at once when refused, where Dask would retry until the timeout
+        try:
+            socket.create_connection((host, int(port)), timeout=timeout).close()
+        except OSError as exc:
+            raise SchedulerError(f"cannot reach {where} ({exc or type(exc).__name__}); {hint}") from None
+
+    async def identity():
+        async with rpc(scheduler) as remote:
+            return await remote.identity()
+
+    try:
+        who = asyncio.run(asyncio.wait_for(identity(), max(0.5, deadline - time.monotonic())))
+        if not (isinstance(who, dict) and who.get("type") == "Scheduler"):
+            raise TypeError(f"it answered as {who.get('type') if isinstance(who, dict) else who!r}")
+        return Client(scheduler, timeout=f"{timeout}s")
+    except Exception as exc:
+        previous, sys.unraisablehook = sys.unraisablehook, lambda *_: None
+        try:
+            gc.collect()  # a half-built Client's __del__ would print a second traceback
+        finally:
+            sys.unraisablehook = previous
+        why = "no answer" if isinstance(exc, (asyncio.TimeoutError, TimeoutError)) else f"{type(exc).__name__}: {exc}"
+        raise SchedulerError(f"cannot connect to {where} within {timeout:g} s ({why}); {hint}") from None
+
+
+class _WorkerDeaths:
+    """What the local cluster's nannies say when a worker process dies: pid -> message
+    ("Worker process 123 was killed by signal 11"), kept out of the terminal since the
+    sweep reports each death in the record of the task that caused it."""
+
+    #: distributed's own log lines that a KilledWorker record says better
+    QUIET = ("was killed by signal", "exited with status", "marked as failed because",
+             "Restarting worker")
+
+    def __init__(self):
+        import re
+
+        self.by_pid: dict[int, str] = {}
+        self._pid = re.compile(r"Worker process (\d+) ")
+
+    def filter(self, record) -> bool:
+        message = record.getMessage()
+        match = self._pid.search(message)
+        if match and ("killed by signal" in message or "exited with status" in message):
+            self.by_pid[int(match.group(1))] = message
+        return not any(q in message for q in self.QUIET) and record.levelno >= _DASK_LOG_LEVEL
+
+    def describe(self, pid: int | None) -> str:
+        """``exit signal 11, SIGSEGV`` for the worker process ``pid``, if a nanny said so."""
+        import re
+        import signal
+
+        message = self.by_pid.get(pid or -1, "")
+        match = re.search(r"killed by signal (\d+)", message)
+        if match:
+            number = int(match.group(1))
+            try:
+                return f"exit signal {number}, {signal.Signals(number).name}"
+            except ValueError:
+                return f"exit signal {number}"
+        match = re.search(r"exited with status (-?\d+)", message)
+        if match:
+            return f"exit status {match.group(1)}"
+        return "exit signal unknown: see the worker's log"
+
+
+#: The level at which distributed's log lines reach the terminal during a local sweep.
+_DASK_LOG_LEVEL = 40  # logging.ERROR
+
+
+def _local_cluster(stack: contextlib.ExitStack, workers: int, deaths: _WorkerDeaths):
+    """Start a LocalCluster of ``workers`` one-thread processes on ``stack``; return its Client.
+
+    A task whose run kills its worker process (a segfaulting FMU) fails at once with
+    KilledWorker instead of being retried on the next worker (allowed-failures 0), and
+    a worker holds only the task it runs (worker-saturation 1.0), so a death charges
+    no innocent queued task. On exit the workers are closed before the scheduler: a
+    worker whose heartbeat meets a closed scheduler logs a traceback.
+    """
+    import logging
+    import signal
+
+    import dask
+    from distributed import Client, LocalCluster
+
+    stack.enter_context(dask.config.set({"distributed.scheduler.allowed-failures": 0,
+                                         "distributed.scheduler.worker-saturation": 1.0}))
+    for name in ("distributed.nanny", "distributed.scheduler"):
+        logger = logging.getLogger(name)
+        level = logger.level
+        logger.addFilter(deaths.filter)
+        stack.callback(logger.removeFilter, deaths.filter)
+        stack.callback(logger.setLevel, level)
+    # the worker processes inherit an ignored SIGINT, so a Ctrl-C at the
+    # terminal reaches only this process, which then stops them cleanly
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        cluster = stack.enter_context(LocalCluster(
+            n_workers=workers, threads_per_worker=1, processes=True,
+            dashboard_address=":0", silence_logs=logging.ERROR))
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    # the nannies' death notices are INFO: let them reach the filter, which drops them
+    logging.getLogger("distributed.nanny").setLevel(logging.INFO)
+    client = Client(cluster)
+    stack.callback(_close_workers_first, client, cluster)
+    return client
+
+
+def _close_workers_first(client, cluster, timeout: float = 10.0) -> None:
+    """Let every worker close itself (it stops its heartbeat first) while the scheduler
+    still answers, then close the client; ``timeout`` in s."""
+    with contextlib.suppress(Exception):
+        cluster.scale(0)
+        deadline = time.monotonic() + timeout
+        while client.scheduler_info()["workers"] and time.monotonic() < deadline:
+            time.sleep(0.05)
+    with contextlib.suppress(Exception):
+        client.close()
+
+
+def _killed_record(config: SweepConfig, episode: Episode, method: str, exc, deaths: _WorkerDeaths) -> dict:
+    """The failed record of a task that killed its worker process (KilledWorker)."""
+    pid = getattr(getattr(exc, "last_worker", None), "pid", None)
+    record = {"type": "record", "episode": episode.index, "method": method, "seed": config.seed,
+              "params": episode.to_dict(), **_metrics({})}
+    record["error"] = (f"KilledWorker: episode {episode.index}, method {method}: the worker process died "
+                       f"({deaths.describe(pid)}) while running it; most likely the plant FMU "
+                       f"{config.fmu or 'Unicycle'} crashed (its own output, if any, is in the "
+                       "worker's stderr)")
+    record["wall_time"] = None
+    return _finite(record)
 
 
 # --------------------------------------------------------------------------
@@ -1054,7 +1359,10 @@ def cmd_sweep(args) -> int:
     except (SweepConfigError, ResultsMismatch, ResultsLocked) as exc:
         print(f"lvca sweep: {exc}", file=sys.stderr)
         return 2
-    except OSError as exc:  # the scheduler cannot be reached
+    except SchedulerError as exc:
+        print(f"lvca sweep: {exc}", file=sys.stderr)
+        return 2 if exc.malformed else 1
+    except OSError as exc:  # the local cluster could not start
         print(f"lvca sweep: cannot run on {args.scheduler or 'a local cluster'}: {exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:  # Ctrl-C while the cluster closed: the file is intact
@@ -1069,6 +1377,9 @@ def cmd_sweep(args) -> int:
           f"{outcome.skipped} from before)", file=sys.stderr)
     for i, m, message in outcome.failed:
         print(f"lvca sweep: episode {i} / {m}: the worker failed: {message}", file=sys.stderr)
+    for i, m, message in outcome.errored:
+        print(f"lvca sweep: episode {i} / {m}: the run failed (recorded, in the errors column): {message}",
+              file=sys.stderr)
     if outcome.records:
         print(format_table(aggregate(outcome.records)))
     if outcome.interrupted:

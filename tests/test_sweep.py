@@ -9,6 +9,10 @@ import argparse
 import json
 import logging
 import math
+import socket
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -396,9 +400,151 @@ def test_cli_main_sweep_when_wired(tmp_path, capsys):
     from orchestrator import cli
 
     choices = next((a.choices for a in cli.build_parser()._actions if isinstance(a, argparse._SubParsersAction)), {})
-    if "sweep" not in choices:
-        pytest.skip("lvca sweep is not wired into orchestrator.cli yet")
+    assert "sweep" in choices
     path = tmp_path / "r.jsonl"
     path.write_text("not json\n", encoding="utf-8")  # refused before any cluster starts
     assert cli.main(["sweep", "--results", str(path)]) == 2
     assert "not a JSON line" in capsys.readouterr().err
+
+
+# --------------------------------------------------------------------------
+# Damaged results files, unreachable schedulers, crashing FMUs
+# --------------------------------------------------------------------------
+
+PROJECT = Path(__file__).resolve().parent.parent
+
+
+def lvca_sweep(*args, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", "sweep", *map(str, args)], cwd=PROJECT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def test_corrupt_lines_and_incomplete_records_are_moved_aside(tmp_path, client, capsys):
+    config = SweepConfig(episodes=2, methods=("none",), **SMALL)
+    path = tmp_path / "results.jsonl"
+    run_sweep(config, path, client=client)
+    head, *rows = lines(path)
+    first, second = sorted(rows, key=lambda line: json.loads(line)["episode"])  # they come in any order
+    incomplete = json.dumps({"type": "record", "episode": 1, "method": "none"})  # lacks its figures
+    corrupt = second[: len(second) // 2] + "}"  # complete line, broken JSON
+    path.write_text("\n".join([head, first, corrupt, incomplete]) + "\n", encoding="utf-8")
+    assert keys(sweep.read_results(path)[1]) == [(0, "none")]  # reading never blocks on them
+    out = run_sweep(config, path, client=client)
+    assert (out.ran, out.skipped) == (1, 1)  # episode 1 runs again
+    err = capsys.readouterr().err
+    assert f"{path}:3: not a JSON line" in err and f"{path}:4: a record without the key(s) ['collided'," in err
+    assert err.count(f"moved to {path}.rejected") == 2 and "warning" in err
+    assert lines(Path(f"{path}.rejected")) == [corrupt, incomplete]
+    now = lines(path)
+    assert now[:2] == [head, first] and len(now) == 3 and json.loads(now[2])["episode"] == 1
+    assert sweep.record_problem(json.loads(first)) is None
+
+
+@pytest.mark.parametrize("row, why", [
+    ({"type": "note"}, "not a record"),
+    ({"type": "record", **{k: None for k in sweep.RECORD_KEYS}, "episode": -1, "method": "x"}, "not an integer"),
+    ({"type": "record", **{k: None for k in sweep.RECORD_KEYS}, "episode": 0, "method": "x"}, "wrong type"),
+    ([1, 2], "not a record"),
+])
+def test_record_problems(row, why):
+    assert why in sweep.record_problem(row)
+
+
+def test_an_unreachable_scheduler_fails_fast_and_leaves_no_file(tmp_path):
+    path = tmp_path / "new" / "results.jsonl"
+    with socket.socket() as s:  # a port nobody listens on
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    start = time.monotonic()
+    result = lvca_sweep("--episodes", "1", "--robots", "2", "--t-end", "2", "--results", path,
+                        "--scheduler", f"tcp://127.0.0.1:{port}", "--quiet")
+    assert time.monotonic() - start < 5.0
+    assert result.returncode == 1, result.stderr
+    assert f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}" in result.stderr
+    assert "Traceback" not in result.stderr
+    assert not path.exists() and not path.parent.exists()  # no header-only file, no empty folder
+
+
+def test_a_silent_scheduler_times_out_within_5_s():
+    """A port that accepts connections but never speaks Dask."""
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        address = "tcp://127.0.0.1:%d" % server.getsockname()[1]
+        start = time.monotonic()
+        with pytest.raises(sweep.SchedulerError, match=f"cannot connect to the Dask scheduler at {address} within 3 s"):
+            sweep.connect(address)
+        assert time.monotonic() - start < 5.0
+
+
+@pytest.mark.parametrize("address, why", [
+    ("not an address", "missing port number"),
+    ("tcp://127.0.0.1:abc", "invalid literal"),
+    ("http://127.0.0.1:8786", "unknown address scheme 'http'"),
+    ("127.0.0.1:99999", "port 99999 is not in 1-65535"),
+])
+def test_a_malformed_scheduler_address_gets_a_message(tmp_path, address, why):
+    path = tmp_path / "results.jsonl"
+    result = lvca_sweep("--episodes", "1", "--results", path, "--scheduler", address, "--quiet", timeout=60)
+    assert result.returncode == 2
+    assert f"--scheduler {address!r} is not a Dask scheduler address ({why}" in result.stderr
+    assert "Traceback" not in result.stderr and not path.exists()
+
+
+def test_plant_fmu_and_parameters_keys(tmp_path, fault_fmu):
+    config_file = tmp_path / "sweep.toml"
+    config_file.write_text(f'fmu = "{fault_fmu}"\nrobots = 2\n[parameters]\nT_v = 0.2\nerror_at = 5\n',
+                           encoding="utf-8")
+    config = load_config(config_file)
+    assert config.fmu == str(fault_fmu) and config.parameters == {"T_v": 0.2, "error_at": 5.0}
+    assert config.to_dict()["fmu"] == str(fault_fmu)
+    # unset, the keys stay out of the header, so that older results files still resume
+    assert "fmu" not in SweepConfig().to_dict() and "parameters" not in SweepConfig().to_dict()
+    text = scenario_toml(config, make_episode(config, 0), "lvca", config.fmu)
+    scenario = load_scenario_text(tmp_path, text)
+    assert all(r.plant.parameters["T_v"] == 0.2 and r.plant.parameters["error_at"] == 5.0 for r in scenario.robots)
+    assert all(str(r.plant.fmu) == str(fault_fmu) for r in scenario.robots)
+    # relative to the config file
+    (tmp_path / "plant.fmu").write_bytes(fault_fmu.read_bytes())
+    config_file.write_text('fmu = "plant.fmu"\n', encoding="utf-8")
+    assert load_config(config_file).fmu == str(tmp_path / "plant.fmu")
+    config_file.write_text('fmu = "missing.fmu"\n[parameters]\nx0 = 1.0\nm = "heavy"\n', encoding="utf-8")
+    with pytest.raises(SweepConfigError) as info:
+        load_config(config_file)
+    text = str(info.value)
+    assert "fmu = " in text and "must be the path of an existing FMU file" in text
+    assert "parameters.x0 = 1.0: is set by each episode" in text and "parameters.m = 'heavy': must be a finite number" in text
+
+
+def load_scenario_text(folder: Path, text: str):
+    path = folder / "episode.toml"
+    path.write_text(text, encoding="utf-8")
+    return load_scenario(path)
+
+
+def test_a_crashing_fmu_fails_only_its_episodes(tmp_path, fault_fmu):
+    """The fault FMU segfaults at 0.5 s in the robots that start at x0 > 0: those episodes'
+    worker processes die, they are recorded as failed with the signal, and the rest run
+    to the end; the sweep ends without a Dask traceback (the heartbeat one included)."""
+    config_file = tmp_path / "sweep.toml"
+    config_file.write_text(f'episodes = 4\nrobots = 2\narena = 6.0\nt_end = 2.0\nseed = 2\nmethods = ["none"]\n'
+                           f'fmu = "{fault_fmu}"\n[parameters]\nsegfault_at = 0.5\narm_x0_above = 0.0\n',
+                           encoding="utf-8")
+    config = load_config(config_file)
+    crashing = {i for i in range(4) if any(x > 0 for x, _ in make_episode(config, i).starts)}
+    assert crashing and crashing != set(range(4))  # the seed gives both kinds
+    path = tmp_path / "results.jsonl"
+    result = lvca_sweep("--config", config_file, "--results", path, "--quiet", "--workers", "2", timeout=180)
+    assert result.returncode == 0, result.stderr
+    assert "Traceback" not in result.stderr and "heartbeat" not in result.stderr, result.stderr
+    head, records = sweep.read_results(path)
+    assert keys(records) == [(i, "none") for i in range(4)]
+    for r in records:
+        if r["episode"] in crashing:
+            assert r["error"].startswith(f"KilledWorker: episode {r['episode']}, method none: the worker "
+                                         "process died (exit signal 11, SIGSEGV) while running it")
+            assert r["collided"] is None and r["params"] == make_episode(config, r["episode"]).to_dict()
+            assert f"episode {r['episode']} / none: the run failed (recorded" in result.stderr
+        else:
+            assert r["error"] is None and r["completed"], r["error"]
+    assert f"{len(crashing)} |" in result.stdout.splitlines()[-1].replace("  ", " ")  # the errors column
