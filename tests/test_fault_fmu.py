@@ -102,3 +102,22 @@ def test_hangs_at_its_time(fault_fmu):
     assert code is None, "the child should still be sleeping"
     assert out[-1] == "step 9 ok" and len(out) == 10
     assert "FaultPlant: hang_at = 0.1 s reached at t = 0.1 s" in err
+
+
+# -- through lvca compare: a failed run gives its own message, not a traceback ------------
+
+@pytest.mark.parametrize("faults, line", [
+    ({"error_at": 0.3}, "fmi2DoStep: at t = 0.2"),  # the model's clock: 0.3 within 1e-9 s
+    ({"m": -30.0}, "fmi2SetReal: m = -30 is out of range: it must be > 0"),  # before the first row
+])
+def test_lvca_compare_passes_on_the_run_message(fault_fmu, tmp_path, faults, line):
+    from _fault_fmu import write_fault_scenario
+
+    scenario = write_fault_scenario(tmp_path / "s.toml", fault_fmu, faults)
+    result = subprocess.run([sys.executable, "-m", "orchestrator.cli", "compare", str(scenario), "--methods",
+                             "none,lvca", "--out", str(tmp_path / "out"), "--quiet"],
+                            cwd=TESTS.parent, capture_output=True, text=True, timeout=120)
+    assert result.returncode == 1
+    assert f"lvca compare: the none run stopped: robot 'robot1' (FMU '{fault_fmu}')" in result.stderr
+    assert line in result.stderr and "Traceback" not in result.stderr
+    assert f"{tmp_path / 'out' / 'none'}/ holds what the none run computed" in result.stderr
