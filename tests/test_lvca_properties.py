@@ -144,3 +144,20 @@ def test_kernel_gives_the_reference_bits(scene):
     assert d.binding.tobytes() == ref[2].tobytes()
     assert d.v_new.tobytes() == ref[3].tobytes()
     assert lvca.lvca_filter(*scene).tobytes() == ref[3].tobytes()
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(49, 160), st.sampled_from([0.01, 0.1, 0.25, 1.5]),
+       st.sampled_from([0.5, 5.0, 30.0, math.inf]), st.booleans())
+def test_pruned_kernel_gives_the_reference_bits(seed, n, density, tau, mixed):
+    """Crowds past the kernel's all-pairs threshold: the grid, the screening, the far in-in walk."""
+    rng = np.random.default_rng(seed)
+    side = math.sqrt(n / density)
+    P = rng.uniform(0.0, side, (n, 2))
+    th = rng.uniform(-PI, PI, n)
+    v = rng.uniform(-0.6, 0.6, n) if mixed else rng.uniform(0.0, 0.5, n)
+    v[rng.random(n) < 0.2] = rng.uniform(0.0, 0.02)  # slow robots look far along their rays
+    v_ref = rng.uniform(-0.7, 0.7, n) if mixed else np.full(n, 0.5)
+    r = rng.uniform(0.1, 0.7, n) if mixed else 0.5
+    scene = (P, th, v, v_ref, r, rng.uniform(0.2, 0.8, n), tau)
+    assert lvca.lvca_filter(*scene).tobytes() == reference.diagnose(*_checked(*scene))[3].tobytes()
