@@ -225,3 +225,43 @@ def test_libcosimpy_at_h_0_01_is_within_rounding(case):
     c = case(2, 0.01, 2)
     tool = libcosimpy_run(c)
     assert_plants_equal(tool, c["delayed"], np.arange(1, c["n"] + 1), atol=1e-12)
+
+
+def test_ecospy_converts_the_units_of_a_mixed_fleet(tmp_path):
+    """KinematicLag plants in km/h and deg: the package converts on the connections
+    (ssc:LinearTransformation), as the orchestrator's port scales do."""
+    scenario = HEAD_ON.parent / "mixed_fleet.toml"
+    run = tmp_path / "run"
+    assert main(["run", str(scenario), "--out", str(run), "--t-end", "6", "--quiet"]) == 0
+    delayed = run / "replay_delay.toml"
+    delayed.write_text((run / "replay.toml").read_text().replace("\ndelay = 0.0\n", "\ndelay = 0.01\n"))
+    assert main(["run", str(delayed), "--out", str(tmp_path / "delayed"), "--quiet"]) == 0
+    ssp = tmp_path / "mixed.ssp"
+    assert main(["export", str(scenario), "--ssp", str(ssp), "--commands", str(run), "--t-end", "6"]) == 0
+    with zipfile.ZipFile(ssp) as zf:
+        ssd = zf.read("SystemStructure.ssd").decode()
+    assert 'endConnector="speed_cmd">\n        <ssc:LinearTransformation factor="3.5999999999999996"' in ssd
+    c = {"ssp": ssp, "h": 0.01, "n": 600, "robots": ()}
+    from orchestrator.ssp import load_ecospy
+
+    try:
+        ecospy = load_ecospy()
+    except ImportError as error:
+        pytest.skip(f"ecospy cannot be loaded: {error}")
+    reference = read_signals(tmp_path / "delayed")
+    rows = []
+    with ecospy.EcosSimulation(step_size=c["h"], ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        for k in range(c["n"] + 1):
+            rows.append([sim.get_real(n) for n in ("robot2::pos_x", "robot2::pos_y", "lvca::robot2.theta",
+                                                   "lvca::robot2.v", "robot1::x")])
+            if k < c["n"]:
+                sim.step(1)
+        sim.terminate()
+    rows = np.array(rows)
+    assert abs(rows[-1, 0] - rows[0, 0]) > 0.5  # robot2 (a KinematicLag) did move
+    np.testing.assert_allclose(rows[:, 0], reference["robot2.x"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rows[:, 1], reference["robot2.y"], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(rows[:, 2], reference["robot2.theta"], rtol=0, atol=1e-12)  # deg -> rad
+    np.testing.assert_allclose(rows[:, 3], reference["robot2.v"], rtol=0, atol=1e-12)  # km/h -> m/s
+    assert np.array_equal(rows[:, 4], reference["robot1.x"])
