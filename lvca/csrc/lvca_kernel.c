@@ -456,12 +456,14 @@ LVCA_INLINE int may_be_near(const ctx *c, int a, int b, double px, double py, co
         ray_b = (ub > 0.0) & ((eb <= 0.0) | (eb * eb <= Rs2d2));
         all = ea * ea + eb * eb + Rs2d2;
     }
-    double cra = px * c->vy[a] - py * c->vx[a], crb = px * c->vy[b] - py * c->vx[b];
     int toward = (wpa > 0.0) & (wpb > 0.0);
-    int tight = (d2 < 1e6 * R2) & (c->ww[a] > 1e-250) & (c->ww[b] > 1e-250);
-    toward &= (!tight) | ((cra * cra <= R2 * c->ww[a] * (1.0 + 1e-6))
-                          & (crb * crb <= R2 * c->ww[b] * (1.0 + 1e-6)));
-    all += cra * cra + crb * crb + R2 * (c->ww[a] + c->ww[b]);
+    if (toward) {
+        double cra = px * c->vy[a] - py * c->vx[a], crb = px * c->vy[b] - py * c->vx[b];
+        int tight = (d2 < 1e6 * R2) & (c->ww[a] > 1e-250) & (c->ww[b] > 1e-250);
+        toward = (!tight) | ((cra * cra <= R2 * c->ww[a] * (1.0 + 1e-6))
+                             & (crb * crb <= R2 * c->ww[b] * (1.0 + 1e-6)));
+        all += cra * cra + crb * crb + R2 * (c->ww[a] + c->ww[b]);
+    }
     int keep = (d2 <= R2) | !(all - all == 0.0);
     return keep * MAY_KEEP | ray_a * MAY_RAY_A | ray_b * MAY_RAY_B | toward * MAY_SHARED;
 }
