@@ -289,3 +289,51 @@ def test_start_overlap_is_warned(tmp_path, fault_fmu):
     proc = lvca("run", sc, "--out", tmp_path / "o", "--quiet")
     assert "warning" in proc.stderr and "'robot1' and 'robot2'" in proc.stderr
     assert summary_of(tmp_path / "o")["start_overlaps"][0]["pair"] == ["robot1", "robot2"]
+
+
+def test_parquet_gives_the_same_arrays_as_csv(tmp_path, fault_fmu):
+    sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, robots=3, t_end=2.0)
+    assert lvca("run", sc, "--out", tmp_path / "csv", "--quiet").returncode == 0
+    proc = lvca("run", sc, "--out", tmp_path / "pq", "--quiet", "--format", "parquet")
+    assert proc.returncode == 0, proc.stderr
+    assert not (tmp_path / "pq" / "signals.csv").exists()
+    parts = sorted((tmp_path / "pq" / "signals.parquet").iterdir())
+    assert parts and all(p.name.startswith("part-") and p.suffix == ".parquet" for p in parts)
+    a, b = read_signals(tmp_path / "csv"), read_signals(tmp_path / "pq")
+    assert list(a) == list(b)
+    for name in a:
+        assert np.array_equal(a[name], b[name]), name
+    assert summary_of(tmp_path / "pq")["output_format"] == "parquet"
+    assert lvca("plot", tmp_path / "pq").returncode == 0
+
+
+def test_memory_does_not_grow_with_the_run(tmp_path):
+    """100 robots at h = 0.01 s: the peak resident memory of 150 s and of 600 s runs.
+
+    In memory the 600 s run alone would hold 60001 x 100 x 12 doubles = 576 MB.
+    Stated bound: 400 MB peak, and the long run within 40 MB of the short one.
+    """
+    import math
+
+    fmu = build.fmu_path("Unicycle", 2)
+    lines = ['name = "fleet100"', "h = 0.01", "output_interval = 1.0", "[filter]", "tau = 5.0"]
+    for i in range(100):
+        a = 2 * math.pi * i / 100
+        x, y = 40 * math.cos(a), 40 * math.sin(a)
+        lines += ["[[robots]]", f'name = "r{i}"', f'fmu = "{fmu}"', "[robots.parameters]", f"x0 = {x!r}",
+                  f"y0 = {y!r}", f"theta0 = {a!r}", "[robots.operator]", 'type = "scripted"', "v_ref = 0.0",
+                  "omega_ref = 0.0"]
+    path = tmp_path / "fleet.toml"
+    path.write_text("\n".join(lines) + "\n")
+    peaks = {}
+    for t_end in (150, 600):
+        proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(path), "--t-end", str(t_end),
+                                 "--out", str(tmp_path / f"o{t_end}"), "--quiet"], cwd=ROOT,
+                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+        _, status, usage = os.wait4(proc.pid, 0)
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        assert proc.returncode == 0, proc.stderr.read()
+        peaks[t_end] = usage.ru_maxrss / 1024  # kB -> MB
+        assert summary_of(tmp_path / f"o{t_end}")["rows_written"] == t_end + 1
+    assert peaks[600] < 400, peaks
+    assert peaks[600] - peaks[150] < 40, peaks

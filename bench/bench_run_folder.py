@@ -1,0 +1,98 @@
+"""What the run folder's safety costs, in the same run.
+
+    python bench/bench_run_folder.py [--quick]
+
+1. Streaming: the whole ``lvca run`` process on the paper scenario at
+   h = 1 ms (30 s simulated), against the previous in-memory recording
+   (``bench/_inmemory_run.py``: all rows in one array, written at the end),
+   alternated and repeated; the ratio of the medians. Target: <= 1.05.
+2. Process isolation (``--isolate``): the cost per FMU-step of running each
+   plant FMU in its own worker process, at n = 4 (the paper scenario) and
+   n = 100 (robots on a circle), from the master's wall time with and
+   without isolation.
+"""
+from __future__ import annotations
+
+import argparse
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import replace  # noqa: F401
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(ROOT))
+
+from bench_cosim import PAPER, circle_scenario  # noqa: E402
+from models import build  # noqa: E402
+from orchestrator.fmu import FMUCache  # noqa: E402
+from orchestrator.master import Master  # noqa: E402
+from orchestrator.run import build_units  # noqa: E402
+from orchestrator.scenario import load_scenario  # noqa: E402
+
+
+def whole_process(cmd: list[str]) -> float:
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return time.perf_counter() - t
+
+
+def streaming(repeats: int, t_end: float) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        stream = [sys.executable, "-m", "orchestrator.cli", "run", str(PAPER), "--step", "0.001",
+                  "--t-end", str(t_end), "--quiet", "--out", f"{tmp}/stream"]
+        memory = [sys.executable, str(ROOT / "bench" / "_inmemory_run.py"), str(PAPER), "--step", "0.001",
+                  "--t-end", str(t_end), "--out", f"{tmp}/memory"]
+        whole_process(stream)  # warm the caches (FMU build, compiled helpers)
+        a, b = [], []
+        for _ in range(repeats):
+            a.append(whole_process(stream))
+            b.append(whole_process(memory))
+        sa, sb = statistics.median(a), statistics.median(b)
+        print(f"paper scenario, h = 1 ms, {t_end:g} s simulated, whole process, median of {repeats}:")
+        print(f"  streamed (lvca run)      {sa:6.3f} s  ({t_end / sa:5.1f}x real time)")
+        print(f"  in memory, written last  {sb:6.3f} s  ({t_end / sb:5.1f}x real time)")
+        print(f"  streamed / in memory     {sa / sb:6.3f}   (target <= 1.05)")
+
+
+def master_wall(path: Path, isolation: str, t_end: float) -> tuple[float, int, int]:
+    sc = load_scenario(path, t_end=t_end, isolation=isolation)
+    cache = FMUCache()
+    try:
+        units, bus = build_units(sc, cache)
+        result = Master(units, bus, sc.h).run(sc.n_steps)
+        assert result.error is None, result.error
+        return result.wall_time, sc.n_steps, len(sc.robots)
+    finally:
+        cache.close()
+
+
+def isolation(repeats: int, quick: bool) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = [("n = 4 (paper, h = 10 ms)", PAPER, 10.0 if quick else 40.0),
+                 ("n = 100 (circle, h = 10 ms)", circle_scenario(100, 12.0, 2.0, Path(tmp)), 2.0 if quick else 10.0)]
+        print("process isolation, master wall time (median of %d):" % repeats)
+        for label, path, t_end in cases:
+            inproc = [master_wall(path, "none", t_end) for _ in range(repeats)]
+            iso = [master_wall(path, "process", t_end) for _ in range(repeats)]
+            (wi, steps, n), (ws, _, _) = inproc[0], iso[0]
+            wi = statistics.median(w for w, _, _ in inproc)
+            ws = statistics.median(w for w, _, _ in iso)
+            per = (ws - wi) / (steps * n) * 1e6
+            print(f"  {label}: in process {wi:6.3f} s, isolated {ws:6.3f} s ({ws / wi:4.1f}x); "
+                  f"isolation costs {per:5.1f} us per FMU-step")
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
+    args = p.parse_args()
+    build.ensure_built(quiet=True)
+    streaming(3 if args.quick else 5, 10.0 if args.quick else 30.0)
+    isolation(1 if args.quick else 3, args.quick)
+
+
+if __name__ == "__main__":
+    main()
