@@ -586,13 +586,14 @@ def _load_problem(spec: PlantSpec, md: ModelDescription, plant: FMUPlant, exc: F
     # the extracted copy is a temporary folder: name the file inside the FMU instead
     detail = (str(cause) if cause is not None else str(exc)).replace(f"{plant.unzip_dir}{os.sep}", "")
     if isinstance(cause, FMICallException):
-        call = f"{cause.function} (status {_STATUS.get(cause.status, cause.status)})"
-        if "Set" in cause.function:
-            advice = ("the FMU refused a parameter value: correct it in robots.parameters of the "
-                      "scenario (the FMU's log line says which value and why)")
-        elif "Initialization" in cause.function or "setupExperiment" in cause.function:
+        call = f"{cause.function} returned {_STATUS.get(cause.status, cause.status)}"
+        detail = ""  # fmpy's text says the same
+        if "Initialization" in cause.function or "SetupExperiment" in cause.function:
             advice = ("the FMU refused to initialise with these parameters: check robots.parameters "
                       "against the FMU's documentation")
+        elif "SetReal" in cause.function or "SetFloat64" in cause.function:
+            advice = ("the FMU refused a parameter value: correct it in robots.parameters of the "
+                      "scenario (the FMU's log line says which value and why)")
         else:
             advice = "the FMU failed before the first step; its log line says why"
     elif "shared library" in detail:
@@ -610,7 +611,8 @@ def _load_problem(spec: PlantSpec, md: ModelDescription, plant: FMUPlant, exc: F
     else:
         call = "loading and initialising it"
         advice = "see the message and the FMU's log"
-    return (f"FMU {str(spec.fmu)!r} (robot {spec.robot!r}): {call} failed: {detail}. "
+    what = f"{call} failed: {detail.rstrip('.')}" if detail else call
+    return (f"FMU {str(spec.fmu)!r} (robot {spec.robot!r}): {what}. "
             f"FMU log: {_log_text(plant)}. What to do: {advice}")
 
 

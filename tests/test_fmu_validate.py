@@ -86,12 +86,14 @@ def test_a_wrong_guid(unicycle, tmp_path):
     assert "export the FMU again" in result.stdout
 
 
-def test_a_parameter_the_unicycle_refuses(unicycle, tmp_path):
-    scenario = unicycle_scenario(tmp_path / "s.toml", unicycle, "m = -30.0")
-    result = lvca("fmu", "validate", unicycle, "--scenario", scenario, "--robot", "solo")
+@pytest.mark.parametrize("fmi_version, call", [(2, "fmi2SetReal"), (3, "fmi3SetFloat64")])
+def test_a_parameter_the_unicycle_refuses(unicycle, tmp_path, fmi_version, call):
+    fmu = build.fmu_path("Unicycle", fmi_version)
+    scenario = unicycle_scenario(tmp_path / "s.toml", fmu, "m = -30.0")
+    result = lvca("fmu", "validate", fmu, "--scenario", scenario, "--robot", "solo")
     assert result.returncode == 1
-    assert f"FMU '{unicycle}' (robot 'solo'): fmi2SetReal (status Error) failed" in result.stdout
-    assert "FMU log: [Error] fmi2SetReal: m = -30 is out of range: it must be > 0" in result.stdout
+    assert f"FMU '{fmu}' (robot 'solo'): {call} returned Error. FMU log:" in result.stdout
+    assert f"FMU log: [Error] {call}: m = -30 is out of range: it must be > 0" in result.stdout
     assert "correct it in robots.parameters" in result.stdout
 
 
