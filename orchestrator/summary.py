@@ -41,6 +41,7 @@ class SummaryBuilder:
         p = len(self._iu)
         footprint = np.array([r.footprint_radius for r in scenario.robots])
         self._contact = footprint[self._iu] + footprint[self._ju]
+        self._contact2 = self._contact**2
         self._min_d = np.full(p, np.inf)
         self._min_d_t = np.full(p, np.nan)
         self._events = np.zeros(p, dtype=np.int64)
@@ -74,19 +75,24 @@ class SummaryBuilder:
         if self._start is None:
             self._start = np.column_stack([x[0], y[0]])
         if self.n > 1:
-            d = np.hypot(x[:, self._ju] - x[:, self._iu], y[:, self._ju] - y[:, self._iu])
-            k = np.argmin(d, axis=0)
-            best = d[k, np.arange(d.shape[1])]
+            # squared distances: one square root per pair and block, not per row
+            d2 = x[:, self._ju] - x[:, self._iu]
+            d2 *= d2
+            dy = y[:, self._ju] - y[:, self._iu]
+            dy *= dy
+            d2 += dy
+            k = np.argmin(d2, axis=0)
+            best = np.sqrt(d2[k, np.arange(d2.shape[1])])
             better = best < self._min_d
             self._min_d[better] = best[better]
             self._min_d_t[better] = times[k[better]]
-            depth = self._contact - d
-            self._max_depth = np.maximum(self._max_depth, depth.max(axis=0))
-            hit = depth > 0
+            self._max_depth = np.maximum(self._max_depth, self._contact - best)
+            hit = d2 < self._contact2
             if self.rows == 0:
                 names = self.scenario.robot_names
                 for q in np.flatnonzero(hit[0]):
-                    a, b, dq = names[self._iu[q]], names[self._ju[q]], float(depth[0, q])
+                    a, b = names[self._iu[q]], names[self._ju[q]]
+                    dq = float(self._contact[q] - np.sqrt(d2[0, q]))
                     self.start_overlaps.append((a, b, dq))
                     if self.warn is not None:
                         self.warn(f"robots {a!r} and {b!r} start with their footprints overlapping by {dq:.3g} m; "
