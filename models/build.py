@@ -218,8 +218,8 @@ class LvcaVariable:
 LVCA_GLOBALS = {
     "time": LvcaVariable("independent", "s", "Simulation time"),
     "tau": LvcaVariable("parameter", "s", "Time horizon of the velocity obstacles, > 0 (paper: 5 s). "
-                        "+inf (no horizon, VO^inf) can be set through fmi2SetReal/fmi3SetFloat64; "
-                        "a start value holds finite numbers only", 5.0),
+                        "+inf (no horizon, VO^inf) is set as IEEE infinity, or as 1.7976931348623157e308 "
+                        "(DBL_MAX) where a file or tool cannot hold inf", 5.0),
     "k_v": LvcaVariable("parameter", "N.s/m", "Haptic gain of paper eq. 14 (paper: 25 N.s/m)", 25.0),
 }
 LVCA_FIELDS = {

@@ -38,7 +38,8 @@ parameter set per component named :data:`PARAMETER_SET` ("initialValues").
 ecospy applies a parameter set only when asked, and without it the robots
 silently start at (0, 0): call ``EcosSimulation.init(parameter_set=
 "initialValues")``. libcosimpy applies the bindings when it loads the
-package. tau = inf is written as the xs:double "INF".
+package. tau = inf is written as 1.7976931348623157e308 (DBL_MAX), which
+the LVCA FMU reads as +inf: libcosim cannot parse the xs:double "INF".
 
 ecospy and libcosimpy are optional (the ``cosim`` extra); exporting needs
 neither, and nothing in the core imports this module.
@@ -319,8 +320,8 @@ def _commands(scenario, commands_dir: Path | None) -> tuple[list[list[float]], l
 
 
 def _number(value: float) -> str:
-    if math.isinf(value):
-        return "INF" if value > 0 else "-INF"
+    if value == math.inf:
+        return repr(sys.float_info.max)  # libcosim cannot parse "INF"; the LVCA FMU reads DBL_MAX as inf
     return repr(float(value))
 
 

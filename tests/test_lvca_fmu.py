@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import shutil
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -126,10 +127,12 @@ def test_bit_identical_to_the_python_filter(fmus, fmi_version, n):
     assert cut > 100  # the scenes do make the filter cut, so the equality means something
 
 
+@pytest.mark.parametrize("infinity", [math.inf, sys.float_info.max])
 @pytest.mark.parametrize("fmi_version", [2, 3])
-def test_infinite_horizon_and_the_papers_head_on_check(fmus, fmi_version):
-    """tau = +inf is set through the API; the head-on worked check of docs/method.md."""
-    f = Filter(fmus[(fmi_version, 4)], {"tau": math.inf, "k_v": 10.0})
+def test_infinite_horizon_and_the_papers_head_on_check(fmus, fmi_version, infinity):
+    """tau = +inf is set as inf or as DBL_MAX (for files and tools without inf); the
+    head-on worked check of docs/method.md."""
+    f = Filter(fmus[(fmi_version, 4)], {"tau": infinity, "k_v": 10.0})
     try:
         assert f.get([f.vr["tau"]]) == [math.inf]
         for positions, theta, v, v_ref in scenes(4, 100, seed=7):

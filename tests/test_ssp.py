@@ -265,3 +265,33 @@ def test_ecospy_converts_the_units_of_a_mixed_fleet(tmp_path):
     np.testing.assert_allclose(rows[:, 2], reference["robot2.theta"], rtol=0, atol=1e-12)  # deg -> rad
     np.testing.assert_allclose(rows[:, 3], reference["robot2.v"], rtol=0, atol=1e-12)  # km/h -> m/s
     assert np.array_equal(rows[:, 4], reference["robot1.x"])
+
+
+def test_an_infinite_horizon_reaches_both_tools(tmp_path):
+    """tau = inf is written as DBL_MAX, which libcosim parses (it refuses "INF") and the LVCA
+    FMU reads as inf."""
+    scenario = head_on(tmp_path, 2)
+    scenario.write_text(scenario.read_text().replace("tau = 5.0", "tau = inf"))
+    run = tmp_path / "run"
+    assert main(["run", str(scenario), "--out", str(run), "--t-end", "1", "--quiet"]) == 0
+    ssp = tmp_path / "inf.ssp"
+    assert main(["export", str(scenario), "--ssp", str(ssp), "--commands", str(run), "--t-end", "1"]) == 0
+    c = {"ssp": ssp, "h": 0.01, "n": 2, "robots": ("left", "right")}
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+
+    execution = CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=10_000_000)
+    index = {s.name.decode(): s.index for s in execution.slave_infos()}
+    observer = CosimObserver.create_last_value()
+    execution.add_observer(observer)
+    tau = next(v.reference for v in execution.slave_variables(index["lvca"]) if v.name.decode() == "tau")
+    assert execution.step(1)
+    assert observer.last_real_values(index["lvca"], [tau]) == [float("inf")]
+    from orchestrator.ssp import load_ecospy
+
+    ecospy = load_ecospy()
+    with ecospy.EcosSimulation(step_size=c["h"], ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        assert sim.get_real("lvca::tau") == float("inf")
+        sim.terminate()

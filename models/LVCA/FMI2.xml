@@ -63,7 +63,7 @@
       <Real unit="s"/>
     </ScalarVariable>
     <!-- index 2 -->
-    <ScalarVariable name="tau" valueReference="1" causality="parameter" variability="fixed" initial="exact" description="Time horizon of the velocity obstacles, &gt; 0 (paper: 5 s). +inf (no horizon, VO^inf) can be set through fmi2SetReal/fmi3SetFloat64; a start value holds finite numbers only">
+    <ScalarVariable name="tau" valueReference="1" causality="parameter" variability="fixed" initial="exact" description="Time horizon of the velocity obstacles, &gt; 0 (paper: 5 s). +inf (no horizon, VO^inf) is set as IEEE infinity, or as 1.7976931348623157e308 (DBL_MAX) where a file or tool cannot hold inf">
       <Real unit="s" start="5"/>
     </ScalarVariable>
     <!-- index 3 -->

@@ -54,7 +54,7 @@
     <Float64 name="time" valueReference="0" causality="independent" variability="continuous" unit="s"
       description="Simulation time"/>
     <Float64 name="tau" valueReference="1" causality="parameter" variability="fixed" initial="exact" start="5" unit="s"
-      description="Time horizon of the velocity obstacles, &gt; 0 (paper: 5 s). +inf (no horizon, VO^inf) can be set through fmi2SetReal/fmi3SetFloat64; a start value holds finite numbers only"/>
+      description="Time horizon of the velocity obstacles, &gt; 0 (paper: 5 s). +inf (no horizon, VO^inf) is set as IEEE infinity, or as 1.7976931348623157e308 (DBL_MAX) where a file or tool cannot hold inf"/>
     <Float64 name="k_v" valueReference="2" causality="parameter" variability="fixed" initial="exact" start="25" unit="N.s/m"
       description="Haptic gain of paper eq. 14 (paper: 25 N.s/m)"/>
     <Float64 name="robot1.x" valueReference="3" causality="input" variability="continuous" start="0" unit="m"

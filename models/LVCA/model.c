@@ -12,6 +12,7 @@
  * changed, rather than in every setter: a master sets 5 N inputs one by one
  * and then reads the outputs once.
  */
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 
@@ -171,10 +172,12 @@ ModelStatus model_set_float64(ModelData *m, ValueReference vr, double value,
     const char *name = variable_label(vr, label, sizeof label);
     double *input;
 
-    /* tau = +inf is the horizon of VO^inf (docs/method.md), not an error; it
-     * can only be set through the API: XML start values hold finite numbers */
-    if (!(vr == vr_tau && value == INFINITY)
-        && setter_check_value(vr, name, value, message, message_size) != MODEL_OK)
+    /* tau = +inf is the horizon of VO^inf (docs/method.md), not an error. A
+     * host may set IEEE infinity, or DBL_MAX where a file or a tool cannot hold
+     * inf (XML start values, SSP parameter values, libcosim's parser): both
+     * mean +inf, and the getter then answers inf. */
+    if (vr == vr_tau && (value == INFINITY || value == DBL_MAX)) value = INFINITY;
+    else if (setter_check_value(vr, name, value, message, message_size) != MODEL_OK)
         return MODEL_ERROR;
     input = input_slot(m, vr);
     if (input != NULL) {
