@@ -14,6 +14,7 @@
 from __future__ import annotations
 
 import argparse
+import resource
 import statistics
 import subprocess
 import sys
@@ -33,10 +34,12 @@ from orchestrator.run import build_units  # noqa: E402
 from orchestrator.scenario import load_scenario  # noqa: E402
 
 
-def whole_process(cmd: list[str]) -> float:
-    t = time.perf_counter()
+def whole_process(cmd: list[str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + system) of a command, s."""
+    r0, t = resource.getrusage(resource.RUSAGE_CHILDREN), time.perf_counter()
     subprocess.run(cmd, check=True, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    return time.perf_counter() - t
+    wall, r1 = time.perf_counter() - t, resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (r1.ru_utime - r0.ru_utime) + (r1.ru_stime - r0.ru_stime)
 
 
 def streaming(repeats: int, t_end: float) -> None:
@@ -50,11 +53,12 @@ def streaming(repeats: int, t_end: float) -> None:
         for _ in range(repeats):
             a.append(whole_process(stream))
             b.append(whole_process(memory))
-        sa, sb = statistics.median(a), statistics.median(b)
-        print(f"paper scenario, h = 1 ms, {t_end:g} s simulated, whole process, median of {repeats}:")
-        print(f"  streamed (lvca run)      {sa:6.3f} s  ({t_end / sa:5.1f}x real time)")
-        print(f"  in memory, written last  {sb:6.3f} s  ({t_end / sb:5.1f}x real time)")
-        print(f"  streamed / in memory     {sa / sb:6.3f}   (target <= 1.05)")
+        (wa, ca), (wb, cb) = [[statistics.median(x) for x in zip(*runs)] for runs in (a, b)]
+        print(f"paper scenario, h = 1 ms, {t_end:g} s simulated, whole process, median of {repeats} "
+              "(wall; CPU = user + system):")
+        print(f"  streamed (lvca run)      wall {wa:6.3f} s ({t_end / wa:5.1f}x real time), CPU {ca:6.3f} s")
+        print(f"  in memory, written last  wall {wb:6.3f} s ({t_end / wb:5.1f}x real time), CPU {cb:6.3f} s")
+        print(f"  streamed / in memory     wall {wa / wb:6.3f}, CPU {ca / cb:6.3f}   (target <= 1.05)")
 
 
 def master_wall(path: Path, isolation: str, t_end: float) -> tuple[float, int, int]:

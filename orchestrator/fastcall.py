@@ -94,13 +94,16 @@ class FMUFleet(Unit):
     advances_time = True
     name = "plants"
 
-    def __init__(self, plants: list[FMUPlant], lib: ctypes.CDLL):
+    def __init__(self, plants: list[FMUPlant], lib: ctypes.CDLL, current: ctypes.c_long | None = None):
         self.plants = list(plants)
         self.lib = lib
+        #: index of the plant being called; may live in memory shared with another process
+        self._current = ctypes.c_long(-1) if current is None else current
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
         self._started: list[FMUPlant] = []
-        for p in self.plants:
+        for i, p in enumerate(self.plants):
+            self._current.value = i
             self._started.append(p)
             p.start(bus, h, t0)
         n = len(self.plants)
@@ -117,7 +120,6 @@ class FMUFleet(Unit):
         self._phase = ctypes.c_int(0)
         self._status_p = ctypes.byref(self._status)
         self._phase_p = ctypes.byref(self._phase)
-        self._current = ctypes.c_long(-1)
         self._current_p = ctypes.byref(self._current)
         self._scaled = [p for p in self.plants if not p._direct]
 
@@ -142,7 +144,7 @@ class FMUFleet(Unit):
     @property
     def current(self) -> FMUPlant | None:
         """The plant being called (read from another thread by a watchdog)."""
-        i = self._current.value if hasattr(self, "_current") else -1
+        i = self._current.value
         return self.plants[i] if 0 <= i < len(self.plants) else None
 
     def stop(self) -> None:

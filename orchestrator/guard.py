@@ -81,6 +81,7 @@ class RunGuard:
         if self._thread is None:
             return
         self._done.set()
+        os.write(self._w, b"\0")  # wake the watcher now rather than at its next timeout
         self._thread.join()
         signal.set_wakeup_fd(self._old_fd)
         for s, old in self._old.items():
@@ -120,6 +121,8 @@ class RunGuard:
         while not self._done.is_set():
             ready, _, _ = select.select([self._r], [], [], 0.1)
             now = time.monotonic()
+            if self._done.is_set():
+                return
             if ready:
                 got = os.read(self._r, 64)
                 if got and self._asked is None and not self._finishing:

@@ -1,152 +1,228 @@
 """Plant FMUs in worker processes (``isolation = "process"``, ``lvca run --isolate``).
 
-Each :class:`IsolatedPlant` runs one robot's :class:`~orchestrator.fmu.FMUPlant`
-in a forked worker process and talks to it over a pipe, so that an FMU that
-crashes (a segfault, an abort) or hangs takes down only its worker. The master
-then gets an :class:`~orchestrator.errors.FMUError` naming the robot, the FMU,
-the FMI call and the time, with the FMU's last log lines, and the run folder
-keeps every row up to then.
+The plants are spread over a few forked worker processes (one per CPU core at
+most); each :class:`IsolatedPlants` unit drives one worker, which steps its
+robots' :class:`~orchestrator.fmu.FMUPlant` in turn. An FMU that crashes (a
+segfault, an abort) or hangs takes down only its worker: the master gets an
+:class:`~orchestrator.errors.FMUError` naming the robot, the FMU, the FMI call,
+the signal and the time, with the FMU's last log lines, and the run folder
+keeps every row up to then. The worker names the robot it is calling in a
+small shared memory block, so the parent knows whom a crash belongs to.
 
 ``step`` sends the inputs and returns; the next ``read`` waits for the outputs,
-so all workers advance in parallel. A reply that does not come within
+so the workers advance in parallel. A reply that does not come within
 ``step_timeout`` s means a hung FMU: the worker is killed. The results are
-bit-identical to the in-process path, since the worker runs the same code on
-the same values.
+bit-identical to the in-process path, since the workers run the same code on
+the same values. Each worker steps its plants with the same C loop as the
+in-process path (:mod:`orchestrator.fastcall`); the messages are fixed-size
+structs on two plain pipes, with one ``poll`` for the timeout.
 """
 from __future__ import annotations
 
+import ctypes
+import mmap
 import multiprocessing
 import os
+import select
 import signal
 import struct
 from collections import deque
 from pathlib import Path
 
+import numpy as np
 from fmpy.model_description import ModelDescription
 
+from . import fastcall
 from .errors import FMUError
+from .fastcall import FMUFleet
 from .fmu import FMUPlant, PlantSpec
 from .units import COLUMN, PLANT_INPUTS, PLANT_OUTPUTS, Bus, Unit
 
-_STEP = struct.Struct("<qddd")  # k, t (s), v_new (m/s), omega_new (rad/s)
-_OUT = struct.Struct(f"<{len(PLANT_OUTPUTS)}d")
-_OK, _FAIL = b"O", b"F"
+_HEAD = struct.Struct("<qd")  # k (-1: quit), t (s); then v_new, omega_new per robot (m/s, rad/s)
+_REPLY = struct.Struct("<BI")  # ok (1) or failed (0), length of the text after the outputs
+_MARK = struct.Struct("<qq")   # robot being called (index in the worker), call (see _CALLS)
+_CALLS = ("instantiation and initialisation", "doStep", "get outputs")
+_OUT = slice(COLUMN[PLANT_OUTPUTS[0]], COLUMN[PLANT_OUTPUTS[-1]] + 1)
+_IN = slice(COLUMN[PLANT_INPUTS[0]], COLUMN[PLANT_INPUTS[-1]] + 1)
 
 
-def _worker(conn, spec: PlantSpec, unzip_dir: Path, md: ModelDescription, h: float, t0: float) -> None:
-    """The worker's loop: start the plant, then step it on request until told to quit."""
+def _read_exactly(fd: int, n: int) -> bytes:
+    data = b""
+    while len(data) < n:
+        chunk = os.read(fd, n - len(data))
+        if not chunk:
+            raise EOFError
+        data += chunk
+    return data
+
+
+def _write_all(fd: int, data: bytes) -> None:
+    view = memoryview(data)
+    while view:
+        view = view[os.write(fd, view):]
+
+
+def _worker(fd_in: int, fd_out: int, mark: mmap.mmap, plants: list[tuple[PlantSpec, Path, ModelDescription]],
+            h: float, t0: float) -> None:
+    """The worker's loop: start its plants, then step them on request until told to quit."""
     for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
         signal.signal(s, signal.SIG_IGN)  # the parent stops us; a Ctrl-C is for it
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, (signal.SIGINT, signal.SIGTERM, signal.SIGHUP))
-    bus = Bus([spec.robot])
-    plant = FMUPlant(spec, 0, unzip_dir, md)
-    out = slice(COLUMN[PLANT_OUTPUTS[0]], COLUMN[PLANT_OUTPUTS[-1]] + 1)
-    row = bus.data[0]
+    try:  # Linux: die with the parent, even a SIGKILLed one, rather than linger in an FMU
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        pass
+    bus = Bus([spec.robot for spec, _, _ in plants])
+    units = [FMUPlant(spec, i, unzip, md) for i, (spec, unzip, md) in enumerate(plants)]
+    m = len(units)
+    inputs = struct.Struct(f"<{2 * m}d")
+    # the same C loop as in process, naming the plant it calls in the shared block
+    robot = ctypes.c_long.from_buffer(mark)
+    lib = fastcall.library()
+    fleet = FMUFleet(units, lib, current=robot) if lib is not None else None
+    started: list[FMUPlant] = []
 
-    def reply() -> None:
-        # the FMU's new log lines travel with the outputs, so a crash loses none
-        logs = "\n".join(plant.log).encode()
-        plant.log.clear()
-        conn.send_bytes(_OK + _OUT.pack(*row[out]) + logs)
+    def reply(ok: bool, text: str) -> None:
+        data = text.encode()
+        _write_all(fd_out, _REPLY.pack(ok, len(data)) + bus.data[:, _OUT].tobytes() + data)
 
+    def logs() -> str:
+        # the FMUs' new log lines travel with the outputs, so a crash loses none
+        lines = [f"{u.name}: {line}" for u in units for line in u.log]
+        for u in units:
+            u.log.clear()
+        return "\n".join(lines)
+
+    call = ctypes.c_long.from_buffer(mark, 8)
+
+    def each(method: str, *args) -> None:
+        for i, u in enumerate(units):
+            robot.value = i
+            getattr(u, method)(*args)
+
+    parts = [fleet] if fleet is not None else units
     try:
-        plant.start(bus, h, t0)
-        plant.read(0)
-        reply()
+        call.value = 0
+        for u in parts:
+            started.append(u)
+            u.start(bus, h, t0)
+        call.value = 2
+        fleet.read(0) if fleet is not None else each("read", 0)
         while True:
-            msg = conn.recv_bytes()
-            if msg == b"Q":
+            reply(True, logs())
+            msg = _read_exactly(fd_in, _HEAD.size + inputs.size)
+            k, t = _HEAD.unpack_from(msg)
+            if k < 0:
                 break
-            k, t, v, w = _STEP.unpack(msg)
-            row[COLUMN[PLANT_INPUTS[0]]], row[COLUMN[PLANT_INPUTS[1]]] = v, w
-            plant.step(k, t)
-            plant.read(k + 1)
-            reply()
+            bus.data[:, _IN] = np.frombuffer(msg, offset=_HEAD.size).reshape(m, 2)
+            call.value = 1
+            fleet.step(k, t) if fleet is not None else each("step", k, t)
+            call.value = 2
+            fleet.read(k + 1) if fleet is not None else each("read", k + 1)
     except (EOFError, BrokenPipeError):
         pass  # the parent is gone
     except FMUError as exc:
-        conn.send_bytes(_FAIL + str(exc).encode())
+        reply(False, str(exc))
     except Exception as exc:
-        conn.send_bytes(_FAIL + plant._message(f"failed ({type(exc).__name__}: {exc})", 0.0).encode())
+        reply(False, units[max(robot.value, 0)]._message(f"failed ({type(exc).__name__}: {exc})", 0.0))
     finally:
-        plant.stop()
-        conn.close()
+        del robot, call  # the block cannot close while views into it exist
+        for u in started:
+            u.stop()
 
 
-class IsolatedPlant(Unit):
-    """One robot's plant FMU stepped in its own process (see the module docstring)."""
+def groups(n: int, workers: int | None = None) -> list[range]:
+    """Robots 0..n-1 in contiguous groups, one per worker (one per CPU core by default)."""
+    w = max(1, min(n, workers or os.cpu_count() or 1))
+    bounds = [round(i * n / w) for i in range(w + 1)]
+    return [range(a, b) for a, b in zip(bounds, bounds[1:])]
+
+
+class IsolatedPlants(Unit):
+    """Some robots' plant FMUs stepped in one worker process (see the module docstring).
+
+    ``plants`` holds (spec, bus row, extracted folder, model description) per robot.
+    """
 
     advances_time = True
 
-    def __init__(self, spec: PlantSpec, row: int, unzip_dir: Path, md: ModelDescription,
-                 step_timeout: float = 10.0):
-        self.name = spec.robot
-        self.spec = spec
-        self.row = row
-        self.unzip_dir = Path(unzip_dir)
-        self.md = md
+    def __init__(self, plants: list[tuple[PlantSpec, int, Path, ModelDescription]], step_timeout: float = 10.0):
+        self.specs = [p[0] for p in plants]
+        self.rows = [p[1] for p in plants]
+        self._payload = [(spec, Path(unzip), md) for spec, _, unzip, md in plants]
+        self.name = "plants of " + ", ".join(repr(s.robot) for s in self.specs)
         self.step_timeout = step_timeout
-        self.log: deque[str] = deque(maxlen=20)
+        self.logs = {s.robot: deque(maxlen=20) for s in self.specs}
         self._proc = None
-        self._call = "instantiation and initialisation"
         self._t = 0.0
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
         ctx = multiprocessing.get_context("fork")
-        self._conn, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_worker, args=(child, self.spec, self.unzip_dir, self.md, h, t0),
-                                 name=f"lvca-plant-{self.name}", daemon=True)
+        to_child, self._send = os.pipe()
+        self._recv, from_child = os.pipe()
+        self._mark = mmap.mmap(-1, _MARK.size)  # shared with the forked child
+        self._proc = ctx.Process(target=_worker, args=(to_child, from_child, self._mark, self._payload, h, t0),
+                                 name="lvca-plants", daemon=True)
         self._proc.start()
-        child.close()
-        self._bus = bus.data[self.row]
-        self._out = slice(COLUMN[PLANT_OUTPUTS[0]], COLUMN[PLANT_OUTPUTS[-1]] + 1)
-        self._vin, self._win = COLUMN[PLANT_INPUTS[0]], COLUMN[PLANT_INPUTS[1]]
+        os.close(to_child)
+        os.close(from_child)
+        self._poll = select.poll()
+        self._poll.register(self._recv, select.POLLIN)
+        self._timeout_ms = -1 if self.step_timeout == float("inf") else max(1, int(self.step_timeout * 1000))
+        self._bus = bus.data
+        self._n_out = len(self.rows) * (_OUT.stop - _OUT.start)
         self._t = t0
         self._pending = self._receive()
 
     def read(self, k: int) -> None:
         if self._pending is None:
             self._pending = self._receive()
-        self._bus[self._out] = _OUT.unpack(self._pending)
+        self._bus[self.rows, _OUT] = self._pending
         self._pending = None
 
     def step(self, k: int, t: float) -> None:
-        self._call, self._t = "doStep", t
+        self._t = t
         try:
-            self._conn.send_bytes(_STEP.pack(k, t, self._bus[self._vin], self._bus[self._win]))
-        except (BrokenPipeError, OSError):
+            _write_all(self._send, _HEAD.pack(k, t) + self._bus[self.rows, _IN].tobytes())
+        except OSError:
             self._died()
 
-    def _receive(self) -> bytes:
-        if not self._conn.poll(self.step_timeout):
+    def _receive(self) -> np.ndarray:
+        if not self._poll.poll(self._timeout_ms):
+            spec, call = self._marked()
             self._kill()
             raise FMUError(self._message(
-                f"did not return from {self._call} within step_timeout = {self.step_timeout:g} s; its worker "
+                spec, f"did not return from {call} within step_timeout = {self.step_timeout:g} s; its worker "
                 "process was stopped (raise step_timeout if the FMU is only slow)"))
         try:
-            msg = self._conn.recv_bytes()
+            ok, n = _REPLY.unpack(_read_exactly(self._recv, _REPLY.size))
+            outputs = np.frombuffer(_read_exactly(self._recv, 8 * self._n_out)).reshape(len(self.rows), -1)
+            text = _read_exactly(self._recv, n).decode(errors="replace") if n else ""
         except (EOFError, OSError):
             self._died()
-        if msg[:1] == _FAIL:
+        if not ok:
             self._kill()
-            raise FMUError(msg[1:].decode(errors="replace"))
-        logs = msg[1 + _OUT.size:]
-        if logs:
-            self.log.extend(logs.decode(errors="replace").split("\n"))
-        return msg[1:1 + _OUT.size]
+            raise FMUError(text)
+        for line in text.split("\n") if text else ():
+            robot, _, message = line.partition(": ")
+            self.logs.get(robot, self.logs[self.specs[0].robot]).append(message)
+        return outputs
+
+    def _marked(self) -> tuple[PlantSpec, str]:
+        i, call = _MARK.unpack(self._mark[:])
+        return self.specs[min(max(i, 0), len(self.specs) - 1)], _CALLS[call]
 
     def _died(self):
         self._proc.join(2.0)
         code = self._proc.exitcode
-        if code is not None and code < 0:
-            how = f"was killed by {signal.Signals(-code).name}"
-        else:
-            how = f"exited with status {code}"
-        raise FMUError(self._message(f"crashed during {self._call}: its worker process {how}"))
+        how = f"was killed by {signal.Signals(-code).name}" if code is not None and code < 0 else \
+            f"exited with status {code}"
+        spec, call = self._marked()
+        raise FMUError(self._message(spec, f"crashed during {call}: its worker process {how}"))
 
-    def _message(self, what: str) -> str:
-        log = "; ".join(self.log) if self.log else "no log message"
-        return f"robot {self.name!r} (FMU {str(self.spec.fmu)!r}) {what} at t = {self._t:.6g} s. FMU log: {log}"
+    def _message(self, spec: PlantSpec, what: str) -> str:
+        log = self.logs[spec.robot]
+        text = "; ".join(log) if log else "no log message"
+        return f"robot {spec.robot!r} (FMU {str(spec.fmu)!r}) {what} at t = {self._t:.6g} s. FMU log: {text}"
 
     def _kill(self) -> None:
         if self._proc is not None and self._proc.is_alive():
@@ -159,13 +235,14 @@ class IsolatedPlant(Unit):
             return
         try:
             if proc.is_alive():
-                self._conn.send_bytes(b"Q")
-                proc.join(self.step_timeout if self.step_timeout < 5 else 5)
-        except (BrokenPipeError, OSError):
+                _write_all(self._send, _HEAD.pack(-1, 0.0) + bytes(16 * len(self.rows)))
+                proc.join(min(self.step_timeout, 5.0))
+        except OSError:
             pass
         finally:
             if proc.is_alive():
                 proc.kill()
                 proc.join(2.0)
-            self._conn.close()
-        self._proc = None
+            os.close(self._send)
+            os.close(self._recv)
+            self._mark.close()

@@ -47,7 +47,7 @@ def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True) -> tuple
 
     With ``fast`` the plants are stepped together by one C call per phase
     (:mod:`orchestrator.fastcall`) where it can be compiled, else one by one;
-    with ``scenario.isolation == "process"`` each in its own worker process.
+    with ``scenario.isolation == "process"`` in worker processes (:mod:`orchestrator.isolation`).
     """
     bus = Bus(scenario.robot_names)
     robots = scenario.robots
@@ -63,21 +63,20 @@ def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True) -> tuple
         HapticBlock(f.k_v),
         DelayBlock(scenario.delay),
     ]
-    isolated = scenario.isolation == "process"
-    if isolated:
-        from .isolation import IsolatedPlant
-    plants = []
+    loaded = []
     for i, r in enumerate(robots):
         try:
-            unzip, md = cache.get(r.plant.fmu)
+            loaded.append((r.plant, i, *cache.get(r.plant.fmu)))
         except Exception as exc:
             raise FMUError(f"robot {r.name!r} (FMU {str(r.plant.fmu)!r}) could not be loaded: "
                            f"{type(exc).__name__}: {exc}") from exc
-        if isolated:
-            plants.append(IsolatedPlant(r.plant, i, unzip, md, step_timeout=scenario.step_timeout))
-        else:
-            plants.append(FMUPlant(r.plant, i, unzip, md))
-    lib = fastcall.library() if fast and not isolated else None
+    if scenario.isolation == "process":
+        from .isolation import IsolatedPlants, groups
+
+        return units + [IsolatedPlants([loaded[i] for i in g], scenario.step_timeout)
+                        for g in groups(len(loaded))], bus
+    plants = [FMUPlant(*p) for p in loaded]
+    lib = fastcall.library() if fast else None
     units += [FMUFleet(plants, lib)] if lib is not None else plants
     return units, bus
 
