@@ -636,7 +636,8 @@ def heading_tracking(velocity_xy, theta, v_current, v_max, omega_max, k_theta):
     moving = speed >= _ZERO_SPEED
     error = np.mod(np.arctan2(vxy[:, 1], vxy[:, 0]) - heading + np.pi, 2.0 * np.pi) - np.pi
     omega = np.where(moving, np.clip(gain * error, -omega_limit, omega_limit), 0.0)
-    forward = speed * np.maximum(0.0, np.cos(error))
+    # |e| >= pi/2 stops exactly: cos(pi/2) is 6.1e-17 in floating point, not 0
+    forward = np.where(np.abs(error) < 0.5 * np.pi, speed * np.cos(error), 0.0)
     v = np.where(moving, np.clip(forward, -v_limit, v_limit), 0.0)
     if single:
         return float(v[0]), float(omega[0])

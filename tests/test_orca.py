@@ -551,6 +551,8 @@ def test_heading_tracking_clamps_and_zero_velocity():
 @given(st.lists(st.tuples(st.floats(-3, 3), st.floats(-3, 3), st.floats(-10, 10)),
                 min_size=1, max_size=8),
        st.floats(0.0, 2.0), st.floats(0.0, 3.0), st.floats(0.0, 5.0))
+# exactly 90 degrees off, where cos(pi/2) = 6.1e-17 once made a tiny forward speed
+@example([(0.0, 1.0, 0.0), (1.0, 0.0, math.pi / 2), (0.0, -2.0, 0.0)], 1.0, 1.0, 1.0)
 def test_heading_tracking_vectorised_bounds(rows, v_max, omega_max, k_theta):
     data = np.array(rows)
     v, omega = heading_tracking(data[:, :2], data[:, 2], np.zeros(len(data)), v_max,
@@ -560,8 +562,10 @@ def test_heading_tracking_vectorised_bounds(rows, v_max, omega_max, k_theta):
     assert np.all(np.abs(omega) <= omega_max)
     error = np.angle(np.exp(1j * (np.arctan2(data[:, 1], data[:, 0]) - data[:, 2])))
     moving = np.hypot(data[:, 0], data[:, 1]) >= 1e-9
-    # Forward speed only when the velocity is in front.
-    assert np.all(v[moving & (np.cos(error) <= 0)] == 0)
+    # Forward speed only when the velocity is in front: exactly none from 90 degrees off
+    # (the band excludes the last bits in which two ways of wrapping an angle differ)
+    assert np.all(v[moving & (np.abs(error) >= np.pi / 2 + 1e-12)] == 0)
+    assert np.all(v[moving & (np.abs(error) < np.pi / 2 - 1e-12)] > 0) or v_max == 0
     expected = np.clip(k_theta * error, -omega_max, omega_max)
     close_to_pi = np.abs(np.abs(error) - np.pi) < 1e-9  # either turn is right there
     np.testing.assert_allclose(omega[moving & ~close_to_pi], expected[moving & ~close_to_pi],
@@ -578,3 +582,11 @@ def test_heading_tracking_validates_inputs():
         heading_tracking([[np.inf, 0.0]], 0.0, 0.0, 1.0, 1.0, 1.0)
     with pytest.raises(ValueError, match="omega_max"):
         heading_tracking(np.ones((3, 2)), 0.0, 0.0, 1.0, -1.0, 1.0)
+
+
+@pytest.mark.parametrize("velocity,theta", [((0.0, 1.0), 0.0), ((1.0, 0.0), math.pi / 2),
+                                            ((0.0, -2.0), 0.0), ((1.0, 0.0), -math.pi / 2)])
+def test_heading_tracking_stops_exactly_at_ninety_degrees(velocity, theta):
+    """cos(pi/2) = 6.1e-17 in floating point: the law itself must make that a stop."""
+    v, omega = heading_tracking(np.array(velocity), theta, 0.0, 1.0, 1.0, 1.0)
+    assert v == 0.0 and abs(omega) == 1.0
