@@ -9,6 +9,7 @@ after Ctrl-C.
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import sys
 import time
 from pathlib import Path
@@ -55,6 +56,7 @@ def cmd_run(args) -> int:
     print(f"running {scenario.name!r}: {len(scenario.robots)} robots, h = {scenario.h} s, "
           f"t_end = {scenario.t_end} s, filter {scenario.filter.method}"
           f"{', plants isolated in worker processes' if scenario.isolation == 'process' else ''}", file=sys.stderr)
+    faulthandler.enable()  # an in-process FMU that crashes at least leaves a stack on stderr
     try:
         result, summary = run_to_folder(scenario, out, progress=None if args.quiet else Progress(scenario.h),
                                         guard=True)
@@ -112,8 +114,9 @@ def cmd_plot(args) -> int:
     from .plots import plot_run
 
     run_dir = Path(args.dir)
-    if not (run_dir / "signals.csv").exists():
-        print(f"lvca plot: {run_dir}/signals.csv not found; give a folder written by `lvca run`", file=sys.stderr)
+    if not any((run_dir / name).exists() for name in ("signals.csv", "signals.parquet")):
+        print(f"lvca plot: {run_dir}/signals.csv (or signals.parquet) not found; give a folder written by "
+              "`lvca run`", file=sys.stderr)
         return 2
     for path in plot_run(run_dir):
         print(f"wrote {path}")
