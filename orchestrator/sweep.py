@@ -25,6 +25,15 @@ one JSON record per (episode, method) to a results file as soon as it finishes.
 The tasks run on a local ``dask.distributed`` cluster (processes, one thread
 each) unless ``scheduler`` names an existing one; its workers must be able to
 import this package.
+
+Failures: a run that stops on an error is a record with its ``error``. A run
+that kills its worker process (a segfaulting FMU) is too: the local cluster
+gives each worker one task at a time and no retries, so the KilledWorker names
+the episode, the method and the signal, and the nanny restarts the worker. A
+complete line of the results file that is not JSON, or a record without its
+keys, is moved to ``<results>.rejected`` with a warning and its task runs
+again; a new results file gets its header with its first record, so a sweep
+that fails before that leaves no file.
 """
 from __future__ import annotations
 
@@ -1322,7 +1331,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--arena", type=float, help=f"side of the square arena in m (default {SweepConfig.arena})")
     p.add_argument("--t-end", type=float, help=f"simulated time per run in s (default {SweepConfig.t_end})")
     p.add_argument("--seed", type=int, help=f"master seed (default {SweepConfig.seed})")
-    p.add_argument("--config", help="sweep config TOML (keys of SweepConfig, [operator] ranges); flags override it")
+    p.add_argument("--config", help="sweep config TOML (keys of SweepConfig, [operator] ranges, the plant "
+                                    "fmu and its [parameters]); flags override it")
     p.add_argument("--results", default=str(DEFAULT_RESULTS),
                    help=f"JSON Lines results file, resumed if it exists (default {DEFAULT_RESULTS})")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler (default: a local cluster)")
