@@ -27,11 +27,16 @@ one step late: over [t_k, t_k+1) the plant gets v_new computed from the
 snapshot of t_k-1. The command table delays omega_ref by the same step, so
 that both commands reach the plant together, as a transport delay of one
 step would deliver them. The package then reproduces ``lvca run`` of the
-same commands with ``delay = h`` exactly (bit for bit, tests/test_ssp.py),
-provided v_ref = 0 at t = 0 (a start delay does this), since what the filter
-shows at the first communication point depends on how the tool initialises.
-The package's ``lvca.robot<i>.v_new`` and ``force`` at t_k equal that run's
-``v_filter`` and ``force`` at t_k-1.
+same commands with ``delay = h`` (tests/test_ssp.py): in ecospy bit for bit;
+in libcosimpy bit for bit when h is exact both in binary and in its
+integer-nanosecond clock (h = 2^-7 s), and to about 1e-12 at h = 0.01 s,
+where that clock hands the plants times and steps that differ in the last
+bits. This needs v_ref = 0 at t = 0 (a start delay gives it), since what the
+filter shows at the first communication point depends on how the tool
+initialises. What a tool shows as ``lvca.robot<i>.v_new`` and ``force`` at
+t_k is that run's ``v_filter`` and ``force`` at t_k in ecospy (``get_real``
+after a step sees the inputs just passed on), and at t_k-1 in libcosimpy's
+observer (which reads before they are passed on).
 
 Parameters. Every component's parameters are bound in the SSD, in one
 parameter set per component named :data:`PARAMETER_SET` ("initialValues").
