@@ -274,6 +274,16 @@ class TestInputErrors:
             lvca.lvca_filter(*args)
 
 
+def test_too_many_robots_for_the_kernel():
+    from numpy.lib.stride_tricks import as_strided
+
+    n = 2**28 + 5  # views of one value: no memory
+    z = as_strided(np.zeros(1), shape=(n,), strides=(0,))
+    P = as_strided(np.zeros(2), shape=(n, 2), strides=(0, 8))
+    with pytest.raises(lvca.InputError, match=r"positions has 268435461 rows"):
+        lvca.lvca_filter(P, z, z, z, 0.5, 0.5, 5.0)
+
+
 class TestFastPath:
     """Float64 arrays go straight to the kernel; everything else through _checked."""
 

@@ -19,6 +19,7 @@
 #include "lvca_kernel.h"
 
 static lvca_workspace *workspace;
+static PyObject *input_error;  /* lvca.InputError */
 static double *packed;       /* 7 n contiguous inputs */
 static Py_ssize_t packed_n;
 
@@ -80,8 +81,11 @@ static int unpack(PyObject *const *args, inputs *in)
     if (!P || PyArray_DIM(P, 1) != 2)
         return 0;
     Py_ssize_t n = PyArray_DIM(P, 0);
-    if (n > INT_MAX / 8)
-        return 0;
+    if (n > INT_MAX / 8) {
+        PyErr_Format(input_error, "positions has %zd rows: the kernel takes at most %d robots",
+                     n, INT_MAX / 8);
+        return -1;
+    }
     PyArrayObject *per[3];
     for (int k = 0; k < 3; k++)
         if (!(per[k] = f64(args[1 + k], 1)) || PyArray_DIM(per[k], 0) != n)
@@ -302,6 +306,13 @@ static struct PyModuleDef module = {
 PyMODINIT_FUNC PyInit__kernel(void)
 {
     import_array();
+    PyObject *errors = PyImport_ImportModule("lvca.errors");
+    if (!errors)
+        return NULL;
+    input_error = PyObject_GetAttrString(errors, "InputError");
+    Py_DECREF(errors);
+    if (!input_error)
+        return NULL;
     PyObject *m = PyModule_Create(&module);
     if (!m)
         return NULL;
