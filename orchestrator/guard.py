@@ -13,7 +13,9 @@ While a :class:`RunGuard` is active:
   started to write the folder ``grace`` s after a signal, or if no row was
   recorded for ``step_timeout`` s (a hung FMU), the thread calls
   ``on_abandon(message, code)`` to write the folder from the rows flushed so
-  far, then ends the process with exit status ``code``.
+  far, then ends the process with exit status ``code``; and after a second
+  without a new row it calls ``on_idle()`` (write the rows kept so far), so
+  rows reach the disk within a second even while one step takes long.
 
 Only the process that owns the terminal should use it: the command line.
 """
@@ -33,6 +35,8 @@ from .errors import Terminated
 SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 #: Exit status after a signal: 128 + its number (130, 143, 129), as shells report it.
 EXIT = {s: 128 + int(s) for s in SIGNALS}
+#: s without a new row after which the watcher writes the rows kept so far
+IDLE = 1.0
 
 
 class RunGuard:
@@ -53,8 +57,9 @@ class RunGuard:
 
     def __init__(self, heartbeat: Callable[[], int], describe: Callable[[], str],
                  on_abandon: Callable[[str, int], None], step_timeout: float = 10.0, grace: float = 3.0,
-                 stream=None):
+                 stream=None, on_idle: Callable[[], object] | None = None):
         self.heartbeat, self.describe, self.on_abandon = heartbeat, describe, on_abandon
+        self.on_idle = on_idle
         self.step_timeout, self.grace = step_timeout, grace
         self.stream = stream or sys.stderr
         self.signum: int | None = None
@@ -117,7 +122,7 @@ class RunGuard:
             pass
 
     def _watch(self) -> None:
-        beat, since = self.heartbeat(), time.monotonic()
+        beat, since, idle_done = self.heartbeat(), time.monotonic(), False
         while not self._done.is_set():
             ready, _, _ = select.select([self._r], [], [], 0.1)
             now = time.monotonic()
@@ -137,8 +142,12 @@ class RunGuard:
                 return
             b = self.heartbeat()
             if b != beat:
-                beat, since = b, now
-            elif now - since >= self.step_timeout:
+                beat, since, idle_done = b, now, False
+            elif not idle_done and now - since >= IDLE and self.on_idle is not None:
+                # a slow step: the rows computed before it reach the disk anyway
+                self.on_idle()
+                idle_done = True
+            if b == beat and now - since >= self.step_timeout:
                 self._abandon(f"{self.describe()} did not return within step_timeout = {self.step_timeout:g} s: "
                               "the FMU hangs (or is slower than that: raise step_timeout in the scenario or "
                               "--step-timeout; isolation = \"process\" / --isolate stops only the FMU)", 1)

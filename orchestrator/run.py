@@ -152,7 +152,8 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
                     _final(folder, builder, n, time.perf_counter() - wall0, stop, recorder.rows_written)
 
                 with RunGuard(lambda: recorder.rows, lambda: _describe(master, recorder), abandon,
-                              step_timeout=_watchdog_timeout(scenario), stream=log) as g:
+                              step_timeout=_watchdog_timeout(scenario), stream=log,
+                              on_idle=lambda: recorder.flush(timeout=0)) as g:
                     result = master.run(n, progress, recorder)
                     with g.finishing():
                         return _close(result, recorder, folder, builder, n, wall0)

@@ -337,3 +337,25 @@ def test_memory_does_not_grow_with_the_run(tmp_path):
         assert summary_of(tmp_path / f"o{t_end}")["rows_written"] == t_end + 1
     assert peaks[600] < 400, peaks
     assert peaks[600] - peaks[150] < 40, peaks
+
+
+def test_rows_reach_the_disk_during_a_long_step(tmp_path, fault_fmu):
+    """A hung FMU: the rows before it are on disk after about a second, long before the timeout."""
+    sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, {"hang_at": 0.5}, t_end=2.0)
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(sc), "--out", str(out), "--quiet",
+                             "--step-timeout", "30"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline:
+            time.sleep(0.2)
+            if (out / "signals.csv").exists() and csv_rows(out) == 51:
+                break
+        assert csv_rows(out) == 51  # every row before the hung doStep
+        assert summary_of(out)["status"] == "running"
+    finally:
+        proc.terminate()
+        proc.communicate(timeout=30)
+    assert proc.returncode == 143  # SIGTERM works while the FMU hangs
+    s = summary_of(out)
+    assert s["status"] == "terminated" and s["rows_written"] == 51

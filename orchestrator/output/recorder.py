@@ -79,11 +79,12 @@ class Recorder:
 
     def row(self, data: np.ndarray) -> None:
         """Take the bus of the next communication point."""
-        i = self._i
-        self._buf[i] = data
-        self._i = i + 1
-        self.rows += 1
-        if self._i == BLOCK or time.perf_counter() >= self._deadline:
+        with self._lock:  # the guard's thread may write the block during a long step
+            i = self._i
+            self._buf[i] = data
+            self._i = i + 1
+            self.rows += 1
+        if i + 1 == BLOCK or time.perf_counter() >= self._deadline:
             self.flush()
 
     def flush(self, timeout: float = -1) -> bool:
