@@ -296,7 +296,8 @@ def build_parser() -> argparse.ArgumentParser:
     fmu = sub.add_parser("fmu", help="inspect or validate a plant FMU")
     fmu_sub = fmu.add_subparsers(dest="fmu_command", required=True)
     for name, text in (("info", "variables, capabilities and the port mapping check"),
-                       ("validate", "fmpy's validation and our plant checks")):
+                       ("validate", "fmpy's validation, our plant checks, and a load check: instantiate, "
+                                    "set the robot's parameters, initialise")):
         p = fmu_sub.add_parser(name, help=text)
         p.add_argument("fmu", help="the FMU file")
         p.add_argument("--scenario", help="check the mapping of a robot of this scenario")
