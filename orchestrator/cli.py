@@ -93,7 +93,7 @@ def cmd_summarize(args) -> int:
 
 def _report(s: dict, out: Path) -> str:
     signals = "signals.parquet/" if s.get("output_format") == "parquet" else "signals.csv"
-    lines = [f"wrote {out}/{signals} ({s.get('rows_written', s.get('rows_recorded'))} rows), summary.json, "
+    lines = [f"wrote {out}/{signals} ({s['rows_written']} rows), summary.json, "
              "scenario.toml, commands/, replay.toml"]
     if s.get("min_distance") is None:
         return "\n".join(lines + ["no robot pair to report"])

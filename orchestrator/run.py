@@ -128,40 +128,35 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
                                estimate_bytes(scenario))
     builder = SummaryBuilder(scenario, warn=lambda text: print(f"lvca: warning: {text}", file=log))
     wall0 = time.perf_counter()
-    error: BaseException | None = None
     try:
         recorder = Recorder(out_dir, scenario.robot_names, scenario.h, builder,
                             stride=scenario.output_stride, fmt=scenario.output_format)
     except OutputError as exc:
         return _empty(scenario, exc), _final(folder, builder, n, 0.0, exc)
     cache = FMUCache()
-    master: Master | None = None
     try:
         try:
             units, bus = build_units(scenario, cache)
         except Exception as exc:
-            error = exc
-        else:
-            master = Master(units, bus, scenario.h)
-            if guard:
-                from .guard import RunGuard
+            return _close(_empty(scenario, exc), recorder, folder, builder, n, wall0)
+        master = Master(units, bus, scenario.h)
+        if not guard:
+            return _close(master.run(n, progress, recorder), recorder, folder, builder, n, wall0)
+        from .guard import RunGuard
 
-                def abandon(message: str, code: int) -> None:
-                    recorder.flush(timeout=2.0)
-                    stop = FMUError(message) if code == 1 else _signal_error(message, code)
-                    _final(folder, builder, n, time.perf_counter() - wall0, stop, recorder.rows_written)
+        def abandon(message: str, code: int) -> None:
+            recorder.flush(timeout=2.0)
+            stop = FMUError(message) if code == 1 else _signal_error(message, code)
+            _final(folder, builder, n, time.perf_counter() - wall0, stop, recorder.rows_written)
 
-                with RunGuard(lambda: recorder.rows, lambda: _describe(master, recorder), abandon,
-                              step_timeout=_watchdog_timeout(scenario), stream=log,
-                              on_idle=lambda: recorder.flush(timeout=0)) as g:
-                    result = master.run(n, progress, recorder)
-                    with g.finishing():
-                        return _close(result, recorder, folder, builder, n, wall0)
+        with RunGuard(lambda: recorder.rows, lambda: _describe(master, recorder), abandon,
+                      step_timeout=_watchdog_timeout(scenario), stream=log,
+                      on_idle=lambda: recorder.flush(timeout=0)) as g:
             result = master.run(n, progress, recorder)
-            return _close(result, recorder, folder, builder, n, wall0)
+            with g.finishing():
+                return _close(result, recorder, folder, builder, n, wall0)
     finally:
         cache.close()
-    return _close(_empty(scenario, error), recorder, folder, builder, n, wall0)
 
 
 def _empty(scenario: Scenario, error: BaseException) -> RunResult:

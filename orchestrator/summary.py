@@ -204,7 +204,7 @@ def finish(builder: SummaryBuilder, n_steps: int, wall_time: float, error: BaseE
     rows = builder.rows
     out = header(sc, n_steps)
     out.update({
-        "rows_recorded": rows,
+        "rows_computed": rows,
         "completed": error is None and rows == n_steps + 1,
         "error": None if error is None else {
             "type": type(error).__name__, "message": str(error), "time": builder.last_time,

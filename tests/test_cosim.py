@@ -208,7 +208,7 @@ def test_ctrl_c_writes_partial_results(tmp_path):
     assert "Ctrl-C" in err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["error"]["type"] == "Interrupted"
-    assert summary["rows_recorded"] > 0
+    assert summary["rows_computed"] > 0 and summary["rows_written"] == summary["rows_computed"]
 
 
 def test_invalid_scenario_lists_every_problem(tmp_path):
