@@ -7,9 +7,14 @@ of every :class:`~orchestrator.fmu.FMUPlant`) to a small C loop,
 ``csrc/fastcall.c``, that makes the same calls in the same order. Results are
 bit-identical to stepping the plants one by one; only the Python overhead goes.
 
-The loop is compiled on first use with the machine's C compiler (``CC``, as
+The same library holds ``csrc/format.c``, the CSV formatter of the run
+folder's rows (:class:`~orchestrator.output.rows.CSVRows`): shortest
+round-trip digits (Grisu2), one call per block.
+
+The library is compiled on first use with the machine's C compiler (``CC``, as
 for the FMUs) into a cache folder (``$XDG_CACHE_HOME/lvca-cosim``). Without a
-compiler, or with ``LVCA_FASTCALL=0``, the master steps the plants one by one.
+compiler, or with ``LVCA_FASTCALL=0``, the master steps the plants one by one
+and the rows are formatted in Python.
 """
 from __future__ import annotations
 
@@ -25,7 +30,10 @@ from .errors import FMUError
 from .fmu import FMUPlant
 from .units import Bus, Unit
 
-SOURCE = Path(__file__).resolve().parent / "csrc" / "fastcall.c"
+CSRC = Path(__file__).resolve().parent / "csrc"
+SOURCES = [CSRC / "fastcall.c", CSRC / "format.c"]
+#: what the sources include; part of the cache key
+HEADERS = [CSRC / "format_powers.h"]
 TERMINATE_REQUESTED = 100
 
 
@@ -61,7 +69,11 @@ def library() -> ctypes.CDLL | None:
 def _load() -> ctypes.CDLL | None:
     cc = shlex.split(os.environ.get("CC", "cc"))
     flags = ["-O2", "-shared", "-fPIC", "-std=c99"]
-    key = hashlib.sha256(SOURCE.read_bytes() + " ".join(cc + flags).encode()).hexdigest()[:16]
+    try:
+        code = b"".join(p.read_bytes() for p in [*SOURCES, *HEADERS])
+    except OSError:
+        return None
+    key = hashlib.sha256(code + " ".join(cc + flags).encode()).hexdigest()[:16]
     cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "lvca-cosim"
     lib_path = cache / f"fastcall-{key}.so"
     if not lib_path.exists():
@@ -69,7 +81,7 @@ def _load() -> ctypes.CDLL | None:
             cache.mkdir(parents=True, exist_ok=True)
             with tempfile.TemporaryDirectory(dir=cache) as tmp:
                 tmp_lib = Path(tmp) / lib_path.name
-                subprocess.run([*cc, *flags, "-o", str(tmp_lib), str(SOURCE)], check=True,
+                subprocess.run([*cc, *flags, "-o", str(tmp_lib), *map(str, SOURCES)], check=True,
                                capture_output=True, text=True)
                 os.replace(tmp_lib, lib_path)  # atomic, so parallel runs never load half a file
         except (OSError, subprocess.CalledProcessError):
@@ -81,6 +93,11 @@ def _load() -> ctypes.CDLL | None:
     lib.lvca_read_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, c_int_p, c_long_p]
     lib.lvca_step_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_double, ctypes.c_double,
                                   c_int_p, c_int_p, c_long_p]
+    lib.lvca_format_max_bytes.restype = ctypes.c_size_t
+    lib.lvca_format_max_bytes.argtypes = []
+    lib.lvca_format_rows.restype = ctypes.c_size_t
+    lib.lvca_format_rows.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t, ctypes.c_void_p,
+                                     ctypes.c_size_t]
     return lib
 
 

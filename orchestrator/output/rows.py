@@ -4,8 +4,10 @@ Both take blocks of rows and put them on disk as they come, so a run's memory
 does not grow with its length, and both keep the file readable whatever stops
 the process: a block reaches the file whole or not at all.
 
-- CSV: each block is formatted first, then written with ``os.write`` until
-  done. If a write fails part-way (a full disk, a file-size limit), the file
+- CSV: each block is formatted first, by one C call (``csrc/format.c``, in
+  the :mod:`orchestrator.fastcall` library: Grisu2's round-trip digits), or
+  with "%.17g" in Python where that library cannot be had; both texts parse to
+  the same doubles. The block is then written with ``os.write`` until done. If a write fails part-way (a full disk, a file-size limit), the file
   is cut back to the last whole block, so it never ends in a torn line.
 - Parquet: each block becomes one file of a Parquet dataset folder
   (``signals.parquet/part-00000.parquet``, ...), written under a temporary
@@ -14,6 +16,7 @@ the process: a block reaches the file whole or not at all.
 """
 from __future__ import annotations
 
+import ctypes
 import errno
 import os
 from pathlib import Path
@@ -22,7 +25,7 @@ import numpy as np
 
 from ..errors import OutputError
 
-#: Round-trip precision, so equal runs give byte-equal files.
+#: Round-trip precision of the Python path, so equal runs give byte-equal files.
 FLOAT_FORMAT = "%.17g"
 
 
@@ -41,16 +44,28 @@ def describe_os_error(exc: OSError, path: Path, rows: int) -> str:
 
 
 class CSVRows:
-    """``time`` and one column per name, one line per row, appended by block."""
+    """``time`` and one column per name, one line per row, appended by block.
+
+    Every number is written so that it parses back (``float``, numpy) to the
+    same double: round-trip digits from the C formatter, or "%.17g" with
+    ``fast=False`` or where the C library cannot be compiled
+    (``LVCA_FASTCALL=0``, no compiler). Either way the same rows give the same
+    bytes.
+    """
 
     suffix = ".csv"
 
-    def __init__(self, path: Path, columns: list[str], *, header: str | None = None):
+    def __init__(self, path: Path, columns: list[str], *, header: str | None = None, fast: bool = True):
+        from .. import fastcall
+
         self.path = Path(path)
         self.rows = 0
+        self._lib = fastcall.library() if fast else None
+        self._ncols = len(columns) + 1
+        self._line = ",".join([FLOAT_FORMAT] * self._ncols) + "\n"
+        self._text = bytearray()  # the C formatter's output, reused from block to block
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._size = 0
-        self._line = ",".join([FLOAT_FORMAT] * (len(columns) + 1)) + "\n"
         self._write(((",".join(["time", *columns]) if header is None else header) + "\n").encode())
 
     def append(self, times: np.ndarray, values: np.ndarray) -> None:
@@ -59,8 +74,25 @@ class CSVRows:
         if m == 0:
             return
         table = np.column_stack([times, values.reshape(m, -1)])
-        self._write(((self._line * m) % tuple(table.ravel().tolist())).encode())
+        if self._lib is None:
+            self._write(((self._line * m) % tuple(table.ravel().tolist())).encode())
+        else:
+            self._write(self._format(table))
         self.rows += m
+
+    def _format(self, table: np.ndarray) -> memoryview:
+        """The block's CSV text, by one call to ``lvca_format_rows``."""
+        table = np.ascontiguousarray(table, dtype=np.float64)
+        m, ncols = table.shape
+        assert ncols == self._ncols, (ncols, self._ncols)
+        need = table.size * self._lib.lvca_format_max_bytes()
+        if len(self._text) < need:
+            self._text = bytearray(need)
+        n = self._lib.lvca_format_rows(table.ctypes.data, m, ncols,
+                                       (ctypes.c_char * need).from_buffer(self._text), need)
+        if n > need:  # (size_t)-1: cannot happen with the bound above
+            raise RuntimeError(f"lvca_format_rows: {need} bytes were not enough for {m} x {ncols} values")
+        return memoryview(self._text)[:n]
 
     def _write(self, data: bytes) -> None:
         view = memoryview(data)
