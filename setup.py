@@ -23,6 +23,15 @@ setup(
             include_dirs=["lvca/csrc", numpy.get_include()],
             extra_compile_args=KERNEL_CFLAGS,
             libraries=[] if sys.platform == "win32" else ["m"],
-        )
+        ),
+        # the ORCA baseline (lvca/csrc/orca.h), bit-identical to lvca.orca's numpy reference
+        Extension(
+            "lvca._orca",
+            sources=["lvca/csrc/_orcamodule.c", "lvca/csrc/orca.c"],
+            depends=["lvca/csrc/orca.h"],
+            include_dirs=["lvca/csrc", numpy.get_include()],
+            extra_compile_args=KERNEL_CFLAGS,
+            libraries=[] if sys.platform == "win32" else ["m"],
+        ),
     ]
 )

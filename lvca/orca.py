@@ -19,6 +19,12 @@ A half-plane is stored as a line (``point``, unit ``direction``); its admissible
 is the left of ``direction``. The violation of velocity v is
 det(direction, point - v), in m/s: positive on the wrong side, negative inside.
 
+``orca_velocities`` runs the C kernel (``lvca/csrc/orca.c``, the extension
+``lvca._orca``), which finds neighbours on a uniform grid;
+``orca_velocities_reference`` is the same method in numpy, the readable
+reference that the tests compare the kernel with, bit for bit. Dot products are
+written out and hypot is libm's (np.hypot), so that both round alike.
+
 ``heading_tracking`` turns the holonomic velocity into (v, omega) for a unicycle.
 
 Everything is computed from one frozen snapshot; the module holds no state and knows
@@ -28,8 +34,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+
+from . import _orca
 
 __all__ = [
     "HalfPlanes",
@@ -40,6 +49,7 @@ __all__ = [
     "lp3_min_violation",
     "orca_half_planes",
     "orca_velocities",
+    "orca_velocities_reference",
 ]
 
 # |sin| of the angle between two line directions below which they count as
@@ -85,10 +95,12 @@ class HalfPlanes:
 class OrcaDiagnostics:
     """What ``orca_velocities`` did for each agent.
 
+    The half-planes of all agents are stored together, agent after agent
+    (agent i's are rows ``offsets[i]:offsets[i + 1]``); ``half_planes`` gives
+    them per agent, built on first use.
+
     Attributes
     ----------
-    half_planes : tuple of HalfPlanes, length n
-        The constraints of each agent.
     fallback : ndarray of bool, shape (n,)
         True where the 2-D program was infeasible and the 3-D fallback chose the
         velocity.
@@ -96,11 +108,28 @@ class OrcaDiagnostics:
         Largest violation (m/s) of the agent's half-planes by its new velocity,
         floored at 0. It is 0 (up to rounding) where ``fallback`` is False, and the
         minimised maximum violation where it is True.
+    offsets : ndarray of int64, shape (n + 1,)
+        Where each agent's half-planes start in the three arrays below.
+    points, directions : ndarray, shape (m, 2)
+        Every half-plane's point (m/s) and unit direction (admissible side on
+        its left).
+    neighbours : ndarray of int64, shape (m,)
+        The agent that produced each half-plane.
     """
 
-    half_planes: tuple[HalfPlanes, ...]
     fallback: np.ndarray
     violation: np.ndarray
+    offsets: np.ndarray
+    points: np.ndarray
+    directions: np.ndarray
+    neighbours: np.ndarray
+
+    @cached_property
+    def half_planes(self) -> tuple[HalfPlanes, ...]:
+        """The constraints of each agent (length n), nearest neighbour first."""
+        o = self.offsets.tolist()
+        return tuple(HalfPlanes(self.points[a:b], self.directions[a:b], self.neighbours[a:b])
+                     for a, b in zip(o[:-1], o[1:]))
 
 
 # -- geometry of one pair, vectorised over pairs --------------------------------
@@ -108,6 +137,11 @@ class OrcaDiagnostics:
 def _det(a, b):
     """z-component of the 2-D cross product, over the last axis."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
+
+
+def _dot(a, b):
+    """Dot product over the last axis, written out (as the C kernel computes it)."""
+    return a[..., 0] * b[..., 0] + a[..., 1] * b[..., 1]
 
 
 def _violation(points, directions, velocity):
@@ -161,7 +195,7 @@ def orca_half_planes(rel_position, rel_velocity, velocity, combined_radius,
         tie_sign = np.ones(k)
     tie_sign = np.asarray(tie_sign, dtype=float)
 
-    dist_sq = np.einsum("ij,ij->i", p, p)
+    dist_sq = _dot(p, p)
     R_sq = R * R
     u = np.zeros((k, 2))
     direction = np.zeros((k, 2))
@@ -169,8 +203,8 @@ def orca_half_planes(rel_position, rel_velocity, velocity, combined_radius,
     overlapping = dist_sq <= R_sq
     # Vector from the cut-off centre p/tau to the relative velocity.
     w = w_rel - inv_tau * p
-    w_sq = np.einsum("ij,ij->i", w, w)
-    w_dot_p = np.einsum("ij,ij->i", w, p)
+    w_sq = _dot(w, w)
+    w_dot_p = _dot(w, p)
     on_cutoff = ~overlapping & (w_dot_p < 0.0) & (w_dot_p * w_dot_p > R_sq * w_sq)
     on_legs = ~overlapping & ~on_cutoff
 
@@ -198,7 +232,7 @@ def orca_half_planes(rel_position, rel_velocity, velocity, combined_radius,
                                       -pl[:, 0] * Rl + pl[:, 1] * leg)) / dl[:, None]
         d = np.where(left[:, None], left_dir, right_dir)
         wr = w_rel[on_legs]
-        along = np.einsum("ij,ij->i", wr, d)
+        along = _dot(wr, d)
         direction[on_legs] = d
         u[on_legs] = along[:, None] * d - wr
 
@@ -274,8 +308,9 @@ def lp1_on_line(points, directions, line, radius, target, optimise_direction=Fal
     """
     p = points[line]
     d = directions[line]
-    p_dot_d = p @ d
-    discriminant = p_dot_d * p_dot_d + radius * radius - p @ p
+    # dot products written out (np.dot goes through BLAS, which may fuse them)
+    p_dot_d = p[0] * d[0] + p[1] * d[1]
+    discriminant = p_dot_d * p_dot_d + radius * radius - (p[0] * p[0] + p[1] * p[1])
     if discriminant < 0.0:
         # The line misses the speed disc.
         return False, None
@@ -300,14 +335,18 @@ def lp1_on_line(points, directions, line, radius, target, optimise_direction=Fal
             # Line j bounds the segment from above.
             t_high = min(t_high, float(crossing[~rising].min()))
         if t_low > t_high:
-            return False, None
+            if t_low - t_high > _FEASIBILITY_SLACK:
+                return False, None
+            # Zero width up to rounding (lines crossing on the segment): one
+            # point, the middle; the same slack as for parallel lines.
+            t_low = t_high = 0.5 * (t_low + t_high)
 
     if optimise_direction:
         # Linear objective: take the end of the segment furthest along target.
-        t = t_high if target @ d > 0.0 else t_low
+        t = t_high if target[0] * d[0] + target[1] * d[1] > 0.0 else t_low
     else:
         # Closest point to target: its projection, clamped to the segment.
-        t = min(max(float(d @ (target - p)), t_low), t_high)
+        t = min(max(float(d[0] * (target[0] - p[0]) + d[1] * (target[1] - p[1])), t_low), t_high)
     return True, p + t * d
 
 
@@ -341,7 +380,7 @@ def lp2_disc(points, directions, radius, target, optimise_direction=False):
     if optimise_direction:
         velocity = target * radius
     else:
-        speed = math.hypot(target[0], target[1])
+        speed = float(np.hypot(target[0], target[1]))  # libm's hypot, as the C kernel
         velocity = target * (radius / speed) if speed > radius else target.copy()
 
     start = 0
@@ -468,6 +507,27 @@ def _per_robot(name, value, n, reference_name, reference_shape, unit, rule=None)
 
 # -- ORCA for a snapshot of n agents --------------------------------------------------
 
+def _checked(positions, velocities, preferred, radius, v_max, tau, time_step):
+    """The inputs of ``orca_velocities`` as checked float64 arrays and floats.
+
+    Raises the ValueError that ``orca_velocities`` documents.
+    """
+    pos = _xy_array("positions", positions)
+    shape = pos.shape
+    vel = _xy_array("velocities", velocities, "positions", shape)
+    pref = _xy_array("preferred", preferred, "positions", shape)
+    n = shape[0]
+    r = _per_robot("radius", radius, n, "positions", shape, "m", ">0")
+    vmax = _per_robot("v_max", v_max, n, "positions", shape, "m/s", ">=0")
+    tau = float(tau)
+    if not tau > 0.0:  # also rejects nan
+        raise ValueError(f"tau must be > 0 s (inf allowed), got {tau}")
+    time_step = float(time_step)
+    if not (math.isfinite(time_step) and time_step > 0.0):
+        raise ValueError(f"time_step must be finite and > 0 s, got {time_step}")
+    return pos, vel, pref, r, vmax, tau, time_step
+
+
 def orca_velocities(positions, velocities, preferred, radius, v_max, tau, time_step):
     """New velocities of n holonomic disc agents by ORCA, from one snapshot.
 
@@ -509,25 +569,39 @@ def orca_velocities(positions, velocities, preferred, radius, v_max, tau, time_s
 
     Notes
     -----
-    All pairs are considered, except pairs whose half-plane provably contains
+    This runs the C kernel (``lvca/csrc/orca.c``, the extension ``lvca._orca``),
+    bit-identical to :func:`orca_velocities_reference`, which the tests compare it
+    with. All pairs are considered, except pairs whose half-plane provably contains
     agent i's whole speed disc (see ``_ignorable_pairs``), which cannot change the
     result. Each agent's half-planes are ordered nearest neighbour first (ties by
     index), so relabelling the agents relabels the result. The feasible optimum is
     unique; the fallback's minimum violation is unique, its velocity may not be.
     """
-    pos = _xy_array("positions", positions)
-    shape = pos.shape
-    vel = _xy_array("velocities", velocities, "positions", shape)
-    pref = _xy_array("preferred", preferred, "positions", shape)
-    n = shape[0]
-    r = _per_robot("radius", radius, n, "positions", shape, "m", ">0")
-    vmax = _per_robot("v_max", v_max, n, "positions", shape, "m/s", ">=0")
-    tau = float(tau)
-    if not tau > 0.0:  # also rejects nan
-        raise ValueError(f"tau must be > 0 s (inf allowed), got {tau}")
-    time_step = float(time_step)
-    if not (math.isfinite(time_step) and time_step > 0.0):
-        raise ValueError(f"time_step must be finite and > 0 s, got {time_step}")
+    result = _solve(positions, velocities, preferred, radius, v_max, tau, time_step)
+    if result is None:
+        # Not the fast kind of input, or a bad value: convert and check here.
+        result = _solve(*_checked(positions, velocities, preferred, radius, v_max, tau, time_step))
+        if result is None:
+            raise RuntimeError("lvca._orca refused inputs that lvca.orca accepted")
+    new_velocities, fallback, violation, offsets, points, directions, neighbours = result
+    return new_velocities, OrcaDiagnostics(fallback, violation, offsets, points, directions,
+                                           neighbours)
+
+
+_solve = _orca.solve
+
+
+def orca_velocities_reference(positions, velocities, preferred, radius, v_max, tau, time_step):
+    """``orca_velocities`` in numpy: the readable reference of the C kernel.
+
+    Same parameters, results (bit for bit) and errors. Every pair's half-plane
+    is computed (``orca_half_planes``); the pairs of ``_ignorable_pairs`` are
+    dropped; each agent runs ``lp2_disc`` and, if infeasible,
+    ``lp3_min_violation``. Used by the tests, not at run time.
+    """
+    pos, vel, pref, r, vmax, tau, time_step = _checked(
+        positions, velocities, preferred, radius, v_max, tau, time_step)
+    n = pos.shape[0]
     inv_tau = 0.0 if math.isinf(tau) else 1.0 / tau
 
     rel_position = pos[None, :, :] - pos[:, None, :]  # [i, j] = p_j - p_i
@@ -564,7 +638,12 @@ def orca_velocities(positions, velocities, preferred, radius, v_max, tau, time_s
         if neighbours.size:
             violation[i] = max(0.0, float(hp.violation(v).max()))
         planes.append(hp)
-    return new_velocities, OrcaDiagnostics(tuple(planes), fallback, violation)
+    offsets = np.zeros(n + 1, dtype=np.int64)
+    offsets[1:] = np.cumsum([len(hp.neighbours) for hp in planes])
+    stacked = [np.concatenate([getattr(hp, name) for hp in planes] + [empty])
+               for name, empty in (("points", np.zeros((0, 2))), ("directions", np.zeros((0, 2))),
+                                   ("neighbours", np.zeros(0, dtype=np.int64)))]
+    return new_velocities, OrcaDiagnostics(fallback, violation, offsets, *stacked)
 
 
 # -- holonomic velocity to unicycle commands ---------------------------------------

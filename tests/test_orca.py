@@ -16,6 +16,7 @@ from lvca.orca import (
     lp3_min_violation,
     orca_half_planes,
     orca_velocities,
+    orca_velocities_reference,
 )
 
 FEASIBLE_TOL = 1e-9  # m/s
@@ -445,6 +446,38 @@ def test_lp3_splits_an_empty_strip_and_respects_the_disc():
     v, worst = lp3_min_violation(pts, dirs, failed, 1.0, v)
     np.testing.assert_allclose(v, [0.0, 1.0], atol=1e-12)
     assert worst == pytest.approx(2.0, abs=1e-12)
+
+
+def test_lp1_takes_a_zero_width_segment_as_a_point():
+    # On the line x = 0 (direction +y): y >= x gives t >= 0, and x + y <= -1e-16 gives
+    # t <= -1e-16: empty by 1e-16, within the 1e-12 slack of the parallel test, so
+    # the one point between them.
+    pts, dirs = lines(((0.0, 0.0), (1.0, 1.0)), ((0.0, -1e-16), (-1.0, 1.0)),
+                      ((0.0, 0.0), (0.0, 1.0)))
+    ok, v = lp1_on_line(pts, dirs, 2, 2.0, np.array([1.0, 1.0]))
+    assert ok
+    np.testing.assert_allclose(v, [0.0, -0.5e-16], atol=1e-17)
+    # a real gap (above the slack) stays infeasible
+    pts, dirs = lines(((0.0, 0.0), (1.0, 1.0)), ((0.0, -1e-9), (-1.0, 1.0)),
+                      ((0.0, 0.0), (0.0, 1.0)))
+    assert lp1_on_line(pts, dirs, 2, 2.0, np.array([1.0, 1.0])) == (False, None)
+
+
+@pytest.mark.parametrize("solve", [orca_velocities, orca_velocities_reference])
+def test_zero_width_feasible_set_is_not_a_fallback(solve):
+    """issue 13 item 9: agent 0's feasible set is one point, t_low - t_high = 6.1e-16.
+
+    Taken for empty, it made the 3-D fallback choose (0.772, -0.636), 1.0 from the
+    preferred velocity; the optimum is (0.5, -0.5), as RVO2 and SLSQP find.
+    """
+    f32 = lambda a: np.asarray(np.float32(a), dtype=float)  # noqa: E731
+    new, diag = solve(f32([(1.2, 0), (0, 1.2), (1.2, 1.2), (0, 2.4), (3.6, 2.4)]),
+                      f32([(1, 0), (0, -1), (0, -1), (0, -1), (0, -1)]),
+                      f32([(0, 0), (-1, 0), (0, -1), (0, 0), (1, 0)]),
+                      float(np.float32(0.5)), 1.0, 5.0, float(np.float32(0.1)))
+    assert not diag.fallback[0]
+    np.testing.assert_allclose(new[0], [0.5, -0.5], atol=1e-12)
+    assert diag.violation[0] <= 1e-12
 
 
 # -- input validation -------------------------------------------------------------
