@@ -33,5 +33,13 @@ setup(
             extra_compile_args=KERNEL_CFLAGS,
             libraries=[] if sys.platform == "win32" else ["m"],
         ),
+        # the human-operator model of orchestrator.operators for every robot at once,
+        # bit-identical to the Python class HumanOperator (same flags as the kernel)
+        Extension(
+            "orchestrator._operators",
+            sources=["orchestrator/csrc/operators.c"],
+            extra_compile_args=KERNEL_CFLAGS,
+            libraries=[] if sys.platform == "win32" else ["m"],
+        ),
     ]
 )

@@ -115,13 +115,17 @@ class Master:
         if memory:
             recorder = MemoryRecorder(n_rows, bus.data.shape)
         record = recorder.row
-        plant_view = bus.data[:, COLUMN[PLANT_OUTPUTS[0]] : COLUMN[PLANT_OUTPUTS[-1]] + 1]
+        data = bus.data
+        plant_view = data[:, COLUMN[PLANT_OUTPUTS[0]] : COLUMN[PLANT_OUTPUTS[-1]] + 1]
+        add, isfinite = np.add.reduce, math.isfinite
         every = max(1, n_rows // 200)
         error: BaseException | None = None
         k = 0
         rows = 0
         unit: Unit | None = None
         blocks, plants = self.blocks, self.plants
+        # only units that publish outputs are read: Unit.read does nothing
+        readers = [u for u in self.schedule if type(u).read is not Unit.read]
         wall0 = time.perf_counter()
         started: list[Unit] = []
         try:
@@ -132,12 +136,12 @@ class Master:
             for k in range(n_rows):
                 t = t0 + k * h
                 self.phase = "read"
-                for unit in self.schedule:
+                for unit in readers:
                     self.unit = unit
                     unit.read(k)
                 unit = self.unit = None
                 # a sum is finite unless a term is not (or it overflows: then look closer)
-                if not math.isfinite(plant_view.sum()) and not np.isfinite(plant_view).all():
+                if not isfinite(add(plant_view, axis=None)) and not np.isfinite(plant_view).all():
                     raise FMUError(self._non_finite_message(k, t))
                 self.phase = "step"
                 for unit in blocks:
@@ -146,13 +150,13 @@ class Master:
                 # plants write the bus only in read(), so this copy is also the row
                 # after they advance; taken now, it survives a failing plant step
                 unit = self.unit = None
-                record(bus.data)
+                record(data)
                 rows = k + 1
                 if k < n_steps:
                     for unit in plants:
                         self.unit = unit
                         unit.step(k, t)
-                unit = self.unit = None
+                    unit = self.unit = None
                 if progress is not None and (k % every == 0 or k == n_steps):
                     progress(k, n_steps)
         except (Exception, KeyboardInterrupt) as exc:

@@ -17,6 +17,7 @@ reads and writes its robot's row in place through a pointer, with no copies.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from collections import Counter
 
 import math
 
@@ -25,7 +26,9 @@ import numpy as np
 import lvca
 from lvca.orca import orca_velocities
 
+from . import operators
 from .errors import SourceError
+from .operators import HumanOperator, human_fleet
 
 #: Columns of the bus, in storage order, with their units. The plant outputs
 #: come first and contiguously (x ... omega) so an FMU writes them with one
@@ -100,13 +103,21 @@ class SourcesBlock(Unit):
     Each robot's source is called with its robot's snapshot and the haptic force
     of the previous communication point. Before ``t_start`` (s) the commands are
     zero and the sources are not called (the paper starts after 3 s).
+
+    The human-operator models are stepped together by one C call
+    (:func:`orchestrator.operators.human_fleet`, bit-identical to
+    :class:`~orchestrator.operators.HumanOperator`), and write their state back
+    into their objects at ``stop``; the other sources, and every source with
+    ``compiled=False`` or without the extension, are called one by one.
     """
 
     name = "operators"
 
-    def __init__(self, sources: list, t_start: float = 0.0):
+    def __init__(self, sources: list, t_start: float = 0.0, compiled: bool = True):
         self.sources = list(sources)
         self.t_start = float(t_start)
+        self.compiled = bool(compiled)
+        self._fleet = None
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
         self.bus = bus
@@ -114,27 +125,54 @@ class SourcesBlock(Unit):
         self.k_start = max(0, int(np.ceil((self.t_start - t0) / h - 1e-9)))
         for source in self.sources:
             source.reset(h)
+        c = COLUMN
+        self._commands = bus.data[:, c["v_ref"] : c["omega_ref"] + 1]
+        # a model that drives two robots is called twice per step: only Python does that
+        uses = Counter(map(id, self.sources))
+        humans = [i for i, s in enumerate(self.sources) if type(s) is HumanOperator and uses[id(s)] == 1]
+        self._fleet = None
+        if self.compiled and humans:
+            self._fleet = human_fleet([self.sources[i] for i in humans], humans, bus.data,
+                                      (c["x"], c["y"], c["theta"], c["force"], c["v_ref"], c["omega_ref"]))
+        self._fleet_rows = humans if self._fleet is not None else []
+        fleet_rows = set(self._fleet_rows)
+        self._others = [(i, s.step) for i, s in enumerate(self.sources) if i not in fleet_rows]
 
     def step(self, k: int, t: float) -> None:
-        d = self.bus.data
-        cv, cw = COLUMN["v_ref"], COLUMN["omega_ref"]
         if k < self.k_start:
-            d[:, cv] = 0.0
-            d[:, cw] = 0.0
+            self._commands.fill(0.0)
             return
-        cf = COLUMN["force"]
-        rows = d.tolist()  # one conversion for all robots beats per-element reads
-        for i, source in enumerate(self.sources):
-            x, y, theta, v, omega = rows[i][:5]
-            v_ref, omega_ref = source.step(k, t, x, y, theta, v, omega, rows[i][cf])
-            if not (math.isfinite(v_ref) and math.isfinite(omega_ref)):
-                raise SourceError(
-                    f"operator source of robot {self.bus.robot_names[i]!r} returned "
-                    f"v_ref={v_ref!r}, omega_ref={omega_ref!r} at t={t:.6g} s (step {k}); "
-                    "a source must return finite commands: check its parameters or input file"
-                )
-            d[i, cv] = v_ref
-            d[i, cw] = omega_ref
+        d = self.bus.data
+        last = len(self.sources)
+        if self._fleet is not None:
+            bad = self._fleet.step(k)
+            if bad >= 0:
+                last = self._fleet_rows[bad]
+        if self._others:
+            cv, cw, cf = COLUMN["v_ref"], COLUMN["omega_ref"], COLUMN["force"]
+            rows = d.tolist()  # one conversion for all robots beats per-element reads
+            for i, step in self._others:
+                if i > last:
+                    break
+                row = rows[i]
+                v_ref, omega_ref = step(k, t, row[0], row[1], row[2], row[3], row[4], row[cf])
+                if not (math.isfinite(v_ref) and math.isfinite(omega_ref)):
+                    self._fail(i, v_ref, omega_ref, k, t)
+                d[i, cv] = v_ref
+                d[i, cw] = omega_ref
+        if last < len(self.sources):
+            self._fail(last, float(d[last, COLUMN["v_ref"]]), float(d[last, COLUMN["omega_ref"]]), k, t)
+
+    def _fail(self, i: int, v_ref: float, omega_ref: float, k: int, t: float) -> None:
+        raise SourceError(
+            f"operator source of robot {self.bus.robot_names[i]!r} returned "
+            f"v_ref={v_ref!r}, omega_ref={omega_ref!r} at t={t:.6g} s (step {k}); "
+            "a source must return finite commands: check its parameters or input file"
+        )
+
+    def stop(self) -> None:
+        if self._fleet is not None:
+            self._fleet.sync()  # the HumanOperator objects hold the state the run left
 
 
 class LVCABlock(Unit):
@@ -158,13 +196,16 @@ class LVCABlock(Unit):
         self._theta, self._v = bus["theta"], bus["v"]
         self._v_ref, self._v_filter = bus["v_ref"], bus["v_filter"]
         self._omega_ref, self._omega_filter = bus["omega_ref"], bus["omega_filter"]
+        # (v_ref, omega_ref) and (v_filter, omega_filter) are adjacent columns
+        self._commands = bus.data[:, c["v_ref"] : c["omega_ref"] + 1]
+        self._filtered = bus.data[:, c["v_filter"] : c["omega_filter"] + 1]
 
     def step(self, k: int, t: float) -> None:
-        self._omega_filter[:] = self._omega_ref
         if not self.enabled:
-            self._v_filter[:] = self._v_ref
+            self._filtered[...] = self._commands
             return
-        self._v_filter[:] = lvca.lvca_filter(
+        self._omega_filter[...] = self._omega_ref
+        self._v_filter[...] = lvca.lvca_filter(
             self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau
         )
 
@@ -219,7 +260,12 @@ class ORCABlock(Unit):
 
 
 class HapticBlock(Unit):
-    """Haptic force of paper eq. 14, f = -k_v (v_ref - v_filter), in N; k_v in N*s/m."""
+    """Haptic force of paper eq. 14, f = -k_v (v_ref - v_filter), in N; k_v in N*s/m.
+
+    The operations of :func:`lvca.haptic_force`, so the same numbers (-0.0 for a
+    command the filter did not cut), written into the bus by one C call
+    (``orchestrator._operators.haptic``) where the extension is built.
+    """
 
     name = "haptic"
 
@@ -227,10 +273,19 @@ class HapticBlock(Unit):
         self.k_v = float(k_v)
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
+        if not math.isfinite(self.k_v):
+            raise lvca.InputError(f"k_v = {self.k_v!r} N*s/m: the haptic gain must be finite")
+        self._data = bus.data
+        self._columns = (COLUMN["v_ref"], COLUMN["v_filter"], COLUMN["force"])
         self._v_ref, self._v_filter, self._force = bus["v_ref"], bus["v_filter"], bus["force"]
+        compiled = operators._operators
+        self._haptic = None if compiled is None else compiled.haptic
 
     def step(self, k: int, t: float) -> None:
-        self._force[:] = lvca.haptic_force(self._v_ref, self._v_filter, self.k_v)
+        if self._haptic is not None:
+            self._haptic(self._data, *self._columns, self.k_v)
+        else:
+            self._force[:] = lvca.haptic_force(self._v_ref, self._v_filter, self.k_v)
 
 
 class DelayBlock(Unit):
@@ -259,14 +314,14 @@ class DelayBlock(Unit):
         self._ring = np.zeros((m + 1, len(bus), 2))
         self._src = [COLUMN["v_filter"], COLUMN["omega_filter"]]
         self._dst = slice(COLUMN["v_new"], COLUMN["omega_new"] + 1)
-        # column views: a pass-through is two copies, no temporaries
-        self._pairs = ((bus["v_new"], bus["v_filter"]), (bus["omega_new"], bus["omega_filter"]))
+        # (v_filter, omega_filter) and (v_new, omega_new) are adjacent: a pass-through is one copy
+        self._received = bus.data[:, self._dst]
+        self._sent = bus.data[:, COLUMN["v_filter"] : COLUMN["omega_filter"] + 1]
 
     def step(self, k: int, t: float) -> None:
         d = self.bus.data
         if self.m == 0:
-            for dst, src in self._pairs:
-                np.copyto(dst, src)
+            self._received[...] = self._sent
             return
         self._ring[k % (self.m + 1)] = d[:, self._src]
         if k >= self.m:
