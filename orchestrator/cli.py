@@ -20,6 +20,8 @@ from .progress import ProgressBar
 
 PROJECT = Path(__file__).resolve().parent.parent
 DEFAULT_SCENARIO = PROJECT / "scenarios" / "paper_four_robots.toml"
+#: the help line of ``lvca sweep`` (orchestrator.sweep.add_parser gives the same)
+SWEEP_HELP = "Monte-Carlo sweep of random episodes per method on Dask, resumable"
 
 
 class Progress:
@@ -244,7 +246,9 @@ def cmd_export(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(sweep: bool = True) -> argparse.ArgumentParser:
+    """The ``lvca`` parser; with ``sweep=False`` the sweep's options are left out (a run need
+    not import the sweep and what it imports), and ``lvca sweep`` is only listed."""
     parser = argparse.ArgumentParser(
         prog="lvca",
         description="Co-simulation of multi-operator, multi-robot teleoperation with collision avoidance "
@@ -286,9 +290,12 @@ def build_parser() -> argparse.ArgumentParser:
     # parsed by analysis.cli (see main); listed here for the help text
     sub.add_parser("analyze", help="python-control analysis of the plant's velocity loops: "
                    "lvca analyze [SCENARIO | --fmu FMU] [--robot NAME] [--out DIR]")
-    from .sweep import add_parser as add_sweep_parser
+    if sweep:
+        from .sweep import add_parser as add_sweep_parser
 
-    add_sweep_parser(sub)
+        add_sweep_parser(sub)
+    else:  # listed for the help text; orchestrator.sweep is imported only for `lvca sweep`
+        sub.add_parser("sweep", help=SWEEP_HELP)
     reg = sub.add_parser("regress", help="compare runs with their fixed-step references, or regenerate them")
     reg.add_argument("cases", nargs="*", help="cases (default: all)")
     reg.add_argument("--update", action="store_true", help="deliberately regenerate the references")
@@ -324,7 +331,7 @@ def main(argv: list[str] | None = None) -> int:
         from analysis.cli import main as analyze
 
         return analyze(argv[1:])
-    parser = build_parser()
+    parser = build_parser(sweep=argv[:1] == ["sweep"])
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
