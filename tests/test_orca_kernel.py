@@ -127,6 +127,19 @@ def test_a_slow_agent_sees_a_fast_one_far_away():
     assert candidate_share(200) < 0.5
 
 
+@pytest.mark.parametrize("n", [2, 60])
+def test_pair_exactly_at_the_far_pair_bound_is_kept(n):
+    """(|p| - R) / tau == 3|v_i| + |v_j| + 2 v_max_i exactly: not ignorable (the rule is >)."""
+    P = np.column_stack((np.arange(n) * 40.0, np.zeros(n)))
+    P[1] = (3.0, 0.0)  # (3 - 1) / 1 = 2 = 2 * v_max, both at rest
+    V = np.zeros((n, 2))
+    _, diag = assert_same_bits(P, V, np.ones((n, 2)), 0.5, 1.0, 1.0, 0.05)
+    assert diag.half_planes[0].neighbours.tolist() == [1]
+    P[1] = (np.nextafter(3.0, 4.0), 0.0)  # one ulp further: skipped
+    _, diag = assert_same_bits(P, V, np.ones((n, 2)), 0.5, 1.0, 1.0, 0.05)
+    assert diag.half_planes[0].neighbours.tolist() == []
+
+
 def test_threshold_of_the_grid():
     for n in (46, 47, 48, 49, 50, 90):
         for seed in range(3):

@@ -25,7 +25,7 @@ struct orca_workspace {
     int64_t *neighbours;
     int64_t planes, planes_cap;
     /* per agent: candidates, the bisector lines of the 3-D program */
-    candidate *cand;
+    candidate *cand, *cand_tmp;
     double *bisector_points, *bisector_directions;
     double *speed, *reach;
     int *big, *cell_start, *cell_items;
@@ -47,6 +47,7 @@ void orca_workspace_free(orca_workspace *ws)
     free(ws->directions);
     free(ws->neighbours);
     free(ws->cand);
+    free(ws->cand_tmp);
     free(ws->bisector_points);
     free(ws->bisector_directions);
     free(ws->speed);
@@ -91,6 +92,7 @@ static int reserve_agents(orca_workspace *ws, int n)
         return 1;
     size_t m = (size_t)n;
     if (!grow((void **)&ws->cand, m, sizeof(candidate))
+        || !grow((void **)&ws->cand_tmp, m, sizeof(candidate))
         || !grow((void **)&ws->bisector_points, 2 * m, sizeof(double))
         || !grow((void **)&ws->bisector_directions, 2 * m, sizeof(double))
         || !grow((void **)&ws->speed, m, sizeof(double))
@@ -367,33 +369,49 @@ static int relevant(const double *positions, const double *radius, const double 
     return !(gap_speed > needed);
 }
 
-static int by_distance(const void *a, const void *b)
+/* Nearest first, ties by index: the reference's stable argsort of the
+ * distances over increasing indices. */
+static int before(candidate x, candidate y)
 {
-    const candidate *x = a, *y = b;
-    if (x->dist < y->dist)
-        return -1;
-    if (x->dist > y->dist)
-        return 1;
-    return (x->j > y->j) - (x->j < y->j);
+    return x.dist < y.dist || (x.dist == y.dist && x.j < y.j);
 }
 
-/* Sorts the candidates nearest first, ties by index (the reference's
- * stable argsort of the distances over increasing indices). */
-static void sort_candidates(candidate *c, int count)
+/* Sorts c[0 .. count-1] by before(): insertion sort of runs of 16, then
+ * bottom-up merges through tmp (count elements). */
+static void sort_candidates(candidate *c, int count, candidate *tmp)
 {
-    if (count > 24) {
-        qsort(c, (size_t)count, sizeof(candidate), by_distance);
-        return;
-    }
-    for (int a = 1; a < count; a++) {
-        candidate x = c[a];
-        int b = a - 1;
-        while (b >= 0 && by_distance(&c[b], &x) > 0) {
-            c[b + 1] = c[b];
-            b--;
+    enum { RUN = 16 };
+    for (int lo = 0; lo < count; lo += RUN) {
+        int hi = lo + RUN < count ? lo + RUN : count;
+        for (int a = lo + 1; a < hi; a++) {
+            candidate x = c[a];
+            int b = a - 1;
+            while (b >= lo && before(x, c[b])) {
+                c[b + 1] = c[b];
+                b--;
+            }
+            c[b + 1] = x;
         }
-        c[b + 1] = x;
     }
+    candidate *src = c, *dst = tmp;
+    for (int width = RUN; width < count; width *= 2) {
+        for (int lo = 0; lo < count; lo += 2 * width) {
+            int mid = lo + width < count ? lo + width : count;
+            int hi = lo + 2 * width < count ? lo + 2 * width : count;
+            int a = lo, b = mid, k = lo;
+            while (a < mid && b < hi)
+                dst[k++] = before(src[b], src[a]) ? src[b++] : src[a++];
+            while (a < mid)
+                dst[k++] = src[a++];
+            while (b < hi)
+                dst[k++] = src[b++];
+        }
+        candidate *t = src;
+        src = dst;
+        dst = t;
+    }
+    if (src != c)
+        memcpy(c, src, (size_t)count * sizeof(candidate));
 }
 
 static int compare_double(const void *a, const void *b)
@@ -581,7 +599,7 @@ int orca_solve(int n, const double *positions, const double *velocities,
             count = grid_neighbours(ws, &g, n, i, positions, radius, v_max, speed, tau, inv_tau,
                                     cand, 0);
         }
-        sort_candidates(cand, count);
+        sort_candidates(cand, count, ws->cand_tmp);
 
         /* their half-planes */
         int64_t first = ws->planes;
