@@ -1,23 +1,36 @@
 """Co-simulation speed: the master against a plain fmpy loop, in the same run.
 
-    python bench/bench_cosim.py [--quick]
+    python bench/bench_cosim.py [--quick] [--repeat R]
 
-Times, on this machine and in this process:
+1. Whole processes (imports, FMU loading and output included), each timed
+   R times, alternating, best and median reported:
 
-- the paper scenario at h = 0.01 s and h = 0.001 s;
-- a 100-robot scenario (robots on a circle swapping to the antipodes), h = 0.01 s;
-- the same scenarios stepped by a plain loop over fmpy's ``FMU2Slave``
-  (getReal / setReal / doStep per robot per step) with the same sources,
-  filter and haptic law.
+   - ``lvca run`` on the paper scenario at h = 1 ms, 30 s, and the real-time
+     factor (the target is 50x: 0.6 s);
+   - beside it ``bench/_plain_loop.py``: a plain hand-written fmpy
+     ``FMU2Slave`` loop (getReal / setReal / doStep per robot per step) with
+     the same human-operator models stepped one by one in Python,
+     ``lvca_filter`` and ``haptic_force``, writing signals.csv with
+     ``numpy.savetxt``; its rows are checked equal to the run's; the ratio
+     plain / lvca run (the target is 4x);
+   - ``lvca run`` on the 100-robot fleet (robots on a circle swapping to the
+     antipodes) at h = 10 ms: real-time factor and wall time per FMU-step.
 
-It prints the real-time factor, the wall time per FMU-step (whole loop divided
-by robots x steps), the time per FMU-step spent in the FMU calls alone, and
-ratios against the plain loop. Machines here are noisy: compare the ratios.
+2. In this process, the master's loop alone (no output: rows kept in memory)
+   against the same plain loop, for the paper at h = 10 ms and 1 ms and the
+   100-robot fleet: real-time factor, wall time per FMU-step (the loop divided
+   by robots x steps), the time per FMU-step of the FMU calls alone, ratios.
+
+Machines here are noisy (and shared): compare the ratios, taken in one run.
 """
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import shutil
+import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -39,6 +52,58 @@ from orchestrator.run import build_units  # noqa: E402
 from orchestrator.scenario import load_scenario  # noqa: E402
 
 PAPER = ROOT / "scenarios" / "paper_four_robots.toml"
+PLAIN_LOOP = ROOT / "bench" / "_plain_loop.py"
+
+
+def lvca_command() -> list[str]:
+    """``lvca``, the console script beside this interpreter (else ``python -m orchestrator.cli``)."""
+    script = Path(sys.executable).with_name("lvca")
+    return [str(script)] if script.exists() else [sys.executable, "-m", "orchestrator.cli"]
+
+
+def timed(cmd: list[str]) -> float:
+    """Wall time (s) of a whole process; it must succeed."""
+    t = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT,
+                   env={**os.environ, "PYTHONWARNINGS": "ignore"})
+    return time.perf_counter() - t
+
+
+def whole_processes(scenario: Path, h: float, t_end: float, repeat: int, tmp: Path,
+                    plain: bool = True) -> dict[str, list[float]]:
+    """Wall times of ``lvca run`` (and of the plain loop), alternating, ``repeat`` times each."""
+    runs = {"lvca run": lvca_command() + ["run", str(scenario), "--step", str(h), "--t-end", str(t_end),
+                                         "--quiet", "--out", str(tmp / "lvca")]}
+    if plain:
+        runs["plain FMU2Slave"] = [sys.executable, str(PLAIN_LOOP), str(scenario), "--step", str(h),
+                                   "--t-end", str(t_end), "--out", str(tmp / "plain")]
+    walls: dict[str, list[float]] = {name: [] for name in runs}
+    for name, cmd in runs.items():  # once first, unmeasured: compiled caches, the FMUs extracted
+        timed(cmd)
+    for _ in range(repeat):
+        for name, cmd in runs.items():
+            if name == "lvca run":  # a fresh folder, cleared outside the timing
+                shutil.rmtree(tmp / "lvca", ignore_errors=True)
+            walls[name].append(timed(cmd))
+    if plain:  # both wrote the same rows, or the comparison means nothing
+        a = np.loadtxt(tmp / "lvca" / "signals.csv", delimiter=",", skiprows=1)
+        b = np.loadtxt(tmp / "plain" / "signals.csv", delimiter=",", skiprows=1)
+        if not np.array_equal(a, b):
+            print("WARNING: the plain loop's rows differ from lvca run's")
+    return walls
+
+
+def report_processes(label: str, walls: dict[str, list[float]], t_end: float, n_fmu_steps: int) -> None:
+    print(f"{label}")
+    print(f"  {'process':18s} {'best s':>8s} {'median s':>9s} {'RTF (best)':>11s} {'us/FMU-step':>12s}")
+    for name, w in walls.items():
+        best = min(w)
+        print(f"  {name:18s} {best:8.3f} {statistics.median(w):9.3f} {t_end / best:10.1f}x "
+              f"{1e6 * best / n_fmu_steps:12.2f}")
+    if len(walls) == 2:
+        (_, a), (_, b) = walls.items()
+        print(f"  plain / lvca run: {min(b) / min(a):.2f}x (best), "
+              f"{statistics.median(b) / statistics.median(a):.2f}x (median)")
 
 
 def circle_scenario(n: int, radius: float, t_end: float, folder: Path) -> Path:
@@ -177,16 +242,28 @@ def fmu_calls_plain(scenario) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="shorter runs (t_end 10 s)")
+    parser.add_argument("--quick", action="store_true", help="fewer repeats and shorter in-process runs")
+    parser.add_argument("--repeat", type=int, help="whole-process repeats (default 5, 2 with --quick)")
     args = parser.parse_args()
     build.ensure_built()
-    t_end = 10.0 if args.quick else 40.0
+    repeat = args.repeat or (2 if args.quick else 5)
     with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        print("1. whole processes (imports, FMU loading, output included)\n")
+        walls = whole_processes(PAPER, 0.001, 30.0, repeat, tmp)
+        report_processes("paper, h = 1 ms, 30 s (target: <= 0.6 s, >= 4x the plain loop)", walls, 30.0,
+                         4 * 30000)
+        fleet = circle_scenario(100, 25.0, 20.0, tmp)
+        walls = whole_processes(fleet, 0.01, 20.0, repeat, tmp, plain=False)
+        report_processes("\n100-robot fleet, h = 10 ms, 20 s", walls, 20.0, 100 * 2000)
+
+        print("\n2. the loop alone, in this process (rows kept in memory)\n")
+        t_end = 10.0 if args.quick else 40.0
         cases = [
             ("paper, h = 0.01 s", load_scenario(PAPER, h=0.01, t_end=t_end)),
             ("paper, h = 0.001 s", load_scenario(PAPER, h=0.001, t_end=t_end)),
             ("100-robot circle swap, h = 0.01 s",
-             load_scenario(circle_scenario(100, 25.0, t_end, Path(tmp)), t_end=t_end / 2)),
+             load_scenario(circle_scenario(100, 25.0, t_end, tmp), t_end=t_end / 2)),
         ]
         print(f"{'case':36s} {'loop':>14s} {'RTF':>8s} {'us/FMU-step':>12s} {'us/FMU-step':>12s}")
         print(f"{'':36s} {'':>14s} {'':>8s} {'(whole loop)':>12s} {'(FMU calls)':>12s}")
