@@ -146,6 +146,26 @@ def test_threshold_of_the_grid():
             assert_same_bits(*crowd(n, 10 + seed, density=0.05))
 
 
+def test_closed_loop_circle_swap_stays_identical():
+    """Kernel and reference from the same state at every step of a swap (p += v dt)."""
+    n, dt = 12, 0.05
+    angle = 2 * np.pi * np.arange(n) / n
+    P = 4.0 * np.column_stack((np.cos(angle), np.sin(angle)))
+    goals = -P
+    P = P + np.random.default_rng(0).uniform(-0.05, 0.05, (n, 2))  # no exact symmetry
+    start = P.copy()
+    V = np.zeros((n, 2))
+    constrained = 0
+    for _ in range(200):
+        to_goal = goals - P
+        dist = np.linalg.norm(to_goal, axis=1, keepdims=True)
+        W = to_goal / np.maximum(dist, 1.0)
+        V, diag = assert_same_bits(P, V, W, 0.5, 1.0, 3.0, dt)
+        constrained += int(np.sum(np.any(V != W, axis=1)))
+        P = P + V * dt
+    assert np.linalg.norm(P - start, axis=1).min() > 1.0 and constrained > 500
+
+
 # -- degenerate cases ---------------------------------------------------------------
 
 def test_coincident_agents_and_equal_distances():
