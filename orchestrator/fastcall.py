@@ -95,6 +95,8 @@ def _load() -> ctypes.CDLL | None:
                                   c_int_p, c_int_p, c_long_p]
     lib.lvca_format_max_bytes.restype = ctypes.c_size_t
     lib.lvca_format_max_bytes.argtypes = []
+    lib.lvca_format_capacity.restype = ctypes.c_size_t
+    lib.lvca_format_capacity.argtypes = [ctypes.c_size_t]
     lib.lvca_format_rows.restype = ctypes.c_size_t
     lib.lvca_format_rows.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_size_t, ctypes.c_void_p,
                                      ctypes.c_size_t]

@@ -38,8 +38,8 @@ def c_format(lib, values) -> bytes:
     a = np.ascontiguousarray(values, dtype=np.float64)
     if a.ndim == 1:
         a = a.reshape(-1, 1)
-    cap = a.size * lib.lvca_format_max_bytes()
-    buf = ctypes.create_string_buffer(max(cap, 1))
+    cap = lib.lvca_format_capacity(a.size)
+    buf = ctypes.create_string_buffer(cap)
     n = lib.lvca_format_rows(a.ctypes.data, a.shape[0], a.shape[1], buf, cap)
     assert n <= cap
     return buf.raw[:n]
@@ -95,20 +95,28 @@ def special_values() -> np.ndarray:
     return np.concatenate([a, -a])
 
 
+def chunks(values: np.ndarray, size: int = 250_000):
+    """Pieces of a flat array, so that the texts and their parsing stay small in memory."""
+    for i in range(0, len(values), size):
+        yield values[i:i + size]
+
+
 def test_random_bit_patterns_round_trip_exactly(lib):
-    bits = np.random.default_rng(1).integers(0, 2**64, 4_000_000, dtype=np.uint64, endpoint=False)
-    values = bits.view(np.float64).reshape(-1, 40)
-    assert_same_bits(parse_numpy(c_format(lib, values)), values)
+    rng = np.random.default_rng(1)
+    for _ in range(16):  # 4 million values in all
+        values = rng.integers(0, 2**64, 250_000, dtype=np.uint64).view(np.float64).reshape(-1, 50)
+        assert_same_bits(parse_numpy(c_format(lib, values)), values)
 
 
 def test_special_values_round_trip_exactly(lib):
-    values = special_values()
-    text = c_format(lib, values.reshape(-1, 1))
-    assert_same_bits(parse_numpy(text), values)
-    # Python's float() on a sample (numpy and float() are both correctly rounding)
-    lines = text.split(b"\n")[:-1]
-    idx = np.random.default_rng(2).choice(len(lines), 200_000, replace=False)
-    assert_same_bits(np.array([float(lines[i]) for i in idx]), values[idx])
+    rng = np.random.default_rng(2)
+    for values in chunks(special_values()):
+        text = c_format(lib, values.reshape(-1, 1))
+        assert_same_bits(parse_numpy(text), values)
+        # Python's float() on a sample (numpy and float() are both correctly rounding)
+        lines = text.split(b"\n")[:-1]
+        idx = rng.choice(len(lines), min(len(lines), 40_000), replace=False)
+        assert_same_bits(np.array([float(lines[i]) for i in idx]), values[idx])
 
 
 @pytest.mark.parametrize("value, text", [
@@ -133,17 +141,23 @@ def test_rows_and_separators(lib):
 
 def test_too_small_a_buffer_is_refused_not_overrun(lib):
     a = np.full((4, 3), -1.2345678901234567e-300)
-    buf = ctypes.create_string_buffer(a.size * lib.lvca_format_max_bytes())
-    assert lib.lvca_format_rows(a.ctypes.data, 4, 3, buf, len(buf) - 30) == 2**64 - 1 if \
-        ctypes.sizeof(ctypes.c_size_t) == 8 else 2**32 - 1
+    cap = lib.lvca_format_capacity(a.size)
+    assert cap >= a.size * lib.lvca_format_max_bytes()
+    buf = ctypes.create_string_buffer(cap)
+    refused = 2 ** (8 * ctypes.sizeof(ctypes.c_size_t)) - 1  # (size_t)-1
+    for small in (0, 40, 100, 6 * 25):
+        buf[small:] = b"#" * (cap - small)
+        assert lib.lvca_format_rows(a.ctypes.data, 4, 3, buf, small) == refused
+        assert buf.raw[small:] == b"#" * (cap - small)  # nothing written past the capacity given
+    assert lib.lvca_format_rows(a.ctypes.data, 4, 3, buf, cap) == 4 * 3 * 25
 
 
 def test_texts_fit_the_stated_bound_and_are_nearly_shortest(lib):
     values = special_values()
-    values = values[np.isfinite(values) & (values != 0)]
-    texts = c_texts(lib, values)
-    assert max(map(len, texts)) + 1 <= lib.lvca_format_max_bytes()
-    assert max(map(significant_digits, texts)) <= 17
+    for piece in chunks(values[np.isfinite(values) & (values != 0)]):
+        texts = c_texts(lib, piece)
+        assert max(map(len, texts)) + 1 <= lib.lvca_format_max_bytes()
+        assert max(map(significant_digits, texts)) <= 17
     # Grisu2 is the shortest for about 99.9 % of doubles (Loitsch 2010); not on the boundary of
     # the rounding interval, where repr may use a number that rounds to v only by ties-to-even
     # (1e23 is printed 9.999999999999999e22)

@@ -30,13 +30,22 @@
  * Wp / (Wp - Wm) < 9.1e15), so the longest texts are "-d.dddddddddddddddde-ddd,"
  * (25) and "-0.000ddddddddddddddddd," (24). */
 #define LVCA_FORMAT_MAX_BYTES 25
+/* Bytes that must remain before a value is written: format_double's fixed-size
+ * copies write up to 1 + 15 + 1 + 24 = 41 bytes past a value's start. */
+#define LVCA_FORMAT_RESERVE 48
 
 size_t lvca_format_max_bytes(void) { return LVCA_FORMAT_MAX_BYTES; }
+
+/* The capacity lvca_format_rows needs for n_values. */
+size_t lvca_format_capacity(size_t n_values)
+{
+    return n_values * LVCA_FORMAT_MAX_BYTES + LVCA_FORMAT_RESERVE;
+}
 
 /* The upper 64 bits of a * b, rounded to nearest (half up), with 32-bit
  * halves so that it needs no 128-bit type. The error against a * b / 2^64
  * is at most half a unit. */
-static uint64_t mul_hi_rounded(uint64_t a, uint64_t b)
+static inline uint64_t mul_hi_rounded(uint64_t a, uint64_t b)
 {
     const uint64_t m32 = 0xffffffffu;
     uint64_t a_hi = a >> 32, a_lo = a & m32, b_hi = b >> 32, b_lo = b & m32;
@@ -57,7 +66,6 @@ static int leading_zeros64(uint64_t x)
 #endif
 }
 
-static const uint32_t pow10_32[4] = {1u, 10u, 100u, 1000u};
 static const uint64_t pow10_64[20] = {
     1u, 10u, 100u, 1000u, 10000u, 100000u, 1000000u, 10000000u, 100000000u, 1000000000u,
     10000000000u, 100000000000u, 1000000000000u, 10000000000000u, 100000000000000u,
@@ -75,6 +83,21 @@ static void round_toward_v(char *digits, int n, uint64_t delta, uint64_t rest, u
         digits[n - 1]--;
         rest += unit;
     }
+}
+
+/* Emits the digit p1 / unit of the integral part (unit = 100, 10 or 1, a
+ * constant once inlined) and keeps the remainder in p1; true when the digits
+ * so far are in the interval (then rounded toward v): rest <= delta. */
+static inline int integral_digit(uint32_t *p1, uint32_t unit, char *digits, int *n, uint64_t p2, int shift,
+                                 uint64_t delta, uint64_t to_v)
+{
+    uint32_t d = *p1 / unit;
+    *p1 -= d * unit;
+    digits[(*n)++] = (char)('0' + d);
+    uint64_t rest = ((uint64_t)*p1 << shift) + p2;
+    if (rest > delta) return 0;
+    round_toward_v(digits, *n, delta, rest, (uint64_t)unit << shift, to_v);
+    return 1;
 }
 
 /* Grisu2 on a finite, nonzero |v| with significand f (hidden bit included)
@@ -103,24 +126,24 @@ static int grisu2(uint64_t f, int e, int lower_closer, char *digits, int *exp10)
     uint64_t Wm = mul_hi_rounded(wm, c) + 1;
     uint64_t delta = Wp - Wm, to_v = Wp - W;
 
-    /* Wp = p1 * 2^shift + p2: digits of the integral part first (p1 < 2^7) */
+    /* Wp = p1 * 2^shift + p2, 4 <= p1 < 2^7: the digits of the integral part first */
     const uint64_t one = (uint64_t)1 << shift;
     uint32_t p1 = (uint32_t)(Wp >> shift);
     uint64_t p2 = Wp & (one - 1);
     int n = 0;
-    int kappa = p1 >= 100 ? 3 : p1 >= 10 ? 2 : 1;
-    while (kappa > 0) {
-        uint32_t d = p1 / pow10_32[kappa - 1];
-        p1 %= pow10_32[kappa - 1];
-        kappa--;
-        if (d || n) digits[n++] = (char)('0' + d);
-        uint64_t rest = ((uint64_t)p1 << shift) + p2;
-        if (rest <= delta) {
-            *exp10 = kappa - k;
-            round_toward_v(digits, n, delta, rest, (uint64_t)pow10_32[kappa] << shift, to_v);
-            return n;
-        }
+    if (p1 >= 100 && integral_digit(&p1, 100, digits, &n, p2, shift, delta, to_v)) {
+        *exp10 = 2 - k;
+        return n;
     }
+    if ((n || p1 >= 10) && integral_digit(&p1, 10, digits, &n, p2, shift, delta, to_v)) {
+        *exp10 = 1 - k;
+        return n;
+    }
+    if (integral_digit(&p1, 1, digits, &n, p2, shift, delta, to_v)) {
+        *exp10 = -k;
+        return n;
+    }
+    int kappa = 0;
     /* then the fraction, one digit per multiplication by ten; p2 >= delta here, and
      * p2 < 2^60, so neither product overflows; to_v < delta is scaled at the end */
     for (;;) {
@@ -157,36 +180,33 @@ static char *format_double(double v, char *out)
 
     uint64_t f = biased ? mantissa | ((uint64_t)1 << 52) : mantissa;
     int e = biased ? biased - 1075 : -1074;
-    char digits[24];
+    char digits[48]; /* 17 digits at most; copied 24 bytes at a time */
     int exp10;
     int n = grisu2(f, e, biased > 1 && mantissa == 0, digits, &exp10);
 
+    /* The copies below are of a fixed 24 bytes, past the digits and the text's end
+     * (into the slack that lvca_format_rows keeps), so they compile to a few moves. */
     int point = n + exp10; /* v = 0.d1d2...dn * 10^point */
     if (point > 0 && point <= 16) {
+        memcpy(out, digits, 24);
         if (n <= point) { /* an integer: digits, then zeros */
-            memcpy(out, digits, (size_t)n);
-            memset(out + n, '0', (size_t)(point - n));
+            memset(out + n, '0', 16);
             return out + point;
         }
-        memcpy(out, digits, (size_t)point);
         out[point] = '.';
-        memcpy(out + point + 1, digits + point, (size_t)(n - point));
+        memcpy(out + point + 1, digits + point, 24);
         return out + n + 1;
     }
     if (point > -4 && point <= 0) { /* 0.000ddd down to 1e-4 */
-        out[0] = '0';
-        out[1] = '.';
-        memset(out + 2, '0', (size_t)-point);
-        memcpy(out + 2 - point, digits, (size_t)n);
+        memcpy(out, "0.000", 5);
+        memcpy(out + 2 - point, digits, 24);
         return out + 2 - point + n;
     }
     /* d.ddde[-]x */
-    *out++ = digits[0];
-    if (n > 1) {
-        *out++ = '.';
-        memcpy(out, digits + 1, (size_t)(n - 1));
-        out += n - 1;
-    }
+    out[0] = digits[0];
+    out[1] = '.';
+    memcpy(out + 2, digits + 1, 24);
+    out += n > 1 ? n + 1 : 1;
     *out++ = 'e';
     int x = point - 1;
     if (x < 0) { *out++ = '-'; x = -x; }
@@ -198,14 +218,14 @@ static char *format_double(double v, char *out)
 
 /* Formats rows x cols doubles (C order) as CSV lines: values separated by ",",
  * each line ending in "\n", into out, which holds capacity bytes; enough is
- * rows * cols * lvca_format_max_bytes(). Returns the number of bytes written,
+ * lvca_format_capacity(rows * cols). Returns the number of bytes written,
  * or (size_t)-1, with nothing useful in out, if capacity is too small. */
 size_t lvca_format_rows(const double *values, size_t rows, size_t cols, char *out, size_t capacity)
 {
     char *p = out;
     for (size_t i = 0; i < rows; i++) {
         for (size_t j = 0; j < cols; j++) {
-            if ((size_t)(out + capacity - p) < LVCA_FORMAT_MAX_BYTES) return (size_t)-1;
+            if ((size_t)(out + capacity - p) < LVCA_FORMAT_RESERVE) return (size_t)-1;
             p = format_double(*values++, p);
             *p++ = ',';
         }

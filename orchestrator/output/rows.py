@@ -7,8 +7,9 @@ the process: a block reaches the file whole or not at all.
 - CSV: each block is formatted first, by one C call (``csrc/format.c``, in
   the :mod:`orchestrator.fastcall` library: Grisu2's round-trip digits), or
   with "%.17g" in Python where that library cannot be had; both texts parse to
-  the same doubles. The block is then written with ``os.write`` until done. If a write fails part-way (a full disk, a file-size limit), the file
-  is cut back to the last whole block, so it never ends in a torn line.
+  the same doubles. The block is then written with ``os.write`` until done.
+  If a write fails part-way (a full disk, a file-size limit), the file is cut
+  back to the last whole block, so it never ends in a torn line.
 - Parquet: each block becomes one file of a Parquet dataset folder
   (``signals.parquet/part-00000.parquet``, ...), written under a temporary
   name and renamed into place. pandas, polars and pyarrow read the folder as
@@ -85,7 +86,7 @@ class CSVRows:
         table = np.ascontiguousarray(table, dtype=np.float64)
         m, ncols = table.shape
         assert ncols == self._ncols, (ncols, self._ncols)
-        need = table.size * self._lib.lvca_format_max_bytes()
+        need = self._lib.lvca_format_capacity(table.size)
         if len(self._text) < need:
             self._text = bytearray(need)
         n = self._lib.lvca_format_rows(table.ctypes.data, m, ncols,
