@@ -10,10 +10,10 @@
  * narrowed interval, hence strictly inside (m-, m+): parsing them with any
  * correctly rounding reader (Python's float(), numpy, strtod) gives back v,
  * whatever the reader does with ties. Grisu2 is not always the shortest
- * (Loitsch measures 99.9 % shortest); it always round-trips. Among the digit
- * strings of that length in the interval, the last digit is moved toward v
- * (Grisu2's "round_weed" step without the shortest guarantee), so the
- * printed number is also close to v.
+ * (Loitsch measures about 99.9 % shortest); it always round-trips. The last
+ * digit is then moved toward v while the number stays in the narrowed
+ * interval and gets closer to v (as Grisu3's round_weed does, without its
+ * check for an unsafe result), so the printed number is also close to v.
  *
  * Text: "nan", "inf", "-inf"; zero as "0" or "-0"; otherwise fixed notation
  * for 1e-4 <= |v| < 1e16 ("0.001", "12.5", "3") and scientific notation
