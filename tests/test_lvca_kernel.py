@@ -151,3 +151,93 @@ def test_tolerances_match():
     from lvca import geometry
 
     assert _kernel.TOL == geometry.TOL
+
+
+# ---- pairs placed at the edges of the pruning margins -------------------------------------
+#
+# Each scene hides binding neighbours where a pruning test decides: near the search
+# radius r1 (6 m here), across the cells' row and column ranges, at the end of the far
+# in-in walk along a ray and at the edge of its strip. A pruning that skipped any of them
+# would change v_new; each test also checks that the scene does bind there.
+
+def _edge_crowd(n, seed, side=60.0):
+    """A sparse background crowd (tau = 5 s, r = 0.5 m, |v| <= 0.5 m/s): the grid path."""
+    rng = np.random.default_rng(seed)
+    return (rng.uniform(0.0, side, (n, 2)), rng.uniform(-math.pi, math.pi, n), rng.uniform(0.0, 0.5, n),
+            np.full(n, 0.5), 0.5, 0.5, 5.0), rng
+
+
+def _assert_binds(args, pairs, least):
+    """The kernel equals the reference, and at least `least` of the (i, j) pairs bind i."""
+    assert_same_bits(args, diagnostics=False)
+    d = lvca.lvca_filter_diagnostics(*args)
+    binding = sum(int(d.binding[i] == j) for i, j in pairs)
+    assert binding >= least, (binding, len(pairs))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_ray_mode_neighbours_near_the_search_radius(seed):
+    """In-out pairs whose gap is just below (u_i + |v_j|) tau: near r1, in every direction.
+
+    j comes toward i but its ray misses i by 1.02 R (so j does not head toward i), i
+    heads straight at j: i adapts in ray mode, and the bound binds up to a centre
+    distance of almost 6 m = r1.
+    """
+    args, rng = _edge_crowd(200, 40 + seed)
+    P, th, v = args[0], args[1], args[2]
+    pairs = []
+    for k in range(60):
+        i, j = 2 * k, 2 * k + 1
+        a = rng.uniform(-math.pi, math.pi)
+        d = rng.uniform(5.0, 5.95)
+        P[i] = rng.uniform(8.0, 52.0, 2)
+        P[j] = P[i] + d * np.array([math.cos(a), math.sin(a)])
+        th[i], v[i] = a, 0.5
+        th[j], v[j] = a + math.pi + math.asin(1.02 / d), 0.5
+        pairs.append((i, j))
+    _assert_binds(args, pairs, least=30)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_in_in_neighbours_across_the_rows_and_columns_of_cells(seed):
+    """Slow robots meeting fast ones head-on, 3.5-4.8 m apart: only the near-pair search
+    (stage 1) finds them, wherever they fall in the cells' row and column ranges."""
+    args, rng = _edge_crowd(150, 60 + seed)
+    P, th, v = args[0], args[1], args[2]
+    pairs = []
+    for k in range(30):
+        i, j = 2 * k, 2 * k + 1
+        a = rng.uniform(-math.pi, math.pi)
+        d = rng.uniform(3.5, 4.8)
+        off = rng.uniform(-0.9, 0.9)  # lateral offset of j from i's ray, below R = 1 m
+        P[i] = rng.uniform(8.0, 52.0, 2)
+        P[j] = P[i] + d * np.array([math.cos(a), math.sin(a)]) + off * np.array([-math.sin(a), math.cos(a)])
+        th[i], v[i] = a, 0.05
+        th[j], v[j] = a + math.pi, 0.5
+        pairs.append((i, j))
+    _assert_binds(args, pairs, least=20)
+
+
+@pytest.mark.parametrize("lateral", [0.0, 0.6, 0.97])
+@pytest.mark.parametrize("heading", [0.0, 0.3, math.pi / 4, 1.2, math.pi / 2, 2.5, -0.7, -2.9])
+def test_far_in_in_at_the_end_of_the_walk(heading, lateral):
+    """i creeps at 0.05 m/s toward j coming at 0.5 m/s: u_i < v_ref = 0.5 up to a gap of
+    tau v_ref (|v_i| + |v_j|) / |v_i| = 27.5 m (head-on), the walk's reach. Pairs just
+    inside and just outside that gap (to contact), off i's ray by up to R, along several
+    headings."""
+    P, th, v, vr, r, vm, tau = crowd(200, 17, density=0.03)
+    h = np.array([math.cos(heading), math.sin(heading)])
+    nrm = np.array([-h[1], h[0]])
+    pairs = []
+    for k, scale in enumerate((0.98, 0.995, 0.9999, 1.0001, 1.005)):
+        i, j = 2 * k, 2 * k + 1
+        gap = 27.5 * scale
+        P[i] = (-200.0 + 60.0 * k, -200.0 - 60.0 * k)
+        P[j] = P[i] + (gap + math.sqrt(1.0 - lateral**2)) * h + lateral * nrm  # contact after `gap`
+        th[i], v[i] = heading, 0.05
+        th[j], v[j] = heading + math.pi, 0.5
+        pairs.append((i, j))
+    args = (P, th, v, vr, r, vm, tau)
+    assert_same_bits(args, diagnostics=False)
+    d = lvca.lvca_filter_diagnostics(*args)
+    assert [d.binding[i] == j for i, j in pairs] == [True, True, True, False, False]

@@ -11,10 +11,16 @@
  * Where numpy uses NaN for "no entry" (0/False), this file uses INFINITY;
  * both mean "no bound", and every bound is combined by a minimum that
  * ignores them. Zero signs are normalised (+ 0.0) on every output.
+ *
+ * The screening, which only decides which pairs are evaluated, runs LANES
+ * candidates at a time on GCC and Clang vector extensions (one at a time
+ * elsewhere); its tests are necessary conditions with margins, so how it
+ * rounds cannot change a result. The bounds themselves are scalar code.
  */
 #include "lvca_kernel.h"
 
 #include <math.h>
+#include <stdint.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -27,13 +33,52 @@
 #define LVCA_INLINE static inline
 #endif
 
+/* -------------------------------------------------------------------- */
+/* lanes of the screening                                                */
+/* -------------------------------------------------------------------- */
+
+/* vd: LANES doubles, with + - * on GCC and Clang; vm: the result of a
+ * comparison, lane by lane; vbits(m): bit k set where lane k holds. SSE2
+ * on x86-64 with GCC or Clang, one lane elsewhere. */
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__SSE2__)) && !defined(LVCA_SCALAR_SCREENING)
+#include <emmintrin.h>
+#define LANES 2
+typedef __m128d vd;
+typedef __m128d vm;
+LVCA_INLINE vd vset(double a) { return _mm_set1_pd(a); }
+LVCA_INLINE vd vload(const double *p) { return _mm_loadu_pd(p); }
+LVCA_INLINE vm vle(vd a, vd b) { return _mm_cmple_pd(a, b); }
+LVCA_INLINE vm vlt(vd a, vd b) { return _mm_cmplt_pd(a, b); }
+LVCA_INLINE vm veq(vd a, vd b) { return _mm_cmpeq_pd(a, b); }
+LVCA_INLINE int vbits(vm m) { return _mm_movemask_pd(m); }
+LVCA_INLINE vd vpos(vd a) { return _mm_and_pd(a, _mm_cmplt_pd(_mm_setzero_pd(), a)); }  /* max(a, 0) */
+#else
+#define LANES 1
+typedef double vd;
+typedef int vm;
+LVCA_INLINE vd vset(double a) { return a; }
+LVCA_INLINE vd vload(const double *p) { return *p; }
+LVCA_INLINE vm vle(vd a, vd b) { return a <= b; }
+LVCA_INLINE vm vlt(vd a, vd b) { return a < b; }
+LVCA_INLINE vm veq(vd a, vd b) { return a == b; }
+LVCA_INLINE int vbits(vm m) { return m; }
+LVCA_INLINE vd vpos(vd a) { return a > 0.0 ? a : 0.0; }
+#endif
+/* the lanes k < count */
+#define VHEAD(count) ((count) >= LANES ? (1 << LANES) - 1 : (1 << (count)) - 1)
+
+/* Per-robot buffers are padded by PAD >= LANES entries, so that a screening
+ * load may run past the last robot (the lanes beyond are masked off). */
+#define PAD 8
+
 struct lvca_workspace {
     int n_alloc;       /* robots the per-robot buffers hold */
-    double *robots;    /* LVCA_NROBOT arrays of n_alloc doubles */
-    int *cell_of;      /* grid cell of each robot */
+    int fixed;         /* in a caller's buffer (lvca_workspace_init): never reallocated */
+    long cells_alloc;  /* ints in first */
+    double *robots;    /* LVCA_NROBOT arrays of n_alloc + PAD doubles */
+    int *cell_of;      /* grid cell of each robot, then the screening's candidates */
     int *order;        /* robots sorted by cell (stable) */
-    int *masks;        /* near_pairs' screening */
-    long cells_alloc;
+    int *masks;        /* the screening's task masks, and the far walk's candidates */
     int *first;        /* first slot of each cell in order, plus one end slot */
     long long evaluated; /* pairs evaluated by the last lvca_solve */
 };
@@ -42,7 +87,17 @@ struct lvca_workspace {
 enum { R_HX, R_HY, R_VX, R_VY, R_WW, R_SPEED, R_SV, R_SIG, R_CAP, R_BX, R_BY, R_NB, R_NA, R_U,
        R_INPUTS, LVCA_NROBOT = R_INPUTS + 7 };  /* R_INPUTS: 7 inputs in grid order */
 
-/* What the pair code reads: the inputs and the per-robot quantities. */
+/* Up to this many robots, every pair is visited (cheaper than a grid). */
+#define ALL_PAIRS_MAX_N 48
+
+/* LVCA_WORKSPACE_BYTES (lvca_kernel.h) counts on these numbers. */
+typedef char check_workspace_bytes[(8 * LVCA_NROBOT + 4 * 3 == 180 && PAD == 8 && LANES <= PAD
+                                    && sizeof(struct lvca_workspace) <= 128
+                                    && LVCA_MAX_CELLS(ALL_PAIRS_MAX_N) == 0
+                                    && LVCA_MAX_CELLS(ALL_PAIRS_MAX_N + 1) > 0) ? 1 : -1];
+
+/* What the pair code reads: the inputs and the per-robot quantities, all
+ * padded by PAD entries. */
 typedef struct {
     const double *x, *y, *r;
     const double *hx, *hy, *vx, *vy, *ww, *speed, *sv, *sig, *cap, *bx, *by, *nb, *na;
@@ -302,13 +357,48 @@ int lvca_find_bad_input(int n, const double *x, const double *y, const double *t
     return LVCA_FIELD_NONE;
 }
 
+
+/* -------------------------------------------------------------------- */
+/* workspace                                                             */
+/* -------------------------------------------------------------------- */
+
+/* doubles (or ints) per per-robot array of a workspace for n_alloc robots */
+static size_t stride(int n_alloc) { return (size_t)n_alloc + PAD; }
+
 lvca_workspace *lvca_workspace_new(void) { return calloc(1, sizeof(lvca_workspace)); }
+
+size_t lvca_workspace_size(int n)
+{
+    return n < 0 ? 0 : (size_t)LVCA_WORKSPACE_BYTES((size_t)n);
+}
+
+lvca_workspace *lvca_workspace_init(void *buffer, size_t size, int n)
+{
+    if (!buffer || n < 0 || size < lvca_workspace_size(n))
+        return NULL;
+    /* 16 of the 256 bytes of LVCA_WORKSPACE_BYTES' header align it, 128 hold it */
+    char *base = (char *)buffer + ((16 - (uintptr_t)buffer % 16) % 16);
+    lvca_workspace *ws = (lvca_workspace *)(void *)base;
+    size_t m = stride(n);
+    memset(ws, 0, sizeof *ws);
+    ws->fixed = 1;
+    ws->n_alloc = n;
+    ws->cells_alloc = LVCA_MAX_CELLS(n) + 1;
+    base += 128;
+    ws->robots = (double *)(void *)base;
+    base += m * LVCA_NROBOT * sizeof(double);
+    ws->cell_of = (int *)(void *)base;
+    ws->order = ws->cell_of + m;
+    ws->masks = ws->order + m;
+    ws->first = ws->masks + m;
+    return ws;
+}
 
 long long lvca_workspace_evaluated(const lvca_workspace *ws) { return ws->evaluated; }
 
 void lvca_workspace_free(lvca_workspace *ws)
 {
-    if (!ws)
+    if (!ws || ws->fixed)
         return;
     free(ws->robots);
     free(ws->cell_of);
@@ -322,11 +412,14 @@ static int reserve_robots(lvca_workspace *ws, int n)
 {
     if (n <= ws->n_alloc)
         return LVCA_OK;
-    int m = n < 64 ? 64 : n;
-    double *robots = malloc((size_t)m * LVCA_NROBOT * sizeof(double));
-    int *cell_of = malloc((size_t)m * sizeof(int));
-    int *order = malloc((size_t)m * sizeof(int));
-    int *masks = malloc((size_t)m * sizeof(int));
+    if (ws->fixed)
+        return LVCA_ERR_NOMEM;
+    int n_alloc = n < 64 ? 64 : n;
+    size_t m = stride(n_alloc);
+    double *robots = malloc(m * LVCA_NROBOT * sizeof(double));
+    int *cell_of = malloc(m * sizeof(int));
+    int *order = malloc(m * sizeof(int));
+    int *masks = malloc(m * sizeof(int));
     if (!robots || !cell_of || !order || !masks) {
         free(robots);
         free(cell_of);
@@ -342,7 +435,7 @@ static int reserve_robots(lvca_workspace *ws, int n)
     ws->cell_of = cell_of;
     ws->order = order;
     ws->masks = masks;
-    ws->n_alloc = m;
+    ws->n_alloc = n_alloc;
     return LVCA_OK;
 }
 
@@ -350,6 +443,8 @@ static int reserve_cells(lvca_workspace *ws, long cells)
 {
     if (cells + 1 <= ws->cells_alloc)
         return LVCA_OK;
+    if (ws->fixed)
+        return LVCA_ERR_NOMEM;
     int *first = malloc((size_t)(cells + 1) * sizeof(int));
     if (!first)
         return LVCA_ERR_NOMEM;
@@ -359,13 +454,33 @@ static int reserve_cells(lvca_workspace *ws, long cells)
     return LVCA_OK;
 }
 
-/* The per-robot quantities of reference.robots(), into ws; u = cap. */
-static void prepare(ctx *c, lvca_workspace *ws, int n, const double *x, const double *y,
-                    const double *theta, const double *v, const double *v_ref,
-                    const double *radius, const double *v_max, double tau)
+/* The seven inputs into ws, robot order[s] (s when order is NULL) at slot
+ * s, the padding zeroed: what the screening loads. */
+static void load_inputs(lvca_workspace *ws, int n, const int *order, const double *x,
+                        const double *y, const double *theta, const double *v,
+                        const double *v_ref, const double *radius, const double *v_max)
+{
+    size_t m = stride(ws->n_alloc);
+    const double *src[7] = {x, y, theta, v, v_ref, radius, v_max};
+    for (int f = 0; f < 7; f++) {
+        double *dst = ws->robots + (R_INPUTS + f) * m;
+        if (order)
+            for (int s = 0; s < n; s++)
+                dst[s] = src[f][order[s]];
+        else
+            memcpy(dst, src[f], (size_t)n * sizeof(double));
+        memset(dst + n, 0, PAD * sizeof(double));
+    }
+}
+
+/* The per-robot quantities of reference.robots(), from the inputs that
+ * load_inputs put into ws; u = cap. */
+static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
 {
     double *b = ws->robots;
-    size_t m = (size_t)ws->n_alloc;
+    size_t m = stride(ws->n_alloc);
+    const double *in = b + R_INPUTS * m;
+    const double *theta = in + 2 * m, *v = in + 3 * m, *v_ref = in + 4 * m, *v_max = in + 6 * m;
     double *hx = b + R_HX * m, *hy = b + R_HY * m, *vx = b + R_VX * m, *vy = b + R_VY * m;
     double *ww = b + R_WW * m, *speed = b + R_SPEED * m, *sv = b + R_SV * m;
     double *sig = b + R_SIG * m, *cap = b + R_CAP * m, *bx = b + R_BX * m, *by = b + R_BY * m;
@@ -391,9 +506,11 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, const double *x, const do
         if (cap[i] > cap_max)
             cap_max = cap[i];
     }
-    c->x = x;
-    c->y = y;
-    c->r = radius;
+    for (int k = 0; k < PAD; k++)  /* the padding the screening loads */
+        vx[n + k] = vy[n + k] = ww[n + k] = bx[n + k] = by[n + k] = u[n + k] = 0.0;
+    c->x = in;
+    c->y = in + m;
+    c->r = in + 5 * m;
     c->hx = hx;
     c->hy = hy;
     c->vx = vx;
@@ -418,54 +535,81 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, const double *x, const do
 /* pruning (docs/method.md, "Pruning"): which pairs can bind             */
 /* -------------------------------------------------------------------- */
 
-/* Up to this many robots, every pair is visited (cheaper than a grid). */
-#define ALL_PAIRS_MAX_N 48
+/* The tasks of a pair that the screening lets through (0: none). */
+enum { MAY_KEEP = 1, MAY_RAY_A = 2, MAY_RAY_B = 4, MAY_SHARED = 8 };
 
-/* Which tasks of pair (a, b) may lower u[a] or u[b] (the running bounds,
- * m/s)? Every test is a necessary condition of such a bound, with margins
- * (slack, m/s) far above rounding and above the entry tests' TOL slack.
- * First, without square roots or divisions, for p = (px, py) from a to b:
+/* Which tasks of the pairs (a, b), b in slots [lo, hi), may lower u[a] or
+ * u[b] (the running bounds, m/s)? LANES candidates at a time; those within
+ * `within` (m^2) of a with a task left are appended to keep (b) and masks
+ * (the tasks) from index kept, and the new count is returned (keep and
+ * masks need room for kept + hi - lo + LANES). Every test is a necessary
+ * condition of such a bound, with margins (slack, m/s) far above rounding
+ * and above the entry tests' TOL slack, and without square roots or
+ * divisions, for p = (px, py) from a to b:
  * MAY_KEEP (overlap, or something non-finite: evaluate the pair),
  * MAY_RAY_A / MAY_RAY_B (the ray of a, or of b, meets the half-plane
  * w.q >= |q| (|q| - R) / tau that holds VO^tau, within u_A: with
  * X = tau (a.q + u_A max(b.q, 0)) and R' = R + tau slack, X >= d2 - |q| R',
- * squared; this implies the spec's rule gap <= (|v_O| + u_A) tau), and
+ * squared; for tau = inf, a.q + u_A max(b.q, 0) >= -slack |q|; this
+ * implies the spec's rule gap <= (|v_O| + u_A) tau), and
  * MAY_SHARED (both head toward the other: p within R of each one's ray,
- * where that test is well conditioned). 0: the pair cannot bind. */
-enum { MAY_KEEP = 1, MAY_RAY_A = 2, MAY_RAY_B = 4, MAY_SHARED = 8 };
-
-LVCA_INLINE int may_be_near(const ctx *c, int a, int b, double px, double py, const double *u)
+ * where that test is well conditioned). */
+static int screen(const ctx *c, int a, int lo, int hi, double within, const double *u,
+                  int *keep, int *masks, int kept)
 {
-    const double tau = c->tau;
-    double R = c->r[a] + c->r[b], R2 = R * R, d2 = px * px + py * py;
-    double ua = u[a], ub = u[b];
-    double wpa = c->vx[a] * px + c->vy[a] * py, wpb = -(c->vx[b] * px + c->vy[b] * py);
-    double bpa = c->bx[a] * px + c->by[a] * py, bpb = c->bx[b] * px + c->by[b] * py;
-    double ra = wpb + ua * pos(bpa), rb = wpa + ub * pos(-bpb);
-    int ray_a, ray_b;
-    double all;
-    if (tau == INF) {  /* the half-plane through the apex: w.q >= 0 */
-        double far = -c->slack * sqrt(d2);
-        ray_a = (ua > 0.0) & (ra >= far);
-        ray_b = (ub > 0.0) & (rb >= far);
-        all = ra + rb + far;
-    } else {
-        double Rs = R + tau * c->slack, Rs2d2 = Rs * Rs * d2 * (1.0 + 1e-9);
-        double ea = d2 - tau * ra, eb = d2 - tau * rb;
-        ray_a = (ua > 0.0) & ((ea <= 0.0) | (ea * ea <= Rs2d2));
-        ray_b = (ub > 0.0) & ((eb <= 0.0) | (eb * eb <= Rs2d2));
-        all = ea * ea + eb * eb + Rs2d2;
+    const vd zero = vset(0.0), lim = vset(within), tau = vset(c->tau);
+    const vd xa = vset(c->x[a]), ya = vset(c->y[a]), ra = vset(c->r[a]), ua = vset(u[a]);
+    const vd vxa = vset(c->vx[a]), vya = vset(c->vy[a]), wwa = vset(c->ww[a]);
+    const vd bxa = vset(c->bx[a]), bya = vset(c->by[a]);
+    const vd tslack = vset(c->tau * c->slack), slack2 = vset(c->slack * c->slack);
+    const int finite_tau = c->tau != INF;
+    const int ua_pos = u[a] > 0.0 ? (1 << LANES) - 1 : 0, wwa_ok = c->ww[a] > 1e-250 ? (1 << LANES) - 1 : 0;
+    for (int b = lo; b < hi; b += LANES) {
+        vd px = vload(c->x + b) - xa, py = vload(c->y + b) - ya;
+        vd d2 = px * px + py * py;
+        int near = vbits(vle(d2, lim)) & VHEAD(hi - b);
+        if (!near)
+            continue;
+        vd R = ra + vload(c->r + b), R2 = R * R;
+        vd ub = vload(u + b), vxb = vload(c->vx + b), vyb = vload(c->vy + b);
+        vd wwb = vload(c->ww + b);
+        vd wpa = vxa * px + vya * py, wpb = -(vxb * px + vyb * py);
+        vd bpa = bxa * px + bya * py, bpb = vload(c->bx + b) * px + vload(c->by + b) * py;
+        vd rA = wpb + ua * vpos(bpa), rB = wpa + ub * vpos(-bpb);
+        int ray_a, ray_b;
+        vd all;
+        if (finite_tau) {
+            vd Rs = R + tslack, Rs2d2 = Rs * Rs * d2 * vset(1.0 + 1e-9);
+            vd ea = d2 - tau * rA, eb = d2 - tau * rB;
+            ray_a = vbits(vle(ea, zero)) | vbits(vle(ea * ea, Rs2d2));
+            ray_b = vbits(vle(eb, zero)) | vbits(vle(eb * eb, Rs2d2));
+            all = ea * ea + eb * eb + Rs2d2;
+        } else {  /* the half-plane through the apex, w.q >= -slack |q| */
+            vd s2d2 = slack2 * d2 * vset(1.0 + 1e-9);
+            ray_a = vbits(vle(zero, rA)) | vbits(vle(rA * rA, s2d2));
+            ray_b = vbits(vle(zero, rB)) | vbits(vle(rB * rB, s2d2));
+            all = rA * rA + rB * rB + s2d2;
+        }
+        ray_a &= ua_pos;
+        ray_b &= vbits(vlt(zero, ub));
+        vd cra = px * vya - py * vxa, crb = px * vyb - py * vxb;
+        int tight = vbits(vlt(d2, vset(1e6) * R2)) & wwa_ok & vbits(vlt(vset(1e-250), wwb));
+        int toward = vbits(vlt(zero, wpa)) & vbits(vlt(zero, wpb))
+                     & (~tight | (vbits(vle(cra * cra, R2 * wwa * vset(1.0 + 1e-6)))
+                                  & vbits(vle(crb * crb, R2 * wwb * vset(1.0 + 1e-6)))));
+        all += cra * cra + crb * crb + R2 * (wwa + wwb);
+        int keep_pair = vbits(vle(d2, R2)) | ~vbits(veq(all - all, zero));
+        int in = (keep_pair | ray_a | ray_b | toward) & near;
+        if (!in)
+            continue;
+        for (int k = 0; k < LANES; k++)
+            if (in >> k & 1) {
+                keep[kept] = b + k;
+                masks[kept++] = (keep_pair >> k & 1) * MAY_KEEP | (ray_a >> k & 1) * MAY_RAY_A
+                                | (ray_b >> k & 1) * MAY_RAY_B | (toward >> k & 1) * MAY_SHARED;
+            }
     }
-    int toward = (wpa > 0.0) & (wpb > 0.0);
-    if (toward) {
-        double cra = px * c->vy[a] - py * c->vx[a], crb = px * c->vy[b] - py * c->vx[b];
-        int tight = (d2 < 1e6 * R2) & (c->ww[a] > 1e-250) & (c->ww[b] > 1e-250);
-        toward = (!tight) | ((cra * cra <= R2 * c->ww[a] * (1.0 + 1e-6))
-                             & (crb * crb <= R2 * c->ww[b] * (1.0 + 1e-6)));
-        all += cra * cra + crb * crb + R2 * (c->ww[a] + c->ww[b]);
-    }
-    int keep = (d2 <= R2) | !(all - all == 0.0);
-    return keep * MAY_KEEP | ray_a * MAY_RAY_A | ray_b * MAY_RAY_B | toward * MAY_SHARED;
+    return kept;
 }
 
 /* Does the ray e0 + s b, s in [0, s_max], come within `margin` (m/s) of the
@@ -484,7 +628,7 @@ static int ray_meets_cone(double dt0, double cr0, double dtb, double crb, double
            | !(all - all == 0.0);
 }
 
-/* The rest of the tests, for the tasks may_be_near left (mask): the cone of
+/* The rest of the tests, for the tasks screen() left (mask): the cone of
  * each ray, and the shared bound (t_c / tau) |v| >= gap |v| / ((|v_a| +
  * |v_b|) tau) against the running bound. 1 if a task may bind. */
 static int may_bind(const ctx *c, int a, int b, int mask, const double *u)
@@ -530,94 +674,137 @@ static void lower(ctx *c, int I, int J, double *u)
         u[J] = uJ;
 }
 
-static void all_pairs(ctx *c, int n, double *u)
+/* Evaluates robot a's screened candidates (keep, masks: kept of them) that
+ * may_bind lets through. orig: the caller's index of each slot, whose
+ * order decides the out-out tie (NULL when slots are the caller's). */
+static void evaluate(ctx *c, int a, const int *keep, const int *masks, int kept,
+                     const int *orig, double *u)
 {
-    for (int I = 0; I < n; I++)
-        for (int J = I + 1; J < n; J++) {
-            int mask = may_be_near(c, I, J, c->x[J] - c->x[I], c->y[J] - c->y[I], u);
-            if (mask && may_bind(c, I, J, mask, u))
-                lower(c, I, J, u);
-        }
+    for (int s = 0; s < kept; s++) {
+        int b = keep[s];
+        if (!may_bind(c, a, b, masks[s], u))
+            continue;
+        if (!orig || orig[a] < orig[b])
+            lower(c, a, b, u);
+        else
+            lower(c, b, a, u);
+    }
 }
+
+static void all_pairs(ctx *c, int n, double *u, int *keep, int *masks)
+{
+    for (int a = 0; a + 1 < n; a++)
+        evaluate(c, a, keep, masks, screen(c, a, a + 1, n, INF, u, keep, masks, 0), NULL, u);
+}
+
+/* -------------------------------------------------------------------- */
+/* the neighbour search                                                  */
+/* -------------------------------------------------------------------- */
+
+/* Cells have a side of about r1 / GRID_SUB (coarser for a sparse crowd):
+ * the runs of cells a robot visits then hug its disc of radius r1. */
+#define GRID_SUB 3
 
 /* The uniform grid: robots sorted by cell (stable), cells of side g. */
 typedef struct {
-    double lo_x, lo_y, g;
+    double lo_x, lo_y, g, inv_g;
     long cx, cy;
     int *first;  /* first slot of each cell, and the end */
     int *order;  /* robot of each slot */
 } grid;
 
+/* The cell column (row) of coordinate t (lo: the crowd's lowest x, or y),
+ * clamped to [0, count - 1]: the ends of runs of cells, which callers
+ * widen by their own rounding margins. */
+static long cell_at(double t, double lo, double inv_g, long count)
+{
+    double f = (t - lo) * inv_g;  /* truncating a positive f is its floor */
+    return !(f > 0.0) ? 0 : (f < (double)count ? (long)f : count - 1);
+}
+
 /* Stage 1: every pair within r1 (beyond it no ray-mode or overlap bound
- * can bind), each once: a cell with itself and four of its neighbours.
- * Robots are numbered by slot here; orig gives the caller's index, whose
- * order decides the out-out tie. The candidates of one robot are first
- * screened by may_be_near, into `keep` and `masks` (n ints each), then by
- * may_bind, and evaluated. */
+ * can bind), each once. Robot a, in cell (qx, qy), pairs with the rest of
+ * its cell and the cells to its right in its row, and with the rows above,
+ * each row over the columns that come within r1 of a (plus a margin for
+ * rounding): runs of consecutive slots, screened by screen(), then
+ * evaluated. Robots are numbered by slot here; orig gives the caller's
+ * index, whose order decides the out-out tie. */
 static void near_pairs(ctx *c, const grid *G, double r1, double *u, int *keep, int *masks)
 {
     const int *first = G->first, *orig = G->order;
     const long cx = G->cx, cy = G->cy;
-    double r1sq = r1 * r1;
+    const double g = G->g, r1sq = r1 * r1;
     for (long qy = 0; qy < cy; qy++)
         for (long qx = 0; qx < cx; qx++) {
             long k = qy * cx + qx;
-            /* the rest of this cell and the next one in the row, then the
-             * three cells above: two runs of consecutive slots */
-            int end0 = first[qx + 1 < cx ? k + 2 : k + 1];
-            long lo = qx > 0 ? qx - 1 : 0, hi = qx + 1 < cx ? qx + 1 : cx - 1;
-            int b1 = qy + 1 < cy ? first[(qy + 1) * cx + lo] : 0;
-            int e1 = qy + 1 < cy ? first[(qy + 1) * cx + hi + 1] : 0;
             for (int a = first[k]; a < first[k + 1]; a++) {
                 double xa = c->x[a], ya = c->y[a];
-                /* within r1, without branches: candidates into keep */
-                int found = 0;
-                for (int b = a + 1; b < end0; b++) {
-                    double dx = c->x[b] - xa, dy = c->y[b] - ya;
-                    keep[found] = b;
-                    found += dx * dx + dy * dy <= r1sq;
+                double eps = 1e-9 * (g + r1 + fabs(xa - G->lo_x) + fabs(ya - G->lo_y));
+                long right = cell_at(xa + r1 + eps, G->lo_x, G->inv_g, cx);
+                right = right > qx ? right : qx;
+                int kept = screen(c, a, a + 1, first[qy * cx + right + 1], r1sq, u, keep, masks, 0);
+                for (long ny = qy + 1; ny < cy; ny++) {
+                    double dy = G->lo_y + (double)ny * g - ya - eps;  /* to the row's lower edge */
+                    if (dy > r1)
+                        break;
+                    double w = (dy > 0.0 ? sqrt(r1sq - dy * dy) : r1) + eps;
+                    long c0 = cell_at(xa - w, G->lo_x, G->inv_g, cx);
+                    long c1 = cell_at(xa + w, G->lo_x, G->inv_g, cx);
+                    kept = screen(c, a, first[ny * cx + c0], first[ny * cx + c1 + 1], r1sq, u, keep,
+                                  masks, kept);
                 }
-                for (int b = b1; b < e1; b++) {
-                    double dx = c->x[b] - xa, dy = c->y[b] - ya;
-                    keep[found] = b;
-                    found += dx * dx + dy * dy <= r1sq;
-                }
-                /* the cheap screening, compacting keep in place */
-                int kept = 0;
-                for (int s = 0; s < found; s++) {
-                    int b = keep[s];
-                    int mask = may_be_near(c, a, b, c->x[b] - xa, c->y[b] - ya, u);
-                    keep[kept] = b;
-                    masks[kept] = mask;
-                    kept += mask != 0;
-                }
-                for (int s = 0; s < kept; s++) {
-                    int b = keep[s];
-                    if (!may_bind(c, a, b, masks[s], u))
-                        continue;
-                    if (orig[a] < orig[b])
-                        lower(c, a, b, u);
-                    else
-                        lower(c, b, a, u);
-                }
+                evaluate(c, a, keep, masks, kept, orig, u);
             }
         }
+}
+
+/* The robots j of slots [lo, hi) in robot i's strip: at along in
+ * [t_lo, t_hi] on the ray p_i + t s, within lat of it, j != i, and heading
+ * toward i (p_i within R of j's ray, where that test is well conditioned).
+ * Appended to cand (room for hi - lo + LANES); returns their count. */
+static int strip(const ctx *c, int i, int lo, int hi, double sx, double sy, double t_lo,
+                 double t_hi, double lat, int *cand)
+{
+    const vd zero = vset(0.0), xi = vset(c->x[i]), yi = vset(c->y[i]), ri = vset(c->r[i]);
+    const vd Sx = vset(sx), Sy = vset(sy), T0 = vset(t_lo), T1 = vset(t_hi);
+    const vd L = vset(lat), mL = vset(-lat);
+    int found = 0;
+    for (int j = lo; j < hi; j += LANES) {
+        vd dx = vload(c->x + j) - xi, dy = vload(c->y + j) - yi;
+        vd along = dx * Sx + dy * Sy, lateral = Sx * dy - Sy * dx;
+        vd vxj = vload(c->vx + j), vyj = vload(c->vy + j), wwj = vload(c->ww + j);
+        vd R = ri + vload(c->r + j), R2 = R * R, d2 = dx * dx + dy * dy;
+        vd wpj = -(vxj * dx + vyj * dy), crj = dx * vyj - dy * vxj, cr2 = crj * crj;
+        int away = vbits(vlt(d2, vset(1e6) * R2)) & vbits(vlt(vset(1e-250), wwj))
+                   & vbits(veq(cr2 - cr2, zero)) & vbits(vlt(R2 * wwj * vset(1.0 + 1e-6), cr2));
+        int in = vbits(vle(lateral, L)) & vbits(vle(mL, lateral)) & vbits(vle(T0, along))
+                 & vbits(vle(along, T1)) & vbits(vlt(zero, wpj)) & ~away & VHEAD(hi - j);
+        if (!in)
+            continue;
+        for (int k = 0; k < LANES; k++) {
+            cand[found] = j + k;
+            found += (in >> k & 1) & (j + k != i);
+        }
+    }
+    return found;
 }
 
 /* Stage 2: far in-in partners. v_i in VO^inf puts p_j within R of i's ray
  * p_i + t s_i (s_i = sign(v_i) h_i), and binding needs a gap below
  * tau u_i (|v_i| + max |v_j|) / |v_i|, since t_c >= gap / |w0|. The ray is
- * walked from t0 (closer partners were in stage 1) in pieces of length g;
- * the cells that meet the bounding box of a piece's strip of half-width
- * lat_max hold every robot of that strip (cand: room for n ints). */
+ * walked from t0 (closer partners were in stage 1) to that reach, row of
+ * cells by row: the columns where the strip of half-width lat_max crosses
+ * a row (plus a margin for rounding) hold every robot of the strip there.
+ * cand: room for n + LANES ints. */
 static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, double sp_max,
                       double diag, double *u, int *cand)
 {
     const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS, tau = c->tau, g = G->g;
     const int *first = G->first;
-    double lat_max = R_max * (1.0 + PR) + PA, box = lat_max + 1e-9 * g;
+    const long cx = G->cx, cy = G->cy;
+    double lat_max = R_max * (1.0 + PR) + PA;
     double t0sq = (r1 * (1.0 - PR)) * (r1 * (1.0 - PR)) - R_max * R_max;
-    double t0 = sqrt(t0sq > 0.0 ? t0sq : 0.0) - PA;
+    double t0 = sqrt(t0sq > 0.0 ? t0sq : 0.0) - PA, ta = t0 - lat_max;
     for (int i = 0; i < n; i++) {
         if (!(c->sig[i] == c->sv[i] && c->sv[i] != 0.0))
             continue;  /* no shared bound on i */
@@ -628,39 +815,32 @@ static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, dou
             continue;
         double sx = c->sv[i] * c->hx[i], sy = c->sv[i] * c->hy[i];
         double xi = c->x[i], yi = c->y[i];
-        long pieces = (long)ceil((reach - (t0 - lat_max)) / g);
-        for (long k = 0; k < pieces; k++) {
-            double ta = t0 - lat_max + (double)k * g, tb = ta + g < reach ? ta + g : reach;
-            double xa = xi + ta * sx, xb = xi + tb * sx, ya = yi + ta * sy, yb = yi + tb * sy;
-            double x0 = (xa < xb ? xa : xb) - box, x1 = (xa < xb ? xb : xa) + box;
-            double y0 = (ya < yb ? ya : yb) - box, y1 = (ya < yb ? yb : ya) + box;
-            double fx0 = floor((x0 - G->lo_x) / g), fx1 = floor((x1 - G->lo_x) / g);
-            double fy0 = floor((y0 - G->lo_y) / g), fy1 = floor((y1 - G->lo_y) / g);
-            /* cells off the crowd hold nobody */
-            long cx0 = fx0 < 0.0 ? 0 : (long)fx0, cy0 = fy0 < 0.0 ? 0 : (long)fy0;
-            long cx1 = fx1 >= (double)G->cx ? G->cx - 1 : (long)fx1;
-            long cy1 = fy1 >= (double)G->cy ? G->cy - 1 : (long)fy1;
-            /* the robots of the strip, without branches, into cand */
-            int found = 0;
-            for (long ny = cy0; ny <= cy1 && cx0 <= cx1; ny++)
-                /* cells cx0 .. cx1 of a row are consecutive slots */
-                for (int j = first[ny * G->cx + cx0]; j < first[ny * G->cx + cx1 + 1]; j++) {
-                    double dx = c->x[j] - xi, dy = c->y[j] - yi;
-                    double along = dx * sx + dy * sy, lateral = fabs(sx * dy - sy * dx);
-                    cand[found] = j;
-                    found += (lateral <= lat_max) & (along >= t0 - lat_max) & (along <= reach) & (j != i);
-                }
+        double eps = 1e-9 * (g + reach + fabs(xi - G->lo_x) + fabs(yi - G->lo_y));
+        /* the strip's half-extent across the ray, in x and in y */
+        double ex = lat_max * fabs(sy) + eps, ey = lat_max * fabs(sx) + eps;
+        double y_a = yi + ta * sy, y_b = yi + reach * sy;
+        long row0 = cell_at((y_a < y_b ? y_a : y_b) - ey, G->lo_y, G->inv_g, cy);
+        long row1 = cell_at((y_a < y_b ? y_b : y_a) + ey, G->lo_y, G->inv_g, cy);
+        for (long ny = row0; ny <= row1; ny++) {
+            /* the piece of the centre line whose strip meets this row */
+            double t_lo = ta, t_hi = reach;
+            if (sy != 0.0) {
+                double y0 = G->lo_y + (double)ny * g - ey - yi, y1 = y0 + g + 2.0 * ey;
+                double tA = (sy > 0.0 ? y0 : y1) / sy, tB = (sy > 0.0 ? y1 : y0) / sy;
+                t_lo = tA > t_lo ? tA : t_lo;
+                t_hi = tB < t_hi ? tB : t_hi;
+                if (!(t_lo <= t_hi))
+                    continue;
+            }
+            double x_a = xi + t_lo * sx, x_b = xi + t_hi * sx;
+            long c0 = cell_at((x_a < x_b ? x_a : x_b) - ex, G->lo_x, G->inv_g, cx);
+            long c1 = cell_at((x_a < x_b ? x_b : x_a) + ex, G->lo_x, G->inv_g, cx);
+            int found = strip(c, i, first[ny * cx + c0], first[ny * cx + c1 + 1], sx, sy, ta, reach,
+                              lat_max, cand);
             for (int s = 0; s < found; s++) {
                 int j = cand[s];
                 double dx = c->x[j] - xi, dy = c->y[j] - yi;
-                /* j must head toward i as well: p_i within R of j's ray */
-                double wpj = -(c->vx[j] * dx + c->vy[j] * dy), d2 = dx * dx + dy * dy;
-                double R = c->r[i] + c->r[j], R2 = R * R, ww = c->ww[j];
-                double crj = dx * c->vy[j] - dy * c->vx[j];
-                if (!(wpj > 0.0) || (d2 < 1e6 * R2 && ww > 1e-250 && isfinite(crj * crj)
-                                     && crj * crj > R2 * ww * (1.0 + 1e-6)))
-                    continue;
-                double d = sqrt(d2);
+                double d = sqrt(dx * dx + dy * dy), R = c->r[i] + c->r[j];
                 if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
                     continue;
                 double ui, unused;
@@ -711,78 +891,60 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
     double r1 = (R_max + (cap_max + sp_max) * tau) * (1.0 + PR) + PA
                 + tau * PR * (1.4142135623730951 * sp_max * (1.0 + 1e-12) + 2.0);
     double span_x = hi_x - lo_x, span_y = hi_y - lo_y;
-    size_t m = (size_t)ws->n_alloc;
+    size_t m = stride(ws->n_alloc);
     double *u = ws->robots + (size_t)R_U * m;
+    const int *order = NULL;
     ctx c;
     if (n <= ALL_PAIRS_MAX_N || !isfinite(r1) || !isfinite(span_x) || !isfinite(span_y)
         || r1 >= span_x + span_y) {
-        prepare(&c, ws, n, x, y, theta, v, v_ref, radius, v_max, tau);
-        all_pairs(&c, n, u);
-        for (int i = 0; i < n; i++) {
-            /* paper eq. 13; + 0.0 turns -0.0 into 0.0 */
-            v_new[i] = c.sig[i] * u[i] + 0.0;
-            if (force)
-                force[i] = -k_v * (v_ref[i] - v_new[i]);  /* eq. 14 */
+        load_inputs(ws, n, NULL, x, y, theta, v, v_ref, radius, v_max);
+        prepare(&c, ws, n, tau);
+        all_pairs(&c, n, u, ws->cell_of, ws->masks);
+    } else {
+        /* the grid: cells of side r1 / GRID_SUB, coarser for a sparse
+         * crowd (or outliers), so that there are at most LVCA_MAX_CELLS */
+        double g = r1 / GRID_SUB * (1.0 + 1e-9), max_cells = (double)LVCA_MAX_CELLS(n);
+        if ((floor(span_x / g) + 1.0) * (floor(span_y / g) + 1.0) > max_cells) {
+            double g2 = sqrt(span_x * span_y / max_cells) * 1.01;
+            g = g2 > g ? g2 : g;
+            while ((floor(span_x / g) + 1.0) * (floor(span_y / g) + 1.0) > max_cells)
+                g *= 1.25;  /* an elongated crowd */
         }
-        ws->evaluated = c.evaluated;
-        goto done;
+        grid G = {lo_x, lo_y, g, 1.0 / g, (long)(span_x / g) + 1, (long)(span_y / g) + 1, NULL,
+                  ws->order};
+        long cells = G.cx * G.cy;
+        if ((rc = reserve_cells(ws, cells)) != LVCA_OK)
+            goto done;
+        G.first = ws->first;
+        int *cell_of = ws->cell_of, *first = G.first, *slot_of = G.order;
+        memset(first, 0, (size_t)(cells + 1) * sizeof(int));
+        for (int i = 0; i < n; i++) {
+            long qx = (long)((x[i] - lo_x) / g), qy = (long)((y[i] - lo_y) / g);
+            qx = qx < G.cx ? qx : G.cx - 1;
+            qy = qy < G.cy ? qy : G.cy - 1;
+            cell_of[i] = (int)(qy * G.cx + qx);
+            first[cell_of[i] + 1]++;
+        }
+        for (long k = 0; k < cells; k++)
+            first[k + 1] += first[k];
+        for (int i = 0; i < n; i++)  /* counting sort; first[k] ends as the start of k + 1 */
+            slot_of[first[cell_of[i]]++] = i;
+        for (long k = cells; k > 0; k--)
+            first[k] = first[k - 1];
+        first[0] = 0;
+        /* the inputs in slot order, so that neighbours are neighbours in memory */
+        order = G.order;
+        load_inputs(ws, n, order, x, y, theta, v, v_ref, radius, v_max);
+        prepare(&c, ws, n, tau);
+        near_pairs(&c, &G, r1, u, cell_of, ws->masks);  /* cell_of is free now */
+        far_in_in(&c, &G, n, r1, R_max, sp_max, sqrt(span_x * span_x + span_y * span_y) + R_max, u,
+                  ws->masks);
     }
-    /* the grid: cells of side g >= r1, coarser for a sparse crowd (or
-     * outliers) so that it stays O(n) */
-    double lat_max = R_max * (1.0 + PR) + PA;
-    double g = r1 * (1.0 + 1e-9);
-    g = g < 1.5 * lat_max ? 1.5 * lat_max : g;
-    double max_cells = 4.0 * n + 4096.0;
-    if ((span_x / g + 1.0) * (span_y / g + 1.0) > max_cells) {
-        double g2 = sqrt(span_x * span_y / max_cells) * 1.01;
-        g = g2 > g ? g2 : g;
-        if ((span_x / g + 1.0) * (span_y / g + 1.0) > 4.0 * max_cells)
-            g = (span_x > span_y ? span_x : span_y) / sqrt(max_cells);
-    }
-    grid G = {lo_x, lo_y, g, (long)(span_x / g) + 1, (long)(span_y / g) + 1, NULL, ws->order};
-    long cells = G.cx * G.cy;
-    if ((rc = reserve_cells(ws, cells)) != LVCA_OK)
-        goto done;
-    G.first = ws->first;
-    int *cell_of = ws->cell_of, *first = G.first, *order = G.order;
-    memset(first, 0, (size_t)(cells + 1) * sizeof(int));
-    for (int i = 0; i < n; i++) {
-        long qx = (long)((x[i] - lo_x) / g), qy = (long)((y[i] - lo_y) / g);
-        qx = qx < G.cx ? qx : G.cx - 1;
-        qy = qy < G.cy ? qy : G.cy - 1;
-        cell_of[i] = (int)(qy * G.cx + qx);
-        first[cell_of[i] + 1]++;
-    }
-    for (long k = 0; k < cells; k++)
-        first[k + 1] += first[k];
-    for (int i = 0; i < n; i++)  /* counting sort; first[k] ends as the start of k + 1 */
-        order[first[cell_of[i]]++] = i;
-    for (long k = cells; k > 0; k--)
-        first[k] = first[k - 1];
-    first[0] = 0;
-    /* the inputs in slot order, so that neighbours are neighbours in memory */
-    double *in = ws->robots + (size_t)R_INPUTS * m;
-    double *sx = in, *sy = in + m, *sth = in + 2 * m, *sv = in + 3 * m, *svr = in + 4 * m;
-    double *sr = in + 5 * m, *svm = in + 6 * m;
     for (int s = 0; s < n; s++) {
-        int i = order[s];
-        sx[s] = x[i];
-        sy[s] = y[i];
-        sth[s] = theta[i];
-        sv[s] = v[i];
-        svr[s] = v_ref[i];
-        sr[s] = radius[i];
-        svm[s] = v_max[i];
-    }
-    prepare(&c, ws, n, sx, sy, sth, sv, svr, sr, svm, tau);
-    near_pairs(&c, &G, r1, u, cell_of, ws->masks);  /* cell_of is free now */
-    far_in_in(&c, &G, n, r1, R_max, sp_max, sqrt(span_x * span_x + span_y * span_y) + R_max, u,
-              ws->masks);
-    for (int s = 0; s < n; s++) {
-        int i = order[s];
-        v_new[i] = c.sig[s] * u[s] + 0.0;
+        int i = order ? order[s] : s;
+        v_new[i] = c.sig[s] * u[s] + 0.0;  /* paper eq. 13; + 0.0 turns -0.0 into 0.0 */
         if (force)
-            force[i] = -k_v * (v_ref[i] - v_new[i]);
+            force[i] = -k_v * (v_ref[i] - v_new[i]);  /* eq. 14 */
     }
     ws->evaluated = c.evaluated;
 done:
@@ -806,7 +968,8 @@ int lvca_diagnose(int n, const double *x, const double *y, const double *theta,
     int rc = reserve_robots(ws, n);
     if (rc == LVCA_OK) {
         ctx c;
-        prepare(&c, ws, n, x, y, theta, v, v_ref, radius, v_max, tau);
+        load_inputs(ws, n, NULL, x, y, theta, v, v_ref, radius, v_max);
+        prepare(&c, ws, n, tau);
         size_t nn = (size_t)n;
         for (size_t i = 0; i < nn; i++) {
             situation[i * nn + i] = LVCA_SELF;

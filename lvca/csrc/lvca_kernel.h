@@ -34,6 +34,7 @@
 #ifndef LVCA_KERNEL_H
 #define LVCA_KERNEL_H
 
+#include <stddef.h>
 #include <stdint.h>
 
 #ifdef __cplusplus
@@ -77,6 +78,23 @@ typedef struct lvca_workspace lvca_workspace;
 lvca_workspace *lvca_workspace_new(void);
 /* Releases a workspace (NULL is fine). */
 void lvca_workspace_free(lvca_workspace *ws);
+/* A caller-provided, fixed-size workspace, for callers that must not
+ * allocate per call (the LVCA FMU): lvca_workspace_init lays a workspace for
+ * up to n robots out in the caller's buffer of size bytes (at least
+ * lvca_workspace_size(n); any alignment) and returns it, or NULL when the
+ * buffer is too small. It serves calls with up to n robots (more give
+ * LVCA_ERR_NOMEM), keeps no pointer outside the buffer, needs no
+ * lvca_workspace_free (which ignores it), and holds nothing between calls:
+ * a copy of the buffer is not a workspace, but init may be called again on
+ * it, or on any buffer, before each call. */
+size_t lvca_workspace_size(int n);
+lvca_workspace *lvca_workspace_init(void *buffer, size_t size, int n);
+/* The grid's largest number of cells for n robots, and the bytes of a
+ * workspace in a caller's buffer: integer constant expressions when n is
+ * one (usable in #if and to size an array); lvca_workspace_size(n) is
+ * LVCA_WORKSPACE_BYTES(n). */
+#define LVCA_MAX_CELLS(n) ((n) <= 48 ? 0L : 4L * (n) + 4096L)
+#define LVCA_WORKSPACE_BYTES(n) (256L + 180L * ((n) + 8L) + 4L * (LVCA_MAX_CELLS(n) + 1L))
 /* How many pairs the last lvca_solve on ws evaluated in full (the rest
  * were pruned): for tests and benchmarks. */
 long long lvca_workspace_evaluated(const lvca_workspace *ws);
