@@ -198,17 +198,18 @@ def test_ray_mode_neighbours_near_the_search_radius(seed):
     _assert_binds(args, pairs, least=30)
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_in_in_neighbours_across_the_rows_and_columns_of_cells(seed):
-    """Slow robots meeting fast ones head-on, 3.5-4.8 m apart: only the near-pair search
-    (stage 1) finds them, wherever they fall in the cells' row and column ranges."""
+@pytest.mark.parametrize("seed, near, far", [(s, 3.5, 4.8) for s in range(4)] + [(s, 5.8, 6.6) for s in range(4)])
+def test_in_in_neighbours_across_the_rows_and_columns_of_cells(seed, near, far):
+    """Slow robots meeting fast ones head-on. 3.5-4.8 m apart only the near-pair search
+    (stage 1) finds them, wherever they fall in the cells' row and column ranges; 5.8-6.6 m
+    apart, around r1 = 6 m, stage 1 or the start of the far in-in walk."""
     args, rng = _edge_crowd(150, 60 + seed)
     P, th, v = args[0], args[1], args[2]
     pairs = []
     for k in range(30):
         i, j = 2 * k, 2 * k + 1
         a = rng.uniform(-math.pi, math.pi)
-        d = rng.uniform(3.5, 4.8)
+        d = rng.uniform(near, far)
         off = rng.uniform(-0.9, 0.9)  # lateral offset of j from i's ray, below R = 1 m
         P[i] = rng.uniform(8.0, 52.0, 2)
         P[j] = P[i] + d * np.array([math.cos(a), math.sin(a)]) + off * np.array([-math.sin(a), math.cos(a)])

@@ -804,7 +804,11 @@ static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, dou
     const long cx = G->cx, cy = G->cy;
     double lat_max = R_max * (1.0 + PR) + PA;
     double t0sq = (r1 * (1.0 - PR)) * (r1 * (1.0 - PR)) - R_max * R_max;
-    double t0 = sqrt(t0sq > 0.0 ? t0sq : 0.0) - PA, ta = t0 - lat_max;
+    double t0 = sqrt(t0sq > 0.0 ? t0sq : 0.0) - PA;
+    /* a partner at along < t0 and within lat_max of the ray is within r1,
+     * so stage 1 had it: checked here with a margin that dwarfs rounding
+     * (else the walk starts lat_max earlier) */
+    double ta = t0 * t0 + lat_max * lat_max <= r1 * r1 * (1.0 - 1e-9) ? t0 : t0 - lat_max;
     for (int i = 0; i < n; i++) {
         if (!(c->sig[i] == c->sv[i] && c->sv[i] != 0.0))
             continue;  /* no shared bound on i */
