@@ -378,3 +378,22 @@ def test_libcosimpy_has_no_fmi3_loader(fmus):
     slave = CosimLocalSlave(fmu_path=str(fmus[(3, 4)]), instance_name="lvca")
     assert not slave.ptr()
     assert "Unsupported FMI version" in get_last_error_message()
+
+
+@pytest.mark.parametrize("n", [60, 400])
+def test_a_crowd_fmu_uses_the_grid_and_gives_the_kernels_bits(tmp_path, n):
+    """Past 48 robots the kernel searches a grid: on the stack workspace of
+    lvca_workspace_init (n = 60) and on one it allocates (n = 400, over 64 KiB)."""
+    target = next(t for t in build.lvca_targets(n, tmp_path) if t.fmi_version == 2)
+    f = Filter(build.build_target(target))
+    try:
+        rng = np.random.default_rng(n)
+        for _ in range(3):
+            positions = rng.uniform(0.0, 2.0 * math.sqrt(n), (n, 2))
+            theta, v = rng.uniform(-math.pi, math.pi, n), rng.uniform(0.0, 0.5, n)
+            v_ref = np.full(n, 0.5)
+            v_new, force = f(positions, theta, v, v_ref)
+            expected = lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, 5.0)
+            assert same_bits(v_new, expected) and np.sum(expected != v_ref) > n // 20
+    finally:
+        f.free()

@@ -79,13 +79,23 @@ static const char *variable_label(ValueReference vr, char *buffer, size_t size) 
 }
 
 /* Runs the kernel on the current inputs. The setters have already refused
- * every value the kernel would reject, so only memory can fail. The kernel
- * gets no workspace (NULL: it allocates its scratch per call), because the
- * model data must stay plain bytes for the FMU state functions. */
+ * every value the kernel would reject, so only memory can fail. The model
+ * data must stay plain bytes for the FMU state functions, so the kernel's
+ * scratch is not kept there: up to 64 KiB (a few hundred robots) it is a
+ * fixed-size workspace on the stack (lvca_workspace_init), so that an
+ * evaluation allocates nothing; beyond, NULL lets the kernel allocate it. */
+#if LVCA_WORKSPACE_BYTES(N_ROBOTS) <= 65536
+#define SCRATCH_DOUBLES (LVCA_WORKSPACE_BYTES(N_ROBOTS) / 8 + 1)
+#endif
 static ModelStatus update_outputs(ModelData *m, char *message, size_t message_size) {
-    int bad_index = 0, bad_field;
-    int status = lvca_solve(N_ROBOTS, m->x, m->y, m->theta, m->v, m->v_ref, m->radius, m->v_max,
-                            m->tau, m->k_v, m->v_new, m->force, NULL);
+    int bad_index = 0, bad_field, status;
+    lvca_workspace *workspace = NULL;
+#ifdef SCRATCH_DOUBLES
+    double scratch[SCRATCH_DOUBLES];
+    workspace = lvca_workspace_init(scratch, sizeof scratch, N_ROBOTS);
+#endif
+    status = lvca_solve(N_ROBOTS, m->x, m->y, m->theta, m->v, m->v_ref, m->radius, m->v_max,
+                        m->tau, m->k_v, m->v_new, m->force, workspace);
     if (status == LVCA_ERR_INPUT) {
         bad_field = lvca_find_bad_input(N_ROBOTS, m->x, m->y, m->theta, m->v, m->v_ref, m->radius,
                                         N_ROBOTS, m->v_max, N_ROBOTS, m->tau, &bad_index);
