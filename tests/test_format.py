@@ -275,3 +275,28 @@ def test_cached_powers_are_ten_to_the_k_within_half_a_unit():
         c, e = powers[k - k_min]
         assert 2**63 <= c < 2**64
         assert abs(Fraction(c) * Fraction(2) ** e - Fraction(10) ** k) <= Fraction(2) ** e / 2
+
+
+@pytest.mark.parametrize("fast", [True, False])
+def test_a_signal_as_a_write_returns_leaves_only_the_counted_rows(lib, tmp_path, monkeypatch, fast):
+    """Ctrl-C or SIGTERM raise in the main thread as soon as os.write returns: the block goes."""
+    path = tmp_path / "rows.csv"
+    w = CSVRows(path, ["a", "b"], fast=fast)
+    first = mixed_block(100)[:, :2]
+    w.append(np.arange(100) * 0.5, first)
+    real_write = os.write
+
+    def write_then_interrupt(fd, data):
+        real_write(fd, data)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(os, "write", write_then_interrupt)
+    with pytest.raises(KeyboardInterrupt):
+        w.append(np.arange(100, 150) * 0.5, mixed_block(50, seed=1)[:, :2])
+    monkeypatch.undo()
+    assert w.rows == 100
+    w.append(np.array([75.0]), np.array([[1.0, 2.0]]))  # and the file goes on from the last whole row
+    w.close()
+    rows = read_rows(path)
+    assert_same_bits(np.column_stack(list(rows.values())),
+                     np.vstack([np.column_stack([np.arange(100) * 0.5, first]), [[75.0, 1.0, 2.0]]]))

@@ -76,10 +76,9 @@ class CSVRows:
             return
         table = np.column_stack([times, values.reshape(m, -1)])
         if self._lib is None:
-            self._write(((self._line * m) % tuple(table.ravel().tolist())).encode())
+            self._write(((self._line * m) % tuple(table.ravel().tolist())).encode(), m)
         else:
-            self._write(self._format(table))
-        self.rows += m
+            self._write(self._format(table), m)
 
     def _format(self, table: np.ndarray) -> memoryview:
         """The block's CSV text, by one call to ``lvca_format_rows``."""
@@ -95,7 +94,8 @@ class CSVRows:
             raise RuntimeError(f"lvca_format_rows: {need} bytes were not enough for {m} x {ncols} values")
         return memoryview(self._text)[:n]
 
-    def _write(self, data: bytes) -> None:
+    def _write(self, data: bytes, rows: int = 0) -> None:
+        """Write ``data`` (``rows`` whole rows) or, if the write fails, none of it."""
         view = memoryview(data)
         done = 0
         try:
@@ -105,7 +105,13 @@ class CSVRows:
             if done:
                 os.ftruncate(self._fd, self._size)  # no torn line
             raise OutputError(exc.errno, describe_os_error(exc, self.path, self.rows)) from exc
-        self._size += done
+        except BaseException:
+            # a signal's exception (Ctrl-C, SIGTERM), raised as a write returned: the block is
+            # cut off again, so that the file holds exactly the rows counted
+            os.ftruncate(self._fd, self._size)
+            os.lseek(self._fd, self._size, os.SEEK_SET)
+            raise
+        self._size, self.rows = self._size + done, self.rows + rows
 
     def sync(self) -> None:
         os.fsync(self._fd)
