@@ -538,11 +538,12 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
 /* The tasks of a pair that the screening lets through (0: none). */
 enum { MAY_KEEP = 1, MAY_RAY_A = 2, MAY_RAY_B = 4, MAY_SHARED = 8 };
 
-/* Which tasks of the pairs (a, b), b in slots [lo, hi), may lower u[a] or
- * u[b] (the running bounds, m/s)? LANES candidates at a time; those within
- * `within` (m^2) of a with a task left are appended to keep (b) and masks
- * (the tasks) from index kept, and the new count is returned (keep and
- * masks need room for kept + hi - lo + LANES). Every test is a necessary
+/* Which tasks of the pairs (a, b), b in the nruns runs of slots
+ * [runs[2 k], runs[2 k + 1]), may lower u[a] or u[b] (the running bounds,
+ * m/s)? LANES candidates at a time; those within `within` (m^2) of a with
+ * a task left are appended to keep (b) and masks (the tasks) from index
+ * kept, and the new count is returned (keep and masks need room for kept
+ * plus the runs' slots plus LANES). Every test is a necessary
  * condition of such a bound, with margins (slack, m/s) far above rounding
  * and above the entry tests' TOL slack, and without square roots or
  * divisions, for p = (px, py) from a to b:
@@ -554,8 +555,8 @@ enum { MAY_KEEP = 1, MAY_RAY_A = 2, MAY_RAY_B = 4, MAY_SHARED = 8 };
  * implies the spec's rule gap <= (|v_O| + u_A) tau), and
  * MAY_SHARED (both head toward the other: p within R of each one's ray,
  * where that test is well conditioned). */
-static int screen(const ctx *c, int a, int lo, int hi, double within, const double *u,
-                  int *keep, int *masks, int kept)
+static int screen(const ctx *c, int a, const int *runs, int nruns, double within,
+                  const double *u, int *keep, int *masks, int kept)
 {
     const vd zero = vset(0.0), lim = vset(within), tau = vset(c->tau);
     const vd xa = vset(c->x[a]), ya = vset(c->y[a]), ra = vset(c->r[a]), ua = vset(u[a]);
@@ -564,7 +565,8 @@ static int screen(const ctx *c, int a, int lo, int hi, double within, const doub
     const vd tslack = vset(c->tau * c->slack), slack2 = vset(c->slack * c->slack);
     const int finite_tau = c->tau != INF;
     const int ua_pos = u[a] > 0.0 ? (1 << LANES) - 1 : 0, wwa_ok = c->ww[a] > 1e-250 ? (1 << LANES) - 1 : 0;
-    for (int b = lo; b < hi; b += LANES) {
+    for (int run = 0; run < nruns; run++)
+    for (int b = runs[2 * run], hi = runs[2 * run + 1]; b < hi; b += LANES) {
         vd px = vload(c->x + b) - xa, py = vload(c->y + b) - ya;
         vd d2 = px * px + py * py;
         int near = vbits(vle(d2, lim)) & VHEAD(hi - b);
@@ -693,8 +695,10 @@ static void evaluate(ctx *c, int a, const int *keep, const int *masks, int kept,
 
 static void all_pairs(ctx *c, int n, double *u, int *keep, int *masks)
 {
-    for (int a = 0; a + 1 < n; a++)
-        evaluate(c, a, keep, masks, screen(c, a, a + 1, n, INF, u, keep, masks, 0), NULL, u);
+    for (int a = 0; a + 1 < n; a++) {
+        int run[2] = {a + 1, n};
+        evaluate(c, a, keep, masks, screen(c, a, run, 1, INF, u, keep, masks, 0), NULL, u);
+    }
 }
 
 /* -------------------------------------------------------------------- */
@@ -704,6 +708,9 @@ static void all_pairs(ctx *c, int n, double *u, int *keep, int *masks)
 /* Cells have a side of about r1 / GRID_SUB (coarser for a sparse crowd):
  * the runs of cells a robot visits then hug its disc of radius r1. */
 #define GRID_SUB 3
+/* runs of slots screened at once (the own row and the GRID_SUB + 1 rows
+ * above; rows of a far in-in walk) */
+#define MAX_RUNS 6
 
 /* The uniform grid: robots sorted by cell (stable), cells of side g. */
 typedef struct {
@@ -742,7 +749,7 @@ static void near_pairs(ctx *c, const grid *G, double r1, double *u, int *keep, i
                 double eps = 1e-9 * (g + r1 + fabs(xa - G->lo_x) + fabs(ya - G->lo_y));
                 long right = cell_at(xa + r1 + eps, G->lo_x, G->inv_g, cx);
                 right = right > qx ? right : qx;
-                int kept = screen(c, a, a + 1, first[qy * cx + right + 1], r1sq, u, keep, masks, 0);
+                int runs[2 * MAX_RUNS] = {a + 1, first[qy * cx + right + 1]}, nruns = 1, kept = 0;
                 for (long ny = qy + 1; ny < cy; ny++) {
                     double dy = G->lo_y + (double)ny * g - ya - eps;  /* to the row's lower edge */
                     if (dy > r1)
@@ -750,26 +757,33 @@ static void near_pairs(ctx *c, const grid *G, double r1, double *u, int *keep, i
                     double w = (dy > 0.0 ? sqrt(r1sq - dy * dy) : r1) + eps;
                     long c0 = cell_at(xa - w, G->lo_x, G->inv_g, cx);
                     long c1 = cell_at(xa + w, G->lo_x, G->inv_g, cx);
-                    kept = screen(c, a, first[ny * cx + c0], first[ny * cx + c1 + 1], r1sq, u, keep,
-                                  masks, kept);
+                    if (nruns == MAX_RUNS) {  /* only on coarse grids */
+                        kept = screen(c, a, runs, nruns, r1sq, u, keep, masks, kept);
+                        nruns = 0;
+                    }
+                    runs[2 * nruns] = first[ny * cx + c0];
+                    runs[2 * nruns++ + 1] = first[ny * cx + c1 + 1];
                 }
+                kept = screen(c, a, runs, nruns, r1sq, u, keep, masks, kept);
                 evaluate(c, a, keep, masks, kept, orig, u);
             }
         }
 }
 
-/* The robots j of slots [lo, hi) in robot i's strip: at along in
- * [t_lo, t_hi] on the ray p_i + t s, within lat of it, j != i, and heading
- * toward i (p_i within R of j's ray, where that test is well conditioned).
- * Appended to cand (room for hi - lo + LANES); returns their count. */
-static int strip(const ctx *c, int i, int lo, int hi, double sx, double sy, double t_lo,
-                 double t_hi, double lat, int *cand)
+/* The robots j of the runs of slots (as screen's) in robot i's strip: at
+ * along in [t_lo, t_hi] on the ray p_i + t s, within lat of it, j != i,
+ * and heading toward i (p_i within R of j's ray, where that test is well
+ * conditioned). Into cand (room for the runs' slots plus LANES); returns
+ * their count. */
+static int strip(const ctx *c, int i, const int *runs, int nruns, double sx, double sy,
+                 double t_lo, double t_hi, double lat, int *cand)
 {
     const vd zero = vset(0.0), xi = vset(c->x[i]), yi = vset(c->y[i]), ri = vset(c->r[i]);
     const vd Sx = vset(sx), Sy = vset(sy), T0 = vset(t_lo), T1 = vset(t_hi);
     const vd L = vset(lat), mL = vset(-lat);
     int found = 0;
-    for (int j = lo; j < hi; j += LANES) {
+    for (int run = 0; run < nruns; run++)
+    for (int j = runs[2 * run], hi = runs[2 * run + 1]; j < hi; j += LANES) {
         vd dx = vload(c->x + j) - xi, dy = vload(c->y + j) - yi;
         vd along = dx * Sx + dy * Sy, lateral = Sx * dy - Sy * dx;
         vd vxj = vload(c->vx + j), vyj = vload(c->vy + j), wwj = vload(c->ww + j);
@@ -787,6 +801,24 @@ static int strip(const ctx *c, int i, int lo, int hi, double sx, double sy, doub
         }
     }
     return found;
+}
+
+/* Lowers u[i] by the shared bounds of the strip's robots (cand, found of
+ * them) that may bind. */
+static void far_partners(ctx *c, int i, const int *cand, int found, double *u)
+{
+    for (int s = 0; s < found; s++) {
+        int j = cand[s];
+        double dx = c->x[j] - c->x[i], dy = c->y[j] - c->y[i];
+        double d = sqrt(dx * dx + dy * dy), R = c->r[i] + c->r[j];
+        if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
+            continue;
+        double ui, unused;
+        c->evaluated++;
+        pair_bounds(c, i, j, MODE_SHARED, &ui, &unused);
+        if (ui < u[i])
+            u[i] = ui;
+    }
 }
 
 /* Stage 2: far in-in partners. v_i in VO^inf puts p_j within R of i's ray
@@ -825,6 +857,7 @@ static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, dou
         double y_a = yi + ta * sy, y_b = yi + reach * sy;
         long row0 = cell_at((y_a < y_b ? y_a : y_b) - ey, G->lo_y, G->inv_g, cy);
         long row1 = cell_at((y_a < y_b ? y_b : y_a) + ey, G->lo_y, G->inv_g, cy);
+        int runs[2 * MAX_RUNS], nruns = 0;
         for (long ny = row0; ny <= row1; ny++) {
             /* the piece of the centre line whose strip meets this row */
             double t_lo = ta, t_hi = reach;
@@ -839,21 +872,15 @@ static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, dou
             double x_a = xi + t_lo * sx, x_b = xi + t_hi * sx;
             long c0 = cell_at((x_a < x_b ? x_a : x_b) - ex, G->lo_x, G->inv_g, cx);
             long c1 = cell_at((x_a < x_b ? x_b : x_a) + ex, G->lo_x, G->inv_g, cx);
-            int found = strip(c, i, first[ny * cx + c0], first[ny * cx + c1 + 1], sx, sy, ta, reach,
-                              lat_max, cand);
-            for (int s = 0; s < found; s++) {
-                int j = cand[s];
-                double dx = c->x[j] - xi, dy = c->y[j] - yi;
-                double d = sqrt(dx * dx + dy * dy), R = c->r[i] + c->r[j];
-                if (!shared_may_bind(c, i, j, (d - R) - LVCA_PRUNE_REL * d, u))
-                    continue;
-                double ui, unused;
-                c->evaluated++;
-                pair_bounds(c, i, j, MODE_SHARED, &ui, &unused);
-                if (ui < u[i])
-                    u[i] = ui;
+            runs[2 * nruns] = first[ny * cx + c0];
+            runs[2 * nruns++ + 1] = first[ny * cx + c1 + 1];
+            if (nruns == MAX_RUNS) {
+                far_partners(c, i, cand, strip(c, i, runs, nruns, sx, sy, ta, reach, lat_max, cand), u);
+                nruns = 0;
             }
         }
+        if (nruns)
+            far_partners(c, i, cand, strip(c, i, runs, nruns, sx, sy, ta, reach, lat_max, cand), u);
     }
 }
 
