@@ -22,7 +22,6 @@ kept (by the recorder: in memory, or streamed to a run folder by
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass
 from typing import Callable
@@ -30,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import FMUError, LVCAError
-from .units import COLUMN, PLANT_OUTPUTS, SIGNALS, Bus, Unit
+from .units import COLUMN, PLANT_OUTPUTS, SIGNALS, Bus, Unit, columns_finite
 
 
 class MemoryRecorder:
@@ -116,8 +115,7 @@ class Master:
             recorder = MemoryRecorder(n_rows, bus.data.shape)
         record = recorder.row
         data = bus.data
-        plant_view = data[:, COLUMN[PLANT_OUTPUTS[0]] : COLUMN[PLANT_OUTPUTS[-1]] + 1]
-        add, isfinite = np.add.reduce, math.isfinite
+        first, width = COLUMN[PLANT_OUTPUTS[0]], len(PLANT_OUTPUTS)
         every = max(1, n_rows // 200)
         error: BaseException | None = None
         k = 0
@@ -140,8 +138,7 @@ class Master:
                     self.unit = unit
                     unit.read(k)
                 unit = self.unit = None
-                # a sum is finite unless a term is not (or it overflows: then look closer)
-                if not isfinite(add(plant_view, axis=None)) and not np.isfinite(plant_view).all():
+                if not columns_finite(data, first, width):
                     raise FMUError(self._non_finite_message(k, t))
                 self.phase = "step"
                 for unit in blocks:

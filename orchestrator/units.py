@@ -24,10 +24,9 @@ import math
 import numpy as np
 
 import lvca
-from lvca.orca import orca_velocities
 
-from . import operators
 from .errors import SourceError
+from .operators import _operators as _compiled
 from .operators import HumanOperator, human_fleet
 
 #: Columns of the bus, in storage order, with their units. The plant outputs
@@ -73,6 +72,19 @@ class Bus:
     def address(self, robot: int, signal: str) -> int:
         """Memory address of ``data[robot, signal]``, for ctypes pointers."""
         return self.data.ctypes.data + (robot * self.data.shape[1] + COLUMN[signal]) * 8
+
+
+if _compiled is not None:  # one C loop each (orchestrator._operators): numpy costs ~1 us per call
+    copy_columns = _compiled.copy
+    columns_finite = _compiled.finite
+else:
+    def copy_columns(data: np.ndarray, source: int, target: int, width: int) -> None:
+        """``data[:, target:target + width] = data[:, source:source + width]``."""
+        data[:, target : target + width] = data[:, source : source + width]
+
+    def columns_finite(data: np.ndarray, first: int, width: int) -> bool:
+        """Whether ``data[:, first:first + width]`` is all finite."""
+        return bool(np.isfinite(data[:, first : first + width]).all())
 
 
 class Unit(ABC):
@@ -195,17 +207,16 @@ class LVCABlock(Unit):
         self._pos = bus.data[:, c["x"] : c["y"] + 1]
         self._theta, self._v = bus["theta"], bus["v"]
         self._v_ref, self._v_filter = bus["v_ref"], bus["v_filter"]
-        self._omega_ref, self._omega_filter = bus["omega_ref"], bus["omega_filter"]
-        # (v_ref, omega_ref) and (v_filter, omega_filter) are adjacent columns
-        self._commands = bus.data[:, c["v_ref"] : c["omega_ref"] + 1]
-        self._filtered = bus.data[:, c["v_filter"] : c["omega_filter"] + 1]
+        self._data = bus.data
+        self._filter = lvca.lvca_filter
 
     def step(self, k: int, t: float) -> None:
-        if not self.enabled:
-            self._filtered[...] = self._commands
+        c = COLUMN
+        if not self.enabled:  # (v_ref, omega_ref) and (v_filter, omega_filter) are adjacent
+            copy_columns(self._data, c["v_ref"], c["v_filter"], 2)
             return
-        self._omega_filter[...] = self._omega_ref
-        self._v_filter[...] = lvca.lvca_filter(
+        copy_columns(self._data, c["omega_ref"], c["omega_filter"], 1)
+        self._v_filter[...] = self._filter(
             self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau
         )
 
@@ -238,6 +249,9 @@ class ORCABlock(Unit):
         self.omega_max = float(omega_max)
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
+        from lvca.orca import orca_velocities  # only ORCA runs need it
+
+        self._orca = orca_velocities
         self.bus = bus
         self.h = h
 
@@ -247,7 +261,7 @@ class ORCABlock(Unit):
         heading = np.column_stack([np.cos(theta), np.sin(theta)])
         pos = b.data[:, COLUMN["x"] : COLUMN["y"] + 1]
         preferred = v_ref[:, None] * heading
-        v_o, _ = orca_velocities(pos, v[:, None] * heading, preferred, self.radius, self.v_max,
+        v_o, _ = self._orca(pos, v[:, None] * heading, preferred, self.radius, self.v_max,
                                  self.tau, self.h)
         e = np.remainder(np.arctan2(v_o[:, 1], v_o[:, 0]) - np.arctan2(preferred[:, 1], preferred[:, 0])
                          + np.pi, 2 * np.pi) - np.pi
@@ -278,8 +292,7 @@ class HapticBlock(Unit):
         self._data = bus.data
         self._columns = (COLUMN["v_ref"], COLUMN["v_filter"], COLUMN["force"])
         self._v_ref, self._v_filter, self._force = bus["v_ref"], bus["v_filter"], bus["force"]
-        compiled = operators._operators
-        self._haptic = None if compiled is None else compiled.haptic
+        self._haptic = None if _compiled is None else _compiled.haptic
 
     def step(self, k: int, t: float) -> None:
         if self._haptic is not None:
@@ -314,14 +327,12 @@ class DelayBlock(Unit):
         self._ring = np.zeros((m + 1, len(bus), 2))
         self._src = [COLUMN["v_filter"], COLUMN["omega_filter"]]
         self._dst = slice(COLUMN["v_new"], COLUMN["omega_new"] + 1)
-        # (v_filter, omega_filter) and (v_new, omega_new) are adjacent: a pass-through is one copy
-        self._received = bus.data[:, self._dst]
-        self._sent = bus.data[:, COLUMN["v_filter"] : COLUMN["omega_filter"] + 1]
+        self._data = bus.data
 
     def step(self, k: int, t: float) -> None:
         d = self.bus.data
-        if self.m == 0:
-            self._received[...] = self._sent
+        if self.m == 0:  # (v_filter, omega_filter) and (v_new, omega_new) are adjacent
+            copy_columns(self._data, COLUMN["v_filter"], COLUMN["v_new"], 2)
             return
         self._ring[k % (self.m + 1)] = d[:, self._src]
         if k >= self.m:

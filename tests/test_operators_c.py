@@ -8,6 +8,7 @@ random parameters and random trajectories every command and, after
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -20,6 +21,7 @@ from orchestrator.units import COLUMN, SIGNALS
 
 pytestmark = pytest.mark.skipif(operators._operators is None, reason="orchestrator._operators is not built")
 
+ROOT = Path(__file__).resolve().parent.parent
 COLUMNS = tuple(COLUMN[s] for s in ("x", "y", "theta", "force", "v_ref", "omega_ref"))
 STATE = ("_started", "_k_prev", "_calls", "_q", "_qd", "_q_star", "_v_star", "_ring_x", "_ring_y",
          "_ring_theta", "_ring_force", "_ring_i", "_target_i", "_done", "_nv", "_nw", "_noise_m",
@@ -243,3 +245,31 @@ def test_bearing_special_cases_as_python(y, x):
     pair.step(0, [(0.0, 0.0, 0.3, 0.0)])
     pair.step(1, [(-0.0, -0.0, -0.3, -0.0)])
     pair.check_state()
+
+
+def test_a_co_simulation_is_the_same_with_the_c_models_and_the_python_models():
+    """The paper's scenario through the master: SourcesBlock with the fleet, and with each
+    model called in Python, give the same rows bit for bit, and leave the same model states."""
+    from orchestrator.fmu import FMUCache
+    from orchestrator.master import Master
+    from orchestrator.run import build_units
+    from orchestrator.scenario import load_scenario
+    from orchestrator.units import SourcesBlock
+
+    results = []
+    for compiled in (True, False):
+        scenario = load_scenario(ROOT / "scenarios" / "paper_four_robots.toml", h=0.01, t_end=12.0)
+        cache = FMUCache()
+        try:
+            units, bus = build_units(scenario, cache)
+            units[0] = SourcesBlock(units[0].sources, t_start=units[0].t_start, compiled=compiled)
+            result = Master(units, bus, scenario.h).run(scenario.n_steps)
+        finally:
+            cache.close()
+        assert result.error is None
+        assert (units[0]._fleet is not None) == compiled
+        results.append((result.signals, [r.source for r in scenario.robots]))
+    (a, ops_c), (b, ops_py) = results
+    assert a.tobytes() == b.tobytes()
+    for c, py in zip(ops_c, ops_py):
+        assert_same_state(py, c)

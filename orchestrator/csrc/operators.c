@@ -33,7 +33,10 @@
  *
  * haptic(data, v_ref, v_filter, force, k_v) is the force those handles render,
  * f = -k_v (v_ref - v_filter), written into the bus with the operations of
- * lvca.haptic_force (the HapticBlock's one call per step).
+ * lvca.haptic_force (the HapticBlock's one call per step). copy(data, source,
+ * target, width) and finite(data, first, width) are the other bus loops of a
+ * step (pass-throughs, the master's test of the plant outputs), which numpy
+ * makes cost a microsecond each on a handful of robots.
  */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h>
@@ -767,15 +770,104 @@ static PyObject *haptic(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     Py_RETURN_NONE;
 }
 
+/* ---------------------------------------------------------------------------
+ * Bus loops of the other zero-time blocks and the master: a copy between
+ * columns (a pass-through) and the finiteness test of the plant outputs
+ * ------------------------------------------------------------------------ */
+
+/* the bus behind args[0] (C-contiguous 2-D float64) and `count` column indices after it,
+ * each with `span` columns from it inside the row; 0, or -1 with an exception set */
+static int bus_columns(PyObject *const *args, Py_ssize_t count, Py_ssize_t span, Py_buffer *b,
+                       Py_ssize_t *cols)
+{
+    for (Py_ssize_t j = 0; j < count; j++) {
+        cols[j] = PyNumber_AsSsize_t(args[1 + j], PyExc_IndexError);
+        if (cols[j] == -1 && PyErr_Occurred())
+            return -1;
+    }
+    if (PyObject_GetBuffer(args[0], b, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT | PyBUF_WRITABLE) < 0)
+        return -1;
+    if (b->ndim != 2 || !b->format || strcmp(b->format, "d") != 0) {
+        PyBuffer_Release(b);
+        PyErr_SetString(PyExc_TypeError, "data must be a C-contiguous 2-D float64 array");
+        return -1;
+    }
+    for (Py_ssize_t j = 0; j < count; j++)
+        if (cols[j] < 0 || span < 0 || cols[j] + span > b->shape[1]) {
+            PyErr_Format(PyExc_IndexError, "columns %zd to %zd are outside the bus's %zd columns", cols[j],
+                         cols[j] + span - 1, b->shape[1]);
+            PyBuffer_Release(b);
+            return -1;
+        }
+    return 0;
+}
+
+PyDoc_STRVAR(copy_doc,
+"copy(data, source, target, width)\n\n"
+"data[:, target:target + width] = data[:, source:source + width] on the bus\n"
+"data (a C-contiguous 2-D float64 array): a pass-through between adjacent\n"
+"columns, bit for bit.");
+
+static PyObject *copy_columns(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 4) {
+        PyErr_SetString(PyExc_TypeError, "copy() takes 4 arguments");
+        return NULL;
+    }
+    Py_ssize_t width = PyNumber_AsSsize_t(args[3], PyExc_IndexError);
+    if (width == -1 && PyErr_Occurred())
+        return NULL;
+    Py_buffer b;
+    Py_ssize_t c[2];
+    if (bus_columns(args, 2, width, &b, c) < 0)
+        return NULL;
+    double *d = b.buf;
+    for (Py_ssize_t i = 0; i < b.shape[0]; i++, d += b.shape[1])
+        memmove(d + c[1], d + c[0], (size_t)width * sizeof(double));
+    PyBuffer_Release(&b);
+    Py_RETURN_NONE;
+}
+
+PyDoc_STRVAR(finite_doc,
+"finite(data, first, width) -> bool\n\n"
+"Whether data[:, first:first + width] is all finite, on the bus data (a\n"
+"C-contiguous 2-D float64 array).");
+
+static PyObject *all_finite(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 3) {
+        PyErr_SetString(PyExc_TypeError, "finite() takes 3 arguments");
+        return NULL;
+    }
+    Py_ssize_t width = PyNumber_AsSsize_t(args[2], PyExc_IndexError);
+    if (width == -1 && PyErr_Occurred())
+        return NULL;
+    Py_buffer b;
+    Py_ssize_t c;
+    if (bus_columns(args, 1, width, &b, &c) < 0)
+        return NULL;
+    int ok = 1;
+    const double *d = b.buf;
+    for (Py_ssize_t i = 0; ok && i < b.shape[0]; i++, d += b.shape[1])
+        for (Py_ssize_t j = 0; j < width; j++)
+            ok &= isfinite(d[c + j]) != 0;
+    PyBuffer_Release(&b);
+    return PyBool_FromLong(ok);
+}
+
 static PyMethodDef module_methods[] = {
     {"haptic", (PyCFunction)(void (*)(void))haptic, METH_FASTCALL, haptic_doc},
+    {"copy", (PyCFunction)(void (*)(void))copy_columns, METH_FASTCALL, copy_doc},
+    {"finite", (PyCFunction)(void (*)(void))all_finite, METH_FASTCALL, finite_doc},
     {NULL, NULL, 0, NULL},
 };
 
 static struct PyModuleDef module = {
     PyModuleDef_HEAD_INIT, "orchestrator._operators",
     "The human-operator model of orchestrator.operators in C, for every robot at once,\n"
-    "and the haptic force its handles render.", -1,
+    "the haptic force its handles render, and the bus's other loops of a step.", -1,
     module_methods, NULL, NULL, NULL, NULL,
 };
 
