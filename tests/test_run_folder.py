@@ -186,10 +186,12 @@ def test_sigkill_then_summarize(tmp_path):
     proc.kill()
     proc.communicate(timeout=30)
     assert summary_of(out)["status"] == "running"
-    rows = csv_rows(out)
+    # the kill may stop a write part-way: the reader takes whole rows only
+    rows = len(read_signals(out)["time"])
     assert rows > 500  # at least the first second's worth
     done = lvca("summarize", out)
     assert done.returncode == 0, done.stderr
+    assert csv_rows(out) == rows  # and summarize cuts any torn tail off
     s = summary_of(out)
     assert s["status"] == "killed" and s["rows_written"] == rows and not s["completed"]
     assert s["min_distance"] > 0.5 and f"{rows} row(s)" in done.stdout
@@ -325,15 +327,22 @@ def test_memory_does_not_grow_with_the_run(tmp_path):
                   "omega_ref = 0.0"]
     path = tmp_path / "fleet.toml"
     path.write_text("\n".join(lines) + "\n")
+    # VmHWM of the run's own address space: ru_maxrss would carry over the peak of the
+    # pytest process that forked it (Linux keeps the larger of the two across exec)
+    launcher = ("import atexit, runpy, sys\n"
+                "def peak():\n"
+                "    line = [l for l in open('/proc/self/status') if l.startswith('VmHWM')][0]\n"
+                "    print('PEAK', int(line.split()[1]), file=sys.stderr)\n"
+                "atexit.register(peak)\n"
+                "sys.argv = ['lvca', *sys.argv[1:]]\n"
+                "runpy.run_module('orchestrator.cli', run_name='__main__')\n")
     peaks = {}
     for t_end in (150, 600):
-        proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(path), "--t-end", str(t_end),
-                                 "--out", str(tmp_path / f"o{t_end}"), "--quiet"], cwd=ROOT,
-                                stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-        _, status, usage = os.wait4(proc.pid, 0)
-        proc.returncode = os.waitstatus_to_exitcode(status)
-        assert proc.returncode == 0, proc.stderr.read()
-        peaks[t_end] = usage.ru_maxrss / 1024  # kB -> MB
+        proc = subprocess.run([sys.executable, "-c", launcher, "run", str(path), "--t-end", str(t_end),
+                               "--out", str(tmp_path / f"o{t_end}"), "--quiet"], cwd=ROOT, capture_output=True,
+                              text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        peaks[t_end] = int(proc.stderr.split("PEAK")[-1]) / 1024  # kB -> MB
         assert summary_of(tmp_path / f"o{t_end}")["rows_written"] == t_end + 1
     assert peaks[600] < 400, peaks
     assert peaks[600] - peaks[150] < 40, peaks
@@ -359,3 +368,15 @@ def test_rows_reach_the_disk_during_a_long_step(tmp_path, fault_fmu):
     assert proc.returncode == 143  # SIGTERM works while the FMU hangs
     s = summary_of(out)
     assert s["status"] == "terminated" and s["rows_written"] == 51
+
+
+def test_summarize_cuts_a_torn_last_line(tmp_path, fault_fmu):
+    sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, t_end=0.5)
+    out = tmp_path / "o"
+    assert lvca("run", sc, "--out", out, "--quiet").returncode == 0
+    with open(out / "signals.csv", "ab") as f:
+        f.write(b"0.51,1.2,3")  # what a kill in the middle of a write leaves
+    assert len(read_signals(out)["time"]) == 51
+    done = lvca("summarize", out)
+    assert done.returncode == 0 and "torn" in done.stdout and "signals.csv" in done.stdout
+    assert csv_rows(out) == 51 and summary_of(out)["rows_written"] == 51

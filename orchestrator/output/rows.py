@@ -20,6 +20,7 @@ from __future__ import annotations
 import ctypes
 import errno
 import os
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -194,6 +195,15 @@ def read_rows(path: Path) -> dict[str, np.ndarray]:
     header, _, body = data.partition(b"\n")
     names = header.decode().strip().split(",")
     end = body.rfind(b"\n") + 1  # whole lines only
-    values = np.array(body[:end].replace(b"\n", b",").split(b",")[:-1], dtype=float) if end else np.empty(0)
+    text = body[:end].replace(b"\n", b",")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", DeprecationWarning)  # numpy's word for "stopped early"
+        try:
+            # one C pass and no Python object per value: a long run reads in bounded time and memory
+            values = np.fromstring(text, dtype=float, sep=",") if end else np.empty(0)
+        except (ValueError, DeprecationWarning) as exc:
+            raise ValueError(f"{path}: not a table of numbers ({exc})") from None
+    if values.size % len(names):
+        raise ValueError(f"{path}: {values.size} values do not fill rows of {len(names)} columns")
     values = values.reshape(-1, len(names))
     return {name: values[:, i] for i, name in enumerate(names)}

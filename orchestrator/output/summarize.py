@@ -4,7 +4,9 @@ A run killed by SIGKILL (or a power cut) leaves ``"status": "running"`` in
 summary.json and every row up to its last write. This recomputes the figures
 from those rows and marks the run ``killed`` (its process is gone) or
 ``incomplete`` (summary.json was missing or unreadable). A finished run keeps
-its status.
+its status. A kill in the middle of a write can leave part of a line at the
+end of a CSV file (Linux stops a write part-way for a fatal signal); the
+readers skip it, and this cuts it off, so every file ends on a whole row.
 """
 from __future__ import annotations
 
@@ -34,6 +36,8 @@ def rebuild_summary(folder: Path) -> tuple[dict, str]:
     old = read_summary(folder)
     if old and old.get("status") == "running" and old.get("host") == socket.gethostname() and _alive(old.get("pid")):
         raise ValueError(f"the run in {folder} is still going (pid {old['pid']}); wait for it or stop it first")
+    torn = [p.relative_to(folder) for p in [folder / "signals.csv", *sorted((folder / "commands").glob("*.csv"))]
+            if p.exists() and _cut_torn_line(p)]
     copy = folder / "scenario.toml"
     if not copy.exists():
         raise FileNotFoundError(f"{copy} not found; give a folder written by `lvca run`")
@@ -64,5 +68,20 @@ def rebuild_summary(folder: Path) -> tuple[dict, str]:
     out = RunFolder(folder, head)
     out.finish(summary, status)
     last = f"{times[-1]:.6g} s" if len(times) else "no row"
+    cut = f"; cut a torn last line off {', '.join(map(str, torn))}" if torn else ""
     return {**head, **summary, "status": status}, (
-        f"{folder}/summary.json rebuilt from {len(times)} row(s) on disk (last at {last}); status {status!r}")
+        f"{folder}/summary.json rebuilt from {len(times)} row(s) on disk (last at {last}); status {status!r}{cut}")
+
+
+def _cut_torn_line(path: Path) -> bool:
+    """Truncate ``path`` after its last newline; True if there was anything after it."""
+    with open(path, "rb+") as f:
+        size = f.seek(0, 2)
+        back = min(size, 1 << 16)
+        f.seek(size - back)
+        tail = f.read(back)
+        keep = size - back + tail.rfind(b"\n") + 1 if b"\n" in tail else 0
+        if keep == size:
+            return False
+        f.truncate(keep)
+        return True
