@@ -16,6 +16,11 @@
    - ``lvca run`` on the 100-robot fleet (robots on a circle swapping to the
      antipodes) at h = 10 ms: real-time factor and wall time per FMU-step.
 
+   The processes cache their bytecode as a user's would (in the temporary
+   folder, even where PYTHONDONTWRITEBYTECODE is set), after one unmeasured
+   run each. CPU time (user + system) is given beside the wall time: on a
+   shared machine it is the steadier figure.
+
 2. In this process, the master's loop alone (no output: rows kept in memory)
    against the same plain loop, for the paper at h = 10 ms and 1 ms and the
    100-robot fleet: real-time factor, wall time per FMU-step (the loop divided
@@ -28,6 +33,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -61,12 +67,21 @@ def lvca_command() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "orchestrator.cli"]
 
 
-def timed(cmd: list[str]) -> float:
-    """Wall time (s) of a whole process; it must succeed."""
+def child_env(pycache: Path) -> dict[str, str]:
+    """The environment of the timed processes: Python caches bytecode as it does for a user
+    (in ``pycache``, outside the tree), even where PYTHONDONTWRITEBYTECODE is set here."""
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    return {**env, "PYTHONPYCACHEPREFIX": str(pycache), "PYTHONWARNINGS": "ignore"}
+
+
+def timed(cmd: list[str], env: dict[str, str]) -> tuple[float, float]:
+    """Wall time and CPU time (user + system) in s of a whole process; it must succeed."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT,
-                   env={**os.environ, "PYTHONWARNINGS": "ignore"})
-    return time.perf_counter() - t
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT, env=env)
+    wall = time.perf_counter() - t
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
 def whole_processes(scenario: Path, h: float, t_end: float, repeat: int, tmp: Path,
@@ -77,14 +92,15 @@ def whole_processes(scenario: Path, h: float, t_end: float, repeat: int, tmp: Pa
     if plain:
         runs["plain FMU2Slave"] = [sys.executable, str(PLAIN_LOOP), str(scenario), "--step", str(h),
                                    "--t-end", str(t_end), "--out", str(tmp / "plain")]
-    walls: dict[str, list[float]] = {name: [] for name in runs}
-    for name, cmd in runs.items():  # once first, unmeasured: compiled caches, the FMUs extracted
-        timed(cmd)
+    env = child_env(tmp / "pycache")
+    walls: dict[str, list[tuple[float, float]]] = {name: [] for name in runs}
+    for name, cmd in runs.items():  # once first, unmeasured: bytecode and compiled caches
+        timed(cmd, env)
     for _ in range(repeat):
         for name, cmd in runs.items():
             if name == "lvca run":  # a fresh folder, cleared outside the timing
                 shutil.rmtree(tmp / "lvca", ignore_errors=True)
-            walls[name].append(timed(cmd))
+            walls[name].append(timed(cmd, env))
     if plain:  # both wrote the same rows, or the comparison means nothing
         a = np.loadtxt(tmp / "lvca" / "signals.csv", delimiter=",", skiprows=1)
         b = np.loadtxt(tmp / "plain" / "signals.csv", delimiter=",", skiprows=1)
@@ -93,17 +109,21 @@ def whole_processes(scenario: Path, h: float, t_end: float, repeat: int, tmp: Pa
     return walls
 
 
-def report_processes(label: str, walls: dict[str, list[float]], t_end: float, n_fmu_steps: int) -> None:
+def report_processes(label: str, walls: dict[str, list[tuple[float, float]]], t_end: float,
+                     n_fmu_steps: int) -> None:
+    """Best and median wall time, best CPU time, the real-time factor and the time per FMU-step
+    (whole process / robots x steps) of the best wall time, and the ratio of the two processes."""
     print(f"{label}")
-    print(f"  {'process':18s} {'best s':>8s} {'median s':>9s} {'RTF (best)':>11s} {'us/FMU-step':>12s}")
-    for name, w in walls.items():
-        best = min(w)
-        print(f"  {name:18s} {best:8.3f} {statistics.median(w):9.3f} {t_end / best:10.1f}x "
-              f"{1e6 * best / n_fmu_steps:12.2f}")
+    print(f"  {'process':16s} {'wall best':>9s} {'median':>7s} {'CPU best':>9s} {'RTF':>7s} {'us/FMU-step':>12s}")
+    for name, runs in walls.items():
+        wall = [w for w, _ in runs]
+        best = min(wall)
+        print(f"  {name:16s} {best:8.3f}s {statistics.median(wall):6.3f}s {min(c for _, c in runs):8.3f}s "
+              f"{t_end / best:6.1f}x {1e6 * best / n_fmu_steps:12.2f}")
     if len(walls) == 2:
         (_, a), (_, b) = walls.items()
-        print(f"  plain / lvca run: {min(b) / min(a):.2f}x (best), "
-              f"{statistics.median(b) / statistics.median(a):.2f}x (median)")
+        ratio = [min(x[i] for x in b) / min(x[i] for x in a) for i in (0, 1)]
+        print(f"  plain / lvca run: {ratio[0]:.2f}x (best wall), {ratio[1]:.2f}x (best CPU)")
 
 
 def circle_scenario(n: int, radius: float, t_end: float, folder: Path) -> Path:

@@ -48,6 +48,8 @@ SIGNALS: tuple[tuple[str, str], ...] = (
 )
 COLUMN = {name: i for i, (name, _) in enumerate(SIGNALS)}
 PLANT_OUTPUTS = ("x", "y", "theta", "v", "omega")
+_V_REF, _OMEGA_REF, _V_FILTER, _OMEGA_FILTER, _V_NEW = (COLUMN[s] for s in (
+    "v_ref", "omega_ref", "v_filter", "omega_filter", "v_new"))
 PLANT_INPUTS = ("v_new", "omega_new")
 
 
@@ -154,13 +156,15 @@ class SourcesBlock(Unit):
         if k < self.k_start:
             self._commands.fill(0.0)
             return
-        d = self.bus.data
-        last = len(self.sources)
+        last = len(self.sources)  # the first robot whose commands are not finite, if any
         if self._fleet is not None:
             bad = self._fleet.step(k)
             if bad >= 0:
                 last = self._fleet_rows[bad]
+            elif not self._others:
+                return
         if self._others:
+            d = self.bus.data
             cv, cw, cf = COLUMN["v_ref"], COLUMN["omega_ref"], COLUMN["force"]
             rows = d.tolist()  # one conversion for all robots beats per-element reads
             for i, step in self._others:
@@ -173,6 +177,7 @@ class SourcesBlock(Unit):
                 d[i, cv] = v_ref
                 d[i, cw] = omega_ref
         if last < len(self.sources):
+            d = self.bus.data
             self._fail(last, float(d[last, COLUMN["v_ref"]]), float(d[last, COLUMN["omega_ref"]]), k, t)
 
     def _fail(self, i: int, v_ref: float, omega_ref: float, k: int, t: float) -> None:
@@ -209,16 +214,14 @@ class LVCABlock(Unit):
         self._v_ref, self._v_filter = bus["v_ref"], bus["v_filter"]
         self._data = bus.data
         self._filter = lvca.lvca_filter
+        self._inputs = (self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau)
 
     def step(self, k: int, t: float) -> None:
-        c = COLUMN
         if not self.enabled:  # (v_ref, omega_ref) and (v_filter, omega_filter) are adjacent
-            copy_columns(self._data, c["v_ref"], c["v_filter"], 2)
+            copy_columns(self._data, _V_REF, _V_FILTER, 2)
             return
-        copy_columns(self._data, c["omega_ref"], c["omega_filter"], 1)
-        self._v_filter[...] = self._filter(
-            self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau
-        )
+        copy_columns(self._data, _OMEGA_REF, _OMEGA_FILTER, 1)
+        self._v_filter[...] = self._filter(*self._inputs)
 
 
 class ORCABlock(Unit):
@@ -332,7 +335,7 @@ class DelayBlock(Unit):
     def step(self, k: int, t: float) -> None:
         d = self.bus.data
         if self.m == 0:  # (v_filter, omega_filter) and (v_new, omega_new) are adjacent
-            copy_columns(self._data, COLUMN["v_filter"], COLUMN["v_new"], 2)
+            copy_columns(self._data, _V_FILTER, _V_NEW, 2)
             return
         self._ring[k % (self.m + 1)] = d[:, self._src]
         if k >= self.m:
