@@ -242,3 +242,29 @@ def test_far_in_in_at_the_end_of_the_walk(heading, lateral):
     assert_same_bits(args, diagnostics=False)
     d = lvca.lvca_filter_diagnostics(*args)
     assert [d.binding[i] == j for i, j in pairs] == [True, True, True, False, False]
+
+
+def test_the_narrow_screening_gives_the_same_bits():
+    """The kernel screens four pairs at a time with AVX2 where the CPU has it, else two
+    (SSE2): the narrow variant, forced by LVCA_KERNEL_LANES=2 in a fresh process, must
+    equal the reference too, on the pruning-edge scenes and the crowds above."""
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import sys; sys.path.insert(0, 'tests'); import test_lvca_kernel as t\n"
+        "for seed in range(3):\n"
+        "    t.test_ray_mode_neighbours_near_the_search_radius(seed)\n"
+        "    t.test_in_in_neighbours_across_the_rows_and_columns_of_cells(seed, 3.5, 4.8)\n"
+        "    t.test_in_in_neighbours_across_the_rows_and_columns_of_cells(seed, 5.8, 6.6)\n"
+        "for h in (0.3, 2.5):\n"
+        "    t.test_far_in_in_at_the_end_of_the_walk(h, 0.6)\n"
+        "for name in t.CROWDS:\n"
+        "    t.assert_same_bits(t.crowd(300, 4, **t.CROWDS[name]), diagnostics=False)\n"
+        "t.test_far_in_in_across_a_sparse_crowd(); t.test_outlier_makes_a_coarse_grid()\n"
+        "print('ok')\n")
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                         env={**os.environ, "LVCA_KERNEL_LANES": "2"})
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-2000:]

@@ -15,6 +15,7 @@
 #include <numpy/arrayobject.h>
 
 #include <limits.h>
+#include <stdlib.h>
 
 #include "lvca_kernel.h"
 
@@ -146,11 +147,19 @@ static int unpack(PyObject *const *args, inputs *in)
     return 1;
 }
 
+/* The module's workspace; the environment variable LVCA_KERNEL_LANES (read
+ * once) limits the lanes of its screening (lvca_workspace_limit_lanes), so
+ * that the tests can run every variant on one machine. */
 static int ensure_workspace(void)
 {
-    if (!workspace && !(workspace = lvca_workspace_new())) {
-        PyErr_NoMemory();
-        return 0;
+    if (!workspace) {
+        if (!(workspace = lvca_workspace_new())) {
+            PyErr_NoMemory();
+            return 0;
+        }
+        const char *lanes = getenv("LVCA_KERNEL_LANES");
+        if (lanes)
+            lvca_workspace_limit_lanes(workspace, atoi(lanes));
     }
     return 1;
 }

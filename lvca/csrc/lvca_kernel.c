@@ -12,11 +12,13 @@
  * both mean "no bound", and every bound is combined by a minimum that
  * ignores them. Zero signs are normalised (+ 0.0) on every output.
  *
- * The screening, which only decides which pairs are evaluated, runs LANES
- * candidates at a time on GCC and Clang vector extensions (one at a time
- * elsewhere); its tests are necessary conditions with margins, so how it
- * rounds cannot change a result. The bounds themselves are scalar code.
+ * The screening, which only decides which pairs are evaluated, runs two or
+ * four candidates at a time (SSE2 or AVX2; one elsewhere); its tests are
+ * necessary conditions with margins, so how it rounds cannot change a
+ * result. The bounds themselves are scalar code.
  */
+#ifndef LVCA_LANES_PASS  /* the kernel (the screening's lanes: at the end) */
+
 #include "lvca_kernel.h"
 
 #include <math.h>
@@ -37,43 +39,30 @@
 /* lanes of the screening                                                */
 /* -------------------------------------------------------------------- */
 
-/* vd: LANES doubles, with + - * on GCC and Clang; vm: the result of a
- * comparison, lane by lane; vbits(m): bit k set where lane k holds. SSE2
- * on x86-64 with GCC or Clang, one lane elsewhere. */
-#if defined(__GNUC__) && (defined(__x86_64__) || defined(__SSE2__)) && !defined(LVCA_SCALAR_SCREENING)
-#include <emmintrin.h>
-#define LANES 2
-typedef __m128d vd;
-typedef __m128d vm;
-LVCA_INLINE vd vset(double a) { return _mm_set1_pd(a); }
-LVCA_INLINE vd vload(const double *p) { return _mm_loadu_pd(p); }
-LVCA_INLINE vm vle(vd a, vd b) { return _mm_cmple_pd(a, b); }
-LVCA_INLINE vm vlt(vd a, vd b) { return _mm_cmplt_pd(a, b); }
-LVCA_INLINE vm veq(vd a, vd b) { return _mm_cmpeq_pd(a, b); }
-LVCA_INLINE int vbits(vm m) { return _mm_movemask_pd(m); }
-LVCA_INLINE vd vpos(vd a) { return _mm_and_pd(a, _mm_cmplt_pd(_mm_setzero_pd(), a)); }  /* max(a, 0) */
+/* The screening, screen() and strip(), runs LANES candidates at a time.
+ * Its two functions are written once, in the section "the screening's
+ * lanes" at the end of this file, and the file includes itself to compile
+ * them twice: "narrow", for SSE2 (two lanes; one lane without GCC or Clang
+ * or without SSE2), and "wide", on x86-64 with GCC or Clang, for AVX2
+ * (four lanes), which lvca_solve uses when the CPU has it. Their tests are
+ * the same necessary conditions with margins, so both give the same
+ * v_new, bit for bit. */
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(LVCA_SCALAR_SCREENING)
+#define LVCA_WIDE 1
+#include <immintrin.h>
 #else
-#define LANES 1
-typedef double vd;
-typedef int vm;
-LVCA_INLINE vd vset(double a) { return a; }
-LVCA_INLINE vd vload(const double *p) { return *p; }
-LVCA_INLINE vm vle(vd a, vd b) { return a <= b; }
-LVCA_INLINE vm vlt(vd a, vd b) { return a < b; }
-LVCA_INLINE vm veq(vd a, vd b) { return a == b; }
-LVCA_INLINE int vbits(vm m) { return m; }
-LVCA_INLINE vd vpos(vd a) { return a > 0.0 ? a : 0.0; }
+#define LVCA_WIDE 0
 #endif
-/* the lanes k < count */
-#define VHEAD(count) ((count) >= LANES ? (1 << LANES) - 1 : (1 << (count)) - 1)
+#define LVCA_MAX_LANES 4
 
-/* Per-robot buffers are padded by PAD >= LANES entries, so that a screening
+/* Per-robot buffers are padded by PAD >= LVCA_MAX_LANES entries, so that a screening
  * load may run past the last robot (the lanes beyond are masked off). */
 #define PAD 8
 
 struct lvca_workspace {
     int n_alloc;       /* robots the per-robot buffers hold */
     int fixed;         /* in a caller's buffer (lvca_workspace_init): never reallocated */
+    int narrow;        /* lvca_workspace_limit_lanes: no wide screening */
     long cells_alloc;  /* ints in first */
     double *robots;    /* LVCA_NROBOT arrays of n_alloc + PAD doubles */
     int *cell_of;      /* grid cell of each robot, then the screening's candidates */
@@ -91,7 +80,7 @@ enum { R_HX, R_HY, R_VX, R_VY, R_WW, R_SPEED, R_SV, R_SIG, R_CAP, R_BX, R_BY, R_
 #define ALL_PAIRS_MAX_N 48
 
 /* LVCA_WORKSPACE_BYTES (lvca_kernel.h) counts on these numbers. */
-typedef char check_workspace_bytes[(8 * LVCA_NROBOT + 4 * 3 == 180 && PAD == 8 && LANES <= PAD
+typedef char check_workspace_bytes[(8 * LVCA_NROBOT + 4 * 3 == 180 && PAD == 8 && LVCA_MAX_LANES <= PAD
                                     && sizeof(struct lvca_workspace) <= 128
                                     && LVCA_MAX_CELLS(ALL_PAIRS_MAX_N) == 0
                                     && LVCA_MAX_CELLS(ALL_PAIRS_MAX_N + 1) > 0) ? 1 : -1];
@@ -103,6 +92,7 @@ typedef struct {
     const double *hx, *hy, *vx, *vy, *ww, *speed, *sv, *sig, *cap, *bx, *by, *nb, *na;
     double tau;
     double slack;  /* pruning margin per metre of |p| (m/s) */
+    int wide;      /* screen on the wide lanes (AVX2) */
     long long evaluated;  /* pair_bounds calls (lvca_workspace_evaluated) */
 } ctx;
 
@@ -396,6 +386,8 @@ lvca_workspace *lvca_workspace_init(void *buffer, size_t size, int n)
 
 long long lvca_workspace_evaluated(const lvca_workspace *ws) { return ws->evaluated; }
 
+void lvca_workspace_limit_lanes(lvca_workspace *ws, int lanes) { ws->narrow = lanes > 0 && lanes < 4; }
+
 void lvca_workspace_free(lvca_workspace *ws)
 {
     if (!ws || ws->fixed)
@@ -529,6 +521,11 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
      * tests' TOL slack */
     c->slack = LVCA_PRUNE_REL * (na_max + 2.0 + cap_max) + LVCA_PRUNE_ABS;
     c->evaluated = 0;
+#if LVCA_WIDE
+    c->wide = !ws->narrow && __builtin_cpu_supports("avx2");
+#else
+    c->wide = 0;
+#endif
 }
 
 /* -------------------------------------------------------------------- */
@@ -538,80 +535,37 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
 /* The tasks of a pair that the screening lets through (0: none). */
 enum { MAY_KEEP = 1, MAY_RAY_A = 2, MAY_RAY_B = 4, MAY_SHARED = 8 };
 
-/* Which tasks of the pairs (a, b), b in the nruns runs of slots
- * [runs[2 k], runs[2 k + 1]), may lower u[a] or u[b] (the running bounds,
- * m/s)? LANES candidates at a time; those within `within` (m^2) of a with
- * a task left are appended to keep (b) and masks (the tasks) from index
- * kept, and the new count is returned (keep and masks need room for kept
- * plus the runs' slots plus LANES). Every test is a necessary
- * condition of such a bound, with margins (slack, m/s) far above rounding
- * and above the entry tests' TOL slack, and without square roots or
- * divisions, for p = (px, py) from a to b:
- * MAY_KEEP (overlap, or something non-finite: evaluate the pair),
- * MAY_RAY_A / MAY_RAY_B (the ray of a, or of b, meets the half-plane
- * w.q >= |q| (|q| - R) / tau that holds VO^tau, within u_A: with
- * X = tau (a.q + u_A max(b.q, 0)) and R' = R + tau slack, X >= d2 - |q| R',
- * squared; for tau = inf, a.q + u_A max(b.q, 0) >= -slack |q|; this
- * implies the spec's rule gap <= (|v_O| + u_A) tau), and
- * MAY_SHARED (both head toward the other: p within R of each one's ray,
- * where that test is well conditioned). */
+
+/* screen_narrow, strip_narrow and (LVCA_WIDE) screen_wide, strip_wide */
+#define LVCA_LANES_PASS 1
+#include "lvca_kernel.c"
+#undef LVCA_LANES_PASS
+#if LVCA_WIDE
+#define LVCA_LANES_PASS 2
+#include "lvca_kernel.c"
+#undef LVCA_LANES_PASS
+#endif
+
+/* screen() on the widest lanes the call may use (c->wide) */
 static int screen(const ctx *c, int a, const int *runs, int nruns, double within,
                   const double *u, int *keep, int *masks, int kept)
 {
-    const vd zero = vset(0.0), lim = vset(within), tau = vset(c->tau);
-    const vd xa = vset(c->x[a]), ya = vset(c->y[a]), ra = vset(c->r[a]), ua = vset(u[a]);
-    const vd vxa = vset(c->vx[a]), vya = vset(c->vy[a]), wwa = vset(c->ww[a]);
-    const vd bxa = vset(c->bx[a]), bya = vset(c->by[a]);
-    const vd tslack = vset(c->tau * c->slack), slack2 = vset(c->slack * c->slack);
-    const int finite_tau = c->tau != INF;
-    const int ua_pos = u[a] > 0.0 ? (1 << LANES) - 1 : 0, wwa_ok = c->ww[a] > 1e-250 ? (1 << LANES) - 1 : 0;
-    for (int run = 0; run < nruns; run++)
-    for (int b = runs[2 * run], hi = runs[2 * run + 1]; b < hi; b += LANES) {
-        vd px = vload(c->x + b) - xa, py = vload(c->y + b) - ya;
-        vd d2 = px * px + py * py;
-        int near = vbits(vle(d2, lim)) & VHEAD(hi - b);
-        if (!near)
-            continue;
-        vd R = ra + vload(c->r + b), R2 = R * R;
-        vd ub = vload(u + b), vxb = vload(c->vx + b), vyb = vload(c->vy + b);
-        vd wwb = vload(c->ww + b);
-        vd wpa = vxa * px + vya * py, wpb = -(vxb * px + vyb * py);
-        vd bpa = bxa * px + bya * py, bpb = vload(c->bx + b) * px + vload(c->by + b) * py;
-        vd rA = wpb + ua * vpos(bpa), rB = wpa + ub * vpos(-bpb);
-        int ray_a, ray_b;
-        vd all;
-        if (finite_tau) {
-            vd Rs = R + tslack, Rs2d2 = Rs * Rs * d2 * vset(1.0 + 1e-9);
-            vd ea = d2 - tau * rA, eb = d2 - tau * rB;
-            ray_a = vbits(vle(ea, zero)) | vbits(vle(ea * ea, Rs2d2));
-            ray_b = vbits(vle(eb, zero)) | vbits(vle(eb * eb, Rs2d2));
-            all = ea * ea + eb * eb + Rs2d2;
-        } else {  /* the half-plane through the apex, w.q >= -slack |q| */
-            vd s2d2 = slack2 * d2 * vset(1.0 + 1e-9);
-            ray_a = vbits(vle(zero, rA)) | vbits(vle(rA * rA, s2d2));
-            ray_b = vbits(vle(zero, rB)) | vbits(vle(rB * rB, s2d2));
-            all = rA * rA + rB * rB + s2d2;
-        }
-        ray_a &= ua_pos;
-        ray_b &= vbits(vlt(zero, ub));
-        vd cra = px * vya - py * vxa, crb = px * vyb - py * vxb;
-        int tight = vbits(vlt(d2, vset(1e6) * R2)) & wwa_ok & vbits(vlt(vset(1e-250), wwb));
-        int toward = vbits(vlt(zero, wpa)) & vbits(vlt(zero, wpb))
-                     & (~tight | (vbits(vle(cra * cra, R2 * wwa * vset(1.0 + 1e-6)))
-                                  & vbits(vle(crb * crb, R2 * wwb * vset(1.0 + 1e-6)))));
-        all += cra * cra + crb * crb + R2 * (wwa + wwb);
-        int keep_pair = vbits(vle(d2, R2)) | ~vbits(veq(all - all, zero));
-        int in = (keep_pair | ray_a | ray_b | toward) & near;
-        if (!in)
-            continue;
-        for (int k = 0; k < LANES; k++)
-            if (in >> k & 1) {
-                keep[kept] = b + k;
-                masks[kept++] = (keep_pair >> k & 1) * MAY_KEEP | (ray_a >> k & 1) * MAY_RAY_A
-                                | (ray_b >> k & 1) * MAY_RAY_B | (toward >> k & 1) * MAY_SHARED;
-            }
-    }
-    return kept;
+#if LVCA_WIDE
+    if (c->wide)
+        return screen_wide(c, a, runs, nruns, within, u, keep, masks, kept);
+#endif
+    return screen_narrow(c, a, runs, nruns, within, u, keep, masks, kept);
+}
+
+/* strip() on the widest lanes the call may use (c->wide) */
+static int strip(const ctx *c, int i, const int *runs, int nruns, double sx, double sy,
+                 double t_lo, double t_hi, double lat, int *cand)
+{
+#if LVCA_WIDE
+    if (c->wide)
+        return strip_wide(c, i, runs, nruns, sx, sy, t_lo, t_hi, lat, cand);
+#endif
+    return strip_narrow(c, i, runs, nruns, sx, sy, t_lo, t_hi, lat, cand);
 }
 
 /* Does the ray e0 + s b, s in [0, s_max], come within `margin` (m/s) of the
@@ -770,38 +724,6 @@ static void near_pairs(ctx *c, const grid *G, double r1, double *u, int *keep, i
         }
 }
 
-/* The robots j of the runs of slots (as screen's) in robot i's strip: at
- * along in [t_lo, t_hi] on the ray p_i + t s, within lat of it, j != i,
- * and heading toward i (p_i within R of j's ray, where that test is well
- * conditioned). Into cand (room for the runs' slots plus LANES); returns
- * their count. */
-static int strip(const ctx *c, int i, const int *runs, int nruns, double sx, double sy,
-                 double t_lo, double t_hi, double lat, int *cand)
-{
-    const vd zero = vset(0.0), xi = vset(c->x[i]), yi = vset(c->y[i]), ri = vset(c->r[i]);
-    const vd Sx = vset(sx), Sy = vset(sy), T0 = vset(t_lo), T1 = vset(t_hi);
-    const vd L = vset(lat), mL = vset(-lat);
-    int found = 0;
-    for (int run = 0; run < nruns; run++)
-    for (int j = runs[2 * run], hi = runs[2 * run + 1]; j < hi; j += LANES) {
-        vd dx = vload(c->x + j) - xi, dy = vload(c->y + j) - yi;
-        vd along = dx * Sx + dy * Sy, lateral = Sx * dy - Sy * dx;
-        vd vxj = vload(c->vx + j), vyj = vload(c->vy + j), wwj = vload(c->ww + j);
-        vd R = ri + vload(c->r + j), R2 = R * R, d2 = dx * dx + dy * dy;
-        vd wpj = -(vxj * dx + vyj * dy), crj = dx * vyj - dy * vxj, cr2 = crj * crj;
-        int away = vbits(vlt(d2, vset(1e6) * R2)) & vbits(vlt(vset(1e-250), wwj))
-                   & vbits(veq(cr2 - cr2, zero)) & vbits(vlt(R2 * wwj * vset(1.0 + 1e-6), cr2));
-        int in = vbits(vle(lateral, L)) & vbits(vle(mL, lateral)) & vbits(vle(T0, along))
-                 & vbits(vle(along, T1)) & vbits(vlt(zero, wpj)) & ~away & VHEAD(hi - j);
-        if (!in)
-            continue;
-        for (int k = 0; k < LANES; k++) {
-            cand[found] = j + k;
-            found += (in >> k & 1) & (j + k != i);
-        }
-    }
-    return found;
-}
 
 /* Lowers u[i] by the shared bounds of the strip's robots (cand, found of
  * them) that may bind. */
@@ -827,7 +749,7 @@ static void far_partners(ctx *c, int i, const int *cand, int found, double *u)
  * walked from t0 (closer partners were in stage 1) to that reach, row of
  * cells by row: the columns where the strip of half-width lat_max crosses
  * a row (plus a margin for rounding) hold every robot of the strip there.
- * cand: room for n + LANES ints. */
+ * cand: room for n + LVCA_MAX_LANES ints. */
 static void far_in_in(ctx *c, const grid *G, int n, double r1, double R_max, double sp_max,
                       double diag, double *u, int *cand)
 {
@@ -1033,3 +955,178 @@ int lvca_diagnose(int n, const double *x, const double *y, const double *theta,
     lvca_workspace_free(own);
     return rc;
 }
+
+#else /* LVCA_LANES_PASS */
+
+/* -------------------------------------------------------------------- */
+/* the screening's lanes, compiled once per pass (see "lanes" above)     */
+/* -------------------------------------------------------------------- */
+
+/* vd: LANES doubles, with + - * (GCC and Clang vectors); vle, vlt, veq:
+ * comparisons lane by lane; vbits: bit k set where lane k holds; vpos(a):
+ * max(a, 0). */
+#if LVCA_LANES_PASS == 2
+#define LANES 4
+#define LANE_FN(name) name##_wide
+#define LANE_ATTR __attribute__((target("avx2")))
+#define vd __m256d
+#define vset(a) _mm256_set1_pd(a)
+#define vload(p) _mm256_loadu_pd(p)
+#define vle(a, b) _mm256_cmp_pd(a, b, _CMP_LE_OQ)
+#define vlt(a, b) _mm256_cmp_pd(a, b, _CMP_LT_OQ)
+#define veq(a, b) _mm256_cmp_pd(a, b, _CMP_EQ_OQ)
+#define vbits(m) _mm256_movemask_pd(m)
+#define vpos(a) _mm256_and_pd(a, _mm256_cmp_pd(_mm256_setzero_pd(), a, _CMP_LT_OQ))
+#elif defined(__GNUC__) && (LVCA_WIDE || defined(__SSE2__)) && !defined(LVCA_SCALAR_SCREENING)
+#include <emmintrin.h>
+#define LANES 2
+#define LANE_FN(name) name##_narrow
+#define LANE_ATTR
+#define vd __m128d
+#define vset(a) _mm_set1_pd(a)
+#define vload(p) _mm_loadu_pd(p)
+#define vle(a, b) _mm_cmple_pd(a, b)
+#define vlt(a, b) _mm_cmplt_pd(a, b)
+#define veq(a, b) _mm_cmpeq_pd(a, b)
+#define vbits(m) _mm_movemask_pd(m)
+#define vpos(a) _mm_and_pd(a, _mm_cmplt_pd(_mm_setzero_pd(), a))
+#else
+#define LANES 1
+#define LANE_FN(name) name##_narrow
+#define LANE_ATTR
+#define vd double
+#define vset(a) (a)
+#define vload(p) (*(p))
+#define vle(a, b) ((a) <= (b))
+#define vlt(a, b) ((a) < (b))
+#define veq(a, b) ((a) == (b))
+#define vbits(m) (m)
+#define vpos(a) ((a) > 0.0 ? (a) : 0.0)
+#endif
+/* the lanes k < count */
+#define VHEAD(count) ((count) >= LANES ? (1 << LANES) - 1 : (1 << (count)) - 1)
+
+/* Which tasks of the pairs (a, b), b in the nruns runs of slots
+ * [runs[2 k], runs[2 k + 1]), may lower u[a] or u[b] (the running bounds,
+ * m/s)? LANES candidates at a time; those within `within` (m^2) of a with
+ * a task left are appended to keep (b) and masks (the tasks) from index
+ * kept, and the new count is returned (keep and masks need room for kept
+ * plus the runs' slots plus LANES). Every test is a necessary
+ * condition of such a bound, with margins (slack, m/s) far above rounding
+ * and above the entry tests' TOL slack, and without square roots or
+ * divisions, for p = (px, py) from a to b:
+ * MAY_KEEP (overlap, or something non-finite: evaluate the pair),
+ * MAY_RAY_A / MAY_RAY_B (the ray of a, or of b, meets the half-plane
+ * w.q >= |q| (|q| - R) / tau that holds VO^tau, within u_A: with
+ * X = tau (a.q + u_A max(b.q, 0)) and R' = R + tau slack, X >= d2 - |q| R',
+ * squared; for tau = inf, a.q + u_A max(b.q, 0) >= -slack |q|; this
+ * implies the spec's rule gap <= (|v_O| + u_A) tau), and
+ * MAY_SHARED (both head toward the other: p within R of each one's ray,
+ * where that test is well conditioned). */
+static LANE_ATTR int LANE_FN(screen)(const ctx *c, int a, const int *runs, int nruns,
+                                     double within, const double *u, int *keep, int *masks,
+                                     int kept)
+{
+    const vd zero = vset(0.0), lim = vset(within), tau = vset(c->tau);
+    const vd xa = vset(c->x[a]), ya = vset(c->y[a]), ra = vset(c->r[a]), ua = vset(u[a]);
+    const vd vxa = vset(c->vx[a]), vya = vset(c->vy[a]), wwa = vset(c->ww[a]);
+    const vd bxa = vset(c->bx[a]), bya = vset(c->by[a]);
+    const vd tslack = vset(c->tau * c->slack), slack2 = vset(c->slack * c->slack);
+    const int finite_tau = c->tau != INF;
+    const int ua_pos = u[a] > 0.0 ? (1 << LANES) - 1 : 0, wwa_ok = c->ww[a] > 1e-250 ? (1 << LANES) - 1 : 0;
+    for (int run = 0; run < nruns; run++)
+    for (int b = runs[2 * run], hi = runs[2 * run + 1]; b < hi; b += LANES) {
+        vd px = vload(c->x + b) - xa, py = vload(c->y + b) - ya;
+        vd d2 = px * px + py * py;
+        int near = vbits(vle(d2, lim)) & VHEAD(hi - b);
+        if (!near)
+            continue;
+        vd R = ra + vload(c->r + b), R2 = R * R;
+        vd ub = vload(u + b), vxb = vload(c->vx + b), vyb = vload(c->vy + b);
+        vd wwb = vload(c->ww + b);
+        vd wpa = vxa * px + vya * py, wpb = -(vxb * px + vyb * py);
+        vd bpa = bxa * px + bya * py, bpb = vload(c->bx + b) * px + vload(c->by + b) * py;
+        vd rA = wpb + ua * vpos(bpa), rB = wpa + ub * vpos(-bpb);
+        int ray_a, ray_b;
+        vd all;
+        if (finite_tau) {
+            vd Rs = R + tslack, Rs2d2 = Rs * Rs * d2 * vset(1.0 + 1e-9);
+            vd ea = d2 - tau * rA, eb = d2 - tau * rB;
+            ray_a = vbits(vle(ea, zero)) | vbits(vle(ea * ea, Rs2d2));
+            ray_b = vbits(vle(eb, zero)) | vbits(vle(eb * eb, Rs2d2));
+            all = ea * ea + eb * eb + Rs2d2;
+        } else {  /* the half-plane through the apex, w.q >= -slack |q| */
+            vd s2d2 = slack2 * d2 * vset(1.0 + 1e-9);
+            ray_a = vbits(vle(zero, rA)) | vbits(vle(rA * rA, s2d2));
+            ray_b = vbits(vle(zero, rB)) | vbits(vle(rB * rB, s2d2));
+            all = rA * rA + rB * rB + s2d2;
+        }
+        ray_a &= ua_pos;
+        ray_b &= vbits(vlt(zero, ub));
+        vd cra = px * vya - py * vxa, crb = px * vyb - py * vxb;
+        int tight = vbits(vlt(d2, vset(1e6) * R2)) & wwa_ok & vbits(vlt(vset(1e-250), wwb));
+        int toward = vbits(vlt(zero, wpa)) & vbits(vlt(zero, wpb))
+                     & (~tight | (vbits(vle(cra * cra, R2 * wwa * vset(1.0 + 1e-6)))
+                                  & vbits(vle(crb * crb, R2 * wwb * vset(1.0 + 1e-6)))));
+        all += cra * cra + crb * crb + R2 * (wwa + wwb);
+        int keep_pair = vbits(vle(d2, R2)) | (vbits(veq(all - all, zero)) ^ ((1 << LANES) - 1));
+        int in = (keep_pair | ray_a | ray_b | toward) & near;
+        if (!in)
+            continue;
+        for (int k = 0; k < LANES; k++)
+            if (in >> k & 1) {
+                keep[kept] = b + k;
+                masks[kept++] = (keep_pair >> k & 1) * MAY_KEEP | (ray_a >> k & 1) * MAY_RAY_A
+                                | (ray_b >> k & 1) * MAY_RAY_B | (toward >> k & 1) * MAY_SHARED;
+            }
+    }
+    return kept;
+}
+
+/* The robots j of the runs of slots (as screen's) in robot i's strip: at
+ * along in [t_lo, t_hi] on the ray p_i + t s, within lat of it, j != i,
+ * and heading toward i (p_i within R of j's ray, where that test is well
+ * conditioned). Into cand (room for the runs' slots plus LANES); returns
+ * their count. */
+static LANE_ATTR int LANE_FN(strip)(const ctx *c, int i, const int *runs, int nruns, double sx,
+                                    double sy, double t_lo, double t_hi, double lat, int *cand)
+{
+    const vd zero = vset(0.0), xi = vset(c->x[i]), yi = vset(c->y[i]), ri = vset(c->r[i]);
+    const vd Sx = vset(sx), Sy = vset(sy), T0 = vset(t_lo), T1 = vset(t_hi);
+    const vd L = vset(lat), mL = vset(-lat);
+    int found = 0;
+    for (int run = 0; run < nruns; run++)
+    for (int j = runs[2 * run], hi = runs[2 * run + 1]; j < hi; j += LANES) {
+        vd dx = vload(c->x + j) - xi, dy = vload(c->y + j) - yi;
+        vd along = dx * Sx + dy * Sy, lateral = Sx * dy - Sy * dx;
+        vd vxj = vload(c->vx + j), vyj = vload(c->vy + j), wwj = vload(c->ww + j);
+        vd R = ri + vload(c->r + j), R2 = R * R, d2 = dx * dx + dy * dy;
+        vd wpj = -(vxj * dx + vyj * dy), crj = dx * vyj - dy * vxj, cr2 = crj * crj;
+        int away = vbits(vlt(d2, vset(1e6) * R2)) & vbits(vlt(vset(1e-250), wwj))
+                   & vbits(veq(cr2 - cr2, zero)) & vbits(vlt(R2 * wwj * vset(1.0 + 1e-6), cr2));
+        int in = vbits(vle(lateral, L)) & vbits(vle(mL, lateral)) & vbits(vle(T0, along))
+                 & vbits(vle(along, T1)) & vbits(vlt(zero, wpj)) & ~away & VHEAD(hi - j);
+        if (!in)
+            continue;
+        for (int k = 0; k < LANES; k++) {
+            cand[found] = j + k;
+            found += (in >> k & 1) & (j + k != i);
+        }
+    }
+    return found;
+}
+
+#undef LANES
+#undef LANE_FN
+#undef LANE_ATTR
+#undef vd
+#undef vset
+#undef vload
+#undef vle
+#undef vlt
+#undef veq
+#undef vbits
+#undef vpos
+#undef VHEAD
+
+#endif /* LVCA_LANES_PASS */

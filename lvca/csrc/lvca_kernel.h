@@ -98,6 +98,10 @@ lvca_workspace *lvca_workspace_init(void *buffer, size_t size, int n);
 /* How many pairs the last lvca_solve on ws evaluated in full (the rest
  * were pruned): for tests and benchmarks. */
 long long lvca_workspace_evaluated(const lvca_workspace *ws);
+/* For tests and benchmarks: calls on ws screen at most `lanes` candidate
+ * pairs at a time (1 to 3: two, with SSE2; 0, the default: four, with AVX2,
+ * where the CPU has it). The results are the same. */
+void lvca_workspace_limit_lanes(lvca_workspace *ws, int lanes);
 
 /* Heading vectors h_i = (cos theta_i, sin theta_i): the one place where the
  * kernel (and the numpy reference, through the Python module) evaluates
