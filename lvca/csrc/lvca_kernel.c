@@ -1039,8 +1039,6 @@ static LANE_ATTR int LANE_FN(screen)(const ctx *c, int a, const int *runs, int n
         vd px = vload(c->x + b) - xa, py = vload(c->y + b) - ya;
         vd d2 = px * px + py * py;
         int near = vbits(vle(d2, lim)) & VHEAD(hi - b);
-        if (!near)
-            continue;
         vd R = ra + vload(c->r + b), R2 = R * R;
         vd ub = vload(u + b), vxb = vload(c->vx + b), vyb = vload(c->vy + b);
         vd wwb = vload(c->ww + b);
