@@ -134,9 +134,12 @@ static int unpack(PyObject *const *args, inputs *in)
     int n_radius, n_v_max;
     if (!per_robot(args[4], in->radius, n, &n_radius) || !per_robot(args[5], in->v_max, n, &n_v_max))
         return 0;
+    /* the per-robot values are checked by the kernel's call itself
+     * (LVCA_ERR_INPUT: None); a shared radius or v_max, and tau, here, since
+     * n may be 0 */
     int index;
-    if (lvca_find_bad_input((int)n, in->x, in->y, in->theta, in->v, in->v_ref, in->radius,
-                            n_radius, in->v_max, n_v_max, tau, &index) != LVCA_FIELD_NONE)
+    if (lvca_find_bad_input(0, NULL, NULL, NULL, NULL, NULL, in->radius, n_radius == 1,
+                            in->v_max, n_v_max == 1, tau, &index) != LVCA_FIELD_NONE)
         return 0;
     for (Py_ssize_t i = 1; i < n; i++) {
         if (n_radius == 1)
@@ -202,6 +205,8 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
                         workspace);
     if (rc != LVCA_OK) {
         Py_DECREF(out);
+        if (rc == LVCA_ERR_INPUT)
+            Py_RETURN_NONE;  /* lvca.filter words the error */
         return kernel_error(rc);
     }
     return out;
@@ -241,6 +246,13 @@ static PyObject *diagnose(PyObject *self, PyObject *const *args, Py_ssize_t narg
                            (double *)PyArray_DATA((PyArrayObject *)pb),
                            (int64_t *)PyArray_DATA((PyArrayObject *)bind),
                            (double *)PyArray_DATA((PyArrayObject *)v_new), workspace);
+    if (rc == LVCA_ERR_INPUT) {
+        Py_DECREF(sit);
+        Py_DECREF(pb);
+        Py_DECREF(bind);
+        Py_DECREF(v_new);
+        Py_RETURN_NONE;  /* lvca.filter words the error */
+    }
     if (rc != LVCA_OK) {
         kernel_error(rc);
         goto fail;
