@@ -1,6 +1,6 @@
 """Co-simulation speed: the master against a plain fmpy loop, in the same run.
 
-    python bench/bench_cosim.py [--quick] [--repeat R]
+    python bench/bench_cosim.py [--quick] [--repeat R] [--processes-only]
 
 1. Whole processes (imports, FMU loading and output included), each timed
    R times, alternating, best and median reported:
@@ -264,6 +264,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="fewer repeats and shorter in-process runs")
     parser.add_argument("--repeat", type=int, help="whole-process repeats (default 5, 2 with --quick)")
+    parser.add_argument("--processes-only", action="store_true", help="part 1 only")
     args = parser.parse_args()
     build.ensure_built()
     repeat = args.repeat or (2 if args.quick else 5)
@@ -276,6 +277,8 @@ def main() -> None:
         fleet = circle_scenario(100, 25.0, 20.0, tmp)
         walls = whole_processes(fleet, 0.01, 20.0, repeat, tmp, plain=False)
         report_processes("\n100-robot fleet, h = 10 ms, 20 s", walls, 20.0, 100 * 2000)
+        if args.processes_only:
+            return
 
         print("\n2. the loop alone, in this process (rows kept in memory)\n")
         t_end = 10.0 if args.quick else 40.0
