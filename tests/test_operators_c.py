@@ -273,3 +273,24 @@ def test_a_co_simulation_is_the_same_with_the_c_models_and_the_python_models():
     assert a.tobytes() == b.tobytes()
     for c, py in zip(ops_c, ops_py):
         assert_same_state(py, c)
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_sources_block_names_the_robot_whose_model_gives_non_finite_commands(compiled):
+    """The same SourceError with the fleet as with the models called one by one."""
+    from orchestrator.operators import ScriptedSource, Constant
+    from orchestrator.units import Bus, SourcesBlock
+
+    bus = Bus(["a", "b", "c"])
+    sources = [ScriptedSource([Constant(0.1)], v_max=0.5),
+               make(HumanParameters(goal=(5.0, 0.0), reaction_delay=0.0), 0.5, 0.01),
+               make(HumanParameters(goal=(0.0, 5.0), reaction_delay=0.0), 0.5, 0.01)]
+    block = SourcesBlock(sources, compiled=compiled)
+    block.start(bus, 0.01, 0.0)
+    assert (block._fleet is not None) == compiled
+    block.step(0, 0.0)
+    bus["force"][2] = math.inf  # inf - inf in the handle: NaN commands for robot c
+    with pytest.raises(SourceError, match=r"robot 'c' returned v_ref=nan, omega_ref=.* \(step 1\)"):
+        block.step(1, 0.01)
+    assert bus["v_ref"][0] == 0.1
+    block.stop()
