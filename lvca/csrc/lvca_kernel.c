@@ -660,8 +660,9 @@ static void all_pairs(ctx *c, int n, double *u, int *keep, int *masks)
 /* -------------------------------------------------------------------- */
 
 /* Cells have a side of about r1 / GRID_SUB (coarser for a sparse crowd):
- * the runs of cells a robot visits then hug its disc of radius r1. */
-#define GRID_SUB 3
+ * the runs of cells a robot visits then hug its disc of radius r1 (2 beat
+ * 3 and 4 on the benchmark: fewer, longer runs). */
+#define GRID_SUB 2
 /* runs of slots screened at once (the own row and the GRID_SUB + 1 rows
  * above; rows of a far in-in walk) */
 #define MAX_RUNS 6
