@@ -87,12 +87,13 @@ def _load() -> ctypes.CDLL | None:
         except (OSError, subprocess.CalledProcessError):
             return None
     lib = ctypes.CDLL(str(lib_path))
-    for name in ("lvca_read_all", "lvca_step_all"):
+    for name in ("lvca_read_all", "lvca_step_all", "lvca_advance_all"):
         getattr(lib, name).restype = ctypes.c_long
     c_int_p, c_long_p = ctypes.POINTER(ctypes.c_int), ctypes.POINTER(ctypes.c_long)
     lib.lvca_read_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, c_int_p, c_long_p]
     lib.lvca_step_all.argtypes = [ctypes.c_void_p, ctypes.c_size_t, ctypes.c_double, ctypes.c_double,
                                   c_int_p, c_int_p, c_long_p]
+    lib.lvca_advance_all.argtypes = lib.lvca_step_all.argtypes
     lib.lvca_format_max_bytes.restype = ctypes.c_size_t
     lib.lvca_format_max_bytes.argtypes = []
     lib.lvca_format_capacity.restype = ctypes.c_size_t
@@ -141,8 +142,12 @@ class FMUFleet(Unit):
         self._phase_p = ctypes.byref(self._phase)
         self._current_p = ctypes.byref(self._current)
         self._scaled = [p for p in self.plants if not p._direct]
+        self._fresh = False
 
     def read(self, k: int) -> None:
+        if self._fresh:  # step() already read the outputs of this point
+            self._fresh = False
+            return
         i = self.lib.lvca_read_all(self._records, self._n, self._status_p, self._current_p)
         if i >= 0:
             self.plants[i]._fail("get outputs", self._status.value, k)
@@ -150,15 +155,24 @@ class FMUFleet(Unit):
             p._scatter_outputs()
 
     def step(self, k: int, t: float) -> None:
+        """Advance every plant by h and read its outputs at t + h, in one C call.
+
+        Reading right after the step makes the same FMI calls in the same order
+        as the next ``read`` would: the row of t was recorded before the step.
+        """
         for p in self._scaled:
             p._gather_inputs()
-        i = self.lib.lvca_step_all(self._records, self._n, t, self._h, self._status_p, self._phase_p,
-                                   self._current_p)
+        i = self.lib.lvca_advance_all(self._records, self._n, t, self._h, self._status_p, self._phase_p,
+                                      self._current_p)
         if i >= 0:
             p = self.plants[i]
             if self._status.value == TERMINATE_REQUESTED:
                 raise FMUError(p._message("asked to terminate the simulation", t))
-            p._fail("set inputs" if self._phase.value == 0 else "doStep", self._status.value, k)
+            phase = self._phase.value
+            p._fail(("set inputs", "doStep", "get outputs")[phase], self._status.value, k + (phase == 2))
+        for p in self._scaled:
+            p._scatter_outputs()
+        self._fresh = True
 
     @property
     def current(self) -> FMUPlant | None:

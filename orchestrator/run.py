@@ -145,13 +145,13 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
         from .guard import RunGuard
 
         def abandon(message: str, code: int) -> None:
-            recorder.flush(timeout=2.0)
+            recorder.flush(timeout=2.0, owner=False)
             stop = FMUError(message) if code == 1 else _signal_error(message, code)
             _final(folder, builder, n, time.perf_counter() - wall0, stop, recorder.rows_written)
 
         with RunGuard(lambda: recorder.rows, lambda: _describe(master, recorder), abandon,
                       step_timeout=_watchdog_timeout(scenario), stream=log,
-                      on_idle=lambda: recorder.flush(timeout=0)) as g:
+                      on_idle=lambda: recorder.flush(timeout=0, owner=False)) as g:
             result = master.run(n, progress, recorder)
             with g.finishing():
                 return _close(result, recorder, folder, builder, n, wall0)

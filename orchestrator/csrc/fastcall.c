@@ -72,3 +72,15 @@ long lvca_step_all(plant_t *p, size_t n, double t, double h, int *status, int *p
     }
     return -1;
 }
+
+/* Advances every plant from t by h, then reads every plant's outputs at t + h:
+ * the same calls in the same order as lvca_step_all and the next lvca_read_all,
+ * in one crossing from Python. *phase: 0 set, 1 doStep, 2 get outputs. */
+long lvca_advance_all(plant_t *p, size_t n, double t, double h, int *status, int *phase,
+                      volatile long *current)
+{
+    long i = lvca_step_all(p, n, t, h, status, phase, current);
+    if (i >= 0) return i;
+    *phase = 2;
+    return lvca_read_all(p, n, status, current);
+}

@@ -54,7 +54,9 @@ class Recorder:
         self.summary = summary
         n = len(robot_names)
         self._buf = np.empty((BLOCK, n, len(SIGNALS)))
-        self._i = 0
+        self._views = list(self._buf)
+        self._i = 0  # rows in the block
+        self._done = 0  # of which already written by another thread
         self.rows = 0  # rows handed over: the watchdog's heartbeat
         self._k0 = 0
         self._deadline = 0.0  # the first row is written at once
@@ -78,27 +80,36 @@ class Recorder:
         return self.signals.rows
 
     def row(self, data: np.ndarray) -> None:
-        """Take the bus of the next communication point."""
-        with self._lock:  # the guard's thread may write the block during a long step
-            i = self._i
-            self._buf[i] = data
-            self._i = i + 1
-            self.rows += 1
+        """Take the bus of the next communication point (the master's thread only)."""
+        i = self._i
+        self._views[i][...] = data
+        self._i = i + 1  # after the copy: a flush from another thread takes whole rows only
+        self.rows += 1
         if i + 1 == BLOCK or time.perf_counter() >= self._deadline:
             self.flush()
 
-    def flush(self, timeout: float = -1) -> bool:
-        """Write the rows kept so far; False if the lock was not had in ``timeout`` s."""
+    def flush(self, timeout: float = -1, owner: bool = True) -> bool:
+        """Write the rows kept so far; False if the lock was not had in ``timeout`` s.
+
+        The master's thread (``owner``) empties the block; another thread (the
+        guard's, during a long step) writes what is there and leaves the block
+        to the owner, which never runs ``row`` meanwhile on the rows written.
+        """
         if not self._lock.acquire(timeout=timeout):
             return False
         try:
-            m, self._i = self._i, 0
-            self._deadline = time.perf_counter() + FLUSH_EVERY
-            if m == 0 or self.error is not None:
+            lo, hi = self._done, self._i
+            if owner:
+                self._i = self._done = 0
+                self._deadline = time.perf_counter() + FLUSH_EVERY
+            else:
+                self._done = hi
+            if hi == lo or self.error is not None:
                 return True
-            rows = self._buf[:m]
-            ks = self._k0 + np.arange(m)
-            self._k0 += m
+            rows = self._buf[lo:hi]
+            ks = self._k0 + np.arange(lo, hi)
+            if owner:
+                self._k0 += hi
             times = ks * self.h
             try:
                 for i, f in enumerate(self._commands):
