@@ -4,8 +4,10 @@
 
 1. Streaming: the whole ``lvca run`` process on the paper scenario at
    h = 1 ms (30 s simulated), against the previous in-memory recording
-   (``bench/_inmemory_run.py``: all rows in one array, written at the end),
-   alternated and repeated; the ratio of the medians. Target: <= 1.05.
+   (``bench/_inmemory_run.py``: all rows in one array, written at the end
+   with the same row writer, and as it was then, with ``np.savetxt``),
+   alternated and repeated; the ratio of the medians. Target: <= 1.05
+   against the same writer.
 2. Process isolation (``--isolate``): the cost per FMU-step of running each
    plant FMU in its own worker process, at n = 4 (the paper scenario) and
    n = 100 (robots on a circle), from the master's wall time with and
@@ -48,17 +50,21 @@ def streaming(repeats: int, t_end: float) -> None:
                   "--t-end", str(t_end), "--quiet", "--out", f"{tmp}/stream"]
         memory = [sys.executable, str(ROOT / "bench" / "_inmemory_run.py"), str(PAPER), "--step", "0.001",
                   "--t-end", str(t_end), "--out", f"{tmp}/memory"]
+        savetxt = memory + ["--writer", "savetxt"]
         whole_process(stream)  # warm the caches (FMU build, compiled helpers)
-        a, b = [], []
+        runs = {"stream": [], "memory": [], "savetxt": []}
         for _ in range(repeats):
-            a.append(whole_process(stream))
-            b.append(whole_process(memory))
-        (wa, ca), (wb, cb) = [[statistics.median(x) for x in zip(*runs)] for runs in (a, b)]
+            for name, cmd in (("stream", stream), ("memory", memory), ("savetxt", savetxt)):
+                runs[name].append(whole_process(cmd))
+        med = {k: [statistics.median(x) for x in zip(*v)] for k, v in runs.items()}
+        (wa, ca), (wb, cb), (wc, cc) = med["stream"], med["memory"], med["savetxt"]
         print(f"paper scenario, h = 1 ms, {t_end:g} s simulated, whole process, median of {repeats} "
               "(wall; CPU = user + system):")
-        print(f"  streamed (lvca run)      wall {wa:6.3f} s ({t_end / wa:5.1f}x real time), CPU {ca:6.3f} s")
-        print(f"  in memory, written last  wall {wb:6.3f} s ({t_end / wb:5.1f}x real time), CPU {cb:6.3f} s")
-        print(f"  streamed / in memory     wall {wa / wb:6.3f}, CPU {ca / cb:6.3f}   (target <= 1.05)")
+        print(f"  streamed (lvca run)               wall {wa:6.3f} s ({t_end / wa:5.1f}x real time), CPU {ca:6.3f} s")
+        print(f"  in memory, same writer at the end wall {wb:6.3f} s ({t_end / wb:5.1f}x real time), CPU {cb:6.3f} s")
+        print(f"  in memory, savetxt at the end     wall {wc:6.3f} s ({t_end / wc:5.1f}x real time), CPU {cc:6.3f} s")
+        print(f"  streamed / in memory (same writer) wall {wa / wb:6.3f}, CPU {ca / cb:6.3f}   (target <= 1.05)")
+        print(f"  streamed / in memory (savetxt)     wall {wa / wc:6.3f}, CPU {ca / cc:6.3f}")
 
 
 def master_wall(path: Path, isolation: str, t_end: float) -> tuple[float, int, int]:
