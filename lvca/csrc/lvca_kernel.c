@@ -1072,12 +1072,12 @@ static LANE_ATTR int LANE_FN(screen)(const ctx *c, int a, const int *runs, int n
         int in = (keep_pair | ray_a | ray_b | toward) & near;
         if (!in)
             continue;
-        for (int k = 0; k < LANES; k++)
-            if (in >> k & 1) {
-                keep[kept] = b + k;
-                masks[kept++] = (keep_pair >> k & 1) * MAY_KEEP | (ray_a >> k & 1) * MAY_RAY_A
-                                | (ray_b >> k & 1) * MAY_RAY_B | (toward >> k & 1) * MAY_SHARED;
-            }
+        for (int k = 0; k < LANES; k++) {  /* without branches: lanes are unpredictable */
+            keep[kept] = b + k;
+            masks[kept] = (keep_pair >> k & 1) * MAY_KEEP | (ray_a >> k & 1) * MAY_RAY_A
+                          | (ray_b >> k & 1) * MAY_RAY_B | (toward >> k & 1) * MAY_SHARED;
+            kept += in >> k & 1;
+        }
     }
     return kept;
 }
