@@ -348,6 +348,21 @@ int lvca_find_bad_input(int n, const double *x, const double *y, const double *t
 }
 
 
+/* 1 when lvca_find_bad_input would find nothing (per-robot radius and
+ * v_max), without its branches: t - t is 0 exactly for a finite t. */
+static int inputs_good(int n, const double *x, const double *y, const double *theta,
+                       const double *v, const double *v_ref, const double *radius,
+                       const double *v_max, double tau)
+{
+    int bad = !(tau > 0.0) | (n < 0);
+    for (int i = 0; i < n; i++) {
+        double f = (x[i] - x[i]) + (y[i] - y[i]) + (theta[i] - theta[i]) + (v[i] - v[i])
+                   + (v_ref[i] - v_ref[i]) + (radius[i] - radius[i]) + (v_max[i] - v_max[i]);
+        bad |= !(f == 0.0) | !(radius[i] > 0.0) | !(v_max[i] >= 0.0);
+    }
+    return !bad;
+}
+
 /* -------------------------------------------------------------------- */
 /* workspace                                                             */
 /* -------------------------------------------------------------------- */
@@ -818,8 +833,9 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
 {
     const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS;
     int index;
-    if (lvca_find_bad_input(n, x, y, theta, v, v_ref, radius, n, v_max, n, tau, &index)
-        != LVCA_FIELD_NONE)
+    if (!inputs_good(n, x, y, theta, v, v_ref, radius, v_max, tau)
+        && lvca_find_bad_input(n, x, y, theta, v, v_ref, radius, n, v_max, n, tau, &index)
+               != LVCA_FIELD_NONE)
         return LVCA_ERR_INPUT;
     lvca_workspace *own = NULL;
     if (!ws && !(ws = own = lvca_workspace_new()))
