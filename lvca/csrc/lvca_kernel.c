@@ -985,7 +985,11 @@ int lvca_diagnose(int n, const double *x, const double *y, const double *theta,
 #if LVCA_LANES_PASS == 2
 #define LANES 4
 #define LANE_FN(name) name##_wide
+#if defined(__clang__)
 #define LANE_ATTR __attribute__((target("avx2")))
+#else  /* GCC: -O3 here measures 4 % faster in all (AVX2 has no FMA to contract into) */
+#define LANE_ATTR __attribute__((target("avx2"), optimize("O3")))
+#endif
 #define vd __m256d
 #define vset(a) _mm256_set1_pd(a)
 #define vload(p) _mm256_loadu_pd(p)
