@@ -638,11 +638,10 @@ static void lower(ctx *c, int I, int J, double *u)
     double uI, uJ;
     c->evaluated++;
     pair_bounds(c, I, J, MODE_ALL, &uI, &uJ);
-    /* a NaN bound (overflowed inputs) is no bound, as numpy's fmin */
-    if (uI < u[I])
-        u[I] = uI;
-    if (uJ < u[J])
-        u[J] = uJ;
+    /* a NaN bound (overflowed inputs) is no bound, as numpy's fmin (and
+     * without branches: minsd) */
+    u[I] = uI < u[I] ? uI : u[I];
+    u[J] = uJ < u[J] ? uJ : u[J];
 }
 
 /* Evaluates robot a's screened candidates (keep, masks: kept of them) that
@@ -655,10 +654,8 @@ static void evaluate(ctx *c, int a, const int *keep, const int *masks, int kept,
         int b = keep[s];
         if (!may_bind(c, a, b, masks[s], u))
             continue;
-        if (!orig || orig[a] < orig[b])
-            lower(c, a, b, u);
-        else
-            lower(c, b, a, u);
+        int first = !orig || orig[a] < orig[b];  /* random in slot order: no branch */
+        lower(c, first ? a : b, first ? b : a, u);
     }
 }
 
