@@ -116,12 +116,10 @@ static double fmin_np(double a, double b) { return (a <= b) ? a : b; }
  * For wp <= 0 (or w = 0) t* = 0 and the test reads |p|^2 <= R^2: false. */
 static int in_cone(double wx, double wy, double px, double py, double R2, double ww, double wp)
 {
-    if (!(wp > 0.0))
-        return 0;
-    double t = wp / ww;
+    double t = wp / ww;  /* used only where wp > 0 (no branch: it is unpredictable) */
     double ex = t * wx - px;
     double ey = t * wy - py;
-    return ex * ex + ey * ey <= R2;
+    return (wp > 0.0) & (ex * ex + ey * ey <= R2);
 }
 
 /* leg_entries_xy, both legs, combined by fmin */
@@ -138,20 +136,18 @@ static double leg_entry(double ax, double ay, double bx, double by, double px, d
     double rlx = lp + rq, rly = lq - rp;
     double det_l = llx * by - lly * bx;
     double det_r = rlx * by - rly * bx;
-    double s_left = INF, s_right = INF;
-    if (det_l < 0.0) {  /* the inside is clockwise of the left leg */
-        double s = (ax * lly - ay * llx) / det_l;
-        double kappa = cab / det_l;
-        /* at the apex both legs meet: the line must head inside the other too */
-        if (s >= mtol && kappa >= kmin && (kappa > 0.0 || det_r >= 0.0))
-            s_left = pos(s);
-    }
-    if (det_r > 0.0) {  /* the inside is counter-clockwise of the right leg */
-        double s = (ax * rly - ay * rlx) / det_r;
-        double kappa = cab / det_r;
-        if (s >= mtol && kappa >= kmin && (kappa > 0.0 || det_l <= 0.0))
-            s_right = pos(s);
-    }
+    /* both legs computed, and chosen without branches (they are
+     * unpredictable); a quotient is used only where its test holds */
+    /* left leg: the inside is clockwise of it (det_l < 0) */
+    double sl = (ax * lly - ay * llx) / det_l;
+    double kl = cab / det_l;
+    /* at the apex both legs meet: the line must head inside the other too */
+    int ok_l = (det_l < 0.0) & (sl >= mtol) & (kl >= kmin) & ((kl > 0.0) | (det_r >= 0.0));
+    /* right leg: the inside is counter-clockwise of it (det_r > 0) */
+    double sr = (ax * rly - ay * rlx) / det_r;
+    double kr = cab / det_r;
+    int ok_r = (det_r > 0.0) & (sr >= mtol) & (kr >= kmin) & ((kr > 0.0) | (det_l <= 0.0));
+    double s_left = ok_l ? pos(sl) : INF, s_right = ok_r ? pos(sr) : INF;
     return fmin_np(s_left, s_right);
 }
 
@@ -751,8 +747,7 @@ static void far_partners(ctx *c, int i, const int *cand, int found, double *u)
         double ui, unused;
         c->evaluated++;
         pair_bounds(c, i, j, MODE_SHARED, &ui, &unused);
-        if (ui < u[i])
-            u[i] = ui;
+        u[i] = ui < u[i] ? ui : u[i];
     }
 }
 
