@@ -10,8 +10,9 @@ accumulated) the master does, in this order:
 6.-7. ``step`` the time-advancing units: each plant takes its inputs from the bus
    and advances from t_k to t_{k+1};
 8. record the bus: the row of t_k holds the snapshot of t_k and the commands
-   computed from it. Plants write the bus only in ``read``, so the row is handed
-   to the recorder as soon as the commands are complete; a plant that fails to
+   computed from it. Plants write their outputs into the bus only after this
+   (in ``read``, or at the end of their own ``step``), so the row is handed to
+   the recorder as soon as the commands are complete; a plant that fails to
    step then still leaves the row of its last commands.
 
 Every unit sees the same snapshot, so no result depends on the order of the
@@ -144,8 +145,8 @@ class Master:
                 for unit in blocks:
                     self.unit = unit
                     unit.step(k, t)
-                # plants write the bus only in read(), so this copy is also the row
-                # after they advance; taken now, it survives a failing plant step
+                # plants write their outputs only after this point, so the row taken
+                # now is the row of t_k, and it survives a failing plant step
                 unit = self.unit = None
                 record(data)
                 rows = k + 1
