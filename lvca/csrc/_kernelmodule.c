@@ -167,6 +167,20 @@ static int ensure_workspace(void)
     return 1;
 }
 
+/* The common start of solve() and diagnose(): 1 with *in ready, 0 for the
+ * caller to return None (not the fast kind, or a bad value), -1 on an error. */
+static int prepare(const char *name, PyObject *const *args, Py_ssize_t nargs, inputs *in)
+{
+    if (nargs != 7) {
+        PyErr_Format(PyExc_TypeError, "%s() takes 7 arguments", name);
+        return -1;
+    }
+    int ok = unpack(args, in);
+    if (ok <= 0)
+        return ok;
+    return ensure_workspace() ? 1 : -1;
+}
+
 static PyObject *kernel_error(int rc)
 {
     if (rc == LVCA_ERR_NOMEM)
@@ -183,19 +197,13 @@ PyDoc_STRVAR(solve_doc,
 static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError, "solve() takes 7 arguments");
-        return NULL;
-    }
     inputs in;
-    int ok = unpack(args, &in);
+    int ok = prepare("solve", args, nargs, &in);
     if (ok <= 0) {
         if (ok < 0)
             return NULL;
         Py_RETURN_NONE;
     }
-    if (!ensure_workspace())
-        return NULL;
     npy_intp dim = in.n;
     PyObject *out = PyArray_SimpleNew(1, &dim, NPY_DOUBLE);
     if (!out)
@@ -221,19 +229,13 @@ PyDoc_STRVAR(diagnose_doc,
 static PyObject *diagnose(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs != 7) {
-        PyErr_SetString(PyExc_TypeError, "diagnose() takes 7 arguments");
-        return NULL;
-    }
     inputs in;
-    int ok = unpack(args, &in);
+    int ok = prepare("diagnose", args, nargs, &in);
     if (ok <= 0) {
         if (ok < 0)
             return NULL;
         Py_RETURN_NONE;
     }
-    if (!ensure_workspace())
-        return NULL;
     npy_intp nn[2] = {in.n, in.n}, n1 = in.n;
     PyObject *sit = PyArray_SimpleNew(2, nn, NPY_INT8);
     PyObject *pb = PyArray_SimpleNew(2, nn, NPY_DOUBLE);
