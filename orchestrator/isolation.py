@@ -125,7 +125,6 @@ def _worker(fd_in: int, fd_out: int, mark: mmap.mmap, plants: list[tuple[PlantSp
     except Exception as exc:
         reply(False, units[max(robot.value, 0)]._message(f"failed ({type(exc).__name__}: {exc})", 0.0))
     finally:
-        del robot, call  # the block cannot close while views into it exist
         for u in started:
             u.stop()
 

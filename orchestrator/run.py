@@ -29,10 +29,10 @@ from pathlib import Path
 import numpy as np
 
 from . import fastcall
-from .errors import FMUError, OutputError
+from .errors import FMUError, OutputError, Terminated
 from .fastcall import FMUFleet
 from .fmu import FMUCache, FMUPlant
-from .master import Master, ProgressCallback, RunResult
+from .master import Interrupted, Master, ProgressCallback, RunResult
 from .output import Recorder, RunFolder, read_signals, status_of
 from .output.folder import BYTES_PER_VALUE
 from .scenario import Scenario, toml_value
@@ -185,9 +185,6 @@ def _final(folder: RunFolder, builder: SummaryBuilder, n: int, wall: float, erro
 
 
 def _signal_error(message: str, code: int) -> BaseException:
-    from .errors import Terminated
-    from .master import Interrupted
-
     return Interrupted(message) if code == 130 else Terminated(message, code - 128)
 
 

@@ -214,7 +214,7 @@ def load_scenario(path, *, h: float | None = None, t_end: float | None = None,
     isolation = _choice(raw, "isolation", ISOLATION_MODES, c)
     step_timeout = c.number(raw, "step_timeout", 10.0, "", minimum=0.0, strict=True, allow_inf=True, unit="s")
     name = raw.get("name", path.stem)
-    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name) or name in (".", ".."):
+    if not isinstance(name, str) or not NAME_PATTERN.fullmatch(name):
         c.add("name", name, "must be a plain folder name (letters, digits, '_', '-', '.', '+'; "
                             "not starting with '.' or '-'), since the run goes to runs/<name>/")
 

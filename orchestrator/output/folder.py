@@ -26,7 +26,8 @@ import socket
 import time
 from pathlib import Path
 
-from ..errors import OutputError
+from ..errors import OutputError, Terminated
+from ..master import Interrupted
 from .rows import describe_os_error
 
 SUMMARY = "summary.json"
@@ -155,9 +156,6 @@ class RunFolder:
 
 def status_of(error: BaseException | None) -> str:
     """The final status for a run stopped by ``error`` (None: completed)."""
-    from ..errors import Terminated
-    from ..master import Interrupted
-
     if error is None:
         return "completed"
     if isinstance(error, Interrupted):

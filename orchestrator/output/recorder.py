@@ -64,7 +64,6 @@ class Recorder:
         self._lock = threading.Lock()
         self.error: BaseException | None = None
         columns = [f"{r}.{s}" for r in robot_names for s, _ in SIGNALS]
-        self.files = []
         commands = Path(folder) / "commands"
         commands.mkdir(exist_ok=True)
         self._commands = [CSVRows(commands / f"{r}.csv", ["v_ref", "omega_ref"], header=recorded_header)

@@ -13,13 +13,13 @@ from __future__ import annotations
 import socket
 from pathlib import Path
 
+import numpy as np
+
 from . import read_signals
 from .folder import RunFolder, _alive, read_summary
 from ..scenario import load_scenario
 from ..summary import SummaryBuilder, finish
 from ..units import SIGNALS
-
-import numpy as np
 
 
 def rebuild_summary(folder: Path) -> tuple[dict, str]:
