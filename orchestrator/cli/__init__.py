@@ -11,13 +11,13 @@ from __future__ import annotations
 import argparse
 import sys
 
-from . import analyze, compare, export, fmu, new, plot, regress, run, sweep
+from . import analyze, compare, export, fmu, live, new, plot, regress, run, sweep, view
 from .common import DEFAULT_SCENARIO, PROJECT, Progress
 
 __all__ = ["DEFAULT_SCENARIO", "PROJECT", "Progress", "build_parser", "main"]
 
 #: in the order of ``lvca -h``
-COMMANDS = (new, run, plot, compare, analyze, sweep, regress, fmu, export)
+COMMANDS = (new, run, live, view, plot, compare, analyze, sweep, regress, fmu, export)
 
 
 def build_parser(sweep: bool = True) -> argparse.ArgumentParser:

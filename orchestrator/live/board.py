@@ -1,0 +1,265 @@
+"""Where the stations meet the master: the one object both threads share.
+
+The server's thread (:mod:`orchestrator.live.server`) calls the station side:
+:meth:`Board.claim`, :meth:`Board.command`, :meth:`Board.done`,
+:meth:`Board.release`, :meth:`Board.request_start` and :meth:`Board.snapshot`.
+The master's thread calls the master side: :meth:`Board.publish` after the
+blocks of each step, :meth:`Board.wait_start` before the first paced step, and
+:meth:`Board.take` for each live robot's command at each step. Every method
+holds one lock for a few attribute reads and writes, so neither side waits on
+the other for longer than that.
+
+Times on the board are seconds of :meth:`Board.clock`, a monotonic clock whose
+zero is the board's creation; they are comparable across both threads.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+#: s without a command after which a live robot's v_ref and omega_ref fall to 0
+DEAD_MAN = 0.5
+
+
+class Refused(Exception):
+    """A station's request that the board cannot grant.
+
+    ``field`` is the message field at fault (``"robot"``, ``"v_ref"`` ...),
+    ``value`` the value received; ``str(self)`` says what to do.
+    """
+
+    def __init__(self, field: str, value: object, message: str):
+        super().__init__(message)
+        self.field = field
+        self.value = value
+
+
+@dataclass(frozen=True)
+class LiveLimits:
+    """What a live robot accepts: |v_ref| <= v_max (m/s), |omega_ref| <= omega_max (rad/s);
+    ``dead_man`` (s) without a command brings both to 0."""
+
+    v_max: float
+    omega_max: float
+    dead_man: float = DEAD_MAN
+
+
+@dataclass
+class Command:
+    """One command as the board received it; ``v_ref`` and ``omega_ref`` after clamping.
+
+    ``arrival`` and ``applied_at`` are board-clock times (s). ``applied_step`` is the
+    step k whose plants received the command first, None while it is pending or once a
+    later command replaced it before any step (``superseded``).
+    """
+
+    robot: str
+    station: str
+    v_ref: float
+    omega_ref: float
+    arrival: float
+    clamped: bool
+    seq: int | None = None
+    client_time: float | None = None
+    echo: float | None = None
+    applied_step: int | None = None
+    applied_at: float | None = None
+    superseded: bool = False
+
+
+@dataclass(frozen=True)
+class Snapshot:
+    """The bus after the blocks of step ``k`` (t = k*h s), published at board time ``stamp`` (s).
+
+    ``data`` is a private copy, shape (n_robots, len(SIGNALS)), columns of
+    :data:`orchestrator.units.SIGNALS`.
+    """
+
+    k: int
+    t: float
+    stamp: float
+    data: np.ndarray
+    status: str
+
+
+@dataclass
+class _Seat:
+    limits: LiveLimits
+    holder: str | None = None
+    latest: Command | None = None
+    done: bool = False
+    released_at: float | None = None
+    #: samples per metric name (s), e.g. "state_to_send", "round_trip"
+    metrics: dict[str, list[float]] = field(default_factory=dict)
+    connects: int = 0
+
+
+class Board:
+    """The live robots' seats, their latest commands, and the latest state.
+
+    Parameters
+    ----------
+    robot_names : list of str
+        Every robot of the scenario, in bus order.
+    live : dict of str to LiveLimits
+        The robots driven by people, by name.
+    """
+
+    def __init__(self, robot_names: list[str], live: dict[str, LiveLimits]):
+        unknown = sorted(set(live) - set(robot_names))
+        if unknown:
+            raise ValueError(f"live robots {unknown} are not among the scenario's robots {robot_names}")
+        self.robot_names = list(robot_names)
+        self.index = {name: i for i, name in enumerate(robot_names)}
+        self.seats = {name: _Seat(limits) for name, limits in live.items()}
+        #: every command received, in arrival order (append-only)
+        self.commands: list[Command] = []
+        self.status = "waiting"
+        self.started = threading.Event()
+        self.ended = threading.Event()
+        self.end_reason: str | None = None
+        self._lock = threading.Lock()
+        self._epoch = time.perf_counter()
+        self._snapshot: Snapshot | None = None
+
+    def clock(self) -> float:
+        """Board time (s): monotonic, zero at the board's creation."""
+        return time.perf_counter() - self._epoch
+
+    # -- the stations' side ---------------------------------------------------------
+
+    def _seat(self, robot: str) -> _Seat:
+        seat = self.seats.get(robot)
+        if seat is None:
+            if robot in self.index:
+                raise Refused("robot", robot, f"robot {robot!r} is not live: its operator is modelled; "
+                                              f"live robots: {sorted(self.seats)}")
+            raise Refused("robot", robot, f"no robot {robot!r} in this run; robots: {self.robot_names}")
+        return seat
+
+    def claim(self, robot: str, station: str) -> None:
+        """Give ``robot`` to ``station``; raises :class:`Refused` if it is taken or not live."""
+        with self._lock:
+            seat = self._seat(robot)
+            if seat.holder is not None:
+                raise Refused("robot", robot, f"robot {robot!r} is already driven by another station; "
+                                              f"free live robots: {self._free()}")
+            seat.holder = station
+            seat.done = False
+            seat.connects += 1
+            all_claimed = all(s.holder is not None for s in self.seats.values())
+        if all_claimed:
+            self.started.set()
+
+    def _free(self) -> list[str]:
+        return sorted(name for name, s in self.seats.items() if s.holder is None)
+
+    def free(self) -> list[str]:
+        """The live robots no station holds."""
+        with self._lock:
+            return self._free()
+
+    def holder(self, robot: str) -> str | None:
+        """The station that holds ``robot``, or None."""
+        with self._lock:
+            seat = self.seats.get(robot)
+            return None if seat is None else seat.holder
+
+    def release(self, robot: str, station: str) -> None:
+        """``station`` lets go of ``robot`` (it disconnected): the robot's commands fall to 0 now."""
+        with self._lock:
+            seat = self.seats.get(robot)
+            if seat is not None and seat.holder == station:
+                seat.holder = None
+                seat.released_at = self.clock()
+
+    def command(self, robot: str, station: str, v_ref: float, omega_ref: float, seq: int | None = None,
+                client_time: float | None = None, echo: float | None = None) -> Command:
+        """Take a command (m/s, rad/s) for the next step; values beyond the limits are clamped.
+
+        The caller has checked that the values are finite numbers. Raises
+        :class:`Refused` if ``station`` does not hold ``robot``.
+        """
+        arrival = self.clock()
+        with self._lock:
+            seat = self._seat(robot)
+            if seat.holder != station:
+                raise Refused("robot", robot, f"this station does not hold robot {robot!r}; take it first")
+            lim = seat.limits
+            v = min(max(v_ref, -lim.v_max), lim.v_max)
+            w = min(max(omega_ref, -lim.omega_max), lim.omega_max)
+            cmd = Command(robot, station, float(v), float(w), arrival, v != v_ref or w != omega_ref,
+                          seq, client_time, echo)
+            if seat.latest is not None and seat.latest.applied_step is None:
+                seat.latest.superseded = True
+            seat.latest = cmd
+            self.commands.append(cmd)
+        return cmd
+
+    def done(self, robot: str, station: str) -> None:
+        """``station``'s operator has finished with ``robot``."""
+        with self._lock:
+            seat = self._seat(robot)
+            if seat.holder != station:
+                raise Refused("robot", robot, f"this station does not hold robot {robot!r}")
+            seat.done = True
+
+    def request_start(self) -> None:
+        """Start the run now, without waiting for every live robot to be taken."""
+        self.started.set()
+
+    def record(self, robot: str, metric: str, value: float) -> None:
+        """Keep one sample (s) of a station's ``metric`` ("state_to_send", "round_trip", ...)."""
+        with self._lock:
+            self.seats[robot].metrics.setdefault(metric, []).append(float(value))
+
+    def snapshot(self) -> Snapshot | None:
+        """The latest published state, or None before the first."""
+        return self._snapshot
+
+    # -- the master's side -----------------------------------------------------------
+
+    def publish(self, k: int, t: float, data: np.ndarray) -> None:
+        """Publish the bus of step ``k`` (t in s) for the stations."""
+        self._snapshot = Snapshot(k, t, self.clock(), data.copy(), self.status)
+
+    def wait_start(self, poll: float = 0.1) -> float:
+        """Block until every live robot is taken or a start is requested; return the board time (s).
+
+        Waits in slices of ``poll`` s, so that Ctrl-C reaches the waiting thread.
+        """
+        while not self.started.wait(poll):
+            pass
+        self.status = "running"
+        return self.clock()
+
+    def take(self, robot: str, k: int, now: float) -> tuple[float, float]:
+        """The command (m/s, rad/s) of ``robot`` for step ``k``, at board time ``now`` (s).
+
+        Zero-order hold of the latest command received before ``now``; (0, 0) before the
+        first, after its station let go, or when it is older than the dead-man time.
+        """
+        with self._lock:
+            seat = self.seats[robot]
+            cmd = seat.latest
+            if cmd is None or seat.holder is None or now - cmd.arrival > seat.limits.dead_man:
+                return 0.0, 0.0
+            if cmd.applied_step is None:
+                cmd.applied_step, cmd.applied_at = k, now
+            return cmd.v_ref, cmd.omega_ref
+
+    def all_done(self) -> bool:
+        """Whether every live robot's operator has said done."""
+        with self._lock:
+            return bool(self.seats) and all(s.done for s in self.seats.values())
+
+    def finish(self, reason: str) -> None:
+        """The run has ended (``reason`` in words)."""
+        self.status = "ended"
+        self.end_reason = reason
+        self.ended.set()
+        self.started.set()  # a run stopped while waiting must not wait on

@@ -1,0 +1,50 @@
+"""What a station needs to know of a run before its first state: robots, limits and world.
+
+:func:`run_info` is JSON-ready (no NaN or infinity: an infinite horizon is ``null``), and is
+the same for a live run's ``welcome`` message and for ``lvca view``'s playback of a folder.
+"""
+from __future__ import annotations
+
+import math
+
+from ..plots.colors import color_map
+
+
+def _finite(value: float) -> float | None:
+    return float(value) if math.isfinite(value) else None
+
+
+def _hex(rgb) -> str:
+    return "#" + "".join(f"{round(255 * c):02x}" for c in rgb)
+
+
+def run_info(scenario) -> dict:
+    """The scenario's static facts for a station (lengths in m, times in s, speeds in m/s).
+
+    Keys: ``scenario``, ``h``, ``t_end``, ``start_delay``, ``filter`` (``method``, ``tau``
+    (s, null for infinity), ``k_v`` (N*s/m)), ``robots`` (per robot in bus order: ``name``,
+    ``footprint_radius``, ``safety_radius``, ``v_max``, ``goal`` ([x, y] or null), ``color``
+    ("#rrggbb", the figures' colour), ``live`` (driven by a person)) and ``world``
+    (``arena``: {``x``, ``y``, ``walls``} or null; ``shapes``: [{``name``, ``kind`` circle |
+    segment | polygon | wall, ``points``, ``radius``}]).
+    """
+    colors = color_map(scenario.robot_names)
+    robots = []
+    for r in scenario.robots:
+        robots.append({
+            "name": r.name, "footprint_radius": float(r.footprint_radius), "safety_radius": float(r.safety_radius),
+            "v_max": float(r.v_max), "goal": None if r.goal is None else [float(c) for c in r.goal],
+            "color": _hex(colors[r.name]), "live": (r.operator or {}).get("type") == "live",
+        })
+    world = scenario.world
+    arena = None if world.arena is None else {
+        "x": list(world.arena.x), "y": list(world.arena.y), "walls": bool(world.arena.walls)}
+    shapes = [{"name": s.name, "kind": s.kind, "points": [list(p) for p in s.points], "radius": float(s.radius)}
+              for s in world.shapes]
+    f = scenario.filter
+    return {
+        "scenario": scenario.name, "h": float(scenario.h), "t_end": float(scenario.t_end),
+        "start_delay": float(scenario.start_delay),
+        "filter": {"method": f.method, "tau": _finite(f.tau), "k_v": float(f.k_v)},
+        "robots": robots, "world": {"arena": arena, "shapes": shapes},
+    }
