@@ -1,0 +1,209 @@
+"""``lvca view``'s playback server: the station page on a run folder, live or simulated.
+
+:func:`read_run` turns a folder into the JSON of ``/api/run`` (the scenario's
+:func:`~orchestrator.live.info.run_info`, decimated signals, summary.json);
+:class:`ViewServer` serves it and the station files over HTTP. The folder is read
+again at each ``/api/run``, so a live run that is still going shows the rows on disk.
+"""
+from __future__ import annotations
+
+import json
+import math
+import threading
+import tomllib
+from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+from ..errors import ScenarioError
+from ..output import read_signals, read_summary
+from .info import run_info
+from .static import static_file
+
+#: most frames per s of simulated time that /api/run sends (the last row is added to them)
+FRAME_RATE = 50.0
+#: the signals of each robot a playback shows
+FIELDS = ("x", "y", "theta", "v", "v_ref", "v_new", "force")
+
+
+class NotARun(ValueError):
+    """The folder is not a run folder, or has no rows yet; the message names it."""
+
+
+def _scenario(folder: Path, summary: dict | None):
+    """The folder's scenario without its FMUs, or a light stand-in (see :func:`_light`)."""
+    from ..scenario import load_scenario
+
+    copy = folder / "scenario.toml"
+    text = copy.read_text(encoding="utf-8")
+    original = Path((summary or {}).get("scenario_file") or copy)
+    for anchor in dict.fromkeys((original, copy)):  # relative files (recorded commands) lie by the original
+        try:
+            return load_scenario(anchor, check_fmus=False, text=text)
+        except ScenarioError:
+            continue
+    return _light(folder, text, summary)
+
+
+def _light(folder: Path, text: str, summary: dict | None):
+    """What :func:`run_info` reads, from scenario.toml's plain keys and summary.json, for a
+    scenario this installation cannot load (an operator type or plant it does not know)."""
+    from ..scenario.world import World, read_world
+
+    raw = tomllib.loads(text)
+    defaults = raw.get("defaults", {})
+    entries = {r.get("name"): r for r in raw.get("robots", []) if isinstance(r, dict)}
+    known = (summary or {}).get("robots") or {}
+    names = list(entries) if all(isinstance(n, str) for n in entries) and entries else list(known)
+
+    def key(name, k, default):
+        return entries.get(name, {}).get(k, known.get(name, {}).get(k, defaults.get(k, default)))
+
+    robots = [SimpleNamespace(name=n, footprint_radius=key(n, "footprint_radius", 0.3),
+                              safety_radius=key(n, "safety_radius", 0.5), v_max=key(n, "v_max", 0.5),
+                              goal=key(n, "goal", None),
+                              operator={**defaults.get("operator", {}), **entries.get(n, {}).get("operator", {})})
+              for n in names]
+    try:
+        world = read_world(folder / "scenario.toml")
+    except ScenarioError:
+        world = World()
+    f = raw.get("filter", {})
+    return SimpleNamespace(
+        name=raw.get("name", folder.name), robot_names=names, robots=robots, world=world,
+        h=raw.get("h", (summary or {}).get("h", 0.01)), t_end=raw.get("t_end", (summary or {}).get("t_end", 0.0)),
+        start_delay=raw.get("start_delay", 0.0),
+        filter=SimpleNamespace(method=f.get("method", "lvca"), tau=f.get("tau", math.inf), k_v=f.get("k_v", 25.0)))
+
+
+def _clean(value):
+    """``value`` with every non-finite float as None (JSON has no NaN)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _clean(v) for k, v in value.items()}
+    if isinstance(value, list):
+        return [_clean(v) for v in value]
+    return value
+
+
+def _column(values: np.ndarray) -> list:
+    return [v if math.isfinite(v) else None for v in values.tolist()]
+
+
+def frame_rows(times: np.ndarray, rate: float = FRAME_RATE) -> np.ndarray:
+    """Indices of the rows to show: every n-th row, n the fewest rows spanning 1/rate s
+    (``times`` in s, evenly spaced), and the last row."""
+    if len(times) < 2:
+        return np.arange(len(times))
+    dt = (times[-1] - times[0]) / (len(times) - 1)
+    stride = max(1, math.ceil(round(1.0 / (rate * dt), 9))) if dt > 0 else 1
+    rows = np.arange(0, len(times), stride)
+    return rows if rows[-1] == len(times) - 1 else np.append(rows, len(times) - 1)
+
+
+def read_run(folder) -> dict:
+    """The JSON of ``/api/run`` for a run folder (lengths m, angles rad, speeds m/s, forces N).
+
+    ``info`` (:func:`run_info` of its scenario.toml), ``times`` (s, at most :data:`FRAME_RATE`
+    frames per s plus the last row), ``robots`` (name -> each of :data:`FIELDS` -> list, aligned
+    with ``times``; null for a non-finite value), ``summary`` (summary.json, or null) and
+    ``folder``.
+
+    Raises
+    ------
+    NotARun
+        No scenario.toml or no signals in ``folder``, or no row yet.
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise NotARun(f"{folder} is not a folder; give a run folder written by `lvca run` or `lvca live`")
+    if not (folder / "scenario.toml").exists():
+        raise NotARun(f"{folder} is not a run folder (no scenario.toml); give a folder written by "
+                      "`lvca run` or `lvca live`")
+    try:
+        columns = read_signals(folder)
+    except (FileNotFoundError, ValueError) as exc:
+        raise NotARun(f"{folder}: cannot read its signals: {exc}") from None
+    times = columns["time"]
+    if not len(times):
+        raise NotARun(f"{folder} has no rows yet; wait for the run to write some, then try again")
+    summary = read_summary(folder)
+    try:
+        scenario = _scenario(folder, summary)
+    except (OSError, tomllib.TOMLDecodeError) as exc:
+        raise NotARun(f"{folder}/scenario.toml cannot be read: {exc}") from None
+    info = run_info(scenario)
+    rows = frame_rows(times)
+    robots = {}
+    for r in info["robots"]:
+        robots[r["name"]] = {f: _column(columns[f"{r['name']}.{f}"][rows]) for f in FIELDS
+                             if f"{r['name']}.{f}" in columns}
+    return _clean({"folder": str(folder.resolve()), "info": info, "times": _column(times[rows]),
+                   "robots": robots, "summary": summary})
+
+
+class ViewServer:
+    """An HTTP server of the station page in playback mode for one run folder.
+
+    ``start()`` checks the folder (raising :class:`NotARun`), listens on (host, port) (port 0
+    picks a free one) in a thread and returns the bound (host, port); ``stop()`` ends it.
+    """
+
+    def __init__(self, folder, host: str = "127.0.0.1", port: int = 8766):
+        self.folder = Path(folder)
+        self.host, self.port = host, port
+        self.httpd: ThreadingHTTPServer | None = None
+        self.thread: threading.Thread | None = None
+
+    def session(self) -> dict:
+        return {"mode": "view", "folder": str(self.folder.resolve())}
+
+    def start(self) -> tuple[str, int]:
+        read_run(self.folder)  # a folder that cannot be shown fails here, not in the browser
+        view = self
+
+        class Handler(BaseHTTPRequestHandler):
+            def log_message(self, *args):  # the terminal shows the address, not every request
+                pass
+
+            def do_GET(self):
+                path = self.path.split("?", 1)[0]
+                if path == "/api/session":
+                    return self._json(200, view.session())
+                if path == "/api/run":
+                    try:
+                        return self._json(200, read_run(view.folder))
+                    except NotARun as exc:
+                        return self._json(404, {"error": str(exc)})
+                found = static_file(path)
+                if found is None:
+                    return self._send(404, b"not found", "text/plain; charset=utf-8")
+                self._send(200, *found)
+
+            def _json(self, status, body):
+                self._send(status, json.dumps(body, allow_nan=False).encode(), "application/json")
+
+            def _send(self, status, body: bytes, content_type: str):
+                self.send_response(status)
+                self.send_header("Content-Type", content_type)
+                self.send_header("Content-Length", str(len(body)))
+                self.send_header("Cache-Control", "no-store")
+                self.end_headers()
+                self.wfile.write(body)
+
+        self.httpd = ThreadingHTTPServer((self.host, self.port), Handler)
+        self.httpd.daemon_threads = True
+        self.thread = threading.Thread(target=self.httpd.serve_forever, name="lvca-view", daemon=True)
+        self.thread.start()
+        host, port = self.httpd.server_address[:2]
+        return host, port
+
+    def stop(self) -> None:
+        if self.httpd is not None:
+            self.httpd.shutdown()
+            self.httpd.server_close()
+            self.thread.join()
+            self.httpd = None
