@@ -1,0 +1,198 @@
+"""``lvca view``: /api/run against the folder's own signals and summary, the HTTP routes, the CLI."""
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import urllib.error
+import urllib.request
+
+import numpy as np
+import pytest
+
+from orchestrator.live.info import run_info
+from orchestrator.live.view import FIELDS, FRAME_RATE, ViewServer, frame_rows, read_run
+from orchestrator.output import read_signals, read_summary
+from orchestrator.run import run_to_folder
+from orchestrator.scenario import load_scenario
+
+SCENARIO = """
+name = "view_small"
+h = 0.01
+t_end = 3.0
+start_delay = 0.5
+arena = { x = [-3.0, 3.0], y = [-2.0, 2.0], walls = true }
+[filter]
+tau = 5.0
+[[obstacles]]
+name = "block"
+points = [[-0.3, 1.0], [0.3, 1.0], [0.0, 1.5]]
+[[obstacles]]
+name = "bar"
+a = [-1.0, -1.5]
+b = [1.0, -1.5]
+[defaults]
+fmu = "{fmus}/2.0/Unicycle.fmu"
+[defaults.operator]
+type = "human"
+[[robots]]
+name = "left"
+goal = [2.0, 0.0]
+[robots.parameters]
+x0 = -2.0
+y0 = 0.0
+theta0 = 0.0
+[[robots]]
+name = "right"
+goal = [-2.0, 0.1]
+v_max = 0.4
+[robots.parameters]
+x0 = 2.0
+y0 = 0.1
+theta0 = 3.141592653589793
+"""
+
+
+@pytest.fixture(scope="module")
+def run_dir(tmp_path_factory):
+    base = tmp_path_factory.mktemp("view")
+    path = base / "view_small.toml"
+    path.write_text(SCENARIO)
+    out = base / "run"
+    result, _ = run_to_folder(load_scenario(path), out)
+    assert result.error is None
+    return out
+
+
+def _lvca(*args, **kw):
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *map(str, args)], capture_output=True,
+                          text=True, timeout=60, **kw)
+
+
+def test_api_run_is_the_folder_decimated(run_dir):
+    data = read_run(run_dir)
+    sig = read_signals(run_dir)
+    t = sig["time"]
+    assert len(t) == 301  # every step of 3 s at h = 0.01 s
+    # 50 frames per s at rows 0.01 s apart: every 2nd row, and the last one (row 300 is even)
+    expect = np.arange(0, 301, 2)
+    assert data["times"] == t[expect].tolist()
+    steps = np.diff(data["times"])
+    assert np.all(steps >= 1 / FRAME_RATE - 1e-9)
+    assert len(data["times"]) <= FRAME_RATE * (t[-1] - t[0]) + 2
+    assert set(data["robots"]) == {"left", "right"}
+    for name, d in data["robots"].items():
+        assert set(d) == set(FIELDS)
+        for f in FIELDS:
+            assert d[f] == sig[f"{name}.{f}"][expect].tolist(), (name, f)
+    assert max(data["robots"]["left"]["v"]) > 0.1  # the robots moved: the values are not all zero
+    assert data["summary"] == read_summary(run_dir)
+    assert data["info"] == run_info(load_scenario(run_dir / "scenario.toml", check_fmus=False))
+    kinds = sorted(s["kind"] for s in data["info"]["world"]["shapes"])
+    assert kinds == ["polygon", "segment", "wall", "wall", "wall", "wall"]
+    json.dumps(data, allow_nan=False)  # what the server sends: JSON without NaN
+
+
+@pytest.mark.parametrize("dt, n", [(0.001, 1001), (0.01, 7), (0.007, 500), (0.02, 40), (0.03, 11), (0.5, 3),
+                                   (0.01, 1), (0.01, 2)])
+def test_frame_rows_is_the_smallest_stride_of_at_least_a_frame(dt, n):
+    times = np.arange(n) * dt
+    rows = frame_rows(times)
+    stride = next(s for s in range(1, 10_000) if s * dt >= 1 / FRAME_RATE - 1e-12)  # brute force
+    want = list(range(0, n, stride))
+    if want[-1] != n - 1:
+        want.append(n - 1)
+    assert rows.tolist() == want
+
+
+def test_a_non_finite_value_is_sent_as_null(run_dir, tmp_path):
+    folder = tmp_path / "copy"
+    folder.mkdir()
+    for name in ("scenario.toml", "summary.json"):
+        (folder / name).write_text((run_dir / name).read_text())
+    lines = (run_dir / "signals.csv").read_text().splitlines()
+    head = lines[0].split(",")
+    row = lines[4].split(",")  # row 3, t = 0.03 s
+    row[head.index("left.force")] = "nan"
+    lines[4] = ",".join(row)
+    (folder / "signals.csv").write_text("\n".join(lines[:5]) + "\n")
+    data = read_run(folder)
+    assert data["times"] == [0.0, 0.02, 0.03]  # rows 0, 2 and the last (3)
+    assert data["robots"]["left"]["force"][2] is None
+    json.dumps(data, allow_nan=False)
+
+
+def test_a_scenario_this_installation_cannot_load_still_plays(run_dir, tmp_path):
+    """An operator type the loader does not know: robots and world from scenario.toml's plain keys."""
+    folder = tmp_path / "odd"
+    folder.mkdir()
+    text = (run_dir / "scenario.toml").read_text().replace('type = "human"', 'type = "telepathy"')
+    (folder / "scenario.toml").write_text(text)
+    (folder / "signals.csv").write_text((run_dir / "signals.csv").read_text())
+    good = read_run(run_dir)["info"]
+    info = read_run(folder)["info"]
+    keys = ("name", "footprint_radius", "safety_radius", "v_max", "goal", "color")
+    assert [{k: r[k] for k in keys} for r in info["robots"]] == [{k: r[k] for k in keys} for r in good["robots"]]
+    assert info["world"] == good["world"]
+    assert (info["h"], info["t_end"], info["filter"]["tau"]) == (good["h"], good["t_end"], good["filter"]["tau"])
+
+
+def _get(url):
+    with urllib.request.urlopen(url, timeout=10) as r:
+        return r.status, r.headers["Content-Type"], r.read()
+
+
+def test_the_server_routes(run_dir):
+    server = ViewServer(run_dir, port=0)
+    host, port = server.start()
+    try:
+        base = f"http://{host}:{port}"
+        status, kind, body = _get(base + "/api/session")
+        assert status == 200 and kind == "application/json"
+        assert json.loads(body) == {"mode": "view", "folder": str(run_dir.resolve())}
+        status, kind, body = _get(base + "/api/run")
+        assert json.loads(body) == json.loads(json.dumps(read_run(run_dir)))
+        status, kind, body = _get(base + "/?robot=left")
+        assert kind.startswith("text/html") and b"station.js" in body
+        for name in ("/station.js", "/station.css"):
+            assert _get(base + name)[0] == 200
+        with pytest.raises(urllib.error.HTTPError) as err:
+            _get(base + "/secret.txt")
+        assert err.value.code == 404
+    finally:
+        server.stop()
+
+
+def test_cli_refuses_a_folder_that_is_not_a_run(tmp_path):
+    p = _lvca("view", tmp_path, "--no-browser", "--port", 0)
+    assert p.returncode == 2
+    assert str(tmp_path) in p.stderr and "not a run folder" in p.stderr
+    p = _lvca("view", tmp_path / "missing", "--no-browser", "--port", 0)
+    assert p.returncode == 2 and "is not a folder" in p.stderr
+
+
+def test_cli_refuses_a_run_without_rows_yet(run_dir, tmp_path):
+    (tmp_path / "scenario.toml").write_text((run_dir / "scenario.toml").read_text())
+    header = (run_dir / "signals.csv").read_text().splitlines()[0]
+    (tmp_path / "signals.csv").write_text(header + "\n")
+    p = _lvca("view", tmp_path, "--no-browser", "--port", 0)
+    assert p.returncode == 2
+    assert str(tmp_path) in p.stderr and "no rows yet" in p.stderr
+
+
+def test_cli_serves_until_ctrl_c(run_dir):
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "view", str(run_dir), "--port", "0",
+                             "--no-browser"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        assert line.startswith("lvca: viewer at http://127.0.0.1:"), line
+        url = line.split(" at ", 1)[1].strip()
+        session = json.loads(_get(url + "api/session")[2])
+        assert session["mode"] == "view"
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=20) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
