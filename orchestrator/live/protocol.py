@@ -1,0 +1,186 @@
+"""The native station protocol ``lvca-live/1``: its messages, their JSON schemas, parsing.
+
+One JSON object per WebSocket text frame. :data:`SCHEMAS` holds one JSON schema (draft
+2020-12) per message; ``docs/live-protocol.md`` shows the same schemas (a test compares
+them). :func:`parse` turns a station's frame into a :class:`Incoming`, or raises
+:class:`~orchestrator.live.board.Refused` naming the field at fault; the ``*_message``
+builders give the server's frames as JSON text.
+"""
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+
+from .board import Refused
+
+PROTOCOL = "lvca-live/1"
+#: the message fields an ``error`` may name; None: the frame as a whole
+ERROR_FIELDS = ("v_ref", "omega_ref", "seq", "t", "echo", "type", "robot")
+#: characters of a frame that is not JSON echoed back in the error
+ECHO_CHARS = 200
+
+_NUM = {"type": "number"}
+_NUM_OR_NULL = {"type": ["number", "null"]}
+_STATUS = {"enum": ["waiting", "running", "ended"]}
+
+
+def _obj(properties: dict, required: list[str] | None = None, closed: bool = True) -> dict:
+    schema = {"type": "object", "properties": properties, "required": required or list(properties)}
+    if closed:
+        schema["additionalProperties"] = False
+    return schema
+
+
+_ROBOT_STATE = _obj({
+    "name": {"type": "string"}, **{k: _NUM_OR_NULL for k in ("x", "y", "theta", "v", "omega", "v_ref", "v_new",
+                                                             "force")},
+    "footprint_radius": _NUM, "taken": {"type": "boolean"}})
+_ACK = _obj({"seq": {"type": ["integer", "null"]}, "t": _NUM_OR_NULL,
+             "applied_step": {"type": ["integer", "null"], "minimum": 0}})
+_YOU = _obj({
+    "robot": {"type": "string"}, **{k: _NUM_OR_NULL for k in ("v_ref", "omega_ref", "v_new", "omega_new", "force")},
+    "status": {"enum": ["driving", "idle", "done"]}, "clamped": {"type": "integer", "minimum": 0},
+    "ack": {"oneOf": [{"type": "null"}, _ACK]}})
+
+#: one JSON schema per message, by name; server -> station first, then station -> server
+SCHEMAS: dict[str, dict] = {
+    "welcome": _obj({
+        "type": {"const": "welcome"}, "protocol": {"const": PROTOCOL}, "robot": {"type": ["string", "null"]},
+        "info": {"type": "object", "required": ["scenario", "h", "t_end", "filter", "robots", "world"]},
+        "state_rate": {"type": "number", "exclusiveMinimum": 0}, "dead_man": {"type": "number", "exclusiveMinimum": 0},
+        "limits": {"oneOf": [{"type": "null"}, _obj({"v_max": _NUM, "omega_max": _NUM, "f_max": _NUM})]},
+        "status": _STATUS}),
+    "state": _obj({
+        "type": {"const": "state"}, "k": {"type": "integer", "minimum": 0}, "t": _NUM, "stamp": _NUM,
+        "status": _STATUS, "robots": {"type": "array", "items": _ROBOT_STATE},
+        "you": {"oneOf": [{"type": "null"}, _YOU]}}),
+    "error": _obj({
+        "type": {"const": "error"}, "field": {"enum": [*ERROR_FIELDS, None]}, "value": {},
+        "message": {"type": "string"}}),
+    "ended": _obj({"type": {"const": "ended"}, "reason": {"type": "string"}, "folder": {"type": ["string", "null"]}}),
+    "command": _obj({
+        "type": {"const": "command"}, "v_ref": _NUM, "omega_ref": _NUM, "seq": {"type": "integer", "minimum": 0},
+        "t": _NUM, "echo": {"type": "number", "minimum": 0}}, required=["v_ref", "omega_ref"], closed=False),
+    "done": _obj({"type": {"const": "done"}}, closed=False),
+    "start": _obj({"type": {"const": "start"}}, closed=False),
+}
+#: the messages a station sends, by ``type``
+STATION_TYPES = ("command", "done", "start")
+
+
+@dataclass(frozen=True)
+class Incoming:
+    """A station's message after validation: ``kind`` is one of :data:`STATION_TYPES`.
+
+    For a command: ``v_ref`` (m/s) and ``omega_ref`` (rad/s) as received (not yet
+    clamped), ``seq``, the client's time ``t`` (s, its own clock) and ``echo`` (s, the
+    board-clock ``stamp`` of the latest state the station had), each None if absent.
+    """
+
+    kind: str
+    v_ref: float = 0.0
+    omega_ref: float = 0.0
+    seq: int | None = None
+    t: float | None = None
+    echo: float | None = None
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _finite(message: dict, key: str, what: str) -> float | None:
+    if key not in message:
+        return None
+    value = message[key]
+    if not _is_number(value) or not math.isfinite(value):
+        raise Refused(key, value, f"{key} must be a finite number ({what}), got {json.dumps(value)}")
+    return float(value)
+
+
+def parse(frame: str | bytes, now: float) -> Incoming:
+    """Validate one frame from a station; ``now`` is the board clock (s), the latest ``echo`` allowed.
+
+    Raises :class:`Refused` whose ``field`` is the first field at fault (None if the
+    frame is not a JSON object).
+    """
+    if isinstance(frame, bytes):
+        try:
+            frame = frame.decode("utf-8")
+        except UnicodeDecodeError:
+            raise Refused(None, frame[:ECHO_CHARS].decode("utf-8", "replace"),
+                          "a frame must be UTF-8 JSON text; send one JSON object per text frame")
+    try:
+        message = json.loads(frame)
+    except ValueError as e:
+        raise Refused(None, frame[:ECHO_CHARS], f"not JSON ({e}); send one JSON object per frame, "
+                                                'e.g. {"v_ref": 0.2, "omega_ref": 0.0}')
+    if not isinstance(message, dict):
+        raise Refused(None, message, 'a message must be a JSON object, e.g. {"v_ref": 0.2, "omega_ref": 0.0}')
+    kind = message.get("type", "command")
+    if kind not in STATION_TYPES:
+        raise Refused("type", kind, f"unknown message type {json.dumps(kind)}; a station sends one of "
+                                    f"{list(STATION_TYPES)} (a command may omit type)")
+    if kind != "command":
+        return Incoming(kind)
+    values = {}
+    for key, what in (("v_ref", "m/s"), ("omega_ref", "rad/s")):
+        if key not in message:
+            raise Refused(key, None, f"a command needs {key} ({what}), e.g. "
+                                     '{"v_ref": 0.2, "omega_ref": 0.0}')
+        values[key] = _finite(message, key, what)
+    seq = message.get("seq")
+    if seq is not None or "seq" in message:
+        if not (_is_number(seq) and math.isfinite(seq) and seq == int(seq) and seq >= 0):
+            raise Refused("seq", seq, f"seq must be an integer >= 0 (your command counter), got {json.dumps(seq)}")
+        seq = int(seq)
+    t = _finite(message, "t", "s, your clock")
+    echo = _finite(message, "echo", "s, the stamp of the latest state you received")
+    if echo is not None and not 0.0 <= echo <= now:
+        raise Refused("echo", message["echo"], f"echo must be the stamp of a state you received "
+                                               f"(between 0 and the server's clock, {now:.3f} s), got {echo!r}")
+    return Incoming("command", values["v_ref"], values["omega_ref"], seq, t, echo)
+
+
+def dumps(message) -> str:
+    """Compact JSON text of a message (no NaN: non-finite numbers must be None already)."""
+    return json.dumps(message, separators=(",", ":"), allow_nan=False)
+
+
+def number(value: float) -> float | None:
+    """``value`` as a JSON number, None if it is not finite."""
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def welcome_message(robot: str | None, info: dict, state_rate: float, dead_man: float, limits: dict | None,
+                    status: str) -> str:
+    """The ``welcome`` frame: ``limits`` = {v_max (m/s), omega_max (rad/s), f_max (N)} or None."""
+    return dumps({"type": "welcome", "protocol": PROTOCOL, "robot": robot, "info": info, "state_rate": state_rate,
+                  "dead_man": dead_man, "limits": limits, "status": status})
+
+
+def state_head(k: int, t: float, stamp: float, status: str, robots: list[dict]) -> str:
+    """The part of a ``state`` frame every station shares, to be closed by :func:`state_message`."""
+    return dumps({"type": "state", "k": k, "t": number(t), "stamp": stamp, "status": status, "robots": robots})[:-1]
+
+
+def state_message(head: str, you: dict | None) -> str:
+    """A station's ``state`` frame: the shared ``head`` plus its own ``you`` part (None on /watch)."""
+    return f'{head},"you":{dumps(you)}}}'
+
+
+def error_message(refused: Refused) -> str:
+    """The ``error`` frame for a refused message or request."""
+    value = refused.value
+    try:
+        dumps(value)
+    except ValueError:  # NaN or Infinity, which Python's JSON reader accepts: say it as text
+        value = json.dumps(value)
+    return dumps({"type": "error", "field": refused.field, "value": value, "message": str(refused)})
+
+
+def ended_message(reason: str, folder: str | None) -> str:
+    """The ``ended`` frame, sent before the server closes the connection (1000)."""
+    return dumps({"type": "ended", "reason": reason, "folder": folder})

@@ -1,0 +1,373 @@
+"""The live run's server: station files over HTTP, stations and rosbridge clients over WebSocket.
+
+:class:`LiveServer` runs an asyncio loop in a daemon thread. One port serves
+
+- HTTP GET: the station files (:func:`orchestrator.live.static.static_file`) and
+  ``/api/session`` (JSON: mode, protocol, run_info, free robots, status);
+- WebSocket ``/operator/<robot>`` (drive one robot) and ``/watch`` (state only), the
+  native protocol of :mod:`orchestrator.live.protocol`;
+- WebSocket ``/`` and ``/rosbridge``: the rosbridge v2 subset of
+  :mod:`orchestrator.live.rosbridge`.
+
+Every ``1/state_rate`` s the loop sends the latest :meth:`Board.snapshot` to every
+connection, encoded once for all (only each operator's ``you`` part is its own). The
+master's thread must never wait on this one: the server only touches the board through
+its short, locked methods, and lowers the interpreter's switch interval so that the master
+gets the GIL back within ~0.1 ms when it needs it.
+"""
+from __future__ import annotations
+
+import asyncio
+import http
+import json
+import logging
+import math
+import sys
+import threading
+import urllib.parse
+from dataclasses import dataclass
+
+import websockets
+from websockets.asyncio.server import ServerConnection, serve
+from websockets.datastructures import Headers
+from websockets.http11 import Request, Response
+
+from ..units import COLUMN
+from .board import DEAD_MAN, Board, Command, Refused, Snapshot
+from .protocol import (PROTOCOL, ended_message, error_message, number, parse, state_head, state_message,
+                       welcome_message)
+from .rosbridge import RosbridgeSession, publish_frame, ros_message
+from .static import static_file
+
+#: the interpreter's switch interval (s) while a server runs
+SWITCH_INTERVAL = 1e-4
+#: bytes a station may leave unread in its write buffer before it misses states
+WRITE_BACKLOG = 1 << 16
+#: largest frame (bytes) a client may send; a larger one closes its connection (1009)
+MAX_FRAME = 1 << 16
+#: s after which the latest snapshot counts as stale and is sent again at the state rate
+STALE = 0.25
+ROSBRIDGE_PATHS = ("/", "/rosbridge")
+_ROBOT_SIGNALS = ("x", "y", "theta", "v", "omega", "v_ref", "v_new", "force")
+_YOU_SIGNALS = ("v_ref", "omega_ref", "v_new", "omega_new", "force")
+
+
+@dataclass(eq=False)
+class _Station:
+    """One open WebSocket connection."""
+
+    conn: ServerConnection
+    name: str
+    robot: str | None = None
+    index: int = -1
+    last: Command | None = None
+    clamped: int = 0
+    done: bool = False
+    ros: RosbridgeSession | None = None
+    dead_man: float = DEAD_MAN
+
+
+def _response(status: int, data: bytes, content_type: str) -> Response:
+    headers = Headers([("Content-Type", content_type), ("Content-Length", str(len(data))),
+                       ("Cache-Control", "no-store"), ("Connection", "close")])
+    return Response(status, http.HTTPStatus(status).phrase, headers, data)
+
+
+def _not_found(text: str) -> Response:
+    return _response(404, (text + "\n").encode(), "text/plain; charset=utf-8")
+
+
+class LiveServer:
+    """Serves a live run's stations from a thread of its own.
+
+    Parameters
+    ----------
+    board : Board
+        The run's board, shared with the master.
+    info : dict
+        :func:`orchestrator.live.info.run_info` of the run's scenario.
+    host, port : str, int
+        Where to listen; port 0 picks a free port.
+    state_rate : float
+        States per second (Hz) sent to every station.
+    """
+
+    def __init__(self, board: Board, info: dict, host: str = "127.0.0.1", port: int = 8765, state_rate: float = 50.0):
+        if not (isinstance(state_rate, (int, float)) and math.isfinite(state_rate) and state_rate > 0):
+            raise ValueError(f"state_rate must be a positive number of states per second (Hz), got {state_rate!r}")
+        self.board, self.info = board, info
+        self.host, self.port, self.state_rate = host, port, float(state_rate)
+        radius = {r["name"]: float(r["footprint_radius"]) for r in info["robots"]}
+        self._radius = [radius[name] for name in board.robot_names]
+        self._k_v = float(info["filter"]["k_v"])
+        self._stations: set[_Station] = set()
+        self._count = 0
+        self._thread: threading.Thread | None = None
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._stop: asyncio.Event | None = None
+        self._ready = threading.Event()
+        self._error: BaseException | None = None
+        self._ended = ("stopped", None)
+        self._switch = sys.getswitchinterval()
+        #: (host, port) bound, once started
+        self.address: tuple[str, int] | None = None
+
+    # -- the caller's thread ------------------------------------------------------------
+
+    def start(self) -> tuple[str, int]:
+        """Listen and serve from a daemon thread; return the bound (host, port).
+
+        Raises OSError, saying which address, if the server cannot listen there.
+        """
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch, SWITCH_INTERVAL))
+        self._thread = threading.Thread(target=self._run, name="lvca-live-server", daemon=True)
+        self._thread.start()
+        self._ready.wait()
+        if self._error is not None:
+            self._thread.join()
+            sys.setswitchinterval(self._switch)
+            raise OSError(f"lvca live cannot listen on {self.host}:{self.port}: {self._error}; "
+                          f"choose another --port (0 picks a free one) or --host") from self._error
+        return self.address
+
+    def stop(self, reason: str, folder: str | None = None) -> None:
+        """Send ``ended`` (``reason``, run ``folder``) to every station, close them all, end the thread."""
+        if self._thread is None or self._loop is None:
+            return
+        self._ended = (reason, folder)
+        try:
+            self._loop.call_soon_threadsafe(self._stop.set)
+        except RuntimeError:  # the loop has already ended
+            pass
+        self._thread.join()
+        self._thread = None
+        sys.setswitchinterval(self._switch)
+
+    # -- the server's thread -------------------------------------------------------------
+
+    def _run(self) -> None:
+        self._loop = asyncio.new_event_loop()
+        try:
+            self._loop.run_until_complete(self._main())
+        finally:
+            self._loop.close()
+
+    async def _main(self) -> None:
+        self._stop = asyncio.Event()
+        try:
+            server = await serve(self._connection, self.host, self.port, process_request=self._http,
+                                 compression=None, max_size=MAX_FRAME, close_timeout=1.0)
+        except OSError as e:
+            self._error = e
+            self._ready.set()
+            return
+        self.address = tuple(server.sockets[0].getsockname()[:2])
+        self._ready.set()
+        ticker = asyncio.create_task(self._tick())
+        await self._stop.wait()
+        ticker.cancel()
+        reason, folder = self._ended
+        ended = ended_message(reason, folder)
+        for station in list(self._stations):
+            if station.ros is None:
+                websockets.broadcast([station.conn], ended)
+        await asyncio.gather(*(s.conn.close(1000, "run ended") for s in list(self._stations)),
+                             return_exceptions=True)
+        server.close()
+        await server.wait_closed()
+
+    def _http(self, connection: ServerConnection, request: Request) -> Response | None:
+        path = urllib.parse.unquote(request.path.split("?", 1)[0])
+        if request.headers.get("Upgrade", "").lower() == "websocket":
+            if path in ROSBRIDGE_PATHS or path == "/watch" or path.startswith("/operator/"):
+                return None
+            return _not_found(f"no WebSocket route {path}; use /operator/<robot>, /watch, / or /rosbridge")
+        if path == "/api/session":
+            session = {"mode": "live", "protocol": PROTOCOL, "info": self.info, "free": self.board.free(),
+                       "status": self.board.status}
+            return _response(200, json.dumps(session).encode(), "application/json")
+        found = static_file(path)
+        if found is None:
+            return _not_found(f"not found: {path}; the station page is at /")
+        return _response(200, *found)
+
+    def _station_name(self, conn: ServerConnection, kind: str) -> str:
+        self._count += 1
+        peer = conn.remote_address
+        where = f"{peer[0]}:{peer[1]}" if peer else "?"
+        return f"{kind}#{self._count}@{where}"
+
+    async def _connection(self, conn: ServerConnection) -> None:
+        path = urllib.parse.unquote(conn.request.path.split("?", 1)[0])
+        if path.startswith("/operator/"):
+            await self._operator(conn, path[len("/operator/"):])
+        elif path == "/watch":
+            await self._native(conn, _Station(conn, self._station_name(conn, "watch")))
+        else:
+            await self._rosbridge(conn)
+
+    async def _operator(self, conn: ServerConnection, robot: str) -> None:
+        station = _Station(conn, self._station_name(conn, "operator"), robot, self.board.index.get(robot, -1))
+        try:
+            self.board.claim(robot, station.name)
+        except Refused as e:
+            await conn.send(error_message(e))
+            await conn.close(1008, "robot refused")
+            return
+        try:
+            station.dead_man = self.board.seats[robot].limits.dead_man
+            await self._native(station.conn, station)
+        finally:
+            self.board.release(robot, station.name)
+
+    def _welcome(self, station: _Station) -> str:
+        limits = None
+        if station.robot is not None:
+            lim = self.board.seats[station.robot].limits
+            limits = {"v_max": lim.v_max, "omega_max": lim.omega_max, "f_max": self._k_v * lim.v_max}
+        return welcome_message(station.robot, self.info, self.state_rate, station.dead_man, limits, self.board.status)
+
+    async def _native(self, conn: ServerConnection, station: _Station) -> None:
+        await conn.send(self._welcome(station))
+        self._stations.add(station)
+        try:
+            async for frame in conn:
+                reply = self._on_native(station, frame)
+                if reply is not None:
+                    await conn.send(reply)
+        except websockets.ConnectionClosed:
+            pass
+        finally:
+            self._stations.discard(station)
+
+    def _on_native(self, station: _Station, frame) -> str | None:
+        """Act on one station frame; the error frame to send back, or None."""
+        board = self.board
+        try:
+            msg = parse(frame, board.clock())
+            if msg.kind == "start":
+                board.request_start()
+                return None
+            if station.robot is None:
+                raise Refused("robot", None, "this connection (/watch) drives no robot; "
+                                             "open /operator/<robot> to drive one")
+            if msg.kind == "done":
+                board.done(station.robot, station.name)
+                station.done = True
+                return None
+            cmd = board.command(station.robot, station.name, msg.v_ref, msg.omega_ref, msg.seq, msg.t, msg.echo)
+        except Refused as e:
+            if station.robot is not None:
+                board.record(station.robot, "error", 1.0)
+            return error_message(e)
+        station.last = cmd
+        station.clamped += cmd.clamped
+        if msg.echo is not None:
+            board.record(station.robot, "round_trip", cmd.arrival - msg.echo)
+        return None
+
+    async def _rosbridge(self, conn: ServerConnection) -> None:
+        session = RosbridgeSession(self.board, self._station_name(conn, "rosbridge"))
+        station = _Station(conn, session.station, ros=session)
+        self._stations.add(station)
+        try:
+            async for frame in conn:
+                for reply in session.handle(frame):
+                    await conn.send(reply)
+        except websockets.ConnectionClosed:
+            pass
+        finally:
+            self._stations.discard(station)
+            session.close()
+
+    async def _tick(self) -> None:
+        """Send the states: at most state_rate a second, each as soon as its snapshot is out.
+
+        A snapshot more than ``1.5 poll`` old waits for a younger one, up to half a period,
+        so that the states sent are the freshest; one older than :data:`STALE` (the run
+        waits, has ended or is stuck) is sent again at the state rate.
+        """
+        period = 1.0 / self.state_rate
+        poll = min(0.002, period / 4)
+        last_send, last = -math.inf, None
+        while True:
+            await asyncio.sleep(poll)
+            snap = self.board.snapshot()
+            if snap is None:
+                continue
+            now = self.board.clock()
+            age = now - snap.stamp
+            if snap is last:
+                if age < STALE or now < last_send + period:
+                    continue
+            elif now < last_send + period - poll / 2 or (age > 1.5 * poll and now < last_send + 1.5 * period):
+                continue
+            fresh = snap is not last
+            last_send, last = now, snap
+            try:
+                self._send_state(snap, fresh)
+            except Exception:  # a bad state must not end the loop that serves every station
+                logging.getLogger(__name__).exception("sending the state of step %d failed", snap.k)
+
+    def _send_state(self, snap: Snapshot, fresh: bool) -> None:
+        board = self.board
+        rows = snap.data.tolist()
+        free = set(board.free())
+        robots = []
+        for i, name in enumerate(board.robot_names):
+            row = rows[i]
+            entry = {"name": name}
+            for s in _ROBOT_SIGNALS:
+                entry[s] = number(row[COLUMN[s]])
+            entry["footprint_radius"] = self._radius[i]
+            entry["taken"] = name in board.seats and name not in free
+            robots.append(entry)
+        head = state_head(snap.k, snap.t, snap.stamp, board.status, robots)
+        watch = None
+        ros_cache: dict[str, str] = {}
+        now = board.clock()
+        for station in list(self._stations):
+            transport = station.conn.transport
+            if transport is None or transport.get_write_buffer_size() > WRITE_BACKLOG:
+                continue  # a slow station misses states rather than delaying the others
+            if station.ros is not None:
+                if fresh:
+                    self._send_ros(station, snap, rows, ros_cache, now)
+                continue
+            if station.robot is None:
+                watch = watch or state_message(head, None)
+                websockets.broadcast([station.conn], watch)
+                continue
+            websockets.broadcast([station.conn], state_message(head, self._you(station, rows[station.index], now)))
+            if fresh:
+                board.record(station.robot, "state_to_send", board.clock() - snap.stamp)
+
+    def _you(self, station: _Station, row: list, now: float) -> dict:
+        cmd = station.last
+        you = {"robot": station.robot}
+        for s in _YOU_SIGNALS:
+            you[s] = number(row[COLUMN[s]])
+        if station.done:
+            status = "done"
+        elif cmd is not None and now - cmd.arrival <= station.dead_man:
+            status = "driving"
+        else:
+            status = "idle"
+        you["status"] = status
+        you["clamped"] = station.clamped
+        you["ack"] = None if cmd is None else {"seq": cmd.seq, "t": cmd.client_time, "applied_step": cmd.applied_step}
+        return you
+
+    def _send_ros(self, station: _Station, snap: Snapshot, rows: list, cache: dict, now: float) -> None:
+        session = station.ros
+        for topic in session.due(now):
+            text = cache.get(topic)
+            if text is None:
+                robot, _, kind = topic.strip("/").partition("/")
+                text = cache[topic] = publish_frame(topic, ros_message(kind, robot, snap.k, snap.t,
+                                                                       rows[self.board.index[robot]]))
+            websockets.broadcast([station.conn], text)
+            robot = topic.strip("/").partition("/")[0]
+            if robot in session.held and topic.endswith("/odom"):
+                self.board.record(robot, "state_to_send", self.board.clock() - snap.stamp)
