@@ -227,7 +227,8 @@ function updateStatus() {
       "the run starts when all are, or on Start");
   } else {
     const you = S.you;
-    const ack = you && you.ack ? `, ack of #${you.ack.seq} after ${fmt(1000 * (performance.now() / 1000 - you.ack.t), 0)} ms` : "";
+    const ack = you && you.ack && you.ack.t !== null
+      ? `, command #${you.ack.seq} acknowledged ${fmt(1000 * (now() - you.ack.t), 0)} ms after sending` : "";
     const who = S.own ? `driving ${S.own} (${you ? you.status : "..."})` : "watching";
     setStatus(S.status, `${S.status}: t = ${fmt(S.t)} s of ${fmt(T, 1)} s, ${who}${ack}`);
   }
@@ -282,7 +283,10 @@ function renderLobbyStates() {
     else text = "taken";
     state.textContent = text;
     state.className = cls;
-    if (button) button.disabled = !!(S.op || S.pending || S.ended) || text !== "free";
+    if (button) {
+      button.hidden = text !== "free";
+      button.disabled = !!(S.op || S.pending || S.ended);
+    }
     li.classList.toggle("selected", name === S.selected);
   }
   $("start").disabled = S.status !== "waiting" || !!S.ended;
@@ -754,7 +758,8 @@ function drawChart() {
   const vMax = S.selected ? vMaxOf(S.selected) : 1;
   const left = 34, right = W - 6, top = 6, bottom = H - 18;
   const tEnd = rows.length ? rows[rows.length - 1][0] : 0;
-  const T = (t) => right - (tEnd - t) / CHART_SPAN * (right - left);
+  const tLeft = rows.length ? Math.max(rows[0][0], tEnd - CHART_SPAN) : 0;  // the first 10 s fill from the left
+  const T = (t) => left + (t - tLeft) / CHART_SPAN * (right - left);
   const V = (v) => top + (1 - (v + vMax) / (2 * vMax)) * (bottom - top);
   ctx.strokeStyle = "#ccc";
   ctx.lineWidth = 1;

@@ -1,0 +1,226 @@
+"""The station page in a real browser (Debian's chromium through Playwright).
+
+(1) Playback (``lvca view``'s server) of a small run folder: the page loads, the arena is
+drawn, the slider and play move the time. (2) A live run through the real ``lvca live``: the
+page takes the one live robot, holds the up arrow for 2 s, lets go, says done; signals.csv
+shows the robot's v_ref rising along the keyboard's ramp to v_max, and falling back to 0 by
+the dead-man rule. A screenshot of each page is saved in the test's tmp_path and, if set, in
+the folder named by LVCA_TEST_ARTIFACTS.
+"""
+from __future__ import annotations
+
+import csv
+import json
+import os
+import shutil
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator.live.view import ViewServer
+from orchestrator.output import read_signals
+from orchestrator.run import run_to_folder
+from orchestrator.scenario import load_scenario
+
+CHROMIUM = os.environ.get("LVCA_CHROMIUM", "/usr/bin/chromium")
+ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
+#: m/s and m/s^2 of the station's keyboard (station.js RAMP_V)
+V_MAX, RAMP_V = 0.4, 0.5
+
+ROBOTS = """
+[[robots]]
+name = "me"
+goal = [2.0, 0.0]
+v_max = {v_max}
+[robots.parameters]
+x0 = -2.0
+y0 = 0.0
+theta0 = 0.0
+[robots.operator]
+type = "{me}"
+
+[[robots]]
+name = "other"
+goal = [-2.0, 1.5]
+[robots.parameters]
+x0 = 2.0
+y0 = 1.5
+theta0 = 3.141592653589793
+[robots.operator]
+type = "human"
+"""
+HEAD = """
+name = "{name}"
+h = 0.01
+t_end = {t_end}
+start_delay = 0.5
+arena = {{ x = [-3.0, 3.0], y = [-2.5, 2.5], walls = true }}
+[[obstacles]]
+name = "block"
+points = [[-0.4, -1.0], [0.4, -1.0], [0.0, -0.4]]
+[[obstacles]]
+name = "post"
+center = [0.0, 1.6]
+radius = 0.3
+[defaults]
+fmu = "{{fmus}}/2.0/Unicycle.fmu"
+"""
+
+
+def _scenario(path: Path, name: str, t_end: float, me: str) -> Path:
+    path.write_text(HEAD.format(name=name, t_end=t_end) + ROBOTS.format(v_max=V_MAX, me=me))
+    return path
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if not (Path(CHROMIUM).is_file() and os.access(CHROMIUM, os.X_OK)):
+        pytest.fail(f"no chromium at {CHROMIUM}: install Debian's chromium (`apt-get install chromium`), "
+                    "or set LVCA_CHROMIUM to a Chromium executable")
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        yield b
+        b.close()
+
+
+def _page(browser, errors: list):
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    return page
+
+
+def _keep(page, tmp_path: Path, name: str) -> Path:
+    shot = tmp_path / name
+    page.screenshot(path=str(shot))
+    where = os.environ.get("LVCA_TEST_ARTIFACTS")
+    if where:
+        Path(where).mkdir(parents=True, exist_ok=True)
+        shot = Path(shutil.copy(shot, Path(where) / name))
+    print(f"screenshot: {shot}")
+    return shot
+
+
+#: JS: pixels of the arena canvas whose colour is within 40 of rgb(r, g, b) (per channel)
+_COUNT = """([r, g, b]) => {
+  const c = document.getElementById("arena");
+  const d = c.getContext("2d").getImageData(0, 0, c.width, c.height).data;
+  let n = 0;
+  for (let i = 0; i < d.length; i += 4)
+    if (Math.abs(d[i] - r) < 40 && Math.abs(d[i + 1] - g) < 40 && Math.abs(d[i + 2] - b) < 40) n++;
+  return n;
+}"""
+
+
+def _rgb(color: str) -> list[int]:
+    return [int(color[i:i + 2], 16) for i in (1, 3, 5)]
+
+
+def test_playback_draws_the_arena_and_moves_in_time(browser, tmp_path):
+    run = tmp_path / "run"
+    result, _ = run_to_folder(load_scenario(_scenario(tmp_path / "small.toml", "small", 4.0, "human")), run)
+    assert result.error is None
+    server = ViewServer(run, port=0)
+    host, port = server.start()
+    errors: list[str] = []
+    page = _page(browser, errors)
+    try:
+        page.goto(f"http://{host}:{port}/?robot=me")
+        page.wait_for_function("document.getElementById('time').max > 0")
+        page.wait_for_timeout(200)  # a frame of the draw loop
+        info = json.loads(page.evaluate("JSON.stringify(S.info)"))
+        me = next(r for r in info["robots"] if r["name"] == "me")
+        grey = page.evaluate(_COUNT, [184, 184, 184])  # the filled obstacles
+        blue = page.evaluate(_COUNT, _rgb(me["color"]))
+        assert grey > 500 and blue > 100, (grey, blue)
+        assert page.locator("#robots li").count() == 2
+        before = page.evaluate("document.getElementById('arena').toDataURL()")
+        last = page.evaluate("S.run.times.length - 1")
+        page.locator("#time").evaluate(f"e => {{ e.value = {last}; e.dispatchEvent(new Event('input')); }}")
+        assert page.locator("#time-label").inner_text() == "4.00 s"
+        assert "t = 4.00 s of 4.00 s" in page.locator("#status").inner_text()
+        page.wait_for_timeout(200)
+        assert page.evaluate("document.getElementById('arena').toDataURL()") != before
+        v_end = read_signals(run)["me.v"][-1]
+        assert page.locator("#bar-v .value").inner_text() == f"{v_end:.2f} m/s"
+        page.locator("#time").evaluate("e => { e.value = 0; e.dispatchEvent(new Event('input')); }")
+        page.select_option("#speed", "8")
+        page.click("#play")
+        page.wait_for_function("S.frame > 10", timeout=10_000)  # playing moves the frame on
+        page.click("#play")
+        _keep(page, tmp_path, "live_view.png")
+    finally:
+        page.close()
+        server.stop()
+    assert errors == []
+
+
+def _pump(stream, lines: list, ready: threading.Event):
+    for line in stream:
+        lines.append(line)
+        if line.startswith("lvca: stations at "):
+            ready.set()
+    ready.set()
+
+
+def test_live_station_takes_the_robot_and_drives_it_from_the_keyboard(browser, tmp_path):
+    scenario = _scenario(tmp_path / "one_live.toml", "one_live", 30.0, "live")
+    out = tmp_path / "live_run"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "live", str(scenario), "--port", "0",
+                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines: list[str] = []
+    ready = threading.Event()
+    threading.Thread(target=_pump, args=(proc.stdout, lines, ready), daemon=True).start()
+    errors: list[str] = []
+    page = _page(browser, errors)
+    try:
+        assert ready.wait(60), "lvca live printed no address"
+        head = [ln for ln in lines if ln.startswith("lvca: stations at ")]
+        assert head, f"lvca live printed {lines!r}; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
+        url = head[0].split(" at ", 1)[1].strip()
+        page.goto(url)
+        take = page.locator("#robots li[data-robot='me'] button")
+        take.wait_for(state="visible")
+        take.click()  # the only live robot: taking it starts the run
+        page.wait_for_function("S.own === 'me' && S.status === 'running'", timeout=20_000)
+        page.keyboard.down("ArrowUp")
+        page.wait_for_timeout(2000)
+        page.keyboard.up("ArrowUp")
+        page.wait_for_function("S.you && S.you.v_new > 0")
+        _keep(page, tmp_path, "live_station.png")
+        page.wait_for_function("S.cmd.v === 0", timeout=10_000)  # the dead-man, 0.5 s after the key
+        page.wait_for_timeout(300)
+        page.click("#done")
+        page.wait_for_function("S.ended !== null", timeout=20_000)
+        assert "ended" in page.locator("#status").inner_text()
+        assert proc.wait(timeout=30) == 0, proc.stderr.read()
+    finally:
+        page.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert errors == []
+    sig = read_signals(out)
+    v_ref = sig["me.v_ref"]
+    assert v_ref.max() == pytest.approx(V_MAX, abs=1e-12)  # the keyboard's level: v_max (2 s at 0.5 m/s^2 > 0.4)
+    ramp = v_ref[(v_ref > 0.05) & (v_ref < V_MAX - 0.05)]
+    # a ramp, not a jump: at 0.5 m/s^2 and commands every 20 ms, 0.05 -> 0.35 m/s takes ~30 commands
+    assert len(np.unique(ramp)) >= 10, np.unique(ramp)
+    top = np.flatnonzero(v_ref == v_ref.max())
+    assert v_ref[-1] == 0.0 and v_ref[top[-1]:].min() == 0.0  # back to 0 after the key, and it stays
+    assert sig["me.v"].max() > 0.2  # the robot moved
+    with open(out / "live" / "commands.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    assert rows and {r["robot"] for r in rows} == {"me"}
+    assert max(float(r["v_ref"]) for r in rows) == pytest.approx(V_MAX, abs=1e-12)
+    summary = json.loads((out / "summary.json").read_text())
+    station = summary["live"]["stations"]["me"]
+    assert station["clamped"] == 0 and station["errors"] == 0  # the page keeps to the limits itself
+    assert summary["live"]["ended_by"] == "every live operator done"
