@@ -382,12 +382,17 @@ def test_station_sends_scaled_commands_and_renders_the_forces(fake_evdev):
     assert report.commands >= len(seen) >= 4
 
     commands = [c for c, _ in seen]
+    import jsonschema
+    from orchestrator.live.protocol import SCHEMAS  # the server's contract (docs/live-protocol.md)
+    for command in commands:
+        jsonschema.validate(command, SCHEMAS["command"])
     assert [c["seq"] for c in commands] == list(range(len(commands)))
     assert all(set(c) <= {"v_ref", "omega_ref", "seq", "t", "echo"} for c in commands)
     assert all(math.isfinite(c["t"]) for c in commands)
     assert [c["t"] for c in commands] == sorted(c["t"] for c in commands)
     for command, sent_before in seen:
         assert command.get("echo", sent_before[0]) in sent_before  # an echo of a state received
+    assert [c["echo"] for c in commands if "echo" in c] == [10.0, 11.0, 12.0, 13.0]  # once each
     omega_expected = (16384 - 0.5) / 32767.5 * LIMITS["omega_max"]
     assert all(c["omega_ref"] == pytest.approx(omega_expected) for c in commands)
     # full forward until the answer to the second state, full back from the answer to the third

@@ -3,8 +3,9 @@
 It speaks the native protocol of ``lvca live`` (lvca-live/1, docs/live-protocol.md)
 on ``ws://HOST:PORT/operator/<robot>``: it reads the welcome's limits (v_max m/s,
 omega_max rad/s, f_max N), then, at ``rate`` Hz, sends
-``{"v_ref", "omega_ref", "seq", "t", "echo"}`` from the device's axes
-(v_ref = v_axis * v_max, omega_ref = omega_axis * omega_max) and renders, on the
+``{"v_ref", "omega_ref", "seq", "t"}`` from the device's axes
+(v_ref = v_axis * v_max, omega_ref = omega_axis * omega_max), with ``"echo"``, the
+stamp of the latest state, in the first command after each new state; it renders, on the
 device, the force ``you.force`` (N) of every state message it receives, as a
 fraction of f_max. It ends on the server's ``ended``, after ``--duration`` s, or
 on Ctrl-C; the last two send ``{"type": "done"}`` first (this operator has
@@ -92,7 +93,7 @@ def drive(ws, device: ForceDevice, *, rate: float = RATE, duration: float | None
         v_max, omega_max, f_max = (float(limits[key]) for key in ("v_max", "omega_max", "f_max"))
         period = 1.0 / rate
         start = next_send = clock()
-        echo = None
+        echo = echoed = None
         while True:
             for msg in _messages_until(ws, next_send, clock):
                 kind = msg.get("type")
@@ -114,8 +115,9 @@ def drive(ws, device: ForceDevice, *, rate: float = RATE, duration: float | None
             v_axis, omega_axis = device.axes()
             command = {"v_ref": v_axis * v_max, "omega_ref": omega_axis * omega_max,
                        "seq": report.commands, "t": clock()}
-            if echo is not None:
-                command["echo"] = echo
+            if echo is not None and echo != echoed:
+                # once per state: a stamp echoed again would count the wait for the next state
+                command["echo"] = echoed = echo
             ws.send(json.dumps(command))
             report.commands += 1
             # a late station skips the missed sends instead of bursting them
