@@ -19,7 +19,9 @@ Every unit sees the same snapshot, so no result depends on the order of the
 robots. At the last point, k = n_steps, the master reads and computes but does
 not advance. A failure, or Ctrl-C, stops the run; the rows recorded so far are
 kept (by the recorder: in memory, or streamed to a run folder by
-:class:`orchestrator.output.Recorder`) together with the error.
+:class:`orchestrator.output.Recorder`) together with the error. A zero-time unit
+that raises :class:`EndRun` ends the run normally before the step it was called in
+(a live run whose operators are all done); :attr:`RunResult.ended` says why.
 """
 from __future__ import annotations
 
@@ -66,6 +68,8 @@ class RunResult:
     error: BaseException | None = None
     #: rows the master computed (0 ... n_steps + 1); ``times`` holds them when kept in memory
     rows: int | None = None
+    #: why a unit ended the run before t_end (:class:`EndRun`), None otherwise
+    ended: str | None = None
 
     def __post_init__(self):
         if self.rows is None:
@@ -86,6 +90,14 @@ class RunResult:
 
 
 ProgressCallback = Callable[[int, int], None]
+
+
+class EndRun(Exception):
+    """Raised by a zero-time unit's ``step(k, t)``: the run ends normally before step k.
+
+    The rows of steps 0 ... k-1 are the run; no error is reported. ``str(self)`` says why
+    (it becomes :attr:`RunResult.ended`).
+    """
 
 
 class Master:
@@ -122,6 +134,7 @@ class Master:
         first, width = COLUMN[PLANT_OUTPUTS[0]], len(PLANT_OUTPUTS)
         every = max(1, n_rows // 200)
         error: BaseException | None = None
+        ended: str | None = None
         k = 0
         rows = 0
         unit: Unit | None = None
@@ -164,6 +177,8 @@ class Master:
                                              or time.perf_counter() >= next_report):
                     progress(k, n_steps)
                     next_report = time.perf_counter() + PROGRESS_PERIOD
+        except EndRun as exc:
+            ended = str(exc) or "ended by a unit"
         except (Exception, KeyboardInterrupt) as exc:
             error = exc if isinstance(exc, LVCAError) else _wrap(exc, unit, k, t0 + k * h)
         finally:
@@ -177,7 +192,7 @@ class Master:
             times, signals = t0 + np.arange(rows) * h, recorder.data[:rows]
         else:
             times, signals = np.empty(0), np.empty((0, *bus.data.shape))
-        return RunResult(list(bus.robot_names), h, times, signals, n_steps, wall, error, rows)
+        return RunResult(list(bus.robot_names), h, times, signals, n_steps, wall, error, rows, ended)
 
     def _non_finite_message(self, k: int, t: float) -> str:
         data = self.bus.data
@@ -211,4 +226,4 @@ def _wrap(exc: BaseException, unit: Unit | None, k: int, t: float) -> BaseExcept
     return wrapped
 
 
-__all__ = ["Master", "RunResult", "Interrupted", "SIGNALS"]
+__all__ = ["Master", "RunResult", "Interrupted", "EndRun", "SIGNALS"]

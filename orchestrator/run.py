@@ -15,6 +15,9 @@ the rows into a run folder instead (memory independent of the run's length):
 - ``commands/<robot>.csv`` and ``replay.toml``: the operator commands of the
   run at every step, and a scenario that replays them bit-identically.
 
+A caller may give :class:`RunHooks` to add units around the blocks and a section to
+the summary (``lvca live``: :mod:`orchestrator.live.session`).
+
 Whatever stops a run (an FMU error, a crash in an isolated FMU, a hung FMU,
 Ctrl-C, SIGTERM, SIGHUP, a full disk), the folder holds every row computed up
 to the last write, and a summary that says so. See
@@ -39,6 +42,7 @@ from .fmu import FMUCache, FMUPlant, mapping_warnings, once_per_process
 from .fmu.ports import listing
 from .isolation import IsolatedPlants, plan
 from .master import Interrupted, Master, ProgressCallback, RunResult
+from .operators import operator_delayed
 from .output import Recorder, RunFolder, read_signals, status_of
 from .output.folder import BYTES_PER_VALUE
 from .scenario import Scenario, toml_value
@@ -47,7 +51,24 @@ from .scenario.world import world_toml
 from .summary import SummaryBuilder, finish, header
 from .units import SIGNALS, Bus, HapticBlock, SourcesBlock, Unit
 
-__all__ = ["build_units", "simulate", "run_to_folder", "read_signals", "replay_toml"]
+__all__ = ["build_units", "simulate", "run_to_folder", "read_signals", "replay_toml", "RunHooks"]
+
+
+class RunHooks:
+    """What a caller adds to :func:`run_to_folder`; this base adds nothing."""
+
+    def units(self, units: list[Unit]) -> list[Unit]:
+        """The units to run, given those of the scenario in schedule order."""
+        return units
+
+    def heartbeat(self) -> int:
+        """A count that grows while the run waits on purpose (the hung-FMU watchdog adds it to the rows)."""
+        return 0
+
+    def summary(self, result: RunResult | None, error: BaseException | None) -> dict:
+        """Keys to add to summary.json when the run ends (``result`` None when the folder is
+        written from the watchdog's thread)."""
+        return {}
 
 
 def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True,
@@ -63,7 +84,9 @@ def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True,
     """
     bus = Bus(scenario.robot_names)
     robots = scenario.robots
-    units: list[Unit] = wire_blocks(scenario, SourcesBlock([r.source for r in robots], t_start=scenario.start_delay),
+    sources = SourcesBlock([r.source for r in robots], t_start=scenario.start_delay,
+                           delayed=[operator_delayed(r.operator) for r in robots])
+    units: list[Unit] = wire_blocks(scenario, sources,
                                     make_avoidance(scenario), HapticBlock(scenario.filter.k_v))
     loaded = []
     for i, r in enumerate(robots):
@@ -127,14 +150,14 @@ def estimate_bytes(scenario: Scenario) -> int:
 
 
 def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback | None = None,
-                  guard: bool = False, log=None) -> tuple[RunResult, dict]:
+                  guard: bool = False, log=None, hooks: RunHooks | None = None) -> tuple[RunResult, dict]:
     """Run a scenario, streaming its rows into ``out_dir``; return the result and the summary.
 
     The result holds no rows (they are on disk; see :func:`read_signals`).
     With ``guard`` (for the process that owns the terminal: the command line),
     SIGINT, SIGTERM and SIGHUP stop the run cleanly, and an FMU call that does
     not return within ``scenario.step_timeout`` s ends the run as failed
-    (:mod:`orchestrator.guard`).
+    (:mod:`orchestrator.guard`). ``hooks`` adds units and summary keys (:class:`RunHooks`).
 
     Raises
     ------
@@ -143,6 +166,7 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
         :meth:`orchestrator.output.RunFolder.prepare`).
     """
     log = sys.stderr if log is None else log
+    hooks = RunHooks() if hooks is None else hooks
     n = scenario.n_steps
     head = {**header(scenario, n), "scenario_file": str(Path(scenario.path).resolve()),
             "output_format": scenario.output_format,
@@ -155,30 +179,33 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
         recorder = Recorder(out_dir, scenario.robot_names, scenario.h, builder,
                             stride=scenario.output_stride, fmt=scenario.output_format)
     except OutputError as exc:
-        return _empty(scenario, exc), _final(folder, builder, n, 0.0, exc)
+        result = _empty(scenario, exc)
+        return result, _final(folder, builder, n, 0.0, exc, extra=hooks.summary(result, exc))
     cache = FMUCache()
     try:
         try:
             units, bus = build_units(scenario, cache, note=lambda text: print(f"lvca: {text}", file=log))
+            units = hooks.units(units)
         except Exception as exc:
-            return _close(_empty(scenario, exc), recorder, folder, builder, n, wall0)
+            return _close(_empty(scenario, exc), recorder, folder, builder, n, wall0, hooks)
         master = Master(units, bus, scenario.h)
         if not guard:
-            return _close(master.run(n, progress, recorder), recorder, folder, builder, n, wall0)
+            return _close(master.run(n, progress, recorder), recorder, folder, builder, n, wall0, hooks)
         from .guard import RunGuard
 
         def abandon(message: str, code: int) -> None:
             recorder.flush(timeout=2.0, owner=False)
             stop = FMUError(message) if code == 1 else _signal_error(message, code)
-            _final(folder, builder, n, time.perf_counter() - wall0, stop, recorder.rows_written)
+            _final(folder, builder, n, time.perf_counter() - wall0, stop, recorder.rows_written,
+                   extra=hooks.summary(None, stop))
 
-        with RunGuard(lambda: recorder.rows, lambda: _describe(master, recorder), abandon,
+        with RunGuard(lambda: recorder.rows + hooks.heartbeat(), lambda: _describe(master, recorder), abandon,
                       step_timeout=_watchdog_timeout(scenario, units), stream=log,
                       on_idle=lambda: recorder.flush(timeout=0, owner=False)) as g:
             recorder.shield = g.deferred  # a signal never parts a block from its summary
             result = master.run(n, progress, recorder)
             with g.finishing():
-                return _close(result, recorder, folder, builder, n, wall0)
+                return _close(result, recorder, folder, builder, n, wall0, hooks)
     finally:
         cache.close()
 
@@ -190,7 +217,7 @@ def _empty(scenario: Scenario, error: BaseException) -> RunResult:
 
 
 def _close(result: RunResult, recorder: Recorder, folder: RunFolder, builder: SummaryBuilder,
-           n: int, wall0: float) -> tuple[RunResult, dict]:
+           n: int, wall0: float, hooks: RunHooks) -> tuple[RunResult, dict]:
     try:
         recorder.close()
     except OutputError as exc:
@@ -198,14 +225,20 @@ def _close(result: RunResult, recorder: Recorder, folder: RunFolder, builder: Su
             result.error = exc
     if recorder.error is not None and result.error is None:
         result.error = recorder.error
-    return result, _final(folder, builder, n, time.perf_counter() - wall0, result.error, recorder.rows_written)
+    return result, _final(folder, builder, n, time.perf_counter() - wall0, result.error, recorder.rows_written,
+                          result.ended, hooks.summary(result, result.error))
 
 
-def _final(folder: RunFolder, builder: SummaryBuilder, n: int, wall: float, error, rows_written: int = 0) -> dict:
+def _final(folder: RunFolder, builder: SummaryBuilder, n: int, wall: float, error, rows_written: int = 0,
+           ended: str | None = None, extra: dict | None = None) -> dict:
     summary = finish(builder, n, wall, error)
     summary["rows_written"] = rows_written
-    folder.finish(summary, status_of(error))
-    return {**folder.head, **summary, "status": status_of(error)}
+    if ended is not None:
+        summary["ended"] = ended
+    summary.update(extra or {})
+    status = status_of(error, ended)
+    folder.finish(summary, status)
+    return {**folder.head, **summary, "status": status}
 
 
 def _signal_error(message: str, code: int) -> BaseException:
@@ -268,5 +301,7 @@ def replay_toml(scenario: Scenario) -> str:
             lines.append("omega = false")
         lines += ["[robots.operator]", 'type = "recorded"', f"file = {toml_value(f'commands/{r.name}.csv')}",
                   'interpolation = "zoh"']
+        if not operator_delayed(r.operator):  # a live robot's commands before start_delay are the run's
+            lines.append("delayed = false")
     lines += world_toml(scenario.world)
     return "\n".join(lines) + "\n"

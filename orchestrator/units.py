@@ -115,8 +115,9 @@ class SourcesBlock(Unit):
     """Operator sources of every robot: writes v_ref and omega_ref.
 
     Each robot's source is called with its robot's snapshot and the haptic force
-    of the previous communication point. Before ``t_start`` (s) the commands are
-    zero and the sources are not called (the paper starts after 3 s).
+    of the previous communication point. Before ``t_start`` (s) the commands of the
+    ``delayed`` sources (all by default) are zero and those sources are not called (the
+    paper starts after 3 s); the others (a person driving live) act from the first step.
 
     The human-operator models are stepped together by one C call
     (:func:`orchestrator.operators.human_fleet`, bit-identical to
@@ -127,10 +128,14 @@ class SourcesBlock(Unit):
 
     name = "operators"
 
-    def __init__(self, sources: list, t_start: float = 0.0, compiled: bool = True):
+    def __init__(self, sources: list, t_start: float = 0.0, compiled: bool = True,
+                 delayed: list[bool] | None = None):
         self.sources = list(sources)
         self.t_start = float(t_start)
         self.compiled = bool(compiled)
+        self.delayed = [True] * len(self.sources) if delayed is None else [bool(d) for d in delayed]
+        if len(self.delayed) != len(self.sources):
+            raise ValueError(f"{len(self.delayed)} delayed flags for {len(self.sources)} sources")
         self._fleet = None
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
@@ -143,7 +148,9 @@ class SourcesBlock(Unit):
         self._commands = bus.data[:, c["v_ref"] : c["omega_ref"] + 1]
         # a model that drives two robots is called twice per step: only Python does that
         uses = Counter(map(id, self.sources))
-        humans = [i for i, s in enumerate(self.sources) if type(s) is HumanOperator and uses[id(s)] == 1]
+        # an undelayed source is called before t_start, alone: the fleet steps all its models at once
+        humans = [i for i, s in enumerate(self.sources)
+                  if type(s) is HumanOperator and uses[id(s)] == 1 and self.delayed[i]]
         self._fleet = None
         if self.compiled and humans:
             self._fleet = human_fleet([self.sources[i] for i in humans], humans, bus.data,
@@ -151,10 +158,13 @@ class SourcesBlock(Unit):
         self._fleet_rows = humans if self._fleet is not None else []
         fleet_rows = set(self._fleet_rows)
         self._others = [(i, s.step) for i, s in enumerate(self.sources) if i not in fleet_rows]
+        self._early = [(i, step) for i, step in self._others if not self.delayed[i]]
 
     def step(self, k: int, t: float) -> None:
         if k < self.k_start:
             self._commands.fill(0.0)
+            if self._early:
+                self._call(self._early, k, t, len(self.sources))
             return
         last = len(self.sources)  # the first robot whose commands are not finite, if any
         if self._fleet is not None:
@@ -164,21 +174,25 @@ class SourcesBlock(Unit):
             elif not self._others:
                 return
         if self._others:
-            d = self.bus.data
-            cv, cw, cf = COLUMN["v_ref"], COLUMN["omega_ref"], COLUMN["force"]
-            rows = d.tolist()  # one conversion for all robots beats per-element reads
-            for i, step in self._others:
-                if i > last:
-                    break
-                row = rows[i]
-                v_ref, omega_ref = step(k, t, row[0], row[1], row[2], row[3], row[4], row[cf])
-                if not (math.isfinite(v_ref) and math.isfinite(omega_ref)):
-                    self._fail(i, v_ref, omega_ref, k, t)
-                d[i, cv] = v_ref
-                d[i, cw] = omega_ref
+            self._call(self._others, k, t, last)
         if last < len(self.sources):
             d = self.bus.data
             self._fail(last, float(d[last, COLUMN["v_ref"]]), float(d[last, COLUMN["omega_ref"]]), k, t)
+
+    def _call(self, calls: list, k: int, t: float, last: int) -> None:
+        """Call the sources ``calls`` ((row, step) pairs) up to row ``last`` and write their commands."""
+        d = self.bus.data
+        cv, cw, cf = COLUMN["v_ref"], COLUMN["omega_ref"], COLUMN["force"]
+        rows = d.tolist()  # one conversion for all robots beats per-element reads
+        for i, step in calls:
+            if i > last:
+                break
+            row = rows[i]
+            v_ref, omega_ref = step(k, t, row[0], row[1], row[2], row[3], row[4], row[cf])
+            if not (math.isfinite(v_ref) and math.isfinite(omega_ref)):
+                self._fail(i, v_ref, omega_ref, k, t)
+            d[i, cv] = v_ref
+            d[i, cw] = omega_ref
 
     def _fail(self, i: int, v_ref: float, omega_ref: float, k: int, t: float) -> None:
         raise SourceError(

@@ -1,4 +1,5 @@
-"""What the commands share: the default scenario, the progress line of a run, a robot's plant spec."""
+"""What the commands share: the default scenario, the progress line of a run, a robot's plant spec,
+the refusal of a scenario with live operators."""
 from __future__ import annotations
 
 import time
@@ -74,3 +75,26 @@ def plant_spec(args):
             return r.plant, scenario.h
     raise ScenarioError([Problem(str(args.scenario), "robots[].name", args.robot,
                                  f"no robot of this name; give --robot with one of {names}")])
+
+
+def live_refusal(scenario, command: str) -> str | None:
+    """Why ``lvca COMMAND`` cannot run ``scenario`` (a Scenario, or a path loaded to see): a
+    robot with a live operator (``type = "live"``) is driven only by ``lvca live``; None if none.
+
+    A path that does not load gives None: the command reports its problems itself.
+    """
+    from ..operators import live_robots
+    from ..scenario import load_scenario
+
+    if isinstance(scenario, (str, Path)):
+        try:
+            scenario = load_scenario(scenario, check_fmus=False)
+        except Exception:
+            return None
+    names = live_robots(scenario)
+    if not names:
+        return None
+    which = (f"robot {names[0]!r} of {scenario.path} has a live operator" if len(names) == 1 else
+             f"robots {', '.join(map(repr, names))} of {scenario.path} have live operators")
+    return (f"lvca {command}: {which} (type = \"live\"), driven by a person at an operator station: run it "
+            f"with `lvca live {scenario.path}`, or run the replay.toml of a live run's folder")

@@ -6,7 +6,7 @@ from pathlib import Path
 
 from ..errors import ScenarioError
 from ..master import Interrupted
-from .common import DEFAULT_SCENARIO, Progress
+from .common import DEFAULT_SCENARIO, Progress, live_refusal
 
 
 def add_parser(sub) -> None:
@@ -27,6 +27,9 @@ def cmd_compare(args) -> int:
     bad = [m for m in methods if m not in METHODS]
     if bad or not methods:
         print(f"lvca compare: unknown method(s) {bad}; choose from {list(METHODS)}", file=sys.stderr)
+        return 2
+    if refusal := live_refusal(args.scenario, "compare"):
+        print(refusal, file=sys.stderr)
         return 2
     out = Path(args.out)
     try:

@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ScenarioError
+from .common import live_refusal
 
 
 def add_parser(sub) -> None:
@@ -28,6 +29,9 @@ def cmd_export(args) -> int:
 
     from ..ssp import PARAMETER_SET, ExportError, export_ssp
 
+    if refusal := live_refusal(args.scenario, "export"):
+        print(refusal, file=sys.stderr)
+        return 2
     try:
         export = export_ssp(Path(args.scenario), Path(args.ssp), commands=args.commands,
                             fmi_version=args.fmi_version, h=args.step, t_end=args.t_end)

@@ -1,7 +1,125 @@
-"""``lvca live``: placeholder while the command is being built (issue 12)."""
+"""``lvca live``: people drive a scenario's robots from operator stations, against the wall clock."""
 from __future__ import annotations
+
+import faulthandler
+import sys
+from pathlib import Path
+
+from ..errors import ScenarioError
+from ..master import Interrupted
+from .common import PROJECT, Progress
+from .run import _report
+
+#: the paper's four robots, all driven live
+DEFAULT_LIVE_SCENARIO = PROJECT / "scenarios" / "live_paper.toml"
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("live", help="(being built)")
-    p.set_defaults(func=lambda args: 2)
+    p = sub.add_parser("live", help="drive a scenario's robots live from operator stations (browser or any "
+                                    "client of docs/live-protocol.md), paced by the wall clock",
+                       description="Serves operator stations at http://HOST:PORT/ and runs the scenario "
+                                   "against the wall clock once every live robot is taken (or on a station's "
+                                   "Start). The run folder is that of lvca run plus live/commands.csv and the "
+                                   "summary's \"live\" section; its replay.toml reruns it offline bit for bit. "
+                                   "See docs/live.md.")
+    p.add_argument("scenario", nargs="?", default=str(DEFAULT_LIVE_SCENARIO),
+                   help="scenario TOML file (default: the paper's four robots, all live)")
+    p.add_argument("--host", default="127.0.0.1",
+                   help="address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 for the LAN)")
+    p.add_argument("--port", type=int, default=8765, help="port (default 8765; 0 picks a free one)")
+    p.add_argument("--out", help="output folder (default: runs/<scenario name>)")
+    p.add_argument("--state-rate", type=float, default=50.0, metavar="HZ",
+                   help="states sent to each station per second (default 50)")
+    p.add_argument("--live", metavar="NAMES",
+                   help="comma-separated robots to drive live whatever their operator, or all")
+    p.add_argument("--step", type=float, help="communication step h in s (overrides the scenario)")
+    p.add_argument("--t-end", type=float, help="end time in s (overrides the scenario)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.set_defaults(func=cmd_live)
+
+
+class _LateProgress:
+    """The progress bar, started at the first step: the wait for the stations is not run time."""
+
+    def __init__(self, h: float):
+        self.h, self.bar = h, None
+
+    def __call__(self, k: int, n: int) -> None:
+        if self.bar is None:
+            self.bar = Progress(self.h)
+        self.bar(k, n)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def cmd_live(args) -> int:
+    from ..errors import OutputError, Terminated
+    from ..live.session import ListenError, run_live
+    from ..output.folder import FolderRefused
+    from ..scenario import load_scenario
+
+    try:
+        scenario = load_scenario(Path(args.scenario), h=args.step, t_end=args.t_end)
+    except ScenarioError as exc:
+        print(f"lvca live: {exc}", file=sys.stderr)
+        return 2
+    if not (args.state_rate > 0 and args.state_rate < float("inf")):
+        print(f"lvca live: --state-rate {args.state_rate!r}: give a positive number of states per second (Hz)",
+              file=sys.stderr)
+        return 2
+    names = None
+    if args.live is not None:
+        names = "all" if args.live.strip() == "all" else [n.strip() for n in args.live.split(",") if n.strip()]
+    out = Path(args.out) if args.out else Path("runs") / scenario.name
+
+    def announce(host: str, port: int, live: list[str]) -> None:
+        print(f"lvca: stations at http://{host}:{port}/", flush=True)
+        print(f"lvca: waiting for a station on each of {', '.join(live)}; a station's Start button "
+              "starts the run at once", flush=True)
+
+    faulthandler.enable()
+    progress = None if args.quiet else _LateProgress(scenario.h)
+    try:
+        result, summary = run_live(scenario, out, args.host, args.port, args.state_rate, live_names=names,
+                                   progress=progress, guard=True, announce=announce)
+    except (ScenarioError, FolderRefused) as exc:
+        print(f"lvca live: {exc}", file=sys.stderr)
+        return 2
+    except OutputError as exc:
+        print(f"lvca live: {exc}", file=sys.stderr)
+        return 1
+    finally:
+        if progress is not None:
+            progress.close()
+    if isinstance(result.error, ListenError):
+        print(f"lvca live: {result.error}", file=sys.stderr)
+        return 2
+    if result.error is not None:
+        print(f"lvca live: the run stopped ({summary['status']}): {result.error}", file=sys.stderr)
+        print(f"lvca live: {summary['rows_written']} rows written to {out}/", file=sys.stderr)
+        if isinstance(result.error, Interrupted):
+            return 130
+        if isinstance(result.error, Terminated):
+            return 128 + result.error.signum
+        return 1
+    print(_report(summary, out))
+    print(_live_report(summary["live"]))
+    return 0
+
+
+def _live_report(live: dict) -> str:
+    pacing = live["pacing"]
+    late = pacing["lateness_ms"]
+    lines = [f"live: started by {live['started_by']}, ended by {live['ended_by']}; wrote live/commands.csv",
+             f"pacing: {pacing['steps']} steps of h = {pacing['h'] * 1e3:g} ms, lateness "
+             + ("–" if late is None else f"median {late['median']:.3f} ms, p99 {late['p99']:.3f} ms, "
+                                         f"max {late['max']:.3f} ms")
+             + f"; deadline misses: {pacing['deadline_misses']}"]
+    for name, s in live["stations"].items():
+        c2s = s["command_to_step_ms"]
+        lines.append(f"  {name}: {s['commands']} commands, {s['applied']} applied, {s['superseded']} superseded, "
+                     f"{s['clamped']} clamped, {s['errors']} errors"
+                     + ("" if not c2s["n"] else f"; command to step median {c2s['median']:.2f} ms"))
+    return "\n".join(lines)

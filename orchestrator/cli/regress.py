@@ -5,6 +5,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ProblemsError
+from .common import live_refusal
 
 
 def add_parser(sub) -> None:
@@ -60,6 +61,10 @@ def cmd_regress(args) -> int:
     if isinstance(targets, str):
         print(f"lvca regress: {targets}", file=sys.stderr)
         return 2
+    for _, path in targets:
+        if refusal := live_refusal(path, "regress"):
+            print(refusal, file=sys.stderr)
+            return 2
     failed = 0
     for case, path in targets:
         action = regress.update if args.update else regress.check

@@ -9,7 +9,7 @@ from pathlib import Path
 from ..errors import ScenarioError
 from ..master import Interrupted
 from ..summary import obstacle_report
-from .common import DEFAULT_SCENARIO, Progress
+from .common import DEFAULT_SCENARIO, Progress, live_refusal
 
 
 def add_parser(sub) -> None:
@@ -54,6 +54,9 @@ def cmd_run(args) -> int:
                                  isolation="process" if args.isolate else None)
     except ScenarioError as exc:
         print(f"lvca run: {exc}", file=sys.stderr)
+        return 2
+    if refusal := live_refusal(scenario, "run"):
+        print(refusal, file=sys.stderr)
         return 2
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     print(f"running {scenario.name!r}: {len(scenario.robots)} robots, h = {scenario.h} s, "

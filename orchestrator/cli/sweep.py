@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .common import live_refusal
+
 #: the help line of ``lvca sweep``
 SWEEP_HELP = "Monte-Carlo sweep of random arenas or of your scenario, per method on Dask, resumable"
 
@@ -58,6 +60,9 @@ def cmd_sweep(args) -> int:
                              arena=args.arena, t_end=args.t_end, seed=args.seed, scenario=args.scenario)
     except SweepConfigError as exc:
         print(f"lvca sweep: {exc}", file=sys.stderr)
+        return 2
+    if args.scenario and (refusal := live_refusal(args.scenario, "sweep")):
+        print(refusal, file=sys.stderr)
         return 2
     if args.print_episode is not None:
         return _print_episode(config, args.print_episode)

@@ -20,6 +20,8 @@ Sources (see ``docs/operators.md``), one module each:
   through an arm impedance, a reaction delay on perception, and seeded noise. It
   is the readable reference; :func:`human_fleet` (``fleet.py``) steps many of them
   at once in C (``csrc/operators.c``), bit for bit the same.
+- :class:`LiveSource` (``live.py``) takes a person's commands from an operator
+  station, through the board of ``lvca live`` (docs/live.md).
 
 :func:`build_source` (``build.py``) builds any of them from a scenario's
 ``[robots.operator]`` table and reports every problem at once. :data:`PARAMETERS`
@@ -40,7 +42,7 @@ from .base import (
     time_tolerance,
     wrap_angle,
 )
-from .build import PARAMETERS, build_source
+from .build import LIVE_PARAMETERS, OPERATOR_TYPES, PARAMETERS, SHARED_PARAMETERS, build_source, operator_delayed
 from .fleet import _load_operators, _operators, human_fleet
 from .human import (
     HANDLE_SUBSTEP,
@@ -54,6 +56,7 @@ from .human import (
     _seed,
     _unblock_max,
 )
+from .live import LiveSource, live_robots
 from .recorded import (
     _MAX_CSV_PROBLEMS,
     _RECORDED_PARAMETERS,
@@ -87,12 +90,18 @@ __all__ = [
     "Sine",
     "HumanParameters",
     "HumanOperator",
+    "LiveSource",
+    "live_robots",
     "build_source",
+    "operator_delayed",
     "read_recorded_csv",
     "write_recorded_csv",
     "wrap_angle",
     "time_tolerance",
     "PARAMETERS",
+    "LIVE_PARAMETERS",
+    "SHARED_PARAMETERS",
+    "OPERATOR_TYPES",
     "COMPONENT_PARAMETERS",
     "RECORDED_HEADER",
     "HANDLE_SUBSTEP",

@@ -10,10 +10,13 @@ from orchestrator.errors import Problem
 
 from .base import OperatorSource, _unknown_keys
 from .human import HumanOperator, HumanParameters, _human_parameters_table
+from .live import _LIVE_PARAMETERS, LiveSource, _live_problems
 from .recorded import _RECORDED_PARAMETERS, RecordedSource, _parse_recorded_csv
 from .scripted import _SCRIPTED_PARAMETERS, ScriptedSource, _parse_components
 
-#: Scenario keys of ``[robots.operator]`` per ``type`` (besides ``type``):
+
+
+#: Scenario keys of ``[robots.operator]`` per modelled ``type`` (besides ``type``):
 #: key -> (default, unit, description). A default of None means required
 #: (``goal`` defaults to the robot's goal given by the scenario).
 PARAMETERS: dict[str, dict[str, tuple[object, str, str]]] = {
@@ -21,6 +24,26 @@ PARAMETERS: dict[str, dict[str, tuple[object, str, str]]] = {
     "scripted": _SCRIPTED_PARAMETERS,
     "human": _human_parameters_table(),
 }
+#: The keys of ``type = "live"``: a person at an operator station drives the robot (docs/live.md).
+LIVE_PARAMETERS = _LIVE_PARAMETERS
+#: Keys every type takes besides its own; a default of None depends on the type.
+SHARED_PARAMETERS: dict[str, tuple[object, str, str]] = {
+    "delayed": (None, "", "whether the scenario's start_delay holds this operator's commands at 0 "
+                          '(false: it acts from t = 0); default true, false for type = "live", whose '
+                          "person acts from the start"),
+}
+#: Every ``type``, in the order of the docs.
+OPERATOR_TYPES = (*PARAMETERS, "live")
+_TYPES = ", ".join(f'"{t}"' for t in OPERATOR_TYPES[:-1]) + f' or "{OPERATOR_TYPES[-1]}"'
+
+
+def _own_keys(kind: str) -> dict[str, tuple[object, str, str]]:
+    return LIVE_PARAMETERS if kind == "live" else PARAMETERS[kind]
+
+
+def operator_delayed(spec: dict) -> bool:
+    """Whether the start delay holds the commands of the operator of table ``spec`` (checked) at 0."""
+    return bool(spec.get("delayed", spec.get("type") != "live"))
 
 
 def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: float,
@@ -32,7 +55,8 @@ def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: fl
     ----------
     spec : dict
         The TOML table; ``type`` is ``"recorded"``, ``"scripted"`` or
-        ``"human"``, the other keys are those of :data:`PARAMETERS`.
+        ``"human"`` or ``"live"``, the other keys are those of :data:`PARAMETERS`
+        (:data:`LIVE_PARAMETERS` for live) and :data:`SHARED_PARAMETERS`.
     scenario_file : pathlib.Path
         The scenario file; relative paths are resolved against its folder.
     key : str
@@ -52,17 +76,20 @@ def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: fl
     scenario_file = pathlib.Path(scenario_file)
     file = str(scenario_file)
     if not isinstance(spec, dict):
-        return None, [Problem(file, key, spec, 'must be a table with type = "recorded", "scripted" or "human"')]
+        return None, [Problem(file, key, spec, f"must be a table with type = {_TYPES}")]
     kind = spec.get("type")
     rest = {k: v for k, v in spec.items() if k != "type"}
-    if kind not in PARAMETERS:
-        close = difflib.get_close_matches(str(kind), list(PARAMETERS), n=1, cutoff=0.6) if kind else []
+    if kind not in OPERATOR_TYPES:
+        close = difflib.get_close_matches(str(kind), list(OPERATOR_TYPES), n=1, cutoff=0.6) if kind else []
         hint = f"; did you mean {close[0]!r}?" if close else ""
         message = ("missing; " if kind is None else "unknown source type; ") + \
-            'set type = "recorded", "scripted" or "human"' + hint
+            f"set type = {_TYPES}" + hint
         return None, [Problem(file, f"{key}.type", kind, message)]
-    problems = _unknown_keys(rest, PARAMETERS[kind], file, key)
-    rest = {k: v for k, v in rest.items() if k in PARAMETERS[kind]}
+    known = {**_own_keys(kind), **SHARED_PARAMETERS}
+    problems = _unknown_keys(rest, known, file, key)
+    rest = {k: v for k, v in rest.items() if k in known}
+    if not isinstance(rest.pop("delayed", True), bool):
+        problems.append(Problem(file, f"{key}.delayed", spec["delayed"], "must be true or false"))
     source: OperatorSource | None = None
 
     if kind == "recorded":
@@ -86,6 +113,12 @@ def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: fl
         problems.extend(p1 + p2)
         if not problems:
             source = ScriptedSource(v_parts, w_parts, v_max=v_max)
+
+    elif kind == "live":
+        for name, message in _live_problems(rest).items():
+            problems.append(Problem(file, f"{key}.{name}", rest[name], message))
+        if not problems:
+            source = LiveSource(v_max, **rest)
 
     else:
         values = dict(rest)

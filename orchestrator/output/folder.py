@@ -11,7 +11,8 @@ Life cycle (:class:`RunFolder`):
    disk.
 2. The :class:`~orchestrator.output.recorder.Recorder` streams the rows.
 3. :meth:`RunFolder.finish` rewrites ``summary.json`` atomically with the final
-   ``status``: ``completed``, ``failed``, ``interrupted`` or ``terminated``.
+   ``status``: ``completed``, ``ended`` (its operators ended it before t_end: a live
+   run whose people are all done), ``failed``, ``interrupted`` or ``terminated``.
 
 After a SIGKILL the status stays ``running``; :func:`rebuild_summary` (``lvca
 summarize DIR``) recomputes the figures from the rows on disk and marks the run
@@ -32,7 +33,7 @@ from .rows import describe_os_error
 
 SUMMARY = "summary.json"
 #: Files and folders a run writes; a folder holding only these (and figures) is an earlier run.
-RUN_FILES = ("summary.json", "signals.csv", "signals.parquet", "scenario.toml", "replay.toml", "commands")
+RUN_FILES = ("summary.json", "signals.csv", "signals.parquet", "scenario.toml", "replay.toml", "commands", "live")
 RESERVE = ".reserve"
 RESERVE_BYTES = 1 << 18
 #: Bytes of CSV per recorded value, a generous estimate ("%.17g" and a comma).
@@ -154,10 +155,11 @@ class RunFolder:
         self.write_summary({**self.head, **summary, "status": status})
 
 
-def status_of(error: BaseException | None) -> str:
-    """The final status for a run stopped by ``error`` (None: completed)."""
+def status_of(error: BaseException | None, ended: str | None = None) -> str:
+    """The final status for a run stopped by ``error`` (None: completed, or ended early by
+    its units for the reason ``ended``)."""
     if error is None:
-        return "completed"
+        return "completed" if ended is None else "ended"
     if isinstance(error, Interrupted):
         return "interrupted"
     if isinstance(error, Terminated):

@@ -30,6 +30,7 @@ OPERATOR_TYPES = {
     ("scripted", "omega_ref"): "float, component or list of components",
     ("human", "goal"): "[x, y]",
     ("human", "waypoints"): "list of [x, y]",
+    ("any", "delayed"): "bool",
 }
 _PY_TYPES = {bool: "bool", int: "int", float: "float", str: "string", dict: "table", list: "array"}
 
@@ -164,7 +165,7 @@ def _delays_section() -> list[str]:
 
 def render() -> str:
     """The whole page, as Markdown."""
-    from ..operators import COMPONENT_PARAMETERS, PARAMETERS
+    from ..operators import COMPONENT_PARAMETERS, LIVE_PARAMETERS, PARAMETERS, SHARED_PARAMETERS
 
     out = [
         "# Scenario files: every key",
@@ -253,11 +254,16 @@ def render() -> str:
         "",
         "## `[robots.operator]`",
         "",
-        "`type` chooses the source: " + ", ".join(f'`"{k}"`' for k in PARAMETERS) + ". Each takes only its own",
-        "keys (docs in orchestrator/operators/).",
+        "`type` chooses the source: " + ", ".join(f'`"{k}"`' for k in [*PARAMETERS, "live"]) + ". Each takes its own",
+        "keys (docs in orchestrator/operators/) and these:",
+        "",
+        *_table({name: Key(default, unit, operator_type("any", name, default), doc)
+                 for name, (default, unit, doc) in SHARED_PARAMETERS.items()}, "operator."),
     ]
-    for kind, table in PARAMETERS.items():
+    for kind, table in [*PARAMETERS.items(), ("live", LIVE_PARAMETERS)]:
         out += ["", f"### `type = \"{kind}\"`", "", *_table(_operator_keys(kind, table), "operator.")]
+    out += ["", "A live robot is driven by a person at an operator station: run the scenario with `lvca live`",
+            "(docs/live.md); `lvca run` and the other commands refuse it."]
     out += ["", "### Scripted components", "",
             "`v_ref` and `omega_ref` of a scripted operator are a number, one component table or a list of",
             "them, summed. A component's values are in its signal's unit (m/s or rad/s)."]

@@ -1,0 +1,109 @@
+"""The two zero-time units a live run adds to the master's blocks: the pace and the publication.
+
+- :class:`Pacer`, the first block: at step 0 it shows the stations the start poses and
+  waits for the start (every live robot taken, or a start request); then it releases
+  step k at t0 + k*h of board time and records how late each step started.
+- :class:`Publisher`, the last block: hands the bus of each step to the stations, and
+  streams the commands whose fate is known to ``live/commands.csv``.
+
+Neither writes into the bus, so a live run's rows are those its replay computes.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from ..master import EndRun
+from ..units import Bus, Unit
+
+#: s before a deadline at which the pacer stops sleeping and spins: a sleep overshoots
+#: by some 0.1 ms on Linux, a spin by about a microsecond
+SPIN = 3e-4
+#: s between two checks for the start while waiting (each is a heartbeat for the watchdog)
+POLL = 0.1
+#: why a run ends when every live operator has said done (summary "live" "ended_by")
+ALL_DONE = "every live operator done"
+
+
+def lateness_figures(lateness: np.ndarray, h: float) -> dict:
+    """summary.json's "pacing": ``lateness`` (s) of each paced step, ``h`` (s)."""
+    late = np.asarray(lateness, dtype=float)
+    late = late[np.isfinite(late)]
+    ms = None if not len(late) else {"median": float(np.median(late) * 1e3),
+                                      "p99": float(np.percentile(late, 99) * 1e3),
+                                      "max": float(late.max() * 1e3)}
+    return {"h": float(h), "steps": int(len(late)), "lateness_ms": ms,
+            "deadline_misses": int(np.count_nonzero(late > h))}
+
+
+class Pacer(Unit):
+    """Releases step k at ``t0 + k*h`` (s of ``board.clock()``) and records its lateness.
+
+    Parameters
+    ----------
+    board : orchestrator.live.board.Board
+        The run's board.
+    n_steps : int
+        Steps of the run (``lateness`` has n_steps + 1 entries).
+
+    After the run ``lateness[k]`` (s) is the start of step k minus its deadline, NaN
+    for steps not run; ``t0`` is the board time of the start (None if it never came),
+    ``started_by`` says what started it. ``beats`` grows while it waits for the start.
+    """
+
+    name = "pacer"
+
+    def __init__(self, board, n_steps: int):
+        self.board = board
+        self.lateness = np.full(n_steps + 1, np.nan)
+        self.t0: float | None = None
+        self.started_by: str | None = None
+        self.beats = 0
+        self.h = math.nan
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        self.data, self.h = bus.data, h
+
+    def step(self, k: int, t: float) -> None:
+        board = self.board
+        if k == 0:
+            board.publish(0, t, self.data)  # the start poses, for the lobby
+            while not board.started.wait(POLL):
+                self.beats += 1
+            self.started_by = "start request" if board.free() else "every live robot taken"
+            self.t0 = deadline = board.wait_start()
+        else:
+            if board.all_done():
+                raise EndRun(ALL_DONE)
+            deadline = self.t0 + k * self.h
+            clock = board.clock
+            left = deadline - clock()
+            if left > SPIN:
+                time.sleep(left - SPIN)
+            while clock() < deadline:
+                pass
+        self.lateness[k] = board.clock() - deadline
+
+    def figures(self) -> dict:
+        """summary.json's "pacing" of the steps run so far."""
+        return lateness_figures(self.lateness, self.h)
+
+
+class Publisher(Unit):
+    """Publishes the bus of every step to the board (the stations' state), and streams
+    the settled commands to ``log`` (a :class:`orchestrator.live.record.CommandLog`)."""
+
+    name = "publisher"
+
+    def __init__(self, board, log=None):
+        self.board, self.log = board, log
+
+    def start(self, bus: Bus, h: float, t0: float) -> None:
+        self.data = bus.data
+
+    def step(self, k: int, t: float) -> None:
+        self.board.publish(k, t, self.data)
+        if self.log is not None:
+            self.log.write()

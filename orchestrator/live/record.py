@@ -1,0 +1,84 @@
+"""``live/commands.csv``: every command a live run received, streamed as each one's fate is known.
+
+One row per command, in arrival order: ``robot, station, seq, client_time`` (as the
+station sent them, empty if not), ``arrival`` (s of board time since the run's start,
+negative for a command sent in the lobby), ``applied_step`` (the step k whose plants
+received it first; empty if a later command replaced it first, or it aged past the
+dead-man time before any step), ``v_ref, omega_ref`` (m/s, rad/s, as applied: after
+clamping) and ``clamped`` (1 if either value was beyond the limits).
+"""
+from __future__ import annotations
+
+import csv
+import threading
+from pathlib import Path
+from typing import Callable
+
+HEADER = "robot,station,seq,client_time,arrival,applied_step,v_ref,omega_ref,clamped"
+#: s of board time between two flushes of the file
+FLUSH_PERIOD = 1.0
+
+
+def _cell(value) -> str:
+    if value is None:
+        return ""
+    return repr(float(value)) if isinstance(value, float) else str(value)
+
+
+class CommandLog:
+    """Streams the settled commands of ``board`` to ``path``.
+
+    ``origin()`` returns the board time (s) of the run's start, or None before it; rows
+    are written only once it is known, so that ``arrival`` is relative to it.
+    """
+
+    def __init__(self, path: Path, board, origin: Callable[[], float | None]):
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.board, self.origin = board, origin
+        self._file = open(self.path, "w", encoding="utf-8", newline="")
+        self._csv = csv.writer(self._file, lineterminator="\n")  # a station's id may hold a comma
+        self._file.write(HEADER + "\n")
+        self._file.flush()
+        self._next = 0  # index in board.commands of the first row not written
+        self._flushed = board.clock()
+        self._lock = threading.Lock()  # the watchdog's thread may close the log while the master writes
+
+    def _settled(self, cmd, now: float) -> bool:
+        # a command older than the dead-man time when no step took it can never be applied
+        return (cmd.applied_step is not None or cmd.superseded
+                or now - cmd.arrival > self.board.seats[cmd.robot].limits.dead_man)
+
+    def write(self, final: bool = False) -> None:
+        """Write the commands settled so far (all of them if ``final``), in arrival order."""
+        with self._lock:
+            if self._file is None:
+                return
+            t0 = self.origin()
+            now = self.board.clock()
+            if t0 is None:
+                if not final:
+                    return
+                t0 = now  # the run never started: arrivals count back from its end
+            commands = self.board.commands
+            rows = []
+            while self._next < len(commands):
+                cmd = commands[self._next]
+                if not final and not self._settled(cmd, now):
+                    break
+                rows.append([_cell(v) for v in (
+                    cmd.robot, cmd.station, cmd.seq, cmd.client_time, cmd.arrival - t0, cmd.applied_step,
+                    cmd.v_ref, cmd.omega_ref, int(cmd.clamped))])
+                self._next += 1
+            self._csv.writerows(rows)
+            if final or now - self._flushed >= FLUSH_PERIOD:
+                self._file.flush()
+                self._flushed = now
+
+    def close(self) -> None:
+        """Write every remaining command and close the file."""
+        self.write(final=True)
+        with self._lock:
+            if self._file is not None:
+                self._file.close()
+                self._file = None

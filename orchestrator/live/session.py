@@ -1,0 +1,211 @@
+"""A live run: people at operator stations drive robots, against the wall clock (``lvca live``).
+
+:func:`run_live` runs the scenario through :func:`orchestrator.run.run_to_folder`, the
+same master, units, filter and plants as ``lvca run``, with a :class:`~.pacing.Pacer`
+first and a :class:`~.pacing.Publisher` last among the blocks, the live robots'
+:class:`~orchestrator.operators.LiveSource` reading the :class:`~.board.Board`, and a
+:class:`~.server.LiveServer` in a thread of its own for the stations. Besides what
+``lvca run`` writes, the folder gets ``live/commands.csv`` (:mod:`.record`) and the
+summary a ``"live"`` section (docs/live.md).
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..errors import LVCAError, Problem, ScenarioError, Terminated
+from ..master import Interrupted, ProgressCallback, RunResult
+from ..operators import LiveSource, live_robots
+from ..output.folder import write_atomic
+from ..run import RunHooks, replay_toml, run_to_folder
+from ..scenario import Scenario
+from .board import Board
+from .info import run_info
+from .pacing import Pacer, Publisher
+from .record import CommandLog
+
+#: the run folder's file of every command received
+COMMANDS = Path("live") / "commands.csv"
+
+
+class ListenError(LVCAError):
+    """The stations' server cannot listen at the address given (``str`` says which and what to do)."""
+
+
+def make_live(scenario: Scenario, names: list[str] | str) -> Scenario:
+    """``scenario`` with the robots ``names`` (a list, or ``"all"``) driven live.
+
+    Each gets ``[robots.operator] type = "live"`` with the default keys, whatever its
+    operator was. Raises :class:`ScenarioError` naming an unknown robot.
+    """
+    every = scenario.robot_names
+    names = list(every) if names == "all" else list(names)
+    unknown = [n for n in names if n not in every]
+    if unknown or not names:
+        raise ScenarioError([Problem(str(scenario.path), "--live", ",".join(unknown) or "",
+                                     f"no robot of this name; give robot names among {every}, comma-separated, "
+                                     "or all")])
+    robots = [dataclasses.replace(r, operator={"type": "live"}, source=LiveSource(r.v_max))
+              if r.name in names else r for r in scenario.robots]
+    return dataclasses.replace(scenario, robots=robots)
+
+
+def _ms(samples) -> dict | None:
+    """n, median, p99 and max (ms) of ``samples`` (s); None without samples."""
+    x = np.asarray(samples, dtype=float)
+    if not len(x):
+        return None
+    return {"n": int(len(x)), "median": float(np.median(x) * 1e3), "p99": float(np.percentile(x, 99) * 1e3),
+            "max": float(x.max() * 1e3)}
+
+
+def station_figures(board: Board, robot: str) -> dict:
+    """summary.json's "live" "stations" entry of one live robot (times in ms)."""
+    seat = board.seats[robot]
+    commands = [c for c in board.commands if c.robot == robot]
+    applied = [c for c in commands if c.applied_step is not None]
+    metrics = seat.metrics
+    return {
+        "connects": seat.connects, "commands": len(commands), "applied": len(applied),
+        "superseded": sum(c.superseded for c in commands), "clamped": sum(c.clamped for c in commands),
+        "errors": len(metrics.get("error", [])),
+        "command_to_step_ms": _ms([c.applied_at - c.arrival for c in applied]) or {"n": 0, "median": None,
+                                                                                   "p99": None, "max": None},
+        "state_to_send_ms": _ms(metrics.get("state_to_send", [])),
+        "round_trip_ms": _ms(metrics.get("round_trip", [])),
+    }
+
+
+def ended_by(result: RunResult | None, error: BaseException | None) -> str:
+    """What ended a live run, in words (summary "live" "ended_by")."""
+    if error is None:
+        return result.ended if result is not None and result.ended else "t_end"
+    if isinstance(error, Interrupted):
+        return "interrupted"
+    if isinstance(error, Terminated):
+        return f"terminated (signal {error.signum})"
+    return f"failed: {type(error).__name__}"
+
+
+class _Session(RunHooks):
+    """The live parts of one run_to_folder call: the board, the server, the pacing units, the log."""
+
+    def __init__(self, scenario: Scenario, out_dir: Path, board: Board, serve, host: str, port: int,
+                 state_rate: float, announce):
+        self.scenario, self.out_dir, self.board = scenario, Path(out_dir), board
+        self.serve, self.host, self.port, self.state_rate, self.announce = serve, host, port, state_rate, announce
+        self.pacer = Pacer(board, scenario.n_steps)
+        self.server = None
+        self.log: CommandLog | None = None
+        self.address: tuple[str, int] | None = None
+        self.live = {}
+
+    def units(self, units: list) -> list:
+        # the folder is ready and the plants are loaded: from now on a station can take a robot
+        self.log = CommandLog(self.out_dir / COMMANDS, self.board, lambda: self.pacer.t0)
+        server = self.serve(self.board, run_info(self.scenario), self.host, self.port, self.state_rate)
+        try:
+            self.address = server.start()
+        except OSError as exc:
+            raise ListenError(f"cannot serve the stations at {self.host}:{self.port}: {exc}; give another "
+                              "--port (0 picks a free one) or --host") from exc
+        self.server = server
+        if self.announce is not None:
+            self.announce(*self.address, sorted(self.board.seats))
+        return [self.pacer, *units, Publisher(self.board, self.log)]
+
+    def heartbeat(self) -> int:
+        return self.pacer.beats
+
+    def summary(self, result: RunResult | None, error: BaseException | None) -> dict:
+        reason = ended_by(result, error)
+        self.stop(reason)
+        if self.log is not None:
+            self.log.close()
+        if result is not None and 0 < result.rows < result.n_steps + 1:
+            # the replay ends where the run did, so that it has the same rows
+            short = dataclasses.replace(self.scenario, t_end=(result.rows - 1) * self.scenario.h)
+            write_atomic(self.out_dir / "replay.toml", replay_toml(short))
+        board = self.board
+        host, port = self.address if self.address is not None else (self.host, None)
+        self.live = {
+            "host": host, "port": port, "robots": sorted(board.seats),
+            "started_by": self.pacer.started_by, "ended_by": reason,
+            "pacing": self.pacer.figures(),
+            "stations": {name: station_figures(board, name) for name in sorted(board.seats)},
+        }
+        return {"live": self.live}
+
+    def stop(self, reason: str) -> None:
+        """End the board and the server (once)."""
+        if not self.board.ended.is_set():
+            self.board.finish(reason)
+        if self.server is not None:
+            server, self.server = self.server, None
+            server.stop(reason, str(self.out_dir))
+
+
+def _server(board, info, host, port, state_rate):
+    from .server import LiveServer  # the network side, with websockets: only for a live run
+
+    return LiveServer(board, info, host, port, state_rate)
+
+
+def run_live(scenario: Scenario, out_dir: Path, host: str = "127.0.0.1", port: int = 8765,
+             state_rate: float = 50.0, live_names: list[str] | str | None = None,
+             progress: ProgressCallback | None = None, log=None, *, guard: bool = False,
+             announce: Callable[[str, int, list[str]], None] | None = None, serve=None) -> tuple[RunResult, dict]:
+    """Run ``scenario`` live into ``out_dir``; return the result (no rows) and the summary.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Its robots with ``type = "live"`` operators (and those of ``live_names``) are
+        driven from operator stations; the others keep their sources.
+    out_dir : Path
+        The run folder (as for ``lvca run``).
+    host, port : str, int
+        Where the stations' server listens (port 0: a free one).
+    state_rate : float
+        States sent to each station per second (Hz).
+    live_names : list of str or "all", optional
+        Robots to drive live whatever their operator (:func:`make_live`).
+    progress, log
+        As for :func:`orchestrator.run.run_to_folder`.
+    guard : bool
+        Ctrl-C, SIGTERM and SIGHUP end the run cleanly (the command line's main thread).
+    announce : callable, optional
+        ``announce(host, port, live_robot_names)`` once the server listens.
+    serve : callable, optional
+        ``serve(board, info, host, port, state_rate)`` -> an object with ``start() ->
+        (host, port)`` and ``stop(reason, folder)``; default :class:`.server.LiveServer`.
+
+    Raises
+    ------
+    ScenarioError
+        No robot is live, or ``live_names`` names an unknown robot.
+    OutputError
+        The folder cannot be used. A server that cannot listen is the result's error, a
+        :class:`ListenError`.
+    """
+    if live_names:
+        scenario = make_live(scenario, live_names)
+    names = live_robots(scenario)
+    if not names:
+        raise ScenarioError([Problem(str(scenario.path), "robots[].operator.type", None,
+                                     'no robot is live; give one [robots.operator] type = "live", or run '
+                                     "lvca live --live NAMES (or --live all)")])
+    sources = {r.name: r.source for r in scenario.robots if r.name in names}
+    board = Board(scenario.robot_names, {name: s.limits for name, s in sources.items()})
+    for name, source in sources.items():
+        source.attach(board, name)
+    session = _Session(scenario, out_dir, board, serve or _server, host, port, state_rate, announce)
+    try:
+        result, summary = run_to_folder(scenario, Path(out_dir), progress=progress, guard=guard, log=log,
+                                        hooks=session)
+    finally:
+        session.stop("the live session ended")  # whatever happened, no station is left waiting
+    return result, summary
