@@ -9,6 +9,7 @@ the folder named by LVCA_TEST_ARTIFACTS.
 """
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -170,42 +171,65 @@ def _pump(stream, lines: list, ready: threading.Event):
     ready.set()
 
 
-def test_live_station_takes_the_robot_and_drives_it_from_the_keyboard(browser, tmp_path):
-    scenario = _scenario(tmp_path / "one_live.toml", "one_live", 30.0, "live")
-    out = tmp_path / "live_run"
+@contextlib.contextmanager
+def _live(tmp_path: Path, name: str):
+    """``lvca live`` of a scenario with one live robot ``me``, in a subprocess: yields (url, run folder, process)."""
+    scenario = _scenario(tmp_path / f"{name}.toml", name, 30.0, "live")
+    out = tmp_path / name
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "live", str(scenario), "--port", "0",
-                             "--out", str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines: list[str] = []
     ready = threading.Event()
     threading.Thread(target=_pump, args=(proc.stdout, lines, ready), daemon=True).start()
-    errors: list[str] = []
-    page = _page(browser, errors)
     try:
         assert ready.wait(60), "lvca live printed no address"
         head = [ln for ln in lines if ln.startswith("lvca: stations at ")]
         assert head, f"lvca live printed {lines!r}; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
-        url = head[0].split(" at ", 1)[1].strip()
-        page.goto(url)
-        take = page.locator("#robots li[data-robot='me'] button")
-        take.wait_for(state="visible")
-        take.click()  # the only live robot: taking it starts the run
-        page.wait_for_function("S.own === 'me' && S.status === 'running'", timeout=20_000)
-        page.keyboard.down("ArrowUp")
-        page.wait_for_timeout(2000)
-        page.keyboard.up("ArrowUp")
-        page.wait_for_function("S.you && S.you.v_new > 0")
-        _keep(page, tmp_path, "live_station.png")
-        page.wait_for_function("S.cmd.v === 0", timeout=10_000)  # the dead-man, 0.5 s after the key
-        page.wait_for_timeout(300)
-        page.click("#done")
-        page.wait_for_function("S.ended !== null", timeout=20_000)
-        assert "ended" in page.locator("#status").inner_text()
-        assert proc.wait(timeout=30) == 0, proc.stderr.read()
+        yield head[0].split(" at ", 1)[1].strip(), out, proc
     finally:
-        page.close()
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def _take_me(page, url: str) -> None:
+    page.goto(url)
+    take = page.locator("#robots li[data-robot='me'] button")
+    take.wait_for(state="visible")
+    take.click()  # the only live robot: taking it starts the run
+    page.wait_for_function("S.own === 'me' && S.status === 'running'", timeout=20_000)
+
+
+def _say_done(page, proc) -> None:
+    page.click("#done")
+    page.wait_for_function("S.ended !== null", timeout=20_000)
+    assert "ended" in page.locator("#status").inner_text()
+    assert proc.wait(timeout=30) == 0, proc.stderr.read()
+
+
+def _check_summary(out: Path) -> None:
+    summary = json.loads((out / "summary.json").read_text())
+    station = summary["live"]["stations"]["me"]
+    assert station["clamped"] == 0 and station["errors"] == 0  # the page keeps to the limits itself
+    assert summary["live"]["ended_by"] == "every live operator done"
+
+
+def test_live_station_takes_the_robot_and_drives_it_from_the_keyboard(browser, tmp_path):
+    errors: list[str] = []
+    page = _page(browser, errors)
+    with _live(tmp_path, "keys") as (url, out, proc):
+        try:
+            _take_me(page, url)
+            page.keyboard.down("ArrowUp")
+            page.wait_for_timeout(2000)
+            page.keyboard.up("ArrowUp")
+            page.wait_for_function("S.you && S.you.v_new > 0")
+            _keep(page, tmp_path, "live_station.png")
+            page.wait_for_function("S.cmd.v === 0", timeout=10_000)  # the dead-man, 0.5 s after the key
+            page.wait_for_timeout(300)
+            _say_done(page, proc)
+        finally:
+            page.close()
     assert errors == []
     sig = read_signals(out)
     v_ref = sig["me.v_ref"]
@@ -215,12 +239,54 @@ def test_live_station_takes_the_robot_and_drives_it_from_the_keyboard(browser, t
     assert len(np.unique(ramp)) >= 10, np.unique(ramp)
     top = np.flatnonzero(v_ref == v_ref.max())
     assert v_ref[-1] == 0.0 and v_ref[top[-1]:].min() == 0.0  # back to 0 after the key, and it stays
+    assert np.all(sig["me.omega_ref"] == 0.0)  # no turn key
     assert sig["me.v"].max() > 0.2  # the robot moved
     with open(out / "live" / "commands.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     assert rows and {r["robot"] for r in rows} == {"me"}
     assert max(float(r["v_ref"]) for r in rows) == pytest.approx(V_MAX, abs=1e-12)
-    summary = json.loads((out / "summary.json").read_text())
-    station = summary["live"]["stations"]["me"]
-    assert station["clamped"] == 0 and station["errors"] == 0  # the page keeps to the limits itself
-    assert summary["live"]["ended_by"] == "every live operator done"
+    _check_summary(out)
+
+
+#: a gamepad (standard mapping) whose sticks the test sets through window.fakePad.axes; its
+#: vibration actuator records every effect in window.rumbles
+FAKE_PAD = """
+window.rumbles = [];
+window.fakePad = {
+  id: "fake pad", index: 0, connected: true, mapping: "standard", axes: [0, 0, 0, 0], buttons: [],
+  vibrationActuator: { playEffect(type, p) { window.rumbles.push([type, p.strongMagnitude, p.weakMagnitude]);
+                                             return Promise.resolve("complete"); } },
+};
+navigator.getGamepads = () => [window.fakePad];
+"""
+
+
+def test_live_station_drives_from_the_gamepad_and_rumbles(browser, tmp_path):
+    errors: list[str] = []
+    page = _page(browser, errors)
+    page.add_init_script(FAKE_PAD)
+    with _live(tmp_path, "pad") as (url, out, proc):
+        try:
+            _take_me(page, url)
+            # left stick 55 % forward: (0.55 - 0.1) / 0.9 = half of v_max; right stick inside the dead zone
+            page.evaluate("window.fakePad.axes = [0.0, -0.55, 0.08, 0.0]")
+            page.wait_for_function("S.you && Math.abs(S.you.force) > 0.5", timeout=15_000)  # the filter cuts
+            page.wait_for_function("window.rumbles.some(r => r[1] > 0)")
+            page.evaluate("window.fakePad.axes = [0.0, 0.0, 0.0, 0.0]")
+            page.wait_for_function("S.cmd.v === 0", timeout=10_000)  # the dead-man, 0.5 s after the stick
+            page.wait_for_timeout(300)
+            rumbles = page.evaluate("window.rumbles")
+            _say_done(page, proc)
+        finally:
+            page.close()
+    assert errors == []
+    assert {r[0] for r in rumbles} == {"dual-rumble"}
+    assert all(0 <= r[1] <= 1 and r[1] == r[2] for r in rumbles)
+    sig = read_signals(out)
+    v_ref = sig["me.v_ref"]
+    assert v_ref.max() == pytest.approx(V_MAX * 0.5, abs=1e-9)
+    assert v_ref[-1] == 0.0
+    assert np.all(sig["me.omega_ref"] == 0.0)  # the dead zone
+    f_max = 25.0 * V_MAX  # k_v (the default) * v_max, N
+    assert max(r[1] for r in rumbles) <= np.abs(sig["me.force"]).max() / f_max + 1e-9
+    _check_summary(out)
