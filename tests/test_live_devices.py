@@ -93,6 +93,8 @@ class FakeInputDevice:
         return caps
 
     def absinfo(self, code):
+        if self.spec.get("unplugged"):
+            raise OSError(19, "No such device")
         return AbsInfo(*self.spec["abs"][code])
 
     def upload_effect(self, effect):
@@ -435,6 +437,24 @@ def test_station_done_after_duration_and_refused_robot():
     assert report.done and report.ended is None and got[-1] == {"type": "done"}
     assert got[:-1] and all(c["v_ref"] == pytest.approx(0.1) and c["omega_ref"] == 0.0 for c in got[:-1])
     assert "echo" not in got[0]  # no state received: nothing to echo
+
+
+def test_station_fails_when_the_device_is_unplugged(fake_evdev):
+    def handler(ws):
+        ws.send(json.dumps({"type": "welcome", "limits": LIMITS}))
+        FAKE_DEVICES["/dev/input/event7"]["unplugged"] = True
+        ws.wait_closed()  # the station closes the connection instead of sending a command
+
+    device = LinuxFFDevice("/dev/input/event7")
+    server, url = _serve(handler)
+    try:
+        with pytest.raises(station.StationError, match=r"/dev/input/event7 stopped answering.*unplugged") as err:
+            station.run(url, "r1", device)
+    finally:
+        server.shutdown()
+    assert err.value.status == 1
+    dev = _opened(device)
+    assert dev.calls[-3:] == [("write", EV_FF, 0, 0), ("erase", 0), ("close",)]  # force stopped
 
 
 def test_operator_url():

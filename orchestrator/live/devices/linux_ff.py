@@ -198,7 +198,10 @@ class LinuxFFDevice(ForceDevice):
 
     def axes(self) -> tuple[float, float]:
         dev = self._opened()
-        v, omega = (normalise(dev.absinfo(code), sign) for code, sign in self._axes)
+        try:
+            v, omega = (normalise(dev.absinfo(code), sign) for code, sign in self._axes)
+        except OSError as exc:
+            raise DeviceError(_lost(self.path, exc)) from None
         return v, omega
 
     def render(self, force_N: float, f_max_N: float) -> None:
@@ -207,7 +210,10 @@ class LinuxFFDevice(ForceDevice):
         if level == self._level:
             return  # no ioctl 50 times a second for an unchanged force
         self._effect.u.ff_constant_effect.level = level
-        dev.upload_effect(self._effect)
+        try:
+            dev.upload_effect(self._effect)
+        except OSError as exc:
+            raise DeviceError(_lost(self.path, exc)) from None
         self._level = level
 
     def close(self) -> None:
@@ -239,6 +245,10 @@ def _names(ecodes, ev_type: int, codes) -> list[str]:
             name = min(name, key=lambda n: ("_MIN" in n or "_MAX" in n, n))
         names.append(name)
     return names
+
+
+def _lost(path: str, exc: OSError) -> str:
+    return f"{path} stopped answering ({exc}): was it unplugged? Plug it in and start the station again"
 
 
 def _permission(path: str, verb: str) -> str:

@@ -126,6 +126,8 @@ def drive(ws, device: ForceDevice, *, rate: float = RATE, duration: float | None
         pass
     except ConnectionClosed as exc:
         raise StationError(f"the server closed the connection before the run ended ({exc})") from None
+    except DeviceError as exc:  # lost during the run: a failed run, not invalid input
+        raise StationError(str(exc)) from None
     try:
         ws.send(json.dumps({"type": "done"}))
         report.done = True
