@@ -161,7 +161,8 @@ class RosbridgeSession:
 
     def _publish(self, message: dict, id) -> None:
         topic, robot, kind = self._topic(message)
-        self._take(robot, kind, topic)
+        if kind != "cmd_vel":
+            self._take(robot, kind, topic)  # refuses
         msg = message.get("msg")
         if not isinstance(msg, dict):
             raise _Failed(f"publish on {topic} needs msg, a geometry_msgs/Twist object")
@@ -172,6 +173,7 @@ class RosbridgeSession:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise _Failed(f"{topic}: msg.{part}.{axis} must be a finite number, got {json.dumps(value)}")
             values.append(float(value))
+        self._take(robot, kind, topic)
         try:
             self.board.command(robot, self.station, values[0], values[1])
         except Refused as e:
