@@ -99,6 +99,8 @@ class FakeInputDevice:
 
     def upload_effect(self, effect):
         self._alive()
+        if self.spec.get("read_only") == "upload":
+            raise OSError(9, "Bad file descriptor")
         copy = Effect.from_buffer_copy(memoryview(effect).tobytes())  # what the ioctl gets
         received = _fields(copy)
         if copy.id == -1:
@@ -111,7 +113,7 @@ class FakeInputDevice:
 
     def write(self, etype, code, value):
         self._alive()
-        if self.spec.get("read_only"):
+        if self.spec.get("read_only") == "write":
             raise OSError(9, "Bad file descriptor")
         self.calls.append(("write", etype, code, value))
 
@@ -313,10 +315,11 @@ def test_no_device_no_permission_read_only(fake_evdev):
     FAKE_DEVICES["/dev/input/event5"] = _stick(denied=True)
     with pytest.raises(DeviceError, match=r"/dev/input/event5: no permission to open .*'input'"):
         LinuxFFDevice("/dev/input/event5").open()
-    FAKE_DEVICES["/dev/input/event6"] = _stick(read_only=True)
-    with pytest.raises(DeviceError, match=r"/dev/input/event6: no permission to write to"):
-        LinuxFFDevice("/dev/input/event6").open()
-    assert OPENED[-1].closed
+    for refusal in ["write", "upload"]:  # a read-only file fails at the first write or the upload
+        FAKE_DEVICES["/dev/input/event6"] = _stick(read_only=refusal)
+        with pytest.raises(DeviceError, match=r"/dev/input/event6: no permission to write to"):
+            LinuxFFDevice("/dev/input/event6").open()
+        assert OPENED[-1].closed
 
 
 def test_null_device():
@@ -473,3 +476,4 @@ def test_cli_errors_exit_2():
     assert "station: /dev/input/event99: " in proc.stderr and proc.stdout == ""
     assert station.main(["localhost:1", "r1", "--device", "null"]) == 2
     assert station.main(["ws://127.0.0.1:9", "r1", "--device", "null", "--rate", "0"]) == 2
+    assert station.main(["ws://127.0.0.1:9", "r1", "--device", "null", "--duration", "-1"]) == 2

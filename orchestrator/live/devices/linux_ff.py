@@ -33,6 +33,7 @@ so that the rest of the project works without it.
 """
 from __future__ import annotations
 
+import errno
 import math
 
 from .base import DeviceError, ForceDevice, force_fraction
@@ -184,6 +185,8 @@ class LinuxFFDevice(ForceDevice):
         try:
             effect_id = dev.upload_effect(effect)
         except OSError as exc:
+            if exc.errno in (errno.EBADF, errno.EACCES, errno.EPERM):  # opened read-only
+                raise DeviceError(_permission(self.path, "write to")) from None
             raise DeviceError(f"{label} refused the constant-force effect ({exc}); check that "
                               "'fftest' works on it, or use --device null") from None
         effect.id = effect_id

@@ -141,11 +141,17 @@ def _welcome(ws) -> dict:
     from websockets.exceptions import ConnectionClosed
 
     try:
-        msg = json.loads(ws.recv(timeout=10.0))
+        raw = ws.recv(timeout=10.0)
     except TimeoutError:
         raise StationError("no welcome from the server within 10 s: is it 'lvca live'?") from None
     except ConnectionClosed as exc:
         raise StationError(f"the server closed the connection before its welcome ({exc})") from None
+    try:
+        msg = json.loads(raw)
+    except ValueError:
+        msg = None
+    if not isinstance(msg, dict):
+        raise StationError(f"the server's first message is not a JSON object: {str(raw)[:200]}")
     if msg.get("type") == "error":
         raise StationError(f"the server refused: {msg.get('message')}", status=2)
     limits = msg.get("limits") if msg.get("type") == "welcome" else None
@@ -187,6 +193,10 @@ def run(url: str, robot: str, device: ForceDevice, *, rate: float = RATE,
     from websockets.exceptions import InvalidHandshake, InvalidURI
     from websockets.sync.client import connect
 
+    if not (math.isfinite(rate) and rate > 0):
+        raise ValueError(f"--rate {rate!r} must be a positive number of commands per s")
+    if duration is not None and not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--duration {duration!r} must be a positive number of s")
     uri = operator_url(url, robot)
     options = {"open_timeout": 10.0}
     if "proxy" in inspect.signature(connect).parameters:
@@ -234,10 +244,6 @@ def _parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
-        if not (math.isfinite(args.rate) and args.rate > 0):
-            raise ValueError(f"--rate {args.rate!r} must be a positive number of commands per s")
-        if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-            raise ValueError(f"--duration {args.duration!r} must be a positive number of s")
         if args.device == "null":
             device: ForceDevice = NullDevice()
         else:
