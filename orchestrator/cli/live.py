@@ -79,7 +79,10 @@ def cmd_live(args) -> int:
         print(f"lvca: waiting for a station on each of {', '.join(live)}; a station's Start button "
               "starts the run at once", flush=True)
 
-    faulthandler.enable()
+    try:
+        faulthandler.enable()  # an in-process FMU that crashes at least leaves a stack on stderr
+    except (ValueError, OSError):
+        pass  # a stderr without a file descriptor (captured by a caller)
     progress = None if args.quiet else _LateProgress(scenario.h)
     try:
         result, summary = run_live(scenario, out, args.host, args.port, args.state_rate, live_names=names,

@@ -11,6 +11,7 @@ summary a ``"live"`` section (docs/live.md).
 from __future__ import annotations
 
 import dataclasses
+import signal
 from pathlib import Path
 from typing import Callable
 
@@ -86,7 +87,7 @@ def ended_by(result: RunResult | None, error: BaseException | None) -> str:
     if isinstance(error, Interrupted):
         return "interrupted"
     if isinstance(error, Terminated):
-        return f"terminated (signal {error.signum})"
+        return f"terminated ({signal.Signals(error.signum).name})"
     return f"failed: {type(error).__name__}"
 
 

@@ -1,0 +1,343 @@
+"""The engine side of `lvca live`: pacing, zero-order hold, dead-man, start and end rules,
+live/commands.csv and the summary's "live" section, in process with stations faked as
+threads that call the board directly (the network is tests/test_live_protocol*.py's)."""
+from __future__ import annotations
+
+import csv
+import json
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from orchestrator.cli import main
+from orchestrator.errors import ProblemsError, SourceError
+from orchestrator.live.board import Board
+from orchestrator.live.session import make_live, run_live
+from orchestrator.master import EndRun, Master
+from orchestrator.operators import LiveSource, ScriptedSource, Constant, build_source
+from orchestrator.run import read_signals, simulate
+from orchestrator.scenario import load_scenario
+from orchestrator.units import COLUMN, SIGNALS, Bus, SourcesBlock, Unit
+
+H = 0.02
+
+
+def scenario(tmp_path: Path, operators: list[dict], t_end: float = 0.6, start_delay: float = 0.2, h: float = H,
+             **top):
+    """Robots 3 m apart on the x axis, heading +y, one per operator table."""
+    robots = [{"name": f"r{i}", "goal": [-3.0 + 3 * i, 5.0], "operator": op,
+               "parameters": {"x0": -3.0 + 3 * i, "y0": 0.0, "theta0": math.pi / 2}}
+              for i, op in enumerate(operators)]
+    return load_scenario({"name": "live_test", "h": h, "t_end": t_end, "start_delay": start_delay,
+                          "defaults": {"fmu": "{fmus}/2.0/Unicycle.fmu"}, "robots": robots, **top},
+                         base_dir=tmp_path)
+
+
+HUMAN = {"type": "human", "patience": math.inf}
+LIVE = {"type": "live"}
+
+
+def command_of(robot: int, k: int) -> tuple[float, float]:
+    """The command (m/s, rad/s) a fake station sends after seeing step k: varies every step."""
+    return 0.1 + 0.01 * ((k + 3 * robot) % 17), 0.05 * ((k + robot) % 7 - 3)
+
+
+class FakeStations:
+    """Stands in for LiveServer: ``script(board, stop)`` runs in a thread from start() on."""
+
+    def __init__(self, script):
+        self.script = script
+        self.stops: list[tuple[str, str]] = []
+
+    def __call__(self, board, info, host, port, state_rate):
+        self.board, self.info = board, info
+        return self
+
+    def start(self):
+        self._stop = threading.Event()
+        self.errors: list[BaseException] = []
+
+        def run():
+            try:
+                self.script(self.board, self._stop)
+            except BaseException as exc:  # the test reports it
+                self.errors.append(exc)
+
+        self._thread = threading.Thread(target=run, daemon=True)
+        self._thread.start()
+        return "127.0.0.1", 0
+
+    def stop(self, reason, folder):
+        self.stops.append((reason, folder))
+        self._stop.set()
+        self._thread.join(5)
+
+
+def follow(robots: list[str] | None = None, done_after: int | None = None, start: bool = False):
+    """A script: take ``robots`` (default every live one), then after each new state send
+    command_of(robot index, k) to each; say done after state ``done_after``."""
+    def script(board, stop):
+        names = sorted(board.seats) if robots is None else robots
+        for name in names:
+            board.claim(name, f"st-{name}")
+        if start:
+            board.request_start()
+        seen = -1
+        while not stop.is_set() and not board.ended.is_set():
+            snap = board.snapshot()
+            if snap is None or snap.k == seen or snap.status != "running":
+                time.sleep(2e-4)
+                continue
+            seen = snap.k
+            for name in names:
+                board.command(name, f"st-{name}", *command_of(board.index[name], seen), seq=seen,
+                              client_time=time.time())
+            if done_after is not None and seen >= done_after:
+                for name in names:
+                    board.done(name, f"st-{name}")
+    return script
+
+
+def read_rows(folder: Path, robots: list[str]) -> tuple[np.ndarray, np.ndarray]:
+    """times (s) and the signals (rows, robots, SIGNALS) of a run folder."""
+    cols = read_signals(folder)
+    data = np.stack([np.stack([cols[f"{r}.{name}"] for name, _ in SIGNALS], axis=-1) for r in robots], axis=1)
+    return cols["time"], data
+
+
+def read_commands(folder: Path) -> list[dict]:
+    with open(folder / "live" / "commands.csv", newline="") as f:
+        return list(csv.DictReader(f))
+
+
+def summary(folder: Path) -> dict:
+    return json.loads((folder / "summary.json").read_text())
+
+
+# -- units, without threads ---------------------------------------------------------
+
+class FakeClock:
+    def __init__(self):
+        self.t = 0.0
+
+    def __call__(self):
+        return self.t
+
+
+def live_block(dead_man: float = 0.1):
+    """A board with a fake clock, robot "a" live, "b" scripted at 0.3 m/s, in a SourcesBlock
+    with t_start = 0.1 s."""
+    board = Board(["a", "b"], {"a": LiveSource(0.5, 1.0, dead_man).limits})
+    clock = board.clock = FakeClock()
+    live = LiveSource(0.5, 1.0, dead_man)
+    live.attach(board, "a")
+    block = SourcesBlock([live, ScriptedSource([Constant(0.3)], [])], t_start=0.1, delayed=[False, True])
+    bus = Bus(["a", "b"])
+    block.start(bus, H, 0.0)
+    return board, clock, block, bus
+
+
+def test_zero_order_hold_applied_step_dead_man_and_release():
+    board, clock, block, bus = live_block(dead_man=0.1)
+    board.claim("a", "st")
+    v = lambda: (bus["v_ref"][0], bus["omega_ref"][0])  # noqa: E731
+    block.step(0, 0.0)
+    assert v() == (0.0, 0.0)  # nothing received yet
+    clock.t = 0.005
+    first = board.command("a", "st", 0.2, 0.1)
+    clock.t = 0.007
+    second = board.command("a", "st", 0.25, -0.1)  # replaces the first before any step
+    clock.t = H
+    block.step(1, H)
+    assert v() == (0.25, -0.1) and bus["v_ref"][1] == 0.0  # b waits for t_start, a does not
+    assert first.superseded and first.applied_step is None and second.applied_step == 1
+    assert second.applied_at == H
+    for k in range(2, 6):  # held while younger than the dead-man time
+        clock.t = k * H
+        block.step(k, k * H)
+        assert v() == (0.25, -0.1), k
+    assert second.applied_step == 1  # the step it took effect, not the last one that used it
+    assert bus["v_ref"][1] == 0.3  # b from t_start = 0.1 s on
+    clock.t = 0.007 + 0.1 + 1e-6
+    block.step(6, 6 * H)
+    assert v() == (0.0, 0.0)  # dead-man
+    clock.t = 0.2
+    third = board.command("a", "st", 0.9, 5.0)  # beyond the limits: clamped
+    assert (third.v_ref, third.omega_ref, third.clamped) == (0.5, 1.0, True)
+    block.step(7, 7 * H)
+    assert v() == (0.5, 1.0)
+    board.release("a", "st")
+    block.step(8, 8 * H)
+    assert v() == (0.0, 0.0)  # the station let go: at once, not after the dead-man time
+
+
+def test_delayed_flags_gate_only_the_delayed_sources():
+    a, b = ScriptedSource([Constant(0.2)], []), ScriptedSource([Constant(0.3)], [])
+    bus = Bus(["a", "b"])
+    block = SourcesBlock([a, b], t_start=0.1, delayed=[False, True])
+    block.start(bus, H, 0.0)
+    block.step(0, 0.0)
+    assert list(bus["v_ref"]) == [0.2, 0.0]
+    block.step(5, 0.1)
+    assert list(bus["v_ref"]) == [0.2, 0.3]
+    with pytest.raises(ValueError, match="1 delayed flags for 2 sources"):
+        SourcesBlock([a, b], delayed=[True])
+
+
+def test_an_undelayed_human_acts_before_the_start_delay_and_the_others_are_unchanged(tmp_path):
+    base = simulate(scenario(tmp_path, [HUMAN, {**HUMAN, "seed": 2}], t_end=0.4))
+    early = simulate(scenario(tmp_path, [HUMAN, {**HUMAN, "seed": 2, "delayed": False}], t_end=0.4))
+    k0 = round(0.2 / H)
+    assert base.error is None and early.error is None
+    assert np.all(base.signal("v_ref")[:k0] == 0.0)
+    assert np.any(early.signal("v_ref")[:k0, 1] != 0.0) and np.all(early.signal("v_ref")[:k0, 0] == 0.0)
+    # robot r0's own commands do not depend on r1's (they are 3 m apart, LVCA does not cut)
+    assert np.array_equal(base.signal("v_ref")[:, 0], early.signal("v_ref")[:, 0])
+
+
+def test_end_run_ends_the_run_normally_before_its_step():
+    class Stop(Unit):
+        name = "stopper"
+
+        def step(self, k, t):
+            if k == 3:
+                raise EndRun("enough")
+
+    result = Master([Stop()], Bus(["a"]), H).run(10)
+    assert result.error is None and result.rows == 3 and result.ended == "enough" and not result.completed
+
+
+# -- scenario keys and refusals -------------------------------------------------------
+
+def test_live_operator_keys_are_checked(tmp_path):
+    def problems(spec):
+        return build_source(spec, scenario_file=tmp_path / "s.toml", key="robots[0].operator", v_max=0.5)[1]
+
+    src, none = build_source({"type": "live", "dead_man": 0.2, "omega_max": 2.0}, scenario_file=tmp_path / "s.toml",
+                             key="r", v_max=0.5)
+    assert not none and src.limits.dead_man == 0.2 and src.limits.omega_max == 2.0 and src.limits.v_max == 0.5
+    [p] = problems({"type": "live", "dead_man": -1.0})
+    assert p.key == "robots[0].operator.dead_man" and p.value == -1.0 and "(s)" in p.message
+    [p] = problems({"type": "live", "dead_mann": 1.0})
+    assert "did you mean 'dead_man'" in p.message
+    [p] = problems({"type": "human", "goal": [0, 0], "delayed": "no"})
+    assert p.key == "robots[0].operator.delayed" and "true or false" in p.message
+    [p] = problems({"type": "lve"})
+    assert "did you mean 'live'" in p.message
+
+
+def test_a_live_source_refuses_to_run_without_a_board(tmp_path):
+    result = simulate(scenario(tmp_path, [LIVE, HUMAN], t_end=0.1))
+    assert isinstance(result.error, SourceError) and "lvca live" in str(result.error)
+
+
+@pytest.mark.parametrize("command", [["run"], ["compare"], ["export", "--ssp", "x.ssp"], ["regress"]])
+def test_commands_other_than_live_refuse_live_operators(tmp_path, capsys, command):
+    path = tmp_path / "live.toml"
+    path.write_text(scenario(tmp_path, [LIVE, HUMAN]).text)
+    assert main([command[0], str(path), *command[1:]]) == 2
+    err = capsys.readouterr().err
+    assert f"robot 'r0' of {path} has a live operator" in err and "lvca live" in err and "replay.toml" in err
+
+
+def test_lvca_live_refuses_a_scenario_without_live_robots_and_unknown_names(tmp_path, capsys):
+    path = tmp_path / "modelled.toml"
+    path.write_text(scenario(tmp_path, [HUMAN, HUMAN]).text)
+    assert main(["live", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "no robot is live" in capsys.readouterr().err
+    assert main(["live", str(path), "--live", "r0,zz", "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err
+    assert "--live" in err and "'zz'" in err and "['r0', 'r1']" in err
+
+
+# -- whole runs with fake stations -------------------------------------------------------
+
+def test_a_live_run_paces_holds_and_records_every_command(tmp_path):
+    sc = scenario(tmp_path, [LIVE, HUMAN, LIVE, HUMAN], t_end=0.6)
+    stations = FakeStations(follow())
+    out = tmp_path / "run"
+    result, s = run_live(sc, out, serve=stations)
+    assert result.error is None and not stations.errors and s["status"] == "completed"
+    assert stations.stops == [("t_end", str(out))]
+    live = summary(out)["live"]
+    assert live["started_by"] == "every live robot taken" and live["ended_by"] == "t_end"
+    assert live["robots"] == ["r0", "r2"]
+    pacing = live["pacing"]
+    assert pacing["h"] == H and pacing["steps"] == sc.n_steps + 1
+    assert all(math.isfinite(pacing["lateness_ms"][q]) for q in ("median", "p99", "max"))
+    assert pacing["lateness_ms"]["max"] >= pacing["lateness_ms"]["median"] >= 0.0
+    assert isinstance(pacing["deadline_misses"], int) and 0 <= pacing["deadline_misses"] <= pacing["steps"]
+
+    times, data = read_rows(out, sc.robot_names)
+    rows = read_commands(out)
+    for name in ("r0", "r2"):
+        i = sc.robot_names.index(name)
+        mine = [r for r in rows if r["robot"] == name]
+        station = live["stations"][name]
+        assert station["commands"] == len(mine) > 0 and station["connects"] == 1
+        assert station["applied"] + station["superseded"] <= len(mine)
+        assert station["command_to_step_ms"]["n"] == station["applied"] > 0
+        # zero-order hold: the row of step k holds the latest command applied at or before k
+        applied = {int(r["applied_step"]): (float(r["v_ref"]), float(r["omega_ref"]))
+                   for r in mine if r["applied_step"]}
+        assert len(applied) == station["applied"]
+        held = (0.0, 0.0)
+        for k in range(len(times)):
+            held = applied.get(k, held)
+            assert (data[k, i, COLUMN["v_ref"]], data[k, i, COLUMN["omega_ref"]]) == held, (name, k)
+        # each command the station sent after seeing step k, with the values it sent
+        for r in mine:
+            assert (float(r["v_ref"]), float(r["omega_ref"])) == command_of(i, int(r["seq"]))
+            assert r["clamped"] == "0" and math.isfinite(float(r["arrival"]))
+            if r["applied_step"]:
+                assert int(r["applied_step"]) > int(r["seq"])  # it arrived after state k was published
+    # live robots act from the first step, modelled ones after start_delay
+    k0 = round(sc.start_delay / H)
+    v_ref = data[:, :, COLUMN["v_ref"]]
+    assert np.all(v_ref[:k0, [1, 3]] == 0.0) and np.any(v_ref[k0:, [1, 3]] != 0.0)
+    assert np.any(v_ref[1:k0, [0, 2]] != 0.0)
+
+
+def test_the_run_ends_when_every_live_operator_is_done(tmp_path):
+    sc = scenario(tmp_path, [LIVE, HUMAN], t_end=5.0)
+    out = tmp_path / "run"
+    result, s = run_live(sc, out, serve=FakeStations(follow(done_after=10)))
+    assert result.error is None and result.ended == "every live operator done"
+    assert s["status"] == "ended" and not s["completed"] and s["live"]["ended_by"] == "every live operator done"
+    assert 11 <= result.rows < sc.n_steps + 1 and s["rows_written"] == result.rows
+    assert summary(out)["status"] == "ended"
+    assert s["live"]["pacing"]["steps"] == result.rows
+    replay = load_scenario(out / "replay.toml")  # ends where the run did
+    assert replay.n_steps == result.rows - 1
+    # the same folder can take the next live run (live/ belongs to a run folder)
+    result, s = run_live(sc, out, serve=FakeStations(follow(done_after=5)))
+    assert result.error is None and s["status"] == "ended"
+
+
+def test_a_start_request_starts_without_every_robot(tmp_path):
+    sc = scenario(tmp_path, [LIVE, LIVE], t_end=0.3)
+    out = tmp_path / "run"
+    result, s = run_live(sc, out, serve=FakeStations(follow(robots=["r0"], start=True)))
+    assert result.error is None and s["live"]["started_by"] == "start request"
+    _, data = read_rows(out, sc.robot_names)
+    assert np.all(data[:, 1, COLUMN["v_ref"]] == 0.0)  # nobody took r1
+    assert np.any(data[:, 0, COLUMN["v_ref"]] != 0.0)
+    assert s["live"]["stations"]["r1"]["commands"] == 0 and s["live"]["stations"]["r1"]["connects"] == 0
+
+
+def test_live_names_make_modelled_robots_live(tmp_path):
+    sc = scenario(tmp_path, [HUMAN, HUMAN, HUMAN])
+    live = make_live(sc, ["r1"])
+    assert [type(r.source).__name__ for r in live.robots] == ["HumanOperator", "LiveSource", "HumanOperator"]
+    assert live.robots[1].operator == {"type": "live"} and sc.robots[1].operator["type"] == "human"
+    assert all(type(r.source) is LiveSource for r in make_live(sc, "all").robots)
+    with pytest.raises(ProblemsError, match="'nobody'"):
+        make_live(sc, ["nobody"])
+    out = tmp_path / "run"
+    result, s = run_live(sc, out, live_names=["r1"], serve=FakeStations(follow()))
+    assert result.error is None and s["live"]["robots"] == ["r1"]
+    assert 'type = "recorded"' in (out / "replay.toml").read_text()
