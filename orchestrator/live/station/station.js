@@ -92,7 +92,7 @@ function startLive(session) {
   const wanted = new URLSearchParams(location.search).get("robot");
   if (wanted) take(wanted);
   $("start").onclick = () => send(S.op || S.watch, { type: "start" });
-  $("done").onclick = () => { if (S.op) send(S.op, { type: "done" }); };
+  $("done").onclick = sayDone;
   $("release").onclick = release;
   setupKeys();
   setInterval(tick, 1000 / SEND_HZ);
@@ -128,13 +128,27 @@ function take(name) {
     if (S.pending === ws) S.pending = null;
     if (S.op === ws) {
       S.op = null;
-      S.own = null;
-      S.you = null;
-      if (!S.ended && e.code !== 1000) showError(`connection to ${name} lost (code ${e.code}); take it again`);
+      if (!S.ended) {  // after the end, the page keeps showing whose robot it was
+        S.own = null;
+        S.you = null;
+        if (e.code !== 1000) showError(`connection to ${name} lost (code ${e.code}); take it again`);
+      }
     }
     renderLobby();
     connectWatch();
   };
+}
+
+// a last stop, then done: this station sends no more commands (the run ends once every live operator is done)
+function sayDone() {
+  if (!S.op || S.doneSent) return;
+  S.cmd.v = 0;
+  S.cmd.omega = 0;
+  S.cmd.seq += 1;
+  send(S.op, { type: "command", v_ref: 0, omega_ref: 0, seq: S.cmd.seq, t: now() });
+  send(S.op, { type: "done" });
+  S.doneSent = true;
+  renderLobby();
 }
 
 function release() {
@@ -165,6 +179,7 @@ function onMessage(ws, e) {
       S.limits = msg.limits;
       S.deadMan = msg.dead_man || 0.5;
       S.cmd = { v: 0, omega: 0, seq: 0, lastInput: -Infinity };
+      S.doneSent = false;
       S.history = [];
       if (S.watch) { const w = S.watch; S.watch = null; w.close(1000); }
     }
@@ -262,6 +277,7 @@ function renderLobby() {
   }
   const held = !!S.op;
   $("done").hidden = !held;
+  $("done").disabled = !!S.doneSent;
   $("release").hidden = !held;
   $("start").hidden = S.mode !== "live";
   renderLobbyStates();
@@ -354,14 +370,14 @@ function tick() {
   }
   const dead = t - c.lastInput > S.deadMan;
   if (dead) { c.v = 0; c.omega = towards(c.omega, 0, RAMP_OMEGA * dt); }
-  if (S.status !== "ended" && !S.ended) {
+  if (S.status !== "ended" && !S.ended && !S.doneSent) {
     c.seq += 1;
     const msg = { type: "command", v_ref: c.v, omega_ref: c.omega, seq: c.seq, t: t };
     if (S.stamp !== null) msg.echo = S.stamp;
     send(S.op, msg);
   }
   $("input").textContent = `sent v_ref ${fmt(c.v)} m/s, ω_ref ${fmt(c.omega)} rad/s (${source})` +
-    (dead ? ", dead-man: no input" : "");
+    (S.doneSent ? ", done: no more commands" : dead ? ", dead-man: no input" : "");
   rumble(pad, t);
 }
 
