@@ -196,3 +196,15 @@ def test_cli_serves_until_ctrl_c(run_dir):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def test_cli_says_when_the_port_is_taken(run_dir):
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        s.listen()
+        port = s.getsockname()[1]
+        p = _lvca("view", run_dir, "--no-browser", "--port", port)
+    assert p.returncode == 2
+    assert f"cannot listen on 127.0.0.1:{port}" in p.stderr and "--port" in p.stderr
