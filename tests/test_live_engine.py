@@ -341,3 +341,42 @@ def test_live_names_make_modelled_robots_live(tmp_path):
     result, s = run_live(sc, out, live_names=["r1"], serve=FakeStations(follow()))
     assert result.error is None and s["live"]["robots"] == ["r1"]
     assert 'type = "recorded"' in (out / "replay.toml").read_text()
+
+
+@pytest.mark.parametrize("when", ["waiting", "running"])
+def test_ctrl_c_ends_the_run_with_its_folder_and_stops_the_server(tmp_path, when):
+    import _thread
+
+    def script(board, stop):
+        if when == "running":
+            board.claim("r0", "st")
+            while (board.snapshot() is None or board.snapshot().k < 5) and not stop.is_set():
+                time.sleep(1e-3)
+        else:
+            time.sleep(0.3)
+        _thread.interrupt_main()  # what Ctrl-C does to the master's thread
+
+    sc = scenario(tmp_path, [LIVE, HUMAN], t_end=5.0)
+    out = tmp_path / "run"
+    stations = FakeStations(script)
+    result, s = run_live(sc, out, serve=stations)
+    assert s["status"] == "interrupted" and s["live"]["ended_by"] == "interrupted"
+    assert stations.stops == [("interrupted", str(out))]
+    assert summary(out)["status"] == "interrupted"
+    if when == "waiting":
+        assert result.rows == 0 and s["live"]["started_by"] is None and s["live"]["pacing"]["steps"] == 0
+    else:
+        assert result.rows >= 5 and s["live"]["pacing"]["steps"] == result.rows
+    assert (out / "live" / "commands.csv").read_text().startswith("robot,station,seq,")
+
+
+def test_a_server_that_cannot_listen_is_the_runs_error(tmp_path):
+    from orchestrator.live.session import ListenError
+
+    class Busy(FakeStations):
+        def start(self):
+            raise OSError("cannot listen on 127.0.0.1:1: address already in use; choose another --port")
+
+    result, s = run_live(scenario(tmp_path, [LIVE]), tmp_path / "run", serve=Busy(None))
+    assert isinstance(result.error, ListenError) and "another --port" in str(result.error)
+    assert s["status"] == "failed" and s["live"]["port"] is None

@@ -111,8 +111,7 @@ class _Session(RunHooks):
         try:
             self.address = server.start()
         except OSError as exc:
-            raise ListenError(f"cannot serve the stations at {self.host}:{self.port}: {exc}; give another "
-                              "--port (0 picks a free one) or --host") from exc
+            raise ListenError(str(exc)) from exc  # the server's message names the address and the fix
         self.server = server
         if self.announce is not None:
             self.announce(*self.address, sorted(self.board.seats))

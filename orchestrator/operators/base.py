@@ -79,13 +79,15 @@ def _nonnegative(value: object) -> str | None:
     return None if _is_real(value) and value >= 0 else "must be a finite number >= 0"
 
 
-def _unknown_keys(spec: dict, allowed: Iterable[str], file: str, key: str) -> list[Problem]:
-    allowed = sorted(allowed)
+def _unknown_keys(spec: dict, allowed: Iterable[str], file: str, key: str, shared: Iterable[str] = ()) -> list[Problem]:
+    """Problems for the keys of ``spec`` neither ``allowed`` nor ``shared`` (keys of every type:
+    suggested by the "did you mean", not listed among the known keys)."""
+    allowed, shared = sorted(allowed), sorted(shared)
     problems = []
     for name in spec:
-        if name in allowed:
+        if name in allowed or name in shared:
             continue
-        close = difflib.get_close_matches(str(name), allowed, n=1, cutoff=0.6)
+        close = difflib.get_close_matches(str(name), allowed + shared, n=1, cutoff=0.6)
         hint = f"did you mean {close[0]!r}?" if close else "known keys: " + ", ".join(allowed)
         problems.append(Problem(file, f"{key}.{name}", spec[name], f"unknown key; {hint}"))
     return problems

@@ -85,9 +85,8 @@ def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: fl
         message = ("missing; " if kind is None else "unknown source type; ") + \
             f"set type = {_TYPES}" + hint
         return None, [Problem(file, f"{key}.type", kind, message)]
-    known = {**_own_keys(kind), **SHARED_PARAMETERS}
-    problems = _unknown_keys(rest, known, file, key)
-    rest = {k: v for k, v in rest.items() if k in known}
+    problems = _unknown_keys(rest, _own_keys(kind), file, key, SHARED_PARAMETERS)
+    rest = {k: v for k, v in rest.items() if k in _own_keys(kind) or k in SHARED_PARAMETERS}
     if not isinstance(rest.pop("delayed", True), bool):
         problems.append(Problem(file, f"{key}.delayed", spec["delayed"], "must be true or false"))
     source: OperatorSource | None = None
