@@ -86,8 +86,7 @@ def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True,
     robots = scenario.robots
     sources = SourcesBlock([r.source for r in robots], t_start=scenario.start_delay,
                            delayed=[operator_delayed(r.operator) for r in robots])
-    units: list[Unit] = wire_blocks(scenario, sources,
-                                    make_avoidance(scenario), HapticBlock(scenario.filter.k_v))
+    units: list[Unit] = wire_blocks(scenario, sources, make_avoidance(scenario), HapticBlock(scenario.filter.k_v))
     loaded = []
     for i, r in enumerate(robots):
         try:

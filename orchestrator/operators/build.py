@@ -14,8 +14,6 @@ from .live import _LIVE_PARAMETERS, LiveSource, _live_problems
 from .recorded import _RECORDED_PARAMETERS, RecordedSource, _parse_recorded_csv
 from .scripted import _SCRIPTED_PARAMETERS, ScriptedSource, _parse_components
 
-
-
 #: Scenario keys of ``[robots.operator]`` per modelled ``type`` (besides ``type``):
 #: key -> (default, unit, description). A default of None means required
 #: (``goal`` defaults to the robot's goal given by the scenario).
