@@ -380,3 +380,24 @@ def test_a_server_that_cannot_listen_is_the_runs_error(tmp_path):
     result, s = run_live(scenario(tmp_path, [LIVE]), tmp_path / "run", serve=Busy(None))
     assert isinstance(result.error, ListenError) and "another --port" in str(result.error)
     assert s["status"] == "failed" and s["live"]["port"] is None
+
+
+def test_commands_csv_is_streamed_during_the_run(tmp_path, monkeypatch):
+    import orchestrator.live.record as record
+
+    monkeypatch.setattr(record, "FLUSH_PERIOD", 0.0)  # flush at every step
+    out = tmp_path / "run"
+    seen: list[int] = []
+
+    def script(board, stop):
+        follow_script = follow(done_after=None)
+        reader = threading.Thread(target=follow_script, args=(board, stop), daemon=True)
+        reader.start()
+        while not stop.is_set() and (board.snapshot() is None or board.snapshot().k < 12):
+            time.sleep(1e-3)
+        seen.append(len((out / "live" / "commands.csv").read_text().splitlines()))
+        reader.join()
+
+    result, s = run_live(scenario(tmp_path, [LIVE], t_end=0.4), out, serve=FakeStations(script))
+    assert result.error is None and seen and seen[0] > 5  # the header and the commands applied so far
+    assert 0 <= s["live"]["waited"] < 5.0

@@ -102,6 +102,7 @@ class _Session(RunHooks):
         self.server = None
         self.log: CommandLog | None = None
         self.address: tuple[str, int] | None = None
+        self.listening: float | None = None  # board time (s) the server started to listen
         self.live = {}
 
     def units(self, units: list) -> list:
@@ -113,6 +114,7 @@ class _Session(RunHooks):
         except OSError as exc:
             raise ListenError(str(exc)) from exc  # the server's message names the address and the fix
         self.server = server
+        self.listening = self.board.clock()
         if self.announce is not None:
             self.announce(*self.address, sorted(self.board.seats))
         return [self.pacer, *units, Publisher(self.board, self.log)]
@@ -134,6 +136,7 @@ class _Session(RunHooks):
         self.live = {
             "host": host, "port": port, "robots": sorted(board.seats),
             "started_by": self.pacer.started_by, "ended_by": reason,
+            "waited": None if self.pacer.t0 is None or self.listening is None else self.pacer.t0 - self.listening,
             "pacing": self.pacer.figures(),
             "stations": {name: station_figures(board, name) for name in sorted(board.seats)},
         }
