@@ -292,7 +292,8 @@ class LiveServer:
         poll = min(0.002, period / 4)
         last_send, last = -math.inf, None
         while True:
-            await asyncio.sleep(poll)
+            # sleep through most of the period at once: every wake-up takes the GIL from the master
+            await asyncio.sleep(max(poll, last_send + period - poll / 2 - self.board.clock()))
             snap = self.board.snapshot()
             if snap is None:
                 continue
