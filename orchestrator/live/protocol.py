@@ -131,7 +131,7 @@ def parse(frame: str | bytes, now: float) -> Incoming:
                                      '{"v_ref": 0.2, "omega_ref": 0.0}')
         values[key] = _finite(message, key, what)
     seq = message.get("seq")
-    if seq is not None or "seq" in message:
+    if "seq" in message:
         if not (_is_number(seq) and math.isfinite(seq) and seq == int(seq) and seq >= 0):
             raise Refused("seq", seq, f"seq must be an integer >= 0 (your command counter), got {json.dumps(seq)}")
         seq = int(seq)

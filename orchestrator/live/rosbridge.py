@@ -64,6 +64,12 @@ def ros_message(kind: str, robot: str, k: int, t: float, row) -> dict:
     }
 
 
+def topic_parts(topic: str) -> tuple[str, str]:
+    """(robot, kind) of a topic name such as ``/robot1/odom`` (leading slash optional)."""
+    robot, _, kind = topic.strip("/").partition("/")
+    return robot, kind
+
+
 def publish_frame(topic: str, msg: dict) -> str:
     """A rosbridge ``publish`` frame."""
     return dumps({"op": "publish", "topic": topic, "msg": msg})
@@ -105,7 +111,7 @@ class RosbridgeSession:
         topic = message.get("topic")
         if not isinstance(topic, str):
             raise _Failed(f"{message.get('op')} needs a topic (a string), got {json.dumps(topic)}")
-        robot, _, kind = topic.strip("/").partition("/")
+        robot, kind = topic_parts(topic)
         if robot not in self.board.index or kind not in TYPES:
             raise _Failed(f"unknown topic {topic!r}; topics: /<robot>/{{{','.join(TYPES)}}} for robots "
                           f"{self.board.robot_names}")
@@ -114,9 +120,13 @@ class RosbridgeSession:
             raise _Failed(f"topic {topic} has type {TYPES[kind][0]}, not {type_!r}")
         return topic, robot, kind
 
-    def _take(self, robot: str, kind: str, topic: str) -> None:
+    def _cmd_vel(self, message: dict) -> tuple[str, str]:
+        topic, robot, kind = self._topic(message)
         if kind != "cmd_vel":
             raise _Failed(f"{topic} is published by the server; subscribe to it, and publish /{robot}/cmd_vel")
+        return topic, robot
+
+    def _take(self, robot: str) -> None:
         if robot not in self.held:
             try:
                 self.board.claim(robot, self.station)
@@ -143,15 +153,15 @@ class RosbridgeSession:
         return []
 
     def _count_error(self, message: dict) -> None:
-        robot = str(message.get("topic", "")).strip("/").partition("/")[0]
+        robot = topic_parts(str(message.get("topic", "")))[0]
         if robot in self.held:
             self.board.record(robot, "error", 1.0)
 
     def _advertise(self, message: dict, id) -> None:
-        topic, robot, kind = self._topic(message)
+        topic, robot = self._cmd_vel(message)
         if message.get("type") is None:
-            raise _Failed(f"advertise needs the topic's type, {TYPES[kind][0]}")
-        self._take(robot, kind, topic)
+            raise _Failed(f"advertise needs the topic's type, {TYPES['cmd_vel'][0]}")
+        self._take(robot)
 
     def _unadvertise(self, message: dict, id) -> None:
         topic, robot, kind = self._topic(message)
@@ -160,9 +170,7 @@ class RosbridgeSession:
             self.board.release(robot, self.station)
 
     def _publish(self, message: dict, id) -> None:
-        topic, robot, kind = self._topic(message)
-        if kind != "cmd_vel":
-            self._take(robot, kind, topic)  # refuses
+        topic, robot = self._cmd_vel(message)
         msg = message.get("msg")
         if not isinstance(msg, dict):
             raise _Failed(f"publish on {topic} needs msg, a geometry_msgs/Twist object")
@@ -173,7 +181,7 @@ class RosbridgeSession:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise _Failed(f"{topic}: msg.{part}.{axis} must be a finite number, got {json.dumps(value)}")
             values.append(float(value))
-        self._take(robot, kind, topic)
+        self._take(robot)
         try:
             self.board.command(robot, self.station, values[0], values[1])
         except Refused as e:

@@ -36,7 +36,7 @@ from ..units import COLUMN
 from .board import DEAD_MAN, Board, Command, Refused, Snapshot
 from .protocol import (PROTOCOL, ended_message, error_message, number, parse, state_head, state_message,
                        welcome_message)
-from .rosbridge import RosbridgeSession, publish_frame, ros_message
+from .rosbridge import RosbridgeSession, publish_frame, ros_message, topic_parts
 from .static import static_file
 
 #: the interpreter's switch interval (s) while a server runs
@@ -363,12 +363,11 @@ class LiveServer:
     def _send_ros(self, station: _Station, snap: Snapshot, rows: list, cache: dict, now: float) -> None:
         session = station.ros
         for topic in session.due(now):
+            robot, kind = topic_parts(topic)
             text = cache.get(topic)
             if text is None:
-                robot, _, kind = topic.strip("/").partition("/")
-                text = cache[topic] = publish_frame(topic, ros_message(kind, robot, snap.k, snap.t,
-                                                                       rows[self.board.index[robot]]))
+                row = rows[self.board.index[robot]]
+                text = cache[topic] = publish_frame(topic, ros_message(kind, robot, snap.k, snap.t, row))
             websockets.broadcast([station.conn], text)
-            robot = topic.strip("/").partition("/")[0]
-            if robot in session.held and topic.endswith("/odom"):
+            if kind == "odom" and robot in session.held:
                 self.board.record(robot, "state_to_send", self.board.clock() - snap.stamp)
