@@ -64,7 +64,7 @@ class Station:
     errors: list = field(default_factory=list)
     ended: dict | None = None
     seq: int = 0
-    _conn: object = None
+    _conn: object = field(default=None, repr=False)
 
     async def __aenter__(self) -> "Station":
         self._conn = await connect(station_url(self.url, self.robot), compression=None, close_timeout=1.0)
