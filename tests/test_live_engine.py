@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import sys
 import threading
 import time
 from pathlib import Path
@@ -260,8 +261,10 @@ def test_a_live_run_paces_holds_and_records_every_command(tmp_path):
     sc = scenario(tmp_path, [LIVE, HUMAN, LIVE, HUMAN], t_end=0.6)
     stations = FakeStations(follow())
     out = tmp_path / "run"
+    switch = sys.getswitchinterval()
     result, s = run_live(sc, out, serve=stations)
     assert result.error is None and not stations.errors and s["status"] == "completed"
+    assert sys.getswitchinterval() == switch  # the pacer's short GIL slices end with the run
     assert stations.stops == [("t_end", str(out))]
     live = summary(out)["live"]
     assert live["started_by"] == "every live robot taken" and live["ended_by"] == "t_end"

@@ -11,6 +11,7 @@ Neither writes into the bus, so a live run's rows are those its replay computes.
 from __future__ import annotations
 
 import math
+import sys
 import time
 
 import numpy as np
@@ -23,6 +24,9 @@ from ..units import Bus, Unit
 SPIN = 3e-4
 #: s between two checks for the start while waiting (each is a heartbeat for the watchdog)
 POLL = 0.1
+#: s a thread may hold the GIL while another waits for it, during a paced run (Python's
+#: default, 5 ms, would make a step late by that whenever a station's thread runs)
+SWITCH_INTERVAL = 1e-4
 #: why a run ends when every live operator has said done (summary "live" "ended_by")
 ALL_DONE = "every live operator done"
 
@@ -65,6 +69,11 @@ class Pacer(Unit):
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
         self.data, self.h = bus.data, h
+        self._switch = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch, SWITCH_INTERVAL))
+
+    def stop(self) -> None:
+        sys.setswitchinterval(self._switch)
 
     def step(self, k: int, t: float) -> None:
         board = self.board
