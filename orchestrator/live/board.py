@@ -241,12 +241,15 @@ class Board:
         """The command (m/s, rad/s) of ``robot`` for step ``k``, at board time ``now`` (s).
 
         Zero-order hold of the latest command received before ``now``; (0, 0) before the
-        first, after its station let go, or when it is older than the dead-man time.
+        first, after its station let go (also once another station has taken the robot and
+        not yet sent one), or when it is older than the dead-man time.
         """
         with self._lock:
             seat = self.seats[robot]
             cmd = seat.latest
-            if cmd is None or seat.holder is None or now - cmd.arrival > seat.limits.dead_man:
+            # a command of a station that has let go never comes back for the next one
+            if (cmd is None or seat.holder is None or cmd.station != seat.holder
+                    or now - cmd.arrival > seat.limits.dead_man):
                 return 0.0, 0.0
             if cmd.applied_step is None:
                 cmd.applied_step, cmd.applied_at = k, now
