@@ -3,19 +3,27 @@ from __future__ import annotations
 
 from importlib import resources
 
-#: the files a server may send, by URL path, with their content types
-FILES = {
-    "/": ("index.html", "text/html; charset=utf-8"),
-    "/index.html": ("index.html", "text/html; charset=utf-8"),
-    "/station.js": ("station.js", "text/javascript; charset=utf-8"),
-    "/station.css": ("station.css", "text/css; charset=utf-8"),
+#: content types by file extension; no other file is ever sent
+TYPES = {
+    ".html": "text/html; charset=utf-8",
+    ".js": "text/javascript; charset=utf-8",
+    ".css": "text/css; charset=utf-8",
+    ".png": "image/png",
+    ".svg": "image/svg+xml",
 }
 
 
 def static_file(path: str) -> tuple[bytes, str] | None:
-    """The body and content type of the station file at URL ``path`` (query ignored), or None."""
-    entry = FILES.get(path.split("?", 1)[0])
-    if entry is None:
+    """The body and content type of the station file at URL ``path`` (query ignored), or None.
+
+    ``/`` is ``index.html``; only plain names directly in ``station/`` are served, so no URL
+    reaches another file of the package.
+    """
+    name = path.split("?", 1)[0].lstrip("/") or "index.html"
+    dot = name.rfind(".")
+    if "/" in name or "\\" in name or name.startswith(".") or dot < 0 or name[dot:] not in TYPES:
         return None
-    name, content_type = entry
-    return resources.files(__package__).joinpath("station", name).read_bytes(), content_type
+    file = resources.files(__package__).joinpath("station", name)
+    if not file.is_file():
+        return None
+    return file.read_bytes(), TYPES[name[dot:]]
