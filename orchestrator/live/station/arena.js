@@ -1,0 +1,174 @@
+// The arena, like the paper's Fig. 8: grid in m, obstacles grey, walls thick, trails, goals, and each
+// robot's footprint and safety discs with its heading; the own (or, in playback, the shown) robot ringed.
+import { S, $ } from "./state.js";
+import { prepare } from "./canvas.js";
+
+// the world box (m) the arena shows: the arena, or every start, goal, obstacle and (playback) path
+function worldBounds() {
+  const b = [Infinity, -Infinity, Infinity, -Infinity];
+  const add = (x, y, r = 0) => {
+    if (x === null || y === null || !isFinite(x) || !isFinite(y)) return;
+    b[0] = Math.min(b[0], x - r); b[1] = Math.max(b[1], x + r);
+    b[2] = Math.min(b[2], y - r); b[3] = Math.max(b[3], y + r);
+  };
+  const world = S.info.world || {};
+  if (world.arena) {
+    add(world.arena.x[0], world.arena.y[0]);
+    add(world.arena.x[1], world.arena.y[1]);
+  } else {
+    for (const s of world.shapes || []) for (const p of s.points) add(p[0], p[1], s.radius || 0);
+    for (const r of S.info.robots) if (r.goal) add(r.goal[0], r.goal[1], r.safety_radius);
+    if (S.run) {
+      for (const r of S.info.robots) {
+        const d = S.run.robots[r.name];
+        if (!d || !d.x) continue;
+        for (let i = 0; i < d.x.length; i++) add(d.x[i], d.y[i], r.safety_radius);
+      }
+    }
+  }
+  for (const r of S.robots) add(r.x, r.y, (S.byName[r.name] || {}).safety_radius || 0);
+  if (!isFinite(b[0])) return [-5, 5, -5, 5];
+  const m = 0.05 * Math.max(b[1] - b[0], b[3] - b[2], 1);
+  return [b[0] - m, b[1] + m, b[2] - m, b[3] + m];
+}
+
+function niceStep(span, count) {
+  const raw = span / count, p = Math.pow(10, Math.floor(Math.log10(raw)));
+  for (const f of [1, 2, 5, 10]) if (f * p >= raw) return f * p;
+  return 10 * p;
+}
+
+export function drawArena() {
+  const [ctx, W, H] = prepare($("arena"));
+  // the box only grows (a live robot leaving it), so the picture does not jump
+  const nb = worldBounds();
+  const ob = S.bounds;
+  S.bounds = ob ? [Math.min(ob[0], nb[0]), Math.max(ob[1], nb[1]), Math.min(ob[2], nb[2]), Math.max(ob[3], nb[3])] : nb;
+  const [x0, x1, y0, y1] = S.bounds;
+  const padL = 52, padR = 14, padT = 14, padB = 40;
+  const k = Math.min((W - padL - padR) / (x1 - x0), (H - padT - padB) / (y1 - y0));
+  if (!(k > 0)) return;
+  const ox = padL + ((W - padL - padR) - k * (x1 - x0)) / 2, oy = padT + ((H - padT - padB) - k * (y1 - y0)) / 2;
+  const X = (x) => ox + k * (x - x0), Y = (y) => oy + k * (y1 - y);
+
+  // grid and axes in m
+  const step = niceStep(Math.max(x1 - x0, y1 - y0), 8);
+  ctx.font = "12px system-ui, sans-serif";
+  ctx.fillStyle = "#444";
+  ctx.strokeStyle = "#e6e6e6";
+  ctx.lineWidth = 1;
+  ctx.textAlign = "center";
+  ctx.textBaseline = "top";
+  for (let x = Math.ceil(x0 / step) * step; x <= x1 + 1e-9; x += step) {
+    ctx.beginPath(); ctx.moveTo(X(x), Y(y0)); ctx.lineTo(X(x), Y(y1)); ctx.stroke();
+    ctx.fillText(label(x, step), X(x), Y(y0) + 4);
+  }
+  ctx.textAlign = "right";
+  ctx.textBaseline = "middle";
+  for (let y = Math.ceil(y0 / step) * step; y <= y1 + 1e-9; y += step) {
+    ctx.beginPath(); ctx.moveTo(X(x0), Y(y)); ctx.lineTo(X(x1), Y(y)); ctx.stroke();
+    ctx.fillText(label(y, step), X(x0) - 5, Y(y));
+  }
+  ctx.strokeStyle = "#999";
+  ctx.strokeRect(X(x0), Y(y1), k * (x1 - x0), k * (y1 - y0));
+  ctx.textAlign = "center";
+  ctx.textBaseline = "top";
+  ctx.fillText("x (m)", X((x0 + x1) / 2), Y(y0) + 20);
+  ctx.save();
+  ctx.translate(14, Y((y0 + y1) / 2));
+  ctx.rotate(-Math.PI / 2);
+  ctx.fillText("y (m)", 0, -6);
+  ctx.restore();
+
+  // obstacles grey, walls thick and dark (as the run's figures draw them)
+  for (const s of (S.info.world || {}).shapes || []) {
+    ctx.beginPath();
+    if (s.kind === "circle") {
+      ctx.arc(X(s.points[0][0]), Y(s.points[0][1]), k * s.radius, 0, 2 * Math.PI);
+      ctx.fillStyle = "#b8b8b8"; ctx.strokeStyle = "#595959"; ctx.lineWidth = 1;
+      ctx.fill(); ctx.stroke();
+    } else if (s.kind === "polygon") {
+      s.points.forEach((p, i) => (i ? ctx.lineTo(X(p[0]), Y(p[1])) : ctx.moveTo(X(p[0]), Y(p[1]))));
+      ctx.closePath();
+      ctx.fillStyle = "#b8b8b8"; ctx.strokeStyle = "#595959"; ctx.lineWidth = 1;
+      ctx.fill(); ctx.stroke();
+    } else {
+      const [a, b] = s.points;
+      ctx.moveTo(X(a[0]), Y(a[1])); ctx.lineTo(X(b[0]), Y(b[1]));
+      ctx.strokeStyle = s.kind === "wall" ? "#262626" : "#595959";
+      ctx.lineWidth = s.kind === "wall" ? 5 : 3.5;
+      ctx.lineCap = "round";
+      ctx.stroke();
+      ctx.lineCap = "butt";
+    }
+  }
+
+  // trails
+  ctx.lineWidth = 1.5;
+  for (const r of S.info.robots) {
+    ctx.strokeStyle = r.color;
+    ctx.globalAlpha = 0.8;
+    ctx.beginPath();
+    if (S.run) {
+      const d = S.run.robots[r.name];
+      if (d && d.x) for (let i = 0; i <= S.frame; i++) {
+        if (d.x[i] === null) continue;
+        i ? ctx.lineTo(X(d.x[i]), Y(d.y[i])) : ctx.moveTo(X(d.x[i]), Y(d.y[i]));
+      }
+    } else {
+      (S.trails[r.name] || []).forEach((p, i) => (i ? ctx.lineTo(X(p[0]), Y(p[1])) : ctx.moveTo(X(p[0]), Y(p[1]))));
+    }
+    ctx.stroke();
+    ctx.globalAlpha = 1;
+  }
+
+  // goals as crosses
+  for (const r of S.info.robots) {
+    if (!r.goal) continue;
+    const gx = X(r.goal[0]), gy = Y(r.goal[1]), c = r.name === S.own ? 9 : 6;
+    ctx.strokeStyle = r.color;
+    ctx.lineWidth = r.name === S.own ? 3 : 2;
+    ctx.beginPath();
+    ctx.moveTo(gx - c, gy - c); ctx.lineTo(gx + c, gy + c);
+    ctx.moveTo(gx - c, gy + c); ctx.lineTo(gx + c, gy - c);
+    ctx.stroke();
+  }
+
+  // robots: footprint disc, dashed safety disc, heading, name; the own robot ringed in black
+  for (const s of S.robots) {
+    const r = S.byName[s.name];
+    if (!r || s.x === null || s.y === null) continue;
+    const cx = X(s.x), cy = Y(s.y), fr = k * (s.footprint_radius || r.footprint_radius);
+    const mine = s.name === S.own || (S.mode === "view" && s.name === S.selected);
+    ctx.setLineDash([6, 4]);
+    ctx.strokeStyle = r.color;
+    ctx.lineWidth = 1.2;
+    ctx.beginPath(); ctx.arc(cx, cy, k * r.safety_radius, 0, 2 * Math.PI); ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.globalAlpha = 0.45;
+    ctx.fillStyle = r.color;
+    ctx.beginPath(); ctx.arc(cx, cy, fr, 0, 2 * Math.PI); ctx.fill();
+    ctx.globalAlpha = 1;
+    ctx.lineWidth = mine ? 3 : 1.2;
+    ctx.strokeStyle = mine ? "#000" : r.color;
+    ctx.stroke();
+    if (s.theta !== null) {
+      ctx.beginPath();
+      ctx.moveTo(cx, cy);
+      ctx.lineTo(cx + 1.3 * fr * Math.cos(s.theta), cy - 1.3 * fr * Math.sin(s.theta));
+      ctx.strokeStyle = "#000";
+      ctx.lineWidth = mine ? 3 : 2;
+      ctx.stroke();
+    }
+    ctx.font = mine ? "bold 13px system-ui, sans-serif" : "12px system-ui, sans-serif";
+    ctx.fillStyle = "#111";
+    ctx.textAlign = "center";
+    ctx.textBaseline = "bottom";
+    ctx.fillText(s.name + (mine && S.own ? " (you)" : ""), cx, cy - Math.max(fr, k * r.safety_radius) - 2);
+  }
+}
+
+function label(v, step) {
+  const d = step >= 1 ? 0 : Math.min(3, Math.ceil(-Math.log10(step)));
+  return (Math.abs(v) < step / 1e6 ? 0 : v).toFixed(d);
+}

@@ -1,0 +1,137 @@
+// The shown robot's bars (v_ref, v_new, v), force gauge and strip chart. Units: m/s, N, s.
+import { S, $, CHART_SPAN, fmt } from "./state.js";
+import { prepare } from "./canvas.js";
+import { frameAt } from "./playback.js";
+
+const COLORS = { v_ref: "#555555", v_new: "#d62728", v: "#1f77b4" };
+
+function selectedEntry() {
+  return S.robots.find((r) => r.name === S.selected) || null;
+}
+
+function vMaxOf(name) {
+  if (name === S.own && S.limits) return S.limits.v_max;
+  return (S.byName[name] || {}).v_max || 1;
+}
+
+function fMaxOf(name) {
+  if (name === S.own && S.limits && S.limits.f_max > 0) return S.limits.f_max;
+  const r = S.byName[name] || {};
+  return (S.info.filter.k_v * r.v_max) || 1;
+}
+
+export function drawBars() {
+  const r = selectedEntry();
+  $("own-title").textContent = !S.selected ? (S.mode === "live" ? "Take a free robot to drive it" : "No robot selected")
+    : `${S.selected}${S.selected === S.own ? " (yours)" : ""}`;
+  const vMax = S.selected ? vMaxOf(S.selected) : 1;
+  $("scale-min").textContent = `−${fmt(vMax)}`;
+  $("scale-max").textContent = `+${fmt(vMax)}`;
+  for (const key of ["v_ref", "v_new", "v"]) {
+    const bar = $("bar-" + key);
+    const v = r ? r[key] : null;
+    const fill = bar.querySelector(".fill");
+    const frac = v === null || !isFinite(v) ? 0 : Math.max(-1, Math.min(1, v / vMax));
+    fill.style.left = (50 + Math.min(0, frac) * 50) + "%";
+    fill.style.width = (Math.abs(frac) * 50) + "%";
+    bar.querySelector(".value").textContent = `${fmt(v)} m/s`;
+  }
+  const mark = $("bar-v_ref").querySelector(".mark");
+  if (S.cmd && S.own && S.own === S.selected) {
+    mark.style.display = "block";
+    mark.style.left = (50 + 50 * Math.max(-1, Math.min(1, S.cmd.v / vMax))) + "%";
+  } else {
+    mark.style.display = "none";
+  }
+}
+
+// the force as a dial: 0 up, -f_max to the left (the filter cuts forward motion: f < 0), +f_max right
+export function drawGauge() {
+  const [ctx, W, H] = prepare($("gauge"));
+  const r = selectedEntry();
+  const fMax = S.selected ? fMaxOf(S.selected) : 1;
+  const f = r && r.force !== null ? r.force : 0;
+  const cx = W / 2, cy = H - 36, R = Math.min(W / 2 - 40, cy - 26);
+  const ang = (x) => -Math.PI / 2 + (Math.PI / 2) * Math.max(-1, Math.min(1, x / fMax));
+  ctx.lineWidth = 12;
+  ctx.strokeStyle = "#e6e6e6";
+  ctx.beginPath(); ctx.arc(cx, cy, R, Math.PI, 2 * Math.PI); ctx.stroke();
+  const m = Math.min(1, Math.abs(f) / fMax);
+  ctx.strokeStyle = `hsl(${120 * (1 - m)}, 75%, 45%)`;
+  ctx.beginPath();
+  if (f < 0) ctx.arc(cx, cy, R, ang(f), -Math.PI / 2); else ctx.arc(cx, cy, R, -Math.PI / 2, ang(f));
+  ctx.stroke();
+  ctx.strokeStyle = "#222";
+  ctx.lineWidth = 2.5;
+  ctx.beginPath();
+  ctx.moveTo(cx, cy);
+  ctx.lineTo(cx + (R - 2) * Math.cos(ang(f)), cy + (R - 2) * Math.sin(ang(f)));
+  ctx.stroke();
+  ctx.fillStyle = "#222";
+  ctx.beginPath(); ctx.arc(cx, cy, 4, 0, 2 * Math.PI); ctx.fill();
+  ctx.font = "11px system-ui, sans-serif";
+  ctx.fillStyle = "#555";
+  ctx.textBaseline = "top";
+  ctx.textAlign = "center";
+  ctx.fillText(`−${fmt(fMax, 1)}`, cx - R, cy + 8);
+  ctx.fillText(`+${fmt(fMax, 1)}`, cx + R, cy + 8);
+  ctx.fillText("0 N", cx, cy - R - 20);
+  ctx.font = "13px system-ui, sans-serif";
+  ctx.fillStyle = "#222";
+  ctx.fillText(`force f = ${fmt(f)} N,  |f|/f_max = ${fmt(m)}`, cx, cy + 22);
+}
+
+// the last CHART_SPAN s of v_ref, v_new and v of the shown robot
+export function drawChart() {
+  const [ctx, W, H] = prepare($("chart"));
+  let rows;
+  if (S.run && S.selected) {
+    const d = S.run.robots[S.selected];
+    const t = S.run.times;
+    rows = [];
+    const lo = frameAt(t[S.frame] - CHART_SPAN);
+    for (let i = lo; i <= S.frame; i++) rows.push([t[i], d.v_ref[i], d.v_new[i], d.v[i]]);
+  } else {
+    rows = S.history;
+  }
+  const vMax = S.selected ? vMaxOf(S.selected) : 1;
+  const left = 34, right = W - 6, top = 6, bottom = H - 18;
+  const tEnd = rows.length ? rows[rows.length - 1][0] : 0;
+  const tLeft = rows.length ? Math.max(rows[0][0], tEnd - CHART_SPAN) : 0;  // the first 10 s fill from the left
+  const T = (t) => left + (t - tLeft) / CHART_SPAN * (right - left);
+  const V = (v) => top + (1 - (v + vMax) / (2 * vMax)) * (bottom - top);
+  ctx.strokeStyle = "#ccc";
+  ctx.lineWidth = 1;
+  ctx.strokeRect(left, top, right - left, bottom - top);
+  ctx.beginPath(); ctx.moveTo(left, V(0)); ctx.lineTo(right, V(0)); ctx.stroke();
+  ctx.font = "10px system-ui, sans-serif";
+  ctx.fillStyle = "#666";
+  ctx.textAlign = "right";
+  ctx.textBaseline = "middle";
+  ctx.fillText(fmt(vMax, 1), left - 3, V(vMax));
+  ctx.fillText("0", left - 3, V(0));
+  ctx.fillText(fmt(-vMax, 1), left - 3, V(-vMax));
+  ctx.textAlign = "left";
+  ctx.textBaseline = "top";
+  ctx.fillText(`last ${CHART_SPAN} s (m/s)`, left, bottom + 3);
+  let lx = right;
+  ctx.textAlign = "right";
+  for (const [j, key] of [[3, "v"], [2, "v_new"], [1, "v_ref"]]) {
+    ctx.strokeStyle = COLORS[key];
+    ctx.lineWidth = key === "v_ref" ? 2 : 1.5;
+    ctx.setLineDash(key === "v_ref" ? [5, 3] : []);
+    ctx.beginPath();
+    let first = true;
+    for (const row of rows) {
+      if (row[j] === null || row[j] === undefined) continue;
+      const x = T(row[0]), y = V(Math.max(-vMax, Math.min(vMax, row[j])));
+      first ? ctx.moveTo(x, y) : ctx.lineTo(x, y);
+      first = false;
+    }
+    ctx.stroke();
+    ctx.setLineDash([]);
+    ctx.fillStyle = COLORS[key];
+    ctx.fillText(key, lx, bottom + 3);
+    lx -= ctx.measureText(key).width + 12;
+  }
+}
