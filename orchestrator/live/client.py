@@ -65,6 +65,7 @@ class Station:
     ended: dict | None = None
     seq: int = 0
     _conn: object = field(default=None, repr=False)
+    _echoed: float | None = field(default=None, repr=False)
 
     async def __aenter__(self) -> "Station":
         self._conn = await connect(station_url(self.url, self.robot), compression=None, close_timeout=1.0)
@@ -98,11 +99,14 @@ class Station:
         await self._conn.send(message if isinstance(message, str) else json.dumps(message))
 
     async def command(self, v_ref: float, omega_ref: float) -> dict:
-        """Send a command (m/s, rad/s) with the next ``seq``, ``t`` (this process's clock, s) and ``echo``."""
+        """Send a command (m/s, rad/s) with the next ``seq``, ``t`` (this process's clock, s) and,
+        in the first command after each new state of the running run, ``echo``."""
         self.seq += 1
         message = {"v_ref": v_ref, "omega_ref": omega_ref, "seq": self.seq, "t": time.perf_counter()}
-        if self.state is not None:
-            message["echo"] = self.state["stamp"]
+        state = self.state
+        # a stamp echoed twice would count the wait for the next state into the round trip
+        if state is not None and state["status"] == "running" and state["stamp"] != self._echoed:
+            message["echo"] = self._echoed = state["stamp"]
         await self.send(message)
         return message
 
