@@ -6,8 +6,9 @@ One asyncio station (``orchestrator.live.client.Station``) per robot in this pro
 steering with the client's go-to-goal law and its unblocker. Commands go out on a fixed
 grid of 1/rate s (a late one does not shift the next), from the run's start to its end,
 and the station never says done, so that the run lasts its t_end. At the end it prints
-one JSON line per robot: ``{"robot", "commands", "errors", "ended", "cpu_s"}`` (cpu_s: this
-process's CPU time, user + system, s, the same on every line).
+one JSON line per robot: ``{"robot", "commands", "errors", "ended", "cpu_run_s"}``, cpu_run_s
+being this process's CPU time (user + system, s) from the first running state any of its
+stations saw to the end (the same on every line; start-up and the lobby left out).
 
 Exit status: 0 once every station got ``ended``; 2 if one cannot connect or was refused;
 1 if a connection closed before the run's ``ended``.
@@ -43,7 +44,7 @@ async def drive(url: str, robot: str, rate: float) -> dict:
             raise ValueError(f"robot {robot!r} has no goal in the scenario; give it goal = [x, y]")
         loop, period = asyncio.get_running_loop(), 1.0 / rate
         receiver = asyncio.create_task(_receive(station))
-        unblocker, commands, deadline = Unblocker(), 0, loop.time()
+        unblocker, commands, deadline, started = Unblocker(), 0, loop.time(), None
         while not receiver.done():
             deadline += period
             if deadline < loop.time():  # fell behind by more than a period: skip, do not burst
@@ -52,6 +53,8 @@ async def drive(url: str, robot: str, rate: float) -> dict:
             state = station.state
             if state is None or state["status"] != "running":
                 continue
+            if started is None:
+                started = time.process_time()
             pose = next(r for r in state["robots"] if r["name"] == robot)
             detour = unblocker.update(state["you"]["force"] or 0.0, period)
             try:
@@ -61,7 +64,8 @@ async def drive(url: str, robot: str, rate: float) -> dict:
                 break
             commands += 1
         await receiver
-        return {"robot": robot, "commands": commands, "errors": len(station.errors), "ended": station.ended}
+        return {"robot": robot, "commands": commands, "errors": len(station.errors), "ended": station.ended,
+                "started_cpu": started}
 
 
 async def drive_all(url: str, robots: list[str], rate: float) -> list[dict]:
@@ -84,9 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as e:
         print(f"bench station: cannot drive {args.robots} at {args.url}: {e}", file=sys.stderr)
         return 2
-    cpu = time.process_time()
+    starts = [r.pop("started_cpu") for r in results]
+    cpu = time.process_time() - min((s for s in starts if s is not None), default=time.process_time())
     for r in results:
-        print(json.dumps({**r, "cpu_s": cpu}))
+        print(json.dumps({**r, "cpu_run_s": cpu}))
     lost = [r["robot"] for r in results if r["ended"] is None]
     if lost:
         print(f"bench station: the connection of {lost} closed before the run ended", file=sys.stderr)

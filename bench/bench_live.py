@@ -14,8 +14,10 @@ circle --robots 20``, ``--live all``), each at h = 10 ms and h = 1 ms:
    ends at t_end. From the run's summary.json "live": the lateness of the steps (median, p99,
    max, ms) and the deadline misses (steps more than h late), the command-to-step latency
    and the state-to-send latency (median of the stations' medians, worst station's p99, ms),
-   and the whole command's wall time over the simulated time (start-up, the stations'
-   connection, the output included; the wait for the stations is also given alone);
+   the slowest station's command rate (Hz), the whole command's wall time over the simulated
+   time (start-up, the stations' connection, the output included; the wait for the stations
+   is also given alone), and the CPU time per simulated s of the whole command and of the
+   stations during the run (they share the 2 cores here; on N machines they would not);
 2. right after it, the same-run baseline: ``bench/_live_bare_loop.py``, a bare pacing loop in
    a fresh Python process (the Pacer's sleep-then-spin until t0 + k*h, the same h and number
    of steps, no simulation, no server), and the ratio of the p99 lateness, lvca live / bare.
@@ -103,8 +105,8 @@ def _stop(procs) -> None:
 
 def live_run(scenario: Path, robots: list[str], h: float, t_end: float, out: Path, env: dict,
              one_process: bool, live_all: bool) -> tuple[float, float, float, dict]:
-    """The whole ``lvca live`` command driven by stations: its wall time, its CPU time and the
-    stations' (user + system, s), and its summary."""
+    """The whole ``lvca live`` command driven by stations: its wall time (s), its CPU time and
+    the stations' from the run's start (user + system, s), and its summary."""
     cmd = lvca_command() + ["live", str(scenario), "--port", "0", "--step", repr(h), "--t-end", repr(t_end),
                             "--quiet", "--out", str(out)] + (["--live", "all"] if live_all else [])
     out.mkdir(parents=True, exist_ok=True)
@@ -135,7 +137,7 @@ def live_run(scenario: Path, robots: list[str], h: float, t_end: float, out: Pat
     for p, path in zip(stations, station_errs):
         if p.returncode != 0:
             raise BenchFailed(f"a station ({' '.join(p.args[2:])}) exited with status {p.returncode}\n{_tail(path)}")
-        station_cpu += json.loads(p.stdout.readline())["cpu_s"]
+        station_cpu += json.loads(p.stdout.readline())["cpu_run_s"]
     cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     summary = json.loads((out / "summary.json").read_text())
     live = summary["live"]
@@ -256,8 +258,8 @@ def main() -> int:
           "loop's p99 (ms) and p99 lvca live / bare loop;\ncmd->step, state->send: median of the stations' "
           "medians, worst station's p99; Hz: the slowest station's commands per simulated s;\nwall/sim: the "
           "whole command's wall time / simulated time; wait: s from the server listening to the start (the "
-          "stations connecting);\nCPU/sim: CPU s (user + system) per simulated s of lvca live and of all the "
-          "stations, on the same 2 cores (on N machines the stations' would not be)")
+          "stations connecting);\nCPU/sim: CPU s (user + system) per simulated s of the whole lvca live command "
+          "and of all the stations during the run, on the same 2 cores (on N machines the stations' would not be)")
     met = paper_p99 < TARGET_P99_MS
     print(f"target (issue 12): p99 lateness < {TARGET_P99_MS:g} ms for the paper at h = 10 ms with 4 live "
           f"stations at 50 Hz: {'MET' if met else 'NOT MET'} in this run (p99 {paper_p99:.3f} ms)")
