@@ -167,14 +167,15 @@ def _address(lines: queue.Queue, lvca: subprocess.Popen, err_path: Path) -> str:
 
 def _wait(lvca: subprocess.Popen, stations: list, station_errs: list, err_path: Path, t_end: float) -> None:
     """Wait for lvca live to exit; fail at once if a station fails first, or if it never ends."""
-    limit = time.perf_counter() + STARTUP_TIMEOUT + t_end + END_TIMEOUT
+    allowed = STARTUP_TIMEOUT + t_end + END_TIMEOUT
+    limit = time.perf_counter() + allowed
     while lvca.poll() is None:
         for p, path in zip(stations, station_errs):
             if p.poll() not in (None, 0):
                 raise BenchFailed(f"a station ({' '.join(p.args[2:])}) exited with status {p.returncode} "
                                   f"while lvca live ran\n{_tail(path)}")
         if time.perf_counter() > limit:
-            raise BenchFailed(f"lvca live did not end within {limit:g} s of its start\n{_tail(err_path)}")
+            raise BenchFailed(f"lvca live did not end within {allowed:g} s of the stations' launch\n{_tail(err_path)}")
         time.sleep(0.2)
     for p in stations:  # they end on the server's "ended"
         try:
