@@ -257,7 +257,8 @@ def main() -> int:
     print(f"load average at the end: {loadavg()}")
     print("lateness: start of step k minus t0 + k*h; miss: steps more than h late; bare p99, ratio: the bare "
           "loop's p99 (ms) and p99 lvca live / bare loop;\ncmd->step, state->send: median of the stations' "
-          "medians, worst station's p99; Hz: the slowest station's commands per simulated s;\nwall/sim: the "
+          "medians, worst station's p99 (cmd->step is within h + the lateness by the zero-order hold; its median "
+          "depends on the phase of the stations' 20 ms against the step grid); Hz: the slowest station's commands per simulated s;\nwall/sim: the "
           "whole command's wall time / simulated time; wait: s from the server listening to the start (the "
           "stations connecting);\nCPU/sim: CPU s (user + system) per simulated s of the whole lvca live command "
           "and of all the stations during the run, on the same 2 cores (on N machines the stations' would not be)")
