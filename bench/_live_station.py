@@ -6,9 +6,9 @@ One asyncio station (``orchestrator.live.client.Station``) per robot in this pro
 steering with the client's go-to-goal law and its unblocker. Commands go out on a fixed
 grid of 1/rate s (a late one does not shift the next), from the run's start to its end,
 and the station never says done, so that the run lasts its t_end. At the end it prints
-one JSON line per robot: ``{"robot", "commands", "errors", "ended", "cpu_run_s"}``, cpu_run_s
-being this process's CPU time (user + system, s) from the first running state any of its
-stations saw to the end (the same on every line; start-up and the lobby left out).
+one JSON line per robot: ``{"robot", "commands", "errors", "ended", "cpu_s", "cpu_run_s"}``:
+this process's CPU time (user + system, s) in all, and from the first running state any of
+its stations saw to the end (start-up and the lobby left out); the same on every line.
 
 Exit status: 0 once every station got ``ended``; 2 if one cannot connect or was refused;
 1 if a connection closed before the run's ``ended``.
@@ -88,10 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as e:
         print(f"bench station: cannot drive {args.robots} at {args.url}: {e}", file=sys.stderr)
         return 2
-    starts = [r.pop("started_cpu") for r in results]
-    cpu = time.process_time() - min((s for s in starts if s is not None), default=time.process_time())
+    starts, cpu = [r.pop("started_cpu") for r in results], time.process_time()
+    run = cpu - min((s for s in starts if s is not None), default=cpu)
     for r in results:
-        print(json.dumps({**r, "cpu_run_s": cpu}))
+        print(json.dumps({**r, "cpu_s": cpu, "cpu_run_s": run}))
     lost = [r["robot"] for r in results if r["ended"] is None]
     if lost:
         print(f"bench station: the connection of {lost} closed before the run ended", file=sys.stderr)

@@ -133,12 +133,13 @@ def live_run(scenario: Path, robots: list[str], h: float, t_end: float, out: Pat
     if lvca.returncode != 0:
         raise BenchFailed(f"lvca live exited with status {lvca.returncode}: {' '.join(cmd)}\n{_tail(err_path)}")
     cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    station_cpu = 0.0
+    station_cpu = station_run = 0.0
     for p, path in zip(stations, station_errs):
         if p.returncode != 0:
             raise BenchFailed(f"a station ({' '.join(p.args[2:])}) exited with status {p.returncode}\n{_tail(path)}")
-        station_cpu += json.loads(p.stdout.readline())["cpu_run_s"]
-    cpu = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+        line = json.loads(p.stdout.readline())
+        station_cpu, station_run = station_cpu + line["cpu_s"], station_run + line["cpu_run_s"]
+    children = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     summary = json.loads((out / "summary.json").read_text())
     live = summary["live"]
     if live["ended_by"] != "t_end":
@@ -146,7 +147,7 @@ def live_run(scenario: Path, robots: list[str], h: float, t_end: float, out: Pat
     idle = [r for r in robots if not live["stations"].get(r, {}).get("applied")]
     if idle:
         raise BenchFailed(f"no command of the stations of {idle} was applied ({out}/summary.json)")
-    return wall, cpu - station_cpu, station_cpu, summary
+    return wall, children - station_cpu, station_run, summary
 
 
 def _address(lines: queue.Queue, lvca: subprocess.Popen, err_path: Path) -> str:
