@@ -349,6 +349,7 @@ def test_live_names_make_modelled_robots_live(tmp_path):
 @pytest.mark.parametrize("when", ["waiting", "running"])
 def test_ctrl_c_ends_the_run_with_its_folder_and_stops_the_server(tmp_path, when):
     import _thread
+    import signal
 
     def script(board, stop):
         if when == "running":
@@ -358,11 +359,18 @@ def test_ctrl_c_ends_the_run_with_its_folder_and_stops_the_server(tmp_path, when
         else:
             time.sleep(0.3)
         _thread.interrupt_main()  # what Ctrl-C does to the master's thread
+        if not stop.wait(5.0):
+            board.request_start()  # the interrupt was lost: fail, do not hang
 
     sc = scenario(tmp_path, [LIVE, HUMAN], t_end=5.0)
     out = tmp_path / "run"
     stations = FakeStations(script)
-    result, s = run_live(sc, out, serve=stations)
+    # Python's own Ctrl-C handler, whatever an earlier test left (a RunGuard ignores SIGINT after one)
+    old = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        result, s = run_live(sc, out, serve=stations)
+    finally:
+        signal.signal(signal.SIGINT, old)
     assert s["status"] == "interrupted" and s["live"]["ended_by"] == "interrupted"
     assert stations.stops == [("interrupted", str(out))]
     assert summary(out)["status"] == "interrupted"
