@@ -92,9 +92,7 @@ class RunGuard:
         self._thread.join()
         signal.set_wakeup_fd(self._old_fd)
         for s, old in self._old.items():
-            # after a stop signal the process is on its way out: a repeated Ctrl-C must not
-            # turn the exit status into a traceback once the folder is complete
-            signal.signal(s, old if self.signum is None else signal.SIG_IGN)
+            signal.signal(s, old)  # the command line ignores a repeat itself (orchestrator.cli.main)
         signal.signal(signal.SIGXFSZ, self._old_xfsz)
         os.close(self._r)
         os.close(self._w)

@@ -45,6 +45,7 @@ from .master import Interrupted, Master, ProgressCallback, RunResult
 from .operators import operator_delayed
 from .output import Recorder, RunFolder, read_signals, status_of
 from .output.folder import BYTES_PER_VALUE
+from .output.recorder import FLUSH_EVERY
 from .scenario import Scenario, toml_value
 from .scenario.keys import TOP_KEYS
 from .scenario.world import world_toml
@@ -56,6 +57,9 @@ __all__ = ["build_units", "simulate", "run_to_folder", "read_signals", "replay_t
 
 class RunHooks:
     """What a caller adds to :func:`run_to_folder`; this base adds nothing."""
+
+    #: s of wall time between two writes of the rows at most (:class:`~orchestrator.output.Recorder`)
+    flush_every: float = FLUSH_EVERY
 
     def units(self, units: list[Unit]) -> list[Unit]:
         """The units to run, given those of the scenario in schedule order."""
@@ -176,7 +180,8 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
     wall0 = time.perf_counter()
     try:
         recorder = Recorder(out_dir, scenario.robot_names, scenario.h, builder,
-                            stride=scenario.output_stride, fmt=scenario.output_format)
+                            stride=scenario.output_stride, fmt=scenario.output_format,
+                            flush_every=hooks.flush_every)
     except OutputError as exc:
         result = _empty(scenario, exc)
         return result, _final(folder, builder, n, 0.0, exc, extra=hooks.summary(result, exc))

@@ -9,10 +9,14 @@ after Ctrl-C, 143 after SIGTERM, 129 after SIGHUP.
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from . import analyze, compare, export, fmu, live, new, plot, regress, run, sweep, view
 from .common import DEFAULT_SCENARIO, PROJECT, Progress
+
+#: exit statuses after Ctrl-C, SIGTERM and SIGHUP
+STOPPED = (130, 143, 129)
 
 __all__ = ["DEFAULT_SCENARIO", "PROJECT", "Progress", "build_parser", "main"]
 
@@ -40,6 +44,8 @@ def build_parser(sweep: bool = True) -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run ``lvca`` with ``argv`` (default: the process's arguments); return the exit status."""
+    program = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["analyze"]:  # its own parser, so that its --help and flags pass through
         return analyze.main(argv[1:])
@@ -48,4 +54,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    return args.func(args)
+    code = args.func(args)
+    if program and code in STOPPED:
+        # the process is on its way out with its folder complete: a repeated Ctrl-C must not
+        # turn the exit status into a traceback (an in-process caller keeps its handlers)
+        for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+            signal.signal(s, signal.SIG_IGN)
+    return code

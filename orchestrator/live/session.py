@@ -94,6 +94,10 @@ def ended_by(result: RunResult | None, error: BaseException | None) -> str:
 class _Session(RunHooks):
     """The live parts of one run_to_folder call: the board, the server, the pacing units, the log."""
 
+    # a second's block of rows at h = 1 ms takes some 20 ms to write for 20 robots, which the
+    # next steps would start late by; blocks of 20 ms cost about 0.2 ms each
+    flush_every = 0.02
+
     def __init__(self, scenario: Scenario, out_dir: Path, board: Board, serve, host: str, port: int,
                  state_rate: float, announce):
         self.scenario, self.out_dir, self.board = scenario, Path(out_dir), board

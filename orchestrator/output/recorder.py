@@ -46,11 +46,16 @@ class Recorder:
         Record every ``stride``-th step in the signals file (1: every step).
     fmt : str
         "csv" or "parquet".
+    flush_every : float
+        s of wall time between two writes at most (the files are synced to disk every
+        :data:`FLUSH_EVERY` s whatever it is).
     """
 
     def __init__(self, folder: Path, robot_names: list[str], h: float, summary: SummaryBuilder,
-                 stride: int = 1, fmt: str = "csv", recorded_header: str = "time,v_ref,omega_ref"):
+                 stride: int = 1, fmt: str = "csv", recorded_header: str = "time,v_ref,omega_ref",
+                 flush_every: float = FLUSH_EVERY):
         self.h = h
+        self.flush_every = float(flush_every)
         self.stride = stride
         self.summary = summary
         n = len(robot_names)
@@ -109,7 +114,7 @@ class Recorder:
             lo, hi = self._done, self._i
             if owner:
                 self._i = self._done = 0
-                self._deadline = time.perf_counter() + FLUSH_EVERY
+                self._deadline = time.perf_counter() + self.flush_every
             else:
                 self._done = hi
             if hi == lo or self.error is not None:
