@@ -68,7 +68,8 @@ class Result:
     @property
     def status(self) -> str:
         """``"completed"``, ``"failed"``, ``"interrupted"`` or ``"terminated"``, as in summary.json
-        (which also says ``"running"``, ``"killed"`` or ``"incomplete"`` for a folder of :func:`open_run`)."""
+        (which also says ``"running"``, ``"killed"`` or ``"incomplete"`` for a folder of :func:`open_run`,
+        and ``"ended"`` for a live run its operators ended before t_end)."""
         if self.folder is not None and "status" in self.summary():
             return self.summary()["status"]
         return status_of(self.error)

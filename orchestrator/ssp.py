@@ -296,7 +296,7 @@ def write_command_table_model(folder: Path, v_ref: list[list[float]], omega_ref:
 def _commands(scenario, commands_dir: Path | None) -> tuple[list[list[float]], list[list[float]]]:
     """Every robot's (v_ref, omega_ref) at t_k = k h, k = 0..n_steps, as ``lvca run`` would
     send them: zero before the start delay, then the recorded source at t_k."""
-    from .operators import RecordedSource
+    from .operators import RecordedSource, operator_delayed
 
     sources = []
     missing = []
@@ -313,11 +313,13 @@ def _commands(scenario, commands_dir: Path | None) -> tuple[list[list[float]], l
         raise ExportError(f"the operators of {', '.join(missing)} are not FMUs, so the package must "
                           f"carry their recorded commands, but {where}; run the scenario first "
                           "(lvca run SCENARIO --out RUN_DIR) and pass --commands RUN_DIR")
-    k_start = max(0, int(math.ceil(scenario.start_delay / scenario.h - 1e-9)))
+    k_delay = max(0, int(math.ceil(scenario.start_delay / scenario.h - 1e-9)))
     v_ref = [[0.0] * (scenario.n_steps + 1) for _ in sources]
     omega_ref = [[0.0] * (scenario.n_steps + 1) for _ in sources]
     for i, source in enumerate(sources):
         source.reset(scenario.h)
+        # the replay of a live robot is not held by the start delay (delayed = false)
+        k_start = k_delay if operator_delayed(scenario.robots[i].operator) else 0
         for k in range(k_start, scenario.n_steps + 1):
             # recorded sources ignore the robot's state and the force
             v_ref[i][k], omega_ref[i][k] = source.step(k, k * scenario.h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)

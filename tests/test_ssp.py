@@ -301,3 +301,21 @@ def test_an_infinite_horizon_reaches_both_tools(tmp_path):
         sim.init(parameter_set=PARAMETER_SET)
         assert sim.get_real("lvca::tau") == float("inf")
         sim.terminate()
+
+
+def test_exported_commands_of_a_live_replay_are_not_held_by_the_start_delay(tmp_path):
+    """A live run's replay marks its live robots delayed = false: the SSP's command table must
+    carry their commands from t = 0, as `lvca run replay.toml` sends them."""
+    from orchestrator.scenario import load_scenario
+    from orchestrator.ssp import _commands
+
+    (tmp_path / "c.csv").write_text("time,v_ref,omega_ref\n0.0,0.25,0.1\n")
+    robots = ""
+    for name, x, delayed in (("held", -2.0, "true"), ("live", 2.0, "false")):
+        robots += (f'[[robots]]\nname = "{name}"\nfmu = "{{fmus}}/2.0/Unicycle.fmu"\n'
+                   f"[robots.parameters]\nx0 = {x}\n"
+                   f'[robots.operator]\ntype = "recorded"\nfile = "c.csv"\ndelayed = {delayed}\n\n')
+    (tmp_path / "s.toml").write_text(f'name = "s"\nh = 0.1\nt_end = 1.0\nstart_delay = 0.5\n\n{robots}')
+    v_ref, omega_ref = _commands(load_scenario(tmp_path / "s.toml"), None)
+    assert v_ref[0] == [0.0] * 5 + [0.25] * 6 and omega_ref[0] == [0.0] * 5 + [0.1] * 6
+    assert v_ref[1] == [0.25] * 11 and omega_ref[1] == [0.1] * 11

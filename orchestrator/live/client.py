@@ -171,22 +171,29 @@ async def drive_to_goal(url: str, robot: str, rate: float = 50.0, tolerance: flo
             await station.start()
         receiver = asyncio.create_task(_receive(station))
         unblocker, arrived, commands, period = Unblocker(), False, 0, 1.0 / rate
+        loop = asyncio.get_running_loop()
+        tick = loop.time()
         while not receiver.done():
-            await asyncio.sleep(period)
+            # on a fixed grid: a plain sleep(period) drifts below the rate by the loop's own time
+            tick = max(tick + period, loop.time() - period)
+            await asyncio.sleep(tick - loop.time())
             state = station.state
             if state is None or state["status"] != "running" or arrived:
                 if arrived and not wait_end:
                     break
                 continue
             pose = state["robots"][[r["name"] for r in state["robots"]].index(robot)]
-            if math.hypot(me["goal"][0] - pose["x"], me["goal"][1] - pose["y"]) <= tolerance:
-                await station.command(0.0, 0.0)
-                await station.done()
-                arrived = True
-                continue
-            detour = unblocker.update(state["you"]["force"] or 0.0, period)
-            await station.command(*go_to_goal(pose["x"], pose["y"], pose["theta"], me["goal"],
-                                              limits["v_max"], limits["omega_max"], detour))
+            try:
+                if math.hypot(me["goal"][0] - pose["x"], me["goal"][1] - pose["y"]) <= tolerance:
+                    await station.command(0.0, 0.0)
+                    await station.done()
+                    arrived = True
+                    continue
+                detour = unblocker.update(state["you"]["force"] or 0.0, period)
+                await station.command(*go_to_goal(pose["x"], pose["y"], pose["theta"], me["goal"],
+                                                  limits["v_max"], limits["omega_max"], detour))
+            except ConnectionClosed:
+                break  # the run ended between the last state and this command
             commands += 1
         receiver.cancel()
         return {"arrived": arrived, "commands": commands, "errors": station.errors, "ended": station.ended}

@@ -12,8 +12,8 @@
 Every ``1/state_rate`` s the loop sends the latest :meth:`Board.snapshot` to every
 connection, encoded once for all (only each operator's ``you`` part is its own). The
 master's thread must never wait on this one: the server only touches the board through
-its short, locked methods, and lowers the interpreter's switch interval so that the master
-gets the GIL back within ~0.1 ms when it needs it.
+its short, locked methods, and the pacer (:mod:`.pacing`) lowers the interpreter's switch
+interval during the run so that the master gets the GIL back within ~0.1 ms.
 """
 from __future__ import annotations
 
@@ -22,7 +22,6 @@ import http
 import json
 import logging
 import math
-import sys
 import threading
 import urllib.parse
 from dataclasses import dataclass
@@ -39,8 +38,6 @@ from .protocol import (PROTOCOL, ended_message, error_message, number, parse, st
 from .rosbridge import RosbridgeSession, publish_frame, ros_message, topic_parts
 from .static import static_file
 
-#: the interpreter's switch interval (s) while a server runs
-SWITCH_INTERVAL = 1e-4
 #: bytes a station may leave unread in its write buffer before it misses states
 WRITE_BACKLOG = 1 << 16
 #: largest frame (bytes) a client may send; a larger one closes its connection (1009)
@@ -108,7 +105,6 @@ class LiveServer:
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._ended = ("stopped", None)
-        self._switch = sys.getswitchinterval()
         #: (host, port) bound, once started
         self.address: tuple[str, int] | None = None
 
@@ -119,14 +115,11 @@ class LiveServer:
 
         Raises OSError, saying which address, if the server cannot listen there.
         """
-        self._switch = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._switch, SWITCH_INTERVAL))
         self._thread = threading.Thread(target=self._run, name="lvca-live-server", daemon=True)
         self._thread.start()
         self._ready.wait()
         if self._error is not None:
             self._thread.join()
-            sys.setswitchinterval(self._switch)
             raise OSError(f"lvca live cannot listen on {self.host}:{self.port}: {self._error}; "
                           f"choose another --port (0 picks a free one) or --host") from self._error
         return self.address
@@ -142,7 +135,6 @@ class LiveServer:
             pass
         self._thread.join()
         self._thread = None
-        sys.setswitchinterval(self._switch)
 
     # -- the server's thread -------------------------------------------------------------
 
