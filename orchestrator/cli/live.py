@@ -6,9 +6,8 @@ import sys
 from pathlib import Path
 
 from ..errors import ScenarioError
-from ..master import Interrupted
 from .common import PROJECT, Progress
-from .run import _report
+from .run import _report, stopped
 
 #: the paper's four robots, all driven live
 DEFAULT_LIVE_SCENARIO = PROJECT / "scenarios" / "live_paper.toml"
@@ -55,7 +54,7 @@ class _LateProgress:
 
 
 def cmd_live(args) -> int:
-    from ..errors import OutputError, Terminated
+    from ..errors import OutputError
     from ..live.session import ListenError, run_live
     from ..output.folder import FolderRefused
     from ..scenario import load_scenario
@@ -100,13 +99,7 @@ def cmd_live(args) -> int:
         print(f"lvca live: {result.error}", file=sys.stderr)
         return 2
     if result.error is not None:
-        print(f"lvca live: the run stopped ({summary['status']}): {result.error}", file=sys.stderr)
-        print(f"lvca live: {summary['rows_written']} rows written to {out}/", file=sys.stderr)
-        if isinstance(result.error, Interrupted):
-            return 130
-        if isinstance(result.error, Terminated):
-            return 128 + result.error.signum
-        return 1
+        return stopped("lvca live", result.error, summary, out)
     print(_report(summary, out))
     print(_live_report(summary["live"]))
     return 0

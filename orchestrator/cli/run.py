@@ -40,7 +40,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..errors import OutputError, Terminated
+    from ..errors import OutputError
     from ..output.folder import FolderRefused
     from ..run import run_to_folder
     from ..scenario import load_scenario
@@ -76,15 +76,22 @@ def cmd_run(args) -> int:
         if progress is not None:
             progress.close()  # ends the bar's line, so what follows starts on its own
     if result.error is not None:
-        print(f"lvca run: the run stopped ({summary['status']}): {result.error}", file=sys.stderr)
-        print(f"lvca run: {summary['rows_written']} rows written to {out}/", file=sys.stderr)
-        if isinstance(result.error, Interrupted):
-            return 130
-        if isinstance(result.error, Terminated):
-            return 128 + result.error.signum
-        return 1
+        return stopped("lvca run", result.error, summary, out)
     print(_report(summary, out))
     return 0
+
+
+def stopped(prog: str, error: BaseException, summary: dict, out: Path) -> int:
+    """Say why a run stopped and what it wrote; its exit status (130 Ctrl-C, 128 + signal, else 1)."""
+    from ..errors import Terminated
+
+    print(f"{prog}: the run stopped ({summary['status']}): {error}", file=sys.stderr)
+    print(f"{prog}: {summary['rows_written']} rows written to {out}/", file=sys.stderr)
+    if isinstance(error, Interrupted):
+        return 130
+    if isinstance(error, Terminated):
+        return 128 + error.signum
+    return 1
 
 
 def cmd_summarize(args) -> int:

@@ -14,7 +14,6 @@ zero is the board's creation; they are comparable across both threads.
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 from dataclasses import dataclass, field
