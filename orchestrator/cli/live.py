@@ -75,6 +75,10 @@ def cmd_live(args) -> int:
 
     def announce(host: str, port: int, live: list[str]) -> None:
         print(f"lvca: stations at http://{host}:{port}/", flush=True)
+        if host in ("0.0.0.0", "::"):
+            lan = lan_address()
+            print(f"lvca: from the LAN: http://{lan}:{port}/" if lan else
+                  "lvca: this machine has no network address besides loopback", flush=True)
         print(f"lvca: waiting for a station on each of {', '.join(live)}; a station's Start button "
               "starts the run at once", flush=True)
 
@@ -119,3 +123,17 @@ def _live_report(live: dict) -> str:
                      f"{s['clamped']} clamped, {s['errors']} errors"
                      + ("" if not c2s["n"] else f"; command to step median {c2s['median']:.2f} ms"))
     return "\n".join(lines)
+
+
+def lan_address() -> str | None:
+    """This machine's IPv4 address on its default route (what another machine on the LAN
+    connects to), or None with loopback only."""
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.connect(("10.255.255.255", 1))  # UDP: picks the route, sends nothing
+            address = s.getsockname()[0]
+        except OSError:
+            return None
+    return None if address.startswith("127.") or address == "0.0.0.0" else address
