@@ -274,6 +274,9 @@ def test_a_live_run_paces_holds_and_records_every_command(tmp_path):
     assert all(math.isfinite(pacing["lateness_ms"][q]) for q in ("median", "p99", "max"))
     assert pacing["lateness_ms"]["max"] >= pacing["lateness_ms"]["median"] >= 0.0
     assert isinstance(pacing["deadline_misses"], int) and 0 <= pacing["deadline_misses"] <= pacing["steps"]
+    # paced steps cannot outrun the wall clock: the last starts n*h after t0, the lobby not counted
+    assert live["run_wall_time"] >= sc.n_steps * H and s["real_time_factor"] <= sc.t_end / (sc.n_steps * H)
+    assert s["wall_time"] >= live["waited"] + live["run_wall_time"]
 
     times, data = read_rows(out, sc.robot_names)
     rows = read_commands(out)

@@ -135,7 +135,9 @@ def _report(s: dict, out: Path) -> str:
     lines.append(f"mean |v_ref - v_new| = {'–' if gap is None else f'{gap:.4f}'} m/s; "
                  f"max |omega_new - omega_ref| = {s['max_abs_omega_new_minus_omega_ref']:.3g} rad/s")
     if s.get("wall_time") is not None and s.get("real_time_factor") is not None:
-        lines.append(f"wall time {s['wall_time']:.2f} s, {s['real_time_factor']:.1f}x real time")
+        waited = (s.get("live") or {}).get("waited")
+        lobby = "" if not waited else f" ({waited:.2f} s of it waiting for the stations)"
+        lines.append(f"wall time {s['wall_time']:.2f} s{lobby}, {s['real_time_factor']:.1f}x real time")
     return "\n".join(lines)
 
 

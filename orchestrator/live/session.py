@@ -137,14 +137,20 @@ class _Session(RunHooks):
             write_atomic(self.out_dir / "replay.toml", replay_toml(short))
         board = self.board
         host, port = self.address if self.address is not None else (self.host, None)
+        paced = None if self.pacer.t0 is None else board.clock() - self.pacer.t0
         self.live = {
             "host": host, "port": port, "robots": sorted(board.seats),
             "started_by": self.pacer.started_by, "ended_by": reason,
             "waited": None if self.pacer.t0 is None or self.listening is None else self.pacer.t0 - self.listening,
             "pacing": self.pacer.figures(),
             "stations": {name: station_figures(board, name) for name in sorted(board.seats)},
+            "run_wall_time": paced,
         }
-        return {"live": self.live}
+        extra = {"live": self.live}
+        if paced and result is not None and result.rows:
+            # the lobby is no part of the run: its real-time factor is that of the paced steps
+            extra["real_time_factor"] = (result.rows - 1) * self.scenario.h / paced
+        return extra
 
     def stop(self, reason: str) -> None:
         """End the board and the server (once)."""
