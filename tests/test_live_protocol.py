@@ -241,14 +241,15 @@ def test_every_bad_message_gets_its_error_and_the_robot_drives_on(live):
             for frame, _ in BAD:
                 await one.send(frame)
                 await one.send({"v_ref": 0.4, "omega_ref": 0.0})
+                await asyncio.sleep(2 * H)  # within the connection's rate (2 frames a step)
             await one.send({"type": "command", "v_ref": 0.1, "omega_ref": 0.0})
             await _until(one, lambda m: m["type"] == "state" and m["you"]["v_ref"] == 0.1, "the last command")
             return one.errors
     errors = run(go())
     assert [e["field"] for e in errors] == [field for _, field in BAD]
     assert errors[9]["value"] == "NaN" and errors[0]["value"] == "not json"
-    assert len(board.seats["robot1"].metrics["error"]) == len(BAD)
-    assert len(board.commands) == len(BAD) + 1
+    assert board.seats["robot1"].counts["errors"] == len(BAD)
+    assert board.seats["robot1"].counts["commands"] == len(BAD) + 1
 
 
 def test_a_robot_is_never_driven_by_two_stations_nor_a_modelled_one_at_all(live):
@@ -310,7 +311,7 @@ def test_watch_and_lobby_see_states_drive_nothing_and_may_start(live):
             return watch.errors
     errors = run(go())
     assert [e["field"] for e in errors] == ["robot", "robot"]
-    assert board.commands == []
+    assert not board.commands
 
 
 def test_done_says_so_and_stop_sends_ended_then_closes(live):

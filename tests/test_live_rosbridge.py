@@ -122,7 +122,7 @@ def test_everything_outside_the_subset_gets_a_status_error_and_the_session_goes_
     assert odom["op"] == "publish" and odom["topic"] == "robot1/odom"  # the name as subscribed
     assert [c.v_ref for c in board.commands] == [0.1]  # it drives robot1, and no bad publish got through
     own = sum(str(m.get("topic")).startswith("/robot1/") for m, _ in asks)
-    assert len(board.seats["robot1"].metrics["error"]) == own  # the errors on the robot it drives
+    assert board.seats["robot1"].counts["errors"] == own  # the errors on the robot it drives
 
 
 def test_unadvertise_lets_go_and_unsubscribe_stops_the_messages(live):

@@ -68,6 +68,10 @@ def cmd_live(args) -> int:
         print(f"lvca live: --state-rate {args.state_rate!r}: give a positive number of states per second (Hz)",
               file=sys.stderr)
         return 2
+    if not 0 <= args.port <= 65535:
+        print(f"lvca live: --port {args.port}: give a TCP port from 1 to 65535, or 0 to pick a free one",
+              file=sys.stderr)
+        return 2
     names = None
     if args.live is not None:
         names = "all" if args.live.strip() == "all" else [n.strip() for n in args.live.split(",") if n.strip()]
@@ -100,7 +104,8 @@ def cmd_live(args) -> int:
         if progress is not None:
             progress.close()
     if isinstance(result.error, ListenError):
-        print(f"lvca live: {result.error}", file=sys.stderr)
+        print(f"lvca live: {result.error}\nlvca live: nothing ran: the folder {out} holds no rows "
+              "(its summary.json says why)", file=sys.stderr)
         return 2
     if result.error is not None:
         return stopped("lvca live", result.error, summary, out)

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import threading
 import time
+from array import array
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -85,16 +87,31 @@ class Snapshot:
     status: str
 
 
+#: the counters of each seat (summary "live" "stations")
+COUNTS = ("commands", "applied", "superseded", "clamped", "dropped", "errors")
+
+
 @dataclass
 class _Seat:
     limits: LiveLimits
     holder: str | None = None
+    #: the newest command received, the one before it, and the one the master holds now
     latest: Command | None = None
+    before: Command | None = None
+    current: Command | None = None
     done: bool = False
     released_at: float | None = None
-    #: samples per metric name (s), e.g. "state_to_send", "round_trip"
-    metrics: dict[str, list[float]] = field(default_factory=dict)
+    #: samples per metric name (s), e.g. "state_to_send", "round_trip", "command_to_step"
+    metrics: dict[str, array] = field(default_factory=dict)
+    counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTS, 0))
     connects: int = 0
+
+
+def _sample(seat: _Seat, metric: str, value: float) -> None:
+    samples = seat.metrics.get(metric)
+    if samples is None:
+        samples = seat.metrics[metric] = array("d")  # 8 bytes a sample, no object each
+    samples.append(value)
 
 
 class Board:
@@ -115,10 +132,13 @@ class Board:
         self.robot_names = list(robot_names)
         self.index = {name: i for i, name in enumerate(robot_names)}
         self.seats = {name: _Seat(limits) for name, limits in live.items()}
-        #: every command received, in arrival order (append-only)
-        self.commands: list[Command] = []
+        #: the commands received and not yet consumed by the command log, in arrival order
+        #: (:class:`orchestrator.live.record.CommandLog` pops them once settled)
+        self.commands: deque[Command] = deque()
         self.status = "waiting"
         self.started = threading.Event()
+        #: what started the run ("every live robot taken" or "start request"), set where it happened
+        self.started_by: str | None = None
         self.ended = threading.Event()
         self.end_reason: str | None = None
         self._lock = threading.Lock()
@@ -150,8 +170,13 @@ class Board:
             seat.holder = station
             seat.done = False
             seat.connects += 1
-            all_claimed = all(s.holder is not None for s in self.seats.values())
-        if all_claimed:
+            if all(s.holder is not None for s in self.seats.values()):
+                self._start("every live robot taken")
+
+    def _start(self, why: str) -> None:
+        # under the lock: the first reason to start is the one recorded
+        if not self.started.is_set():
+            self.started_by = why
             self.started.set()
 
     def _free(self) -> list[str]:
@@ -175,6 +200,8 @@ class Board:
             if seat is not None and seat.holder == station:
                 seat.holder = None
                 seat.released_at = self.clock()
+                # the station's last command must not come back if it (or another) takes the robot again
+                seat.latest = seat.before = seat.current = None
 
     def command(self, robot: str, station: str, v_ref: float, omega_ref: float, seq: int | None = None,
                 client_time: float | None = None, echo: float | None = None) -> Command:
@@ -193,9 +220,13 @@ class Board:
             w = min(max(omega_ref, -lim.omega_max), lim.omega_max)
             cmd = Command(robot, station, float(v), float(w), arrival, v != v_ref or w != omega_ref,
                           seq, client_time, echo)
+            counts = seat.counts
             if seat.latest is not None and seat.latest.applied_step is None:
                 seat.latest.superseded = True
-            seat.latest = cmd
+                counts["superseded"] += 1
+            seat.before, seat.latest = seat.latest, cmd
+            counts["commands"] += 1
+            counts["clamped"] += cmd.clamped
             self.commands.append(cmd)
         return cmd
 
@@ -209,12 +240,18 @@ class Board:
 
     def request_start(self) -> None:
         """Start the run now, without waiting for every live robot to be taken."""
-        self.started.set()
+        with self._lock:
+            self._start("start request")
 
     def record(self, robot: str, metric: str, value: float) -> None:
         """Keep one sample (s) of a station's ``metric`` ("state_to_send", "round_trip", ...)."""
         with self._lock:
-            self.seats[robot].metrics.setdefault(metric, []).append(float(value))
+            _sample(self.seats[robot], metric, value)
+
+    def count(self, robot: str, name: str, n: int = 1) -> None:
+        """Add ``n`` to a station's counter ``name`` (one of :data:`COUNTS`, e.g. "errors", "dropped")."""
+        with self._lock:
+            self.seats[robot].counts[name] += n
 
     def snapshot(self) -> Snapshot | None:
         """The latest published state, or None before the first."""
@@ -241,23 +278,35 @@ class Board:
 
         Zero-order hold of the latest command received before ``now``; (0, 0) before the
         first, after its station let go (also once another station has taken the robot and
-        not yet sent one), or when it is older than the dead-man time.
+        not yet sent one), or when it is older than the dead-man time. A command that
+        arrived after ``now`` (the server's thread got the lock between the master's clock
+        reading and this call) waits for the next step.
         """
         with self._lock:
             seat = self.seats[robot]
             cmd = seat.latest
-            # a command of a station that has let go never comes back for the next one
+            if cmd is not None and cmd.arrival > now:
+                cmd = seat.before if seat.before is not None and seat.before.arrival <= now else seat.current
+                if cmd is not None and cmd.superseded and cmd.applied_step is None:
+                    cmd.superseded = False  # the one that superseded it is for a later step
+                    seat.counts["superseded"] -= 1
             if (cmd is None or seat.holder is None or cmd.station != seat.holder
                     or now - cmd.arrival > seat.limits.dead_man):
                 return 0.0, 0.0
             if cmd.applied_step is None:
                 cmd.applied_step, cmd.applied_at = k, now
+                seat.current = cmd
+                seat.counts["applied"] += 1
+                _sample(seat, "command_to_step", now - cmd.arrival)
             return cmd.v_ref, cmd.omega_ref
 
     def all_done(self) -> bool:
-        """Whether every live robot's operator has said done."""
+        """Whether the live operators have finished: at least one live robot has been taken,
+        and the operator of every live robot ever taken has said done (a robot nobody took,
+        in a run started by a start request, does not hold the run)."""
         with self._lock:
-            return bool(self.seats) and all(s.done for s in self.seats.values())
+            taken = [s for s in self.seats.values() if s.connects]
+            return bool(taken) and all(s.done for s in taken)
 
     def finish(self, reason: str) -> None:
         """The run has ended (``reason`` in words)."""

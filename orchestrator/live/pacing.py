@@ -10,6 +10,7 @@ Neither writes into the bus, so a live run's rows are those its replay computes.
 """
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import time
@@ -71,9 +72,14 @@ class Pacer(Unit):
         self.data, self.h = bus.data, h
         self._switch = sys.getswitchinterval()
         sys.setswitchinterval(min(self._switch, SWITCH_INTERVAL))
+        # the start-up heap (modules, plants, scenario) lives for the whole run: a full collection
+        # during the paced steps must not walk it again, each walk costs milliseconds
+        gc.collect()
+        gc.freeze()
 
     def stop(self) -> None:
         sys.setswitchinterval(self._switch)
+        gc.unfreeze()
 
     def step(self, k: int, t: float) -> None:
         board = self.board
@@ -81,8 +87,8 @@ class Pacer(Unit):
             board.publish(0, t, self.data)  # the start poses, for the lobby
             while not board.started.wait(POLL):
                 self.beats += 1
-            self.started_by = "start request" if board.free() else "every live robot taken"
             self.t0 = deadline = board.wait_start()
+            self.started_by = board.started_by
         else:
             if board.all_done():
                 raise EndRun(ALL_DONE)

@@ -17,8 +17,10 @@ from .board import Refused
 PROTOCOL = "lvca-live/1"
 #: the message fields an ``error`` may name; None: the frame as a whole
 ERROR_FIELDS = ("v_ref", "omega_ref", "seq", "t", "echo", "type", "robot")
-#: characters of a frame that is not JSON echoed back in the error
+#: characters of a value (as JSON text) echoed back in an error; a longer one is cut
 ECHO_CHARS = 200
+#: the largest seq (a signed 64-bit integer, what any client's counter fits in)
+SEQ_MAX = 2**63 - 1
 
 _NUM = {"type": "number"}
 _NUM_OR_NULL = {"type": ["number", "null"]}
@@ -41,7 +43,7 @@ _ACK = _obj({"seq": {"type": ["integer", "null"]}, "t": _NUM_OR_NULL,
 _YOU = _obj({
     "robot": {"type": "string"}, **{k: _NUM_OR_NULL for k in ("v_ref", "omega_ref", "v_new", "omega_new", "force")},
     "status": {"enum": ["driving", "idle", "done"]}, "clamped": {"type": "integer", "minimum": 0},
-    "ack": {"oneOf": [{"type": "null"}, _ACK]}})
+    "ack": {"oneOf": [{"type": "null"}, _ACK]}, "received_seq": {"type": ["integer", "null"]}})
 
 #: one JSON schema per message, by name; server -> station first, then station -> server
 SCHEMAS: dict[str, dict] = {
@@ -60,7 +62,7 @@ SCHEMAS: dict[str, dict] = {
         "message": {"type": "string"}}),
     "ended": _obj({"type": {"const": "ended"}, "reason": {"type": "string"}, "folder": {"type": ["string", "null"]}}),
     "command": _obj({
-        "type": {"const": "command"}, "v_ref": _NUM, "omega_ref": _NUM, "seq": {"type": "integer", "minimum": 0},
+        "type": {"const": "command"}, "v_ref": _NUM, "omega_ref": _NUM, "seq": {"type": "integer", "minimum": 0, "maximum": SEQ_MAX},
         "t": _NUM, "echo": {"type": "number", "minimum": 0}}, required=["v_ref", "omega_ref"], closed=False),
     "done": _obj({"type": {"const": "done"}}, closed=False),
     "start": _obj({"type": {"const": "start"}}, closed=False),
@@ -90,13 +92,42 @@ def _is_number(value) -> bool:
     return isinstance(value, (int, float)) and not isinstance(value, bool)
 
 
+def finite(value) -> float | None:
+    """``value`` as a finite float, or None if it is no JSON number or does not fit a double
+    (NaN, Infinity, an integer of 400 digits)."""
+    if not _is_number(value):
+        return None
+    try:
+        x = float(value)
+    except OverflowError:
+        return None
+    return x if math.isfinite(x) else None
+
+
+def shown(value) -> str:
+    """``value`` as JSON text of at most :data:`ECHO_CHARS` characters (cut with an ellipsis)."""
+    try:
+        text = json.dumps(value)
+    except (ValueError, TypeError, RecursionError):
+        text = repr(value)
+    return text if len(text) <= ECHO_CHARS else text[:ECHO_CHARS] + "…"
+
+
+def load_json(frame: str):
+    """``json.loads`` of a client's frame; ValueError for text that is not JSON or nests too deep."""
+    try:
+        return json.loads(frame)
+    except RecursionError:
+        raise ValueError("nested too deeply") from None
+
+
 def _finite(message: dict, key: str, what: str) -> float | None:
     if key not in message:
         return None
-    value = message[key]
-    if not _is_number(value) or not math.isfinite(value):
-        raise Refused(key, value, f"{key} must be a finite number ({what}), got {json.dumps(value)}")
-    return float(value)
+    value = finite(message[key])
+    if value is None:
+        raise Refused(key, message[key], f"{key} must be a finite number ({what}), got {shown(message[key])}")
+    return value
 
 
 def parse(frame: str | bytes, now: float) -> Incoming:
@@ -112,15 +143,15 @@ def parse(frame: str | bytes, now: float) -> Incoming:
             raise Refused(None, frame[:ECHO_CHARS].decode("utf-8", "replace"),
                           "a frame must be UTF-8 JSON text; send one JSON object per text frame")
     try:
-        message = json.loads(frame)
+        message = load_json(frame)
     except ValueError as e:
-        raise Refused(None, frame[:ECHO_CHARS], f"not JSON ({e}); send one JSON object per frame, "
-                                                'e.g. {"v_ref": 0.2, "omega_ref": 0.0}')
+        raise Refused(None, frame[:ECHO_CHARS], f"not JSON ({shown(str(e))[1:-1]}); send one JSON object per "
+                                                'frame, e.g. {"v_ref": 0.2, "omega_ref": 0.0}')
     if not isinstance(message, dict):
         raise Refused(None, message, 'a message must be a JSON object, e.g. {"v_ref": 0.2, "omega_ref": 0.0}')
     kind = message.get("type", "command")
     if kind not in STATION_TYPES:
-        raise Refused("type", kind, f"unknown message type {json.dumps(kind)}; a station sends one of "
+        raise Refused("type", kind, f"unknown message type {shown(kind)}; a station sends one of "
                                     f"{list(STATION_TYPES)} (a command may omit type)")
     if kind != "command":
         return Incoming(kind)
@@ -132,8 +163,10 @@ def parse(frame: str | bytes, now: float) -> Incoming:
         values[key] = _finite(message, key, what)
     seq = message.get("seq")
     if "seq" in message:
-        if not (_is_number(seq) and math.isfinite(seq) and seq == int(seq) and seq >= 0):
-            raise Refused("seq", seq, f"seq must be an integer >= 0 (your command counter), got {json.dumps(seq)}")
+        x = finite(seq)
+        if x is None or x != int(x) or not 0 <= seq <= SEQ_MAX:
+            raise Refused("seq", seq, f"seq must be an integer from 0 to 2^63 - 1 (your command counter), "
+                                      f"got {shown(seq)}")
         seq = int(seq)
     t = _finite(message, "t", "s, your clock")
     echo = _finite(message, "echo", "s, the stamp of the latest state you received")
@@ -172,13 +205,17 @@ def state_message(head: str, you: dict | None) -> str:
 
 
 def error_message(refused: Refused) -> str:
-    """The ``error`` frame for a refused message or request."""
+    """The ``error`` frame for a refused message or request; a value longer than
+    :data:`ECHO_CHARS` characters of JSON comes back as its cut JSON text."""
     value = refused.value
     try:
-        dumps(value)
-    except ValueError:  # NaN or Infinity, which Python's JSON reader accepts: say it as text
-        value = json.dumps(value)
-    return dumps({"type": "error", "field": refused.field, "value": value, "message": str(refused)})
+        if isinstance(value, str):
+            value = value if len(value) <= ECHO_CHARS else value[:ECHO_CHARS] + "…"
+        elif len(dumps(value)) > ECHO_CHARS:
+            value = shown(value)
+    except (ValueError, TypeError, RecursionError):  # NaN or Infinity, which Python's JSON reader accepts
+        value = shown(value)
+    return dumps({"type": "error", "field": refused.field, "value": value, "message": str(refused)[:4 * ECHO_CHARS]})
 
 
 def ended_message(reason: str, folder: str | None) -> str:

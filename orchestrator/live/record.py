@@ -40,7 +40,6 @@ class CommandLog:
         self._csv = csv.writer(self._file, lineterminator="\n")  # a station's id may hold a comma
         self._file.write(HEADER + "\n")
         self._file.flush()
-        self._next = 0  # index in board.commands of the first row not written
         self._flushed = board.clock()
         self._lock = threading.Lock()  # the watchdog's thread may close the log while the master writes
 
@@ -60,16 +59,16 @@ class CommandLog:
                 if not final:
                     return
                 t0 = now  # the run never started: arrivals count back from its end
-            commands = self.board.commands
+            commands = self.board.commands  # a deque the server's thread appends to: pop from the left only
             rows = []
-            while self._next < len(commands):
-                cmd = commands[self._next]
+            while commands:
+                cmd = commands[0]
                 if not final and not self._settled(cmd, now):
                     break
                 rows.append([_cell(v) for v in (
                     cmd.robot, cmd.station, cmd.seq, cmd.client_time, cmd.arrival - t0, cmd.applied_step,
                     cmd.v_ref, cmd.omega_ref, int(cmd.clamped))])
-                self._next += 1
+                commands.popleft()  # written: the board keeps no command it no longer needs
             self._csv.writerows(rows)
             if final or now - self._flushed >= FLUSH_PERIOD:
                 self._file.flush()

@@ -15,12 +15,12 @@ frames and sends what it returns.
 """
 from __future__ import annotations
 
-import json
+import logging
 import math
 
 from ..units import COLUMN
 from .board import Board, Refused
-from .protocol import dumps, number
+from .protocol import dumps, finite, load_json, number, shown
 
 #: accepted type names per topic kind (ROS 1 and ROS 2 spellings)
 TYPES = {
@@ -29,6 +29,8 @@ TYPES = {
     "haptic_force": ("std_msgs/Float64", "std_msgs/msg/Float64"),
 }
 OPS = ("advertise", "unadvertise", "publish", "subscribe", "unsubscribe")
+#: subscription ids one connection may hold on one topic (roslibpy and roslibjs use one each)
+MAX_IDS = 64
 #: frame of the odometry pose, and suffix of the robot's own frame
 ODOM_FRAME, BASE_FRAME = "odom", "base_link"
 _ZERO_COVARIANCE = [0.0] * 36
@@ -52,8 +54,10 @@ def ros_message(kind: str, robot: str, k: int, t: float, row) -> dict:
         return _twist(row[_V_REF], row[_OMEGA_REF])
     theta = float(row[_THETA])
     secs = int(math.floor(t))
+    nsecs = min(int(round((t - secs) * 1e9)), 999_999_999)
     return {
-        "header": {"seq": k, "stamp": {"secs": secs, "nsecs": min(int(round((t - secs) * 1e9)), 999_999_999)},
+        # ROS 1 (seq, stamp.secs/nsecs) and ROS 2 (stamp.sec/nanosec) spellings both: each reader takes its own
+        "header": {"seq": k, "stamp": {"secs": secs, "nsecs": nsecs, "sec": secs, "nanosec": nsecs},
                    "frame_id": ODOM_FRAME},
         "child_frame_id": f"{robot}/{BASE_FRAME}",
         "pose": {"pose": {"position": _vector(number(row[_X]), number(row[_Y])),
@@ -103,6 +107,7 @@ class RosbridgeSession:
         self.station = station
         #: topic -> {subscription id -> throttle (s)}
         self.subscriptions: dict[str, dict] = {}
+        self._throttle: dict[str, float] = {}  # topic -> the smallest throttle of its ids (s)
         self._last_sent: dict[str, float] = {}
         #: robots this connection drives (it advertised or published their cmd_vel)
         self.held: set[str] = set()
@@ -110,14 +115,14 @@ class RosbridgeSession:
     def _topic(self, message: dict) -> tuple[str, str, str]:
         topic = message.get("topic")
         if not isinstance(topic, str):
-            raise _Failed(f"{message.get('op')} needs a topic (a string), got {json.dumps(topic)}")
+            raise _Failed(f"{message.get('op')} needs a topic (a string), got {shown(topic)}")
         robot, kind = topic_parts(topic)
         if robot not in self.board.index or kind not in TYPES:
             raise _Failed(f"unknown topic {topic!r}; topics: /<robot>/{{{','.join(TYPES)}}} for robots "
                           f"{self.board.robot_names}")
         type_ = message.get("type")
         if type_ is not None and type_ not in TYPES[kind]:
-            raise _Failed(f"topic {topic} has type {TYPES[kind][0]}, not {type_!r}")
+            raise _Failed(f"topic {topic} has type {TYPES[kind][0]}, not {shown(type_)}")
         return topic, robot, kind
 
     def _cmd_vel(self, message: dict) -> tuple[str, str]:
@@ -137,25 +142,35 @@ class RosbridgeSession:
     def handle(self, frame: str | bytes) -> list[str]:
         """Act on one frame from the client; return the frames to send back (status errors)."""
         try:
-            message = json.loads(frame)
+            message = load_json(frame)
         except ValueError as e:
-            return [status_frame(f"not JSON ({e}); rosbridge messages are JSON objects with an op")]
-        if not isinstance(message, dict) or not isinstance(message.get("op"), str):
+            return [status_frame(f"not JSON ({shown(str(e))[1:-1]}); rosbridge messages are JSON objects with an op")]
+        if not isinstance(message, dict):
             return [status_frame("a rosbridge message is a JSON object with a string op")]
-        op, id = message["op"], message.get("id")
+        id = message.get("id")
+        if id is not None and not isinstance(id, str) and not (
+                isinstance(id, int) and not isinstance(id, bool) and finite(id) is not None):
+            return [status_frame(f"id must be a string (or an integer), got {shown(id)}; this message was ignored")]
+        op = message.get("op")
         try:
+            if not isinstance(op, str):
+                raise _Failed(f"a rosbridge message is a JSON object with a string op (one of {list(OPS)}), "
+                              f"got op {shown(op)}")
             if op not in OPS:
-                raise _Failed(f"op {op!r} is not supported by lvca live; it speaks {list(OPS)}")
+                raise _Failed(f"op {shown(op)} is not supported by lvca live; it speaks {list(OPS)}")
             getattr(self, "_" + op)(message, id)
         except _Failed as e:
             self._count_error(message)
             return [status_frame(str(e), id)]
+        except Exception as e:  # one odd frame costs its sender a status, not the connection
+            logging.getLogger(__name__).exception("a rosbridge frame failed")
+            return [status_frame(f"this message could not be handled ({type(e).__name__}); it was ignored", id)]
         return []
 
     def _count_error(self, message: dict) -> None:
         robot = topic_parts(str(message.get("topic", "")))[0]
         if robot in self.held:
-            self.board.record(robot, "error", 1.0)
+            self.board.count(robot, "errors")
 
     def _advertise(self, message: dict, id) -> None:
         topic, robot = self._cmd_vel(message)
@@ -178,9 +193,10 @@ class RosbridgeSession:
         for part, axis in (("linear", "x"), ("angular", "z")):
             vector = msg.get(part, {})
             value = vector.get(axis, 0.0) if isinstance(vector, dict) else None
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise _Failed(f"{topic}: msg.{part}.{axis} must be a finite number, got {json.dumps(value)}")
-            values.append(float(value))
+            x = finite(value)
+            if x is None:
+                raise _Failed(f"{topic}: msg.{part}.{axis} must be a finite number, got {shown(value)}")
+            values.append(x)
         self._take(robot)
         try:
             self.board.command(robot, self.station, values[0], values[1])
@@ -189,13 +205,19 @@ class RosbridgeSession:
 
     def _subscribe(self, message: dict, id) -> None:
         topic, _, _ = self._topic(message)
-        throttle = message.get("throttle_rate", 0) or 0
-        if isinstance(throttle, bool) or not isinstance(throttle, (int, float)) or not throttle >= 0:
-            raise _Failed(f"throttle_rate must be a number of ms >= 0, got {json.dumps(throttle)}")
+        raw = message.get("throttle_rate", 0) or 0
+        throttle = finite(raw)
+        if throttle is None or not throttle >= 0:
+            raise _Failed(f"throttle_rate must be a finite number of ms >= 0, got {shown(raw)}")
         compression = message.get("compression")
         if compression not in (None, "none"):
-            raise _Failed(f"compression {compression!r} is not supported; use none")
-        self.subscriptions.setdefault(topic, {})[id] = throttle / 1000.0
+            raise _Failed(f"compression {shown(compression)} is not supported; use none")
+        ids = self.subscriptions.setdefault(topic, {})
+        if id not in ids and len(ids) >= MAX_IDS:
+            raise _Failed(f"{topic} has {MAX_IDS} subscriptions on this connection already, the most it may "
+                          "hold; unsubscribe one first, or reuse its id")
+        ids[id] = throttle / 1000.0
+        self._throttle[topic] = min(ids.values())
 
     def _unsubscribe(self, message: dict, id) -> None:
         topic, _, _ = self._topic(message)
@@ -203,15 +225,18 @@ class RosbridgeSession:
         if id is None:
             ids.clear()
         ids.pop(id, None)
-        if not ids:
+        if ids:
+            self._throttle[topic] = min(ids.values())
+        else:
             self.subscriptions.pop(topic, None)
+            self._throttle.pop(topic, None)
             self._last_sent.pop(topic, None)
 
     def due(self, now: float) -> list[str]:
         """The subscribed topics whose throttle lets a message go at board time ``now`` (s)."""
         topics = []
-        for topic, ids in self.subscriptions.items():
-            if now - self._last_sent.get(topic, -math.inf) >= min(ids.values()):
+        for topic, throttle in self._throttle.items():
+            if now - self._last_sent.get(topic, -math.inf) >= throttle:
                 topics.append(topic)
                 self._last_sent[topic] = now
         return topics

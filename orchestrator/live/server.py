@@ -35,7 +35,7 @@ from ..units import COLUMN
 from .board import DEAD_MAN, Board, Command, Refused, Snapshot
 from .protocol import (PROTOCOL, ended_message, error_message, number, parse, state_head, state_message,
                        welcome_message)
-from .rosbridge import RosbridgeSession, publish_frame, ros_message, topic_parts
+from .rosbridge import RosbridgeSession, publish_frame, ros_message, status_frame, topic_parts
 from .static import static_file
 
 #: bytes a station may leave unread in its write buffer before it misses states
@@ -44,6 +44,19 @@ WRITE_BACKLOG = 1 << 16
 MAX_FRAME = 1 << 16
 #: s after which the latest snapshot counts as stale and is sent again at the state rate
 STALE = 0.25
+#: frames a second one connection may send: at least 2 a step, and 100 a second at any h;
+#: a connection may send a burst of :data:`BURST` s worth, at least :data:`BURST_MIN` frames
+#: (a rosbridge client subscribes to a few topics at once on connecting)
+RATE_PER_STEP, RATE_MIN, BURST, BURST_MIN = 2, 100.0, 0.1, 32
+#: s between two errors saying a connection sends too fast
+DROP_ERROR_PERIOD = 1.0
+#: s between two keepalive pings, and s without the pong after which a connection is dead:
+#: a station whose machine froze (no TCP FIN) lets go of its robot within some 3 s
+PING_INTERVAL, PING_TIMEOUT = 1.0, 2.0
+#: WebSocket connections the server holds at once (all routes); one more gets HTTP 503
+MAX_CONNECTIONS = 64
+#: s start() waits for the server's thread to listen
+START_TIMEOUT = 10.0
 ROSBRIDGE_PATHS = ("/", "/rosbridge")
 _ROBOT_SIGNALS = ("x", "y", "theta", "v", "omega", "v_ref", "v_new", "force")
 _YOU_SIGNALS = ("v_ref", "omega_ref", "v_new", "omega_new", "force")
@@ -62,12 +75,46 @@ class _Station:
     done: bool = False
     ros: RosbridgeSession | None = None
     dead_man: float = DEAD_MAN
+    received_seq: int | None = None
+    limiter: "_Limiter | None" = None
+
+
+class _Limiter:
+    """A token bucket: ``rate`` frames a second (Hz), bursts of ``burst`` frames; counts the rest."""
+
+    def __init__(self, rate: float, burst: float, clock):
+        self.rate, self.burst, self.clock = rate, burst, clock
+        self.tokens, self.at = burst, clock()
+        self.dropped = 0  # since the last error about it
+        self.told = -math.inf  # board time (s) of that error
+
+    def admit(self) -> bool:
+        now = self.clock()
+        self.tokens = min(self.burst, self.tokens + (now - self.at) * self.rate)
+        self.at = now
+        if self.tokens >= 1.0:
+            self.tokens -= 1.0
+            return True
+        self.dropped += 1
+        return False
+
+    def complaint(self) -> int:
+        """Frames dropped since the last complaint, if one is due now (at most one a second), else 0."""
+        if not self.dropped or self.at - self.told < DROP_ERROR_PERIOD:
+            return 0
+        n, self.dropped, self.told = self.dropped, 0, self.at
+        return n
 
 
 def _response(status: int, data: bytes, content_type: str) -> Response:
     headers = Headers([("Content-Type", content_type), ("Content-Length", str(len(data))),
                        ("Cache-Control", "no-store"), ("Connection", "close")])
     return Response(status, http.HTTPStatus(status).phrase, headers, data)
+
+
+def _says_done(frame) -> bool:
+    # "done" is never dropped, however fast the station sends: it may end the run
+    return len(frame) < 64 and (b"done" in frame if isinstance(frame, bytes) else "done" in frame)
 
 
 def _not_found(text: str) -> Response:
@@ -98,6 +145,7 @@ class LiveServer:
         self._radius = [radius[name] for name in board.robot_names]
         self._k_v = float(info["filter"]["k_v"])
         self._stations: set[_Station] = set()
+        self._open = 0  # WebSocket connections open, on every route
         self._count = 0
         self._thread: threading.Thread | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -105,6 +153,8 @@ class LiveServer:
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._ended = ("stopped", None)
+        self.rate = max(RATE_PER_STEP / float(info["h"]), RATE_MIN)  # frames/s one connection may send
+        self._burst = max(float(BURST_MIN), self.rate * BURST)
         #: (host, port) bound, once started
         self.address: tuple[str, int] | None = None
 
@@ -113,14 +163,16 @@ class LiveServer:
     def start(self) -> tuple[str, int]:
         """Listen and serve from a daemon thread; return the bound (host, port).
 
-        Raises OSError, saying which address, if the server cannot listen there.
+        Raises OSError, saying which address, if the server cannot listen there (or has
+        not within :data:`START_TIMEOUT` s).
         """
         self._thread = threading.Thread(target=self._run, name="lvca-live-server", daemon=True)
         self._thread.start()
-        self._ready.wait()
+        if not self._ready.wait(START_TIMEOUT):
+            self._error = TimeoutError(f"not listening after {START_TIMEOUT:g} s")
         if self._error is not None:
-            self._thread.join()
-            raise OSError(f"lvca live cannot listen on {self.host}:{self.port}: {self._error}; "
+            self._thread.join(1.0)
+            raise OSError(f"cannot listen on {self.host}:{self.port}: {self._error}; "
                           f"choose another --port (0 picks a free one) or --host") from self._error
         return self.address
 
@@ -149,8 +201,9 @@ class LiveServer:
         self._stop = asyncio.Event()
         try:
             server = await serve(self._connection, self.host, self.port, process_request=self._http,
-                                 compression=None, max_size=MAX_FRAME, close_timeout=1.0)
-        except OSError as e:
+                                 compression=None, max_size=MAX_FRAME, close_timeout=1.0,
+                                 ping_interval=PING_INTERVAL, ping_timeout=PING_TIMEOUT)
+        except Exception as e:  # OSError, and OverflowError for a port beyond 65535: start() must hear
             self._error = e
             self._ready.set()
             return
@@ -172,6 +225,9 @@ class LiveServer:
     def _http(self, connection: ServerConnection, request: Request) -> Response | None:
         path = urllib.parse.unquote(request.path.split("?", 1)[0])
         if request.headers.get("Upgrade", "").lower() == "websocket":
+            if self._open >= MAX_CONNECTIONS:
+                return _response(503, f"lvca live holds {MAX_CONNECTIONS} connections already; close one and "
+                                      "retry\n".encode(), "text/plain; charset=utf-8")
             if path in ROSBRIDGE_PATHS or path == "/watch" or path.startswith("/operator/"):
                 return None
             return _not_found(f"no WebSocket route {path}; use /operator/<robot>, /watch, / or /rosbridge")
@@ -190,14 +246,32 @@ class LiveServer:
         where = f"{peer[0]}:{peer[1]}" if peer else "?"
         return f"{kind}#{self._count}@{where}"
 
+    def _limiter(self) -> _Limiter:
+        return _Limiter(self.rate, self._burst, self.board.clock)
+
+    def _dropped(self, station: _Station, robot: str | None) -> int:
+        """Count a frame over the rate on ``robot``; the number to complain about, if due."""
+        if robot is not None:
+            self.board.count(robot, "dropped")
+        return station.limiter.complaint()
+
+    def _too_fast(self, n: int) -> str:
+        return (f"{n} frames dropped: this connection sends faster than the {self.rate:g} frames a second "
+                f"allowed (2 a step of h = {float(self.info['h']):g} s, at least {RATE_MIN:g}/s); "
+                "send at most one command a step, e.g. at 50 Hz")
+
     async def _connection(self, conn: ServerConnection) -> None:
         path = urllib.parse.unquote(conn.request.path.split("?", 1)[0])
-        if path.startswith("/operator/"):
-            await self._operator(conn, path[len("/operator/"):])
-        elif path == "/watch":
-            await self._native(conn, _Station(conn, self._station_name(conn, "watch")))
-        else:
-            await self._rosbridge(conn)
+        self._open += 1
+        try:
+            if path.startswith("/operator/"):
+                await self._operator(conn, path[len("/operator/"):])
+            elif path == "/watch":
+                await self._native(conn, _Station(conn, self._station_name(conn, "watch")))
+            else:
+                await self._rosbridge(conn)
+        finally:
+            self._open -= 1
 
     async def _operator(self, conn: ServerConnection, robot: str) -> None:
         station = _Station(conn, self._station_name(conn, "operator"), robot, self.board.index.get(robot, -1))
@@ -223,15 +297,31 @@ class LiveServer:
     async def _native(self, conn: ServerConnection, station: _Station) -> None:
         await conn.send(self._welcome(station))
         self._stations.add(station)
+        station.limiter = limiter = self._limiter()
         try:
             async for frame in conn:
-                reply = self._on_native(station, frame)
+                if not limiter.admit() and not _says_done(frame):
+                    n = self._dropped(station, station.robot)
+                    if n:
+                        await conn.send(error_message(Refused(None, None, self._too_fast(n))))
+                    continue
+                reply = self._on_native_guarded(station, frame)
                 if reply is not None:
                     await conn.send(reply)
         except websockets.ConnectionClosed:
             pass
         finally:
             self._stations.discard(station)
+
+    def _on_native_guarded(self, station: _Station, frame) -> str | None:
+        try:
+            return self._on_native(station, frame)
+        except Exception as e:  # a frame nobody foresaw must cost its sender an error, not the connection
+            logging.getLogger(__name__).exception("a station's frame failed")
+            if station.robot is not None:
+                self.board.count(station.robot, "errors")
+            return error_message(Refused(None, None, f"this frame could not be handled ({type(e).__name__}); "
+                                                     "it was ignored, see docs/live-protocol.md"))
 
     def _on_native(self, station: _Station, frame) -> str | None:
         """Act on one station frame; the error frame to send back, or None."""
@@ -251,9 +341,11 @@ class LiveServer:
             cmd = board.command(station.robot, station.name, msg.v_ref, msg.omega_ref, msg.seq, msg.t, msg.echo)
         except Refused as e:
             if station.robot is not None:
-                board.record(station.robot, "error", 1.0)
+                board.count(station.robot, "errors")
             return error_message(e)
         station.last = cmd
+        if msg.seq is not None:
+            station.received_seq = msg.seq
         station.clamped += cmd.clamped
         if msg.echo is not None:
             board.record(station.robot, "round_trip", cmd.arrival - msg.echo)
@@ -261,10 +353,15 @@ class LiveServer:
 
     async def _rosbridge(self, conn: ServerConnection) -> None:
         session = RosbridgeSession(self.board, self._station_name(conn, "rosbridge"))
-        station = _Station(conn, session.station, ros=session)
+        station = _Station(conn, session.station, ros=session, limiter=self._limiter())
         self._stations.add(station)
         try:
             async for frame in conn:
+                if not station.limiter.admit():
+                    n = self._dropped(station, min(session.held, default=None))
+                    if n:
+                        await conn.send(status_frame(self._too_fast(n)))
+                    continue
                 for reply in session.handle(frame):
                     await conn.send(reply)
         except websockets.ConnectionClosed:
@@ -338,6 +435,9 @@ class LiveServer:
 
     def _you(self, station: _Station, row: list, now: float) -> dict:
         cmd = station.last
+        applied = self.board.seats[station.robot].current  # one attribute read: no lock needed
+        if applied is not None and applied.station != station.name:
+            applied = None
         you = {"robot": station.robot}
         for s in _YOU_SIGNALS:
             you[s] = number(row[COLUMN[s]])
@@ -349,7 +449,9 @@ class LiveServer:
             status = "idle"
         you["status"] = status
         you["clamped"] = station.clamped
-        you["ack"] = None if cmd is None else {"seq": cmd.seq, "t": cmd.client_time, "applied_step": cmd.applied_step}
+        you["ack"] = None if applied is None else {"seq": applied.seq, "t": applied.client_time,
+                                                   "applied_step": applied.applied_step}
+        you["received_seq"] = station.received_seq
         return you
 
     def _send_ros(self, station: _Station, snap: Snapshot, rows: list, cache: dict, now: float) -> None:

@@ -66,15 +66,11 @@ def _ms(samples) -> dict | None:
 def station_figures(board: Board, robot: str) -> dict:
     """summary.json's "live" "stations" entry of one live robot (times in ms)."""
     seat = board.seats[robot]
-    commands = [c for c in board.commands if c.robot == robot]
-    applied = [c for c in commands if c.applied_step is not None]
     metrics = seat.metrics
     return {
-        "connects": seat.connects, "commands": len(commands), "applied": len(applied),
-        "superseded": sum(c.superseded for c in commands), "clamped": sum(c.clamped for c in commands),
-        "errors": len(metrics.get("error", [])),
-        "command_to_step_ms": _ms([c.applied_at - c.arrival for c in applied]) or {"n": 0, "median": None,
-                                                                                   "p99": None, "max": None},
+        "connects": seat.connects, **seat.counts,
+        "command_to_step_ms": _ms(metrics.get("command_to_step", [])) or {"n": 0, "median": None,
+                                                                         "p99": None, "max": None},
         "state_to_send_ms": _ms(metrics.get("state_to_send", [])),
         "round_trip_ms": _ms(metrics.get("round_trip", [])),
     }
@@ -135,6 +131,9 @@ class _Session(RunHooks):
             # the replay ends where the run did, so that it has the same rows
             short = dataclasses.replace(self.scenario, t_end=(result.rows - 1) * self.scenario.h)
             write_atomic(self.out_dir / "replay.toml", replay_toml(short))
+        elif result is None or not result.rows:
+            # no row, nothing to replay: a replay.toml would rerun the whole scenario with no commands
+            (self.out_dir / "replay.toml").unlink(missing_ok=True)
         board = self.board
         host, port = self.address if self.address is not None else (self.host, None)
         paced = None if self.pacer.t0 is None else board.clock() - self.pacer.t0
