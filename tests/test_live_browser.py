@@ -4,8 +4,10 @@
 drawn, the slider and play move the time. (2) A live run through the real ``lvca live``: the
 page takes the one live robot, holds the up arrow for 2 s, lets go, says done; signals.csv
 shows the robot's v_ref rising along the keyboard's ramp to v_max, and falling back to 0 by
-the dead-man rule. A screenshot of each page is saved in the test's tmp_path and, if set, in
-the folder named by LVCA_TEST_ARTIFACTS.
+the dead-man rule. (3) Two live robots: the page holds the command at 0 while the run waits,
+Enter on the focused Done does nothing, Done (confirmed) stops the sending and the latency
+figure, and killing the server shows "disconnected". A screenshot of each page is saved in the
+test's tmp_path and, if set, in the folder named by LVCA_TEST_ARTIFACTS.
 """
 from __future__ import annotations
 
@@ -138,9 +140,9 @@ def test_playback_draws_the_arena_and_moves_in_time(browser, tmp_path):
         page.wait_for_timeout(200)  # a frame of the draw loop
         info = json.loads(page.evaluate("JSON.stringify(S.info)"))
         me = next(r for r in info["robots"] if r["name"] == "me")
-        grey = page.evaluate(_COUNT, [184, 184, 184])  # the filled obstacles
+        hatch = page.evaluate(_COUNT, [138, 109, 69])  # the hatch lines of the obstacles (arena.js)
         blue = page.evaluate(_COUNT, _rgb(me["color"]))
-        assert grey > 500 and blue > 100, (grey, blue)
+        assert hatch > 200 and blue > 100, (hatch, blue)
         assert page.locator("#robots li").count() == 2
         before = page.evaluate("document.getElementById('arena').toDataURL()")
         last = page.evaluate("S.run.times.length - 1")
@@ -152,8 +154,14 @@ def test_playback_draws_the_arena_and_moves_in_time(browser, tmp_path):
         v_end = read_signals(run)["me.v"][-1]
         assert page.locator("#bar-v .value").inner_text() == f"{v_end:.2f} m/s"
         page.locator("#time").evaluate("e => { e.value = 0; e.dispatchEvent(new Event('input')); }")
-        page.select_option("#speed", "8")
-        page.click("#play")
+        page.wait_for_timeout(100)
+        # back at t = 0 the trails start again: the same picture as at first
+        assert page.evaluate("document.getElementById('arena').toDataURL()") == before
+        page.select_option("#speed", "4")
+        page.focus("#speed")  # the keys work with the focus on the select too
+        page.keyboard.press("]")
+        assert page.evaluate("S.speed") == 8 and page.locator("#speed").input_value() == "8"
+        page.keyboard.press("p")
         page.wait_for_function("S.frame > 10", timeout=10_000)  # playing moves the frame on
         page.click("#play")
         _keep(page, tmp_path, "live_view.png")
@@ -172,12 +180,14 @@ def _pump(stream, lines: list, ready: threading.Event):
 
 
 @contextlib.contextmanager
-def _live(tmp_path: Path, name: str):
-    """``lvca live`` of a scenario with one live robot ``me``, in a subprocess: yields (url, run folder, process)."""
+def _live(tmp_path: Path, name: str, *extra: str):
+    """``lvca live`` of a scenario with one live robot ``me`` (and ``extra`` arguments), in a
+    subprocess: yields (url, run folder, process)."""
     scenario = _scenario(tmp_path / f"{name}.toml", name, 30.0, "live")
     out = tmp_path / name
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "live", str(scenario), "--port", "0",
-                             "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                             "--out", str(out), "--quiet", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
     lines: list[str] = []
     ready = threading.Event()
     threading.Thread(target=_pump, args=(proc.stdout, lines, ready), daemon=True).start()
@@ -201,10 +211,14 @@ def _take_me(page, url: str) -> None:
 
 
 def _say_done(page, proc) -> None:
+    asked = []
+    page.once("dialog", lambda d: (asked.append(d.message), d.accept()))
     page.click("#done")
     page.wait_for_function("S.ended !== null", timeout=20_000)
     assert "ended" in page.locator("#status").inner_text()
     assert proc.wait(timeout=30) == 0, proc.stderr.read()
+    assert len(asked) == 1 and "ends the run for everyone" in asked[0]  # the only live robot
+    assert page.locator("#input").inner_text() == "not sending (done)"
 
 
 def _check_summary(out: Path) -> None:
@@ -290,3 +304,44 @@ def test_live_station_drives_from_the_gamepad_and_rumbles(browser, tmp_path):
     f_max = 25.0 * V_MAX  # k_v (the default) * v_max, N
     assert max(r[1] for r in rumbles) <= np.abs(sig["me.force"]).max() / f_max + 1e-9
     _check_summary(out)
+
+
+def test_live_station_waits_at_zero_says_done_once_asked_and_shows_a_lost_server(browser, tmp_path):
+    errors: list[str] = []
+    page, other = _page(browser, errors), _page(browser, errors)
+    asked = []  # every confirmation the page asks for, accepted
+    page.on("dialog", lambda d: (asked.append(d.message), d.accept()))
+    with _live(tmp_path, "two", "--live", "me,other") as (url, out, proc):
+        try:
+            page.goto(url)
+            page.locator("#robots li[data-robot='me'] button").click()
+            page.wait_for_function("S.own === 'me' && S.status === 'waiting'", timeout=20_000)
+            page.keyboard.down("ArrowUp")  # held while the run waits: no ramp yet
+            page.wait_for_timeout(300)
+            assert page.evaluate("S.cmd.v") == 0
+            assert "held at 0 until the run starts" in page.locator("#input").inner_text()
+            page.focus("#done")
+            page.keyboard.press("Enter")  # not a click: Done stays unsaid, nothing asked
+            other.goto(url + "?robot=other")  # the second robot taken: the run starts
+            page.wait_for_function("S.status === 'running' && S.cmd.v > 0.05", timeout=20_000)
+            page.keyboard.up("ArrowUp")
+            page.wait_for_function("document.getElementById('status').innerText.includes('acknowledged')")
+            assert page.evaluate("S.doneSent") is False and asked == []
+            page.click("#done")
+            page.wait_for_function("S.you && S.you.status === 'done'", timeout=10_000)
+            assert len(asked) == 1 and "(other) are done too" in asked[0]
+            page.wait_for_timeout(100)
+            status = page.locator("#status").inner_text()
+            assert status.startswith("running") and "acknowledged" not in status  # other still drives
+            assert page.locator("#input").inner_text() == "not sending (done)"
+            proc.kill()  # the server dies: both pages must say so
+            for p in (page, other):
+                p.wait_for_function("document.getElementById('status').innerText.startsWith('disconnected')",
+                                    timeout=10_000)
+                assert p.evaluate("S.own") is None
+                assert "(yours)" not in p.locator("#own-title").inner_text()
+            _keep(page, tmp_path, "live_lost.png")
+        finally:
+            page.close()
+            other.close()
+    assert [e for e in errors if "WebSocket" not in e] == []  # the reconnection attempts fail, as they should

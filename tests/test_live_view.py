@@ -1,6 +1,7 @@
 """``lvca view``: /api/run against the folder's own signals and summary, the HTTP routes, the CLI."""
 from __future__ import annotations
 
+import gzip
 import json
 import signal
 import subprocess
@@ -12,7 +13,7 @@ import numpy as np
 import pytest
 
 from orchestrator.live.info import run_info
-from orchestrator.live.view import FIELDS, FRAME_RATE, ViewServer, frame_rows, read_run
+from orchestrator.live.view import DIGITS, FIELDS, FRAME_RATE, ViewServer, decimals, frame_rows, read_run
 from orchestrator.output import read_signals, read_summary
 from orchestrator.run import run_to_folder
 from orchestrator.scenario import load_scenario
@@ -85,13 +86,24 @@ def test_api_run_is_the_folder_decimated(run_dir):
     for name, d in data["robots"].items():
         assert set(d) == set(FIELDS)
         for f in FIELDS:
-            assert d[f] == sig[f"{name}.{f}"][expect].tolist(), (name, f)
+            want = sig[f"{name}.{f}"][expect]
+            top = np.abs(want).max()
+            # DIGITS significant digits of the column's largest magnitude: half a unit of the last one
+            tol = 0.5 * 10.0 ** (np.floor(np.log10(top)) - DIGITS + 1) if top > 0 else 0.0
+            assert np.abs(np.array(d[f]) - want).max() <= tol * (1 + 1e-9), (name, f)
     assert max(data["robots"]["left"]["v"]) > 0.1  # the robots moved: the values are not all zero
     assert data["summary"] == read_summary(run_dir)
     assert data["info"] == run_info(load_scenario(run_dir / "scenario.toml", check_fmus=False))
     kinds = sorted(s["kind"] for s in data["info"]["world"]["shapes"])
     assert kinds == ["polygon", "segment", "wall", "wall", "wall", "wall"]
     json.dumps(data, allow_nan=False)  # what the server sends: JSON without NaN
+
+
+@pytest.mark.parametrize("values, want", [([0.5, -0.2], 6), ([6.0, 1.0], 5), ([-12.5], 4), ([0.0, 0.0], 0),
+                                          ([float("nan"), 3e-3], 8), ([123456.0], 0), ([9.99e6], 0)])
+def test_decimals_keep_six_significant_digits_of_the_largest(values, want):
+    assert DIGITS == 6
+    assert decimals(np.array(values)) == want
 
 
 @pytest.mark.parametrize("dt, n", [(0.001, 1001), (0.01, 7), (0.007, 500), (0.02, 40), (0.03, 11), (0.5, 3),
@@ -138,9 +150,33 @@ def test_a_scenario_this_installation_cannot_load_still_plays(run_dir, tmp_path)
     assert (info["h"], info["t_end"], info["filter"]["tau"]) == (good["h"], good["t_end"], good["filter"]["tau"])
 
 
-def _get(url):
-    with urllib.request.urlopen(url, timeout=10) as r:
+def _get(url, **headers):
+    with urllib.request.urlopen(urllib.request.Request(url, headers=headers), timeout=10) as r:
         return r.status, r.headers["Content-Type"], r.read()
+
+
+def test_api_run_is_gzipped_for_a_browser_and_built_again_when_the_run_grows(run_dir, tmp_path):
+    folder = tmp_path / "growing"
+    folder.mkdir()
+    (folder / "scenario.toml").write_text((run_dir / "scenario.toml").read_text())
+    lines = (run_dir / "signals.csv").read_text().splitlines(keepends=True)
+    (folder / "signals.csv").write_text("".join(lines[:101]))  # rows 0..99, t <= 0.99 s
+    server = ViewServer(folder, port=0)
+    host, port = server.start()
+    try:
+        url = f"http://{host}:{port}/api/run"
+        with urllib.request.urlopen(urllib.request.Request(url, headers={"Accept-Encoding": "gzip, deflate"})) as r:
+            assert r.headers["Content-Encoding"] == "gzip"
+            first = json.loads(gzip.decompress(r.read()))
+        assert first == json.loads(_get(url)[2])  # the same body, plain
+        assert first["times"][-1] == 0.99
+        with open(folder / "signals.csv", "a") as f:  # the run writes more rows
+            f.write("".join(lines[101:]))
+        grown = json.loads(gzip.decompress(_get(url, **{"Accept-Encoding": "gzip"})[2]))
+        assert grown["times"][-1] == 3.0 and grown == json.loads(_get(url)[2])
+        assert grown == json.loads(json.dumps(read_run(folder)))
+    finally:
+        server.stop()
 
 
 def test_the_server_routes(run_dir):

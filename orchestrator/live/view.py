@@ -2,11 +2,14 @@
 
 :func:`read_run` turns a folder into the JSON of ``/api/run`` (the scenario's
 :func:`~orchestrator.live.info.run_info`, decimated signals, summary.json);
-:class:`ViewServer` serves it and the station files over HTTP. The folder is read
-again at each ``/api/run``, so a live run that is still going shows the rows on disk.
+:class:`ViewServer` serves it and the station files over HTTP. ``/api/run`` is built again
+only when the folder's signals (or summary.json) change on disk, so a live run that is still
+going shows the rows written so far, and a finished one is built once; it is gzipped for a
+browser that accepts it.
 """
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import threading
@@ -26,6 +29,9 @@ from .static import static_file
 FRAME_RATE = 50.0
 #: the signals of each robot a playback shows
 FIELDS = ("x", "y", "theta", "v", "v_ref", "v_new", "force")
+#: significant digits of each signal column sent, counted at the column's largest magnitude
+#: (positions within 10 m to 1e-5 m, speeds within 1 m/s to 1e-6 m/s): plenty for drawing
+DIGITS = 6
 
 
 class NotARun(ValueError):
@@ -93,6 +99,20 @@ def _column(values: np.ndarray) -> list:
     return [v if math.isfinite(v) else None for v in values.tolist()]
 
 
+def decimals(values: np.ndarray, digits: int = DIGITS) -> int:
+    """The decimals that keep ``digits`` significant digits of the largest finite magnitude of
+    ``values`` (0 for a column of zeros or of non-finite values only)."""
+    finite = np.abs(values[np.isfinite(values)])
+    top = float(finite.max()) if finite.size else 0.0
+    return max(0, digits - math.floor(math.log10(top)) - 1) if top > 0 else 0
+
+
+def _rounded(values: np.ndarray) -> list:
+    """A signal column for drawing: :func:`decimals` decimals (a shorter JSON), null for non-finite."""
+    d = decimals(values)
+    return [round(v, d) if math.isfinite(v) else None for v in values.tolist()]
+
+
 def frame_rows(times: np.ndarray, rate: float = FRAME_RATE) -> np.ndarray:
     """Indices of the rows to show: every n-th row, n the fewest rows spanning 1/rate s
     (``times`` in s, evenly spaced), and the last row."""
@@ -108,9 +128,10 @@ def read_run(folder) -> dict:
     """The JSON of ``/api/run`` for a run folder (lengths m, angles rad, speeds m/s, forces N).
 
     ``info`` (:func:`run_info` of its scenario.toml), ``times`` (s, at most :data:`FRAME_RATE`
-    frames per s plus the last row), ``robots`` (name -> each of :data:`FIELDS` -> list, aligned
-    with ``times``; null for a non-finite value), ``summary`` (summary.json, or null) and
-    ``folder``.
+    frames per s plus the last row, as written), ``robots`` (name -> each of :data:`FIELDS` ->
+    list, aligned with ``times``, rounded to :data:`DIGITS` significant digits of the column's
+    largest magnitude (:func:`decimals`); null for a non-finite value), ``summary``
+    (summary.json, or null) and ``folder``.
 
     Raises
     ------
@@ -139,10 +160,48 @@ def read_run(folder) -> dict:
     rows = frame_rows(times)
     robots = {}
     for r in info["robots"]:
-        robots[r["name"]] = {f: _column(columns[f"{r['name']}.{f}"][rows]) for f in FIELDS
+        robots[r["name"]] = {f: _rounded(columns[f"{r['name']}.{f}"][rows]) for f in FIELDS
                              if f"{r['name']}.{f}" in columns}
     return _clean({"folder": str(folder.resolve()), "info": info, "times": _column(times[rows]),
                    "robots": robots, "summary": summary})
+
+
+def _stamp(folder: Path) -> tuple:
+    """What changes when the folder's run changes: (name, mtime ns, size) of its signals and summary."""
+    stamp = []
+    for name in ("signals.csv", "signals.parquet", "summary.json", "scenario.toml"):
+        try:
+            st = (folder / name).stat()
+        except OSError:
+            continue
+        stamp.append((name, st.st_mtime_ns, st.st_size))
+    return tuple(stamp)
+
+
+class RunBody:
+    """The body of ``/api/run`` for one folder (JSON bytes, and gzipped on demand), built again
+    only when :func:`_stamp` of the folder changes. Thread-safe."""
+
+    def __init__(self, folder: Path):
+        self.folder = folder
+        self._lock = threading.Lock()
+        self._stamp = None
+        self._json: bytes = b""
+        self._gzip: bytes | None = None
+
+    def get(self, gzipped: bool = False) -> bytes:
+        """The JSON (raises :class:`NotARun`), gzipped if ``gzipped``."""
+        with self._lock:
+            stamp = _stamp(self.folder)
+            if stamp != self._stamp or not self._json:
+                self._json = json.dumps(read_run(self.folder), allow_nan=False, separators=(",", ":")).encode()
+                self._gzip = None
+                self._stamp = stamp
+            if not gzipped:
+                return self._json
+            if self._gzip is None:
+                self._gzip = gzip.compress(self._json, compresslevel=5)
+            return self._gzip
 
 
 class ViewServer:
@@ -157,12 +216,13 @@ class ViewServer:
         self.host, self.port = host, port
         self.httpd: ThreadingHTTPServer | None = None
         self.thread: threading.Thread | None = None
+        self.run_body = RunBody(self.folder)
 
     def session(self) -> dict:
         return {"mode": "view", "folder": str(self.folder.resolve())}
 
     def start(self) -> tuple[str, int]:
-        read_run(self.folder)  # a folder that cannot be shown fails here, not in the browser
+        self.run_body.get()  # a folder that cannot be shown fails here, not in the browser
         view = self
 
         class Handler(BaseHTTPRequestHandler):
@@ -174,10 +234,12 @@ class ViewServer:
                 if path == "/api/session":
                     return self._json(200, view.session())
                 if path == "/api/run":
+                    gz = "gzip" in (self.headers.get("Accept-Encoding") or "").lower()
                     try:
-                        return self._json(200, read_run(view.folder))
+                        body = view.run_body.get(gzipped=gz)
                     except NotARun as exc:
                         return self._json(404, {"error": str(exc)})
+                    return self._send(200, body, "application/json", encoding="gzip" if gz else None)
                 found = static_file(path)
                 if found is None:
                     return self._send(404, b"not found", "text/plain; charset=utf-8")
@@ -186,9 +248,12 @@ class ViewServer:
             def _json(self, status, body):
                 self._send(status, json.dumps(body, allow_nan=False).encode(), "application/json")
 
-            def _send(self, status, body: bytes, content_type: str):
+            def _send(self, status, body: bytes, content_type: str, encoding: str | None = None):
                 self.send_response(status)
                 self.send_header("Content-Type", content_type)
+                if encoding:
+                    self.send_header("Content-Encoding", encoding)
+                self.send_header("Vary", "Accept-Encoding")
                 self.send_header("Content-Length", str(len(body)))
                 self.send_header("Cache-Control", "no-store")
                 self.end_headers()

@@ -1,4 +1,4 @@
-// The arena, like the paper's Fig. 8: grid in m, obstacles grey, walls thick, trails, goals, and each
+// The arena, like the paper's Fig. 8: grid in m, obstacles hatched, walls thick, trails, goals, and each
 // robot's footprint and safety discs with its heading; the own (or, in playback, the shown) robot ringed.
 import { S, $ } from "./state.js";
 import { prepare } from "./canvas.js";
@@ -18,12 +18,12 @@ function worldBounds() {
   } else {
     for (const s of world.shapes || []) for (const p of s.points) add(p[0], p[1], s.radius || 0);
     for (const r of S.info.robots) if (r.goal) add(r.goal[0], r.goal[1], r.safety_radius);
-    if (S.run) {
-      for (const r of S.info.robots) {
-        const d = S.run.robots[r.name];
-        if (!d || !d.x) continue;
-        for (let i = 0; i < d.x.length; i++) add(d.x[i], d.y[i], r.safety_radius);
-      }
+  }
+  if (S.run) {  // every recorded path (once: the playback's data never changes)
+    for (const r of S.info.robots) {
+      const d = S.run.robots[r.name];
+      if (!d || !d.x) continue;
+      for (let i = 0; i < d.x.length; i++) add(d.x[i], d.y[i], r.safety_radius);
     }
   }
   for (const r of S.robots) add(r.x, r.y, (S.byName[r.name] || {}).safety_radius || 0);
@@ -40,10 +40,13 @@ function niceStep(span, count) {
 
 export function drawArena() {
   const [ctx, W, H] = prepare($("arena"));
-  // the box only grows (a live robot leaving it), so the picture does not jump
-  const nb = worldBounds();
-  const ob = S.bounds;
-  S.bounds = ob ? [Math.min(ob[0], nb[0]), Math.max(ob[1], nb[1]), Math.min(ob[2], nb[2]), Math.max(ob[3], nb[3])] : nb;
+  // the box only grows (a live robot leaving it), so the picture does not jump; a playback's box
+  // holds every recorded path from the start
+  if (!(S.run && S.bounds)) {
+    const nb = worldBounds();
+    const ob = S.bounds;
+    S.bounds = ob ? [Math.min(ob[0], nb[0]), Math.max(ob[1], nb[1]), Math.min(ob[2], nb[2]), Math.max(ob[3], nb[3])] : nb;
+  }
   const [x0, x1, y0, y1] = S.bounds;
   const padL = 52, padR = 14, padT = 14, padB = 40;
   const k = Math.min((W - padL - padR) / (x1 - x0), (H - padT - padB) / (y1 - y0));
@@ -80,17 +83,16 @@ export function drawArena() {
   ctx.fillText("y (m)", 0, -6);
   ctx.restore();
 
-  // obstacles grey, walls thick and dark (as the run's figures draw them)
+  // obstacles hatched with a dark outline (no robot's colour, grey included, looks like them),
+  // walls thick and dark (as the run's figures draw them)
   for (const s of (S.info.world || {}).shapes || []) {
     ctx.beginPath();
-    if (s.kind === "circle") {
-      ctx.arc(X(s.points[0][0]), Y(s.points[0][1]), k * s.radius, 0, 2 * Math.PI);
-      ctx.fillStyle = "#b8b8b8"; ctx.strokeStyle = "#595959"; ctx.lineWidth = 1;
-      ctx.fill(); ctx.stroke();
-    } else if (s.kind === "polygon") {
-      s.points.forEach((p, i) => (i ? ctx.lineTo(X(p[0]), Y(p[1])) : ctx.moveTo(X(p[0]), Y(p[1]))));
+    if (s.kind === "circle" || s.kind === "polygon") {
+      if (s.kind === "circle") ctx.arc(X(s.points[0][0]), Y(s.points[0][1]), k * s.radius, 0, 2 * Math.PI);
+      else s.points.forEach((p, i) => (i ? ctx.lineTo(X(p[0]), Y(p[1])) : ctx.moveTo(X(p[0]), Y(p[1]))));
       ctx.closePath();
-      ctx.fillStyle = "#b8b8b8"; ctx.strokeStyle = "#595959"; ctx.lineWidth = 1;
+      ctx.fillStyle = hatch(ctx);
+      ctx.strokeStyle = OBSTACLE_EDGE; ctx.lineWidth = 2;
       ctx.fill(); ctx.stroke();
     } else {
       const [a, b] = s.points;
@@ -103,24 +105,7 @@ export function drawArena() {
     }
   }
 
-  // trails
-  ctx.lineWidth = 1.5;
-  for (const r of S.info.robots) {
-    ctx.strokeStyle = r.color;
-    ctx.globalAlpha = 0.8;
-    ctx.beginPath();
-    if (S.run) {
-      const d = S.run.robots[r.name];
-      if (d && d.x) for (let i = 0; i <= S.frame; i++) {
-        if (d.x[i] === null) continue;
-        i ? ctx.lineTo(X(d.x[i]), Y(d.y[i])) : ctx.moveTo(X(d.x[i]), Y(d.y[i]));
-      }
-    } else {
-      (S.trails[r.name] || []).forEach((p, i) => (i ? ctx.lineTo(X(p[0]), Y(p[1])) : ctx.moveTo(X(p[0]), Y(p[1]))));
-    }
-    ctx.stroke();
-    ctx.globalAlpha = 1;
-  }
+  drawTrails(ctx, W, H, X, Y);
 
   // goals as crosses
   for (const r of S.info.robots) {
@@ -134,7 +119,8 @@ export function drawArena() {
     ctx.stroke();
   }
 
-  // robots: footprint disc, dashed safety disc, heading, name; the own robot ringed in black
+  // robots: footprint disc, dashed safety disc, heading; the own robot ringed in black
+  const labels = [];
   for (const s of S.robots) {
     const r = S.byName[s.name];
     if (!r || s.x === null || s.y === null) continue;
@@ -160,12 +146,105 @@ export function drawArena() {
       ctx.lineWidth = mine ? 3 : 2;
       ctx.stroke();
     }
-    ctx.font = mine ? "bold 13px system-ui, sans-serif" : "12px system-ui, sans-serif";
-    ctx.fillStyle = "#111";
-    ctx.textAlign = "center";
-    ctx.textBaseline = "bottom";
-    ctx.fillText(s.name + (mine && S.own ? " (you)" : ""), cx, cy - Math.max(fr, k * r.safety_radius) - 2);
+    labels.push([s.name + (mine && S.own ? " (you)" : ""), cx, cy, Math.max(fr, k * r.safety_radius) + 2, mine]);
   }
+  // names last, over walls and discs, with a white halo; kept inside the canvas (below the robot
+  // when there is no room above it)
+  ctx.save();
+  ctx.textAlign = "center";
+  ctx.textBaseline = "middle";
+  ctx.lineJoin = "round";
+  for (const [text, cx, cy, off, mine] of labels) {
+    ctx.font = mine ? "bold 13px system-ui, sans-serif" : "12px system-ui, sans-serif";
+    const half = ctx.measureText(text).width / 2 + 3, lh = 15;
+    let y = cy - off - lh / 2;
+    if (y - lh / 2 < 0) y = cy + off + lh / 2;
+    y = Math.max(lh / 2, Math.min(H - lh / 2, y));
+    const x = Math.max(half, Math.min(W - half, cx));
+    ctx.strokeStyle = "rgba(255, 255, 255, 0.9)";
+    ctx.lineWidth = 4;
+    ctx.strokeText(text, x, y);
+    ctx.fillStyle = "#111";
+    ctx.fillText(text, x, y);
+  }
+  ctx.restore();
+}
+
+const OBSTACLE_EDGE = "#3b2f1e";
+let hatchPattern = null;
+
+// a diagonal brown hatch on a pale ground: the fill of the obstacles
+function hatch(ctx) {
+  if (!hatchPattern) {
+    const tile = document.createElement("canvas");
+    tile.width = tile.height = 8;
+    const t = tile.getContext("2d");
+    t.fillStyle = "#efe6d6";
+    t.fillRect(0, 0, 8, 8);
+    t.strokeStyle = "#8a6d45";
+    t.lineWidth = 1.5;
+    t.beginPath();
+    t.moveTo(-2, 10); t.lineTo(10, -2);
+    t.moveTo(-2, 2); t.lineTo(2, -2);
+    t.moveTo(6, 10); t.lineTo(10, 6);
+    t.stroke();
+    hatchPattern = ctx.createPattern(tile, "repeat");
+  }
+  return hatchPattern;
+}
+
+// The trails live on their own canvas, drawn on incrementally: each frame adds the points since the
+// last one; a new size, a grown box or a seek backwards in a playback starts it again.
+const trails = { canvas: null, key: null, frame: -1, drawn: {} };
+
+// the points of robot name's trail: [count of every point so far, getter of point j (m) or null]
+function trailPoints(name) {
+  if (S.run) {
+    const d = S.run.robots[name];
+    if (!d || !d.x) return [0, null];
+    return [S.frame + 1, (j) => (d.x[j] === null || d.y[j] === null ? null : [d.x[j], d.y[j]])];
+  }
+  const t = S.trails[name] || [];
+  const dropped = t.dropped || 0;
+  return [dropped + t.length, (j) => (j < dropped ? null : t[j - dropped])];
+}
+
+function drawTrails(ctx, W, H, X, Y) {
+  const dpr = window.devicePixelRatio || 1;
+  const key = [W, H, dpr, ...S.bounds].join(",");
+  if (!trails.canvas) trails.canvas = document.createElement("canvas");
+  const c = trails.canvas;
+  if (key !== trails.key || (S.run && S.frame < trails.frame)) {
+    c.width = Math.round(W * dpr);
+    c.height = Math.round(H * dpr);
+    trails.key = key;
+    trails.drawn = {};
+  }
+  trails.frame = S.run ? S.frame : -1;
+  const tc = c.getContext("2d");
+  tc.setTransform(dpr, 0, 0, dpr, 0, 0);
+  tc.lineWidth = 1.5;
+  tc.lineJoin = tc.lineCap = "round";  // the pieces of a trail drawn frame by frame meet smoothly
+  for (const r of S.info.robots) {
+    const [n, at] = trailPoints(r.name);
+    const seen = trails.drawn[r.name] || { n: 0, last: null };
+    if (!at || n <= seen.n) continue;
+    tc.strokeStyle = r.color;
+    tc.beginPath();
+    let last = seen.last;
+    if (last) tc.moveTo(X(last[0]), Y(last[1]));
+    for (let j = seen.n; j < n; j++) {
+      const p = at(j);
+      if (!p) continue;
+      last ? tc.lineTo(X(p[0]), Y(p[1])) : tc.moveTo(X(p[0]), Y(p[1]));
+      last = p;
+    }
+    tc.stroke();
+    trails.drawn[r.name] = { n, last };
+  }
+  ctx.globalAlpha = 0.8;
+  ctx.drawImage(c, 0, 0, W, H);
+  ctx.globalAlpha = 1;
 }
 
 function label(v, step) {

@@ -2,7 +2,7 @@
 // commands sent at SEND_HZ while a robot is held (protocol lvca-live/1, docs/live-protocol.md).
 // Units: m, rad, s, m/s, rad/s, N.
 import { S, $, CHART_SPAN, fmt, now, setInfo } from "./state.js";
-import { setStatus, showError, updateStatus } from "./status.js";
+import { setStatus, showError, clearErrors, updateStatus } from "./status.js";
 import { renderLobby, renderLobbyStates, setTakeHandler } from "./lobby.js";
 import { setupKeys, steer, rumble } from "./input.js";
 
@@ -21,8 +21,10 @@ export function startLive(session) {
   const wanted = new URLSearchParams(location.search).get("robot");
   if (wanted) take(wanted);
   $("start").onclick = () => send(S.op || S.watch, { type: "start" });
-  $("done").onclick = sayDone;
+  $("done").onclick = (e) => { if (e.detail !== 0) sayDone(); };  // a click, not Enter on a focused button
   $("release").onclick = release;
+  // a clicked button lets go of the focus, so that Space (stop) and Enter do not press it again
+  for (const id of ["start", "done", "release"]) $(id).addEventListener("click", (e) => e.currentTarget.blur());
   setupKeys();
   setInterval(tick, 1000 / SEND_HZ);
 }
@@ -41,9 +43,23 @@ function connectWatch() {
   S.watch = ws;
   ws.onmessage = (e) => onMessage(ws, e);
   ws.onclose = () => {
-    if (S.watch === ws) S.watch = null;
+    if (S.watch !== ws) return;  // closed by this page, on a take
+    S.watch = null;
+    lost();
     if (!S.op && !S.pending && !S.ended) setTimeout(connectWatch, 1000);  // the server may come back
   };
+}
+
+// a socket the page did not close has closed: say so until /watch is back (its welcome)
+function lost() {
+  if (S.ended) return;
+  S.disconnected = true;
+  S.own = null;
+  S.you = null;
+  S.ack = null;
+  S.dirty = true;
+  renderLobby();
+  updateStatus();
 }
 
 function take(name) {
@@ -56,10 +72,10 @@ function take(name) {
     if (S.pending === ws) S.pending = null;
     if (S.op === ws) {
       S.op = null;
+      $("input").textContent = S.doneSent ? "not sending (done)" : S.ended ? "not sending (the run has ended)" : "";
       if (!S.ended) {  // after the end, the page keeps showing whose robot it was
-        S.own = null;
-        S.you = null;
-        if (e.code !== 1000) showError(`connection to ${name} lost (code ${e.code}); take it again`);
+        if (e.code !== 1000) S.lostRobot = name;  // "take it again" once /watch is back
+        lost();
       }
     }
     renderLobby();
@@ -70,6 +86,13 @@ function take(name) {
 // a last stop, then done: this station sends no more commands (the run ends once every live operator is done)
 function sayDone() {
   if (!S.op || S.doneSent) return;
+  // the page cannot see which other operators are done, only which live robots another station holds
+  const others = S.robots.filter((r) => r.taken && r.name !== S.own && (S.byName[r.name] || {}).live);
+  const ask = others.length === 0
+    ? `Done ends the run for everyone: no other station drives a live robot now. Stop driving ${S.own} and end the run?`
+    : `Done is final: this page stops driving ${S.own} for good, and once the other live operators ` +
+      `(${others.map((r) => r.name).join(", ")}) are done too, the run ends for everyone. Say done?`;
+  if (!window.confirm(ask)) return;
   S.cmd.v = 0;
   S.cmd.omega = 0;
   S.cmd.seq += 1;
@@ -85,6 +108,8 @@ function release() {
   S.op = null;
   S.own = null;
   S.you = null;
+  S.ack = null;
+  $("input").textContent = "";
   connectWatch();
   ws.close(1000);
   renderLobby();
@@ -99,6 +124,11 @@ function onMessage(ws, e) {
   }
   if (msg.type === "welcome") {
     if (msg.info) setInfo(msg.info);
+    if (S.disconnected && ws === S.watch) {
+      S.disconnected = false;
+      if (S.lostRobot) showError(`the connection to ${S.lostRobot} was lost; take it again`);
+      S.lostRobot = null;
+    }
     if (ws === S.pending && msg.robot) {
       S.pending = null;
       S.op = ws;
@@ -110,10 +140,14 @@ function onMessage(ws, e) {
       S.doneSent = false;
       S.history = [];
       S.echo = null;  // a state of the watch stream, received before the take, is no round trip
+      S.ack = null;
+      S.disconnected = false;
+      clearErrors();
       if (S.watch) { const w = S.watch; S.watch = null; w.close(1000); }
     }
     if (msg.status) S.status = msg.status;
     renderLobby();
+    updateStatus();
   } else if (msg.type === "state") {
     if (ws !== (S.op || S.watch)) return;  // one stream of states at a time
     onState(msg);
@@ -137,12 +171,16 @@ function onState(msg) {
   S.stamp = msg.stamp;
   S.robots = msg.robots;
   S.you = msg.you || null;
+  const ack = S.you && S.you.ack;
+  if (ack && ack.t !== null && (!S.ack || S.ack.seq !== ack.seq)) {
+    S.ack = { seq: ack.seq, ms: 1000 * (now() - ack.t) };  // measured once: sent -> this state's arrival
+  }
   for (const r of msg.robots) {
     const trail = S.trails[r.name] || (S.trails[r.name] = []);
     const last = trail[trail.length - 1];
     if (msg.status !== "waiting" && (!last || Math.hypot(r.x - last[0], r.y - last[1]) > TRAIL_STEP)) {
       trail.push([r.x, r.y]);
-      if (trail.length > TRAIL_MAX) trail.splice(0, trail.length - TRAIL_MAX);
+      if (trail.length > TRAIL_MAX) trail.dropped = (trail.dropped || 0) + trail.splice(0, trail.length - TRAIL_MAX).length;
     }
   }
   const sel = msg.robots.find((r) => r.name === S.selected);
@@ -163,14 +201,21 @@ function tick() {
   const t = now();
   const dt = S.lastTick ? Math.min(0.1, t - S.lastTick) : 1 / SEND_HZ;
   S.lastTick = t;
-  const { pad, source, dead } = steer(c, t, dt);
-  if (S.status !== "ended" && !S.ended && !S.doneSent) {
-    c.seq += 1;
-    const msg = { type: "command", v_ref: c.v, omega_ref: c.omega, seq: c.seq, t: t };
-    if (S.echo !== null) { msg.echo = S.echo; S.echo = null; }
-    send(S.op, msg);
+  const waiting = S.status === "waiting";
+  // before the start the command stays at 0, so that a key held then ramps from 0 at the start
+  const { pad, source, dead } = waiting ? { pad: null, source: "keys", dead: false } : steer(c, t, dt);
+  if (waiting) { c.v = 0; c.omega = 0; }
+  const input = $("input");
+  if (S.status === "ended" || S.ended || S.doneSent) {
+    input.textContent = `not sending (${S.doneSent ? "done" : "the run has ended"})`;
+    return;
   }
-  $("input").textContent = `sent v_ref ${fmt(c.v)} m/s, ω_ref ${fmt(c.omega)} rad/s (${source})` +
-    (S.doneSent ? ", done: no more commands" : dead ? ", dead-man: no input" : "");
+  c.seq += 1;
+  const msg = { type: "command", v_ref: c.v, omega_ref: c.omega, seq: c.seq, t: t };
+  if (S.echo !== null) { msg.echo = S.echo; S.echo = null; }
+  send(S.op, msg);
+  S.lastSent = t;
+  input.textContent = `sent v_ref ${fmt(c.v)} m/s, ω_ref ${fmt(c.omega)} rad/s (${source})` +
+    (waiting ? ", held at 0 until the run starts" : dead ? ", dead-man: no input" : "");
   rumble(pad, t);
 }

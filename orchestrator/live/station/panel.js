@@ -9,22 +9,29 @@ function selectedEntry() {
   return S.robots.find((r) => r.name === S.selected) || null;
 }
 
+// m/s: the shown robot's v_max; with none shown, the largest of the robots'
 function vMaxOf(name) {
   if (name === S.own && S.limits) return S.limits.v_max;
+  if (!name) return Math.max(0, ...S.info.robots.map((r) => r.v_max || 0)) || 1;
   return (S.byName[name] || {}).v_max || 1;
 }
 
+// N: f_max = k_v v_max of the shown robot (or of the largest v_max)
 function fMaxOf(name) {
   if (name === S.own && S.limits && S.limits.f_max > 0) return S.limits.f_max;
-  const r = S.byName[name] || {};
-  return (S.info.filter.k_v * r.v_max) || 1;
+  return (S.info.filter.k_v * vMaxOf(name)) || 1;
+}
+
+function title() {
+  if (S.selected) return `${S.selected}${S.selected === S.own ? " (yours)" : ""}`;
+  if (S.mode !== "live") return "No robot selected";
+  return S.free.length ? "Take a free robot to drive it" : "No free robot: click a robot to follow it";
 }
 
 export function drawBars() {
   const r = selectedEntry();
-  $("own-title").textContent = !S.selected ? (S.mode === "live" ? "Take a free robot to drive it" : "No robot selected")
-    : `${S.selected}${S.selected === S.own ? " (yours)" : ""}`;
-  const vMax = S.selected ? vMaxOf(S.selected) : 1;
+  $("own-title").textContent = title();
+  const vMax = vMaxOf(S.selected);
   $("scale-min").textContent = `−${fmt(vMax)}`;
   $("scale-max").textContent = `+${fmt(vMax)}`;
   for (const key of ["v_ref", "v_new", "v"]) {
@@ -49,7 +56,7 @@ export function drawBars() {
 export function drawGauge() {
   const [ctx, W, H] = prepare($("gauge"));
   const r = selectedEntry();
-  const fMax = S.selected ? fMaxOf(S.selected) : 1;
+  const fMax = fMaxOf(S.selected);
   const f = r && r.force !== null ? r.force : 0;
   const cx = W / 2, cy = H - 36, R = Math.min(W / 2 - 40, cy - 26);
   const ang = (x) => -Math.PI / 2 + (Math.PI / 2) * Math.max(-1, Math.min(1, x / fMax));
@@ -94,7 +101,7 @@ export function drawChart() {
   } else {
     rows = S.history;
   }
-  const vMax = S.selected ? vMaxOf(S.selected) : 1;
+  const vMax = vMaxOf(S.selected);
   const left = 34, right = W - 6, top = 6, bottom = H - 18;
   const tEnd = rows.length ? rows[rows.length - 1][0] : 0;
   const tLeft = rows.length ? Math.max(rows[0][0], tEnd - CHART_SPAN) : 0;  // the first 10 s fill from the left

@@ -28,16 +28,17 @@ export async function startView() {
   slider.max = run.times.length - 1;
   slider.oninput = () => { S.playing = false; showFrame(+slider.value); };
   $("play").onclick = togglePlay;
-  $("speed").onchange = () => { S.speed = +$("speed").value; };
+  $("speed").onchange = () => { S.speed = +$("speed").value; $("speed").blur(); };
+  // P, Space, [ and ] work wherever the focus is; the arrows go to a focused slider or select
   window.addEventListener("keydown", (e) => {
-    if (e.target.tagName === "SELECT") return;
     if (e.code === "Space" || e.code === "KeyP") { e.preventDefault(); togglePlay(); }
     else if (e.code === "ArrowLeft" || e.code === "ArrowRight") {
-      if (e.target.tagName === "INPUT") return;  // the slider moves itself
+      if (e.target.tagName === "INPUT" || e.target.tagName === "SELECT") return;
       e.preventDefault();
       S.playing = false;
       showFrame(S.frame + (e.code === "ArrowLeft" ? -1 : 1));
     } else if (e.code === "BracketLeft" || e.code === "BracketRight") {
+      e.preventDefault();
       const i = SPEEDS.indexOf(S.speed) + (e.code === "BracketLeft" ? -1 : 1);
       S.speed = SPEEDS[Math.max(0, Math.min(SPEEDS.length - 1, i))];
       $("speed").value = String(S.speed);

@@ -9,6 +9,10 @@ export const S = {
   limits: null, deadMan: 0.5, you: null,
   trails: {}, history: [], bounds: null,
   watch: null, op: null, pending: null, ended: null, free: [],
+  disconnected: false,   // a socket closed that the page did not close, until /watch says welcome again
+  lostRobot: null,       // the robot whose connection was lost (to say "take it again" once back)
+  ack: null,             // {seq, ms}: the latest acknowledged command and its latency, measured once
+  lastSent: null,        // s (now()) of the latest command sent
   // view mode
   run: null, frame: 0, playing: false, speed: 1,
 };

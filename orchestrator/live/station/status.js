@@ -1,6 +1,8 @@
 // The status line and the error box, in both modes.
 import { S, $, fmt, now } from "./state.js";
 
+const ERROR_LIFE = 10;  // s an error stays shown (unless closed before)
+
 export function setStatus(kind, text) {
   const el = $("status");
   el.textContent = "";
@@ -10,12 +12,27 @@ export function setStatus(kind, text) {
   el.appendChild(span);
 }
 
+// a line in the error box, over the page's top right corner, with its own close button
 export function showError(text) {
   const box = $("errors");
   const line = document.createElement("div");
-  line.textContent = text;
+  const msg = document.createElement("span");
+  msg.textContent = text;
+  const close = document.createElement("button");
+  close.type = "button";
+  close.className = "close";
+  close.title = "close";
+  close.setAttribute("aria-label", "close this message");
+  close.textContent = "×";
+  close.onclick = () => line.remove();
+  line.append(msg, close);
   box.prepend(line);
   while (box.children.length > 4) box.lastChild.remove();
+  setTimeout(() => line.remove(), 1000 * ERROR_LIFE);
+}
+
+export function clearErrors() {
+  $("errors").textContent = "";
 }
 
 export function updateStatus() {
@@ -30,14 +47,17 @@ export function updateStatus() {
   }
   if (S.ended) {
     setStatus("ended", `ended (${S.ended.reason}) at t = ${fmt(S.t)} s; run folder ${S.ended.folder}`);
+  } else if (S.disconnected) {
+    setStatus("ended", "disconnected: lost the server, reconnecting…");
   } else if (S.status === "waiting") {
     const live = S.info.robots.filter((r) => r.live).length;
     setStatus("waiting", `waiting: ${live - S.free.length} of ${live} live robot(s) taken; ` +
       "the run starts when all are, or on Start");
   } else {
     const you = S.you;
-    const ack = you && you.ack && you.ack.t !== null
-      ? `, command #${you.ack.seq} acknowledged ${fmt(1000 * (now() - you.ack.t), 0)} ms after sending` : "";
+    // the latency of the latest acknowledged command, while this page sends commands
+    const sending = S.op && !S.doneSent && S.lastSent && now() - S.lastSent < 1;
+    const ack = sending && S.ack ? `, command #${S.ack.seq} acknowledged ${fmt(S.ack.ms, 0)} ms after sending` : "";
     const who = S.own ? `driving ${S.own} (${you ? you.status : "..."})` : "watching";
     setStatus(S.status, `${S.status}: t = ${fmt(S.t)} s of ${fmt(T, 1)} s, ${who}${ack}`);
   }
