@@ -255,6 +255,11 @@ class LiveServer:
             self.board.count(robot, "dropped")
         return station.limiter.complaint()
 
+    async def _back_off(self) -> None:
+        # read a flooding connection no faster than its rate: its frames wait in its TCP buffers,
+        # and TCP makes its sender wait, rather than this thread parsing and dropping them
+        await asyncio.sleep(1.0 / self.rate)
+
     def _too_fast(self, n: int) -> str:
         return (f"{n} frames dropped: this connection sends faster than the {self.rate:g} frames a second "
                 f"allowed (2 a step of h = {float(self.info['h']):g} s, at least {RATE_MIN:g}/s); "
@@ -304,6 +309,7 @@ class LiveServer:
                     n = self._dropped(station, station.robot)
                     if n:
                         await conn.send(error_message(Refused(None, None, self._too_fast(n))))
+                    await self._back_off()
                     continue
                 reply = self._on_native_guarded(station, frame)
                 if reply is not None:
@@ -361,6 +367,7 @@ class LiveServer:
                     n = self._dropped(station, min(session.held, default=None))
                     if n:
                         await conn.send(status_frame(self._too_fast(n)))
+                    await self._back_off()
                     continue
                 for reply in session.handle(frame):
                     await conn.send(reply)
