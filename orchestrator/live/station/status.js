@@ -37,6 +37,7 @@ export function clearErrors() {
 
 export function updateStatus() {
   const T = S.info ? S.info.t_end : 0;
+  document.body.classList.toggle("disconnected", !!S.disconnected && !S.ended);
   if (S.mode === "view") {
     const run = S.run;
     const st = run.summary ? run.summary.status : "no summary yet";
