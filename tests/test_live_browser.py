@@ -6,7 +6,8 @@ page takes the one live robot, holds the up arrow for 2 s, lets go, says done; s
 shows the robot's v_ref rising along the keyboard's ramp to v_max, and falling back to 0 by
 the dead-man rule. (3) Two live robots: the page holds the command at 0 while the run waits,
 Enter on the focused Done does nothing, Done (confirmed) stops the sending and the latency
-figure, and killing the server shows "disconnected". A screenshot of each page is saved in the
+figure, a refused take shows the server's error until a take succeeds, and killing the server
+shows "disconnected". A screenshot of each page is saved in the
 test's tmp_path and, if set, in the folder named by LVCA_TEST_ARTIFACTS.
 """
 from __future__ import annotations
@@ -322,7 +323,14 @@ def test_live_station_waits_at_zero_says_done_once_asked_and_shows_a_lost_server
             assert "held at 0 until the run starts" in page.locator("#input").inner_text()
             page.focus("#done")
             page.keyboard.press("Enter")  # not a click: Done stays unsaid, nothing asked
-            other.goto(url + "?robot=other")  # the second robot taken: the run starts
+            other.goto(url + "?robot=me")  # taken: the server's error, over the page
+            box = other.locator("#errors div")
+            box.first.wait_for(timeout=10_000)
+            assert "already driven" in box.first.inner_text()
+            assert other.evaluate("getComputedStyle(document.getElementById('errors')).position") == "fixed"
+            other.locator("#robots li[data-robot='other'] button").click()  # the run starts
+            other.wait_for_function("S.own === 'other'", timeout=10_000)
+            assert box.count() == 0  # a successful take clears the errors
             page.wait_for_function("S.status === 'running' && S.cmd.v > 0.05", timeout=20_000)
             page.keyboard.up("ArrowUp")
             page.wait_for_function("document.getElementById('status').innerText.includes('acknowledged')")
