@@ -6,6 +6,7 @@ import json
 import math
 import re
 import threading
+import time
 import urllib.error
 import urllib.request
 from pathlib import Path
@@ -22,7 +23,7 @@ from orchestrator.live.board import Board, LiveLimits, Refused
 from orchestrator.live.client import Station, StationRefused, go_to_goal, station_url
 from orchestrator.live.info import run_info
 from orchestrator.live.protocol import SCHEMAS, parse
-from orchestrator.live.server import LiveServer
+from orchestrator.live.server import MAX_CONNECTIONS, LiveServer
 from orchestrator.scenario.load import load_scenario
 from orchestrator.units import COLUMN, SIGNALS
 
@@ -62,6 +63,14 @@ BAD = [
     ('{"v_ref": 0, "omega_ref": 0, "t": "now"}', "t"),
     ('{"v_ref": 0, "omega_ref": 0, "echo": -1.0}', "echo"),
     ('{"v_ref": 0, "omega_ref": 0, "echo": 1e9}', "echo"),
+    # legal JSON that once closed the connection (1011): integers beyond a double, deep nesting
+    ('{"v_ref": 1' + "0" * 400 + ', "omega_ref": 0}', "v_ref"),
+    ('{"v_ref": 0.1, "omega_ref": 0, "seq": 1' + "0" * 400 + "}", "seq"),
+    ('{"v_ref": 0.1, "omega_ref": 0, "seq": 9223372036854775808}', "seq"),
+    ('{"v_ref": 0.1, "omega_ref": 0, "t": -1' + "0" * 400 + "}", "t"),
+    ("[" * 20000 + "]" * 20000, None),
+    ('{"v_ref": ' + "[" * 20000 + "]" * 20000 + ', "omega_ref": 0}', None),
+    ('{"v_ref": "' + "x" * 60000 + '", "omega_ref": 0}', "v_ref"),
 ]
 
 
@@ -248,6 +257,9 @@ def test_every_bad_message_gets_its_error_and_the_robot_drives_on(live):
     errors = run(go())
     assert [e["field"] for e in errors] == [field for _, field in BAD]
     assert errors[9]["value"] == "NaN" and errors[0]["value"] == "not json"
+    for (frame, _), error in zip(BAD, errors):  # an error echoes a bounded part of what it got
+        assert len(json.dumps(error)) <= 1200, (frame[:40], len(json.dumps(error)))
+    assert errors[-1]["value"] == "x" * 200 + "…"
     assert board.seats["robot1"].counts["errors"] == len(BAD)
     assert board.seats["robot1"].counts["commands"] == len(BAD) + 1
 
@@ -366,3 +378,153 @@ def test_a_station_refused_at_connect_raises_with_the_servers_error(live):
                 pass
         return e.value.error
     assert run(go())["field"] == "robot"
+
+
+# -- what one connection may cost -----------------------------------------------------------
+
+def test_a_flooding_station_loses_its_excess_and_costs_the_other_robot_nothing(live):
+    board, url, server = live
+    flood_frames, normal_commands = 4000, 25
+
+    async def flood(station):
+        frame = json.dumps({"v_ref": 0.2, "omega_ref": 0.0})
+        for i in range(flood_frames):
+            await station.send(frame)
+            if i % 100 == 0:
+                await asyncio.sleep(0)
+
+    async def normal(station):
+        for _ in range(normal_commands):
+            await station.command(0.3, 0.1)
+            await asyncio.sleep(2 * H)  # 25 Hz, one command every second step
+
+    async def go():
+        async with Station(url, "robot1") as one, Station(url, "robot2") as two:
+            await one.start()
+            await _until(two, _running, "the start")
+            began = time.monotonic()
+            await asyncio.gather(flood(one), normal(two))
+            last = two.seq
+            state = await _until(two, lambda m: m["type"] == "state" and (m["you"]["ack"] or {}).get("seq") == last,
+                                 "the normal station's last command applied")
+            # the flooding connection stays open and, at a sane rate, drives its robot again
+            first = one.seq + 1
+            await _until(one, lambda m: m["type"] == "state", "a state")
+            while (one.state["you"]["received_seq"] or 0) < first:
+                await one.command(0.1, 0.0)
+                for _ in range(5):  # states that queued while it flooded come first
+                    await _until(one, lambda m: m["type"] == "state", "a state")
+            return one.errors, two.errors, state, time.monotonic() - began, one.seq
+    errors_one, errors_two, state, seconds, after = run(go())
+    one, two = board.seats["robot1"].counts, board.seats["robot2"].counts
+    assert errors_two == [] and two["dropped"] == 0 and two["errors"] == 0
+    assert two["commands"] == normal_commands and two["applied"] + two["superseded"] == normal_commands
+    assert state["you"]["ack"]["applied_step"] is not None
+    assert one["dropped"] > 0 and one["commands"] + one["dropped"] == flood_frames + after
+    assert one["commands"] <= server._burst + server.rate * (seconds + 1)  # the rate, not the flood
+    assert errors_one and all(e["field"] is None and "frames a second allowed" in e["message"] for e in errors_one)
+    assert len(errors_one) <= seconds + 2  # at most one a second
+    assert sum(int(e["message"].split()[0]) for e in errors_one) <= one["dropped"]
+
+
+def test_a_frame_the_server_fails_on_costs_an_error_not_the_connection(live, monkeypatch):
+    import orchestrator.live.server as server_module
+    board, url, _ = live
+    real = server_module.parse
+
+    def fragile(frame, now):
+        if "boom" in frame:
+            raise ZeroDivisionError("nobody foresaw this")
+        return real(frame, now)
+    monkeypatch.setattr(server_module, "parse", fragile)
+
+    async def go():
+        async with Station(url, "robot1") as one:
+            await one.send('{"boom": 1}')
+            error = await _until(one, lambda m: m["type"] == "error", "the error")
+            await one.start()
+            await one.command(0.2, 0.0)
+            await _until(one, lambda m: m["type"] == "state" and m["you"]["received_seq"] == one.seq, "the command")
+            return error
+    error = run(go())
+    assert error["field"] is None and "ZeroDivisionError" in error["message"]
+    assert board.seats["robot1"].counts["errors"] == 1
+
+
+def test_ack_is_the_latest_applied_command_and_received_seq_the_latest_received(live):
+    board, url, _ = live
+
+    async def go():
+        async with Station(url, "robot1") as one:
+            await one.start()
+            await _until(one, _running, "the start")
+            acks, received = [], []
+            for _ in range(10):
+                for _ in range(3):  # faster than the steps: most are superseded
+                    await one.command(0.2, 0.0)
+                m = await _until(one, lambda m: m["type"] == "state", "a state")
+                acks.append(m["you"]["ack"])
+                received.append(m["you"]["received_seq"])
+            last = one.seq
+            m = await _until(one, lambda m: m["type"] == "state" and (m["you"]["ack"] or {}).get("seq") == last,
+                             "the last command applied")
+            return acks + [m["you"]["ack"]], received
+    acks, received = run(go())
+    applied = {c.seq: c.applied_step for c in board.commands if c.applied_step is not None}
+    for ack in acks:
+        if ack is not None:
+            assert ack["applied_step"] is not None and applied.get(ack["seq"], ack["applied_step"]) == ack["applied_step"]
+    assert received == [3 * (i + 1) for i in range(10)]  # every state: the latest seq received
+
+
+def test_a_frozen_station_loses_its_robot_within_a_few_pings(live):
+    from orchestrator.live.server import PING_INTERVAL, PING_TIMEOUT
+    board, url, _ = live
+
+    async def go():
+        frozen = await connect(station_url(url, "robot1"), ping_interval=None)  # answers no ping of its own accord
+        assert json.loads(await frozen.recv())["type"] == "welcome"
+        frozen.transport.pause_reading()  # the machine froze: nothing read, no pong, no FIN
+        refused = 0
+        deadline = time.monotonic() + 10 * (PING_INTERVAL + PING_TIMEOUT)
+        while True:
+            try:
+                async with Station(url, "robot1") as again:
+                    return refused, again.welcome
+            except StationRefused as e:
+                assert e.error["field"] == "robot"
+                refused += 1
+            assert time.monotonic() < deadline, "the frozen station still holds its robot"
+            await asyncio.sleep(0.2)
+    refused, welcome = run(go())
+    assert refused >= 1 and welcome["robot"] == "robot1"
+    assert board.seats["robot1"].connects == 2
+
+
+def test_the_server_holds_at_most_max_connections_and_says_so(live):
+    from websockets.exceptions import InvalidStatus
+    board, url, _ = live
+    watch = url.replace("http", "ws") + "watch"
+
+    async def go():
+        held = [await connect(watch) for _ in range(MAX_CONNECTIONS)]
+        try:
+            with pytest.raises(InvalidStatus) as e:
+                await connect(watch)
+            await held.pop().close()
+            await asyncio.sleep(0.1)
+            async with connect(watch) as one_more:
+                welcome = json.loads(await one_more.recv())
+            return e.value.response, welcome
+        finally:
+            await asyncio.gather(*(c.close() for c in held))
+    response, welcome = run(go())
+    assert response.status_code == 503 and b"connections" in response.body
+    assert welcome["type"] == "welcome"
+
+
+def test_a_server_asked_for_a_port_out_of_range_says_so_at_once(info):
+    names = [r["name"] for r in info["robots"]]
+    server = LiveServer(Board(names, {names[0]: LiveLimits(V_MAX, OMEGA_MAX)}), info, port=99999)
+    with pytest.raises(OSError, match="cannot listen on 127.0.0.1:99999"):
+        server.start()

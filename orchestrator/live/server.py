@@ -48,6 +48,8 @@ STALE = 0.25
 #: a connection may send a burst of :data:`BURST` s worth, at least :data:`BURST_MIN` frames
 #: (a rosbridge client subscribes to a few topics at once on connecting)
 RATE_PER_STEP, RATE_MIN, BURST, BURST_MIN = 2, 100.0, 0.1, 32
+#: frames dropped from a flooding connection between two pauses of 1/rate s in reading it
+BACK_OFF = 32
 #: s between two errors saying a connection sends too fast
 DROP_ERROR_PERIOD = 1.0
 #: s between two keepalive pings, and s without the pong after which a connection is dead:
@@ -86,6 +88,7 @@ class _Limiter:
         self.rate, self.burst, self.clock = rate, burst, clock
         self.tokens, self.at = burst, clock()
         self.dropped = 0  # since the last error about it
+        self.dropped_total = 0
         self.told = -math.inf  # board time (s) of that error
 
     def admit(self) -> bool:
@@ -96,6 +99,7 @@ class _Limiter:
             self.tokens -= 1.0
             return True
         self.dropped += 1
+        self.dropped_total += 1
         return False
 
     def complaint(self) -> int:
@@ -255,10 +259,13 @@ class LiveServer:
             self.board.count(robot, "dropped")
         return station.limiter.complaint()
 
-    async def _back_off(self) -> None:
-        # read a flooding connection no faster than its rate: its frames wait in its TCP buffers,
-        # and TCP makes its sender wait, rather than this thread parsing and dropping them
-        await asyncio.sleep(1.0 / self.rate)
+    async def _back_off(self, limiter: "_Limiter") -> None:
+        # read a flooding connection at most BACK_OFF frames per 1/rate s: the rest of its flood
+        # waits in its TCP buffers, and TCP makes its sender wait, rather than this thread parsing
+        # and dropping every frame (which starves the master of CPU); fast enough still that its
+        # pongs, queued behind the flood, come back within the keepalive's timeout
+        if limiter.dropped_total % BACK_OFF == 0:
+            await asyncio.sleep(1.0 / self.rate)
 
     def _too_fast(self, n: int) -> str:
         return (f"{n} frames dropped: this connection sends faster than the {self.rate:g} frames a second "
@@ -309,7 +316,7 @@ class LiveServer:
                     n = self._dropped(station, station.robot)
                     if n:
                         await conn.send(error_message(Refused(None, None, self._too_fast(n))))
-                    await self._back_off()
+                    await self._back_off(station.limiter)
                     continue
                 reply = self._on_native_guarded(station, frame)
                 if reply is not None:
@@ -367,7 +374,7 @@ class LiveServer:
                     n = self._dropped(station, min(session.held, default=None))
                     if n:
                         await conn.send(status_frame(self._too_fast(n)))
-                    await self._back_off()
+                    await self._back_off(station.limiter)
                     continue
                 for reply in session.handle(frame):
                     await conn.send(reply)
