@@ -415,3 +415,111 @@ def test_commands_csv_is_streamed_during_the_run(tmp_path, monkeypatch):
     result, s = run_live(scenario(tmp_path, [LIVE], t_end=0.4), out, serve=FakeStations(script))
     assert result.error is None and seen and seen[0] > 5  # the header and the commands applied so far
     assert 0 <= s["live"]["waited"] < 5.0
+
+
+# -- the board's races and rules, with a fake clock -------------------------------------------
+
+def fake_board(live=("a", "b")) -> tuple[Board, FakeClock]:
+    board = Board(["a", "b", "c"], {name: LiveSource(0.5, 1.0, 0.5).limits for name in live})
+    board.clock = FakeClock()
+    return board, board.clock
+
+
+def test_a_robot_let_go_never_gets_its_old_command_back():
+    board, clock = fake_board()
+    board.claim("a", "st")
+    board.command("a", "st", 0.3, 0.2)
+    clock.t = 0.01
+    assert board.take("a", 1, clock.t) == (0.3, 0.2)
+    board.release("a", "st")  # e.g. rosbridge unadvertise, then advertise again at once
+    board.claim("a", "st")
+    clock.t = 0.02
+    assert board.take("a", 2, clock.t) == (0.0, 0.0)
+
+
+@pytest.mark.parametrize("first", ["claims", "request"])
+def test_started_by_is_what_started_the_run_when_it_did(first):
+    board, _ = fake_board()
+    if first == "request":
+        board.claim("a", "st1")
+        board.request_start()
+        board.claim("b", "st2")  # every robot taken now, but the run had started already
+        assert board.started_by == "start request"
+    else:
+        board.claim("a", "st1")
+        board.claim("b", "st2")
+        board.release("a", "st1")  # what board.free() says afterwards is no matter
+        board.request_start()
+        assert board.started_by == "every live robot taken"
+    assert board.started.is_set()
+
+
+def test_take_leaves_a_command_that_arrived_after_now_for_the_next_step():
+    board, clock = fake_board()
+    board.claim("a", "st")
+    clock.t = 0.001
+    early = board.command("a", "st", 0.1, 0.0)
+    clock.t = 0.012  # the master read now = 0.010, then the server's thread got the lock first
+    late = board.command("a", "st", 0.2, 0.0)
+    assert board.take("a", 1, 0.010) == (0.1, 0.0)
+    assert early.applied_step == 1 and not early.superseded and late.applied_step is None
+    assert board.take("a", 2, 0.020) == (0.2, 0.0)
+    assert late.applied_step == 2
+    counts = board.seats["a"].counts
+    assert (counts["commands"], counts["applied"], counts["superseded"]) == (2, 2, 0)
+    assert min(board.seats["a"].metrics["command_to_step"]) >= 0.0  # never negative
+
+
+def test_done_ends_the_run_once_every_robot_taken_is_done():
+    board, _ = fake_board()
+    assert not board.all_done()  # nobody took any robot
+    board.request_start()
+    board.claim("a", "st")
+    assert not board.all_done()
+    board.done("a", "st")
+    assert board.all_done()  # b was never taken: it does not hold the run
+    board.claim("b", "st2")
+    assert not board.all_done()
+    board.release("b", "st2")
+    assert not board.all_done()  # taken once: its operator must say done
+    board.claim("b", "st3")
+    board.done("b", "st3")
+    assert board.all_done()
+
+
+def test_the_command_log_consumes_the_commands_and_the_board_keeps_counts(tmp_path):
+    from orchestrator.live.record import CommandLog
+    from orchestrator.live.session import station_figures
+    board, clock = fake_board()
+    log = CommandLog(tmp_path / "commands.csv", board, lambda: 0.0)
+    board.claim("a", "st")
+    for k in range(1, 201):
+        clock.t = k * 0.01 - 0.005
+        board.command("a", "st", 0.1, 0.0)
+        board.command("a", "st", 0.9, 0.0)  # supersedes the first, clamped
+        clock.t = k * 0.01
+        board.take("a", k, clock.t)
+        log.write()
+    assert len(board.commands) <= 2  # only the commands whose fate is not known yet
+    log.close()
+    assert len(board.commands) == 0
+    rows = (tmp_path / "commands.csv").read_text().splitlines()
+    assert len(rows) == 1 + 400
+    figures = station_figures(board, "a")
+    assert {k: figures[k] for k in ("commands", "applied", "superseded", "clamped", "dropped", "errors")} == {
+        "commands": 400, "applied": 200, "superseded": 200, "clamped": 200, "dropped": 0, "errors": 0}
+    assert figures["command_to_step_ms"]["n"] == 200
+    assert figures["command_to_step_ms"]["max"] == pytest.approx(5.0)
+
+
+def test_the_pacer_freezes_the_start_up_heap_for_the_paced_run():
+    import gc
+    from orchestrator.live.pacing import Pacer
+    board, _ = fake_board()
+    pacer = Pacer(board, 10)
+    pacer.start(Bus(["a", "b", "c"]), 0.01, 0.0)
+    try:
+        assert gc.get_freeze_count() > 0
+    finally:
+        pacer.stop()
+    assert gc.get_freeze_count() == 0
