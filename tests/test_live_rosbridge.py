@@ -165,3 +165,96 @@ def test_unadvertise_lets_go_and_unsubscribe_stops_the_messages(live):
 
 def check_float(message: dict) -> bool:
     return set(message["msg"]) == {"data"} and isinstance(message["msg"]["data"], float)
+
+
+BIG = "1" + "0" * 400  # an integer no double holds
+
+
+def test_legal_but_odd_frames_get_a_status_and_the_connection_stays_open(live):
+    board, url, _ = live
+    ws_url = url.replace("http", "ws")
+    frames = [  # (frame, words of the status, id the status carries)
+        ('{"op":"publish","topic":"/robot1/cmd_vel","msg":{"linear":{"x":%s},"angular":{"z":0}}}' % BIG,
+         "linear.x", None),
+        ('{"op":"subscribe","topic":"/robot1/odom","throttle_rate":%s,"id":"t"}' % BIG, "throttle_rate", "t"),
+        ('{"op":"subscribe","topic":"/robot1/odom","throttle_rate":NaN}', "throttle_rate", None),
+        ('{"op":"subscribe","topic":"/robot1/odom","id":[1]}', "id must be", None),
+        ('{"op":"unsubscribe","topic":"/robot1/odom","id":{"a":1}}', "id must be", None),
+        ('{"op":"call_service","service":"/x","id":NaN}', "id must be", None),
+        ('{"op":5,"id":"x"}', "string op", "x"),
+        ('{"op":"subscribe","topic":"/robot1/odom","type":{"a":1}}', "has type", None),
+        ("[" * 20000 + "]" * 20000, "not JSON", None),
+        ('{"op":"subscribe","topic":"/robot1/odom","compression":[1]}', "compression", None),
+    ]
+
+    async def go():
+        async with connect(ws_url) as ws:
+            replies = []
+            for frame, _, _ in frames:
+                await ws.send(frame)
+                replies.append(json.loads(await ws.recv()))
+            board.request_start()  # the states move: the subscription gets them
+            await ws.send(json.dumps({"op": "subscribe", "id": "ok", "topic": "/robot1/odom"}))
+            odom = json.loads(await ws.recv())
+            return replies, odom
+    replies, odom = run(go())
+    for (frame, words, id), reply in zip(frames, replies):
+        assert reply["op"] == "status" and reply["level"] == "error" and words in reply["msg"], (frame[:50], reply)
+        assert reply.get("id") == id and len(reply["msg"]) < 400
+    assert odom["op"] == "publish" and odom["topic"] == "/robot1/odom"
+    assert board.seats["robot1"].counts["commands"] == 0
+
+
+def test_unadvertise_then_advertise_does_not_bring_the_old_command_back(live):
+    board, url, _ = live
+    ws_url = url.replace("http", "ws")
+    advertise = json.dumps({"op": "advertise", "topic": "/robot1/cmd_vel", "type": "geometry_msgs/Twist"})
+
+    async def cmd_vel(ws, predicate, what):
+        for _ in range(500):
+            m = json.loads(await ws.recv())
+            if m.get("topic") == "/robot1/cmd_vel" and predicate(m["msg"]["linear"]["x"]):
+                return m
+        raise AssertionError(f"no cmd_vel {what}")
+
+    async def go():
+        async with connect(ws_url) as ws:
+            await ws.send(advertise)
+            await ws.send(json.dumps({"op": "subscribe", "topic": "/robot1/cmd_vel"}))
+            board.request_start()
+            await ws.send(json.dumps({"op": "publish", "topic": "/robot1/cmd_vel",
+                                      "msg": {"linear": {"x": 0.3}, "angular": {"z": 0.0}}}))
+            await cmd_vel(ws, lambda x: x == 0.3, "of 0.3")
+            await ws.send(json.dumps({"op": "unadvertise", "topic": "/robot1/cmd_vel"}))
+            await ws.send(advertise)  # within the dead-man time of the 0.3
+            await cmd_vel(ws, lambda x: x == 0.0, "of 0 after the unadvertise")
+            return [(await cmd_vel(ws, lambda x: True, ""))["msg"]["linear"]["x"] for _ in range(10)]
+    after = run(go())
+    assert after == [0.0] * 10 and board.holder("robot1") is None  # the connection closed
+
+
+def test_subscription_ids_per_topic_are_capped_and_the_throttle_is_kept_per_topic():
+    from orchestrator.live.board import Board, LiveLimits
+    from orchestrator.live.rosbridge import MAX_IDS, RosbridgeSession
+    session = RosbridgeSession(Board(["r"], {"r": LiveLimits(0.5, 1.0)}), "st")
+
+    def ask(**message):
+        return session.handle(json.dumps({"topic": "/r/odom", **message}))
+    for i in range(MAX_IDS):
+        assert ask(op="subscribe", id=f"s{i}", throttle_rate=100 + i) == []
+    refused = ask(op="subscribe", id="one-more")
+    assert len(refused) == 1 and f"{MAX_IDS} subscriptions" in json.loads(refused[0])["msg"]
+    assert ask(op="subscribe", id="s5", throttle_rate=50) == []  # an id it holds: renewed, not refused
+    assert session.due(0.0) == ["/r/odom"]
+    assert session.due(0.049) == [] and session.due(0.05) == ["/r/odom"]  # the smallest throttle, 50 ms
+    assert ask(op="unsubscribe", id="s5") == []
+    assert session.due(0.05 + 0.099) == [] and session.due(0.05 + 0.1) == ["/r/odom"]  # now s0's 100 ms
+    assert ask(op="unsubscribe") == [] and session.due(100.0) == []
+
+
+def test_odometry_stamps_its_header_in_ros_1_and_ros_2_spellings():
+    from orchestrator.live.rosbridge import ros_message
+    from orchestrator.units import SIGNALS
+    header = ros_message("odom", "r", 1234, 12.345, [0.0] * len(SIGNALS))["header"]
+    assert header["seq"] == 1234 and header["frame_id"] == "odom"
+    assert header["stamp"] == {"secs": 12, "nsecs": 345_000_000, "sec": 12, "nanosec": 345_000_000}
