@@ -168,3 +168,31 @@ def test_lvca_live_runs_two_python_stations_among_two_modelled_operators(tmp_pat
                              "--out", str(tmp_path / "replay"), "--quiet"], capture_output=True, text=True)
     assert replay.returncode == 0, replay.stderr
     assert (tmp_path / "replay" / "signals.csv").read_bytes() == (out / "signals.csv").read_bytes()
+
+
+def _lvca_live(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", "live", *map(str, args), "--quiet"],
+                          capture_output=True, text=True, timeout=timeout)
+
+
+@pytest.mark.parametrize("port", [99999, -1])
+def test_lvca_live_refuses_a_port_out_of_range_at_once(tmp_path, port):
+    out = tmp_path / "out"
+    p = _lvca_live(_scenario(tmp_path / "s.toml"), "--port", port, "--out", out)
+    assert p.returncode == 2 and f"--port {port}" in p.stderr and "0 to pick a free one" in p.stderr
+    assert not out.exists()
+
+
+def test_lvca_live_on_a_busy_port_says_so_once_and_leaves_no_replay(tmp_path):
+    import socket
+    out = tmp_path / "out"
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        p = _lvca_live(_scenario(tmp_path / "s.toml"), "--port", port, "--out", out)
+    assert p.returncode == 2, p.stderr
+    assert p.stderr.count(f"cannot listen on 127.0.0.1:{port}") == 1 and "lvca live: lvca live" not in p.stderr
+    assert f"the folder {out} holds no rows" in p.stderr
+    assert not (out / "replay.toml").exists()  # nothing to replay
+    assert json.loads((out / "summary.json").read_text())["rows_written"] == 0
