@@ -82,7 +82,7 @@ async def _stations(url: str) -> dict:
                 assert await leaver.recv() is not None
             seen["errors"] = leaver.errors
         seen["left_live2"] = True
-        await asyncio.sleep(DEAD_MAN + 0.1)  # a reconnection sooner would resume the old command (see Board.take)
+        await asyncio.sleep(DEAD_MAN + 0.1)  # let go: stopped at once, and past the dead-man time anyway
         seen["live2"] = await drive_to_goal(url, "live2")
         seen["live1"] = await driver1
         seen["watch_errors"] = watch.errors
