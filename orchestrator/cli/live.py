@@ -126,6 +126,7 @@ def _live_report(live: dict) -> str:
         c2s = s["command_to_step_ms"]
         lines.append(f"  {name}: {s['commands']} commands, {s['applied']} applied, {s['superseded']} superseded, "
                      f"{s['clamped']} clamped, {s['errors']} errors"
+                     + (f", {s['dropped']} frames dropped (sent too fast)" if s["dropped"] else "")
                      + ("" if not c2s["n"] else f"; command to step median {c2s['median']:.2f} ms"))
     return "\n".join(lines)
 

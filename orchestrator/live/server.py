@@ -117,7 +117,7 @@ def _response(status: int, data: bytes, content_type: str) -> Response:
 
 
 def _says_done(frame) -> bool:
-    # "done" is never dropped, however fast the station sends: it may end the run
+    # a station's first "done" is never dropped, however fast it sends: it may end the run
     return len(frame) < 64 and (b"done" in frame if isinstance(frame, bytes) else "done" in frame)
 
 
@@ -312,7 +312,7 @@ class LiveServer:
         station.limiter = limiter = self._limiter()
         try:
             async for frame in conn:
-                if not limiter.admit() and not _says_done(frame):
+                if not limiter.admit() and (station.done or not _says_done(frame)):
                     n = self._dropped(station, station.robot)
                     if n:
                         await conn.send(error_message(Refused(None, None, self._too_fast(n))))
