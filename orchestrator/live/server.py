@@ -253,18 +253,18 @@ class LiveServer:
     def _limiter(self) -> _Limiter:
         return _Limiter(self.rate, self._burst, self.board.clock)
 
-    def _dropped(self, station: _Station, robot: str | None) -> int:
-        """Count a frame over the rate on ``robot``; the number to complain about, if due."""
+    async def _drop(self, station: _Station, robot: str | None, say) -> None:
+        """A frame over the rate: count it on ``robot``, complain (``say(text)`` is the frame) at
+        most once a second, and read this connection at most BACK_OFF frames per 1/rate s."""
         if robot is not None:
             self.board.count(robot, "dropped")
-        return station.limiter.complaint()
-
-    async def _back_off(self, limiter: "_Limiter") -> None:
-        # read a flooding connection at most BACK_OFF frames per 1/rate s: the rest of its flood
-        # waits in its TCP buffers, and TCP makes its sender wait, rather than this thread parsing
-        # and dropping every frame (which starves the master of CPU); fast enough still that its
-        # pongs, queued behind the flood, come back within the keepalive's timeout
-        if limiter.dropped_total % BACK_OFF == 0:
+        n = station.limiter.complaint()
+        if n:
+            await station.conn.send(say(self._too_fast(n)))
+        # the rest of a flood waits in its TCP buffers, and TCP makes its sender wait, rather than
+        # this thread parsing and dropping every frame (which starves the master of CPU); often
+        # enough still that its pongs, queued behind the flood, come back within the keepalive
+        if station.limiter.dropped_total % BACK_OFF == 0:
             await asyncio.sleep(1.0 / self.rate)
 
     def _too_fast(self, n: int) -> str:
@@ -313,10 +313,7 @@ class LiveServer:
         try:
             async for frame in conn:
                 if not limiter.admit() and (station.done or not _says_done(frame)):
-                    n = self._dropped(station, station.robot)
-                    if n:
-                        await conn.send(error_message(Refused(None, None, self._too_fast(n))))
-                    await self._back_off(station.limiter)
+                    await self._drop(station, station.robot, lambda text: error_message(Refused(None, None, text)))
                     continue
                 reply = self._on_native_guarded(station, frame)
                 if reply is not None:
@@ -371,10 +368,7 @@ class LiveServer:
         try:
             async for frame in conn:
                 if not station.limiter.admit():
-                    n = self._dropped(station, min(session.held, default=None))
-                    if n:
-                        await conn.send(status_frame(self._too_fast(n)))
-                    await self._back_off(station.limiter)
+                    await self._drop(station, min(session.held, default=None), status_frame)
                     continue
                 for reply in session.handle(frame):
                     await conn.send(reply)
