@@ -501,6 +501,28 @@ def test_a_frozen_station_loses_its_robot_within_a_few_pings(live):
     assert board.seats["robot1"].connects == 2
 
 
+def test_a_station_that_only_sends_is_alive_though_it_answers_no_ping(live):
+    from orchestrator.live.server import PING_INTERVAL, PING_TIMEOUT
+    board, url, _ = live
+
+    async def go():
+        # max_queue=None: once it reads again, for its closing handshake, nothing stops it
+        async with connect(station_url(url, "robot1"), ping_interval=None, max_queue=None) as sender:
+            assert json.loads(await sender.recv())["type"] == "welcome"
+            sender.transport.pause_reading()  # reads nothing, so answers no ping
+            sent = 0
+            for _ in range(int(1.5 * (PING_INTERVAL + PING_TIMEOUT) / 0.05)):
+                await sender.send(json.dumps({"v_ref": 0.1, "omega_ref": 0.0}))
+                sent += 1
+                await asyncio.sleep(0.05)
+            alive = sent, board.holder("robot1"), sender.state.name
+            sender.transport.resume_reading()  # for its closing handshake
+            return alive
+    sent, holder, state = run(go())
+    assert holder is not None and state == "OPEN"
+    assert board.seats["robot1"].counts["commands"] == sent and board.seats["robot1"].connects == 1
+
+
 def test_the_server_holds_at_most_max_connections_and_says_so(live):
     from websockets.exceptions import InvalidStatus
     board, url, _ = live

@@ -52,8 +52,9 @@ RATE_PER_STEP, RATE_MIN, BURST, BURST_MIN = 2, 100.0, 0.1, 32
 BACK_OFF = 32
 #: s between two errors saying a connection sends too fast
 DROP_ERROR_PERIOD = 1.0
-#: s between two keepalive pings, and s without the pong after which a connection is dead:
-#: a station whose machine froze (no TCP FIN) lets go of its robot within some 3 s
+#: s between two keepalive pings, and s without the pong (nor any frame) after which a
+#: connection is dead: a station whose machine froze (no TCP FIN) lets go of its robot within
+#: some 3 s, while one that sends and never reads (so never answers a ping) stays
 PING_INTERVAL, PING_TIMEOUT = 1.0, 2.0
 #: WebSocket connections the server holds at once (all routes); one more gets HTTP 503
 MAX_CONNECTIONS = 64
@@ -150,6 +151,7 @@ class LiveServer:
         self._k_v = float(info["filter"]["k_v"])
         self._stations: set[_Station] = set()
         self._open = 0  # WebSocket connections open, on every route
+        self._heard: dict[ServerConnection, float] = {}  # board time (s) of each one's latest frame
         self._count = 0
         self._thread: threading.Thread | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -206,7 +208,7 @@ class LiveServer:
         try:
             server = await serve(self._connection, self.host, self.port, process_request=self._http,
                                  compression=None, max_size=MAX_FRAME, close_timeout=1.0,
-                                 ping_interval=PING_INTERVAL, ping_timeout=PING_TIMEOUT)
+                                 ping_interval=None)  # self._keepalive instead
         except Exception as e:  # OSError, and OverflowError for a port beyond 65535: start() must hear
             self._error = e
             self._ready.set()
@@ -275,6 +277,8 @@ class LiveServer:
     async def _connection(self, conn: ServerConnection) -> None:
         path = urllib.parse.unquote(conn.request.path.split("?", 1)[0])
         self._open += 1
+        self._heard[conn] = self.board.clock()
+        keepalive = asyncio.create_task(self._keepalive(conn))
         try:
             if path.startswith("/operator/"):
                 await self._operator(conn, path[len("/operator/"):])
@@ -283,7 +287,27 @@ class LiveServer:
             else:
                 await self._rosbridge(conn)
         finally:
+            keepalive.cancel()
             self._open -= 1
+            self._heard.pop(conn, None)
+
+    async def _keepalive(self, conn: ServerConnection) -> None:
+        """Close ``conn`` once it has neither sent a frame nor answered a ping for PING_TIMEOUT s."""
+        clock = self.board.clock
+        try:
+            while True:
+                await asyncio.sleep(PING_INTERVAL)
+                if clock() - self._heard[conn] < PING_INTERVAL:
+                    continue  # its frames say it is alive
+                try:
+                    async with asyncio.timeout(PING_TIMEOUT):
+                        await (await conn.ping())
+                except TimeoutError:
+                    if clock() - self._heard[conn] >= PING_TIMEOUT:
+                        await conn.close(1011, "keepalive ping timeout")
+                        return
+        except (websockets.ConnectionClosed, KeyError):
+            return
 
     async def _operator(self, conn: ServerConnection, robot: str) -> None:
         station = _Station(conn, self._station_name(conn, "operator"), robot, self.board.index.get(robot, -1))
@@ -312,6 +336,7 @@ class LiveServer:
         station.limiter = limiter = self._limiter()
         try:
             async for frame in conn:
+                self._heard[conn] = self.board.clock()
                 if not limiter.admit() and (station.done or not _says_done(frame)):
                     await self._drop(station, station.robot, lambda text: error_message(Refused(None, None, text)))
                     continue
@@ -367,6 +392,7 @@ class LiveServer:
         self._stations.add(station)
         try:
             async for frame in conn:
+                self._heard[conn] = self.board.clock()
                 if not station.limiter.admit():
                     await self._drop(station, min(session.held, default=None), status_frame)
                     continue
