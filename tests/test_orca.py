@@ -623,3 +623,16 @@ def test_heading_tracking_stops_exactly_at_ninety_degrees(velocity, theta):
     """cos(pi/2) = 6.1e-17 in floating point: the law itself must make that a stop."""
     v, omega = heading_tracking(np.array(velocity), theta, 0.0, 1.0, 1.0, 1.0)
     assert v == 0.0 and abs(omega) == 1.0
+
+
+def test_a_zero_speed_limit_gives_exactly_zero():
+    """Found by the hypothesis test: with v_max = 0 and two agents on one spot, a line's
+    intersection with the speed disc missed the origin by 5e-10 m/s; the result is now put
+    back on the disc, in the kernel and in the reference alike."""
+    scene = dict(positions=np.array([[-2.0, 0.0], [2.0, -1.0], [0.0, 0.0], [-2.0, 0.0], [0.0, 2.0]]),
+                 velocities=np.array([[0.0, 0.0], [0.0, -0.9933722631327024], [-0.9933722641275557, 0.0],
+                                      [0.0, 0.0], [0.0, 1.0]]),
+                 preferred=np.zeros((5, 2)), radius=np.ones(5), v_max=0.0, tau=np.inf, time_step=0.01)
+    check_guarantees(scene)
+    assert np.all(orca_velocities(**scene)[0] == 0.0)
+    assert np.array_equal(orca_velocities(**scene)[0], orca_velocities_reference(**scene)[0])

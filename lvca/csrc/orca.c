@@ -835,6 +835,14 @@ int orca_solve(int n, const double *positions, const double *velocities,
         else if (failed >= 0)
             lp3_min_violation(points, directions, count, failed, v_max[i], v, hard,
                               ws->bisector_points, ws->bisector_directions);
+        /* rounding can leave the result just outside the speed disc (a line's
+         * intersection with a disc of radius 0 misses the origin by 1e-9): _in_disc */
+        double speed_i = hypot(v[0], v[1]);
+        if (speed_i > v_max[i]) {
+            double f = v_max[i] / speed_i;
+            v[0] *= f;
+            v[1] *= f;
+        }
         double worst = 0.0;
         for (int k = 0; k < count; k++) {
             double e = directions[2 * k] * (points[2 * k + 1] - v[1])

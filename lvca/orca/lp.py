@@ -209,9 +209,16 @@ def solve_lines(points, directions, hard, radius, target):
     """
     v, failed = lp2_disc(points, directions, radius, target)
     if failed is None:
-        return v, False
+        return _in_disc(v, radius), False
     if failed < hard:
         v, _ = lp3_min_violation(points[:hard], directions[:hard], failed, radius, v)
     else:
         v, _ = lp3_min_violation(points, directions, failed, radius, v, hard=hard)
-    return v, True
+    return _in_disc(v, radius), True
+
+
+def _in_disc(v, radius):
+    """``v`` (m/s) scaled back onto the speed disc of ``radius`` (m/s) if rounding left it outside
+    (a line's intersection with a disc of radius 0 can miss the origin by 1e-9)."""
+    s = np.hypot(v[0], v[1])
+    return v * (radius / s) if s > radius else v
