@@ -83,12 +83,18 @@ def process_time(code: str, repeats: int = 5) -> float:
     return best
 
 
-def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+def timing_budget(doc: str, argv=None) -> float:
+    """Parse ``--quick`` and print the scene paragraph of ``doc`` (a benchmark's docstring);
+    the timing budget per measurement, s."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="shorter timing budget")
     opts = parser.parse_args(argv)
-    budget = 0.2 if opts.quick else 1.0
-    print(__doc__.split("\n\n")[2].replace("\n", " ") + "\n")
+    print(doc.split("\n\n")[2].replace("\n", " ") + "\n")
+    return 0.2 if opts.quick else 1.0
+
+
+def main(argv=None) -> int:
+    budget = timing_budget(__doc__, argv)
     print(f"{'n':>6} {'best':>10} {'median':>10} {'target':>9} {'pairs':>7}  "
           f"{'old path':>9} {'old best':>10} {'ratio':>7}")
     bests = []

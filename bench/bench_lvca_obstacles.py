@@ -13,7 +13,6 @@ whose v_new is checked to be the kernel's, bit for bit.
 """
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 import time
@@ -42,11 +41,7 @@ def walls(n_robots: int, m: int, seed: int = 1) -> lvca.Obstacles:
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="shorter timing budget")
-    opts = parser.parse_args(argv)
-    budget = 0.2 if opts.quick else 1.0
-    print(__doc__.split("\n\n")[2].replace("\n", " ") + "\n")
+    budget = bench_lvca.timing_budget(__doc__, argv)
     ob = walls(N_ROBOTS, N_SEGMENTS)
     fmt = bench_lvca._fmt
     print(f"{'tau':>5} {'no obstacles':>13} {'200 segments':>13} {'median':>10} {'ratio':>6} {'bounds':>7} "

@@ -32,13 +32,22 @@ SWITCH_INTERVAL = 1e-4
 ALL_DONE = "every live operator done"
 
 
+def ms_figures(samples) -> dict | None:
+    """n, median, p99 and max (ms) of ``samples`` (s); None without samples."""
+    x = np.asarray(samples, dtype=float)
+    if not len(x):
+        return None
+    return {"n": int(len(x)), "median": float(np.median(x) * 1e3), "p99": float(np.percentile(x, 99) * 1e3),
+            "max": float(x.max() * 1e3)}
+
+
 def lateness_figures(lateness: np.ndarray, h: float) -> dict:
     """summary.json's "pacing": ``lateness`` (s) of each paced step, ``h`` (s)."""
     late = np.asarray(lateness, dtype=float)
     late = late[np.isfinite(late)]
-    ms = None if not len(late) else {"median": float(np.median(late) * 1e3),
-                                      "p99": float(np.percentile(late, 99) * 1e3),
-                                      "max": float(late.max() * 1e3)}
+    ms = ms_figures(late)
+    if ms is not None:
+        del ms["n"]  # it is "steps"
     return {"h": float(h), "steps": int(len(late)), "lateness_ms": ms,
             "deadline_misses": int(np.count_nonzero(late > h))}
 

@@ -15,7 +15,6 @@ import signal
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 
 from ..errors import LVCAError, Problem, ScenarioError, Terminated
 from ..master import Interrupted, ProgressCallback, RunResult
@@ -25,7 +24,7 @@ from ..run import RunHooks, replay_toml, run_to_folder
 from ..scenario import Scenario
 from .board import Board
 from .info import run_info
-from .pacing import Pacer, Publisher
+from .pacing import Pacer, Publisher, ms_figures
 from .record import CommandLog
 
 #: the run folder's file of every command received
@@ -54,25 +53,16 @@ def make_live(scenario: Scenario, names: list[str] | str) -> Scenario:
     return dataclasses.replace(scenario, robots=robots)
 
 
-def _ms(samples) -> dict | None:
-    """n, median, p99 and max (ms) of ``samples`` (s); None without samples."""
-    x = np.asarray(samples, dtype=float)
-    if not len(x):
-        return None
-    return {"n": int(len(x)), "median": float(np.median(x) * 1e3), "p99": float(np.percentile(x, 99) * 1e3),
-            "max": float(x.max() * 1e3)}
-
-
 def station_figures(board: Board, robot: str) -> dict:
     """summary.json's "live" "stations" entry of one live robot (times in ms)."""
     seat = board.seats[robot]
     metrics = seat.metrics
     return {
         "connects": seat.connects, **seat.counts,
-        "command_to_step_ms": _ms(metrics.get("command_to_step", [])) or {"n": 0, "median": None,
+        "command_to_step_ms": ms_figures(metrics.get("command_to_step", [])) or {"n": 0, "median": None,
                                                                          "p99": None, "max": None},
-        "state_to_send_ms": _ms(metrics.get("state_to_send", [])),
-        "round_trip_ms": _ms(metrics.get("round_trip", [])),
+        "state_to_send_ms": ms_figures(metrics.get("state_to_send", [])),
+        "round_trip_ms": ms_figures(metrics.get("round_trip", [])),
     }
 
 
