@@ -384,6 +384,30 @@ def test_ctrl_c_ends_the_run_with_its_folder_and_stops_the_server(tmp_path, when
     assert (out / "live" / "commands.csv").read_text().startswith("robot,station,seq,")
 
 
+def test_a_stop_inside_a_step_paces_only_the_recorded_rows(tmp_path, monkeypatch):
+    # the pacer has released step 5 but the run stops before its row: the figures are of 5 rows
+    import orchestrator.live.pacing as pacing
+
+    step = pacing.Publisher.step
+
+    def publish(self, k, t):
+        if k == 5:
+            raise KeyboardInterrupt
+        step(self, k, t)
+
+    monkeypatch.setattr(pacing.Publisher, "step", publish)
+
+    def script(board, stop):
+        board.claim("r0", "st")
+        stop.wait(5.0)
+
+    out = tmp_path / "run"
+    result, s = run_live(scenario(tmp_path, [LIVE], t_end=5.0), out, serve=FakeStations(script))
+    rows = len(read_signals(out)["time"])
+    assert s["status"] == "interrupted" and result.rows == rows == 5
+    assert s["live"]["pacing"]["steps"] == 5 == summary(out)["live"]["pacing"]["steps"]
+
+
 def test_a_server_that_cannot_listen_is_the_runs_error(tmp_path):
     from orchestrator.live.session import ListenError
 

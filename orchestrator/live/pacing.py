@@ -110,9 +110,13 @@ class Pacer(Unit):
                 pass
         self.lateness[k] = board.clock() - deadline
 
-    def figures(self) -> dict:
-        """summary.json's "pacing" of the steps run so far."""
-        return lateness_figures(self.lateness, self.h)
+    def figures(self, rows: int | None = None) -> dict:
+        """summary.json's "pacing" of the first ``rows`` steps (all those run so far by default).
+
+        A run stopped inside step k has paced it but not recorded it: the pacing of a run
+        covers exactly its recorded rows.
+        """
+        return lateness_figures(self.lateness if rows is None else self.lateness[:rows], self.h)
 
 
 class Publisher(Unit):

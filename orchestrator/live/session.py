@@ -131,7 +131,7 @@ class _Session(RunHooks):
             "host": host, "port": port, "robots": sorted(board.seats),
             "started_by": self.pacer.started_by, "ended_by": reason,
             "waited": None if self.pacer.t0 is None or self.listening is None else self.pacer.t0 - self.listening,
-            "pacing": self.pacer.figures(),
+            "pacing": self.pacer.figures(result.rows if result is not None else 0),
             "stations": {name: station_figures(board, name) for name in sorted(board.seats)},
             "run_wall_time": paced,
         }
