@@ -30,6 +30,9 @@ class Problem:
 
     def __str__(self) -> str:
         shown = "<missing>" if self.value is None else repr(self.value)
+        if len(shown) > 120:  # a 5000-character path would bury the message
+            size = len(self.value) if isinstance(self.value, str) else len(shown)
+            shown = f"{shown[:100]}... ({size} characters)"
         return f"{self.file}: {self.key} = {shown}: {self.message}"
 
 
