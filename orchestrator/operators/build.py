@@ -77,7 +77,7 @@ def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: fl
         return None, [Problem(file, key, spec, f"must be a table with type = {_TYPES}")]
     kind = spec.get("type")
     rest = {k: v for k, v in spec.items() if k != "type"}
-    if kind not in OPERATOR_TYPES:
+    if not isinstance(kind, str) or kind not in OPERATOR_TYPES:
         close = difflib.get_close_matches(str(kind), list(OPERATOR_TYPES), n=1, cutoff=0.6) if kind else []
         hint = f"; did you mean {close[0]!r}?" if close else ""
         message = ("missing; " if kind is None else "unknown source type; ") + \
@@ -97,6 +97,9 @@ def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: fl
         if not isinstance(path_value, str) or not path_value:
             problems.append(Problem(file, f"{key}.file", path_value,
                                     "missing or not a string; give the CSV path relative to the scenario file"))
+        elif "\0" in path_value:
+            problems.append(Problem(file, f"{key}.file", path_value,
+                                    "contains a NUL character, which no file name can hold; give the CSV's path"))
         else:
             csv_path = scenario_file.parent / path_value
             times, v_ref, omega_ref, csv_problems = _parse_recorded_csv(csv_path, f"{key}.file", path_value)

@@ -173,7 +173,7 @@ def _parse_components(value: object, file: str, key: str, signal_unit: str
             problems.append(Problem(file, ckey, spec, 'must be a table {type = "step", ...}'))
             continue
         kind = spec.get("type")
-        if kind not in COMPONENT_PARAMETERS:
+        if not isinstance(kind, str) or kind not in COMPONENT_PARAMETERS:  # a table does not hash
             close = difflib.get_close_matches(str(kind), list(COMPONENT_PARAMETERS), n=1, cutoff=0.6)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             problems.append(Problem(file, f"{ckey}.type", kind,

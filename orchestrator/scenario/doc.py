@@ -113,6 +113,40 @@ def _new_section() -> list[str]:
     return lines
 
 
+def _validate_section() -> list[str]:
+    return ["## Checking a scenario: `lvca validate`", "",
+            "    lvca validate my.toml", "",
+            "makes every check `lvca run` makes before its first step, without running: it loads the",
+            "scenario (every key, value, robot name, path and port mapping), then loads each robot's plant",
+            "FMU as a run would (instantiate it, set the robot's parameters, initialise it at t = 0 with",
+            "the step h, read its outputs once), all in one child process, so that an FMU that crashes is",
+            "reported and the command lives on. It writes nothing: no run folder, and the project's own",
+            "FMUs are not built if missing (`lvca run` builds them). `--no-load` checks the FMUs' model",
+            "descriptions and port mappings only; `--fmu-dir DIR` is that of `lvca run`.", "",
+            "| exit | meaning | output |", "|---|---|---|",
+            "| 0 | a run would start | one line on stdout: `<file>: OK: <n> robots (<names>), <n> FMUs loaded "
+            "(<folder>/<file>, ...), h = <h> s, t_end = <t_end> s (<n> steps), filter <method>`, then the "
+            "obstacles and live operators, if any |",
+            "| 2 | a problem of the scenario | every problem on stderr, naming the file, the key and the value, "
+            "as `lvca run` says them |",
+            "| 1 | an FMU fails to load | each problem on stderr, naming the FMU file, the robot, the FMI call "
+            "and the FMU's log line, as `lvca fmu validate` |", ""]
+
+
+def _robot_name_section() -> list[str]:
+    from .keys import ROBOT_NAME_PATTERN, ROBOT_NAME_RULE
+    from .load import load_scenario
+
+    robot = {"fmu": "plant.fmu", "operator": {"type": "scripted"}}
+    return ["### Robot names", "",
+            f"A robot's `name` must be {ROBOT_NAME_RULE} (`{ROBOT_NAME_PATTERN.pattern}`): it is",
+            "the prefix of its columns in signals.csv (`robot1.x`), the file of its commands in a run",
+            "folder (`commands/robot1.csv`) and a ROS name (`/robot1/cmd_vel`, whose names start with a",
+            "letter and hold letters, digits and single underscores). So a name is never a path, e.g.", "",
+            "    " + _refusal(lambda: load_scenario({"robots": [{"name": "/home/me/victim", **robot}]},
+                                                    check_fmus=False)), ""]
+
+
 def _refusal(call) -> str:
     """The message with which ``call`` refuses its input: the first problem of a scenario."""
     from .layouts import LayoutError
@@ -176,13 +210,15 @@ def render() -> str:
         "A scenario is a TOML file (`lvca run my.toml`), or the same content as a Python dict",
         "(`load_scenario({...}, base_dir=...)`). Every problem is reported at once, each naming the",
         "file (`<dict>` for a dict), the key and the value; an unknown key gets a \"did you mean\".",
-        "`lvca new` writes a starting scenario (corners, circle, grid, random) to edit.",
+        "`lvca new` writes a starting scenario (corners, circle, grid, random) to edit; `lvca validate`",
+        "checks one without running it (below).",
         "",
         "Units are SI: m, s, rad, m/s, rad/s, N; `inf` is written `inf`. A `fmu` starting with `{fmus}/`",
         "names one of the project's own FMUs (`{fmus}/2.0/Unicycle.fmu`), any other path is relative",
         "to the scenario file (to `base_dir` for a dict).",
         "",
         *_new_section(),
+        *_validate_section(),
         "## A scenario as a dict",
         "",
         "```python",
@@ -237,6 +273,7 @@ def render() -> str:
         "",
         f"(a robot without a valid name is \"the {ordinal(3)} robot\").",
         "",
+        *_robot_name_section(),
         *_delays_section(),
         "### `[robots.ports]`",
         "",

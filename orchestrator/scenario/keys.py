@@ -31,6 +31,11 @@ ISOLATION_MODES = ("none", "process")
 FILTER_SITES = ("robot", "operator")
 #: A scenario name becomes a folder name under runs/: one path component, no surprises.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,127}")
+#: A robot name is a column prefix (``robot1.x``), a file name (``commands/robot1.csv``) and a ROS
+#: name (``/robot1/cmd_vel``): a letter, then letters, digits and single underscores, at most 64.
+ROBOT_NAME_PATTERN = re.compile(r"(?!.*__)[A-Za-z][A-Za-z0-9_]{0,63}")
+#: What :data:`ROBOT_NAME_PATTERN` allows, in words, for messages and the docs.
+ROBOT_NAME_RULE = "a letter, then letters, digits and '_' (no '__'), at most 64 characters"
 #: The name of a scenario given as a dict without ``name``.
 DICT_NAME = "scenario"
 
@@ -87,7 +92,7 @@ FILTER_KEYS: dict[str, Key] = {
 
 #: Keys of a ``[[robots]]`` table (and of ``[defaults]``, except ``name``).
 ROBOT_KEYS: dict[str, Key] = {
-    "name": Key(None, "", "string", "unique, without '.' or ','; required (not in [defaults])"),
+    "name": Key(None, "", "string", "unique; " + ROBOT_NAME_RULE + "; required (not in [defaults])"),
     "fmu": Key(None, "", "string", "the plant FMU: a path relative to the scenario file, or "
                                    '"{fmus}/2.0/Unicycle.fmu" for one of the project\'s own FMUs; required'),
     "parameters": Key({}, "", "table", "FMU parameters, name = number, set before initialisation"),

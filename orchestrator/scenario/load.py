@@ -8,7 +8,10 @@ each naming the file, the key and the value. The keys are in :mod:`.keys` and
 from __future__ import annotations
 
 import copy
+import errno
 import math
+import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +20,7 @@ from ..errors import Problem, ScenarioError
 from ..fmu import DEFAULT_PORTS, INPUT_ROLES, OUTPUT_ROLES, PlantSpec, Port, check_plant_fmu, read_description
 from .fmus import ensure_project_fmu, resolve_fmu
 from .keys import (DICT_NAME, did_you_mean, FILTER_KEYS, FILTER_METHODS, ISOLATION_MODES, MERGED_KEYS, NAME_PATTERN,
-                   OUTPUT_FORMATS, PORT_KEYS, ROBOT_KEYS, TOP_KEYS)
+                   OUTPUT_FORMATS, PORT_KEYS, ROBOT_KEYS, ROBOT_NAME_PATTERN, ROBOT_NAME_RULE, TOP_KEYS)
 from .toml import TomlValueError, dumps
 from .world import Arena, World, check_robots, parse_world
 from .delays import DelaysConfig, parse_delays, parse_site
@@ -127,7 +130,10 @@ class Scenario:
 def off_the_steps(value: float, h: float, at_least_one: bool = False) -> str | None:
     """Why the time ``value`` (s) is not a whole number of steps ``h`` (s), at least one if
     asked, with the nearest one that is; None if it is."""
-    m = round(value / h)
+    ratio = value / h
+    if not math.isfinite(ratio):
+        return f"must be a whole number of steps h = {h!r} s; {value!r} / {h!r} is not a finite number of steps"
+    m = round(ratio)
     if (at_least_one and m < 1) or abs(m * h - value) > 1e-9 * max(1.0, value):
         return f"must be a whole number of steps h = {h!r} s; try {(max(1, m) if at_least_one else m) * h!r}"
     return None
@@ -184,7 +190,8 @@ class _Collector:
 
 
 def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float | None = None,
-                  check_fmus: bool = True, text: str | None = None, **overrides) -> Scenario:
+                  check_fmus: bool = True, text: str | None = None, build_fmus: bool = True,
+                  **overrides) -> Scenario:
     """Read and validate a scenario; raise ScenarioError listing every problem.
 
     ``source`` is a TOML file's path, or a dict as ``tomllib`` would read one (the
@@ -194,7 +201,9 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
     any other top-level key given in ``overrides`` (``output_interval=0.1``,
     ``isolation="process"``...) unless it is None. ``text`` is read instead of the
     file (whose folder still anchors relative paths); it and ``base_dir`` are for a
-    file and for a dict only, respectively.
+    file and for a dict only, respectively. ``build_fmus=False`` never builds the project's
+    own FMUs (``{fmus}/...``) that are missing or stale, as a run does first: ``lvca validate``
+    writes nothing.
     """
     if isinstance(source, dict):
         if text is not None:
@@ -209,10 +218,8 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
     else:
         path = Path(source)
         label = str(path)
-        try:
-            text = path.read_text(encoding="utf-8") if text is None else text
-        except OSError as exc:
-            raise ScenarioError([Problem(label, "<file>", None, f"cannot read the scenario: {exc}")]) from exc
+        if text is None:
+            text = _read_text(path, label)
         default_name = DICT_NAME if path.name == DICT_FILE else path.stem  # a dict's run folder, re-read
     try:
         raw = tomllib.loads(text)  # for a dict too: what runs is what scenario.toml holds
@@ -259,7 +266,7 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
 
     filt = _filter(raw.get("filter", {}), c)
     defaults = _defaults(raw.get("defaults", {}), c)
-    robots = _robots(raw.get("robots"), defaults, path, c, check_fmus)
+    robots = _robots(raw.get("robots"), defaults, path, c, check_fmus, build_fmus)
     world = parse_world(raw, c)
     check_robots(world, robots, raw.get("robots"), c, check_fmus)
     if c.problems:
@@ -270,6 +277,23 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
         output_interval=interval, output_format=fmt, isolation=isolation, step_timeout=step_timeout,
         stall_time=stall_time, regress=regress, world=world,
     )
+
+
+def _read_text(path: Path, label: str) -> str:
+    """The scenario file's text; a ScenarioError naming the first byte that is not UTF-8 (its
+    offset from 0, its line and column from 1), or why the file cannot be read."""
+    try:
+        data = path.read_bytes()
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the path
+        raise ScenarioError([Problem(label, "<file>", None, f"cannot read the scenario: {exc}")]) from exc
+    try:
+        return data.decode("utf-8-sig")  # a BOM (Windows editors) is no part of the TOML
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise ScenarioError([Problem(label, "<file>", data[exc.start:exc.start + 1],
+                                     f"not UTF-8: byte offset {exc.start} (line {line}, column {column}) "
+                                     f"is {exc.reason}; TOML files are UTF-8: save the file as UTF-8")]) from exc
 
 
 def _choice(raw: dict, key: str, choices: tuple[str, ...], c: _Collector) -> str:
@@ -333,9 +357,10 @@ def ordinal(n: int) -> str:
 
 
 def robot_label(i: int, name=None) -> str:
-    """How messages name the robot of ``robots[i]`` (indices start at 0): by name and by position from 1."""
+    """How messages name the robot of ``robots[i]`` (indices start at 0): by name and by position
+    from 1; by position only if the name is not a valid one."""
     where = f"the {ordinal(i + 1)} robot"
-    return f"robot {name!r} ({where})" if isinstance(name, str) and name else where
+    return f"robot {name!r} ({where})" if isinstance(name, str) and ROBOT_NAME_PATTERN.fullmatch(name) else where
 
 
 def merge_defaults(defaults: dict, table: dict) -> tuple[dict, set[str]]:
@@ -389,7 +414,7 @@ def _defaults(table, c: _Collector) -> dict:
     return clean
 
 
-def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool) -> list[RobotConfig]:
+def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool, build_fmus: bool) -> list[RobotConfig]:
     if not isinstance(items, list) or not items:
         c.add("robots", items, "give at least one [[robots]] table")
         return []
@@ -404,7 +429,7 @@ def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool) -> lis
             continue
         merged, own = merge_defaults(defaults, table)
         rc = _Collector(c.file, c._descriptions)  # a robot's problems apart, the FMUs read shared
-        robot = _robot(merged, i, seen, path, rc, check_fmus)
+        robot = _robot(merged, i, seen, path, rc, check_fmus, build_fmus)
         name = table.get("name")
         for problem in rc.problems:
             rel = problem.key[len(p):]
@@ -422,25 +447,56 @@ def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool) -> lis
     return robots
 
 
-def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check_fmus: bool) -> RobotConfig:
+def robot_name_hint(name, i: int) -> str:
+    """A valid robot name close to ``name`` (its letters, digits and single '_'), else ``robot<i+1>``."""
+    text = re.sub(r"_+", "_", re.sub(r"[^A-Za-z0-9]+", "_", name if isinstance(name, str) else "")).strip("_")
+    text = text[:64].rstrip("_")
+    if text and not text[0].isalpha():
+        text = ("r" + text)[:64].rstrip("_")
+    return text if ROBOT_NAME_PATTERN.fullmatch(text) else f"robot{i + 1}"
+
+
+def _fmu_path(fmu, key: str, base: Path, c: _Collector) -> Path | None:
+    """The FMU file ``fmu`` names, None (with a problem at ``key``) if it is no usable path.
+    A file that does not exist is left to the description's reader, which says so."""
+    if not isinstance(fmu, str) or not fmu:
+        c.add(key, fmu, "must be the path of the plant FMU, relative to the scenario file, "
+                        'or "{fmus}/2.0/Unicycle.fmu" for one of the project\'s own FMUs')
+        return None
+    if "\0" in fmu:
+        c.add(key, fmu, "contains a NUL character, which no file name can hold; give the FMU's path")
+        return None
+    try:
+        fmu_path = resolve_fmu(fmu, base)
+        os.stat(fmu_path)
+    except (FileNotFoundError, NotADirectoryError):
+        return fmu_path
+    except (OSError, ValueError) as exc:  # ENAMETOOLONG, ELOOP, EACCES...
+        why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
+        if isinstance(exc, OSError) and exc.errno == errno.ENAMETOOLONG:
+            why += f" ({len(fmu)} characters)"
+        c.add(key, fmu, f"cannot be used as the FMU's path: {why}; give the path of the plant FMU")
+        return None
+    return fmu_path
+
+
+def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check_fmus: bool,
+           build_fmus: bool = True) -> RobotConfig:
     from ..operators import build_source  # the operator sources are their own module
 
     p = f"robots[{i}]."
     c.unknown(table, ROBOT_KEYS, p)
     name = table.get("name")
-    if not isinstance(name, str) or not name or "." in name or "," in name:
-        c.add(p + "name", name, "must be a non-empty string without '.' or ','")
+    if not isinstance(name, str) or not ROBOT_NAME_PATTERN.fullmatch(name):
+        c.add(p + "name", name, f"must be {ROBOT_NAME_RULE}, since it names the robot's files "
+                                f"(commands/<name>.csv) and ROS topics (/<name>/cmd_vel); "
+                                f"e.g. {robot_name_hint(name, i)!r}")
         name = f"robot{i}"
     elif name in seen:
         c.add(p + "name", name, "is used by another robot; robot names must be unique")
     seen.add(name)
     fmu = table.get("fmu")
-    if not isinstance(fmu, str):
-        c.add(p + "fmu", fmu, "must be the path of the plant FMU, relative to the scenario file, "
-                              'or "{fmus}/2.0/Unicycle.fmu" for one of the project\'s own FMUs')
-        fmu_path = None
-    else:
-        fmu_path = resolve_fmu(fmu, path.parent)
+    fmu_path = _fmu_path(fmu, p + "fmu", path.parent, c)
     params = table.get("parameters", {})
     clean: dict[str, float] = {}
     if not isinstance(params, dict):
@@ -478,7 +534,8 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
                 else c.problems.append(problem)
     spec = PlantSpec(robot=name, fmu=fmu_path, ports=ports, parameters=clean)
     if check_fmus and fmu_path is not None:
-        ensure_project_fmu(fmu_path)
+        if build_fmus:
+            ensure_project_fmu(fmu_path)
         where = f"robot {name!r}, "
         for message in check_plant_fmu(spec, c.description(fmu_path)[0]):
             c.add(p + "fmu", fmu, message[len(where):] if message.startswith(where) else message)
