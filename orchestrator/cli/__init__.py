@@ -12,7 +12,7 @@ import argparse
 import signal
 import sys
 
-from . import analyze, compare, export, fmu, live, new, plot, regress, run, sweep, view
+from . import analyze, compare, export, fmu, live, new, plot, regress, run, sweep, validate, view
 from .common import DEFAULT_SCENARIO, PROJECT, Progress
 
 #: exit statuses after Ctrl-C, SIGTERM and SIGHUP
@@ -21,7 +21,7 @@ STOPPED = (130, 143, 129)
 __all__ = ["DEFAULT_SCENARIO", "PROJECT", "Progress", "build_parser", "main"]
 
 #: in the order of ``lvca -h``
-COMMANDS = (new, run, live, view, plot, compare, analyze, sweep, regress, fmu, export)
+COMMANDS = (new, validate, run, live, view, plot, compare, analyze, sweep, regress, fmu, export)
 
 
 def build_parser(sweep: bool = True) -> argparse.ArgumentParser:

@@ -5,9 +5,11 @@ from __future__ import annotations
 import json
 import math
 import os
+import queue
 import signal
 import subprocess
 import sys
+import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -196,49 +198,131 @@ def load_check_isolated(spec: PlantSpec, h: float = 0.01,
 
     ``timeout`` in s. The child is this interpreter with this package on its path.
     """
-    request = {"robot": spec.robot, "fmu": os.fspath(Path(spec.fmu).resolve()), "h": h,
-               "parameters": {k: float(v) for k, v in spec.parameters.items()},
-               "ports": {r: [p.variable, p.scale] for r, p in spec.ports.items()}}
-    package_root = str(Path(__file__).resolve().parents[2])
-    env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
-    where = f"FMU {str(spec.fmu)!r} (robot {spec.robot!r})"
     try:
-        child = subprocess.run(
-            [sys.executable, "-X", "faulthandler", "-c",
-             "import sys; from orchestrator.fmu.validate import _load_check_child; sys.exit(_load_check_child())"],
-            input=json.dumps(request), capture_output=True, text=True, timeout=timeout, env=env)
+        child = subprocess.run(_CHILD, input=json.dumps(_request(spec, h)), capture_output=True, text=True,
+                               timeout=timeout, env=_child_env())
     except subprocess.TimeoutExpired:
-        return [f"{where}: loading, instantiating and initialising it did not finish within "
-                f"{timeout:g} s; the FMU hangs there. What to do: report it to the FMU's exporter"]
+        return [_hung(spec, timeout)]
     lines = child.stdout.strip().splitlines()
     if child.returncode == 0 and lines:
         return json.loads(lines[-1])
-    if child.returncode < 0:
+    return [_died(spec, child.returncode, child.stderr)]
+
+
+def load_check_isolated_many(specs: list[PlantSpec], h: float = 0.01,
+                             timeout: float = LOAD_CHECK_TIMEOUT) -> list[list[str]]:
+    """:func:`load_check_isolated` of several plants in one child process (one interpreter
+    start, not one per plant, as a run loads them all in one process): the problems of each
+    spec, in order.
+
+    The child reports each plant as it is done; one that crashes the child, or takes more
+    than ``timeout`` s, gets the problem :func:`load_check_isolated` would give, and the
+    plants after it are checked in a new child.
+    """
+    results: list[list[str]] = []
+    while len(results) < len(specs):
+        results += _load_batch(specs[len(results):], h, timeout)
+    return results
+
+
+def _load_batch(specs: list[PlantSpec], h: float, timeout: float) -> list[list[str]]:
+    """The problems of the first specs, at least one: all of them, or those done before the
+    one that ended or hung the child, and that one's."""
+    child = subprocess.Popen(_CHILD, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True, env=_child_env())
+    lines: queue.Queue = queue.Queue()
+    said: list[str] = []
+
+    def read_results() -> None:
+        for line in child.stdout:
+            lines.put(line)
+        lines.put(None)
+
+    # stderr drained apart, so that an FMU's chatter cannot fill the pipe and stall the child
+    readers = [threading.Thread(target=read_results, daemon=True),
+               threading.Thread(target=lambda: said.extend(child.stderr), daemon=True)]
+    for reader in readers:
+        reader.start()
+    try:
+        child.stdin.write(json.dumps([_request(spec, h) for spec in specs]))
+        child.stdin.close()
+    except OSError:  # the child died before reading: its exit status says why
+        pass
+    results: list[list[str]] = []
+    hung = False
+    while len(results) < len(specs):
         try:
-            name = signal.Signals(-child.returncode).name
+            line = lines.get(timeout=timeout)
+        except queue.Empty:
+            child.kill()
+            hung = True
+            break
+        if line is None:
+            break
+        results.append(json.loads(line))
+    child.wait()
+    for reader in readers:
+        reader.join()
+    if hung:
+        results.append([_hung(specs[len(results)], timeout)])
+    elif len(results) < len(specs):
+        results.append([_died(specs[len(results)], child.returncode, "".join(said))])
+    return results
+
+
+#: the child process of the load checks: this interpreter, faulthandler on
+_CHILD = [sys.executable, "-X", "faulthandler", "-c",
+          "import sys; from orchestrator.fmu.validate import _load_check_child; sys.exit(_load_check_child())"]
+
+
+def _request(spec: PlantSpec, h: float) -> dict:
+    return {"robot": spec.robot, "fmu": os.fspath(Path(spec.fmu).resolve()), "h": h,
+            "parameters": {k: float(v) for k, v in spec.parameters.items()},
+            "ports": {r: [p.variable, p.scale] for r, p in spec.ports.items()}}
+
+
+def _child_env() -> dict:
+    """This environment, with this package on the child's path."""
+    package_root = str(Path(__file__).resolve().parents[2])
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (package_root, env.get("PYTHONPATH")) if p)
+    return env
+
+
+def _hung(spec: PlantSpec, timeout: float) -> str:
+    return (f"FMU {str(spec.fmu)!r} (robot {spec.robot!r}): loading, instantiating and initialising it did not "
+            f"finish within {timeout:g} s; the FMU hangs there. What to do: report it to the FMU's exporter")
+
+
+def _died(spec: PlantSpec, returncode: int, stderr: str) -> str:
+    """The problem of a child that ``returncode`` ended while it loaded ``spec``; ``stderr`` its output."""
+    where = f"FMU {str(spec.fmu)!r} (robot {spec.robot!r})"
+    if returncode < 0:
+        try:
+            name = signal.Signals(-returncode).name
         except ValueError:
-            name = f"signal {-child.returncode}"
+            name = f"signal {-returncode}"
         how = f"crashed the process ({name})"
     else:
-        how = f"ended the process with exit status {child.returncode}"
+        how = f"ended the process with exit status {returncode}"
     # stderr holds what the FMU wrote, then faulthandler's stack (most recent call first)
-    said, _, stack = child.stderr.partition("Fatal Python error")
+    said, _, stack = stderr.partition("Fatal Python error")
     said = " | ".join(line.strip() for line in said.strip().splitlines()[-5:] if line.strip())
     frames = [line.strip() for line in stack.splitlines() if line.strip().startswith("File ")][:3]
     in_call = f" In: {' <- '.join(frames)}." if frames else ""
-    return [f"{where}: the FMU {how} while it was loaded, instantiated, given its parameters or "
+    return (f"{where}: the FMU {how} while it was loaded, instantiated, given its parameters or "
             f"initialised (a run would die the same way). Its last output: {said or 'none'}.{in_call} "
-            "What to do: the FMU's binary is faulty; report it to its exporter, or rebuild it"]
+            "What to do: the FMU's binary is faulty; report it to its exporter, or rebuild it")
 
 
 def _load_check_child() -> int:
-    """Entry point of :func:`load_check_isolated`'s child: a request as JSON on stdin,
-    the problems as one JSON line on stdout."""
-    request = json.loads(sys.stdin.read())
-    spec = PlantSpec(robot=request["robot"], fmu=Path(request["fmu"]),
-                     ports={r: Port(r, v, s) for r, (v, s) in request["ports"].items()},
-                     parameters=request["parameters"])
-    problems = load_check(spec, h=request["h"])
-    print(json.dumps(problems), flush=True)
+    """Entry point of the load checks' child: a request (or a list of them) as JSON on stdin,
+    the problems of each as one JSON line on stdout, written as soon as it is done."""
+    requests = json.loads(sys.stdin.read())
+    for request in requests if isinstance(requests, list) else [requests]:
+        spec = PlantSpec(robot=request["robot"], fmu=Path(request["fmu"]),
+                         ports={r: Port(r, v, s) for r, (v, s) in request["ports"].items()},
+                         parameters=request["parameters"])
+        problems = load_check(spec, h=request["h"])
+        print(json.dumps(problems), flush=True)
     return 0
