@@ -136,7 +136,7 @@ def test_playback_draws_the_arena_and_moves_in_time(browser, tmp_path):
     errors: list[str] = []
     page = _page(browser, errors)
     try:
-        page.goto(f"http://{host}:{port}/?robot=me")
+        page.goto(server.url + "&robot=me")  # the page carries its ?token= into /api/session and /api/run
         page.wait_for_function("document.getElementById('time').max > 0")
         page.wait_for_timeout(200)  # a frame of the draw loop
         info = json.loads(page.evaluate("JSON.stringify(S.info)"))
@@ -323,7 +323,7 @@ def test_live_station_waits_at_zero_says_done_once_asked_and_shows_a_lost_server
             assert "held at 0 until the run starts" in page.locator("#input").inner_text()
             page.focus("#done")
             page.keyboard.press("Enter")  # not a click: Done stays unsaid, nothing asked
-            other.goto(url + "?robot=me")  # taken: the server's error, over the page
+            other.goto(url + "&robot=me")  # taken: the server's error, over the page
             box = other.locator("#errors div")
             box.first.wait_for(timeout=10_000)
             assert "already driven" in box.first.inner_text()

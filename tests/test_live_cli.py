@@ -100,10 +100,10 @@ def test_lvca_live_runs_two_python_stations_among_two_modelled_operators(tmp_pat
                              "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         line = proc.stdout.readline()
-        found = re.fullmatch(r"lvca: stations at (http://127\.0\.0\.1:\d+/)\n", line)
+        found = re.fullmatch(r"lvca: stations at (http://127\.0\.0\.1:\d+/)\?token=([\w-]{32})\n", line)
         assert found, (line, proc.stderr.read() if proc.poll() is not None else "")
-        url = found.group(1)
-        session = json.load(urllib.request.urlopen(url + "api/session"))
+        url = found.group(1) + "?token=" + found.group(2)
+        session = json.load(urllib.request.urlopen(found.group(1) + "api/session?token=" + found.group(2)))
         assert session["free"] == ["live1", "live2"] and session["status"] == "waiting"
         seen = asyncio.run(asyncio.wait_for(_stations(url), 60))
         stdout, stderr = proc.communicate(timeout=60)

@@ -8,6 +8,7 @@ import re
 import threading
 import time
 import urllib.error
+import urllib.parse
 import urllib.request
 from pathlib import Path
 
@@ -23,7 +24,7 @@ from orchestrator.live.board import Board, LiveLimits, Refused
 from orchestrator.live.client import Station, StationRefused, go_to_goal, station_url
 from orchestrator.live.info import run_info
 from orchestrator.live.protocol import SCHEMAS, parse
-from orchestrator.live.server import MAX_CONNECTIONS, LiveServer
+from orchestrator.live.server import MAX_PER_IP, LiveServer
 from orchestrator.scenario.load import load_scenario
 from orchestrator.units import COLUMN, SIGNALS
 
@@ -186,11 +187,17 @@ def live(info):
     master = FakeMaster(board, [(-2.0, 0.0, 0.0), (2.0, 0.0, math.pi), (0.0, 3.0, 0.0), (0.0, -3.0, 0.0)])
     master.thread.start()
     server = LiveServer(board, info, port=0)
-    host, port = server.start()
-    yield board, f"http://{host}:{port}/", server
+    server.start()
+    yield board, server.url, server
     server.stop("test over")
     board.finish("test over")
     master.thread.join(5)
+
+
+def at(url: str, path: str, scheme: str = "http") -> str:
+    """``path`` on the server of ``url`` (the page's URL, with its ?token=), keeping the token."""
+    parts = urllib.parse.urlsplit(url)
+    return urllib.parse.urlunsplit((scheme, parts.netloc, path, parts.query, ""))
 
 
 def run(coro):
@@ -351,12 +358,12 @@ def test_http_serves_the_station_files_and_the_session(live):
     board, url, _ = live
     page = urllib.request.urlopen(url)
     assert page.headers["Content-Type"].startswith("text/html") and b"<html" in page.read().lower()
-    session = json.load(urllib.request.urlopen(url + "api/session"))
+    session = json.load(urllib.request.urlopen(at(url, "/api/session")))
     assert session["mode"] == "live" and session["protocol"] == "lvca-live/1"
     assert session["free"] == ["robot1", "robot2"] and session["status"] == "waiting"
     assert session["info"]["robots"][0]["name"] == "robot1"
     with pytest.raises(urllib.error.HTTPError) as e:
-        urllib.request.urlopen(url + "nothing.html")
+        urllib.request.urlopen(at(url, "/nothing.html"))
     assert e.value.code == 404
 
 
@@ -523,25 +530,26 @@ def test_a_station_that_only_sends_is_alive_though_it_answers_no_ping(live):
     assert board.seats["robot1"].counts["commands"] == sent and board.seats["robot1"].connects == 1
 
 
-def test_the_server_holds_at_most_max_connections_and_says_so(live):
+def test_the_server_holds_at_most_max_per_ip_watch_connections_from_one_address_and_says_so(live):
     from websockets.exceptions import InvalidStatus
-    board, url, _ = live
-    watch = url.replace("http", "ws") + "watch"
+    board, url, server = live
+    watch = at(url, "/watch", "ws")
 
     async def go():
-        held = [await connect(watch) for _ in range(MAX_CONNECTIONS)]
+        held = [await connect(watch) for _ in range(MAX_PER_IP)]
         try:
             with pytest.raises(InvalidStatus) as e:
                 await connect(watch)
             await held.pop().close()
-            await asyncio.sleep(0.1)
+            while len(server._kinds) >= MAX_PER_IP:  # the server has seen it close
+                await asyncio.sleep(0.01)
             async with connect(watch) as one_more:
                 welcome = json.loads(await one_more.recv())
             return e.value.response, welcome
         finally:
             await asyncio.gather(*(c.close() for c in held))
     response, welcome = run(go())
-    assert response.status_code == 503 and b"connections" in response.body
+    assert response.status_code == 503 and b"connections from 127.0.0.1" in response.body
     assert welcome["type"] == "welcome"
 
 

@@ -11,7 +11,7 @@ import pytest
 import roslibpy
 from websockets.asyncio.client import connect
 
-from test_live_protocol import K_V, V_CUT, check, live, info, run  # noqa: F401 (fixtures)
+from test_live_protocol import K_V, V_CUT, at, check, live, info, run  # noqa: F401 (fixtures)
 from orchestrator.live.client import Station
 
 
@@ -27,9 +27,10 @@ def _yaw(q: dict) -> float:
 
 
 def test_roslibpy_drives_a_robot_and_hears_its_odometry_and_force(live):
-    board, url, _ = live
-    host, port = url[len("http://"):-1].rsplit(":", 1)
-    ros = roslibpy.Ros(host, int(port), transport="asyncio")
+    board, url, server = live
+    host, port = server.address
+    ros = roslibpy.Ros(host, port, transport="asyncio")  # no token in the URL: it authenticates
+    ros.authenticate(server.token, "127.0.0.1", host, "", 0, "user", 0)  # the auth op, before any other
     ros.run()
     try:
         odom, odom2, force, cmd_seen = [], [], [], []
@@ -87,7 +88,7 @@ async def _ask(ws, message: dict) -> dict:
 
 def test_everything_outside_the_subset_gets_a_status_error_and_the_session_goes_on(live):
     board, url, _ = live
-    ws_url = url.replace("http", "ws") + "rosbridge"
+    ws_url = at(url, "/rosbridge", "ws")
     twist = {"linear": {"x": 0.1}, "angular": {"z": 0.0}}
 
     async def go():

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import urllib.error
+import urllib.parse
 import urllib.request
 
 import numpy as np
@@ -164,7 +165,7 @@ def test_api_run_is_gzipped_for_a_browser_and_built_again_when_the_run_grows(run
     server = ViewServer(folder, port=0)
     host, port = server.start()
     try:
-        url = f"http://{host}:{port}/api/run"
+        url = f"http://{host}:{port}/api/run?token={server.token}"
         with urllib.request.urlopen(urllib.request.Request(url, headers={"Accept-Encoding": "gzip, deflate"})) as r:
             assert r.headers["Content-Encoding"] == "gzip"
             first = json.loads(gzip.decompress(r.read()))
@@ -184,10 +185,10 @@ def test_the_server_routes(run_dir):
     host, port = server.start()
     try:
         base = f"http://{host}:{port}"
-        status, kind, body = _get(base + "/api/session")
+        status, kind, body = _get(base + f"/api/session?token={server.token}")
         assert status == 200 and kind == "application/json"
         assert json.loads(body) == {"mode": "view", "folder": str(run_dir.resolve())}
-        status, kind, body = _get(base + "/api/run")
+        status, kind, body = _get(base + f"/api/run?token={server.token}")
         assert json.loads(body) == json.loads(json.dumps(read_run(run_dir)))
         status, kind, body = _get(base + "/?robot=left")
         assert kind.startswith("text/html") and b"station.js" in body
@@ -223,8 +224,9 @@ def test_cli_serves_until_ctrl_c(run_dir):
     try:
         line = proc.stdout.readline()
         assert line.startswith("lvca: viewer at http://127.0.0.1:"), line
-        url = line.split(" at ", 1)[1].strip()
-        session = json.loads(_get(url + "api/session")[2])
+        url = urllib.parse.urlsplit(line.split(" at ", 1)[1].strip())
+        assert url.query.startswith("token=") and len(url.query) > 30  # the page's URL carries the token
+        session = json.loads(_get(f"http://{url.netloc}/api/session?{url.query}")[2])
         assert session["mode"] == "view"
         proc.send_signal(signal.SIGINT)
         assert proc.wait(timeout=20) == 0

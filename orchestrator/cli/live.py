@@ -26,6 +26,7 @@ def add_parser(sub) -> None:
     p.add_argument("--host", default="127.0.0.1",
                    help="address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 for the LAN)")
     p.add_argument("--port", type=int, default=8765, help="port (default 8765; 0 picks a free one)")
+    add_access_options(p)
     p.add_argument("--out", help="output folder (default: runs/<scenario name>)")
     p.add_argument("--state-rate", type=float, default=50.0, metavar="HZ",
                    help="states sent to each station per second (default 50)")
@@ -35,6 +36,36 @@ def add_parser(sub) -> None:
     p.add_argument("--t-end", type=float, help="end time in s (overrides the scenario)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=cmd_live)
+
+
+def add_access_options(p) -> None:
+    """--allow-origin and --no-token, shared by lvca live and lvca view (see docs/live.md)."""
+    p.add_argument("--allow-origin", action="append", default=[], metavar="ORIGIN",
+                   help="also let pages of this origin (scheme://host[:port], e.g. a roslibjs page served "
+                        "elsewhere) use the server; repeatable. Its own pages always may")
+    p.add_argument("--no-token", action="store_true",
+                   help="ask for no session token (only on a loopback --host: 127.0.0.1, ::1, localhost)")
+
+
+def access_token(prog: str, args) -> tuple[str | None, int | None]:
+    """(token or None, None), or (None, exit status 2) after saying why the options do not go together."""
+    from ..live.access import Access, is_loopback, new_token
+
+    if args.no_token and not is_loopback(args.host):
+        print(f"{prog}: --no-token with --host {args.host}: a server other machines can reach needs the session "
+              "token; drop --no-token, or listen on 127.0.0.1", file=sys.stderr)
+        return None, 2
+    token = None if args.no_token else new_token()
+    try:
+        Access(args.host, token, args.allow_origin)
+    except ValueError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return None, 2
+    if not is_loopback(args.host):
+        print(f"{prog}: warning: --host {args.host} listens beyond this machine: whoever has the printed URL "
+              "(its ?token=) can use it, and nothing is encrypted; on an untrusted network keep 127.0.0.1 and "
+              "use an SSH tunnel or a TLS reverse proxy (docs/live.md)", file=sys.stderr, flush=True)
+    return token, None
 
 
 class _LateProgress:
@@ -76,12 +107,23 @@ def cmd_live(args) -> int:
     if args.live is not None:
         names = "all" if args.live.strip() == "all" else [n.strip() for n in args.live.split(",") if n.strip()]
     out = Path(args.out) if args.out else Path("runs") / scenario.name
+    token, status = access_token("lvca live", args)
+    if status is not None:
+        return status
+
+    def serve(board, info, host, port, state_rate):
+        from ..live.server import LiveServer
+
+        return LiveServer(board, info, host, port, state_rate, token=token, allow_origins=args.allow_origin)
 
     def announce(host: str, port: int, live: list[str]) -> None:
-        print(f"lvca: stations at http://{host}:{port}/", flush=True)
+        from ..live.access import Access
+
+        access = Access(host, token)
+        print(f"lvca: stations at {access.url(host, port)}", flush=True)
         if host in ("0.0.0.0", "::"):
             lan = lan_address()
-            print(f"lvca: from the LAN: http://{lan}:{port}/" if lan else
+            print(f"lvca: from the LAN: {access.url(lan, port)}" if lan else
                   "lvca: this machine has no network address besides loopback", flush=True)
         print(f"lvca: waiting for a station on each of {', '.join(live)}; a station's Start button "
               "starts the run at once", flush=True)
@@ -93,7 +135,7 @@ def cmd_live(args) -> int:
     progress = None if args.quiet else _LateProgress(scenario.h)
     try:
         result, summary = run_live(scenario, out, args.host, args.port, args.state_rate, live_names=names,
-                                   progress=progress, guard=True, announce=announce)
+                                   progress=progress, guard=True, announce=announce, serve=serve)
     except (ScenarioError, FolderRefused) as exc:
         print(f"lvca live: {exc}", file=sys.stderr)
         return 2

@@ -6,6 +6,8 @@ import sys
 import threading
 import time
 
+from .live import access_token, add_access_options
+
 
 def add_parser(sub) -> None:
     p = sub.add_parser("view", help="watch a run folder (live or simulated) in the browser: arena, bars, "
@@ -15,6 +17,7 @@ def add_parser(sub) -> None:
                                                        "only; 0.0.0.0 for the LAN)")
     p.add_argument("--port", type=int, default=8766, help="TCP port (default 8766; 0 picks a free one)")
     p.add_argument("--no-browser", action="store_true", help="do not open the default browser")
+    add_access_options(p)
     p.set_defaults(func=cmd_view)
 
 
@@ -36,7 +39,10 @@ def _open_browser(url: str) -> None:
 def cmd_view(args) -> int:
     from ..live.view import NotARun, ViewServer
 
-    server = ViewServer(args.dir, args.host, args.port)
+    token, status = access_token("lvca view", args)
+    if status is not None:
+        return status
+    server = ViewServer(args.dir, args.host, args.port, token=token, allow_origins=args.allow_origin)
     try:
         host, port = server.start()
     except NotARun as exc:
@@ -46,7 +52,7 @@ def cmd_view(args) -> int:
         print(f"lvca view: cannot listen on {args.host}:{args.port}: {exc.strerror or exc}; "
               "give another --port (0 picks a free one)", file=sys.stderr)
         return 2
-    url = f"http://{host}:{port}/"
+    url = server.url
     print(f"lvca: viewer at {url}", flush=True)
     print("lvca view: Ctrl-C stops the viewer", file=sys.stderr, flush=True)
     if not args.no_browser:

@@ -6,7 +6,10 @@ stamped with ``seq``, the client's time ``t`` and the ``echo`` of the latest sta
 :func:`drive_to_goal` steers a robot to its goal from the states with a unicycle
 go-to-goal law and says ``done`` on arrival. From a shell::
 
-    python -m orchestrator.live.client http://127.0.0.1:8765/ robot1
+    python -m orchestrator.live.client 'http://127.0.0.1:8765/?token=TOKEN' robot1
+
+The session token comes in the URL (``?token=``, as ``lvca live`` prints it) or apart
+(``token=``, ``--token``).
 """
 from __future__ import annotations
 
@@ -20,7 +23,7 @@ import urllib.parse
 from dataclasses import dataclass, field
 
 from websockets.asyncio.client import connect
-from websockets.exceptions import ConnectionClosed
+from websockets.exceptions import ConnectionClosed, InvalidStatus
 
 #: the go-to-goal law's turn gain (rad/s per rad of heading error)
 K_OMEGA = 2.0
@@ -36,17 +39,21 @@ class StationRefused(Exception):
         self.error = error
 
 
-def station_url(url: str, robot: str | None) -> str:
+def station_url(url: str, robot: str | None, token: str | None = None) -> str:
     """The WebSocket URL of ``robot``'s station (``/watch`` if None) on the server at ``url``.
 
-    ``url`` is the http(s):// address ``lvca live`` prints, or a ws(s):// one.
+    ``url`` is the http(s):// address ``lvca live`` prints (with its ``?token=``), or a
+    ws(s):// one; ``token``, if given, is used instead of the URL's.
     """
     parts = urllib.parse.urlsplit(url)
     scheme = {"http": "ws", "https": "wss"}.get(parts.scheme, parts.scheme)
     if scheme not in ("ws", "wss"):
-        raise ValueError(f"not a server address: {url!r}; give e.g. http://127.0.0.1:8765/")
+        raise ValueError(f"not a server address: {url!r}; give e.g. http://127.0.0.1:8765/?token=TOKEN")
     path = "/watch" if robot is None else "/operator/" + urllib.parse.quote(robot, safe="")
-    return urllib.parse.urlunsplit((scheme, parts.netloc, path, "", ""))
+    if token is None:
+        token = (urllib.parse.parse_qs(parts.query).get("token") or [None])[0]
+    query = "" if token is None else urllib.parse.urlencode({"token": token})
+    return urllib.parse.urlunsplit((scheme, parts.netloc, path, query, ""))
 
 
 @dataclass
@@ -59,6 +66,7 @@ class Station:
 
     url: str
     robot: str | None = None
+    token: str | None = None
     welcome: dict | None = None
     state: dict | None = None
     errors: list = field(default_factory=list)
@@ -68,7 +76,8 @@ class Station:
     _echoed: float | None = field(default=None, repr=False)
 
     async def __aenter__(self) -> "Station":
-        self._conn = await connect(station_url(self.url, self.robot), compression=None, close_timeout=1.0)
+        self._conn = await connect(station_url(self.url, self.robot, self.token), compression=None,
+                                   close_timeout=1.0)
         first = json.loads(await self._conn.recv())
         if first.get("type") == "error":
             await self._conn.close()
@@ -155,14 +164,14 @@ class Unblocker:
 
 
 async def drive_to_goal(url: str, robot: str, rate: float = 50.0, tolerance: float = 0.2,
-                        start: bool = False, wait_end: bool = True) -> dict:
+                        start: bool = False, wait_end: bool = True, token: str | None = None) -> dict:
     """Drive ``robot`` to its goal from the states; say done within ``tolerance`` m of it.
 
     Sends a command every ``1/rate`` s while the run is running; ``start`` asks the
     server to start at once. Returns ``{"arrived", "commands", "errors", "ended"}``
     once the run has ended (``wait_end``) or as soon as the robot has arrived.
     """
-    async with Station(url, robot) as station:
+    async with Station(url, robot, token) as station:
         me = next(r for r in station.welcome["info"]["robots"] if r["name"] == robot)
         limits = station.welcome["limits"]
         if me["goal"] is None:
@@ -207,16 +216,23 @@ async def _receive(station: Station) -> None:
 def main(argv: list[str] | None = None) -> int:
     """``python -m orchestrator.live.client URL ROBOT``: drive ROBOT to its goal; exit 0 if it arrived."""
     p = argparse.ArgumentParser(prog="python -m orchestrator.live.client", description=main.__doc__)
-    p.add_argument("url", help="the server's address, as lvca live prints it (http://HOST:PORT/)")
+    p.add_argument("url", help="the server's address, as lvca live prints it (http://HOST:PORT/?token=TOKEN)")
     p.add_argument("robot", help="the live robot to drive")
     p.add_argument("--rate", type=float, default=50.0, help="commands per second (Hz)")
     p.add_argument("--tolerance", type=float, default=0.2, help="m from the goal at which the robot has arrived")
     p.add_argument("--start", action="store_true", help="ask the server to start the run at once")
+    p.add_argument("--token", help="the session token (default: the URL's ?token=)")
     args = p.parse_args(argv)
     try:
-        result = asyncio.run(drive_to_goal(args.url, args.robot, args.rate, args.tolerance, args.start))
+        result = asyncio.run(drive_to_goal(args.url, args.robot, args.rate, args.tolerance, args.start,
+                                           token=args.token))
     except StationRefused as e:
         print(f"lvca live client: {e}", file=sys.stderr)
+        return 2
+    except InvalidStatus as e:
+        body = e.response.body.decode(errors="replace").strip()
+        print(f"lvca live client: the server refused {args.robot!r} (HTTP {e.response.status_code}): {body}",
+              file=sys.stderr)
         return 2
     except (OSError, ValueError) as e:
         print(f"lvca live client: cannot drive {args.robot!r} at {args.url}: {e}", file=sys.stderr)

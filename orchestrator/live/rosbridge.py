@@ -1,8 +1,11 @@
 """The subset of the rosbridge v2 protocol a ROS teleoperation tool uses, on the live server's port.
 
-Ops ``advertise``, ``unadvertise``, ``publish``, ``subscribe`` and ``unsubscribe`` with the
-field names of rosbridge's ROSBRIDGE_PROTOCOL.md; any other op gets a ``status`` message of
-level ``error``. Topics, per robot ``<r>`` of the run:
+Ops ``auth``, ``advertise``, ``unadvertise``, ``publish``, ``subscribe`` and ``unsubscribe``
+with the field names of rosbridge's ROSBRIDGE_PROTOCOL.md; any other op gets a ``status``
+message of level ``error``. A connection without ``?token=`` in its URL must first send
+``{"op": "auth", "mac": TOKEN}`` (or ``"token": TOKEN``; roslibpy's and roslibjs's
+``authenticate(mac, ...)`` send ``mac``): until then every other op is refused, and a wrong
+token closes the connection. Topics, per robot ``<r>`` of the run:
 
 - ``/<r>/cmd_vel`` (geometry_msgs/Twist): ``linear.x`` = v_ref (m/s), ``angular.z`` =
   omega_ref (rad/s); advertising or publishing it takes the robot, unadvertising lets it go.
@@ -28,7 +31,7 @@ TYPES = {
     "odom": ("nav_msgs/Odometry", "nav_msgs/msg/Odometry"),
     "haptic_force": ("std_msgs/Float64", "std_msgs/msg/Float64"),
 }
-OPS = ("advertise", "unadvertise", "publish", "subscribe", "unsubscribe")
+OPS = ("auth", "advertise", "unadvertise", "publish", "subscribe", "unsubscribe")
 #: subscription ids one connection may hold on one topic (roslibpy and roslibjs use one each)
 MAX_IDS = 64
 #: frame of the odometry pose, and suffix of the robot's own frame
@@ -100,11 +103,17 @@ class RosbridgeSession:
         The run's board.
     station : str
         This connection's name on the board.
+    authenticated : bool
+        Whether it has shown the session token already (in its URL); if not, its first op
+        must be ``auth`` with a token that ``token_ok(token) -> bool`` accepts.
     """
 
-    def __init__(self, board: Board, station: str):
+    def __init__(self, board: Board, station: str, authenticated: bool = True, token_ok=None):
         self.board = board
         self.station = station
+        self.authenticated, self._token_ok = authenticated, token_ok
+        #: an auth op brought a wrong token: the server closes the connection
+        self.refused = False
         #: topic -> {subscription id -> throttle (s)}
         self.subscriptions: dict[str, dict] = {}
         self._throttle: dict[str, float] = {}  # topic -> the smallest throttle of its ids (s)
@@ -158,6 +167,9 @@ class RosbridgeSession:
                               f"got op {shown(op)}")
             if op not in OPS:
                 raise _Failed(f"op {shown(op)} is not supported by lvca live; it speaks {list(OPS)}")
+            if not self.authenticated and op != "auth":
+                raise _Failed(f"op {op} refused: authenticate first, with {{\"op\": \"auth\", \"mac\": TOKEN}} "
+                              "(the token of the URL lvca live printed), or connect to ws://HOST:PORT/?token=TOKEN")
             getattr(self, "_" + op)(message, id)
         except _Failed as e:
             self._count_error(message)
@@ -166,6 +178,15 @@ class RosbridgeSession:
             logging.getLogger(__name__).exception("a rosbridge frame failed")
             return [status_frame(f"this message could not be handled ({type(e).__name__}); it was ignored", id)]
         return []
+
+    def _auth(self, message: dict, id) -> None:
+        if self.authenticated:
+            return
+        token = message.get("token", message.get("mac"))
+        if not self._token_ok(token if isinstance(token, str) else None):
+            self.refused = True
+            raise _Failed("auth refused: wrong token; give the token of the URL lvca live printed, in mac or token")
+        self.authenticated = True
 
     def _count_error(self, message: dict) -> None:
         robot = topic_parts(str(message.get("topic", "")))[0]

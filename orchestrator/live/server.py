@@ -3,11 +3,15 @@
 :class:`LiveServer` runs an asyncio loop in a daemon thread. One port serves
 
 - HTTP GET: the station files (:func:`orchestrator.live.static.static_file`) and
-  ``/api/session`` (JSON: mode, protocol, run_info, free robots, status);
+  ``/api/session`` (JSON: mode, protocol, run_info, free robots, status; needs the token);
 - WebSocket ``/operator/<robot>`` (drive one robot) and ``/watch`` (state only), the
   native protocol of :mod:`orchestrator.live.protocol`;
 - WebSocket ``/`` and ``/rosbridge``: the rosbridge v2 subset of
   :mod:`orchestrator.live.rosbridge`.
+
+Every request passes :class:`.access.Access` (Host, Origin, the session token of ``?token=``;
+a rosbridge client may instead send the token in its ``auth`` op). Connections are capped per
+kind and per IP address, so that /watch or rosbridge floods never lock an operator out.
 
 Every ``1/state_rate`` s the loop sends the latest :meth:`Board.snapshot` to every
 connection, encoded once for all (only each operator's ``you`` part is its own). The
@@ -32,6 +36,7 @@ from websockets.datastructures import Headers
 from websockets.http11 import Request, Response
 
 from ..units import COLUMN
+from .access import Access, new_token
 from .board import DEAD_MAN, Board, Command, Refused, Snapshot
 from .protocol import (PROTOCOL, ended_message, error_message, number, parse, state_head, state_message,
                        welcome_message)
@@ -56,8 +61,13 @@ DROP_ERROR_PERIOD = 1.0
 #: connection is dead: a station whose machine froze (no TCP FIN) lets go of its robot within
 #: some 3 s, while one that sends and never reads (so never answers a ping) stays
 PING_INTERVAL, PING_TIMEOUT = 1.0, 2.0
-#: WebSocket connections the server holds at once (all routes); one more gets HTTP 503
-MAX_CONNECTIONS = 64
+#: /watch and rosbridge connections the server holds at once, and from one IP address; one
+#: more gets HTTP 503. Operator connections are counted apart: at most one a live robot plus
+#: OPERATORS_EXTRA (a taken robot's is refused at once), so a station can always get in
+MAX_CONNECTIONS, MAX_PER_IP, OPERATORS_EXTRA = 64, 16, 16
+#: rosbridge connections not yet authenticated (all, and from one IP address), and the s they
+#: have to send the token in an auth op before they are closed
+MAX_PENDING, MAX_PENDING_PER_IP, AUTH_TIMEOUT = 16, 4, 10.0
 #: s start() waits for the server's thread to listen
 START_TIMEOUT = 10.0
 ROSBRIDGE_PATHS = ("/", "/rosbridge")
@@ -80,6 +90,7 @@ class _Station:
     dead_man: float = DEAD_MAN
     received_seq: int | None = None
     limiter: "_Limiter | None" = None
+    spare: bool = True  # the one frame outside the rate an operator may send: its done
 
 
 class _Limiter:
@@ -117,9 +128,24 @@ def _response(status: int, data: bytes, content_type: str) -> Response:
     return Response(status, http.HTTPStatus(status).phrase, headers, data)
 
 
-def _says_done(frame) -> bool:
-    # a station's first "done" is never dropped, however fast it sends: it may end the run
-    return len(frame) < 64 and (b"done" in frame if isinstance(frame, bytes) else "done" in frame)
+def _is_done(frame) -> bool:
+    """Whether ``frame`` is a well-formed ``{"type": "done"}`` (a cheap look first: a short frame
+    that says done)."""
+    if len(frame) >= 64 or (b"done" not in frame if isinstance(frame, bytes) else "done" not in frame):
+        return False
+    try:
+        return parse(frame, 0.0).kind == "done"
+    except Refused:
+        return False
+
+
+def _text(status: int, text: str) -> Response:
+    return _response(status, (text + "\n").encode(), "text/plain; charset=utf-8")
+
+
+def _ip(conn: ServerConnection) -> str:
+    peer = conn.remote_address
+    return peer[0] if peer else "?"
 
 
 def _not_found(text: str) -> Response:
@@ -139,9 +165,17 @@ class LiveServer:
         Where to listen; port 0 picks a free port.
     state_rate : float
         States per second (Hz) sent to every station.
+    token : str, True or None
+        The session token every station must present (``?token=``, or a rosbridge ``auth``
+        op): True makes a fresh one (:func:`.access.new_token`), None asks for none (loopback
+        ``host`` only: ValueError else). :attr:`token` is it, :attr:`url` the page's URL with it.
+    allow_origins : iterable of str
+        Origins (``http://host:port``) of other sites' pages that may use the server.
     """
 
-    def __init__(self, board: Board, info: dict, host: str = "127.0.0.1", port: int = 8765, state_rate: float = 50.0):
+    def __init__(self, board: Board, info: dict, host: str = "127.0.0.1", port: int = 8765, state_rate: float = 50.0,
+                 token: str | bool | None = True, allow_origins=()):
+        self.access = Access(host, new_token() if token is True else (token or None), allow_origins)
         if not (isinstance(state_rate, (int, float)) and math.isfinite(state_rate) and state_rate > 0):
             raise ValueError(f"state_rate must be a positive number of states per second (Hz), got {state_rate!r}")
         self.board, self.info = board, info
@@ -150,7 +184,7 @@ class LiveServer:
         self._radius = [radius[name] for name in board.robot_names]
         self._k_v = float(info["filter"]["k_v"])
         self._stations: set[_Station] = set()
-        self._open = 0  # WebSocket connections open, on every route
+        self._kinds: dict[ServerConnection, tuple[str, str]] = {}  # open ones: (kind, IP address)
         self._heard: dict[ServerConnection, float] = {}  # board time (s) of each one's latest frame
         self._count = 0
         self._thread: threading.Thread | None = None
@@ -163,6 +197,16 @@ class LiveServer:
         self._burst = max(float(BURST_MIN), self.rate * BURST)
         #: (host, port) bound, once started
         self.address: tuple[str, int] | None = None
+
+    @property
+    def token(self) -> str | None:
+        """The session token (None: the server asks for none)."""
+        return self.access.token
+
+    @property
+    def url(self) -> str:
+        """The station page's URL, with ``?token=`` (once started)."""
+        return self.access.url(*self.address)
 
     # -- the caller's thread ------------------------------------------------------------
 
@@ -214,6 +258,7 @@ class LiveServer:
             self._ready.set()
             return
         self.address = tuple(server.sockets[0].getsockname()[:2])
+        self.access.port = self.address[1]
         self._ready.set()
         ticker = asyncio.create_task(self._tick())
         await self._stop.wait()
@@ -231,20 +276,54 @@ class LiveServer:
     def _http(self, connection: ServerConnection, request: Request) -> Response | None:
         path = urllib.parse.unquote(request.path.split("?", 1)[0])
         if request.headers.get("Upgrade", "").lower() == "websocket":
-            if self._open >= MAX_CONNECTIONS:
-                return _response(503, f"lvca live holds {MAX_CONNECTIONS} connections already; close one and "
-                                      "retry\n".encode(), "text/plain; charset=utf-8")
-            if path in ROSBRIDGE_PATHS or path == "/watch" or path.startswith("/operator/"):
-                return None
-            return _not_found(f"no WebSocket route {path}; use /operator/<robot>, /watch, / or /rosbridge")
+            if not (path in ROSBRIDGE_PATHS or path == "/watch" or path.startswith("/operator/")):
+                return _not_found(f"no WebSocket route {path}; use /operator/<robot>, /watch, / or /rosbridge")
+            # a rosbridge client may send its token in an auth op instead; a wrong one in the URL is refused
+            needs = path not in ROSBRIDGE_PATHS or self.access.token_of(request.path) is not None
+            refused = self.access.refusal(request.path, request.headers, token=needs)
+            if refused is not None:
+                return _text(*refused)
+            full = self._full(self._kind(request.path, path), _ip(connection))
+            return None if full is None else _text(503, full)
         if path == "/api/session":
+            refused = self.access.refusal(request.path, request.headers, token=True)
+            if refused is not None:
+                return _text(*refused)
             session = {"mode": "live", "protocol": PROTOCOL, "info": self.info, "free": self.board.free(),
                        "status": self.board.status}
             return _response(200, json.dumps(session).encode(), "application/json")
+        why = self.access.check_host(request.headers.get("Host"))  # the files are no secret: Host only
+        if why is not None:
+            return _text(421, why)
         found = static_file(path)
         if found is None:
             return _not_found(f"not found: {path}; the station page is at /")
         return _response(200, *found)
+
+    def _kind(self, target: str, path: str) -> str:
+        if path.startswith("/operator/"):
+            return "operator"
+        if path == "/watch" or self.access.token is None or self.access.token_of(target) is not None:
+            return "viewer"
+        return "pending"  # a rosbridge client that has not sent the token yet
+
+    def _full(self, kind: str, ip: str) -> str | None:
+        """Why one more connection of ``kind`` from ``ip`` is refused (a cap is reached), or None."""
+        kinds = list(self._kinds.values())
+        total = sum(k == kind for k, _ in kinds)
+        mine = sum(k == kind and i == ip for k, i in kinds)
+        if kind == "operator":
+            cap, per_ip = len(self.board.seats) + OPERATORS_EXTRA, None
+        elif kind == "viewer":
+            cap, per_ip = MAX_CONNECTIONS, MAX_PER_IP
+        else:
+            cap, per_ip = MAX_PENDING, MAX_PENDING_PER_IP
+        if total >= cap:
+            return f"lvca live holds {cap} {kind} connections already; close one and retry"
+        if per_ip is not None and mine >= per_ip:
+            return (f"lvca live holds {per_ip} {kind} connections from {ip} already, the most one address may "
+                    "hold; close one and retry")
+        return None
 
     def _station_name(self, conn: ServerConnection, kind: str) -> str:
         self._count += 1
@@ -276,19 +355,24 @@ class LiveServer:
 
     async def _connection(self, conn: ServerConnection) -> None:
         path = urllib.parse.unquote(conn.request.path.split("?", 1)[0])
-        self._open += 1
+        kind = self._kind(conn.request.path, path)
+        full = self._full(kind, _ip(conn))  # again: handshakes that overlapped all passed _http
+        if full is not None:
+            await conn.close(1013, full[:120])
+            return
+        self._kinds[conn] = (kind, _ip(conn))
         self._heard[conn] = self.board.clock()
         keepalive = asyncio.create_task(self._keepalive(conn))
         try:
-            if path.startswith("/operator/"):
+            if kind == "operator":
                 await self._operator(conn, path[len("/operator/"):])
             elif path == "/watch":
                 await self._native(conn, _Station(conn, self._station_name(conn, "watch")))
             else:
-                await self._rosbridge(conn)
+                await self._rosbridge(conn, authenticated=kind == "viewer")
         finally:
             keepalive.cancel()
-            self._open -= 1
+            self._kinds.pop(conn, None)
             self._heard.pop(conn, None)
 
     async def _keepalive(self, conn: ServerConnection) -> None:
@@ -337,9 +421,12 @@ class LiveServer:
         try:
             async for frame in conn:
                 self._heard[conn] = self.board.clock()
-                if not limiter.admit() and (station.done or not _says_done(frame)):
-                    await self._drop(station, station.robot, lambda text: error_message(Refused(None, None, text)))
-                    continue
+                if not limiter.admit():
+                    # an operator's done may end the run: its first try passes even in a flood, once
+                    if not (station.spare and station.robot is not None and _is_done(frame)):
+                        await self._drop(station, station.robot, lambda text: error_message(Refused(None, None, text)))
+                        continue
+                    station.spare = False
                 reply = self._on_native_guarded(station, frame)
                 if reply is not None:
                     await conn.send(reply)
@@ -386,21 +473,38 @@ class LiveServer:
             board.record(station.robot, "round_trip", cmd.arrival - msg.echo)
         return None
 
-    async def _rosbridge(self, conn: ServerConnection) -> None:
-        session = RosbridgeSession(self.board, self._station_name(conn, "rosbridge"))
+    async def _rosbridge(self, conn: ServerConnection, authenticated: bool) -> None:
+        session = RosbridgeSession(self.board, self._station_name(conn, "rosbridge"), authenticated,
+                                   self.access.token_ok)
         station = _Station(conn, session.station, ros=session, limiter=self._limiter())
         self._stations.add(station)
+        timer = None if authenticated else asyncio.get_running_loop().call_later(
+            AUTH_TIMEOUT, lambda: asyncio.ensure_future(conn.close(1008, "no auth op with the token in time")))
         try:
             async for frame in conn:
                 self._heard[conn] = self.board.clock()
                 if not station.limiter.admit():
                     await self._drop(station, min(session.held, default=None), status_frame)
                     continue
+                was = session.authenticated
                 for reply in session.handle(frame):
                     await conn.send(reply)
+                if session.refused:
+                    await conn.close(1008, "wrong token")
+                    break
+                if session.authenticated and not was:
+                    timer.cancel()
+                    full = self._full("viewer", _ip(conn))
+                    if full is not None:
+                        await conn.send(status_frame(full))
+                        await conn.close(1013, full[:120])
+                        break
+                    self._kinds[conn] = ("viewer", _ip(conn))
         except websockets.ConnectionClosed:
             pass
         finally:
+            if timer is not None:
+                timer.cancel()
             self._stations.discard(station)
             session.close()
 

@@ -6,12 +6,18 @@
 only when the folder's signals (or summary.json) change on disk, so a live run that is still
 going shows the rows written so far, and a finished one is built once; it is gzipped for a
 browser that accepts it.
+
+Every request passes the Host check of :class:`.access.Access`; ``/api/*`` also the Origin
+check and the session token (``?token=``). Each connection's socket times out after
+:data:`SOCKET_TIMEOUT` s and at most :data:`MAX_THREADS` are served at once (one more gets 503 at
+once), so slow clients cannot pile up threads; a client that leaves early is no error.
 """
 from __future__ import annotations
 
 import gzip
 import json
 import math
+import sys
 import threading
 import tomllib
 from http.server import BaseHTTPRequestHandler, ThreadingHTTPServer
@@ -22,6 +28,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..output import read_signals, read_summary
+from .access import Access, new_token
 from .info import run_info
 from .static import static_file
 
@@ -32,6 +39,12 @@ FIELDS = ("x", "y", "theta", "v", "v_ref", "v_new", "force")
 #: significant digits of each signal column sent, counted at the column's largest magnitude
 #: (positions within 10 m to 1e-5 m, speeds within 1 m/s to 1e-6 m/s): plenty for drawing
 DIGITS = 6
+#: s a connection may stay silent (or not read) in the middle of a request before it is closed
+SOCKET_TIMEOUT = 10.0
+#: requests served at once (threads); one more is answered 503 from the accepting thread
+MAX_THREADS = 32
+#: what a client that leaves or stalls raises; the server drops it quietly
+GONE = (BrokenPipeError, ConnectionResetError, ConnectionAbortedError, TimeoutError)
 
 
 class NotARun(ValueError):
@@ -204,19 +217,71 @@ class RunBody:
             return self._gzip
 
 
+class _Server(ThreadingHTTPServer):
+    """A ThreadingHTTPServer with at most MAX_THREADS requests in flight, quiet about clients that leave."""
+
+    daemon_threads = True
+    request_queue_size = 128  # listen backlog: beyond it a client's handshake stalls for seconds
+
+    def __init__(self, *args, **kw):
+        self.slots = threading.BoundedSemaphore(MAX_THREADS)
+        super().__init__(*args, **kw)
+
+    def process_request(self, request, client_address):
+        if not self.slots.acquire(blocking=False):
+            try:  # a short answer, never a wait: this is the accepting thread
+                request.setblocking(False)
+                request.send(b"HTTP/1.0 503 Service Unavailable\r\nContent-Type: text/plain\r\nConnection: close\r\n"
+                             b"Retry-After: 1\r\n\r\nlvca view serves too many requests at once; retry\n")
+            except OSError:
+                pass
+            self.shutdown_request(request)
+            return
+        try:
+            super().process_request(request, client_address)
+        except BaseException:
+            self.slots.release()
+            raise
+
+    def process_request_thread(self, request, client_address):
+        try:
+            super().process_request_thread(request, client_address)
+        finally:
+            self.slots.release()
+
+    def handle_error(self, request, client_address):
+        if not isinstance(sys.exc_info()[1], GONE):
+            super().handle_error(request, client_address)
+
+
 class ViewServer:
     """An HTTP server of the station page in playback mode for one run folder.
 
     ``start()`` checks the folder (raising :class:`NotARun`), listens on (host, port) (port 0
     picks a free one) in a thread and returns the bound (host, port); ``stop()`` ends it.
+    ``token``: True makes a fresh session token, a str is the token, None asks for none
+    (loopback ``host`` only: ValueError else); :attr:`token` is it, :attr:`url` the page's URL.
     """
 
-    def __init__(self, folder, host: str = "127.0.0.1", port: int = 8766):
+    def __init__(self, folder, host: str = "127.0.0.1", port: int = 8766, token: str | bool | None = True,
+                 allow_origins=()):
+        self.access = Access(host, new_token() if token is True else (token or None), allow_origins)
         self.folder = Path(folder)
         self.host, self.port = host, port
+        self.address: tuple[str, int] | None = None
         self.httpd: ThreadingHTTPServer | None = None
         self.thread: threading.Thread | None = None
         self.run_body = RunBody(self.folder)
+
+    @property
+    def token(self) -> str | None:
+        """The session token (None: the server asks for none)."""
+        return self.access.token
+
+    @property
+    def url(self) -> str:
+        """The page's URL, with ``?token=`` (once started)."""
+        return self.access.url(*self.address)
 
     def session(self) -> dict:
         return {"mode": "view", "folder": str(self.folder.resolve())}
@@ -226,11 +291,20 @@ class ViewServer:
         view = self
 
         class Handler(BaseHTTPRequestHandler):
+            timeout = SOCKET_TIMEOUT
+
             def log_message(self, *args):  # the terminal shows the address, not every request
                 pass
 
             def do_GET(self):
                 path = self.path.split("?", 1)[0]
+                if path.startswith("/api/"):
+                    refused = view.access.refusal(self.path, self.headers, token=True)
+                else:  # the station files are no secret: Host only
+                    why = view.access.check_host(self.headers.get("Host"))
+                    refused = None if why is None else (421, why)
+                if refused is not None:
+                    return self._send(refused[0], (refused[1] + "\n").encode(), "text/plain; charset=utf-8")
                 if path == "/api/session":
                     return self._json(200, view.session())
                 if path == "/api/run":
@@ -259,11 +333,12 @@ class ViewServer:
                 self.end_headers()
                 self.wfile.write(body)
 
-        self.httpd = ThreadingHTTPServer((self.host, self.port), Handler)
-        self.httpd.daemon_threads = True
+        self.httpd = _Server((self.host, self.port), Handler)
         self.thread = threading.Thread(target=self.httpd.serve_forever, name="lvca-view", daemon=True)
         self.thread.start()
         host, port = self.httpd.server_address[:2]
+        self.address = (host, port)
+        self.access.port = port
         return host, port
 
     def stop(self) -> None:

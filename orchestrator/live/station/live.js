@@ -1,7 +1,7 @@
 // Live mode: the lobby's /watch stream, taking a robot over /operator/NAME, the states, and the
 // commands sent at SEND_HZ while a robot is held (protocol lvca-live/1, docs/live-protocol.md).
 // Units: m, rad, s, m/s, rad/s, N.
-import { S, $, CHART_SPAN, fmt, now, setInfo } from "./state.js";
+import { S, $, CHART_SPAN, fmt, now, setInfo, withToken } from "./state.js";
 import { setStatus, showError, clearErrors, updateStatus } from "./status.js";
 import { renderLobby, renderLobbyStates, setTakeHandler } from "./lobby.js";
 import { setupKeys, steer, rumble } from "./input.js";
@@ -30,7 +30,7 @@ export function startLive(session) {
 }
 
 function wsURL(path) {
-  return (location.protocol === "https:" ? "wss://" : "ws://") + location.host + path;
+  return (location.protocol === "https:" ? "wss://" : "ws://") + location.host + withToken(path);
 }
 
 function send(ws, msg) {

@@ -27,10 +27,21 @@ export function fmt(x, digits = 2) {
   return x === null || x === undefined || !isFinite(x) ? "–" : x.toFixed(digits);
 }
 
+// the session token of this page's URL (?token=, as lvca live / lvca view print it): the server
+// asks for it on /api calls and WebSocket connections
+const TOKEN = new URLSearchParams(location.search).get("token");
+
+export function withToken(path) {
+  return TOKEN === null ? path : path + (path.includes("?") ? "&" : "?") + "token=" + encodeURIComponent(TOKEN);
+}
+
 export async function getJSON(url) {
-  const r = await fetch(url, { cache: "no-store" });
-  const body = await r.json();
-  if (!r.ok) throw new Error(body.error || `${url}: HTTP ${r.status}`);
+  const r = await fetch(withToken(url), { cache: "no-store" });
+  const text = await r.text();
+  let body = null;
+  try { body = JSON.parse(text); } catch (e) { /* a refusal (no token, wrong Host) is plain text */ }
+  if (!r.ok) throw new Error((body && body.error) || text.trim() || `${url}: HTTP ${r.status}`);
+  if (body === null) throw new Error(`${url}: not JSON`);
   return body;
 }
 
