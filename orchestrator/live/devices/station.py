@@ -62,7 +62,7 @@ def operator_url(url: str, robot: str) -> str:
     """``ws://HOST:PORT/operator/<robot>`` from the server's address.
 
     ``url`` may be the ``http://HOST:PORT/`` that ``lvca live`` prints, or ``ws://``
-    (``https``/``wss`` become ``wss``); any path in it is dropped.
+    (``https``/``wss`` become ``wss``); any path in it is dropped, its query (``?token=``) kept.
     """
     parts = urlsplit(url)
     scheme = {"ws": "ws", "http": "ws", "wss": "wss", "https": "wss"}.get(parts.scheme)
@@ -72,7 +72,7 @@ def operator_url(url: str, robot: str) -> str:
     if not robot or "/" in robot:
         raise StationError(f"robot {robot!r} is not a robot name: give one of the scenario's "
                            "live robots, e.g. r1", status=2)
-    return f"{scheme}://{parts.netloc}/operator/{robot}"
+    return f"{scheme}://{parts.netloc}/operator/{robot}" + (f"?{parts.query}" if parts.query else "")  # ?token=
 
 
 def drive(ws, device: ForceDevice, *, rate: float = RATE, duration: float | None = None,
