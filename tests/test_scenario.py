@@ -315,3 +315,79 @@ def test_the_dict_example_of_the_docs_runs(tmp_path, monkeypatch):
 def test_a_key_that_is_not_a_string_is_named():
     problems = _problems({"robots": [{"name": "a", "parameters": {1: 2.0}}]})
     assert list(problems) == ["robots[0].parameters.1"] and "must be a string" in problems["robots[0].parameters.1"].message
+
+
+# --------------------------------------------------------------------------
+# Robot names and values that are no usable string (issue 18)
+# --------------------------------------------------------------------------
+
+@pytest.mark.parametrize("name", ["robot1", "r0", "left", "A", "a_b_1", "x" * 64])
+def test_a_robot_name_may_be_a_ros_name(name):
+    sc = load_scenario({"robots": [_robot(name, 1.0)]}, check_fmus=False)
+    assert sc.robot_names == [name]
+
+
+@pytest.mark.parametrize("name", ["/home/me/victim", "/dev/null", "../up", "a/b", "a\0b", "x" * 65, "x" * 300,
+                                  "robot-1", "robot.1", "robot 1", "1robot", "_r", "a__b", "röbot", "", 3, None,
+                                  {"x": 1}])
+def test_a_robot_name_that_is_no_ros_name_is_refused_with_the_rule(name):
+    table = _robot(name, 1.0)
+    if name is None:
+        del table["name"]
+    problems = _problems({"robots": [_robot("first", -1.0), table]})
+    problem = problems["robots[1].name"]
+    assert problem.value == name and "a letter, then letters, digits and '_' (no '__'), at most 64" in problem.message
+    assert "e.g. '" in problem.message and len(str(problem)) < 500  # a huge value is shown cut
+
+
+def test_robot_names_are_unique():
+    problems = _problems({"robots": [_robot("a", -1.0), _robot("a", 1.0)]})
+    assert "robot names must be unique" in problems["robots[1].name"].message
+
+
+def _scenario_file(tmp_path: Path, robot_name: str = "left", fmu: str = "{fmus}/2.0/Unicycle.fmu",
+                   v_ref: str = "0.2") -> Path:
+    path = tmp_path / "s.toml"
+    path.write_text(f"t_end = 0.05\n\n[[robots]]\nname = {toml_value(robot_name)}\nfmu = {toml_value(fmu)}\n"
+                    f"goal = [1.0, 0.0]\n[robots.operator]\ntype = \"scripted\"\nv_ref = {v_ref}\n", encoding="utf-8")
+    return path
+
+
+def _lvca(capsys, *args) -> tuple[int, str]:
+    from orchestrator.cli import main
+
+    code = main([str(a) for a in args])
+    out = capsys.readouterr()
+    return code, out.out + out.err
+
+
+@pytest.mark.parametrize("command", ["run", "validate"])
+@pytest.mark.parametrize("case, key", [
+    ("absolute path", "robots[0].name"), ("slash", "robots[0].name"), ("nul name", "robots[0].name"),
+    ("long name", "robots[0].name"), ("nul fmu", "robots[0].fmu"), ("long fmu", "robots[0].fmu"),
+    ("table type", "robots[0].operator.v_ref[0].type"), ("non-utf-8", "<file>"),
+])
+def test_the_inputs_that_gave_tracebacks_exit_2_naming_the_key(tmp_path, capsys, monkeypatch, command, case, key):
+    """Through `lvca run` and `lvca validate`: exit 2, the key named, no traceback, and nothing
+    written: not the victim's .csv a path-like robot name pointed at, not the run folder."""
+    monkeypatch.chdir(tmp_path)
+    victim = tmp_path / "home" / "me" / "victim"
+    victim.parent.mkdir(parents=True)
+    path = {"absolute path": lambda: _scenario_file(tmp_path, str(victim)),
+            "slash": lambda: _scenario_file(tmp_path, "home/me/victim"),
+            "nul name": lambda: _scenario_file(tmp_path, "a\0b"),
+            "long name": lambda: _scenario_file(tmp_path, "a" * 300),
+            "nul fmu": lambda: _scenario_file(tmp_path, fmu="plant\0.fmu"),
+            "long fmu": lambda: _scenario_file(tmp_path, fmu="p" * 5000),
+            "table type": lambda: _scenario_file(tmp_path, v_ref="[{ type = { x = 1 }, value = 0.1 }]"),
+            "non-utf-8": lambda: _scenario_file(tmp_path)}[case]()
+    if case == "non-utf-8":
+        path.write_bytes(path.read_bytes().replace(b"t_end", b"\xfft_end"))
+    out = tmp_path / "out"
+    code, said = _lvca(capsys, command, path, *(["--out", out, "--quiet"] if command == "run" else []))
+    assert code == 2, said
+    assert f"{path}: {key} = " in said and "Traceback" not in said
+    if case == "non-utf-8":
+        assert "not UTF-8: byte offset 0 (line 1, column 1)" in said
+    assert not out.exists() and not victim.with_suffix(".csv").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["home", "s.toml"]
