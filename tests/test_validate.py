@@ -133,3 +133,18 @@ def test_the_projects_fmus_are_not_built(tmp_path, capsys, monkeypatch):
     assert code == 2 and out == ""
     assert "robots[0].fmu = '{fmus}/2.0/Unicycle.fmu'" in err and "does not exist" in err
     assert list(empty.iterdir()) == []
+
+
+def test_a_once_per_process_fmu_is_loaded_alone_and_the_warnings_are_the_runs(tmp_path, capsys):
+    """An FMU that allows one instance per process (and refuses a second, as such an FMU may)
+    gets a child of its own per robot, as a run gives it a worker of its own; the SI warning
+    is printed once for the robots sharing FMU and mapping."""
+    from _foreign_fmus import pythonfmu_plant, scenario
+
+    fmu = pythonfmu_plant(tmp_path / "py", "OncePlant", once=True, refuse_second=True)
+    path = scenario(tmp_path / "once.toml", fmu, robots=2)
+    code, out, err = validate(capsys, path)
+    assert code == 0, err
+    assert out.startswith(f"{path}: OK: 2 robots (r1, r2), 1 FMU loaded (py/OncePlant.fmu)")
+    assert err.count("declare no unit, so SI is assumed") == 1
+    assert f"lvca validate: warning: robots 'r1' and 'r2', FMU '{fmu}': " in err

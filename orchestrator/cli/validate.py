@@ -53,6 +53,8 @@ def cmd_validate(args) -> int:
     except ScenarioError as exc:
         print(f"lvca validate: {exc}", file=sys.stderr)
         return 2
+    for text in warnings(scenario):
+        print(f"lvca validate: warning: {text}", file=sys.stderr)
     problems = [] if args.no_load else load_problems(scenario)
     if problems:
         for problem in problems:
@@ -64,9 +66,24 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def warnings(scenario) -> list[str]:
+    """What the port mappings assume without being told (a variable without a unit taken as SI...),
+    once per FMU and mapping, as a run warns."""
+    from ..fmu import mapping_warnings, read_description
+
+    shared: dict[tuple, list] = {}
+    for robot in scenario.robots:
+        spec = robot.plant
+        key = (os.fspath(spec.fmu), tuple(sorted((r, p.variable, p.scale) for r, p in spec.ports.items())))
+        shared.setdefault(key, [spec, []])[1].append(robot.name)
+    return [w for spec, names in shared.values() for w in mapping_warnings(spec, read_description(spec.fmu)[0], names)]
+
+
 def load_problems(scenario) -> list[str]:
     """The problems of loading every robot's plant FMU as a run would (see :func:`orchestrator.fmu.
-    validate.load_check_isolated_many`), robots of one FMU configuration loaded once."""
+    validate.load_check_isolated_many`), robots of one FMU configuration loaded once, and an FMU
+    that allows one instance per process alone in its child, as a run gives it a worker of its own."""
+    from ..fmu import once_per_process, read_description
     from ..fmu.validate import load_check_isolated_many
 
     keys = {}
@@ -83,7 +100,10 @@ def load_problems(scenario) -> list[str]:
     if todo:
         if len(_LOADED) + len(todo) > _LOADED_MAX:
             _LOADED.clear()
-        _LOADED.update(zip(todo, load_check_isolated_many(list(todo.values()), h=scenario.h)))
+        alone = {k for k, spec in todo.items() if once_per_process(read_description(spec.fmu)[0])}
+        groups = [[k for k in todo if k not in alone]] + [[k] for k in alone]
+        for group in filter(None, groups):
+            _LOADED.update(zip(group, load_check_isolated_many([todo[k] for k in group], h=scenario.h)))
     seen = set()
     problems = []
     for robot in scenario.robots:
