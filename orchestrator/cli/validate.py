@@ -3,8 +3,9 @@
 It loads the scenario as ``lvca run`` does (every key, value, name, path and FMU mapping),
 then loads each robot's plant FMU as a run would: instantiate it, set the robot's
 parameters, initialise it at t = 0 with the scenario's step and read its outputs once, in
-one child process for all of them (``lvca fmu validate``'s load check), so that a crashing
-FMU is reported rather than ending the command. It writes nothing: no run folder, and the
+one child process for all of them (``lvca fmu validate``'s load check; an FMU allowing one
+instance per process in one of its own), so that a crashing FMU is reported rather than
+ending the command; and it prints the port mappings' warnings a run prints. It writes nothing: no run folder, and the
 project's own FMUs are not built when missing.
 
 Exit status: 0 when a run would start (one line on stdout: robots, FMUs, h, t_end), 2 for a

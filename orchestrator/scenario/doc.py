@@ -119,10 +119,13 @@ def _validate_section() -> list[str]:
             "makes every check `lvca run` makes before its first step, without running: it loads the",
             "scenario (every key, value, robot name, path and port mapping), then loads each robot's plant",
             "FMU as a run would (instantiate it, set the robot's parameters, initialise it at t = 0 with",
-            "the step h, read its outputs once), all in one child process, so that an FMU that crashes is",
-            "reported and the command lives on. It writes nothing: no run folder, and the project's own",
-            "FMUs are not built if missing (`lvca run` builds them). `--no-load` checks the FMUs' model",
-            "descriptions and port mappings only; `--fmu-dir DIR` is that of `lvca run`.", "",
+            "the step h, read its outputs once), all in one child process (an FMU that allows one instance",
+            "per process in one of its own, as a run gives it its own worker), so that an FMU that crashes",
+            "or hangs is reported for its robot and the command lives on. It prints the warnings of the",
+            "port mappings a run prints (a variable without a unit taken as SI). It writes nothing: no",
+            "run folder, and the project's own FMUs are not built if missing (`lvca run` builds them).",
+            "`--no-load` checks the FMUs' model descriptions and port mappings only; `--fmu-dir DIR` is",
+            "that of `lvca run`.", "",
             "| exit | meaning | output |", "|---|---|---|",
             "| 0 | a run would start | one line on stdout: `<file>: OK: <n> robots (<names>), <n> FMUs loaded "
             "(<folder>/<file>, ...), h = <h> s, t_end = <t_end> s (<n> steps), filter <method>`, then the "
