@@ -1,6 +1,6 @@
 """What the run folder's safety costs, in the same run.
 
-    python bench/bench_run_folder.py [--quick]
+    python bench/bench_run_folder.py [--quick] [--only streaming|isolation|sim-flush]
 
 1. Streaming: the whole ``lvca run`` process on the paper scenario at
    h = 1 ms (30 s simulated), against the previous in-memory recording
@@ -12,6 +12,10 @@
    plant FMU in its own worker process, at n = 4 (the paper scenario) and
    n = 100 (robots on a circle), from the master's wall time with and
    without isolation.
+3. Writes every 0.1 s of simulated time (what an in-process crash may lose):
+   the same ``lvca run`` as in 1 with the default, against writes only every
+   second of wall time or 1024 rows (``SIM_FLUSH`` = inf, as before),
+   alternated and repeated; the ratio of the medians. Target: <= 1.03.
 """
 from __future__ import annotations
 
@@ -67,6 +71,33 @@ def streaming(repeats: int, t_end: float) -> None:
         print(f"  streamed / in memory (savetxt)     wall {wa / wc:6.3f}, CPU {ca / cc:6.3f}")
 
 
+# lvca with the recorder's simulated-time writes off (the earlier rule: a block of 1024 rows or 1 s)
+_NO_SIM_FLUSH = ("import runpy, sys\n"
+                 "import orchestrator.output.recorder as recorder\n"
+                 "recorder.SIM_FLUSH = float('inf')\n"
+                 "sys.argv = ['lvca', *sys.argv[1:]]\n"
+                 "runpy.run_module('orchestrator.cli', run_name='__main__')\n")
+
+
+def sim_flush(repeats: int, t_end: float) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        args = ["run", str(PAPER), "--step", "0.001", "--t-end", str(t_end), "--quiet", "--out", f"{tmp}/o"]
+        cmds = {"every 0.1 s simulated": [sys.executable, "-m", "orchestrator.cli", *args],
+                "every 1 s of wall time": [sys.executable, "-c", _NO_SIM_FLUSH, *args]}
+        whole_process(cmds["every 0.1 s simulated"])
+        runs = {k: [] for k in cmds}
+        for _ in range(repeats):
+            for name, cmd in cmds.items():
+                runs[name].append(whole_process(cmd))
+        med = {k: [statistics.median(x) for x in zip(*v)] for k, v in runs.items()}
+        print(f"writes of the rows, paper scenario, h = 1 ms, {t_end:g} s simulated, whole process, median of "
+              f"{repeats} (wall; CPU = user + system):")
+        for name, (w, c) in med.items():
+            print(f"  {name:24s} wall {w:6.3f} s, CPU {c:6.3f} s")
+        (wa, ca), (wb, cb) = med.values()
+        print(f"  ratio                    wall {wa / wb:6.3f}, CPU {ca / cb:6.3f}   (target <= 1.03)")
+
+
 def master_wall(path: Path, isolation: str, t_end: float) -> tuple[float, int, int]:
     sc = load_scenario(path, t_end=t_end, isolation=isolation)
     cache = FMUCache()
@@ -98,10 +129,15 @@ def isolation(repeats: int, quick: bool) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--quick", action="store_true", help="shorter runs, fewer repeats")
+    p.add_argument("--only", choices=("streaming", "isolation", "sim-flush"), help="run one part only")
     args = p.parse_args()
     build.ensure_built(quiet=True)
-    streaming(3 if args.quick else 5, 10.0 if args.quick else 30.0)
-    isolation(1 if args.quick else 3, args.quick)
+    if args.only in (None, "streaming"):
+        streaming(3 if args.quick else 5, 10.0 if args.quick else 30.0)
+    if args.only in (None, "isolation"):
+        isolation(1 if args.quick else 3, args.quick)
+    if args.only in (None, "sim-flush"):
+        sim_flush(3 if args.quick else 7, 10.0 if args.quick else 30.0)
 
 
 if __name__ == "__main__":

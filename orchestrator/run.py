@@ -44,7 +44,7 @@ from .isolation import IsolatedPlants, plan
 from .master import Interrupted, Master, ProgressCallback, RunResult
 from .operators import operator_delayed
 from .output import Recorder, RunFolder, read_signals, status_of
-from .output.folder import BYTES_PER_VALUE
+from .output.folder import BYTES_PER_VALUE, run_file
 from .output.recorder import FLUSH_EVERY
 from .scenario import Scenario, toml_value
 from .scenario.keys import TOP_KEYS
@@ -166,7 +166,8 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
     ------
     OutputError
         Before the run: the folder cannot be used (see
-        :meth:`orchestrator.output.RunFolder.prepare`).
+        :meth:`orchestrator.output.RunFolder.prepare`), or a robot's name would put its
+        file outside it (:func:`orchestrator.output.folder.run_file`).
     """
     log = sys.stderr if log is None else log
     hooks = RunHooks() if hooks is None else hooks
@@ -174,6 +175,8 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
     head = {**header(scenario, n), "scenario_file": str(Path(scenario.path).resolve()),
             "output_format": scenario.output_format,
             "output_interval": scenario.output_interval, "isolation": scenario.isolation}
+    for name in scenario.robot_names:  # before anything is written or cleared
+        run_file(out_dir, "commands", f"{name}.csv")
     folder = RunFolder.prepare(out_dir, head, {"scenario.toml": scenario.text, "replay.toml": replay_toml(scenario)},
                                estimate_bytes(scenario))
     builder = SummaryBuilder(scenario, warn=lambda text: print(f"lvca: warning: {text}", file=log))
@@ -198,7 +201,10 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
         from .guard import RunGuard
 
         def abandon(message: str, code: int) -> None:
-            recorder.flush(timeout=2.0, owner=False)
+            try:
+                recorder.flush(timeout=2.0, owner=False)
+            except Exception:  # noqa: S110 - a failed write is cut back; the summary covers the rows on disk
+                pass
             stop = FMUError(message) if code == 1 else _signal_error(message, code)
             _final(folder, builder, n, time.perf_counter() - wall0, stop, recorder.rows_written,
                    extra=hooks.summary(None, stop))
@@ -209,7 +215,9 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
             recorder.shield = g.deferred  # a signal never parts a block from its summary
             result = master.run(n, progress, recorder)
             with g.finishing():
-                return _close(result, recorder, folder, builder, n, wall0, hooks)
+                closed = _close(result, recorder, folder, builder, n, wall0, hooks)
+                cache.close()  # here, where a repeated signal is only acknowledged
+                return closed
     finally:
         cache.close()
 
@@ -227,8 +235,10 @@ def _close(result: RunResult, recorder: Recorder, folder: RunFolder, builder: Su
     except OutputError as exc:
         if result.error is None:
             result.error = exc
-    if recorder.error is not None and result.error is None:
-        result.error = recorder.error
+    if recorder.error is not None:
+        result.error = result.error or recorder.error
+        # a failed write was cut back: what the run recorded (the live pacing, the short replay) ends there
+        result.rows = min(result.rows, builder.rows)
     return result, _final(folder, builder, n, time.perf_counter() - wall0, result.error, recorder.rows_written,
                           result.ended, hooks.summary(result, result.error))
 

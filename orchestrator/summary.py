@@ -159,9 +159,12 @@ class SummaryBuilder:
         sc = self.scenario
         names = sc.robot_names
         out: dict = {}
-        if self.rows == 0:
+        if self.rows == 0:  # no row, no figure: each is null
             out["robots"] = {name: {"stalled": False, "stall": None} for name in names}
             out["stalled_robots"] = []
+            out.update(pairs=[], min_distance=None, min_separation=None, footprint_overlaps=None,
+                       max_abs_v_new_minus_abs_v_ref=None, max_abs_omega_new_minus_omega_ref=None,
+                       mean_abs_v_ref_minus_v_new=None)
             return out
         pairs, overlaps = [], []
         contacts = self._contacts

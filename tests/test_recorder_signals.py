@@ -55,18 +55,20 @@ def test_ctrl_c_inside_a_flush_takes_effect_after_it(tmp_path, moment):
 
 
 def test_without_the_shield_the_same_signal_can_part_them(tmp_path):
-    """The test above can fail: unshielded, Ctrl-C between the file and the summary leaves
-    the summary one block short."""
+    """The test above can fail: unshielded, Ctrl-C at the end of the summary's update leaves
+    the summary out of step with the files (a signal inside the files' write is cut back with
+    the block: the next test)."""
     scenario = load_scenario(SCENARIO, check_fmus=False)
     builder = SummaryBuilder(scenario)
     recorder = Recorder(tmp_path, scenario.robot_names, scenario.h, builder)
-    append = recorder.signals.append
+    update = builder.update
 
-    def append_then_signal(*args):
-        append(*args)
-        os.kill(os.getpid(), signal.SIGINT)
+    def update_with_signal(*args):
+        builder.update = update  # once
+        update(*args)
+        os.kill(os.getpid(), signal.SIGINT)  # before the recorder notes that the summary has the rows
 
-    recorder.signals.append = append_then_signal
+    builder.update = update_with_signal
     row = np.zeros((len(scenario.robots), len(SIGNALS)))
     row[:, 0] = np.arange(len(scenario.robots))
     with RunGuard(lambda: recorder.rows, lambda: "", lambda message, code: None):
@@ -74,4 +76,34 @@ def test_without_the_shield_the_same_signal_can_part_them(tmp_path):
             for _ in range(10):
                 recorder.row(row)
     recorder.close()
-    assert recorder.rows_written > builder.rows
+    assert builder.rows > recorder.rows_written  # the block was summarised twice
+
+
+def test_unshielded_signal_inside_the_files_write_cuts_every_file_back(tmp_path):
+    """Without the shield, Ctrl-C after the signals file was appended: the block leaves every
+    file again, so commands/, signals.csv and the summary still agree."""
+    scenario = load_scenario(SCENARIO, check_fmus=False)
+    builder = SummaryBuilder(scenario)
+    recorder = Recorder(tmp_path, scenario.robot_names, scenario.h, builder)
+    append = recorder.signals.append
+    calls = []
+
+    def append_then_signal(*args):
+        append(*args)
+        calls.append(1)
+        if len(calls) == 2:  # the second write: the first (row 0, at once) stays
+            os.kill(os.getpid(), signal.SIGINT)
+
+    recorder.signals.append = append_then_signal
+    row = np.zeros((len(scenario.robots), len(SIGNALS)))
+    row[:, 0] = np.arange(len(scenario.robots))
+    with RunGuard(lambda: recorder.rows, lambda: "", lambda message, code: None):
+        with pytest.raises(KeyboardInterrupt):
+            for _ in range(30):
+                recorder.row(row)
+    recorder.close()
+    assert len(calls) == 2
+    on_disk = len(read_signals(tmp_path)["time"])
+    commands = [len((tmp_path / "commands" / f"{r}.csv").read_text().splitlines()) - 1 for r in scenario.robot_names]
+    assert on_disk == recorder.rows_written == builder.rows == 1
+    assert commands == [1] * len(scenario.robots)

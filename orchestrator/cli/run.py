@@ -111,6 +111,9 @@ def _report(s: dict, out: Path) -> str:
     signals = "signals.parquet/" if s.get("output_format") == "parquet" else "signals.csv"
     lines = [f"wrote {out}/{signals} ({s['rows_written']} rows), summary.json, "
              "scenario.toml, commands/, replay.toml"]
+    if not s.get("rows_computed"):
+        lines.append("no row recorded: no figure to report")
+        return "\n".join(lines)
     lines += obstacle_report(s)
     if s.get("min_distance") is None:
         lines.append("no robot pair to report")
@@ -132,8 +135,9 @@ def _report(s: dict, out: Path) -> str:
         limit = s.get("stall_time")
         lines.append(f"stalled (commanded but held still for more than {limit:g} s): {', '.join(s['stalled_robots'])}")
     gap = s["mean_abs_v_ref_minus_v_new"]  # None when the run ended before start_delay
+    dw = s.get("max_abs_omega_new_minus_omega_ref")
     lines.append(f"mean |v_ref - v_new| = {'–' if gap is None else f'{gap:.4f}'} m/s; "
-                 f"max |omega_new - omega_ref| = {s['max_abs_omega_new_minus_omega_ref']:.3g} rad/s")
+                 f"max |omega_new - omega_ref| = {'–' if dw is None else f'{dw:.3g}'} rad/s")
     if s.get("wall_time") is not None and s.get("real_time_factor") is not None:
         waited = (s.get("live") or {}).get("waited")
         lobby = "" if not waited else f" ({waited:.2f} s of it waiting for the stations)"

@@ -19,7 +19,7 @@ from typing import Callable
 from ..errors import LVCAError, Problem, ScenarioError, Terminated
 from ..master import Interrupted, ProgressCallback, RunResult
 from ..operators import LiveSource, live_robots
-from ..output.folder import write_atomic
+from ..output.folder import run_file, write_atomic
 from ..run import RunHooks, replay_toml, run_to_folder
 from ..scenario import Scenario
 from .board import Board
@@ -97,7 +97,7 @@ class _Session(RunHooks):
 
     def units(self, units: list) -> list:
         # the folder is ready and the plants are loaded: from now on a station can take a robot
-        self.log = CommandLog(self.out_dir / COMMANDS, self.board, lambda: self.pacer.t0)
+        self.log = CommandLog(run_file(self.out_dir, *COMMANDS.parts), self.board, lambda: self.pacer.t0)
         server = self.serve(self.board, run_info(self.scenario), self.host, self.port, self.state_rate)
         try:
             self.address = server.start()
@@ -120,10 +120,10 @@ class _Session(RunHooks):
         if result is not None and 0 < result.rows < result.n_steps + 1:
             # the replay ends where the run did, so that it has the same rows
             short = dataclasses.replace(self.scenario, t_end=(result.rows - 1) * self.scenario.h)
-            write_atomic(self.out_dir / "replay.toml", replay_toml(short))
+            write_atomic(run_file(self.out_dir, "replay.toml"), replay_toml(short))
         elif result is None or not result.rows:
             # no row, nothing to replay: a replay.toml would rerun the whole scenario with no commands
-            (self.out_dir / "replay.toml").unlink(missing_ok=True)
+            run_file(self.out_dir, "replay.toml").unlink(missing_ok=True)
         board = self.board
         host, port = self.address if self.address is not None else (self.host, None)
         paced = None if self.pacer.t0 is None else board.clock() - self.pacer.t0

@@ -20,6 +20,7 @@ summarize DIR``) recomputes the figures from the rows on disk and marks the run
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
@@ -33,7 +34,8 @@ from .rows import describe_os_error
 
 SUMMARY = "summary.json"
 #: Files and folders a run writes; a folder holding only these (and figures) is an earlier run.
-RUN_FILES = ("summary.json", "signals.csv", "signals.parquet", "scenario.toml", "replay.toml", "commands", "live")
+RUN_FILES = ("summary.json", "signals.csv", "signals.parquet", "scenario.toml", "replay.toml", "commands", "live",
+             "signals.repaired.csv")
 RESERVE = ".reserve"
 RESERVE_BYTES = 1 << 18
 #: Bytes of CSV per recorded value, a generous estimate ("%.17g" and a comma).
@@ -42,6 +44,40 @@ BYTES_PER_VALUE = 24
 
 class FolderRefused(OutputError):
     """The output folder cannot be used (not empty and not a run folder, or in use)."""
+
+
+class OutsideRunFolder(FolderRefused):
+    """A file of the run would lie outside its folder (a robot's name made a path)."""
+
+
+def run_file(folder: Path, *parts: str) -> Path:
+    """``folder/part/...``, the one way to name a file a run writes.
+
+    Each part must be one plain name (no ``/``, not ``..``), and the path, with its
+    symbolic links resolved, must lie inside ``folder``: a scenario's robot names become
+    file names (``commands/<robot>.csv``), and no name may write elsewhere.
+
+    Raises
+    ------
+    OutsideRunFolder
+        The path would leave the folder; the message names it and what to do.
+    """
+    folder = Path(folder)
+    parts = tuple(map(str, parts))
+    path = folder.joinpath(*parts)
+    bad = [p for p in parts if p in ("", ".", "..") or "\0" in p or os.sep in p or (os.altsep or os.sep) in p]
+    if bad:
+        why = f"{bad[0]!r} is not a plain file name"
+    else:
+        try:
+            if folder.resolve() in path.resolve().parents:
+                return path
+            why = "it resolves to a place outside the folder (through a symbolic link)"
+        except (OSError, RuntimeError, ValueError) as exc:  # a symlink loop, an unreadable parent
+            why = f"it cannot be resolved ({exc})"
+    raise OutsideRunFolder(0, f"refusing to write {path}: a file of the run would lie outside its folder {folder}, "
+                              f"since {why}; give each robot a plain name (letters, digits, '_', '-', '.': its "
+                              "commands go to commands/<name>.csv), and keep symbolic links out of the folder")
 
 
 def write_atomic(path: Path, text: str) -> None:
@@ -55,8 +91,13 @@ def write_atomic(path: Path, text: str) -> None:
             os.fsync(f.fileno())
         os.replace(tmp, path)
     except OSError as exc:
-        tmp.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # a read-only folder refuses the unlink too
+            tmp.unlink(missing_ok=True)
         raise OutputError(exc.errno, describe_os_error(exc, path, 0)) from exc
+
+
+def _strerror(exc: OSError) -> str:
+    return os.strerror(exc.errno) if exc.errno else str(exc)
 
 
 def read_summary(folder: Path) -> dict | None:
@@ -120,38 +161,45 @@ class RunFolder:
             if old.get("status") == "running" and old.get("host") == socket.gethostname() and _alive(old.get("pid")):
                 raise FolderRefused(0, f"another run (pid {old['pid']}) is writing into {path}; "
                                        "wait for it, stop it, or give another --out")
-            for p in path.iterdir():  # an earlier run: none of its files may mix with this one's
-                shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+            try:
+                for p in path.iterdir():  # an earlier run: none of its files may mix with this one's
+                    shutil.rmtree(p) if p.is_dir() and not p.is_symlink() else p.unlink()
+            except OSError as exc:
+                raise OutputError(exc.errno, f"cannot clear the earlier run in the output folder {path}: "
+                                             f"{_strerror(exc)}; make the folder writable, or give another --out "
+                                             "(a new or empty folder)") from exc
+        probe = run_file(path, RESERVE)
         try:
-            probe = path / RESERVE
             with open(probe, "wb") as f:
                 f.write(b"\0" * RESERVE_BYTES)
                 f.flush()
                 os.fsync(f.fileno())
         except OSError as exc:
-            (path / RESERVE).unlink(missing_ok=True)
-            raise OutputError(exc.errno, f"cannot write into the output folder {path}: {os.strerror(exc.errno)}; "
-                                         "give another --out") from exc
+            with contextlib.suppress(OSError):  # a read-only folder refuses the unlink too
+                probe.unlink(missing_ok=True)
+            raise OutputError(exc.errno, f"cannot write into the output folder {path}: {_strerror(exc)}; "
+                                         "make it writable, or give another --out") from exc
         free = shutil.disk_usage(path).free
         if free < estimate_bytes:
-            (path / RESERVE).unlink(missing_ok=True)
+            probe.unlink(missing_ok=True)
             raise OutputError(28, f"the output folder {path} has {free / 1e6:.1f} MB free, and this run needs about "
                                   f"{estimate_bytes / 1e6:.1f} MB; free some space, give another --out, or record fewer "
                                   "rows (--output-interval, --format parquet)")
         folder = cls(path, head)
         folder.write_summary({**folder.head, "status": "running"})
         for name, text in files.items():
-            write_atomic(path / name, text)
+            write_atomic(run_file(path, name), text)
         return folder
 
     def write_summary(self, summary: dict) -> None:
         body = {**summary, "pid": os.getpid(), "host": socket.gethostname(),
                 "started": time.strftime("%Y-%m-%dT%H:%M:%S%z", time.localtime(self.started))}
-        write_atomic(self.path / SUMMARY, json.dumps(body, indent=2))
+        write_atomic(run_file(self.path, SUMMARY), json.dumps(body, indent=2))
 
     def finish(self, summary: dict, status: str) -> None:
         """The final summary.json; the reserve makes room for it on a full disk."""
-        (self.path / RESERVE).unlink(missing_ok=True)
+        with contextlib.suppress(OSError):  # if it cannot go, the summary's own write says why
+            run_file(self.path, RESERVE).unlink(missing_ok=True)
         self.write_summary({**self.head, **summary, "status": status})
 
 

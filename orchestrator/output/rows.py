@@ -104,15 +104,25 @@ class CSVRows:
                 done += os.write(self._fd, view[done:])
         except OSError as exc:
             if done:
-                os.ftruncate(self._fd, self._size)  # no torn line
+                self.rollback((self._size, self.rows))  # no torn line
             raise OutputError(exc.errno, describe_os_error(exc, self.path, self.rows)) from exc
         except BaseException:
             # a signal's exception (Ctrl-C, SIGTERM), raised as a write returned: the block is
             # cut off again, so that the file holds exactly the rows counted
-            os.ftruncate(self._fd, self._size)
-            os.lseek(self._fd, self._size, os.SEEK_SET)
+            self.rollback((self._size, self.rows))
             raise
         self._size, self.rows = self._size + done, self.rows + rows
+
+    def mark(self) -> tuple[int, int]:
+        """Where the file ends now, for :meth:`rollback`: (bytes, rows)."""
+        return self._size, self.rows
+
+    def rollback(self, mark: tuple[int, int]) -> None:
+        """Cut the file back to ``mark`` (shrinking a file works on a full disk and at a size limit)."""
+        size, rows = mark
+        os.ftruncate(self._fd, size)
+        os.lseek(self._fd, size, os.SEEK_SET)
+        self._size, self.rows = size, rows
 
     def sync(self) -> None:
         os.fsync(self._fd)
@@ -160,6 +170,17 @@ class ParquetRows:
             raise OutputError(exc.errno, describe_os_error(exc, self.path, self.rows)) from exc
         self._parts += 1
         self.rows += m
+
+    def mark(self) -> tuple[int, int]:
+        """The parts and rows written so far, for :meth:`rollback`."""
+        return self._parts, self.rows
+
+    def rollback(self, mark: tuple[int, int]) -> None:
+        """Remove the parts written after ``mark``."""
+        parts, rows = mark
+        for i in range(parts, self._parts):
+            (self.path / f"part-{i:05d}.parquet").unlink(missing_ok=True)
+        self._parts, self.rows = parts, rows
 
     def sync(self) -> None:
         fd = os.open(self.path, os.O_RDONLY)
