@@ -391,3 +391,19 @@ def test_the_inputs_that_gave_tracebacks_exit_2_naming_the_key(tmp_path, capsys,
         assert "not UTF-8: byte offset 0 (line 1, column 1)" in said
     assert not out.exists() and not victim.with_suffix(".csv").exists()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["home", "s.toml"]
+
+
+def test_a_step_count_that_overflows_is_a_problem():
+    problems = _problems({"h": 1e-300, "t_end": 1e308, "robots": [_robot("a", 1.0)]})
+    assert "is not a finite number of steps" in problems["t_end"].message
+
+
+def test_a_recorded_file_with_a_nul_is_a_problem():
+    problems = _problems({"robots": [_robot("a", 1.0, operator={"type": "recorded", "file": "c\0.csv"})]})
+    assert "contains a NUL character" in problems["robots[0].operator.file"].message
+
+
+def test_a_byte_order_mark_is_no_part_of_the_toml(tmp_path):
+    path = _scenario_file(tmp_path)
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())
+    assert load_scenario(path, check_fmus=False).robot_names == ["left"]
