@@ -118,6 +118,8 @@ def load_problems(scenario) -> list[str]:
 
 def summary_line(path: Path, scenario, loaded: bool = True) -> str:
     """``<file>: OK: 4 robots (robot1, ...), 1 FMU loaded (2.0/Unicycle.fmu), h = 0.01 s, t_end = 40.0 s (4000 steps), ...``"""
+    from ..operators import live_robots
+
     names = scenario.robot_names
     fmus = list(dict.fromkeys(Path(r.plant.fmu) for r in scenario.robots))
     shown = ", ".join(f"{f.parent.name}/{f.name}" for f in fmus)
@@ -127,8 +129,6 @@ def summary_line(path: Path, scenario, loaded: bool = True) -> str:
              f"filter {scenario.filter.method}"]
     if len(scenario.world):
         parts.append(f"{len(scenario.world)} obstacle{'s' * (len(scenario.world) != 1)}")
-    from ..operators import live_robots
-
     if live := live_robots(scenario):
         parts.append(f"live operators for {', '.join(live)} (run it with `lvca live`)")
     return f"{path}: OK: " + ", ".join(parts)
