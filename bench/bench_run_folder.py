@@ -89,13 +89,15 @@ def sim_flush(repeats: int, t_end: float) -> None:
         for _ in range(repeats):
             for name, cmd in cmds.items():
                 runs[name].append(whole_process(cmd))
-        med = {k: [statistics.median(x) for x in zip(*v)] for k, v in runs.items()}
-        print(f"writes of the rows, paper scenario, h = 1 ms, {t_end:g} s simulated, whole process, median of "
-              f"{repeats} (wall; CPU = user + system):")
-        for name, (w, c) in med.items():
-            print(f"  {name:24s} wall {w:6.3f} s, CPU {c:6.3f} s")
-        (wa, ca), (wb, cb) = med.values()
-        print(f"  ratio                    wall {wa / wb:6.3f}, CPU {ca / cb:6.3f}   (target <= 1.03)")
+        # the minimum as well: on a shared machine the median moves with the neighbours' load
+        print(f"writes of the rows, paper scenario, h = 1 ms, {t_end:g} s simulated, whole process, {repeats} runs "
+              "each, alternated (wall; CPU = user + system):")
+        for label, pick in (("median", statistics.median), ("minimum", min)):
+            fig = {k: [pick(x) for x in zip(*v)] for k, v in runs.items()}
+            for name, (w, c) in fig.items():
+                print(f"  {label:7s} {name:24s} wall {w:6.3f} s, CPU {c:6.3f} s")
+            (wa, ca), (wb, cb) = fig.values()
+            print(f"  {label:7s} ratio{'':20s}wall {wa / wb:6.3f}, CPU {ca / cb:6.3f}   (target <= 1.03)")
 
 
 def master_wall(path: Path, isolation: str, t_end: float) -> tuple[float, int, int]:

@@ -163,8 +163,11 @@ class Recorder:
         try:
             for i, f in enumerate(self._commands):
                 f.append(times, rows[:, i, self._cmd_cols])
-            keep = ks % self.stride == 0
-            self.signals.append(times[keep], rows[keep])
+            if self.stride == 1:
+                self.signals.append(times, rows)
+            else:
+                keep = ks % self.stride == 0
+                self.signals.append(times[keep], rows[keep])
             if time.perf_counter() - self._synced >= FLUSH_EVERY:
                 self.signals.sync()
                 self._synced = time.perf_counter()

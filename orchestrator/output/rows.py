@@ -66,6 +66,7 @@ class CSVRows:
         self._ncols = len(columns) + 1
         self._line = ",".join([FLOAT_FORMAT] * self._ncols) + "\n"
         self._text = bytearray()  # the C formatter's output, reused from block to block
+        self._room = 0  # rows it has room for
         self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
         self._size = 0
         self._write(((",".join(["time", *columns]) if header is None else header) + "\n").encode())
@@ -86,11 +87,13 @@ class CSVRows:
         table = np.ascontiguousarray(table, dtype=np.float64)
         m, ncols = table.shape
         assert ncols == self._ncols, (ncols, self._ncols)
-        need = self._lib.lvca_format_capacity(table.size)
-        if len(self._text) < need:
+        if m > self._room:  # the buffer grows to the largest block; a write is frequent, so no call more
+            need = self._lib.lvca_format_capacity(table.size)
             self._text = bytearray(need)
-        n = self._lib.lvca_format_rows(table.ctypes.data, m, ncols,
-                                       (ctypes.c_char * need).from_buffer(self._text), need)
+            self._out = (ctypes.c_char * need).from_buffer(self._text)
+            self._room = m
+        need = len(self._text)
+        n = self._lib.lvca_format_rows(table.__array_interface__["data"][0], m, ncols, self._out, need)
         if n > need:  # (size_t)-1: cannot happen with the bound above
             raise RuntimeError(f"lvca_format_rows: {need} bytes were not enough for {m} x {ncols} values")
         return memoryview(self._text)[:n]
