@@ -125,6 +125,14 @@ def test_a_rebound_host_name_gets_neither_the_session_nor_a_connection(live):
         assert status == 200 and json.loads(body)["mode"] == "live", host
     status, _ = _upgrade(address, f"/watch?token={token}")
     assert status == 101
+    conn = http.client.HTTPConnection(*address, timeout=10)  # a second Host, to slip past the check
+    conn.putrequest("GET", f"/api/session?token={token}", skip_host=True)
+    conn.putheader("Host", f"127.0.0.1:{port}")
+    conn.putheader("Host", f"evil.example:{port}")
+    conn.endheaders()
+    r = conn.getresponse()
+    assert r.status == 400 and b"more than one Host" in r.read()
+    conn.close()
 
 
 def test_on_every_interface_the_host_check_takes_this_machines_addresses_only():
@@ -426,11 +434,21 @@ def test_view_slow_clients_are_timed_out_and_bounded_in_threads(run_dir, monkeyp
     server.start()
     before = threading.active_count()
     slow = []
+
+    def stall(ip: str) -> socket.socket:  # connect, send half a request line, say no more
+        s = socket.create_connection(server.address, timeout=10, source_address=(ip, 0))
+        s.sendall(b"GET /api/run HTTP/1.1\r\n")
+        slow.append(s)
+        return s
     try:
-        for _ in range(view_module.MAX_THREADS + 40):  # connect, send half a request line, say no more
-            s = socket.create_connection(server.address, timeout=10)
-            s.sendall(b"GET /api/run HTTP/1.1\r\n")
-            slow.append(s)
+        for _ in range(view_module.MAX_PER_IP):
+            stall("127.0.0.2")
+        one_more = stall("127.0.0.2").recv(4096)  # over its address's cap: 503 at once
+        other_ip = _get(server.address, "/")[0]  # another address still gets in
+        n = 0
+        while len(slow) < view_module.MAX_THREADS + 40:
+            stall(f"127.0.0.{3 + n // view_module.MAX_PER_IP}")
+            n += 1
         status, body = _get(server.address, "/")  # one more, while they hold every slot
         most = threading.active_count() - before
         closed = 0
@@ -441,6 +459,7 @@ def test_view_slow_clients_are_timed_out_and_bounded_in_threads(run_dir, monkeyp
         for s in slow:
             s.close()
     try:
+        assert one_more.startswith(b"HTTP/1.0 503") and other_ip == 200
         assert status == 503 and b"too many requests" in body
         assert most <= view_module.MAX_THREADS
         assert closed == len(slow)

@@ -203,14 +203,18 @@ class Access:
         values = urllib.parse.parse_qs(query, keep_blank_values=True).get("token")
         return values[0] if values else None
 
-    def refusal(self, target: str, headers, token: bool) -> tuple[int, str] | None:
-        """(status, text) refusing the request for ``target`` with ``headers`` (a mapping with
-        ``get``), or None if it may go on; ``token``: whether this route needs the token."""
-        host = headers.get("Host")
+    def refusal(self, target: str, headers, token: bool, origin: bool = True) -> tuple[int, str] | None:
+        """(status, text) refusing the request for ``target`` with ``headers`` (websockets'
+        Headers or http.server's, both with ``get_all``), or None if it may go on; ``token``:
+        whether this route needs the token, ``origin`` whether it checks the Origin."""
+        hosts, origins = headers.get_all("Host") or [], headers.get_all("Origin") or []
+        if len(hosts) > 1 or len(origins) > 1:
+            return 400, "more than one Host or Origin header; send one of each at most"
+        host = hosts[0] if hosts else None
         why = self.check_host(host)
         if why is not None:
             return 421, why
-        why = self.check_origin(headers.get("Origin"), host)
+        why = self.check_origin(origins[0] if origins and origin else None, host)
         if why is not None:
             return 403, why
         if token and not self.token_ok(self.token_of(target)):

@@ -292,9 +292,9 @@ class LiveServer:
             session = {"mode": "live", "protocol": PROTOCOL, "info": self.info, "free": self.board.free(),
                        "status": self.board.status}
             return _response(200, json.dumps(session).encode(), "application/json")
-        why = self.access.check_host(request.headers.get("Host"))  # the files are no secret: Host only
-        if why is not None:
-            return _text(421, why)
+        refused = self.access.refusal(request.path, request.headers, token=False, origin=False)
+        if refused is not None:  # the files are no secret: Host only
+            return _text(*refused)
         found = static_file(path)
         if found is None:
             return _not_found(f"not found: {path}; the station page is at /")

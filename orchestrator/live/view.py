@@ -10,7 +10,8 @@ browser that accepts it.
 Every request passes the Host check of :class:`.access.Access`; ``/api/*`` also the Origin
 check and the session token (``?token=``). Each connection's socket times out after
 :data:`SOCKET_TIMEOUT` s and at most :data:`MAX_THREADS` are served at once (one more gets 503 at
-once), so slow clients cannot pile up threads; a client that leaves early is no error.
+once; at most :data:`MAX_PER_IP` from one address), so slow clients cannot pile up threads
+nor, from one address, take every slot; a client that leaves early is no error.
 """
 from __future__ import annotations
 
@@ -41,8 +42,9 @@ FIELDS = ("x", "y", "theta", "v", "v_ref", "v_new", "force")
 DIGITS = 6
 #: s a connection may stay silent (or not read) in the middle of a request before it is closed
 SOCKET_TIMEOUT = 10.0
-#: requests served at once (threads); one more is answered 503 from the accepting thread
-MAX_THREADS = 32
+#: requests served at once (threads), and from one IP address; one more is answered 503 from
+#: the accepting thread
+MAX_THREADS, MAX_PER_IP = 32, 8
 #: what a client that leaves or stalls raises; the server drops it quietly
 GONE = (BrokenPipeError, ConnectionResetError, ConnectionAbortedError, TimeoutError)
 
@@ -225,10 +227,28 @@ class _Server(ThreadingHTTPServer):
 
     def __init__(self, *args, **kw):
         self.slots = threading.BoundedSemaphore(MAX_THREADS)
+        self.per_ip: dict[str, int] = {}
+        self.ip_lock = threading.Lock()
         super().__init__(*args, **kw)
 
+    def _take(self, ip: str) -> bool:
+        with self.ip_lock:
+            if self.per_ip.get(ip, 0) >= MAX_PER_IP:
+                return False
+            if not self.slots.acquire(blocking=False):
+                return False
+            self.per_ip[ip] = self.per_ip.get(ip, 0) + 1
+            return True
+
+    def _give(self, ip: str) -> None:
+        with self.ip_lock:
+            self.per_ip[ip] -= 1
+            if not self.per_ip[ip]:
+                del self.per_ip[ip]
+            self.slots.release()
+
     def process_request(self, request, client_address):
-        if not self.slots.acquire(blocking=False):
+        if not self._take(client_address[0]):
             try:  # a short answer, never a wait: this is the accepting thread
                 request.setblocking(False)
                 request.send(b"HTTP/1.0 503 Service Unavailable\r\nContent-Type: text/plain\r\nConnection: close\r\n"
@@ -240,14 +260,14 @@ class _Server(ThreadingHTTPServer):
         try:
             super().process_request(request, client_address)
         except BaseException:
-            self.slots.release()
+            self._give(client_address[0])
             raise
 
     def process_request_thread(self, request, client_address):
         try:
             super().process_request_thread(request, client_address)
         finally:
-            self.slots.release()
+            self._give(client_address[0])
 
     def handle_error(self, request, client_address):
         if not isinstance(sys.exc_info()[1], GONE):
@@ -301,8 +321,7 @@ class ViewServer:
                 if path.startswith("/api/"):
                     refused = view.access.refusal(self.path, self.headers, token=True)
                 else:  # the station files are no secret: Host only
-                    why = view.access.check_host(self.headers.get("Host"))
-                    refused = None if why is None else (421, why)
+                    refused = view.access.refusal(self.path, self.headers, token=False, origin=False)
                 if refused is not None:
                     return self._send(refused[0], (refused[1] + "\n").encode(), "text/plain; charset=utf-8")
                 if path == "/api/session":
