@@ -161,8 +161,7 @@ class Recorder:
         times = ks * self.h
         marks = [f.mark() for f in self.files]
         try:
-            for i, f in enumerate(self._commands):
-                f.append(times, rows[:, i, self._cmd_cols])
+            CSVRows.append_each(self._commands, times, rows[:, :, self._cmd_cols])
             if self.stride == 1:
                 self.signals.append(times, rows)
             else:

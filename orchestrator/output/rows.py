@@ -82,6 +82,28 @@ class CSVRows:
         else:
             self._write(self._format(table), m)
 
+    @staticmethod
+    def append_each(files: list["CSVRows"], times: np.ndarray, values: np.ndarray) -> None:
+        """Append the same ``times`` (m,) s to each of ``files`` (of the same columns), file i
+        getting ``values[:, i]`` ((m, n_files, n_columns)); one C call formats them all."""
+        m, n = len(times), len(files)
+        if m == 0 or n == 0:
+            return
+        first = files[0]
+        if first._lib is None or n == 1:
+            for i, f in enumerate(files):
+                f.append(times, values[:, i])
+            return
+        table = np.empty((n, m, first._ncols))
+        table[:, :, 0] = times
+        table[:, :, 1:] = values.transpose(1, 0, 2)
+        text = first._format(table.reshape(n * m, first._ncols))
+        ends = np.flatnonzero(np.frombuffer(text, dtype=np.uint8) == 10)[m - 1::m] + 1
+        start = 0
+        for f, end in zip(files, ends.tolist()):
+            f._write(text[start:end], m)
+            start = end
+
     def _format(self, table: np.ndarray) -> memoryview:
         """The block's CSV text, by one call to ``lvca_format_rows``."""
         table = np.ascontiguousarray(table, dtype=np.float64)
