@@ -352,3 +352,27 @@ def test_run_file_refuses_a_symbolic_link_out(tmp_path):
     assert run_file(tmp_path / "o", "commands", "r1.csv") == tmp_path / "o" / "commands" / "r1.csv"
     with pytest.raises(OutsideRunFolder, match="symbolic link"):
         run_file(tmp_path / "o", "live", "commands.csv")
+
+
+def test_commands_formatted_together_are_the_bytes_of_one_file_at_a_time(tmp_path):
+    """CSVRows.append_each (one C call for every robot's commands) writes what append does."""
+    from orchestrator.output.rows import CSVRows
+
+    rng = np.random.default_rng(1)
+    for trial in range(20):
+        n, m = int(rng.integers(2, 7)), int(rng.integers(1, 300))
+        values = rng.normal(size=(m, n, 2)) * 10.0 ** rng.integers(-300, 300, size=(m, n, 2))
+        values[rng.random(values.shape) < 0.05] = np.nan
+        values[rng.random(values.shape) < 0.05] = -0.0
+        times = np.arange(m) * 0.001
+        together = [CSVRows(tmp_path / f"t{trial}_{i}.csv", ["v_ref", "omega_ref"]) for i in range(n)]
+        alone = [CSVRows(tmp_path / f"a{trial}_{i}.csv", ["v_ref", "omega_ref"]) for i in range(n)]
+        CSVRows.append_each(together, times, values)
+        CSVRows.append_each(together, times + 1.0, values[::-1].copy())
+        for i, f in enumerate(alone):
+            f.append(times, values[:, i])
+            f.append(times + 1.0, values[::-1, i])
+        for a, b in zip(together, alone):
+            a.close()
+            b.close()
+            assert a.path.read_bytes() == b.path.read_bytes() and a.rows == b.rows == 2 * m
