@@ -148,3 +148,26 @@ def test_a_once_per_process_fmu_is_loaded_alone_and_the_warnings_are_the_runs(tm
     assert out.startswith(f"{path}: OK: 2 robots (r1, r2), 1 FMU loaded (py/OncePlant.fmu)")
     assert err.count("declare no unit, so SI is assumed") == 1
     assert f"lvca validate: warning: robots 'r1' and 'r2', FMU '{fmu}': " in err
+
+
+@pytest.mark.parametrize("where, text", [
+    ("start", "x0 = 1e308"), ("goal", None), ("obstacle", "center = [1e308, 0.0]"), ("arena", None)])
+def test_coordinates_beyond_the_limit_are_refused_by_key(tmp_path, capsys, unicycle, where, text):
+    # 1e308 squared overflows: distances came out NaN, so an overlapping start passed unseen
+    path = write_scenario(tmp_path / "far.toml", [("a", unicycle, {}), ("b", unicycle, {})])
+    raw = path.read_text()
+    key = {"start": "robots[0].parameters", "goal": "robots[1].goal", "obstacle": "obstacles[0].center",
+           "arena": "arena.x"}[where]
+    if where == "start":
+        raw = raw.replace("x0 = 0.0", "x0 = 1e308", 1)
+    elif where == "goal":
+        raw = raw.replace("goal = [2.0, 5.0]", "goal = [2.0, -1e300]")
+    elif where == "obstacle":
+        raw = raw.replace('h = 0.02', 'h = 0.02\n[[obstacles]]\ncenter = [1e308, 0.0]\nradius = 1.0', 1)
+    else:
+        raw = raw.replace('h = 0.02', 'h = 0.02\narena = { x = [-1e7, 10.0], y = [-10.0, 10.0] }', 1)
+    path.write_text(raw)
+    code, out, err = validate(capsys, path)
+    assert code == 2 and "Traceback" not in err and "RuntimeWarning" not in err
+    line = next(line for line in err.splitlines() if key in line)
+    assert "1e+06 m" in line, err

@@ -22,7 +22,7 @@ from .fmus import ensure_project_fmu, resolve_fmu
 from .keys import (DICT_NAME, did_you_mean, FILTER_KEYS, FILTER_METHODS, ISOLATION_MODES, MERGED_KEYS, NAME_PATTERN,
                    OUTPUT_FORMATS, PORT_KEYS, ROBOT_KEYS, ROBOT_NAME_PATTERN, ROBOT_NAME_RULE, TOP_KEYS)
 from .toml import TomlValueError, dumps
-from .world import Arena, World, check_robots, parse_world
+from .world import POINT, Arena, World, check_robots, in_range, parse_world
 from .delays import DelaysConfig, parse_delays, parse_site
 
 #: The "file" of a scenario given as a dict, in messages.
@@ -516,8 +516,8 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
     goal = table.get("goal")
     if goal is not None:
         if (not isinstance(goal, list) or len(goal) != 2
-                or not all(isinstance(g, (int, float)) and not isinstance(g, bool) and math.isfinite(g) for g in goal)):
-            c.add(p + "goal", goal, "must be [x, y] in m")
+                or not all(in_range(g) for g in goal)):
+            c.add(p + "goal", goal, POINT)
             goal = None
         else:
             goal = (float(goal[0]), float(goal[1]))

@@ -26,6 +26,11 @@ from lvca.obstacles import MIN_SEGMENT
 
 from .keys import Key
 
+#: largest |coordinate| (m) of a start, a goal, an obstacle or the arena: far beyond any arena,
+#: and small enough that squared distances cannot overflow (1e308 gave NaN distances, so no overlap)
+COORDINATE_LIMIT = 1e6
+POINT = f"must be [x, y] in m, each within ±{COORDINATE_LIMIT:g} m"
+
 #: Keys of an ``[[obstacles]]`` entry; a circle, a segment and a polygon take different ones.
 OBSTACLE_KEYS: dict[str, Key] = {
     "name": Key(None, "", "string", "how messages, the summary and the stall flag name it, unique; "
@@ -211,9 +216,13 @@ def polygon_crossing(points) -> tuple[int, int] | None:
     return None
 
 
+def in_range(value) -> bool:
+    """Whether ``value`` is a coordinate (m) the geometry can square without overflow."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) <= COORDINATE_LIMIT
+
+
 def _point(value) -> tuple[float, float] | None:
-    if (isinstance(value, list) and len(value) == 2
-            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in value)):
+    if isinstance(value, list) and len(value) == 2 and all(in_range(v) for v in value):
         return float(value[0]), float(value[1])
     return None
 
@@ -250,7 +259,8 @@ def _arena(table, c) -> Arena | None:
     x, y = _interval(table.get("x")), _interval(table.get("y"))
     for key, value in (("x", x), ("y", y)):
         if value is None:
-            c.add(f"arena.{key}", table.get(key), f"must be [{key}_min, {key}_max] in m with {key}_min < {key}_max")
+            c.add(f"arena.{key}", table.get(key), f"must be [{key}_min, {key}_max] in m with {key}_min < {key}_max, "
+                                               f"within ±{COORDINATE_LIMIT:g} m")
     walls = table.get("walls", ARENA_KEYS["walls"].default)
     if not isinstance(walls, bool):
         c.add("arena.walls", walls, "must be true or false")
@@ -287,16 +297,16 @@ def _shape(entry, i: int, seen: set[str], c) -> Shape | None:
         center, radius = _point(entry["center"]), entry["radius"]
         ok = center is not None
         if not ok:
-            c.add(p + ".center", entry["center"], where + "must be [x, y] in m")
-        if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not (0 < radius < math.inf):
-            c.add(p + ".radius", radius, where + "must be a number > 0 in m")
+            c.add(p + ".center", entry["center"], where + POINT)
+        if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not (0 < radius <= COORDINATE_LIMIT):
+            c.add(p + ".radius", radius, where + f"must be a number > 0 in m, at most {COORDINATE_LIMIT:g}")
             ok = False
         return Shape(name, kind, (center,), float(radius)) if ok else None
     if kind == "segment":
         a, b = _point(entry["a"]), _point(entry["b"])
         for key, v in (("a", a), ("b", b)):
             if v is None:
-                c.add(f"{p}.{key}", entry[key], where + "must be [x, y] in m")
+                c.add(f"{p}.{key}", entry[key], where + POINT)
         if a is None or b is None:
             return None
         if math.dist(a, b) < MIN_SEGMENT:
@@ -328,15 +338,13 @@ def _shape(entry, i: int, seen: set[str], c) -> Shape | None:
 
 
 def check_robots(world: World, robots, raw_robots, c, check_fmus: bool) -> None:
-    """Refuse robots whose footprint overlaps an obstacle at the start or at the goal, or that
-    start or end outside an arena with walls.
+    """Refuse robots whose footprint overlaps an obstacle at the start or at the goal, that
+    start or end outside an arena with walls, or beyond :data:`COORDINATE_LIMIT`.
 
     The start is read at load from the start-pose parameters our plants use (x0, y0 or
     start_x, start_y, in m): the robot's own value, else the FMU's default. A plant with
     other start parameters is checked at its first row instead (the summary's
     ``start_obstacle_overlaps``, with a warning)."""
-    if not len(world):
-        return
     for i, robot in enumerate(robots):
         index = next((k for k, t in enumerate(raw_robots) if isinstance(t, dict) and t.get("name") == robot.name), i)
         start, names = _start_position(robot, c.description if check_fmus else None)
@@ -344,11 +352,17 @@ def check_robots(world: World, robots, raw_robots, c, check_fmus: bool) -> None:
         for what, point, key in places:
             if point is None:
                 continue
+            shown = list(point)
+            value = dict(zip(names, shown)) if what == "start" else shown
+            if not all(in_range(v) for v in point):  # the goal's range is checked with its type
+                c.add(key, value, f"robot {robot.name!r} starts at {shown} m, beyond ±{COORDINATE_LIMIT:g} m; "
+                                  "move the arena's origin closer")
+                continue
+            if not len(world):
+                continue
             r = robot.footprint_radius
             d = world.distances([point])[0] - r
             k = int(np.argmin(d))
-            shown = list(point)
-            value = dict(zip(names, shown)) if what == "start" else shown
             if what == "start" and world.arena is not None and world.arena.walls and not world.arena.contains(point):
                 c.add(key, value, f"robot {robot.name!r} starts at {shown} m, outside the arena with walls "
                                   f"(x in {list(world.arena.x)}, y in {list(world.arena.y)}); move it inside")
