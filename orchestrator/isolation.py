@@ -26,7 +26,9 @@ import os
 import select
 import signal
 import struct
+import threading
 from collections import deque
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -130,9 +132,37 @@ def _worker(fd_in: int, fd_out: int, mark: mmap.mmap, plants: list[tuple[PlantSp
             u.stop()
 
 
+def hung_error(message: str, robot: str, fmu: str, call: str, t: float, step_timeout: float) -> FMUError:
+    """The FMUError of an FMU call that did not return within ``step_timeout`` s, with ``hung``:
+    ``robot``, ``fmu``, ``call`` ("doStep", ...), ``t`` (s, the time of its step) and
+    ``step_timeout`` (s), for callers that record hangs (``lvca sweep``)."""
+    error = FMUError(message)
+    error.hung = {"robot": robot, "fmu": fmu, "call": call, "t": t, "step_timeout": step_timeout}
+    return error
+
+
+_per_run = threading.local()
+
+
+@contextmanager
+def workers_per_run(n: int):
+    """Runs started in this thread meanwhile spread their plants over at most ``n`` workers.
+
+    For callers that already run one simulation per core (the tasks of ``lvca sweep``),
+    where a worker per core and run would only add processes and context switches.
+    """
+    old = getattr(_per_run, "workers", None)
+    _per_run.workers = n
+    try:
+        yield
+    finally:
+        _per_run.workers = old
+
+
 def groups(n: int, workers: int | None = None) -> list[range]:
-    """Robots 0..n-1 in contiguous groups, one per worker (one per CPU core by default)."""
-    w = max(1, min(n, workers or os.cpu_count() or 1))
+    """Robots 0..n-1 in contiguous groups, one per worker (one per CPU core by default,
+    or as :func:`workers_per_run` says)."""
+    w = max(1, min(n, workers or getattr(_per_run, "workers", None) or os.cpu_count() or 1))
     bounds = [round(i * n / w) for i in range(w + 1)]
     return [range(a, b) for a, b in zip(bounds, bounds[1:])]
 
@@ -226,9 +256,10 @@ class IsolatedPlants(Unit):
         if not self._poll.poll(self._timeout_ms):
             spec, call = self._marked()
             self._kill()
-            raise FMUError(self._message(
+            raise hung_error(self._message(
                 spec, f"did not return from {call} within step_timeout = {self.step_timeout:g} s; its worker "
-                "process was stopped (raise step_timeout if the FMU is only slow)"))
+                "process was stopped (raise step_timeout if the FMU is only slow)"),
+                spec.robot, str(spec.fmu), call, self._t, self.step_timeout)
         try:
             ok, n = _REPLY.unpack(_read_exactly(self._recv, _REPLY.size))
             outputs = np.frombuffer(_read_exactly(self._recv, 8 * self._n_out)).reshape(len(self.rows), -1)

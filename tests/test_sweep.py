@@ -537,8 +537,8 @@ def load_scenario_text(folder: Path, text: str):
 
 def test_a_crashing_fmu_fails_only_its_episodes(tmp_path, fault_fmu):
     """The fault FMU segfaults at 0.5 s in the robots that start at x0 > 0: those episodes'
-    worker processes die, they are recorded as failed with the signal, and the rest run
-    to the end; the sweep ends without a Dask traceback (the heartbeat one included)."""
+    run processes die, they are recorded as failed with the signal and the time, and the
+    rest run to the end; the sweep ends without a Dask traceback (the heartbeat one included)."""
     config_file = tmp_path / "sweep.toml"
     config_file.write_text(f'episodes = 4\nrobots = 2\narena = 6.0\nt_end = 2.0\nseed = 2\nmethods = ["none"]\n'
                            f'fmu = "{fault_fmu}"\n[parameters]\nsegfault_at = 0.5\narm_x0_above = 0.0\n',
@@ -554,8 +554,9 @@ def test_a_crashing_fmu_fails_only_its_episodes(tmp_path, fault_fmu):
     assert keys(records) == [(i, "none") for i in range(4)]
     for r in records:
         if r["episode"] in crashing:
-            assert r["error"].startswith(f"KilledWorker: episode {r['episode']}, method none: the worker "
-                                         "process died (exit signal 11, SIGSEGV) while running it")
+            assert r["error"].startswith("FMUError: the run's process was killed by SIGSEGV at about t = 0.5 s; "
+                                         f"most likely a plant FMU crashed ('{fault_fmu}')"), r["error"]
+            assert r["status"] == "error" and r["hung"] is None
             assert r["collided"] is None and r["params"] == make_episode(config, r["episode"]).to_dict()
             assert f"episode {r['episode']} / none: the run failed (recorded" in result.stderr
         else:

@@ -34,6 +34,9 @@ def add_parser(sub, full: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--t-end", type=float, help=f"simulated time per run in s (default {SweepConfig.t_end}, "
                                                "or the scenario's)")
     p.add_argument("--seed", type=int, help=f"master seed (default {SweepConfig.seed})")
+    p.add_argument("--step-timeout", type=float, metavar="S",
+                   help="s an FMU call may take before its run is recorded as hung and the sweep goes on "
+                        "(default: the scenario's step_timeout, 10 s for an arena)")
     p.add_argument("--config", help="sweep config TOML (keys of SweepConfig, [operator] ranges, [randomize], "
                                     "the arena's plant fmu and its [parameters]); flags override it")
     p.add_argument("--results", default=str(DEFAULT_RESULTS),
@@ -57,7 +60,8 @@ def cmd_sweep(args) -> int:
 
     try:
         config = load_config(args.config, episodes=args.episodes, methods=args.methods, robots=args.robots,
-                             arena=args.arena, t_end=args.t_end, seed=args.seed, scenario=args.scenario)
+                             arena=args.arena, t_end=args.t_end, seed=args.seed, scenario=args.scenario,
+                             step_timeout=args.step_timeout)
     except SweepConfigError as exc:
         print(f"lvca sweep: {exc}", file=sys.stderr)
         return 2
@@ -105,6 +109,8 @@ def cmd_sweep(args) -> int:
     for i, m, message in outcome.errored:
         print(f"lvca sweep: episode {i} / {m}: the run failed (recorded, in the errors column): {message}",
               file=sys.stderr)
+    for i, m, message in outcome.hung:
+        print(f"lvca sweep: episode {i} / {m}: hung (recorded, in the hung column): {message}", file=sys.stderr)
     if outcome.records:
         print(format_table(aggregate(outcome.records)))
     if outcome.tables:

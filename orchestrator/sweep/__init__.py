@@ -12,7 +12,9 @@ one JSON record per (episode, method) to a results file as soon as it finishes.
   many episodes the sweep has nor on the order in which they run.
 - A **task** (:mod:`.tasks`, :func:`run_task`) is one episode with one method, loaded,
   simulated and summarised into a compact record. The same :class:`Episode` is sent
-  for every method, so the methods are compared on identical episodes.
+  for every method, so the methods are compared on identical episodes. The run goes on
+  in a forked process watched for a hung FMU (:mod:`.watch`): a hang or a crash ends
+  only that run, recorded with ``status`` ``"hung"`` or ``"error"``.
 - The **results file** (:mod:`.results`) starts with a header holding the config;
   every other line is a record, fsync'd as it arrives; rerunning resumes.
 - The tasks **run** on Dask (:mod:`.cluster`, :func:`run_sweep`), with a progress line

@@ -4,15 +4,20 @@ The tasks run on a local ``dask.distributed`` cluster (processes, one thread eac
 ``scheduler`` names an existing one; its workers must be able to import this package (and,
 for a scenario sweep, reach its FMUs and files at the same paths).
 
-A run that kills its worker process (a segfaulting FMU) is a failed record too: the local
-cluster gives each worker one task at a time and no retries, so the KilledWorker names the
-episode, the method and the signal, and the nanny restarts the worker.
+Each task runs its episode in a forked process of its own (:mod:`.watch`), so a hung or
+crashing FMU ends only its run. A run that still kills its Dask worker process is
+a failed record too: the local cluster gives each worker one task at a time and no
+retries, so the KilledWorker names the episode, the method and the signal, and the nanny
+restarts the worker. After Ctrl-C the local cluster's workers are killed rather than
+asked to finish their tasks, so the sweep ends at once; every record it reported is on disk.
 """
 from __future__ import annotations
 
 import contextlib
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -22,8 +27,8 @@ from ..errors import LVCAError
 from .config import SweepConfig
 from .episodes import Episode, make_episode
 from .results import DEFAULT_RESULTS, ResultsFile
-from .table import write_tables
-from .tasks import finite, metrics, run_task
+from .table import describe_hang, write_tables
+from .tasks import finite, metrics, run_task, status
 
 
 class SchedulerError(LVCAError, OSError):
@@ -53,6 +58,8 @@ class SweepOutcome:
     failed: list[tuple[int, str, str]] = field(default_factory=list)
     #: (episode, method, error) of the records written now with an error (a crash included)
     errored: list[tuple[int, str, str]] = field(default_factory=list)
+    #: (episode, method, what hung) of the records written now with status "hung"
+    hung: list[tuple[int, str, str]] = field(default_factory=list)
     interrupted: bool = False
     records: list[dict] = field(default_factory=list)
     #: the Markdown and CSV tables written beside the results file (None if there was no record)
@@ -129,13 +136,14 @@ def _dispatch(config, todo, out: ResultsFile, outcome: SweepOutcome, client, sch
     episodes = {i: make_episode(config, i) for i in sorted({i for i, _ in todo})}
     deaths = _WorkerDeaths()
     local = False
+    hurry = threading.Event()  # set on Ctrl-C: kill the local workers rather than wait for their tasks
     with contextlib.ExitStack() as stack:
         if client is None:
             if scheduler:
                 client = stack.enter_context(connect(scheduler))
                 where = f"the cluster at {scheduler}"
             else:
-                client = _local_cluster(stack, workers, deaths)
+                client = _local_cluster(stack, workers, deaths, hurry)
                 local = True
                 where = f"a local cluster of {workers} worker process(es)"
         else:
@@ -188,15 +196,19 @@ def _dispatch(config, todo, out: ResultsFile, outcome: SweepOutcome, client, sch
                     record.pop("interrupted", None)
                     out.append(record)
                     outcome.ran += 1
-                    if record.get("error"):
+                    if status(record) == "hung":
+                        outcome.hung.append((i, m, describe_hang(record.get("hung"))))
+                    elif record.get("error"):
                         outcome.errored.append((i, m, record["error"]))
                 if progress is not None:
                     progress(outcome.ran, len(outcome.failed))
         except KeyboardInterrupt:
             outcome.interrupted = True
         finally:
+            if outcome.interrupted and local:
+                hurry.set()
             pending = [f for f in futures if not f.done()]
-            if pending:
+            if pending and not hurry.is_set():
                 with contextlib.suppress(Exception):
                     client.cancel(pending)
 
@@ -314,8 +326,10 @@ class _WorkerDeaths:
 _DASK_LOG_LEVEL = 40  # logging.ERROR
 
 
-def _local_cluster(stack: contextlib.ExitStack, workers: int, deaths: _WorkerDeaths):
+def _local_cluster(stack: contextlib.ExitStack, workers: int, deaths: _WorkerDeaths,
+                   hurry: threading.Event | None = None):
     """Start a LocalCluster of ``workers`` one-thread processes on ``stack``; return its Client.
+    When ``hurry`` is set by the time the stack closes, the workers are killed first.
 
     A task whose run kills its worker process (a segfaulting FMU) fails at once with
     KilledWorker instead of being retried on the next worker (allowed-failures 0), and
@@ -351,13 +365,16 @@ def _local_cluster(stack: contextlib.ExitStack, workers: int, deaths: _WorkerDea
     # the nannies' death notices are INFO: let them reach the filter, which drops them
     logging.getLogger("distributed.nanny").setLevel(logging.INFO)
     client = Client(cluster)
-    stack.callback(_close_workers_first, client, cluster)
+    stack.callback(_close_workers_first, client, cluster, hurry)
     return client
 
 
-def _close_workers_first(client, cluster, timeout: float = 10.0) -> None:
+def _close_workers_first(client, cluster, hurry: threading.Event | None = None, timeout: float = 10.0) -> None:
     """Let every worker close itself (it stops its heartbeat first) while the scheduler
-    still answers, then close the client; ``timeout`` in s."""
+    still answers, then close the client; ``timeout`` in s. With ``hurry`` set, kill
+    the worker processes first (SIGKILL; the runs they forked die with them)."""
+    if hurry is not None and hurry.is_set():
+        _kill_workers(cluster)
     with contextlib.suppress(Exception):
         cluster.scale(0)
         deadline = time.monotonic() + timeout
@@ -367,11 +384,22 @@ def _close_workers_first(client, cluster, timeout: float = 10.0) -> None:
         client.close()
 
 
+def _kill_workers(cluster) -> None:
+    """SIGKILL the local cluster's worker processes, telling their nannies not to restart them."""
+    for nanny in list(getattr(cluster, "workers", {}).values()):
+        with contextlib.suppress(Exception):
+            nanny.close_gracefully(reason="lvca sweep: Ctrl-C")
+            pid = nanny.pid
+            if pid:
+                os.kill(pid, signal.SIGKILL)
+
+
 def _killed_record(config: SweepConfig, episode: Episode, method: str, exc, deaths: _WorkerDeaths) -> dict:
     """The failed record of a task that killed its worker process (KilledWorker)."""
     pid = getattr(getattr(exc, "last_worker", None), "pid", None)
     record = {"type": "record", "episode": episode.index, "method": method, "seed": config.seed,
               "params": episode.to_dict(), **metrics({})}
+    record["status"] = "error"
     record["error"] = (f"KilledWorker: episode {episode.index}, method {method}: the worker process died "
                        f"({deaths.describe(pid)}) while running it; most likely the plant FMU "
                        f"{_plants(config)} crashed (its own output, if any, is in the "

@@ -33,16 +33,16 @@ DEFAULT_OPERATOR_RANGES: dict[str, tuple[float, float]] = {
 #: extended); every other key defines the episodes and must match the header.
 EXTENSIBLE_KEYS = ("episodes", "methods")
 #: Header keys that say where things were, not what ran (the scenario's hash is what counts).
-INFO_KEYS = ("scenario",)
+INFO_KEYS = ("scenario", "step_timeout")
 #: Keys of the random arena; with ``scenario`` the scenario gives them and the header leaves them out.
 ARENA_KEYS = ("robots", "arena", "safety_radius", "footprint_radius", "v_max", "min_goal_distance",
               "start_delay", "goal_tolerance", "tau", "k_v", "fmu", "parameters")
 #: Config keys written to the header only when set (added after the first results format).
-_OPTIONAL_KEYS = ("fmu", "parameters", "scenario", "randomize", "delays")
+_OPTIONAL_KEYS = ("fmu", "parameters", "scenario", "randomize", "delays", "step_timeout")
 #: Plant parameters each arena episode sets per robot.
 EPISODE_PARAMETERS = ("x0", "y0", "theta0")
 _FLOAT_KEYS = ("arena", "t_end", "h", "safety_radius", "footprint_radius", "v_max", "spacing_margin",
-               "min_goal_distance", "start_delay", "goal_tolerance", "tau", "k_v")
+               "min_goal_distance", "start_delay", "goal_tolerance", "tau", "k_v", "step_timeout")
 
 
 class SweepConfigError(ProblemsError):
@@ -115,6 +115,10 @@ class SweepConfig:
         replacing the robots' own; {} (the default) keeps them.
     site : str
         Where the filter runs, ``filter.site`` of every run: "robot" (default) or "operator".
+    step_timeout : float or None
+        Time an FMU call may take (s) before the run counts as hung, for every run; None
+        (the default) keeps the scenario's (10 s for an arena). Not part of what the
+        episodes are: a resumed sweep may change it.
     """
 
     episodes: int = 20
@@ -140,6 +144,7 @@ class SweepConfig:
     randomize: dict = field(default_factory=dict)
     delays: dict = field(default_factory=dict)
     site: str = "robot"
+    step_timeout: float | None = None
 
     @property
     def spacing(self) -> float:
@@ -215,6 +220,8 @@ class SweepConfig:
                 bad(key, value, "must be a finite number >= 0")
         if self.fmu is not None and not (isinstance(self.fmu, str) and Path(self.fmu).is_file()):
             bad("fmu", self.fmu, "must be the path of an existing FMU file (relative to the config file)")
+        if self.step_timeout is not None and (not is_number(self.step_timeout) or not self.step_timeout > 0):
+            bad("step_timeout", self.step_timeout, "must be a positive number of seconds (or inf)")
         if not isinstance(self.parameters, dict):
             bad("parameters", self.parameters, "must be a table: [parameters] name = number")
         else:
@@ -386,8 +393,9 @@ def load_config(path: str | Path | None = None, **overrides) -> SweepConfig:
     for key in _FLOAT_KEYS:
         if key in values and is_int(values[key]):
             values[key] = float(values[key])  # TOML gives 8 for 8.0: keep headers comparable
-    if "tau" in values and values["tau"] == "inf":
-        values["tau"] = math.inf
+    for key in ("tau", "step_timeout"):
+        if values.get(key) == "inf":
+            values[key] = math.inf
     if isinstance(values.get("parameters"), dict):
         values["parameters"] = {k: float(v) if is_int(v) else v for k, v in values["parameters"].items()}
     config = SweepConfig(**values)

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Iterable
 
 from ..scenario import FILTER_METHODS
+from .tasks import status
 
 #: Two-sided 95 % normal quantile, for the Wilson interval.
 Z95 = 1.959963984540054
@@ -43,13 +44,15 @@ def _mean(values: Iterable) -> float | None:
 def aggregate(records: Iterable[dict]) -> list[dict]:
     """One row per method over the records (duplicates of an (episode, method) count once).
 
-    Runs that stopped on an error are counted in ``errors`` and left out of
-    every other figure. Rows come in the order lvca, orca, none, then others.
+    Runs that stopped on an error are counted in ``errors``, those stopped by a hung
+    FMU in ``hung``, and both are left out of every other figure. Rows come in the
+    order lvca, orca, none, then others.
 
     Returns
     -------
     list of dict
-        ``method``; ``episodes`` (runs without error); ``errors``;
+        ``method``; ``episodes`` (runs without error); ``errors`` (runs that failed,
+        a hung FMU aside); ``hung`` (runs stopped because an FMU call did not return);
         ``collisions`` (runs with a footprint overlap), ``collision_rate`` and
         ``collision_ci`` (95 % Wilson interval); ``overlap_events`` (total);
         ``max_depth`` (m, deepest overlap); ``min_separation_mean`` and
@@ -86,7 +89,8 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         rows.append({
             "method": method,
             "episodes": n,
-            "errors": len(all_runs) - n,
+            "errors": sum(status(r) == "error" for r in all_runs),
+            "hung": sum(status(r) == "hung" for r in all_runs),
             "collisions": hits,
             "collision_rate": hits / n if n else None,
             "collision_ci": list(wilson_interval(hits, n)) if n else None,
@@ -122,6 +126,7 @@ TABLE_COLUMNS = (
     ("force mean (N)", "force_mean", "{:.3f}"),
     ("stalled", "stalled", "{}"),
     ("errors", "errors", "{}"),
+    ("hung", "hung", "{}"),
 )
 
 
@@ -150,7 +155,7 @@ def format_table(rows: list[dict]) -> str:
 
 
 #: CSV columns: the keys of :func:`aggregate`'s rows, the interval split in two.
-CSV_COLUMNS = ("method", "episodes", "errors", "collisions", "collision_rate", "collision_ci_low",
+CSV_COLUMNS = ("method", "episodes", "errors", "hung", "collisions", "collision_rate", "collision_ci_low",
                "collision_ci_high", "overlap_events", "max_depth", "min_separation_mean",
                "min_separation_worst", "omega_rms_mean", "omega_max_worst", "v_rms_mean", "completion_rate",
                "completion_time_mean", "force_mean", "robot_runs", "stalled")
@@ -169,6 +174,29 @@ def format_csv(rows: list[dict]) -> str:
     return out.getvalue()
 
 
+def hung_runs(records: Iterable[dict]) -> list[str]:
+    """One line per hung run, by episode and method: who hung, in which call, when (s)."""
+    out, seen = [], set()
+    for r in sorted(records, key=lambda r: (r["episode"], r["method"])):
+        key = (r["episode"], r["method"])
+        if key in seen or status(r) != "hung":
+            continue
+        seen.add(key)
+        out.append(f"episode {r['episode']} / {r['method']}: {describe_hang(r.get('hung'))}")
+    return out
+
+
+def describe_hang(hung: dict | None) -> str:
+    """``robot 'r1' (FMU Plant.fmu) did not return from doStep at t = 0.5 s (step_timeout 10 s)``."""
+    if not hung or hung.get("robot") is None:
+        t = None if not hung else hung.get("t")
+        who = f"unit {hung['unit']!r} did not return from {hung.get('call')}" if hung and hung.get("unit") \
+            else "the run stopped answering"
+        return who + ("" if t is None else f" at t = {t:.6g} s")
+    return (f"robot {hung.get('robot')!r} (FMU {Path(str(hung.get('fmu'))).name}) did not return from "
+            f"{hung.get('call')} at t = {hung.get('t'):.6g} s (step_timeout {hung.get('step_timeout'):g} s)")
+
+
 def table_paths(results: str | Path) -> tuple[Path, Path]:
     """The Markdown and CSV tables of a results file: ``results.md``, ``results.csv`` beside it."""
     results = Path(results)
@@ -183,6 +211,9 @@ def write_tables(results: str | Path, records: list[dict], total: int, note: str
     done = len({(r["episode"], r["method"]) for r in records})
     text = (f"# lvca sweep: {Path(results).name}\n\n{done} of {total} tasks"
             f"{f' ({note})' if note else ''}.\n\n{format_table(rows)}\n")
+    hung = hung_runs(records)
+    if hung:
+        text += "\n## Hung runs\n\n" + "\n".join(f"- {line}" for line in hung) + "\n"
     _replace(md, text)
     _replace(csv_path, format_csv(rows))
     return md, csv_path

@@ -30,6 +30,7 @@ def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str |
         f"t_end = {toml_value(config.t_end)}",
         f"start_delay = {toml_value(config.start_delay)}",
         f"goal_tolerance = {toml_value(config.goal_tolerance)}",
+        *([f"step_timeout = {toml_value(config.step_timeout)}"] if config.step_timeout is not None else []),
         "",
         "[filter]",
         f"method = {toml_value(method)}",
@@ -68,6 +69,8 @@ def fleet_toml(config: SweepConfig, episode: Episode, method: str) -> str:
     raw = copy.deepcopy(fleet.raw)
     raw["name"] = f"sweep_{episode.index:05d}_{method}"
     raw["h"], raw["t_end"] = config.h, config.t_end
+    if config.step_timeout is not None:
+        raw["step_timeout"] = config.step_timeout
     filt = raw.setdefault("filter", {})
     filt.pop("enabled", None)  # enabled = false would make every method "none"
     filt["method"] = method
@@ -117,49 +120,65 @@ def episode_scenario(config: SweepConfig, episode: Episode, method: str) -> tupl
 def run_task(config: SweepConfig, episode: Episode, method: str) -> dict:
     """Run one episode with one method and return its record (runs in a Dask worker).
 
-    Never raises for a failing run: ``error`` holds ``"Type: message"``. A run
-    stopped by Ctrl-C is marked ``"interrupted": true`` and is never written.
+    The run goes on in a forked process of the task's own (:func:`.watch.run_watched`),
+    so an FMU call that does not return within the scenario's ``step_timeout`` (s) stops
+    only that run, as ``status = "hung"``, and a crashing FMU fails only its run. Never
+    raises for a failing run: ``error`` holds ``"Type: message"``. A run stopped by
+    Ctrl-C is marked ``"interrupted": true`` and is never written.
 
     Returns
     -------
     dict
         JSON-ready: ``episode``, ``method``, ``seed`` (the master seed),
-        ``params`` (:meth:`Episode.to_dict`), ``collided`` (any footprint
-        overlap), ``overlap_events``, ``overlap_pairs``, ``max_depth`` (m),
-        ``min_separation`` and ``min_distance`` (m), ``transparency``
-        (``omega_rms``, ``omega_max`` in rad/s, ``v_rms``, ``v_max`` in m/s),
-        ``force`` (``mean_abs``, ``peak_abs`` in N), ``completion_times`` (s
-        per robot, None if not reached), ``final_distances`` (m per robot,
-        to its goal at the end), ``completion_rate`` (fraction of
-        robots that reached their goal), ``mean_completion_time`` (s, over
-        those that did), ``stalled_robots`` (names of the robots the run
-        summary calls stalled; None when it does not say), ``completed`` (the
-        run reached t_end), ``error``, ``wall_time`` (s, the task's, including loading).
+        ``params`` (:meth:`Episode.to_dict`), ``status`` (``"ok"``, ``"error"``
+        or ``"hung"``), ``hung`` (for a hung run ``robot``, ``fmu``, ``call``,
+        ``t`` in s, ``step_timeout`` in s; else None), ``collided`` (any
+        footprint overlap between robots), ``overlap_events``,
+        ``overlap_pairs``, ``max_depth`` (m), ``min_separation`` and
+        ``min_distance`` (m), ``transparency`` (``omega_rms``, ``omega_max`` in
+        rad/s, ``v_rms``, ``v_max`` in m/s), ``force`` (``mean_abs``,
+        ``peak_abs`` in N), ``completion_times`` (s per robot, None if not
+        reached), ``final_distances`` (m per robot, to its goal at the end),
+        ``completion_rate`` (fraction of robots that reached their goal),
+        ``mean_completion_time`` (s, over those that did), ``stalled_robots``
+        (names of the robots the run summary calls stalled; None when it does
+        not say), ``completed`` (the run reached t_end), ``error``,
+        ``wall_time`` (s, the task's, including loading).
     """
     wall0 = time.perf_counter()
     record: dict = {"type": "record", "episode": episode.index, "method": method, "seed": config.seed,
                     "params": episode.to_dict()}
     try:
-        from ..master import Interrupted
-        from ..run import simulate
         from ..scenario import load_scenario
-        from ..summary import summarize
+        from .watch import run_watched
 
         anchor, text = episode_scenario(config, episode, method)
         scenario = load_scenario(anchor, text=text)
-        result = simulate(scenario)
-        summary = summarize(result, scenario)
-        record.update(metrics(summary))
-        if result.error is not None:
-            record["error"] = f"{type(result.error).__name__}: {result.error}"
-            record["interrupted"] = isinstance(result.error, Interrupted)
+        outcome = run_watched(scenario, _figures)
+        record.update(outcome.pop("figures") or metrics({}))
+        record.update(outcome)
     except KeyboardInterrupt:
         record.update(error="Interrupted: Ctrl-C", interrupted=True)
     except Exception as exc:  # a scenario or FMU problem: recorded, the sweep goes on
         record.update(metrics({}))
         record["error"] = f"{type(exc).__name__}: {exc}"
+        record["status"] = "error"
+    if not record.get("interrupted"):
+        record.pop("interrupted", None)
     record["wall_time"] = time.perf_counter() - wall0
     return finite(record)
+
+
+def _figures(result, scenario) -> dict:
+    """The record's figures of a finished run (in the run's own process, :mod:`.watch`)."""
+    from ..summary import summarize
+
+    return metrics(summarize(result, scenario))
+
+
+def status(record: dict) -> str:
+    """``"ok"``, ``"error"`` or ``"hung"`` of a record (one written before statuses: from its error)."""
+    return record.get("status") or ("ok" if record.get("error") is None else "error")
 
 
 def metrics(s: dict) -> dict:
@@ -191,6 +210,8 @@ def metrics(s: dict) -> dict:
         "mean_completion_time": sum(reached) / len(reached) if reached else None,
         "stalled_robots": stalled,
         "completed": bool(s.get("completed", False)),
+        "status": "ok",
+        "hung": None,
         "error": None,
     }
 

@@ -1,0 +1,186 @@
+"""lvca sweep with a hanging FMU: the hung runs are recorded as such (robot, FMU, call, time),
+the other episodes complete, and Ctrl-C ends the sweep within 2 s, keeping its records.
+
+The fault FMU's ``hang_at`` makes a doStep sleep forever; ``arm_x0_above`` arms it only in
+the episodes whose first robot starts beyond that x, so one seed gives both kinds.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from _fault_fmu import write_fault_scenario
+
+from orchestrator import sweep
+from orchestrator.sweep import load_config, make_episode
+
+PROJECT = Path(__file__).resolve().parent.parent
+
+
+def lvca_sweep(*args, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", "sweep", *map(str, args)], cwd=PROJECT,
+                          capture_output=True, text=True, timeout=timeout)
+
+
+def arena_config(folder: Path, fault_fmu: Path, episodes: int, seed: int) -> Path:
+    path = folder / "sweep.toml"
+    path.write_text(f'episodes = {episodes}\nrobots = 2\narena = 6.0\nt_end = 2.0\nseed = {seed}\n'
+                    f'methods = ["none"]\nfmu = "{fault_fmu}"\n[parameters]\nhang_at = 0.5\narm_x0_above = 0.0\n',
+                    encoding="utf-8")
+    return path
+
+
+def arena_hanging(config) -> dict[int, str]:
+    """Episode -> the robot that hangs first (the first to start at x0 > 0), over the config's episodes."""
+    out = {}
+    for i in range(config.episodes):
+        armed = [j for j, (x, _) in enumerate(make_episode(config, i).starts) if x > 0]
+        if armed:
+            out[i] = f"robot{armed[0] + 1}"
+    return out
+
+
+def check_hung(records: list[dict], hanging: dict[int, str], fmu: Path, step_timeout: float) -> None:
+    """The records of ``hanging`` episodes say hung, with their robot, its FMU, doStep, 0.5 s; the rest completed."""
+    for r in records:
+        if r["episode"] in hanging:
+            robot = hanging[r["episode"]]
+            assert r["status"] == "hung", r
+            assert r["hung"] == {"robot": robot, "fmu": str(fmu), "call": "doStep", "t": 0.5,
+                                 "step_timeout": step_timeout}, r["hung"]
+            assert r["error"].startswith(f"FMUError: robot '{robot}' (FMU '{fmu}') did not return from doStep "
+                                         f"within step_timeout = {step_timeout:g} s;"), r["error"]
+            assert "(raise step_timeout if the FMU is only slow) at t = 0.5 s." in r["error"]
+        else:
+            assert r["status"] == "ok" and r["error"] is None and r["completed"], r
+
+
+def hung_line(episode: int, method: str, step_timeout: float, robot: str = "robot1") -> str:
+    return (f"episode {episode} / {method}: robot '{robot}' (FMU FaultPlant.fmu) did not return from doStep "
+            f"at t = 0.5 s (step_timeout {step_timeout:g} s)")
+
+
+def test_an_arena_sweep_records_a_hung_fmu_and_goes_on(tmp_path, fault_fmu):
+    config_file = arena_config(tmp_path, fault_fmu, episodes=4, seed=2)
+    config = load_config(config_file)
+    hanging = arena_hanging(config)
+    assert hanging and set(hanging) != set(range(4))  # the seed gives both kinds
+    path = tmp_path / "results.jsonl"
+    t0 = time.monotonic()
+    result = lvca_sweep("--config", config_file, "--results", path, "--quiet", "--step-timeout", "1", timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert time.monotonic() - t0 < 60  # two 1 s timeouts and a cluster, not a hang
+    assert "Traceback" not in result.stderr, result.stderr
+    _, records = sweep.read_results(path)
+    assert sorted(r["episode"] for r in records) == [0, 1, 2, 3]
+    check_hung(records, hanging, fault_fmu, 1.0)
+    for i, robot in hanging.items():
+        assert (f"lvca sweep: episode {i} / none: hung (recorded, in the hung column): robot '{robot}' "
+                "(FMU FaultPlant.fmu) did not return from doStep at t = 0.5 s") in result.stderr, result.stderr
+    md = path.with_suffix(".md").read_text(encoding="utf-8")
+    assert "| errors | hung |" in md
+    assert "## Hung runs" in md
+    assert all(f"- {hung_line(i, 'none', 1.0, robot)}" in md for i, robot in hanging.items()), md
+    head, row = path.with_suffix(".csv").read_text(encoding="utf-8").splitlines()
+    cells = dict(zip(head.split(","), row.split(",")))
+    assert (cells["episodes"], cells["errors"], cells["hung"]) == (str(4 - len(hanging)), "0", str(len(hanging)))
+
+
+@pytest.mark.parametrize("isolation", [None, "process"])
+def test_a_scenario_sweep_records_a_hung_fmu_and_goes_on(tmp_path, fault_fmu, isolation):
+    """The scenario's own step_timeout (1 s) applies; robot1 hangs where its jittered start is beyond
+    x = -1.5 m. With isolation = "process" the plants' worker process times out by itself."""
+    scenario = write_fault_scenario(tmp_path / "fault.toml", fault_fmu, {"hang_at": 0.5, "arm_x0_above": -1.5},
+                                    robots=2, t_end=2.0, extra={"step_timeout": 1.0}, isolation=isolation)
+    config_file = tmp_path / "sweep.toml"
+    config_file.write_text('episodes = 4\nseed = 1\nmethods = ["lvca", "none"]\n'
+                           '[randomize]\nstart_jitter = 0.3\n', encoding="utf-8")
+    config = load_config(config_file, scenario=str(scenario))
+    hanging = {i: "robot1" for i in range(4) if make_episode(config, i).starts[0][0] > -1.5}
+    assert hanging and set(hanging) != set(range(4))
+    path = tmp_path / "results.jsonl"
+    result = lvca_sweep("--scenario", scenario, "--config", config_file, "--results", path, "--quiet", timeout=120)
+    assert result.returncode == 0, result.stderr
+    _, records = sweep.read_results(path)
+    assert sorted((r["episode"], r["method"]) for r in records) == [(i, m) for i in range(4) for m in ("lvca", "none")]
+    check_hung(records, hanging, fault_fmu, 1.0)
+    if isolation:
+        assert all("its worker process was stopped" in r["error"] for r in records if r["episode"] in hanging)
+    md = path.with_suffix(".md").read_text(encoding="utf-8")
+    assert all(f"- {hung_line(i, m, 1.0)}" in md for i in hanging for m in ("lvca", "none")), md
+
+
+def record_lines(path: Path) -> int:
+    try:
+        return max(0, len(path.read_text(encoding="utf-8").splitlines()) - 1)
+    except FileNotFoundError:
+        return 0
+
+
+def test_ctrl_c_ends_a_hung_sweep_within_2_s_and_a_rerun_resumes(tmp_path, fault_fmu):
+    """Episode 0 hangs with step_timeout = 60 s and holds one worker; once the other worker has
+    written a record, SIGINT ends the sweep within 2 s with exit status 130 and that record on
+    disk; the rerun (step_timeout 1 s, which a resume may change) runs only the rest."""
+    config_file = arena_config(tmp_path, fault_fmu, episodes=8, seed=3)
+    config = load_config(config_file)
+    hanging = arena_hanging(config)
+    assert 0 in hanging and 1 not in hanging and set(hanging) != set(range(8))
+    path = tmp_path / "results.jsonl"
+    marker = f"LVCA_TEST_SWEEP_HANG={tmp_path}"  # inherited by every process the sweep starts
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", "--config", str(config_file),
+                             "--results", str(path), "--quiet", "--step-timeout", "60"], cwd=PROJECT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ, LVCA_TEST_SWEEP_HANG=str(tmp_path)))
+    try:
+        deadline = time.monotonic() + 90
+        while record_lines(path) < 1 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)  # polling the file: the first record is what we wait for
+        assert record_lines(path) >= 1 and proc.poll() is None, proc.communicate(timeout=5)
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        proc.wait(timeout=10)
+        elapsed = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        out, err = proc.communicate(timeout=10)
+    assert proc.returncode == 130, err
+    assert elapsed < 2.0, f"{elapsed:.2f} s after SIGINT\n{err}"
+    assert "interrupted" in err and "Traceback" not in err, err
+    _, kept = sweep.read_results(path)
+    assert kept and all(r["status"] == "ok" for r in kept)  # episode 0 had 60 s to go
+    assert "interrupted; rerun to resume" in path.with_suffix(".md").read_text(encoding="utf-8")
+    # no process of the interrupted sweep is left, in the hung FMU or elsewhere
+    deadline = time.monotonic() + 5
+    while _processes_with(marker) and time.monotonic() < deadline:
+        time.sleep(0.05)  # SIGKILLed processes are gone once reaped
+    assert not _processes_with(marker)
+    result = lvca_sweep("--config", config_file, "--results", path, "--quiet", "--step-timeout", "1", timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert f"8 of 8 tasks in {path} ({8 - len(kept)} run now, {len(kept)} from before)" in result.stderr
+    _, records = sweep.read_results(path)
+    assert sorted(r["episode"] for r in records) == list(range(8))
+    assert records[:len(kept)] == kept
+    check_hung(records, hanging, fault_fmu, 1.0)
+    assert not any(r["hung"] and r["hung"]["step_timeout"] == 60 for r in records)
+
+
+def _processes_with(marker: str) -> list[int]:
+    """Live processes (not zombies) whose environment holds ``marker``."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            if marker.encode() in (entry / "environ").read_bytes().split(b"\0") and \
+                    (entry / "stat").read_text().split(")")[-1].split()[0] != "Z":
+                found.append(int(entry.name))
+        except OSError:
+            continue
+    return found
