@@ -491,3 +491,30 @@ def test_view_client_leaving_early_is_no_traceback(run_dir):
             proc.communicate()
     assert status == 200 and proc.returncode == 0
     assert "Traceback" not in stderr and "Error" not in stderr, stderr
+
+
+def test_the_python_station_takes_the_token_from_its_url_or_token(live, capsys):
+    from orchestrator.live.client import main, station_url
+    board, url, server = live
+    bare = f"http://127.0.0.1:{server.address[1]}/"
+    assert station_url(url, "robot1") == f"ws://127.0.0.1:{server.address[1]}/operator/robot1?token={server.token}"
+    assert station_url(bare, None, token="a b") == f"ws://127.0.0.1:{server.address[1]}/watch?token=a+b"
+    assert main([bare, "robot1", "--token", "wrong"]) == 2
+    err = capsys.readouterr().err
+    assert "refused 'robot1' (HTTP 403)" in err and "session token" in err and "Traceback" not in err
+
+    async def go():
+        async with Station(bare, "robot1", token=server.token) as s:
+            return s.welcome
+    assert run(go())["robot"] == "robot1"
+
+
+def test_a_non_loopback_host_is_warned_about_and_keeps_its_token(capsys):
+    from argparse import Namespace
+
+    from orchestrator.cli.live import access_token
+    token, status = access_token("lvca live", Namespace(host="0.0.0.0", no_token=False, allow_origin=[]))
+    assert status is None and len(token) >= 32
+    assert "warning: --host 0.0.0.0 listens beyond this machine" in capsys.readouterr().err
+    token, status = access_token("lvca live", Namespace(host="127.0.0.1", no_token=True, allow_origin=[]))
+    assert (token, status) == (None, None) and capsys.readouterr().err == ""
