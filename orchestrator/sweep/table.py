@@ -55,7 +55,12 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         a hung FMU aside); ``hung`` (runs stopped because an FMU call did not return);
         ``collisions`` (runs with a footprint overlap), ``collision_rate`` and
         ``collision_ci`` (95 % Wilson interval); ``overlap_events`` (total);
-        ``max_depth`` (m, deepest overlap); ``min_separation_mean`` and
+        ``max_depth`` (m, deepest overlap); ``obstacle_runs`` (runs with a
+        footprint at an obstacle), ``obstacle_contacts`` (contact events in
+        all runs), ``obstacle_max_depth`` (m), ``obstacle_clearance_mean`` and
+        ``obstacle_clearance_worst`` (m, per-run smallest footprint clearance
+        to an obstacle), over the runs whose records say (None when none
+        does: no obstacles, or records from before); ``min_separation_mean`` and
         ``min_separation_worst`` (m, per-run minimum gap between footprints,
         negative = overlap); ``omega_rms_mean``, ``omega_max_worst`` (rad/s)
         and ``v_rms_mean`` (m/s) of |applied − operator|; ``completion_rate``
@@ -86,6 +91,9 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         separations = [r["min_separation"] for r in runs if r["min_separation"] is not None]
         omega_max = [r["transparency"]["omega_max"] for r in runs if r["transparency"]["omega_max"] is not None]
         stalls = [len(r["stalled_robots"]) for r in runs if r.get("stalled_robots") is not None]
+        contacts = [r["obstacle_contacts"] for r in runs if r.get("obstacle_contacts") is not None]
+        clearances = [r["obstacle_clearance"]["min"] for r in runs
+                      if (r.get("obstacle_clearance") or {}).get("min") is not None]
         rows.append({
             "method": method,
             "episodes": n,
@@ -96,6 +104,11 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
             "collision_ci": list(wilson_interval(hits, n)) if n else None,
             "overlap_events": sum(r["overlap_events"] or 0 for r in runs),
             "max_depth": max((r["max_depth"] or 0.0 for r in runs), default=None),
+            "obstacle_runs": sum(c["events"] > 0 for c in contacts) if contacts else None,
+            "obstacle_contacts": sum(c["events"] for c in contacts) if contacts else None,
+            "obstacle_max_depth": max((c["max_depth"] or 0.0 for c in contacts), default=None),
+            "obstacle_clearance_mean": _mean(clearances),
+            "obstacle_clearance_worst": min(clearances, default=None),
             "min_separation_mean": _mean(separations),
             "min_separation_worst": min(separations, default=None),
             "omega_rms_mean": _mean(r["transparency"]["omega_rms"] for r in runs),
@@ -118,6 +131,9 @@ TABLE_COLUMNS = (
     ("collision rate [95 % CI]", None, None),
     ("min sep. mean (m)", "min_separation_mean", "{:.3f}"),
     ("min sep. worst (m)", "min_separation_worst", "{:.3f}"),
+    ("obstacle contacts", "obstacle_contacts", "{}"),
+    ("obstacle depth (m)", "obstacle_max_depth", "{:.3f}"),
+    ("obstacle clearance worst (m)", "obstacle_clearance_worst", "{:.3f}"),
     ("ω RMS mean (rad/s)", "omega_rms_mean", "{:.4f}"),
     ("ω max worst (rad/s)", "omega_max_worst", "{:.3f}"),
     ("v RMS mean (m/s)", "v_rms_mean", "{:.4f}"),
@@ -156,14 +172,16 @@ def format_table(rows: list[dict]) -> str:
 
 #: CSV columns: the keys of :func:`aggregate`'s rows, the interval split in two.
 CSV_COLUMNS = ("method", "episodes", "errors", "hung", "collisions", "collision_rate", "collision_ci_low",
-               "collision_ci_high", "overlap_events", "max_depth", "min_separation_mean",
+               "collision_ci_high", "overlap_events", "max_depth", "obstacle_runs", "obstacle_contacts",
+               "obstacle_max_depth", "obstacle_clearance_mean", "obstacle_clearance_worst", "min_separation_mean",
                "min_separation_worst", "omega_rms_mean", "omega_max_worst", "v_rms_mean", "completion_rate",
                "completion_time_mean", "force_mean", "robot_runs", "stalled")
 
 
 def format_csv(rows: list[dict]) -> str:
     """The rows of :func:`aggregate` as CSV, full precision, an empty cell for no data.
-    Units: m (max_depth, min_separation_*), rad/s (omega_*), m/s (v_rms_mean), s, N."""
+    Units: m (max_depth, obstacle_max_depth, obstacle_clearance_*, min_separation_*), rad/s (omega_*),
+    m/s (v_rms_mean), s, N."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(CSV_COLUMNS)

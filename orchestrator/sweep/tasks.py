@@ -134,7 +134,12 @@ def run_task(config: SweepConfig, episode: Episode, method: str) -> dict:
         or ``"hung"``), ``hung`` (for a hung run ``robot``, ``fmu``, ``call``,
         ``t`` in s, ``step_timeout`` in s; else None), ``collided`` (any
         footprint overlap between robots), ``overlap_events``,
-        ``overlap_pairs``, ``max_depth`` (m), ``min_separation`` and
+        ``overlap_pairs``, ``max_depth`` (m), ``obstacle_contacts`` (as
+        summary.json's ``obstacles.contacts``: ``events``, ``steps``,
+        ``max_depth`` in m, ``robots``; None without obstacles),
+        ``obstacle_clearance`` (the smallest footprint clearance to an
+        obstacle: ``min`` in m, ``robot``, ``obstacle``, ``time`` in s; None
+        without obstacles), ``min_separation`` and
         ``min_distance`` (m), ``transparency`` (``omega_rms``, ``omega_max`` in
         rad/s, ``v_rms``, ``v_max`` in m/s), ``force`` (``mean_abs``,
         ``peak_abs`` in N), ``completion_times`` (s per robot, None if not
@@ -195,11 +200,18 @@ def metrics(s: dict) -> dict:
         stalled = [name for name, r in robots.items() if r.get("stalled")]
     else:
         stalled = None  # a summary from before stalls were detected
+    obstacles = s.get("obstacles")  # only a scenario with obstacles has them
+    contacts = None if not obstacles else obstacles["contacts"]
     return {
         "collided": None if overlaps is None else overlaps["count"] > 0,
         "overlap_events": None if overlaps is None else overlaps["events"],
         "overlap_pairs": None if overlaps is None else overlaps["count"],
         "max_depth": None if overlaps is None else overlaps["max_depth"],
+        "obstacle_contacts": None if contacts is None else
+        {k: contacts[k] for k in ("events", "steps", "max_depth", "robots")},
+        "obstacle_clearance": None if not obstacles else
+        {"min": obstacles["min_clearance"], "robot": obstacles["robot"], "obstacle": obstacles["obstacle"],
+         "time": obstacles["time"]},
         "min_separation": s.get("min_separation"),
         "min_distance": s.get("min_distance"),
         "transparency": {k: transparency.get(k) for k in ("omega_rms", "omega_max", "v_rms", "v_max")},
