@@ -89,7 +89,8 @@ def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True,
     bus = Bus(scenario.robot_names)
     robots = scenario.robots
     sources = SourcesBlock([r.source for r in robots], t_start=scenario.start_delay,
-                           delayed=[operator_delayed(r.operator) for r in robots])
+                           delayed=[operator_delayed(r.operator) for r in robots],
+                           footprint_radii=[r.footprint_radius for r in robots], obstacles=scenario.obstacles)
     units: list[Unit] = wire_blocks(scenario, sources, make_avoidance(scenario), HapticBlock(scenario.filter.k_v))
     loaded = []
     for i, r in enumerate(robots):
@@ -296,8 +297,8 @@ def replay_toml(scenario: Scenario) -> str:
         lines.append(f"stall_time = {toml_value(scenario.stall_time)}")
     # every filter key, so that a replay of any method (NH-ORCA's keys too) is the same run;
     # site only when it is not the default, so that old replays stay byte-identical
-    lines += ["", "[filter]"] + [f"{k} = {toml_value(v)}" for k, v in asdict(scenario.filter).items()
-                                 if k != "site" or v != "robot"]
+    lines += ["", "[filter]"] + [f"{k} = {toml_value(str(v) if k == 'braking' else v)}"
+                                 for k, v in asdict(scenario.filter).items() if k != "site" or v != "robot"]
     for r in scenario.robots:
         lines += ["", "[[robots]]", f"name = {toml_value(r.name)}", f"fmu = {toml_value(str(r.plant.fmu))}",
                   f"safety_radius = {toml_value(r.safety_radius)}", f"footprint_radius = {toml_value(r.footprint_radius)}",

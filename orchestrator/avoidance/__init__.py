@@ -8,6 +8,7 @@ from __future__ import annotations
 import inspect
 
 from ..units import Unit
+from .braking import braking_for
 from .lvca import LVCABlock
 from .nhorca import NHORCABlock
 from .orca import ORCABlock
@@ -27,7 +28,13 @@ def make_avoidance(scenario) -> Unit:
         return ORCABlock(radius, v_max, f.tau, k_theta=f.k_theta, omega_max=f.omega_max,
                          **_obstacles(ORCABlock, scenario))
     enabled = f.method == "lvca"
-    return LVCABlock(radius, v_max, f.tau, enabled=enabled, **(_obstacles(LVCABlock, scenario) if enabled else {}))
+    if not enabled:
+        return LVCABlock(radius, v_max, f.tau, enabled=False)
+    safe = {}
+    if f.variant == "safe":
+        safe = {"variant": "safe", "footprint": [r.footprint_radius for r in scenario.robots],
+                "braking": braking_for(scenario)}
+    return LVCABlock(radius, v_max, f.tau, **_obstacles(LVCABlock, scenario), **safe)
 
 
 def _obstacles(block: type, scenario) -> dict:

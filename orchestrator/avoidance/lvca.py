@@ -15,15 +15,28 @@ class LVCABlock(Unit):
     With ``enabled=False`` the commands pass through (the "none" baseline).
     ``obstacles`` (an :class:`lvca.Obstacles`, or None) are the static circles and
     segments the filter also avoids (docs/method.md, "Static obstacles").
+
+    ``variant`` is "paper" (the paper's filter exactly) or "safe" (docs/method.md, "The safe
+    variant": it needs each robot's ``footprint`` radius, m, and ``braking``, an
+    :class:`lvca.Braking`, and keeps a :class:`lvca.HoldState` for the run). ``last_mode`` holds
+    each robot's safe-pass mode of the last step (index into ``lvca.safe.MODES``).
     """
 
     name = "lvca"
 
-    def __init__(self, safety_radius, v_max, tau: float, enabled: bool = True, obstacles=None):
+    def __init__(self, safety_radius, v_max, tau: float, enabled: bool = True, obstacles=None,
+                 variant: str = "paper", footprint=None, braking=None):
         self.radius = np.asarray(safety_radius, dtype=float)
         self.v_max = np.asarray(v_max, dtype=float)
         self.tau = float(tau)
         self.enabled = bool(enabled)
+        if variant not in ("paper", "safe"):
+            raise lvca.InputError(f"LVCABlock: variant = {variant!r}: must be 'paper' or 'safe'")
+        if variant == "safe" and (footprint is None or not isinstance(braking, lvca.Braking)):
+            raise lvca.InputError("LVCABlock: the safe variant needs footprint (m) and braking (an lvca.Braking)")
+        self.variant = variant
+        self.footprint = None if footprint is None else np.asarray(footprint, dtype=float)
+        self.braking = braking
         if obstacles is not None and not isinstance(obstacles, lvca.Obstacles):
             raise lvca.InputError(f"LVCABlock: obstacles must be an lvca.Obstacles or None; "
                                   f"got {type(obstacles).__name__}")
@@ -35,10 +48,22 @@ class LVCABlock(Unit):
         self._theta, self._v = bus["theta"], bus["v"]
         self._v_ref, self._v_filter = bus["v_ref"], bus["v_filter"]
         self._data = bus.data
-        self._filter = lvca.lvca_filter
         self._inputs = (self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau)
-        if self.obstacles is not None:
-            self._inputs += (self.obstacles,)
+        if self.variant == "safe":
+            n = bus.data.shape[0]
+            self.state = lvca.HoldState(n)
+            self.last_mode = np.zeros(n, dtype=np.int8)
+            self._inputs += (h, self.footprint, self.braking, self.state, self.obstacles)
+            self._filter = self._safe
+        else:
+            self._filter = lvca.lvca_filter
+            if self.obstacles is not None:
+                self._inputs += (self.obstacles,)
+
+    def _safe(self, *inputs):
+        d = lvca.lvca_filter_safe_diagnostics(*inputs)
+        self.last_mode[...] = d.mode
+        return d.v_new
 
     def step(self, k: int, t: float) -> None:
         if not self.enabled:  # (v_ref, omega_ref) and (v_filter, omega_filter) are adjacent

@@ -29,6 +29,9 @@ OUTPUT_FORMATS = ("csv", "parquet")
 ISOLATION_MODES = ("none", "process")
 #: Where the avoidance filter runs (docs/delays.md).
 FILTER_SITES = ("robot", "operator")
+#: LVCA's variants (docs/method.md): "safe" keeps the footprints apart on the plant as it moves,
+#: "paper" is the paper's filter exactly.
+FILTER_VARIANTS = ("safe", "paper")
 #: A scenario name becomes a folder name under runs/: one path component, no surprises.
 NAME_PATTERN = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,127}")
 #: A robot name is a column prefix (``robot1.x``), a file name (``commands/robot1.csv``) and a ROS
@@ -78,6 +81,12 @@ FILTER_KEYS: dict[str, Key] = {
                                         'velocities), "nh-orca" (NH-ORCA for differential drives, '
                                         'docs/baselines.md) or "none" (no avoidance)'),
     "tau": Key(5.0, "s", "float", "time horizon within which no two robots may collide, > 0, may be inf"),
+    "variant": Key("paper", "", "string", 'LVCA only: "safe" (the paper\'s cut plus a last-resort stopping bound '
+                                         'and a hold, so that footprints never overlap on the real plant) or '
+                                         '"paper" (the paper\'s filter exactly), docs/method.md'),
+    "braking": Key("auto", "", "string", 'LVCA "safe" only: the plants\' braking models, "auto" (measured at '
+                                         'start-up, cached) or the path of an analysis.json written by '
+                                         '`lvca analyze`, relative to the scenario file'),
     "k_v": Key(25.0, "N*s/m", "float", "haptic gain: f = -k_v (v_ref - v_new), >= 0"),
     "site": Key("robot", "", "string", '"robot": the filter runs beside the robot, on the fresh state and '
                                        'the delayed command; "operator": at the operator station, on the '

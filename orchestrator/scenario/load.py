@@ -19,7 +19,7 @@ from pathlib import Path
 from ..errors import Problem, ScenarioError
 from ..fmu import DEFAULT_PORTS, INPUT_ROLES, OUTPUT_ROLES, PlantSpec, Port, check_plant_fmu, read_description
 from .fmus import ensure_project_fmu, resolve_fmu
-from .keys import (DICT_NAME, did_you_mean, FILTER_KEYS, FILTER_METHODS, ISOLATION_MODES, MERGED_KEYS, NAME_PATTERN,
+from .keys import (DICT_NAME, did_you_mean, FILTER_KEYS, FILTER_METHODS, FILTER_VARIANTS, ISOLATION_MODES, MERGED_KEYS, NAME_PATTERN,
                    OUTPUT_FORMATS, PORT_KEYS, ROBOT_KEYS, ROBOT_NAME_PATTERN, ROBOT_NAME_RULE, TOP_KEYS)
 from .toml import TomlValueError, dumps
 from .world import POINT, Arena, World, check_robots, in_range, parse_world
@@ -45,6 +45,10 @@ class FilterConfig:
     nh_epsilon: float = FILTER_KEYS["nh_epsilon"].default
     #: where the filter runs, "robot" or "operator" (docs/delays.md)
     site: str = FILTER_KEYS["site"].default
+    #: LVCA's variant, "safe" or "paper" (docs/method.md)
+    variant: str = FILTER_KEYS["variant"].default
+    #: "auto", or the analysis.json (a Path) that holds the plants' braking models
+    braking: object = FILTER_KEYS["braking"].default
 
     @property
     def enabled(self) -> bool:
@@ -323,9 +327,23 @@ def _filter(table, c: _Collector) -> FilterConfig:
     nh_epsilon = c.key(table, "nh_epsilon", FILTER_KEYS, "filter.", minimum=0.0, strict=True)
     if not enabled:
         method = "none"
+    variant = table.get("variant", FILTER_KEYS["variant"].default)
+    if variant not in FILTER_VARIANTS:
+        c.add("filter.variant", variant, f"must be one of {list(FILTER_VARIANTS)}")
+        variant = FILTER_KEYS["variant"].default
+    braking = table.get("braking", FILTER_KEYS["braking"].default)
+    if not isinstance(braking, str) or not braking or "\0" in braking or len(braking) > 4096:
+        c.add("filter.braking", braking, 'must be "auto" or the path of an analysis.json written by lvca analyze')
+        braking = "auto"
+    elif braking != "auto":
+        base = Path(c.file).parent if c.file != DICT_FILE else Path.cwd()
+        braking = base / braking
+        if not braking.is_file():
+            c.add("filter.braking", str(braking), 'no such file: run `lvca analyze SCENARIO --out DIR` and give '
+                                                  'DIR/analysis.json, or say "auto"')
     return FilterConfig(method=str(method), tau=tau, k_v=k_v,
                         k_theta=k_theta, omega_max=omega_max, nh_T=nh_T, nh_epsilon=nh_epsilon,
-                        site=parse_site(table, c))
+                        site=parse_site(table, c), variant=str(variant), braking=braking)
 
 
 def _ports(table, prefix: str, c: _Collector) -> dict[str, Port]:
