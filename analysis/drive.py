@@ -9,6 +9,11 @@ FMI calls are exactly those of ``lvca run``. Each :meth:`Driver.run` starts a
 fresh instance at rest; the FMU is extracted once per driver. An FMU that may be
 instantiated only once per process is run in a forked child for each run
 (:mod:`analysis.child`), so this process never instantiates it.
+
+:class:`Session` is one live instance advanced piece by piece, whose state can be
+saved and restored (FMI ``get/setFMUState`` where the FMU offers it, else a replay
+of the references from rest in a fresh instance): the braking experiments
+(:mod:`analysis.braking`) branch many cuts off one approach this way.
 """
 from __future__ import annotations
 
@@ -26,7 +31,7 @@ from orchestrator.units import COLUMN, Bus
 from .child import in_child
 from .errors import AnalysisError
 
-__all__ = ["Driver", "FMUFailure", "Record"]
+__all__ = ["Driver", "FMUFailure", "Record", "Session"]
 
 
 class FMUFailure(AnalysisError):
@@ -113,6 +118,14 @@ class Driver:
             return in_child(self.spec.fmu, self._run, v_ref, omega_ref)
         return self._run(v_ref, omega_ref)
 
+    def session(self) -> "Session":
+        """A live instance at rest at t_0 = 0 (:class:`Session`); close it (or use ``with``).
+
+        For an FMU allowed once per process, call this only inside :func:`analysis.child.in_child`.
+        """
+        self.runs += 1
+        return Session(self)
+
     def _run(self, v_ref: np.ndarray, omega_ref: np.ndarray) -> Record:
         n = v_ref.size
         bus = Bus([self.spec.robot])
@@ -155,3 +168,138 @@ class Driver:
         raise FMUFailure(f"robot {self.spec.robot!r} (FMU {str(self.spec.fmu)!r}): output {names} at "
                          f"t = {k * self.h:.6g} s while driven from rest. What to do: check the FMU's "
                          "parameters and the port mapping; a run would stop at the same point")
+
+
+@dataclass(frozen=True)
+class _Saved:
+    """A point of a :class:`Session` to come back to: step count, FMU state, bus row, omega estimate."""
+
+    k: int
+    state: object
+    row: np.ndarray
+    theta_prev: object
+
+
+class Session:
+    """One instance of the driver's FMU started at rest at t_0 = 0, advanced by :meth:`advance`.
+
+    :meth:`save` marks the current point and :meth:`restore` returns to it, so several
+    continuations can branch off one approach: with the FMU's own state (FMI
+    ``getFMUState``/``setFMUState``) when ``canGetAndSetFMUstate`` is declared, else by
+    starting a fresh instance and replaying the references from rest (exact, as every
+    run is deterministic, but slower). Time stays the integer count k: t_k = k·h.
+    """
+
+    def __init__(self, driver: Driver):
+        self.driver = driver
+        self.h = driver.h
+        cosim = driver._md.coSimulation
+        self.can_save = bool(getattr(cosim, "canGetAndSetFMUstate", False))
+        self.k = 0
+        self._v: list[float] = []
+        self._w: list[float] = []
+        self._states: list = []
+        self._plant = None
+        self._start()
+
+    def __enter__(self) -> "Session":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def _start(self) -> None:
+        self._bus = Bus([self.driver.spec.robot])
+        self._plant = FMUPlant(self.driver.spec, 0, self.driver._unzip, self.driver._md)
+        self._row = self._bus.data[0]
+        self._cols = [COLUMN[r] for r in OUTPUT_ROLES]
+        cwd = os.getcwd()
+        try:
+            self._plant.start(self._bus, self.h, 0.0)
+        except FMUError as exc:
+            self._plant.stop()
+            raise AnalysisError(f"{exc}. What to do: the FMU does not start with these parameters "
+                                f"{self.driver.spec.parameters or '(its start values)'}; correct them or check "
+                                "the FMU with lvca fmu validate") from exc
+        finally:
+            os.chdir(cwd)
+        self.k = 0
+        self._read()
+
+    def _read(self) -> np.ndarray:
+        try:
+            self._plant.read(self.k)
+        except FMUError as exc:
+            raise FMUFailure(str(exc)) from exc
+        values = self._row[self._cols].copy()
+        if not np.isfinite(values).all():
+            self.driver._non_finite(self._plant, values, self.k)
+        return values
+
+    def advance(self, v_ref, omega_ref, record: bool = True) -> Record | None:
+        """Hold ``v_ref[i]``, ``omega_ref[i]`` (m/s, rad/s) over steps k..k+n-1; the record of
+        t_k..t_{k+n} (n + 1 rows, the first being the current point), or None unless ``record``."""
+        v_ref = np.asarray(v_ref, dtype=float)
+        omega_ref = np.asarray(omega_ref, dtype=float)
+        n = v_ref.size
+        out = np.empty((n + 1, len(self._cols))) if record else None
+        k0 = self.k
+        if record:
+            out[0] = self._row[self._cols]
+        try:
+            for i in range(n):
+                self._row[COLUMN["v_new"]] = v_ref[i]
+                self._row[COLUMN["omega_new"]] = omega_ref[i]
+                self._plant.step(self.k, self.k * self.h)  # t_k = k·h: an integer count, never a sum
+                self.k += 1
+                values = self._read()
+                if record:
+                    out[i + 1] = values
+        except FMUError as exc:
+            raise FMUFailure(f"{exc}. What to do: the FMU failed while `lvca analyze` braked it with "
+                             f"v_ref up to {np.max(np.abs(v_ref)):.4g} m/s and omega_ref up to "
+                             f"{np.max(np.abs(omega_ref)):.4g} rad/s; check the robot's parameters") from exc
+        self._v.extend(v_ref.tolist())
+        self._w.extend(omega_ref.tolist())
+        if not record:
+            return None
+        refs = np.concatenate((v_ref, v_ref[-1:])), np.concatenate((omega_ref, omega_ref[-1:]))
+        return Record((k0 + np.arange(n + 1)) * self.h, refs[0], refs[1], *(out[:, i] for i in range(out.shape[1])))
+
+    def save(self) -> _Saved:
+        """The current point, for :meth:`restore` (free it with :meth:`close`)."""
+        state = None
+        if self.can_save:
+            state = self._plant._fmu.getFMUState()
+            self._states.append(state)
+        return _Saved(self.k, state, self._row.copy(), getattr(self._plant, "_theta_prev", None))
+
+    def restore(self, saved: _Saved) -> None:
+        """Return to the point ``saved`` (a point of this session)."""
+        if self.can_save:
+            self._plant._fmu.setFMUState(saved.state)
+        else:  # replay from rest: a deterministic FMU arrives at the same state
+            v, w = self._v[:saved.k], self._w[:saved.k]
+            self._plant.stop()
+            self._start()
+            self._v, self._w = [], []
+            if v:
+                self.advance(v, w, record=False)
+        self.k = saved.k
+        self._row[:] = saved.row
+        if saved.theta_prev is not None or hasattr(self._plant, "_theta_prev"):
+            self._plant._theta_prev = saved.theta_prev
+        del self._v[saved.k:], self._w[saved.k:]
+
+    def close(self) -> None:
+        plant, self._plant = self._plant, None
+        if plant is None:
+            return
+        if plant._fmu is not None:
+            for state in self._states:
+                try:
+                    plant._fmu.freeFMUState(state)
+                except Exception:
+                    pass  # freed with the instance anyway
+        self._states = []
+        plant.stop()

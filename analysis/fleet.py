@@ -34,13 +34,20 @@ DEFAULTS = {"v_max": 0.5, "omega_max": 1.0, "h": 0.01, "safety_radius": 0.5, "fo
 
 @dataclass(frozen=True)
 class RobotCase:
-    """One robot's settings for its verdict: radii (m), v_max (m/s), transport delay (s)."""
+    """One robot's settings for its verdict: radii (m), v_max (m/s), the delay in its loop (s).
+
+    ``delay`` is the delay the filter's cut suffers (:func:`analysis.braking.loop_delay`:
+    the top-level ``delay``, plus the robot's channels at ``filter.site = "operator"``);
+    ``delays`` says how it was made up (``site``, ``delay_s``, ``command_s``, ``feedback_s``,
+    ``loss``, ``counted_s``).
+    """
 
     name: str
     safety_radius: float
     footprint_radius: float
     v_max: float
     delay: float = 0.0
+    delays: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -63,13 +70,27 @@ class PlantCase:
         """The first robot's name, which labels the plant's figures."""
         return self.spec.robot
 
+    @property
+    def bare(self) -> bool:
+        """Whether the case is a bare FMU (``--fmu``), without scenario robots."""
+        return self.source.startswith("--ports")
+
+    @property
+    def title(self) -> str:
+        """How the report names the plant: its FMU, and the robots that use it."""
+        fmu = Path(self.spec.fmu).name
+        return f"`{fmu}`" if self.bare else f"`{fmu}` of {', '.join(r.name for r in self.robots)}"
+
     def key(self) -> tuple:
-        """What the analysis depends on: everything but the radii, the delay and the start pose."""
+        """What the analysis depends on: the FMU's content (sha256), the parameters but the start
+        pose, the ports, h, v_max and the omega limit (not the radii, the delays or the path)."""
+        from .braking import fmu_sha256
+
         ports = tuple(sorted((r, p.variable, p.scale) for r, p in self.spec.ports.items()))
         fmu = Path(self.spec.fmu).resolve()
         start = start_parameters(fmu)
         dynamics = tuple(sorted((k, v) for k, v in self.spec.parameters.items() if k not in start))
-        return (str(fmu), dynamics, ports, self.h, self.v_max, self.omega_max)
+        return (fmu_sha256(fmu), dynamics, ports, self.h, self.v_max, self.omega_max)
 
 
 @functools.lru_cache(maxsize=None)
@@ -114,6 +135,8 @@ def cases_from_scenario(path, robot: str | None = None, *, h: float | None = Non
     """
     from orchestrator.scenario import load_scenario
 
+    from .braking import loop_delay
+
     sc = load_scenario(path)
     robots = sc.robots
     if robot is not None:
@@ -128,7 +151,8 @@ def cases_from_scenario(path, robot: str | None = None, *, h: float | None = Non
         where = f"robot {r.name!r} of {str(sc.path)!r}"
         cases.append(PlantCase(spec=r.plant, h=step, v_max=_positive(f"{where}: v_max", v, "m/s"),
                                omega_max=_positive(f"{where}: the omega limit", w, "rad/s"), source=where,
-                               robots=[RobotCase(r.name, r.safety_radius, r.footprint_radius, v, sc.delay)]))
+                               robots=[RobotCase(r.name, r.safety_radius, r.footprint_radius, v,
+                                                 (d := loop_delay(sc, r))["counted_s"], d)]))
     return _group(cases)
 
 
@@ -222,4 +246,6 @@ def cases_from_fmu(fmu, ports: str | None = None, parameters: dict[str, float] |
     _positive("--v-max", r.v_max, "m/s")
     return [PlantCase(spec=r.plant, h=sc.h, v_max=r.v_max, omega_max=float(settings["omega_max"]),
                       source=where,
-                      robots=[RobotCase(r.name, r.safety_radius, r.footprint_radius, r.v_max, 0.0)])]
+                      robots=[RobotCase(r.name, r.safety_radius, r.footprint_radius, r.v_max, 0.0,
+                                        {"site": "robot", "delay_s": 0.0, "command_s": 0.0, "feedback_s": 0.0,
+                                         "loss": 0.0, "counted_s": 0.0})])]

@@ -1,10 +1,11 @@
-"""The black-box report: ``report.md``, ``analysis.json`` and three figures per analysed plant.
+"""The black-box report: ``report.md``, ``analysis.json`` and four figures per analysed plant.
 
 Figures are drawn on :class:`matplotlib.figure.Figure` objects (no pyplot state,
 no display). Each plant case is named after its first robot: ``<name>_steps.png``
 (normalised step responses at every amplitude, with the identified model),
 ``<name>_frequency.png`` (the sweep against the model, and the white-box model
-where there is one) and ``<name>_lag.png`` (speed and distance after the cut).
+where there is one) and ``<name>_lag.png`` (speed and distance after the cut) and ``<name>_braking.png``
+(the stopping paths by speed against the braking model's B(v)).
 """
 from __future__ import annotations
 
@@ -27,8 +28,8 @@ __all__ = ["figure_names", "render", "summary", "to_json"]
 _TITLES = {"v": "linear velocity (v_ref → v)", "omega": "angular velocity (ω_ref → ω)"}
 
 
-def figure_names(a: CaseAnalysis) -> tuple[str, str, str]:
-    return tuple(f"{a.case.name}_{kind}.png" for kind in ("steps", "frequency", "lag"))
+def figure_names(a: CaseAnalysis) -> tuple[str, str, str, str]:
+    return tuple(f"{a.case.name}_{kind}.png" for kind in ("steps", "frequency", "lag", "braking"))
 
 
 def _f(x, digits: int = 4) -> str:
@@ -117,7 +118,10 @@ def to_json(analyses: list[CaseAnalysis], source: str) -> dict:
                 "loops": {k: {key: loops[k][key] for key in ("num", "den", "fit_error", "rise_time_s",
                                                              "settling_time_s", "overshoot_pct", "bandwidth_rad_s")}
                           for k in loops},
+                "delays": dict(v.robot.delays),
             }
+            if v.braking is not None:
+                robots[v.robot.name]["braking"] = v.braking.to_json()
     return {"source": source, "robots": robots, "plants": plants}
 
 
@@ -133,13 +137,30 @@ def _verdict_line(v) -> str:
             f"of at least {v.recommended_safety_radius:.3f} m, or v_max ≤ {v.max_v_for_radius:.3f} m/s")
 
 
+def _delays_text(d: dict) -> str:
+    """The delays a verdict assumed, in words."""
+    if not d:
+        return "no delay"
+    parts = [f"site {d.get('site', 'robot')}", f"delay {d.get('delay_s', 0):g} s"]
+    if d.get("command_s") or d.get("feedback_s"):
+        parts.append(f"command {d.get('command_s', 0):g} s, feedback {d.get('feedback_s', 0):g} s"
+                     + ("" if d.get("site") == "operator" else " (not counted at site robot)"))
+    text = ", ".join(parts) + f": {d.get('counted_s', 0):g} s counted"
+    if d.get("loss"):
+        text += f"; packet loss {d['loss']:g} is outside the contract (docs/method.md)"
+    return text
+
+
 def summary(analyses: list[CaseAnalysis]) -> str:
     """A few lines per robot for stdout."""
     lines = []
     for a in analyses:
         for v in a.verdicts:
+            b = v.braking
             lines.append(f"{v.robot.name} ({Path(a.case.spec.fmu).name}): lag distance {v.lag_distance:.3f} m from "
-                         f"{v.robot.v_max:.3g} m/s; recommended safety radius {v.recommended_safety_radius:.3f} m; "
+                         f"{v.robot.v_max:.3g} m/s; braking while turning B = {b.stopping_distance(v.robot.v_max):.3f} m, "
+                         f"creep {b.creep_m_s:.3g} m/s; {_delays_text(v.robot.delays)}; "
+                         f"recommended safety radius {v.recommended_safety_radius:.3f} m; "
                          f"largest v_max for r = {v.robot.safety_radius:.3g} m: {v.max_v_for_radius:.3f} m/s; "
                          + ("suffices" if v.suffices else "TOO SMALL"))
         for k, loop in a.loops.items():
@@ -152,8 +173,8 @@ def summary(analyses: list[CaseAnalysis]) -> str:
 
 def _case_markdown(a: CaseAnalysis) -> list[str]:
     c = a.case
-    steps, freq, lag = figure_names(a)
-    out = [f"## Plant of {', '.join(r.name for r in c.robots)}\n",
+    steps, freq, lag, brake = figure_names(a)
+    out = [f"## Plant {c.title}\n",
            f"FMU `{c.spec.fmu}` ({c.source}), parameters {c.spec.parameters or 'as the FMU starts'}; "
            f"h = {c.h:g} s; experiments up to v_max = {c.v_max:g} m/s and ω = {c.omega_max:g} rad/s; "
            f"{a.runs} FMU runs.\n",
@@ -221,11 +242,12 @@ def _case_markdown(a: CaseAnalysis) -> list[str]:
                    f"| {v.recommended_safety_radius:.4f} | {v.max_v_for_radius:.4f}"
                    f"{' (searched up to here)' if v.max_v_for_radius >= v.max_v_searched else ''} | {_verdict_line(v)} |")
     out.append("")
-    out.append("The recommended safety radius is the footprint radius plus the lag distance (plus v_max·delay "
-               "with a transport delay): LVCA leaves ω to the operator, so a robot can turn toward a neighbour "
-               "already at the safety distance and see v_new cut from v_max to 0 in one step; it then still "
-               "travels its lag distance. With each robot's margin covering its own lag, two robots cut head-on "
-               "at the same moment stop before their footprints touch.\n")
+    out.append("The recommended safety radius is footprint + B(v_max) + creep·T(v_max) + v_max·delay, from "
+               "the braking model below (not the straight lag distance): LVCA leaves ω to the operator, so a "
+               "robot can turn toward a neighbour already at the safety distance, be cut from v_max to 0 in one "
+               "step and keep turning while it brakes. With each robot's margin covering its own run, two robots "
+               "cut at once at the edge of their discs stop before their footprints touch.\n")
+    out.extend(_braking_markdown(a, brake))
     out.append("### White-box cross-check\n")
     if not a.agreements:
         out.append(f"None: {a.white.reason}. The black-box results above stand alone.\n")
@@ -245,6 +267,43 @@ def _case_markdown(a: CaseAnalysis) -> list[str]:
                "(a near pole-zero pair) is the least well identified part, so overshoot can differ more than "
                f"the step responses do. White-box lag distance at v_max (braking at the torque limit, then "
                f"the linear loop): {a.white_lag:.4f} m, against {a.lag.distance:.4f} m measured.\n")
+    return out
+
+
+def _braking_markdown(a: CaseAnalysis, figure: str) -> list[str]:
+    from .braking import CONFIRM, CREEP_BAND, PERIOD, STOP_FRACTION
+
+    b = a.braking
+    if b is None:
+        return []
+    decel = "∞" if math.isinf(b.decel_m_s2) else f"{b.decel_m_s2:.4g} m/s²"
+    out = ["### Braking\n",
+           f"From each speed (held straight from rest until settled, and cut while accelerating on a step to "
+           f"v_max) v_ref is cut to 0 while ω_ref is 0, +{b.omega_max_rad_s:g}, −{b.omega_max_rad_s:g} rad/s, "
+           f"a sine or a square wave of ±{b.omega_max_rad_s:g} rad/s (period {PERIOD:g} s); the worst of them. "
+           f"Stopped: |v| below {100 * STOP_FRACTION:g} % of v_max (or {CREEP_BAND:g} × the pattern's creep) for "
+           f"{CONFIRM:g} s; the distance is the path length ∫|v| dt.\n",
+           "| speed (m/s) | forward path (m) | forward time (s) | reverse path (m) | reverse time (s) | B(v) (m) |",
+           "|---|---|---|---|---|---|"]
+    for i, v in enumerate(b.speeds_m_s):
+        out.append(f"| {v:.3g} | {b.forward_distance_m[i]:.4f} | {b.forward_time_s[i]:.2f} | "
+                   f"{b.reverse_distance_m[i]:.4f} | {b.reverse_time_s[i]:.2f} | {b.stopping_distance(v):.4f} |")
+    out.append("")
+    out.append(f"Model (what the filter reads, `robots.<name>.braking.model`): **B(v) = {b.lag_s:.4g} s·|v| + "
+               f"v²/(2·{decel})**, ≥ every measured path (+2 % + 1 mm); T(v) = {b.time_lag_s:.3g} s + |v|/"
+               + ("∞" if math.isinf(b.time_decel_m_s2) else f"{b.time_decel_m_s2:.4g} m/s²")
+               + f"; creep {b.creep_m_s:.4g} m/s (largest |v| with v_ref = 0 while turning), "
+               f"{b.creep_drift_10s_m:.4f} m drifted in 10 s from rest.\n")
+    out.append("| robot | delays assumed | delay counted (s) | B(v_max) (m) | creep·T(v_max) (m) | v_max·delay (m) "
+               "| recommended radius (m) |")
+    out.append("|---|---|---|---|---|---|---|")
+    for v in a.verdicts:
+        m, r = v.braking, v.robot
+        out.append(f"| {r.name} | {_delays_text(r.delays)} | {m.delay_s:g} | {m.stopping_distance(r.v_max):.4f} "
+                   f"| {m.creep_m_s * m.stopping_time(r.v_max):.4f} | {r.v_max * m.delay_s:.4f} "
+                   f"| {v.recommended_safety_radius:.4f} |")
+    out.append("")
+    out.append(f"![braking]({figure})\n")
     return out
 
 
@@ -341,15 +400,34 @@ def _lag_figure(a: CaseAnalysis, path: Path) -> None:
     fig.savefig(path, dpi=100)
 
 
+def _braking_figure(a: CaseAnalysis, path: Path) -> None:
+    b = a.braking
+    fig = Figure(figsize=(7, 4.5), layout="constrained")
+    ax = fig.subplots()
+    v = np.array(b.speeds_m_s)
+    ax.plot(v, b.forward_distance_m, "o-", label="forward, worst turning")
+    ax.plot(v, b.reverse_distance_m, "s-", label="reverse, worst turning")
+    grid = np.linspace(0, v[-1], 200)
+    ax.plot(grid, [b.stopping_distance(x) for x in grid], "k--", label="model B(v)")
+    ax.set_xlabel("speed at the cut (m/s)")
+    ax.set_ylabel("stopping path (m)")
+    ax.set_title(f"braking of {Path(a.case.spec.fmu).name} while turning (±{b.omega_max_rad_s:g} rad/s)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.savefig(path, dpi=100)
+
+
 def render(analyses: list[CaseAnalysis], out_dir, source: str) -> Path:
     """Write report.md, analysis.json and every plant's figures into ``out_dir``; return report.md."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     for a in analyses:
-        steps, freq, lag = figure_names(a)
+        steps, freq, lag, brake = figure_names(a)
         _steps_figure(a, out / steps)
         _frequency_figure(a, out / freq)
         _lag_figure(a, out / lag)
+        if a.braking is not None:
+            _braking_figure(a, out / brake)
     (out / "analysis.json").write_text(json.dumps(_clean(to_json(analyses, source)), indent=2, allow_nan=False) + "\n",
                                        encoding="utf-8")
     report = out / "report.md"

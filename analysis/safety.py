@@ -2,25 +2,29 @@
 
 :func:`analyse_case` drives the plant of a :class:`~analysis.fleet.PlantCase`
 (:mod:`analysis.drive`), analyses both loops (:mod:`analysis.blackbox`), cuts
-v_ref from v_max to 0 for the deceleration limit and the lag distance, and for
-each robot of the case derives
+v_ref from v_max to 0 for the deceleration limit and the lag distance, measures
+the braking model (:mod:`analysis.braking`: stopping path and time from each speed,
+both directions, while turning; the creep), and for each robot of the case derives
 
-* the recommended safety radius: footprint radius + lag distance at v_max
-  (+ v_max·delay when the scenario has a transport delay, which postpones the cut);
-* the largest v_max for which the robot's safety radius suffices: the largest cut
-  speed v with footprint + lag(v) + v·delay <= safety radius, found with FMU runs
-  (bisection on the measured lag distance, which grows with v);
+* the recommended safety radius: footprint radius + B(v_max) + creep·T(v_max)
+  + v_max·delay, B and T the braking model's fits and the delay that of the robot's
+  loop (:func:`analysis.braking.loop_delay`). Each disc covers its own robot's run, so
+  two robots cut at once at the edge of their discs stop apart;
+* the largest v_max for which the robot's safety radius suffices: the largest v with
+  footprint + B(v) + creep·T(v) + v·delay <= safety radius (bisection on the model;
+  above the measured v_max the fit is extrapolated);
 
 and, where the FMU declares them, the white-box models (:mod:`analysis.crosscheck`).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from .blackbox import FRACTIONS, LagMeasure, analyse_loop, measure_lag
+from .braking import SPEEDS, BrakingModel, measure_braking, with_delay
 from .crosscheck import WhiteBox, agreement, predicted_lag, white_box
 from .drive import Driver
 from .fleet import PlantCase, RobotCase
@@ -44,9 +48,9 @@ class Verdict:
     ----------
     robot : RobotCase
     lag_distance : float
-        At the robot's v_max, m.
+        Straight cut at the robot's v_max, m (the former criterion, kept for comparison).
     recommended_safety_radius : float
-        footprint_radius + lag_distance + v_max·delay, m.
+        footprint_radius + B(v_max) + creep·T(v_max) + v_max·delay, m.
     max_v_for_radius : float
         Largest v_max (m/s) for which the robot's safety radius suffices.
     max_v_searched : float
@@ -54,6 +58,8 @@ class Verdict:
         at least up to there.
     suffices : bool
         safety_radius >= recommended_safety_radius.
+    braking : BrakingModel
+        The plant's braking model with this robot's loop delay.
     """
 
     robot: RobotCase
@@ -62,6 +68,7 @@ class Verdict:
     max_v_for_radius: float
     max_v_searched: float
     suffices: bool
+    braking: BrakingModel | None = None
 
 
 @dataclass
@@ -89,6 +96,8 @@ class CaseAnalysis:
         The white-box prediction of the lag distance at v_max, m (nan without the models).
     runs : int
         FMU runs made.
+    braking : BrakingModel
+        The plant's braking model (no delay: each verdict's carries its robot's).
     """
 
     case: PlantCase
@@ -102,6 +111,7 @@ class CaseAnalysis:
     agreements: dict = field(default_factory=dict)
     white_lag: float = math.nan
     runs: int = 0
+    braking: BrakingModel | None = None
 
     @property
     def deceleration_limited(self) -> bool:
@@ -152,8 +162,24 @@ def max_speed_for_radius(lags, robot: RobotCase) -> tuple[float, float]:
     return low, top
 
 
+@dataclass(frozen=True)
+class _Run:
+    distance: float
+
+
+def _model_run(model: BrakingModel):
+    """``lags`` for :func:`max_speed_for_radius` from the braking model: B(v) + creep·T(v) (m)."""
+    return lambda v: _Run(model.stopping_distance(v) + model.creep_m_s * model.stopping_time(v))
+
+
+#: Plant cases analysed by this process (for tests: one analysis per distinct case).
+analyses = 0
+
+
 def analyse_case(case: PlantCase) -> CaseAnalysis:
     """Drive, identify and measure ``case``'s plant; a verdict for each of its robots."""
+    global analyses
+    analyses += 1
     with Driver(case.spec, case.h) as driver:
         loops = {"v": analyse_loop(driver, "v", case.v_max), "omega": analyse_loop(driver, "omega", case.omega_max)}
         hold = loops["v"].runs[0].hold
@@ -164,18 +190,20 @@ def analyse_case(case: PlantCase) -> CaseAnalysis:
         u = np.concatenate((np.full(n, case.v_max), np.zeros(len(lag.velocity))))
         fit = loops["v"].fit
         predicted = discrete_response(fit.num, fit.den, case.h, u)[n:]
+        braking = measure_braking(driver, case.v_max, case.omega_max, SPEEDS)
         verdicts = []
         for robot in case.robots:
             robot_lag = lags(robot.v_max).distance
-            recommended = robot.footprint_radius + robot_lag + robot.v_max * robot.delay
-            best, top = max_speed_for_radius(lags, robot)
+            model = with_delay(braking, robot.delays or {"counted_s": robot.delay})
+            recommended = model.radius(robot.footprint_radius, robot.v_max)
+            best, top = max_speed_for_radius(_model_run(model), replace(robot, delay=model.delay_s))
             verdicts.append(Verdict(robot, robot_lag, recommended, best, top,
-                                    robot.safety_radius >= recommended))
+                                    robot.safety_radius >= recommended, model))
         runs = driver.runs
     result = CaseAnalysis(case=case, loops=loops, lag=lag, lags=sorted(lags.measured.values(), key=lambda m: m.v_cut),
                           deceleration_limit=lag.peak_deceleration,
                           deceleration_linear=float(np.max(-np.diff(predicted)) / case.h),
-                          verdicts=verdicts, runs=runs)
+                          verdicts=verdicts, runs=runs, braking=braking)
     result.white = white_box(case.spec.fmu, case.spec.parameters)
     if result.white.loops is not None:
         result.agreements = {k: agreement(loops[k].fit, result.white.loops[k]) for k in ("v", "omega")}
