@@ -27,7 +27,7 @@ import lvca
 
 from .errors import SourceError
 from .operators import _operators as _compiled
-from .operators import HumanOperator, human_fleet
+from .operators import HumanOperator, WorldView, human_fleet
 
 #: Columns of the bus, in storage order, with their units. The plant outputs
 #: come first and contiguously (x ... omega) so an FMU writes them with one
@@ -115,7 +115,13 @@ class SourcesBlock(Unit):
     """Operator sources of every robot: writes v_ref and omega_ref.
 
     Each robot's source is called with its robot's snapshot and the haptic force
-    of the previous communication point. Before ``t_start`` (s) the commands of the
+    of the previous communication point. A source with a ``see(world, row)`` method
+    (:class:`~orchestrator.operators.WorldSource`) is first given, at ``start`` and
+    before its ``reset``, a read-only :class:`~orchestrator.operators.WorldView` of the
+    bus the block runs on (every robot's x, y, theta, v, omega at the current step), the
+    robots' ``footprint_radii`` (m; 0 when not given) and the ``obstacles``
+    (``lvca.Obstacles``; none when not given); the other sources never see it, and are
+    called as they always were. Before ``t_start`` (s) the commands of the
     ``delayed`` sources (all by default) are zero and those sources are not called (the
     paper starts after 3 s); the others (a person driving live) act from the first step.
 
@@ -129,8 +135,13 @@ class SourcesBlock(Unit):
     name = "operators"
 
     def __init__(self, sources: list, t_start: float = 0.0, compiled: bool = True,
-                 delayed: list[bool] | None = None):
+                 delayed: list[bool] | None = None, footprint_radii: list[float] | None = None,
+                 obstacles: lvca.Obstacles | None = None):
         self.sources = list(sources)
+        self.footprint_radii = [0.0] * len(self.sources) if footprint_radii is None else list(footprint_radii)
+        if len(self.footprint_radii) != len(self.sources):
+            raise ValueError(f"{len(self.footprint_radii)} footprint radii for {len(self.sources)} sources")
+        self.obstacles = lvca.Obstacles() if obstacles is None else obstacles
         self.t_start = float(t_start)
         self.compiled = bool(compiled)
         self.delayed = [True] * len(self.sources) if delayed is None else [bool(d) for d in delayed]
@@ -142,6 +153,15 @@ class SourcesBlock(Unit):
         self.bus = bus
         # the first k whose time reaches t_start, so the gate is an integer test
         self.k_start = max(0, int(np.ceil((self.t_start - t0) / h - 1e-9)))
+        self.world = None
+        for i, source in enumerate(self.sources):
+            see = getattr(source, "see", None)
+            if see is None:
+                continue
+            if self.world is None:  # one view for all, on the bus these sources run on
+                self.world = WorldView(bus.robot_names, self.footprint_radii, self.obstacles,
+                                       bus.data[:, COLUMN["x"] : COLUMN["omega"] + 1])
+            see(self.world, i)
         for source in self.sources:
             source.reset(h)
         c = COLUMN

@@ -543,7 +543,7 @@ def test_every_parameter_is_documented_with_unit_and_default():
         assert isinstance(unit, str) and description
         if name not in ("goal", "waypoints"):
             assert default == fields[name].default
-    assert set(PARAMETERS) == {"recorded", "scripted", "human"}
+    assert set(PARAMETERS) == {"recorded", "scripted", "human", "adversarial"}
     for table in [*PARAMETERS.values(), *COMPONENT_PARAMETERS.values()]:
         for name, (_default, unit, description) in table.items():
             assert "|" not in unit + description, name  # rendered into Markdown tables

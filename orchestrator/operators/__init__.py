@@ -1,7 +1,9 @@
-"""Operator signal sources: recorded CSV, scripted signals, human-operator model.
+"""Operator signal sources: recorded CSV, scripted signals, human-operator model, adversarial.
 
-Every source implements :class:`OperatorSource`. The master calls ``reset(h)``
-once before a run, then ``step(k, t, x, y, theta, v, omega, force)`` at every
+Every source implements :class:`OperatorSource`. The master calls ``see(world, row)``
+on the sources that have it (:class:`WorldSource`: a read-only :class:`WorldView` of
+every robot's measured state, the robots' names and footprint radii, the obstacles),
+then ``reset(h)`` once before a run, then ``step(k, t, x, y, theta, v, omega, force)`` at every
 communication point ``t = t0 + k*h`` from the first step after the start delay
 (``k = k0``) on, and sends the returned ``(v_ref, omega_ref)`` to the LVCA
 filter. ``force`` is the haptic force computed at the previous communication
@@ -20,6 +22,10 @@ Sources (see ``docs/operators.md``), one module each:
   through an arm impedance, a reaction delay on perception, and seeded noise. It
   is the readable reference; :func:`human_fleet` (``fleet.py``) steps many of them
   at once in C (``csrc/operators.c``), bit for bit the same.
+- :class:`AdversarialSource` (``adversarial.py``) drives at full speed at the nearest robot or
+  obstacle, turns toward it when held, spins and reverses at random (seeded) times: built to
+  find contacts. It sees the other robots and the obstacles through a :class:`WorldView`
+  (``world.py``), given to every source with a ``see(world, row)`` method before the run.
 - :class:`LiveSource` (``live.py``) takes a person's commands from an operator
   station, through the board of ``lvca live`` (docs/live.md).
 
@@ -30,8 +36,10 @@ protocol and what the sources share.
 """
 from __future__ import annotations
 
+from .adversarial import MODES, AdversarialParameters, AdversarialSource
 from .base import (
     OperatorSource,
+    WorldSource,
     _check_step,
     _is_real,
     _nonnegative,
@@ -57,6 +65,7 @@ from .human import (
     _unblock_max,
 )
 from .live import LiveSource, live_robots
+from .world import STATE_SIGNALS, WorldView
 from .recorded import (
     _MAX_CSV_PROBLEMS,
     _RECORDED_PARAMETERS,
@@ -82,6 +91,12 @@ from .scripted import (
 
 __all__ = [
     "OperatorSource",
+    "WorldSource",
+    "WorldView",
+    "STATE_SIGNALS",
+    "AdversarialSource",
+    "AdversarialParameters",
+    "MODES",
     "RecordedSource",
     "ScriptedSource",
     "Constant",

@@ -28,7 +28,15 @@ def wrap_angle(angle: float) -> float:
 
 @runtime_checkable
 class OperatorSource(Protocol):
-    """What the master calls for every robot's operator."""
+    """What the master calls for every robot's operator.
+
+    A source sees its own robot through the arguments of :meth:`step`. One that needs the
+    other robots and the obstacles (:class:`~orchestrator.operators.AdversarialSource`) also
+    has the optional method of :class:`WorldSource`, ``see(world, row)``: the master calls it
+    once per run, before :meth:`reset`, with a read-only
+    :class:`~orchestrator.operators.world.WorldView`. A source without it is called exactly
+    as before (docs/operators.md, "What a source sees").
+    """
 
     def reset(self, h: float) -> None:
         """Reset all internal state before a run.
@@ -46,6 +54,20 @@ class OperatorSource(Protocol):
         ``x``, ``y`` (m), ``theta`` (rad), ``v`` (m/s) and ``omega`` (rad/s)
         are the robot's measured outputs; ``force`` (N) is the haptic force of
         the previous communication point (0 at the first one).
+        """
+
+
+@runtime_checkable
+class WorldSource(OperatorSource, Protocol):
+    """An :class:`OperatorSource` that also sees the world (the bus snapshot of every robot)."""
+
+    def see(self, world, row: int) -> None:
+        """Keep ``world`` (a read-only :class:`~orchestrator.operators.world.WorldView`) for the run.
+
+        Called once per run before :meth:`reset`, with ``row``, the bus row (index into
+        ``world.names``) of the robot this source drives; a source driving two robots is
+        told each of them. At step k the view's arrays hold every robot's measured
+        x, y (m), theta (rad), v (m/s), omega (rad/s) of step k.
         """
 
 

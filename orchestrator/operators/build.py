@@ -8,6 +8,7 @@ from typing import Sequence
 
 from orchestrator.errors import Problem
 
+from .adversarial import _ADVERSARIAL_PARAMETERS, AdversarialParameters, AdversarialSource
 from .base import OperatorSource, _unknown_keys
 from .human import HumanOperator, HumanParameters, _human_parameters_table
 from .live import _LIVE_PARAMETERS, LiveSource, _live_problems
@@ -21,6 +22,7 @@ PARAMETERS: dict[str, dict[str, tuple[object, str, str]]] = {
     "recorded": _RECORDED_PARAMETERS,
     "scripted": _SCRIPTED_PARAMETERS,
     "human": _human_parameters_table(),
+    "adversarial": _ADVERSARIAL_PARAMETERS,
 }
 #: The keys of ``type = "live"``: a person at an operator station drives the robot (docs/live.md).
 LIVE_PARAMETERS = _LIVE_PARAMETERS
@@ -52,8 +54,8 @@ def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: fl
     Parameters
     ----------
     spec : dict
-        The TOML table; ``type`` is ``"recorded"``, ``"scripted"`` or
-        ``"human"`` or ``"live"``, the other keys are those of :data:`PARAMETERS`
+        The TOML table; ``type`` is ``"recorded"``, ``"scripted"``,
+        ``"human"``, ``"adversarial"`` or ``"live"``, the other keys are those of :data:`PARAMETERS`
         (:data:`LIVE_PARAMETERS` for live) and :data:`SHARED_PARAMETERS`.
     scenario_file : pathlib.Path
         The scenario file; relative paths are resolved against its folder.
@@ -113,6 +115,16 @@ def build_source(spec: dict, *, scenario_file: pathlib.Path, key: str, v_max: fl
         problems.extend(p1 + p2)
         if not problems:
             source = ScriptedSource(v_parts, w_parts, v_max=v_max)
+
+    elif kind == "adversarial":
+        checks = {f.name: f.metadata["check"] for f in dataclasses.fields(AdversarialParameters)}
+        for name, value in rest.items():
+            message = checks[name](value)
+            if message:
+                unit = PARAMETERS["adversarial"][name][1]
+                problems.append(Problem(file, f"{key}.{name}", value, message + (f" ({unit})" if unit else "")))
+        if not problems:
+            source = AdversarialSource(AdversarialParameters(**rest), v_max=v_max)
 
     elif kind == "live":
         for name, message in _live_problems(rest).items():
