@@ -42,6 +42,23 @@ def stopping_distance(speed, lag, decel):
     return lag * a + quad
 
 
+def reserve(v_max, lag, decel, delay, creep):
+    """m: what each gap keeps for what the braking model leaves out (docs/method.md, "The last-resort bound").
+
+    The travel during the loop's delay, the creep during a stop (the model's stopping time: 5 lags,
+    below 1 %, plus the deceleration from v_max) and around an anchor, and rounding.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        stop_time = 5.0 * lag + np.where(np.isinf(decel), 0.0, v_max / decel)
+    return v_max * delay + creep * (stop_time + 1.0 / HOLD_KP) + MARGIN
+
+
+def recommended_radius(footprint, v_max, h, lag, decel, delay, creep):
+    """m: the safety radius at which a disc holds its robot's whole stop from v_max, one step, and
+    the reserve: two robots cut at once at the discs' edge stop apart, without the last resort."""
+    return footprint + stopping_distance(v_max, lag, decel) + h * v_max + reserve(v_max, lag, decel, delay, creep)
+
+
 def reach_speed(share, b_now, speed, h, lag, decel):
     """The largest command magnitude s >= 0 (m/s) whose reach h*s + B(max(|v|, s)) stays within share (m).
 
@@ -118,10 +135,9 @@ def solve(P, theta, v, v_ref, v_max, u_paper, h, footprint, lag, decel, delay, c
     sig = np.sign(v_ref)
     speed = np.abs(v)
     b_now = stopping_distance(v, lag, decel)
-    # what may have happened unseen: the travel during the loop's delay, the hold's creep, rounding
-    reserve = v_max * delay + creep / HOLD_KP + MARGIN
     with np.errstate(invalid="ignore", divide="ignore"):
-        rob, share_c, cosine = _gaps(P, hx, hy, sig, footprint, reserve, b_now, obstacles)
+        rob, share_c, cosine = _gaps(P, hx, hy, sig, footprint, reserve(v_max, lag, decel, delay, creep), b_now,
+                                     obstacles)
     violated = share_c < b_now[rob]
     share = np.full(n, math.inf)
     share_ok = np.full(n, math.inf)

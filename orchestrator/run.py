@@ -34,7 +34,7 @@ from typing import Callable
 import numpy as np
 
 from . import fastcall
-from .avoidance import make_avoidance
+from .avoidance import make_avoidance, prepare
 from .delays import wire_blocks
 from .errors import FMUError, OutputError, Terminated
 from .fastcall import FMUFleet
@@ -135,6 +135,7 @@ def simulate(scenario: Scenario, progress: ProgressCallback | None = None) -> Ru
     """Run a scenario from t = 0 to t_end with every row in memory; the result holds any error."""
     cache = FMUCache()
     try:
+        prepare(scenario)
         units, bus = build_units(scenario, cache)
         return Master(units, bus, scenario.h).run(scenario.n_steps, progress)
     except Exception as exc:  # an FMU that cannot even be extracted or loaded
@@ -172,6 +173,7 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
     """
     log = sys.stderr if log is None else log
     hooks = RunHooks() if hooks is None else hooks
+    prepare(scenario, note=lambda text: print(f"lvca: note: {text}", file=log))
     n = scenario.n_steps
     head = {**header(scenario, n), "scenario_file": str(Path(scenario.path).resolve()),
             "output_format": scenario.output_format,
@@ -298,7 +300,8 @@ def replay_toml(scenario: Scenario) -> str:
     # every filter key, so that a replay of any method (NH-ORCA's keys too) is the same run;
     # site only when it is not the default, so that old replays stay byte-identical
     lines += ["", "[filter]"] + [f"{k} = {toml_value(str(v) if k == 'braking' else v)}"
-                                 for k, v in asdict(scenario.filter).items() if k != "site" or v != "robot"]
+                                 for k, v in asdict(scenario.filter).items()
+                                 if (k != "site" or v != "robot") and k != "braking_model"]
     for r in scenario.robots:
         lines += ["", "[[robots]]", f"name = {toml_value(r.name)}", f"fmu = {toml_value(str(r.plant.fmu))}",
                   f"safety_radius = {toml_value(r.safety_radius)}", f"footprint_radius = {toml_value(r.footprint_radius)}",

@@ -174,7 +174,7 @@ class SummaryBuilder:
             if contacts.steps[q]:
                 overlaps.append({"pair": [names[i], names[j]], "events": int(contacts.events[q]),
                                  "steps": int(contacts.steps[q]), "first_time": _f(contacts.first[q]),
-                                 "max_depth": _f(self._max_depth[q])})
+                                 "max_depth": _f(self._max_depth[q]), "deepest_time": _f(self._min_d_t[q])})
         out["pairs"] = pairs
         out["min_distance"] = min((p["min_distance"] for p in pairs), default=None)
         out["min_separation"] = min((p["min_separation"] for p in pairs), default=None)
@@ -182,6 +182,7 @@ class SummaryBuilder:
             "count": len(overlaps),
             "events": sum(o["events"] for o in overlaps),
             "max_depth": max((o["max_depth"] for o in overlaps), default=0.0),
+            "variant": variant(sc),
             "pairs": overlaps,
         }
         if self.start_overlaps:
@@ -323,10 +324,27 @@ def obstacle_report(s: dict) -> list[str]:
     return lines
 
 
+def variant(scenario: Scenario) -> str | None:
+    """LVCA's variant ("safe" or "paper", docs/method.md), None for another method."""
+    return scenario.filter.variant if scenario.filter.method == "lvca" else None
+
+
+def contact_report(s: dict) -> list[str]:
+    """One line per robot pair whose footprints overlapped: the robots, when, how deep, the variant."""
+    o = s.get("footprint_overlaps") or {}
+    v = o.get("variant")
+    lines = []
+    for p in o.get("pairs", []):
+        lines.append(f"  CONTACT {p['pair'][0]} and {p['pair'][1]}: footprints overlapped from {p['first_time']:.2f} s "
+                     f"({p['events']} event(s), {p['steps']} step(s)), {p['max_depth']:.3g} m deep at "
+                     f"{p['deepest_time']:.2f} s" + (f", LVCA variant {v!r}" if v else f", method {s.get('method')!r}"))
+    return lines
+
+
 def header(scenario: Scenario, n_steps: int) -> dict:
     """The part of summary.json known before a run starts."""
     return {"scenario": scenario.name, "h": scenario.h, "t_end": scenario.t_end, "steps_planned": n_steps,
-            "method": scenario.filter.method}
+            "method": scenario.filter.method, "variant": variant(scenario)}
 
 
 def finish(builder: SummaryBuilder, n_steps: int, wall_time: float, error: BaseException | None) -> dict:

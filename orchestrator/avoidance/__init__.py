@@ -8,12 +8,12 @@ from __future__ import annotations
 import inspect
 
 from ..units import Unit
-from .braking import braking_for
+from .braking import prepare
 from .lvca import LVCABlock
 from .nhorca import NHORCABlock
 from .orca import ORCABlock
 
-__all__ = ["LVCABlock", "NHORCABlock", "ORCABlock", "make_avoidance"]
+__all__ = ["LVCABlock", "NHORCABlock", "ORCABlock", "make_avoidance", "prepare"]
 
 
 def make_avoidance(scenario) -> Unit:
@@ -32,8 +32,9 @@ def make_avoidance(scenario) -> Unit:
         return LVCABlock(radius, v_max, f.tau, enabled=False)
     safe = {}
     if f.variant == "safe":
+        prepare(scenario)
         safe = {"variant": "safe", "footprint": [r.footprint_radius for r in scenario.robots],
-                "braking": braking_for(scenario)}
+                "braking": scenario.filter.braking_model}
     return LVCABlock(radius, v_max, f.tau, **_obstacles(LVCABlock, scenario), **safe)
 
 

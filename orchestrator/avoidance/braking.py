@@ -12,6 +12,8 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+
 import lvca
 
 from ..errors import ScenarioError
@@ -70,3 +72,32 @@ def braking_for(scenario) -> lvca.Braking:
     else:
         fields = read_braking(Path(source), names)
     return lvca.Braking(**{f: [fields[n][f] for n in names] for f in ("lag", "decel", "delay", "creep")})
+
+
+def recommended_radii(scenario, braking: lvca.Braking) -> list[float]:
+    """m, per robot: the safety radius its braking model recommends (docs/method.md, "What the user does")."""
+    from lvca.safe_reference import recommended_radius
+
+    n = len(scenario.robots)
+    lag, decel, delay, creep = braking.arrays(n)
+    fp = [r.footprint_radius for r in scenario.robots]
+    vm = [r.v_max for r in scenario.robots]
+    return [float(x) for x in recommended_radius(np.asarray(fp), np.asarray(vm), scenario.h, lag, decel, delay,
+                                                 creep)]
+
+
+def prepare(scenario, note=None) -> None:
+    """Resolve a safe-variant scenario's braking models once (``scenario.filter.braking_model``),
+    give ``safety_radius = "auto"`` its recommendation, and note, once per robot, a safety radius
+    below it: the run stays contact-free, but LVCA's cuts will be harder."""
+    f = scenario.filter
+    if f.method != "lvca" or f.variant != "safe" or getattr(f, "braking_model", None) is not None:
+        return
+    f.braking_model = braking_for(scenario)
+    for r, rec in zip(scenario.robots, recommended_radii(scenario, f.braking_model)):
+        if r.safety_auto:
+            r.safety_radius = rec
+        elif r.safety_radius < rec - 1e-12 and note is not None:
+            note(f"robot {r.name!r}: safety_radius = {r.safety_radius:g} m is below the {rec:.3f} m its plant's "
+                 f"braking model recommends (filter.braking = {str(f.braking)!r}): the run stays contact-free, but "
+                 'LVCA\'s cuts will come later and harder; safety_radius = "auto" takes the recommendation')

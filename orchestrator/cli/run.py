@@ -8,7 +8,7 @@ from pathlib import Path
 
 from ..errors import ScenarioError
 from ..master import Interrupted
-from ..summary import obstacle_report
+from ..summary import contact_report, obstacle_report
 from .common import DEFAULT_SCENARIO, Progress, live_refusal
 
 
@@ -61,12 +61,13 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / scenario.name
     print(f"running {scenario.name!r}: {len(scenario.robots)} robots, h = {scenario.h} s, "
           f"t_end = {scenario.t_end} s, filter {scenario.filter.method}"
+          f"{f' ({scenario.filter.variant} variant)' if scenario.filter.method == 'lvca' else ''}"
           f"{', plants isolated in worker processes' if scenario.isolation == 'process' else ''}", file=sys.stderr)
     faulthandler.enable()  # an in-process FMU that crashes at least leaves a stack on stderr
     progress = None if args.quiet else Progress(scenario.h)
     try:
         result, summary = run_to_folder(scenario, out, progress=progress, guard=True)
-    except FolderRefused as exc:
+    except (FolderRefused, ScenarioError) as exc:
         print(f"lvca run: {exc}", file=sys.stderr)
         return 2
     except OutputError as exc:
@@ -120,6 +121,7 @@ def _report(s: dict, out: Path) -> str:
     else:
         lines.append(f"minimum centre distance {s['min_distance']:.3f} m; "
                      f"footprint overlaps: {s['footprint_overlaps']['count']}")
+        lines += contact_report(s)
     for name, r in s["robots"].items():
         parts = []
         if "final_distance_to_goal" in r:

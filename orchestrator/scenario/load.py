@@ -49,6 +49,8 @@ class FilterConfig:
     variant: str = FILTER_KEYS["variant"].default
     #: "auto", or the analysis.json (a Path) that holds the plants' braking models
     braking: object = FILTER_KEYS["braking"].default
+    #: the resolved models (an lvca.Braking), set when the run is prepared; never written out
+    braking_model: object = field(default=None, repr=False, compare=False)
 
     @property
     def enabled(self) -> bool:
@@ -70,6 +72,9 @@ class RobotConfig:
     source: object = None
     #: the robot's network link (docs/delays.md); None: every value arrives at once
     delays: DelaysConfig | None = None
+    #: ``safety_radius = "auto"``: the recommendation of its plant's braking model, set when the
+    #: run is prepared (orchestrator.avoidance.prepare); until then safety_radius is the footprint's
+    safety_auto: bool = False
 
 
 @dataclass
@@ -273,6 +278,11 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
     robots = _robots(raw.get("robots"), defaults, path, c, check_fmus, build_fmus)
     world = parse_world(raw, c)
     check_robots(world, robots, raw.get("robots"), c, check_fmus)
+    if (filt.method != "lvca" or filt.variant != "safe") and any(r.safety_auto for r in robots):
+        r = next(r for r in robots if r.safety_auto)
+        c.add(f"robots[{robots.index(r)}].safety_radius", "auto",
+              'needs the plant\'s braking model: only with filter.method = "lvca" and filter.variant = "safe"; '
+              "give a number of m otherwise")
     if c.problems:
         raise ScenarioError(c.problems)
     return Scenario(
@@ -525,9 +535,13 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
             if math.isfinite(value):
                 clean[key] = value
     ports = _ports(table.get("ports", {}), p + "ports.", c)
-    safety = c.key(table, "safety_radius", ROBOT_KEYS, p, minimum=0.0, strict=True)
+    safety_auto = table.get("safety_radius") == "auto"
+    safety = ROBOT_KEYS["safety_radius"].default if safety_auto else c.key(table, "safety_radius", ROBOT_KEYS, p,
+                                                                            minimum=0.0, strict=True)
     footprint = c.key(table, "footprint_radius", ROBOT_KEYS, p, minimum=0.0, strict=True)
-    if safety < footprint:
+    if safety_auto:
+        safety = footprint
+    elif safety < footprint:
         c.add(p + "safety_radius", safety, f"is smaller than footprint_radius = {footprint}; "
                                            "the filter would let footprints overlap")
     v_max = c.key(table, "v_max", ROBOT_KEYS, p, minimum=0.0)
@@ -558,4 +572,4 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
         for message in check_plant_fmu(spec, c.description(fmu_path)[0]):
             c.add(p + "fmu", fmu, message[len(where):] if message.startswith(where) else message)
     delays = parse_delays(table.get("delays"), p + "delays.", c)
-    return RobotConfig(name, spec, safety, footprint, v_max, goal, operator, source, delays)
+    return RobotConfig(name, spec, safety, footprint, v_max, goal, operator, source, delays, safety_auto)
