@@ -17,6 +17,7 @@ def add_parser(sub, full: bool = True) -> argparse.ArgumentParser:
     if not full:
         return sub.add_parser("sweep", help=SWEEP_HELP)
     from ..sweep import DEFAULT_RESULTS, SweepConfig
+    from ..sweep.randomize import DRAWN_OPERATOR_TYPES
 
     p = sub.add_parser(
         "sweep", help=SWEEP_HELP,
@@ -37,6 +38,10 @@ def add_parser(sub, full: bool = True) -> argparse.ArgumentParser:
     p.add_argument("--step-timeout", type=float, metavar="S",
                    help="s an FMU call may take before its run is recorded as hung and the sweep goes on "
                         "(default: the scenario's step_timeout, 10 s for an arena)")
+    p.add_argument("--operator", choices=DRAWN_OPERATOR_TYPES,
+                   help="give every robot of every episode this operator, seeded per episode and robot "
+                        "(adversarial: drives at the nearest robot or obstacle to find contacts; "
+                        "docs/operators.md); the same as [randomize] operator_type in --config")
     p.add_argument("--config", help="sweep config TOML (keys of SweepConfig, [operator] ranges, [randomize], "
                                     "the arena's plant fmu and its [parameters]); flags override it")
     p.add_argument("--results", default=str(DEFAULT_RESULTS),
@@ -61,7 +66,7 @@ def cmd_sweep(args) -> int:
     try:
         config = load_config(args.config, episodes=args.episodes, methods=args.methods, robots=args.robots,
                              arena=args.arena, t_end=args.t_end, seed=args.seed, scenario=args.scenario,
-                             step_timeout=args.step_timeout)
+                             step_timeout=args.step_timeout, operator_type=args.operator)
     except SweepConfigError as exc:
         print(f"lvca sweep: {exc}", file=sys.stderr)
         return 2

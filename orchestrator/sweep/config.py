@@ -19,7 +19,8 @@ from ..errors import Problem, ProblemsError
 from ..scenario import FILTER_METHODS
 from ..scenario.delays import link_problems
 from ..scenario.load import off_the_steps
-from .randomize import FILTER_RANGES, normalize_randomize, randomize_problems, ranges_problems, to_range, unknown
+from .randomize import (DRAWN_OPERATOR_TYPES, FILTER_RANGES, normalize_randomize, randomize_problems,
+                        ranges_problems, to_range, unknown)
 
 #: Human-operator parameters drawn per robot of a random arena: name -> (low, high), in the
 #: units of :data:`orchestrator.operators.PARAMETERS` (s, rad, 1/s, m/s).
@@ -109,7 +110,7 @@ class SweepConfig:
         The user's scenario file (an absolute path): every episode runs its robots.
     randomize : dict
         What each scenario episode draws anew (see :mod:`orchestrator.sweep.randomize`);
-        its ``filter`` ranges apply to arena episodes too.
+        its ``filter`` ranges and its ``operator_type`` apply to arena episodes too.
     delays : dict
         Every robot's network link, a scenario robot's ``delays`` table (docs/delays.md),
         replacing the robots' own; {} (the default) keeps them.
@@ -145,6 +146,13 @@ class SweepConfig:
     delays: dict = field(default_factory=dict)
     site: str = "robot"
     step_timeout: float | None = None
+
+    @property
+    def operator_type(self) -> str | None:
+        """The operator type every robot gets (``randomize.operator_type``, e.g. ``"adversarial"``),
+        None when the arena's robots get human models and a scenario's keep their own."""
+        kind = self.randomize.get("operator_type") if isinstance(self.randomize, dict) else None
+        return kind if kind in DRAWN_OPERATOR_TYPES else None
 
     @property
     def spacing(self) -> float:
@@ -235,6 +243,12 @@ class SweepConfig:
         p += _operator_problems(self.operator, file)
         p += link_problems(file, self.delays, self.site)
         p += randomize_problems(self.randomize, file, scenario=self.scenario is not None)
+        # a config built in Python keeps the arena's default ranges: those say nothing
+        if self.operator_type is not None and self.operator and (
+                self.scenario is not None or self.operator != DEFAULT_OPERATOR_RANGES):
+            bad("operator", sorted(self.operator),
+                f'operator_type = "{self.operator_type}" gives every robot an {self.operator_type} operator, '
+                "which has no human-operator parameters to draw; drop these ranges")
         if p:
             return p  # the checks below combine values that must each be fine
         if problem := off_the_steps(self.t_end, self.h):
@@ -317,8 +331,11 @@ def jsonable(value):
     return value
 
 
-def load_config(path: str | Path | None = None, **overrides) -> SweepConfig:
+def load_config(path: str | Path | None = None, operator_type: str | None = None, **overrides) -> SweepConfig:
     """A validated config: the defaults, then the TOML file ``path``, then ``overrides``.
+
+    ``operator_type`` (``lvca sweep --operator``) sets ``[randomize] operator_type``, over the
+    file's: e.g. ``"adversarial"`` gives every robot of every episode an adversarial operator.
 
     The file holds the keys of :class:`SweepConfig` at the top level, with the
     operator ranges in an ``[operator]`` (or ``[randomize.operator]``) table of
@@ -358,6 +375,10 @@ def load_config(path: str | Path | None = None, **overrides) -> SweepConfig:
             raise TypeError(f"load_config() got an unknown setting {key!r}")
         if value is not None:
             values[key] = str(Path(value).resolve()) if key in ("fmu", "scenario") else value
+    if operator_type is not None:
+        table = values.get("randomize", {})
+        if isinstance(table, dict):  # else its problem is reported as it is
+            values["randomize"] = {**table, "operator_type": operator_type}
     scenario = values.get("scenario") is not None
     operator_table = "operator"
     if "methods" in values:
@@ -372,6 +393,8 @@ def load_config(path: str | Path | None = None, **overrides) -> SweepConfig:
                                         "the operator ranges are also in [operator]; give them in one table"))
             values["operator"] = operator
             operator_table = "randomize.operator"
+    adversarial = isinstance(values.get("randomize"), dict) and \
+        values["randomize"].get("operator_type") in DRAWN_OPERATOR_TYPES
     if "operator" in values:
         table = values["operator"]
         if not isinstance(table, dict):
@@ -379,11 +402,11 @@ def load_config(path: str | Path | None = None, **overrides) -> SweepConfig:
             del values["operator"]
         else:
             # an arena's ranges replace the defaults key by key; a scenario keeps what is not listed
-            merged = {} if scenario else dict(DEFAULT_OPERATOR_RANGES)
+            merged = {} if scenario or adversarial else dict(DEFAULT_OPERATOR_RANGES)
             merged.update({k: to_range(v) for k, v in table.items()})
             values["operator"] = merged
-    elif scenario:
-        values["operator"] = {}
+    elif scenario or adversarial:
+        values["operator"] = {}  # an adversarial arena draws no human-operator parameters
     if scenario:
         for key in ARENA_KEYS:
             if key in values:

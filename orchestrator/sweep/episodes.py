@@ -7,6 +7,11 @@ grandchild stream ``(i, k)``: the filter parameters (k = 0) and, for a scenario,
 starts (1), goals (2), headings (3) and operators (4), so that drawing one more thing
 leaves what was drawn before unchanged. A random arena draws its starts, goals and
 operators from the episode's stream itself, as it always has.
+
+With ``[randomize] operator_type = "adversarial"`` (``lvca sweep --operator adversarial``)
+every robot's operator is ``{"type": "adversarial", "seed": s}``: in an arena ``s`` is the
+seed the human model would have had (drawn where it always is), in a scenario it is drawn
+per robot from the operator stream (4); so the episode seed fixes every command.
 """
 from __future__ import annotations
 
@@ -42,7 +47,9 @@ class Episode:
     headings : tuple of float
         Initial heading per robot (rad); None as for ``starts``.
     operators : tuple of dict
-        Human-operator parameters drawn per robot (and ``seed`` when drawn).
+        Human-operator parameters drawn per robot (and ``seed`` when drawn); with an
+        ``operator_type``, the whole operator table of each robot (``type`` and ``seed``),
+        which replaces the robot's own.
     filter : dict
         Filter parameters drawn for the episode (``tau`` s, ``k_v`` N·s/m, ``safety_radius`` m).
     robots : tuple of str
@@ -119,7 +126,10 @@ def _arena_episode(config: SweepConfig, index: int, drawn_filter: dict) -> Episo
     headings = tuple(float(math.atan2(g[1] - s[1], g[0] - s[0])) for s, g in zip(starts, goals))
     # the noise seeds come before the parameters, so they do not depend on the ranges
     seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=config.robots)]
-    operators = tuple(dict(_draw_ranges(rng, config.operator), seed=seed) for seed in seeds)
+    if config.operator_type is not None:  # nothing is drawn after the seeds: the rest stays as it was
+        operators = tuple({"type": config.operator_type, "seed": seed} for seed in seeds)
+    else:
+        operators = tuple(dict(_draw_ranges(rng, config.operator), seed=seed) for seed in seeds)
     return Episode(index, starts, goals, headings, operators, drawn_filter)
 
 
@@ -153,7 +163,8 @@ def _scenario_episode(config: SweepConfig, index: int, drawn_filter: dict) -> Ep
     around the scenario's (or in the start region), redrawn while its safety disc comes closer
     than ``spacing_margin`` to an earlier robot's; the same for goals (robots with one); a
     heading toward the goal for a start drawn in a region (else the scenario's), turned by the
-    heading jitter; then per human operator a noise seed (``operator_seed``) and the ranges."""
+    heading jitter; then per human operator a noise seed (``operator_seed``) and the ranges, or
+    per robot the seed of its ``operator_type`` operator."""
     fleet, r = config.fleet, config.randomize
     robots = fleet.robots
     radii = [drawn_filter.get("safety_radius", rb.safety_radius) for rb in robots]
@@ -203,6 +214,12 @@ def _scenario_episode(config: SweepConfig, index: int, drawn_filter: dict) -> Ep
             theta += float(turn.uniform(-r["heading_jitter"], r["heading_jitter"]))
         headings.append(theta)
     rng = episode_rng(config, index, OPERATOR_STREAM)
+    if config.operator_type is not None:  # no operator_seed nor ranges with it: the stream is its own
+        operators = tuple({"type": config.operator_type, "seed": int(s)}
+                          for s in rng.integers(0, 2**31 - 1, size=len(robots)))
+        return Episode(index, tuple(None if s is None else tuple(s) for s in starts),
+                       tuple(None if g is None else tuple(g) for g in goals), tuple(headings), operators,
+                       drawn_filter, tuple(rb.name for rb in robots))
     humans = [rb.human for rb in robots]
     seeds = [int(s) for s in rng.integers(0, 2**31 - 1, size=len(robots))] if r.get("operator_seed") else None
     operators = []

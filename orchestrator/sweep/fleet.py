@@ -104,7 +104,8 @@ class Fleet:
             if key in r and not any(rb.goal is not None for rb in self.robots):
                 p.append(Problem(file, f"randomize.{key}", _value(r, key), f"no robot of {self.path} has a goal"))
         drawn = (any(r.get(k) for k in ("start_jitter", "start_region", "heading_jitter", "goal_jitter",
-                                         "goal_region", "operator_seed", "filter")) or config.operator)
+                                         "goal_region", "operator_seed", "operator_type", "filter"))
+                 or config.operator)
         if config.episodes > 1 and not drawn:
             p.append(Problem(file, "randomize", _value(r, None),
                              f"draws nothing, so all {config.episodes} episodes would be the same run; "

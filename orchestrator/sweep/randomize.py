@@ -9,6 +9,7 @@ Keys (lengths in m, angles in rad)::
     goal_jitter = 0.3           # each goal moves uniformly within this distance (m)
     goal_region = { x = [..], y = [..] }          # or: each goal drawn uniformly here
     operator_seed = true        # a new noise seed per human operator and episode
+    operator_type = "adversarial"   # or: every robot an adversarial operator, seeded per episode
     [randomize.operator]        # human-operator parameter ranges (as [operator])
     veer_max = [0.4, 1.0]
     [randomize.filter]          # one draw per episode, for every robot
@@ -22,8 +23,11 @@ Keys (lengths in m, angles in rad)::
     [randomize.start_parameters.robot2]   # the same for one robot
     theta = { variable = "start_heading", scale = 0.017453292519943295 }
 
-Only ``filter`` applies to the random arena too (its starts, goals, headings and seeds are
-always drawn). Checked here: the shapes and ranges; what needs the scenario's robots
+Only ``filter`` and ``operator_type`` apply to the random arena too (its starts, goals, headings
+and seeds are always drawn). ``operator_type = "adversarial"`` (``lvca sweep --operator
+adversarial``) gives every robot of every episode an adversarial operator (docs/operators.md)
+whose ``seed`` is drawn per episode and robot, in place of its own operator or the arena's
+human model; it takes no operator ranges and no ``operator_seed``. Checked here: the shapes and ranges; what needs the scenario's robots
 (their FMUs' parameters, feasible starts) is checked by :mod:`.fleet`.
 """
 from __future__ import annotations
@@ -41,6 +45,8 @@ RANDOMIZE_KEYS = {
     "goal_jitter": ("m", "each goal moves uniformly within this distance"),
     "goal_region": ("m", "each goal drawn uniformly in {x = [low, high], y = [low, high]}"),
     "operator_seed": ("", "true: a new noise seed per human operator and episode"),
+    "operator_type": ("", '"adversarial": every robot an adversarial operator with a seed drawn per episode '
+                          "and robot (lvca sweep --operator adversarial)"),
     "operator": ("", "human-operator parameter ranges, name = [low, high]"),
     "filter": ("", "filter parameter ranges, one draw per episode: tau, k_v, safety_radius"),
     "start_parameters": ("", "the FMU parameters holding a robot's start x, y, theta"),
@@ -50,6 +56,8 @@ SCENARIO_ONLY = ("start_jitter", "start_region", "heading_jitter", "goal_jitter"
                  "operator_seed", "start_parameters")
 #: Filter parameters a sweep can draw: name -> (unit, lowest value, whether the lowest is allowed).
 FILTER_RANGES = {"tau": ("s", 0.0, False), "k_v": ("N*s/m", 0.0, True), "safety_radius": ("m", 0.0, False)}
+#: The operator types a sweep can give every robot (``operator_type``), each seeded per episode.
+DRAWN_OPERATOR_TYPES = ("adversarial",)
 #: The pose roles a start has: x, y (m) and theta (rad).
 START_ROLES = ("x", "y", "theta")
 _KEY = "randomize"
@@ -130,6 +138,17 @@ def randomize_problems(r, file: str, scenario: bool) -> list[Problem]:
                                  f"give {what}_region or {what}_jitter, not both"))
     if "operator_seed" in r and not isinstance(r["operator_seed"], bool):
         p.append(Problem(file, f"{_KEY}.operator_seed", r["operator_seed"], "must be true or false"))
+    if "operator_type" in r:
+        kind = r["operator_type"]
+        if not isinstance(kind, str) or kind not in DRAWN_OPERATOR_TYPES:
+            hint = did_you_mean(kind, DRAWN_OPERATOR_TYPES, "give " + " or ".join(
+                f'"{t}"' for t in DRAWN_OPERATOR_TYPES))
+            p.append(Problem(file, f"{_KEY}.operator_type", shown(kind),
+                             f"not an operator type a sweep gives every robot; {hint}"))
+        elif r.get("operator_seed"):
+            p.append(Problem(file, f"{_KEY}.operator_seed", True,
+                             f'an operator_type = "{kind}" sweep draws every robot\'s seed per episode anyway; '
+                             "drop operator_seed"))
     if "filter" in r:
         p += ranges_problems(r["filter"], file, f"{_KEY}.filter", FILTER_RANGES,
                              "not a filter parameter a sweep draws", _filter_bound)

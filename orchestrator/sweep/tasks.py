@@ -56,9 +56,9 @@ def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str |
             f"theta0 = {toml_value(heading)}",
             *(f"{k} = {toml_value(float(v))}" for k, v in sorted(config.parameters.items())),
             "[robots.operator]",
-            'type = "human"',
+            f"type = {toml_value(op.get('type', 'human'))}",
         ]
-        lines += [f"{k} = {toml_value(v)}" for k, v in op.items()]
+        lines += [f"{k} = {toml_value(v)}" for k, v in op.items() if k != "type"]
     return "\n".join(lines) + "\n"
 
 
@@ -89,10 +89,13 @@ def fleet_toml(config: SweepConfig, episode: Episode, method: str) -> str:
                 if drawn:
                     params[name] = value / scale  # the FMU's unit (deg for start_heading)
         operator = {k: v for k, v in op.items()}
+        if "type" in operator:  # an operator_type sweep: the drawn operator replaces the robot's
+            table["operator"] = operator
+            operator = {}
         if goal is not None and goal != rb.goal:
             table["goal"] = list(goal)
             own = rb.operator.get("goal")
-            if own is not None:  # the operator's own goal moves with the robot's
+            if own is not None and "type" not in op:  # the operator's own goal moves with the robot's
                 operator["goal"] = [own[0] + goal[0] - rb.goal[0], own[1] + goal[1] - rb.goal[1]]
         if "safety_radius" in episode.filter:
             table["safety_radius"] = episode.filter["safety_radius"]
