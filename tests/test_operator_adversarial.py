@@ -24,8 +24,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import lvca
-from orchestrator.operators import (MODES, AdversarialParameters, AdversarialSource, HumanOperator, WorldSource,
-                                    WorldView, build_source)
+from orchestrator.operators import (MODES, AdversarialParameters, AdversarialSource, WorldSource, WorldView,
+                                    build_source)
 from orchestrator.run import simulate
 from orchestrator.scenario import load_scenario
 from orchestrator.sweep import episode_scenario, load_config, make_episode, read_results

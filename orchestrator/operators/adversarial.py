@@ -59,7 +59,7 @@ class AdversarialParameters:
                                           "steps); inf: it charges for the whole run", _switch_time)
     k_theta: float = _param(5.0, "1/s", "heading gain of the charge: ω_ref = clamp(k_theta·e, ±omega_max), "
                                         "e the bearing error to the target", _positive)
-    held_speed: float = _param(0.1, "", "fraction of v_max: a measured |v| below held_speed·v_max while it "
+    held_speed: float = _param(0.1, "", "fraction of v_max: a measured abs(v) below held_speed·v_max while it "
                                         "drives counts as held", _fraction)
     held_force: float = _param(2.5, "N", "a haptic force magnitude at least this while it drives counts as "
                                          "held (cut); inf: the speed alone tells", _held_force)
@@ -81,7 +81,8 @@ class AdversarialParameters:
 
 
 def _adversarial_parameters_table() -> dict[str, tuple[object, str, str]]:
-    return {f.name: (f.default, f.metadata["unit"], f.metadata["doc"]) for f in dataclasses.fields(AdversarialParameters)}
+    return {f.name: (f.default, f.metadata["unit"], f.metadata["doc"])
+            for f in dataclasses.fields(AdversarialParameters)}
 
 
 class AdversarialSource:

@@ -27,8 +27,10 @@ Only ``filter`` and ``operator_type`` apply to the random arena too (its starts,
 and seeds are always drawn). ``operator_type = "adversarial"`` (``lvca sweep --operator
 adversarial``) gives every robot of every episode an adversarial operator (docs/operators.md)
 whose ``seed`` is drawn per episode and robot, in place of its own operator or the arena's
-human model; it takes no operator ranges and no ``operator_seed``. Checked here: the shapes and ranges; what needs the scenario's robots
-(their FMUs' parameters, feasible starts) is checked by :mod:`.fleet`.
+human model; it takes no operator ranges and no ``operator_seed``.
+
+Checked here: the shapes and ranges; what needs the scenario's robots (their FMUs'
+parameters, feasible starts) is checked by :mod:`.fleet`.
 """
 from __future__ import annotations
 
