@@ -30,6 +30,18 @@ DEFAULT_OPERATOR_RANGES: dict[str, tuple[float, float]] = {
     "k_theta": (1.0, 2.0),
     "noise_v": (0.0, 0.02),
 }
+#: The methods a sweep compares: the filter methods, and "lvca-paper", LVCA's paper variant
+#: ("lvca" is the safe variant, docs/method.md).
+SWEEP_METHODS = ("lvca", "lvca-paper") + tuple(m for m in FILTER_METHODS if m != "lvca")
+
+
+def method_filter(method: str) -> tuple[str, str | None]:
+    """(filter.method, filter.variant) of a sweep method: the variant is None for a method but LVCA."""
+    if method == "lvca-paper":
+        return "lvca", "paper"
+    return method, ("safe" if method == "lvca" else None)
+
+
 #: Config keys that may change between runs on one results file (a sweep can be
 #: extended); every other key defines the episodes and must match the header.
 EXTENSIBLE_KEYS = ("episodes", "methods")
@@ -61,9 +73,9 @@ class SweepConfig:
     episodes : int
         Number of episodes; each runs once per method.
     methods : tuple of str
-        Avoidance methods compared, each of ``"lvca"``, ``"orca"``, ``"nh-orca"``, ``"none"``;
-        by default all but ``"nh-orca"`` (numpy, several times slower per step), which is
-        asked for by name.
+        Avoidance methods compared, each of ``"lvca"`` (the safe variant), ``"lvca-paper"``
+        (the paper's filter exactly), ``"orca"``, ``"nh-orca"``, ``"none"``; by default lvca,
+        orca and none (nh-orca is numpy, several times slower per step).
     robots : int
         Robots per arena episode.
     arena : float
@@ -124,6 +136,8 @@ class SweepConfig:
 
     episodes: int = 20
     methods: tuple[str, ...] = tuple(m for m in FILTER_METHODS if m != "nh-orca")
+    #: "auto" (the plants' braking measured once per plant, cached) or an analysis.json, for "lvca"
+    braking: str = "auto"
     robots: int = 4
     arena: float = 8.0
     t_end: float = 40.0
@@ -195,6 +209,10 @@ class SweepConfig:
             out[f.name] = value
         if self.scenario is not None:
             out["scenario_sha256"] = self.fleet.sha256
+        if "lvca" in self.methods:  # before this key, "lvca" records were the paper variant
+            out["lvca_variant"] = "safe"
+        if out.get("braking") == "auto":
+            out.pop("braking")
         return out
 
     def problems(self, file: str = "<sweep config>") -> list[Problem]:
@@ -213,8 +231,8 @@ class SweepConfig:
         if not self.methods:
             bad("methods", list(self.methods), f"give at least one of {list(FILTER_METHODS)}")
         for m in self.methods:
-            if m not in FILTER_METHODS:
-                bad("methods", m, f"unknown method; the methods are {list(FILTER_METHODS)}")
+            if m not in SWEEP_METHODS:
+                bad("methods", m, f"unknown method; the methods are {list(SWEEP_METHODS)}")
         if len(set(self.methods)) != len(self.methods):
             bad("methods", list(self.methods), "lists a method twice")
         positive = ("arena", "t_end", "h", "safety_radius", "footprint_radius", "v_max", "goal_tolerance", "tau")

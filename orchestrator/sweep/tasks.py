@@ -16,8 +16,19 @@ from pathlib import Path
 import numpy as np
 
 from ..scenario import dumps, toml_value
-from .config import SweepConfig
+from .config import SweepConfig, method_filter
 from .episodes import Episode
+
+
+def _filter_lines(config: SweepConfig, method: str) -> list[str]:
+    """The [filter] lines that say the method, and LVCA's variant and braking models."""
+    name, variant = method_filter(method)
+    lines = [f"method = {toml_value(name)}"]
+    if variant is not None:
+        lines.append(f"variant = {toml_value(variant)}")
+    if variant == "safe":
+        lines.append(f"braking = {toml_value(str(config.braking))}")
+    return lines
 
 
 def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str | Path) -> str:
@@ -33,7 +44,7 @@ def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str |
         *([f"step_timeout = {toml_value(config.step_timeout)}"] if config.step_timeout is not None else []),
         "",
         "[filter]",
-        f"method = {toml_value(method)}",
+        *_filter_lines(config, method),
         f"tau = {toml_value(drawn.get('tau', config.tau))}",
         f"k_v = {toml_value(drawn.get('k_v', config.k_v))}",
         *([f"site = {toml_value(config.site)}"] if config.site != "robot" else []),
@@ -73,7 +84,11 @@ def fleet_toml(config: SweepConfig, episode: Episode, method: str) -> str:
         raw["step_timeout"] = config.step_timeout
     filt = raw.setdefault("filter", {})
     filt.pop("enabled", None)  # enabled = false would make every method "none"
-    filt["method"] = method
+    filt["method"], variant = method_filter(method)
+    if variant is not None:
+        filt["variant"] = variant
+    else:
+        filt.pop("variant", None)
     if config.site != "robot":
         filt["site"] = config.site
     if config.delays:  # the sweep's link replaces every robot's, defaults included
