@@ -10,3 +10,18 @@ def fault_fmu():
     from _fault_fmu import fault_fmu as build_fault_fmu
 
     return build_fault_fmu()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def braking_cache(tmp_path_factory):
+    """filter.braking = "auto" caches what it measures: in the session's temporary folder, so that
+    no test writes to the user's ~/.cache, and the runs of one session share the measurements."""
+    import os
+
+    old = os.environ.get("LVCA_CACHE_DIR")
+    os.environ["LVCA_CACHE_DIR"] = str(tmp_path_factory.mktemp("braking-cache"))
+    yield
+    if old is None:
+        os.environ.pop("LVCA_CACHE_DIR", None)
+    else:
+        os.environ["LVCA_CACHE_DIR"] = old
