@@ -18,8 +18,10 @@ setup(
     ext_modules=[
         Extension(
             "lvca._kernel",
-            sources=["lvca/csrc/_kernelmodule.c", "lvca/csrc/lvca_kernel.c", "lvca/csrc/lvca_obstacles.c"],
-            depends=["lvca/csrc/lvca_kernel.h", "lvca/csrc/lvca_obstacles.h", "lvca/csrc/pyargs.h"],
+            sources=["lvca/csrc/_kernelmodule.c", "lvca/csrc/lvca_kernel.c", "lvca/csrc/lvca_obstacles.c",
+                     "lvca/csrc/lvca_safe.c"],
+            depends=["lvca/csrc/lvca_kernel.h", "lvca/csrc/lvca_obstacles.h", "lvca/csrc/lvca_safe.h",
+                     "lvca/csrc/pyargs.h"],
             include_dirs=["lvca/csrc", numpy.get_include()],
             extra_compile_args=KERNEL_CFLAGS,
             libraries=[] if sys.platform == "win32" else ["m"],

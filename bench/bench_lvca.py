@@ -17,6 +17,16 @@ numpy search from n = 100), whose v_new is checked to be the kernel's, bit
 for bit. Then the exponent of time against n (least squares on log-log,
 from 4 to 10000, and from 100 to 10000), and the whole process
 ``python -c "import lvca; lvca.lvca_filter(...)"`` against ``python -c pass``.
+
+Then the safe variant (``lvca.lvca_filter_safe``: the paper filter, then the
+last-resort pass in the C kernel lvca/csrc/lvca_safe.c) on the same crowds at
+n = 4, 100, 1000, with footprints of 0.2 m, h = 0.05 s and one braking model
+for all (lag 0.1 s, decel 2 m/s^2, delay 0.02 s, creep 0.01 m/s), the hold's
+state carried from call to call: its time per call, the ratio safe/paper, the
+share of the n (n - 1) robot-robot constraints its pass evaluated, and the
+numpy path it replaced (lvca_filter, then lvca.safe_reference.solve), whose
+v_new is checked to be the kernel's, bit for bit. ``--safe-only`` runs this
+part alone.
 """
 from __future__ import annotations
 
@@ -93,8 +103,59 @@ def timing_budget(doc: str, argv=None) -> float:
     return 0.2 if opts.quick else 1.0
 
 
+SAFE_SIZES = (4, 100, 1000)
+SAFE_H, SAFE_FOOTPRINT = 0.05, 0.2
+SAFE_BRAKING = lvca.Braking(lag=0.1, decel=2.0, delay=0.02, creep=0.01)
+
+
+def safe_args(n: int, seed: int = 0):
+    """The safe variant's benchmark scene: lvca_filter_safe's ten arguments (the crowd's seven,
+    h, the footprint and the braking model)."""
+    return (*crowd(n, seed), SAFE_H, SAFE_FOOTPRINT, SAFE_BRAKING)
+
+
+def numpy_safe(args, state):
+    """lvca_filter_safe as it was before the kernel: the paper filter, then the numpy pass."""
+    from lvca import safe_reference
+
+    P, th, v, vr, r, vm, tau, h, fp, braking = args
+    n = len(P)
+    v_paper = lvca.lvca_filter(P, th, v, vr, r, vm, tau)
+    lag, decel, delay, creep = braking.arrays(n)
+    return safe_reference.solve(P, th, v, vr, np.full(n, vm), np.abs(v_paper), h, np.full(n, fp), lag, decel,
+                                delay, creep, state.anchor, state.anchored)[0]
+
+
+def safe_table(budget: float) -> None:
+    """The safe variant's table (see the module docstring)."""
+    print(f"\nsafe variant: lvca_filter_safe (paper filter + last-resort pass)\n"
+          f"{'n':>6} {'paper':>10} {'safe':>10} {'median':>10} {'safe/paper':>10} {'pairs':>7}  "
+          f"{'numpy path':>10} {'ratio':>7}")
+    for n in SAFE_SIZES:
+        args = safe_args(n)
+        paper, _ = per_call(lvca.lvca_filter, args[:7], budget)
+        state = lvca.HoldState(n)
+        best, median = per_call(lambda *a: lvca.lvca_filter_safe(*a, state=state), args, budget)
+        state.reset()
+        v_new = lvca.lvca_filter_safe(*args, state=state)
+        share = _kernel.safe_evaluated() / max(1, n * (n - 1))
+        old_state = lvca.HoldState(n)
+        assert numpy_safe(args, old_state).tobytes() == v_new.tobytes(), "the kernel and the numpy pass disagree"
+        old_best, _ = per_call(lambda *a: numpy_safe(a, old_state), args, budget)
+        print(f"{n:6d} {_fmt(paper):>10} {_fmt(best):>10} {_fmt(median):>10} {best / paper:9.1f}x "
+              f"{share:7.1%}  {_fmt(old_best):>10} {old_best / best:6.0f}x")
+
+
 def main(argv=None) -> int:
-    budget = timing_budget(__doc__, argv)
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="shorter timing budget")
+    parser.add_argument("--safe-only", action="store_true", help="only the safe variant's table")
+    opts = parser.parse_args(argv)
+    budget = 0.2 if opts.quick else 1.0
+    if opts.safe_only:
+        safe_table(budget)
+        return 0
+    print(__doc__.split("\n\n")[2].replace("\n", " ") + "\n")
     print(f"{'n':>6} {'best':>10} {'median':>10} {'target':>9} {'pairs':>7}  "
           f"{'old path':>9} {'old best':>10} {'ratio':>7}")
     bests = []
@@ -118,6 +179,7 @@ def main(argv=None) -> int:
     whole, bare = process_time(call), process_time("pass")
     print(f"whole process `python -c \"import lvca; lvca.lvca_filter(...)\"`: {_fmt(whole)} "
           f"(`python -c pass`: {_fmt(bare)}, so {_fmt(whole - bare)} for importing lvca and one call)")
+    safe_table(budget)
     return 0
 
 

@@ -6,8 +6,8 @@ last-resort pass: each robot may command a speed only if, after one more step at
 stop within its share of every footprint gap, whatever it turns meanwhile, by its plant's measured
 braking model (:class:`Braking`); a robot held to 0 brakes against its measured motion and then
 holds the place where it settled (:class:`HoldState`), so that creep while turning cannot close a
-gap. omega is never changed. The pass is :mod:`lvca.safe_reference` (numpy); the C kernel repeats
-it bit for bit.
+gap. omega is never changed. The pass runs in the C kernel (``lvca/csrc/lvca_safe.c``), which
+repeats its numpy reference :mod:`lvca.safe_reference` bit for bit.
 """
 from __future__ import annotations
 
@@ -16,9 +16,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import _kernel
 from . import safe_reference as _ref
 from .errors import InputError
-from .filter import _as_float, _as_obstacles, _checked, lvca_filter
+from .filter import _as_obstacles, _checked, lvca_filter
+from .obstacles import Obstacles
 
 #: The mode of each robot after the safe pass (:attr:`SafeDiagnostics.mode`).
 MODES = ("free", "paper", "last_resort", "escape", "brake", "anchor")
@@ -52,7 +54,10 @@ class Braking:
         """(lag, decel, delay, creep) as float64 arrays of shape (n,), checked, or InputError."""
         out = []
         for name, unit in (("lag", "s"), ("decel", "m/s^2"), ("delay", "s"), ("creep", "m/s")):
-            a = np.asarray(getattr(self, name), dtype=float)
+            try:
+                a = np.asarray(getattr(self, name), dtype=float)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"braking.{name} must be numbers ({unit}): {exc}") from None
             if a.shape not in ((), (n,)):
                 raise InputError(f"braking.{name} has shape {a.shape}: expected a scalar or ({n},)")
             a = np.broadcast_to(a, (n,)).astype(float)
@@ -61,7 +66,7 @@ class Braking:
             if bad.any():
                 i = int(np.flatnonzero(bad)[0])
                 rule = "> 0 (inf for no limit)" if name == "decel" else ">= 0 and finite"
-                raise InputError(f"braking.{name}[{i}] = {a[i]!r} {unit} (robot {i}): must be {rule}")
+                raise InputError(f"braking.{name}[{i}] = {float(a[i])!r} {unit} (robot {i}): must be {rule}")
             out.append(a)
         return tuple(out)
 
@@ -120,16 +125,72 @@ class SafeDiagnostics:
     bound: np.ndarray
 
 
+def _hold_arrays(state):
+    """The state's anchor and anchored as the kernel updates them in place (C-contiguous float64
+    (n, 2) and bool (n,)); a state whose arrays were replaced is given such copies first."""
+    n = state.n
+    for name, dtype, shape in (("anchor", np.float64, (n, 2)), ("anchored", np.bool_, (n,))):
+        a = getattr(state, name)
+        if not (isinstance(a, np.ndarray) and a.dtype == dtype and a.shape == shape
+                and a.flags.c_contiguous and a.flags.writeable):
+            try:
+                a = np.array(a, dtype=dtype).reshape(shape)
+            except (TypeError, ValueError) as exc:
+                raise InputError(f"state.{name} must be an array of shape {shape}: {exc}; "
+                                 "HoldState.reset() makes a fresh one") from None
+            setattr(state, name, a)
+    return state.anchor, state.anchored
+
+
+def _footprint(footprint, n):
+    """The footprint radii (m) as a float64 array of shape (n,), or InputError naming the field."""
+    try:
+        a = np.asarray(footprint)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"footprint must be numeric (m): {exc}") from None
+    if a.dtype.kind not in "fiu":
+        raise InputError(f"footprint must be real numbers (m); got dtype {a.dtype}")
+    if a.shape not in ((), (n,)):
+        raise InputError(f"footprint has shape {a.shape}: expected a scalar or ({n},)")
+    return np.broadcast_to(a.astype(float), (n,)).astype(float)
+
+
+def _fast(positions, headings, speeds, v_ref, radius, v_max, tau, h, footprint, braking, state, obstacles):
+    """Both passes on the fast kind of input (float64 arrays, floats: lvca.filter's, and the
+    kernel's own check of every value), or None for :func:`_run` to convert, check and word."""
+    if not (isinstance(positions, np.ndarray) and positions.ndim == 2 and isinstance(braking, Braking)
+            and (obstacles is None or isinstance(obstacles, Obstacles))):
+        return None
+    n = positions.shape[0]
+    if state is None:
+        state = HoldState(n)
+    elif not isinstance(state, HoldState) or state.n != n:
+        return None
+    ob = obstacles if obstacles is not None and len(obstacles) else None
+    v_paper = lvca_filter(positions, headings, speeds, v_ref, radius, v_max, tau, ob)
+    circles, segments = (ob.circles, ob.segments) if ob is not None else (None, None)
+    out = _kernel.solve_safe(positions, headings, speeds, v_ref, v_max, v_paper, h, footprint, braking.lag,
+                             braking.decel, braking.delay, braking.creep, state.anchor, state.anchored,
+                             circles, segments)
+    return None if out is None else SafeDiagnostics(out[0], v_paper, *out[1:])
+
+
 def _run(positions, headings, speeds, v_ref, radius, v_max, tau, h, footprint, braking, state, obstacles):
+    fast = _fast(positions, headings, speeds, v_ref, radius, v_max, tau, h, footprint, braking, state, obstacles)
+    if fast is not None:
+        return fast
     P, th, v, vr, r, vm, tau = _checked(positions, headings, speeds, v_ref, radius, v_max, tau)
     n = len(P)
-    h = float(h)
+    try:
+        h = float(h)
+    except (TypeError, ValueError):
+        raise InputError(f"h = {h!r:.40}: the communication step must be a number of seconds") from None
     if not (math.isfinite(h) and h > 0):
         raise InputError(f"h = {h!r} s: the communication step must be > 0 and finite")
-    fp = np.broadcast_to(_as_float("radius", footprint), (n,)).astype(float)
+    fp = _footprint(footprint, n)
     if not (np.isfinite(fp).all() and (fp > 0).all()):
         i = int(np.flatnonzero(~(np.isfinite(fp) & (fp > 0)))[0])
-        raise InputError(f"footprint[{i}] = {fp[i]!r} m (robot {i}): must be > 0 and finite")
+        raise InputError(f"footprint[{i}] = {float(fp[i])!r} m (robot {i}): must be > 0 and finite")
     if not isinstance(braking, Braking):
         raise InputError(f"braking must be an lvca.Braking; got {type(braking).__name__}")
     lag, decel, delay, creep = braking.arrays(n)
@@ -140,9 +201,13 @@ def _run(positions, headings, speeds, v_ref, radius, v_max, tau, h, footprint, b
     ob = _as_obstacles(obstacles)
     v_paper = lvca_filter(P, th, v, vr, r, vm, tau, ob)
     vmax = np.broadcast_to(vm, (n,)).astype(float)
-    v_new, mode, share, bound = _ref.solve(P, th, v, vr, vmax, np.abs(v_paper), h, fp, lag, decel, delay,
-                                           creep, state.anchor, state.anchored, ob)
-    return SafeDiagnostics(v_new, v_paper, mode, share, bound)
+    circles, segments = (ob.circles, ob.segments) if ob is not None else (None, None)
+    # the kernel (lvca/csrc/lvca_safe.c): safe_reference.solve bit for bit
+    out = _kernel.solve_safe(P, th, v, vr, vmax, v_paper, h, fp, lag, decel, delay, creep, *_hold_arrays(state),
+                             circles, segments)
+    if out is None:  # every input was checked above
+        raise RuntimeError("lvca._kernel.solve_safe refused checked inputs: please report this as a bug")
+    return SafeDiagnostics(out[0], v_paper, *out[1:])
 
 
 def lvca_filter_safe(positions, headings, speeds, v_ref, radius, v_max, tau, h, footprint, braking,

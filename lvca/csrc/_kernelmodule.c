@@ -1,5 +1,6 @@
 /*
- * _kernelmodule.c - lvca._kernel, the CPython wrapper of lvca_kernel.c.
+ * _kernelmodule.c - lvca._kernel, the CPython wrapper of lvca_kernel.c (and
+ * of the safe variant's pass, lvca_safe.c: solve_safe, at the end).
  *
  * The fast kind of input is what the co-simulation passes: float64 numpy
  * arrays (any strides) of the right shapes, radius and v_max as a Python
@@ -19,6 +20,7 @@
 
 #include "lvca_kernel.h"
 #include "lvca_obstacles.h"
+#include "lvca_safe.h"
 #include "pyargs.h"
 
 static lvca_workspace *workspace;
@@ -272,6 +274,7 @@ static int unpack_obstacles(PyObject *circles, PyObject *segments, lvca_obstacle
 }
 
 static long long obstacles_evaluated;
+static long long safe_evaluated_count;
 
 PyDoc_STRVAR(solve_obstacles_doc,
 "solve_obstacles(positions, headings, speeds, v_ref, radius, v_max, tau, circles, segments)\n"
@@ -363,6 +366,165 @@ static PyObject *obstacles_evaluated_fn(PyObject *self, PyObject *unused)
     return PyLong_FromLongLong(obstacles_evaluated);
 }
 
+/* -------------------------------------------------------------------- */
+/* the safe variant's pass (lvca_safe.c)                                  */
+/* -------------------------------------------------------------------- */
+
+static double *safe_packed;  /* the pass's inputs (12 n) and scratch */
+static size_t safe_packed_bytes;
+
+/* A behaved (n,) float64 array as n contiguous doubles: its own data when
+ * contiguous, else gathered into dst; NULL when not of that kind. */
+static const double *safe_vector(PyObject *o, Py_ssize_t n, double *dst)
+{
+    PyArrayObject *a = f64(o, 1);
+    if (!a || PyArray_DIM(a, 0) != n)
+        return NULL;
+    if (PyArray_IS_C_CONTIGUOUS(a))
+        return (const double *)PyArray_DATA(a);
+    gather(a, dst, n);
+    return dst;
+}
+
+/* A per-robot value of the fast kind (a float, a 0-d or (n,) float64
+ * array: per_robot's) as n doubles in dst; 0 when not of that kind. */
+static int safe_per_robot(PyObject *o, Py_ssize_t n, double *dst)
+{
+    int count;
+    if (!per_robot(o, dst, n, &count))
+        return 0;
+    if (count == 1)
+        for (Py_ssize_t i = 1; i < n; i++)
+            dst[i] = dst[0];
+    return 1;
+}
+
+/* A C-contiguous, aligned, writable array of type with ndim dimensions,
+ * (n, 2) or (n,), or NULL. */
+static PyArrayObject *safe_state(PyObject *o, int type, int ndim, Py_ssize_t n)
+{
+    PyArrayObject *a = PyArray_Check(o) ? (PyArrayObject *)o : NULL;
+    if (!a || PyArray_TYPE(a) != type || PyArray_NDIM(a) != ndim || PyArray_DIM(a, 0) != n
+        || (ndim == 2 && PyArray_DIM(a, 1) != 2) || !PyArray_IS_C_CONTIGUOUS(a)
+        || !PyArray_ISWRITEABLE(a) || !PyArray_ISALIGNED(a))
+        return NULL;
+    return a;
+}
+
+PyDoc_STRVAR(solve_safe_doc,
+"solve_safe(positions, headings, speeds, v_ref, v_max, v_paper, h, footprint, lag, decel,\n"
+"           delay, creep, anchor, anchored, circles, segments) -> (v_new, mode, share, bound) or None\n\n"
+"lvca_safe_solve (lvca/csrc/lvca_safe.h), the pass of lvca.safe_reference.solve bit for bit,\n"
+"on the fast kind of input: positions (n, 2), headings, speeds, v_ref and v_paper (the paper\n"
+"filter's v_new) (n,) float64 arrays (any strides); v_max, footprint, lag, decel, delay and\n"
+"creep floats, 0-d or (n,) float64 arrays; h a float or an int (s); anchor (n, 2) float64 and\n"
+"anchored (n,) bool, C-contiguous and writable, updated in place; circles (k, 3) and\n"
+"segments (m, 4) as solve_obstacles() takes them, or both None. None for any other kind of\n"
+"argument, or a bad value (nothing is changed then): lvca.safe checks and words it. Returns\n"
+"v_new (m/s), mode (int8, lvca.safe.MODES), share (m) and bound (m/s).");
+
+static PyObject *solve_safe(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
+{
+    (void)self;
+    if (nargs != 16) {
+        PyErr_SetString(PyExc_TypeError, "solve_safe() takes 16 arguments");
+        return NULL;
+    }
+    PyArrayObject *P = f64(args[0], 2);
+    double h;
+    if (!P || PyArray_DIM(P, 1) != 2 || !number(args[6], &h))
+        Py_RETURN_NONE;
+    Py_ssize_t n = PyArray_DIM(P, 0);
+    if (n > INT_MAX / 128) {
+        PyErr_Format(input_error, "positions has %zd rows: the kernel takes at most %d robots", n,
+                     INT_MAX / 128);
+        return NULL;
+    }
+    lvca_obstacles ob = {0, NULL, 0, NULL};
+    int with_ob = !(args[14] == Py_None && args[15] == Py_None);
+    if (with_ob && !unpack_obstacles(args[14], args[15], &ob)) {
+        PyErr_Clear();
+        Py_RETURN_NONE;
+    }
+    PyArrayObject *anchor = safe_state(args[12], NPY_DOUBLE, 2, n);
+    PyArrayObject *anchored = safe_state(args[13], NPY_BOOL, 1, n);
+    if (!anchor || !anchored)
+        Py_RETURN_NONE;
+    Py_ssize_t m = n < 1 ? 1 : n;
+    size_t need = (size_t)m * 12 * sizeof(double) + lvca_safe_scratch_size((int)n);
+    if (need > safe_packed_bytes) {
+        double *b = PyMem_Realloc(safe_packed, need);
+        if (!b)
+            return PyErr_NoMemory();
+        safe_packed = b;
+        safe_packed_bytes = need;
+    }
+    /* x, y; then headings, speeds, v_ref, v_paper (arrays); then v_max,
+     * footprint, lag, decel, delay, creep (per robot) */
+    double *x = safe_packed, *y = x + m;
+    const char *pd = PyArray_BYTES(P);
+    npy_intp s0 = PyArray_STRIDE(P, 0), s1 = PyArray_STRIDE(P, 1);
+    for (Py_ssize_t i = 0; i < n; i++) {
+        x[i] = *(const double *)(pd + i * s0);
+        y[i] = *(const double *)(pd + i * s0 + s1);
+    }
+    static const int arg_of[10] = {1, 2, 3, 5, 4, 7, 8, 9, 10, 11};
+    const double *in[10];
+    for (int k = 0; k < 10; k++) {
+        double *slot = safe_packed + (2 + k) * m;
+        if (k < 4 ? !(in[k] = safe_vector(args[arg_of[k]], n, slot))
+                  : !safe_per_robot(args[arg_of[k]], n, slot))
+            Py_RETURN_NONE;
+        if (k >= 4)
+            in[k] = slot;
+    }
+    const double *theta = in[0], *v = in[1], *v_ref = in[2], *v_paper = in[3], *v_max = in[4];
+    const double *fp = in[5], *lag = in[6], *decel = in[7], *delay = in[8], *creep = in[9];
+    int index;
+    if (lvca_find_bad_input((int)n, x, y, theta, v, v_ref, fp, (int)n, v_max, (int)n, 1.0, &index)
+            != LVCA_FIELD_NONE
+        || lvca_safe_find_bad_input((int)n, h, fp, lag, decel, delay, creep, &index) != LVCA_SAFE_FIELD_NONE)
+        Py_RETURN_NONE;  /* lvca.safe words it */
+    npy_intp dim = n;
+    PyObject *v_new = PyArray_SimpleNew(1, &dim, NPY_DOUBLE);
+    PyObject *mode = PyArray_SimpleNew(1, &dim, NPY_INT8);
+    PyObject *share = PyArray_SimpleNew(1, &dim, NPY_DOUBLE);
+    PyObject *bound = PyArray_SimpleNew(1, &dim, NPY_DOUBLE);
+    if (!v_new || !mode || !share || !bound)
+        goto fail;
+    int rc = lvca_safe_solve((int)n, x, y, theta, v, v_ref, v_max, v_paper, h, fp, lag, decel, delay, creep,
+                             with_ob ? &ob : NULL, (double *)PyArray_DATA(anchor),
+                             (unsigned char *)PyArray_DATA(anchored),
+                             (double *)PyArray_DATA((PyArrayObject *)v_new),
+                             (int8_t *)PyArray_DATA((PyArrayObject *)mode),
+                             (double *)PyArray_DATA((PyArrayObject *)share),
+                             (double *)PyArray_DATA((PyArrayObject *)bound), safe_packed + 12 * m,
+                             &safe_evaluated_count);
+    if (rc != LVCA_OK) {
+        kernel_error(rc);
+        goto fail;
+    }
+    return Py_BuildValue("(NNNN)", v_new, mode, share, bound);
+fail:
+    Py_XDECREF(v_new);
+    Py_XDECREF(mode);
+    Py_XDECREF(share);
+    Py_XDECREF(bound);
+    return NULL;
+}
+
+PyDoc_STRVAR(safe_evaluated_doc,
+"safe_evaluated() -> int\n\n"
+"How many (robot, robot) constraints the last solve_safe() evaluated (a pair is two; n (n - 1)\n"
+"for all pairs): the others were skipped as unable to bind.");
+
+static PyObject *safe_evaluated(PyObject *self, PyObject *unused)
+{
+    (void)self;
+    (void)unused;
+    return PyLong_FromLongLong(safe_evaluated_count);
+}
+
 PyDoc_STRVAR(headings_doc,
 "headings(theta) -> (cos theta, sin theta)\n\n"
 "The kernel's own cos and sin (lvca_headings), elementwise, as float64\n"
@@ -414,6 +576,8 @@ static PyMethodDef methods[] = {
     {"diagnose_obstacles", (PyCFunction)(void (*)(void))diagnose_obstacles, METH_FASTCALL,
      diagnose_obstacles_doc},
     {"obstacles_evaluated", obstacles_evaluated_fn, METH_NOARGS, obstacles_evaluated_doc},
+    {"solve_safe", (PyCFunction)(void (*)(void))solve_safe, METH_FASTCALL, solve_safe_doc},
+    {"safe_evaluated", safe_evaluated, METH_NOARGS, safe_evaluated_doc},
     {"headings", headings, METH_O, headings_doc},
     {"evaluated", evaluated, METH_NOARGS, evaluated_doc},
     {NULL, NULL, 0, NULL},
@@ -443,6 +607,7 @@ PyMODINIT_FUNC PyInit__kernel(void)
         || PyModule_AddIntConstant(m, "OUT_IN", LVCA_OUT_IN) < 0
         || PyModule_AddIntConstant(m, "IN_IN", LVCA_IN_IN) < 0
         || PyModule_AddIntConstant(m, "OVERLAP", LVCA_OVERLAP) < 0
+        || PyModule_AddIntConstant(m, "SAFE_SCAN_MIN", LVCA_SAFE_SCAN_MIN) < 0
         || PyModule_AddObject(m, "TOL", PyFloat_FromDouble(LVCA_TOL)) < 0) {
         Py_DECREF(m);
         return NULL;

@@ -419,7 +419,7 @@ void lvca_workspace_free(lvca_workspace *ws)
 
 static int reserve_robots(lvca_workspace *ws, int n)
 {
-    if (n <= ws->n_alloc)
+    if (n <= ws->n_alloc && ws->robots)  /* a fresh workspace has none, even for n = 0 */
         return LVCA_OK;
     if (ws->fixed)
         return LVCA_ERR_NOMEM;
