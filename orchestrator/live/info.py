@@ -18,6 +18,25 @@ def _hex(rgb) -> str:
     return "#" + "".join(f"{round(255 * c):02x}" for c in rgb)
 
 
+def force_limits(scenario) -> list[float]:
+    """N, per robot: the largest |f| = k_v |v_ref - v_new| its filter can give, the stations' force
+    scale. The paper's cut keeps v_new between 0 and v_ref: k_v v_max. The safe variant's hold may
+    command against the motion (docs/method.md, "The hold"): k_v (v_max + the hold's largest
+    reverse command)."""
+    from lvca.safe_reference import HOLD_KD
+
+    f = scenario.filter
+    n = len(scenario.robots)
+    model = getattr(f, "braking_model", None)
+    creep = model.arrays(n)[3] if model is not None else [0.0] * n
+    out = []
+    for r, c in zip(scenario.robots, creep):
+        back = max(HOLD_KD * r.v_max, 4.0 * float(c), 0.05 * r.v_max) if f.method == "lvca" and f.variant == "safe" \
+            else 0.0
+        out.append(float(f.k_v) * (r.v_max + back))
+    return out
+
+
 def run_info(scenario) -> dict:
     """The scenario's static facts for a station (lengths in m, times in s, speeds in m/s).
 
@@ -30,11 +49,11 @@ def run_info(scenario) -> dict:
     """
     colors = color_map(scenario.robot_names)
     robots = []
-    for r in scenario.robots:
+    for r, f_max in zip(scenario.robots, force_limits(scenario)):
         robots.append({
             "name": r.name, "footprint_radius": float(r.footprint_radius), "safety_radius": float(r.safety_radius),
             "v_max": float(r.v_max), "goal": None if r.goal is None else [float(c) for c in r.goal],
-            "color": _hex(colors[r.name]), "live": (r.operator or {}).get("type") == "live",
+            "color": _hex(colors[r.name]), "live": (r.operator or {}).get("type") == "live", "f_max": f_max,
         })
     world = scenario.world
     arena = None if world.arena is None else {
@@ -45,6 +64,7 @@ def run_info(scenario) -> dict:
     return {
         "scenario": scenario.name, "h": float(scenario.h), "t_end": float(scenario.t_end),
         "start_delay": float(scenario.start_delay),
-        "filter": {"method": f.method, "tau": _finite(f.tau), "k_v": float(f.k_v)},
+        "filter": {"method": f.method, "tau": _finite(f.tau), "k_v": float(f.k_v),
+                   "variant": f.variant if f.method == "lvca" else None},
         "robots": robots, "world": {"arena": arena, "shapes": shapes},
     }

@@ -183,6 +183,7 @@ class LiveServer:
         radius = {r["name"]: float(r["footprint_radius"]) for r in info["robots"]}
         self._radius = [radius[name] for name in board.robot_names]
         self._k_v = float(info["filter"]["k_v"])
+        self._f_max = {r["name"]: r.get("f_max") for r in info["robots"]}
         self._stations: set[_Station] = set()
         self._kinds: dict[ServerConnection, tuple[str, str]] = {}  # open ones: (kind, IP address)
         self._heard: dict[ServerConnection, float] = {}  # board time (s) of each one's latest frame
@@ -411,7 +412,7 @@ class LiveServer:
         limits = None
         if station.robot is not None:
             lim = self.board.seats[station.robot].limits
-            limits = {"v_max": lim.v_max, "omega_max": lim.omega_max, "f_max": self._k_v * lim.v_max}
+            limits = {"v_max": lim.v_max, "omega_max": lim.omega_max, "f_max": self._f_max.get(station.robot) or self._k_v * lim.v_max}
         return welcome_message(station.robot, self.info, self.state_rate, station.dead_man, limits, self.board.status)
 
     async def _native(self, conn: ServerConnection, station: _Station) -> None:
