@@ -4,7 +4,8 @@
 it drives it through a robot's port mapping (the orchestrator's own stepping
 code, so unit scales are those of a run), identifies the v and omega loops as
 low-order transfer functions, measures saturation, step metrics, bandwidth, the
-deceleration limit and the lag distance, and judges each robot's safety radius.
+deceleration limit, the lag distance and the braking model (stopping path and time
+while turning, creep, the loop's delay), and judges each robot's safety radius.
 Where the FMU declares the parameters of docs/plant.md, the white-box PID +
 unicycle models are built too, as a cross-check. See docs/analysis.md.
 
@@ -13,6 +14,7 @@ Black box, in the order the modules depend on each other:
 * :mod:`analysis.drive`: driving the FMU through its ports (the one FMI boundary of the black box);
 * :mod:`analysis.identify`: fitting low-order transfer functions (exact ZOH);
 * :mod:`analysis.blackbox`: the experiments and measures of one loop;
+* :mod:`analysis.braking`: the braking model (and ``load_braking``, ``auto_braking`` for the filter);
 * :mod:`analysis.fleet`: the distinct plant cases of a scenario, or of ``--fmu --ports``;
 * :mod:`analysis.crosscheck`: the white-box models beside the identified ones;
 * :mod:`analysis.safety`: one plant case analysed, and each robot's verdict;

@@ -72,7 +72,9 @@ PATTERNS = ("zero", "plus", "minus", "sine", "square")
 PERIOD = 2.0
 #: Grid speeds of ``lvca analyze`` (0 .. v_max) and of ``auto_braking``.
 SPEEDS = 11
-AUTO_SPEEDS = 6
+AUTO_SPEEDS = 5
+#: Grid speeds of an FMU allowed once per process without FMU state (each piece a forked replay).
+REPLAY_SPEEDS = 3
 #: Stop threshold of a plant that does not creep, as a fraction of v_max (as the lag distance's).
 STOP_FRACTION = 0.01
 #: Stop threshold of a creeping pattern: this many times its creep from rest.
@@ -154,6 +156,10 @@ class BrakingModel:
     delays : dict
         How ``delay_s`` was made up: ``site``, ``delay_s`` (top level), ``command_s``,
         ``feedback_s`` (each with its jitter's worst, s), ``counted_s``, ``loss`` (largest packet loss).
+    by_pattern : dict
+        Per omega pattern of :data:`PATTERNS`: ``forward_distance_m``, ``reverse_distance_m``
+        (m, per grid speed, without the envelope), ``creep_m_s`` and ``creep_drift_10s_m``
+        from rest (m/s, m): which turning costs what.
     """
 
     lag_s: float
@@ -172,6 +178,7 @@ class BrakingModel:
     v_max_m_s: float = 0.0
     h_s: float = 0.0
     delays: dict = field(default_factory=dict)
+    by_pattern: dict = field(default_factory=dict)
 
     def stopping_distance(self, v: float) -> float:
         """B(v) (m) from the speed v (m/s), either sign."""
@@ -200,7 +207,7 @@ class BrakingModel:
                 "reverse_time_s": list(self.reverse_time_s), "omega_max_rad_s": self.omega_max_rad_s,
                 "creep_m_s": self.creep_m_s, "creep_drift_10s_m": self.creep_drift_10s_m,
                 "delay_s": self.delay_s, "v_max_m_s": self.v_max_m_s, "h_s": self.h_s,
-                "delays": dict(self.delays),
+                "delays": dict(self.delays), "by_pattern": self.by_pattern,
                 "model": {"lag_s": self.lag_s, "decel_m_s2": num(self.decel_m_s2), "creep_m_s": self.creep_m_s,
                           "delay_s": self.delay_s},
                 "time_model": {"lag_s": self.time_lag_s, "decel_m_s2": num(self.time_decel_m_s2)}}
@@ -241,7 +248,8 @@ class BrakingModel:
                    reverse_time_s=seq("reverse_time_s"), omega_max_rad_s=float(data.get("omega_max_rad_s", 0.0)),
                    creep_drift_10s_m=float(data.get("creep_drift_10s_m", 0.0)),
                    v_max_m_s=float(data.get("v_max_m_s", max(seq("speeds_m_s"), default=0.0))),
-                   h_s=float(data.get("h_s", 0.0)), delays=dict(data.get("delays") or {}))
+                   h_s=float(data.get("h_s", 0.0)), delays=dict(data.get("delays") or {}),
+                   by_pattern=dict(data.get("by_pattern") or {}))
 
 
 def fit_quadratic(points, margin_rel: float = MARGIN_REL, margin_abs: float = MARGIN_ABS) -> tuple[float, float]:
@@ -303,7 +311,7 @@ def _steps(seconds: float, h: float) -> int:
 
 
 def _v(session: Session) -> float:
-    return float(session._row[COLUMN["v"]])
+    return session.v
 
 
 @dataclass
@@ -320,12 +328,14 @@ def _brake(session: Session, pattern: str, w: float, k_pattern: int, threshold: 
     path up to the stop, plus what the CONFIRM s after it travel beyond the pattern's ``creep``
     (m/s): the rest of a slow decay counts, the creep itself is the model's creep term."""
     h = session.h
-    v0 = _v(session)
-    speeds = [v0]
+    speeds = []
     chunk, confirm, limit = _steps(BRAKE_CHUNK, h), _steps(CONFIRM, h), _steps(BRAKE_LIMIT, h)
     while True:
         rec = session.advance(np.zeros(chunk), omega_pattern(pattern, w, session.k - k_pattern, chunk, h))
-        speeds.extend(rec.v[1:].tolist())
+        speeds.extend(rec.v[(1 if speeds else 0):].tolist())
+        v0 = speeds[0]
+        if getattr(session, "replays", False):
+            chunk *= 2  # each piece replays from rest: fewer, longer pieces
         a = np.abs(np.asarray(speeds))
         above = np.nonzero(a >= threshold)[0]
         stop = int(above[-1]) + 1 if above.size else 0
@@ -370,12 +380,30 @@ def _creep(session: Session, rest, w: float) -> dict:
     return out
 
 
-def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int) -> dict:
-    """Every experiment of one plant (see the module docstring): raw figures by direction."""
+def _step_up(session, v_ref: float, pattern: str, w: float, top: float) -> tuple[np.ndarray, np.ndarray]:
+    """From rest: v_ref (m/s) with omega_ref ``pattern`` from step 0, in SETTLE_CHUNK s pieces until
+    |v| reaches ``top`` (m/s) or gains less than SETTLE_DRIFT·|v_ref| over a piece; its omega_ref
+    (rad/s) per step and v (m/s) at each t_k."""
+    h = session.h
+    n = _steps(SETTLE_CHUNK, h)
+    omegas, speeds = [], [None]
+    for _ in range(int(SETTLE_LIMIT / SETTLE_CHUNK)):
+        w_ref = omega_pattern(pattern, w, session.k, n, h)
+        rec = session.advance(np.full(n, v_ref), w_ref)
+        speeds[-1:] = rec.v.tolist()
+        omegas.extend(w_ref.tolist())
+        if abs(rec.v[-1]) >= top or abs(rec.v[-1]) - abs(rec.v[0]) < SETTLE_DRIFT * abs(v_ref):
+            break
+    return np.array(omegas), np.array(speeds)
+
+
+def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int, live: bool = False) -> dict:
+    """Every experiment of one plant (see the module docstring): raw figures by direction.
+    ``live``: a :class:`Session` even for an FMU allowed once per process (inside its child)."""
     h = driver.h
     speeds = np.linspace(0.0, v_max, n_speeds)
     floor = STOP_FRACTION * v_max
-    with driver.session() as session:
+    with (Session(driver) if live else driver.session()) as session:
         rest = session.save()
         creep = _creep(session, rest, omega_max)
         threshold = {p: max(floor, CREEP_BAND * creep[p][0]) for p in PATTERNS}
@@ -400,18 +428,18 @@ def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int) -> d
             accelerating = {}  # per pattern: the cuts as the measured speed passes each grid speed
             for p in PATTERNS:
                 session.restore(rest)
+                refs, measured = _step_up(session, sign * v_max, p, omega_max, speeds[-1])
+                session.restore(rest)
                 cuts = []
-                window = _steps(SETTLE_CHUNK, h)
+                done = 0
                 for v_g in speeds:
-                    k_window, v_window = session.k, abs(_v(session))
-                    while abs(_v(session)) < v_g:
-                        session.advance([sign * v_max], omega_pattern(p, omega_max, session.k, 1, h), record=False)
-                        if session.k - k_window >= window:  # still accelerating?
-                            if abs(_v(session)) - v_window < SETTLE_DRIFT * v_max:
-                                break
-                            k_window, v_window = session.k, abs(_v(session))
-                    if abs(_v(session)) < v_g:
+                    reached = np.nonzero(np.abs(measured) >= v_g)[0]
+                    if not reached.size:
                         break  # never reached on this step (a first-order lag only tends to v_max)
+                    k = int(reached[0])
+                    if k > done:
+                        session.advance(np.full(k - done, sign * v_max), refs[done:k], record=False)
+                        done = k
                     point = session.save()
                     cuts.append(_brake(session, p, omega_max, 0, threshold[p], creep[p][0]))
                     session.restore(point)
@@ -420,22 +448,20 @@ def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int) -> d
     return result
 
 
-def _table(raw: dict, direction: str) -> tuple[list, list, list]:
-    """Worst distance and time per grid speed, and every (|v at cut|, distance, time) point."""
+def _pattern_table(raw: dict, direction: str, pattern: str) -> tuple[list, list, list]:
+    """One pattern's worst distance and time per grid speed (settled, or cut while accelerating,
+    interpolated at the grid speed in the measured speed at the cut), and its (|v|, d, t) points."""
     speeds = raw["speeds"]
     part = raw[direction]
-    distance, time = [], []
-    points = []
-    for v_g, cuts in zip(speeds, part["settled"]):
-        distance.append(max(c.distance for c in cuts.values()))
-        time.append(max(c.time for c in cuts.values()))
-        points.extend((abs(c.v_at_cut), c.distance, c.time) for c in cuts.values())
-    for cuts in part["accelerating"].values():
-        if not cuts:
-            continue
-        v = np.array([abs(c.v_at_cut) for c in cuts])
-        d = np.array([c.distance for c in cuts])
-        t = np.array([c.time for c in cuts])
+    cuts = [c[pattern] for c in part["settled"]]
+    distance = [c.distance for c in cuts]
+    time = [c.time for c in cuts]
+    points = [(abs(c.v_at_cut), c.distance, c.time) for c in cuts]
+    accelerating = part["accelerating"][pattern]
+    if accelerating:
+        v = np.array([abs(c.v_at_cut) for c in accelerating])
+        d = np.array([c.distance for c in accelerating])
+        t = np.array([c.time for c in accelerating])
         order = np.argsort(v, kind="stable")
         v, d, t = v[order], d[order], t[order]
         points.extend(zip(v.tolist(), d.tolist(), t.tolist()))
@@ -443,8 +469,19 @@ def _table(raw: dict, direction: str) -> tuple[list, list, list]:
             if v_g <= v[-1]:  # the cut between the two steps that bracket v_g, interpolated
                 distance[i] = max(distance[i], float(np.interp(v_g, v, d)))
                 time[i] = max(time[i], float(np.interp(v_g, v, t)))
+    return distance, time, points
+
+
+def _table(raw: dict, direction: str) -> tuple[list, list, list, dict]:
+    """The worst over the patterns per grid speed (distance, time), every (|v at cut|, distance,
+    time) point, and each pattern's distances."""
+    tables = {p: _pattern_table(raw, direction, p) for p in PATTERNS}
+    distance = np.max([t[0] for t in tables.values()], axis=0)
+    time = np.max([t[1] for t in tables.values()], axis=0)
+    points = [pt for t in tables.values() for pt in t[2]]
     # the worst from any speed up to v: a bound that grows with the speed, as the fit does
-    return np.maximum.accumulate(distance).tolist(), np.maximum.accumulate(time).tolist(), points
+    return (np.maximum.accumulate(distance).tolist(), np.maximum.accumulate(time).tolist(), points,
+            {p: t[0] for p, t in tables.items()})
 
 
 def measure_braking(driver: Driver, v_max: float, omega_max: float, n_speeds: int = SPEEDS) -> BrakingModel:
@@ -452,21 +489,25 @@ def measure_braking(driver: Driver, v_max: float, omega_max: float, n_speeds: in
     (``delay_s`` 0: see :func:`loop_delay`, and ``dataclasses.replace``).
 
     ``v_max`` (m/s) tops the grid of ``n_speeds`` speeds; ``omega_max`` (rad/s) is the turning.
-    An FMU allowed once per process is measured in one forked child.
+    An FMU allowed once per process is measured in one forked child when it can save its state;
+    without, every piece is replayed from rest in a forked child of its own
+    (:class:`analysis.drive.ReplaySession`) on a grid of at most :data:`REPLAY_SPEEDS` speeds.
     """
     global measurements
     if not (math.isfinite(v_max) and v_max > 0 and math.isfinite(omega_max) and omega_max >= 0 and n_speeds >= 2):
         raise AnalysisError(f"braking: v_max = {v_max!r} m/s must be > 0, omega_max = {omega_max!r} rad/s >= 0 "
                             f"and the grid at least 2 speeds (got {n_speeds!r})")
     measurements += 1
-    if driver.once:
+    if driver.once and driver.can_save:  # one child holds one instance and branches by its state
         from .child import in_child
 
-        raw = in_child(driver.spec.fmu, _measure, driver, v_max, omega_max, n_speeds)
+        raw = in_child(driver.spec.fmu, _measure, driver, v_max, omega_max, n_speeds, True)
+    elif driver.once:  # every piece replayed from rest in a child of its own: a short grid
+        raw = _measure(driver, v_max, omega_max, min(n_speeds, REPLAY_SPEEDS))
     else:
         raw = _measure(driver, v_max, omega_max, n_speeds)
-    fd, ft, fp = _table(raw, "forward")
-    rd, rt, rp = _table(raw, "reverse")
+    fd, ft, fp, fpat = _table(raw, "forward")
+    rd, rt, rp, rpat = _table(raw, "reverse")
     tails = [c.tail for part in ("forward", "reverse") for cuts in raw[part]["settled"] for c in cuts.values()]
     tails += [c.tail for part in ("forward", "reverse") for cuts in raw[part]["accelerating"].values() for c in cuts]
     creep = max([m for m, _ in raw["creep"].values()] + [t for t in tails if t > STOP_FRACTION * v_max] + [0.0])
@@ -479,7 +520,9 @@ def measure_braking(driver: Driver, v_max: float, omega_max: float, n_speeds: in
         time_lag_s=t_lag, time_decel_m_s2=math.inf if t_slope <= 0 else 1.0 / t_slope,
         speeds_m_s=tuple(raw["speeds"]), forward_distance_m=tuple(fd), reverse_distance_m=tuple(rd),
         forward_time_s=tuple(ft), reverse_time_s=tuple(rt), omega_max_rad_s=float(omega_max),
-        creep_drift_10s_m=max(p for _, p in raw["creep"].values()), v_max_m_s=float(v_max), h_s=driver.h)
+        creep_drift_10s_m=max(p for _, p in raw["creep"].values()), v_max_m_s=float(v_max), h_s=driver.h,
+        by_pattern={p: {"forward_distance_m": fpat[p], "reverse_distance_m": rpat[p],
+                        "creep_m_s": raw["creep"][p][0], "creep_drift_10s_m": raw["creep"][p][1]} for p in PATTERNS})
 
 
 def _fit_time(points) -> tuple[float, float]:
@@ -537,6 +580,8 @@ def load_braking(path, robot_names) -> dict[str, BrakingModel]:
 
 
 _MEMORY: dict[str, BrakingModel] = {}
+#: Measurements of this process by the key without the delays (robots that differ only there share one).
+_MEASURED: dict[str, BrakingModel] = {}
 _HASHES: dict[tuple, str] = {}
 
 
@@ -571,9 +616,10 @@ def _omega_limit(scenario, robot) -> float:
     return float(w)
 
 
-def cache_key(scenario, robot, n_speeds: int = AUTO_SPEEDS) -> str:
+def cache_key(scenario, robot, n_speeds: int = AUTO_SPEEDS, with_delays: bool = True) -> str:
     """The hex key of ``robot``'s braking model: sha256 of (FMU sha256, parameters other than the
-    start pose, ports, h, v_max, omega_max, delays, site, grid)."""
+    start pose, ports, h, v_max, omega_max, delays, site, grid); without ``with_delays`` the key
+    of the measurement alone (the delays and the site only enter ``delay_s``)."""
     from .fleet import start_parameters
 
     spec = robot.plant
@@ -584,7 +630,9 @@ def cache_key(scenario, robot, n_speeds: int = AUTO_SPEEDS) -> str:
              "parameters": sorted((k, float(v)) for k, v in spec.parameters.items() if k not in start),
              "ports": sorted((r, p.variable, p.scale) for r, p in spec.ports.items()),
              "h": scenario.h, "v_max": float(robot.v_max), "omega_max": _omega_limit(scenario, robot),
-             "delays": delay, "site": delay["site"], "speeds": n_speeds, "version": 1}
+             "speeds": n_speeds, "version": 1}
+    if with_delays:
+        parts |= {"delays": delay, "site": delay["site"]}
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()
 
 
@@ -607,8 +655,9 @@ def auto_braking(scenario, robots, n_speeds: int = AUTO_SPEEDS) -> dict[str, Bra
     """Each robot's :class:`BrakingModel`, measured at start-up (see the module docstring).
 
     ``scenario`` is a loaded :class:`orchestrator.scenario.Scenario`, ``robots`` some of its
-    RobotConfig. Robots with the same key share one measurement; a key found in memory or in
-    :func:`cache_dir` is not measured again. A cache file that cannot be read is measured
+    RobotConfig. Robots with the same key share one measurement (and robots that differ only in
+    their delays share it within a process); a key found in memory or in :func:`cache_dir` is not
+    measured again. A cache file that cannot be read is measured
     again and rewritten; one that cannot be written leaves the memory cache.
     """
     out = {}
@@ -623,11 +672,13 @@ def auto_braking(scenario, robots, n_speeds: int = AUTO_SPEEDS) -> dict[str, Bra
             except (OSError, ValueError, AnalysisError):
                 model = None
             if model is None:
-                w = _omega_limit(scenario, robot)
-                with Driver(robot.plant, scenario.h) as driver:
-                    model = measure_braking(driver, float(robot.v_max), w, n_speeds)
-                delay = loop_delay(scenario, robot)
-                model = replace(model, delay_s=delay["counted_s"], delays=delay)
+                plant_key = cache_key(scenario, robot, n_speeds, with_delays=False)
+                measured = _MEASURED.get(plant_key)
+                if measured is None:
+                    w = _omega_limit(scenario, robot)
+                    with Driver(robot.plant, scenario.h) as driver:
+                        measured = _MEASURED[plant_key] = measure_braking(driver, float(robot.v_max), w, n_speeds)
+                model = with_delay(measured, loop_delay(scenario, robot))
                 try:
                     _write_atomic(file, json.dumps(model.to_json(), indent=1) + "\n")
                 except OSError:

@@ -9,7 +9,7 @@ Usage::
 Without arguments every robot of the paper's scenario is analysed. Each distinct
 plant (FMU, parameters but the start pose, ports, h, v_max, omega limit) is driven
 once through its ports (:mod:`analysis.safety`); ``DIR`` (default ``runs/analysis/``) receives
-``report.md``, ``analysis.json`` and three figures per plant, and a summary is
+``report.md``, ``analysis.json`` and four figures per plant, and a summary is
 printed. ``--white-box-report`` also writes the former white-box report
 (:mod:`analysis.report`) of each plant that declares docs/plant.md's
 parameters into ``DIR/white_box/<robot>/``.
@@ -44,7 +44,9 @@ def _parser() -> argparse.ArgumentParser:
         description="Black-box analysis of each robot's plant FMU, driven through its ports: steps up to "
                     "v_max and the omega limit, cuts to 0 and a sine sweep; low-order transfer functions of "
                     "the v and omega loops (python-control, scipy) with their fit error; saturation, rise and "
-                    "settling time, overshoot, bandwidth, deceleration limit, lag distance; the recommended "
+                    "settling time, overshoot, bandwidth, deceleration limit, lag distance; the braking model "
+                    "(stopping path and time from each speed while turning, creep, the loop's delay from delay, "
+                    "[robots.delays] and filter.site); the recommended "
                     "safety radius and the largest v_max for the robot's radius. The white-box PID + unicycle "
                     "models are compared where the FMU declares their parameters.",
         epilog="Exit status: 0; 2 for input that cannot be analysed; 1 when the FMU failed while driven.")

@@ -31,7 +31,7 @@ from orchestrator.units import COLUMN, Bus
 from .child import in_child
 from .errors import AnalysisError
 
-__all__ = ["Driver", "FMUFailure", "Record", "Session"]
+__all__ = ["Driver", "FMUFailure", "Record", "ReplaySession", "Session"]
 
 
 class FMUFailure(AnalysisError):
@@ -88,6 +88,8 @@ class Driver:
             self._cache.close()
             raise AnalysisError(f"cannot load the FMU {str(spec.fmu)!r}: {exc}; export it again") from exc
         self.once = once_per_process(self._md)
+        #: whether the FMU declares canGetAndSetFMUstate (a Session then saves and restores it)
+        self.can_save = bool(getattr(self._md.coSimulation, "canGetAndSetFMUstate", False))
 
     def __enter__(self) -> "Driver":
         return self
@@ -121,8 +123,11 @@ class Driver:
     def session(self) -> "Session":
         """A live instance at rest at t_0 = 0 (:class:`Session`); close it (or use ``with``).
 
-        For an FMU allowed once per process, call this only inside :func:`analysis.child.in_child`.
+        For an FMU allowed once per process the session replays every piece from rest in a
+        forked child (:meth:`run`), so this process never instantiates it.
         """
+        if self.once:
+            return ReplaySession(self)
         self.runs += 1
         return Session(self)
 
@@ -193,8 +198,8 @@ class Session:
     def __init__(self, driver: Driver):
         self.driver = driver
         self.h = driver.h
-        cosim = driver._md.coSimulation
-        self.can_save = bool(getattr(cosim, "canGetAndSetFMUstate", False))
+        self.can_save = driver.can_save
+        self.replays = False  # advances in place; only a restore without FMU state replays
         self.k = 0
         self._v: list[float] = []
         self._w: list[float] = []
@@ -236,34 +241,48 @@ class Session:
             self.driver._non_finite(self._plant, values, self.k)
         return values
 
+    @property
+    def v(self) -> float:
+        """The measured speed at the current point, m/s."""
+        return float(self._row[COLUMN["v"]])
+
     def advance(self, v_ref, omega_ref, record: bool = True) -> Record | None:
         """Hold ``v_ref[i]``, ``omega_ref[i]`` (m/s, rad/s) over steps k..k+n-1; the record of
         t_k..t_{k+n} (n + 1 rows, the first being the current point), or None unless ``record``."""
-        v_ref = np.asarray(v_ref, dtype=float)
-        omega_ref = np.asarray(omega_ref, dtype=float)
-        n = v_ref.size
-        out = np.empty((n + 1, len(self._cols))) if record else None
+        v_list = np.asarray(v_ref, dtype=float).tolist()
+        w_list = np.asarray(omega_ref, dtype=float).tolist()
+        n = len(v_list)
         k0 = self.k
+        row, plant, h = self._row, self._plant, self.h
+        iv, iw = COLUMN["v_new"], COLUMN["omega_new"]
+        first, last = self._cols[0], self._cols[-1] + 1
+        contiguous = self._cols == list(range(first, last))
+        out = np.empty((n + 1, len(self._cols))) if record else None
         if record:
-            out[0] = self._row[self._cols]
+            out[0] = row[self._cols]
         try:
             for i in range(n):
-                self._row[COLUMN["v_new"]] = v_ref[i]
-                self._row[COLUMN["omega_new"]] = omega_ref[i]
-                self._plant.step(self.k, self.k * self.h)  # t_k = k·h: an integer count, never a sum
+                row[iv] = v_list[i]
+                row[iw] = w_list[i]
+                plant.step(self.k, self.k * h)  # t_k = k·h: an integer count, never a sum
                 self.k += 1
-                values = self._read()
+                plant.read(self.k)
                 if record:
-                    out[i + 1] = values
+                    out[i + 1] = row[first:last] if contiguous else row[self._cols]
         except FMUError as exc:
             raise FMUFailure(f"{exc}. What to do: the FMU failed while `lvca analyze` braked it with "
-                             f"v_ref up to {np.max(np.abs(v_ref)):.4g} m/s and omega_ref up to "
-                             f"{np.max(np.abs(omega_ref)):.4g} rad/s; check the robot's parameters") from exc
-        self._v.extend(v_ref.tolist())
-        self._w.extend(omega_ref.tolist())
+                             f"v_ref up to {max(map(abs, v_list)):.4g} m/s and omega_ref up to "
+                             f"{max(map(abs, w_list)):.4g} rad/s; check the robot's parameters") from exc
+        # non-finite outputs, found after the loop (cheaper than a check per step), named at their step
+        values = out if record else row[self._cols][None, :]
+        bad = np.nonzero(~np.isfinite(values).all(axis=1))[0]
+        if bad.size:
+            self.driver._non_finite(self._plant, values[bad[0]], k0 + int(bad[0]) if record else self.k)
+        self._v.extend(v_list)
+        self._w.extend(w_list)
         if not record:
             return None
-        refs = np.concatenate((v_ref, v_ref[-1:])), np.concatenate((omega_ref, omega_ref[-1:]))
+        refs = np.array(v_list + v_list[-1:]), np.array(w_list + w_list[-1:])
         return Record((k0 + np.arange(n + 1)) * self.h, refs[0], refs[1], *(out[:, i] for i in range(out.shape[1])))
 
     def save(self) -> _Saved:
@@ -303,3 +322,56 @@ class Session:
                     pass  # freed with the instance anyway
         self._states = []
         plant.stop()
+
+
+class ReplaySession:
+    """A :class:`Session` for an FMU allowed once per process: it keeps only the references,
+    and each recorded :meth:`advance` runs them all from rest with :meth:`Driver.run` (a forked
+    child per run); an unrecorded one only appends them. Exact, as every run is deterministic;
+    slow, so only for such FMUs."""
+
+    can_save = False
+    replays = True
+
+    def __init__(self, driver: Driver):
+        self.driver = driver
+        self.h = driver.h
+        self.k = 0
+        self._v: list[float] = []
+        self._w: list[float] = []
+
+    def __enter__(self) -> "ReplaySession":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    @property
+    def v(self) -> float:
+        """The measured speed at the current point, m/s (a run from rest)."""
+        if not self._v:
+            return 0.0
+        return float(self.driver.run(self._v, self._w).v[-1])
+
+    def advance(self, v_ref, omega_ref, record: bool = True) -> Record | None:
+        """As :meth:`Session.advance`."""
+        k0 = self.k
+        self._v.extend(np.asarray(v_ref, dtype=float).tolist())
+        self._w.extend(np.asarray(omega_ref, dtype=float).tolist())
+        self.k = len(self._v)
+        if not record:
+            return None
+        rec = self.driver.run(self._v, self._w)
+        part = slice(k0, self.k + 1)
+        return Record(rec.time[part], rec.v_ref[part], rec.omega_ref[part], rec.x[part], rec.y[part],
+                      rec.theta[part], rec.v[part], rec.omega[part])
+
+    def save(self) -> _Saved:
+        return _Saved(self.k, None, None, None)
+
+    def restore(self, saved: _Saved) -> None:
+        self.k = saved.k
+        del self._v[saved.k:], self._w[saved.k:]
+
+    def close(self) -> None:
+        self._v, self._w = [], []

@@ -294,6 +294,14 @@ def _braking_markdown(a: CaseAnalysis, figure: str) -> list[str]:
                + ("∞" if math.isinf(b.time_decel_m_s2) else f"{b.time_decel_m_s2:.4g} m/s²")
                + f"; creep {b.creep_m_s:.4g} m/s (largest |v| with v_ref = 0 while turning), "
                f"{b.creep_drift_10s_m:.4f} m drifted in 10 s from rest.\n")
+    if b.by_pattern:
+        out.append("Which turning costs what, from v_max (path in m; creep from rest with v_ref = 0, m/s):\n")
+        out.append("| ω_ref after the cut | forward path | reverse path | creep | drift in 10 s (m) |")
+        out.append("|---|---|---|---|---|")
+        for p, t in b.by_pattern.items():
+            out.append(f"| {p} | {t['forward_distance_m'][-1]:.4f} | {t['reverse_distance_m'][-1]:.4f} "
+                       f"| {t['creep_m_s']:.4g} | {t['creep_drift_10s_m']:.4f} |")
+        out.append("")
     out.append("| robot | delays assumed | delay counted (s) | B(v_max) (m) | creep·T(v_max) (m) | v_max·delay (m) "
                "| recommended radius (m) |")
     out.append("|---|---|---|---|---|---|---|")
@@ -309,13 +317,19 @@ def _braking_markdown(a: CaseAnalysis, figure: str) -> list[str]:
 
 def _markdown(analyses: list[CaseAnalysis], source: str) -> str:
     out = ["# Black-box control analysis\n", f"Source: {source}.\n", "## Verdicts\n",
-           "| robot | plant FMU | lag distance (m) | recommended safety radius (m) | largest v_max (m/s) "
-           "| saturated (v / ω) | verdict |", "|---|---|---|---|---|---|---|"]
+           "| robot | plant FMU | lag distance (m) | braking path B(v_max) (m) | delays assumed "
+           "| recommended safety radius (m) | largest v_max (m/s) | saturated (v / ω) | verdict |",
+           "|---|---|---|---|---|---|---|---|---|"]
     for a in analyses:
         for v in a.verdicts:
             sat = " / ".join("yes" if a.loops[k].saturated else "no" for k in ("v", "omega"))
-            out.append(f"| {v.robot.name} | {Path(a.case.spec.fmu).name} | {v.lag_distance:.4f} "
-                       f"| {v.recommended_safety_radius:.4f} | {v.max_v_for_radius:.4f} | {sat} | {_verdict_line(v)} |")
+            braking = "–" if v.braking is None else f"{v.braking.stopping_distance(v.robot.v_max):.4f}"
+            out.append(f"| {v.robot.name} | {Path(a.case.spec.fmu).name} | {v.lag_distance:.4f} | {braking} "
+                       f"| {_delays_text(v.robot.delays)} | {v.recommended_safety_radius:.4f} "
+                       f"| {v.max_v_for_radius:.4f} | {sat} | {_verdict_line(v)} |")
+    out.append("")
+    out.append("The recommended radius covers the braking while turning, the creep and the delay (see each "
+               "plant's Braking section); the lag distance is the straight cut's, for comparison.\n")
     out.append("")
     for a in analyses:
         out.extend(_case_markdown(a))

@@ -20,6 +20,7 @@ import pytest
 from scipy import signal
 
 from analysis.blackbox import STOPPED, analyse_loop, measure_lag
+from analysis.braking import BrakingModel
 from analysis.cli import main
 from analysis.drive import Driver
 from analysis.errors import AnalysisError
@@ -44,12 +45,13 @@ def _png(path) -> bool:
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory):
     """Two Unicycles with the same plant but different starts (one analysis) and a KinematicLag in its
-    linear range."""
+    linear range. u2's radius covers the Unicycle's braking while turning (about 7.7 m at 0.5 m/s,
+    docs/analysis.md "Braking"), u1's does not."""
     ensure_built(quiet=True)
     folder = tmp_path_factory.mktemp("fleet")
     lag_ports = "\n".join(f'{r} = "{v}"' for r, v in LAG_PORTS.items())
     robots = [("u1", "{fmus}/2.0/Unicycle.fmu", 0.5, "", ""),
-              ("u2", "{fmus}/2.0/Unicycle.fmu", 0.7, "x0 = 2.0\ny0 = -1.5\ntheta0 = 2.5\n", ""),
+              ("u2", "{fmus}/2.0/Unicycle.fmu", 9.0, "x0 = 2.0\ny0 = -1.5\ntheta0 = 2.5\n", ""),
               ("lag", "{fmus}/3.0/KinematicLag.fmu", 0.5, "a_max = 100.0\n", f"[robots.ports]\n{lag_ports}\nomega = false\n")]
     text = 'name = "analyze_fleet"\nh = 0.01\nt_end = 1.0\n'
     for name, fmu, radius, params, ports in robots:
@@ -78,10 +80,15 @@ def test_a_scenario_gets_one_verdict_per_robot_and_one_analysis_per_distinct_pla
     # the same plant, judged against each robot's own radius
     assert u1["lag_distance_m"] == u2["lag_distance_m"]
     assert u1["verdict"] == "too small" and u2["verdict"] == "suffices"
-    assert u1["recommended_safety_radius_m"] == pytest.approx(0.3 + u1["lag_distance_m"])
+    # footprint + B(v_max) + creep·T(v_max) (no delay): turning while braking costs more than the straight lag
+    model = BrakingModel.from_json(u1["braking"])
+    assert u1["recommended_safety_radius_m"] == pytest.approx(
+        0.3 + model.stopping_distance(0.5) + model.creep_m_s * model.stopping_time(0.5))
+    assert u1["recommended_safety_radius_m"] > 0.3 + u1["lag_distance_m"]
+    assert u1["braking"] == u2["braking"]
     text = (out / "report.md").read_text(encoding="utf-8")
     for name in ("u1", "lag"):
-        for kind in ("steps", "frequency", "lag"):
+        for kind in ("steps", "frequency", "lag", "braking"):
             assert _png(out / f"{name}_{kind}.png") and f"({name}_{kind}.png)" in text
     assert "White-box cross-check" in text and "lacks the docs/plant.md parameter" in text  # the KinematicLag's
     white = out / "white_box" / "u1"
@@ -125,8 +132,11 @@ def test_kinematic_lag_time_constants_within_2_percent(fleet):
     v_max, v_stop = 0.5, STOPPED * 0.5
     assert robot["lag_distance_m"] == pytest.approx(T_V * (v_max - v_stop), rel=0.01)
     assert robot["verdict"] == "suffices"
-    # footprint + T·(v - v_stop) = safety radius
-    assert robot["max_v_for_radius_mps"] == pytest.approx(0.2 / T_V + v_stop, rel=0.01)
+    # footprint + B(v) = safety radius, B(v) >= T·v (the lag's path) with the fit's small margin
+    model = BrakingModel.from_json(robot["braking"])
+    best = robot["max_v_for_radius_mps"]
+    assert 0.3 + model.stopping_distance(best) == pytest.approx(0.5, abs=1e-3)
+    assert 0.2 / (1.1 * T_V) < best < 0.2 / T_V
     assert not plant["deceleration_limited"]
 
 
@@ -154,8 +164,14 @@ def test_unicycle_black_box_agrees_with_the_white_box_model(fleet):
     # braking at the torque limit: a_max = 2·tau_max/(r_w·m)
     assert plant["deceleration_limit_mps2"] == pytest.approx(2 * 0.55 / (0.1 * 30), rel=1e-6)
     assert plant["deceleration_limited"]
-    # the README's margin verdict (0.33 m/s with the sampling term, which this one leaves out)
-    assert 0.33 < data["robots"]["u1"]["max_v_for_radius_mps"] < 0.345
+    # the largest v_max for 0.5 m fills the radius with the braking model: footprint + B + creep·T
+    u1 = data["robots"]["u1"]
+    model, best = BrakingModel.from_json(u1["braking"]), u1["max_v_for_radius_mps"]
+
+    def need(v):
+        return 0.3 + model.stopping_distance(v) + model.creep_m_s * model.stopping_time(v)
+
+    assert need(best) <= 0.5 < need(best * 1.01 + 1e-3)
     assert all(plant["loops"][k]["saturated"] for k in ("v", "omega"))  # the torque limit
 
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 import textwrap
 
 import numpy as np
@@ -175,8 +177,11 @@ def test_analyze_counts_the_delays_and_the_site_once_per_case(tmp_path, capsys):
     assert len(cases) == 1 and [r.delay for r in cases[0].robots] == [0.0] * 5
 
 
-def test_fmu_report_names_the_plant(tmp_path):
-    assert main(["--fmu", str(fmu_path("KinematicLag", 2)), "--ports", KL_PORTS, "--out", str(tmp_path)]) == 0
+def test_lvca_analyze_fmu_writes_the_braking_entry_and_names_the_plant(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "orchestrator.cli", "analyze", "--fmu", str(fmu_path("KinematicLag", 2)),
+                             "--ports", KL_PORTS, "--out", str(tmp_path)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "braking while turning B = " in result.stdout
     report = (tmp_path / "report.md").read_text()
     assert "Plant of plant" not in report and "## Plant `KinematicLag.fmu`" in report
     assert "braking" in json.loads((tmp_path / "analysis.json").read_text())["robots"]["plant"]
@@ -212,17 +217,20 @@ def test_auto_braking_caches_by_plant(tmp_path, monkeypatch):
 
     monkeypatch.setenv("LVCA_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(braking, "_MEMORY", {})
+    monkeypatch.setattr(braking, "_MEASURED", {})
     sc = load_scenario(_scenario(tmp_path, "auto", 0.6, site="operator",
                                  links={1: "{ command = { delay = 0.1 } }"}))
     count = braking.measurements
     first = auto_braking(sc, sc.robots)
-    assert braking.measurements == count + 2  # r2's delay makes its key differ; the other four share one
+    assert braking.measurements == count + 1  # five robots, one plant: r2 differs only in its delay
     assert first["r2"].delay_s == pytest.approx(0.1) and first["r1"].delay_s == 0.0
-    assert len(list((tmp_path / "cache").glob("*.json"))) == 2
+    assert first["r2"].lag_s == first["r1"].lag_s
+    assert len(list((tmp_path / "cache").glob("*.json"))) == 2  # one file per key: the delays are in it
     assert auto_braking(sc, sc.robots)["r3"] is first["r3"]  # in memory
     monkeypatch.setattr(braking, "_MEMORY", {})
-    again = auto_braking(sc, sc.robots)  # from disk
-    assert braking.measurements == count + 2
+    monkeypatch.setattr(braking, "_MEASURED", {})
+    again = auto_braking(sc, sc.robots)  # from disk, as a new process would
+    assert braking.measurements == count + 1
     assert again["r4"].to_json() == first["r4"].to_json()
     text = _scenario(tmp_path, "other", 0.6).read_text().replace("start_heading = 90.0", "start_heading = 90.0\nT_v = 0.2")
     (tmp_path / "other.toml").write_text(text)
@@ -230,5 +238,13 @@ def test_auto_braking_caches_by_plant(tmp_path, monkeypatch):
     assert braking.cache_key(changed, changed.robots[0]) != braking.cache_key(sc, sc.robots[0])
     assert braking.cache_key(sc, sc.robots[0]) == braking.cache_key(sc, sc.robots[3])  # only the start differs
     auto_braking(changed, changed.robots[:1])
+    assert braking.measurements == count + 2
+    for file in (tmp_path / "cache").glob("*.json"):  # a torn cache file is measured again
+        file.write_text("{", encoding="utf-8")
+    monkeypatch.setattr(braking, "_MEMORY", {})
+    monkeypatch.setattr(braking, "_MEASURED", {})
+    assert auto_braking(sc, sc.robots[:1])["r1"].to_json() == first["r1"].to_json()
     assert braking.measurements == count + 3
+    rewritten = tmp_path / "cache" / f"{braking.cache_key(sc, sc.robots[0])}.json"
+    assert BrakingModel.from_json(json.loads(rewritten.read_text())).lag_s == first["r1"].lag_s  # rewritten whole
     assert math.isfinite(first["r1"].lag_s)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 def add_parser(sub) -> None:
     sub.add_parser("analyze", help="black-box analysis of each robot's plant FMU (identified v and omega "
-                   "loops, saturation, lag distance, safety-radius verdict): "
+                   "loops, saturation, lag distance, braking model, safety-radius verdict): "
                    "lvca analyze [SCENARIO [--robot R] | --fmu FMU --ports TABLE] [--out DIR]")
 
 
