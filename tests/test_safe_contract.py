@@ -64,7 +64,9 @@ def _simulate(seed, n, steps, radius, footprint, T, decel, creep, obstacles, aim
             chase = rng.random(n) < 0.5
             w_ref = np.where(chase, np.clip(4 * err, -w_max, w_max), w_ref)
             v_ref = np.where(chase, v_max, v_ref)
-        u = lvca.lvca_filter_safe(P, th, v, v_ref, radius, v_max, 5.0, h, footprint, braking, state,
+        # the creep is part of the speed the robot measures (it moves forward at it)
+        seen = v + creep * (np.abs(w_ref) > 0)
+        u = lvca.lvca_filter_safe(P, th, seen, v_ref, radius, v_max, 5.0, h, footprint, braking, state,
                                   obstacles=obstacles)
         assert np.all(np.abs(u) <= v_max + 1e-12)
         v_next, travel = _plant_step(v, u, h, T, decel)
@@ -147,7 +149,8 @@ def test_a_held_robot_turning_on_the_spot_holds_its_place():
     gaps = []
     for k in range(6000):
         w = np.array([math.sin(math.pi * k * h), 0.0])
-        u = lvca.lvca_filter_safe(P, th, v, [0.5, 0.0], 0.5, 0.5, 5.0, h, 0.3, braking, state)
+        u = lvca.lvca_filter_safe(P, th, v + creep * (np.abs(w) > 0), [0.5, 0.0], 0.5, 0.5, 5.0, h, 0.3, braking,
+                                  state)
         v_next, travel = _plant_step(v, u, h, T, None)
         drift = creep * h * (np.abs(w) > 0)
         P = P + (np.sign(v + v_next) * travel + drift)[:, None] * np.column_stack([np.cos(th), np.sin(th)])
