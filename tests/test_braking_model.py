@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from analysis import braking, safety
+from analysis.braking import experiments, startup
 from analysis.braking import BrakingModel, auto_braking, load_braking, measure_braking
 from analysis.cli import main
 from analysis.drive import Driver
@@ -216,21 +217,21 @@ def test_auto_braking_caches_by_plant(tmp_path, monkeypatch):
     from orchestrator.scenario import load_scenario
 
     monkeypatch.setenv("LVCA_CACHE_DIR", str(tmp_path / "cache"))
-    monkeypatch.setattr(braking, "_MEMORY", {})
-    monkeypatch.setattr(braking, "_MEASURED", {})
+    monkeypatch.setattr(startup, "_MEMORY", {})
+    monkeypatch.setattr(startup, "_MEASURED", {})
     sc = load_scenario(_scenario(tmp_path, "auto", 0.6, site="operator",
                                  links={1: "{ command = { delay = 0.1 } }"}))
-    count = braking.measurements
+    count = experiments.measurements
     first = auto_braking(sc, sc.robots)
-    assert braking.measurements == count + 1  # five robots, one plant: r2 differs only in its delay
+    assert experiments.measurements == count + 1  # five robots, one plant: r2 differs only in its delay
     assert first["r2"].delay_s == pytest.approx(0.1) and first["r1"].delay_s == 0.0
     assert first["r2"].lag_s == first["r1"].lag_s
     assert len(list((tmp_path / "cache").glob("*.json"))) == 2  # one file per key: the delays are in it
     assert auto_braking(sc, sc.robots)["r3"] is first["r3"]  # in memory
-    monkeypatch.setattr(braking, "_MEMORY", {})
-    monkeypatch.setattr(braking, "_MEASURED", {})
+    monkeypatch.setattr(startup, "_MEMORY", {})
+    monkeypatch.setattr(startup, "_MEASURED", {})
     again = auto_braking(sc, sc.robots)  # from disk, as a new process would
-    assert braking.measurements == count + 1
+    assert experiments.measurements == count + 1
     assert again["r4"].to_json() == first["r4"].to_json()
     text = _scenario(tmp_path, "other", 0.6).read_text().replace("start_heading = 90.0", "start_heading = 90.0\nT_v = 0.2")
     (tmp_path / "other.toml").write_text(text)
@@ -238,13 +239,13 @@ def test_auto_braking_caches_by_plant(tmp_path, monkeypatch):
     assert braking.cache_key(changed, changed.robots[0]) != braking.cache_key(sc, sc.robots[0])
     assert braking.cache_key(sc, sc.robots[0]) == braking.cache_key(sc, sc.robots[3])  # only the start differs
     auto_braking(changed, changed.robots[:1])
-    assert braking.measurements == count + 2
+    assert experiments.measurements == count + 2
     for file in (tmp_path / "cache").glob("*.json"):  # a torn cache file is measured again
         file.write_text("{", encoding="utf-8")
-    monkeypatch.setattr(braking, "_MEMORY", {})
-    monkeypatch.setattr(braking, "_MEASURED", {})
+    monkeypatch.setattr(startup, "_MEMORY", {})
+    monkeypatch.setattr(startup, "_MEASURED", {})
     assert auto_braking(sc, sc.robots[:1])["r1"].to_json() == first["r1"].to_json()
-    assert braking.measurements == count + 3
+    assert experiments.measurements == count + 3
     rewritten = tmp_path / "cache" / f"{braking.cache_key(sc, sc.robots[0])}.json"
     assert BrakingModel.from_json(json.loads(rewritten.read_text())).lag_s == first["r1"].lag_s  # rewritten whole
     assert math.isfinite(first["r1"].lag_s)
