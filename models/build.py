@@ -246,7 +246,8 @@ LVCA = "LVCA"
 LVCA_DEFAULT_ROBOTS = 4
 LVCA_MAX_ROBOTS = 100_000  #: far more than a co-simulation can step, still a small binary
 KERNEL_DIR = REPO_DIR / "lvca" / "csrc"
-_KERNEL = ("lvca_kernel.c", "lvca_kernel.h")
+#: the paper kernel, and the safe variant's pass (lvca_safe.h names lvca_obstacles.h's type only)
+_KERNEL = ("lvca_kernel.c", "lvca_kernel.h", "lvca_safe.c", "lvca_safe.h", "lvca_obstacles.h")
 _LVCA_TOKEN = "{{6d0e3c2a-8f4b-4e51-a7c9-{n:012x}}}"  # the last group is N, in hex
 
 
@@ -269,6 +270,11 @@ LVCA_GLOBALS = {
                         "+inf (no horizon, VO^inf) is set as IEEE infinity, or as 1.7976931348623157e308 "
                         "(DBL_MAX) where a file or tool cannot hold inf", 5.0),
     "k_v": LvcaVariable("parameter", "N.s/m", "Haptic gain of paper eq. 14 (paper: 25 N.s/m)", 25.0),
+    "variant": LvcaVariable("parameter", "1", "The filter: 0, the paper's (the default); 1, the safe variant "
+                            "(docs/method.md, 'The safe variant'), which needs every robot's footprint_radius "
+                            "and braking model brake_* and keeps a hold state that each doStep advances", 0.0),
+    "h": LvcaVariable("parameter", "s", "Communication step the safe variant's bound assumes: a command holds "
+                      "for h; doStep refuses a longer step, > 0", 0.01),
 }
 LVCA_FIELDS = {
     "x": LvcaVariable("input", "m", "x coordinate of robot {i} (its plant's output)", 0.0),
@@ -285,9 +291,20 @@ LVCA_FIELDS = {
                           "filter untouched"),
     "force": LvcaVariable("output", "N", "Haptic force for robot {i}'s operator, -k_v (v_ref - v_new) "
                           "(paper eq. 14)"),
+    "footprint_radius": LvcaVariable("parameter", "m", "Real radius of robot {i}, which the safe variant "
+                                     "keeps apart from the others' and from obstacles, > 0", 0.3),
+    "brake_lag": LvcaVariable("parameter", "s", "Braking model of robot {i} (lvca analyze): the stopping "
+                              "path from speed v is lag |v| + v^2 / (2 decel); lag >= 0", 0.0),
+    "brake_decel": LvcaVariable("parameter", "m/s2", "Braking model of robot {i}: its deceleration, > 0; "
+                                "no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the "
+                                "getter answers as infinity", sys.float_info.max),
+    "brake_delay": LvcaVariable("parameter", "s", "Loop delay of robot {i} (command and feedback), whose "
+                                "travel at v_max the safe variant reserves, >= 0", 0.0),
+    "brake_creep": LvcaVariable("parameter", "m/s", "Creep of robot {i}: the largest speed its plant creeps "
+                                "at while commanded 0 and turning, >= 0", 0.0),
 }
-_LVCA_UNITS = {"m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "m/s": {"m": 1, "s": -1},
-               "N": {"kg": 1, "m": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}}
+_LVCA_UNITS = {"1": {}, "m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "m/s": {"m": 1, "s": -1},
+               "m/s2": {"m": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}}
 
 
 def lvca_config(n_robots: int) -> str:
@@ -329,15 +346,15 @@ def _lvca_rows(config: str) -> list[_LvcaRow]:
 
 def _lvca_dependencies(rows: list[_LvcaRow], row: _LvcaRow, initial: bool) -> list[_LvcaRow]:
     """What an output depends on: every robot's x, y, theta, v (the pairs), its own v_ref; at
-    initialisation also every radius (R = r_i + r_j), its own v_max, tau, and k_v for the force."""
+    initialisation also every parameter, k_v for the force only (the paper's filter reads every
+    radius, its own v_max and tau; the safe variant also every v_max, footprint and braking model
+    through the reserves and stopping distances, h and variant)."""
     def needed(other: _LvcaRow) -> bool:
         if other.meta.causality == "input":
             return other.field != "v_ref" or other.robot == row.robot
         if not initial or other.meta.causality != "parameter":
             return False
-        if other.field == "v_max":
-            return other.robot == row.robot
-        return other.field in ("radius", "tau") or (other.field == "k_v" and row.field == "force")
+        return other.field != "k_v" or row.field == "force"
     return [other for other in rows if needed(other)]
 
 
@@ -356,7 +373,8 @@ def lvca_description(n_robots: int, fmi_version: int) -> str:
     rows = _lvca_rows(config)
     token = _TOKEN.search(config).group(1)
     about = (f"LVCA collision avoidance on the linear velocity only, for {n_robots} robots "
-             "(docs/method.md; paper eqs. 7-14): a zero-time block with direct feedthrough")
+             "(docs/method.md; paper eqs. 7-14): a zero-time block with direct feedthrough; "
+             "variant = 1 runs the safe variant, whose hold state each doStep advances")
     units = "\n".join(f'    <Unit name="{name}">\n      <BaseUnit '
                       + " ".join(f'{k}="{v}"' for k, v in base.items()) + "/>\n    </Unit>"
                       for name, base in _LVCA_UNITS.items())
@@ -378,7 +396,7 @@ def lvca_description(n_robots: int, fmi_version: int) -> str:
                   '    canSerializeFMUstate="true"', '    providesDirectionalDerivative="false">',
                   "    <SourceFiles>"]
         lines += [f'      <File name="{name}"/>' for name in ("fmi2Functions.c", "instance.c", "model.c",
-                                                              "lvca_kernel.c")]
+                                                              "lvca_kernel.c", "lvca_safe.c")]
         lines += ["    </SourceFiles>", "  </CoSimulation>", "", "  <UnitDefinitions>", units,
                   "  </UnitDefinitions>", "", "  <LogCategories>",
                   '    <Category name="logStatusError" description="Errors: the call returned fmi2Error; '

@@ -1,7 +1,9 @@
 """The LVCA filter FMU (models/LVCA, built by models.build): the same bits as
-lvca.lvca_filter and lvca.haptic_force, a clean fmpy validation, a declared
-direct feedthrough, and runs in fmpy, ecospy (FMI 2.0 and 3.0) and libcosimpy
-(FMI 2.0; its libcosim has no FMI 3.0 loader)."""
+lvca.lvca_filter and lvca.haptic_force (variant = 0, the default) and as
+lvca.lvca_filter_safe over stepped runs (variant = 1, the hold state advancing
+at each doStep), a clean fmpy validation, a declared direct feedthrough, and
+runs in fmpy, ecospy (FMI 2.0 and 3.0) and libcosimpy (FMI 2.0; its libcosim
+has no FMI 3.0 loader)."""
 from __future__ import annotations
 
 import math
@@ -18,7 +20,8 @@ from fmpy.fmi2 import FMU2Slave
 from fmpy.fmi3 import FMU3Slave
 from fmpy.validation import validate_fmu
 
-from lvca import haptic_force, lvca_filter
+import lvca
+from lvca import _kernel, haptic_force, lvca_filter
 from models import build
 
 FIELDS = ("x", "y", "theta", "v", "v_ref")
@@ -177,13 +180,19 @@ def test_start_values_are_the_c_defaults_and_bad_values_are_refused(fmus, fmi_ve
     description = read_model_description(str(fmu))
     starts = {v.name: float(v.start) for v in description.modelVariables if v.start is not None}
     assert starts["tau"] == 5.0 and starts["k_v"] == 25.0 and starts["robot4.radius"] == 0.5
+    assert starts["variant"] == 0.0 and starts["robot2.brake_decel"] == sys.float_info.max
     f = Filter(fmu)
-    try:
-        assert f.get([f.vr[name] for name in starts]) == list(starts.values())
+    try:  # DBL_MAX, the descriptions' infinity, reads as inf
+        assert f.get([f.vr[name] for name in starts]) == [math.inf if value == sys.float_info.max else value
+                                                          for value in starts.values()]
     finally:
         f.free()
     for name, value in (("robot2.radius", 0.0), ("tau", -1.0), ("tau", -math.inf), ("tau", math.nan),
-                        ("robot3.v_max", -0.1), ("k_v", math.inf)):
+                        ("robot3.v_max", -0.1), ("k_v", math.inf), ("variant", 0.5), ("variant", 2.0),
+                        ("h", 0.0), ("h", math.inf), ("robot1.footprint_radius", 0.0),
+                        ("robot2.brake_decel", 0.0), ("robot2.brake_decel", -math.inf),
+                        ("robot3.brake_lag", -0.1), ("robot4.brake_creep", math.nan),
+                        ("robot1.brake_delay", math.inf)):
         with pytest.raises(FMICallException):
             Filter(fmu, {name: value})
     f = Filter(fmu)
@@ -213,7 +222,8 @@ def test_descriptions_are_generated_from_config_h(fmus, tmp_path):
         assert committed == build.lvca_description(build.LVCA_DEFAULT_ROBOTS, version)
     folder = build.lvca_model_dir(OTHER_N, tmp_path)
     expected = build.config_value_references(build.LVCA, folder)
-    assert len(expected) == 3 + 9 * OTHER_N and expected["robot3.force"] == 3 + 9 * 2 + 8
+    assert len(expected) == 5 + 14 * OTHER_N and expected["robot3.force"] == 5 + 14 * 2 + 8
+    assert expected["h"] == 4 and expected["robot2.brake_creep"] == 5 + 14 + 13
     for version in build.FMI_VERSIONS:
         assert dict(build.description_value_references(folder / f"FMI{version}.xml")) == expected
     # an edited description is caught before a build
@@ -236,6 +246,9 @@ def test_feedthrough_is_declared(fmus, fmi_version):
     initial = {u.variable.name: {d.name for d in u.dependencies} for u in description.initialUnknowns}
     assert "k_v" in initial["robot2.force"] and "k_v" not in initial["robot2.v_new"]
     assert {"tau", "robot1.radius", "robot3.radius", "robot2.v_max"} <= initial["robot2.v_new"]
+    # the safe variant: the others' reserves and stopping distances too
+    assert {"variant", "h", "robot1.v_max", "robot3.footprint_radius", "robot1.brake_lag", "robot3.brake_decel",
+            "robot1.brake_delay", "robot3.brake_creep"} <= initial["robot2.v_new"]
     # no state: a Co-Simulation FMU without derivatives
     assert description.derivatives == [] and description.modelExchange is None
 
@@ -397,3 +410,118 @@ def test_a_crowd_fmu_uses_the_grid_and_gives_the_kernels_bits(tmp_path, n):
             assert same_bits(v_new, expected) and np.sum(expected != v_ref) > n // 20
     finally:
         f.free()
+
+
+# ---- the safe variant (variant = 1) -------------------------------------------------------
+
+def safe_setup(n: int, seed: int, h: float = 0.01):
+    """FMU parameters for the safe variant, and lvca_filter_safe's footprint and Braking for them:
+    mixed braking models (an unlimited deceleration, delays, creep)."""
+    rng = np.random.default_rng(seed)
+    footprint = rng.uniform(0.1, 0.3, n)
+    braking = lvca.Braking(lag=rng.uniform(0.0, 0.3, n),
+                           decel=np.where(np.arange(n) % 3 == 1, math.inf, rng.uniform(0.5, 3.0, n)),
+                           delay=rng.choice([0.0, 0.02, 0.05], n), creep=rng.choice([0.0, 0.01, 0.02], n))
+    parameters = {"variant": 1.0, "h": h, "tau": 5.0, "k_v": 25.0}
+    for i in range(n):
+        parameters |= {f"robot{i + 1}.footprint_radius": footprint[i], f"robot{i + 1}.brake_lag": braking.lag[i],
+                       f"robot{i + 1}.brake_decel": braking.decel[i], f"robot{i + 1}.brake_delay": braking.delay[i],
+                       f"robot{i + 1}.brake_creep": braking.creep[i]}
+    return parameters, footprint, braking
+
+
+def stepped_run(f: Filter, n: int, steps: int, seed: int, footprint, braking, h: float = 0.01,
+                spread: float = 1.0):
+    """Run the FMU and lvca_filter_safe side by side, the robots moving by their speeds (which lag
+    v_new) and turning; v_ref changes every 40 steps. Asserts the same bits at every step; returns
+    the modes seen."""
+    rng = np.random.default_rng(seed)
+    state = lvca.HoldState(n)
+    P = rng.uniform(-spread, spread, (n, 2))
+    th, v, omega = rng.uniform(-3.0, 3.0, n), rng.uniform(-0.5, 0.5, n), rng.uniform(-1.0, 1.0, n)
+    modes = set()
+    for k in range(steps):
+        if k % 40 == 0:
+            v_ref = rng.choice([0.5, -0.5, 0.0, 0.3], n)
+        v_new, force = f(P, th, v, v_ref)
+        d = lvca.lvca_filter_safe_diagnostics(P, th, v, v_ref, 0.5, 0.5, 5.0, h, footprint, braking, state)
+        assert same_bits(v_new, d.v_new), (k, v_new, d.v_new, d.mode)
+        assert same_bits(force, haptic_force(v_ref, d.v_new, 25.0))
+        modes |= set(d.mode.tolist())
+        hx, hy = _kernel.headings(th)
+        P = P + h * np.stack([v * hx, v * hy], axis=1)
+        th, v = th + h * omega, v + 0.3 * (d.v_new - v)
+    return modes
+
+
+@pytest.mark.parametrize("n", [build.LVCA_DEFAULT_ROBOTS, OTHER_N])
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_safe_variant_gives_the_bits_of_lvca_filter_safe(fmus, fmi_version, n):
+    parameters, footprint, braking = safe_setup(n, seed=n + fmi_version)
+    f = Filter(fmus[(fmi_version, n)], parameters)
+    try:
+        modes = stepped_run(f, n, 400, seed=fmi_version, footprint=footprint, braking=braking)
+    finally:
+        f.free()
+    assert {4, 5} <= modes and len(modes) >= 4, modes  # brake and anchor: the hold state matters
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_safe_variant_state_advances_at_each_do_step(fmus, fmi_version):
+    """Gets read the state, doStep advances it (computing the outputs if no one asked); the FMU
+    state functions save and restore the hold; a step longer than h is refused. Robot 2, held at
+    rest in front of robot 1, anchors at the first step and then creeps 5 mm a step: its hold
+    pushes back toward the anchor, so its command depends on the state."""
+    n = 4
+    parameters, footprint, braking = safe_setup(n, seed=1, h=0.05)
+    f = Filter(fmus[(fmi_version, n)], parameters)
+    slave = f.slave
+    th, v, v_ref = np.array([0.0, math.pi, 1.0, 2.0]), np.array([0.3, 0.0, 0.01, 0.0]), np.full(n, 0.5)
+
+    def positions(k):
+        return np.array([[0.0, 0.0], [0.6 - 0.005 * k, 0.0], [3.0, 3.0], [-3.0, 3.0]])
+
+    def set_inputs(k):
+        P = positions(k)
+        f.set(f.inputs, [*P[:, 0], *P[:, 1], *th, *v, *v_ref])
+
+    state = lvca.HoldState(n)
+    try:
+        set_inputs(0)
+        first = f.get(f.outputs)
+        assert f.get(f.outputs) == first  # a get changes nothing
+        expected = lvca.lvca_filter_safe(positions(0), th, v, v_ref, 0.5, 0.5, 5.0, 0.05, footprint, braking, state)
+        assert same_bits(first[:n], expected) and state.anchored[1]
+        saved = slave.getFMUState()
+        outputs = []
+        for k in range(1, 4):
+            slave.doStep(currentCommunicationPoint=(k - 1) * 0.05, communicationStepSize=0.05)
+            set_inputs(k)
+            outputs.append(f.get(f.outputs))
+            expected = lvca.lvca_filter_safe(positions(k), th, v, v_ref, 0.5, 0.5, 5.0, 0.05, footprint, braking,
+                                             state)
+            assert same_bits(outputs[-1][:n], expected), k
+            assert outputs[-1][1] < 0.0  # it crept forward (to -x): it reverses, against v_ref's sign
+        slave.setFMUState(saved)
+        assert f.get(f.outputs) == first
+        slave.doStep(currentCommunicationPoint=0.0, communicationStepSize=0.05)  # no get: computed here
+        set_inputs(1)
+        assert f.get(f.outputs) == outputs[0]
+        with pytest.raises(FMICallException):
+            slave.doStep(currentCommunicationPoint=0.05, communicationStepSize=0.1)
+        slave.freeFMUState(saved)
+    finally:
+        f.free()
+
+
+def test_safe_variant_crowd_fmu_scans(tmp_path):
+    """60 robots: the safe pass scans the neighbours in x order, on the stack scratch."""
+    n = 60
+    target = next(t for t in build.lvca_targets(n, tmp_path) if t.fmi_version == 2)
+    parameters, footprint, braking = safe_setup(n, seed=4)
+    f = Filter(build.build_target(target), parameters)
+    try:
+        modes = stepped_run(f, n, 30, seed=5, footprint=footprint, braking=braking, spread=5.0)
+    finally:
+        f.free()
+    assert len(modes) >= 4, modes

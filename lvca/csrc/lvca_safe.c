@@ -266,7 +266,9 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
     char *base = (char *)scratch + ((8 - (uintptr_t)scratch % 8) % 8);
     double *hx = (double *)base, *hy = hx + n, *sig = hy + n, *b_now = sig + n;
     double *reserve = b_now + n, *share_ok = reserve + n, *away = share_ok + n;
-    keyed *ks = (keyed *)(away + n);
+    if (!share)
+        share = away + n;  /* the caller does not want it: the scratch's own */
+    keyed *ks = (keyed *)(away + 2 * n);
     unsigned char *violated = (unsigned char *)(ks + n);
 
     lvca_headings(n, theta, hx, hy);
@@ -306,7 +308,8 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
         /* a gap already short: move only away from it, as fast as heading away */
         double b = reach_speed(share_ok[i], b_now[i], speed, h, lag[i], decel[i]);
         b = np_min(b, violated[i] ? away[i] * vm : INFINITY);
-        bound[i] = b;
+        if (bound)
+            bound[i] = b;
         double allowed = np_min(u_paper, b);
         int moving = allowed > 0.0;
         int m;
@@ -339,7 +342,8 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
             m = LVCA_SAFE_BRAKE;
         }
         v_new[i] = out + 0.0;
-        mode[i] = (int8_t)m;
+        if (mode)
+            mode[i] = (int8_t)m;
     }
     if (evaluated)
         *evaluated = p.evaluated;

@@ -65,7 +65,7 @@ extern "C" {
 /* The scratch bytes of a pass with n robots (any alignment is fine: the
  * pass aligns the buffer itself): an integer constant expression when n is
  * one, so that the LVCA FMU can size a static buffer. */
-#define LVCA_SAFE_SCRATCH_BYTES(n) (64L + 81L * (long)(n))
+#define LVCA_SAFE_SCRATCH_BYTES(n) (64L + 89L * (n))
 size_t lvca_safe_scratch_size(int n);
 
 /* The first bad value among h, footprint, lag, decel, delay, creep (robot
@@ -85,7 +85,8 @@ int lvca_safe_find_bad_input(int n, double h, const double *footprint, const dou
  *           models; ob: the static obstacles (NULL for none);
  *   state   anchor, anchored: the hold's memory, updated in place;
  *   outputs v_new (m/s), mode (LVCA_SAFE_*), share (m, INFINITY for no
- *           constraint), bound (m/s, INFINITY for none; 0 when held).
+ *           constraint), bound (m/s, INFINITY for none; 0 when held); mode,
+ *           share and bound may be NULL when not wanted.
  *
  * scratch: at least lvca_safe_scratch_size(n) bytes, or NULL for the call
  * to allocate its own. From LVCA_SAFE_SCAN_MIN robots the pairs that cannot

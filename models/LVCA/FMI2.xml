@@ -6,7 +6,7 @@
   fmiVersion="2.0"
   modelName="LVCA"
   guid="{6d0e3c2a-8f4b-4e51-a7c9-000000000004}"
-  description="LVCA collision avoidance on the linear velocity only, for 4 robots (docs/method.md; paper eqs. 7-14): a zero-time block with direct feedthrough"
+  description="LVCA collision avoidance on the linear velocity only, for 4 robots (docs/method.md; paper eqs. 7-14): a zero-time block with direct feedthrough; variant = 1 runs the safe variant, whose hold state each doStep advances"
   generationTool="lvca-cosim models/build.py"
   variableNamingConvention="structured"
   numberOfEventIndicators="0">
@@ -27,10 +27,14 @@
       <File name="instance.c"/>
       <File name="model.c"/>
       <File name="lvca_kernel.c"/>
+      <File name="lvca_safe.c"/>
     </SourceFiles>
   </CoSimulation>
 
   <UnitDefinitions>
+    <Unit name="1">
+      <BaseUnit />
+    </Unit>
     <Unit name="m">
       <BaseUnit m="1"/>
     </Unit>
@@ -42,6 +46,9 @@
     </Unit>
     <Unit name="m/s">
       <BaseUnit m="1" s="-1"/>
+    </Unit>
+    <Unit name="m/s2">
+      <BaseUnit m="1" s="-2"/>
     </Unit>
     <Unit name="N">
       <BaseUnit kg="1" m="1" s="-2"/>
@@ -71,171 +78,259 @@
       <Real unit="N.s/m" start="25"/>
     </ScalarVariable>
     <!-- index 4 -->
-    <ScalarVariable name="robot1.x" valueReference="3" causality="input" variability="continuous" description="x coordinate of robot 1 (its plant's output)">
-      <Real unit="m" start="0"/>
+    <ScalarVariable name="variant" valueReference="3" causality="parameter" variability="fixed" initial="exact" description="The filter: 0, the paper's (the default); 1, the safe variant (docs/method.md, 'The safe variant'), which needs every robot's footprint_radius and braking model brake_* and keeps a hold state that each doStep advances">
+      <Real unit="1" start="0"/>
     </ScalarVariable>
     <!-- index 5 -->
-    <ScalarVariable name="robot1.y" valueReference="4" causality="input" variability="continuous" description="y coordinate of robot 1 (its plant's output)">
-      <Real unit="m" start="0"/>
+    <ScalarVariable name="h" valueReference="4" causality="parameter" variability="fixed" initial="exact" description="Communication step the safe variant's bound assumes: a command holds for h; doStep refuses a longer step, &gt; 0">
+      <Real unit="s" start="0.01"/>
     </ScalarVariable>
     <!-- index 6 -->
-    <ScalarVariable name="robot1.theta" valueReference="5" causality="input" variability="continuous" description="Heading of robot 1, counter-clockwise from the x axis">
-      <Real unit="rad" start="0"/>
+    <ScalarVariable name="robot1.x" valueReference="5" causality="input" variability="continuous" description="x coordinate of robot 1 (its plant's output)">
+      <Real unit="m" start="0"/>
     </ScalarVariable>
     <!-- index 7 -->
-    <ScalarVariable name="robot1.v" valueReference="6" causality="input" variability="continuous" description="Measured signed forward speed of robot 1, negative when reversing">
-      <Real unit="m/s" start="0"/>
+    <ScalarVariable name="robot1.y" valueReference="6" causality="input" variability="continuous" description="y coordinate of robot 1 (its plant's output)">
+      <Real unit="m" start="0"/>
     </ScalarVariable>
     <!-- index 8 -->
-    <ScalarVariable name="robot1.v_ref" valueReference="7" causality="input" variability="continuous" description="Linear velocity reference of robot 1's operator">
-      <Real unit="m/s" start="0"/>
+    <ScalarVariable name="robot1.theta" valueReference="7" causality="input" variability="continuous" description="Heading of robot 1, counter-clockwise from the x axis">
+      <Real unit="rad" start="0"/>
     </ScalarVariable>
     <!-- index 9 -->
-    <ScalarVariable name="robot1.radius" valueReference="8" causality="parameter" variability="fixed" initial="exact" description="Safety radius of robot 1: the disc the filter keeps apart from the others, &gt; 0">
-      <Real unit="m" start="0.5"/>
+    <ScalarVariable name="robot1.v" valueReference="8" causality="input" variability="continuous" description="Measured signed forward speed of robot 1, negative when reversing">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
     <!-- index 10 -->
-    <ScalarVariable name="robot1.v_max" valueReference="9" causality="parameter" variability="fixed" initial="exact" description="Largest admissible |v| of robot 1, &gt;= 0">
-      <Real unit="m/s" start="0.5"/>
+    <ScalarVariable name="robot1.v_ref" valueReference="9" causality="input" variability="continuous" description="Linear velocity reference of robot 1's operator">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
     <!-- index 11 -->
-    <ScalarVariable name="robot1.v_new" valueReference="10" causality="output" variability="continuous" initial="calculated" description="New linear velocity reference of robot 1 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched">
-      <Real unit="m/s"/>
+    <ScalarVariable name="robot1.radius" valueReference="10" causality="parameter" variability="fixed" initial="exact" description="Safety radius of robot 1: the disc the filter keeps apart from the others, &gt; 0">
+      <Real unit="m" start="0.5"/>
     </ScalarVariable>
     <!-- index 12 -->
-    <ScalarVariable name="robot1.force" valueReference="11" causality="output" variability="continuous" initial="calculated" description="Haptic force for robot 1's operator, -k_v (v_ref - v_new) (paper eq. 14)">
-      <Real unit="N"/>
+    <ScalarVariable name="robot1.v_max" valueReference="11" causality="parameter" variability="fixed" initial="exact" description="Largest admissible |v| of robot 1, &gt;= 0">
+      <Real unit="m/s" start="0.5"/>
     </ScalarVariable>
     <!-- index 13 -->
-    <ScalarVariable name="robot2.x" valueReference="12" causality="input" variability="continuous" description="x coordinate of robot 2 (its plant's output)">
-      <Real unit="m" start="0"/>
+    <ScalarVariable name="robot1.v_new" valueReference="12" causality="output" variability="continuous" initial="calculated" description="New linear velocity reference of robot 1 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched">
+      <Real unit="m/s"/>
     </ScalarVariable>
     <!-- index 14 -->
-    <ScalarVariable name="robot2.y" valueReference="13" causality="input" variability="continuous" description="y coordinate of robot 2 (its plant's output)">
-      <Real unit="m" start="0"/>
+    <ScalarVariable name="robot1.force" valueReference="13" causality="output" variability="continuous" initial="calculated" description="Haptic force for robot 1's operator, -k_v (v_ref - v_new) (paper eq. 14)">
+      <Real unit="N"/>
     </ScalarVariable>
     <!-- index 15 -->
-    <ScalarVariable name="robot2.theta" valueReference="14" causality="input" variability="continuous" description="Heading of robot 2, counter-clockwise from the x axis">
-      <Real unit="rad" start="0"/>
+    <ScalarVariable name="robot1.footprint_radius" valueReference="14" causality="parameter" variability="fixed" initial="exact" description="Real radius of robot 1, which the safe variant keeps apart from the others' and from obstacles, &gt; 0">
+      <Real unit="m" start="0.3"/>
     </ScalarVariable>
     <!-- index 16 -->
-    <ScalarVariable name="robot2.v" valueReference="15" causality="input" variability="continuous" description="Measured signed forward speed of robot 2, negative when reversing">
-      <Real unit="m/s" start="0"/>
+    <ScalarVariable name="robot1.brake_lag" valueReference="15" causality="parameter" variability="fixed" initial="exact" description="Braking model of robot 1 (lvca analyze): the stopping path from speed v is lag |v| + v^2 / (2 decel); lag &gt;= 0">
+      <Real unit="s" start="0"/>
     </ScalarVariable>
     <!-- index 17 -->
-    <ScalarVariable name="robot2.v_ref" valueReference="16" causality="input" variability="continuous" description="Linear velocity reference of robot 2's operator">
-      <Real unit="m/s" start="0"/>
+    <ScalarVariable name="robot1.brake_decel" valueReference="16" causality="parameter" variability="fixed" initial="exact" description="Braking model of robot 1: its deceleration, &gt; 0; no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the getter answers as infinity">
+      <Real unit="m/s2" start="1.7976931348623157e+308"/>
     </ScalarVariable>
     <!-- index 18 -->
-    <ScalarVariable name="robot2.radius" valueReference="17" causality="parameter" variability="fixed" initial="exact" description="Safety radius of robot 2: the disc the filter keeps apart from the others, &gt; 0">
-      <Real unit="m" start="0.5"/>
+    <ScalarVariable name="robot1.brake_delay" valueReference="17" causality="parameter" variability="fixed" initial="exact" description="Loop delay of robot 1 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0">
+      <Real unit="s" start="0"/>
     </ScalarVariable>
     <!-- index 19 -->
-    <ScalarVariable name="robot2.v_max" valueReference="18" causality="parameter" variability="fixed" initial="exact" description="Largest admissible |v| of robot 2, &gt;= 0">
-      <Real unit="m/s" start="0.5"/>
+    <ScalarVariable name="robot1.brake_creep" valueReference="18" causality="parameter" variability="fixed" initial="exact" description="Creep of robot 1: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
     <!-- index 20 -->
-    <ScalarVariable name="robot2.v_new" valueReference="19" causality="output" variability="continuous" initial="calculated" description="New linear velocity reference of robot 2 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched">
-      <Real unit="m/s"/>
+    <ScalarVariable name="robot2.x" valueReference="19" causality="input" variability="continuous" description="x coordinate of robot 2 (its plant's output)">
+      <Real unit="m" start="0"/>
     </ScalarVariable>
     <!-- index 21 -->
-    <ScalarVariable name="robot2.force" valueReference="20" causality="output" variability="continuous" initial="calculated" description="Haptic force for robot 2's operator, -k_v (v_ref - v_new) (paper eq. 14)">
-      <Real unit="N"/>
+    <ScalarVariable name="robot2.y" valueReference="20" causality="input" variability="continuous" description="y coordinate of robot 2 (its plant's output)">
+      <Real unit="m" start="0"/>
     </ScalarVariable>
     <!-- index 22 -->
-    <ScalarVariable name="robot3.x" valueReference="21" causality="input" variability="continuous" description="x coordinate of robot 3 (its plant's output)">
-      <Real unit="m" start="0"/>
+    <ScalarVariable name="robot2.theta" valueReference="21" causality="input" variability="continuous" description="Heading of robot 2, counter-clockwise from the x axis">
+      <Real unit="rad" start="0"/>
     </ScalarVariable>
     <!-- index 23 -->
-    <ScalarVariable name="robot3.y" valueReference="22" causality="input" variability="continuous" description="y coordinate of robot 3 (its plant's output)">
-      <Real unit="m" start="0"/>
+    <ScalarVariable name="robot2.v" valueReference="22" causality="input" variability="continuous" description="Measured signed forward speed of robot 2, negative when reversing">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
     <!-- index 24 -->
-    <ScalarVariable name="robot3.theta" valueReference="23" causality="input" variability="continuous" description="Heading of robot 3, counter-clockwise from the x axis">
-      <Real unit="rad" start="0"/>
+    <ScalarVariable name="robot2.v_ref" valueReference="23" causality="input" variability="continuous" description="Linear velocity reference of robot 2's operator">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
     <!-- index 25 -->
-    <ScalarVariable name="robot3.v" valueReference="24" causality="input" variability="continuous" description="Measured signed forward speed of robot 3, negative when reversing">
-      <Real unit="m/s" start="0"/>
+    <ScalarVariable name="robot2.radius" valueReference="24" causality="parameter" variability="fixed" initial="exact" description="Safety radius of robot 2: the disc the filter keeps apart from the others, &gt; 0">
+      <Real unit="m" start="0.5"/>
     </ScalarVariable>
     <!-- index 26 -->
-    <ScalarVariable name="robot3.v_ref" valueReference="25" causality="input" variability="continuous" description="Linear velocity reference of robot 3's operator">
-      <Real unit="m/s" start="0"/>
+    <ScalarVariable name="robot2.v_max" valueReference="25" causality="parameter" variability="fixed" initial="exact" description="Largest admissible |v| of robot 2, &gt;= 0">
+      <Real unit="m/s" start="0.5"/>
     </ScalarVariable>
     <!-- index 27 -->
-    <ScalarVariable name="robot3.radius" valueReference="26" causality="parameter" variability="fixed" initial="exact" description="Safety radius of robot 3: the disc the filter keeps apart from the others, &gt; 0">
-      <Real unit="m" start="0.5"/>
+    <ScalarVariable name="robot2.v_new" valueReference="26" causality="output" variability="continuous" initial="calculated" description="New linear velocity reference of robot 2 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched">
+      <Real unit="m/s"/>
     </ScalarVariable>
     <!-- index 28 -->
-    <ScalarVariable name="robot3.v_max" valueReference="27" causality="parameter" variability="fixed" initial="exact" description="Largest admissible |v| of robot 3, &gt;= 0">
-      <Real unit="m/s" start="0.5"/>
+    <ScalarVariable name="robot2.force" valueReference="27" causality="output" variability="continuous" initial="calculated" description="Haptic force for robot 2's operator, -k_v (v_ref - v_new) (paper eq. 14)">
+      <Real unit="N"/>
     </ScalarVariable>
     <!-- index 29 -->
-    <ScalarVariable name="robot3.v_new" valueReference="28" causality="output" variability="continuous" initial="calculated" description="New linear velocity reference of robot 3 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched">
-      <Real unit="m/s"/>
+    <ScalarVariable name="robot2.footprint_radius" valueReference="28" causality="parameter" variability="fixed" initial="exact" description="Real radius of robot 2, which the safe variant keeps apart from the others' and from obstacles, &gt; 0">
+      <Real unit="m" start="0.3"/>
     </ScalarVariable>
     <!-- index 30 -->
-    <ScalarVariable name="robot3.force" valueReference="29" causality="output" variability="continuous" initial="calculated" description="Haptic force for robot 3's operator, -k_v (v_ref - v_new) (paper eq. 14)">
-      <Real unit="N"/>
+    <ScalarVariable name="robot2.brake_lag" valueReference="29" causality="parameter" variability="fixed" initial="exact" description="Braking model of robot 2 (lvca analyze): the stopping path from speed v is lag |v| + v^2 / (2 decel); lag &gt;= 0">
+      <Real unit="s" start="0"/>
     </ScalarVariable>
     <!-- index 31 -->
-    <ScalarVariable name="robot4.x" valueReference="30" causality="input" variability="continuous" description="x coordinate of robot 4 (its plant's output)">
-      <Real unit="m" start="0"/>
+    <ScalarVariable name="robot2.brake_decel" valueReference="30" causality="parameter" variability="fixed" initial="exact" description="Braking model of robot 2: its deceleration, &gt; 0; no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the getter answers as infinity">
+      <Real unit="m/s2" start="1.7976931348623157e+308"/>
     </ScalarVariable>
     <!-- index 32 -->
-    <ScalarVariable name="robot4.y" valueReference="31" causality="input" variability="continuous" description="y coordinate of robot 4 (its plant's output)">
-      <Real unit="m" start="0"/>
+    <ScalarVariable name="robot2.brake_delay" valueReference="31" causality="parameter" variability="fixed" initial="exact" description="Loop delay of robot 2 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0">
+      <Real unit="s" start="0"/>
     </ScalarVariable>
     <!-- index 33 -->
-    <ScalarVariable name="robot4.theta" valueReference="32" causality="input" variability="continuous" description="Heading of robot 4, counter-clockwise from the x axis">
-      <Real unit="rad" start="0"/>
+    <ScalarVariable name="robot2.brake_creep" valueReference="32" causality="parameter" variability="fixed" initial="exact" description="Creep of robot 2: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
     <!-- index 34 -->
-    <ScalarVariable name="robot4.v" valueReference="33" causality="input" variability="continuous" description="Measured signed forward speed of robot 4, negative when reversing">
-      <Real unit="m/s" start="0"/>
+    <ScalarVariable name="robot3.x" valueReference="33" causality="input" variability="continuous" description="x coordinate of robot 3 (its plant's output)">
+      <Real unit="m" start="0"/>
     </ScalarVariable>
     <!-- index 35 -->
-    <ScalarVariable name="robot4.v_ref" valueReference="34" causality="input" variability="continuous" description="Linear velocity reference of robot 4's operator">
-      <Real unit="m/s" start="0"/>
+    <ScalarVariable name="robot3.y" valueReference="34" causality="input" variability="continuous" description="y coordinate of robot 3 (its plant's output)">
+      <Real unit="m" start="0"/>
     </ScalarVariable>
     <!-- index 36 -->
-    <ScalarVariable name="robot4.radius" valueReference="35" causality="parameter" variability="fixed" initial="exact" description="Safety radius of robot 4: the disc the filter keeps apart from the others, &gt; 0">
-      <Real unit="m" start="0.5"/>
+    <ScalarVariable name="robot3.theta" valueReference="35" causality="input" variability="continuous" description="Heading of robot 3, counter-clockwise from the x axis">
+      <Real unit="rad" start="0"/>
     </ScalarVariable>
     <!-- index 37 -->
-    <ScalarVariable name="robot4.v_max" valueReference="36" causality="parameter" variability="fixed" initial="exact" description="Largest admissible |v| of robot 4, &gt;= 0">
-      <Real unit="m/s" start="0.5"/>
+    <ScalarVariable name="robot3.v" valueReference="36" causality="input" variability="continuous" description="Measured signed forward speed of robot 3, negative when reversing">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
     <!-- index 38 -->
-    <ScalarVariable name="robot4.v_new" valueReference="37" causality="output" variability="continuous" initial="calculated" description="New linear velocity reference of robot 4 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched">
-      <Real unit="m/s"/>
+    <ScalarVariable name="robot3.v_ref" valueReference="37" causality="input" variability="continuous" description="Linear velocity reference of robot 3's operator">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
     <!-- index 39 -->
-    <ScalarVariable name="robot4.force" valueReference="38" causality="output" variability="continuous" initial="calculated" description="Haptic force for robot 4's operator, -k_v (v_ref - v_new) (paper eq. 14)">
+    <ScalarVariable name="robot3.radius" valueReference="38" causality="parameter" variability="fixed" initial="exact" description="Safety radius of robot 3: the disc the filter keeps apart from the others, &gt; 0">
+      <Real unit="m" start="0.5"/>
+    </ScalarVariable>
+    <!-- index 40 -->
+    <ScalarVariable name="robot3.v_max" valueReference="39" causality="parameter" variability="fixed" initial="exact" description="Largest admissible |v| of robot 3, &gt;= 0">
+      <Real unit="m/s" start="0.5"/>
+    </ScalarVariable>
+    <!-- index 41 -->
+    <ScalarVariable name="robot3.v_new" valueReference="40" causality="output" variability="continuous" initial="calculated" description="New linear velocity reference of robot 3 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched">
+      <Real unit="m/s"/>
+    </ScalarVariable>
+    <!-- index 42 -->
+    <ScalarVariable name="robot3.force" valueReference="41" causality="output" variability="continuous" initial="calculated" description="Haptic force for robot 3's operator, -k_v (v_ref - v_new) (paper eq. 14)">
       <Real unit="N"/>
+    </ScalarVariable>
+    <!-- index 43 -->
+    <ScalarVariable name="robot3.footprint_radius" valueReference="42" causality="parameter" variability="fixed" initial="exact" description="Real radius of robot 3, which the safe variant keeps apart from the others' and from obstacles, &gt; 0">
+      <Real unit="m" start="0.3"/>
+    </ScalarVariable>
+    <!-- index 44 -->
+    <ScalarVariable name="robot3.brake_lag" valueReference="43" causality="parameter" variability="fixed" initial="exact" description="Braking model of robot 3 (lvca analyze): the stopping path from speed v is lag |v| + v^2 / (2 decel); lag &gt;= 0">
+      <Real unit="s" start="0"/>
+    </ScalarVariable>
+    <!-- index 45 -->
+    <ScalarVariable name="robot3.brake_decel" valueReference="44" causality="parameter" variability="fixed" initial="exact" description="Braking model of robot 3: its deceleration, &gt; 0; no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the getter answers as infinity">
+      <Real unit="m/s2" start="1.7976931348623157e+308"/>
+    </ScalarVariable>
+    <!-- index 46 -->
+    <ScalarVariable name="robot3.brake_delay" valueReference="45" causality="parameter" variability="fixed" initial="exact" description="Loop delay of robot 3 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0">
+      <Real unit="s" start="0"/>
+    </ScalarVariable>
+    <!-- index 47 -->
+    <ScalarVariable name="robot3.brake_creep" valueReference="46" causality="parameter" variability="fixed" initial="exact" description="Creep of robot 3: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0">
+      <Real unit="m/s" start="0"/>
+    </ScalarVariable>
+    <!-- index 48 -->
+    <ScalarVariable name="robot4.x" valueReference="47" causality="input" variability="continuous" description="x coordinate of robot 4 (its plant's output)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 49 -->
+    <ScalarVariable name="robot4.y" valueReference="48" causality="input" variability="continuous" description="y coordinate of robot 4 (its plant's output)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 50 -->
+    <ScalarVariable name="robot4.theta" valueReference="49" causality="input" variability="continuous" description="Heading of robot 4, counter-clockwise from the x axis">
+      <Real unit="rad" start="0"/>
+    </ScalarVariable>
+    <!-- index 51 -->
+    <ScalarVariable name="robot4.v" valueReference="50" causality="input" variability="continuous" description="Measured signed forward speed of robot 4, negative when reversing">
+      <Real unit="m/s" start="0"/>
+    </ScalarVariable>
+    <!-- index 52 -->
+    <ScalarVariable name="robot4.v_ref" valueReference="51" causality="input" variability="continuous" description="Linear velocity reference of robot 4's operator">
+      <Real unit="m/s" start="0"/>
+    </ScalarVariable>
+    <!-- index 53 -->
+    <ScalarVariable name="robot4.radius" valueReference="52" causality="parameter" variability="fixed" initial="exact" description="Safety radius of robot 4: the disc the filter keeps apart from the others, &gt; 0">
+      <Real unit="m" start="0.5"/>
+    </ScalarVariable>
+    <!-- index 54 -->
+    <ScalarVariable name="robot4.v_max" valueReference="53" causality="parameter" variability="fixed" initial="exact" description="Largest admissible |v| of robot 4, &gt;= 0">
+      <Real unit="m/s" start="0.5"/>
+    </ScalarVariable>
+    <!-- index 55 -->
+    <ScalarVariable name="robot4.v_new" valueReference="54" causality="output" variability="continuous" initial="calculated" description="New linear velocity reference of robot 4 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched">
+      <Real unit="m/s"/>
+    </ScalarVariable>
+    <!-- index 56 -->
+    <ScalarVariable name="robot4.force" valueReference="55" causality="output" variability="continuous" initial="calculated" description="Haptic force for robot 4's operator, -k_v (v_ref - v_new) (paper eq. 14)">
+      <Real unit="N"/>
+    </ScalarVariable>
+    <!-- index 57 -->
+    <ScalarVariable name="robot4.footprint_radius" valueReference="56" causality="parameter" variability="fixed" initial="exact" description="Real radius of robot 4, which the safe variant keeps apart from the others' and from obstacles, &gt; 0">
+      <Real unit="m" start="0.3"/>
+    </ScalarVariable>
+    <!-- index 58 -->
+    <ScalarVariable name="robot4.brake_lag" valueReference="57" causality="parameter" variability="fixed" initial="exact" description="Braking model of robot 4 (lvca analyze): the stopping path from speed v is lag |v| + v^2 / (2 decel); lag &gt;= 0">
+      <Real unit="s" start="0"/>
+    </ScalarVariable>
+    <!-- index 59 -->
+    <ScalarVariable name="robot4.brake_decel" valueReference="58" causality="parameter" variability="fixed" initial="exact" description="Braking model of robot 4: its deceleration, &gt; 0; no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the getter answers as infinity">
+      <Real unit="m/s2" start="1.7976931348623157e+308"/>
+    </ScalarVariable>
+    <!-- index 60 -->
+    <ScalarVariable name="robot4.brake_delay" valueReference="59" causality="parameter" variability="fixed" initial="exact" description="Loop delay of robot 4 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0">
+      <Real unit="s" start="0"/>
+    </ScalarVariable>
+    <!-- index 61 -->
+    <ScalarVariable name="robot4.brake_creep" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Creep of robot 4: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0">
+      <Real unit="m/s" start="0"/>
     </ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
     <Outputs>
-      <Unknown index="11" dependencies="4 5 6 7 8 13 14 15 16 22 23 24 25 31 32 33 34"/>
-      <Unknown index="12" dependencies="4 5 6 7 8 13 14 15 16 22 23 24 25 31 32 33 34"/>
-      <Unknown index="20" dependencies="4 5 6 7 13 14 15 16 17 22 23 24 25 31 32 33 34"/>
-      <Unknown index="21" dependencies="4 5 6 7 13 14 15 16 17 22 23 24 25 31 32 33 34"/>
-      <Unknown index="29" dependencies="4 5 6 7 13 14 15 16 22 23 24 25 26 31 32 33 34"/>
-      <Unknown index="30" dependencies="4 5 6 7 13 14 15 16 22 23 24 25 26 31 32 33 34"/>
-      <Unknown index="38" dependencies="4 5 6 7 13 14 15 16 22 23 24 25 31 32 33 34 35"/>
-      <Unknown index="39" dependencies="4 5 6 7 13 14 15 16 22 23 24 25 31 32 33 34 35"/>
+      <Unknown index="13" dependencies="6 7 8 9 10 20 21 22 23 34 35 36 37 48 49 50 51"/>
+      <Unknown index="14" dependencies="6 7 8 9 10 20 21 22 23 34 35 36 37 48 49 50 51"/>
+      <Unknown index="27" dependencies="6 7 8 9 20 21 22 23 24 34 35 36 37 48 49 50 51"/>
+      <Unknown index="28" dependencies="6 7 8 9 20 21 22 23 24 34 35 36 37 48 49 50 51"/>
+      <Unknown index="41" dependencies="6 7 8 9 20 21 22 23 34 35 36 37 38 48 49 50 51"/>
+      <Unknown index="42" dependencies="6 7 8 9 20 21 22 23 34 35 36 37 38 48 49 50 51"/>
+      <Unknown index="55" dependencies="6 7 8 9 20 21 22 23 34 35 36 37 48 49 50 51 52"/>
+      <Unknown index="56" dependencies="6 7 8 9 20 21 22 23 34 35 36 37 48 49 50 51 52"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="11" dependencies="2 4 5 6 7 8 9 10 13 14 15 16 18 22 23 24 25 27 31 32 33 34 36"/>
-      <Unknown index="12" dependencies="2 3 4 5 6 7 8 9 10 13 14 15 16 18 22 23 24 25 27 31 32 33 34 36"/>
-      <Unknown index="20" dependencies="2 4 5 6 7 9 13 14 15 16 17 18 19 22 23 24 25 27 31 32 33 34 36"/>
-      <Unknown index="21" dependencies="2 3 4 5 6 7 9 13 14 15 16 17 18 19 22 23 24 25 27 31 32 33 34 36"/>
-      <Unknown index="29" dependencies="2 4 5 6 7 9 13 14 15 16 18 22 23 24 25 26 27 28 31 32 33 34 36"/>
-      <Unknown index="30" dependencies="2 3 4 5 6 7 9 13 14 15 16 18 22 23 24 25 26 27 28 31 32 33 34 36"/>
-      <Unknown index="38" dependencies="2 4 5 6 7 9 13 14 15 16 18 22 23 24 25 27 31 32 33 34 35 36 37"/>
-      <Unknown index="39" dependencies="2 3 4 5 6 7 9 13 14 15 16 18 22 23 24 25 27 31 32 33 34 35 36 37"/>
+      <Unknown index="13" dependencies="2 4 5 6 7 8 9 10 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
+      <Unknown index="14" dependencies="2 3 4 5 6 7 8 9 10 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
+      <Unknown index="27" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 24 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
+      <Unknown index="28" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 24 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
+      <Unknown index="41" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 38 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
+      <Unknown index="42" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 38 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
+      <Unknown index="55" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 52 53 54 57 58 59 60 61"/>
+      <Unknown index="56" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 52 53 54 57 58 59 60 61"/>
     </InitialUnknowns>
   </ModelStructure>
 

@@ -6,7 +6,7 @@
   fmiVersion="3.0"
   modelName="LVCA"
   instantiationToken="{6d0e3c2a-8f4b-4e51-a7c9-000000000004}"
-  description="LVCA collision avoidance on the linear velocity only, for 4 robots (docs/method.md; paper eqs. 7-14): a zero-time block with direct feedthrough"
+  description="LVCA collision avoidance on the linear velocity only, for 4 robots (docs/method.md; paper eqs. 7-14): a zero-time block with direct feedthrough; variant = 1 runs the safe variant, whose hold state each doStep advances"
   generationTool="lvca-cosim models/build.py"
   variableNamingConvention="structured">
 
@@ -24,6 +24,9 @@
     canReturnEarlyAfterIntermediateUpdate="false"/>
 
   <UnitDefinitions>
+    <Unit name="1">
+      <BaseUnit />
+    </Unit>
     <Unit name="m">
       <BaseUnit m="1"/>
     </Unit>
@@ -35,6 +38,9 @@
     </Unit>
     <Unit name="m/s">
       <BaseUnit m="1" s="-1"/>
+    </Unit>
+    <Unit name="m/s2">
+      <BaseUnit m="1" s="-2"/>
     </Unit>
     <Unit name="N">
       <BaseUnit kg="1" m="1" s="-2"/>
@@ -57,97 +63,141 @@
       description="Time horizon of the velocity obstacles, &gt; 0 (paper: 5 s). +inf (no horizon, VO^inf) is set as IEEE infinity, or as 1.7976931348623157e308 (DBL_MAX) where a file or tool cannot hold inf"/>
     <Float64 name="k_v" valueReference="2" causality="parameter" variability="fixed" initial="exact" start="25" unit="N.s/m"
       description="Haptic gain of paper eq. 14 (paper: 25 N.s/m)"/>
-    <Float64 name="robot1.x" valueReference="3" causality="input" variability="continuous" start="0" unit="m"
+    <Float64 name="variant" valueReference="3" causality="parameter" variability="fixed" initial="exact" start="0" unit="1"
+      description="The filter: 0, the paper's (the default); 1, the safe variant (docs/method.md, 'The safe variant'), which needs every robot's footprint_radius and braking model brake_* and keeps a hold state that each doStep advances"/>
+    <Float64 name="h" valueReference="4" causality="parameter" variability="fixed" initial="exact" start="0.01" unit="s"
+      description="Communication step the safe variant's bound assumes: a command holds for h; doStep refuses a longer step, &gt; 0"/>
+    <Float64 name="robot1.x" valueReference="5" causality="input" variability="continuous" start="0" unit="m"
       description="x coordinate of robot 1 (its plant's output)"/>
-    <Float64 name="robot1.y" valueReference="4" causality="input" variability="continuous" start="0" unit="m"
+    <Float64 name="robot1.y" valueReference="6" causality="input" variability="continuous" start="0" unit="m"
       description="y coordinate of robot 1 (its plant's output)"/>
-    <Float64 name="robot1.theta" valueReference="5" causality="input" variability="continuous" start="0" unit="rad"
+    <Float64 name="robot1.theta" valueReference="7" causality="input" variability="continuous" start="0" unit="rad"
       description="Heading of robot 1, counter-clockwise from the x axis"/>
-    <Float64 name="robot1.v" valueReference="6" causality="input" variability="continuous" start="0" unit="m/s"
+    <Float64 name="robot1.v" valueReference="8" causality="input" variability="continuous" start="0" unit="m/s"
       description="Measured signed forward speed of robot 1, negative when reversing"/>
-    <Float64 name="robot1.v_ref" valueReference="7" causality="input" variability="continuous" start="0" unit="m/s"
+    <Float64 name="robot1.v_ref" valueReference="9" causality="input" variability="continuous" start="0" unit="m/s"
       description="Linear velocity reference of robot 1's operator"/>
-    <Float64 name="robot1.radius" valueReference="8" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m"
+    <Float64 name="robot1.radius" valueReference="10" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m"
       description="Safety radius of robot 1: the disc the filter keeps apart from the others, &gt; 0"/>
-    <Float64 name="robot1.v_max" valueReference="9" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m/s"
+    <Float64 name="robot1.v_max" valueReference="11" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m/s"
       description="Largest admissible |v| of robot 1, &gt;= 0"/>
-    <Float64 name="robot1.v_new" valueReference="10" causality="output" variability="continuous" initial="calculated" unit="m/s"
+    <Float64 name="robot1.v_new" valueReference="12" causality="output" variability="continuous" initial="calculated" unit="m/s"
       description="New linear velocity reference of robot 1 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched"/>
-    <Float64 name="robot1.force" valueReference="11" causality="output" variability="continuous" initial="calculated" unit="N"
+    <Float64 name="robot1.force" valueReference="13" causality="output" variability="continuous" initial="calculated" unit="N"
       description="Haptic force for robot 1's operator, -k_v (v_ref - v_new) (paper eq. 14)"/>
-    <Float64 name="robot2.x" valueReference="12" causality="input" variability="continuous" start="0" unit="m"
+    <Float64 name="robot1.footprint_radius" valueReference="14" causality="parameter" variability="fixed" initial="exact" start="0.3" unit="m"
+      description="Real radius of robot 1, which the safe variant keeps apart from the others' and from obstacles, &gt; 0"/>
+    <Float64 name="robot1.brake_lag" valueReference="15" causality="parameter" variability="fixed" initial="exact" start="0" unit="s"
+      description="Braking model of robot 1 (lvca analyze): the stopping path from speed v is lag |v| + v^2 / (2 decel); lag &gt;= 0"/>
+    <Float64 name="robot1.brake_decel" valueReference="16" causality="parameter" variability="fixed" initial="exact" start="1.7976931348623157e+308" unit="m/s2"
+      description="Braking model of robot 1: its deceleration, &gt; 0; no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the getter answers as infinity"/>
+    <Float64 name="robot1.brake_delay" valueReference="17" causality="parameter" variability="fixed" initial="exact" start="0" unit="s"
+      description="Loop delay of robot 1 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0"/>
+    <Float64 name="robot1.brake_creep" valueReference="18" causality="parameter" variability="fixed" initial="exact" start="0" unit="m/s"
+      description="Creep of robot 1: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0"/>
+    <Float64 name="robot2.x" valueReference="19" causality="input" variability="continuous" start="0" unit="m"
       description="x coordinate of robot 2 (its plant's output)"/>
-    <Float64 name="robot2.y" valueReference="13" causality="input" variability="continuous" start="0" unit="m"
+    <Float64 name="robot2.y" valueReference="20" causality="input" variability="continuous" start="0" unit="m"
       description="y coordinate of robot 2 (its plant's output)"/>
-    <Float64 name="robot2.theta" valueReference="14" causality="input" variability="continuous" start="0" unit="rad"
+    <Float64 name="robot2.theta" valueReference="21" causality="input" variability="continuous" start="0" unit="rad"
       description="Heading of robot 2, counter-clockwise from the x axis"/>
-    <Float64 name="robot2.v" valueReference="15" causality="input" variability="continuous" start="0" unit="m/s"
+    <Float64 name="robot2.v" valueReference="22" causality="input" variability="continuous" start="0" unit="m/s"
       description="Measured signed forward speed of robot 2, negative when reversing"/>
-    <Float64 name="robot2.v_ref" valueReference="16" causality="input" variability="continuous" start="0" unit="m/s"
+    <Float64 name="robot2.v_ref" valueReference="23" causality="input" variability="continuous" start="0" unit="m/s"
       description="Linear velocity reference of robot 2's operator"/>
-    <Float64 name="robot2.radius" valueReference="17" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m"
+    <Float64 name="robot2.radius" valueReference="24" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m"
       description="Safety radius of robot 2: the disc the filter keeps apart from the others, &gt; 0"/>
-    <Float64 name="robot2.v_max" valueReference="18" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m/s"
+    <Float64 name="robot2.v_max" valueReference="25" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m/s"
       description="Largest admissible |v| of robot 2, &gt;= 0"/>
-    <Float64 name="robot2.v_new" valueReference="19" causality="output" variability="continuous" initial="calculated" unit="m/s"
+    <Float64 name="robot2.v_new" valueReference="26" causality="output" variability="continuous" initial="calculated" unit="m/s"
       description="New linear velocity reference of robot 2 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched"/>
-    <Float64 name="robot2.force" valueReference="20" causality="output" variability="continuous" initial="calculated" unit="N"
+    <Float64 name="robot2.force" valueReference="27" causality="output" variability="continuous" initial="calculated" unit="N"
       description="Haptic force for robot 2's operator, -k_v (v_ref - v_new) (paper eq. 14)"/>
-    <Float64 name="robot3.x" valueReference="21" causality="input" variability="continuous" start="0" unit="m"
+    <Float64 name="robot2.footprint_radius" valueReference="28" causality="parameter" variability="fixed" initial="exact" start="0.3" unit="m"
+      description="Real radius of robot 2, which the safe variant keeps apart from the others' and from obstacles, &gt; 0"/>
+    <Float64 name="robot2.brake_lag" valueReference="29" causality="parameter" variability="fixed" initial="exact" start="0" unit="s"
+      description="Braking model of robot 2 (lvca analyze): the stopping path from speed v is lag |v| + v^2 / (2 decel); lag &gt;= 0"/>
+    <Float64 name="robot2.brake_decel" valueReference="30" causality="parameter" variability="fixed" initial="exact" start="1.7976931348623157e+308" unit="m/s2"
+      description="Braking model of robot 2: its deceleration, &gt; 0; no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the getter answers as infinity"/>
+    <Float64 name="robot2.brake_delay" valueReference="31" causality="parameter" variability="fixed" initial="exact" start="0" unit="s"
+      description="Loop delay of robot 2 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0"/>
+    <Float64 name="robot2.brake_creep" valueReference="32" causality="parameter" variability="fixed" initial="exact" start="0" unit="m/s"
+      description="Creep of robot 2: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0"/>
+    <Float64 name="robot3.x" valueReference="33" causality="input" variability="continuous" start="0" unit="m"
       description="x coordinate of robot 3 (its plant's output)"/>
-    <Float64 name="robot3.y" valueReference="22" causality="input" variability="continuous" start="0" unit="m"
+    <Float64 name="robot3.y" valueReference="34" causality="input" variability="continuous" start="0" unit="m"
       description="y coordinate of robot 3 (its plant's output)"/>
-    <Float64 name="robot3.theta" valueReference="23" causality="input" variability="continuous" start="0" unit="rad"
+    <Float64 name="robot3.theta" valueReference="35" causality="input" variability="continuous" start="0" unit="rad"
       description="Heading of robot 3, counter-clockwise from the x axis"/>
-    <Float64 name="robot3.v" valueReference="24" causality="input" variability="continuous" start="0" unit="m/s"
+    <Float64 name="robot3.v" valueReference="36" causality="input" variability="continuous" start="0" unit="m/s"
       description="Measured signed forward speed of robot 3, negative when reversing"/>
-    <Float64 name="robot3.v_ref" valueReference="25" causality="input" variability="continuous" start="0" unit="m/s"
+    <Float64 name="robot3.v_ref" valueReference="37" causality="input" variability="continuous" start="0" unit="m/s"
       description="Linear velocity reference of robot 3's operator"/>
-    <Float64 name="robot3.radius" valueReference="26" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m"
+    <Float64 name="robot3.radius" valueReference="38" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m"
       description="Safety radius of robot 3: the disc the filter keeps apart from the others, &gt; 0"/>
-    <Float64 name="robot3.v_max" valueReference="27" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m/s"
+    <Float64 name="robot3.v_max" valueReference="39" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m/s"
       description="Largest admissible |v| of robot 3, &gt;= 0"/>
-    <Float64 name="robot3.v_new" valueReference="28" causality="output" variability="continuous" initial="calculated" unit="m/s"
+    <Float64 name="robot3.v_new" valueReference="40" causality="output" variability="continuous" initial="calculated" unit="m/s"
       description="New linear velocity reference of robot 3 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched"/>
-    <Float64 name="robot3.force" valueReference="29" causality="output" variability="continuous" initial="calculated" unit="N"
+    <Float64 name="robot3.force" valueReference="41" causality="output" variability="continuous" initial="calculated" unit="N"
       description="Haptic force for robot 3's operator, -k_v (v_ref - v_new) (paper eq. 14)"/>
-    <Float64 name="robot4.x" valueReference="30" causality="input" variability="continuous" start="0" unit="m"
+    <Float64 name="robot3.footprint_radius" valueReference="42" causality="parameter" variability="fixed" initial="exact" start="0.3" unit="m"
+      description="Real radius of robot 3, which the safe variant keeps apart from the others' and from obstacles, &gt; 0"/>
+    <Float64 name="robot3.brake_lag" valueReference="43" causality="parameter" variability="fixed" initial="exact" start="0" unit="s"
+      description="Braking model of robot 3 (lvca analyze): the stopping path from speed v is lag |v| + v^2 / (2 decel); lag &gt;= 0"/>
+    <Float64 name="robot3.brake_decel" valueReference="44" causality="parameter" variability="fixed" initial="exact" start="1.7976931348623157e+308" unit="m/s2"
+      description="Braking model of robot 3: its deceleration, &gt; 0; no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the getter answers as infinity"/>
+    <Float64 name="robot3.brake_delay" valueReference="45" causality="parameter" variability="fixed" initial="exact" start="0" unit="s"
+      description="Loop delay of robot 3 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0"/>
+    <Float64 name="robot3.brake_creep" valueReference="46" causality="parameter" variability="fixed" initial="exact" start="0" unit="m/s"
+      description="Creep of robot 3: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0"/>
+    <Float64 name="robot4.x" valueReference="47" causality="input" variability="continuous" start="0" unit="m"
       description="x coordinate of robot 4 (its plant's output)"/>
-    <Float64 name="robot4.y" valueReference="31" causality="input" variability="continuous" start="0" unit="m"
+    <Float64 name="robot4.y" valueReference="48" causality="input" variability="continuous" start="0" unit="m"
       description="y coordinate of robot 4 (its plant's output)"/>
-    <Float64 name="robot4.theta" valueReference="32" causality="input" variability="continuous" start="0" unit="rad"
+    <Float64 name="robot4.theta" valueReference="49" causality="input" variability="continuous" start="0" unit="rad"
       description="Heading of robot 4, counter-clockwise from the x axis"/>
-    <Float64 name="robot4.v" valueReference="33" causality="input" variability="continuous" start="0" unit="m/s"
+    <Float64 name="robot4.v" valueReference="50" causality="input" variability="continuous" start="0" unit="m/s"
       description="Measured signed forward speed of robot 4, negative when reversing"/>
-    <Float64 name="robot4.v_ref" valueReference="34" causality="input" variability="continuous" start="0" unit="m/s"
+    <Float64 name="robot4.v_ref" valueReference="51" causality="input" variability="continuous" start="0" unit="m/s"
       description="Linear velocity reference of robot 4's operator"/>
-    <Float64 name="robot4.radius" valueReference="35" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m"
+    <Float64 name="robot4.radius" valueReference="52" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m"
       description="Safety radius of robot 4: the disc the filter keeps apart from the others, &gt; 0"/>
-    <Float64 name="robot4.v_max" valueReference="36" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m/s"
+    <Float64 name="robot4.v_max" valueReference="53" causality="parameter" variability="fixed" initial="exact" start="0.5" unit="m/s"
       description="Largest admissible |v| of robot 4, &gt;= 0"/>
-    <Float64 name="robot4.v_new" valueReference="37" causality="output" variability="continuous" initial="calculated" unit="m/s"
+    <Float64 name="robot4.v_new" valueReference="54" causality="output" variability="continuous" initial="calculated" unit="m/s"
       description="New linear velocity reference of robot 4 (paper eq. 13): |v_new| &lt;= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the filter untouched"/>
-    <Float64 name="robot4.force" valueReference="38" causality="output" variability="continuous" initial="calculated" unit="N"
+    <Float64 name="robot4.force" valueReference="55" causality="output" variability="continuous" initial="calculated" unit="N"
       description="Haptic force for robot 4's operator, -k_v (v_ref - v_new) (paper eq. 14)"/>
+    <Float64 name="robot4.footprint_radius" valueReference="56" causality="parameter" variability="fixed" initial="exact" start="0.3" unit="m"
+      description="Real radius of robot 4, which the safe variant keeps apart from the others' and from obstacles, &gt; 0"/>
+    <Float64 name="robot4.brake_lag" valueReference="57" causality="parameter" variability="fixed" initial="exact" start="0" unit="s"
+      description="Braking model of robot 4 (lvca analyze): the stopping path from speed v is lag |v| + v^2 / (2 decel); lag &gt;= 0"/>
+    <Float64 name="robot4.brake_decel" valueReference="58" causality="parameter" variability="fixed" initial="exact" start="1.7976931348623157e+308" unit="m/s2"
+      description="Braking model of robot 4: its deceleration, &gt; 0; no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the getter answers as infinity"/>
+    <Float64 name="robot4.brake_delay" valueReference="59" causality="parameter" variability="fixed" initial="exact" start="0" unit="s"
+      description="Loop delay of robot 4 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0"/>
+    <Float64 name="robot4.brake_creep" valueReference="60" causality="parameter" variability="fixed" initial="exact" start="0" unit="m/s"
+      description="Creep of robot 4: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0"/>
   </ModelVariables>
 
   <ModelStructure>
-    <Output valueReference="10" dependencies="3 4 5 6 7 12 13 14 15 21 22 23 24 30 31 32 33"/>
-    <Output valueReference="11" dependencies="3 4 5 6 7 12 13 14 15 21 22 23 24 30 31 32 33"/>
-    <Output valueReference="19" dependencies="3 4 5 6 12 13 14 15 16 21 22 23 24 30 31 32 33"/>
-    <Output valueReference="20" dependencies="3 4 5 6 12 13 14 15 16 21 22 23 24 30 31 32 33"/>
-    <Output valueReference="28" dependencies="3 4 5 6 12 13 14 15 21 22 23 24 25 30 31 32 33"/>
-    <Output valueReference="29" dependencies="3 4 5 6 12 13 14 15 21 22 23 24 25 30 31 32 33"/>
-    <Output valueReference="37" dependencies="3 4 5 6 12 13 14 15 21 22 23 24 30 31 32 33 34"/>
-    <Output valueReference="38" dependencies="3 4 5 6 12 13 14 15 21 22 23 24 30 31 32 33 34"/>
-    <InitialUnknown valueReference="10" dependencies="1 3 4 5 6 7 8 9 12 13 14 15 17 21 22 23 24 26 30 31 32 33 35"/>
-    <InitialUnknown valueReference="11" dependencies="1 2 3 4 5 6 7 8 9 12 13 14 15 17 21 22 23 24 26 30 31 32 33 35"/>
-    <InitialUnknown valueReference="19" dependencies="1 3 4 5 6 8 12 13 14 15 16 17 18 21 22 23 24 26 30 31 32 33 35"/>
-    <InitialUnknown valueReference="20" dependencies="1 2 3 4 5 6 8 12 13 14 15 16 17 18 21 22 23 24 26 30 31 32 33 35"/>
-    <InitialUnknown valueReference="28" dependencies="1 3 4 5 6 8 12 13 14 15 17 21 22 23 24 25 26 27 30 31 32 33 35"/>
-    <InitialUnknown valueReference="29" dependencies="1 2 3 4 5 6 8 12 13 14 15 17 21 22 23 24 25 26 27 30 31 32 33 35"/>
-    <InitialUnknown valueReference="37" dependencies="1 3 4 5 6 8 12 13 14 15 17 21 22 23 24 26 30 31 32 33 34 35 36"/>
-    <InitialUnknown valueReference="38" dependencies="1 2 3 4 5 6 8 12 13 14 15 17 21 22 23 24 26 30 31 32 33 34 35 36"/>
+    <Output valueReference="12" dependencies="5 6 7 8 9 19 20 21 22 33 34 35 36 47 48 49 50"/>
+    <Output valueReference="13" dependencies="5 6 7 8 9 19 20 21 22 33 34 35 36 47 48 49 50"/>
+    <Output valueReference="26" dependencies="5 6 7 8 19 20 21 22 23 33 34 35 36 47 48 49 50"/>
+    <Output valueReference="27" dependencies="5 6 7 8 19 20 21 22 23 33 34 35 36 47 48 49 50"/>
+    <Output valueReference="40" dependencies="5 6 7 8 19 20 21 22 33 34 35 36 37 47 48 49 50"/>
+    <Output valueReference="41" dependencies="5 6 7 8 19 20 21 22 33 34 35 36 37 47 48 49 50"/>
+    <Output valueReference="54" dependencies="5 6 7 8 19 20 21 22 33 34 35 36 47 48 49 50 51"/>
+    <Output valueReference="55" dependencies="5 6 7 8 19 20 21 22 33 34 35 36 47 48 49 50 51"/>
+    <InitialUnknown valueReference="12" dependencies="1 3 4 5 6 7 8 9 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
+    <InitialUnknown valueReference="13" dependencies="1 2 3 4 5 6 7 8 9 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
+    <InitialUnknown valueReference="26" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 23 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
+    <InitialUnknown valueReference="27" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 23 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
+    <InitialUnknown valueReference="40" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 37 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
+    <InitialUnknown valueReference="41" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 37 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
+    <InitialUnknown valueReference="54" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 51 52 53 56 57 58 59 60"/>
+    <InitialUnknown valueReference="55" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 51 52 53 56 57 58 59 60"/>
   </ModelStructure>
 
 </fmiModelDescription>

@@ -11,6 +11,7 @@
       <SourceFile name="instance.c"/>
       <SourceFile name="model.c"/>
       <SourceFile name="lvca_kernel.c"/>
+      <SourceFile name="lvca_safe.c"/>
     </SourceFileSet>
     <Library name="m" external="true" description="C maths library (sqrt, cos, sin); part of the C runtime on Windows"/>
   </BuildConfiguration>

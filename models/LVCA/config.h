@@ -20,8 +20,8 @@
 #define N_ROBOTS            4
 #define INSTANTIATION_TOKEN "{6d0e3c2a-8f4b-4e51-a7c9-000000000004}"
 
-#define ROBOT_BASE   3
-#define ROBOT_STRIDE 9
+#define ROBOT_BASE   5
+#define ROBOT_STRIDE 14
 
 /* Offsets inside a robot's block. */
 typedef enum {
@@ -38,7 +38,14 @@ typedef enum {
 
     /* outputs, direct feedthrough of the inputs */
     ro_v_new  = 7,   /* m/s, the filtered linear reference */
-    ro_force  = 8    /* N, the haptic force -k_v (v_ref - v_new) */
+    ro_force  = 8,   /* N, the haptic force -k_v (v_ref - v_new) */
+
+    /* parameters of the safe variant (variant = 1; lvca.Braking's fields) */
+    ro_footprint_radius = 9,    /* m, the robot's real radius, > 0 */
+    ro_brake_lag        = 10,   /* s, >= 0: B(v) = lag |v| + v^2 / (2 decel) */
+    ro_brake_decel      = 11,   /* m/s^2, > 0, +inf (or DBL_MAX) for no limit */
+    ro_brake_delay      = 12,   /* s, >= 0, the loop's delay */
+    ro_brake_creep      = 13    /* m/s, >= 0, the creep while commanded 0 and turning */
 } RobotField;
 
 typedef enum {
@@ -47,21 +54,35 @@ typedef enum {
     /* parameters (causality=parameter, variability=fixed) */
     vr_tau      = 1,   /* s, time horizon, > 0, +inf allowed */
     vr_k_v      = 2,   /* N.s/m, haptic gain */
+    vr_variant  = 3,   /* 0: the paper's filter, 1: the safe variant (lvca_safe.h) */
+    vr_h        = 4,   /* s, the communication step the safe variant's bound assumes, > 0 */
 
     N_VARIABLES = ROBOT_BASE + ROBOT_STRIDE * N_ROBOTS
 } ValueReference;
 
 typedef struct {
     /* parameters */
-    double tau, k_v;
+    double tau, k_v, variant, h;
     double radius[N_ROBOTS], v_max[N_ROBOTS];
+    double footprint_radius[N_ROBOTS], brake_lag[N_ROBOTS], brake_decel[N_ROBOTS];
+    double brake_delay[N_ROBOTS], brake_creep[N_ROBOTS];
 
     /* inputs */
     double x[N_ROBOTS], y[N_ROBOTS], theta[N_ROBOTS], v[N_ROBOTS], v_ref[N_ROBOTS];
 
-    /* outputs: a cache of the kernel's result for the current inputs and
-     * parameters, valid while outputs_valid is nonzero (every set clears it) */
-    double v_new[N_ROBOTS], force[N_ROBOTS];
+    /* the safe variant's state (lvca.HoldState): where each held robot
+     * settled, (x, y) per robot, and whether it is anchored; it advances at
+     * each doStep (to next_anchor, next_anchored) */
+    double anchor[2 * N_ROBOTS];
+    unsigned char anchored[N_ROBOTS];
+
+    /* outputs: a cache of the kernel's result for the current inputs,
+     * parameters and state, valid while outputs_valid is nonzero (every set
+     * and every doStep clears it); v_paper is the paper filter's v_new, and
+     * next_* the state after this step (safe variant) */
+    double v_new[N_ROBOTS], force[N_ROBOTS], v_paper[N_ROBOTS];
+    double next_anchor[2 * N_ROBOTS];
+    unsigned char next_anchored[N_ROBOTS];
     int outputs_valid;
 } ModelData;
 

@@ -1,12 +1,22 @@
 /* LVCA: collision avoidance on the linear velocity only, for N_ROBOTS robots
  * (docs/method.md; paper eqs. 7-14).
  *
- * A zero-time block: the outputs are a pure function of the inputs and the
- * parameters at the same instant (direct feedthrough), there is no state, and
- * doStep only marks time. Every robot's v_new is computed from one snapshot
- * of all the inputs by the same C kernel the Python library uses
- * (lvca_kernel.c), so the FMU and lvca.lvca_filter agree to the last bit;
- * the force is paper eq. 14, f = -k_v (v_ref - v_new).
+ * A zero-time block: the outputs are a function of the inputs and the
+ * parameters at the same instant (direct feedthrough). Every robot's v_new is
+ * computed from one snapshot of all the inputs by the same C kernel the
+ * Python library uses, so the FMU and the library agree to the last bit; the
+ * force is paper eq. 14, f = -k_v (v_ref - v_new).
+ *
+ * The parameter variant chooses the filter. 0, the default: the paper's
+ * (lvca_kernel.c, lvca.lvca_filter); there is no state and doStep only marks
+ * time. 1: the safe variant (lvca_safe.c, lvca.lvca_filter_safe, docs/method.md
+ * "The safe variant"), from each robot's footprint_radius and braking model
+ * (brake_*) and the step h; it keeps the hold's state (lvca.HoldState: where
+ * a held robot settled), which the outputs read and each doStep advances: the
+ * outputs at a communication point are those of the state at that point and
+ * the current inputs, and doStep moves the state on as lvca_filter_safe does
+ * once per step. doStep refuses a step longer than h, the time the bound lets
+ * a command hold.
  *
  * The kernel runs lazily, on the first get after any input or parameter
  * changed, rather than in every setter: a master sets 5 N inputs one by one
@@ -16,7 +26,10 @@
 #include <math.h>
 #include <stdio.h>
 
+#include <string.h>
+
 #include "lvca_kernel.h"
+#include "lvca_safe.h"
 #include "model.h"
 
 /* Start values: they must equal the start attributes in FMI2.xml and
@@ -26,14 +39,30 @@
 #define DEFAULT_K_V    25.0   /* N.s/m, the paper's */
 #define DEFAULT_RADIUS 0.5    /* m, the paper's */
 #define DEFAULT_V_MAX  0.5    /* m/s */
+#define DEFAULT_VARIANT 0.0   /* the paper's filter */
+#define DEFAULT_H      0.01   /* s, the scenarios' default step */
+#define DEFAULT_FOOTPRINT_RADIUS 0.3  /* m, the scenarios' default */
+#define DEFAULT_BRAKE_LAG   0.0       /* s */
+#define DEFAULT_BRAKE_DECEL INFINITY  /* m/s^2: no limit (the descriptions say DBL_MAX) */
+#define DEFAULT_BRAKE_DELAY 0.0       /* s */
+#define DEFAULT_BRAKE_CREEP 0.0       /* m/s */
 
 void model_set_defaults(ModelData *m) {
     int i;
     m->tau = DEFAULT_TAU;
     m->k_v = DEFAULT_K_V;
+    m->variant = DEFAULT_VARIANT;
+    m->h = DEFAULT_H;
     for (i = 0; i < N_ROBOTS; i++) {
         m->radius[i] = DEFAULT_RADIUS;
         m->v_max[i] = DEFAULT_V_MAX;
+        m->footprint_radius[i] = DEFAULT_FOOTPRINT_RADIUS;
+        m->brake_lag[i] = DEFAULT_BRAKE_LAG;
+        m->brake_decel[i] = DEFAULT_BRAKE_DECEL;
+        m->brake_delay[i] = DEFAULT_BRAKE_DELAY;
+        m->brake_creep[i] = DEFAULT_BRAKE_CREEP;
+        m->anchor[2 * i] = m->anchor[2 * i + 1] = 0.0;
+        m->anchored[i] = 0;
         m->x[i] = 0.0;
         m->y[i] = 0.0;
         m->theta[i] = 0.0;
@@ -41,25 +70,41 @@ void model_set_defaults(ModelData *m) {
         m->v_ref[i] = 0.0;
         m->v_new[i] = 0.0;
         m->force[i] = 0.0;
+        m->v_paper[i] = 0.0;
+        m->next_anchor[2 * i] = m->next_anchor[2 * i + 1] = 0.0;
+        m->next_anchored[i] = 0;
     }
     m->outputs_valid = 0;
 }
 
 void model_initialize(ModelData *m) { m->outputs_valid = 0; }
 
+static ModelStatus update_outputs(ModelData *m, char *message, size_t message_size);
+
+static int safe_variant(const ModelData *m) { return m->variant == 1.0; }
+
 ModelStatus model_do_step(ModelData *m, double h, char *message, size_t message_size) {
-    /* no state: the outputs at the next communication point follow from the
-     * inputs set for it */
-    (void)m;
-    (void)h;
-    (void)message;
-    (void)message_size;
+    /* the paper's filter has no state: the outputs at the next communication
+     * point follow from the inputs set for it */
+    if (!safe_variant(m)) return MODEL_OK;
+    if (h > m->h * (1.0 + 1e-9)) {
+        snprintf(message, message_size, "doStep of %g s is longer than the parameter h = %g s: the safe "
+                 "variant's bound lets a command hold for h only; set h to the master's step", h, m->h);
+        return MODEL_ERROR;
+    }
+    /* the state after this step is that of the outputs for the current inputs
+     * (computed now if no one asked for them) */
+    if (!m->outputs_valid && update_outputs(m, message, message_size) != MODEL_OK) return MODEL_ERROR;
+    memcpy(m->anchor, m->next_anchor, sizeof m->anchor);
+    memcpy(m->anchored, m->next_anchored, sizeof m->anchored);
+    m->outputs_valid = 0;
     return MODEL_OK;
 }
 
-static const char *const global_names[ROBOT_BASE] = { "time", "tau", "k_v" };
+static const char *const global_names[ROBOT_BASE] = { "time", "tau", "k_v", "variant", "h" };
 static const char *const field_names[ROBOT_STRIDE] = {
     "x", "y", "theta", "v", "v_ref", "radius", "v_max", "v_new", "force",
+    "footprint_radius", "brake_lag", "brake_decel", "brake_delay", "brake_creep",
 };
 
 /* The global's name, or a robot variable's field name ("v_new"); see
@@ -78,30 +123,47 @@ static const char *variable_label(ValueReference vr, char *buffer, size_t size) 
     return buffer;
 }
 
-/* Runs the kernel on the current inputs. The setters have already refused
- * every value the kernel would reject, so only memory can fail. The model
- * data must stay plain bytes for the FMU state functions, so the kernel's
- * scratch is not kept there: up to 64 KiB (a few hundred robots) it is a
- * fixed-size workspace on the stack (lvca_workspace_init), so that an
- * evaluation allocates nothing; beyond, NULL lets the kernel allocate it. */
-#if LVCA_WORKSPACE_BYTES(N_ROBOTS) <= 65536
-#define SCRATCH_DOUBLES (LVCA_WORKSPACE_BYTES(N_ROBOTS) / 8 + 1)
+/* Runs the kernel on the current inputs (and, in the safe variant, the hold
+ * state: the state after the step goes to next_anchor and next_anchored). The
+ * setters have already refused every value the kernels would reject, so only
+ * memory can fail. The model data must stay plain bytes for the FMU state
+ * functions, so the kernels' scratch is not kept there: up to 64 KiB (a few
+ * hundred robots) it is one fixed-size buffer on the stack, the paper
+ * kernel's workspace (lvca_workspace_init) and then the safe pass's scratch,
+ * so that an evaluation allocates nothing; beyond, NULL lets the kernels
+ * allocate it. */
+#define PAPER_BYTES LVCA_WORKSPACE_BYTES(N_ROBOTS)
+#define SAFE_BYTES LVCA_SAFE_SCRATCH_BYTES(N_ROBOTS)
+#if PAPER_BYTES <= 65536 && SAFE_BYTES <= 65536
+#define SCRATCH_DOUBLES ((PAPER_BYTES > SAFE_BYTES ? PAPER_BYTES : SAFE_BYTES) / 8 + 1)
 #endif
 static ModelStatus update_outputs(ModelData *m, char *message, size_t message_size) {
-    int bad_index = 0, bad_field, status;
+    int bad_index = 0, bad_field, status, i, safe = safe_variant(m);
     lvca_workspace *workspace = NULL;
+    void *safe_scratch = NULL;
 #ifdef SCRATCH_DOUBLES
     double scratch[SCRATCH_DOUBLES];
     workspace = lvca_workspace_init(scratch, sizeof scratch, N_ROBOTS);
+    safe_scratch = scratch;
 #endif
     status = lvca_solve(N_ROBOTS, m->x, m->y, m->theta, m->v, m->v_ref, m->radius, m->v_max,
-                        m->tau, m->k_v, m->v_new, m->force, workspace);
+                        m->tau, m->k_v, safe ? m->v_paper : m->v_new, safe ? NULL : m->force,
+                        workspace);
     if (status == LVCA_ERR_INPUT) {
         bad_field = lvca_find_bad_input(N_ROBOTS, m->x, m->y, m->theta, m->v, m->v_ref, m->radius,
                                         N_ROBOTS, m->v_max, N_ROBOTS, m->tau, &bad_index);
         snprintf(message, message_size, "the LVCA kernel refused its input (field %d, robot%d; "
                  "tau = %g s)", bad_field, bad_index + 1, m->tau);
         return MODEL_ERROR;
+    }
+    if (status == LVCA_OK && safe) {
+        memcpy(m->next_anchor, m->anchor, sizeof m->anchor);
+        memcpy(m->next_anchored, m->anchored, sizeof m->anchored);
+        status = lvca_safe_solve(N_ROBOTS, m->x, m->y, m->theta, m->v, m->v_ref, m->v_max, m->v_paper, m->h,
+                                 m->footprint_radius, m->brake_lag, m->brake_decel, m->brake_delay,
+                                 m->brake_creep, NULL, m->next_anchor, m->next_anchored, m->v_new, NULL,
+                                 NULL, NULL, safe_scratch, NULL);
+        for (i = 0; i < N_ROBOTS; i++) m->force[i] = -m->k_v * (m->v_ref[i] - m->v_new[i]);  /* eq. 14 */
     }
     if (status != LVCA_OK) {
         snprintf(message, message_size, "the LVCA kernel failed with status %d (out of memory "
@@ -118,6 +180,8 @@ ModelStatus model_get_float64(const ModelData *m, ValueReference vr, double *val
 
     if (vr == vr_tau) { *value = m->tau; return MODEL_OK; }
     if (vr == vr_k_v) { *value = m->k_v; return MODEL_OK; }
+    if (vr == vr_variant) { *value = m->variant; return MODEL_OK; }
+    if (vr == vr_h) { *value = m->h; return MODEL_OK; }
     if ((unsigned)vr < ROBOT_BASE || (unsigned)vr >= N_VARIABLES) {
         /* vr_time is answered by the instance layer, which owns the clock */
         snprintf(message, message_size, "unknown value reference %u", (unsigned)vr);
@@ -140,7 +204,12 @@ ModelStatus model_get_float64(const ModelData *m, ValueReference vr, double *val
     case ro_radius: *value = m->radius[robot]; break;
     case ro_v_max:  *value = m->v_max[robot]; break;
     case ro_v_new:  *value = m->v_new[robot]; break;
-    default:        *value = m->force[robot]; break;
+    case ro_force:  *value = m->force[robot]; break;
+    case ro_footprint_radius: *value = m->footprint_radius[robot]; break;
+    case ro_brake_lag:   *value = m->brake_lag[robot]; break;
+    case ro_brake_decel: *value = m->brake_decel[robot]; break;
+    case ro_brake_delay: *value = m->brake_delay[robot]; break;
+    default:             *value = m->brake_creep[robot]; break;
     }
     return MODEL_OK;
 }
@@ -152,12 +221,28 @@ static ParameterSlot parameter_slot(ModelData *m, ValueReference vr) {
     unsigned robot, field;
     if (vr == vr_tau) { p.slot = &m->tau; p.must_be_positive = 1; return p; }
     if (vr == vr_k_v) { p.slot = &m->k_v; return p; }
+    if (vr == vr_variant) { p.slot = &m->variant; return p; }  /* 0 or 1: model_set_float64 */
+    if (vr == vr_h) { p.slot = &m->h; p.must_be_positive = 1; return p; }
     if ((unsigned)vr < ROBOT_BASE || (unsigned)vr >= N_VARIABLES) return p;
     robot = ((unsigned)vr - ROBOT_BASE) / ROBOT_STRIDE;
     field = ((unsigned)vr - ROBOT_BASE) % ROBOT_STRIDE;
-    if (field == ro_radius) { p.slot = &m->radius[robot]; p.must_be_positive = 1; }
-    if (field == ro_v_max) { p.slot = &m->v_max[robot]; p.must_be_nonnegative = 1; }
+    switch (field) {
+    case ro_radius: p.slot = &m->radius[robot]; p.must_be_positive = 1; break;
+    case ro_v_max: p.slot = &m->v_max[robot]; p.must_be_nonnegative = 1; break;
+    case ro_footprint_radius: p.slot = &m->footprint_radius[robot]; p.must_be_positive = 1; break;
+    case ro_brake_lag: p.slot = &m->brake_lag[robot]; p.must_be_nonnegative = 1; break;
+    case ro_brake_decel: p.slot = &m->brake_decel[robot]; p.must_be_positive = 1; break;
+    case ro_brake_delay: p.slot = &m->brake_delay[robot]; p.must_be_nonnegative = 1; break;
+    case ro_brake_creep: p.slot = &m->brake_creep[robot]; p.must_be_nonnegative = 1; break;
+    default: break;
+    }
     return p;
+}
+
+/* Whether vr is robot field `field` of some robot. */
+static int is_field(ValueReference vr, unsigned field) {
+    return (unsigned)vr >= ROBOT_BASE && (unsigned)vr < N_VARIABLES
+           && ((unsigned)vr - ROBOT_BASE) % ROBOT_STRIDE == field;
 }
 
 /* Where an input lives, or NULL. */
@@ -186,9 +271,15 @@ ModelStatus model_set_float64(ModelData *m, ValueReference vr, double value,
      * host may set IEEE infinity, or DBL_MAX where a file or a tool cannot hold
      * inf (XML start values, SSP parameter values, libcosim's parser): both
      * mean +inf, and the getter then answers inf. */
-    if (vr == vr_tau && (value == INFINITY || value == DBL_MAX)) value = INFINITY;
+    if ((vr == vr_tau || is_field(vr, ro_brake_decel)) && (value == INFINITY || value == DBL_MAX))
+        value = INFINITY;  /* brake_decel = inf: no deceleration limit, likewise */
     else if (setter_check_value(vr, name, value, message, message_size) != MODEL_OK)
         return MODEL_ERROR;
+    if (vr == vr_variant && value != 0.0 && value != 1.0) {
+        snprintf(message, message_size, "variant = %g: must be 0 (the paper's filter) or 1 (the safe "
+                 "variant); the value was not set", value);
+        return MODEL_ERROR;
+    }
     input = input_slot(m, vr);
     if (input != NULL) {
         *input = value;
