@@ -46,6 +46,13 @@ silently start at (0, 0): call ``EcosSimulation.init(parameter_set=
 package. tau = inf is written as 1.7976931348623157e308 (DBL_MAX), which
 the LVCA FMU reads as +inf: libcosim cannot parse the xs:double "INF".
 
+Variant. With ``filter.variant = "safe"`` the LVCA FMU runs the safe variant
+(its parameter variant = 1) with the scenario's h and each robot's
+footprint_radius and braking model (``filter.braking``, resolved as ``lvca
+run`` does), the model's delay lengthened by the one step of the parallel
+master; the package then equals ``lvca run`` with ``delay = h`` whose
+braking models' delays are h longer.
+
 ecospy and libcosimpy are optional (the ``cosim`` extra); exporting needs
 neither, and nothing in the core imports this module.
 """
@@ -326,6 +333,20 @@ def _commands(scenario, commands_dir: Path | None) -> tuple[list[list[float]], l
     return v_ref, omega_ref
 
 
+def _safe_parameters(scenario) -> dict[str, float]:
+    """The LVCA FMU's parameters of the safe variant: variant = 1, the step h, and each robot's
+    footprint and braking model, its delay lengthened by the step the package's parallel master
+    adds (see Timing), which the bound must cover."""
+    lag, decel, delay, creep = scenario.filter.braking_model.arrays(len(scenario.robots))
+    out = {"variant": 1.0, "h": scenario.h}
+    for i, robot in enumerate(scenario.robots, start=1):
+        out |= {f"robot{i}.footprint_radius": robot.footprint_radius, f"robot{i}.brake_lag": float(lag[i - 1]),
+                f"robot{i}.brake_decel": float(decel[i - 1]),
+                f"robot{i}.brake_delay": float(delay[i - 1]) + scenario.h,
+                f"robot{i}.brake_creep": float(creep[i - 1])}
+    return out
+
+
 def _number(value: float) -> str:
     if value == math.inf:
         return repr(sys.float_info.max)  # libcosim cannot parse "INF"; the LVCA FMU reads DBL_MAX as inf
@@ -412,6 +433,10 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     if scenario.filter.method != "lvca":
         raise ExportError(f"filter.method = {scenario.filter.method!r}: the package carries the LVCA FMU, "
                           "so only method = \"lvca\" can be exported")
+    if scenario.filter.variant == "safe":  # the braking models, and safety_radius = "auto"
+        from .avoidance.braking import prepare
+
+        prepare(scenario)
     if scenario.delay != 0:
         raise ExportError(f"delay = {scenario.delay!r} s: the package has no transport delay block (its "
                           "parallel master adds one step by itself); export the scenario with delay = 0")
@@ -486,6 +511,8 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
         for i, robot in enumerate(scenario.robots, start=1):
             lvca_parameters[f"robot{i}.radius"] = robot.safety_radius
             lvca_parameters[f"robot{i}.v_max"] = robot.v_max
+        if scenario.filter.variant == "safe":
+            lvca_parameters |= _safe_parameters(scenario)
         components.append(_component(LVCA_COMPONENT, f"resources/{build.LVCA}.fmu", lvca_connectors,
                                      lvca_parameters))
         components.append(_component(COMMANDS_COMPONENT, f"resources/{COMMANDS_MODEL}.fmu",
