@@ -433,10 +433,6 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     if scenario.filter.method != "lvca":
         raise ExportError(f"filter.method = {scenario.filter.method!r}: the package carries the LVCA FMU, "
                           "so only method = \"lvca\" can be exported")
-    if scenario.filter.variant == "safe":  # the braking models, and safety_radius = "auto"
-        from .avoidance.braking import prepare
-
-        prepare(scenario)
     if scenario.delay != 0:
         raise ExportError(f"delay = {scenario.delay!r} s: the package has no transport delay block (its "
                           "parallel master adds one step by itself); export the scenario with delay = 0")
@@ -445,6 +441,10 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     if linked:
         raise ExportError(f"robot(s) {linked} have network delays (their [robots.delays] table): the package "
                           "has no network channels; export the scenario without delays")
+    if scenario.filter.variant == "safe":  # the braking models, and safety_radius = "auto"
+        from .avoidance.braking import prepare
+
+        prepare(scenario)  # after the refusals: "auto" measures the plants
     v_ref, omega_ref = _commands(scenario, Path(commands) if commands is not None else None)
     n = len(scenario.robots)
     out = Path(out)
