@@ -28,7 +28,7 @@ MARGIN = 0.005
 #: 1/s, the anchored hold's position gain: a creep c is held within c / HOLD_KP of the anchor.
 HOLD_KP = 2.0
 #: -, the hold's gain on the measured speed (command -HOLD_KD * v against the motion).
-HOLD_KD = 0.5
+HOLD_KD = 2.0
 
 
 def stopping_distance(speed, lag, decel):
@@ -45,12 +45,11 @@ def stopping_distance(speed, lag, decel):
 def reserve(v_max, lag, decel, delay, creep):
     """m: what each gap keeps for what the braking model leaves out (docs/method.md, "The last-resort bound").
 
-    The travel during the loop's delay, the creep during a stop (the model's stopping time: 5 lags,
-    below 1 %, plus the deceleration from v_max) and around an anchor, and rounding.
+    The travel during the loop's delay, the creep around an anchor (c / HOLD_KP), and rounding.
+    The creep during a stop is the braking model's: it is measured while turning, under the hold.
+    ``lag`` and ``decel`` are accepted for the signature's sake (s, m/s^2).
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        stop_time = 5.0 * lag + np.where(np.isinf(decel), 0.0, v_max / decel)
-    return v_max * delay + creep * (stop_time + 1.0 / HOLD_KP) + MARGIN
+    return v_max * delay + creep * (1.0 / HOLD_KP) + MARGIN
 
 
 def recommended_radius(footprint, v_max, h, lag, decel, delay, creep):

@@ -3,8 +3,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from types import SimpleNamespace
 
 import numpy as np
+
+from orchestrator.units import COLUMN
 
 from ..drive import Driver, FMUFailure, Session
 from ..errors import AnalysisError
@@ -82,16 +85,49 @@ class _Cut:
     tail: float
 
 
-def _brake(session: Session, pattern: str, w: float, k_pattern: int, threshold: float, creep: float) -> _Cut:
-    """From the current point: v_ref = 0, omega_ref ``pattern`` (its time counted from step
+class _Hold:
+    """The command LVCA's safe variant gives a held robot (docs/method.md, "The hold"): braking
+    against the measured motion, then holding where it settled. The robot's stop is measured under
+    that command, since it is the command the filter gives; ``creep`` (m/s) is the model's."""
+
+    def __init__(self, session: Session, creep: float):
+        import lvca
+
+        self.row, self.h = session._row, session.h
+        self.braking = lvca.Braking(creep=creep)
+        self.state = lvca.HoldState(1)
+        self.filter = lvca.lvca_filter_safe
+        self.zero = np.zeros(1)
+
+    def command(self, v_max: float) -> float:
+        row = self.row
+        p = np.array([[row[COLUMN["x"]], row[COLUMN["y"]]]])
+        u = self.filter(p, np.array([row[COLUMN["theta"]]]), np.array([row[COLUMN["v"]]]), self.zero, 1.0,
+                        float(v_max), 1.0, self.h, 1.0, self.braking, self.state)
+        return float(u[0])
+
+
+def _brake_cut(session: Session, pattern: str, w: float, k_pattern: int, threshold: float, creep: float,
+               v_max: float | None = None, hold_creep: float | None = None) -> _Cut:
+    """From the current point: v_ref = 0 (or, with ``hold_creep``, the safe variant's hold command
+    for a robot of ``v_max``, step by step), omega_ref ``pattern`` (its time counted from step
     ``k_pattern``), until |v| has stayed below ``threshold`` for CONFIRM s. The distance is the
     path up to the stop, plus what the CONFIRM s after it travel beyond the pattern's ``creep``
     (m/s): the rest of a slow decay counts, the creep itself is the model's creep term."""
     h = session.h
     speeds = []
     chunk, confirm, limit = _steps(BRAKE_CHUNK, h), _steps(CONFIRM, h), _steps(BRAKE_LIMIT, h)
+    hold = None if hold_creep is None else _Hold(session, hold_creep)
     while True:
-        rec = session.advance(np.zeros(chunk), omega_pattern(pattern, w, session.k - k_pattern, chunk, h))
+        omega = omega_pattern(pattern, w, session.k - k_pattern, chunk, h)
+        if hold is None:
+            rec = session.advance(np.zeros(chunk), omega)
+        else:  # closed loop: one step at a time, the command from the measured state
+            v = [session.v]
+            for k in range(chunk):
+                session.advance([hold.command(v_max)], omega[k:k + 1], record=False)
+                v.append(session.v)
+            rec = SimpleNamespace(v=np.array(v))
         speeds.extend(rec.v[(1 if speeds else 0):].tolist())
         v0 = speeds[0]
         if getattr(session, "replays", False):
@@ -167,7 +203,12 @@ def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int, live
         rest = session.save()
         creep = _creep(session, rest, omega_max)
         threshold = {p: max(floor, CREEP_BAND * creep[p][0]) for p in PATTERNS}
-        result = {"speeds": speeds.tolist(), "creep": creep, "threshold": threshold}
+        # the cuts are measured under the hold the filter gives, with the model's creep
+        held = max(c for c, _ in creep.values())
+
+        def _brake(session, p, w, k0, thr, c):
+            return _brake_cut(session, p, w, k0, thr, c, v_max, held)
+        result = {"speeds": speeds.tolist(), "creep": creep, "threshold": threshold, "hold_creep": held}
         for sign, direction in ((1.0, "forward"), (-1.0, "reverse")):
             settled = []  # per speed: the cuts of every pattern
             for v_g in speeds:
@@ -270,7 +311,8 @@ def measure_braking(driver: Driver, v_max: float, omega_max: float, n_speeds: in
     rd, rt, rp, rpat = _table(raw, "reverse")
     tails = [c.tail for part in ("forward", "reverse") for cuts in raw[part]["settled"] for c in cuts.values()]
     tails += [c.tail for part in ("forward", "reverse") for cuts in raw[part]["accelerating"].values() for c in cuts]
-    creep = max([m for m, _ in raw["creep"].values()] + [t for t in tails if t > STOP_FRACTION * v_max] + [0.0])
+    # the filter's hold uses the model's creep, so it is the creep the cuts were measured with
+    creep = raw["hold_creep"]
     table_points = list(zip(raw["speeds"], fd)) + list(zip(raw["speeds"], rd))
     lag, quad = fit_quadratic([(v, d) for v, d, _ in fp + rp] + table_points)
     t_points = list(zip(raw["speeds"], ft)) + list(zip(raw["speeds"], rt)) + [(v, t) for v, _, t in fp + rp]

@@ -221,12 +221,12 @@ static double reach_speed(double share, double b_now, double speed, double h, do
 
 /* m: what each gap keeps for what the braking model leaves out
  * (safe_reference.reserve): the travel during the loop's delay, the creep
- * during a stop (5 lags plus the deceleration from v_max) and around an
- * anchor, and rounding. */
+ * around an anchor, and rounding (the creep during a stop is in the model). */
 static double gap_reserve(double v_max, double lag, double decel, double delay, double creep)
 {
-    double stop_time = 5.0 * lag + (isinf(decel) ? 0.0 : v_max / decel);
-    return v_max * delay + creep * (stop_time + 1.0 / LVCA_SAFE_HOLD_KP) + LVCA_SAFE_MARGIN;
+    (void)lag;
+    (void)decel;
+    return v_max * delay + creep * (1.0 / LVCA_SAFE_HOLD_KP) + LVCA_SAFE_MARGIN;
 }
 
 /* Whether the scan may skip pairs: every K finite and every coordinate
