@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import os
 import resource
 import shutil
@@ -58,6 +59,17 @@ from orchestrator.run import build_units  # noqa: E402
 from orchestrator.scenario import load_scenario  # noqa: E402
 
 PAPER = ROOT / "scenarios" / "paper_four_robots.toml"
+#: The plain loop calls the paper's filter (lvca.lvca_filter): the runs it is compared with use the
+#: paper variant too, so that both loops compute the same thing.
+VARIANT = "paper"
+
+
+def paper_scenario(folder: Path) -> Path:
+    """The paper's scenario with ``filter.variant = VARIANT`` (the shipped file says "safe")."""
+    path = folder / "paper_four_robots.toml"
+    text = PAPER.read_text(encoding="utf-8")
+    path.write_text(re.sub(r'(?m)^variant = "\w+"', f'variant = "{VARIANT}"', text), encoding="utf-8")
+    return path
 PLAIN_LOOP = ROOT / "bench" / "_plain_loop.py"
 
 
@@ -130,7 +142,7 @@ def circle_scenario(n: int, radius: float, t_end: float, folder: Path) -> Path:
     """n robots on a circle of ``radius`` (m), each driven to its antipode."""
     fmu = build.fmu_path("Unicycle", 2)
     lines = [f'name = "circle_{n}"', "h = 0.01", f"t_end = {t_end}", "start_delay = 0.0",
-             "[filter]", "tau = 5.0", "k_v = 25.0"]
+             "[filter]", f'variant = "{VARIANT}"', "tau = 5.0", "k_v = 25.0"]
     for i in range(n):
         a = 2 * math.pi * i / n
         x, y = radius * math.cos(a), radius * math.sin(a)
@@ -271,7 +283,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         print("1. whole processes (imports, FMU loading, output included)\n")
-        walls = whole_processes(PAPER, 0.001, 30.0, repeat, tmp)
+        paper = paper_scenario(tmp)
+        print(f"LVCA variant: {VARIANT!r} (what the plain loop computes)\n")
+        walls = whole_processes(paper, 0.001, 30.0, repeat, tmp)
         report_processes("paper, h = 1 ms, 30 s (target: <= 0.6 s, >= 4x the plain loop)", walls, 30.0,
                          4 * 30000)
         fleet = circle_scenario(100, 25.0, 20.0, tmp)
@@ -283,8 +297,8 @@ def main() -> None:
         print("\n2. the loop alone, in this process (rows kept in memory)\n")
         t_end = 10.0 if args.quick else 40.0
         cases = [
-            ("paper, h = 0.01 s", load_scenario(PAPER, h=0.01, t_end=t_end)),
-            ("paper, h = 0.001 s", load_scenario(PAPER, h=0.001, t_end=t_end)),
+            ("paper, h = 0.01 s", load_scenario(paper, h=0.01, t_end=t_end)),
+            ("paper, h = 0.001 s", load_scenario(paper, h=0.001, t_end=t_end)),
             ("100-robot circle swap, h = 0.01 s",
              load_scenario(circle_scenario(100, 25.0, t_end, tmp), t_end=t_end / 2)),
         ]

@@ -81,7 +81,7 @@ FILTER_KEYS: dict[str, Key] = {
                                         'velocities), "nh-orca" (NH-ORCA for differential drives, '
                                         'docs/baselines.md) or "none" (no avoidance)'),
     "tau": Key(5.0, "s", "float", "time horizon within which no two robots may collide, > 0, may be inf"),
-    "variant": Key("paper", "", "string", 'LVCA only: "safe" (the paper\'s cut plus a last-resort stopping bound '
+    "variant": Key("safe", "", "string", 'LVCA only: "safe" (the paper\'s cut plus a last-resort stopping bound '
                                          'and a hold, so that footprints never overlap on the real plant) or '
                                          '"paper" (the paper\'s filter exactly), docs/method.md'),
     "braking": Key("auto", "", "string", 'LVCA "safe" only: the plants\' braking models, "auto" (measured at '
