@@ -4,8 +4,11 @@ from __future__ import annotations
 import gzip
 import json
 import signal
+import socket
 import subprocess
 import sys
+import threading
+import time
 import urllib.error
 import urllib.parse
 import urllib.request
@@ -14,7 +17,8 @@ import numpy as np
 import pytest
 
 from orchestrator.live.info import run_info
-from orchestrator.live.view import DIGITS, FIELDS, FRAME_RATE, ViewServer, decimals, frame_rows, read_run
+from orchestrator.live.view import (DIGITS, FIELDS, FRAME_RATE, SOCKET_TIMEOUT, ViewServer, decimals, frame_rows,
+                                    read_run)
 from orchestrator.output import read_signals, read_summary
 from orchestrator.run import run_to_folder
 from orchestrator.scenario import load_scenario
@@ -234,6 +238,70 @@ def test_cli_serves_until_ctrl_c(run_dir):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def _silent_clients(host: str, port: int, token: str) -> list[socket.socket]:
+    """Two connections the server is serving and that say no more: one silent from the start, one
+    in the middle of its request line. Once a later request is answered, both were accepted
+    (the accept loop takes connections in order), so their threads are waiting on them."""
+    silent = socket.create_connection((host, port), timeout=10)
+    partial = socket.create_connection((host, port), timeout=10)
+    partial.sendall(f"GET /api/run?token={token} HTTP/1.1\r\nHost: {host}:{port}\r\n".encode())  # no blank line
+    assert _get(f"http://{host}:{port}/api/session?token={token}")[0] == 200
+    return [silent, partial]
+
+
+def test_stop_hangs_up_on_clients_that_stall_rather_than_waiting_for_them(run_dir, monkeypatch):
+    from orchestrator.live import view
+    monkeypatch.setattr(view, "SOCKET_TIMEOUT", 3600.0)  # only a hang-up can free their threads now
+    server = ViewServer(run_dir, port=0)
+    host, port = server.start()
+    clients = _silent_clients(host, port, server.token)
+    stopper = threading.Thread(target=server.stop)
+    try:
+        stopper.start()
+        stopper.join(60)  # returns in well under a second; before, it waited out the socket timeout
+        assert not stopper.is_alive(), "ViewServer.stop() waits for its stalled clients"
+        assert server.httpd is None
+        for c in clients:  # the server hung up on them
+            assert c.recv(1024) == b""
+    finally:
+        for c in clients:
+            c.close()
+        if stopper.is_alive():
+            stopper.join(60)
+
+
+def _as_a_background_job(*args) -> list[str]:
+    """``python ARGS`` started as a shell starts a background job: with SIGINT ignored, which a
+    program inherits (Python then leaves it ignored) unless it takes SIGINT itself."""
+    return [sys.executable, "-c", "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+            "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])", *args]
+
+
+def test_ctrl_c_stops_a_viewer_started_in_the_background_with_stalled_clients(run_dir):
+    """SIGINT ends `lvca view` with status 0, though it inherited SIGINT ignored and two clients
+    stall, before their socket timeout (SOCKET_TIMEOUT s) could have freed it."""
+    proc = subprocess.Popen(_as_a_background_job("-m", "orchestrator.cli", "view", str(run_dir), "--port", "0",
+                                                 "--no-browser"),
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    clients = []
+    try:
+        url = urllib.parse.urlsplit(proc.stdout.readline().split(" at ", 1)[1].strip())
+        clients = _silent_clients(url.hostname, url.port, url.query.removeprefix("token="))
+        proc.send_signal(signal.SIGINT)
+        t0 = time.monotonic()
+        _, stderr = proc.communicate(timeout=20)
+        elapsed = time.monotonic() - t0
+    finally:
+        for c in clients:
+            c.close()
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr
+    assert elapsed < SOCKET_TIMEOUT, f"{elapsed:.1f} s after SIGINT"
+    assert "Traceback" not in stderr and "Error" not in stderr, stderr
 
 
 def test_cli_says_when_the_port_is_taken(run_dir):

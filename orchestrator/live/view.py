@@ -12,12 +12,15 @@ check and the session token (``?token=``). Each connection's socket times out af
 :data:`SOCKET_TIMEOUT` s and at most :data:`MAX_THREADS` are served at once (one more gets 503 at
 once; at most :data:`MAX_PER_IP` from one address), so slow clients cannot pile up threads
 nor, from one address, take every slot; a client that leaves early is no error.
+:meth:`ViewServer.stop` hangs up on every client still being served, then joins their
+threads, so it returns at once whatever the clients do (none waits out its timeout).
 """
 from __future__ import annotations
 
 import gzip
 import json
 import math
+import socket
 import sys
 import threading
 import tomllib
@@ -229,6 +232,9 @@ class _Server(ThreadingHTTPServer):
         self.slots = threading.BoundedSemaphore(MAX_THREADS)
         self.per_ip: dict[str, int] = {}
         self.ip_lock = threading.Lock()
+        #: the sockets of the requests being served, and their threads (under ip_lock), for stop()
+        self.serving: set = set()
+        self.threads: list[threading.Thread] = []
         super().__init__(*args, **kw)
 
     def _take(self, ip: str) -> bool:
@@ -257,17 +263,44 @@ class _Server(ThreadingHTTPServer):
                 pass
             self.shutdown_request(request)
             return
+        # ThreadingMixIn's, keeping every thread: it joins only non-daemon ones
+        thread = threading.Thread(target=self.process_request_thread, args=(request, client_address),
+                                  daemon=True)
+        with self.ip_lock:
+            self.serving.add(request)
         try:
-            super().process_request(request, client_address)
-        except BaseException:
+            thread.start()
+        except BaseException:  # socketserver closes the request (shutdown_request)
             self._give(client_address[0])
             raise
+        with self.ip_lock:
+            self.threads = [t for t in self.threads if t.is_alive()] + [thread]
 
     def process_request_thread(self, request, client_address):
         try:
             super().process_request_thread(request, client_address)
         finally:
             self._give(client_address[0])
+
+    def shutdown_request(self, request):
+        # out of `serving` before it is closed, under the lock: hang_up() never touches a closed socket
+        with self.ip_lock:
+            self.serving.discard(request)
+        super().shutdown_request(request)
+
+    def hang_up(self) -> None:
+        """Shut down the socket of every request being served, and join their threads: one blocked
+        reading a silent client or writing to one that does not read returns at once (its client
+        is GONE). Once the accept loop has ended (``shutdown()``), so that no request comes after."""
+        with self.ip_lock:
+            for request in self.serving:
+                try:
+                    request.shutdown(socket.SHUT_RDWR)
+                except OSError:
+                    pass  # the client hung up first
+            threads, self.threads = self.threads, []
+        for thread in threads:
+            thread.join()
 
     def handle_error(self, request, client_address):
         if not isinstance(sys.exc_info()[1], GONE):
@@ -361,8 +394,11 @@ class ViewServer:
         return host, port
 
     def stop(self) -> None:
+        """Stop serving and return once every thread of the server has ended: within the accept
+        loop's poll interval (0.5 s), whatever the clients do."""
         if self.httpd is not None:
-            self.httpd.shutdown()
+            self.httpd.shutdown()  # the accept loop has ended: no request joins `serving` after this
+            self.httpd.hang_up()
             self.httpd.server_close()
             self.thread.join()
             self.httpd = None
