@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import lvca
@@ -53,9 +53,9 @@ def obstacle_sets(draw):
 
 
 @st.composite
-def safe_scenes(draw, n_max=12):
+def safe_scenes(draw, n_max=12, n_min=0):
     """(args of lvca_filter_safe without state, omega per robot, steps, initial hold state)."""
-    n = draw(st.integers(0, n_max))
+    n = draw(st.integers(n_min, n_max))
     P = np.array([[draw(coordinate), draw(coordinate)] for _ in range(n)]).reshape(n, 2)
     for i in range(1, n):  # coincident robots
         if draw(st.integers(0, 5)) == 0:
@@ -135,6 +135,14 @@ def run_both(args, obstacles, omega, steps, anchor=None, anchored=None):
 @SETTINGS
 @given(safe_scenes())
 def test_kernel_gives_the_reference_bits(scene):
+    args, obstacles, omega, steps, anchor, anchored = scene
+    run_both(args, obstacles, omega, steps, anchor, anchored)
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.large_base_example])
+@given(safe_scenes(n_min=_kernel.SAFE_SCAN_MIN, n_max=_kernel.SAFE_SCAN_MIN + 12))
+def test_scanned_scenes_give_the_reference_bits(scene):
+    """Dense scenes from 33 robots on: the kernel's scan must skip only what cannot bind."""
     args, obstacles, omega, steps, anchor, anchored = scene
     run_both(args, obstacles, omega, steps, anchor, anchored)
 
