@@ -123,18 +123,28 @@ def record_lines(path: Path) -> int:
         return 0
 
 
+def _as_a_background_job(*args) -> list[str]:
+    """``python ARGS`` started as a shell starts a background job: with SIGINT ignored, which a
+    program inherits (Python then leaves it ignored) unless it takes SIGINT itself."""
+    return [sys.executable, "-c", "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+            "os.execv(sys.executable, [sys.executable, *sys.argv[1:]])", *args]
+
+
 def test_ctrl_c_ends_a_hung_sweep_within_2_s_and_a_rerun_resumes(tmp_path, fault_fmu):
     """Episode 0 hangs with step_timeout = 60 s and holds one worker; once the other worker has
     written a record, SIGINT ends the sweep within 2 s with exit status 130 and that record on
-    disk; the rerun (step_timeout 1 s, which a resume may change) runs only the rest."""
+    disk; the rerun (step_timeout 1 s, which a resume may change) runs only the rest. The sweep
+    is started as a background job (SIGINT inherited ignored), as CI may run the suite: it takes
+    SIGINT itself, so that case covers the terminal's too."""
     config_file = arena_config(tmp_path, fault_fmu, episodes=8, seed=3)
     config = load_config(config_file)
     hanging = arena_hanging(config)
     assert 0 in hanging and 1 not in hanging and set(hanging) != set(range(8))
     path = tmp_path / "results.jsonl"
     marker = f"LVCA_TEST_SWEEP_HANG={tmp_path}"  # inherited by every process the sweep starts
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "sweep", "--config", str(config_file),
-                             "--results", str(path), "--quiet", "--step-timeout", "60"], cwd=PROJECT,
+    proc = subprocess.Popen(_as_a_background_job("-m", "orchestrator.cli", "sweep", "--config", str(config_file),
+                                                 "--results", str(path), "--quiet", "--step-timeout", "60"),
+                            cwd=PROJECT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ, LVCA_TEST_SWEEP_HANG=str(tmp_path)))
     try:
@@ -184,3 +194,46 @@ def _processes_with(marker: str) -> list[int]:
         except OSError:
             continue
     return found
+
+
+def test_the_watcher_leaves_isolated_plants_to_time_their_own_calls(tmp_path):
+    """While the master waits on plants in isolation workers (which time each call and name the
+    robot, FMU and call themselves), the sweep's watcher does not report them at step_timeout,
+    where the two clocks would race: only at the backstop, naming the unit. In a forked child,
+    since the watcher ends its process."""
+    import mmap
+    import threading
+    from types import SimpleNamespace
+
+    from orchestrator.isolation import IsolatedPlants
+    from orchestrator.sweep.watch import _watch, backstop
+
+    unit = IsolatedPlants.__new__(IsolatedPlants)  # never started: the master "waits" on it for good
+    unit.name = "plants of 'a', 'b'"
+    master = SimpleNamespace(unit=unit, phase="read", h=0.01)
+    scenario = SimpleNamespace(step_timeout=0.1)
+    read_fd, write_fd = os.pipe()
+    t0 = time.monotonic()
+    pid = os.fork()
+    if pid == 0:
+        try:
+            os.close(read_fd)
+            _watch(master, SimpleNamespace(rows=7), scenario, write_fd, mmap.mmap(-1, 16), threading.Event(),
+                   threading.Lock())
+        finally:
+            os._exit(1)
+    os.close(write_fd)
+    try:
+        data = b""
+        while chunk := os.read(read_fd, 1 << 16):  # the watcher writes its report, then exits
+            data += chunk
+        elapsed = time.monotonic() - t0
+    finally:
+        os.close(read_fd)
+        _, code = os.waitpid(pid, 0)
+    report = json.loads(data)
+    assert os.waitstatus_to_exitcode(code) == 0
+    assert elapsed >= backstop(0.1), f"reported after {elapsed:.2f} s, before the backstop"
+    assert report["status"] == "hung"
+    assert report["hung"] == {"robot": None, "fmu": None, "call": "get outputs", "t": 0.07,
+                              "step_timeout": 0.1, "unit": "plants of 'a', 'b'"}

@@ -4,7 +4,10 @@ not import dask."""
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 
 from .common import live_refusal
 
@@ -88,8 +91,9 @@ def cmd_sweep(args) -> int:
     already = sum((i, m) in done for i in range(config.episodes) for m in config.methods)
     progress = None if args.quiet else SweepProgress(wanted, already)
     try:
-        outcome = run_sweep(config, args.results, scheduler=args.scheduler, workers=args.workers,
-                            progress=progress)
+        with _ctrl_c_raises():
+            outcome = run_sweep(config, args.results, scheduler=args.scheduler, workers=args.workers,
+                                progress=progress)
     except (SweepConfigError, ResultsMismatch, ResultsLocked) as exc:
         print(f"lvca sweep: {exc}", file=sys.stderr)
         return 2
@@ -131,6 +135,21 @@ def cmd_sweep(args) -> int:
               file=sys.stderr)
         return 1
     return 0
+
+
+@contextmanager
+def _ctrl_c_raises():
+    """Meanwhile SIGINT raises KeyboardInterrupt in the main thread, which stops the sweep, also in
+    a process that inherited SIGINT ignored (one a shell starts in the background: a CI job, a
+    test runner), where Python would leave it ignored. Elsewhere than the main thread: nothing."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -11,6 +11,13 @@ ends; a crashing FMU takes down only the child. The parent keeps a backstop of
 its own (the child's watcher ticks in a shared page) and cleans up the FMUs'
 extracted copies either way.
 
+Plants in isolation workers (a scenario's ``isolation = "process"``) time each call
+themselves and raise the hang with the robot, FMU, call and time their worker names
+(:class:`~orchestrator.isolation.IsolatedPlants`). While the master calls such a unit the
+watcher is only their backstop, at :func:`backstop` (as ``lvca run``'s watchdog is): two
+clocks of the same ``step_timeout`` on one call would race, and the watcher, which sees
+only "get outputs" of the whole unit, could win under load.
+
 A plant stepped through the isolation workers of :mod:`orchestrator.isolation`
 would be watched per call as well, but costs a pipe round trip per step: 2.3 times
 the wall time of a default sweep task on two cores (docs/sweep.md).
@@ -233,7 +240,7 @@ def _watch(master, recorder, scenario, fd: int, beat: mmap.mmap, done: threading
         if done.is_set() or now_rows != rows:
             rows, since = now_rows, now
             continue
-        if now - since < scenario.step_timeout or not sent.acquire(blocking=False):
+        if now - since < _limit(master.unit, scenario.step_timeout) or not sent.acquire(blocking=False):
             continue
         hung = _describe(master, recorder, scenario)
         where = f"robot {hung['robot']!r} (FMU {hung['fmu']!r})" if hung["robot"] else f"unit {hung['unit']!r}"
@@ -245,6 +252,14 @@ def _watch(master, recorder, scenario, fd: int, beat: mmap.mmap, done: threading
             f"{scenario.step_timeout:g} s; its run was stopped (raise step_timeout if the FMU is only slow) "
             f"at t = {hung['t']:.6g} s. FMU log: {log}", hung))
         os._exit(0)
+
+
+def _limit(unit, step_timeout: float) -> float:
+    """s without a new row after which the watcher reports ``unit`` (the one the master calls) as hung:
+    ``step_timeout``, or only the backstop for plants that time their calls themselves."""
+    from ..isolation import IsolatedPlants
+
+    return backstop(step_timeout) if isinstance(unit, IsolatedPlants) else step_timeout
 
 
 def _describe(master, recorder, scenario) -> dict:
