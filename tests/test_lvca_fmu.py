@@ -515,7 +515,7 @@ def test_safe_variant_state_advances_at_each_do_step(fmus, fmi_version):
 
 
 def test_safe_variant_crowd_fmu_scans(tmp_path):
-    """60 robots: the safe pass scans the neighbours in x order, on the stack scratch."""
+    """60 robots: the safe pass scans the neighbours column by column, on the stack scratch."""
     n = 60
     target = next(t for t in build.lvca_targets(n, tmp_path) if t.fmi_version == 2)
     parameters, footprint, braking = safe_setup(n, seed=4)

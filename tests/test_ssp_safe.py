@@ -41,7 +41,9 @@ def safe_head_on(tmp: Path, plant_version: int, variant: str = "safe") -> Path:
     write_analysis(tmp / "analysis.json", 0.0)
     text = re.sub(r'fmu = "[^"]*"', f'fmu = "{build.fmu_path("Unicycle", plant_version).as_posix()}"',
                   HEAD_ON.read_text())
-    text = text.replace("[filter]\ntau = 5.0\n", f'[filter]\ntau = 0.5\nvariant = "{variant}"\nbraking = "analysis.json"\n')
+    text = re.sub(r"^variant = .*\n", "", text, flags=re.MULTILINE)  # the filter's, set below
+    assert text.count("\ntau = 5.0\n") == 1
+    text = text.replace("\ntau = 5.0\n", f'\ntau = 0.5\nvariant = "{variant}"\nbraking = "analysis.json"\n')
     text = text.replace('name = "left"\n', 'name = "left"\nfootprint_radius = 0.5\n')
     text = text.replace('name = "right"\n', 'name = "right"\nfootprint_radius = 0.45\n')
     assert "tau = 0.5" in text

@@ -12,9 +12,10 @@
  *   in any order (a NaN share, possible only with an infinite stopping
  *   distance or reserve or overflowing coordinates, is absorbing in both).
  *
- * From LVCA_SAFE_SCAN_MIN robots the robots are sorted by x, and each one
- * evaluates its constraints from the nearest neighbours in x outwards,
- * stopping where no further pair can bind it (scan_robot).
+ * From LVCA_SAFE_SCAN_MIN robots the robots are sorted into columns (strips
+ * of x, each sorted by y), and each robot evaluates its constraints from its
+ * own column outwards, only those of the robots within a limit in x and in y
+ * beyond which no pair can bind it (reach_x, scan_robot).
  */
 #include <math.h>
 #include <stdlib.h>
@@ -28,10 +29,10 @@ static double np_max(double a, double b) { return (a > b || a != a) ? a : b; }
 /* np.sign (v_ref is finite). */
 static double np_sign(double a) { return a > 0.0 ? 1.0 : (a < 0.0 ? -1.0 : 0.0); }
 
-/* A robot's position and index, sorted by x (then index: a total order). */
+/* A robot's position, index and column (the scan sorts them by column, then y, then index). */
 typedef struct {
     double x, y;
-    int i;
+    int i, col;
 } keyed;
 
 /* Per-robot quantities and running minima of one pass. */
@@ -159,13 +160,61 @@ static void from_side(pass *p, int i, int j)
         pair(p, j, i, 2);
 }
 
-/* Robot i's pair constraints: its neighbours in x order, to the right and
- * then to the left, until the next one is farther in x than reach_x (the
- * limit shrinks as i's share_ok does); one within reach in x but not in y is
- * skipped. The two nearest on each side go first, so that the limit is
- * finite early. k: i's place in the sorted ks. */
-static void scan_robot(pass *p, const keyed *ks, int n, int k, double k_max)
+/* The scan's columns: robots sorted by column (a strip of x of width g),
+ * then y; column c holds ks[start[c] .. start[c + 1]), its robots' x within
+ * [lo[c], hi[c]] (+inf and -inf when empty). Column c spans nominally
+ * [x0 + c g, x0 + (c + 1) g). */
+typedef struct {
+    const keyed *ks;
+    const int *start;
+    const double *lo, *hi;
+    int count;
+    double x0, g;
+} columns;
+
+/* First place in column c with y >= y_min (binary search). */
+static int first_at(const columns *C, int c, double y_min)
 {
+    int a = C->start[c], b = C->start[c + 1];
+    while (a < b) {
+        int mid = a + (b - a) / 2;
+        if (C->ks[mid].y < y_min)
+            a = mid + 1;
+        else
+            b = mid;
+    }
+    return a;
+}
+
+/* Robot i against the robots of column c within limit of it in y and in x,
+ * the limit shrinking as i's share_ok does; returns the limit. */
+static double scan_column(pass *p, const columns *C, int c, int i, double xi, double yi, double limit,
+                          double k_i, double k_max)
+{
+    /* the comparisons are so written that a NaN limit (no limit) skips nothing */
+    if (xi - C->hi[c] > limit || C->lo[c] - xi > limit)
+        return limit;  /* every robot of it is farther in x (also: empty) */
+    for (int s = first_at(C, c, yi - limit); s < C->start[c + 1] && !(C->ks[s].y - yi > limit); s++) {
+        int j = C->ks[s].i;
+        if (j == i || fabs(C->ks[s].x - xi) > limit)
+            continue;
+        double before = p->share_ok[i];
+        from_side(p, i, j);
+        if (p->share_ok[i] != before)
+            limit = reach_x(p, i, k_i, k_max);
+    }
+    return limit;
+}
+
+/* Robot i's pair constraints (i at ks[k], in column c): first its two
+ * neighbours on each side in the sorted order (nearest in y in its column,
+ * so that the limit is finite early), then its column and the others
+ * outwards, until a column's nominal edge is farther than the limit (reach_x)
+ * plus one column (the columns' rounding); within a column only the robots
+ * within the limit in y and x are evaluated. */
+static void scan_robot(pass *p, const columns *C, int n, int k, int c, double k_max)
+{
+    const keyed *ks = C->ks;
     int i = ks[k].i;
     double xi = ks[k].x, yi = ks[k].y;
     double k_i = p->fp[i] + p->reserve[i] + p->b_now[i];
@@ -174,30 +223,98 @@ static void scan_robot(pass *p, const keyed *ks, int n, int k, double k_max)
         if (s != k)
             from_side(p, i, ks[s].i);
     double limit = reach_x(p, i, k_i, k_max);
-    for (int s = last + 1; s < n && ks[s].x - xi <= limit; s++) {
-        if (fabs(ks[s].y - yi) > limit)
-            continue;
-        double before = p->share_ok[i];
-        from_side(p, i, ks[s].i);
-        if (p->share_ok[i] != before)
-            limit = reach_x(p, i, k_i, k_max);
-    }
-    for (int s = first - 1; s >= 0 && xi - ks[s].x <= limit; s--) {
-        if (fabs(ks[s].y - yi) > limit)
-            continue;
-        double before = p->share_ok[i];
-        from_side(p, i, ks[s].i);
-        if (p->share_ok[i] != before)
-            limit = reach_x(p, i, k_i, k_max);
+    limit = scan_column(p, C, c, i, xi, yi, limit, k_i, k_max);
+    int left = c - 1, right = c + 1;
+    while (left >= 0 || right < C->count) {
+        int go = 0;
+        if (left >= 0 && !(xi - (C->x0 + (left + 1) * C->g) > limit + C->g)) {
+            limit = scan_column(p, C, left--, i, xi, yi, limit, k_i, k_max);
+            go = 1;
+        } else {
+            left = -1;
+        }
+        if (right < C->count && !((C->x0 + right * C->g) - xi > limit + C->g)) {
+            limit = scan_column(p, C, right++, i, xi, yi, limit, k_i, k_max);
+            go = 1;
+        } else {
+            right = C->count;
+        }
+        if (!go)
+            break;
     }
 }
 
-static int by_x(const void *a, const void *b)
+/* Sorted by column, then y, then index: a total order. */
+static int by_column(const void *a, const void *b)
 {
     const keyed *u = a, *w = b;
-    if (u->x != w->x)
-        return u->x < w->x ? -1 : 1;
+    if (u->col != w->col)
+        return u->col < w->col ? -1 : 1;
+    if (u->y != w->y)
+        return u->y < w->y ? -1 : 1;
     return (u->i > w->i) - (u->i < w->i);
+}
+
+/* The columns of n robots (their x and y), into ks (sorted), start, lo and
+ * hi (col: n ints of scratch): about two robot spacings wide, at most n of
+ * them. */
+static void make_columns(int n, const double *x, const double *y, keyed *ks, int *start, int *col,
+                         double *lo, double *hi, columns *C)
+{
+    double x_min = x[0], x_max = x[0], y_min = y[0], y_max = y[0];
+    for (int i = 1; i < n; i++) {
+        x_min = x[i] < x_min ? x[i] : x_min;
+        x_max = x[i] > x_max ? x[i] : x_max;
+        y_min = y[i] < y_min ? y[i] : y_min;
+        y_max = y[i] > y_max ? y[i] : y_max;
+    }
+    double span_x = x_max - x_min, span_y = y_max - y_min;
+    double g = 2.0 * sqrt(span_x * (span_y > 0.0 ? span_y : span_x) / n);
+    if (g < span_x / n)
+        g = span_x / n;  /* at most n columns (outliers make them wide) */
+    int count = 1;
+    if (g > 0.0 && isfinite(g)) {
+        double cols = floor(span_x / g) + 1.0;
+        count = cols < n ? (int)cols : n;
+    } else {
+        g = 1.0;  /* every x equal: one column */
+    }
+    /* a counting sort by column, then each column by y */
+    for (int c = 0; c <= count; c++)
+        start[c] = 0;
+    for (int i = 0; i < n; i++) {
+        double f = floor((x[i] - x_min) / g);
+        col[i] = f < 0.0 ? 0 : (f >= count ? count - 1 : (int)f);
+        start[col[i] + 1]++;
+    }
+    for (int c = 0; c < count; c++)
+        start[c + 1] += start[c];
+    for (int i = 0; i < n; i++) {
+        keyed *k = ks + start[col[i]]++;
+        k->x = x[i];
+        k->y = y[i];
+        k->i = i;
+        k->col = col[i];
+    }
+    for (int c = count; c > 0; c--)  /* back to each column's first place */
+        start[c] = start[c - 1];
+    start[0] = 0;
+    for (int c = 0; c < count; c++) {
+        qsort(ks + start[c], (size_t)(start[c + 1] - start[c]), sizeof *ks, by_column);
+        lo[c] = INFINITY;
+        hi[c] = -INFINITY;
+        for (int s = start[c]; s < start[c + 1]; s++) {
+            lo[c] = ks[s].x < lo[c] ? ks[s].x : lo[c];
+            hi[c] = ks[s].x > hi[c] ? ks[s].x : hi[c];
+        }
+    }
+    C->ks = ks;
+    C->start = start;
+    C->lo = lo;
+    C->hi = hi;
+    C->count = count;
+    C->x0 = x_min;
+    C->g = g;
 }
 
 /* The largest command magnitude s >= 0 (m/s) whose reach h s + B(max(|v|, s))
@@ -269,7 +386,9 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
     if (!share)
         share = away + n;  /* the caller does not want it: the scratch's own */
     keyed *ks = (keyed *)(away + 2 * n);
-    unsigned char *violated = (unsigned char *)(ks + n);
+    double *col_lo = (double *)(ks + n), *col_hi = col_lo + n;
+    int *col_start = (int *)(col_hi + n), *col_of = col_start + n + 1;
+    unsigned char *violated = (unsigned char *)(col_of + n);
 
     lvca_headings(n, theta, hx, hy);
     for (int i = 0; i < n; i++) {
@@ -289,14 +408,10 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
             obstacles(&p, i, ob);
     double k_max;
     if (n >= LVCA_SAFE_SCAN_MIN && may_scan(n, &p, &k_max)) {
-        for (int i = 0; i < n; i++) {
-            ks[i].x = x[i];
-            ks[i].y = y[i];
-            ks[i].i = i;
-        }
-        qsort(ks, (size_t)n, sizeof *ks, by_x);
+        columns C;
+        make_columns(n, x, y, ks, col_start, col_of, col_lo, col_hi, &C);
         for (int k = 0; k < n; k++)
-            scan_robot(&p, ks, n, k, k_max);
+            scan_robot(&p, &C, n, k, ks[k].col, k_max);
     } else {
         for (int I = 0; I < n; I++)
             for (int J = I + 1; J < n; J++)

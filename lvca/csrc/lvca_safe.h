@@ -58,14 +58,14 @@ extern "C" {
 #define LVCA_SAFE_FIELD_CREEP 5      /* >= 0 and finite */
 #define LVCA_SAFE_FIELD_N 6          /* n < 0 */
 
-/* Robots from which the pass sorts them by x and, for each, scans only the
- * neighbours near enough to bind (below: every pair). */
+/* Robots from which the pass sorts them into columns and, for each, scans
+ * only the neighbours near enough to bind (below: every pair). */
 #define LVCA_SAFE_SCAN_MIN 33
 
 /* The scratch bytes of a pass with n robots (any alignment is fine: the
  * pass aligns the buffer itself): an integer constant expression when n is
  * one, so that the LVCA FMU can size a static buffer. */
-#define LVCA_SAFE_SCRATCH_BYTES(n) (64L + 89L * (n))
+#define LVCA_SAFE_SCRATCH_BYTES(n) (72L + 113L * (n))
 size_t lvca_safe_scratch_size(int n);
 
 /* The first bad value among h, footprint, lag, decel, delay, creep (robot
