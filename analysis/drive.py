@@ -246,6 +246,12 @@ class Session:
         """The measured speed at the current point, m/s."""
         return float(self._row[COLUMN["v"]])
 
+    @property
+    def pose(self) -> tuple[float, float, float]:
+        """The measured x, y (m) and theta (rad) at the current point."""
+        row = self._row
+        return float(row[COLUMN["x"]]), float(row[COLUMN["y"]]), float(row[COLUMN["theta"]])
+
     def advance(self, v_ref, omega_ref, record: bool = True) -> Record | None:
         """Hold ``v_ref[i]``, ``omega_ref[i]`` (m/s, rad/s) over steps k..k+n-1; the record of
         t_k..t_{k+n} (n + 1 rows, the first being the current point), or None unless ``record``."""

@@ -91,8 +91,10 @@ def _gaps(P, hx, hy, sig, footprint, reserve, b_now, obstacles):
         I, J = (a.astype(np.intp) for a in np.triu_indices(n, 1))
         dx = P[J, 0] - P[I, 0]
         dy = P[J, 1] - P[I, 1]
-        gap = np.sqrt(dx * dx + dy * dy) - footprint[I] - footprint[J] - reserve[I] - reserve[J]
-        spare = (gap - b_now[I] - b_now[J]) * 0.5
+        # K = footprint + reserve + reach per robot, and K_I + K_J (which commutes): the same bits
+        # whichever of the two has the lower index, so that no result depends on the robots' order
+        K = footprint + reserve + b_now
+        spare = (np.sqrt(dx * dx + dy * dy) - (K[I] + K[J])) * 0.5
         for a, sgn in ((I, 1.0), (J, -1.0)):
             rob.append(a)
             share.append(b_now[a] + spare)

@@ -158,3 +158,29 @@ def test_a_held_robot_turning_on_the_spot_holds_its_place():
         gaps.append(float(np.hypot(*(P[1] - P[0]))) - 0.6)
     assert gaps[0] - min(gaps) <= creep / 2.0 + 0.001
     # and the paper filter, commanding 0, creeps the whole 60 s: 1.2 m, into contact
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(2, 40), obstacles=st.booleans())
+def test_no_result_depends_on_the_order_of_the_robots(seed, n, obstacles):
+    """Permuting the robots permutes v_new and the hold state, bit for bit (several steps)."""
+    rng = np.random.default_rng(seed)
+    P = rng.uniform(-2, 2, (n, 2))
+    th = rng.uniform(-math.pi, math.pi, n)
+    v = rng.uniform(-0.5, 0.5, n)
+    v_ref = rng.choice([-0.5, 0.0, 0.3, 0.5], n)
+    fp = rng.uniform(0.1, 0.3, n)
+    braking = lvca.Braking(lag=rng.uniform(0.0, 1.0, n), decel=rng.choice([math.inf, 0.4], n),
+                           delay=rng.uniform(0, 0.1, n), creep=rng.uniform(0, 0.05, n))
+    ob = lvca.Obstacles.from_shapes(circles=[((0.5, 0.5), 0.2)], segments=[((-3, -3), (3, -3))]) if obstacles else None
+    perm = rng.permutation(n)
+    permuted = lvca.Braking(*(np.asarray(getattr(braking, f))[perm] for f in ("lag", "decel", "delay", "creep")))
+    a, b = lvca.HoldState(n), lvca.HoldState(n)
+    for k in range(3):
+        u = lvca.lvca_filter_safe(P, th, v, v_ref, fp + 0.2, 0.5, 5.0, 0.01, fp, braking, a, obstacles=ob)
+        w = lvca.lvca_filter_safe(P[perm], th[perm], v[perm], v_ref[perm], (fp + 0.2)[perm], 0.5, 5.0, 0.01, fp[perm],
+                                  permuted, b, obstacles=ob)
+        assert np.array_equal(u[perm], w)
+        assert np.array_equal(a.anchored[perm], b.anchored) and np.array_equal(a.anchor[perm], b.anchor)
+        v = 0.9 * v + 0.1 * u
+        P = P + 0.01 * v[:, None] * np.column_stack([np.cos(th), np.sin(th)])

@@ -7,8 +7,6 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from orchestrator.units import COLUMN
-
 from ..drive import Driver, FMUFailure, Session
 from ..errors import AnalysisError
 from .model import BrakingModel, fit_quadratic, fit_time
@@ -93,16 +91,15 @@ class _Hold:
     def __init__(self, session: Session, creep: float):
         import lvca
 
-        self.row, self.h = session._row, session.h
+        self.session, self.h = session, session.h
         self.braking = lvca.Braking(creep=creep)
         self.state = lvca.HoldState(1)
         self.filter = lvca.lvca_filter_safe
         self.zero = np.zeros(1)
 
     def command(self, v_max: float) -> float:
-        row = self.row
-        p = np.array([[row[COLUMN["x"]], row[COLUMN["y"]]]])
-        u = self.filter(p, np.array([row[COLUMN["theta"]]]), np.array([row[COLUMN["v"]]]), self.zero, 1.0,
+        x, y, theta = self.session.pose
+        u = self.filter(np.array([[x, y]]), np.array([theta]), np.array([self.session.v]), self.zero, 1.0,
                         float(v_max), 1.0, self.h, 1.0, self.braking, self.state)
         return float(u[0])
 
@@ -207,7 +204,9 @@ def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int, live
         held = max(c for c, _ in creep.values())
 
         def _brake(session, p, w, k0, thr, c):
-            return _brake_cut(session, p, w, k0, thr, c, v_max, held)
+            # a session that replays from rest cannot close the loop step by step: a zero command,
+            # which stops no sooner than the hold does
+            return _brake_cut(session, p, w, k0, thr, c, v_max, None if session.replays else held)
         result = {"speeds": speeds.tolist(), "creep": creep, "threshold": threshold, "hold_creep": held}
         for sign, direction in ((1.0, "forward"), (-1.0, "reverse")):
             settled = []  # per speed: the cuts of every pattern

@@ -98,8 +98,10 @@ static void pair(pass *p, int I, int J, int sides)
     double dx = p->x[J] - p->x[I];
     double dy = p->y[J] - p->y[I];
     double dist = sqrt(dx * dx + dy * dy);
-    double gap = dist - p->fp[I] - p->fp[J] - p->reserve[I] - p->reserve[J];
-    double spare = (gap - p->b_now[I] - p->b_now[J]) * 0.5;
+    /* K_I + K_J commutes: the same bits whichever robot has the lower index */
+    double k_i = p->fp[I] + p->reserve[I] + p->b_now[I];
+    double k_j = p->fp[J] + p->reserve[J] + p->b_now[J];
+    double spare = (dist - (k_i + k_j)) * 0.5;
     if (sides & 1) {
         constrain(p, I, p->b_now[I] + spare, dx, dy, dist);
         p->evaluated++;

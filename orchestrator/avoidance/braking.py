@@ -16,24 +16,29 @@ import numpy as np
 
 import lvca
 
-from ..errors import ScenarioError
+from ..errors import FMUError, LVCAError, Problem, ScenarioError
 
 #: The keys of a robot's ``braking.model`` in analysis.json, with lvca.Braking's field and unit.
 MODEL_KEYS = {"lag_s": ("lag", "s"), "decel_m_s2": ("decel", "m/s^2"), "delay_s": ("delay", "s"),
               "creep_m_s": ("creep", "m/s")}
 
 
-def _model_fields(model: dict, where: str) -> dict:
+def _problem(path, key: str, value, message: str) -> ScenarioError:
+    return ScenarioError([Problem(str(path), key, value, message)])
+
+
+def _model_fields(model, path, key: str) -> dict:
+    """lvca.Braking's fields from one robot's ``braking.model`` (``key`` names it in ``path``)."""
     if not isinstance(model, dict):
-        raise ScenarioError(f"{where}: expected a table {{lag_s, decel_m_s2, delay_s, creep_m_s}}, got {model!r:.80}; "
-                            "rerun `lvca analyze`")
+        raise _problem(path, key, model, "expected a table {lag_s, decel_m_s2, delay_s, creep_m_s}; rerun "
+                                         "`lvca analyze`")
     out = {}
-    for key, (name, unit) in MODEL_KEYS.items():
-        value = model.get(key, math.inf if key == "decel_m_s2" else None)
-        if value is None and key == "decel_m_s2":
-            value = math.inf  # JSON has no inf: null means no deceleration limit
-        if not isinstance(value, (int, float)) or isinstance(value, bool):
-            raise ScenarioError(f"{where}.{key} = {value!r}: must be a number in {unit}; rerun `lvca analyze`")
+    for name_json, (name, unit) in MODEL_KEYS.items():
+        value = model.get(name_json)
+        if value is None and name_json == "decel_m_s2":
+            value = math.inf  # JSON has no inf: null (or no key) means no deceleration limit
+        if not isinstance(value, (int, float)) or isinstance(value, bool) or math.isnan(value):
+            raise _problem(path, f"{key}.{name_json}", value, f"must be a number in {unit}; rerun `lvca analyze`")
         out[name] = float(value)
     return out
 
@@ -43,21 +48,20 @@ def read_braking(path: Path, names: list[str]) -> dict[str, dict]:
     try:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError) as exc:
-        raise ScenarioError(f"{path}: filter.braking cannot be read: {exc}; give the analysis.json that "
-                            "`lvca analyze SCENARIO --out DIR` wrote, or say \"auto\"") from None
+        raise _problem(path, "<file>", None, f"filter.braking cannot be read ({exc}); give the analysis.json that "
+                                             "`lvca analyze SCENARIO --out DIR` wrote, or say \"auto\"") from None
     robots = data.get("robots") if isinstance(data, dict) else None
     if not isinstance(robots, dict):
-        raise ScenarioError(f"{path}: no \"robots\" table: not an analysis.json of `lvca analyze`")
+        raise _problem(path, "robots", None, "missing: not an analysis.json of `lvca analyze`")
     out = {}
     for name in names:
         entry = robots.get(name)
-        if not isinstance(entry, dict) or "braking" not in entry:
-            have = sorted(robots)[:8]
-            raise ScenarioError(f"{path}: robot {name!r} has no braking model (robots in the file: {have}); "
-                                "run `lvca analyze` on this scenario (a current version) and give its "
-                                "analysis.json, or say filter.braking = \"auto\"")
-        out[name] = _model_fields(entry["braking"].get("model") if isinstance(entry["braking"], dict) else None,
-                                  f"{path}: robots.{name}.braking.model")
+        if not isinstance(entry, dict) or not isinstance(entry.get("braking"), dict):
+            raise _problem(path, f"robots.{name}.braking", None,
+                           f"robot {name!r} has no braking model (robots in the file: {sorted(robots)[:8]}); run "
+                           "`lvca analyze` on this scenario and give its analysis.json, or say filter.braking = "
+                           "\"auto\"")
+        out[name] = _model_fields(entry["braking"].get("model"), path, f"robots.{name}.braking.model")
     return out
 
 
@@ -66,8 +70,13 @@ def braking_for(scenario) -> lvca.Braking:
     names = [r.name for r in scenario.robots]
     source = scenario.filter.braking
     if source == "auto":
-        measured = importlib.import_module("analysis.braking").auto_braking(scenario, scenario.robots)
-        fields = {name: _model_fields(measured[name].to_json()["model"], f"auto braking of {name!r}")
+        try:
+            measured = importlib.import_module("analysis.braking").auto_braking(scenario, scenario.robots)
+        except LVCAError as exc:
+            raise FMUError(f"filter.braking = \"auto\": the plants' braking could not be measured: {exc}. What to "
+                           "do: give filter.braking the analysis.json of `lvca analyze`, or set filter.variant = "
+                           "\"paper\" (the paper's filter, which needs no braking model)") from exc
+        fields = {name: _model_fields(measured[name].to_json()["model"], "filter.braking = auto", name)
                   for name in names}
     else:
         fields = read_braking(Path(source), names)

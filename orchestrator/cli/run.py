@@ -40,7 +40,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_run(args) -> int:
-    from ..errors import OutputError
+    from ..errors import FMUError, OutputError
     from ..output.folder import FolderRefused
     from ..run import run_to_folder
     from ..scenario import load_scenario
@@ -70,7 +70,7 @@ def cmd_run(args) -> int:
     except (FolderRefused, ScenarioError) as exc:
         print(f"lvca run: {exc}", file=sys.stderr)
         return 2
-    except OutputError as exc:
+    except (OutputError, FMUError) as exc:  # FMUError here: the braking could not be measured, before the run
         print(f"lvca run: {exc}", file=sys.stderr)
         return 1
     finally:
