@@ -159,13 +159,29 @@ def test_a_braking_file_without_the_robot_says_what_to_do(tmp_path):
 
 
 def test_a_sweep_compares_the_variants_under_adversarial_operators(tmp_path):
+    """KinematicLag robots (a plant that brakes while it turns) driven by adversarial operators in a
+    dense walled arena: the safe variant keeps every footprint apart, the paper's filter does not."""
+    lines = ['name = "dense"', "h = 0.01", "t_end = 15.0", "[filter]", "tau = 5.0",
+             "[defaults]", 'fmu = "{fmus}/2.0/KinematicLag.fmu"', "safety_radius = 0.3", "footprint_radius = 0.3",
+             "[defaults.ports]", 'v_ref = "speed_cmd"', 'omega_ref = "yaw_rate_cmd"', 'x = "pos_x"', 'y = "pos_y"',
+             'theta = "heading"', 'v = "speed"', "omega = false"]
+    for i in range(4):
+        lines += ["[[robots]]", f'name = "r{i}"', f"goal = [{i - 1.5}, 0.0]", "[robots.parameters]",
+                  f"start_x = {-1.2 + 0.8 * i}", "start_y = -1.0", "start_heading = 90.0",
+                  "[robots.operator]", 'type = "adversarial"']
+    lines += ["[arena]", "x = [-2.0, 2.0]", "y = [-2.0, 2.0]", "walls = true"]
+    scenario = tmp_path / "dense.toml"
+    scenario.write_text("\n".join(lines) + "\n")
+    config = tmp_path / "sweep.toml"
+    config.write_text('[randomize]\nstart_region = { x = [-1.5, 1.5], y = [-1.5, 1.5] }\noperator_type = "adversarial"\n')
     results = tmp_path / "results.jsonl"
-    r = lvca("sweep", "--episodes", 3, "--methods", "lvca,lvca-paper", "--robots", 4, "--arena", 4, "--t-end", 15,
-             "--operator", "adversarial", "--results", results, "--quiet", "--workers", 1)
+    r = lvca("sweep", "--scenario", scenario, "--config", config, "--episodes", 6, "--methods", "lvca,lvca-paper",
+             "--results", results, "--quiet", "--workers", 1)
     assert r.returncode == 0, r.stderr
     records = [json.loads(line) for line in results.read_text().splitlines()[1:]]
     safe = [x for x in records if x["method"] == "lvca"]
     paper = [x for x in records if x["method"] == "lvca-paper"]
-    assert len(safe) == len(paper) == 3
-    assert not any(x["collided"] for x in safe)
-    assert any(x["collided"] for x in paper)
+    assert len(safe) == len(paper) == 6
+    assert not any(x["collided"] for x in safe), [x["min_separation"] for x in safe]
+    assert all((x.get("obstacle_contacts") or {}).get("events", 0) == 0 for x in safe)
+    assert any(x["collided"] or (x.get("obstacle_contacts") or {}).get("events", 0) for x in paper)
