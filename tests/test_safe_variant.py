@@ -141,11 +141,12 @@ def test_bad_filter_keys_exit_2_naming_the_key(tmp_path, filter_lines, key):
     assert not (tmp_path / "out").exists()
 
 
-def test_safety_radius_auto_needs_the_safe_variant(tmp_path):
-    path = _scenario(tmp_path, "autopaper", "paper", 1.0,
-                     [_robot("A", 0.0, 0.0, 0.0, 0.0, 0.0, 'safety_radius = "auto"')])
+def test_safety_radius_auto_needs_lvca(tmp_path):
+    path = tmp_path / "orca.toml"
+    path.write_text('name = "orca"\nh = 0.01\nt_end = 1.0\n[filter]\nmethod = "orca"\n'
+                    + _robot("A", 0.0, 0.0, 0.0, 0.0, 0.0, 'safety_radius = "auto"'))
     r = lvca("run", path, "--out", tmp_path / "out", "--quiet")
-    assert r.returncode == 2 and "robots[0].safety_radius" in r.stderr and "safe" in r.stderr, r.stderr
+    assert r.returncode == 2 and "robots[0].safety_radius" in r.stderr and "lvca" in r.stderr, r.stderr
 
 
 def test_a_braking_file_without_the_robot_says_what_to_do(tmp_path):

@@ -100,8 +100,10 @@ def prepare(scenario, note=None) -> None:
     give ``safety_radius = "auto"`` its recommendation, and note, once per robot, a safety radius
     below it: the run stays contact-free, but LVCA's cuts will be harder."""
     f = scenario.filter
-    if f.method != "lvca" or f.variant != "safe" or getattr(f, "braking_model", None) is not None:
+    if f.method != "lvca" or getattr(f, "braking_model", None) is not None:
         return
+    if f.variant != "safe" and not any(r.safety_auto for r in scenario.robots):
+        return  # the paper's filter needs no braking model, unless for its radius
     f.braking_model = braking_for(scenario)
     for r, rec in zip(scenario.robots, recommended_radii(scenario, f.braking_model)):
         if r.safety_auto:

@@ -107,8 +107,8 @@ ROBOT_KEYS: dict[str, Key] = {
     "parameters": Key({}, "", "table", "FMU parameters, name = number, set before initialisation"),
     "ports": Key({}, "", "table", "which FMU variable plays each role, see ports"),
     "safety_radius": Key(0.5, "m", "float or \"auto\"", "radius of the disc the filter keeps apart, > 0, "
-                                           ">= footprint_radius; \"auto\" (LVCA safe only): the radius its "
-                                           "plant's braking model recommends"),
+                                           ">= footprint_radius; \"auto\" (LVCA): the radius its plant's "
+                                           "braking model recommends (filter.braking)"),
     "footprint_radius": Key(0.3, "m", "float", "the robot's real radius (overlaps are reported), > 0"),
     "v_max": Key(0.5, "m/s", "float", "largest linear speed, >= 0"),
     "goal": Key(None, "m", "[x, y]", "the robot's goal, for the completion time and a human operator's "

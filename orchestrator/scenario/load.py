@@ -278,11 +278,11 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
     robots = _robots(raw.get("robots"), defaults, path, c, check_fmus, build_fmus)
     world = parse_world(raw, c)
     check_robots(world, robots, raw.get("robots"), c, check_fmus)
-    if (filt.method != "lvca" or filt.variant != "safe") and any(r.safety_auto for r in robots):
+    if filt.method != "lvca" and any(r.safety_auto for r in robots):
         r = next(r for r in robots if r.safety_auto)
         c.add(f"robots[{robots.index(r)}].safety_radius", "auto",
-              'needs the plant\'s braking model: only with filter.method = "lvca" and filter.variant = "safe"; '
-              "give a number of m otherwise")
+              'is the recommendation of LVCA\'s braking models: only with filter.method = "lvca"; give a number '
+              "of m otherwise")
     if c.problems:
         raise ScenarioError(c.problems)
     return Scenario(
