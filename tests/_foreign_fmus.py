@@ -130,9 +130,12 @@ def pythonfmu_plant(folder: Path, name: str = "PyPlant", *, once: bool = False, 
 def scenario(path: Path, fmu: Path, robots: int = 1, ports: dict | None = None, t_end: float = 1.0,
              start_x: str = "x0") -> Path:
     """A scenario of ``robots`` robots on one FMU, 2 m apart along x (parameter ``start_x``),
-    driven by constant scripted commands; ``ports`` maps roles to variables, or to TOML
+    driven by constant scripted commands, LVCA's paper variant; ``ports`` maps roles to variables, or to TOML
     text such as '{ variable = "x", scale = 1.0 }' (omega = false unless it is given)."""
     lines = [f'name = "{path.stem}"', f"t_end = {t_end}"]
+    # tests of ports and foreign FMUs, not of the filter: the paper variant measures no braking
+    # at start-up (a run of its own on the plant before the run)
+    lines += ["[filter]", 'variant = "paper"']
     for i in range(robots):
         lines += ["[[robots]]", f'name = "r{i + 1}"', f'fmu = "{fmu}"']
         if ports is not None:

@@ -246,6 +246,9 @@ def test_run_to_folder_refuses_a_foreign_folder(tmp_path):
 
 def test_a_failing_run_keeps_its_rows_and_error(fault_fmu, tmp_path):
     spec = straight_head_on()
+    # a test of a plant failing mid-run: the paper variant measures no braking at start-up, on
+    # the failing plant, before the run
+    spec["filter"]["variant"] = "paper"
     spec["robots"][0]["fmu"] = str(fault_fmu)
     spec["robots"][0]["parameters"]["nan_at"] = 0.5  # s: the plant's outputs turn NaN
     result = oc.simulate(spec)

@@ -36,6 +36,24 @@ def paper(tmp_path_factory):
     return out, read_signals(out / "signals.csv"), json.loads((out / "summary.json").read_text())
 
 
+def paper_variant_text() -> str:
+    """The paper scenario with LVCA's paper variant: the paper's design rules and closed forms are
+    the paper filter's; the safe variant's hold may reverse or raise a command (docs/method.md)."""
+    text = DEFAULT_SCENARIO.read_text()
+    assert text.count('variant = "safe"') == 1
+    return text.replace('variant = "safe"', 'variant = "paper"')
+
+
+@pytest.fixture(scope="module")
+def paper_variant(tmp_path_factory):
+    """The paper scenario under the paper variant, run once through the command line."""
+    out = tmp_path_factory.mktemp("paper_variant")
+    path = out / "scenario.in.toml"
+    path.write_text(paper_variant_text())
+    assert main(["run", str(path), "--out", str(out / "run"), "--quiet"]) == 0
+    return read_signals(out / "run" / "signals.csv"), json.loads((out / "run" / "summary.json").read_text())
+
+
 NAMES = ["robot1", "robot2", "robot3", "robot4"]
 GOALS = {"robot1": (-3.5, -3.5), "robot2": (3.5, -3.5), "robot3": (3.5, 3.5), "robot4": (-3.5, 3.5)}
 
@@ -69,8 +87,9 @@ def test_no_footprint_overlap(paper):
     assert d_min < 1.5
 
 
-def test_design_rules_hold_at_every_step(paper):
-    _, sig, summary = paper
+def test_design_rules_hold_at_every_step(paper_variant):
+    # the paper's design rules (|v_new| <= |v_ref|, same sign): the paper variant's
+    sig, summary = paper_variant
     cut_somewhere = False
     for name in NAMES:
         v_ref, v_new = sig[f"{name}.v_ref"], sig[f"{name}.v_new"]
@@ -82,6 +101,16 @@ def test_design_rules_hold_at_every_step(paper):
     assert cut_somewhere
     assert summary["max_abs_omega_new_minus_omega_ref"] == 0.0
     assert summary["max_abs_v_new_minus_abs_v_ref"] <= 0.0
+
+
+def test_the_safe_variant_leaves_omega_and_keeps_the_force_law(paper):
+    """What the safe variant keeps of the design rules: omega is never changed, the force is eq. 14."""
+    _, sig, summary = paper
+    for name in NAMES:
+        v_ref, v_new = sig[f"{name}.v_ref"], sig[f"{name}.v_new"]
+        assert np.array_equal(sig[f"{name}.omega_new"], sig[f"{name}.omega_ref"])
+        np.testing.assert_allclose(sig[f"{name}.force"], -25.0 * (v_ref - v_new), rtol=0, atol=1e-12)
+    assert summary["max_abs_omega_new_minus_omega_ref"] == 0.0
 
 
 def test_commands_start_after_the_start_delay(paper):
@@ -136,7 +165,11 @@ def test_step_size_convergence():
     """
     runs = {}
     for h in (0.01, 0.001):
-        res = simulate(load_scenario(DEFAULT_SCENARIO, h=h))
+        sc = load_scenario(DEFAULT_SCENARIO, h=h)
+        # a property of the co-simulation's step: the paper variant, whose cut is continuous in the
+        # state (the safe variant's hold switches on speed thresholds)
+        sc.filter = replace(sc.filter, variant="paper")
+        res = simulate(sc)
         assert res.error is None
         runs[h] = res.signals[:: round(0.01 / h)]
     a, b = runs[0.01], runs[0.001]
@@ -177,7 +210,9 @@ def test_fmu_failure_mid_run_exits_nonzero_with_partial_output(tmp_path):
     A derivative filter far faster than the RK4 step (T_f = 1e-5 s, h_int = 1e-3 s)
     is stable while the robot stands still and blows up once it turns, after 3 s.
     """
-    text = DEFAULT_SCENARIO.read_text()
+    # a test of the run's FMU failure handling: the paper variant, so that no braking is
+    # measured at start-up on the diverging plant
+    text = paper_variant_text()
     assert "T_f = 0.01 " in text
     text = text.replace("T_f = 0.01 ", "T_f = 1e-5 ", 1)  # robot1 only
     bad = tmp_path / "bad.toml"

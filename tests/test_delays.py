@@ -64,8 +64,11 @@ def test_streams_differ_by_seed_channel_and_robot_only():
 
 # -- runs of the paper scenario -----------------------------------------------------------------
 
-def run(site="robot", delays=None, per_robot=None, **top):
+def run(site="robot", delays=None, per_robot=None, variant=None, **top):
+    """The paper scenario for T_END s at filter site ``site``; ``variant`` overrides its LVCA variant."""
     raw = {**RAW, "t_end": T_END, **top, "filter": {**RAW["filter"], "site": site}}
+    if variant is not None:
+        raw["filter"]["variant"] = variant
     raw["robots"] = [dict(r) for r in RAW["robots"]]
     if delays is not None:
         raw["defaults"] = {**raw.get("defaults", {}), "delays": delays}
@@ -136,7 +139,9 @@ def test_each_site_filters_the_state_it_sees():
     of step k - m and today's v_ref; at "robot" with a command delay of m steps, on the poses of
     step k and the v_ref of step k - m (the plant then receives v_filter at once)."""
     m = round(0.3 / H)
-    res, sc = run("operator", {"feedback": {"delay": 0.3}})
+    # the delays' plumbing, checked against lvca_filter: the paper variant, which has no memory
+    # (the safe variant's hold keeps an anchor from step to step)
+    res, sc = run("operator", {"feedback": {"delay": 0.3}}, variant="paper")
     k = np.arange(m, len(res.times))
     assert np.array_equal(res.signal("v_filter")[k], filtered(res, sc, k - m, k))
     early = np.arange(m)  # before the first packet the operator sees the start state
@@ -145,7 +150,7 @@ def test_each_site_filters_the_state_it_sees():
     assert cut.any()  # the filter acted, so the check above is not vacuous
     assert np.array_equal(res.signal("v_new"), res.signal("v_filter"))  # no command delay
 
-    res, sc = run("robot", {"command": {"delay": 0.3}})
+    res, sc = run("robot", {"command": {"delay": 0.3}}, variant="paper")
     assert np.array_equal(res.signal("v_filter")[k], filtered(res, sc, k, k - m))
     assert np.array_equal(res.signal("v_new"), res.signal("v_filter"))
     assert (res.signal("v_filter") != 0).any()
