@@ -15,6 +15,8 @@ import json
 import subprocess
 import sys
 
+import math
+
 import numpy as np
 import pytest
 from scipy import signal
@@ -29,6 +31,7 @@ from analysis.identify import POINT, STEP_MEAN, STRUCTURES, discrete_response, i
 from analysis.plant_fmu import Ports
 from analysis.report import FIGURES
 from analysis.safety import max_speed_for_radius
+from lvca.safe_reference import HOLD_KD
 from models.build import ensure_built, fmu_path
 from tests._analysis_fmus import FOREIGN_PORTS, TAU_TURN, TAU_YAW_SPEED, YAW_PORTS, kinematic_yaw_fmu, speed_lag_fmu
 from tests._foreign_fmus import LAG_PORTS, co_simulation_flag, pythonfmu_plant, replace_co_simulation, rewrite_fmu
@@ -132,11 +135,16 @@ def test_kinematic_lag_time_constants_within_2_percent(fleet):
     v_max, v_stop = 0.5, STOPPED * 0.5
     assert robot["lag_distance_m"] == pytest.approx(T_V * (v_max - v_stop), rel=0.01)
     assert robot["verdict"] == "suffices"
-    # footprint + B(v) = safety radius, B(v) >= T·v (the lag's path) with the fit's small margin
+    # footprint + B(v) = safety radius, B(v) >= the lag's path under the safe variant's hold, with the
+    # fit's small margin. That hold, for a robot of v_max v: u = -v_max until v drops to v_max/k_d
+    # (path T·v·((1 - 1/k_d) - ln(2 k_d / (k_d + 1)))), then u = -k_d·v, the lag T/(1 + k_d) (path
+    # T·v / (k_d (1 + k_d))): β·T·v in all, β = 0.379 for k_d = 2
+    kd = HOLD_KD
+    beta = (1 - 1 / kd) - math.log(2 * kd / (kd + 1)) + 1 / (kd * (1 + kd))
     model = BrakingModel.from_json(robot["braking"])
     best = robot["max_v_for_radius_mps"]
     assert 0.3 + model.stopping_distance(best) == pytest.approx(0.5, abs=1e-3)
-    assert 0.2 / (1.1 * T_V) < best < 0.2 / T_V
+    assert 0.2 / (1.1 * beta * T_V) < best < 0.2 / (beta * T_V)
     assert not plant["deceleration_limited"]
 
 

@@ -1,8 +1,12 @@
 """analysis.braking: the plant's braking model, measured as a black box, and its use in lvca analyze.
 
-Independent solutions: a first-order lag v' = -v/T stops within the path ∫ v e^{-t/T} dt = T·v
-(KinematicLag with its acceleration limit lifted); two robots cut head-on at the edge of their
-discs, driven as separate FMU runs and put face to face here, stay apart.
+The braking is measured under the safe variant's hold (docs/method.md, "The hold"): the command
+u = -k_d·v (|u| <= v_max) until |v| <= 2·creep + 0.01·v_max, then the anchor. Independent
+solutions: a first-order lag T under that sampled command, solved exactly over each step
+(KinematicLag with its acceleration limit lifted: about T·v / (1 + k_d)); the unicycle straight,
+torque-limited down to the speed where its PI command falls under the limit, then a lag; two
+robots cut head-on at the edge of their discs, each held by the filter in its own FMU run and
+put face to face here, stay apart.
 """
 from __future__ import annotations
 
@@ -17,6 +21,8 @@ import pytest
 
 from analysis import braking, safety
 from analysis.braking import experiments, startup
+import lvca
+from lvca.safe_reference import HOLD_KD, HOLD_KP
 from analysis.braking import BrakingModel, auto_braking, load_braking, measure_braking
 from analysis.cli import main
 from analysis.drive import Driver
@@ -54,15 +60,63 @@ def lag_model():
         return measure_braking(driver, 0.5, 1.0, 6)
 
 
-def test_first_order_lag_stops_within_T_times_v(lag_model):
+def held_lag_stop(v0: float, T: float, h: float, v_max: float, creep: float = 0.0) -> float:
+    """m: the path of a first-order lag v' = (u - v)/T (s) from v0 (m/s), straight, under the hold
+    sampled every h (s), solved exactly over each step of constant u; the path counted as the
+    measurement counts it (experiments._brake_cut: until |v| has stayed under the stop threshold
+    for CONFIRM s, checked every BRAKE_CHUNK s, plus what travels beyond the creep after that)."""
+    settle, authority = 2.0 * creep + 0.01 * v_max, max(4.0 * creep, 0.05 * v_max)
+    threshold = max(experiments.STOP_FRACTION * v_max, experiments.CREEP_BAND * creep)
+    chunk, confirm = round(experiments.BRAKE_CHUNK / h), round(experiments.CONFIRM / h)
+    decay = math.exp(-h / T)
+    x, v, anchor = 0.0, v0, None
+    speeds = [v0]
+    while True:
+        for _ in range(chunk):
+            if anchor is None and abs(v) <= settle:
+                anchor = x
+            if anchor is None:
+                u = min(max(-HOLD_KD * v, -v_max), v_max)
+            else:
+                u = min(max(-HOLD_KP * (x - anchor) - HOLD_KD * v, -authority), authority)
+            x, v = x + u * h + (v - u) * T * (1.0 - decay), u + (v - u) * decay
+            speeds.append(v)
+        a = np.abs(speeds)
+        above = np.nonzero(a >= threshold)[0]
+        stop = int(above[-1]) + 1 if above.size else 0
+        if len(a) - 1 - stop >= confirm:
+            def path(s):
+                return h * (s.sum() - 0.5 * (s[0] + s[-1])) if len(s) > 1 else 0.0
+            return float(path(a[:stop + 1]) + path(np.maximum(a[stop:] - creep, 0.0)))
+
+
+def test_held_lag_stop_is_the_sampled_hold():
+    """The independent solution itself: about T·v / (1 + k_d) below the command's limit v_max / k_d,
+    where the lag is T / (1 + k_d); far less than a zero command's T·v; longer once u saturates."""
+    T, h, v_max = T_LAG, 0.01, 0.5
+    for v in (0.1, 0.2, 0.25):
+        assert held_lag_stop(v, T, h, v_max) == pytest.approx(T * v / (1 + HOLD_KD), rel=0.05)
+    assert held_lag_stop(0.5, T, h, v_max) > 0.5 * T / (1 + HOLD_KD) * 1.1
+    assert held_lag_stop(0.5, T, h, v_max) < 0.5 * T / 2
+
+
+def test_first_order_lag_stops_as_the_hold_law_says(lag_model):
     m = lag_model
+    h = m.h_s
+    assert h == 0.01
+    expected = [held_lag_stop(v, T_LAG, h, 0.5) for v in m.speeds_m_s]
     for table in (m.forward_distance_m, m.reverse_distance_m):
-        for v, d in zip(m.speeds_m_s[1:], table[1:]):
-            assert d == pytest.approx(T_LAG * v, rel=0.01)
+        for v, d, want in zip(m.speeds_m_s[1:], table[1:], expected[1:]):
+            assert d == pytest.approx(want, rel=0.01), v
+            assert d < T_LAG * v  # the hold stops sooner than the paper's zero command
     for v, d in zip(m.speeds_m_s, np.maximum(m.forward_distance_m, m.reverse_distance_m)):
         assert m.stopping_distance(v) >= d
-    # tight, not just safe: the margin (2 % + 1 mm, the 1 mm binding at the lowest grid speed)
-    assert m.lag_s <= 1.03 * T_LAG + 0.001 / m.speeds_m_s[1] and m.decel_m_s2 > 10
+    # tight, not just safe: the margin (3 % + 1 mm, the 1 mm binding at the lowest grid speed) on the
+    # lag, the slope of the unsaturated hold, and at v_max, where the saturated command sets the
+    # quadratic term (in between the fit lag·v + v²/(2·decel) must bend over the kink at v_max/k_d)
+    v1 = m.speeds_m_s[1]
+    assert m.lag_s <= 1.03 * expected[1] / v1 + 0.001 / v1 and m.decel_m_s2 > 10
+    assert m.stopping_distance(0.5) <= 1.03 * expected[-1] + 0.001
     assert m.creep_m_s < 1e-9 and m.creep_drift_10s_m < 1e-9  # a kinematic yaw does not push v
     again = BrakingModel.from_json(json.loads(json.dumps(m.to_json())))
     assert again.stopping_distance(0.37) == m.stopping_distance(0.37) and again.decel_m_s2 == m.decel_m_s2
@@ -80,13 +134,40 @@ def test_unicycle_table_grows_with_speed_and_creeps_only_when_turning():
             assert m.stopping_distance(v) >= max(f, r)
     assert turning.creep_m_s > 0.01 and turning.creep_drift_10s_m > 0.05
     assert straight.creep_m_s < 1e-6 and straight.creep_drift_10s_m < 1e-6
-    # straight, the table is the lag distance of the cut (0.386 m from 0.5 m/s); turning costs more
-    assert straight.forward_distance_m[-1] == pytest.approx(0.389, abs=0.01)
+    # straight, under the hold u = -k_d v (at most v_max): the wheel torques stay at their limit,
+    # deceleration a = 2 tau_max / (r_w m), down to the speed v1 where the PI's command
+    # Kp_v (1 + k_d) v falls under the limit 2 tau_max / r_w, then a lag m / (Kp_v (1 + k_d)):
+    # (v^2 - v1^2) / (2 a) + v1 m / (Kp_v (1 + k_d)) (0.346 m from 0.5 m/s; with k_d = 0, a zero
+    # command, the same gives the 0.387 m the paper's cut takes); turning costs more
+    mass, r_w, tau_max, kp = (float(case.spec.parameters[k]) for k in ("m", "r_w", "tau_max", "Kp_v"))
+    force, v0 = 2 * tau_max / r_w, 0.5
+    v1 = force / (kp * (1 + HOLD_KD))
+    want = (v0 ** 2 - v1 ** 2) / (2 * force / mass) + v1 * mass / (kp * (1 + HOLD_KD))
+    assert straight.forward_distance_m[-1] == pytest.approx(want, abs=0.01)
     assert turning.forward_distance_m[-1] > 2 * straight.forward_distance_m[-1]
 
 
+def _held_after_cut(driver, n: int, omega: np.ndarray, model: BrakingModel, v_max: float) -> np.ndarray:
+    """x, y (m) at t_n .. t_2n: v_max straight for n steps, then the robot held by the safe filter
+    (v_ref = 0, alone, with the model's creep) step by step while omega_ref follows ``omega``."""
+    braking_of_one = lvca.Braking(lag=model.lag_s, decel=model.decel_m_s2, creep=model.creep_m_s)
+    state = lvca.HoldState(1)
+    with driver.session() as session:
+        session.advance(np.full(n, v_max), np.zeros(n), record=False)
+        poses = []
+        for k in range(n):
+            x, y, theta = session.pose
+            poses.append((x, y))
+            u = lvca.lvca_filter_safe(np.array([[x, y]]), np.array([theta]), np.array([session.v]), np.zeros(1),
+                                      1.0, v_max, 1.0, driver.h, 0.3, braking_of_one, state)
+            session.advance(u, omega[n + k:n + k + 1], record=False)
+        poses.append(session.pose[:2])
+    return np.array(poses)
+
+
 def test_two_robots_cut_head_on_at_the_disc_edge_stay_apart():
-    """Face to face at the recommended radius, both at v_max, both cut at once (each its own FMU run)."""
+    """Face to face at the recommended radius, both at v_max, both cut at once and held by the safe
+    filter, the command the braking was measured under (each its own FMU run)."""
     case = _kl_case()  # the default acceleration limit binds
     footprint = 0.3
     with Driver(case.spec, case.h) as driver:
@@ -96,11 +177,11 @@ def test_two_robots_cut_head_on_at_the_disc_edge_stay_apart():
         runs = []
         for pattern in ("zero", "square"):
             w = braking.omega_pattern(pattern, 1.0, 0, 2 * n, case.h)
-            runs.append(driver.run(np.concatenate((np.full(n, 0.5), np.zeros(n))), np.concatenate((np.zeros(n), w[n:]))))
+            runs.append(_held_after_cut(driver, n, np.concatenate((np.zeros(n), w[n:])), model, 0.5))
     a, b = runs
     # A from the origin along +x at the cut, B from 2·radius along -x, each run mirrored onto that line
-    pa = np.column_stack((a.x - a.x[n], a.y - a.y[n]))[n:]
-    pb = np.column_stack((2 * radius - (b.x - b.x[n]), -(b.y - b.y[n])))[n:]
+    pa = a - a[0]
+    pb = np.column_stack((2 * radius - (b[:, 0] - b[0, 0]), -(b[:, 1] - b[0, 1])))
     gap = np.min(np.hypot(*(pa - pb).T))
     assert gap >= 2 * footprint
     assert gap < 2 * footprint + 0.1  # the radius is not wildly more than it takes
