@@ -9,6 +9,7 @@ after Ctrl-C, 143 after SIGTERM, 129 after SIGHUP.
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 
@@ -60,4 +61,10 @@ def main(argv: list[str] | None = None) -> int:
         # turn the exit status into a traceback (an in-process caller keeps its handlers)
         for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
             signal.signal(s, signal.SIG_IGN)
+        if getattr(args, "exit_at_once", False):  # the command wrote and said everything (lvca sweep)
+            try:
+                sys.stdout.flush()
+                sys.stderr.flush()
+            finally:
+                os._exit(code)
     return code

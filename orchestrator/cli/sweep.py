@@ -106,6 +106,7 @@ def cmd_sweep(args) -> int:
     except KeyboardInterrupt:  # Ctrl-C while the cluster closed: the file (and its tables) are intact
         print(f"\nlvca sweep: interrupted; {args.results} keeps every finished task; "
               "rerun the same command to resume", file=sys.stderr)
+        args.exit_at_once = True
         return 130
     finally:
         if progress is not None:
@@ -129,6 +130,9 @@ def cmd_sweep(args) -> int:
     if outcome.interrupted:
         print(f"lvca sweep: interrupted; {have} of {outcome.total} tasks kept in {outcome.path}; "
               "rerun the same command to resume", file=sys.stderr)
+        # the file, its tables and the cluster are closed: the process may end without the
+        # interpreter's teardown, which with dask imported takes a second or more on a busy machine
+        args.exit_at_once = True
         return 130
     if outcome.failed:
         print(f"lvca sweep: {len(outcome.failed)} task(s) failed and were not written; rerun to retry them",

@@ -8,8 +8,8 @@ task's figures back on a pipe. A thread of the child watches the master: when no
 row has been recorded for the scenario's ``step_timeout`` s, it names the robot,
 its FMU, the FMI call and the time (as ``lvca run``'s watchdog does) and the child
 ends; a crashing FMU takes down only the child. The parent keeps a backstop of
-its own (the child's watcher ticks in a shared page) and cleans up the FMUs'
-extracted copies either way.
+its own (the child ticks in a shared page from its start, while it builds its
+units too) and cleans up the FMUs' extracted copies either way.
 
 Plants in isolation workers (a scenario's ``isolation = "process"``) time each call
 themselves and raise the hang with the robot, FMU, call and time their worker names
@@ -180,6 +180,11 @@ def _run(scenario, cache, figures, fd: int, beat: mmap.mmap) -> dict:
     from ..run import build_units
     from ..units import SIGNALS
 
+    # the parent's backstop counts from the fork: tick while the units are built too (a first task
+    # imports and loads more, which on a busy machine can take longer than the backstop)
+    built = threading.Event()
+    ticker = threading.Thread(target=_tick, args=(beat, built), name="lvca-sweep-tick", daemon=True)
+    ticker.start()
     try:
         with workers_per_run(1):  # a scenario's isolated plants: the cluster runs a task per core already
             units, bus = build_units(scenario, cache)
@@ -187,6 +192,9 @@ def _run(scenario, cache, figures, fd: int, beat: mmap.mmap) -> dict:
         signals = np.empty((0, len(scenario.robots), len(SIGNALS)))
         result = RunResult(scenario.robot_names, scenario.h, np.empty(0), signals, scenario.n_steps, 0.0, exc, 0)
         return _finished(result, scenario, figures)
+    finally:
+        built.set()
+        ticker.join()  # the watcher ticks from here on
     master = Master(units, bus, scenario.h)
 
     class SharedRows(MemoryRecorder):
@@ -215,6 +223,14 @@ def _run(scenario, cache, figures, fd: int, beat: mmap.mmap) -> dict:
     if hung is not None:
         out.update(status="hung", hung=dict(hung))
     return out
+
+
+def _tick(beat: mmap.mmap, built: threading.Event) -> None:
+    """Tick in the shared page every WATCH_PERIOD s until ``built`` is set (the units are built)."""
+    ticks = 0
+    while not built.wait(WATCH_PERIOD):
+        ticks -= 1  # negative: never a value the watcher's own count (from 1) takes
+        beat[:8] = _BEAT.pack(ticks, 0)[:8]
 
 
 def _finished(result, scenario, figures) -> dict:
