@@ -1,8 +1,7 @@
 """The safe variant's contract measured: adversarial episodes through ``lvca sweep``, both variants.
 
 For each plant (the Unicycle, KinematicLag at their default parameters), each fleet size (4 and 8
-robots in a dense arena: starts and goals drawn in a square of side 1.6 m per robot side... see
-``_scenario``), with and without obstacles (a pillar and the arena's walls), and at two safety
+robots in a dense arena, ``_scenario``), with and without obstacles (a pillar and the arena's walls), and at two safety
 radii (the paper's 0.5 m, and "auto": the braking model's recommendation), this runs
 ``lvca sweep --scenario S --operator adversarial --methods lvca,lvca-paper`` and prints, per
 method: footprint contacts (episodes and events), obstacle contacts, and the minimum footprint
@@ -40,8 +39,8 @@ PORTS = {"Unicycle": [], "KinematicLag": ["[defaults.ports]", 'v_ref = "speed_cm
 
 
 def _scenario(plant: str, n: int, obstacles: bool, radius, folder: Path) -> Path:
-    """n robots of ``plant`` in a square arena of side 1.5 m * ceil(sqrt(n)) + 1 m (dense: about
-    one robot per 2.3 m^2), starts and goals drawn per episode, LVCA on (the sweep sets the variant)."""
+    """n robots of ``plant`` in a square arena of side 1.5 m * ceil(sqrt(n)) + 1 m (dense: 4 robots
+    in 16 m^2, 8 in 30 m^2), starts and goals drawn per episode, LVCA on (the sweep sets the variant)."""
     side = 1.5 * math.ceil(math.sqrt(n)) + 1.0
     half = side / 2
     x, y, th = PLANTS[plant]
@@ -50,11 +49,12 @@ def _scenario(plant: str, n: int, obstacles: bool, radius, folder: Path) -> Path
              "start_delay = 0.0", "[filter]", 'braking = "auto"', "tau = 5.0", "k_v = 25.0",
              "[defaults]", f'fmu = "{{fmus}}/2.0/{plant}.fmu"', f"safety_radius = {r}", "footprint_radius = 0.3",
              "v_max = 0.5", *PORTS[plant]]
+    ring = half - 0.6  # the scenario's own starts on a ring inside the walls, clear of the pillar
     for i in range(n):
-        gx, gy = (i % 3) - 1.0, (i // 3) - 1.0
-        lines += ["[[robots]]", f'name = "r{i + 1}"', f"goal = [{gx}, {gy}]", "[robots.parameters]",
-                  f"{x} = {-half + 0.5 + 1.2 * (i % 4)}", f"{y} = {-half + 0.5 + 1.2 * (i // 4)}", f"{th} = 0.0",
-                  "[robots.operator]", 'type = "adversarial"']
+        a = 2 * math.pi * i / n
+        lines += ["[[robots]]", f'name = "r{i + 1}"', f"goal = [{-ring * math.cos(a)!r}, {-ring * math.sin(a)!r}]",
+                  "[robots.parameters]", f"{x} = {ring * math.cos(a)!r}", f"{y} = {ring * math.sin(a)!r}",
+                  f"{th} = 0.0", "[robots.operator]", 'type = "adversarial"']
     if obstacles:
         lines += ["[arena]", f"x = [{-half}, {half}]", f"y = [{-half}, {half}]", "walls = true",
                   "[[obstacles]]", 'name = "pillar"', "center = [0.0, 0.0]", "radius = 0.3"]
