@@ -55,7 +55,7 @@ def write_fault_scenario(path: Path, fmu: Path, faults: dict[str, float] | None 
     first (``robot1``) with the fault parameters ``faults``, e.g. ``{"error_at": 0.5}``.
 
     The robots start 3 m apart on a square and drive straight with scripted
-    commands (0.3 m/s from t = 0), so no avoidance is needed. ``t_end`` and ``h`` in
+    commands (0.3 m/s from t = 0), so no avoidance is needed (LVCA's paper variant). ``t_end`` and ``h`` in
     s; ``isolation`` and ``extra`` (top-level keys) are written when given.
     """
     if not 1 <= robots <= 4:
@@ -65,7 +65,9 @@ def write_fault_scenario(path: Path, fmu: Path, faults: dict[str, float] | None 
     top = {"name": name, "h": h, "t_end": t_end, **({"isolation": isolation} if isolation else {}),
            **(extra or {})}
     lines = [f"{k} = {toml_value(v)}" for k, v in top.items()]
-    lines += ["", "[filter]", 'method = "lvca"']
+    # LVCA's paper variant: these are tests of FMU faults and run folders, not of the filter, and
+    # the safe variant would first measure the faulty plant's braking, before the run
+    lines += ["", "[filter]", 'method = "lvca"', 'variant = "paper"']
     for i, (x0, y0, theta0) in enumerate(corners[:robots]):
         parameters = {"x0": x0, "y0": y0, "theta0": theta0, **((faults or {}) if i == 0 else {})}
         lines += ["", "[[robots]]", f'name = "robot{i + 1}"', f"fmu = {toml_value(os.fspath(fmu))}",

@@ -45,7 +45,10 @@ ROBOTS = [
 
 
 def _scenario(path):
-    text = f'name = "live_cli"\nh = {H}\nt_end = 20.0\nstart_delay = 3.0\n\n[filter]\nenabled = true\ntau = 2.0\nk_v = 25.0\n'
+    # a test of lvca live's plumbing: the paper variant (under the safe variant's harder cuts the run
+    # reached t_end before both stations, which only drive at their goals, were done)
+    text = (f'name = "live_cli"\nh = {H}\nt_end = 20.0\nstart_delay = 3.0\n\n[filter]\nvariant = "paper"\n'
+            'enabled = true\ntau = 2.0\nk_v = 25.0\n')
     for name, (x, y, theta), goal, operator in ROBOTS:
         text += (f'\n[[robots]]\nname = "{name}"\nfmu = "{{fmus}}/2.0/Unicycle.fmu"\nsafety_radius = 0.3\n'
                  f'footprint_radius = {RADIUS}\nv_max = 0.5\ngoal = [{goal[0]}, {goal[1]}]\n{PLANT}'

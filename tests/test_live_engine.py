@@ -190,8 +190,11 @@ def test_delayed_flags_gate_only_the_delayed_sources():
 
 
 def test_an_undelayed_human_acts_before_the_start_delay_and_the_others_are_unchanged(tmp_path):
-    base = simulate(scenario(tmp_path, [HUMAN, {**HUMAN, "seed": 2}], t_end=0.4))
-    early = simulate(scenario(tmp_path, [HUMAN, {**HUMAN, "seed": 2, "delayed": False}], t_end=0.4))
+    # the start delay's bookkeeping: the paper variant, which does not cut robots 3 m apart (the safe
+    # variant's last-resort bound counts each one's braking path in any direction, and cuts r0 as r1 speeds up)
+    paper = {"variant": "paper"}
+    base = simulate(scenario(tmp_path, [HUMAN, {**HUMAN, "seed": 2}], t_end=0.4, filter=paper))
+    early = simulate(scenario(tmp_path, [HUMAN, {**HUMAN, "seed": 2, "delayed": False}], t_end=0.4, filter=paper))
     k0 = round(0.2 / H)
     assert base.error is None and early.error is None
     assert np.all(base.signal("v_ref")[:k0] == 0.0)

@@ -10,6 +10,7 @@ import time
 import urllib.error
 import urllib.parse
 import urllib.request
+from dataclasses import replace
 from pathlib import Path
 
 import jsonschema
@@ -173,7 +174,10 @@ class FakeMaster:
 
 @pytest.fixture(scope="module")
 def info():
-    info = run_info(load_scenario(ROOT / "scenarios" / "paper_four_robots.toml"))
+    scenario = load_scenario(ROOT / "scenarios" / "paper_four_robots.toml")
+    # the paper variant, as FakeMaster's cut (0 <= v_new <= v_ref): its force scale is k_v v_max
+    scenario.filter = replace(scenario.filter, variant="paper")
+    info = run_info(scenario)
     for r in info["robots"][:2]:
         r["live"] = True
     return info

@@ -132,6 +132,9 @@ def test_unicycle_refusing_m_names_the_fmu_message(tmp_path):
     text = DEFAULT_SCENARIO.read_text()
     assert "m = 30.0 " in text
     text = text.replace("m = 30.0 ", "m = -30.0 ", 1)  # robot1 only
+    # the FMU's refusal in the run folder: the paper variant, which measures no braking before the run
+    assert text.count('variant = "safe"') == 1
+    text = text.replace('variant = "safe"', 'variant = "paper"')
     (tmp_path / "s.toml").write_text(text)
     proc = lvca("run", tmp_path / "s.toml", "--out", tmp_path / "out", "--quiet")
     assert proc.returncode == 1
