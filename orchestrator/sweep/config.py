@@ -209,8 +209,10 @@ class SweepConfig:
             out[f.name] = value
         if self.scenario is not None:
             out["scenario_sha256"] = self.fleet.sha256
-        if "lvca" in self.methods:  # before this key, "lvca" records were the paper variant
-            out["lvca_variant"] = "safe"
+        # what method "lvca" means (before this key it was the paper's filter): a file written
+        # then is not resumed as the safe variant
+        own = (self.fleet.raw.get("filter") or {}) if self.scenario is not None else {}
+        out["lvca_variant"] = own.get("variant", "safe") if isinstance(own, dict) else "safe"
         if out.get("braking") == "auto":
             out.pop("braking")
         return out

@@ -21,14 +21,11 @@ from .episodes import Episode
 
 
 def _filter_lines(config: SweepConfig, method: str) -> list[str]:
-    """The [filter] lines that say the method, and LVCA's variant and braking models."""
+    """The [filter] lines that say the method, and LVCA's variant and braking models (written for
+    every method, which the others ignore, so that an episode's files differ only in the method)."""
     name, variant = method_filter(method)
-    lines = [f"method = {toml_value(name)}"]
-    if variant is not None:
-        lines.append(f"variant = {toml_value(variant)}")
-    if variant == "safe":
-        lines.append(f"braking = {toml_value(str(config.braking))}")
-    return lines
+    return [f"method = {toml_value(name)}", f"variant = {toml_value(variant or 'safe')}",
+            f"braking = {toml_value(str(config.braking))}"]
 
 
 def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str | Path) -> str:
@@ -84,10 +81,11 @@ def fleet_toml(config: SweepConfig, episode: Episode, method: str) -> str:
         raw["step_timeout"] = config.step_timeout
     filt = raw.setdefault("filter", {})
     filt.pop("enabled", None)  # enabled = false would make every method "none"
+    # "lvca" is the scenario's own LVCA (its variant, safe by default); "lvca-paper" the paper's filter
     filt["method"], variant = method_filter(method)
-    if variant is not None:
+    if method == "lvca-paper":
         filt["variant"] = variant
-    else:
+    elif variant is None:
         filt.pop("variant", None)
     if config.site != "robot":
         filt["site"] = config.site
