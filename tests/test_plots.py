@@ -42,8 +42,10 @@ def circle_scenario(n: int) -> dict:
             "parameters": {"x0": 3.0 * math.cos(a), "y0": 3.0 * math.sin(a), "theta0": a + math.pi},
             "operator": {"type": "scripted", "v_ref": 0.5, "omega_ref": 0.1},
         })
-    return {"name": f"circle{n}", "h": H, "t_end": T_END, "start_delay": 0.2, "filter": {"tau": 2.0},
-            "robots": robots}
+    # tests of the plots: the paper variant, under which the circle's robots move through the run
+    # (the safe variant slows the close-packed circle alike, to symmetric poses: tied nearest pairs)
+    return {"name": f"circle{n}", "h": H, "t_end": T_END, "start_delay": 0.2,
+            "filter": {"tau": 2.0, "variant": "paper"}, "robots": robots}
 
 
 @pytest.fixture(scope="module")

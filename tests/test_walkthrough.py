@@ -19,6 +19,9 @@ from pathlib import Path
 
 import pytest
 
+from analysis.braking import BrakingModel
+from lvca.safe_reference import HOLD_KD
+
 README = Path(__file__).resolve().parent.parent / "README.md"
 COMMANDS = {"lvca": [sys.executable, "-m", "orchestrator.cli"], "pytest": [sys.executable, "-m", "pytest"],
             "pythonfmu": [sys.executable, "-m", "pythonfmu"]}
@@ -92,7 +95,14 @@ def test_analyze_identifies_the_first_order_lag(walked):
     assert math.isclose(num[-1] / den[-1], 1.0, rel_tol=0.02)  # unit DC gain
     # a cut from 0.5 m/s: the lag travels 0.5*T*(1 - 0.01) until |v| < 1 % of v_max
     assert math.isclose(robot["lag_distance_m"], 0.5 * T * 0.99, rel_tol=0.03)
-    assert math.isclose(robot["recommended_safety_radius_m"], 0.3 + robot["lag_distance_m"], rel_tol=1e-9)
+    # the recommended radius is the braking model's (the safe variant, the default, brakes under its
+    # hold): footprint + B(v_max) + creep·T(v_max) + v_max·delay; for a lag T that is about
+    # 0.3 + β·T·v_max, β = 0.379 for the hold's k_d = 2 (tests/test_analysis_blackbox.py)
+    model = BrakingModel.from_json(robot["braking"])
+    assert math.isclose(robot["recommended_safety_radius_m"], model.radius(0.3, 0.5), rel_tol=1e-9)
+    kd = HOLD_KD
+    beta = (1 - 1 / kd) - math.log(2 * kd / (kd + 1)) + 1 / (kd * (1 + kd))
+    assert math.isclose(robot["recommended_safety_radius_m"], 0.3 + beta * T * 0.5, rel_tol=0.01)
     assert robot["verdict"] == "suffices"
 
 
