@@ -27,8 +27,20 @@ FREE, PAPER, LAST_RESORT, ESCAPE, BRAKE, ANCHOR = 0, 1, 2, 3, 4, 5
 MARGIN = 0.005
 #: 1/s, the anchored hold's position gain: a creep c is held within c / HOLD_KP of the anchor.
 HOLD_KP = 2.0
-#: -, the hold's gain on the measured speed (command -HOLD_KD * v against the motion).
-HOLD_KD = 2.0
+#: -, the hold's gain on the measured speed (command -HOLD_KD * v against the motion). Below 1, so
+#: that the hold is stable on a plant that follows its command within a step (v' = u): at 2 it
+#: swung such a plant to +-v_max for ever.
+HOLD_KD = 0.9
+#: -, the gain's ceiling, for a plant that lags: on a first-order lag of time constant T sampled at h
+#: the hold is stable below coth(h / 2T) >= max(1, 2T / h), so the gain of a robot whose braking
+#: model's lag is T is min(HOLD_KD_MAX, HOLD_KD max(1, 2T / h)): a stronger command brakes a
+#: turning unicycle sooner (1.07 m from 0.5 m/s under a +-1 rad/s square wave at 2, 2.2 m at 0.5).
+HOLD_KD_MAX = 2.0
+
+
+def hold_gain(lag, h):
+    """-, each robot's hold gain from its braking model's lag (s) and the step h (s)."""
+    return np.minimum(HOLD_KD_MAX, HOLD_KD * np.maximum(1.0, 2.0 * lag / h))
 
 
 def stopping_distance(speed, lag, decel):
@@ -170,8 +182,9 @@ def solve(P, theta, v, v_ref, v_max, u_paper, h, footprint, lag, decel, delay, c
     hold = ~moving & anchored
     authority = np.maximum(4.0 * creep, 0.05 * v_max)
     e = (P[:, 0] - anchor[:, 0]) * hx + (P[:, 1] - anchor[:, 1]) * hy
-    u_hold = np.minimum(np.maximum(-HOLD_KP * e - HOLD_KD * v, -authority), authority)
-    u_brake = np.minimum(np.maximum(-HOLD_KD * v, -v_max), v_max)
+    kd = hold_gain(lag, h)
+    u_hold = np.minimum(np.maximum(-HOLD_KP * e - kd * v, -authority), authority)
+    u_brake = np.minimum(np.maximum(-kd * v, -v_max), v_max)
     v_new = np.where(hold, u_hold, np.where(brake, u_brake, v_new)) + 0.0
     mode = np.where(hold, ANCHOR, np.where(brake, BRAKE, mode))
     return v_new, mode.astype(np.int8), share, bound

@@ -184,3 +184,19 @@ def test_no_result_depends_on_the_order_of_the_robots(seed, n, obstacles):
         assert np.array_equal(a.anchored[perm], b.anchored) and np.array_equal(a.anchor[perm], b.anchor)
         v = 0.9 * v + 0.1 * u
         P = P + 0.01 * v[:, None] * np.column_stack([np.cos(th), np.sin(th)])
+
+
+def test_the_hold_is_stable_on_a_plant_that_follows_its_command_within_a_step():
+    """v' = u: the hold's gain from a braking model of no lag is below 1, so the speed dies out; the
+    strongest gain (that of a lagging plant) would swing such a plant to +-v_max for ever."""
+    def held(lag):
+        v, state = np.array([0.125]), lvca.HoldState(1)
+        braking = lvca.Braking(lag=lag, creep=0.0)
+        speeds = []
+        for _ in range(300):
+            v = lvca.lvca_filter_safe([[0.0, 0.0]], [0.0], v, [0.0], 0.3, 0.5, 5.0, 0.01, 0.3, braking, state)
+            speeds.append(abs(float(v[0])))
+        return speeds
+
+    assert max(held(0.0)[-50:]) < 1e-3
+    assert max(held(1.0)[-50:]) == 0.5  # the gain of 2 a 1 s lag earns is unstable here

@@ -42,6 +42,11 @@ SETTLE_CHUNK, SETTLE_BAND, SETTLE_DRIFT, SETTLE_LIMIT = 1.0, 0.01, 0.001, 60.0
 
 #: Braking measurements made by this process (each is one plant case measured), for tests.
 measurements = 0
+#: s, the lag the hold's gain is taken from during a measurement (lvca.safe_reference.hold_gain):
+#: first the lag that gives the strongest gain, which the filter uses on a lagging plant; where the
+#: plant then does not stop, or its fitted lag would give the filter a weaker gain, again at 0 (the
+#: gain that is stable on any plant), so that the filter never brakes less than measured.
+_GAIN_LAG = 0.0
 
 
 def omega_pattern(pattern: str, omega_max: float, k0: int, n: int, h: float) -> np.ndarray:
@@ -92,7 +97,7 @@ class _Hold:
         import lvca
 
         self.session, self.h = session, session.h
-        self.braking = lvca.Braking(creep=creep)
+        self.braking = lvca.Braking(lag=_GAIN_LAG, creep=creep)  # the lag sets the hold's gain
         self.state = lvca.HoldState(1)
         self.filter = lvca.lvca_filter_safe
         self.zero = np.zeros(1)
@@ -298,14 +303,35 @@ def measure_braking(driver: Driver, v_max: float, omega_max: float, n_speeds: in
         raise AnalysisError(f"braking: v_max = {v_max!r} m/s must be > 0, omega_max = {omega_max!r} rad/s >= 0 "
                             f"and the grid at least 2 speeds (got {n_speeds!r})")
     measurements += 1
-    if driver.once and driver.can_save:  # one child holds one instance and branches by its state
-        from ..child import in_child
+    from lvca.safe_reference import HOLD_KD, HOLD_KD_MAX, hold_gain
 
-        raw = in_child(driver.spec.fmu, _measure, driver, v_max, omega_max, n_speeds, True)
-    elif driver.once:  # every piece replayed from rest in a child of its own: a short grid
-        raw = _measure(driver, v_max, omega_max, min(n_speeds, REPLAY_SPEEDS))
-    else:
-        raw = _measure(driver, v_max, omega_max, n_speeds)
+    global _GAIN_LAG
+
+    def raw_at(gain_lag: float) -> dict:
+        global _GAIN_LAG
+        _GAIN_LAG = gain_lag
+        try:
+            if driver.once and driver.can_save:  # one child holds one instance and branches by its state
+                from ..child import in_child
+
+                return in_child(driver.spec.fmu, _measure, driver, v_max, omega_max, n_speeds, True)
+            if driver.once:  # every piece replayed from rest in a child of its own: a short grid
+                return _measure(driver, v_max, omega_max, min(n_speeds, REPLAY_SPEEDS))
+            return _measure(driver, v_max, omega_max, n_speeds)
+        finally:
+            _GAIN_LAG = 0.0
+
+    strong = driver.h * HOLD_KD_MAX / (2.0 * HOLD_KD)
+    try:
+        raw = raw_at(strong)
+        points = [(v, d) for part in ("forward", "reverse") for v, d, _ in _table(raw, part)[2]]
+        lag_fit, _ = fit_quadratic(points)
+        if float(hold_gain(lag_fit, driver.h)) < HOLD_KD_MAX:
+            raw = None  # the filter would brake with a weaker gain than this measurement did
+    except (FMUFailure, AnalysisError):
+        raw = None  # the strongest gain does not stop this plant
+    if raw is None:
+        raw = raw_at(0.0)
     fd, ft, fp, fpat = _table(raw, "forward")
     rd, rt, rp, rpat = _table(raw, "reverse")
     tails = [c.tail for part in ("forward", "reverse") for cuts in raw[part]["settled"] for c in cuts.values()]

@@ -93,6 +93,7 @@ def cache_key(scenario, robot, n_speeds: int = AUTO_SPEEDS, with_delays: bool = 
     start pose, ports, h, v_max, omega_max, delays, site, grid); without ``with_delays`` the key
     of the measurement alone (the delays and the site only enter ``delay_s``)."""
     from ..fleet import start_parameters
+    from lvca.safe_reference import HOLD_KD, HOLD_KD_MAX, HOLD_KP
 
     spec = robot.plant
     fmu = Path(spec.fmu)
@@ -102,7 +103,7 @@ def cache_key(scenario, robot, n_speeds: int = AUTO_SPEEDS, with_delays: bool = 
              "parameters": sorted((k, float(v)) for k, v in spec.parameters.items() if k not in start),
              "ports": sorted((r, p.variable, p.scale) for r, p in spec.ports.items()),
              "h": scenario.h, "v_max": float(robot.v_max), "omega_max": _omega_limit(scenario, robot),
-             "speeds": n_speeds, "version": 1}
+             "speeds": n_speeds, "version": 4, "hold": [HOLD_KP, HOLD_KD, HOLD_KD_MAX]}  # measured under the filter's hold
     if with_delays:
         parts |= {"delays": delay, "site": delay["site"]}
     return hashlib.sha256(json.dumps(parts, sort_keys=True, default=str).encode()).hexdigest()

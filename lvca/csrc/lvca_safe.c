@@ -448,14 +448,15 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
             anchor[2 * i + 1] = y[i];
             anchored[i] = 1;
         }
+        /* the hold's gain: stable on a plant that follows within a step, stronger on a lag */
+        double kd = np_min(LVCA_SAFE_HOLD_KD_MAX, LVCA_SAFE_HOLD_KD * np_max(1.0, 2.0 * lag[i] / h));
         if (!moving && anchored[i]) {
             double authority = np_max(4.0 * creep[i], 0.05 * vm);
             double e = (x[i] - anchor[2 * i]) * hx[i] + (y[i] - anchor[2 * i + 1]) * hy[i];
-            out = np_min(np_max(-LVCA_SAFE_HOLD_KP * e - LVCA_SAFE_HOLD_KD * v[i], -authority),
-                         authority);
+            out = np_min(np_max(-LVCA_SAFE_HOLD_KP * e - kd * v[i], -authority), authority);
             m = LVCA_SAFE_ANCHOR;
         } else if (!moving) {
-            out = np_min(np_max(-LVCA_SAFE_HOLD_KD * v[i], -vm), vm);
+            out = np_min(np_max(-kd * v[i], -vm), vm);
             m = LVCA_SAFE_BRAKE;
         }
         v_new[i] = out + 0.0;

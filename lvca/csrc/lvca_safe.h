@@ -45,7 +45,8 @@ extern "C" {
 /* Constants of the pass, as safe_reference's. */
 #define LVCA_SAFE_MARGIN 0.005   /* m, added to every footprint gap's reserve */
 #define LVCA_SAFE_HOLD_KP 2.0    /* 1/s, the anchored hold's position gain */
-#define LVCA_SAFE_HOLD_KD 2.0    /* -, the hold's gain on the measured speed */
+#define LVCA_SAFE_HOLD_KD_MAX 2.0  /* -, its ceiling on a lagging plant (safe_reference.hold_gain) */
+#define LVCA_SAFE_HOLD_KD 0.9    /* -, the hold's gain on the measured speed */
 
 /* Fields of lvca_safe_find_bad_input (the inputs the paper filter does not
  * check), in argument order. */

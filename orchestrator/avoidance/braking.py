@@ -16,7 +16,7 @@ import numpy as np
 
 import lvca
 
-from ..errors import FMUError, LVCAError, Problem, ScenarioError
+from ..errors import FMUError, Problem, ScenarioError
 
 #: The keys of a robot's ``braking.model`` in analysis.json, with lvca.Braking's field and unit.
 MODEL_KEYS = {"lag_s": ("lag", "s"), "decel_m_s2": ("decel", "m/s^2"), "delay_s": ("delay", "s"),
@@ -72,7 +72,7 @@ def braking_for(scenario) -> lvca.Braking:
     if source == "auto":
         try:
             measured = importlib.import_module("analysis.braking").auto_braking(scenario, scenario.robots)
-        except LVCAError as exc:
+        except Exception as exc:  # the analysis's own errors (a plant that fails, diverges or never stops) too
             raise FMUError(f"filter.braking = \"auto\": the plants' braking could not be measured: {exc}. What to "
                            "do: give filter.braking the analysis.json of `lvca analyze`, or set filter.variant = "
                            "\"paper\" (the paper's filter, which needs no braking model)") from exc

@@ -23,7 +23,7 @@ def force_limits(scenario) -> list[float]:
     scale. The paper's cut keeps v_new between 0 and v_ref: k_v v_max. The safe variant's hold may
     command against the motion (docs/method.md, "The hold"): k_v (v_max + the hold's largest
     reverse command)."""
-    from lvca.safe_reference import HOLD_KD
+    from lvca.safe_reference import HOLD_KD_MAX
 
     f = scenario.filter
     n = len(scenario.robots)
@@ -31,7 +31,7 @@ def force_limits(scenario) -> list[float]:
     creep = model.arrays(n)[3] if model is not None else [0.0] * n
     out = []
     for r, c in zip(scenario.robots, creep):
-        back = max(min(HOLD_KD, 1.0) * r.v_max, 4.0 * float(c), 0.05 * r.v_max) if f.method == "lvca" and f.variant == "safe" \
+        back = max(min(HOLD_KD_MAX, 1.0) * r.v_max, 4.0 * float(c), 0.05 * r.v_max) if f.method == "lvca" and f.variant == "safe" \
             else 0.0
         out.append(float(f.k_v) * (r.v_max + back))
     return out
