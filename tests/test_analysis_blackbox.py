@@ -31,7 +31,7 @@ from analysis.identify import POINT, STEP_MEAN, STRUCTURES, discrete_response, i
 from analysis.plant_fmu import Ports
 from analysis.report import FIGURES
 from analysis.safety import max_speed_for_radius
-from lvca.safe_reference import HOLD_KD
+from lvca.safe_reference import HOLD_KD_MAX
 from models.build import ensure_built, fmu_path
 from tests._analysis_fmus import FOREIGN_PORTS, TAU_TURN, TAU_YAW_SPEED, YAW_PORTS, kinematic_yaw_fmu, speed_lag_fmu
 from tests._foreign_fmus import LAG_PORTS, co_simulation_flag, pythonfmu_plant, replace_co_simulation, rewrite_fmu
@@ -139,7 +139,7 @@ def test_kinematic_lag_time_constants_within_2_percent(fleet):
     # fit's small margin. That hold, for a robot of v_max v: u = -v_max until v drops to v_max/k_d
     # (path T·v·((1 - 1/k_d) - ln(2 k_d / (k_d + 1)))), then u = -k_d·v, the lag T/(1 + k_d) (path
     # T·v / (k_d (1 + k_d))): β·T·v in all, β = 0.379 for k_d = 2
-    kd = HOLD_KD
+    kd = HOLD_KD_MAX  # the gain a lagging plant is measured (and held) with: hold_gain, T >> h
     beta = (1 - 1 / kd) - math.log(2 * kd / (kd + 1)) + 1 / (kd * (1 + kd))
     model = BrakingModel.from_json(robot["braking"])
     best = robot["max_v_for_radius_mps"]

@@ -22,7 +22,10 @@ import pytest
 from analysis import braking, safety
 from analysis.braking import experiments, startup
 import lvca
-from lvca.safe_reference import HOLD_KD, HOLD_KP
+from lvca.safe_reference import HOLD_KD_MAX, HOLD_KP
+
+#: the hold's gain the measurement of a lagging plant uses (lvca.safe_reference.hold_gain: T >> h)
+HOLD_KD = HOLD_KD_MAX
 from analysis.braking import BrakingModel, auto_braking, load_braking, measure_braking
 from analysis.cli import main
 from analysis.drive import Driver

@@ -20,7 +20,7 @@ from pathlib import Path
 import pytest
 
 from analysis.braking import BrakingModel
-from lvca.safe_reference import HOLD_KD
+from lvca.safe_reference import HOLD_KD_MAX
 
 README = Path(__file__).resolve().parent.parent / "README.md"
 COMMANDS = {"lvca": [sys.executable, "-m", "orchestrator.cli"], "pytest": [sys.executable, "-m", "pytest"],
@@ -100,7 +100,7 @@ def test_analyze_identifies_the_first_order_lag(walked):
     # 0.3 + β·T·v_max, β = 0.379 for the hold's k_d = 2 (tests/test_analysis_blackbox.py)
     model = BrakingModel.from_json(robot["braking"])
     assert math.isclose(robot["recommended_safety_radius_m"], model.radius(0.3, 0.5), rel_tol=1e-9)
-    kd = HOLD_KD
+    kd = HOLD_KD_MAX  # the gain a lagging plant is measured (and held) with: hold_gain, T >> h
     beta = (1 - 1 / kd) - math.log(2 * kd / (kd + 1)) + 1 / (kd * (1 + kd))
     assert math.isclose(robot["recommended_safety_radius_m"], 0.3 + beta * T * 0.5, rel_tol=0.01)
     assert robot["verdict"] == "suffices"
