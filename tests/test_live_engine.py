@@ -357,10 +357,17 @@ def test_ctrl_c_ends_the_run_with_its_folder_and_stops_the_server(tmp_path, when
     import _thread
     import signal
 
+    def on_disk() -> int:
+        try:
+            return max(0, len((out / "signals.csv").read_text().splitlines()) - 1)
+        except OSError:
+            return 0
+
     def script(board, stop):
         if when == "running":
             board.claim("r0", "st")
-            while (board.snapshot() is None or board.snapshot().k < 5) and not stop.is_set():
+            # 5 rows on disk, not only published: a Ctrl-C inside a write cuts its rows back
+            while (board.snapshot() is None or board.snapshot().k < 5 or on_disk() < 5) and not stop.is_set():
                 time.sleep(1e-3)
         else:
             time.sleep(0.3)
