@@ -6,6 +6,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import sys
 import threading
 import time
@@ -354,7 +355,6 @@ def test_live_names_make_modelled_robots_live(tmp_path):
 
 @pytest.mark.parametrize("when", ["waiting", "running"])
 def test_ctrl_c_ends_the_run_with_its_folder_and_stops_the_server(tmp_path, when):
-    import _thread
     import signal
 
     def on_disk() -> int:
@@ -371,7 +371,9 @@ def test_ctrl_c_ends_the_run_with_its_folder_and_stops_the_server(tmp_path, when
                 time.sleep(1e-3)
         else:
             time.sleep(0.3)
-        _thread.interrupt_main()  # what Ctrl-C does to the master's thread
+        # a real SIGINT, as Ctrl-C sends: it wakes the master's thread wherever it waits, where
+        # _thread.interrupt_main only sets a flag (once lost under load while the thread waited)
+        os.kill(os.getpid(), signal.SIGINT)
         if not stop.wait(5.0):
             board.request_start()  # the interrupt was lost: fail, do not hang
 
