@@ -369,8 +369,9 @@ def test_ctrl_c_ends_the_run_with_its_folder_and_stops_the_server(tmp_path, when
             # 5 rows on disk, not only published: a Ctrl-C inside a write cuts its rows back
             while (board.snapshot() is None or board.snapshot().k < 5 or on_disk() < 5) and not stop.is_set():
                 time.sleep(1e-3)
-        else:
-            time.sleep(0.3)
+        else:  # the lobby's start poses are published: the master waits for the start
+            while board.snapshot() is None and not stop.is_set():
+                time.sleep(1e-3)
         # a real SIGINT, as Ctrl-C sends: it wakes the master's thread wherever it waits, where
         # _thread.interrupt_main only sets a flag (once lost under load while the thread waited)
         os.kill(os.getpid(), signal.SIGINT)
