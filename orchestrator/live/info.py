@@ -27,11 +27,13 @@ def force_limits(scenario) -> list[float]:
 
     f = scenario.filter
     n = len(scenario.robots)
+    # a run folder's scenario read without the loader (lvca view) may have no variant: the paper's
+    safe = f.method == "lvca" and getattr(f, "variant", "paper") == "safe"
     model = getattr(f, "braking_model", None)
     creep = model.arrays(n)[3] if model is not None else [0.0] * n
     out = []
     for r, c in zip(scenario.robots, creep):
-        back = max(min(HOLD_KD_MAX, 1.0) * r.v_max, 4.0 * float(c), 0.05 * r.v_max) if f.method == "lvca" and f.variant == "safe" \
+        back = max(min(HOLD_KD_MAX, 1.0) * r.v_max, 4.0 * float(c), 0.05 * r.v_max) if safe \
             else 0.0
         out.append(float(f.k_v) * (r.v_max + back))
     return out
@@ -65,6 +67,6 @@ def run_info(scenario) -> dict:
         "scenario": scenario.name, "h": float(scenario.h), "t_end": float(scenario.t_end),
         "start_delay": float(scenario.start_delay),
         "filter": {"method": f.method, "tau": _finite(f.tau), "k_v": float(f.k_v),
-                   "variant": f.variant if f.method == "lvca" else None},
+                   "variant": getattr(f, "variant", None) if f.method == "lvca" else None},
         "robots": robots, "world": {"arena": arena, "shapes": shapes},
     }
