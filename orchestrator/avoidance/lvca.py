@@ -18,8 +18,7 @@ class LVCABlock(Unit):
 
     ``variant`` is "paper" (the paper's filter exactly) or "safe" (docs/method.md, "The safe
     variant": it needs each robot's ``footprint`` radius, m, and ``braking``, an
-    :class:`lvca.Braking`, and keeps a :class:`lvca.HoldState` for the run). ``last_mode`` holds
-    each robot's safe-pass mode of the last step (index into ``lvca.safe.MODES``).
+    :class:`lvca.Braking`, and keeps a :class:`lvca.HoldState` for the run).
     """
 
     name = "lvca"
@@ -50,20 +49,13 @@ class LVCABlock(Unit):
         self._data = bus.data
         self._inputs = (self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau)
         if self.variant == "safe":
-            n = bus.data.shape[0]
-            self.state = lvca.HoldState(n)
-            self.last_mode = np.zeros(n, dtype=np.int8)
+            self.state = lvca.HoldState(bus.data.shape[0])
             self._inputs += (h, self.footprint, self.braking, self.state, self.obstacles)
-            self._filter = self._safe
+            self._filter = lvca.lvca_filter_safe
         else:
             self._filter = lvca.lvca_filter
             if self.obstacles is not None:
                 self._inputs += (self.obstacles,)
-
-    def _safe(self, *inputs):
-        d = lvca.lvca_filter_safe_diagnostics(*inputs)
-        self.last_mode[...] = d.mode
-        return d.v_new
 
     def step(self, k: int, t: float) -> None:
         if not self.enabled:  # (v_ref, omega_ref) and (v_filter, omega_filter) are adjacent
