@@ -54,12 +54,11 @@ def stopping_distance(speed, lag, decel):
     return lag * a + quad
 
 
-def reserve(v_max, lag, decel, delay, creep):
+def reserve(v_max, delay, creep):
     """m: what each gap keeps for what the braking model leaves out (docs/method.md, "The last-resort bound").
 
     The travel during the loop's delay, the creep around an anchor (c / HOLD_KP), and rounding.
     The creep during a stop is the braking model's: it is measured while turning, under the hold.
-    ``lag`` and ``decel`` are accepted for the signature's sake (s, m/s^2).
     """
     return v_max * delay + creep * (1.0 / HOLD_KP) + MARGIN
 
@@ -67,7 +66,7 @@ def reserve(v_max, lag, decel, delay, creep):
 def recommended_radius(footprint, v_max, h, lag, decel, delay, creep):
     """m: the safety radius at which a disc holds its robot's whole stop from v_max, one step, and
     the reserve: two robots cut at once at the discs' edge stop apart, without the last resort."""
-    return footprint + stopping_distance(v_max, lag, decel) + h * v_max + reserve(v_max, lag, decel, delay, creep)
+    return footprint + stopping_distance(v_max, lag, decel) + h * v_max + reserve(v_max, delay, creep)
 
 
 def reach_speed(share, b_now, speed, h, lag, decel):
@@ -149,7 +148,7 @@ def solve(P, theta, v, v_ref, v_max, u_paper, h, footprint, lag, decel, delay, c
     speed = np.abs(v)
     b_now = stopping_distance(v, lag, decel)
     with np.errstate(invalid="ignore", divide="ignore"):
-        rob, share_c, cosine = _gaps(P, hx, hy, sig, footprint, reserve(v_max, lag, decel, delay, creep), b_now,
+        rob, share_c, cosine = _gaps(P, hx, hy, sig, footprint, reserve(v_max, delay, creep), b_now,
                                      obstacles)
     violated = share_c < b_now[rob]
     share = np.full(n, math.inf)

@@ -341,10 +341,8 @@ static double reach_speed(double share, double b_now, double speed, double h, do
 /* m: what each gap keeps for what the braking model leaves out
  * (safe_reference.reserve): the travel during the loop's delay, the creep
  * around an anchor, and rounding (the creep during a stop is in the model). */
-static double gap_reserve(double v_max, double lag, double decel, double delay, double creep)
+static double gap_reserve(double v_max, double delay, double creep)
 {
-    (void)lag;
-    (void)decel;
     return v_max * delay + creep * (1.0 / LVCA_SAFE_HOLD_KP) + LVCA_SAFE_MARGIN;
 }
 
@@ -398,7 +396,7 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
         double a = fabs(v[i]);
         double quad = isinf(decel[i]) ? 0.0 : a * a / (2.0 * decel[i]);
         b_now[i] = lag[i] * a + quad;
-        reserve[i] = gap_reserve(v_max[i], lag[i], decel[i], delay[i], creep[i]);
+        reserve[i] = gap_reserve(v_max[i], delay[i], creep[i]);
         share[i] = INFINITY;
         share_ok[i] = INFINITY;
         away[i] = INFINITY;
