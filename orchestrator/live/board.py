@@ -141,6 +141,9 @@ class Board:
         self.started_by: str | None = None
         self.ended = threading.Event()
         self.end_reason: str | None = None
+        #: board time (s) at which the pacer released the current step: every live robot's
+        #: command for that step is the one received before this one instant
+        self.released: float | None = None
         self._lock = threading.Lock()
         self._epoch = time.perf_counter()
         self._snapshot: Snapshot | None = None

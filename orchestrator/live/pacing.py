@@ -108,7 +108,8 @@ class Pacer(Unit):
                 time.sleep(left - SPIN)
             while clock() < deadline:
                 pass
-        self.lateness[k] = board.clock() - deadline
+        board.released = now = board.clock()
+        self.lateness[k] = now - deadline
 
     def figures(self, rows: int | None = None) -> dict:
         """summary.json's "pacing" of the first ``rows`` steps (all those run so far by default).

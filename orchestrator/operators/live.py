@@ -60,8 +60,9 @@ class LiveSource:
 
     def step(self, k: int, t: float, x: float, y: float, theta: float,
              v: float, omega: float, force: float) -> tuple[float, float]:
-        """The station's latest command (m/s, rad/s) received before now, held."""
-        return self._take(self.robot, k, self._clock())
+        """The station's latest command (m/s, rad/s) received before the step's release, held."""
+        now = self.board.released
+        return self._take(self.robot, k, self._clock() if now is None else now)
 
 
 def live_robots(scenario) -> list[str]:
