@@ -202,6 +202,19 @@ def _delays_section() -> list[str]:
             *_table(CHANNEL_KEYS, "delays.CHANNEL."), ""]
 
 
+def _haptic_section() -> list[str]:
+    from .haptic import DEVICE_KEYS, HAPTIC_KEYS
+
+    return ["## `[haptic]`", "",
+            "The passivity layer and the haptic device of every operator station (docs/haptics.md), e.g.",
+            "`[haptic] passivity = \"tdpa\"`, `device = \"falcon\"`. A robot's own `[robots.haptic]` (or",
+            "`[defaults.haptic]`) merges with it key by key; `device` is replaced whole. Without either the",
+            "force is the paper's, bit for bit.", "",
+            *_table(HAPTIC_KEYS, "haptic."), "",
+            "A `device` given as a table:", "",
+            *_table(DEVICE_KEYS, "haptic.device."), ""]
+
+
 def render() -> str:
     """The whole page, as Markdown."""
     from ..operators import COMPONENT_PARAMETERS, LIVE_PARAMETERS, PARAMETERS, SHARED_PARAMETERS
@@ -253,6 +266,7 @@ def render() -> str:
         "",
         *_table(FILTER_KEYS, "filter."),
         "",
+        *_haptic_section(),
         "## `[[robots]]` and `[defaults]`",
         "",
         "Each `[[robots]]` table is one robot. `[defaults]` takes the same keys except `name` and",

@@ -72,6 +72,8 @@ TOP_KEYS: dict[str, Key] = {
     "robots": Key(None, "", "array of tables", "the robots, at least one, see [[robots]]"),
     "obstacles": Key([], "", "array of tables", "static obstacles (circles, segments, polygons), see [[obstacles]]"),
     "arena": Key(None, "", "table", "the rectangle the robots move in, optionally walled, see arena; optional"),
+    "haptic": Key(None, "", "table", "every robot's passivity layer and haptic device, see [haptic] "
+                                   "(docs/haptics.md); optional"),
 }
 
 #: Keys of ``[filter]``.
@@ -117,9 +119,11 @@ ROBOT_KEYS: dict[str, Key] = {
     "delays": Key(None, "", "table", "the robot's network link: delays.command and delays.feedback "
                                      "(each { delay, jitter, loss }) and delays.seed, see docs/delays.md; "
                                      "optional"),
+    "haptic": Key(None, "", "table", "the robot's own [haptic] keys, over those of the top-level [haptic] "
+                                     "(docs/haptics.md); optional"),
 }
 #: Robot keys whose tables a robot merges key by key with those of ``[defaults]``.
-MERGED_KEYS = ("parameters", "ports", "operator", "delays")
+MERGED_KEYS = ("parameters", "ports", "operator", "delays", "haptic")
 
 #: Meaning of each port role (the unit is the role's SI unit, fmu.ROLE_UNITS).
 ROLE_DOCS = {

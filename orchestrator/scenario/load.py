@@ -24,6 +24,7 @@ from .keys import (DICT_NAME, did_you_mean, FILTER_KEYS, FILTER_METHODS, FILTER_
 from .toml import TomlValueError, dumps
 from .world import POINT, Arena, World, check_robots, in_range, parse_world
 from .delays import DelaysConfig, parse_delays, parse_site
+from .haptic import HapticConfig, combine, parse_haptic
 
 #: The "file" of a scenario given as a dict, in messages.
 DICT_FILE = "<dict>"
@@ -75,6 +76,8 @@ class RobotConfig:
     #: ``safety_radius = "auto"``: the recommendation of its plant's braking model, set when the
     #: run is prepared (orchestrator.avoidance.prepare); until then safety_radius is the footprint's
     safety_auto: bool = False
+    #: the robot's [haptic] settings (docs/haptics.md); None: neither [haptic] nor its own, the paper's law
+    haptic: HapticConfig | None = None
 
 
 @dataclass
@@ -111,6 +114,9 @@ class Scenario:
     regress: dict = field(default_factory=dict)
     #: the ``[[obstacles]]`` and the ``arena`` (:mod:`.world`), walls included; empty without them
     world: World = field(default_factory=World)
+    #: the top-level ``[haptic]`` table's keys, parsed (orchestrator.scenario.haptic); None without it.
+    #: What each robot uses is its ``RobotConfig.haptic``
+    haptic: dict | None = None
 
     @property
     def obstacles(self):
@@ -276,6 +282,9 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
     filt = _filter(raw.get("filter", {}), c)
     defaults = _defaults(raw.get("defaults", {}), c)
     robots = _robots(raw.get("robots"), defaults, path, c, check_fmus, build_fmus)
+    haptic = parse_haptic(raw.get("haptic"), "haptic.", c)
+    for robot in robots:  # a robot's own keys (parsed by _robot) over the scenario's
+        robot.haptic = combine(haptic, robot.haptic)
     world = parse_world(raw, c)
     check_robots(world, robots, raw.get("robots"), c, check_fmus)
     if filt.method != "lvca" and any(r.safety_auto for r in robots):
@@ -289,7 +298,7 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
         path=path, text=text, name=name, description=description, h=step, t_end=end,
         start_delay=start_delay, delay=delay, goal_tolerance=goal_tol, filter=filt, robots=robots,
         output_interval=interval, output_format=fmt, isolation=isolation, step_timeout=step_timeout,
-        stall_time=stall_time, regress=regress, world=world,
+        stall_time=stall_time, regress=regress, world=world, haptic=haptic,
     )
 
 
@@ -572,4 +581,6 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
         for message in check_plant_fmu(spec, c.description(fmu_path)[0]):
             c.add(p + "fmu", fmu, message[len(where):] if message.startswith(where) else message)
     delays = parse_delays(table.get("delays"), p + "delays.", c)
-    return RobotConfig(name, spec, safety, footprint, v_max, goal, operator, source, delays, safety_auto)
+    robot = RobotConfig(name, spec, safety, footprint, v_max, goal, operator, source, delays, safety_auto)
+    robot.haptic = parse_haptic(table.get("haptic"), p + "haptic.", c)  # its own keys; load_scenario combines
+    return robot
