@@ -11,6 +11,10 @@ received; a packet older than that one (overtaken by a later packet with less ji
 discarded, so values are never reordered. Before the first arrival the receiver holds the
 channel's initial value.
 
+With a playout ``buffer`` every packet that is not lost arrives at k + floor((delay + jitter)
+/ h + 1/2), the latest any packet could: a constant delay whatever the jitter (the jitter is
+still drawn, and unused, so the stream stays the same).
+
 Every channel draws from its own PCG64 stream, seeded by
 ``SeedSequence([seed, channel, *name.encode()])`` (channel 0: command, 1: feedback), two
 uniforms per packet (loss, then jitter) whatever the settings, so a run is bit-reproducible
@@ -39,14 +43,17 @@ class Channel:
     """One direction of one robot's link, ``width`` values per packet.
 
     ``delay`` and ``jitter`` in s, ``loss`` a probability in [0, 1]; ``rng`` the channel's
-    stream (:func:`channel_stream`). :meth:`start` sets the step h (s) and the value the
-    receiver holds before the first packet arrives.
+    stream (:func:`channel_stream`); ``buffer``: hold every packet to delay + jitter (the
+    module docstring). :meth:`start` sets the step h (s) and the value the receiver holds
+    before the first packet arrives.
     """
 
-    def __init__(self, delay: float, jitter: float, loss: float, rng: np.random.Generator, width: int):
+    def __init__(self, delay: float, jitter: float, loss: float, rng: np.random.Generator, width: int,
+                 buffer: bool = False):
         self.delay, self.jitter, self.loss = float(delay), float(jitter), float(loss)
         self.rng = rng
         self.width = int(width)
+        self.buffer = bool(buffer)
 
     def start(self, h: float, initial) -> None:
         if not (self.delay >= 0 and self.jitter >= 0 and 0 <= self.loss <= 1
@@ -54,8 +61,10 @@ class Channel:
             raise ValueError(f"channel delay = {self.delay!r} s, jitter = {self.jitter!r} s, loss = {self.loss!r}: "
                              "delay and jitter must be finite and >= 0, loss in [0, 1]")
         self.h = float(h)
+        #: steps of the longest flight, the buffer's constant one
+        self.longest = math.floor((self.delay + self.jitter) / h + 0.5)
         # slots for arrivals at steps k ... k + size - 1: the longest flight plus the current step
-        self.size = math.floor((self.delay + self.jitter) / h + 0.5) + 2
+        self.size = self.longest + 2
         self._arrival = np.full(self.size, -1, dtype=np.int64)  # step at which the slot's packet arrives
         self._sent = np.full(self.size, -1, dtype=np.int64)  # step at which it was sent
         self._value = np.zeros((self.size, self.width))
@@ -77,7 +86,10 @@ class Channel:
         """Send the packet of step ``k`` (steps in order from 0) and return what the receiver holds at k."""
         u_loss, u_jitter = self._draw(k)
         if not u_loss < self.loss:
-            a = k + math.floor((self.delay + self.jitter * u_jitter) / self.h + 0.5)
+            if self.buffer:  # no packet is later than the longest flight: all wait for it
+                a = k + self.longest
+            else:
+                a = k + math.floor((self.delay + self.jitter * u_jitter) / self.h + 0.5)
             slot = a % self.size  # this packet is the newest sent, so it wins a shared arrival step
             self._arrival[slot], self._sent[slot] = a, k
             self._value[slot] = value
@@ -134,11 +146,13 @@ def _channels(scenario, which: str, extra: float = 0.0) -> list:
         if (cfg is None or cfg.ideal) and extra == 0:
             out.append(None)
             continue
-        delay, jitter, loss = (cfg.delay, cfg.jitter, cfg.loss) if cfg is not None else (0.0, 0.0, 0.0)
+        delay, jitter, loss, buffer = (cfg.delay, cfg.jitter, cfg.loss, cfg.buffer) if cfg is not None \
+            else (0.0, 0.0, 0.0, False)
         seed = d.seed if d is not None else 0
         width = 2 if which == "command" else len(FEEDBACK_COLUMNS[scenario.filter.site])
         out.append(Channel(delay + extra, jitter, loss,
-                           channel_stream(seed, COMMAND if which == "command" else FEEDBACK, r.name), width))
+                           channel_stream(seed, COMMAND if which == "command" else FEEDBACK, r.name), width,
+                           buffer))
     return out
 
 

@@ -309,7 +309,7 @@ def replay_toml(scenario: Scenario) -> str:
         if r.goal is not None:
             lines.append(f"goal = {toml_value(list(r.goal))}")
         if r.delays is not None:  # the same channels and seed replay the same arrivals
-            lines.append(f"delays = {toml_value(asdict(r.delays))}")
+            lines.append(f"delays = {toml_value(r.delays.table())}")  # buffer only when set
         lines += ["[robots.parameters]"] + [f"{k} = {toml_value(v)}" for k, v in r.plant.parameters.items()]
         lines += ["[robots.ports]"]
         for role, port in r.plant.ports.items():

@@ -247,3 +247,93 @@ def test_a_sweep_gives_every_robot_its_delays_and_site(tmp_path, capsys):
     assert main(["sweep", "--config", str(tmp_path / "bad.toml"), "--results", str(tmp_path / "r.jsonl")]) == 2
     err = capsys.readouterr().err
     assert "site" in err and "delays.command.jiter" in err
+
+
+# -- the playout buffer (delays.<channel>.buffer) -----------------------------------------------
+
+def held_sends(delay, jitter, loss, buffer, n=3000, h=0.01, seed=5):
+    """The send step of the packet the receiver holds at each step (-1: the initial value)."""
+    ch = Channel(delay, jitter, loss, channel_stream(seed, FEEDBACK, "r"), 1, buffer=buffer)
+    ch.start(h, [-1.0])
+    return np.array([ch.transmit(k, [float(k)])[0] for k in range(n)]), ch
+
+
+@pytest.mark.parametrize("delay, jitter", [(0.0, 0.05), (0.1, 0.05), (0.2, 0.1), (0.033, 0.0123)])
+def test_a_buffer_holds_every_packet_at_the_rounded_delay_plus_jitter(delay, jitter):
+    h = 0.01
+    m = math.floor((delay + jitter) / h + 0.5)
+    held, _ = held_sends(delay, jitter, 0.0, True)
+    k = np.arange(len(held))
+    assert np.array_equal(held[m:], k[m:] - m)  # every packet exactly m steps late
+    assert (held[:m] == -1).all()
+    free, _ = held_sends(delay, jitter, 0.0, False)  # the same stream without the buffer: ages vary
+    ages = np.unique(k[m:] - free[m:])
+    assert len(ages) > 1 and ages.min() >= round(delay / h) and ages.max() <= m
+
+
+@pytest.mark.parametrize("delay, jitter, loss", [(0.1, 0.05, 0.3), (0.0, 0.03, 0.5), (0.2, 0.1, 1.0)])
+def test_a_buffer_is_the_brute_force_receiver_at_the_constant_delay(delay, jitter, loss):
+    """Lost packets (the same ones as without the buffer) leave the last value held."""
+    n, h = 3000, 0.01
+    values = np.random.default_rng(3).normal(size=(n, 2))
+    ch = Channel(delay, jitter, loss, channel_stream(5, COMMAND, "r"), 2, buffer=True)
+    ch.start(h, [0.0, 0.0])
+    got = np.array([ch.transmit(k, values[k]).copy() for k in range(n)])
+    # jitter 0 at delay + jitter: the brute force never looks at the jitter draws
+    expected = brute_force(values, delay + jitter, 0.0, loss, h, channel_stream(5, COMMAND, "r"), np.zeros(2))
+    assert np.array_equal(got, expected)
+
+
+def test_a_buffer_draws_the_same_stream():
+    """Two uniforms a packet with or without the buffer: the streams stay where they were."""
+    _, with_buffer = held_sends(0.1, 0.05, 0.2, True)
+    _, without = held_sends(0.1, 0.05, 0.2, False)
+    assert with_buffer.rng.bit_generator.state == without.rng.bit_generator.state
+    assert np.array_equal(with_buffer._draws, without._draws)
+    fresh = channel_stream(5, FEEDBACK, "r").random((3000, 2))
+    assert np.array_equal(with_buffer._draws[: 3000 - 2048], fresh[2048:])  # the third chunk of the stream
+    # the packets lost are those of the stream's first uniforms; each other one is held in turn
+    lost = fresh[:, 0] < 0.2
+    held, _ = held_sends(0.1, 0.05, 0.2, True)
+    m = 15
+    assert set(np.unique(held[held >= 0]).astype(int)) == {j for j in range(3000 - m) if not lost[j]}
+
+
+def test_a_buffered_jittered_link_runs_as_the_constant_delay(plain):
+    """A run with jitter behind buffers is bit for bit the run at the constant delay + jitter,
+    with the same packets lost; buffer = false, or a buffer without jitter, changes nothing."""
+    jittered = {"command": {"delay": 0.1, "jitter": 0.05, "loss": 0.1, "buffer": True},
+                "feedback": {"delay": 0.05, "jitter": 0.1, "loss": 0.05, "buffer": True}, "seed": 7}
+    constant = {"command": {"delay": 0.15, "loss": 0.1}, "feedback": {"delay": 0.15, "loss": 0.05}, "seed": 7}
+    buffered = run("robot", jittered)[0]
+    assert np.array_equal(buffered.signals, run("robot", constant)[0].signals)
+    unbuffered = run("robot", {**jittered, "command": {**jittered["command"], "buffer": False},
+                               "feedback": {**jittered["feedback"], "buffer": False}})[0]
+    no_key = {k: ({kk: vv for kk, vv in v.items() if kk != "buffer"} if isinstance(v, dict) else v)
+              for k, v in jittered.items()}
+    assert np.array_equal(unbuffered.signals, run("robot", no_key)[0].signals)
+    assert not np.array_equal(unbuffered.signals, buffered.signals)
+    zero = {"command": {"buffer": True}, "feedback": {"buffer": True}}
+    assert np.array_equal(run("robot", zero)[0].signals, plain.signals)
+
+
+def test_replay_keeps_a_buffer(tmp_path):
+    link = {"command": {"delay": 0.1, "jitter": 0.02, "loss": 0.0, "buffer": True},
+            "feedback": {"delay": 0.0, "jitter": 0.0, "loss": 0.0}, "seed": 1}
+    _, scenario = run("robot", link)
+    assert tomllib.loads(replay_toml(scenario))["robots"][0]["delays"] == link
+    assert scenario.robots[0].delays.command.constant_steps(H) == 12
+    assert scenario.robots[0].delays.feedback.constant_steps(H) == 0
+
+
+@pytest.mark.parametrize("value", [1, "true", 0.0, [True], {"on": True}])
+def test_a_buffer_that_is_not_a_boolean_exits_2_naming_key_and_value(tmp_path, capsys, value):
+    from orchestrator.scenario.toml import toml_value
+
+    text = PAPER.read_text().replace("[[robots]]", "[[robots]]\ndelays = { feedback = { jitter = 0.02, buffer = "
+                                     + toml_value(value) + " } }", 1)
+    (tmp_path / "bad.toml").write_text(text)
+    assert main(["run", str(tmp_path / "bad.toml"), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert f"robots[0].delays.feedback.buffer = {value!r}" in err, err
+    assert "must be true or false" in err

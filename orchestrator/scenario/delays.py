@@ -1,6 +1,7 @@
 """A robot's ``delays`` table (its network link, docs/delays.md) and ``filter.site``: keys and parsing."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 from .keys import FILTER_KEYS, FILTER_SITES, Key
@@ -13,6 +14,8 @@ CHANNEL_KEYS: dict[str, Key] = {
                                      "never reordered"),
     "loss": Key(0.0, "", "float", "probability that a packet is lost, in [0, 1]; the receiver holds "
                                   "the newest value received"),
+    "buffer": Key(False, "", "bool", "a playout buffer: every packet arrives exactly delay + jitter after "
+                                     "it was sent (rounded to the nearest step), a constant delay"),
 }
 #: Keys of a robot's ``delays`` table.
 DELAYS_KEYS: dict[str, Key] = {
@@ -26,16 +29,33 @@ DELAYS_KEYS: dict[str, Key] = {
 
 @dataclass(frozen=True)
 class ChannelConfig:
-    """One channel: ``delay`` and ``jitter`` in s, ``loss`` a probability."""
+    """One channel: ``delay`` and ``jitter`` in s, ``loss`` a probability, ``buffer`` whether a
+    playout buffer holds every packet to delay + jitter (docs/delays.md)."""
 
     delay: float = 0.0
     jitter: float = 0.0
     loss: float = 0.0
+    buffer: bool = False
 
     @property
     def ideal(self) -> bool:
         """Whether every packet arrives at once."""
         return self.delay == 0 and self.jitter == 0 and self.loss == 0
+
+    def constant_steps(self, h: float) -> int | None:
+        """The steps every packet travels when that number is the same for all (no jitter, or a
+        buffer): round((delay + jitter) / h) as the channel rounds; None when jitter varies it."""
+        if self.jitter == 0 or self.buffer:
+            return math.floor((self.delay + self.jitter) / h + 0.5)
+        return None
+
+    def table(self) -> dict:
+        """The channel as its TOML table; ``buffer`` only when set, so that a table without it
+        reads back the same (and old replay files stay byte-identical)."""
+        out = {"delay": self.delay, "jitter": self.jitter, "loss": self.loss}
+        if self.buffer:
+            out["buffer"] = True
+        return out
 
 
 @dataclass(frozen=True)
@@ -45,6 +65,10 @@ class DelaysConfig:
     command: ChannelConfig = field(default_factory=ChannelConfig)
     feedback: ChannelConfig = field(default_factory=ChannelConfig)
     seed: int = 0
+
+    def table(self) -> dict:
+        """The link as its TOML table (what replay.toml keeps; see :meth:`ChannelConfig.table`)."""
+        return {"command": self.command.table(), "feedback": self.feedback.table(), "seed": self.seed}
 
 
 def parse_delays(table, prefix: str, c) -> DelaysConfig | None:
@@ -68,7 +92,11 @@ def parse_delays(table, prefix: str, c) -> DelaysConfig | None:
         loss = c.key(sub, "loss", CHANNEL_KEYS, key + ".", minimum=0.0)
         if loss > 1:
             c.add(key + ".loss", loss, "must be a probability, in [0, 1]")
-        channels[name] = ChannelConfig(delay, jitter, loss)
+        buffer = sub.get("buffer", CHANNEL_KEYS["buffer"].default)
+        if not isinstance(buffer, bool):  # a TOML boolean only: 1 or "yes" say nothing certain
+            c.add(key + ".buffer", buffer, "must be true or false (a playout buffer at delay + jitter)")
+            buffer = False
+        channels[name] = ChannelConfig(delay, jitter, loss, buffer)
     seed = table.get("seed", DELAYS_KEYS["seed"].default)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         c.add(prefix + "seed", seed, "must be an integer >= 0")
