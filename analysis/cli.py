@@ -5,6 +5,8 @@ Usage::
     lvca analyze [SCENARIO [--robot R]] [--out DIR] [--v-max V] [--omega-max W] [--step H]
     lvca analyze --fmu FMU [--ports TABLE] [--param NAME=VALUE ...] [--v-max V] [--omega-max W]
                  [--step H] [--safety-radius R] [--footprint-radius R] [--out DIR]
+    lvca analyze SCENARIO --haptic [--robot R] [--arm default|literature|hands_off|M,B,K]
+                 [--arm-range SPEC] [--out DIR]
 
 Without arguments every robot of the paper's scenario is analysed. Each distinct
 plant (FMU, parameters but the start pose, ports, h, v_max, omega limit) is driven
@@ -12,7 +14,9 @@ once through its ports (:mod:`analysis.safety`); ``DIR`` (default ``runs/analysi
 ``report.md``, ``analysis.json`` and four figures per plant, and a summary is
 printed. ``--white-box-report`` also writes the former white-box report
 (:mod:`analysis.report`) of each plant that declares docs/plant.md's
-parameters into ``DIR/white_box/<robot>/``.
+parameters into ``DIR/white_box/<robot>/``. ``--haptic`` analyses the haptic force loop
+instead (:mod:`analysis.haptic`, docs/haptics.md): ``DIR/haptic.json``, a section of
+``report.md`` and a figure per robot.
 
 Exit status: 0; 2 when the input cannot be analysed (a bad scenario, ports
 table, option or FMU); 1 when the FMU failed while it was driven, or the
@@ -74,6 +78,17 @@ def _parser() -> argparse.ArgumentParser:
                         help=f"with --fmu: the robot's footprint radius, m (default {DEFAULTS['footprint_radius']})")
     parser.add_argument("--white-box-report", action="store_true",
                         help="also write the white-box report of each plant with docs/plant.md's parameters")
+    parser.add_argument("--haptic", action="store_true",
+                        help="analyse the haptic force loop instead of the plant: largest stable k_v per delay "
+                             "(exact at h and continuous), the delay limit at the scenario's k_v, the "
+                             "delay-independent bound; writes haptic.json, a report.md section and a figure "
+                             "(docs/haptics.md)")
+    parser.add_argument("--arm", default="default", metavar="ARM",
+                        help="with --haptic: the arm on the handle: default (the operator's own k_h, b_h), "
+                             "literature, hands_off, or M,B,K in kg, N*s/m, N/m (M adds to the handle mass)")
+    parser.add_argument("--arm-range", metavar="SPEC",
+                        help="with --haptic: the worst case over a grid of arms, e.g. M=0.3:0.8,B=2:10,K=50:300 "
+                             "(LO:HI gives 3 points, LO:HI:N gives N; an axis not given keeps --arm's value)")
     parser.add_argument("--out", type=Path, default=DEFAULT_OUT, metavar="DIR", help=f"report folder (default: {DEFAULT_OUT})")
     return parser
 
@@ -143,6 +158,12 @@ def main(argv: list[str] | None = None) -> int:
 
     parser = _parser()
     args = parser.parse_args(argv)
+    if args.haptic:
+        from .haptic.cli import main as haptic
+
+        return haptic(args)
+    if args.arm != "default" or args.arm_range is not None:
+        parser.error("--arm and --arm-range go with --haptic")
     try:
         cases, source = _cases(args, parser)
         analyses = [analyse_case(case) for case in cases]

@@ -1,0 +1,9 @@
+"""``lvca analyze SCENARIO --haptic``: the stability of the haptic force loop under delay.
+
+* :mod:`analysis.haptic.loop`: the linear loop, exact at the step h and continuous;
+* :mod:`analysis.haptic.arms`: the arms (default, literature, hands off, user values, ranges);
+* :mod:`analysis.haptic.setup`: a scenario robot's loop, delays and site;
+* :mod:`analysis.haptic.report`: haptic.json, the report section and the figure.
+
+See docs/haptics.md.
+"""

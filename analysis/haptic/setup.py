@@ -1,0 +1,128 @@
+"""A scenario robot's haptic loop: its handle and arm, its step, its site and its delays.
+
+What the analysis assumes (docs/haptics.md, "The loop"): at the wall the filter's cut holds
+v_filter at the bound the obstacle sets, which does not depend on v_ref, so the plant is not
+in the force loop (its position moves the bound only as slowly as the robot creeps); the
+loop is the handle → v_ref → (command channel) → f → (feedback channel) → handle. The
+operator's ``reaction_delay`` delays what the person decides, not the force, so it is not
+in the loop either.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+
+from orchestrator.operators import HumanOperator, HumanParameters
+
+from ..errors import AnalysisError
+from .arms import Arm
+from .loop import HandleLoop
+
+__all__ = ["RobotLoop", "robot_loop", "steps"]
+
+#: The delays each way (s) every analysis lists, besides the scenario's own.
+DELAYS_EACH_WAY = (0.0, 0.010, 0.025, 0.050, 0.100, 0.200, 0.500)
+
+#: What "each way" means at each filter site (also written into haptic.json).
+EACH_WAY = {
+    "robot": ("site \"robot\": the filter and the force are computed beside the robot; the command v_ref "
+              "travels over the command channel and the force returns over the feedback channel, so the "
+              "force loop's round trip is command + feedback delay, and 'each way' is that delay on both "
+              "channels"),
+    "operator": ("site \"operator\": the filter and the force are computed at the operator station, so the "
+                 "force loop is local (round trip 0 whatever the channels); the delay each way acts on the "
+                 "filter's view of the robot (feedback) and on the way to the plant (command), not on the "
+                 "force"),
+}
+
+PLANT_ASSUMPTION = ("at the wall the filter's cut holds v_filter at the obstacle's bound, which does not depend "
+                    "on v_ref: the plant (its v loop) is not in the force loop, for any plant FMU; the bound "
+                    "moves only as the robot creeps, far slower than the handle")
+
+
+def steps(delay: float, h: float) -> int:
+    """A constant channel delay (s) in whole steps, rounded as the run does (docs/delays.md)."""
+    return math.floor(delay / h + 0.5)
+
+
+@dataclass(frozen=True)
+class RobotLoop:
+    """What the analysis of one robot starts from.
+
+    ``params`` are the operator model's (or the defaults', ``modelled`` False); ``site`` the
+    filter site; ``command_s`` / ``feedback_s`` the channels' nominal constant delays (s, the
+    delay plus the jitter where a ``buffer`` holds the channel there), ``jitter_s`` their
+    jitter (s) where not buffered.
+    """
+
+    name: str
+    params: HumanParameters | None
+    defaults: dict
+    modelled: bool
+    operator_type: str
+    h: float
+    k_v: float
+    site: str
+    method: str
+    command_s: float
+    feedback_s: float
+    jitter_s: tuple[float, float]
+    loss: tuple[float, float]
+
+    def handle(self, key: str) -> float:
+        return float(getattr(self.params, key) if self.params is not None else self.defaults[key])
+
+    def default_arm(self) -> Arm:
+        """The operator model's own arm: K = k_h, B = b_h, no mass of its own."""
+        source = ("the operator model's own k_h, b_h" if self.modelled else
+                  f"HumanParameters defaults (the operator is {self.operator_type!r}, not a human model)")
+        return Arm("default", 0.0, self.handle("b_h"), self.handle("k_h"), source)
+
+    def loop(self, arm: Arm) -> HandleLoop:
+        """The handle held by ``arm``: mass m_d + M, damping B + b_d, stiffness K."""
+        return HandleLoop(self.handle("m_d") + arm.mass, arm.damping + self.handle("b_d"), arm.stiffness,
+                          self.handle("g"), self.h)
+
+    def round_trip_steps(self, each_way: float | None = None) -> int:
+        """The force loop's round trip in whole steps: both channels ``each_way`` (s), or the
+        scenario's own; 0 at site "operator"."""
+        if self.site == "operator":
+            return 0
+        if each_way is None:
+            return steps(self.command_s, self.h) + steps(self.feedback_s, self.h)
+        return 2 * steps(each_way, self.h)
+
+
+def _handle_defaults() -> dict:
+    return {f.name: f.default for f in dataclasses.fields(HumanParameters)
+            if f.default is not dataclasses.MISSING}
+
+
+def robot_loop(scenario, name: str) -> RobotLoop:
+    """The loop of robot ``name`` of a loaded ``scenario``."""
+    robots = {r.name: r for r in scenario.robots}
+    if name not in robots:
+        raise AnalysisError(f"--robot {name!r}: no such robot in {scenario.path}; its robots are "
+                            + ", ".join(repr(n) for n in robots))
+    r = robots[name]
+    source = r.source
+    kind = str(r.operator.get("type", "?")) if isinstance(r.operator, dict) else "?"
+    params = source.params if isinstance(source, HumanOperator) else None
+    d = r.delays
+    command = d.command if d is not None else None
+    feedback = d.feedback if d is not None else None
+
+    def held(ch) -> tuple[float, float]:
+        if ch is None:
+            return 0.0, 0.0
+        # a buffered channel (docs/delays.md) holds every packet at delay + jitter
+        if getattr(ch, "buffer", False):
+            return ch.delay + ch.jitter, 0.0
+        return ch.delay, ch.jitter
+
+    (c_s, c_j), (f_s, f_j) = held(command), held(feedback)
+    return RobotLoop(name=name, params=params, defaults=_handle_defaults(), modelled=params is not None,
+                     operator_type=kind, h=scenario.h, k_v=scenario.filter.k_v, site=scenario.filter.site,
+                     method=scenario.filter.method, command_s=c_s, feedback_s=f_s, jitter_s=(c_j, f_j),
+                     loss=(command.loss if command else 0.0, feedback.loss if feedback else 0.0))
