@@ -15,7 +15,8 @@ __all__ = ["render", "section", "summary"]
 #: Markers of the section inside report.md, so that a later run replaces it in place.
 BEGIN, END = "<!-- haptic: begin -->", "<!-- haptic: end -->"
 #: Delays each way (s) the figure's curves are drawn at (besides the table's).
-_CURVE = np.unique(np.concatenate([np.arange(0, 21) * 0.005, np.arange(11, 51) * 0.01]))
+_CURVE = np.array([0, 0.005, 0.01, 0.015, 0.02, 0.03, 0.04, 0.05, 0.06, 0.08, 0.1, 0.125, 0.15, 0.2, 0.25,
+                   0.3, 0.4, 0.5])
 
 
 def _f(x, digits=3) -> str:
