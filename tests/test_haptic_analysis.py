@@ -65,7 +65,43 @@ def test_simulation_settles_below_and_oscillates_above_the_bound(each_way):
     assert np.std(f_below) < 0.05  # N: settled
     assert f_below.mean() < -3.0  # N: and still pushing on the wall
     assert np.std(f_above) > 2.0  # N: a sustained oscillation
-    assert _frequency(f_above, H) == pytest.approx(predicted, rel=0.10)
+    # the issue asks for ±10 %; the runs agree within 1 %
+    assert _frequency(f_above, H) == pytest.approx(predicted, rel=0.03)
+
+
+_LAG = {"fmu": "{fmus}/3.0/KinematicLag.fmu", "parameters": {"start_x": 0.0, "start_y": 0.0, "start_heading": 0.0},
+        "ports": {"v_ref": "speed_cmd", "omega_ref": "yaw_rate_cmd", "x": "pos_x", "y": "pos_y", "theta": "heading",
+                  "v": "speed", "omega": False}}
+
+
+@pytest.mark.parametrize("case", ["command only", "feedback only", "top-level delay", "foreign plant", "site operator"])
+def test_the_loop_is_the_round_trip_of_the_force(case):
+    # only command + feedback delay at site "robot" enters the force loop: not their split, not
+    # the top-level delay (filter -> actuators), not the plant; at site "operator" none does
+    spec = wall(0.05)
+    n = 10
+    robot = spec["robots"][0]
+    if case == "command only":
+        robot["delays"] = {"command": {"delay": 0.1}}
+    elif case == "feedback only":
+        robot["delays"] = {"feedback": {"delay": 0.1}}
+    elif case == "top-level delay":
+        spec["delay"] = 0.2
+    elif case == "foreign plant":
+        robot.update(_LAG)
+    else:
+        spec["filter"]["site"] = "operator"
+        robot["delays"] = {"command": {"delay": 0.2}, "feedback": {"delay": 0.2}}
+        n = 0
+    scenario = oc.load_scenario(spec, check_fmus=False)
+    assert robot_loop(scenario, "r").round_trip_steps() == n
+    bound = DEFAULT.max_stable_k_v(n)
+    spec["filter"]["k_v"] = 1.25 * bound
+    r = oc.simulate(spec)
+    assert r.error is None
+    force = r["r", "force"][r.time >= 20.0]
+    assert np.std(force) > 2.0
+    assert _frequency(force, H) == pytest.approx(DEFAULT.oscillation_hz(bound, n), rel=0.03)
 
 
 def test_the_issues_figures():
@@ -191,6 +227,11 @@ def test_a_scripted_operator_gets_the_default_arm(tmp_path):
     assert analyze([_toml(tmp_path, spec), "--haptic", "--out", str(tmp_path / "o")]) == 0
     doc = json.loads((tmp_path / "o" / "haptic.json").read_text())
     assert "HumanParameters defaults" in doc["robots"]["r"]["arm_from"]
+
+
+def test_unknown_robot_exits_2(tmp_path, capsys):
+    assert analyze([_toml(tmp_path, wall(0.05)), "--haptic", "--robot", "nobody", "--out", str(tmp_path)]) == 2
+    assert "'nobody'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("args,named", [
