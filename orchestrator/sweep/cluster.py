@@ -335,7 +335,9 @@ def _local_cluster(stack: contextlib.ExitStack, workers: int, deaths: _WorkerDea
     KilledWorker instead of being retried on the next worker (allowed-failures 0), and
     a worker holds only the task it runs (worker-saturation 1.0), so a death charges
     no innocent queued task. On exit the workers are closed before the scheduler: a
-    worker whose heartbeat meets a closed scheduler logs a traceback.
+    worker whose heartbeat meets a closed scheduler logs a traceback. The worker processes
+    log nothing below CRITICAL: on a loaded machine a late heartbeat logs a traceback that
+    tells the user nothing (the sweep records every task's failure itself).
     """
     import logging
     import signal
@@ -359,7 +361,7 @@ def _local_cluster(stack: contextlib.ExitStack, workers: int, deaths: _WorkerDea
     try:
         cluster = stack.enter_context(LocalCluster(
             n_workers=workers, threads_per_worker=1, processes=True,
-            dashboard_address=":0", silence_logs=logging.ERROR))
+            dashboard_address=":0", silence_logs=logging.CRITICAL))
     finally:
         signal.signal(signal.SIGINT, previous)
     # the nannies' death notices are INFO: let them reach the filter, which drops them
