@@ -117,6 +117,16 @@ def test_the_issues_figures():
         assert DEFAULT.oscillation_hz(DEFAULT.max_stable_k_v(n), n) == pytest.approx(hz, rel=0.05)
 
 
+def test_hands_off_without_delay_is_colgate_and_schenkels_sampled_spring():
+    # hands off, no delay: only the held force destabilises the handle; Colgate & Schenkel's
+    # b > K·h/2 for a sampled spring gives k_v < 2·b_d/(g·h) = 20 N·s/m at the defaults
+    hands_off = HandleLoop(0.2, 1.0, 0.0, 10.0, H)
+    assert hands_off.max_stable_k_v(0) == pytest.approx(2 * 1.0 / (10.0 * H), rel=0.02)
+    assert hands_off.max_stable_k_v_continuous(0.0) == (None, None)
+    assert hands_off.delay_independent_k_v() == 0.0
+    assert hands_off.delay_limit_steps(25.0) == -1  # unstable at k_v = 25 without delay
+
+
 # -- the discrete bound against a brute-force simulation of the linear loop ----------------------
 
 def _brute_force(loop: HandleLoop, k_v: float, n: int, steps: int = 4000, sub: int = 200) -> np.ndarray:

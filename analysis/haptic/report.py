@@ -47,9 +47,12 @@ def section(doc: dict) -> str:
             out.append(f"- {r['note']}.")
         out.append(f"- Delay-independent bound: k_v < {_f(r['delay_independent_k_v'], 4)} (continuous "
                    f"{_f(r['delay_independent_k_v_continuous'], 4)}).")
-        out.append(f"- At the scenario's k_v = {r['k_v']:g}: delay limit {_ms(r['delay_limit_s'])} ms each way, "
-                   f"{_ms(r['delay_limit_round_trip_s'])} ms round trip (continuous "
-                   f"{_ms(r['delay_limit_round_trip_s_continuous'])} ms); {r['delay_limit']}.")
+        if r["delay_limit"].startswith("finite"):
+            out.append(f"- At the scenario's k_v = {r['k_v']:g}: delay limit {_ms(r['delay_limit_s'])} ms each way, "
+                       f"{_ms(r['delay_limit_round_trip_s'])} ms round trip (continuous "
+                       f"{_ms(r['delay_limit_round_trip_s_continuous'])} ms); {r['delay_limit']}.")
+        else:
+            out.append(f"- At the scenario's k_v = {r['k_v']:g}: {r['delay_limit']}.")
         if "stable_at_scenario_delay" in r:
             out.append(f"- At the scenario's own delays ({_ms(r['scenario_delays']['command_s'])} ms command, "
                        f"{_ms(r['scenario_delays']['feedback_s'])} ms feedback) the loop is "
@@ -183,8 +186,9 @@ def summary(doc: dict) -> str:
     lines = []
     for name, r in doc["robots"].items():
         own = next(row for row in r["stability"] if row.get("scenario"))
-        lines.append(f"{name}: k_v = {r['k_v']:g} N·s/m, site {r['site']}: delay limit "
-                     f"{_ms(r['delay_limit_round_trip_s'])} ms round trip; delay-independent bound "
+        limit = (f"delay limit {_ms(r['delay_limit_round_trip_s'])} ms round trip"
+                 if r["delay_limit"].startswith("finite") else r["delay_limit"])
+        lines.append(f"{name}: k_v = {r['k_v']:g} N·s/m, site {r['site']}: {limit}; delay-independent bound "
                      f"{_f(r['delay_independent_k_v'], 4)} N·s/m; at the scenario's delay max stable k_v "
                      f"{_f(own['max_stable_k_v'], 4)} N·s/m"
                      + ("" if r.get("stable_at_scenario_delay", True) else " (UNSTABLE at the scenario's k_v)"))
