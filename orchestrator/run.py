@@ -50,7 +50,9 @@ from .scenario import Scenario, toml_value
 from .scenario.keys import TOP_KEYS
 from .scenario.world import world_toml
 from .summary import SummaryBuilder, finish, header
-from .units import SIGNALS, Bus, HapticBlock, SourcesBlock, Unit
+from .haptics.block import haptic_units
+from .haptics.layer import extra_columns
+from .units import SIGNALS, Bus, SourcesBlock, Unit
 
 __all__ = ["build_units", "simulate", "run_to_folder", "read_signals", "replay_toml", "RunHooks"]
 
@@ -86,12 +88,13 @@ def build_units(scenario: Scenario, cache: FMUCache, fast: bool = True,
     in any case. ``note`` receives what the user should know, once: the mapping's
     warnings (see :func:`orchestrator.fmu.mapping_warnings`) and those workers.
     """
-    bus = Bus(scenario.robot_names)
+    bus = Bus(scenario.robot_names, extra=extra_columns(scenario))
     robots = scenario.robots
     sources = SourcesBlock([r.source for r in robots], t_start=scenario.start_delay,
                            delayed=[operator_delayed(r.operator) for r in robots],
                            footprint_radii=[r.footprint_radius for r in robots], obstacles=scenario.obstacles)
-    units: list[Unit] = wire_blocks(scenario, sources, make_avoidance(scenario), HapticBlock(scenario.filter.k_v))
+    sources, haptic = haptic_units(scenario, sources, bus)  # the paper's HapticBlock without [haptic]
+    units: list[Unit] = wire_blocks(scenario, sources, make_avoidance(scenario), haptic)
     loaded = []
     for i, r in enumerate(robots):
         try:
@@ -149,7 +152,7 @@ def estimate_bytes(scenario: Scenario) -> int:
     n = len(scenario.robots)
     rows = scenario.n_steps // scenario.output_stride + 1
     per_value = BYTES_PER_VALUE if scenario.output_format == "csv" else 8
-    signals = rows * (1 + n * len(SIGNALS)) * per_value
+    signals = rows * (1 + n * (len(SIGNALS) + len(extra_columns(scenario)))) * per_value
     commands = (scenario.n_steps + 1) * n * 3 * BYTES_PER_VALUE
     return signals + commands
 
@@ -187,7 +190,7 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
     try:
         recorder = Recorder(out_dir, scenario.robot_names, scenario.h, builder,
                             stride=scenario.output_stride, fmt=scenario.output_format,
-                            flush_every=hooks.flush_every)
+                            flush_every=hooks.flush_every, extra=extra_columns(scenario))
     except OutputError as exc:
         result = _empty(scenario, exc)
         return result, _final(folder, builder, n, 0.0, exc, extra=hooks.summary(result, exc))

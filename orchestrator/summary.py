@@ -88,6 +88,11 @@ class SummaryBuilder:
         self._stalls = StallTracker(scenario)
         world = getattr(scenario, "world", None)
         self._obstacles = ObstacleClearance(scenario, world, warn) if world is not None and len(world) else None
+        from .haptics.figures import HapticFigures
+        from .haptics.layer import extra_columns
+
+        # only where the run has the layer's columns: the paper's summary is unchanged
+        self._haptic = HapticFigures(scenario) if extra_columns(scenario) else None
 
     def update(self, times: np.ndarray, rows: np.ndarray) -> None:
         """Take m more rows: ``times`` (m,) s, ``rows`` (m, n_robots, n_signals)."""
@@ -151,6 +156,8 @@ class SummaryBuilder:
                 self._dw_max = max(self._dw_max, float(dw.max()))
                 self._force_sum += float(force.sum())
                 self._force_max = max(self._force_max, float(force.max()))
+        if self._haptic is not None:
+            self._haptic.update(rows, active)
         self.rows += m
         self.last_time = float(times[-1])
 
@@ -209,6 +216,8 @@ class SummaryBuilder:
             }
             if self._obstacles is not None:
                 entry.update(self._obstacles.robot(i))
+            if self._haptic is not None:
+                entry["haptic"] = self._haptic.robot(i)
             robots[r.name] = entry
         out["robots"] = robots
         if self._obstacles is not None:
@@ -227,6 +236,8 @@ class SummaryBuilder:
                 "note": "|applied - operator| over all robots from start_delay on; rad/s and m/s",
             }
             out["force"] = {"mean_abs": _f(self._force_sum / total), "peak_abs": _f(self._force_max)}
+        if self._haptic is not None:
+            out["haptic_note"] = self._haptic.note()
         return out
 
 

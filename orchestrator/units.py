@@ -56,20 +56,23 @@ PLANT_INPUTS = ("v_new", "omega_new")
 class Bus:
     """Signals of all robots at one communication point.
 
-    ``data`` has shape (n_robots, len(SIGNALS)), float64, C order, and is never
+    ``data`` has shape (n_robots, len(SIGNALS) + len(extra)), float64, C order, and is never
     reallocated: units may keep pointers into it. Column views such as
-    ``bus["v_ref"]`` are writable views.
+    ``bus["v_ref"]`` are writable views. ``extra`` names columns after those of SIGNALS that
+    only some runs have (the haptic layer's, orchestrator.haptics.layer.COLUMNS).
     """
 
-    def __init__(self, robot_names: list[str]):
+    def __init__(self, robot_names: list[str], extra: tuple[str, ...] = ()):
         self.robot_names = list(robot_names)
-        self.data = np.zeros((len(robot_names), len(SIGNALS)), dtype=np.float64)
+        self.extra = tuple(extra)
+        self.columns = {**COLUMN, **{name: len(SIGNALS) + i for i, name in enumerate(self.extra)}}
+        self.data = np.zeros((len(robot_names), len(SIGNALS) + len(self.extra)), dtype=np.float64)
 
     def __len__(self) -> int:
         return len(self.robot_names)
 
     def __getitem__(self, signal: str) -> np.ndarray:
-        return self.data[:, COLUMN[signal]]
+        return self.data[:, self.columns[signal]]
 
     def address(self, robot: int, signal: str) -> int:
         """Memory address of ``data[robot, signal]``, for ctypes pointers."""
@@ -231,13 +234,16 @@ class HapticBlock(Unit):
 
     The operations of :func:`lvca.haptic_force`, so the same numbers (-0.0 for a
     command the filter did not cut), written into the bus by one C call
-    (``orchestrator._operators.haptic``) where the extension is built.
+    (``orchestrator._operators.haptic``) where the extension is built. With a ``layer``
+    (:class:`orchestrator.haptics.layer.HandleLayer`, where the force loop is local to the
+    operator station) the force is then what the devices render of it (docs/haptics.md).
     """
 
     name = "haptic"
 
-    def __init__(self, k_v: float):
+    def __init__(self, k_v: float, layer=None):
         self.k_v = float(k_v)
+        self.layer = layer
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
         if not math.isfinite(self.k_v):
@@ -246,12 +252,16 @@ class HapticBlock(Unit):
         self._columns = (COLUMN["v_ref"], COLUMN["v_filter"], COLUMN["force"])
         self._v_ref, self._v_filter, self._force = bus["v_ref"], bus["v_filter"], bus["force"]
         self._haptic = None if _compiled is None else _compiled.haptic
+        if self.layer is not None:
+            self.layer.start(h)
 
     def step(self, k: int, t: float) -> None:
         if self._haptic is not None:
             self._haptic(self._data, *self._columns, self.k_v)
         else:
             self._force[:] = lvca.haptic_force(self._v_ref, self._v_filter, self.k_v)
+        if self.layer is not None:
+            self.layer.render(self._force, self._v_ref)
 
 
 class DelayBlock(Unit):

@@ -220,6 +220,20 @@ def test_cli_writes_haptic_json(tmp_path, capsys):
     assert (out / "report.md").read_text().count("## Haptic loop") == 1
 
 
+def test_cli_step_arm_range_and_device(tmp_path):
+    spec = wall(0.05)
+    spec["haptic"] = {"device": "falcon"}
+    out = tmp_path / "out"
+    assert analyze([_toml(tmp_path, spec), "--haptic", "--step", "0.005", "--arm-range", "K=100:200:2",
+                    "--out", str(out)]) == 0
+    r = json.loads((out / "haptic.json").read_text())["robots"]["r"]
+    assert r["h_s"] == 0.005 and r["stability"][-1]["round_trip_steps"] == 20  # 50 ms each way at 5 ms
+    assert r["haptic"]["f_max_N"] == 8.0 and "saturates" in r["haptic"]["note"]
+    worst = r["arm_range"]
+    assert worst["arms"] == 2 and worst["delay_independent_k_v"]["arm"]["K_N_per_m"] == 100.0
+    assert "arm range, worst" in (out / "report.md").read_text()
+
+
 def test_site_operator_keeps_the_force_loop_local(tmp_path):
     scenario = oc.load_scenario(wall(0.2, site="operator"), check_fmus=False)
     rl = robot_loop(scenario, "r")
@@ -248,6 +262,7 @@ def test_unknown_robot_exits_2(tmp_path, capsys):
     (["--arm", "1,2"], "'1,2'"), (["--arm", "heavy"], "'heavy'"), (["--arm", "0.5,-1,3"], "'-1'"),
     (["--arm", "0.5,nan,3"], "'nan'"), (["--arm-range", "M=3:1"], "'M=3:1'"),
     (["--arm-range", "X=1:2"], "'X=1:2'"), (["--arm-range", "K=1:2:1"], "'K=1:2:1'"),
+    (["--v-max", "1"], "--v-max"),
 ])
 def test_bad_arm_values_exit_2_naming_the_value(tmp_path, capsys, args, named):
     assert analyze([str(tmp_path / "never_read.toml"), "--haptic", *args, "--out", str(tmp_path)]) == 2

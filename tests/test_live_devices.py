@@ -189,6 +189,34 @@ def test_level_is_proportional_to_f_over_f_max_and_clipped(force, f_max, invert)
     assert -0x7FFF <= level <= 0x7FFF
 
 
+@given(st.floats(-1e4, 1e4), st.floats(1e-3, 1e3), st.one_of(st.floats(0, 1e3), st.just(math.inf)),
+       st.booleans())
+def test_level_is_the_force_clipped_to_the_limit_over_the_full_scale(force, full_scale, limit, invert):
+    """In newtons: f clipped to +-min(full scale, limit), over the device's own full scale."""
+    level = ff_level(force, full_scale, invert, limit_N=limit)
+    cap = min(full_scale, limit)
+    exact = 0x7FFF * min(cap, max(-cap, force)) / full_scale * (-1 if invert else 1)
+    assert abs(level - exact) <= 0.5
+    assert force_fraction(force, full_scale, limit) == pytest.approx(exact / 0x7FFF * (-1 if invert else 1),
+                                                                     abs=1e-12)
+
+
+def test_a_device_renders_newtons_against_its_own_full_scale():
+    """A 5 N device under a robot limited to 8 N: 4 N is 0.8 of full scale, 6 N and 20 N full;
+    under a 2 N limit 3 N is 2 N, 0.4. A device that does not know its force scales by f_max."""
+    known, unknown = NullDevice(max_force_N=5.0), NullDevice()
+    for force, f_max, fraction, legacy in [(4.0, 8.0, 0.8, 0.5), (6.0, 8.0, 1.0, 0.75), (-20.0, 8.0, -1.0, -1.0),
+                                           (3.0, 2.0, 0.4, 1.0), (-1.0, 2.0, -0.2, -0.5)]:
+        known.render(force, f_max)
+        unknown.render(force, f_max)
+        assert known.last_fraction == pytest.approx(fraction) and unknown.last_fraction == pytest.approx(legacy)
+    for bad in (0.0, -1.0, math.inf, math.nan, True):
+        with pytest.raises(ValueError, match="--max-force"):
+            NullDevice(max_force_N=bad)
+    with pytest.raises(ValueError, match="--max-force"):
+        LinuxFFDevice("/dev/input/event7", max_force_N=0.0)
+
+
 def test_level_edges():
     assert ff_level(2.0, 2.0) == 0x7FFF and ff_level(-2.0, 2.0) == -0x7FFF
     assert ff_level(50.0, 2.0) == 0x7FFF and ff_level(-50.0, 2.0) == -0x7FFF  # s16 would wrap
@@ -234,6 +262,68 @@ def test_render_updates_the_same_effect_with_clipped_levels(fake_evdev):
     assert [u["id"] for u in uploads] == [-1] + [0] * (len(expected) - 1)  # updated, never re-created
     assert len(dev.effects) == 0  # erased on close
     assert [c for c in dev.calls if c[0] == "write"] == [("write", EV_FF, 0, 1), ("write", EV_FF, 0, 0)]
+
+
+class Clock:
+    """The station's clock, moved by hand (s)."""
+
+    def __init__(self):
+        self.t = 100.0
+
+    def __call__(self):
+        return self.t
+
+
+def test_the_effect_is_sent_again_every_refresh_period_of_the_station_clock(fake_evdev):
+    clock = Clock()
+    with LinuxFFDevice("/dev/input/event7", max_force_N=2.0, clock=clock) as device:
+        dev = _opened(device)
+        start = len(dev.calls)
+        for t in (5.0, 9.99):  # an unchanged force before the refresh is due: nothing
+            clock.t = 100.0 + t
+            device.render(0.0, 8.0)
+        assert len(dev.calls) == start
+        clock.t = 110.0  # 10 s after the open: upload and play again, at the level of the moment
+        device.render(1.0, 8.0)
+        assert dev.calls[start:] == [("upload", {**dev.uploads()[0], "id": 0, "level": round(0x7FFF / 2)}),
+                                     ("write", EV_FF, 0, 1)]
+        clock.t = 115.0
+        device.axes()
+        device.render(1.0, 8.0)
+        assert len(dev.calls) == start + 2
+        clock.t = 120.5  # due again: the station's next axes() sends it, without a state
+        device.axes()
+        assert dev.calls[start + 2:] == [("upload", {**dev.uploads()[0], "id": 0, "level": round(0x7FFF / 2)}),
+                                         ("write", EV_FF, 0, 1)]
+        assert device.refreshes == 2
+
+
+def test_a_65_s_drive_replays_the_effect_at_most_10_s_apart(fake_evdev):
+    """50 commands and 25 states a second, a force that changes now and then: the effect is played
+    at the open and then every 10 s (within a command's 20 ms), whatever the level does."""
+    clock = Clock()
+    play = ("write", EV_FF, 0, 1)
+    with LinuxFFDevice("/dev/input/event7", clock=clock) as device:
+        dev = _opened(device)
+        plays = [clock.t] * dev.calls.count(play)
+        for i in range(1, 65 * 50 + 1):
+            clock.t = 100.0 + i / 50
+            before = dev.calls.count(play)
+            device.axes()
+            if i % 2 == 0:
+                device.render(1.0 if (i // 1000) % 2 else -0.5, 2.0)
+            plays += [clock.t] * (dev.calls.count(play) - before)
+        levels = {u["level"] for u in dev.uploads()}
+    assert plays == [100.0, 110.0, 120.0, 130.0, 140.0, 150.0, 160.0] and device.refreshes == 6
+    assert levels == {0, round(-0.25 * 0x7FFF), round(0.5 * 0x7FFF)}
+    never = LinuxFFDevice("/dev/input/event7", refresh_s=None, clock=clock)
+    with never:
+        clock.t += 1000.0
+        never.axes()
+        never.render(0.5, 2.0)
+        assert OPENED[-1].calls.count(play) == 1 and never.refreshes == 0
+    with pytest.raises(ValueError, match="--ff-refresh"):
+        LinuxFFDevice("/dev/input/event7", refresh_s=0.0)
 
 
 def test_sign_direction_and_inversion(fake_evdev):
@@ -361,7 +451,7 @@ def test_station_sends_scaled_commands_and_renders_the_forces(fake_evdev):
 
     def handler(ws):
         paths.append(ws.request.path)
-        ws.send(json.dumps({"type": "welcome", "protocol": "lvca-live/1", "robot": "r2", "info": {},
+        ws.send(json.dumps({"type": "welcome", "protocol": "lvca-live/2", "robot": "r2", "info": {},
                             "state_rate": 50.0, "dead_man": 0.5, "limits": LIMITS, "status": "running"}))
         for k, force in enumerate(forces):
             stamp = 10.0 + k
@@ -376,13 +466,13 @@ def test_station_sends_scaled_commands_and_renders_the_forces(fake_evdev):
                 axes[ABS_Y][0] = 32767  # pull the stick fully back
         ws.send(json.dumps({"type": "ended", "reason": "t_end", "folder": "runs/x"}))
 
-    device = LinuxFFDevice("/dev/input/event7")
+    device = LinuxFFDevice("/dev/input/event7", max_force_N=4.0)  # a device of 4 N; the robot's limit is 2 N
     server, url = _serve(handler)
     try:
-        report = station.run(url, "r2", device)
+        report = station.run(url + "?token=a%2Fb&protocol=lvca-live/1", "r2", device)
     finally:
         server.shutdown()
-    assert paths == ["/operator/r2"]
+    assert paths == ["/operator/r2?token=a%2Fb&protocol=lvca-live%2F2"]  # the station's own version wins
     assert (report.ended, report.folder, report.states, report.done) == ("t_end", "runs/x", 4, False)
     assert report.commands >= len(seen) >= 4
 
@@ -408,8 +498,10 @@ def test_station_sends_scaled_commands_and_renders_the_forces(fake_evdev):
 
     dev = _opened(device)
     levels = [u["level"] for u in dev.uploads()]
-    assert levels == [0] + [ff_level(f, LIMITS["f_max"]) for f in forces]
-    assert levels[1:] == [round(0.25 * 0x7FFF), round(-0.5 * 0x7FFF), 0x7FFF, round(-0.1 * 0x7FFF)]
+    assert levels == [0] + [ff_level(f, 4.0, limit_N=LIMITS["f_max"]) for f in forces]
+    # in newtons on the 4 N device: 0.5 N, -1 N, 3 N clipped to the robot's 2 N, -0.2 N
+    assert levels[1:] == [round(0.125 * 0x7FFF), round(-0.25 * 0x7FFF), round(0.5 * 0x7FFF),
+                          round(-0.05 * 0x7FFF)]
     assert dev.calls[-3:] == [("write", EV_FF, 0, 0), ("erase", 0), ("close",)]
 
 
@@ -461,8 +553,9 @@ def test_station_fails_when_the_device_is_unplugged(fake_evdev):
 
 
 def test_operator_url():
-    assert station.operator_url("http://10.0.0.2:8765/", "r1") == "ws://10.0.0.2:8765/operator/r1"
-    assert station.operator_url("wss://h:1/x", "r3") == "wss://h:1/operator/r3"
+    v2 = "protocol=lvca-live%2F2"
+    assert station.operator_url("http://10.0.0.2:8765/", "r1") == f"ws://10.0.0.2:8765/operator/r1?{v2}"
+    assert station.operator_url("wss://h:1/x?token=T", "r3") == f"wss://h:1/operator/r3?token=T&{v2}"
     with pytest.raises(station.StationError, match="'ftp://h' is not a server address"):
         station.operator_url("ftp://h", "r1")
 
@@ -477,3 +570,5 @@ def test_cli_errors_exit_2():
     assert station.main(["localhost:1", "r1", "--device", "null"]) == 2
     assert station.main(["ws://127.0.0.1:9", "r1", "--device", "null", "--rate", "0"]) == 2
     assert station.main(["ws://127.0.0.1:9", "r1", "--device", "null", "--duration", "-1"]) == 2
+    assert station.main(["ws://127.0.0.1:9", "r1", "--device", "null", "--max-force", "0"]) == 2
+    assert station.main(["ws://127.0.0.1:9", "r1", "--device", "/dev/input/event99", "--ff-refresh", "-1"]) == 2

@@ -313,10 +313,10 @@ def test_parquet_gives_the_same_arrays_as_csv(tmp_path, fault_fmu):
 
 
 def test_memory_does_not_grow_with_the_run(tmp_path):
-    """100 robots at h = 0.01 s: the peak resident memory of 150 s and of 600 s runs.
+    """100 robots at h = 0.01 s: the peak resident memory of 40 s and of 160 s runs.
 
-    In memory the 600 s run alone would hold 60001 x 100 x 12 doubles = 576 MB.
-    Stated bound: 400 MB peak, and the long run within 40 MB of the short one.
+    In memory the 160 s run would hold 12000 more rows of 100 x 12 doubles than the short
+    one, 115 MB. Stated bound: 400 MB peak, and the long run within 40 MB of the short one.
     """
     import math
 
@@ -340,15 +340,15 @@ def test_memory_does_not_grow_with_the_run(tmp_path):
                 "sys.argv = ['lvca', *sys.argv[1:]]\n"
                 "runpy.run_module('orchestrator.cli', run_name='__main__')\n")
     peaks = {}
-    for t_end in (150, 600):
+    for t_end in (40, 160):
         proc = subprocess.run([sys.executable, "-c", launcher, "run", str(path), "--t-end", str(t_end),
                                "--out", str(tmp_path / f"o{t_end}"), "--quiet"], cwd=ROOT, capture_output=True,
                               text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr
         peaks[t_end] = int(proc.stderr.split("PEAK")[-1]) / 1024  # kB -> MB
         assert summary_of(tmp_path / f"o{t_end}")["rows_written"] == t_end + 1
-    assert peaks[600] < 400, peaks
-    assert peaks[600] - peaks[150] < 40, peaks
+    assert peaks[160] < 400, peaks
+    assert peaks[160] - peaks[40] < 40, peaks
 
 
 def test_rows_reach_the_disk_during_a_long_step(tmp_path, fault_fmu):

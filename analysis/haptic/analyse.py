@@ -143,7 +143,7 @@ def analyse_robot(rl: RobotLoop, arm: Arm, arm_range: list[Arm] | None = None) -
                       "k_h_N_per_m": rl.handle("k_h"), "b_h_N_s_per_m": rl.handle("b_h"),
                       "reaction_delay_s": rl.handle("reaction_delay"),
                       "reaction_delay_in_loop": False},
-           "k_v": rl.k_v, "h_s": rl.h, "site": rl.site, "each_way": EACH_WAY[rl.site],
+           "k_v": rl.k_v, "h_s": rl.h, "site": rl.site, "haptic": rl.haptic, "each_way": EACH_WAY[rl.site],
            "plant": {"in_loop": False, "assumption": PLANT_ASSUMPTION},
            "scenario_delays": {"command_s": rl.command_s, "feedback_s": rl.feedback_s,
                                "command_steps": steps(rl.command_s, rl.h),

@@ -14,8 +14,10 @@ from .setup import robot_loop
 __all__ = ["main"]
 
 
-def analyse(scenario_path, robot: str | None, arm: str, arm_range: str | None) -> tuple[dict, dict, dict]:
-    """(haptic.json's dict, each robot's RobotLoop, each robot's arm) of a scenario file or dict."""
+def analyse(scenario_path, robot: str | None, arm: str, arm_range: str | None,
+            h: float | None = None) -> tuple[dict, dict, dict]:
+    """(haptic.json's dict, each robot's RobotLoop, each robot's arm) of a scenario file or dict,
+    at its own step or ``h`` (s)."""
     import orchestrator as oc
 
     scenario = oc.load_scenario(scenario_path, check_fmus=False)
@@ -27,7 +29,7 @@ def analyse(scenario_path, robot: str | None, arm: str, arm_range: str | None) -
            "robots": {}}
     loops, arms = {}, {}
     for name in names:
-        rl = robot_loop(scenario, name)
+        rl = robot_loop(scenario, name, h)
         chosen = parse_arm(arm, rl.default_arm())
         grid = parse_arm_range(arm_range, chosen) if arm_range else None
         doc["robots"][name] = analyse_robot(rl, chosen, grid)
@@ -51,7 +53,13 @@ def main(args) -> int:
         parse_arm(args.arm, probe)
         if args.arm_range:
             parse_arm_range(args.arm_range, probe)
-        doc, loops, arms = analyse(scenario, args.robot, args.arm, args.arm_range)
+        for option in ("v_max", "omega_max", "ports", "safety_radius", "footprint_radius"):
+            if getattr(args, option) is not None:
+                raise AnalysisError(f"--{option.replace('_', '-')} is not used by --haptic: the force loop "
+                                    "does not depend on the plant (docs/haptics.md, The loop)")
+        if args.param:
+            raise AnalysisError("--param is not used by --haptic: the force loop does not depend on the plant")
+        doc, loops, arms = analyse(scenario, args.robot, args.arm, args.arm_range, args.step)
     except LVCAError as exc:
         print(f"lvca analyze: {exc}", file=sys.stderr)
         return 2

@@ -45,6 +45,8 @@ def section(doc: dict) -> str:
         out.append(f"- Plant: {r['plant']['assumption']}. The operator's reaction delay does not act on the force.")
         if r.get("note"):
             out.append(f"- {r['note']}.")
+        if r.get("haptic", {}).get("note"):
+            out.append(f"- Haptic layer: {r['haptic']['note']}.")
         out.append(f"- Delay-independent bound: k_v < {_f(r['delay_independent_k_v'], 4)} (continuous "
                    f"{_f(r['delay_independent_k_v_continuous'], 4)}).")
         if r["delay_limit"].startswith("finite"):

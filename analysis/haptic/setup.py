@@ -69,6 +69,8 @@ class RobotLoop:
     feedback_s: float
     jitter_s: tuple[float, float]
     loss: tuple[float, float]
+    #: the robot's [haptic] settings (docs/haptics.md, Passivity and Devices), as haptic.json shows them
+    haptic: dict = dataclasses.field(default_factory=dict)
 
     def handle(self, key: str) -> float:
         return float(getattr(self.params, key) if self.params is not None else self.defaults[key])
@@ -99,8 +101,30 @@ def _handle_defaults() -> dict:
             if f.default is not dataclasses.MISSING}
 
 
-def robot_loop(scenario, name: str) -> RobotLoop:
-    """The loop of robot ``name`` of a loaded ``scenario``."""
+def _haptic(scenario, name: str) -> dict:
+    """The passivity layer and device of robot ``name``, and what the analysis makes of them."""
+    try:
+        from orchestrator.haptics import haptic_for
+    except ImportError:  # a tree without the haptic layer: the paper's force
+        return {}
+    config = haptic_for(scenario, name)
+    device = config.device
+    out = {"passivity": config.passivity, "device": device.name,
+           "f_max_N": device.f_max if math.isfinite(device.f_max) else None,
+           "rate_Hz": device.rate}
+    notes = []
+    if config.passivity != "none":
+        notes.append(f"the bounds are those of the force without the {config.passivity!r} passivity layer, "
+                     "which acts on the force when the loop would generate energy")
+    if math.isfinite(device.f_max):
+        notes.append(f"the device saturates at {device.f_max:g} N: that bounds an oscillation's swing, "
+                     "not where it starts")
+    out["note"] = "; ".join(notes)
+    return out
+
+
+def robot_loop(scenario, name: str, h: float | None = None) -> RobotLoop:
+    """The loop of robot ``name`` of a loaded ``scenario``, at the scenario's step or ``h`` (s)."""
     robots = {r.name: r for r in scenario.robots}
     if name not in robots:
         raise AnalysisError(f"--robot {name!r}: no such robot in {scenario.path}; its robots are "
@@ -122,7 +146,9 @@ def robot_loop(scenario, name: str) -> RobotLoop:
         return ch.delay, ch.jitter
 
     (c_s, c_j), (f_s, f_j) = held(command), held(feedback)
+    if h is not None and not (math.isfinite(h) and h > 0):
+        raise AnalysisError(f"--step {h!r}: the communication step must be a finite number of seconds > 0")
     return RobotLoop(name=name, params=params, defaults=_handle_defaults(), modelled=params is not None,
-                     operator_type=kind, h=scenario.h, k_v=scenario.filter.k_v, site=scenario.filter.site,
+                     operator_type=kind, h=scenario.h if h is None else float(h), haptic=_haptic(scenario, name), k_v=scenario.filter.k_v, site=scenario.filter.site,
                      method=scenario.filter.method, command_s=c_s, feedback_s=f_s, jitter_s=(c_j, f_j),
                      loss=(command.loss if command else 0.0, feedback.loss if feedback else 0.0))

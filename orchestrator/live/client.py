@@ -1,4 +1,4 @@
-"""A small Python operator station, for scripts, tests and benchmarks (protocol ``lvca-live/1``).
+"""A small Python operator station, for scripts, tests and benchmarks (protocol ``lvca-live/2``).
 
 :class:`Station` is one WebSocket connection (asyncio): it reads ``welcome``, keeps the
 latest ``state``, collects ``error`` frames and the ``ended`` frame, and sends commands
@@ -39,11 +39,12 @@ class StationRefused(Exception):
         self.error = error
 
 
-def station_url(url: str, robot: str | None, token: str | None = None) -> str:
+def station_url(url: str, robot: str | None, token: str | None = None, protocol: str | None = None) -> str:
     """The WebSocket URL of ``robot``'s station (``/watch`` if None) on the server at ``url``.
 
     ``url`` is the http(s):// address ``lvca live`` prints (with its ``?token=``), or a
-    ws(s):// one; ``token``, if given, is used instead of the URL's.
+    ws(s):// one; ``token``, if given, is used instead of the URL's; ``protocol`` asks for a
+    version (``?protocol=``, docs/live-protocol.md), None for the server's.
     """
     parts = urllib.parse.urlsplit(url)
     scheme = {"http": "ws", "https": "wss"}.get(parts.scheme, parts.scheme)
@@ -52,8 +53,8 @@ def station_url(url: str, robot: str | None, token: str | None = None) -> str:
     path = "/watch" if robot is None else "/operator/" + urllib.parse.quote(robot, safe="")
     if token is None:
         token = (urllib.parse.parse_qs(parts.query).get("token") or [None])[0]
-    query = "" if token is None else urllib.parse.urlencode({"token": token})
-    return urllib.parse.urlunsplit((scheme, parts.netloc, path, query, ""))
+    params = {k: v for k, v in (("token", token), ("protocol", protocol)) if v is not None}
+    return urllib.parse.urlunsplit((scheme, parts.netloc, path, urllib.parse.urlencode(params), ""))
 
 
 @dataclass
@@ -68,6 +69,8 @@ class Station:
     robot: str | None = None
     token: str | None = None
     welcome: dict | None = None
+    #: the version asked for (None: the server's); a keyword, after the old positional ones
+    protocol: str | None = None
     state: dict | None = None
     errors: list = field(default_factory=list)
     ended: dict | None = None
@@ -76,7 +79,7 @@ class Station:
     _echoed: float | None = field(default=None, repr=False)
 
     async def __aenter__(self) -> "Station":
-        self._conn = await connect(station_url(self.url, self.robot, self.token), compression=None,
+        self._conn = await connect(station_url(self.url, self.robot, self.token, self.protocol), compression=None,
                                    close_timeout=1.0)
         first = json.loads(await self._conn.recv())
         if first.get("type") == "error":

@@ -39,23 +39,38 @@ def force_limits(scenario) -> list[float]:
     return out
 
 
+def device_limits(scenario) -> list[float | None]:
+    """N, per robot: the largest force its operator's haptic device renders (``[haptic] device``,
+    docs/haptics.md), None for a device without a limit (and for a scenario without ``[haptic]``)."""
+    from ..haptics import device_for
+
+    out = []
+    for r in scenario.robots:
+        f_max = float(device_for(scenario, r.name).f_max)
+        out.append(f_max if math.isfinite(f_max) else None)
+    return out
+
+
 def run_info(scenario) -> dict:
     """The scenario's static facts for a station (lengths in m, times in s, speeds in m/s).
 
     Keys: ``scenario``, ``h``, ``t_end``, ``start_delay``, ``filter`` (``method``, ``tau``
     (s, null for infinity), ``k_v`` (N*s/m)), ``robots`` (per robot in bus order: ``name``,
     ``footprint_radius``, ``safety_radius``, ``v_max``, ``goal`` ([x, y] or null), ``color``
-    ("#rrggbb", the figures' colour), ``live`` (driven by a person)) and ``world``
+    ("#rrggbb", the figures' colour), ``live`` (driven by a person), ``f_max`` (N, the largest
+    force its filter can give: :func:`force_limits`) and ``device_f_max`` (N, its haptic
+    device's limit, null for none: :func:`device_limits`)) and ``world``
     (``arena``: {``x``, ``y``, ``walls``} or null; ``shapes``: [{``name``, ``kind`` circle |
     segment | polygon | wall, ``points``, ``radius``}]).
     """
     colors = color_map(scenario.robot_names)
     robots = []
-    for r, f_max in zip(scenario.robots, force_limits(scenario)):
+    for r, f_max, device in zip(scenario.robots, force_limits(scenario), device_limits(scenario)):
         robots.append({
             "name": r.name, "footprint_radius": float(r.footprint_radius), "safety_radius": float(r.safety_radius),
             "v_max": float(r.v_max), "goal": None if r.goal is None else [float(c) for c in r.goal],
             "color": _hex(colors[r.name]), "live": (r.operator or {}).get("type") == "live", "f_max": f_max,
+            "device_f_max": device,
         })
     world = scenario.world
     arena = None if world.arena is None else {

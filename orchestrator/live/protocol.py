@@ -1,22 +1,31 @@
-"""The native station protocol ``lvca-live/1``: its messages, their JSON schemas, parsing.
+"""The native station protocol ``lvca-live/2``: its messages, their JSON schemas, parsing.
 
 One JSON object per WebSocket text frame. :data:`SCHEMAS` holds one JSON schema (draft
 2020-12) per message; ``docs/live-protocol.md`` shows the same schemas (a test compares
 them). :func:`parse` turns a station's frame into a :class:`Incoming`, or raises
 :class:`~orchestrator.live.board.Refused` naming the field at fault; the ``*_message``
 builders give the server's frames as JSON text.
+
+Versions (docs/live-protocol.md, "Versions"): a station may ask for one with
+``?protocol=lvca-live/1`` on its WebSocket URL (:func:`asked_protocol`); without it it gets
+:data:`PROTOCOL`. The two differ only in the welcome's ``limits.f_max``: in lvca-live/1 the
+filter's force scale k_v v_max (N), in lvca-live/2 the robot's haptic device limit (N).
 """
 from __future__ import annotations
 
 import json
 import math
+import urllib.parse
 from dataclasses import dataclass
 
 from .board import Refused
 
-PROTOCOL = "lvca-live/1"
+#: the version a station gets unless it asks for another
+PROTOCOL = "lvca-live/2"
+#: every version the server speaks, oldest first
+PROTOCOLS = ("lvca-live/1", "lvca-live/2")
 #: the message fields an ``error`` may name; None: the frame as a whole
-ERROR_FIELDS = ("v_ref", "omega_ref", "seq", "t", "echo", "type", "robot")
+ERROR_FIELDS = ("v_ref", "omega_ref", "seq", "t", "echo", "type", "robot", "protocol")
 #: characters of a value (as JSON text) echoed back in an error; a longer one is cut
 ECHO_CHARS = 200
 #: the largest seq (a signed 64-bit integer, what any client's counter fits in)
@@ -48,7 +57,7 @@ _YOU = _obj({
 #: one JSON schema per message, by name; server -> station first, then station -> server
 SCHEMAS: dict[str, dict] = {
     "welcome": _obj({
-        "type": {"const": "welcome"}, "protocol": {"const": PROTOCOL}, "robot": {"type": ["string", "null"]},
+        "type": {"const": "welcome"}, "protocol": {"enum": list(PROTOCOLS)}, "robot": {"type": ["string", "null"]},
         "info": {"type": "object", "required": ["scenario", "h", "t_end", "filter", "robots", "world"]},
         "state_rate": {"type": "number", "exclusiveMinimum": 0}, "dead_man": {"type": "number", "exclusiveMinimum": 0},
         "limits": {"oneOf": [{"type": "null"}, _obj({"v_max": _NUM, "omega_max": _NUM, "f_max": _NUM})]},
@@ -187,10 +196,28 @@ def number(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
+def asked_protocol(target: str) -> str:
+    """The version a station asks for in the ``protocol`` parameter of its request ``target``
+    (path and query), :data:`PROTOCOL` if none; :class:`Refused` (field ``protocol``) for one
+    the server does not speak, or for the parameter given twice."""
+    asked = urllib.parse.parse_qs(urllib.parse.urlsplit(target).query, keep_blank_values=True).get("protocol")
+    if not asked:
+        return PROTOCOL
+    if len(asked) == 1 and asked[0] in PROTOCOLS:
+        return asked[0]
+    value = asked[0] if len(asked) == 1 else asked
+    raise Refused("protocol", value, f"this server speaks {' and '.join(PROTOCOLS)}, not {shown(value)}: ask for "
+                                     f"one with ?protocol={PROTOCOL} (the default when left out); "
+                                     "see docs/live-protocol.md, Versions")
+
+
 def welcome_message(robot: str | None, info: dict, state_rate: float, dead_man: float, limits: dict | None,
-                    status: str) -> str:
-    """The ``welcome`` frame: ``limits`` = {v_max (m/s), omega_max (rad/s), f_max (N)} or None."""
-    return dumps({"type": "welcome", "protocol": PROTOCOL, "robot": robot, "info": info, "state_rate": state_rate,
+                    status: str, protocol: str = PROTOCOL) -> str:
+    """The ``welcome`` frame in version ``protocol``: ``limits`` = {v_max (m/s), omega_max (rad/s),
+    f_max (N)} or None (f_max as that version means it, see the module docstring)."""
+    if protocol not in PROTOCOLS:
+        raise ValueError(f"protocol {protocol!r} is none of {PROTOCOLS}")
+    return dumps({"type": "welcome", "protocol": protocol, "robot": robot, "info": info, "state_rate": state_rate,
                   "dead_man": dead_man, "limits": limits, "status": status})
 
 

@@ -3,7 +3,7 @@
 :class:`LiveServer` runs an asyncio loop in a daemon thread. One port serves
 
 - HTTP GET: the station files (:func:`orchestrator.live.static.static_file`) and
-  ``/api/session`` (JSON: mode, protocol, run_info, free robots, status; needs the token);
+  ``/api/session`` (JSON: mode, protocol, protocols, run_info, free robots, status; needs the token);
 - WebSocket ``/operator/<robot>`` (drive one robot) and ``/watch`` (state only), the
   native protocol of :mod:`orchestrator.live.protocol`;
 - WebSocket ``/`` and ``/rosbridge``: the rosbridge v2 subset of
@@ -38,8 +38,8 @@ from websockets.http11 import Request, Response
 from ..units import COLUMN
 from .access import Access, new_token
 from .board import DEAD_MAN, Board, Command, Refused, Snapshot
-from .protocol import (PROTOCOL, ended_message, error_message, number, parse, state_head, state_message,
-                       welcome_message)
+from .protocol import (PROTOCOL, PROTOCOLS, asked_protocol, ended_message, error_message, number, parse, state_head,
+                       state_message, welcome_message)
 from .rosbridge import RosbridgeSession, publish_frame, ros_message, status_frame, topic_parts
 from .static import static_file
 
@@ -91,6 +91,7 @@ class _Station:
     received_seq: int | None = None
     limiter: "_Limiter | None" = None
     spare: bool = True  # the one frame outside the rate an operator may send: its done
+    protocol: str = PROTOCOL  # the version it asked for (?protocol=)
 
 
 class _Limiter:
@@ -183,7 +184,8 @@ class LiveServer:
         radius = {r["name"]: float(r["footprint_radius"]) for r in info["robots"]}
         self._radius = [radius[name] for name in board.robot_names]
         self._k_v = float(info["filter"]["k_v"])
-        self._f_max = {r["name"]: r.get("f_max") for r in info["robots"]}
+        self._f_max = {r["name"]: r.get("f_max") for r in info["robots"]}  # N, the filter's force scale
+        self._device_f_max = {r["name"]: r.get("device_f_max") for r in info["robots"]}  # N, None: no limit
         self._stations: set[_Station] = set()
         self._kinds: dict[ServerConnection, tuple[str, str]] = {}  # open ones: (kind, IP address)
         self._heard: dict[ServerConnection, float] = {}  # board time (s) of each one's latest frame
@@ -290,8 +292,8 @@ class LiveServer:
             refused = self.access.refusal(request.path, request.headers, token=True)
             if refused is not None:
                 return _text(*refused)
-            session = {"mode": "live", "protocol": PROTOCOL, "info": self.info, "free": self.board.free(),
-                       "status": self.board.status}
+            session = {"mode": "live", "protocol": PROTOCOL, "protocols": list(PROTOCOLS), "info": self.info,
+                       "free": self.board.free(), "status": self.board.status}
             return _response(200, json.dumps(session).encode(), "application/json")
         refused = self.access.refusal(request.path, request.headers, token=False, origin=False)
         if refused is not None:  # the files are no secret: Host only
@@ -368,7 +370,7 @@ class LiveServer:
             if kind == "operator":
                 await self._operator(conn, path[len("/operator/"):])
             elif path == "/watch":
-                await self._native(conn, _Station(conn, self._station_name(conn, "watch")))
+                await self._watch(conn)
             else:
                 await self._rosbridge(conn, authenticated=kind == "viewer")
         finally:
@@ -397,10 +399,11 @@ class LiveServer:
     async def _operator(self, conn: ServerConnection, robot: str) -> None:
         station = _Station(conn, self._station_name(conn, "operator"), robot, self.board.index.get(robot, -1))
         try:
+            station.protocol = asked_protocol(conn.request.path)  # before the claim: a refused one takes nothing
             self.board.claim(robot, station.name)
         except Refused as e:
             await conn.send(error_message(e))
-            await conn.close(1008, "robot refused")
+            await conn.close(1008, f"{e.field} refused")
             return
         try:
             station.dead_man = self.board.seats[robot].limits.dead_man
@@ -408,12 +411,32 @@ class LiveServer:
         finally:
             self.board.release(robot, station.name)
 
+    async def _watch(self, conn: ServerConnection) -> None:
+        station = _Station(conn, self._station_name(conn, "watch"))
+        try:
+            station.protocol = asked_protocol(conn.request.path)
+        except Refused as e:
+            await conn.send(error_message(e))
+            await conn.close(1008, "protocol refused")
+            return
+        await self._native(conn, station)
+
+    def f_max(self, robot: str, protocol: str = PROTOCOL) -> float:
+        """N: the welcome's ``limits.f_max`` of ``robot`` in version ``protocol``. lvca-live/2: the
+        robot's haptic device limit, or the filter's force scale for a device without one (no
+        force beyond it occurs, so a station clips at nothing it could get); lvca-live/1: the
+        force scale, k_v v_max on the paper's filter (docs/live-protocol.md, Versions)."""
+        scale = self._f_max.get(robot) or self._k_v * self.board.seats[robot].limits.v_max
+        device = self._device_f_max.get(robot)
+        return float(device) if protocol != "lvca-live/1" and device is not None else float(scale)
+
     def _welcome(self, station: _Station) -> str:
         limits = None
         if station.robot is not None:
             lim = self.board.seats[station.robot].limits
-            limits = {"v_max": lim.v_max, "omega_max": lim.omega_max, "f_max": self._f_max.get(station.robot) or self._k_v * lim.v_max}
-        return welcome_message(station.robot, self.info, self.state_rate, station.dead_man, limits, self.board.status)
+            limits = {"v_max": lim.v_max, "omega_max": lim.omega_max, "f_max": self.f_max(station.robot, station.protocol)}
+        return welcome_message(station.robot, self.info, self.state_rate, station.dead_man, limits, self.board.status,
+                               station.protocol)
 
     async def _native(self, conn: ServerConnection, station: _Station) -> None:
         await conn.send(self._welcome(station))

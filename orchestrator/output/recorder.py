@@ -60,11 +60,14 @@ class Recorder:
     sim_flush : float, optional
         s of simulated time between two writes at most: every ``max(1, floor(sim_flush / h))``
         rows (default :data:`SIM_FLUSH`).
+    extra : tuple of str
+        The bus's columns after SIGNALS (:class:`orchestrator.units.Bus`), written after each
+        robot's SIGNALS columns as ``<robot>.<name>`` (the haptic layer's, docs/haptics.md).
     """
 
     def __init__(self, folder: Path, robot_names: list[str], h: float, summary: SummaryBuilder,
                  stride: int = 1, fmt: str = "csv", recorded_header: str = "time,v_ref,omega_ref",
-                 flush_every: float = FLUSH_EVERY, sim_flush: float | None = None):
+                 flush_every: float = FLUSH_EVERY, sim_flush: float | None = None, extra: tuple[str, ...] = ()):
         self.h = h
         self.flush_every = float(flush_every)
         sim_flush = SIM_FLUSH if sim_flush is None else sim_flush
@@ -72,7 +75,7 @@ class Recorder:
         self.stride = stride
         self.summary = summary
         n = len(robot_names)
-        self._buf = np.empty((BLOCK, n, len(SIGNALS)))
+        self._buf = np.empty((BLOCK, n, len(SIGNALS) + len(extra)))
         self._views = list(self._buf)
         self._i = 0  # rows in the block
         self._w = 0  # of which written to the files (the guard's thread may write some)
@@ -85,7 +88,7 @@ class Recorder:
         self.error: BaseException | None = None
         #: the master's flushes run inside it (the guard defers signals there), see run_to_folder
         self.shield = contextlib.nullcontext
-        columns = [f"{r}.{s}" for r in robot_names for s, _ in SIGNALS]
+        columns = [f"{r}.{s}" for r in robot_names for s in [*(name for name, _ in SIGNALS), *extra]]
         paths = [run_file(folder, "commands", f"{r}.csv") for r in robot_names]  # every name checked first
         writer = FORMATS[fmt]
         signals = run_file(folder, f"signals{writer.suffix}")

@@ -2,9 +2,14 @@
 
 A :class:`ForceDevice` gives the person's input as two axes in -1..1 (one for the
 linear velocity, one for the turn rate) and renders the haptic force f (N) of the
-robot it drives, as a fraction f / f_max of its own full scale. The station
+robot it drives, in newtons against its own limit: f clipped to
+min(``max_force_N``, f_max) and rendered as a fraction of ``max_force_N``, the force
+(N) the device pushes at full scale. f_max (N) is the welcome's, the robot's haptic
+device limit (lvca-live/2, docs/live-protocol.md). A device whose own force is not
+known (``max_force_N`` None) renders f / f_max: f_max is then its full scale, as
+every device did under lvca-live/1. The station
 (:mod:`orchestrator.live.devices.station`) scales the axes by the robot's limits
-(v_max, omega_max) and the force by f_max, all three from the server's welcome.
+(v_max, omega_max) from the server's welcome.
 
 Sign conventions, shared by every implementation:
 
@@ -24,22 +29,36 @@ class DeviceError(Exception):
     """A device that cannot be used; the message names it and says what to do."""
 
 
-def force_fraction(force_N: float, f_max_N: float) -> float:
-    """f / f_max clipped to -1..1 (dimensionless).
+def force_fraction(force_N: float, full_scale_N: float, limit_N: float = math.inf) -> float:
+    """f clipped to +-limit, over the full scale, clipped to -1..1 (dimensionless).
 
-    ``force_N`` (N) is the haptic force, ``f_max_N`` (N) the force of full scale,
-    k_v * v_max. A zero f_max (a scenario without haptic gain) renders nothing: 0.
+    ``force_N`` (N) is the haptic force, ``full_scale_N`` (N) the force the device pushes
+    at full scale, ``limit_N`` (N, inf: none) the largest force to render (the welcome's
+    f_max). A zero full scale (or limit) renders nothing: 0.
     """
-    force_N = float(force_N)
-    f_max_N = float(f_max_N)
+    force_N, full_scale_N, limit_N = float(force_N), float(full_scale_N), float(limit_N)
     if not math.isfinite(force_N):
         raise ValueError(f"force_N = {force_N!r} is not a finite number of newtons")
-    if not math.isfinite(f_max_N) or f_max_N < 0.0:
-        raise ValueError(f"f_max_N = {f_max_N!r} must be a finite force >= 0 N "
-                         "(k_v * v_max, the limits of the server's welcome)")
-    if f_max_N == 0.0:
+    if not math.isfinite(full_scale_N) or full_scale_N < 0.0:
+        raise ValueError(f"full-scale force {full_scale_N!r} must be a finite force >= 0 N "
+                         "(the device's --max-force, or the f_max of the server's welcome)")
+    if math.isnan(limit_N) or limit_N < 0.0:
+        raise ValueError(f"force limit {limit_N!r} must be a force >= 0 N (the f_max of the server's welcome)")
+    if full_scale_N == 0.0:
         return 0.0
-    return max(-1.0, min(1.0, force_N / f_max_N))
+    clipped = max(-limit_N, min(limit_N, force_N))
+    return max(-1.0, min(1.0, clipped / full_scale_N))
+
+
+def check_max_force(max_force_N) -> float | None:
+    """``max_force_N`` (N) as a float, None kept; ValueError unless a finite force > 0."""
+    if max_force_N is None:
+        return None
+    if isinstance(max_force_N, bool) or not isinstance(max_force_N, (int, float)) \
+            or not (math.isfinite(max_force_N) and max_force_N > 0):
+        raise ValueError(f"--max-force {max_force_N!r} must be the force the device pushes at full scale, "
+                         "a finite number of N > 0 (leave it out to scale by the robot's f_max)")
+    return float(max_force_N)
 
 
 class ForceDevice(abc.ABC):
@@ -51,6 +70,14 @@ class ForceDevice(abc.ABC):
 
     #: what error messages call the device (a path, or "null")
     name: str = "device"
+    #: N, the force the device pushes at full scale; None: not known, the welcome's f_max is its full scale
+    max_force_N: float | None = None
+
+    def fraction(self, force_N: float, f_max_N: float) -> float:
+        """The share of full scale (-1..1) at which to render ``force_N`` (N): clipped to
+        min(:attr:`max_force_N`, ``f_max_N``), over :attr:`max_force_N` (over ``f_max_N`` if None)."""
+        full = f_max_N if self.max_force_N is None else self.max_force_N
+        return force_fraction(force_N, full, f_max_N)
 
     @abc.abstractmethod
     def open(self) -> None:
@@ -62,7 +89,8 @@ class ForceDevice(abc.ABC):
 
     @abc.abstractmethod
     def render(self, force_N: float, f_max_N: float) -> None:
-        """Push the input with a force proportional to force_N / f_max_N (both in N), clipped to full scale."""
+        """Push the input with force_N (N) clipped to the welcome's f_max_N (N) and to the device's
+        own full scale: at :meth:`fraction` of full scale."""
 
     @abc.abstractmethod
     def close(self) -> None:
@@ -80,16 +108,17 @@ class NullDevice(ForceDevice):
     """No hardware: constant axes and no force, for trying a station without a device.
 
     ``axes_value`` is what :meth:`axes` returns ((0, 0) holds the robot still).
-    :meth:`render` keeps the last fraction f / f_max in ``last_fraction`` and counts
-    its calls in ``renders``.
+    :meth:`render` keeps the last :meth:`fraction` in ``last_fraction`` and counts
+    its calls in ``renders``; ``max_force_N`` (N) is the full scale it would have.
     """
 
     name = "null"
 
-    def __init__(self, axes_value: tuple[float, float] = (0.0, 0.0)):
+    def __init__(self, axes_value: tuple[float, float] = (0.0, 0.0), max_force_N: float | None = None):
         v, omega = (float(a) for a in axes_value)
         if not (-1.0 <= v <= 1.0 and -1.0 <= omega <= 1.0):
             raise ValueError(f"NullDevice axes {axes_value!r} must each lie in -1..1")
+        self.max_force_N = check_max_force(max_force_N)
         self._axes = (v, omega)
         self.last_fraction = 0.0
         self.renders = 0
@@ -101,7 +130,7 @@ class NullDevice(ForceDevice):
         return self._axes
 
     def render(self, force_N: float, f_max_N: float) -> None:
-        self.last_fraction = force_fraction(force_N, f_max_N)
+        self.last_fraction = self.fraction(force_N, f_max_N)
         self.renders += 1
 
     def close(self) -> None:

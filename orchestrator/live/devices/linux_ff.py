@@ -3,8 +3,17 @@
 One constant-force effect (``FF_CONSTANT``) is uploaded and started when the
 device opens; each :meth:`LinuxFFDevice.render` updates that same effect's level
 (an ``EVIOCSFF`` upload with the effect's id), and :meth:`LinuxFFDevice.close`
-stops and erases it. The level is round(0x7fff * f / f_max), clipped to the
-kernel's range -0x7fff..0x7fff (``struct ff_constant_effect.level``, s16).
+stops and erases it. The level is round(0x7fff * f' / F), f' the force f (N)
+clipped to min(F, f_max), F the device's full-scale force ``max_force_N`` (N; the
+welcome's f_max when not given), in the kernel's range -0x7fff..0x7fff
+(``struct ff_constant_effect.level``, s16).
+
+Every ``refresh_s`` s of the station's clock (10 s by default) the effect is sent
+again, uploaded and played, whether its level changed or not: some wheels drop an
+"infinite" effect (replay length 0) after about 65 s, and some drivers end one of
+length 0xffff 65 s after its last upload. The refresh happens in the next
+:meth:`~LinuxFFDevice.render` or :meth:`~LinuxFFDevice.axes` call once it is due
+(the station calls axes at every command, 50 times a second).
 
 Direction (``struct ff_effect.direction``, 0..0xffff for 0..360 degrees, see the
 kernel's Documentation/input/ff.rst: 0x0000 "down", 0x4000 "left", 0x8000 "up",
@@ -35,8 +44,9 @@ from __future__ import annotations
 
 import errno
 import math
+import time
 
-from .base import DeviceError, ForceDevice, force_fraction
+from .base import DeviceError, ForceDevice, check_max_force, force_fraction
 
 #: the largest |level| of a constant effect (struct ff_constant_effect.level is s16)
 FF_LEVEL_MAX = 0x7FFF
@@ -44,16 +54,19 @@ FF_LEVEL_MAX = 0x7FFF
 DIRECTION_STICK = 0x0000
 #: effect direction that puts the force on the x axis (a wheel's rim)
 DIRECTION_WHEEL = 0x4000
+#: s of the station's clock between two re-sends of the effect
+REFRESH_S = 10.0
 
 _INSTALL = "pip install 'lvca-cosim[devices]' (or pip install evdev); it needs Linux"
 
 
-def ff_level(force_N: float, f_max_N: float, invert: bool = False) -> int:
-    """The constant effect's level for force_N (N) at full scale f_max_N (N).
+def ff_level(force_N: float, full_scale_N: float, invert: bool = False, limit_N: float = math.inf) -> int:
+    """The constant effect's level for force_N (N) on a device of full scale full_scale_N (N).
 
-    round(0x7fff * f / f_max), clipped to -0x7fff..0x7fff; negated when ``invert``.
+    round(0x7fff * f / full scale), f first clipped to +-limit_N (N, the welcome's f_max),
+    the level to -0x7fff..0x7fff; negated when ``invert``.
     """
-    level = int(round(FF_LEVEL_MAX * force_fraction(force_N, f_max_N)))
+    level = int(round(FF_LEVEL_MAX * force_fraction(force_N, full_scale_N, limit_N)))
     return -level if invert else level
 
 
@@ -104,25 +117,43 @@ class LinuxFFDevice(ForceDevice):
     effect_ms : int
         The effect's replay length (ms), 0..0xffff; 0 is "until stopped" in the
         Linux API. Old kernels' HID PID driver passed 0 on as a zero duration:
-        with such a wheel use 0xffff and the effect lasts 65 s after the last change.
+        with such a wheel use 0xffff (the refresh keeps it going).
+    max_force_N : float or None
+        The force (N) the device pushes at full scale (level 0x7fff), > 0; None
+        (the default): not known, the welcome's f_max is the full scale.
+    refresh_s : float or None
+        s of ``clock`` between two re-sends of the effect (upload and play), > 0;
+        None never re-sends.
+    clock : callable
+        The station's clock (s), ``time.monotonic``; tests inject their own.
     """
 
     def __init__(self, path: str, v_axis: str = "-ABS_Y", omega_axis: str = "-ABS_X",
-                 direction: int = DIRECTION_STICK, invert_force: bool = False, effect_ms: int = 0):
+                 direction: int = DIRECTION_STICK, invert_force: bool = False, effect_ms: int = 0,
+                 max_force_N: float | None = None, refresh_s: float | None = REFRESH_S, clock=time.monotonic):
         if not 0 <= int(direction) <= 0xFFFF:
             raise ValueError(f"direction = {direction!r} must lie in 0..0xffff (0..360 degrees)")
         if not 0 <= int(effect_ms) <= 0xFFFF:
             raise ValueError(f"effect_ms = {effect_ms!r} must lie in 0..65535 ms (0: until stopped)")
+        if refresh_s is not None and not (math.isfinite(refresh_s) and refresh_s > 0):
+            raise ValueError(f"--ff-refresh {refresh_s!r} must be a positive number of s (0 on the command "
+                             "line: never re-send the effect)")
         self.name = self.path = str(path)
         self.axis_specs = (v_axis, omega_axis)
         self.direction = int(direction)
         self.invert_force = bool(invert_force)
         self.effect_ms = int(effect_ms)
+        self.max_force_N = check_max_force(max_force_N)
+        self.refresh_s = None if refresh_s is None else float(refresh_s)
+        self.clock = clock
         self._dev = None
         self._ecodes = None
         self._effect = None
         self._id: int | None = None
         self._level = 0
+        self._sent = 0.0  # s of clock: when the effect was last played
+        #: the effect's re-sends so far
+        self.refreshes = 0
         self._axes: list[tuple[int, int]] = []
 
     # -- opening ------------------------------------------------------------------
@@ -196,6 +227,7 @@ class LinuxFFDevice(ForceDevice):
             dev.write(ecodes.EV_FF, effect_id, 1)
         except OSError:
             raise DeviceError(_permission(self.path, "write to")) from None
+        self._sent = self.clock()
 
     # -- use ----------------------------------------------------------------------
 
@@ -205,19 +237,36 @@ class LinuxFFDevice(ForceDevice):
             v, omega = (normalise(dev.absinfo(code), sign) for code, sign in self._axes)
         except OSError as exc:
             raise DeviceError(_lost(self.path, exc)) from None
+        if self._due():
+            self._send(self._level, play=True)
         return v, omega
 
     def render(self, force_N: float, f_max_N: float) -> None:
-        dev = self._opened()
-        level = ff_level(force_N, f_max_N, self.invert_force)
-        if level == self._level:
+        self._opened()
+        full = f_max_N if self.max_force_N is None else self.max_force_N
+        level = ff_level(force_N, full, self.invert_force, limit_N=f_max_N)
+        due = self._due()
+        if level == self._level and not due:
             return  # no ioctl 50 times a second for an unchanged force
+        self._send(level, play=due)
+
+    def _due(self) -> bool:
+        return self.refresh_s is not None and self.clock() - self._sent >= self.refresh_s
+
+    def _send(self, level: int, play: bool) -> None:
+        """Upload the effect at ``level``; ``play``: start it again too (the refresh)."""
+        dev = self._opened()
         self._effect.u.ff_constant_effect.level = level
         try:
             dev.upload_effect(self._effect)
+            if play:
+                dev.write(self._ecodes.EV_FF, self._id, 1)
         except OSError as exc:
             raise DeviceError(_lost(self.path, exc)) from None
         self._level = level
+        if play:
+            self._sent = self.clock()
+            self.refreshes += 1
 
     def close(self) -> None:
         dev, effect_id = self._dev, self._id

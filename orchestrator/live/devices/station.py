@@ -1,17 +1,18 @@
 """An operator station in Python: one person drives one robot from a force-feedback device.
 
-It speaks the native protocol of ``lvca live`` (lvca-live/1, docs/live-protocol.md)
-on ``ws://HOST:PORT/operator/<robot>``: it reads the welcome's limits (v_max m/s,
-omega_max rad/s, f_max N), then, at ``rate`` Hz, sends
-``{"v_ref", "omega_ref", "seq", "t"}`` from the device's axes
+It speaks the native protocol of ``lvca live`` (lvca-live/2, docs/live-protocol.md)
+on ``ws://HOST:PORT/operator/<robot>?protocol=lvca-live/2``: it reads the welcome's
+limits (v_max m/s, omega_max rad/s, f_max N: the robot's haptic device limit), then,
+at ``rate`` Hz, sends ``{"v_ref", "omega_ref", "seq", "t"}`` from the device's axes
 (v_ref = v_axis * v_max, omega_ref = omega_axis * omega_max), with ``"echo"``, the
 stamp of the latest state, in the first command after each new state; it renders, on the
-device, the force ``you.force`` (N) of every state message it receives, as a
-fraction of f_max. It ends on the server's ``ended``, after ``--duration`` s, or
-on Ctrl-C; the last two send ``{"type": "done"}`` first (this operator has
-finished). The device stops pushing whenever the station stops.
+device, the force ``you.force`` (N) of every state message it receives, in newtons:
+clipped to min(the device's ``--max-force``, f_max), as a fraction of ``--max-force``
+(of f_max when that is not given). It ends on the server's ``ended``, after
+``--duration`` s, or on Ctrl-C; the last two send ``{"type": "done"}`` first (this
+operator has finished). The device stops pushing whenever the station stops.
 
-    python -m orchestrator.live.devices.station ws://127.0.0.1:8765 r1 --device /dev/input/event5
+    python -m orchestrator.live.devices.station ws://127.0.0.1:8765 r1 --device /dev/input/event5 --max-force 3
 
 Exit status 0 when the run ended or the station was done, 2 for invalid input (a
 device that cannot be used, a bad URL, a robot the server refuses), 1 when the
@@ -26,13 +27,15 @@ import math
 import sys
 import time
 from dataclasses import dataclass, field
-from urllib.parse import urlsplit
+from urllib.parse import parse_qsl, urlencode, urlsplit
 
 from .base import DeviceError, ForceDevice, NullDevice
-from .linux_ff import DIRECTION_STICK, LinuxFFDevice
+from .linux_ff import DIRECTION_STICK, REFRESH_S, LinuxFFDevice
 
 #: commands per second (Hz), the station page's rate
 RATE = 50.0
+#: the protocol version this station speaks (its f_max is the robot's device limit)
+PROTOCOL = "lvca-live/2"
 
 
 class StationError(Exception):
@@ -62,7 +65,8 @@ def operator_url(url: str, robot: str) -> str:
     """``ws://HOST:PORT/operator/<robot>`` from the server's address.
 
     ``url`` may be the ``http://HOST:PORT/`` that ``lvca live`` prints, or ``ws://``
-    (``https``/``wss`` become ``wss``); any path in it is dropped, its query (``?token=``) kept.
+    (``https``/``wss`` become ``wss``); any path in it is dropped, its query (``?token=``) kept,
+    and ``protocol=`` :data:`PROTOCOL` added (a server older than lvca-live/2 ignores it).
     """
     parts = urlsplit(url)
     scheme = {"ws": "ws", "http": "ws", "wss": "wss", "https": "wss"}.get(parts.scheme)
@@ -72,7 +76,8 @@ def operator_url(url: str, robot: str) -> str:
     if not robot or "/" in robot:
         raise StationError(f"robot {robot!r} is not a robot name: give one of the scenario's "
                            "live robots, e.g. r1", status=2)
-    return f"{scheme}://{parts.netloc}/operator/{robot}" + (f"?{parts.query}" if parts.query else "")  # ?token=
+    params = [(k, v) for k, v in parse_qsl(parts.query, keep_blank_values=True) if k != "protocol"]
+    return f"{scheme}://{parts.netloc}/operator/{robot}?{urlencode(params + [('protocol', PROTOCOL)])}"
 
 
 def drive(ws, device: ForceDevice, *, rate: float = RATE, duration: float | None = None,
@@ -238,6 +243,13 @@ def _parser() -> argparse.ArgumentParser:
                    "that pushes the wrong way")
     p.add_argument("--effect-ms", type=int, default=0, help="the effect's replay length (ms), "
                    "default 0: until stopped")
+    p.add_argument("--max-force", type=float, default=None, metavar="N",
+                   help="the force (N) the device pushes at full scale; forces are rendered in newtons "
+                        "against it, clipped to the robot's f_max. Default: not known, the robot's f_max "
+                        "is the full scale (measure it, see docs/devices.md)")
+    p.add_argument("--ff-refresh", type=float, default=REFRESH_S, metavar="S",
+                   help=f"s between two re-sends of the effect (default {REFRESH_S:g}; some wheels drop an "
+                        "endless effect after about 65 s); 0: never")
     return p
 
 
@@ -245,11 +257,12 @@ def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     try:
         if args.device == "null":
-            device: ForceDevice = NullDevice()
+            device: ForceDevice = NullDevice(max_force_N=args.max_force)
         else:
             device = LinuxFFDevice(args.device, v_axis=args.v_axis, omega_axis=args.omega_axis,
                                    direction=args.direction, invert_force=args.invert_force,
-                                   effect_ms=args.effect_ms)
+                                   effect_ms=args.effect_ms, max_force_N=args.max_force,
+                                   refresh_s=args.ff_refresh or None)
         report = run(args.url, args.robot, device, rate=args.rate, duration=args.duration)
     except (DeviceError, ValueError) as exc:
         print(f"station: {exc}", file=sys.stderr)
