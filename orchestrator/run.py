@@ -199,9 +199,12 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
         try:
             units, bus = build_units(scenario, cache, note=lambda text: print(f"lvca: {text}", file=log))
             units = hooks.units(units)
+            master = Master(units, bus, scenario.h)
         except Exception as exc:
             return _close(_empty(scenario, exc), recorder, folder, builder, n, wall0, hooks)
-        master = Master(units, bus, scenario.h)
+        except KeyboardInterrupt:  # before the guard: the folder is prepared, it must not stay "running"
+            stop = Interrupted("interrupted by the user (Ctrl-C) while the run was set up, before its first step")
+            return _close(_empty(scenario, stop), recorder, folder, builder, n, wall0, hooks)
         if not guard:
             return _close(master.run(n, progress, recorder), recorder, folder, builder, n, wall0, hooks)
         from .guard import RunGuard

@@ -376,3 +376,59 @@ def test_commands_formatted_together_are_the_bytes_of_one_file_at_a_time(tmp_pat
             a.close()
             b.close()
             assert a.path.read_bytes() == b.path.read_bytes() and a.rows == b.rows == 2 * m
+
+
+#: Runs the command line with one set-up phase replaced by a wait that says on disk when it
+#: started: a Ctrl-C sent then lands in that phase whatever the machine's load.
+_BLOCKING_LAUNCHER = """
+import pathlib, sys, time
+import orchestrator.run as run
+marker = pathlib.Path(sys.argv[1])
+def blocked(*args, **kwargs):
+    marker.write_text("in " + sys.argv[2])
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        time.sleep(0.05)
+    raise SystemExit("the Ctrl-C never came")
+setattr(run, sys.argv[2], blocked)
+from orchestrator.cli import main
+sys.argv = ["lvca", *sys.argv[3:]]
+sys.exit(main())
+"""
+
+
+@pytest.mark.parametrize("command, phase", [("run", "prepare"), ("run", "build_units"), ("live", "build_units")])
+def test_a_ctrl_c_while_the_run_is_set_up_is_a_stop_not_a_traceback(tmp_path, command, phase):
+    """Ctrl-C before the run's guard is in place: while the scenario's plants are measured
+    (`prepare`, before the folder exists) nothing is written; once the folder is prepared
+    (building the units), the folder says "interrupted" with its 0 rows. Exit 130 either way."""
+    import os
+    import time
+
+    marker, out = tmp_path / "marker", tmp_path / "out"
+    scenario = ROOT / "scenarios" / ("live_paper.toml" if command == "live" else "paper_four_robots.toml")
+    args = [command, str(scenario), "--out", str(out), *(["--port", "0", "--no-token"] if command == "live"
+                                                           else ["--quiet"])]
+    proc = subprocess.Popen([sys.executable, "-c", _BLOCKING_LAUNCHER, str(marker), phase, *args], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not marker.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert marker.exists(), proc.communicate()[1]
+        os.kill(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and "never came" not in err, err
+    if phase == "prepare":
+        assert "interrupted (Ctrl-C)" in err, err
+        assert not out.exists()
+    else:
+        summary = summary_of(out)
+        assert summary["status"] == "interrupted" and summary["rows_written"] == 0, summary
+        assert "while the run was set up" in summary["error"]["message"], summary
+        assert (out / "signals.csv").read_text().count("\n") == 1  # the header alone

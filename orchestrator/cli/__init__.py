@@ -55,7 +55,14 @@ def main(argv: list[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 0
-    code = args.func(args)
+    try:
+        code = args.func(args)
+    except KeyboardInterrupt:
+        if not program:
+            raise
+        # a Ctrl-C that no command turned into a stop (loading the scenario, measuring a plant)
+        print(f"lvca {args.command}: interrupted (Ctrl-C)", file=sys.stderr)
+        code = 130
     if program and code in STOPPED:
         # the process is on its way out with its folder complete: a repeated Ctrl-C must not
         # turn the exit status into a traceback (an in-process caller keeps its handlers)
