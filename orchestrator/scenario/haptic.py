@@ -58,9 +58,9 @@ class Device:
 
 #: The ideal device: every force rendered as asked.
 NO_DEVICE = Device()
-#: The Novint Falcon, as CHAI3D describes it (chai3d src/devices/CFalconDevice.cpp): 8.0 N,
-#: 3000 N/m, 20 N*s/m, a workspace sphere of 0.04 m radius; 1 kHz servo loop (Novint's spec
-#: sheet, which also gives "over 2 lbf", 8.9 N, and a 4 x 4 x 4 inch workspace). docs/haptics.md.
+#: The Novint Falcon, as CHAI3D 3.0 describes it (CFalconDevice.cpp): 8.0 N, 3000 N/m, 20 N*s/m,
+#: a workspace of 0.04 m radius; 1 kHz, the rate of Novint's servo loop. Novint's spec sheet says
+#: "over 2 lbf" (8.9 N) and a 4 x 4 x 4 inch workspace. docs/haptics.md, "Devices".
 FALCON = Device("falcon", f_max=8.0, stiffness=3000.0, damping=20.0, workspace=0.04, rate=1000.0)
 DEVICES = {"none": NO_DEVICE, "falcon": FALCON}
 
