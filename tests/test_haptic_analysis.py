@@ -170,6 +170,16 @@ def test_discrete_bound_against_brute_force(loop, n):
     assert _frequency(q[-1500:], loop.h) == pytest.approx(loop.oscillation_hz(bound, n), rel=0.02)
 
 
+@pytest.mark.parametrize("loop", [DEFAULT, HandleLoop(0.754, 7.45, 135.0, 10.0, H),
+                                  HandleLoop(0.2, 1.0, 0.0, 10.0, H), HandleLoop(1.0, 3.0, 50.0, 10.0, H)])
+def test_crossing_bound_agrees_with_bisection_on_the_roots(loop):
+    # two methods: the unit-circle crossings of K = −z^N d(z)/n(z), and bisection on numpy's roots
+    for n in (0, 1, 5, 10, 20, 40):
+        k, hz = loop.bound(n)
+        assert k == pytest.approx(loop.max_stable_k_v_roots(n), rel=1e-6)
+        assert hz == pytest.approx(loop.oscillation_hz(k, n), rel=1e-5)
+
+
 def test_continuous_bound_is_the_limit_of_fine_steps():
     # the exact discrete loop at a small step tends to the continuous one with the same round trip
     t = 0.1  # s

@@ -36,9 +36,9 @@ def _entries(rl: RobotLoop) -> list[tuple[float, int, bool]]:
 def _stability_row(loop: HandleLoop, n: int, cache: dict) -> dict:
     if n not in cache:
         k_c, f_c = loop.max_stable_k_v_continuous(n * loop.h)
-        k = loop.max_stable_k_v(n, hint=k_c)
+        k, hz = loop.bound(n)
         cache[n] = {"max_stable_k_v": _round(k), "max_stable_k_v_continuous": _round(k_c),
-                    "oscillation_hz": None if not k else _round(loop.oscillation_hz(k, n), 4),
+                    "oscillation_hz": _round(hz, 4),
                     "oscillation_hz_continuous": _round(f_c, 4)}
     return dict(cache[n])
 

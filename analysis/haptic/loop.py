@@ -36,6 +36,8 @@ K_RTOL = 1e-7
 N_CEILING = 4000
 #: Round trips (steps) checked one by one for the delay limit; beyond, doubling and bisection.
 N_SCAN = 200
+#: Round trips (steps) up to which the crossing bound is confirmed by the roots.
+N_CONFIRM = 120
 
 
 @dataclass(frozen=True)
@@ -115,8 +117,68 @@ class HandleLoop:
         z = roots[np.argmax(np.abs(roots))]
         return abs(float(np.angle(z))) / (2 * math.pi * self.h)
 
+    def _circle(self, theta, n_steps: int):
+        """F(θ) = −e^{jNθ}·d(e^{jθ})/n(e^{jθ}): the loop stiffness K (N/m) that puts a root at e^{jθ}
+        where F is real and positive."""
+        n, d = self._pulse
+        z = np.exp(1j * np.asarray(theta, dtype=float))
+        return -np.exp(1j * n_steps * np.asarray(theta, dtype=float)) * np.polyval(d, z) / np.polyval(n, z)
+
+    def bound(self, n_steps: int) -> tuple[float | None, float | None]:
+        """(largest stable k_v in N·s/m, frequency in Hz at which the loop then oscillates), round trip
+        ``n_steps``; (None, None) when no gain up to :data:`K_CEILING` makes it unstable.
+
+        The roots move continuously with K and are inside the unit circle for K → 0+, so the
+        first gain at which one reaches the circle, at e^{jθ}, is the bound: there
+        z^N·d(z) + K·n(z) = 0, i.e. K = F(θ) real and positive (:meth:`_circle`). The
+        crossings are the sign changes of Im F on a grid of θ in (0, π] fine enough for the
+        phase N·θ, refined by Brent's method; the smallest Re F > 0 is the bound, and
+        θ/(2π·h) its frequency. Where the roots are cheap (N <= :data:`N_CONFIRM`) the
+        bound is confirmed by them just below and above it, and found by bisection on the
+        roots (:meth:`max_stable_k_v_roots`) if that fails.
+        """
+        cache = self.__dict__.setdefault("_bounds", {})
+        if n_steps in cache:
+            return cache[n_steps]
+        points = max(4000, 40 * (n_steps + 2))
+        theta = np.linspace(math.pi / points, math.pi, points)
+        f = self._circle(theta, n_steps)
+        im = f.imag
+        change = np.nonzero(np.signbit(im[:-1]) != np.signbit(im[1:]))[0]
+        estimates = np.maximum(f.real[change], f.real[change + 1])
+        candidates = []
+        end = complex(self._circle(math.pi, n_steps))  # real at θ = π: a root at z = −1
+        if end.real > 0:
+            candidates.append((end.real, math.pi))
+        positive = change[estimates > 0]
+        if len(positive):
+            # refine the crossings whose gain may be the smallest
+            smallest = np.min(np.maximum(f.real[positive], 0.0))
+            for i in positive:
+                if min(f.real[i], f.real[i + 1]) > 1.5 * smallest + 1e-12:
+                    continue
+                t = brentq(lambda u: float(self._circle(u, n_steps).imag), theta[i], theta[i + 1], xtol=1e-15)
+                k = float(self._circle(t, n_steps).real)
+                if k > 0:
+                    candidates.append((k, t))
+        if not candidates or min(candidates)[0] > K_CEILING:
+            cache[n_steps] = (None, None)
+            return cache[n_steps]
+        k, t = min(candidates)
+        k_v, hz = k / self.g, t / (2 * math.pi * self.h)
+        if n_steps <= N_CONFIRM and not (self.stable(k_v * (1 - 1e-6), n_steps)
+                                         and not self.stable(k_v * (1 + 1e-6), n_steps)):
+            k_v = self.max_stable_k_v_roots(n_steps)
+            hz = None if not k_v else self.critical_frequency(k_v * (1 + 1e-6), n_steps)
+        cache[n_steps] = (k_v, hz)
+        return cache[n_steps]
+
     def max_stable_k_v(self, n_steps: int, hint: float | None = None) -> float | None:
-        """Largest k_v (N·s/m) such that the loop is stable for every gain in (0, k_v).
+        """Largest k_v (N·s/m) such that the loop is stable for every gain in (0, k_v) (:meth:`bound`)."""
+        return self.bound(n_steps)[0]
+
+    def max_stable_k_v_roots(self, n_steps: int, hint: float | None = None) -> float | None:
+        """:meth:`max_stable_k_v` by the roots alone, a slower second method.
 
         A geometric scan from small gains finds the first unstable gain (so a later
         stable interval is never mistaken for the bound), then bisection narrows it to
@@ -149,7 +211,7 @@ class HandleLoop:
         return lo
 
     def oscillation_hz(self, k_v: float, n_steps: int) -> float:
-        """Frequency (Hz) at which the loop starts to oscillate just above the bound ``k_v``."""
+        """Frequency (Hz) of the root of largest modulus just above gain ``k_v`` (by the roots)."""
         return self.critical_frequency(k_v * (1 + 1e-6), n_steps)
 
     def delay_independent_k_v(self) -> float:
@@ -188,17 +250,22 @@ class HandleLoop:
         """
         if k_v <= self.delay_independent_k_v():
             return None
+
+        def stable(n):
+            k = self.max_stable_k_v(n)
+            return k is None or k_v < k
+
         for n in range(min(N_SCAN, N_CEILING) + 1):
-            if not self.stable(k_v, n):
+            if not stable(n):
                 return n - 1
         lo, hi = N_SCAN, 2 * N_SCAN
-        while self.stable(k_v, hi):
+        while stable(hi):
             lo, hi = hi, 2 * hi
             if lo >= N_CEILING:
                 return None
         while hi - lo > 1:
             mid = (lo + hi) // 2
-            if self.stable(k_v, mid):
+            if stable(mid):
                 lo = mid
             else:
                 hi = mid

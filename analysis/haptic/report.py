@@ -130,7 +130,7 @@ def _curve(rl: RobotLoop, arm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         n = rl.round_trip_steps(float(d))
         if n not in cache:
             k_c, _ = loop.max_stable_k_v_continuous(n * rl.h)
-            cache[n] = (loop.max_stable_k_v(n, hint=k_c), k_c)
+            cache[n] = (loop.max_stable_k_v(n), k_c)
         k, k_c = cache[n]
         x.append(d)
         y.append(math.nan if k is None else k)
