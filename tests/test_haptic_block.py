@@ -264,6 +264,11 @@ def test_tdpa_calms_the_force_and_keeps_the_port_passive(folder, delay, bound):
     assert (energy >= 0).all()
     felt = late_std(s)
     assert felt < bound, f"force felt std {felt:.3f} N at {delay} s each way"
+    # and the force is still felt: on average what the filter asks (a layer that withholds the
+    # force is calm too, and useless)
+    late = s["time"] >= LATE
+    assert abs(s["r.force_felt"][late].mean() - s["r.force_requested"][late].mean()) < 0.3
+    assert s["r.force_felt"][late].mean() < -4.0
     fig = summary["robots"]["r"]["haptic"]
     assert fig["observed_energy_min"] >= 0 and fig["energy_dissipated"] > 0
     assert fig["force_minus_lvca_rms"] > 0
