@@ -1,6 +1,7 @@
 """``lvca analyze SCENARIO --haptic``: the command's haptic branch (parsed by analysis.cli)."""
 from __future__ import annotations
 
+import copy
 import sys
 
 from orchestrator.errors import LVCAError
@@ -28,11 +29,15 @@ def analyse(scenario_path, robot: str | None, arm: str, arm_range: str | None,
            "units": {"k_v": "N*s/m", "delay": "s", "frequency": "Hz", "null": "unbounded"},
            "robots": {}}
     loops, arms = {}, {}
+    done = {}  # robots that differ only in their name share one analysis
     for name in names:
         rl = robot_loop(scenario, name, h)
         chosen = parse_arm(arm, rl.default_arm())
         grid = parse_arm_range(arm_range, chosen) if arm_range else None
-        doc["robots"][name] = analyse_robot(rl, chosen, grid)
+        key = repr((rl.signature(), chosen, grid))
+        if key not in done:
+            done[key] = analyse_robot(rl, chosen, grid)
+        doc["robots"][name] = copy.deepcopy(done[key])
         loops[name], arms[name] = rl, chosen
     return doc, loops, arms
 

@@ -63,7 +63,8 @@ def section(doc: dict) -> str:
             out.append(f"- {r['scenario_delays']['note']}.")
         out.append("")
         lit = r.get("literature")
-        head = "| delay each way (ms) | nominal (ms) | round trip (steps) | max stable k_v | continuous | oscillation (Hz) |"
+        head = ("| delay each way (ms) | nominal (ms) | round trip (steps) | max stable k_v | continuous "
+                "| oscillation (Hz) |")
         cols = "|---|---|---|---|---|---|"
         if lit:
             head += " literature arm |"
@@ -160,12 +161,16 @@ def render(doc: dict, loops: dict, arms: dict, out_dir) -> Path:
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     doc["figures"] = {}
+    drawn = {}
     for name, r in doc["robots"].items():
         figure = f"haptic_{name}.png"
         doc["figures"][name] = figure
-        curves = {arms[name].name: (_curve(loops[name], arms[name]), "C0-")}
-        if arms[name].name != "literature":
-            curves["literature"] = (_curve(loops[name], LITERATURE), "C3-")
+        key = repr((loops[name].signature(), arms[name]))
+        if key not in drawn:
+            drawn[key] = {arms[name].name: (_curve(loops[name], arms[name]), "C0-")}
+            if arms[name].name != "literature":
+                drawn[key]["literature"] = (_curve(loops[name], LITERATURE), "C3-")
+        curves = drawn[key]
         _figure(name, r, [(label, c, s) for label, (c, s) in curves.items()], out / figure)
     path = out / "haptic.json"
     path.write_text(json.dumps(_clean(doc), indent=2, allow_nan=False) + "\n", encoding="utf-8")

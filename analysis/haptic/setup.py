@@ -72,6 +72,13 @@ class RobotLoop:
     #: the robot's [haptic] settings (docs/haptics.md, Passivity and Devices), as haptic.json shows them
     haptic: dict = dataclasses.field(default_factory=dict)
 
+    def signature(self) -> str:
+        """What the analysis depends on, without the robot's name, goal or seed: robots with
+        equal signatures share one analysis."""
+        handle = tuple(self.handle(k) for k in ("m_d", "b_d", "g", "k_h", "b_h", "reaction_delay"))
+        return repr((handle, self.modelled, self.operator_type, self.h, self.k_v, self.site, self.method,
+                     self.command_s, self.feedback_s, self.jitter_s, self.loss, sorted(self.haptic.items())))
+
     def handle(self, key: str) -> float:
         return float(getattr(self.params, key) if self.params is not None else self.defaults[key])
 
@@ -149,6 +156,7 @@ def robot_loop(scenario, name: str, h: float | None = None) -> RobotLoop:
     if h is not None and not (math.isfinite(h) and h > 0):
         raise AnalysisError(f"--step {h!r}: the communication step must be a finite number of seconds > 0")
     return RobotLoop(name=name, params=params, defaults=_handle_defaults(), modelled=params is not None,
-                     operator_type=kind, h=scenario.h if h is None else float(h), haptic=_haptic(scenario, name), k_v=scenario.filter.k_v, site=scenario.filter.site,
+                     operator_type=kind, h=scenario.h if h is None else float(h), haptic=_haptic(scenario, name),
+                     k_v=scenario.filter.k_v, site=scenario.filter.site,
                      method=scenario.filter.method, command_s=c_s, feedback_s=f_s, jitter_s=(c_j, f_j),
                      loss=(command.loss if command else 0.0, feedback.loss if feedback else 0.0))
