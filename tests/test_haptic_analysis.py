@@ -253,6 +253,18 @@ def test_site_operator_keeps_the_force_loop_local(tmp_path):
     assert doc["stability"][-1]["delay_each_way_s"] == pytest.approx(0.2)
 
 
+def test_jitter_adds_a_worst_case_entry_and_a_buffer_holds_it():
+    spec = wall(0.05)
+    spec["robots"][0]["delays"] = {"command": {"delay": 0.05, "jitter": 0.02}, "feedback": {"delay": 0.05}}
+    rl = robot_loop(oc.load_scenario(spec, check_fmus=False), "r")
+    rows = analyse_arm(rl, rl.default_arm())["stability"]
+    assert [r["round_trip_steps"] for r in rows if r.get("scenario") or r.get("jitter")] == [10, 12]
+    spec["robots"][0]["delays"]["command"]["buffer"] = True  # held at delay + jitter (docs/delays.md)
+    rl = robot_loop(oc.load_scenario(spec, check_fmus=False), "r")
+    rows = analyse_arm(rl, rl.default_arm())["stability"]
+    assert [r["round_trip_steps"] for r in rows if r.get("scenario") or r.get("jitter")] == [12]
+
+
 def test_a_scripted_operator_gets_the_default_arm(tmp_path):
     spec = wall(0.05, operator={"type": "scripted", "v_ref": 0.3})
     scenario = oc.load_scenario(spec, check_fmus=False)

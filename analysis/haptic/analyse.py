@@ -25,11 +25,13 @@ def _round(x, digits=6):
     return None if x is None else round(float(x), digits)
 
 
-def _entries(rl: RobotLoop) -> list[tuple[float, int, bool]]:
-    """(nominal each way s, round trip steps, is the scenario's own) for every entry."""
-    out = [(d, rl.round_trip_steps(d), False) for d in DELAYS_EACH_WAY]
+def _entries(rl: RobotLoop) -> list[tuple[float, int, str | None]]:
+    """(nominal each way s, round trip steps, None | "scenario" | "jitter") for every entry."""
+    out = [(d, rl.round_trip_steps(d), None) for d in DELAYS_EACH_WAY]
     own = 0.5 * (rl.command_s + rl.feedback_s)
-    out.append((own, rl.round_trip_steps(), True))
+    out.append((own, rl.round_trip_steps(), "scenario"))
+    if any(rl.jitter_s):
+        out.append((own + 0.5 * sum(rl.jitter_s), rl.jitter_round_trip_steps(), "jitter"))
     return out
 
 
@@ -49,18 +51,22 @@ def analyse_arm(rl: RobotLoop, arm: Arm) -> dict:
     h = rl.h
     cache: dict = {}
     rows = []
-    for nominal, n, own in _entries(rl):
+    for nominal, n, kind in _entries(rl):
+        extra = (0.0, 0.0) if kind != "jitter" else rl.jitter_s
+        command, feedback = rl.command_s + extra[0], rl.feedback_s + extra[1]
         if rl.site == "robot":
             each_way = n * h / 2
-        else:  # the delays act on the filter's view, not on the force
-            each_way = (steps(rl.command_s, h) + steps(rl.feedback_s, h)) * h / 2 if own else steps(nominal, h) * h
+        elif kind:  # the delays act on the filter's view, not on the force
+            each_way = (steps(command, h) + steps(feedback, h)) * h / 2
+        else:
+            each_way = steps(nominal, h) * h
         row = {"delay_each_way_s": _round(each_way, 9), "delay_each_way_nominal_s": _round(nominal, 9),
                "round_trip_steps": n}
         row.update(_stability_row(loop, n, cache))
-        if own:
-            row["scenario"] = True
-            row["command_s"], row["feedback_s"] = rl.command_s, rl.feedback_s
-            row["command_steps"], row["feedback_steps"] = steps(rl.command_s, h), steps(rl.feedback_s, h)
+        if kind:
+            row[kind] = True  # "scenario": its own delays; "jitter": with every packet at its largest jitter
+            row["command_s"], row["feedback_s"] = command, feedback
+            row["command_steps"], row["feedback_steps"] = steps(command, h), steps(feedback, h)
         rows.append(row)
     out = {"arm": arm.to_json(),
            "loop": {"mass_kg": loop.mass, "damping_N_s_per_m": loop.damping, "stiffness_N_per_m": loop.stiffness,
@@ -151,8 +157,8 @@ def analyse_robot(rl: RobotLoop, arm: Arm, arm_range: list[Arm] | None = None) -
                                "round_trip_steps": rl.round_trip_steps(),
                                "jitter_s": list(rl.jitter_s), "loss": list(rl.loss),
                                "note": ("the bounds are for constant delays; a jittered channel without "
-                                        "buffer varies between delay and delay + jitter, so read the entry "
-                                        "of delay + jitter as its worst case") if any(rl.jitter_s) else ""}}
+                                        "buffer varies between delay and delay + jitter: the entry marked "
+                                        "\"jitter\" has every packet at delay + jitter") if any(rl.jitter_s) else ""}}
     if rl.method == "none":
         out["note"] = ('filter.method = "none": the filter never cuts, so the force is 0 and there is no force '
                        "loop; the figures are those of a filter that would cut")

@@ -74,7 +74,7 @@ def section(doc: dict) -> str:
             cols += "---|---|"
         out += [head, cols]
         for i, row in enumerate(r["stability"]):
-            own = " (scenario)" if row.get("scenario") else ""
+            own = " (scenario)" if row.get("scenario") else " (scenario + jitter)" if row.get("jitter") else ""
             line = (f"| {1000 * row['delay_each_way_s']:g}{own} | {1000 * row['delay_each_way_nominal_s']:g} "
                     f"| {row['round_trip_steps']} | {_f(row['max_stable_k_v'], 4)} "
                     f"| {_f(row['max_stable_k_v_continuous'], 4)} | {_f(row['oscillation_hz'])} |")

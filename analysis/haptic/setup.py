@@ -102,6 +102,13 @@ class RobotLoop:
             return steps(self.command_s, self.h) + steps(self.feedback_s, self.h)
         return 2 * steps(each_way, self.h)
 
+    def jitter_round_trip_steps(self) -> int:
+        """The scenario's round trip (steps) with every packet at its largest jitter."""
+        if self.site == "operator":
+            return 0
+        return (steps(self.command_s + self.jitter_s[0], self.h)
+                + steps(self.feedback_s + self.jitter_s[1], self.h))
+
 
 def _handle_defaults() -> dict:
     return {f.name: f.default for f in dataclasses.fields(HumanParameters)
