@@ -26,7 +26,7 @@ def _f(x, digits=3) -> str:
 
 
 def _ms(x) -> str:
-    return "unbounded" if x is None else f"{1000 * x:.0f}"
+    return "unbounded" if x is None else f"{1000 * x:.0f} ms"
 
 
 def section(doc: dict) -> str:
@@ -48,16 +48,17 @@ def section(doc: dict) -> str:
         if r.get("haptic", {}).get("note"):
             out.append(f"- Haptic layer: {r['haptic']['note']}.")
         out.append(f"- Delay-independent bound: k_v < {_f(r['delay_independent_k_v'], 4)} (continuous "
-                   f"{_f(r['delay_independent_k_v_continuous'], 4)}).")
+                   f"{_f(r['delay_independent_k_v_continuous'], 4)})"
+                   + (", what the force would need were it to travel." if r["site"] == "operator" else "."))
         if r["delay_limit"].startswith("finite"):
-            out.append(f"- At the scenario's k_v = {r['k_v']:g}: delay limit {_ms(r['delay_limit_s'])} ms each way, "
-                       f"{_ms(r['delay_limit_round_trip_s'])} ms round trip (continuous "
-                       f"{_ms(r['delay_limit_round_trip_s_continuous'])} ms); {r['delay_limit']}.")
+            out.append(f"- At the scenario's k_v = {r['k_v']:g}: delay limit {_ms(r['delay_limit_s'])} each way, "
+                       f"{_ms(r['delay_limit_round_trip_s'])} round trip (continuous "
+                       f"{_ms(r['delay_limit_round_trip_s_continuous'])}); {r['delay_limit']}.")
         else:
             out.append(f"- At the scenario's k_v = {r['k_v']:g}: {r['delay_limit']}.")
         if "stable_at_scenario_delay" in r:
-            out.append(f"- At the scenario's own delays ({_ms(r['scenario_delays']['command_s'])} ms command, "
-                       f"{_ms(r['scenario_delays']['feedback_s'])} ms feedback) the loop is "
+            out.append(f"- At the scenario's own delays ({_ms(r['scenario_delays']['command_s'])} command, "
+                       f"{_ms(r['scenario_delays']['feedback_s'])} feedback) the loop is "
                        + ("stable." if r["stable_at_scenario_delay"] else "**unstable**: the force oscillates."))
         if r["scenario_delays"].get("note"):
             out.append(f"- {r['scenario_delays']['note']}.")
@@ -88,13 +89,13 @@ def section(doc: dict) -> str:
         if lit:
             out.append(f"Literature arm ({lit['arm'].get('source', '')}): delay-independent bound "
                        f"{_f(lit['delay_independent_k_v'], 4)}, delay limit at k_v = {r['k_v']:g}: "
-                       f"{_ms(lit['delay_limit_round_trip_s'])} ms round trip.\n")
+                       f"{_ms(lit['delay_limit_round_trip_s'])} round trip.\n")
         if "arm_range" in r:
             w = r["arm_range"]
             out.append(f"Arm range ({w['arms']} arms, M {w['axes']['M_kg']} kg, B {w['axes']['B_N_s_per_m']} N·s/m, "
                        f"K {w['axes']['K_N_per_m']} N/m): worst delay-independent bound "
                        f"{_f(w['delay_independent_k_v']['value'], 4)} ({w['delay_independent_k_v']['arm']['name']}), "
-                       f"worst delay limit {_ms(w['delay_limit_s']['round_trip_s'])} ms round trip "
+                       f"worst delay limit {_ms(w['delay_limit_s']['round_trip_s'])} round trip "
                        f"({w['delay_limit_s']['arm']['name']}).\n")
         out.append(f"![max stable k_v against delay, {name}]({doc['figures'][name]})\n")
     out.append(END)
@@ -193,7 +194,7 @@ def summary(doc: dict) -> str:
     lines = []
     for name, r in doc["robots"].items():
         own = next(row for row in r["stability"] if row.get("scenario"))
-        limit = (f"delay limit {_ms(r['delay_limit_round_trip_s'])} ms round trip"
+        limit = (f"delay limit {_ms(r['delay_limit_round_trip_s'])} round trip"
                  if r["delay_limit"].startswith("finite") else r["delay_limit"])
         lines.append(f"{name}: k_v = {r['k_v']:g} N·s/m, site {r['site']}: {limit}; delay-independent bound "
                      f"{_f(r['delay_independent_k_v'], 4)} N·s/m; at the scenario's delay max stable k_v "
