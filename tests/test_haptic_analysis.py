@@ -253,6 +253,19 @@ def test_site_operator_keeps_the_force_loop_local(tmp_path):
     assert doc["stability"][-1]["delay_each_way_s"] == pytest.approx(0.2)
 
 
+def test_the_operators_own_parameters_set_the_loop():
+    op = {"type": "human", "m_d": 0.3, "k_h": 150.0, "b_h": 20.0, "b_d": 2.0, "g": 8.0}
+    rl = robot_loop(oc.load_scenario(wall(0.05, operator=op), check_fmus=False), "r")
+    doc = analyse_arm(rl, rl.default_arm())
+    assert doc["loop"] == {"mass_kg": 0.3, "damping_N_s_per_m": 22.0, "stiffness_N_per_m": 150.0,
+                           "g_per_s": 8.0, "h_s": H}
+    # an arm this damped has min |P(jω)| at ω = 0: the bound is k_h/g
+    assert doc["delay_independent_k_v_continuous"] == pytest.approx(150.0 / 8.0)
+    # --arm M,B,K: M adds to the handle's mass, b_d stays the device's
+    loop = rl.loop(parse_arm("0.5,3,100", rl.default_arm()))
+    assert (loop.mass, loop.damping, loop.stiffness) == (0.8, 5.0, 100.0)
+
+
 def test_jitter_adds_a_worst_case_entry_and_a_buffer_holds_it():
     spec = wall(0.05)
     spec["robots"][0]["delays"] = {"command": {"delay": 0.05, "jitter": 0.02}, "feedback": {"delay": 0.05}}
