@@ -316,6 +316,8 @@ def replay_toml(scenario: Scenario) -> str:
             lines.append(f"goal = {toml_value(list(r.goal))}")
         if r.delays is not None:  # the same channels and seed replay the same arrivals
             lines.append(f"delays = {toml_value(r.delays.table())}")  # buffer only when set
+        if r.haptic is not None:  # the same device and layer: the same felt force (docs/haptics.md)
+            lines.append(f"haptic = {toml_value(r.haptic.table())}")
         lines += ["[robots.parameters]"] + [f"{k} = {toml_value(v)}" for k, v in r.plant.parameters.items()]
         lines += ["[robots.ports]"]
         for role, port in r.plant.ports.items():

@@ -284,3 +284,35 @@ def test_tdpa_at_500_ms_halves_the_swing_but_does_not_settle_it(folder):
     tdpa, _ = run(wall(0.5, {"passivity": "tdpa"}), folder / "b")
     assert (tdpa["r.haptic_energy"] >= 0).all()
     assert late_std(tdpa) < 0.6 * late_std(plain, "r.force")
+
+
+def test_the_replay_keeps_each_robots_device_and_layer(folder):
+    """replay.toml replays the commands on the same device and layer: the same rows."""
+    d = wall(0.1, {"passivity": "tdpa"}, robot_haptic={"device": {"f_max": 6.0, "rate": 500.0}}, t_end=12.0)
+    a, _ = run(d, folder)
+    replay = load_scenario(folder / "run" / "replay.toml")
+    assert replay.robots[0].haptic == load_scenario(d, check_fmus=False).robots[0].haptic
+    with open(folder / "log2.txt", "w") as log:
+        _, summary = run_to_folder(replay, folder / "replayed", log=log)
+    assert summary["status"] == "completed"
+    b = read_signals(folder / "replayed")
+    for name in ("v_ref", "v_new", "force", "force_requested", "force_felt", "haptic_energy"):
+        np.testing.assert_array_equal(a[f"r.{name}"], b[f"r.{name}"], err_msg=name)
+
+
+def test_at_site_operator_the_force_column_is_the_force_felt(folder):
+    d = wall(0.1, {"passivity": "tdpa", "device": "falcon"}, t_end=12.0)
+    d["filter"]["site"] = "operator"
+    s, summary = run(d, folder)
+    # at site "operator" the loop is local: force is what the device rendered
+    np.testing.assert_array_equal(s["r.force"], s["r.force_felt"])
+    assert (s["r.haptic_energy"] >= 0).all() and np.abs(s["r.force_felt"]).max() <= 8.0
+    assert summary["robots"]["r"]["haptic"]["passivity"] == "tdpa"
+
+
+def test_a_summary_rebuilt_from_the_rows_has_the_haptic_figures(folder):
+    from orchestrator.output.summarize import rebuild_summary
+
+    _, summary = run(wall(0.1, {"passivity": "tdpa", "device": "falcon"}, t_end=12.0), folder)
+    rebuilt, _ = rebuild_summary(folder / "run")
+    assert rebuilt["robots"]["r"]["haptic"] == summary["robots"]["r"]["haptic"]

@@ -62,14 +62,17 @@ def rebuild_summary(folder: Path) -> tuple[dict, str]:
     scenario = load_scenario(original, check_fmus=False, text=copy.read_text(encoding="utf-8"))
     names = scenario.robot_names
     notes: list[str] = []
-    columns = _signals(folder, ["time", *[f"{r}.{s}" for r in names for s, _ in SIGNALS]], notes)
+    from ..haptics.layer import extra_columns
+
+    per_robot = [*(s for s, _ in SIGNALS), *extra_columns(scenario)]  # the haptic layer's after SIGNALS
+    columns = _signals(folder, ["time", *[f"{r}.{s}" for r in names for s in per_robot]], notes)
     for r in names:
         if (folder / "commands" / f"{r}.csv").exists():
             repair_rows(folder, ("commands", f"{r}.csv"), COMMANDS_HEADER.split(","), notes)
     times = columns["time"]
     builder = SummaryBuilder(scenario)
     if len(times):
-        rows = np.stack([np.column_stack([columns[f"{r}.{s}"] for s, _ in SIGNALS]) for r in names], axis=1)
+        rows = np.stack([np.column_stack([columns[f"{r}.{s}"] for s in per_robot]) for r in names], axis=1)
         builder.update(times, rows)
     n = scenario.n_steps
     if old is None:

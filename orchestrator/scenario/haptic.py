@@ -77,6 +77,15 @@ class HapticConfig:
         """Whether the force is the paper's, unchanged (no layer, an ideal device)."""
         return self.passivity == "none" and not self.device.saturates
 
+    def table(self) -> dict:
+        """The settings as a ``[robots.haptic]`` table that loads back to them (replay.toml)."""
+        d = self.device
+        if d.name in DEVICES and DEVICES[d.name] == d:
+            device = d.name
+        else:
+            device = {k: getattr(d, k) for k in DEVICE_KEYS if getattr(d, k) is not None}
+        return {"passivity": self.passivity, "device": device}
+
 
 def parse_haptic(table, prefix: str, c) -> dict:
     """The keys a ``[haptic]`` table (``prefix`` is ``haptic.`` or ``robots[i].haptic.``) gives,
