@@ -509,7 +509,7 @@ def test_station_done_after_duration_and_refused_robot():
     got = []
 
     def handler(ws):
-        if ws.request.path == "/operator/r9":
+        if ws.request.path.split("?")[0] == "/operator/r9":
             ws.send(json.dumps({"type": "error", "field": "robot", "value": "r9",
                                 "message": "robot 'r9' is taken by another station: choose a free one"}))
             ws.close(1008)

@@ -24,7 +24,7 @@ from websockets.exceptions import ConnectionClosed
 from orchestrator.live.board import Board, LiveLimits, Refused
 from orchestrator.live.client import Station, StationRefused, go_to_goal, station_url
 from orchestrator.live.info import run_info
-from orchestrator.live.protocol import SCHEMAS, parse
+from orchestrator.live.protocol import PROTOCOL, SCHEMAS, asked_protocol, parse
 from orchestrator.live.server import MAX_PER_IP, LiveServer
 from orchestrator.scenario.load import load_scenario
 from orchestrator.units import COLUMN, SIGNALS
@@ -227,6 +227,8 @@ def test_a_station_drives_its_robot_and_every_frame_follows_its_schema(live):
     async def go():
         async with Station(url, "robot1") as one, Station(url, "robot2") as two:
             check(one.welcome)
+            # no device limit: f_max is the filter's force scale, the largest force that occurs
+            assert one.welcome["protocol"] == "lvca-live/2"
             assert one.welcome["limits"] == {"v_max": V_MAX, "omega_max": OMEGA_MAX, "f_max": K_V * V_MAX}
             await _until(one, _running, "the run to start (both robots taken)")
             sent = await one.command(0.3, 0.2)
@@ -363,12 +365,106 @@ def test_http_serves_the_station_files_and_the_session(live):
     page = urllib.request.urlopen(url)
     assert page.headers["Content-Type"].startswith("text/html") and b"<html" in page.read().lower()
     session = json.load(urllib.request.urlopen(at(url, "/api/session")))
-    assert session["mode"] == "live" and session["protocol"] == "lvca-live/1"
+    assert session["mode"] == "live" and session["protocol"] == "lvca-live/2"
+    assert session["protocols"] == ["lvca-live/1", "lvca-live/2"]
     assert session["free"] == ["robot1", "robot2"] and session["status"] == "waiting"
     assert session["info"]["robots"][0]["name"] == "robot1"
     with pytest.raises(urllib.error.HTTPError) as e:
         urllib.request.urlopen(at(url, "/nothing.html"))
     assert e.value.code == 404
+
+
+# -- versions -------------------------------------------------------------------------------
+
+def test_a_station_asks_for_a_version_in_its_url():
+    assert asked_protocol("/operator/r1?token=T") == PROTOCOL == "lvca-live/2"
+    assert asked_protocol("/operator/r1?token=T&protocol=lvca-live/1") == "lvca-live/1"
+    assert asked_protocol("/watch?protocol=lvca-live%2F2") == "lvca-live/2"
+    for target, value in [("/watch?protocol=lvca-live/3", "lvca-live/3"), ("/watch?protocol=2", "2"),
+                          ("/watch?protocol=", ""),
+                          ("/watch?protocol=lvca-live/1&protocol=lvca-live/2", ["lvca-live/1", "lvca-live/2"])]:
+        with pytest.raises(Refused) as e:
+            asked_protocol(target)
+        assert e.value.field == "protocol" and e.value.value == value
+        assert "lvca-live/1 and lvca-live/2" in str(e.value)
+
+
+@pytest.fixture
+def with_device(info):
+    """A server whose robot1 has a haptic device limit of 8 N (robot2 none)."""
+    names = [r["name"] for r in info["robots"]]
+    info = json.loads(json.dumps(info))
+    info["robots"][0]["device_f_max"] = 8.0
+    board = Board(names, {n: LiveLimits(V_MAX, OMEGA_MAX) for n in names[:2]})
+    server = LiveServer(board, info, port=0)
+    server.start()
+    yield board, server.url
+    server.stop("test over")
+    board.finish("test over")
+
+
+def test_the_welcome_f_max_is_the_device_limit_and_lvca_live_1_keeps_the_force_scale(with_device):
+    _, url = with_device
+
+    async def go():
+        out = {}
+        for robot, protocol in [("robot1", None), ("robot1", "lvca-live/1"), ("robot1", "lvca-live/2"),
+                                ("robot2", None), ("robot2", "lvca-live/1")]:
+            async with Station(url, robot, protocol=protocol) as one:
+                out[robot, protocol] = check(one.welcome)
+        async with Station(url, protocol="lvca-live/1") as watch:
+            out["watch"] = check(watch.welcome)
+        return out
+    w = run(go())
+    assert w["robot1", None]["protocol"] == w["robot1", "lvca-live/2"]["protocol"] == "lvca-live/2"
+    assert w["robot1", None]["limits"]["f_max"] == w["robot1", "lvca-live/2"]["limits"]["f_max"] == 8.0
+    assert w["robot1", "lvca-live/1"]["protocol"] == "lvca-live/1"
+    assert w["robot1", "lvca-live/1"]["limits"]["f_max"] == K_V * V_MAX  # as lvca-live/1 always said
+    assert w["robot2", None]["limits"]["f_max"] == w["robot2", "lvca-live/1"]["limits"]["f_max"] == K_V * V_MAX
+    assert w["watch"]["protocol"] == "lvca-live/1" and w["watch"]["limits"] is None
+    for welcome in w.values():  # both numbers for every robot, whatever the version
+        assert [(r["f_max"], r["device_f_max"]) for r in welcome["info"]["robots"][:2]] == [
+            (K_V * V_MAX, 8.0), (K_V * V_MAX, None)]
+
+
+def test_a_version_the_server_does_not_speak_is_refused_before_the_robot_is_taken(live):
+    board, url, _ = live
+
+    async def refused(robot):
+        async with connect(station_url(url, robot, protocol="lvca-live/9")) as ws:
+            error = check(json.loads(await ws.recv()))
+            with pytest.raises(ConnectionClosed):
+                await ws.recv()
+            return error, ws.close_code
+
+    async def go():
+        results = [await refused("robot1"), await refused(None)]
+        async with Station(url, "robot1") as one:  # robot1 is free: the refusal took nothing
+            return results, check(one.welcome)["robot"]
+    results, robot = run(go())
+    for error, code in results:
+        assert error["field"] == "protocol" and error["value"] == "lvca-live/9" and code == 1008
+        assert "speaks lvca-live/1 and lvca-live/2" in error["message"]
+    assert robot == "robot1" and board.seats["robot1"].connects == 1
+
+
+def test_run_info_carries_each_robots_device_limit():
+    import math as _math
+
+    from orchestrator.haptics import device_for
+
+    raw = {"robots": [{"name": n, "fmu": "plant.fmu", "safety_radius": 0.5, "footprint_radius": 0.3, "v_max": 0.5,
+                       "operator": {"type": "human", "goal": [1.0, 0.0]}}
+                      for n in ("a", "b", "c")]}
+    raw["haptic"] = {"device": "falcon"}
+    raw["robots"][1]["haptic"] = {"device": {"f_max": 3.0}}
+    raw["robots"][2]["haptic"] = {"device": "none"}
+    scenario = load_scenario(raw, check_fmus=False)
+    robots = run_info(scenario)["robots"]
+    assert [r["device_f_max"] for r in robots] == [8.0, 3.0, None]
+    assert [device_for(scenario, n).f_max for n in "abc"] == [8.0, 3.0, _math.inf]
+    plain = run_info(load_scenario({"robots": raw["robots"][:1]}, check_fmus=False))["robots"]
+    assert plain[0]["device_f_max"] is None and plain[0]["f_max"] == robots[0]["f_max"] > 0
 
 
 def test_the_goal_seeking_law_turns_toward_the_goal_and_never_backs():

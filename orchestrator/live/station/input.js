@@ -65,7 +65,7 @@ export function steer(c, t, dt) {
   return { pad, source, dead };
 }
 
-// the pad vibrates with |f|/f_max of the own robot's force, one effect every RUMBLE_EVERY s at most
+// the pad vibrates with |f|/f_max of the own robot's force (f_max: its device limit, else k_v v_max), one effect every RUMBLE_EVERY s at most
 export function rumble(pad, t) {
   const act = pad && pad.vibrationActuator;
   if (!act || !S.you || !S.limits || !(S.limits.f_max > 0)) return;

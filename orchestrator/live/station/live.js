@@ -1,5 +1,5 @@
 // Live mode: the lobby's /watch stream, taking a robot over /operator/NAME, the states, and the
-// commands sent at SEND_HZ while a robot is held (protocol lvca-live/1, docs/live-protocol.md).
+// commands sent at SEND_HZ while a robot is held (protocol lvca-live/2, docs/live-protocol.md).
 // Units: m, rad, s, m/s, rad/s, N.
 import { S, $, CHART_SPAN, fmt, now, setInfo, withToken } from "./state.js";
 import { setStatus, showError, clearErrors, updateStatus } from "./status.js";

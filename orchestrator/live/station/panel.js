@@ -16,7 +16,8 @@ function vMaxOf(name) {
   return (S.byName[name] || {}).v_max || 1;
 }
 
-// N: f_max = k_v v_max of the shown robot (or of the largest v_max)
+// N: your robot's f_max from the welcome (its haptic device limit, else the filter's k_v v_max);
+// another robot's k_v v_max (or that of the largest v_max)
 function fMaxOf(name) {
   if (name === S.own && S.limits && S.limits.f_max > 0) return S.limits.f_max;
   return (S.info.filter.k_v * vMaxOf(name)) || 1;

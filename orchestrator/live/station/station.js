@@ -1,6 +1,6 @@
 // LVCA operator station: one page, two modes chosen by GET /api/session.
 //   "live": the lobby (robots free or taken, from the /watch WebSocket), taking a robot over
-//           /operator/NAME, and driving it from the keyboard or a gamepad (protocol lvca-live/1,
+//           /operator/NAME, and driving it from the keyboard or a gamepad (protocol lvca-live/2,
 //           docs/live-protocol.md); the force comes back as the gauge and the gamepad's rumble.
 //   "view": playback of a run folder from GET /api/run (lvca view DIR).
 // Modules (ES, no bundler): state (shared S), status, lobby, input, live, playback, canvas, arena,
