@@ -149,7 +149,7 @@ def _channels(scenario, which: str, extra: float = 0.0) -> list:
         delay, jitter, loss, buffer = (cfg.delay, cfg.jitter, cfg.loss, cfg.buffer) if cfg is not None \
             else (0.0, 0.0, 0.0, False)
         seed = d.seed if d is not None else 0
-        width = 2 if which == "command" else len(FEEDBACK_COLUMNS[scenario.filter.site])
+        width = 2 if which == "command" else len(feedback_columns(scenario))
         out.append(Channel(delay + extra, jitter, loss,
                            channel_stream(seed, COMMAND if which == "command" else FEEDBACK, r.name), width,
                            buffer))
@@ -158,6 +158,18 @@ def _channels(scenario, which: str, extra: float = 0.0) -> list:
 
 #: What a feedback packet holds: the plant outputs, and the force where it is computed at the robot.
 FEEDBACK_COLUMNS = {"robot": PLANT_OUTPUTS + ("force",), "operator": PLANT_OUTPUTS}
+
+
+def feedback_columns(scenario) -> tuple[str, ...]:
+    """:data:`FEEDBACK_COLUMNS` of the scenario's site, and at site "robot" also the filter's
+    output v_filter where some robot's device renders the force locally (docs/haptics.md, "The
+    local loop"): its station needs v_new, not only the force."""
+    from .haptics.local import renders_locally
+
+    site = scenario.filter.site
+    if site == "robot" and renders_locally(scenario):
+        return FEEDBACK_COLUMNS[site] + ("v_filter",)
+    return FEEDBACK_COLUMNS[site]
 
 
 def wire_blocks(scenario, sources: Unit, avoidance: Unit, haptic: Unit) -> list[Unit]:
@@ -176,7 +188,7 @@ def wire_blocks(scenario, sources: Unit, avoidance: Unit, haptic: Unit) -> list[
     names = scenario.robot_names
     perceived = Bus(names)
     commands, filtered = ("v_ref", "omega_ref"), ("v_filter", "omega_filter")
-    feedback = LinkBlock("feedback", _channels(scenario, "feedback"), FEEDBACK_COLUMNS[site],
+    feedback = LinkBlock("feedback", _channels(scenario, "feedback"), feedback_columns(scenario),
                          target=perceived, initial="first")
     operator = ViewBlock(sources, perceived, outputs=commands)
     if site == "operator":

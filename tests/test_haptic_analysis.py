@@ -232,7 +232,7 @@ def test_cli_writes_haptic_json(tmp_path, capsys):
 
 def test_cli_step_arm_range_and_device(tmp_path):
     spec = wall(0.05)
-    spec["haptic"] = {"device": "falcon"}
+    spec["haptic"] = {"device": {"f_max": 8.0}}  # no rate: the force travels (with one: tests/test_haptic_local.py)
     out = tmp_path / "out"
     assert analyze([_toml(tmp_path, spec), "--haptic", "--step", "0.005", "--arm-range", "K=100:200:2",
                     "--out", str(out)]) == 0
@@ -258,7 +258,7 @@ def test_the_operators_own_parameters_set_the_loop():
     rl = robot_loop(oc.load_scenario(wall(0.05, operator=op), check_fmus=False), "r")
     doc = analyse_arm(rl, rl.default_arm())
     assert doc["loop"] == {"mass_kg": 0.3, "damping_N_s_per_m": 22.0, "stiffness_N_per_m": 150.0,
-                           "g_per_s": 8.0, "h_s": H}
+                           "g_per_s": 8.0, "h_s": H, "analysed": "robot"}
     # an arm this damped has min |P(jω)| at ω = 0: the bound is k_h/g
     assert doc["delay_independent_k_v_continuous"] == pytest.approx(150.0 / 8.0)
     # --arm M,B,K: M adds to the handle's mass, b_d stays the device's

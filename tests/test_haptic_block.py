@@ -220,13 +220,18 @@ def test_the_layer_acts_on_the_force_only(folder):
 # Devices
 # --------------------------------------------------------------------------
 
+#: The Falcon's force limit without its rate: the force rendered at the communication step, as it
+#: arrives (a device with a rate renders it locally: tests/test_haptic_local.py).
+AT_H_FALCON = {"f_max": 8.0}
+
+
 def test_a_falcon_saturates_at_8_n_and_the_summary_says_how_often(folder):
-    s, summary = run(wall(0.2, {"device": "falcon"}), folder)
+    s, summary = run(wall(0.2, {"device": AT_H_FALCON}), folder)
     req, felt = s["r.force_requested"], s["r.force_felt"]
     np.testing.assert_array_equal(felt, np.clip(req, -8.0, 8.0))
     active = s["time"] >= 3.0
     fig = summary["robots"]["r"]["haptic"]
-    assert fig["device"] == "falcon" and fig["f_max"] == 8.0
+    assert fig["device"] == "custom" and fig["f_max"] == 8.0
     assert fig["peak_requested_force"] == pytest.approx(np.abs(req[active]).max())
     assert fig["peak_requested_force"] > 9.0 and fig["peak_felt_force"] == 8.0
     share = np.count_nonzero(np.abs(req[active]) > 8.0) / active.sum()
@@ -288,7 +293,9 @@ def test_tdpa_at_500_ms_halves_the_swing_but_does_not_settle_it(folder):
 
 def test_the_replay_keeps_each_robots_device_and_layer(folder):
     """replay.toml replays the commands on the same device and layer: the same rows."""
-    d = wall(0.1, {"passivity": "tdpa"}, robot_haptic={"device": {"f_max": 6.0, "rate": 500.0}}, t_end=12.0)
+    # no rate: a device with one renders locally, from the handle the replay does not have
+    # (tests/test_haptic_local.py)
+    d = wall(0.1, {"passivity": "tdpa"}, robot_haptic={"device": {"f_max": 6.0, "damping": 20.0}}, t_end=12.0)
     a, _ = run(d, folder)
     replay = load_scenario(folder / "run" / "replay.toml")
     assert replay.robots[0].haptic == load_scenario(d, check_fmus=False).robots[0].haptic
@@ -301,7 +308,7 @@ def test_the_replay_keeps_each_robots_device_and_layer(folder):
 
 
 def test_at_site_operator_the_force_column_is_the_force_felt(folder):
-    d = wall(0.1, {"passivity": "tdpa", "device": "falcon"}, t_end=12.0)
+    d = wall(0.1, {"passivity": "tdpa", "device": AT_H_FALCON}, t_end=12.0)
     d["filter"]["site"] = "operator"
     s, summary = run(d, folder)
     # at site "operator" the loop is local: force is what the device rendered

@@ -457,7 +457,7 @@ def test_every_problem_of_a_human_spec_is_reported(tmp_path):
                          ("kh", "k_h", "m_d", "seed", "waypoints", "reaction_delay", "goal")}
     assert "did you mean 'k_h'?" in keys["robots[2].operator.kh"].message
     assert keys["robots[2].operator.k_h"].value == -1.0
-    assert "positive" in keys["robots[2].operator.k_h"].message
+    assert ">= 0" in keys["robots[2].operator.k_h"].message  # 0 is hands off (docs/operators.md)
     assert keys["robots[2].operator.goal"].value is None
     assert all(p.file == str(tmp_path / "scen.toml") for p in problems)
     assert all(isinstance(p, Problem) for p in problems)

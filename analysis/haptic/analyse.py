@@ -54,7 +54,7 @@ def analyse_arm(rl: RobotLoop, arm: Arm) -> dict:
     for nominal, n, kind in _entries(rl):
         extra = (0.0, 0.0) if kind != "jitter" else rl.jitter_s
         command, feedback = rl.command_s + extra[0], rl.feedback_s + extra[1]
-        if rl.site == "robot":
+        if not rl.local:
             each_way = n * h / 2
         elif kind:  # the delays act on the filter's view, not on the force
             each_way = (steps(command, h) + steps(feedback, h)) * h / 2
@@ -70,7 +70,7 @@ def analyse_arm(rl: RobotLoop, arm: Arm) -> dict:
         rows.append(row)
     out = {"arm": arm.to_json(),
            "loop": {"mass_kg": loop.mass, "damping_N_s_per_m": loop.damping, "stiffness_N_per_m": loop.stiffness,
-                    "g_per_s": loop.g, "h_s": h},
+                    "g_per_s": loop.g, "h_s": loop.h, "analysed": rl.loop_kind},
            "delay_independent_k_v": _round(loop.delay_independent_k_v()),
            "delay_independent_k_v_continuous": _round(loop.delay_independent_k_v_continuous()),
            "stability": rows}
@@ -80,11 +80,13 @@ def analyse_arm(rl: RobotLoop, arm: Arm) -> dict:
 
 def _delay_limit(rl: RobotLoop, loop: HandleLoop) -> dict:
     k_v, h = rl.k_v, rl.h
-    if rl.site == "operator":
+    if rl.local:
         stable = loop.stable(k_v, 0)
+        where = ("the device renders the force locally" if rl.local_rate is not None else
+                 "at site \"operator\"")
         return {"delay_limit_s": None, "delay_limit_round_trip_s": None, "delay_limit_s_continuous": None,
                 "delay_limit_round_trip_s_continuous": None,
-                "delay_limit": ("unbounded: at site \"operator\" the delays do not enter the force loop" if stable
+                "delay_limit": (f"unbounded: {where}, the delays do not enter the force loop" if stable
                                 else "unstable at this k_v without any delay")}
     n = loop.delay_limit_steps(k_v)
     t_c = loop.delay_limit_continuous(k_v)
@@ -149,7 +151,9 @@ def analyse_robot(rl: RobotLoop, arm: Arm, arm_range: list[Arm] | None = None) -
                       "k_h_N_per_m": rl.handle("k_h"), "b_h_N_s_per_m": rl.handle("b_h"),
                       "reaction_delay_s": rl.handle("reaction_delay"),
                       "reaction_delay_in_loop": False},
-           "k_v": rl.k_v, "h_s": rl.h, "site": rl.site, "haptic": rl.haptic, "each_way": EACH_WAY[rl.site],
+           "k_v": rl.k_v, "h_s": rl.h, "site": rl.site, "haptic": rl.haptic, "each_way": EACH_WAY[rl.loop_kind],
+           "loop_analysed": rl.loop_kind,
+           "loop_step_s": rl.loop_step,
            "plant": {"in_loop": False, "assumption": PLANT_ASSUMPTION},
            "scenario_delays": {"command_s": rl.command_s, "feedback_s": rl.feedback_s,
                                "command_steps": steps(rl.command_s, rl.h),

@@ -39,7 +39,9 @@ def section(doc: dict) -> str:
         arm = r["arm"]
         out.append(f"- Loop: handle mass {r['loop']['mass_kg']:g} kg, damping {r['loop']['damping_N_s_per_m']:g} "
                    f"N·s/m, stiffness {r['loop']['stiffness_N_per_m']:g} N/m, g = {r['loop']['g_per_s']:g} "
-                   f"(m/s)/m, h = {r['h_s']:g} s; arm {arm['name']} (M {arm['M_kg']:g} kg, B {arm['B_N_s_per_m']:g} "
+                   f"(m/s)/m, h = {r['h_s']:g} s"
+                   + (f", the force held over the device's tick of {r['loop_step_s']:g} s"
+                      if r.get("loop_analysed") == "local" else "") + f"; arm {arm['name']} (M {arm['M_kg']:g} kg, B {arm['B_N_s_per_m']:g} "
                    f"N·s/m, K {arm['K_N_per_m']:g} N/m; {arm.get('source', '')}); parameters from {r['arm_from']}.")
         out.append(f"- Each way: {r['each_way']}.")
         out.append(f"- Plant: {r['plant']['assumption']}. The operator's reaction delay does not act on the force.")
@@ -49,7 +51,8 @@ def section(doc: dict) -> str:
             out.append(f"- Haptic layer: {r['haptic']['note']}.")
         out.append(f"- Delay-independent bound: k_v < {_f(r['delay_independent_k_v'], 4)} (continuous "
                    f"{_f(r['delay_independent_k_v_continuous'], 4)})"
-                   + (", what the force would need were it to travel." if r["site"] == "operator" else "."))
+                   + (", what the force would need were it to travel." if r["site"] == "operator"
+                      and r.get("loop_analysed") != "local" else "."))
         if r["delay_limit"].startswith("finite"):
             out.append(f"- At the scenario's k_v = {r['k_v']:g}: delay limit {_ms(r['delay_limit_s'])} each way, "
                        f"{_ms(r['delay_limit_round_trip_s'])} round trip (continuous "
@@ -116,9 +119,11 @@ def _figure(name: str, r: dict, curves: dict, path: Path) -> None:
         if row.get("scenario") and row["max_stable_k_v"] is not None:
             ax.plot(1000 * row["delay_each_way_s"], row["max_stable_k_v"], "k*", ms=9, label="scenario's delay")
     ax.set_yscale("log")
-    ax.set_xlabel("delay each way (ms)" if r["site"] == "robot" else "delay each way (ms), not in the force loop")
+    ax.set_xlabel("delay each way (ms)" if r.get("loop_analysed", r["site"]) == "robot"
+                  else "delay each way (ms), not in the force loop")
     ax.set_ylabel("largest stable k_v (N·s/m)")
-    ax.set_title(f"{name}: haptic loop at the wall, h = {r['h_s']:g} s, site {r['site']}")
+    ax.set_title(f"{name}: haptic loop at the wall, h = {r['h_s']:g} s, site {r['site']}"
+                 + (f", rendered locally at {r['loop_step_s']:g} s" if r.get("loop_analysed") == "local" else ""))
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=7)
     fig.savefig(path, dpi=100)
@@ -131,7 +136,7 @@ def _curve(rl: RobotLoop, arm) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     for d in _CURVE:
         n = rl.round_trip_steps(float(d))
         if n not in cache:
-            k_c, _ = loop.max_stable_k_v_continuous(n * rl.h)
+            k_c, _ = loop.max_stable_k_v_continuous(n * loop.h)
             cache[n] = (loop.max_stable_k_v(n), k_c)
         k, k_c = cache[n]
         x.append(d)
@@ -196,7 +201,8 @@ def summary(doc: dict) -> str:
         own = next(row for row in r["stability"] if row.get("scenario"))
         limit = (f"delay limit {_ms(r['delay_limit_round_trip_s'])} round trip"
                  if r["delay_limit"].startswith("finite") else r["delay_limit"])
-        lines.append(f"{name}: k_v = {r['k_v']:g} N·s/m, site {r['site']}: {limit}; delay-independent bound "
+        loop = " (the device's local loop)" if r.get("loop_analysed") == "local" else ""
+        lines.append(f"{name}: k_v = {r['k_v']:g} N·s/m, site {r['site']}{loop}: {limit}; delay-independent bound "
                      f"{_f(r['delay_independent_k_v'], 4)} N·s/m; at the scenario's delay max stable k_v "
                      f"{_f(own['max_stable_k_v'], 4)} N·s/m"
                      + ("" if r.get("stable_at_scenario_delay", True) else " (UNSTABLE at the scenario's k_v)"))

@@ -30,6 +30,10 @@ EACH_WAY = {
               "travels over the command channel and the force returns over the feedback channel, so the "
               "force loop's round trip is command + feedback delay, and 'each way' is that delay on both "
               "channels"),
+    "local": ("a local rendering loop: the device renders the force itself at its rate from the handle's own "
+              "command, f = -k_v (v_ref(t) - v_new received); the network carries v_new, which the cut holds at "
+              "the wall, so the force loop is local (round trip 0 whatever the channels) at the device's tick, "
+              "and the delay each way acts on v_new only"),
     "operator": ("site \"operator\": the filter and the force are computed at the operator station, so the "
                  "force loop is local (round trip 0 whatever the channels); the delay each way acts on the "
                  "filter's view of the robot (feedback) and on the way to the plant (command), not on the "
@@ -71,13 +75,34 @@ class RobotLoop:
     loss: tuple[float, float]
     #: the robot's [haptic] settings (docs/haptics.md, Passivity and Devices), as haptic.json shows them
     haptic: dict = dataclasses.field(default_factory=dict)
+    #: the device's rate (Hz) where it renders the force locally (docs/haptics.md, "The local loop"), else None
+    local_rate: float | None = None
+
+    @property
+    def local(self) -> bool:
+        """Whether the force loop is local: site "operator", or a device rendering at its own rate."""
+        return self.site == "operator" or self.local_rate is not None
+
+    @property
+    def loop_kind(self) -> str:
+        """Which loop is analysed: "local" (the device's own), "operator" or "robot" (the site's)."""
+        return "local" if self.local_rate is not None else self.site
+
+    @property
+    def loop_step(self) -> float:
+        """The step (s) the force is held over: the device's tick h / round(h * rate) where it
+        renders locally (as the run ticks it), else h."""
+        if self.local_rate is None:
+            return self.h
+        return self.h / max(1, round(self.h * self.local_rate))
 
     def signature(self) -> str:
         """What the analysis depends on, without the robot's name, goal or seed: robots with
         equal signatures share one analysis."""
         handle = tuple(self.handle(k) for k in ("m_d", "b_d", "g", "k_h", "b_h", "reaction_delay"))
         return repr((handle, self.modelled, self.operator_type, self.h, self.k_v, self.site, self.method,
-                     self.command_s, self.feedback_s, self.jitter_s, self.loss, sorted(self.haptic.items())))
+                     self.command_s, self.feedback_s, self.jitter_s, self.loss, sorted(self.haptic.items()),
+                     self.local_rate))
 
     def handle(self, key: str) -> float:
         return float(getattr(self.params, key) if self.params is not None else self.defaults[key])
@@ -91,12 +116,12 @@ class RobotLoop:
     def loop(self, arm: Arm) -> HandleLoop:
         """The handle held by ``arm``: mass m_d + M, damping B + b_d, stiffness K."""
         return HandleLoop(self.handle("m_d") + arm.mass, arm.damping + self.handle("b_d"), arm.stiffness,
-                          self.handle("g"), self.h)
+                          self.handle("g"), self.loop_step)
 
     def round_trip_steps(self, each_way: float | None = None) -> int:
         """The force loop's round trip in whole steps: both channels ``each_way`` (s), or the
-        scenario's own; 0 at site "operator"."""
-        if self.site == "operator":
+        scenario's own; 0 where the loop is local (site "operator", or a device rendering locally)."""
+        if self.local:
             return 0
         if each_way is None:
             return steps(self.command_s, self.h) + steps(self.feedback_s, self.h)
@@ -104,7 +129,7 @@ class RobotLoop:
 
     def jitter_round_trip_steps(self) -> int:
         """The scenario's round trip (steps) with every packet at its largest jitter."""
-        if self.site == "operator":
+        if self.local:
             return 0
         return (steps(self.command_s + self.jitter_s[0], self.h)
                 + steps(self.feedback_s + self.jitter_s[1], self.h))
@@ -160,10 +185,18 @@ def robot_loop(scenario, name: str, h: float | None = None) -> RobotLoop:
         return ch.delay, ch.jitter
 
     (c_s, c_j), (f_s, f_j) = held(command), held(feedback)
+    try:
+        from orchestrator.haptics.local import local_rows
+        from orchestrator.haptics import device_for
+    except ImportError:  # a tree without the local rendering loop
+        rate = None
+    else:
+        rate = device_for(scenario, name).rate if list(robots).index(name) in local_rows(scenario) else None
     if h is not None and not (math.isfinite(h) and h > 0):
         raise AnalysisError(f"--step {h!r}: the communication step must be a finite number of seconds > 0")
     return RobotLoop(name=name, params=params, defaults=_handle_defaults(), modelled=params is not None,
                      operator_type=kind, h=scenario.h if h is None else float(h), haptic=_haptic(scenario, name),
                      k_v=scenario.filter.k_v, site=scenario.filter.site,
                      method=scenario.filter.method, command_s=c_s, feedback_s=f_s, jitter_s=(c_j, f_j),
-                     loss=(command.loss if command else 0.0, feedback.loss if feedback else 0.0))
+                     loss=(command.loss if command else 0.0, feedback.loss if feedback else 0.0),
+                     local_rate=rate)

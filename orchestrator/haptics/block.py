@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from ..units import Bus, HapticBlock, Unit
 from .layer import HandleLayer, extra_columns
+from .local import LocalStation, local_rows
 
 
 class StationLayer(Unit):
@@ -52,7 +53,10 @@ def haptic_units(scenario, sources: Unit, bus: Bus) -> tuple[Unit, Unit]:
     robot has a layer or a saturating device."""
     if not extra_columns(scenario):
         return sources, HapticBlock(scenario.filter.k_v)
-    layer = HandleLayer(scenario, bus)
+    local = local_rows(scenario)
+    if local:  # these devices render the force themselves, at their rate (docs/haptics.md)
+        sources = LocalStation(scenario, sources, local, bus)
+    layer = HandleLayer(scenario, bus, tuple(local))
     if station_at_robot(scenario):
         return StationLayer(sources, layer), HapticBlock(scenario.filter.k_v)
     return sources, HapticBlock(scenario.filter.k_v, layer)

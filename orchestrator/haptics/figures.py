@@ -36,9 +36,11 @@ class HapticFigures:
         self._e_min = np.full(n, np.inf)
         self._e_last = np.zeros(n)
         self._diss = np.zeros(n)
-        self._dev_sq = np.zeros(n)
-        self._v_sum = np.zeros(n)
-        self._v_sq = np.zeros(n)
+        # sums in extended precision: a summary rebuilt from signals.csv sums the same rows in
+        # other blocks, and must give the same figures to the last bit
+        self._dev_sq = np.zeros(n, dtype=np.longdouble)
+        self._v_sum = np.zeros(n, dtype=np.longdouble)
+        self._v_sq = np.zeros(n, dtype=np.longdouble)
 
     def update(self, rows: np.ndarray, active: np.ndarray) -> None:
         """Take m rows (m, n_robots, columns) of which ``active`` (m,) count."""
@@ -57,9 +59,9 @@ class HapticFigures:
         self._saturated += np.count_nonzero(np.abs(req) > self.f_max, axis=0)
         v_ref, v_new = a[:, :, COLUMN["v_ref"]], a[:, :, COLUMN["v_new"]]
         lvca = -self.k_v * (v_ref - v_new)  # the paper's force, no network, no device
-        self._dev_sq += ((felt - lvca) ** 2).sum(axis=0)
-        self._v_sum += v_ref.sum(axis=0)
-        self._v_sq += (v_ref**2).sum(axis=0)
+        self._dev_sq += ((felt - lvca) ** 2).astype(np.longdouble).sum(axis=0)
+        self._v_sum += v_ref.astype(np.longdouble).sum(axis=0)
+        self._v_sq += (v_ref**2).astype(np.longdouble).sum(axis=0)
         self.rows += len(a)
 
     def robot(self, i: int) -> dict:
@@ -77,9 +79,9 @@ class HapticFigures:
             "observed_energy_min": _f(self._e_min[i]),
             "observed_energy_final": _f(self._e_last[i]),
             "energy_dissipated": _f(self._diss[i]),
-            "force_minus_lvca_rms": _f(math.sqrt(self._dev_sq[i] / n)) if n else None,
-            "v_ref_mean": _f(self._v_sum[i] / n) if n else None,
-            "v_ref_rms": _f(math.sqrt(self._v_sq[i] / n)) if n else None,
+            "force_minus_lvca_rms": _f(math.sqrt(float(self._dev_sq[i] / n))) if n else None,
+            "v_ref_mean": _f(float(self._v_sum[i] / n)) if n else None,
+            "v_ref_rms": _f(math.sqrt(float(self._v_sq[i] / n))) if n else None,
         })
         return out
 

@@ -71,13 +71,17 @@ class HandleLayer:
     bus the layer renders on.
     """
 
-    def __init__(self, scenario, master: Bus):
+    def __init__(self, scenario, master: Bus, local: tuple[int, ...] = ()):
         cfgs = configs(scenario)
         n = len(cfgs)
+        # the robots whose device renders locally (orchestrator.haptics.local) are left alone
+        self._rows = [i for i in range(n) if i not in local]
+        self._all = len(self._rows) == n
         self.f_max = np.array([c.device.f_max for c in cfgs])
         self.tdpa = np.array([c.passivity == "tdpa" for c in cfgs])
         self.gain = np.array([handle_gain(r, c.device) for r, c in zip(scenario.robots, cfgs)])
-        self.acts = np.array([not c.plain for c in cfgs])
+        self.acts = np.array([not c.plain and i in self._rows for i, c in enumerate(cfgs)])
+        self.tdpa &= self.acts
         self._master = master
         self._cols = [master.columns[name] for name, _ in COLUMNS]
         self.energy = np.zeros(n)
@@ -111,7 +115,14 @@ class HandleLayer:
             self.energy[t] -= work[t]  # exactly >= 0: work <= energy wherever it acts
         force[:] = np.where(self.acts, felt, requested)  # a plain robot's force untouched, -0.0 kept
         d = self._master.data
-        d[:, self._cols[0]] = requested
-        d[:, self._cols[1]] = force
-        d[:, self._cols[2]] = self.energy
-        d[:, self._cols[3]] = self.dissipated
+        if self._all:
+            d[:, self._cols[0]] = requested
+            d[:, self._cols[1]] = force
+            d[:, self._cols[2]] = self.energy
+            d[:, self._cols[3]] = self.dissipated
+        else:
+            r = self._rows
+            d[r, self._cols[0]] = requested[r]
+            d[r, self._cols[1]] = force[r]
+            d[r, self._cols[2]] = self.energy[r]
+            d[r, self._cols[3]] = self.dissipated[r]

@@ -137,7 +137,8 @@ class HumanParameters:
     g: float = _param(10.0, "(m/s)/m", "handle gain: v_ref = g·q", _positive)
     q_max: float = _param(0.05, "m", "handle workspace: −q_max <= q <= q_max", _positive)
     m_d: float = _param(0.2, "kg", "handle mass", _positive)
-    k_h: float = _param(200.0, "N/m", "arm stiffness holding the handle at q* = v*/g", _positive)
+    k_h: float = _param(200.0, "N/m", "arm stiffness holding the handle at q* = v*/g (0 with b_h = 0: "
+                        "hands off)", _nonnegative)
     b_h: float = _param(10.0, "N·s/m", "arm damping", _nonnegative)
     b_d: float = _param(1.0, "N·s/m", "device damping", _nonnegative)
     reaction_delay: float = _param(0.2, "s", "delay on what the operator perceives (pose and force), "
@@ -234,6 +235,7 @@ class HumanOperator:
         "_target_i", "_done", "_rng", "_normals", "_normal_i", "_noise_a", "_noise_cv", "_noise_cw",
         "_nv", "_nw", "_noisy", "_v_star", "_calls", "_noise_m", "_noise_rate", "_whole_steps",
         "_blocked", "_free", "_held", "_unblocking", "_turn", "_turn_side",
+        "_local", "_ticks", "_dt", "_tick", "_v_rx", "_energy", "_dissipated", "_rendered", "_q_enc",
     )
 
     def __init__(self, params: HumanParameters, *, v_max: float):
@@ -242,6 +244,38 @@ class HumanOperator:
         self.params = params
         self.v_max = float(v_max)
         self._h = None
+        self._local = None
+
+    # -- the local rendering loop (docs/operators.md, "A device that renders locally") ------
+    @property
+    def renders_locally(self) -> bool:
+        """Whether the device renders the force itself at its rate (:meth:`render_locally`)."""
+        return self._local is not None
+
+    def render_locally(self, device) -> None:
+        """Tell the model, once before :meth:`reset`, that its device renders the force itself.
+
+        ``device`` has ``k_v`` (N*s/m), ``f_max`` (N, inf: no saturation), ``rate`` (Hz) and
+        ``tdpa`` (bool: the passivity observer and controller at the device rate); None goes
+        back to the force given at each step. From then on, before each :meth:`step`, the
+        station calls :meth:`receive` with the filter's output as it holds it, and
+        :meth:`step`'s ``force`` is the filter's force as received: only its sign is used (the
+        side the filter cuts on; 0: no cut). :attr:`rendered` gives what the device did.
+        """
+        if device is not None and not (math.isfinite(device.rate) and device.rate > 0):
+            raise ValueError(f"device rate = {device.rate!r} Hz: a local rendering loop needs a rate > 0")
+        self._local = device
+        self._h = None
+
+    def receive(self, v_new: float) -> None:
+        """The filter's output v_new (m/s) as the station last received it, for the coming step."""
+        self._v_rx = float(v_new)
+
+    @property
+    def rendered(self) -> tuple[float, float, float, float]:
+        """Of the last step's device ticks: the force requested and felt at the last tick (N),
+        the smallest observed energy (J, 0 without tdpa) and the energy dissipated so far (J)."""
+        return self._rendered
 
     # -- handle discretisation ------------------------------------------------
     def _transition(self, dt: float) -> tuple[float, float, float, float]:
@@ -320,6 +354,17 @@ class HumanOperator:
         self._unblocking = False
         self._turn = 0.0
         self._turn_side = -1.0 if p.veer_max < 0.0 else 1.0
+        if self._local is not None:
+            # device ticks per step: h/ticks is the device's period, h rounded to whole ticks
+            self._ticks = max(1, round(h * self._local.rate))
+            self._dt = h / self._ticks
+            n_tick = max(1, math.ceil(self._dt / HANDLE_SUBSTEP - 1e-9))
+            self._tick = (n_tick, self._dt / n_tick, self._transition(self._dt / n_tick))
+            self._v_rx = 0.0
+            self._energy = 0.0
+            self._dissipated = 0.0
+            self._rendered = (0.0, 0.0, 0.0, 0.0)
+            self._q_enc = 0.0
 
     @property
     def handle_position(self) -> float:
@@ -345,8 +390,93 @@ class HumanOperator:
         self._normal_i = i + 1
         return self._normals[i]
 
+    def _free_step(self, q: float, qd: float, force: float, dt: float) -> tuple[float, float]:
+        """The handle without an arm spring (k_h = 0) over ``dt`` (s) with ``force`` (N) held, exactly:
+        m_d·q̈ = −b·q̇ + f, b = b_h + b_d."""
+        p = self.params
+        a = -(p.b_h + p.b_d) / p.m_d
+        u = force / p.m_d
+        if a == 0.0:
+            return q + qd * dt + 0.5 * u * dt * dt, qd + u * dt
+        c = math.expm1(a * dt) / a  # ∫_0^dt e^{a s} ds
+        return q + c * qd + u * (c - dt) / a, qd + a * c * qd + u * c
+
+    def _advance_free(self, force: float, dt: float, n: int) -> None:
+        """:meth:`_advance_handle` for k_h = 0: ``n`` sub-steps of ``dt`` (s), the stop after each."""
+        q_max = self.params.q_max
+        q, qd = self._q, self._qd
+        for _ in range(n):
+            q, qd = self._free_step(q, qd, force, dt)
+            if q >= q_max:
+                q, qd = q_max, 0.0
+            elif q <= -q_max:
+                q, qd = -q_max, 0.0
+        self._q, self._qd = q, qd
+
+    def _advance_local(self, side: float) -> float:
+        """Advance the handle over the step in device ticks, the device rendering
+        f = −k_v·(v_ref(t) − v_new received) on the cut's ``side`` (the received force's sign)
+        from the handle's own command at each tick, saturated, then the passivity layer at the
+        tick; each tick's force held over the tick. Returns the force felt at the last tick (N)."""
+        p, dev = self.params, self._local
+        g, v_max, k_v, f_max = p.g, self.v_max, dev.k_v, dev.f_max
+        v_rx, nv, tdpa = self._v_rx, self._nv, dev.tdpa
+        n_sub, dt_sub, (p11, p12, p21, p22) = self._tick
+        q_max, k_h = p.q_max, p.k_h
+        q, qd = self._q, self._qd
+        energy, dissipated = self._energy, self._dissipated
+        e_min = energy
+        q_prev = self._q_enc  # the command position at the tick before
+        req = felt = 0.0
+        for _ in range(self._ticks):
+            f = 0.0
+            q_c = q + nv / g  # the handle as the command reads it: v_ref = g·q_c before the clamp
+            if side != 0.0:
+                v = g * q + nv
+                v = v_max if v > v_max else (-v_max if v < -v_max else v)
+                f = -k_v * (v - v_rx)
+                if (side < 0.0 and f > 0.0) or (side > 0.0 and f < 0.0):
+                    f = 0.0  # the cut only ever holds the command back: no force once below it
+            req = f
+            if f > f_max:
+                f = f_max
+            elif f < -f_max:
+                f = -f_max
+            if tdpa:
+                # the port's motion: that of the command position v_ref/g, whose spring the force
+                # is, over the tick before (docs/haptics.md, "The local loop")
+                dq = q_c - q_prev
+                work = f * dq  # J: f_j·q̇_j·dt, what the device would put into the handle
+                if work > energy:
+                    f = energy / dq
+                    dissipated += work - energy
+                    work = energy
+                energy -= work
+                if energy < e_min:
+                    e_min = energy
+            felt = f
+            q_prev = q_c
+            for _ in range(n_sub):
+                if k_h == 0.0:
+                    q, qd = self._free_step(q, qd, f, dt_sub)
+                else:
+                    q_eq = self._q_star + f / k_h
+                    e = q - q_eq
+                    q, qd = q_eq + p11 * e + p12 * qd, p21 * e + p22 * qd
+                if q >= q_max:
+                    q, qd = q_max, 0.0
+                elif q <= -q_max:
+                    q, qd = -q_max, 0.0
+        self._q, self._qd, self._q_enc = q, qd, q_prev
+        self._energy, self._dissipated = energy, dissipated
+        self._rendered = (req, felt, e_min, dissipated)
+        return felt
+
     def _advance_handle(self, force: float) -> None:
         p = self.params
+        if p.k_h == 0.0:  # hands off: no equilibrium to relax to (q_eq = q* + f/k_h)
+            self._advance_free(force, self._h / self._n_sub, self._n_sub)
+            return
         q_max = p.q_max
         q_eq = self._q_star + force / p.k_h
         e = self._q - q_eq
@@ -445,9 +575,14 @@ class HumanOperator:
             if k != self._k_prev + 1:
                 raise SourceError(f"human-operator model called at step {k} after step {self._k_prev}; "
                                   "it must be called at every communication point")
-            self._advance_handle(force)
+            if self._local is None:
+                self._advance_handle(force)
+            else:
+                force = self._advance_local(force)  # what the operator perceives: the force felt
         else:
             self._started = True
+            if self._local is not None:
+                force = 0.0  # nothing rendered yet
             if n_delay:
                 for ring, value in ((self._ring_x, x), (self._ring_y, y),
                                     (self._ring_theta, theta), (self._ring_force, force)):
@@ -456,6 +591,8 @@ class HumanOperator:
             if self._noisy:
                 self._nv = p.noise_v * self._normal()
                 self._nw = p.noise_omega * self._normal()
+            if self._local is not None:
+                self._q_enc = self._q + self._nv / p.g  # the command position the first tick starts from
         self._k_prev = k
         self._calls += 1
 

@@ -34,7 +34,8 @@ DEVICE_KEYS: dict[str, Key] = {
     "stiffness": Key(None, "N/m", "float", "largest stiffness it renders stably, > 0; optional"),
     "damping": Key(None, "N*s/m", "float", "largest damping it renders stably, > 0; optional"),
     "workspace": Key(None, "m", "float", "handle travel, +- this from the centre, > 0; optional"),
-    "rate": Key(None, "Hz", "float", "its servo (force update) rate, > 0; optional"),
+    "rate": Key(None, "Hz", "float", "its servo (force update) rate, > 0; optional; with a rate the device "
+                                     "renders the force itself at it (docs/haptics.md, \"The local loop\")"),
 }
 
 
@@ -74,8 +75,9 @@ class HapticConfig:
 
     @property
     def plain(self) -> bool:
-        """Whether the force is the paper's, unchanged (no layer, an ideal device)."""
-        return self.passivity == "none" and not self.device.saturates
+        """Whether the force is the paper's, unchanged (no layer, an ideal device that does not
+        render the force itself at a rate of its own)."""
+        return self.passivity == "none" and not self.device.saturates and self.device.rate is None
 
     def table(self) -> dict:
         """The settings as a ``[robots.haptic]`` table that loads back to them (replay.toml)."""
