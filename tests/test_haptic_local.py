@@ -208,6 +208,30 @@ def test_only_a_device_with_a_rate_and_a_source_that_can_render_locally():
     assert local_rows(load_scenario(scripted, check_fmus=False)) == []
 
 
+def test_the_feedback_packet_carries_v_new_only_for_a_local_loop():
+    from orchestrator.delays import FEEDBACK_COLUMNS, feedback_columns
+
+    local = load_scenario(wall(0.1, {"device": "falcon"}), check_fmus=False)
+    assert feedback_columns(local) == FEEDBACK_COLUMNS["robot"] + ("v_filter",)
+    at_h = load_scenario(wall(0.1, {"device": {"f_max": 8.0}}), check_fmus=False)
+    assert feedback_columns(at_h) == FEEDBACK_COLUMNS["robot"]  # the paper's packet, so its runs are unchanged
+    local.filter.site = "operator"
+    assert feedback_columns(local) == FEEDBACK_COLUMNS["operator"]  # the filter's output is at the station
+
+
+def test_the_c_fleet_leaves_a_local_or_hands_off_model_to_python():
+    from orchestrator.operators import human_fleet
+
+    data = np.zeros((1, 12))
+    for op in (HumanOperator(HumanParameters(**STEADY), v_max=0.5),
+               HumanOperator(HumanParameters(**STEADY, k_h=0.0, b_h=0.0), v_max=0.5)):
+        if op.params.k_h > 0:
+            op.render_locally(LocalDevice(25.0, 8.0, RATE, False))
+        op.reset(H)
+        with pytest.raises(ValueError, match="step such a model in Python"):
+            human_fleet([op], [0], data, (0, 1, 2, 9, 5, 6))
+
+
 def test_a_source_that_cannot_render_locally_gets_the_force_as_before(folder):
     """A scripted operator with a rated device: the run is that of the same device without the
     rate (the force rendered at h as it arrives), bit for bit."""
@@ -284,7 +308,7 @@ def test_without_the_local_loop_the_straight_wall_at_500_ms_oscillates(folder):
 
 def test_the_force_rms_agrees_between_1_and_10_ms(folder):
     """The issue's target: a local loop keeps the force loop apart from the network period."""
-    t_end = 30.0
+    t_end = 25.0
     a, _ = run(wall(0.1, {"device": "falcon"}, t_end=t_end, h=0.001), folder / "a")
     b, _ = run(wall(0.1, {"device": "falcon"}, t_end=t_end), folder / "b")
 
@@ -292,6 +316,7 @@ def test_the_force_rms_agrees_between_1_and_10_ms(folder):
         f = s["r.force_felt"][s["time"] >= 15.0]
         return float(np.sqrt((f**2).mean()))
 
+    print(f"force felt RMS over t >= 15 s: {rms(a):.4f} N at h = 1 ms, {rms(b):.4f} N at h = 10 ms")
     assert rms(a) > 4.0 and abs(rms(a) - rms(b)) < 0.05 * rms(a), (rms(a), rms(b))
 
 

@@ -41,6 +41,10 @@ def human_fleet(operators: Sequence[HumanOperator], rows: Sequence[int], data: n
         extension was not built (the caller steps the models in Python), or
         with ``LVCA_OPERATORS_C=0``.
     """
+    for op in operators:
+        if op.renders_locally or op.params.k_h == 0.0:
+            raise ValueError("the C model has neither the local rendering loop nor the hands-off handle "
+                             "(k_h = 0): step such a model in Python (HumanOperator.step)")
     # read on the package, where the extension is re-exported: setting
     # orchestrator.operators._operators = None there switches the C models off
     from . import _operators as compiled
@@ -50,10 +54,6 @@ def human_fleet(operators: Sequence[HumanOperator], rows: Sequence[int], data: n
     for op in operators:
         if op._h is None:
             raise SourceError("HumanOperator.step called before reset(h)")
-    for op in operators:
-        if op.renders_locally or op.params.k_h == 0.0:
-            raise ValueError("the C model has neither the local rendering loop nor the hands-off handle "
-                             "(k_h = 0): step such a model in Python (HumanOperator.step)")
     if len({id(op) for op in operators}) != len(operators):
         raise ValueError("each human-operator model can be in a fleet once")
     return compiled.Fleet(list(operators), list(rows), data, tuple(columns), SourceError)
