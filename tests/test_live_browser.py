@@ -250,8 +250,10 @@ def test_live_station_takes_the_robot_and_drives_it_from_the_keyboard(browser, t
     v_ref = sig["me.v_ref"]
     assert v_ref.max() == pytest.approx(V_MAX, abs=1e-12)  # the keyboard's level: v_max (2 s at 0.5 m/s^2 > 0.4)
     ramp = v_ref[(v_ref > 0.05) & (v_ref < V_MAX - 0.05)]
-    # a ramp, not a jump: at 0.5 m/s^2 and commands every 20 ms, 0.05 -> 0.35 m/s takes ~30 commands
-    assert len(np.unique(ramp)) >= 10, np.unique(ramp)
+    # a ramp, not a jump: at 0.5 m/s^2 and commands every 20 ms, 0.05 -> 0.35 m/s takes ~30 commands;
+    # a page starved of CPU sends fewer, each a larger step, but a jump would leave at most one level
+    levels = np.unique(ramp)
+    assert len(levels) >= 5 and np.all(np.diff(levels) <= 0.5 * 0.2 + 1e-9), levels
     top = np.flatnonzero(v_ref == v_ref.max())
     assert v_ref[-1] == 0.0 and v_ref[top[-1]:].min() == 0.0  # back to 0 after the key, and it stays
     assert np.all(sig["me.omega_ref"] == 0.0)  # no turn key

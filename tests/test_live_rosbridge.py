@@ -231,7 +231,8 @@ def test_unadvertise_then_advertise_does_not_bring_the_old_command_back(live):
             await cmd_vel(ws, lambda x: x == 0.0, "of 0 after the unadvertise")
             return [(await cmd_vel(ws, lambda x: True, ""))["msg"]["linear"]["x"] for _ in range(10)]
     after = run(go())
-    assert after == [0.0] * 10 and board.holder("robot1") is None  # the connection closed
+    assert after == [0.0] * 10
+    _wait(lambda: board.holder("robot1") is None, "the closed connection to let go of robot1")
 
 
 def test_subscription_ids_per_topic_are_capped_and_the_throttle_is_kept_per_topic():
