@@ -176,6 +176,15 @@ def test_hands_off_is_passive_at_10_20_and_50_ms():
     assert bounce(25.0, 0.001) == bounce(25.0, 0.001, local=False)
 
 
+@pytest.mark.parametrize("haptic", [None, {"device": "falcon"}])
+def test_a_hands_off_operator_runs_with_and_without_a_local_loop(folder, haptic):
+    """k_h = b_h = 0 through a whole run (stepped in Python: the C fleet has no hands-off handle):
+    nobody pushes, so the robot only drifts with the command noise, and nothing blows up."""
+    s, _ = run(wall(0.05, haptic, operator={"k_h": 0.0, "b_h": 0.0}, t_end=8.0), folder)
+    assert np.isfinite(s["r.v_ref"]).all() and np.abs(s["r.v_ref"]).max() < 0.1
+    assert np.abs(s["r.x"] + 2.0).max() < 0.2
+
+
 def test_the_local_bound_against_the_model():
     """The analysis's bound of the local loop (the exact loop at the device's tick, N = 0): the
     model with its own arm settles at 0.8x and keeps oscillating at 1.25x, at h = 10 and 50 ms;
