@@ -52,7 +52,7 @@ def section(doc: dict) -> str:
         out.append(f"- Delay-independent bound: k_v < {_f(r['delay_independent_k_v'], 4)} (continuous "
                    f"{_f(r['delay_independent_k_v_continuous'], 4)})"
                    + (", what the force would need were it to travel." if r["site"] == "operator"
-                      and r.get("loop_analysed") != "local" else "."))
+                      or r.get("loop_analysed") == "local" else "."))
         if r["delay_limit"].startswith("finite"):
             out.append(f"- At the scenario's k_v = {r['k_v']:g}: delay limit {_ms(r['delay_limit_s'])} each way, "
                        f"{_ms(r['delay_limit_round_trip_s'])} round trip (continuous "
