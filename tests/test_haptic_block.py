@@ -7,8 +7,6 @@ same constant delay on the command and the feedback channel.
 from __future__ import annotations
 
 import math
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,40 +19,13 @@ from orchestrator.haptics import FALCON, device_for, haptic_for
 from orchestrator.haptics.layer import HandleLayer, extra_columns
 from orchestrator.run import read_signals, run_to_folder
 from orchestrator.scenario import load_scenario
+
+from _haptic_wall import H, LATE, folder, run, wall  # noqa: F401 (folder: a fixture)
 from orchestrator.units import Bus
 
-H = 0.01
-LATE = 25.0  # s: the issue's force std is taken over t >= 25 s
 
 
-def wall(delay: float | None, haptic: dict | None = None, *, robot_haptic: dict | None = None,
-         operator: dict | None = None, t_end: float = 40.0) -> dict:
-    """The wall case as a scenario dict; ``delay`` s each way (None: no link at all)."""
-    robot = {"name": "r", "fmu": "{fmus}/2.0/Unicycle.fmu", "goal": [4.0, 0.0], "parameters": {"x0": -2.0},
-             "operator": operator or {"type": "human", "veer_max": 0.0, "patience": 1e9}}
-    if delay is not None:
-        robot["delays"] = {"command": {"delay": delay}, "feedback": {"delay": delay}}
-    if robot_haptic is not None:
-        robot["haptic"] = robot_haptic
-    d = {"name": "wall", "h": H, "t_end": t_end, "start_delay": 3.0, "filter": {"k_v": 25.0, "site": "robot"},
-         "obstacles": [{"name": "wall", "a": [1.0, -3.0], "b": [1.0, 3.0]}], "robots": [robot]}
-    if haptic is not None:
-        d["haptic"] = haptic
-    return d
 
-
-def run(scenario: dict, folder: Path) -> tuple[dict, dict]:
-    sc = load_scenario(scenario, base_dir=folder)
-    with open(folder / "log.txt", "w") as log:
-        _, summary = run_to_folder(sc, folder / "run", log=log)
-    assert summary["status"] == "completed", summary.get("error")
-    return read_signals(folder / "run"), summary
-
-
-@pytest.fixture()
-def folder():
-    with tempfile.TemporaryDirectory() as d:
-        yield Path(d)
 
 
 # --------------------------------------------------------------------------

@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -23,42 +21,15 @@ from analysis.cli import main as analyze
 from analysis.haptic.loop import HandleLoop
 from orchestrator.haptics.local import LocalDevice, local_rows
 from orchestrator.operators import HumanOperator, HumanParameters
-from orchestrator.run import read_signals, run_to_folder
 from orchestrator.scenario import load_scenario
 
-H = 0.01
-LATE = 25.0  # s: the issue's force std is taken over t >= 25 s
+from _haptic_wall import H, LATE, folder, run, wall  # noqa: F401 (folder: a fixture)
+
 RATE = 1000.0  # Hz: the Falcon's
 STEADY = dict(goal=(100.0, 0.0), noise_v=0.0, noise_omega=0.0, veer_max=0.0, patience=math.inf)
 
 
-def wall(delay: float | None, haptic: dict | None = None, *, operator: dict | None = None, t_end: float = 40.0,
-         h: float = H) -> dict:
-    """The wall case as a scenario dict; ``delay`` s each way (None: no link)."""
-    robot = {"name": "r", "fmu": "{fmus}/2.0/Unicycle.fmu", "goal": [4.0, 0.0], "parameters": {"x0": -2.0},
-             "operator": {"type": "human", "veer_max": 0.0, "patience": 1e9, **(operator or {})}}
-    if delay is not None:
-        robot["delays"] = {"command": {"delay": delay}, "feedback": {"delay": delay}}
-    d = {"name": "wall", "h": h, "t_end": t_end, "start_delay": 3.0, "filter": {"k_v": 25.0, "site": "robot"},
-         "obstacles": [{"name": "wall", "a": [1.0, -3.0], "b": [1.0, 3.0]}], "robots": [robot]}
-    if haptic is not None:
-        d["haptic"] = haptic
-    return d
 
-
-def run(scenario: dict, folder: Path) -> tuple[dict, dict]:
-    folder.mkdir(parents=True, exist_ok=True)
-    sc = load_scenario(scenario, base_dir=folder)
-    with open(folder / "log.txt", "w") as log:
-        _, summary = run_to_folder(sc, folder / "run", log=log)
-    assert summary["status"] == "completed", summary.get("error")
-    return read_signals(folder / "run"), summary
-
-
-@pytest.fixture()
-def folder():
-    with tempfile.TemporaryDirectory() as d:
-        yield Path(d)
 
 
 # --------------------------------------------------------------------------
@@ -180,7 +151,7 @@ def test_hands_off_is_passive_at_10_20_and_50_ms():
 def test_a_hands_off_operator_runs_with_and_without_a_local_loop(folder, haptic):
     """k_h = b_h = 0 through a whole run (stepped in Python: the C fleet has no hands-off handle):
     nobody pushes, so the robot only drifts with the command noise, and nothing blows up."""
-    s, _ = run(wall(0.05, haptic, operator={"k_h": 0.0, "b_h": 0.0}, t_end=8.0), folder)
+    s, _ = run(wall(0.05, haptic, human={"k_h": 0.0, "b_h": 0.0}, t_end=8.0), folder)
     assert np.isfinite(s["r.v_ref"]).all() and np.abs(s["r.v_ref"]).max() < 0.1
     assert np.abs(s["r.x"] + 2.0).max() < 0.2
 
@@ -296,7 +267,7 @@ def late_std(s, column="r.force_felt"):
     (0.5, {"noise_omega": 0.0}),
 ])
 def test_tdpa_at_the_device_rate_meets_the_issue_target(folder, delay, operator):
-    s, summary = run(wall(delay, {"passivity": "tdpa", "device": "falcon"}, operator=operator), folder)
+    s, summary = run(wall(delay, {"passivity": "tdpa", "device": "falcon"}, human=operator), folder)
     # haptic_energy is the smallest observed energy over each step's device ticks
     assert (s["r.haptic_energy"] >= 0).all()
     felt = late_std(s)
@@ -311,7 +282,7 @@ def test_tdpa_at_the_device_rate_meets_the_issue_target(folder, delay, operator)
 
 def test_without_the_local_loop_the_straight_wall_at_500_ms_oscillates(folder):
     """The target above can fail: the same operator without the device, 500 ms each way."""
-    s, _ = run(wall(0.5, operator={"noise_omega": 0.0}), folder)
+    s, _ = run(wall(0.5, human={"noise_omega": 0.0}), folder)
     assert late_std(s, "r.force") > 2.0
 
 

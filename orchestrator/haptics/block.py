@@ -12,10 +12,10 @@ from __future__ import annotations
 
 from ..units import Bus, HapticBlock, Unit
 from .layer import HandleLayer, extra_columns
-from .local import LocalStation, local_rows
+from .local import LocalStation, SourcesWrapper, local_rows
 
 
-class StationLayer(Unit):
+class StationLayer(SourcesWrapper):
     """The operator sources ``sources``, with the devices' ``layer`` rendering the force that
     reached the station (the bus's ``force`` column, in place) before they read it."""
 
@@ -32,13 +32,6 @@ class StationLayer(Unit):
         self.layer.render(self._force, self._v_ref)
         self.sources.step(k, t)
 
-    def stop(self) -> None:
-        self.sources.stop()
-
-    def __getattr__(self, name):  # the sources' own attributes (their list, their fleet) as before
-        if name == "sources":
-            raise AttributeError(name)
-        return getattr(self.sources, name)
 
 
 def station_at_robot(scenario) -> bool:

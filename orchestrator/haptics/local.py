@@ -56,7 +56,22 @@ def renders_locally(scenario) -> bool:
     return bool(local_rows(scenario))
 
 
-class LocalStation(Unit):
+class SourcesWrapper(Unit):
+    """A unit around the operator sources ``self.sources``: it stops them, and lends their own
+    attributes (their list, their fleet) to whoever asked the sources before."""
+
+    sources: Unit
+
+    def stop(self) -> None:
+        self.sources.stop()
+
+    def __getattr__(self, name):
+        if name == "sources":
+            raise AttributeError(name)
+        return getattr(self.sources, name)
+
+
+class LocalStation(SourcesWrapper):
     """The operator sources ``sources`` (a SourcesBlock), where the sources of ``rows`` render
     the force locally: before each step they receive the filter's output (the ``v_filter``
     column of the bus they run on) and after it their devices' figures go into the run's bus
@@ -87,11 +102,3 @@ class LocalStation(Unit):
         for i, source in zip(self.rows, self._objects):
             req, felt, e_min, diss = source.rendered
             d[i, cols[0]], d[i, cols[1]], d[i, cols[2]], d[i, cols[3]] = req, felt, e_min, diss
-
-    def stop(self) -> None:
-        self.sources.stop()
-
-    def __getattr__(self, name):  # the sources' own attributes (their list, their fleet) as before
-        if name == "sources":
-            raise AttributeError(name)
-        return getattr(self.sources, name)
