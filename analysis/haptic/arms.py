@@ -33,11 +33,12 @@ class Arm:
         return out
 
 
-#: The human-arm impedance issue 20 quotes as measured in the literature (docs/haptics.md, "Arms").
+#: A human-arm impedance measured on a haptic device (docs/haptics.md, "Arms").
 LITERATURE = Arm("literature", 0.554, 6.45, 135.0,
-                 "human-arm impedance M 0.554 kg, B 6.45 N·s/m, K 135 N/m, the set issue 20 quotes as "
-                 "measured in the literature; its primary publication is not named there nor confirmed "
-                 "here (docs/haptics.md, References, lists the arm measurements it compares with)")
+                 "human-arm impedance M 0.554 kg, B 6.45 N·s/m, K 135 N/m: the mass-damper-spring fit of "
+                 "one trial of one participant's postural arm dynamics in F. E. van Beek, W. M. Bergmann "
+                 "Tiest, W. Mugge, A. M. L. Kappers, Scientific Reports 5, 18004 (2015), Fig. 3 "
+                 "(docs/haptics.md, Arms)")
 #: The words ``--arm`` takes besides M,B,K.
 ARM_NAMES = ("default", "literature", "hands_off")
 
