@@ -482,7 +482,11 @@ def test_view_client_leaving_early_is_no_traceback(run_dir):
             s.sendall(f"GET /api/run{query[query.index('?'):]} HTTP/1.1\r\nHost: {hostport}\r\n\r\n".encode())
             s.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, b"\x01\x00\x00\x00\x00\x00\x00\x00")
             s.close()
-        status, _ = _get((host, int(port)), "/" + query)  # still serving
+        # still serving: a 503 says the reset requests still hold their slots (8 per address) on a
+        # loaded machine, so retry as its Retry-After asks, for a bounded time
+        deadline = time.monotonic() + 30
+        while (status := _get((host, int(port)), "/" + query)[0]) == 503 and time.monotonic() < deadline:
+            time.sleep(1.0)
         proc.send_signal(signal.SIGINT)
         _, stderr = proc.communicate(timeout=20)
     finally:

@@ -562,3 +562,41 @@ def test_a_crashing_fmu_fails_only_its_episodes(tmp_path, fault_fmu):
         else:
             assert r["error"] is None and r["completed"], r["error"]
     assert f"{len(crashing)} |" in result.stdout.splitlines()[-1].replace("  ", " ")  # the errors column
+
+
+def test_a_ctrl_c_between_a_records_fsync_and_its_count_keeps_it_in_the_tables(tmp_path, monkeypatch):
+    """The tables are the file's: a Ctrl-C that lands after a record reached the disk but before
+    the sweep counted it (inside its fsync) still leaves results.md with that record."""
+    import os
+
+    from orchestrator.sweep import cluster
+    from orchestrator.sweep.episodes import make_episode
+    from orchestrator.sweep.tasks import run_task
+
+    config = SweepConfig(episodes=2, robots=2, t_end=2.0, seed=5).validated()
+    record = run_task(config, make_episode(config, 0), "lvca")
+    fsync = os.fsync
+
+    def dispatch(config, todo, out, outcome, *args):
+        out.append(record)  # the header line
+        calls = []
+
+        def interrupted_fsync(fd):
+            fsync(fd)
+            calls.append(fd)
+            raise KeyboardInterrupt
+
+        monkeypatch.setattr(os, "fsync", interrupted_fsync)
+        try:
+            out.append({**record, "episode": 1})
+        finally:
+            monkeypatch.setattr(os, "fsync", fsync)
+
+    monkeypatch.setattr(cluster, "_dispatch", dispatch)
+    path = tmp_path / "results.jsonl"
+    with pytest.raises(KeyboardInterrupt):
+        cluster.run_sweep(config, path)
+    _, on_disk = sweep.read_results(path)
+    assert sorted(r["episode"] for r in on_disk) == [0, 1]
+    assert "2 of " in path.with_suffix(".md").read_text(encoding="utf-8")  # both records, not 1
+    assert path.with_suffix(".csv").read_text(encoding="utf-8").splitlines()[1].startswith("lvca,2,")

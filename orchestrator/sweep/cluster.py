@@ -26,7 +26,7 @@ from typing import Callable
 from ..errors import LVCAError
 from .config import SweepConfig
 from .episodes import Episode, make_episode
-from .results import DEFAULT_RESULTS, ResultsFile
+from .results import DEFAULT_RESULTS, ResultsFile, ResultsMismatch, read_results
 from .table import describe_hang, write_tables
 from .tasks import finite, metrics, run_task, status
 
@@ -111,7 +111,11 @@ def run_sweep(config: SweepConfig, results: str | Path = DEFAULT_RESULTS, *, cli
         finally:  # after Ctrl-C or a failure too: the tables of what the file holds
             wanted_set = set(wanted)
             seen: set = set()
-            for r in out.records:
+            try:  # what the file holds: a Ctrl-C may land between a record's fsync and its count in memory
+                on_disk = read_results(results)[1]
+            except (OSError, ResultsMismatch):
+                on_disk = out.records
+            for r in on_disk:
                 key = (r["episode"], r["method"])
                 if key in wanted_set and key not in seen:
                     seen.add(key)
