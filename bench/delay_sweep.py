@@ -4,7 +4,10 @@ Runs the random arena episodes of ``lvca sweep`` (its defaults: 4 robots, an 8 m
 operators, LVCA, 40 s) with the same constant delay on every robot's command and feedback
 channels, at filter site "robot" and "operator", and prints, per site and delay, the share of
 episodes with a footprint overlap, the smallest and the median minimum footprint separation,
-and the share of robots that arrived. Each run is bit-reproducible (the episodes come from
+the share of robots that arrived, and the haptic force: the median over robots of its
+standard deviation (N), and the oscillation: the median frequency (Hz) of the robots whose
+force oscillates (a spectral peak in 0.3–5 Hz that stands 8 times above the band's median),
+with how many robots do, "–" when none does. Each run is bit-reproducible (the episodes come from
 ``--seed``; the channels' streams from each robot's ``delays.seed``, 0).
 
     nice python bench/delay_sweep.py --episodes 50          # ~5 min on one core
@@ -13,11 +16,14 @@ and the share of robots that arrived. Each run is bit-reproducible (the episodes
 from __future__ import annotations
 
 import argparse
+import math
 import statistics
 import sys
 import time
 import tomllib
 from pathlib import Path
+
+import numpy as np
 
 from models import build
 from orchestrator.run import simulate
@@ -37,7 +43,31 @@ def episode_metrics(config: SweepConfig, index: int, site: str, delays: dict, fm
     result = simulate(scenario)
     if result.error is not None:
         raise RuntimeError(f"episode {index}, site {site}: {result.error}")
-    return metrics(summarize(result, scenario))
+    return {**metrics(summarize(result, scenario)), "force_swing": force_swing(result.signal("force"), scenario.h)}
+
+
+#: Hz: the band in which delay makes the force loop oscillate (the slower encounters, and the
+#: filter's one-step cuts, lie outside it)
+BAND = (0.3, 5.0)
+#: a force oscillates when its largest peak in BAND stands this many times above the band's median
+PROMINENT = 8.0
+
+
+def force_swing(force: np.ndarray, h: float) -> list[tuple[float, float]]:
+    """(std (N), frequency (Hz) of the largest spectral peak in BAND when it is prominent,
+    else NaN) of each robot's force, ``force`` of shape (rows, robots) sampled every ``h`` s."""
+    out = []
+    for f in np.asarray(force, dtype=float).T:
+        spectrum = np.abs(np.fft.rfft(f - f.mean()))
+        freqs = np.fft.rfftfreq(len(f), h)
+        band = (freqs > BAND[0]) & (freqs < BAND[1])
+        peak = math.nan
+        if band.any():
+            i = int(np.argmax(spectrum[band]))
+            if spectrum[band][i] > PROMINENT * np.median(spectrum[band]):
+                peak = float(freqs[band][i])
+        out.append((float(f.std()), peak))
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -55,8 +85,8 @@ def main(argv: list[str] | None = None) -> int:
           f"tau = {config.tau} s, v_max = {config.v_max} m/s; the delay on each way, jitter {args.jitter} s, "
           f"loss {args.loss}", file=sys.stderr)
     print("| site | delay each way [ms] | episodes with overlap | min separation [m] | "
-          "median min separation [m] | arrived |")
-    print("|---|---|---|---|---|---|")
+          "median min separation [m] | arrived | force std [N] | oscillation [Hz] |")
+    print("|---|---|---|---|---|---|---|---|")
     for site in args.sites.split(","):
         for delay in (float(d) for d in args.delays.split(",")):
             channel = {"delay": delay, "jitter": args.jitter, "loss": args.loss}
@@ -66,8 +96,12 @@ def main(argv: list[str] | None = None) -> int:
             seps = [r["min_separation"] for r in rows]
             collided = sum(bool(r["collided"]) for r in rows)
             arrived = statistics.fmean(r["completion_rate"] for r in rows)
+            swings = [s for r in rows for s in r["force_swing"]]
+            std = statistics.median(s for s, _ in swings)
+            peaks = [f for _, f in swings if not math.isnan(f)]
+            hz = f"{statistics.median(peaks):.2g} ({len(peaks)}/{len(swings)} robots)" if peaks else "–"
             print(f"| {site} | {delay * 1000:g} | {collided}/{len(rows)} | {min(seps):.3f} | "
-                  f"{statistics.median(seps):.3f} | {arrived:.0%} |", flush=True)
+                  f"{statistics.median(seps):.3f} | {arrived:.0%} | {std:.2f} | {hz} |", flush=True)
             print(f"#   {site} {delay} s: {time.perf_counter() - wall:.0f} s", file=sys.stderr)
     return 0
 
