@@ -172,10 +172,8 @@ class SourcesBlock(Unit):
         # a model that drives two robots is called twice per step: only Python does that
         uses = Counter(map(id, self.sources))
         # an undelayed source is called before t_start, alone: the fleet steps all its models at once
-        # the C model has neither the local rendering loop nor the hands-off handle (k_h = 0)
         humans = [i for i, s in enumerate(self.sources)
-                  if type(s) is HumanOperator and uses[id(s)] == 1 and self.delayed[i]
-                  and not s.renders_locally and s.params.k_h > 0.0]
+                  if type(s) is HumanOperator and uses[id(s)] == 1 and self.delayed[i] and s.steps_in_c]
         self._fleet = None
         if self.compiled and humans:
             self._fleet = human_fleet([self.sources[i] for i in humans], humans, bus.data,

@@ -42,7 +42,7 @@ def human_fleet(operators: Sequence[HumanOperator], rows: Sequence[int], data: n
         with ``LVCA_OPERATORS_C=0``.
     """
     for op in operators:
-        if op.renders_locally or op.params.k_h == 0.0:
+        if not op.steps_in_c:
             raise ValueError("the C model has neither the local rendering loop nor the hands-off handle "
                              "(k_h = 0): step such a model in Python (HumanOperator.step)")
     # read on the package, where the extension is re-exported: setting
