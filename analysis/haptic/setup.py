@@ -13,6 +13,8 @@ import dataclasses
 import math
 from dataclasses import dataclass
 
+from orchestrator.haptics import device_for, haptic_for
+from orchestrator.haptics.local import local_rows
 from orchestrator.operators import HumanOperator, HumanParameters
 
 from ..errors import AnalysisError
@@ -142,10 +144,6 @@ def _handle_defaults() -> dict:
 
 def _haptic(scenario, name: str) -> dict:
     """The passivity layer and device of robot ``name``, and what the analysis makes of them."""
-    try:
-        from orchestrator.haptics import haptic_for
-    except ImportError:  # a tree without the haptic layer: the paper's force
-        return {}
     config = haptic_for(scenario, name)
     device = config.device
     out = {"passivity": config.passivity, "device": device.name,
@@ -180,18 +178,12 @@ def robot_loop(scenario, name: str, h: float | None = None) -> RobotLoop:
         if ch is None:
             return 0.0, 0.0
         # a buffered channel (docs/delays.md) holds every packet at delay + jitter
-        if getattr(ch, "buffer", False):
+        if ch.buffer:
             return ch.delay + ch.jitter, 0.0
         return ch.delay, ch.jitter
 
     (c_s, c_j), (f_s, f_j) = held(command), held(feedback)
-    try:
-        from orchestrator.haptics.local import local_rows
-        from orchestrator.haptics import device_for
-    except ImportError:  # a tree without the local rendering loop
-        rate = None
-    else:
-        rate = device_for(scenario, name).rate if list(robots).index(name) in local_rows(scenario) else None
+    rate = device_for(scenario, name).rate if list(robots).index(name) in local_rows(scenario) else None
     if h is not None and not (math.isfinite(h) and h > 0):
         raise AnalysisError(f"--step {h!r}: the communication step must be a finite number of seconds > 0")
     return RobotLoop(name=name, params=params, defaults=_handle_defaults(), modelled=params is not None,

@@ -7,6 +7,7 @@ renders the force (saturation at the device's f_max, the time-domain passivity l
 from __future__ import annotations
 
 from ..scenario.haptic import DEVICES, FALCON, NO_DEVICE, Device, HapticConfig
+from .layer import config_of
 
 __all__ = ["DEVICES", "FALCON", "NO_DEVICE", "Device", "HapticConfig", "device_for", "haptic_for"]
 
@@ -16,8 +17,7 @@ def haptic_for(scenario, robot_name: str) -> HapticConfig:
     device, when the scenario gives none); KeyError naming the robots for an unknown name."""
     for robot in scenario.robots:
         if robot.name == robot_name:
-            config = getattr(robot, "haptic", None)  # a scenario read without the loader has none
-            return config if isinstance(config, HapticConfig) else HapticConfig()
+            return config_of(robot)
     raise KeyError(f"no robot {robot_name!r} in the scenario; its robots are {[r.name for r in scenario.robots]}")
 
 

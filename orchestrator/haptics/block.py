@@ -33,7 +33,6 @@ class StationLayer(SourcesWrapper):
         self.sources.step(k, t)
 
 
-
 def station_at_robot(scenario) -> bool:
     """Whether the force is computed beside the robot and reaches the station over a link
     (orchestrator.delays.wire_blocks: site "robot" and some robot with ``delays``)."""

@@ -22,11 +22,9 @@ class HapticFigures:
     speeds in m/s; the shares and sums over the rows from ``start_delay`` on."""
 
     def __init__(self, scenario):
-        self.scenario = scenario
-        cfgs = configs(scenario)
-        self.cfgs = cfgs
-        n = len(cfgs)
-        self.f_max = np.array([c.device.f_max for c in cfgs])
+        self.cfgs = configs(scenario)
+        n = len(self.cfgs)
+        self.f_max = np.array([c.device.f_max for c in self.cfgs])
         self.k_v = scenario.filter.k_v
         self.rows = 0
         self.missing = False  # rows without the layer's columns (a summary rebuilt from signals.csv)

@@ -38,11 +38,16 @@ COLUMNS: tuple[tuple[str, str], ...] = (
 DEFAULT_WORKSPACE = 0.05
 
 
+def config_of(robot) -> HapticConfig:
+    """A robot's haptic settings (the plain ones where it has none, also for a scenario read
+    without the loader)."""
+    config = getattr(robot, "haptic", None)
+    return config if isinstance(config, HapticConfig) else HapticConfig()
+
 
 def configs(scenario) -> list[HapticConfig]:
-    """Each robot's haptic settings (the plain ones where it has none)."""
-    return [r.haptic if isinstance(getattr(r, "haptic", None), HapticConfig) else HapticConfig()
-            for r in scenario.robots]
+    """Each robot's haptic settings (:func:`config_of`)."""
+    return [config_of(r) for r in scenario.robots]
 
 
 def extra_columns(scenario) -> tuple[str, ...]:
@@ -76,7 +81,7 @@ class HandleLayer:
         n = len(cfgs)
         # the robots whose device renders locally (orchestrator.haptics.local) are left alone
         self._rows = [i for i in range(n) if i not in local]
-        self._all = len(self._rows) == n
+        self._mine = slice(None) if len(self._rows) == n else self._rows  # the rows it writes
         self.f_max = np.array([c.device.f_max for c in cfgs])
         self.tdpa = np.array([c.passivity == "tdpa" for c in cfgs])
         self.gain = np.array([handle_gain(r, c.device) for r, c in zip(scenario.robots, cfgs)])
@@ -114,15 +119,6 @@ class HandleLayer:
                 work[over] = self.energy[over]
             self.energy[t] -= work[t]  # exactly >= 0: work <= energy wherever it acts
         force[:] = np.where(self.acts, felt, requested)  # a plain robot's force untouched, -0.0 kept
-        d = self._master.data
-        if self._all:
-            d[:, self._cols[0]] = requested
-            d[:, self._cols[1]] = force
-            d[:, self._cols[2]] = self.energy
-            d[:, self._cols[3]] = self.dissipated
-        else:
-            r = self._rows
-            d[r, self._cols[0]] = requested[r]
-            d[r, self._cols[1]] = force[r]
-            d[r, self._cols[2]] = self.energy[r]
-            d[r, self._cols[3]] = self.dissipated[r]
+        d, r = self._master.data, self._mine
+        for col, values in zip(self._cols, (requested, force, self.energy, self.dissipated)):
+            d[r, col] = values[r]

@@ -73,11 +73,14 @@ class ForceDevice(abc.ABC):
     #: N, the force the device pushes at full scale; None: not known, the welcome's f_max is its full scale
     max_force_N: float | None = None
 
+    def full_scale(self, f_max_N: float) -> float:
+        """N, the force of full scale: :attr:`max_force_N`, or the welcome's ``f_max_N`` if None."""
+        return f_max_N if self.max_force_N is None else self.max_force_N
+
     def fraction(self, force_N: float, f_max_N: float) -> float:
         """The share of full scale (-1..1) at which to render ``force_N`` (N): clipped to
-        min(:attr:`max_force_N`, ``f_max_N``), over :attr:`max_force_N` (over ``f_max_N`` if None)."""
-        full = f_max_N if self.max_force_N is None else self.max_force_N
-        return force_fraction(force_N, full, f_max_N)
+        min(:attr:`max_force_N`, ``f_max_N``), over :meth:`full_scale`."""
+        return force_fraction(force_N, self.full_scale(f_max_N), f_max_N)
 
     @abc.abstractmethod
     def open(self) -> None:

@@ -243,8 +243,7 @@ class LinuxFFDevice(ForceDevice):
 
     def render(self, force_N: float, f_max_N: float) -> None:
         self._opened()
-        full = f_max_N if self.max_force_N is None else self.max_force_N
-        level = ff_level(force_N, full, self.invert_force, limit_N=f_max_N)
+        level = ff_level(force_N, self.full_scale(f_max_N), self.invert_force, limit_N=f_max_N)
         due = self._due()
         if level == self._level and not due:
             return  # no ioctl 50 times a second for an unchanged force
