@@ -42,11 +42,6 @@ SETTLE_CHUNK, SETTLE_BAND, SETTLE_DRIFT, SETTLE_LIMIT = 1.0, 0.01, 0.001, 60.0
 
 #: Braking measurements made by this process (each is one plant case measured), for tests.
 measurements = 0
-#: s, the lag the hold's gain is taken from during a measurement (lvca.safe_reference.hold_gain):
-#: first the lag that gives the strongest gain, which the filter uses on a lagging plant; where the
-#: plant then does not stop, or its fitted lag would give the filter a weaker gain, again at 0 (the
-#: gain that is stable on any plant), so that the filter never brakes less than measured.
-_GAIN_LAG = 0.0
 
 
 def omega_pattern(pattern: str, omega_max: float, k0: int, n: int, h: float) -> np.ndarray:
@@ -91,13 +86,14 @@ class _Cut:
 class _Hold:
     """The command LVCA's safe variant gives a held robot (docs/method.md, "The hold"): braking
     against the measured motion, then holding where it settled. The robot's stop is measured under
-    that command, since it is the command the filter gives; ``creep`` (m/s) is the model's."""
+    that command, since it is the command the filter gives; ``creep`` (m/s) is the model's,
+    ``gain_lag`` (s) the lag the hold's gain is taken from (lvca.safe_reference.hold_gain)."""
 
-    def __init__(self, session: Session, creep: float):
+    def __init__(self, session: Session, creep: float, gain_lag: float):
         import lvca
 
         self.session, self.h = session, session.h
-        self.braking = lvca.Braking(lag=_GAIN_LAG, creep=creep)  # the lag sets the hold's gain
+        self.braking = lvca.Braking(lag=gain_lag, creep=creep)  # the lag sets the hold's gain
         self.state = lvca.HoldState(1)
         self.filter = lvca.lvca_filter_safe
         self.zero = np.zeros(1)
@@ -110,16 +106,16 @@ class _Hold:
 
 
 def _brake_cut(session: Session, pattern: str, w: float, k_pattern: int, threshold: float, creep: float,
-               v_max: float | None = None, hold_creep: float | None = None) -> _Cut:
+               v_max: float | None = None, hold_creep: float | None = None, gain_lag: float = 0.0) -> _Cut:
     """From the current point: v_ref = 0 (or, with ``hold_creep``, the safe variant's hold command
-    for a robot of ``v_max``, step by step), omega_ref ``pattern`` (its time counted from step
+    for a robot of ``v_max``, its gain from ``gain_lag`` (s), step by step), omega_ref ``pattern`` (its time counted from step
     ``k_pattern``), until |v| has stayed below ``threshold`` for CONFIRM s. The distance is the
     path up to the stop, plus what the CONFIRM s after it travel beyond the pattern's ``creep``
     (m/s): the rest of a slow decay counts, the creep itself is the model's creep term."""
     h = session.h
     speeds = []
     chunk, confirm, limit = _steps(BRAKE_CHUNK, h), _steps(CONFIRM, h), _steps(BRAKE_LIMIT, h)
-    hold = None if hold_creep is None else _Hold(session, hold_creep)
+    hold = None if hold_creep is None else _Hold(session, hold_creep, gain_lag)
     while True:
         omega = omega_pattern(pattern, w, session.k - k_pattern, chunk, h)
         if hold is None:
@@ -195,9 +191,11 @@ def _step_up(session, v_ref: float, pattern: str, w: float, top: float) -> tuple
     return np.array(omegas), np.array(speeds)
 
 
-def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int, live: bool = False) -> dict:
+def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int, live: bool = False,
+             gain_lag: float = 0.0) -> dict:
     """Every experiment of one plant (see the module docstring): raw figures by direction.
-    ``live``: a :class:`Session` even for an FMU allowed once per process (inside its child)."""
+    ``live``: a :class:`Session` even for an FMU allowed once per process (inside its child);
+    ``gain_lag`` (s): the lag the hold's gain is taken from."""
     h = driver.h
     speeds = np.linspace(0.0, v_max, n_speeds)
     floor = STOP_FRACTION * v_max
@@ -211,7 +209,7 @@ def _measure(driver: Driver, v_max: float, omega_max: float, n_speeds: int, live
         def _brake(session, p, w, k0, thr, c):
             # a session that replays from rest cannot close the loop step by step: a zero command,
             # which stops no sooner than the hold does
-            return _brake_cut(session, p, w, k0, thr, c, v_max, None if session.replays else held)
+            return _brake_cut(session, p, w, k0, thr, c, v_max, None if session.replays else held, gain_lag)
         result = {"speeds": speeds.tolist(), "creep": creep, "threshold": threshold, "hold_creep": held}
         for sign, direction in ((1.0, "forward"), (-1.0, "reverse")):
             settled = []  # per speed: the cuts of every pattern
@@ -305,21 +303,18 @@ def measure_braking(driver: Driver, v_max: float, omega_max: float, n_speeds: in
     measurements += 1
     from lvca.safe_reference import HOLD_KD, HOLD_KD_MAX, hold_gain
 
-    global _GAIN_LAG
-
     def raw_at(gain_lag: float) -> dict:
-        global _GAIN_LAG
-        _GAIN_LAG = gain_lag
-        try:
-            if driver.once and driver.can_save:  # one child holds one instance and branches by its state
-                from ..child import in_child
+        # the hold's gain from gain_lag (s): first the lag that gives the strongest gain, which the
+        # filter uses on a lagging plant; where the plant then does not stop, or its fitted lag would
+        # give the filter a weaker gain, again at 0 (the gain that is stable on any plant), so that
+        # the filter never brakes less than measured
+        if driver.once and driver.can_save:  # one child holds one instance and branches by its state
+            from ..child import in_child
 
-                return in_child(driver.spec.fmu, _measure, driver, v_max, omega_max, n_speeds, True)
-            if driver.once:  # every piece replayed from rest in a child of its own: a short grid
-                return _measure(driver, v_max, omega_max, min(n_speeds, REPLAY_SPEEDS))
-            return _measure(driver, v_max, omega_max, n_speeds)
-        finally:
-            _GAIN_LAG = 0.0
+            return in_child(driver.spec.fmu, _measure, driver, v_max, omega_max, n_speeds, True, gain_lag)
+        if driver.once:  # every piece replayed from rest in a child of its own: a short grid
+            return _measure(driver, v_max, omega_max, min(n_speeds, REPLAY_SPEEDS), gain_lag=gain_lag)
+        return _measure(driver, v_max, omega_max, n_speeds, gain_lag=gain_lag)
 
     strong = driver.h * HOLD_KD_MAX / (2.0 * HOLD_KD)
     try:
