@@ -248,10 +248,15 @@ class HumanOperator:
 
     # -- the local rendering loop (docs/operators.md, "A device that renders locally") ------
     @property
+    def renders_locally(self) -> bool:
+        """Whether the device renders the force itself at its rate (:meth:`render_locally`)."""
+        return self._local is not None
+
+    @property
     def steps_in_c(self) -> bool:
         """Whether the C fleet (orchestrator.operators.fleet) can step this model: it has neither
         the local rendering loop nor the hands-off handle (k_h = 0)."""
-        return self._local is None and self.params.k_h > 0.0
+        return not self.renders_locally and self.params.k_h > 0.0
 
     def render_locally(self, device) -> None:
         """Tell the model, once before :meth:`reset`, that its device renders the force itself.
