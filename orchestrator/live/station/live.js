@@ -159,6 +159,8 @@ function onMessage(ws, e) {
     S.status = "ended";
     renderLobby();
     updateStatus();
+    // for the modules that act after a run (the study's questionnaire)
+    window.dispatchEvent(new CustomEvent("lvca-ended", { detail: msg }));
   }
 }
 
