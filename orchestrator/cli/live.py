@@ -27,7 +27,8 @@ def add_parser(sub) -> None:
                    help="address to listen on (default 127.0.0.1, this machine only; 0.0.0.0 for the LAN)")
     p.add_argument("--port", type=int, default=8765, help="port (default 8765; 0 picks a free one)")
     add_access_options(p)
-    p.add_argument("--out", help="output folder (default: runs/<scenario name>)")
+    p.add_argument("--out", help="output folder, refused if it holds an earlier run (default: runs/<scenario "
+                                 "name>, or the next free runs/<scenario name>-2, -3 ...)")
     p.add_argument("--state-rate", type=float, default=50.0, metavar="HZ",
                    help="states sent to each station per second (default 50)")
     p.add_argument("--live", metavar="NAMES",
@@ -68,6 +69,28 @@ def access_token(prog: str, args) -> tuple[str | None, int | None]:
     return token, None
 
 
+def live_folder(given: str | None, name: str) -> Path | None:
+    """The run folder of a live run: never one holding an earlier trial (docs/live.md, The run folder).
+
+    The default, runs/<name>, moves on to the next free runs/<name>-2, -3 ... (said on stdout);
+    an explicit ``--out`` holding a run is refused (None, after saying why on stderr).
+    """
+    from ..output.folder import free_folder, holds_run
+
+    if given is not None:
+        out = Path(given)
+        if holds_run(out):
+            print(f"lvca live: the folder {out} holds an earlier run, which a live trial never clears; "
+                  "give another --out, or move it", file=sys.stderr)
+            return None
+        return out
+    default = Path("runs") / name
+    out = free_folder(default)
+    if out != default:
+        print(f"lvca: {default} holds an earlier run; this one goes to {out}", flush=True)
+    return out
+
+
 class _LateProgress:
     """The progress bar, started at the first step: the wait for the stations is not run time."""
 
@@ -106,7 +129,9 @@ def cmd_live(args) -> int:
     names = None
     if args.live is not None:
         names = "all" if args.live.strip() == "all" else [n.strip() for n in args.live.split(",") if n.strip()]
-    out = Path(args.out) if args.out else Path("runs") / scenario.name
+    out = live_folder(args.out, scenario.name)
+    if out is None:
+        return 2
     token, status = access_token("lvca live", args)
     if status is not None:
         return status

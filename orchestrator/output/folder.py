@@ -126,6 +126,46 @@ def _is_run_folder(folder: Path) -> bool:
                                     for n in names)
 
 
+def holds_run(path: Path) -> bool:
+    """Whether ``path`` holds an earlier run's rows, which ``lvca live`` must never clear.
+
+    A run folder whose summary says it wrote no row (a live run whose server could not
+    listen, a run stopped in its lobby) holds none; a summary still ``running`` (a run
+    killed, or one going on) or missing beside rows counts as holding rows.
+    """
+    path = Path(path)
+    try:
+        names = {p.name for p in path.iterdir()} if path.is_dir() else set()
+    except OSError:
+        return False  # RunFolder.prepare says why it cannot be used
+    if not names & {SUMMARY, "signals.csv", "signals.parquet"}:
+        return False
+    old = read_summary(path)
+    return not (old is not None and old.get("status") != "running" and not old.get("rows_written"))
+
+
+def _free(path: Path) -> bool:
+    """Whether a new run may take ``path``: missing, empty, or a run folder of no row."""
+    if not path.exists():
+        return True
+    try:
+        return path.is_dir() and (not any(path.iterdir()) or (_is_run_folder(path) and not holds_run(path)))
+    except OSError:
+        return False
+
+
+def free_folder(path: Path) -> Path:
+    """``path`` if a new run may take it, else the first free of ``path-2``, ``path-3`` ...
+    (``lvca live``'s default folder: a trial never clears an earlier one, docs/live.md)."""
+    path = Path(path)
+    n = 1
+    found = path
+    while not _free(found):
+        n += 1
+        found = path.with_name(f"{path.name}-{n}")
+    return found
+
+
 class RunFolder:
     """The folder of one run (see the module docstring)."""
 
