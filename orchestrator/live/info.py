@@ -9,6 +9,8 @@ import math
 
 from ..plots.colors import color_map
 
+from ..scenario.keys import TOP_KEYS
+
 
 def _finite(value: float) -> float | None:
     return float(value) if math.isfinite(value) else None
@@ -54,7 +56,8 @@ def device_limits(scenario) -> list[float | None]:
 def run_info(scenario) -> dict:
     """The scenario's static facts for a station (lengths in m, times in s, speeds in m/s).
 
-    Keys: ``scenario``, ``h``, ``t_end``, ``start_delay``, ``filter`` (``method``, ``tau``
+    Keys: ``scenario``, ``h``, ``t_end``, ``start_delay``, ``goal_tolerance`` (m: a robot within
+    it of its goal has arrived), ``filter`` (``method``, ``tau``
     (s, null for infinity), ``k_v`` (N*s/m)), ``robots`` (per robot in bus order: ``name``,
     ``footprint_radius``, ``safety_radius``, ``v_max``, ``goal`` ([x, y] or null), ``color``
     ("#rrggbb", the figures' colour), ``live`` (driven by a person), ``f_max`` (N, the largest
@@ -81,6 +84,7 @@ def run_info(scenario) -> dict:
     return {
         "scenario": scenario.name, "h": float(scenario.h), "t_end": float(scenario.t_end),
         "start_delay": float(scenario.start_delay),
+        "goal_tolerance": float(getattr(scenario, "goal_tolerance", TOP_KEYS["goal_tolerance"].default)),
         "filter": {"method": f.method, "tau": _finite(f.tau), "k_v": float(f.k_v),
                    "variant": getattr(f, "variant", None) if f.method == "lvca" else None},
         "robots": robots, "world": {"arena": arena, "shapes": shapes},

@@ -25,7 +25,16 @@ PROTOCOL = "lvca-live/2"
 #: every version the server speaks, oldest first
 PROTOCOLS = ("lvca-live/1", "lvca-live/2")
 #: the message fields an ``error`` may name; None: the frame as a whole
-ERROR_FIELDS = ("v_ref", "omega_ref", "seq", "t", "echo", "type", "robot", "protocol")
+ERROR_FIELDS = ("v_ref", "omega_ref", "seq", "t", "echo", "type", "robot", "protocol", "events", "trial", "answer")
+#: an error's field may also be a path inside a log frame's events or an answer ("events[3].kind",
+#: "answer.tlx.mental", "answer.items[0]")
+FIELD_PATH = r"^(events\[\d+\]|answer)[.\[]"
+#: the research log (docs/live.md, Research logs): events a ``log`` frame may hold, the kinds, the
+#: characters of an event's detail as JSON text, and the bytes of a log frame
+LOG_EVENTS, LOG_DETAIL_CHARS, LOG_BYTES = 200, 500, 32768
+LOG_KINDS = ("key", "touch", "ui", "visibility", "send_rate", "latency", "late_sending")
+#: bytes of an ``answer`` frame (a weighted TLX with a few items is some 1 kB)
+ANSWER_BYTES = 16384
 #: characters of a value (as JSON text) echoed back in an error; a longer one is cut
 ECHO_CHARS = 200
 #: the largest seq (a signed 64-bit integer, what any client's counter fits in)
@@ -46,13 +55,17 @@ def _obj(properties: dict, required: list[str] | None = None, closed: bool = Tru
 _ROBOT_STATE = _obj({
     "name": {"type": "string"}, **{k: _NUM_OR_NULL for k in ("x", "y", "theta", "v", "omega", "v_ref", "v_new",
                                                              "force")},
-    "footprint_radius": _NUM, "taken": {"type": "boolean"}})
+    "footprint_radius": _NUM, "taken": {"type": "boolean"}, "arrived": {"type": "boolean"}})
 _ACK = _obj({"seq": {"type": ["integer", "null"]}, "t": _NUM_OR_NULL,
              "applied_step": {"type": ["integer", "null"], "minimum": 0}})
 _YOU = _obj({
     "robot": {"type": "string"}, **{k: _NUM_OR_NULL for k in ("v_ref", "omega_ref", "v_new", "omega_new", "force")},
-    "status": {"enum": ["driving", "idle", "done"]}, "clamped": {"type": "integer", "minimum": 0},
-    "ack": {"oneOf": [{"type": "null"}, _ACK]}, "received_seq": {"type": ["integer", "null"]}})
+    "status": {"enum": ["driving", "stopped", "idle", "done"]}, "clamped": {"type": "integer", "minimum": 0},
+    "ack": {"oneOf": [{"type": "null"}, _ACK]}, "received_seq": {"type": ["integer", "null"]},
+    "slowed_by": {"oneOf": [{"type": "null"}, _obj({"name": {"type": "string"},
+                                                     "kind": {"enum": ["robot", "obstacle"]}})]},
+    "free_side": {"enum": ["left", "right", None]}, "goal_distance": {"type": ["number", "null"], "minimum": 0},
+    "arrived": {"type": "boolean"}, "overlap": {"type": "array", "items": {"type": "string"}}})
 
 #: one JSON schema per message, by name; server -> station first, then station -> server
 SCHEMAS: dict[str, dict] = {
@@ -67,17 +80,29 @@ SCHEMAS: dict[str, dict] = {
         "status": _STATUS, "robots": {"type": "array", "items": _ROBOT_STATE},
         "you": {"oneOf": [{"type": "null"}, _YOU]}}),
     "error": _obj({
-        "type": {"const": "error"}, "field": {"enum": [*ERROR_FIELDS, None]}, "value": {},
-        "message": {"type": "string"}}),
-    "ended": _obj({"type": {"const": "ended"}, "reason": {"type": "string"}, "folder": {"type": ["string", "null"]}}),
+        "type": {"const": "error"},
+        "field": {"anyOf": [{"enum": [*ERROR_FIELDS, None]}, {"type": "string", "pattern": FIELD_PATH}]},
+        "value": {}, "message": {"type": "string"}}),
+    "ended": _obj({"type": {"const": "ended"}, "reason": {"type": "string"}, "folder": {"type": ["string", "null"]},
+                   "result": {"oneOf": [{"type": "null"}, _obj({
+                       "robot": {"type": "string"}, "arrived": {"type": "boolean"}, "time_s": _NUM_OR_NULL,
+                       "goal_distance_m": _NUM_OR_NULL, "contacts": {"type": "integer", "minimum": 0},
+                       "min_separation_m": _NUM_OR_NULL})]}}),
+    "answered": _obj({"type": {"const": "answered"}, "trial": {"type": "string"}, "robot": {"type": "string"},
+                      "participant": {"type": "string"}}),
     "command": _obj({
         "type": {"const": "command"}, "v_ref": _NUM, "omega_ref": _NUM, "seq": {"type": "integer", "minimum": 0, "maximum": SEQ_MAX},
         "t": _NUM, "echo": {"type": "number", "minimum": 0}}, required=["v_ref", "omega_ref"], closed=False),
     "done": _obj({"type": {"const": "done"}}, closed=False),
     "start": _obj({"type": {"const": "start"}}, closed=False),
+    "log": _obj({"type": {"const": "log"}, "events": {"type": "array", "maxItems": LOG_EVENTS, "items": _obj(
+        {"t": _NUM, "kind": {"enum": list(LOG_KINDS)}, "detail": {"type": "object"}}, required=["t", "kind"])}},
+        closed=False),
+    "answer": _obj({"type": {"const": "answer"}, "trial": {"type": "string"}, "robot": {"type": "string"},
+                    "answer": {"type": "object"}}, closed=False),
 }
-#: the messages a station sends, by ``type``
-STATION_TYPES = ("command", "done", "start")
+#: the messages a station sends on /operator and /watch, by ``type`` (``answer`` goes to /answer)
+STATION_TYPES = ("command", "done", "start", "log")
 
 
 @dataclass(frozen=True)
@@ -87,6 +112,7 @@ class Incoming:
     For a command: ``v_ref`` (m/s) and ``omega_ref`` (rad/s) as received (not yet
     clamped), ``seq``, the client's time ``t`` (s, its own clock) and ``echo`` (s, the
     board-clock ``stamp`` of the latest state the station had), each None if absent.
+    For a log: ``events``, (page t s, kind, detail as compact JSON text) each.
     """
 
     kind: str
@@ -95,6 +121,7 @@ class Incoming:
     seq: int | None = None
     t: float | None = None
     echo: float | None = None
+    events: tuple = ()
 
 
 def _is_number(value) -> bool:
@@ -162,6 +189,8 @@ def parse(frame: str | bytes, now: float) -> Incoming:
     if kind not in STATION_TYPES:
         raise Refused("type", kind, f"unknown message type {shown(kind)}; a station sends one of "
                                     f"{list(STATION_TYPES)} (a command may omit type)")
+    if kind == "log":
+        return Incoming("log", events=_log_events(message, frame))
     if kind != "command":
         return Incoming(kind)
     values = {}
@@ -183,6 +212,69 @@ def parse(frame: str | bytes, now: float) -> Incoming:
         raise Refused("echo", message["echo"], f"echo must be the stamp of a state you received "
                                                f"(between 0 and the server's clock, {now:.3f} s), got {echo!r}")
     return Incoming("command", values["v_ref"], values["omega_ref"], seq, t, echo)
+
+
+def _log_events(message: dict, frame: str) -> tuple:
+    """A log frame's events, checked (docs/live-protocol.md, log); :class:`Refused` names the first at fault."""
+    if len(frame) > LOG_BYTES:
+        raise Refused("events", f"{len(frame)} characters", f"a log frame may hold {LOG_BYTES} characters; "
+                                                           "send fewer events a frame")
+    events = message.get("events")
+    if not isinstance(events, list):
+        raise Refused("events", events, 'a log frame needs "events": a list of {"t", "kind", "detail"}')
+    if len(events) > LOG_EVENTS:
+        raise Refused("events", len(events), f"a log frame may hold {LOG_EVENTS} events, this one has "
+                                             f"{len(events)}; send at most one frame a second")
+    out = []
+    for i, event in enumerate(events):
+        where = f"events[{i}]"
+        if not isinstance(event, dict) or set(event) - {"t", "kind", "detail"}:
+            raise Refused("events", shown(event), f'{where} must be {{"t": s, "kind": ..., "detail": {{...}}}}, '
+                                                  "with no other key")
+        t = finite(event.get("t"))
+        if t is None:
+            raise Refused(where + ".t", event.get("t"), "t must be a finite number (s, the page's clock)")
+        kind = event.get("kind")
+        if kind not in LOG_KINDS:
+            raise Refused(where + ".kind", kind, f"kind must be one of {list(LOG_KINDS)}")
+        detail = event.get("detail", {})
+        if not isinstance(detail, dict):
+            raise Refused(where + ".detail", detail, "detail must be a JSON object")
+        try:
+            text = dumps(detail)
+        except (ValueError, TypeError, RecursionError):
+            raise Refused(where + ".detail", shown(detail), "detail must be JSON without NaN or Infinity") from None
+        if len(text) > LOG_DETAIL_CHARS:
+            raise Refused(where + ".detail", shown(detail), f"an event's detail may hold {LOG_DETAIL_CHARS} "
+                                                            "characters of JSON")
+        out.append((t, kind, text))
+    return tuple(out)
+
+
+def parse_answer(frame: str | bytes) -> tuple[str, str, dict]:
+    """An ``answer`` frame of /answer: (trial id, robot, the raw answer); :class:`Refused` names the field."""
+    if isinstance(frame, bytes):
+        frame = frame.decode("utf-8", "replace")
+    if len(frame) > ANSWER_BYTES:
+        raise Refused("answer", f"{len(frame)} characters", f"an answer frame may hold {ANSWER_BYTES} characters")
+    try:
+        message = load_json(frame)
+    except ValueError as e:
+        raise Refused(None, frame[:ECHO_CHARS], f"not JSON ({shown(str(e))[1:-1]}); send one answer object")
+    if not isinstance(message, dict) or message.get("type") != "answer":
+        raise Refused("type", message.get("type") if isinstance(message, dict) else message,
+                      'send {"type": "answer", "trial": ..., "robot": ..., "answer": {...}}')
+    for key in ("trial", "robot"):
+        if not isinstance(message.get(key), str):
+            raise Refused(key, message.get(key), f"{key} must be a string (the study's session names it)")
+    if not isinstance(message.get("answer"), dict):
+        raise Refused("answer", message.get("answer"), "answer must be a JSON object (docs/live-protocol.md)")
+    return message["trial"], message["robot"], message["answer"]
+
+
+def answered_message(trial: str, robot: str, participant: str) -> str:
+    """The ``answered`` frame: the answer was checked and stored."""
+    return dumps({"type": "answered", "trial": trial, "robot": robot, "participant": participant})
 
 
 def dumps(message) -> str:
@@ -245,6 +337,7 @@ def error_message(refused: Refused) -> str:
     return dumps({"type": "error", "field": refused.field, "value": value, "message": str(refused)[:4 * ECHO_CHARS]})
 
 
-def ended_message(reason: str, folder: str | None) -> str:
-    """The ``ended`` frame, sent before the server closes the connection (1000)."""
-    return dumps({"type": "ended", "reason": reason, "folder": folder})
+def ended_message(reason: str, folder: str | None, result: dict | None = None) -> str:
+    """The ``ended`` frame, sent before the server closes the connection (1000); ``result`` is the
+    station's robot's (:func:`orchestrator.live.session.robot_result`), None on /watch."""
+    return dumps({"type": "ended", "reason": reason, "folder": folder, "result": result})

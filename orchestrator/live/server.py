@@ -38,6 +38,7 @@ from websockets.http11 import Request, Response
 from ..units import COLUMN
 from .access import Access, new_token
 from .board import DEAD_MAN, Board, Command, Refused, Snapshot
+from .cues import Cues
 from .protocol import (PROTOCOL, PROTOCOLS, asked_protocol, ended_message, error_message, number, parse, state_head,
                        state_message, welcome_message)
 from .rosbridge import RosbridgeSession, publish_frame, ros_message, status_frame, topic_parts
@@ -186,6 +187,7 @@ class LiveServer:
         self._k_v = float(info["filter"]["k_v"])
         self._f_max = {r["name"]: r.get("f_max") for r in info["robots"]}  # N, the filter's force scale
         self._device_f_max = {r["name"]: r.get("device_f_max") for r in info["robots"]}  # N, None: no limit
+        self._cues = Cues(info)  # the operators' cues of each state (slowed by, goal, overlap)
         self._stations: set[_Station] = set()
         self._kinds: dict[ServerConnection, tuple[str, str]] = {}  # open ones: (kind, IP address)
         self._heard: dict[ServerConnection, float] = {}  # board time (s) of each one's latest frame
@@ -565,6 +567,8 @@ class LiveServer:
     def _send_state(self, snap: Snapshot, fresh: bool) -> None:
         board = self.board
         rows = snap.data.tolist()
+        cues = self._cues
+        cues.update(snap.k, snap.data)  # once per state, for every station
         free = set(board.free())
         robots = []
         for i, name in enumerate(board.robot_names):
@@ -574,6 +578,7 @@ class LiveServer:
                 entry[s] = number(row[COLUMN[s]])
             entry["footprint_radius"] = self._radius[i]
             entry["taken"] = name in board.seats and name not in free
+            entry.update(cues.robot(i))
             robots.append(entry)
         head = state_head(snap.k, snap.t, snap.stamp, board.status, robots)
         watch = None
@@ -603,17 +608,22 @@ class LiveServer:
         you = {"robot": station.robot}
         for s in _YOU_SIGNALS:
             you[s] = number(row[COLUMN[s]])
+        # "driving" only while a command that moves the robot is in force: a page that sends zeros
+        # (no key held, its dead-man) holds the robot at 0, and says so ("stopped")
         if station.done:
             status = "done"
-        elif cmd is not None and now - cmd.arrival <= station.dead_man:
+        elif cmd is None or now - cmd.arrival > station.dead_man:
+            status = "idle"
+        elif cmd.v_ref != 0.0 or cmd.omega_ref != 0.0:
             status = "driving"
         else:
-            status = "idle"
+            status = "stopped"
         you["status"] = status
         you["clamped"] = station.clamped
         you["ack"] = None if applied is None else {"seq": applied.seq, "t": applied.client_time,
                                                    "applied_step": applied.applied_step}
         you["received_seq"] = station.received_seq
+        you.update(self._cues.you(station.index))
         return you
 
     def _send_ros(self, station: _Station, snap: Snapshot, rows: list, cache: dict, now: float) -> None:
