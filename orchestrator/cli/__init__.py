@@ -13,7 +13,7 @@ import os
 import signal
 import sys
 
-from . import analyze, compare, export, fmu, live, new, plot, regress, run, sweep, validate, view
+from . import analyze, compare, export, fmu, live, new, plot, regress, run, study, sweep, validate, view
 from .common import DEFAULT_SCENARIO, PROJECT, Progress
 
 #: exit statuses after Ctrl-C, SIGTERM and SIGHUP
@@ -22,7 +22,7 @@ STOPPED = (130, 143, 129)
 __all__ = ["DEFAULT_SCENARIO", "PROJECT", "Progress", "build_parser", "main"]
 
 #: in the order of ``lvca -h``
-COMMANDS = (new, validate, run, live, view, plot, compare, analyze, sweep, regress, fmu, export)
+COMMANDS = (new, validate, run, live, study, view, plot, compare, analyze, sweep, regress, fmu, export)
 
 
 def build_parser(sweep: bool = True) -> argparse.ArgumentParser:
@@ -50,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["analyze"]:  # its own parser, so that its --help and flags pass through
         return analyze.main(argv[1:])
+    if argv[:1] == ["study"]:  # its own parser too: `lvca study PROTOCOL` and `lvca study report DIR`
+        return study.main(argv[1:])
     parser = build_parser(sweep=argv[:1] == ["sweep"])
     args = parser.parse_args(argv)
     if args.command is None:

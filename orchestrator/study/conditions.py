@@ -1,0 +1,185 @@
+"""A condition applied to the scenario: its ``set`` of dotted keys, and a start layout drawn per trial.
+
+``set = { "filter.k_v" = 0.0, "delays.command.delay" = 0.1 }`` sets keys of the scenario
+as tomllib reads it, creating the tables on the way (``"haptic.passivity"`` without a
+``[haptic]`` table makes one). A key ``robots.KEY`` sets ``KEY`` in every robot
+(``"robots.operator.reaction_delay" = 0.3``). ``layout = "corners" | "circle" | "grid" |
+"random"`` (with ``layout_size`` in m, the layout's size as ``lvca new`` takes it) places the
+robots anew (:func:`orchestrator.scenario.layouts.place`), each trial from its own seed: the
+start poses go into the project's plant parameters ``x0``, ``y0``, ``theta0`` and the goals
+into ``goal``. The result is loaded with the scenario loader, whose problems are reported as
+the protocol's, naming the condition and its key (docs/study.md).
+"""
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+
+from ..errors import Problem, ScenarioError
+from ..scenario.layouts import LAYOUTS, LayoutError, place
+from ..scenario.keys import ROBOT_KEYS
+
+#: the ``set`` keys that are no scenario key: the start layout
+LAYOUT_KEYS = ("layout", "layout_size")
+#: the plant parameters that hold a start pose (the project's plants: docs/plant.md)
+START_PARAMETERS = ("x0", "y0", "theta0")
+
+
+class SetError(ValueError):
+    """A ``set`` key that cannot be applied to the scenario; ``key`` is the dotted key."""
+
+    def __init__(self, key: str, value, message: str):
+        super().__init__(f"{key} = {value!r}: {message}")
+        self.key, self.value, self.message = key, value, message
+
+
+def set_problems(table: dict, file: str, label: str) -> list[Problem]:
+    """Problems of a condition's ``set`` that need no scenario to see; ``label`` names the condition."""
+    out = []
+    for key, value in table.items():
+        parts = key.split(".")
+        if any(not part.strip() for part in parts):
+            out.append(Problem(file, f"{label} set.{key}", value, "each part of a dotted key must be a name, "
+                                                                  "e.g. \"filter.k_v\""))
+    if "layout" in table and table["layout"] not in LAYOUTS:
+        out.append(Problem(file, f"{label} set.layout", table["layout"], f"must be one of {list(LAYOUTS)}"))
+    if "layout_size" in table:
+        size = table["layout_size"]
+        if "layout" not in table:
+            out.append(Problem(file, f"{label} set.layout_size", size, "goes with layout = \"...\"; give the "
+                                                                       "layout too, or drop layout_size"))
+        elif isinstance(size, bool) or not isinstance(size, (int, float)) or not 0 < size < float("inf"):
+            out.append(Problem(file, f"{label} set.layout_size", size, "must be a positive number of m"))
+    return out
+
+
+def _put(table: dict, parts: list[str], value, key: str, where: str) -> None:
+    for i, part in enumerate(parts[:-1]):
+        nxt = table.setdefault(part, {})
+        if not isinstance(nxt, dict):
+            raise SetError(key, value, f"{where}{'.'.join(parts[:i + 1])} is {nxt!r} in the scenario, not a "
+                                       "table; set a key that the scenario has as a table")
+        table = nxt
+    table[parts[-1]] = copy.deepcopy(value)
+
+
+def apply_set(raw: dict, table: dict, seed: int) -> dict:
+    """``raw`` (a scenario dict, left as it is) with the condition's ``table`` applied; the layout,
+    if any, drawn from ``seed``. Raises :class:`SetError` or :class:`LayoutError`."""
+    out = copy.deepcopy(raw)
+    for key, value in table.items():
+        if key in LAYOUT_KEYS:
+            continue
+        parts = key.split(".")
+        if parts[0] == "robots" and len(parts) > 1:
+            robots = out.get("robots")
+            if not isinstance(robots, list) or not all(isinstance(r, dict) for r in robots):
+                raise SetError(key, value, "the scenario has no [[robots]] tables to set it in")
+            for i, robot in enumerate(robots):
+                _put(robot, parts[1:], value, key, f"robots[{i}].")
+        else:
+            _put(out, parts, value, key, "")
+    if "layout" in table:
+        apply_layout(out, table["layout"], table.get("layout_size"), seed)
+    return out
+
+
+def _safety_radius(raw: dict) -> float:
+    """m: the largest safety radius the robots give (the default where one is "auto" or missing)."""
+    default = ROBOT_KEYS["safety_radius"].default
+    shared = (raw.get("defaults") or {}).get("safety_radius", default)
+    radii = []
+    for robot in raw.get("robots", []):
+        r = robot.get("safety_radius", shared)
+        radii.append(float(r) if isinstance(r, (int, float)) and not isinstance(r, bool) and r > 0 else default)
+    return max(radii, default=default)
+
+
+def apply_layout(raw: dict, layout: str, size, seed: int) -> None:
+    """Place ``raw``'s robots (in place) on ``layout`` of ``size`` (m, None: the layout's default), drawn
+    from ``seed``: start poses into ``x0``, ``y0``, ``theta0``, goals into ``goal`` (and into a robot's
+    operator ``goal`` when it gives one)."""
+    robots = raw.get("robots", [])
+    placements = place(layout, len(robots), size, safety_radius=_safety_radius(raw), seed=seed)
+    for robot, pl in zip(robots, placements):
+        params = robot.setdefault("parameters", {})
+        params.update(zip(START_PARAMETERS, (pl.start[0], pl.start[1], pl.theta)))
+        robot["goal"] = list(pl.goal)
+        if isinstance(robot.get("operator"), dict) and "goal" in robot["operator"]:
+            robot["operator"]["goal"] = list(pl.goal)
+
+
+def _where(problem_key: str, table: dict) -> str | None:
+    """The ``set`` key a scenario problem's key comes from, or None."""
+    import re
+
+    plain = re.sub(r"^robots\[\d+\]", "robots", problem_key)
+    for key in sorted(table, key=len, reverse=True):
+        for k in (problem_key, plain):
+            if k == key or k.startswith(key + "."):
+                return key
+    if any(k in table for k in LAYOUT_KEYS) and re.match(r"^robots\[\d+\]\.(goal|parameters\.(x0|y0|theta0))",
+                                                         problem_key):
+        return "layout"
+    return None
+
+
+def scenario_problems(exc: ScenarioError, file: str, label: str, table: dict, scenario_path: Path) -> list[Problem]:
+    """The scenario's problems with a condition's ``set`` applied, as the protocol's: each names
+    the condition's key that caused it, or the scenario when none did."""
+    out = []
+    for pr in exc.problems:
+        key = _where(pr.key, table)
+        if key is not None:
+            message = pr.message if pr.key == key else f"{pr.key} = {pr.value!r}: {pr.message}"
+            out.append(Problem(file, f"{label} set.{key}", table[key], message))
+        else:
+            out.append(Problem(file, f"{label} set", table, f"the scenario {scenario_path} with this set: "
+                                                            f"{pr.key} = {pr.value!r}: {pr.message}"))
+    return out
+
+
+def condition_scenario(raw: dict, table: dict, seed: int, scenario_path: Path, file: str, label: str):
+    """The Scenario of ``raw`` with ``table`` applied (layout from ``seed``), loaded as a dict anchored at
+    the scenario's folder. Returns (Scenario or None, problems as the protocol's)."""
+    try:
+        applied = apply_set(raw, table, seed)
+    except SetError as exc:
+        return None, [Problem(file, f"{label} set.{exc.key}", exc.value, exc.message)]
+    except LayoutError as exc:
+        return None, [Problem(file, f"{label} set.layout", table.get("layout"), f"{exc} (layout_size sets the "
+                                                                                 "size in m)")]
+    return load_applied(applied, table, scenario_path, file, label)
+
+
+def load_applied(applied: dict, table: dict, scenario_path: Path, file: str, label: str):
+    """(Scenario or None, problems): ``applied`` loaded, its problems named as the condition's."""
+    from ..scenario import load_scenario
+
+    try:
+        return load_scenario(applied, base_dir=scenario_path.parent), []
+    except ScenarioError as exc:
+        return None, scenario_problems(exc, file, label, table, scenario_path)
+
+
+def label(index: int, name: str) -> str:
+    """How messages name a condition: ``conditions[2] (none)``."""
+    return f"conditions[{index}] ({name})"
+
+
+def dry_load(protocol) -> list[Problem]:
+    """Every problem of the protocol's scenario and of each condition applied to it (the layout
+    drawn from the study's seed), before any trial runs."""
+    from ..scenario import load_scenario
+
+    file = str(protocol.path)
+    try:
+        load_scenario(protocol.scenario_raw, base_dir=protocol.scenario_path.parent)
+    except ScenarioError as exc:
+        return [Problem(file, "study.scenario", str(protocol.scenario_path),
+                        f"the scenario has problems of its own; fix them first: {pr}") for pr in exc.problems]
+    problems = []
+    for i, c in enumerate(protocol.conditions):
+        problems += condition_scenario(protocol.scenario_raw, c.set, protocol.seed, protocol.scenario_path,
+                                       file, label(i, c.name))[1]
+    return problems

@@ -1,0 +1,330 @@
+"""Running a study's trials into ``DIR`` (``lvca study``), and resuming one.
+
+Order of work (:func:`run_study`):
+
+1. open ``DIR``: a new manifest, or the one there when it holds the same study
+   (:func:`orchestrator.study.manifest.open_study` refuses another);
+2. build every trial's scenario (the condition's ``set``, the layout from the trial's seed,
+   a pilot's operators) and load it, before any trial runs: a problem is the protocol's;
+3. for each trial in run order (:func:`orchestrator.study.design.run_order`) that is not done:
+   move an unfinished folder of an earlier attempt aside (``<folder>.attempt-N``, never
+   overwritten), mark the trial running, run it into ``DIR/<folder>`` (a pilot through
+   :func:`orchestrator.run.run_to_folder`, a live study through
+   :func:`orchestrator.live.trial.run_trial_live`), and mark it done, failed or interrupted.
+
+Nothing is written outside ``DIR``. A Ctrl-C ends the study with the manifest naming the
+interrupted trial; the next ``lvca study`` runs that trial again.
+"""
+from __future__ import annotations
+
+import datetime
+import json
+import os
+import signal
+import sys
+import threading
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from ..errors import OutputError
+from ..master import Interrupted
+from ..output.folder import write_atomic
+from . import design, manifest as mf
+from .conditions import apply_set, load_applied, label
+from .pilot import apply_pilot, participant_parameters
+from .protocol import Protocol, ProtocolError
+
+#: exit statuses: done, a trial failed, invalid input, Ctrl-C
+OK, FAILED, INVALID, INTERRUPTED = 0, 1, 2, 130
+#: for tests only: "N:KILL" or "N:INT" sends the study itself SIGKILL or SIGINT during the N-th
+#: trial it runs (1-based, in this invocation), once that trial has computed its first rows
+TEST_SIGNAL_ENV = "LVCA_STUDY_TEST_SIGNAL"
+
+
+@dataclass
+class LiveOptions:
+    """How a live study serves its stations (as ``lvca live``'s options)."""
+
+    host: str = "127.0.0.1"
+    port: int = 8765
+    token: str | None = None
+    allow_origins: list[str] = field(default_factory=list)
+    state_rate: float = 50.0
+    #: start each trial once every seat is taken, instead of on Enter
+    auto_start: bool = False
+
+
+def trial_scenarios(protocol: Protocol, manifest: dict) -> dict:
+    """Every trial's Scenario, by trial id; raises :class:`ProtocolError` naming every problem."""
+    pilot = bool(manifest["pilot"])
+    parameters = manifest.get("pilot_operators") or {}
+    index = {c.name: i for i, c in enumerate(protocol.conditions)}
+    out, problems, seen = {}, [], set()
+    for trial in design.run_order(manifest):
+        c = protocol.condition(trial["condition"])
+        where = label(index[c.name], c.name)
+        try:
+            raw = apply_set(protocol.scenario_raw, c.set, trial["seed"])
+        except Exception as exc:  # SetError, LayoutError: the dry load saw the study seed's draw only
+            problems.append(_problem(protocol, f"{where} set", c.set, f"trial {trial['id']}: {exc}"))
+            continue
+        if pilot:
+            raw = apply_pilot(raw, trial["participants"], parameters, protocol.participants, trial["seed"])
+        scenario, found = load_applied(raw, c.set, protocol.scenario_path, str(protocol.path), where)
+        for p in found:
+            if str(p) not in seen:
+                seen.add(str(p))
+                problems.append(p)
+        if scenario is not None:
+            if pilot and (live := _live_others(scenario, protocol.seats)):
+                problems.append(_problem(protocol, "study.seats", len(protocol.seats),
+                                         f"robot(s) {', '.join(live)} of the scenario have a live operator and no "
+                                         "seat: a pilot runs no server; give more seats, or those robots a "
+                                         "modelled operator"))
+                break
+            out[trial["id"]] = scenario
+    if problems:
+        raise ProtocolError(problems)
+    return out
+
+
+def _problem(protocol, key, value, message):
+    from ..errors import Problem
+
+    return Problem(str(protocol.path), key, value, message)
+
+
+def _live_others(scenario, seats: list[str]) -> list[str]:
+    from ..operators import live_robots
+
+    return [n for n in live_robots(scenario) if n not in seats]
+
+
+def _move_aside(out: Path, trial: dict) -> str | None:
+    """Move an earlier attempt's folder of ``trial`` to ``<folder>.attempt-N``; its relative path, or None."""
+    folder = out / trial["folder"]
+    if not os.path.lexists(folder):
+        return None
+    n = 1
+    while os.path.lexists(f"{folder}.attempt-{n}"):
+        n += 1
+    aside = Path(f"{folder}.attempt-{n}")
+    try:
+        os.rename(folder, aside)
+    except OSError as exc:
+        raise OutputError(exc.errno, f"cannot move the unfinished trial folder {folder} aside to {aside}: "
+                                     f"{exc.strerror}; make {out} writable") from exc
+    return aside.relative_to(out).as_posix()
+
+
+def _result_line(summary: dict) -> str:
+    robots = summary.get("robots") or {}
+    arrived = sum(1 for r in robots.values() if r.get("completion_time") is not None)
+    contacts = (summary.get("footprint_overlaps") or {}).get("events", 0)
+    contacts += ((summary.get("obstacles") or {}).get("contacts") or {}).get("events", 0)
+    return f"{arrived} arrived, {contacts} contact{'s' if contacts != 1 else ''}"
+
+
+class _TestSignal:
+    """The progress callback of :data:`TEST_SIGNAL_ENV` (tests only): a signal at a known point."""
+
+    def __init__(self, spec: str):
+        number, _, name = spec.partition(":")
+        self.number, self.signum = int(number), {"KILL": signal.SIGKILL, "INT": signal.SIGINT}[name]
+        self.count, self.sent = 0, False
+
+    def progress(self):
+        self.count += 1
+        if self.count != self.number:
+            return None
+
+        def fire(k: int, n: int) -> None:
+            if k > 0 and not self.sent:
+                self.sent = True
+                os.kill(os.getpid(), self.signum)
+        return fire
+
+
+def _write_answer(out: Path, trial: dict, participant: str, robot: str, answer: dict) -> None:
+    folder = out / "questionnaires" / trial["id"]
+    folder.mkdir(parents=True, exist_ok=True)
+    body = {"participant": participant, "trial": trial["id"], "robot": robot, "condition": trial["condition"],
+            "submitted": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"), **answer}
+    write_atomic(folder / f"{participant}.json", json.dumps(body, indent=2))
+
+
+def run_study(protocol: Protocol, out: Path, *, pilot: bool, live: LiveOptions | None = None,
+              log=None, stdin=None, quiet: bool = False) -> int:
+    """Run (or resume) the study of ``protocol`` into ``out``; return the exit status.
+
+    Raises :class:`~orchestrator.study.manifest.StudyRefused` when ``out`` holds another study and
+    :class:`ProtocolError` when a trial's scenario does not load (nothing has run then).
+    """
+    log = sys.stderr if log is None else log
+    out = Path(out)
+    parameters = participant_parameters(protocol.participants, protocol.seed) if pilot else None
+    manifest, resumed = mf.open_study(out, protocol, pilot, parameters)
+    scenarios = trial_scenarios(protocol, manifest)
+    out.mkdir(parents=True, exist_ok=True)
+    order = design.run_order(manifest)
+    done = sum(1 for t in order if t["status"] == "done")
+    if resumed:
+        print(f"lvca study: resuming {out}: {done} of {len(order)} trials done", file=log, flush=True)
+    manifest["status"], manifest["interrupted"] = "running", None
+    mf.save(out, manifest)
+    hook = _TestSignal(os.environ[TEST_SIGNAL_ENV]) if os.environ.get(TEST_SIGNAL_ENV) else None
+    n_trials, n_practice = len(manifest["trials"]), len(manifest["practice"])
+    current, notes = None, _Notes(log)
+    try:
+        for trial in order:
+            if trial["status"] == "done":
+                continue
+            current = trial
+            practice = trial.get("practice", False)
+            number = (manifest["practice"] if practice else manifest["trials"]).index(trial) + 1
+            kind, total = ("practice", n_practice) if practice else ("trial", n_trials)
+            head = (f"{kind} {number}/{total}: group {trial['group']}, "
+                    + ("" if practice else f"position {trial['position']}, ") + f"condition {trial['condition']}")
+            aside = _move_aside(out, trial)
+            if aside is not None:
+                trial.setdefault("attempts", []).append(aside)
+                print(f"lvca study: {trial['folder']} holds an unfinished attempt: moved to {aside}", file=log)
+            trial["status"] = "running"
+            mf.save(out, manifest)
+            progress = hook.progress() if hook else None
+            if pilot:
+                print(f"{head} ...", end=" ", file=log, flush=True)
+                from ..run import run_to_folder
+
+                result, summary = run_to_folder(scenarios[trial["id"]], out / trial["folder"], progress=progress,
+                                                guard=True, log=notes)
+            else:
+                result, summary = _run_live(protocol, manifest, trial, scenarios[trial["id"]], out, head,
+                                            f"{kind} {number} of {total}", live or LiveOptions(), log, stdin,
+                                            quiet, progress)
+            trial["run_status"] = summary.get("status")
+            if result.error is None:
+                trial["status"] = "done"
+                mf.save(out, manifest)
+                print(f"{'' if pilot else head + ' ... '}done, {_result_line(summary)}", file=log, flush=True)
+                notes.show()
+                continue
+            if isinstance(result.error, Interrupted) or _signalled(result.error):
+                trial["status"], manifest["status"], manifest["interrupted"] = "interrupted", "interrupted", trial["id"]
+                mf.save(out, manifest)
+                print(f"interrupted\nlvca study: {trial['id']} interrupted ({result.error}); `lvca study` with the "
+                      f"same protocol and --out {out} runs it again", file=log, flush=True)
+                return INTERRUPTED if isinstance(result.error, Interrupted) else 128 + result.error.signum
+            trial["status"], manifest["status"] = "failed", "failed"
+            mf.save(out, manifest)
+            notes.show()
+            print(f"failed\nlvca study: {trial['id']} failed: {result.error}\nlvca study: its folder "
+                  f"{out / trial['folder']} says more; run `lvca study` again to retry it", file=log, flush=True)
+            return FAILED
+    except KeyboardInterrupt:
+        if current is not None and current["status"] == "running":
+            current["status"], manifest["interrupted"] = "interrupted", current["id"]
+        manifest["status"] = "interrupted"
+        mf.save(out, manifest)
+        during = f" during {current['id']}" if current is not None else ""
+        print(f"\nlvca study: interrupted (Ctrl-C){during}; `lvca study` with the same protocol and --out {out} "
+              "resumes", file=log, flush=True)
+        return INTERRUPTED
+    manifest["status"] = "done"
+    mf.save(out, manifest)
+    print(f"lvca study: {n_trials} trials{f' and {n_practice} practice trials' if n_practice else ''} done in "
+          f"{out}; `lvca study report {out}` writes the results", file=log, flush=True)
+    return OK
+
+
+def _signalled(error) -> bool:
+    from ..errors import Terminated
+
+    return isinstance(error, Terminated)
+
+
+class _Notes:
+    """The log a pilot trial writes its notes into: shown after the trial's line, each once per study
+    (every trial of a study notes the same safety radius)."""
+
+    def __init__(self, log):
+        self.log, self.text, self.seen = log, "", set()
+
+    def write(self, text: str) -> int:
+        self.text += text
+        return len(text)
+
+    def flush(self) -> None:
+        pass
+
+    def show(self) -> None:
+        for line in self.text.splitlines():
+            if line.strip() and line not in self.seen:
+                self.seen.add(line)
+                print(line, file=self.log)
+        self.text = ""
+        self.log.flush()
+
+
+def _run_live(protocol, manifest, trial, scenario, out, head, trial_label, live: LiveOptions, log, stdin,
+              quiet, progress):
+    """One live trial: announce it, wait for the experimenter (Enter) or the seats (--auto-start), run it,
+    and store each participant's answers."""
+    from ..live.trial import run_trial_live
+
+    seats = dict(trial["participants"])
+    print(f"\n{trial_label} ({trial['id']}): group {trial['group']}, condition {trial['condition']}", file=log)
+    for robot, participant in seats.items():
+        print(f"  {robot} — {participant}", file=log)
+    start = None
+    if live.auto_start:
+        print("starting once every seat is taken", file=log, flush=True)
+    else:
+        start = threading.Event()
+        print("press Enter to start", file=log, flush=True)
+        _wait_for_enter(stdin or sys.stdin, start, log)
+    asks = protocol.asks and not trial.get("practice", False)
+
+    def on_answer(participant: str, robot: str, answer: dict) -> None:
+        _write_answer(out, trial, participant, robot, answer)
+
+    if progress is None and not quiet:
+        from ..cli.live import _LateProgress
+
+        progress = _LateProgress(scenario.h)
+    try:
+        return run_trial_live(scenario, out / trial["folder"], seats=seats,
+                              trial={"id": trial["id"], "label": trial_label, "group": trial["group"],
+                                     "position": trial["position"], "practice": trial.get("practice", False)},
+                              questionnaire=manifest["questionnaire"] if asks else None, on_answer=on_answer,
+                              host=live.host, port=live.port, token=live.token, allow_origins=live.allow_origins,
+                              state_rate=live.state_rate, progress=progress, announce=_announcer(live, log),
+                              start=start, guard=True)
+    finally:
+        if hasattr(progress, "close"):
+            progress.close()
+
+
+def _wait_for_enter(stdin, start: threading.Event, log) -> None:
+    """Set ``start`` when a line arrives on ``stdin`` (a thread of its own; the stations wait meanwhile)."""
+    def read() -> None:
+        line = stdin.readline()
+        if line:
+            start.set()
+        else:
+            print("lvca study: stdin is closed: no Enter can start the trial; stop with Ctrl-C and use "
+                  "--auto-start", file=log, flush=True)
+    threading.Thread(target=read, name="lvca-study-enter", daemon=True).start()
+
+
+def _announcer(live: LiveOptions, log):
+    said = set()
+
+    def announce(host: str, port: int, names) -> None:
+        from ..live.access import Access
+
+        url = Access(host, live.token).url(host, port)
+        if url not in said:  # the same server and URL for every trial: said once
+            said.add(url)
+            print(f"lvca study: stations at {url}", file=log, flush=True)
+    return announce
