@@ -104,6 +104,20 @@ def test_wilcoxon_effect_size_by_hand():
     assert bc.r == pytest.approx(1 / 3)
 
 
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.integers(-3, 3), st.integers(-3, 3)), min_size=2, max_size=16))
+def test_wilcoxon_is_scipys(pairs):
+    # ties and zeros take the sign-flip path for n <= 13: the same statistic and p as scipy.stats.wilcoxon
+    a, b = (np.array(x, dtype=float) for x in zip(*pairs))
+    (pr,) = stats.wilcoxon_pairs(np.column_stack([a, b]), ["a", "b"])
+    if not np.any(a != b):
+        assert pr.p is None
+        return
+    w = sps.wilcoxon(a, b, zero_method="wilcox", method="auto")
+    assert pr.statistic == pytest.approx(float(w.statistic), abs=1e-12)
+    assert pr.p == pytest.approx(float(w.pvalue), rel=1e-12, abs=1e-15)
+
+
 def test_wilcoxon_zero_differences_are_left_out_of_the_effect_size():
     a = np.array([1.0, 2.0, 3.0, 4.0])
     b = np.array([1.0, 1.0, 4.0, 2.0])  # d = 0, 1, -1, 2: ranks of 1, 1, 2 -> 1.5, 1.5, 3
@@ -360,3 +374,41 @@ def test_pairs_are_every_combination():
     t = np.arange(12.0).reshape(4, 3) + np.array([[0.0], [0.3], [0.1], [0.7]]) * np.arange(3)
     pairs = stats.wilcoxon_pairs(t, ["x", "y", "z"])
     assert [(p.a, p.b) for p in pairs] == list(itertools.combinations("xyz", 2))
+
+
+# ---------------------------------------------------------------- the pilot of the paper's protocol, through the CLI
+
+PROTOCOL = Path(__file__).resolve().parents[1] / "examples" / "study" / "paper_study.toml"
+
+
+def test_pilot_report_has_friedman_and_wilcoxon(tmp_path, capsys):
+    from orchestrator.cli import main
+
+    out = tmp_path / "pilot"
+    assert main(["study", str(PROTOCOL), "--pilot", "--out", str(out), "--quiet"]) == 0
+    assert main(["study", "report", str(out)]) == 0
+    assert f"wrote {out / 'report.md'}" in capsys.readouterr().out
+    manifest = json.loads((out / "study.json").read_text())
+    assert len(manifest["trials"]) == 9 and all(t["status"] == "done" for t in manifest["trials"])
+    got = _results(out)
+    participants = {k[0] for k in got}
+    assert participants == {f"P{i:02d}" for i in range(1, 13)}
+    # each participant has each metric once per trial, its own robot's; no tlx in a pilot
+    metrics = {k[2] for k in got}
+    assert "tlx" not in metrics and {"completion_time_s", "cut_integral_m", "force_rms_N"} <= metrics
+    assert len(got) == 9 * 4 * len(metrics)
+    md = (out / "report.md").read_text()
+    assert "None: every analysed trial gave its rows." in md and "nan" not in md.lower()
+    # the Friedman row of the force and the Wilcoxon rows of its pairs, with numbers, recomputed here
+    conds = [c["name"] for c in manifest["conditions"]]
+    table = np.array([[got[(p, t["id"], "force_rms_N")] for c in conds for t in manifest["trials"]
+                       if t["condition"] == c and p in t["participants"].values()]
+                      for p in sorted(participants)])
+    f = sps.friedmanchisquare(*table.T)
+    assert f"| force_rms_N | 12 | 0 | {f.statistic:.4g} | 2 | {f.pvalue:.3g} |" in md
+    for (i, a), (j, b) in itertools.combinations(enumerate(conds), 2):
+        d = table[:, i] - table[:, j]
+        if np.any(d != 0):
+            p = sps.wilcoxon(table[:, i], table[:, j]).pvalue
+            assert f"| force_rms_N | {a} | {b} | 12 | {np.count_nonzero(d)} | " in md
+            assert f" | {p:.3g} | " in md

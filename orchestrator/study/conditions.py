@@ -167,19 +167,19 @@ def label(index: int, name: str) -> str:
     return f"conditions[{index}] ({name})"
 
 
-def dry_load(protocol) -> list[Problem]:
-    """Every problem of the protocol's scenario and of each condition applied to it (the layout
-    drawn from the study's seed), before any trial runs."""
+def dry_load(scenario_raw: dict, scenario_path: Path, conditions, seed: int, file: str) -> list[Problem]:
+    """Every problem of the scenario and of each condition applied to it (the layout drawn from the
+    study's ``seed``), before any trial runs; ``file`` is the protocol, as messages name it."""
     from ..scenario import load_scenario
 
-    file = str(protocol.path)
     try:
-        load_scenario(protocol.scenario_raw, base_dir=protocol.scenario_path.parent)
+        load_scenario(scenario_raw, base_dir=scenario_path.parent)
     except ScenarioError as exc:
-        return [Problem(file, "study.scenario", str(protocol.scenario_path),
+        return [Problem(file, "study.scenario", str(scenario_path),
                         f"the scenario has problems of its own; fix them first: {pr}") for pr in exc.problems]
     problems = []
-    for i, c in enumerate(protocol.conditions):
-        problems += condition_scenario(protocol.scenario_raw, c.set, protocol.seed, protocol.scenario_path,
-                                       file, label(i, c.name))[1]
+    for c in conditions:
+        if set_problems(c.set, file, ""):
+            continue  # reported by the protocol's reader already
+        problems += condition_scenario(scenario_raw, c.set, seed, scenario_path, file, label(c.index, c.name))[1]
     return problems

@@ -81,7 +81,7 @@ def orders(kind: str, n: int, groups: int, seed: int) -> tuple[list[list[int]], 
 def trial_seed(seed: int, group: int, number: int, practice: bool) -> int:
     """The seed of a group's trial ``number`` (1-based; practice trials counted apart), from the study's."""
     state = np.random.SeedSequence([seed, group, number, int(practice)]).generate_state(2, dtype=np.uint32)
-    return int(state[0]) << 31 | int(state[1]) >> 1  # 62 bits: any seed a scenario takes
+    return int(state[0]) << 31 | int(state[1]) >> 1  # 63 bits: a TOML integer, any seed a scenario takes
 
 
 def build(protocol) -> dict:

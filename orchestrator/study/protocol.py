@@ -54,10 +54,12 @@ TOP_TABLES = ("study", "conditions", "questionnaire")
 
 @dataclass(frozen=True)
 class Condition:
-    """One condition: its ``name`` and the scenario keys it ``set``s (dotted key -> value)."""
+    """One condition: its ``name``, the scenario keys it ``set``s (dotted key -> value), and its
+    ``index`` among the protocol's ``[[conditions]]`` (from 0, as messages name it)."""
 
     name: str
     set: dict
+    index: int = 0
 
 
 @dataclass
@@ -225,17 +227,14 @@ def read_protocol(path: str | Path, *, dry_load: bool = True) -> Protocol:
     conditions = _conditions(raw.get("conditions"), p)
     tlx, items = _questionnaire(raw.get("questionnaire", {}), p)
 
-    if p.list:
-        raise ProtocolError(p.list)
-    protocol = Protocol(path.resolve(), text, scenario_path, scenario_text, scenario_raw, participants, seats,
-                        order, repetitions, practice, seed, conditions, tlx, items)
-    if dry_load:
+    if dry_load and scenario_raw:  # with the other problems: every problem at once
         from .conditions import dry_load as load
 
-        problems = load(protocol)
-        if problems:
-            raise ProtocolError(problems)
-    return protocol
+        p.list += load(scenario_raw, scenario_path, conditions, seed, label)
+    if p.list:
+        raise ProtocolError(p.list)
+    return Protocol(path.resolve(), text, scenario_path, scenario_text, scenario_raw, participants, seats,
+                    order, repetitions, practice, seed, conditions, tlx, items)
 
 
 def _conditions(table, p: _Problems) -> list[Condition]:
@@ -265,7 +264,7 @@ def _conditions(table, p: _Problems) -> list[Condition]:
         for problem in set_problems(st, p.file, f"{key} ({name})"):
             p.list.append(problem)
         if name is not None:
-            out.append(Condition(name, dict(st)))
+            out.append(Condition(name, dict(st), i))
     return out
 
 

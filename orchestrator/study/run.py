@@ -58,11 +58,10 @@ def trial_scenarios(protocol: Protocol, manifest: dict) -> dict:
     """Every trial's Scenario, by trial id; raises :class:`ProtocolError` naming every problem."""
     pilot = bool(manifest["pilot"])
     parameters = manifest.get("pilot_operators") or {}
-    index = {c.name: i for i, c in enumerate(protocol.conditions)}
     out, problems, seen = {}, [], set()
     for trial in design.run_order(manifest):
         c = protocol.condition(trial["condition"])
-        where = label(index[c.name], c.name)
+        where = label(c.index, c.name)
         try:
             raw = apply_set(protocol.scenario_raw, c.set, trial["seed"])
         except Exception as exc:  # SetError, LayoutError: the dry load saw the study seed's draw only

@@ -1,0 +1,188 @@
+"""orchestrator.study.protocol and .conditions: a protocol read and validated (every problem at once,
+each naming the file, the key and the value), a condition's set applied to the scenario, and bad
+protocols refused by the real CLI with exit status 2."""
+from __future__ import annotations
+
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from orchestrator.study.conditions import apply_set
+from orchestrator.study.protocol import ProtocolError, participant_ids, read_protocol
+
+ROOT = Path(__file__).resolve().parent.parent
+EXAMPLE = ROOT / "examples" / "study" / "paper_study.toml"
+PAPER = ROOT / "scenarios" / "paper_four_robots.toml"
+
+
+def _write(tmp_path: Path, study: str, conditions: str | None = None, rest: str = "") -> Path:
+    """A protocol in tmp_path whose scenario is the paper's (by a relative path from tmp_path)."""
+    conditions = conditions if conditions is not None else (
+        '[[conditions]]\nname = "lvca"\nset = { "filter.method" = "lvca" }\n'
+        '[[conditions]]\nname = "none"\nset = { "filter.method" = "none" }\n')
+    rel = Path("..") / Path(*([".."] * (len(tmp_path.resolve().parts) - 2))) / PAPER.relative_to("/")
+    text = f'[study]\nscenario = "{rel.as_posix()}"\n{study}\n{conditions}\n{rest}'
+    path = tmp_path / "protocol.toml"
+    path.write_text(text)
+    return path
+
+
+def _problems(path: Path) -> list:
+    with pytest.raises(ProtocolError) as exc:
+        read_protocol(path)
+    return exc.value.problems
+
+
+def test_the_example_protocol_reads_as_the_issue_gives_it():
+    p = read_protocol(EXAMPLE)
+    assert p.scenario_path == PAPER.resolve()
+    assert p.participants == participant_ids(12) == [f"P{i:02d}" for i in range(1, 13)]
+    assert p.seats == ["robot1", "robot2", "robot3", "robot4"] and p.groups == 3
+    assert (p.order, p.repetitions, p.practice, p.seed) == ("latin", 1, 0, 3)
+    assert [c.name for c in p.conditions] == ["lvca", "no-force", "none"]
+    assert p.conditions[1].set == {"filter.method": "lvca", "filter.k_v": 0.0}
+    assert p.tlx == "raw" and p.items == ["The force helped me avoid the others (1-7)"]
+    assert p.questionnaire["items"][0]["max"] == 7
+
+
+def test_participant_ids_take_as_many_digits_as_needed():
+    assert participant_ids(3) == ["P01", "P02", "P03"]
+    assert participant_ids(100)[0] == "P001" and participant_ids(100)[-1] == "P100"
+
+
+def test_every_problem_at_once_each_naming_key_and_value(tmp_path):
+    path = _write(tmp_path, 'participants = 10\nseats = 4\norder = "latn"\nrepetitions = 0\npractice = -1\n'
+                            'seed = "x"\ncolour = 1',
+                  '[[conditions]]\nname = "a b"\n[[conditions]]\nname = "x"\nset = 3\n',
+                  '[questionnaire]\ntlx = "wieghted"\nitems = [1]\n')
+    problems = _problems(path)
+    keys = {p.key: p for p in problems}
+    for key in ("study.participants", "study.order", "study.repetitions", "study.practice", "study.seed",
+                "study.colour", "conditions[0].name", "conditions[1].set", "questionnaire.tlx",
+                "questionnaire.items"):
+        assert key in keys, (key, [str(p) for p in problems])
+        assert keys[key].file == str(path)
+    assert "give 8 or 12 participants" in keys["study.participants"].message
+    assert keys["study.order"].value == "latn" and "'latin'" in keys["study.order"].message
+    assert "did you mean" in keys["study.colour"].message or "known keys" in keys["study.colour"].message
+
+
+def test_more_seats_than_robots_is_refused(tmp_path):
+    (p,) = _problems(_write(tmp_path, "participants = 10\nseats = 5"))
+    assert p.key == "study.seats" and p.value == 5 and "4 robot(s)" in p.message and "seats = 4" in p.message
+
+
+def test_participants_as_a_list_must_be_unique_plain_ids(tmp_path):
+    (p,) = _problems(_write(tmp_path, 'participants = ["A1", "B2", "A1", "C3"]\nseats = 2'))
+    assert p.key == "study.participants" and p.value == "A1" and "more than once" in p.message
+    (p,) = _problems(_write(tmp_path, 'participants = ["A1", "../x"]\nseats = 2'))
+    assert p.value == "../x"
+    ok = read_protocol(_write(tmp_path, 'participants = ["A1", "B2", "C3", "D4"]\nseats = 2'))
+    assert ok.participants == ["A1", "B2", "C3", "D4"] and ok.seats == ["robot1", "robot2"] and ok.groups == 2
+
+
+def test_seats_default_to_every_robot(tmp_path):
+    assert read_protocol(_write(tmp_path, "participants = 8")).seats == ["robot1", "robot2", "robot3", "robot4"]
+
+
+def test_a_missing_scenario_is_named(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text('[study]\nscenario = "nowhere.toml"\nparticipants = 4\n[[conditions]]\nname = "a"\n')
+    problems = _problems(path)
+    assert [p.key for p in problems] == ["study.scenario"] and "nowhere.toml" in problems[0].message
+
+
+def test_a_bad_set_is_the_protocols_problem_naming_the_condition_and_the_scenarios_message(tmp_path):
+    path = _write(tmp_path, "participants = 4", '[[conditions]]\nname = "lvca"\nset = {}\n'
+                  '[[conditions]]\nname = "other"\nset = { "filter.k_v" = -1.0 }\n'
+                  '[[conditions]]\nname = "none"\nset = { "filter.methd" = "none" }\n')
+    problems = _problems(path)
+    text = [str(p) for p in problems]
+    assert any(t.startswith(f"{path}: conditions[2] (none) set.filter.methd = 'none': unknown key; did you "
+                            "mean 'method'?") for t in text), text
+    assert any(t.startswith(f"{path}: conditions[1] (other) set.filter.k_v = -1.0: ") for t in text), text
+    assert len(problems) == 2
+
+
+def test_a_robots_key_problem_names_the_set_key_and_the_robot(tmp_path):
+    path = _write(tmp_path, "participants = 4",
+                  '[[conditions]]\nname = "slow"\nset = { "robots.operator.reaction_delay" = -0.5 }\n')
+    problems = _problems(path)
+    assert problems and all(p.key == "conditions[0] (slow) set.robots.operator.reaction_delay" for p in problems)
+    assert "robots[0].operator.reaction_delay" in problems[0].message
+
+
+def test_a_layout_set_must_be_a_known_layout(tmp_path):
+    path = _write(tmp_path, "participants = 4", '[[conditions]]\nname = "l"\nset = { layout = "spiral" }\n'
+                  '[[conditions]]\nname = "m"\nset = { layout_size = 3.0 }\n')
+    keys = sorted(p.key for p in _problems(path))
+    assert keys == ["conditions[0] (l) set.layout", "conditions[1] (m) set.layout_size"]
+
+
+def test_a_layout_too_small_for_the_robots_is_reported_at_read(tmp_path):
+    path = _write(tmp_path, "participants = 4",
+                  '[[conditions]]\nname = "tight"\nset = { layout = "circle", layout_size = 0.5 }\n')
+    (p,) = _problems(path)
+    assert p.key == "conditions[0] (tight) set.layout" and "--radius" in p.message
+
+
+# ---------------------------------------------------------------- applying a set
+
+def _paper() -> dict:
+    return tomllib.loads(PAPER.read_text())
+
+
+def test_dotted_keys_set_the_scenario_and_make_missing_tables():
+    raw = _paper()
+    out = apply_set(raw, {"filter.k_v": 0.0, "t_end": 5.0, "haptic.passivity": "tdpa"}, seed=1)
+    assert out["filter"]["k_v"] == 0.0 and out["t_end"] == 5.0 and out["haptic"] == {"passivity": "tdpa"}
+    assert raw["filter"]["k_v"] == 25.0 and "haptic" not in raw  # the scenario itself is left as it is
+
+
+def test_a_robots_key_goes_into_every_robot():
+    out = apply_set(_paper(), {"robots.operator.reaction_delay": 0.3, "robots.delays.command.delay": 0.1}, 1)
+    assert [r["operator"]["reaction_delay"] for r in out["robots"]] == [0.3] * 4
+    assert [r["operator"]["seed"] for r in out["robots"]] == [1, 2, 3, 4]  # the rest of the table stays
+    assert all(r["delays"]["command"]["delay"] == 0.1 for r in out["robots"])
+
+
+def test_a_layout_places_the_robots_and_random_draws_from_the_trial_seed():
+    import math
+
+    out = apply_set(_paper(), {"layout": "circle", "layout_size": 4.0}, seed=1)
+    for r in out["robots"]:
+        x, y = r["parameters"]["x0"], r["parameters"]["y0"]
+        assert math.hypot(x, y) == pytest.approx(4.0, abs=1e-6)
+        assert r["goal"] == pytest.approx([-x, -y], abs=1e-6)
+    a = apply_set(_paper(), {"layout": "random"}, seed=1)
+    b = apply_set(_paper(), {"layout": "random"}, seed=2)
+    again = apply_set(_paper(), {"layout": "random"}, seed=1)
+    starts = [[(r["parameters"]["x0"], r["parameters"]["y0"]) for r in s["robots"]] for s in (a, b, again)]
+    assert starts[0] == starts[2] and starts[0] != starts[1]
+
+
+# ---------------------------------------------------------------- through the CLI
+
+def _lvca(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *args], capture_output=True, text=True,
+                          cwd=cwd, timeout=120)
+
+
+def test_the_cli_refuses_a_bad_protocol_with_exit_2_naming_key_and_value(tmp_path):
+    path = _write(tmp_path, "participants = 7\nseats = 4", '[[conditions]]\nname = "none"\n'
+                  'set = { "filter.methd" = "none" }\n')
+    proc = _lvca("study", str(path), "--pilot", "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2, proc.stderr
+    assert "study.participants = 7" in proc.stderr and "give 4 or 8 participants" in proc.stderr
+    assert "conditions[0] (none) set.filter.methd = 'none'" in proc.stderr
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+def test_the_cli_refuses_a_protocol_that_is_not_toml(tmp_path):
+    path = tmp_path / "p.toml"
+    path.write_text("[study\n")
+    proc = _lvca("study", str(path), "--pilot", "--out", str(tmp_path / "out"))
+    assert proc.returncode == 2 and "not valid TOML" in proc.stderr and str(path) in proc.stderr
