@@ -138,8 +138,9 @@ def markdown(col: Collected, study_dir: Path, metrics: list[_Metric], conditions
     else:
         out.append(f"{col.answers} answer(s) found of {col.answers_expected} expected (each participant after each "
                    "reported trial).")
-    for key, text in col.items.items():
-        out.append(f"- `{key}`: {text}")
+    if col.items:
+        out += ["", "The study's items (rows `item1`.. of results.csv, where answered):", ""]
+        out += [f"- `{key}`: {text}" for key, text in col.items.items()]
     out += [f"- could not be read: {p}" for p in col.problems]
     if not metrics:
         out += ["", "No metric: no trial gave a row."]

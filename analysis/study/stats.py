@@ -140,6 +140,23 @@ def _wilcoxon_method(d: np.ndarray) -> str:
     return "exhaustive permutation" if len(d) <= 13 else "normal approximation"
 
 
+def _signflip(d: np.ndarray) -> tuple[float, float]:
+    """Wilcoxon's statistic min(R+, R−) and its two-sided p from every sign flip of the differences
+    ``d`` (at least 2): what scipy.stats.wilcoxon's ``method="auto"`` computes where there are ties or
+    zeros and n <= 13, the same p (its permutation test on the ranks, by scipy.stats.permutation_test),
+    but with the statistic vectorised over the flips (scipy's own takes about a second at n = 12)."""
+    ranks = np.zeros(len(d))  # a zero difference has no rank (Wilcoxon's method), and flips to itself
+    ranks[d != 0] = stats.rankdata(np.abs(d[d != 0]))
+
+    def r_plus(x, axis=-1):
+        return np.sum(ranks * (x > 0), axis=axis)
+
+    res = stats.permutation_test((d,), r_plus, permutation_type="samples", vectorized=True, n_resamples=np.inf,
+                                 alternative="two-sided")
+    plus = float(r_plus(d))
+    return min(plus, float(ranks.sum()) - plus), float(res.pvalue)
+
+
 def wilcoxon_pairs(table: np.ndarray, names: list[str]) -> list[PairResult]:
     """Wilcoxon's signed-rank test of each pair of the table's columns, Holm-corrected over the pairs."""
     t = np.asarray(table, dtype=float)
@@ -154,10 +171,14 @@ def wilcoxon_pairs(table: np.ndarray, names: list[str]) -> list[PairResult]:
         elif res.nonzero == 0:
             res.note = "not computable: every difference is 0"
         else:
-            w = stats.wilcoxon(a, b, zero_method="wilcox", alternative="two-sided", method="auto")
-            if math.isfinite(w.statistic) and math.isfinite(w.pvalue):
-                res.statistic, res.p = float(w.statistic), float(w.pvalue)
-                res.r, res.method = rank_biserial(a, b), _wilcoxon_method(d)
+            method = _wilcoxon_method(d)
+            if method == "exhaustive permutation":
+                statistic, p = _signflip(d)
+            else:
+                w = stats.wilcoxon(a, b, zero_method="wilcox", alternative="two-sided", method="auto")
+                statistic, p = float(w.statistic), float(w.pvalue)
+            if math.isfinite(statistic) and math.isfinite(p):
+                res.statistic, res.p, res.r, res.method = statistic, p, rank_biserial(a, b), method
             else:
                 res.note = "not computable: scipy gave no finite statistic"
         out.append(res)
