@@ -335,14 +335,14 @@ def test_live_station_waits_at_zero_says_done_once_asked_and_shows_a_lost_server
             assert box.count() == 0  # a successful take clears the errors
             page.wait_for_function("S.status === 'running' && S.cmd.v > 0.05", timeout=20_000)
             page.keyboard.up("ArrowUp")
-            page.wait_for_function("document.getElementById('status').innerText.includes('acknowledged')")
+            page.wait_for_function("document.getElementById('status').innerText.includes('reply time')")
             assert page.evaluate("S.doneSent") is False and asked == []
             page.click("#done")
             page.wait_for_function("S.you && S.you.status === 'done'", timeout=10_000)
             assert len(asked) == 1 and "(other) are done too" in asked[0]
             page.wait_for_timeout(100)
             status = page.locator("#status").inner_text()
-            assert status.startswith("running") and "acknowledged" not in status  # other still drives
+            assert status.startswith("running") and "reply time" not in status  # other still drives
             assert page.locator("#input").inner_text() == "not sending (done)"
             proc.kill()  # the server dies: both pages must say so
             for p in (page, other):

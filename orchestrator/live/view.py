@@ -145,11 +145,13 @@ def frame_rows(times: np.ndarray, rate: float = FRAME_RATE) -> np.ndarray:
 def read_run(folder) -> dict:
     """The JSON of ``/api/run`` for a run folder (lengths m, angles rad, speeds m/s, forces N).
 
-    ``info`` (:func:`run_info` of its scenario.toml), ``times`` (s, at most :data:`FRAME_RATE`
+    ``info`` (:func:`run_info` of its scenario.toml; a robot is ``live`` when summary.json's
+    ``live.robots`` names it, for a live run), ``times`` (s, at most :data:`FRAME_RATE`
     frames per s plus the last row, as written), ``robots`` (name -> each of :data:`FIELDS` ->
     list, aligned with ``times``, rounded to :data:`DIGITS` significant digits of the column's
     largest magnitude (:func:`decimals`); null for a non-finite value), ``summary``
-    (summary.json, or null) and ``folder``.
+    (summary.json, or null), ``marks`` (the timeline's overlaps, contacts and stalls:
+    :func:`marks`) and ``folder``.
 
     Raises
     ------
@@ -175,13 +177,60 @@ def read_run(folder) -> dict:
     except (OSError, tomllib.TOMLDecodeError) as exc:
         raise NotARun(f"{folder}/scenario.toml cannot be read: {exc}") from None
     info = run_info(scenario)
+    live = ((summary or {}).get("live") or {}).get("robots")
+    if live is not None:  # who was driven live is the run's fact, not its scenario.toml's (--live)
+        for r in info["robots"]:
+            r["live"] = r["name"] in live
     rows = frame_rows(times)
     robots = {}
     for r in info["robots"]:
         robots[r["name"]] = {f: _rounded(columns[f"{r['name']}.{f}"][rows]) for f in FIELDS
                              if f"{r['name']}.{f}" in columns}
     return _clean({"folder": str(folder.resolve()), "info": info, "times": _column(times[rows]),
-                   "robots": robots, "summary": summary})
+                   "robots": robots, "summary": summary,
+                   "marks": marks(times, columns, info, getattr(scenario, "world", None), summary)})
+
+
+def _stretches(times: np.ndarray, on: np.ndarray) -> list[tuple[float, float]]:
+    """(first, last) times (s) of each run of True rows in ``on``."""
+    if not on.any():
+        return []
+    edges = np.diff(np.concatenate([[0], on.astype(np.int8), [0]]))
+    starts, ends = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1) - 1
+    return [(float(times[a]), float(times[b])) for a, b in zip(starts, ends)]
+
+
+def marks(times: np.ndarray, columns: dict, info: dict, world, summary: dict | None) -> list[dict]:
+    """The timeline's marks of a run (times in s), by time: ``overlap`` (two robots' footprints
+    overlap: centre distance below the sum of their footprint radii, from every row),
+    ``contact`` (a robot's footprint overlaps an obstacle: its clearance below 0) and ``stall``
+    (summary.json's longest stall of each stalled robot, with what bound it). Each: ``kind``,
+    ``robots`` (names), ``t0``, ``t1`` and, for a contact, ``obstacle``, for a stall, ``binding``."""
+    out = []
+    robots = [r for r in info["robots"] if f"{r['name']}.x" in columns and f"{r['name']}.y" in columns]
+    pos = {r["name"]: (columns[f"{r['name']}.x"], columns[f"{r['name']}.y"]) for r in robots}
+    for a, ra in enumerate(robots):
+        for rb in robots[a + 1:]:
+            (xa, ya), (xb, yb) = pos[ra["name"]], pos[rb["name"]]
+            with np.errstate(invalid="ignore"):
+                on = np.hypot(xa - xb, ya - yb) < ra["footprint_radius"] + rb["footprint_radius"]
+            out += [{"kind": "overlap", "robots": [ra["name"], rb["name"]], "t0": t0, "t1": t1}
+                    for t0, t1 in _stretches(times, on)]
+    if world is not None and len(world):
+        for r in robots:
+            x, y = pos[r["name"]]
+            ok = np.isfinite(x) & np.isfinite(y)
+            clear = np.full((len(times), len(world)), np.inf)
+            clear[ok] = world.distances(np.column_stack([x[ok], y[ok]])) - r["footprint_radius"]
+            for o, name in enumerate(world.names):
+                out += [{"kind": "contact", "robots": [r["name"]], "obstacle": name, "t0": t0, "t1": t1}
+                        for t0, t1 in _stretches(times, clear[:, o] < 0)]
+    for name, entry in ((summary or {}).get("robots") or {}).items():
+        stall = (entry or {}).get("stall")
+        if stall and stall.get("start") is not None and stall.get("duration") is not None:
+            out.append({"kind": "stall", "robots": [name], "t0": float(stall["start"]),
+                        "t1": float(stall["start"]) + float(stall["duration"]), "binding": stall.get("binding")})
+    return sorted(out, key=lambda m: (m["t0"], m["kind"]))
 
 
 def _stamp(folder: Path) -> tuple:

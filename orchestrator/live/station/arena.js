@@ -146,27 +146,128 @@ export function drawArena() {
       ctx.lineWidth = mine ? 3 : 2;
       ctx.stroke();
     }
-    labels.push([s.name + (mine && S.own ? " (you)" : ""), cx, cy, Math.max(fr, k * r.safety_radius) + 2, mine]);
+    labels.push([s.name + (mine && S.own ? " (you)" : ""), cx, cy, fr + 2, mine, fr]);
   }
-  // names last, over walls and discs, with a white halo; kept inside the canvas (below the robot
-  // when there is no room above it)
+  drawCues(ctx, X, Y, k);
+  placeLabels(ctx, labels, W, H);
+}
+
+// the own robot's cues: what slows it ringed (or outlined) in amber, an arrow to its free side,
+// and red rings on whatever its footprint overlaps
+function drawCues(ctx, X, Y, k) {
+  const you = S.you;
+  if (!you || !S.own || S.mode !== "live") return;
+  const me = S.robots.find((r) => r.name === S.own);
+  if (!me || me.x === null) return;
+  const meInfo = S.byName[S.own] || {};
+  const fp = k * (me.footprint_radius || meInfo.footprint_radius || 0.3);
+  const ring = (name, color, width, dash) => {
+    const r = S.robots.find((q) => q.name === name);
+    if (r && r.x !== null) {
+      ctx.beginPath();
+      ctx.arc(X(r.x), Y(r.y), k * (r.footprint_radius || (S.byName[name] || {}).footprint_radius || 0.3) + 5, 0, 2 * Math.PI);
+    } else {
+      const shape = ((S.info.world || {}).shapes || []).find((q) => q.name === name);
+      if (!shape) return;
+      ctx.beginPath();
+      if (shape.kind === "circle") ctx.arc(X(shape.points[0][0]), Y(shape.points[0][1]), k * shape.radius + 3, 0, 2 * Math.PI);
+      else {
+        shape.points.forEach((p, i) => (i ? ctx.lineTo(X(p[0]), Y(p[1])) : ctx.moveTo(X(p[0]), Y(p[1]))));
+        if (shape.kind === "polygon") ctx.closePath();
+      }
+    }
+    ctx.save();
+    ctx.strokeStyle = color; ctx.lineWidth = width; ctx.setLineDash(dash); ctx.lineCap = "round";
+    ctx.stroke();
+    ctx.restore();
+  };
+  S.highlight = null;
+  if (you.slowed_by) {
+    S.highlight = you.slowed_by.name;
+    ring(you.slowed_by.name, "#f0a000", 5, [8, 5]);
+  }
+  for (const name of you.overlap || []) ring(name, "#d0021b", 4, []);
+  if ((you.overlap || []).length) ring(S.own, "#d0021b", 4, []);
+  if (you.slowed_by && you.free_side && me.theta !== null) {
+    // an arrow beside the robot, on its free side, pointing ahead and outward
+    const sgn = (me.v_ref || 0) < 0 ? -1 : 1;
+    const hx = sgn * Math.cos(me.theta), hy = -sgn * Math.sin(me.theta);  // canvas y is down
+    const side = you.free_side === "left" ? 1 : -1;
+    const nx = side * hy, ny = -side * hx;  // the left normal of (hx, hy) in canvas coordinates is (hy, -hx)
+    const cx = X(me.x), cy = Y(me.y), d = fp + 14, L = Math.max(26, 1.6 * fp);
+    const x0 = cx + nx * d, y0 = cy + ny * d;
+    const x1 = x0 + hx * L * 0.6 + nx * L * 0.6, y1 = y0 + hy * L * 0.6 + ny * L * 0.6;
+    ctx.save();
+    ctx.strokeStyle = ctx.fillStyle = "#0a7d2c";
+    ctx.lineWidth = 5; ctx.lineCap = "round";
+    ctx.beginPath(); ctx.moveTo(x0, y0); ctx.quadraticCurveTo(x0 + hx * L * 0.6, y0 + hy * L * 0.6, x1, y1); ctx.stroke();
+    const ax = x1 - (x0 + hx * L * 0.6), ay = y1 - (y0 + hy * L * 0.6), an = Math.hypot(ax, ay) || 1;
+    const ux = ax / an, uy = ay / an;
+    ctx.beginPath();
+    ctx.moveTo(x1 + ux * 10, y1 + uy * 10);
+    ctx.lineTo(x1 - uy * 8, y1 + ux * 8);
+    ctx.lineTo(x1 + uy * 8, y1 - ux * 8);
+    ctx.closePath(); ctx.fill();
+    ctx.restore();
+    S.freeArrow = { side: you.free_side, x0, y0, x1, y1 };
+  } else {
+    S.freeArrow = null;
+  }
+}
+
+// Names last, over walls and discs, with a white halo. Greedy: the own robot's first, each at
+// the first place around its robot (above, below, right, left, the corners; then farther out)
+// whose box stays inside the canvas and clear of the boxes placed so far, else where it overlaps
+// them least. The boxes are kept in S.labelRects (CSS px) for the tests.
+const LABEL_H = 15;
+
+function placeLabels(ctx, labels, W, H) {
   ctx.save();
   ctx.textAlign = "center";
   ctx.textBaseline = "middle";
   ctx.lineJoin = "round";
+  labels.sort((a, b) => (b[4] ? 1 : 0) - (a[4] ? 1 : 0));
+  const placed = [];
+  const overlapArea = (a, b) => Math.max(0, Math.min(a.x + a.w, b.x + b.w) - Math.max(a.x, b.x)) *
+    Math.max(0, Math.min(a.y + a.h, b.y + b.h) - Math.max(a.y, b.y));
+  // the robots' footprints as boxes a label should not hide either (a lesser fault than a label)
+  const discs = labels.map(([, cx, cy, , , fr]) => ({ x: cx - fr, y: cy - fr, w: 2 * fr, h: 2 * fr }));
   for (const [text, cx, cy, off, mine] of labels) {
     ctx.font = mine ? "bold 13px system-ui, sans-serif" : "12px system-ui, sans-serif";
-    const half = ctx.measureText(text).width / 2 + 3, lh = 15;
-    let y = cy - off - lh / 2;
-    if (y - lh / 2 < 0) y = cy + off + lh / 2;
-    y = Math.max(lh / 2, Math.min(H - lh / 2, y));
-    const x = Math.max(half, Math.min(W - half, cx));
+    const w = ctx.measureText(text).width + 6, h = LABEL_H;
+    let best = null, bestCost = Infinity;
+    for (const far of [1, 1.7, 2.6]) {
+      const o = off * far;
+      const spots = [[0, -o - h / 2], [0, o + h / 2], [o + w / 2, 0], [-o - w / 2, 0],
+        [o * 0.75 + w / 2, -o * 0.75 - h / 2], [-o * 0.75 - w / 2, -o * 0.75 - h / 2],
+        [o * 0.75 + w / 2, o * 0.75 + h / 2], [-o * 0.75 - w / 2, o * 0.75 + h / 2]];
+      for (const [dx, dy] of spots) {
+        const box = { x: cx + dx - w / 2, y: cy + dy - h / 2, w, h };
+        if (box.x < 0 || box.y < 0 || box.x + w > W || box.y + h > H) continue;
+        let cost = 0;
+        for (const p of placed) cost += 1000 * overlapArea(box, p);
+        for (const d of discs) cost += overlapArea(box, d);
+        cost += far;  // nearer is better
+        if (cost < bestCost) { best = box; bestCost = cost; }
+        if (cost <= far) break;
+      }
+      if (bestCost <= far) break;
+    }
+    if (!best) best = { x: Math.max(0, Math.min(W - w, cx - w / 2)), y: Math.max(0, Math.min(H - h, cy - off - h)), w, h };
+    placed.push({ ...best, name: text });
+    const x = best.x + w / 2, y = best.y + h / 2;
+    if (Math.hypot(x - cx, y - cy) > off * 1.5 + w / 2) {  // far from its robot: a leader line
+      ctx.strokeStyle = "rgba(60, 60, 60, 0.6)";
+      ctx.lineWidth = 1;
+      ctx.beginPath(); ctx.moveTo(cx, cy); ctx.lineTo(x, y); ctx.stroke();
+    }
     ctx.strokeStyle = "rgba(255, 255, 255, 0.9)";
     ctx.lineWidth = 4;
     ctx.strokeText(text, x, y);
     ctx.fillStyle = "#111";
     ctx.fillText(text, x, y);
   }
+  S.labelRects = placed;
   ctx.restore();
 }
 

@@ -1,6 +1,7 @@
 // The operator's input: keyboard (arrows + WASD, Space), gamepad sticks with a dead zone, the ramps,
 // the dead-man rule, and the gamepad's rumble. Units: m/s, rad/s, s.
 import { S, now } from "./state.js";
+import { logEvent } from "./log.js";
 
 const RAMP_V = 0.5;        // m/s^2, v_ref ramp of the up/down keys
 const RAMP_OMEGA = 4.0;    // rad/s^2, omega_ref ramp of the left/right keys (and back to 0)
@@ -11,18 +12,39 @@ const KEYS = {
   ArrowUp: "up", KeyW: "up", ArrowDown: "down", KeyS: "down",
   ArrowLeft: "left", KeyA: "left", ArrowRight: "right", KeyD: "right", Space: "stop",
 };
-const held = new Set();
+const held = new Set();     // keyboard keys held now
+const touched = new Set();  // touch buttons held now (touch.js)
 
 export function setupKeys() {
   window.addEventListener("keydown", (e) => {
     const k = KEYS[e.code];
-    if (!k || e.target.tagName === "INPUT" || e.target.tagName === "SELECT") return;
+    if (!k || e.target.tagName === "INPUT" || e.target.tagName === "SELECT" || e.target.tagName === "TEXTAREA") return;
     e.preventDefault();  // arrows and Space would scroll the page
-    if (k === "stop") { if (S.cmd) { S.cmd.v = 0; S.cmd.omega = 0; S.cmd.lastInput = now(); } return; }
-    held.add(k);
+    if (!e.repeat) logEvent("key", { code: e.code, action: "down" });
+    press(k, "keys");
   });
-  window.addEventListener("keyup", (e) => { const k = KEYS[e.code]; if (k) held.delete(k); });
+  window.addEventListener("keyup", (e) => {
+    const k = KEYS[e.code];
+    if (!k) return;
+    logEvent("key", { code: e.code, action: "up" });
+    unpress(k, "keys");
+  });
   window.addEventListener("blur", () => held.clear());  // a key released in another window
+}
+
+// a key or touch button ("up", "down", "left", "right", "stop") goes down / up
+export function press(k, source) {
+  if (k === "stop") { if (S.cmd) { S.cmd.v = 0; S.cmd.omega = 0; S.cmd.lastInput = now(); } return; }
+  (source === "touch" ? touched : held).add(k);
+}
+
+export function unpress(k, source) {
+  (source === "touch" ? touched : held).delete(k);
+}
+
+// whether a key or a touch button is held now (a stick out of its dead zone counts in steer)
+export function anyHeld() {
+  return held.size > 0 || touched.size > 0;
 }
 
 function stick(a) {
@@ -53,7 +75,9 @@ export function steer(c, t, dt) {
     c.lastInput = t;
     source = "gamepad";
   } else {
-    const up = held.has("up"), down = held.has("down"), left = held.has("left"), right = held.has("right");
+    const has = (k) => held.has(k) || touched.has(k);
+    const up = has("up"), down = has("down"), left = has("left"), right = has("right");
+    if (touched.size) source = "touch";
     if (up && !down) c.v = Math.min(vMax, c.v + RAMP_V * dt);
     if (down && !up) c.v = Math.max(-vMax, c.v - RAMP_V * dt);
     const wTarget = left === right ? 0 : (left ? wMax : -wMax);

@@ -5,6 +5,9 @@ import { S, $, CHART_SPAN, fmt, now, setInfo, withToken } from "./state.js";
 import { setStatus, showError, clearErrors, updateStatus } from "./status.js";
 import { renderLobby, renderLobbyStates, setTakeHandler } from "./lobby.js";
 import { setupKeys, steer, rumble } from "./input.js";
+import { setupTouch } from "./touch.js";
+import { logEvent, flushLog, logError, setupLog } from "./log.js";
+import { renderCues, renderLate, trackState, showResult } from "./cues.js";
 
 const SEND_HZ = 50;        // commands per s while a robot is held
 const TRAIL_STEP = 0.01;   // m, a live trail point every this much motion
@@ -26,6 +29,8 @@ export function startLive(session) {
   // a clicked button lets go of the focus, so that Space (stop) and Enter do not press it again
   for (const id of ["start", "done", "release"]) $(id).addEventListener("click", (e) => e.currentTarget.blur());
   setupKeys();
+  setupTouch();
+  setupLog();
   setInterval(tick, 1000 / SEND_HZ);
 }
 
@@ -142,7 +147,11 @@ function onMessage(ws, e) {
       S.echo = null;  // a state of the watch stream, received before the take, is no round trip
       S.ack = null;
       S.disconnected = false;
+      S.lastSent = null;
+      S.contacts = 0; S.inContact = false; S.minSep = null; S.arrivedAt = null;
+      for (const el of document.querySelectorAll("#dead-man-s, .dead-man-s")) el.textContent = fmt(S.deadMan, 1);
       clearErrors();
+      logEvent("ui", { action: "took", robot: msg.robot });
       if (S.watch) { const w = S.watch; S.watch = null; w.close(1000); }
     }
     if (msg.status) S.status = msg.status;
@@ -152,6 +161,7 @@ function onMessage(ws, e) {
     if (ws !== (S.op || S.watch)) return;  // one stream of states at a time
     onState(msg);
   } else if (msg.type === "error") {
+    if (logError(msg)) return;
     const field = msg.field ? ` (${msg.field} = ${JSON.stringify(msg.value)})` : "";
     showError(`server: ${msg.message}${field}`);
   } else if (msg.type === "ended") {
@@ -159,6 +169,10 @@ function onMessage(ws, e) {
     S.status = "ended";
     renderLobby();
     updateStatus();
+    renderCues();
+    renderLate();
+    showResult(msg);
+    S.dirty = true;
     // for the modules that act after a run (the study's questionnaire)
     window.dispatchEvent(new CustomEvent("lvca-ended", { detail: msg }));
   }
@@ -191,15 +205,18 @@ function onState(msg) {
     while (S.history.length && S.history[0][0] < msg.t - CHART_SPAN) S.history.shift();
   }
   S.free = msg.robots.filter((r) => S.byName[r.name] && S.byName[r.name].live && !r.taken).map((r) => r.name);
+  trackState(msg);
   S.dirty = true;
   renderLobbyStates();
+  renderCues();
   updateStatus();
 }
 
-// every 1/SEND_HZ s: keys and sticks -> the ramped command, the dead-man, the command sent, the rumble
+// every 1/SEND_HZ s: keys and sticks -> the ramped command, the dead-man, the command sent, the
+// rumble; the page's own send gaps (the "sending late" warning) and the research log
 function tick() {
   const c = S.cmd;
-  if (!c || !S.limits || !S.op) { S.lastTick = null; return; }
+  if (!c || !S.limits || !S.op) { S.lastTick = null; S.lastSent = null; renderLate(); return; }
   const t = now();
   const dt = S.lastTick ? Math.min(0.1, t - S.lastTick) : 1 / SEND_HZ;
   S.lastTick = t;
@@ -210,14 +227,43 @@ function tick() {
   const input = $("input");
   if (S.status === "ended" || S.ended || S.doneSent) {
     input.textContent = `not sending (${S.doneSent ? "done" : "the run has ended"})`;
+    S.lastSent = null;
+    flushLog(S.op, t);
+    renderLate(t);
     return;
   }
   c.seq += 1;
   const msg = { type: "command", v_ref: c.v, omega_ref: c.omega, seq: c.seq, t: t };
   if (S.echo !== null) { msg.echo = S.echo; S.echo = null; }
   send(S.op, msg);
+  measureGap(t);
   S.lastSent = t;
-  input.textContent = `sent v_ref ${fmt(c.v)} m/s, ω_ref ${fmt(c.omega)} rad/s (${source})` +
-    (waiting ? ", held at 0 until the run starts" : dead ? ", dead-man: no input" : "");
+  S.dead = dead;
+  input.textContent = `sending: your command ${fmt(c.v)} m/s, turn ${fmt(c.omega)} rad/s (${source})` +
+    (waiting ? ", held at 0 until the run starts" : dead ? ", nothing held: the robot stops" : "");
   rumble(pad, t);
+  flushLog(S.op, t);
+  renderLate(t);
+}
+
+// the gap (s) since the page's previous command: late past half the dead-man time; each second
+// the send rate, the largest gap and the latest measured latency go to the research log
+function measureGap(t) {
+  const sends = S.sends;
+  if (sends.since === null) { sends.since = t; sends.n = 0; sends.maxGap = 0; }
+  if (S.lastSent !== null) {
+    const gap = t - S.lastSent;
+    S.sendGap = gap;
+    sends.maxGap = Math.max(sends.maxGap, gap);
+    if (gap > S.deadMan / 2) {
+      S.late = { at: t, gap_ms: 1000 * gap };
+      logEvent("late_sending", { gap_ms: Math.round(1000 * gap), dead_man_ms: Math.round(1000 * S.deadMan) });
+    }
+  }
+  sends.n += 1;
+  if (t - sends.since >= 1) {
+    logEvent("send_rate", { hz: +(sends.n / (t - sends.since)).toFixed(2), max_gap_ms: Math.round(1000 * sends.maxGap) });
+    if (S.ack) logEvent("latency", { ms: Math.round(S.ack.ms), seq: S.ack.seq });
+    sends.since = t; sends.n = 0; sends.maxGap = 0;
+  }
 }

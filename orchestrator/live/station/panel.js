@@ -1,9 +1,13 @@
-// The shown robot's bars (v_ref, v_new, v), force gauge and strip chart. Units: m/s, N, s.
+// The shown robot's bars (your command v_ref, allowed v_new, actual speed v), force gauge and
+// strip chart, and a note when the actual speed is far from the allowed one. Units: m/s, N, s.
 import { S, $, CHART_SPAN, fmt } from "./state.js";
 import { prepare } from "./canvas.js";
 import { frameAt } from "./playback.js";
 
 const COLORS = { v_ref: "#555555", v_new: "#d62728", v: "#1f77b4" };
+const WORDS = { v_ref: "your command", v_new: "allowed", v: "actual" };
+// m/s: an actual speed this far beyond the allowed one is the plant still braking (said in words)
+const BRAKING = 0.05;
 
 function selectedEntry() {
   return S.robots.find((r) => r.name === S.selected) || null;
@@ -44,6 +48,7 @@ export function drawBars() {
     fill.style.width = (Math.abs(frac) * 50) + "%";
     bar.querySelector(".value").textContent = `${fmt(v)} m/s`;
   }
+  note(r);
   const mark = $("bar-v_ref").querySelector(".mark");
   if (S.cmd && S.own && S.own === S.selected) {
     mark.style.display = "block";
@@ -86,7 +91,7 @@ export function drawGauge() {
   ctx.fillText("0 N", cx, cy - R - 20);
   ctx.font = "13px system-ui, sans-serif";
   ctx.fillStyle = "#222";
-  ctx.fillText(`force f = ${fmt(f)} N,  |f|/f_max = ${fmt(m)}`, cx, cy + 22);
+  ctx.fillText(`force ${fmt(f, 1)} N: ${fmt(100 * m, 0)} % of the force limit`, cx, cy + 22);
 }
 
 // the last CHART_SPAN s of v_ref, v_new and v of the shown robot
@@ -139,7 +144,28 @@ export function drawChart() {
     ctx.stroke();
     ctx.setLineDash([]);
     ctx.fillStyle = COLORS[key];
-    ctx.fillText(key, lx, bottom + 3);
-    lx -= ctx.measureText(key).width + 12;
+    ctx.fillText(WORDS[key], lx, bottom + 3);
+    lx -= ctx.measureText(WORDS[key]).width + 12;
   }
+}
+
+// Why the actual speed can read 0.5 m/s while the allowed one reads 0: the robot's motors brake
+// at their limit (the paper's plant takes some 1.4 s from 0.5 m/s to rest), so after a stop, a
+// cut or the dead-man the actual speed lags; and once the run has ended the bars keep its last
+// state, which Done (a last stop, then the end at the next step) leaves mid-brake. Say which.
+function note(r) {
+  const el = $("note");
+  let text = "";
+  if (r && isFinite(r.v) && isFinite(r.v_new) && r.v !== null && r.v_new !== null) {
+    // faster than allowed, or moving against the allowed direction
+    const braking = Math.abs(r.v) > Math.abs(r.v_new) + BRAKING || (r.v * r.v_new < 0 && Math.abs(r.v) > BRAKING);
+    if (S.ended && S.mode === "live") {
+      text = `The run has ended: the bars show its last state (t = ${fmt(S.t)} s)` +
+        (braking ? `, when the robot was still braking from ${fmt(r.v)} m/s.` : ".");
+    } else if (braking) {
+      text = `Still slowing down: allowed ${fmt(r.v_new)} m/s, actual ${fmt(r.v)} m/s (the motors brake at their limit).`;
+    }
+  }
+  el.textContent = text;
+  el.hidden = !text;
 }

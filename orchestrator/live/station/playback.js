@@ -44,8 +44,37 @@ export async function startView() {
       $("speed").value = String(S.speed);
     }
   });
+  renderMarks();
+  new ResizeObserver(renderMarks).observe($("playback"));
   showFrame(0);
   return true;
+}
+
+// the run's overlaps, obstacle contacts (red) and stalls (amber) as marks under the time slider,
+// at their times; a click on one goes there
+function renderMarks() {
+  const run = S.run, box = $("marks"), slider = $("time");
+  const marks = run.marks || [];
+  box.hidden = !marks.length;
+  if (!marks.length) return;
+  const t0 = run.times[0], t1 = run.times[run.times.length - 1], span = Math.max(t1 - t0, 1e-9);
+  const left = slider.getBoundingClientRect().left - $("arena-box").getBoundingClientRect().left - 8;
+  box.style.marginLeft = `${Math.max(0, left)}px`;
+  box.style.width = `${slider.getBoundingClientRect().width}px`;
+  box.textContent = "";
+  for (const m of marks) {
+    const el = document.createElement("span");
+    el.className = m.kind === "stall" ? "stall" : "overlap";
+    el.style.left = `${100 * (m.t0 - t0) / span}%`;
+    el.style.width = `${100 * Math.max(0, m.t1 - m.t0) / span}%`;
+    const what = m.kind === "overlap" ? `${m.robots.join(" and ")} overlap`
+      : m.kind === "contact" ? `${m.robots[0]} touches ${m.obstacle}`
+      : `${m.robots[0]} stalled` + (m.binding ? ` (held back by ${m.binding})` : "");
+    el.title = `${what}: ${fmt(m.t0)}–${fmt(m.t1)} s`;
+    el.dataset.kind = m.kind;
+    el.onclick = () => { S.playing = false; showFrame(frameAt(m.t0)); };
+    box.appendChild(el);
+  }
 }
 
 function togglePlay() {

@@ -13,6 +13,12 @@ export const S = {
   lostRobot: null,       // the robot whose connection was lost (to say "take it again" once back)
   ack: null,             // {seq, ms}: the latest acknowledged command and its latency, measured once
   lastSent: null,        // s (now()) of the latest command sent
+  // the page's own timing: the gaps between its commands (s), the latest "sending late" (late.js)
+  sendGap: null, late: null, sends: { n: 0, maxGap: 0, since: null },
+  // what the page saw of its robot during the run, for the result screen without the server's
+  contacts: 0, inContact: false, minSep: null, arrivedAt: null,
+  labelRects: [],        // the robots' name boxes as drawn (CSS px of the arena): {name, x, y, w, h}
+  logQueue: [], logOff: false, logSent: null,  // the research log (log.js)
   // view mode
   run: null, frame: 0, playing: false, speed: 1,
 };

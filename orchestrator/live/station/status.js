@@ -3,8 +3,9 @@ import { S, $, fmt, now } from "./state.js";
 
 const ERROR_LIFE = 10;  // s an error stays shown (unless closed before)
 
-export function setStatus(kind, text) {
+export function setStatus(kind, text, title = "") {
   const el = $("status");
+  el.title = title;
   el.textContent = "";
   const span = document.createElement("span");
   span.className = kind;
@@ -47,7 +48,7 @@ export function updateStatus() {
     return;
   }
   if (S.ended) {
-    setStatus("ended", `ended (${S.ended.reason}) at t = ${fmt(S.t)} s; run folder ${S.ended.folder}`);
+    setStatus("ended", `ended (${S.ended.reason}) at t = ${fmt(S.t)} s` + (S.ended.folder ? `; run folder ${S.ended.folder}` : ""));
   } else if (S.disconnected) {
     setStatus("ended", "disconnected: lost the server, reconnecting…");
   } else if (S.status === "waiting") {
@@ -55,11 +56,21 @@ export function updateStatus() {
     setStatus("waiting", `waiting: ${live - S.free.length} of ${live} live robot(s) taken; ` +
       "the run starts when all are, or on Start");
   } else {
-    const you = S.you;
-    // the latency of the latest acknowledged command, while this page sends commands
     const sending = S.op && !S.doneSent && S.lastSent && now() - S.lastSent < 1;
-    const ack = sending && S.ack ? `, command #${S.ack.seq} acknowledged ${fmt(S.ack.ms, 0)} ms after sending` : "";
-    const who = S.own ? `driving ${S.own} (${you ? you.status : "..."})` : "watching";
-    setStatus(S.status, `${S.status}: t = ${fmt(S.t)} s of ${fmt(T, 1)} s, ${who}${ack}`);
+    const ack = sending && S.ack ? `; reply time ${fmt(S.ack.ms, 0)} ms` : "";
+    const ackTitle = sending && S.ack ? `command #${S.ack.seq} acknowledged ${fmt(S.ack.ms, 0)} ms after sending` : "";
+    const who = S.own ? `${S.own} (yours): ${driving()}` : "watching";
+    setStatus(S.status, `${S.status}: t = ${fmt(S.t)} s of ${fmt(T, 1)} s, ${who}${ack}`, ackTitle);
   }
+}
+
+// what holds the own robot now, in the operator's words: "driving" only while a command that
+// moves it is in force (the server's you.status), never while the page holds it at 0
+function driving() {
+  const you = S.you;
+  if (S.doneSent || (you && you.status === "done")) return "done";
+  if (!you) return "...";
+  if (you.status === "driving") return "driving";
+  if (you.status === "stopped") return "stopped (your command is 0)";
+  return `stopped (no command for ${fmt(S.deadMan, 1)} s)`;
 }
