@@ -9,13 +9,15 @@ from matplotlib.figure import Figure
 __all__ = ["box_plot"]
 
 
-def box_plot(path: Path, metric: str, levels: list[str], table: np.ndarray, title: str, xlabel: str) -> Path:
+def box_plot(path: Path, metric: str, levels: list[str], table: np.ndarray, title: str, xlabel: str,
+             censored_at: float | None = None) -> Path:
     """Write ``path`` (PNG): a box per column of ``table`` (participants x levels, NaN: no value),
     each participant's values as points joined by a thin line (the design is within-subject).
 
     The box is matplotlib's: the quartiles, the median, whiskers to the farthest value within
     1.5 IQR of the box. The points are spread sideways by a fixed offset per participant (no
-    random jitter: the figure is the same every time).
+    random jitter: the figure is the same every time). ``censored_at`` (the metric's unit): a
+    dashed line where censored values sit (the completion times' t_end).
     """
     t = np.asarray(table, dtype=float)
     n, k = t.shape
@@ -29,6 +31,9 @@ def box_plot(path: Path, metric: str, levels: list[str], table: np.ndarray, titl
     for i in range(n):
         ax.plot(x[i], t[i], color="0.6", lw=0.6, zorder=1)
     ax.scatter(x.ravel(), t.ravel(), s=12, color="C0", zorder=2)
+    if censored_at is not None:
+        ax.axhline(censored_at, color="0.3", ls="--", lw=0.8, zorder=0, label=f"censored at t_end = {censored_at:g}")
+        ax.legend(fontsize=8, loc="best")
     ax.set_xticks(range(1, k + 1), [f"{lv}\n(n = {c.size})" for lv, c in zip(levels, cols)])
     ax.set_xlabel(xlabel)
     ax.set_ylabel(metric)

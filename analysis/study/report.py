@@ -195,6 +195,13 @@ def markdown(col: Collected, study_dir: Path, metrics: list[_Metric], conditions
     return "\n".join(out) + "\n"
 
 
+def _censored_at(col: Collected) -> float | None:
+    """The completion time the censored trials sit at, when they share one t_end (s)."""
+    never = {(r.participant, r.trial) for r in col.rows if r.metric == "arrived" and r.value == 0}
+    at = {r.value for r in col.rows if r.metric == "completion_time_s" and (r.participant, r.trial) in never}
+    return at.pop() if len(at) == 1 else None
+
+
 def write_report(study_dir: Path) -> list[Path]:
     """Write ``results.csv``, ``report.md`` and the box plots into ``study_dir``; return their paths.
 
@@ -219,7 +226,8 @@ def write_report(study_dir: Path) -> list[Path]:
     for mt in metrics:
         name = FIGURE.format(mt.name)
         title = mt.name + (f": {col.items[mt.name]}" if mt.name in col.items else "")
-        written.append(box_plot(study_dir / name, mt.name, conditions, mt.table, title, "condition"))
+        written.append(box_plot(study_dir / name, mt.name, conditions, mt.table, title, "condition",
+                                _censored_at(col) if mt.name == "completion_time_s" else None))
         figures[mt.name] = name
     md = study_dir / "report.md"
     write_atomic(md, markdown(col, study_dir, metrics, conditions, positions, figures))
