@@ -174,6 +174,7 @@ def run_study(protocol: Protocol, out: Path, *, pilot: bool, live: LiveOptions |
     hook = _TestSignal(os.environ[TEST_SIGNAL_ENV]) if os.environ.get(TEST_SIGNAL_ENV) else None
     n_trials, n_practice = len(manifest["trials"]), len(manifest["practice"])
     current, notes = None, _Notes(log)
+    keys = None if pilot else _Keys(stdin or sys.stdin, log)
     try:
         for trial in order:
             if trial["status"] == "done":
@@ -199,14 +200,26 @@ def run_study(protocol: Protocol, out: Path, *, pilot: bool, live: LiveOptions |
                                                 guard=True, log=notes)
             else:
                 result, summary = _run_live(protocol, manifest, trial, scenarios[trial["id"]], out, head,
-                                            f"{kind} {number} of {total}", live or LiveOptions(), log, stdin,
+                                            f"{kind} {number} of {total}", live or LiveOptions(), log, keys,
                                             quiet, progress)
             trial["run_status"] = summary.get("status")
+            asked = (summary.get("study") or {}).get("questionnaire")
+            if asked is not None:  # a live trial: "every seat answered" | "skipped" | "interrupted" | "none"
+                trial["questionnaire"] = asked
             if result.error is None:
                 trial["status"] = "done"
+                stop = asked == "interrupted"  # Ctrl-C while the answers came: the run is done, the study stops
+                if stop:
+                    manifest["status"], manifest["interrupted"] = "interrupted", trial["id"]
                 mf.save(out, manifest)
-                print(f"{'' if pilot else head + ' ... '}done, {_result_line(summary)}", file=log, flush=True)
+                print(f"{'' if pilot else head + ' ... '}done, {_result_line(summary)}"
+                      + (f", questionnaires: {asked}" if asked not in (None, "none") else ""), file=log, flush=True)
                 notes.show()
+                if stop:
+                    print(f"lvca study: interrupted (Ctrl-C) while {trial['id']}'s questionnaires were answered: "
+                          f"the answers given are kept; `lvca study` with the same protocol and --out {out} "
+                          "goes on with the next trial", file=log, flush=True)
+                    return INTERRUPTED
                 continue
             if isinstance(result.error, Interrupted) or _signalled(result.error):
                 trial["status"], manifest["status"], manifest["interrupted"] = "interrupted", "interrupted", trial["id"]
@@ -265,24 +278,23 @@ class _Notes:
         self.log.flush()
 
 
-def _run_live(protocol, manifest, trial, scenario, out, head, trial_label, live: LiveOptions, log, stdin,
+def _run_live(protocol, manifest, trial, scenario, out, head, trial_label, live: LiveOptions, log, keys,
               quiet, progress):
     """One live trial: announce it, wait for the experimenter (Enter) or the seats (--auto-start), run it,
-    and store each participant's answers."""
+    and store each participant's answers; Enter after the run skips the answers not given."""
     from ..live.trial import run_trial_live
 
     seats = dict(trial["participants"])
     print(f"\n{trial_label} ({trial['id']}): group {trial['group']}, condition {trial['condition']}", file=log)
     for robot, participant in seats.items():
         print(f"  {robot} — {participant}", file=log)
-    start = None
-    if live.auto_start:
-        print("starting once every seat is taken", file=log, flush=True)
-    else:
-        start = threading.Event()
-        print("press Enter to start", file=log, flush=True)
-        _wait_for_enter(stdin or sys.stdin, start, log)
     asks = protocol.asks and not trial.get("practice", False)
+    start = None if live.auto_start else threading.Event()
+    skip = threading.Event()
+    then = "; after the run, Enter skips the questionnaires not yet answered" if asks else ""
+    print(("starting once every seat is taken" if start is None else "press Enter to start") + then,
+          file=log, flush=True)
+    keys.expect([e for e in (start, skip) if e is not None])
 
     def on_answer(participant: str, robot: str, answer: dict) -> None:
         _write_answer(out, trial, participant, robot, answer)
@@ -298,22 +310,42 @@ def _run_live(protocol, manifest, trial, scenario, out, head, trial_label, live:
                               questionnaire=manifest["questionnaire"] if asks else None, on_answer=on_answer,
                               host=live.host, port=live.port, token=live.token, allow_origins=live.allow_origins,
                               state_rate=live.state_rate, progress=progress, announce=_announcer(live, log),
-                              start=start, guard=True)
+                              start=start, skip=skip, guard=True, log=log)
     finally:
+        keys.expect([])
         if hasattr(progress, "close"):
             progress.close()
 
 
-def _wait_for_enter(stdin, start: threading.Event, log) -> None:
-    """Set ``start`` when a line arrives on ``stdin`` (a thread of its own; the stations wait meanwhile)."""
-    def read() -> None:
-        line = stdin.readline()
-        if line:
-            start.set()
-        else:
-            print("lvca study: stdin is closed: no Enter can start the trial; stop with Ctrl-C and use "
-                  "--auto-start", file=log, flush=True)
-    threading.Thread(target=read, name="lvca-study-enter", daemon=True).start()
+class _Keys:
+    """The experimenter's Enter key: one thread reads stdin's lines for the whole study, and each line
+    sets the next of the Events the current trial expects (start, then skip); lines typed while no
+    trial expects one are dropped."""
+
+    def __init__(self, stdin, log):
+        self.stdin, self.log = stdin, log
+        self._events: list[threading.Event] = []
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+
+    def expect(self, events: list[threading.Event]) -> None:
+        with self._lock:
+            self._events = list(events)
+        if events and self._thread is None:
+            self._thread = threading.Thread(target=self._read, name="lvca-study-keys", daemon=True)
+            self._thread.start()
+
+    def _read(self) -> None:
+        while True:
+            line = self.stdin.readline()
+            if not line:
+                print("lvca study: stdin is closed: Enter can no longer start a trial; stop with Ctrl-C and "
+                      "use --auto-start", file=self.log, flush=True)
+                return
+            with self._lock:
+                pending = [e for e in self._events if not e.is_set()]
+                if pending:
+                    pending[0].set()
 
 
 def _announcer(live: LiveOptions, log):
@@ -322,6 +354,7 @@ def _announcer(live: LiveOptions, log):
     def announce(host: str, port: int, names) -> None:
         from ..live.access import Access
 
+        live.port = port  # --port 0: the next trials listen where the pages already look
         url = Access(host, live.token).url(host, port)
         if url not in said:  # the same server and URL for every trial: said once
             said.add(url)
