@@ -228,6 +228,10 @@ def study(tmp_path_factory) -> Path:
         "participant": "P01", "trial": "g1-t1", "robot": "robot1", "condition": "lvca", "submitted": "2026-01-01T10:00:00",
         "tlx": {"mental": 40, "physical": 30, "temporal": 50, "performance": 45, "effort": 55, "frustration": 35},
         "tlx_weights": None, "tlx_score": 42.5, "items": [{"text": "The force helped me (1-7)", "value": 6}]}))
+    # P03 answered after the interrupted trial: a missing trial gives no row, its answer neither
+    q = out / "questionnaires" / "g2-t2"
+    q.mkdir(parents=True)
+    (q / "P03.json").write_text(json.dumps({"participant": "P03", "trial": "g2-t2", "tlx_score": 70.0, "items": []}))
     write_report(out)
     return out
 
@@ -342,6 +346,7 @@ def test_answers_give_tlx_and_item_rows(study):
     assert [k for k in got if k[2] in ("tlx", "item1")] == [("P01", "g1-t1", "tlx"), ("P01", "g1-t1", "item1")]
     md = (study / "report.md").read_text()
     assert "1 answer(s) found of 8 expected" in md and "`item1`: The force helped me (1-7)" in md
+    assert "1 answer(s) of missing trials left out" in md
 
 
 def test_report_has_the_tests_and_the_figures(study):

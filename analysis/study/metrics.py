@@ -85,7 +85,8 @@ class Missing:
 @dataclass
 class Collected:
     """Everything the report is made of: the manifest, the rows, the missing trials, the items' texts,
-    how many answers there were, and the answer files that could not be read."""
+    how many answers there were (of those expected; of missing trials, left out), and the answer
+    files that could not be read."""
 
     manifest: dict
     rows: list[Row] = field(default_factory=list)
@@ -93,6 +94,7 @@ class Collected:
     items: dict[str, str] = field(default_factory=dict)
     answers: int = 0
     answers_expected: int = 0
+    answers_left_out: int = 0
     problems: list[str] = field(default_factory=list)
 
 
@@ -285,6 +287,9 @@ def collect(study_dir: Path) -> Collected:
         if why is not None:
             out.missing.append(Missing(base["trial"], base["group"], base["condition"], base["position"],
                                        tuple(map(str, seats.values())), *why))
+            # a missing trial is missing whole: its answers, if any, give no row either
+            out.answers_left_out += sum((study_dir / "questionnaires" / base["trial"] / f"{p}.json").exists()
+                                        for p in seats.values())
             continue
         out.rows += rows
         for participant in seats.values():

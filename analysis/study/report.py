@@ -138,6 +138,8 @@ def markdown(col: Collected, study_dir: Path, metrics: list[_Metric], conditions
     else:
         out.append(f"{col.answers} answer(s) found of {col.answers_expected} expected (each participant after each "
                    "reported trial).")
+    if col.answers_left_out:
+        out.append(f"{col.answers_left_out} answer(s) of missing trials left out (a missing trial gives no row).")
     if col.items:
         out += ["", "The study's items (rows `item1`.. of results.csv, where answered):", ""]
         out += [f"- `{key}`: {text}" for key, text in col.items.items()]
