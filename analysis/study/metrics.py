@@ -14,7 +14,6 @@ gives no row, and the report lists it with the reason.
 from __future__ import annotations
 
 import json
-import math
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -305,8 +304,3 @@ def collect(study_dir: Path) -> Collected:
             out.answers += 1
             out.rows += [Row(str(participant), metric=m, value=v, **base) for m, v in answers.items()]
     return out
-
-
-def finite(x) -> bool:
-    """Whether ``x`` is a finite number."""
-    return isinstance(x, (int, float)) and math.isfinite(x)
