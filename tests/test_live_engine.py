@@ -73,8 +73,9 @@ class FakeStations:
         self._thread.start()
         return "127.0.0.1", 0
 
-    def stop(self, reason, folder):
+    def stop(self, reason, folder, results=None):
         self.stops.append((reason, folder))
+        self.results = results
         self._stop.set()
         self._thread.join(5)
 

@@ -11,6 +11,8 @@ import re
 import subprocess
 import sys
 
+from websockets.exceptions import ConnectionClosed
+
 from orchestrator.live.client import Station
 
 URL = re.compile(r"lvca: stations at (http://127\.0\.0\.1:\d+/)\n")
@@ -25,8 +27,11 @@ def _scenario(path):
 async def _drive(url: str) -> None:
     async with Station(url, "r0") as st:  # the one live robot taken: the run starts
         while await st.recv() is not None:
-            if st.state is not None and st.state["status"] == "running":
-                await st.command(0.2, 0.0)
+            if st.state is not None and st.state["status"] == "running" and st.ended is None:
+                try:
+                    await st.command(0.2, 0.0)
+                except ConnectionClosed:  # the run ended after this state
+                    return
 
 
 def _live(cwd, *args) -> tuple[int, list[str], str]:

@@ -356,7 +356,7 @@ def test_done_says_so_and_stop_sends_ended_then_closes(live):
             assert await one.recv() is None
             return one.ended, one._conn.close_code
     ended, code = run(go())
-    assert ended == {"type": "ended", "reason": "every live operator done", "folder": "/tmp/run"}
+    assert ended == {"type": "ended", "reason": "every live operator done", "folder": "/tmp/run", "result": None}
     assert code == 1000
 
 

@@ -24,6 +24,9 @@ import numpy as np
 
 #: s without a command after which a live robot's v_ref and omega_ref fall to 0
 DEAD_MAN = 0.5
+#: research-log events one live robot's stations may leave in a run (``live/events/<robot>.csv``);
+#: more are refused, so that a runaway page cannot fill the disk
+LOG_MAX_EVENTS = 200_000
 
 
 class Refused(Exception):
@@ -105,6 +108,8 @@ class _Seat:
     metrics: dict[str, array] = field(default_factory=dict)
     counts: dict[str, int] = field(default_factory=lambda: dict.fromkeys(COUNTS, 0))
     connects: int = 0
+    #: the research log's counts (summary "live" "stations" "events"): frames and events kept, frames refused
+    log: dict[str, int] = field(default_factory=lambda: {"frames": 0, "events": 0, "refused": 0})
 
 
 def _sample(seat: _Seat, metric: str, value: float) -> None:
@@ -123,9 +128,14 @@ class Board:
         Every robot of the scenario, in bus order.
     live : dict of str to LiveLimits
         The robots driven by people, by name.
+    auto_start : bool
+        Start once every live robot is taken (a study's trial waits for the experimenter instead).
+    station_start : bool
+        Whether a station's ``start`` may start the run (not in a study: :meth:`start_now` only).
     """
 
-    def __init__(self, robot_names: list[str], live: dict[str, LiveLimits]):
+    def __init__(self, robot_names: list[str], live: dict[str, LiveLimits], auto_start: bool = True,
+                 station_start: bool = True):
         unknown = sorted(set(live) - set(robot_names))
         if unknown:
             raise ValueError(f"live robots {unknown} are not among the scenario's robots {robot_names}")
@@ -135,6 +145,10 @@ class Board:
         #: the commands received and not yet consumed by the command log, in arrival order
         #: (:class:`orchestrator.live.record.CommandLog` pops them once settled)
         self.commands: deque[Command] = deque()
+        #: research-log events received and not yet written: (robot, board time s, page t s, kind, detail
+        #: JSON text), in arrival order (:class:`orchestrator.live.record.EventLog` pops them)
+        self.events: deque[tuple[str, float, float, str, str]] = deque()
+        self.auto_start, self.station_start = auto_start, station_start
         self.status = "waiting"
         self.started = threading.Event()
         #: what started the run ("every live robot taken" or "start request"), set where it happened
@@ -167,13 +181,15 @@ class Board:
         """Give ``robot`` to ``station``; raises :class:`Refused` if it is taken or not live."""
         with self._lock:
             seat = self._seat(robot)
+            if self.ended.is_set():
+                raise Refused("robot", robot, f"the run has ended ({self.end_reason}); no robot can be taken now")
             if seat.holder is not None:
                 raise Refused("robot", robot, f"robot {robot!r} is already driven by another station; "
                                               f"free live robots: {self._free()}")
             seat.holder = station
             seat.done = False
             seat.connects += 1
-            if all(s.holder is not None for s in self.seats.values()):
+            if self.auto_start and all(s.holder is not None for s in self.seats.values()):
                 self._start("every live robot taken")
 
     def _start(self, why: str) -> None:
@@ -242,9 +258,46 @@ class Board:
             seat.done = True
 
     def request_start(self) -> None:
-        """Start the run now, without waiting for every live robot to be taken."""
+        """A station's start: start the run now, without waiting for every live robot to be taken.
+
+        Raises :class:`Refused` when stations may not start it (a study's trial: the experimenter does).
+        """
+        if not self.station_start:
+            raise Refused("type", "start", "in a study the experimenter starts each trial; wait for the start")
         with self._lock:
             self._start("start request")
+
+    def start_now(self, why: str) -> None:
+        """Start the run now (the experimenter's start, ``why`` in words for summary "live" "started_by")."""
+        with self._lock:
+            self._start(why)
+
+    def seated(self) -> bool:
+        """Whether every live robot is held by a station now."""
+        with self._lock:
+            return all(s.holder is not None for s in self.seats.values())
+
+    def log_events(self, robot: str, station: str, events: list[tuple[float, str, str]]) -> None:
+        """Keep a research-log frame of ``station``, which holds ``robot``: events (page t s, kind,
+        detail JSON text). Raises :class:`Refused` (the frame is not kept) if it does not hold the
+        robot, or once the robot's stations have left :data:`LOG_MAX_EVENTS` events."""
+        arrival = self.clock()
+        with self._lock:
+            seat = self._seat(robot)
+            if seat.holder != station:
+                raise Refused("robot", robot, f"this station does not hold robot {robot!r}")
+            if seat.log["events"] + len(events) > LOG_MAX_EVENTS:
+                seat.log["refused"] += 1
+                raise Refused("events", len(events), f"robot {robot!r} has logged {seat.log['events']} events, "
+                                                     f"the most a run keeps is {LOG_MAX_EVENTS}; send fewer")
+            seat.log["frames"] += 1
+            seat.log["events"] += len(events)
+            self.events.extend((robot, arrival, t, kind, detail) for t, kind, detail in events)
+
+    def log_refused(self, robot: str) -> None:
+        """Count a research-log frame of ``robot``'s station refused by the server's checks."""
+        with self._lock:
+            self.seats[robot].log["refused"] += 1
 
     def record(self, robot: str, metric: str, value: float) -> None:
         """Keep one sample (s) of a station's ``metric`` ("state_to_send", "round_trip", ...)."""

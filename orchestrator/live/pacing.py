@@ -41,6 +41,16 @@ def ms_figures(samples) -> dict | None:
             "max": float(x.max() * 1e3)}
 
 
+def lateness_warning(pacing: dict) -> str | None:
+    """The warning of a run whose p99 step lateness exceeds h (``pacing``: :func:`lateness_figures`), or None."""
+    late = pacing.get("lateness_ms")
+    if late is None or late["p99"] <= pacing["h"] * 1e3:
+        return None
+    return (f"the p99 step lateness, {late['p99']:.3f} ms, exceeds h = {pacing['h'] * 1e3:g} ms: one step in a "
+            "hundred started more than a step late, so the stations saw the run stutter; give the run a less "
+            "loaded machine, a larger h, or fewer robots (docs/live.md, Pacing)")
+
+
 def lateness_figures(lateness: np.ndarray, h: float) -> dict:
     """summary.json's "pacing": ``lateness`` (s) of each paced step, ``h`` (s)."""
     late = np.asarray(lateness, dtype=float)
@@ -122,12 +132,13 @@ class Pacer(Unit):
 
 class Publisher(Unit):
     """Publishes the bus of every step to the board (the stations' state), and streams
-    the settled commands to ``log`` (a :class:`orchestrator.live.record.CommandLog`)."""
+    the settled commands to ``log`` (a :class:`orchestrator.live.record.CommandLog`) and the
+    research-log events to ``events`` (an :class:`orchestrator.live.record.EventLog`)."""
 
     name = "publisher"
 
-    def __init__(self, board, log=None):
-        self.board, self.log = board, log
+    def __init__(self, board, log=None, events=None):
+        self.board, self.log, self.events = board, log, events
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
         self.data = bus.data
@@ -136,3 +147,5 @@ class Publisher(Unit):
         self.board.publish(k, t, self.data)
         if self.log is not None:
             self.log.write()
+        if self.events is not None and self.board.events:
+            self.events.write()

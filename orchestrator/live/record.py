@@ -6,6 +6,11 @@ negative for a command sent in the lobby), ``applied_step`` (the step k whose pl
 received it first; empty if a later command replaced it first, or it aged past the
 dead-man time before any step), ``v_ref, omega_ref`` (m/s, rad/s, as applied: after
 clamping) and ``clamped`` (1 if either value was beyond the limits).
+
+``live/events/<robot>.csv`` (:class:`EventLog`): the research log of the robot's stations
+(keys, touches, UI, tab visibility, send rate, latency, docs/live.md), one row per event:
+``received`` (s of board time since the run's start, as ``arrival`` above), ``t`` (s, the
+page's own clock), ``kind`` and ``detail`` (JSON text).
 """
 from __future__ import annotations
 
@@ -13,6 +18,8 @@ import csv
 import threading
 from pathlib import Path
 from typing import Callable
+
+from ..output.folder import run_file
 
 HEADER = "robot,station,seq,client_time,arrival,applied_step,v_ref,omega_ref,clamped"
 #: s of board time between two flushes of the file
@@ -81,3 +88,53 @@ class CommandLog:
             if self._file is not None:
                 self._file.close()
                 self._file = None
+
+
+EVENTS_HEADER = ("received", "t", "kind", "detail")
+
+
+class EventLog:
+    """Streams the research-log events of ``board`` (:meth:`Board.log_events`) to
+    ``folder/live/events/<robot>.csv``, one file per live robot, once the run's start
+    (``origin()``, board time s) is known, as :class:`CommandLog` does."""
+
+    def __init__(self, folder: Path, board, origin: Callable[[], float | None]):
+        self.board, self.origin = board, origin
+        self._files, self._csv = {}, {}
+        for robot in sorted(board.seats):
+            path = run_file(Path(folder), "live", "events", f"{robot}.csv")
+            path.parent.mkdir(parents=True, exist_ok=True)
+            f = self._files[robot] = open(path, "w", encoding="utf-8", newline="")
+            self._csv[robot] = csv.writer(f, lineterminator="\n")  # the detail's JSON holds commas
+            self._csv[robot].writerow(EVENTS_HEADER)
+            f.flush()
+        self._flushed = board.clock()
+        self._lock = threading.Lock()
+
+    def write(self, final: bool = False) -> None:
+        """Write the events received so far (before the start: only when ``final``)."""
+        with self._lock:
+            if not self._files:
+                return
+            t0 = self.origin()
+            now = self.board.clock()
+            events = self.board.events
+            if t0 is None:
+                if not final:
+                    return
+                t0 = now
+            while events:
+                robot, received, t, kind, detail = events.popleft()
+                self._csv[robot].writerow((repr(received - t0), repr(t), kind, detail))
+            if final or now - self._flushed >= FLUSH_PERIOD:
+                for f in self._files.values():
+                    f.flush()
+                self._flushed = now
+
+    def close(self) -> None:
+        """Write every remaining event and close the files."""
+        self.write(final=True)
+        with self._lock:
+            for f in self._files.values():
+                f.close()
+            self._files = {}

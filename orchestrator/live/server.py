@@ -7,7 +7,12 @@
 - WebSocket ``/operator/<robot>`` (drive one robot) and ``/watch`` (state only), the
   native protocol of :mod:`orchestrator.live.protocol`;
 - WebSocket ``/`` and ``/rosbridge``: the rosbridge v2 subset of
-  :mod:`orchestrator.live.rosbridge`.
+  :mod:`orchestrator.live.rosbridge`;
+- WebSocket ``/answer``: a study trial's questionnaire answers (``answer`` frames, checked by the
+  study's desk, :class:`orchestrator.live.trial.TrialDesk`).
+
+A study's trial (``study=``) keeps serving after the run's end, once every station has its
+``ended`` (:meth:`LiveServer.end`), for the questionnaire, until :meth:`LiveServer.stop`.
 
 Every request passes :class:`.access.Access` (Host, Origin, the session token of ``?token=``;
 a rosbridge client may instead send the token in its ``auth`` op). Connections are capped per
@@ -39,8 +44,8 @@ from ..units import COLUMN
 from .access import Access, new_token
 from .board import DEAD_MAN, Board, Command, Refused, Snapshot
 from .cues import Cues
-from .protocol import (PROTOCOL, PROTOCOLS, asked_protocol, ended_message, error_message, number, parse, state_head,
-                       state_message, welcome_message)
+from .protocol import (PROTOCOL, PROTOCOLS, answered_message, asked_protocol, ended_message, error_message, number,
+                       parse, parse_answer, state_head, state_message, welcome_message)
 from .rosbridge import RosbridgeSession, publish_frame, ros_message, status_frame, topic_parts
 from .static import static_file
 
@@ -72,6 +77,10 @@ MAX_PENDING, MAX_PENDING_PER_IP, AUTH_TIMEOUT = 16, 4, 10.0
 #: s start() waits for the server's thread to listen
 START_TIMEOUT = 10.0
 ROSBRIDGE_PATHS = ("/", "/rosbridge")
+#: research-log frames a second one operator connection may send (Hz), and its burst (frames)
+LOG_RATE, LOG_BURST = 2.0, 5.0
+#: answer frames a second one /answer connection may send (Hz), and its burst (frames)
+ANSWER_RATE, ANSWER_BURST = 2.0, 10.0
 _ROBOT_SIGNALS = ("x", "y", "theta", "v", "omega", "v_ref", "v_new", "force")
 _YOU_SIGNALS = ("v_ref", "omega_ref", "v_new", "omega_new", "force")
 
@@ -93,6 +102,7 @@ class _Station:
     limiter: "_Limiter | None" = None
     spare: bool = True  # the one frame outside the rate an operator may send: its done
     protocol: str = PROTOCOL  # the version it asked for (?protocol=)
+    log_limiter: "_Limiter | None" = None  # its research-log frames (LOG_RATE)
 
 
 class _Limiter:
@@ -173,14 +183,18 @@ class LiveServer:
         ``host`` only: ValueError else). :attr:`token` is it, :attr:`url` the page's URL with it.
     allow_origins : iterable of str
         Origins (``http://host:port``) of other sites' pages that may use the server.
+    study : optional
+        A study trial's desk (:class:`orchestrator.live.trial.TrialDesk`): ``session(status)`` for
+        /api/session's ``study``, ``questionnaire``, and ``submit(trial, robot, answer)`` -> the
+        participant, or :class:`Refused`, for /answer. None: a plain live run.
     """
 
     def __init__(self, board: Board, info: dict, host: str = "127.0.0.1", port: int = 8765, state_rate: float = 50.0,
-                 token: str | bool | None = True, allow_origins=()):
+                 token: str | bool | None = True, allow_origins=(), study=None):
         self.access = Access(host, new_token() if token is True else (token or None), allow_origins)
         if not (isinstance(state_rate, (int, float)) and math.isfinite(state_rate) and state_rate > 0):
             raise ValueError(f"state_rate must be a positive number of states per second (Hz), got {state_rate!r}")
-        self.board, self.info = board, info
+        self.board, self.info, self.study = board, info, study
         self.host, self.port, self.state_rate = host, port, float(state_rate)
         radius = {r["name"]: float(r["footprint_radius"]) for r in info["robots"]}
         self._radius = [radius[name] for name in board.robot_names]
@@ -194,10 +208,14 @@ class LiveServer:
         self._count = 0
         self._thread: threading.Thread | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
-        self._stop: asyncio.Event | None = None
+        self._end: asyncio.Event | None = None  # the run has ended: send ended, close the stations
+        self._close: asyncio.Event | None = None  # stop listening
+        self._ending = False
+        self._over = False  # ended sent: a station that connects now gets it at once
         self._ready = threading.Event()
         self._error: BaseException | None = None
         self._ended = ("stopped", None)
+        self._results: dict = {}
         self.rate = max(RATE_PER_STEP / float(info["h"]), RATE_MIN)  # frames/s one connection may send
         self._burst = max(float(BURST_MIN), self.rate * BURST)
         #: (host, port) bound, once started
@@ -231,14 +249,26 @@ class LiveServer:
                           f"choose another --port (0 picks a free one) or --host") from self._error
         return self.address
 
-    def stop(self, reason: str, folder: str | None = None) -> None:
-        """Send ``ended`` (``reason``, run ``folder``) to every station, close them all, end the thread."""
+    def end(self, reason: str, folder: str | None = None, results: dict | None = None) -> None:
+        """Send ``ended`` (``reason``, run ``folder``, each station's robot's ``results[robot]``) to
+        every station and close them, but keep serving /api/session and /answer until :meth:`stop`."""
+        if self._thread is None or self._loop is None or self._ending:
+            return
+        self._ending = True
+        self._ended, self._results = (reason, folder), dict(results or {})
+        try:
+            self._loop.call_soon_threadsafe(self._end.set)
+        except RuntimeError:  # the loop has already ended
+            pass
+
+    def stop(self, reason: str, folder: str | None = None, results: dict | None = None) -> None:
+        """:meth:`end` (unless done already), then stop listening and end the thread."""
         if self._thread is None or self._loop is None:
             return
-        self._ended = (reason, folder)
+        self.end(reason, folder, results)
         try:
-            self._loop.call_soon_threadsafe(self._stop.set)
-        except RuntimeError:  # the loop has already ended
+            self._loop.call_soon_threadsafe(self._close.set)
+        except RuntimeError:
             pass
         self._thread.join()
         self._thread = None
@@ -253,7 +283,7 @@ class LiveServer:
             self._loop.close()
 
     async def _main(self) -> None:
-        self._stop = asyncio.Event()
+        self._end, self._close = asyncio.Event(), asyncio.Event()
         try:
             server = await serve(self._connection, self.host, self.port, process_request=self._http,
                                  compression=None, max_size=MAX_FRAME, close_timeout=1.0,
@@ -266,23 +296,29 @@ class LiveServer:
         self.access.port = self.address[1]
         self._ready.set()
         ticker = asyncio.create_task(self._tick())
-        await self._stop.wait()
+        await self._end.wait()
         ticker.cancel()
-        reason, folder = self._ended
-        ended = ended_message(reason, folder)
+        self._over = True
+        # ended is written before the close frame on each connection: every station gets it first
         for station in list(self._stations):
             if station.ros is None:
-                websockets.broadcast([station.conn], ended)
+                websockets.broadcast([station.conn], self._ended_frame(station))
         await asyncio.gather(*(s.conn.close(1000, "run ended") for s in list(self._stations)),
                              return_exceptions=True)
+        await self._close.wait()
         server.close()
         await server.wait_closed()
+
+    def _ended_frame(self, station: "_Station") -> str:
+        reason, folder = self._ended
+        return ended_message(reason, folder, None if station.robot is None else self._results.get(station.robot))
 
     def _http(self, connection: ServerConnection, request: Request) -> Response | None:
         path = urllib.parse.unquote(request.path.split("?", 1)[0])
         if request.headers.get("Upgrade", "").lower() == "websocket":
-            if not (path in ROSBRIDGE_PATHS or path == "/watch" or path.startswith("/operator/")):
-                return _not_found(f"no WebSocket route {path}; use /operator/<robot>, /watch, / or /rosbridge")
+            if not (path in ROSBRIDGE_PATHS or path in ("/watch", "/answer") or path.startswith("/operator/")):
+                return _not_found(f"no WebSocket route {path}; use /operator/<robot>, /watch, /answer, / or "
+                                  "/rosbridge")
             # a rosbridge client may send its token in an auth op instead; a wrong one in the URL is refused
             needs = path not in ROSBRIDGE_PATHS or self.access.token_of(request.path) is not None
             refused = self.access.refusal(request.path, request.headers, token=needs)
@@ -294,8 +330,11 @@ class LiveServer:
             refused = self.access.refusal(request.path, request.headers, token=True)
             if refused is not None:
                 return _text(*refused)
+            study = self.study
             session = {"mode": "live", "protocol": PROTOCOL, "protocols": list(PROTOCOLS), "info": self.info,
-                       "free": self.board.free(), "status": self.board.status}
+                       "free": self.board.free(), "status": self.board.status,
+                       "study": None if study is None else study.session(self.board.status),
+                       "questionnaire": None if study is None else study.questionnaire}
             return _response(200, json.dumps(session).encode(), "application/json")
         refused = self.access.refusal(request.path, request.headers, token=False, origin=False)
         if refused is not None:  # the files are no secret: Host only
@@ -308,7 +347,7 @@ class LiveServer:
     def _kind(self, target: str, path: str) -> str:
         if path.startswith("/operator/"):
             return "operator"
-        if path == "/watch" or self.access.token is None or self.access.token_of(target) is not None:
+        if path in ("/watch", "/answer") or self.access.token is None or self.access.token_of(target) is not None:
             return "viewer"
         return "pending"  # a rosbridge client that has not sent the token yet
 
@@ -373,6 +412,8 @@ class LiveServer:
                 await self._operator(conn, path[len("/operator/"):])
             elif path == "/watch":
                 await self._watch(conn)
+            elif path == "/answer":
+                await self._answer(conn)
             else:
                 await self._rosbridge(conn, authenticated=kind == "viewer")
         finally:
@@ -442,8 +483,13 @@ class LiveServer:
 
     async def _native(self, conn: ServerConnection, station: _Station) -> None:
         await conn.send(self._welcome(station))
+        if self._over:  # the run has ended: nothing more will come
+            await conn.send(self._ended_frame(station))
+            await conn.close(1000, "run ended")
+            return
         self._stations.add(station)
         station.limiter = limiter = self._limiter()
+        station.log_limiter = _Limiter(LOG_RATE, LOG_BURST, self.board.clock)
         try:
             async for frame in conn:
                 self._heard[conn] = self.board.clock()
@@ -486,10 +532,18 @@ class LiveServer:
                 board.done(station.robot, station.name)
                 station.done = True
                 return None
+            if msg.kind == "log":
+                if not station.log_limiter.admit():
+                    raise Refused("events", None, f"log frames come faster than {LOG_RATE:g} a second; send "
+                                                  "at most one a second (this one was not kept)")
+                board.log_events(station.robot, station.name, msg.events)
+                return None
             cmd = board.command(station.robot, station.name, msg.v_ref, msg.omega_ref, msg.seq, msg.t, msg.echo)
         except Refused as e:
             if station.robot is not None:
                 board.count(station.robot, "errors")
+                if isinstance(e.field, str) and e.field.startswith("events"):
+                    board.log_refused(station.robot)  # the log's own count (the cap counted itself)
             return error_message(e)
         station.last = cmd
         if msg.seq is not None:
@@ -498,6 +552,37 @@ class LiveServer:
         if msg.echo is not None:
             board.record(station.robot, "round_trip", cmd.arrival - msg.echo)
         return None
+
+    async def _answer(self, conn: ServerConnection) -> None:
+        """A study's questionnaire answers: each ``answer`` frame gets ``answered`` or an ``error``."""
+        limiter = _Limiter(ANSWER_RATE, ANSWER_BURST, self.board.clock)
+        try:
+            async for frame in conn:
+                self._heard[conn] = self.board.clock()
+                if not limiter.admit():
+                    # every frame gets its reply, and a flood waits: TCP makes its sender wait too
+                    await conn.send(error_message(Refused(None, None, "answers come too fast: send one and wait "
+                                                                      "for its reply")))
+                    await asyncio.sleep(1.0 / ANSWER_RATE)
+                    continue
+                await conn.send(await self._on_answer(frame))
+        except websockets.ConnectionClosed:
+            pass
+
+    async def _on_answer(self, frame) -> str:
+        try:
+            if self.study is None:
+                raise Refused(None, None, "this run is no study trial: it takes no answers")
+            trial, robot, raw = parse_answer(frame)
+            # the desk stores it (a file written and synced): off this thread, which serves every station
+            participant = await asyncio.get_running_loop().run_in_executor(None, self.study.submit, trial, robot, raw)
+            return answered_message(trial, robot, participant)
+        except Refused as e:
+            return error_message(e)
+        except Exception as e:  # the answer's storing failed: the station must hear it, the server go on
+            logging.getLogger(__name__).exception("an answer could not be stored")
+            return error_message(Refused(None, None, f"the answer could not be stored ({type(e).__name__}: "
+                                                     f"{str(e)[:200]}); tell the experimenter, and submit again"))
 
     async def _rosbridge(self, conn: ServerConnection, authenticated: bool) -> None:
         session = RosbridgeSession(self.board, self._station_name(conn, "rosbridge"), authenticated,

@@ -12,10 +12,12 @@ from __future__ import annotations
 
 import dataclasses
 import signal
+import sys
 from pathlib import Path
 from typing import Callable
 
 
+from .. import machine
 from ..errors import LVCAError, Problem, ScenarioError, Terminated
 from ..master import Interrupted, ProgressCallback, RunResult
 from ..operators import LiveSource, live_robots
@@ -24,8 +26,8 @@ from ..run import RunHooks, replay_toml, run_to_folder
 from ..scenario import Scenario
 from .board import Board
 from .info import run_info
-from .pacing import Pacer, Publisher, ms_figures
-from .record import CommandLog
+from .pacing import Pacer, Publisher, lateness_warning, ms_figures
+from .record import CommandLog, EventLog
 
 #: the run folder's file of every command received
 COMMANDS = Path("live") / "commands.csv"
@@ -63,7 +65,27 @@ def station_figures(board: Board, robot: str) -> dict:
                                                                          "p99": None, "max": None},
         "state_to_send_ms": ms_figures(metrics.get("state_to_send", [])),
         "round_trip_ms": ms_figures(metrics.get("round_trip", [])),
+        "events": dict(seat.log),  # the research log: frames and events kept, frames refused
     }
+
+
+def robot_result(summary: dict, robot: str) -> dict | None:
+    """The ``ended`` frame's ``result`` of ``robot`` from the run's summary (docs/live-protocol.md, ended):
+    arrived and when (s), the final distance to its goal (m), its contacts (footprint overlap events with
+    robots and obstacles) and its minimum footprint separation to another robot (m, negative: overlap);
+    None without the robot's figures (no row)."""
+    entry = (summary.get("robots") or {}).get(robot)
+    if entry is None or not summary.get("rows_written"):
+        return None
+    reached = entry.get("completion_time")
+    pairs = [p for p in summary.get("pairs") or [] if robot in p["pair"]]
+    overlaps = (summary.get("footprint_overlaps") or {}).get("pairs") or []
+    contacts = sum(o["events"] for o in overlaps if robot in o["pair"])
+    contacts += (entry.get("obstacle_contacts") or {}).get("events", 0)
+    separations = [p["min_separation"] for p in pairs if p.get("min_separation") is not None]
+    return {"robot": robot, "arrived": reached is not None, "time_s": reached,
+            "goal_distance_m": entry.get("final_distance_to_goal"), "contacts": int(contacts),
+            "min_separation_m": min(separations) if separations else None}
 
 
 def ended_by(result: RunResult | None, error: BaseException | None) -> str:
@@ -85,12 +107,16 @@ class _Session(RunHooks):
     flush_every = 0.02
 
     def __init__(self, scenario: Scenario, out_dir: Path, board: Board, serve, host: str, port: int,
-                 state_rate: float, announce):
+                 state_rate: float, announce, stream=None):
         self.scenario, self.out_dir, self.board = scenario, Path(out_dir), board
         self.serve, self.host, self.port, self.state_rate, self.announce = serve, host, port, state_rate, announce
+        self.stream = stream
         self.pacer = Pacer(board, scenario.n_steps)
         self.server = None
+        self.reason: str | None = None
         self.log: CommandLog | None = None
+        self.events: EventLog | None = None
+        self.load_start = machine.load()
         self.address: tuple[str, int] | None = None
         self.listening: float | None = None  # board time (s) the server started to listen
         self.live = {}
@@ -98,6 +124,7 @@ class _Session(RunHooks):
     def units(self, units: list) -> list:
         # the folder is ready and the plants are loaded: from now on a station can take a robot
         self.log = CommandLog(run_file(self.out_dir, *COMMANDS.parts), self.board, lambda: self.pacer.t0)
+        self.events = EventLog(self.out_dir, self.board, lambda: self.pacer.t0)
         server = self.serve(self.board, run_info(self.scenario), self.host, self.port, self.state_rate)
         try:
             self.address = server.start()
@@ -107,16 +134,20 @@ class _Session(RunHooks):
         self.listening = self.board.clock()
         if self.announce is not None:
             self.announce(*self.address, sorted(self.board.seats))
-        return [self.pacer, *units, Publisher(self.board, self.log)]
+        return [self.pacer, *units, Publisher(self.board, self.log, self.events)]
 
     def heartbeat(self) -> int:
         return self.pacer.beats
 
     def summary(self, result: RunResult | None, error: BaseException | None) -> dict:
-        reason = ended_by(result, error)
-        self.stop(reason)
-        if self.log is not None:
-            self.log.close()
+        reason = self.reason = ended_by(result, error)
+        if result is None:
+            self.stop(reason)  # the watchdog's thread: the process ends after this summary
+        elif not self.board.ended.is_set():
+            self.board.finish(reason)  # the stations' ended, with each one's result, once the summary is known
+        for log in (self.log, self.events):
+            if log is not None:
+                log.close()
         if result is not None and 0 < result.rows < result.n_steps + 1:
             # the replay ends where the run did, so that it has the same rows
             short = dataclasses.replace(self.scenario, t_end=(result.rows - 1) * self.scenario.h)
@@ -135,19 +166,30 @@ class _Session(RunHooks):
             "stations": {name: station_figures(board, name) for name in sorted(board.seats)},
             "run_wall_time": paced,
         }
-        extra = {"live": self.live}
+        extra = {"live": self.live, "machine": machine.machine(self.load_start, machine.load())}
+        warning = lateness_warning(self.live["pacing"])
+        if warning is not None:
+            print(f"lvca: warning: {warning}", file=self.stream or sys.stderr, flush=True)
+            extra["warnings"] = [warning]
         if paced and result is not None and result.rows:
             # the lobby is no part of the run: its real-time factor is that of the paced steps
             extra["real_time_factor"] = (result.rows - 1) * self.scenario.h / paced
         return extra
 
-    def stop(self, reason: str) -> None:
-        """End the board and the server (once)."""
+    def stop(self, reason: str, results: dict | None = None) -> None:
+        """End the board and the server (once); ``results``: each live robot's ended result."""
         if not self.board.ended.is_set():
             self.board.finish(reason)
         if self.server is not None:
             server, self.server = self.server, None
-            server.stop(reason, str(self.out_dir))
+            server.stop(reason, str(self.out_dir), results)
+
+    def end(self, reason: str, results: dict | None) -> None:
+        """Send the stations ``ended`` but keep serving (a study's questionnaire); :meth:`stop` closes."""
+        if not self.board.ended.is_set():
+            self.board.finish(reason)
+        if self.server is not None:
+            self.server.end(reason, str(self.out_dir), results)
 
 
 def _server(board, info, host, port, state_rate):
@@ -159,7 +201,8 @@ def _server(board, info, host, port, state_rate):
 def run_live(scenario: Scenario, out_dir: Path, host: str = "127.0.0.1", port: int = 8765,
              state_rate: float = 50.0, live_names: list[str] | str | None = None,
              progress: ProgressCallback | None = None, log=None, *, guard: bool = False,
-             announce: Callable[[str, int, list[str]], None] | None = None, serve=None) -> tuple[RunResult, dict]:
+             announce: Callable[[str, int, list[str]], None] | None = None, serve=None,
+             board_options: dict | None = None, after: Callable[[dict], None] | None = None) -> tuple[RunResult, dict]:
     """Run ``scenario`` live into ``out_dir``; return the result (no rows) and the summary.
 
     Parameters
@@ -183,7 +226,13 @@ def run_live(scenario: Scenario, out_dir: Path, host: str = "127.0.0.1", port: i
         ``announce(host, port, live_robot_names)`` once the server listens.
     serve : callable, optional
         ``serve(board, info, host, port, state_rate)`` -> an object with ``start() ->
-        (host, port)`` and ``stop(reason, folder)``; default :class:`.server.LiveServer`.
+        (host, port)`` and ``stop(reason, folder, results)`` (and ``end``, the same without
+        closing, with ``after``); default :class:`.server.LiveServer`.
+    board_options : dict, optional
+        :class:`.board.Board`'s ``auto_start`` and ``station_start`` (a study's trial: both False).
+    after : callable, optional
+        ``after(summary)`` once the run has ended and the stations have their ``ended``, while
+        the server still serves (a study's questionnaire); the server closes when it returns.
 
     Raises
     ------
@@ -201,13 +250,19 @@ def run_live(scenario: Scenario, out_dir: Path, host: str = "127.0.0.1", port: i
                                      'no robot is live; give one [robots.operator] type = "live", or run '
                                      "lvca live --live NAMES (or --live all)")])
     sources = {r.name: r.source for r in scenario.robots if r.name in names}
-    board = Board(scenario.robot_names, {name: s.limits for name, s in sources.items()})
+    board = Board(scenario.robot_names, {name: s.limits for name, s in sources.items()}, **(board_options or {}))
     for name, source in sources.items():
         source.attach(board, name)
-    session = _Session(scenario, out_dir, board, serve or _server, host, port, state_rate, announce)
+    session = _Session(scenario, out_dir, board, serve or _server, host, port, state_rate, announce, log)
+    results = None
     try:
         result, summary = run_to_folder(scenario, Path(out_dir), progress=progress, guard=guard, log=log,
                                         hooks=session)
+        results = {name: robot_result(summary, name) for name in sorted(board.seats)}
+        if after is not None and session.server is not None:
+            session.end(session.reason or "the live session ended", results)
+            after(summary)
     finally:
-        session.stop("the live session ended")  # whatever happened, no station is left waiting
+        # whatever happened, no station is left waiting
+        session.stop(session.reason or "the live session ended", results)
     return result, summary
