@@ -402,6 +402,18 @@ def test_pilot_report_has_friedman_and_wilcoxon(tmp_path, capsys):
     metrics = {k[2] for k in got}
     assert "tlx" not in metrics and {"completion_time_s", "cut_integral_m", "force_rms_N"} <= metrics
     assert len(got) == 9 * 4 * len(metrics)
+    # four robots: a robot's contacts and separation are over its own pairs only, checked on the rows
+    trial = next(t for t in manifest["trials"] if t["condition"] == "none")
+    sig = _signals_by_hand(out / trial["folder"])
+    seats = list(trial["participants"])
+    summary = json.loads((out / trial["folder"] / "summary.json").read_text())
+    radius = {name: r["footprint_radius"] for name, r in summary["robots"].items()}
+    for robot, participant in trial["participants"].items():
+        gaps = {o: [math.hypot(sig[f"{robot}.x"][k] - sig[f"{o}.x"][k], sig[f"{robot}.y"][k] - sig[f"{o}.y"][k])
+                    - radius[robot] - radius[o] for k in range(len(sig["time"]))] for o in seats if o != robot}
+        assert got[(participant, trial["id"], "min_separation_m")] == pytest.approx(min(min(g) for g in gaps.values()))
+        assert got[(participant, trial["id"], "contacts_robot")] == sum(_edges([x < 0 for x in g]) for g in gaps.values())
+    assert max(got[(p, trial["id"], "contacts_robot")] for p in trial["participants"].values()) >= 1
     md = (out / "report.md").read_text()
     assert "None: every analysed trial gave its rows." in md and "nan" not in md.lower()
     # the Friedman row of the force and the Wilcoxon rows of its pairs, with numbers, recomputed here
@@ -417,3 +429,25 @@ def test_pilot_report_has_friedman_and_wilcoxon(tmp_path, capsys):
             p = sps.wilcoxon(table[:, i], table[:, j]).pvalue
             assert f"| force_rms_N | {a} | {b} | 12 | {np.count_nonzero(d)} | " in md
             assert f" | {p:.3g} | " in md
+
+
+def test_thinned_rows_integrate_on_their_grid(tmp_path):
+    # output_interval = 0.05 s: a row every 5 steps; the cut integral holds each row's gap over 0.05 s,
+    # and the arrival and contacts still come from the summary, which sees every step
+    from analysis.study.metrics import robot_metrics
+
+    spec = scenario("lvca")
+    spec["output_interval"] = 0.05
+    run_to_folder(oc.load_scenario(spec), tmp_path / "run")
+    s = _signals_by_hand(tmp_path / "run")
+    assert len(s["time"]) == round(T_END / 0.05) + 1
+    summary = json.loads((tmp_path / "run" / "summary.json").read_text())
+    arrivals = []
+    for robot in SEATS:
+        got = robot_metrics(tmp_path / "run", robot)
+        cut = sum(abs(s[f"{robot}.v_ref"][k] - s[f"{robot}.v_new"][k]) * 0.05 for k in range(len(s["time"]) - 1))
+        assert got["cut_integral_m"] == pytest.approx(cut, rel=1e-9)
+        reached = summary["robots"][robot]["completion_time"]
+        assert got["completion_time_s"] == (T_END if reached is None else reached)
+        arrivals += [] if reached is None else [reached]
+    assert any(round(t / H) % 5 for t in arrivals)  # an arrival between two recorded rows: to the step
