@@ -336,6 +336,7 @@ def test_missing_trials_are_reported_not_dropped(study):
     assert "| g2-t3 | 2 | 3 | no-force | P03, P04 | pending | not run yet |" in md
     # the tests use complete cases: P03 and P04 lack lvca and no-force
     assert "| cut_integral_m | 2 | 2 (P03, P04) |" in md
+    assert "The positions are not balanced over the conditions" in md  # position 1 holds lvca and none, no no-force
     assert "nan" not in md.lower()
 
 
@@ -416,6 +417,7 @@ def test_pilot_report_has_friedman_and_wilcoxon(tmp_path, capsys):
     assert max(got[(p, trial["id"], "contacts_robot")] for p in trial["participants"].values()) >= 1
     md = (out / "report.md").read_text()
     assert "None: every analysed trial gave its rows." in md and "nan" not in md.lower()
+    assert "Each condition is run 1 time(s) at each position: the positions are balanced" in md  # done-when #1
     # the Friedman row of the force and the Wilcoxon rows of its pairs, with numbers, recomputed here
     conds = [c["name"] for c in manifest["conditions"]]
     table = np.array([[got[(p, t["id"], "force_rms_N")] for c in conds for t in manifest["trials"]

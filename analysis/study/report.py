@@ -99,6 +99,20 @@ def _names(names: list[str], at_most: int = 8) -> str:
     return ", ".join(names[:at_most]) + (f" and {len(names) - at_most} more" if len(names) > at_most else "")
 
 
+def _balance(trials: list[dict], conditions: list[str], positions: list[int]) -> str:
+    """Whether each condition is run equally often at each position, in words."""
+    count = {(c, p): 0 for c in conditions for p in positions}
+    for t in trials:
+        key = (str(t["condition"]), int(t["position"]))
+        if key in count:
+            count[key] += 1
+    if count and len(set(count.values())) == 1:
+        return (f"Each condition is run {next(iter(count.values()))} time(s) at each position: the positions "
+                "are balanced over the conditions.")
+    return ("The positions are not balanced over the conditions (e.g. a single group, or a random order): "
+            "a difference between positions here holds the conditions' effect too.")
+
+
 def _test_cells(f: stats.FriedmanResult) -> list[str]:
     if f.note:
         return [f.note, "", "", ""]
@@ -182,7 +196,8 @@ def markdown(col: Collected, study_dir: Path, metrics: list[_Metric], conditions
 
     out += ["", "## Order effect", "",
             "The same metric by the trial's position in its group's sequence (1-based, practice not counted): "
-            "Friedman across positions (complete cases), and the mean over the participants at each position.", "",
+            "Friedman across positions (complete cases), and the mean over the participants at each position. "
+            + _balance(trials, conditions, positions), "",
             "| metric | n | χ² | df | p | Kendall's W | " + " | ".join(f"mean at {p}" for p in positions) + " |",
             "|---|---|---|---|---|---|" + "---|" * len(positions)]
     for mt in metrics:
