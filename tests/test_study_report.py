@@ -18,6 +18,7 @@ import orchestrator as oc
 from analysis.study import stats, write_report
 from analysis.study.metrics import DEAD_BAND, StudyReportError, steering_reversals
 from orchestrator.run import run_to_folder
+from orchestrator.study.questionnaire import check_answer, definition
 
 # ---------------------------------------------------------------- statistics
 
@@ -215,8 +216,7 @@ def study(tmp_path_factory) -> Path:
             trials.append({"id": tid, "group": g["group"], "position": pos, "repetition": 1, "condition": cond,
                            "participants": dict(zip(SEATS, g["participants"])), "seed": 1, "folder": folder,
                            "status": status})
-    questionnaire = {"tlx": "raw", "scales": [], "pairs": [],
-                     "items": [{"index": 0, "text": "The force helped me (1-7)", "min": 1, "max": 7}]}
+    questionnaire = definition("raw", ["The force helped me (1-7)"])
     manifest = {"format": "lvca-study/1", "protocol": "/nowhere/protocol.toml", "protocol_text": "",
                 "scenario": "/nowhere/tiny.toml", "pilot": False, "seed": 3, "seats": SEATS,
                 "conditions": [{"name": c, "set": {}} for c in CONDITIONS], "questionnaire": questionnaire,
@@ -224,10 +224,11 @@ def study(tmp_path_factory) -> Path:
     (out / "study.json").write_text(json.dumps(manifest), encoding="utf-8")
     q = out / "questionnaires" / "g1-t1"
     q.mkdir(parents=True)
-    (q / "P01.json").write_text(json.dumps({
-        "participant": "P01", "trial": "g1-t1", "robot": "robot1", "condition": "lvca", "submitted": "2026-01-01T10:00:00",
-        "tlx": {"mental": 40, "physical": 30, "temporal": 50, "performance": 45, "effort": 55, "frustration": 35},
-        "tlx_weights": None, "tlx_score": 42.5, "items": [{"text": "The force helped me (1-7)", "value": 6}]}))
+    ratings = {"mental": 40, "physical": 30, "temporal": 50, "performance": 45, "effort": 55, "frustration": 35}
+    answer = check_answer(questionnaire, {"tlx": ratings, "items": [6]})  # as the study stores it
+    assert answer["tlx_score"] == 42.5
+    (q / "P01.json").write_text(json.dumps({"participant": "P01", "trial": "g1-t1", "robot": "robot1",
+                                            "condition": "lvca", "submitted": "2026-01-01T10:00:00", **answer}))
     # P03 answered after the interrupted trial: a missing trial gives no row, its answer neither
     q = out / "questionnaires" / "g2-t2"
     q.mkdir(parents=True)
