@@ -1,4 +1,6 @@
 // The lobby: one line per robot; a free live robot can be taken, any robot can be watched (clicked).
+// In a study's trial (S.study, from /api/session's "study", set by questionnaire.js) it shows the
+// trial and each seat's participant ("robot1 — P05"), and no Start button: the experimenter starts.
 import { S, $ } from "./state.js";
 
 let onTake = () => {};
@@ -17,7 +19,8 @@ export function renderLobby() {
     sw.style.background = r.color;
     const name = document.createElement("span");
     name.className = "robot-name";
-    name.textContent = r.name;
+    const participant = S.study && S.study.seats ? S.study.seats[r.name] : undefined;
+    name.textContent = participant === undefined ? r.name : `${r.name} — ${participant}`;
     const state = document.createElement("span");
     state.className = "state";
     li.append(sw, name, state);
@@ -35,8 +38,33 @@ export function renderLobby() {
   $("done").hidden = !held;
   $("done").disabled = !!S.doneSent;
   $("release").hidden = !held;
-  $("start").hidden = S.mode !== "live";
+  $("start").hidden = S.mode !== "live" || !!S.study;
+  renderStudy();
   renderLobbyStates();
+}
+
+let shownStatus = null;  // the run status the trial's line was drawn for
+
+// the trial's line above the robots: its label, and who starts it
+function renderStudy() {
+  shownStatus = S.status;
+  let line = $("study-trial");
+  if (!S.study) { if (line) line.remove(); return; }
+  if (!line) {
+    line = document.createElement("div");
+    line.id = "study-trial";
+    line.style.cssText = "font-size: 14px; margin: 0 0 6px; line-height: 1.35;";
+    $("robots").before(line);
+  }
+  line.textContent = "";
+  const label = document.createElement("b");
+  label.textContent = S.study.practice ? `${S.study.trial} (practice)` : S.study.trial;
+  const how = document.createElement("div");
+  how.className = "small";
+  how.textContent = S.status === "waiting"
+    ? "Take the robot of your seat; the experimenter starts the trial."
+    : S.status === "running" ? "The trial is running." : "The trial is over.";
+  line.append(label, how);
 }
 
 export function renderLobbyStates() {
@@ -62,4 +90,5 @@ export function renderLobbyStates() {
     li.classList.toggle("selected", name === S.selected);
   }
   $("start").disabled = S.status !== "waiting" || !!S.ended;
+  if (S.study && S.status !== shownStatus) renderStudy();
 }
