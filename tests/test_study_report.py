@@ -229,6 +229,10 @@ def study(tmp_path_factory) -> Path:
     assert answer["tlx_score"] == 42.5
     (q / "P01.json").write_text(json.dumps({"participant": "P01", "trial": "g1-t1", "robot": "robot1",
                                             "condition": "lvca", "submitted": "2026-01-01T10:00:00", **answer}))
+    # P02's answer after its second trial is damaged: listed, not counted, no row
+    q = out / "questionnaires" / "g1-t2"
+    q.mkdir(parents=True)
+    (q / "P02.json").write_text(json.dumps({"participant": "P02", "trial": "g1-t2", "tlx_score": 150, "items": []}))
     # P03 answered after the interrupted trial: a missing trial gives no row, its answer neither
     q = out / "questionnaires" / "g2-t2"
     q.mkdir(parents=True)
@@ -349,6 +353,7 @@ def test_answers_give_tlx_and_item_rows(study):
     md = (study / "report.md").read_text()
     assert "1 answer(s) found of 8 expected" in md and "`item1`: The force helped me (1-7)" in md
     assert "1 answer(s) of missing trials left out" in md
+    assert "- could not be read: " in md and "g1-t2/P02.json: tlx_score = 150, expected a number 0-100" in md
 
 
 def test_report_has_the_tests_and_the_figures(study):
@@ -454,3 +459,22 @@ def test_thinned_rows_integrate_on_their_grid(tmp_path):
         assert got["completion_time_s"] == (T_END if reached is None else reached)
         arrivals += [] if reached is None else [reached]
     assert any(round(t / H) % 5 for t in arrivals)  # an arrival between two recorded rows: to the step
+
+
+def test_a_study_not_yet_run_reports_its_trials_missing(tmp_path):
+    trials = [{"id": f"g1-t{i}", "group": 1, "position": i, "repetition": 1, "condition": c,
+               "participants": {"robot1": "P01", "robot2": "P02"}, "seed": i, "folder": f"trials/g1-t{i}-{c}",
+               "status": "pending"} for i, c in enumerate(CONDITIONS, 1)]
+    manifest = {"format": "lvca-study/1", "pilot": False, "seats": SEATS, "questionnaire": definition("raw", []),
+                "conditions": [{"name": c, "set": {}} for c in CONDITIONS], "trials": trials, "practice": [],
+                "groups": [{"group": 1, "participants": ["P01", "P02"], "order": CONDITIONS}]}
+    (tmp_path / "study.json").write_text(json.dumps(manifest))
+    bad = tmp_path / "questionnaires" / "g1-t1"
+    bad.mkdir(parents=True)
+    (bad / "P01.json").write_text("{not json")
+    written = write_report(tmp_path)
+    assert [p.name for p in written] == ["results.csv", "report.md"]
+    assert (tmp_path / "results.csv").read_text() == "participant,group,condition,position,trial,metric,value\n"
+    md = (tmp_path / "report.md").read_text()
+    assert md.count("| pending | not run yet |") == 3 and "No metric: no trial gave a row." in md
+    assert "1 answer(s) of missing trials left out" in md
