@@ -355,3 +355,84 @@ def test_live_station_waits_at_zero_says_done_once_asked_and_shows_a_lost_server
             page.close()
             other.close()
     assert [e for e in errors if "WebSocket" not in e] == []  # the reconnection attempts fail, as they should
+
+
+CROSSING = """
+name = "crossing"
+h = 0.01
+t_end = 9.0
+[filter]
+method = "none"
+[[obstacles]]
+name = "post"
+center = [0.0, 0.6]
+radius = 0.25
+[defaults]
+fmu = "{fmus}/2.0/Unicycle.fmu"
+[[robots]]
+name = "left"
+goal = [3.0, 0.0]
+[robots.parameters]
+x0 = -2.0
+y0 = 0.0
+theta0 = 0.0
+[robots.operator]
+type = "scripted"
+v_ref = 0.5
+omega_ref = 0.0
+[[robots]]
+name = "right"
+goal = [-3.0, 0.1]
+[robots.parameters]
+x0 = 2.0
+y0 = 0.1
+theta0 = 3.141592653589793
+[robots.operator]
+type = "scripted"
+v_ref = 0.5
+omega_ref = 0.0
+"""
+
+
+def test_playback_marks_overlaps_and_stalls_on_the_timeline_and_says_live(browser, tmp_path):
+    (tmp_path / "crossing.toml").write_text(CROSSING)
+    run = tmp_path / "run"
+    result, _ = run_to_folder(load_scenario(tmp_path / "crossing.toml"), run)
+    assert result.error is None
+    summary = json.loads((run / "summary.json").read_text())
+    summary["live"] = {"robots": ["right"]}  # as `lvca live --live right` writes it
+    summary["robots"]["left"]["stall"] = {"start": 6.0, "duration": 2.0, "binding": "right"}
+    (run / "summary.json").write_text(json.dumps(summary))
+    server = ViewServer(run, port=0)
+    server.start()
+    errors: list[str] = []
+    page = _page(browser, errors)
+    try:
+        page.goto(server.url)
+        page.wait_for_function("document.querySelectorAll('#marks span').length > 0")
+        marks = page.evaluate("S.run.marks")
+        spans = page.evaluate("""[...document.querySelectorAll('#marks span')].map(e => ({kind: e.dataset.kind,
+            left: parseFloat(e.style.left), width: parseFloat(e.style.width), title: e.title,
+            cls: e.className}))""")
+        slider = page.locator("#time").bounding_box()
+        strip = page.locator("#marks").bounding_box()
+        states = page.evaluate("[...document.querySelectorAll('#robots li')].map(li => li.querySelector('.state').textContent)")
+        _keep(page, tmp_path, "view_marks.png")
+        stall = [i for i, m in enumerate(marks) if m["kind"] == "stall"][0]
+        page.locator("#marks span").nth(stall).click()
+        frame_t = page.evaluate("S.run.times[S.frame]")
+    finally:
+        page.close()
+        server.stop()
+    assert errors == []
+    assert states == ["modelled", "live"]
+    assert {m["kind"] for m in marks} == {"overlap", "contact", "stall"}
+    assert [s["kind"] for s in spans] == [m["kind"] for m in marks]
+    t_end = 9.0
+    for s, m in zip(spans, marks):
+        assert s["left"] == pytest.approx(100 * m["t0"] / t_end, abs=1e-3)  # CSS keeps some 6 digits
+        assert s["width"] == pytest.approx(100 * (m["t1"] - m["t0"]) / t_end, abs=1e-3)
+        assert s["cls"] == ("stall" if m["kind"] == "stall" else "overlap")
+    assert "left stalled (held back by right): 6.00–8.00 s" in spans[stall]["title"]
+    assert abs(strip["x"] - slider["x"]) < 2 and abs(strip["width"] - slider["width"]) < 2  # under the slider
+    assert frame_t == pytest.approx(6.0, abs=0.021)  # a click on a mark goes to its start

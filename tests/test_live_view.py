@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import gzip
 import json
+import math
 import signal
 import socket
 import subprocess
@@ -314,3 +315,108 @@ def test_cli_says_when_the_port_is_taken(run_dir):
         p = _lvca("view", run_dir, "--no-browser", "--port", port)
     assert p.returncode == 2
     assert f"cannot listen on 127.0.0.1:{port}" in p.stderr and "--port" in p.stderr
+
+
+# -- live robots and the timeline's marks (issue 21) -----------------------------------------
+
+CROSSING = """
+name = "crossing"
+h = 0.01
+t_end = 9.0
+[filter]
+method = "none"
+[[obstacles]]
+name = "post"
+center = [0.0, 0.6]
+radius = 0.25
+[defaults]
+fmu = "{fmus}/2.0/Unicycle.fmu"
+[[robots]]
+name = "left"
+goal = [3.0, 0.0]
+[robots.parameters]
+x0 = -2.0
+y0 = 0.0
+theta0 = 0.0
+[robots.operator]
+type = "scripted"
+v_ref = 0.5
+omega_ref = 0.0
+[[robots]]
+name = "right"
+goal = [-3.0, 0.1]
+[robots.parameters]
+x0 = 2.0
+y0 = 0.1
+theta0 = 3.141592653589793
+[robots.operator]
+type = "scripted"
+v_ref = 0.5
+omega_ref = 0.0
+"""
+
+
+@pytest.fixture(scope="module")
+def crossing(tmp_path_factory):
+    """Two robots driven straight through each other, with no filter; right grazes the post."""
+    base = tmp_path_factory.mktemp("crossing")
+    (base / "crossing.toml").write_text(CROSSING)
+    out = base / "run"
+    result, _ = run_to_folder(load_scenario(base / "crossing.toml"), out)
+    assert result.error is None
+    return out
+
+
+def _brute_stretches(times, on):
+    out, start = [], None
+    for i, flag in enumerate(on):
+        if flag and start is None:
+            start = i
+        if not flag and start is not None:
+            out.append((float(times[start]), float(times[i - 1])))
+            start = None
+    if start is not None:
+        out.append((float(times[start]), float(times[-1])))
+    return out
+
+
+def test_marks_are_every_overlap_and_contact_of_the_rows_and_the_summary_stalls(crossing, tmp_path):
+    import shutil
+
+    folder = tmp_path / "run"
+    shutil.copytree(crossing, folder)
+    summary = json.loads((folder / "summary.json").read_text())
+    summary["robots"]["left"]["stall"] = {"start": 1.0, "duration": 0.5, "binding": "post", "binding_kind": "obstacle",
+                                          "distance": 0.4}
+    (folder / "summary.json").write_text(json.dumps(summary))
+    sig = read_signals(folder)
+    t = sig["time"]
+    # brute force, row by row: footprints 0.3 m (the default) each
+    pair = [math.hypot(sig["left.x"][i] - sig["right.x"][i], sig["left.y"][i] - sig["right.y"][i]) < 0.6
+            for i in range(len(t))]
+    post = {name: [math.hypot(sig[f"{name}.x"][i], sig[f"{name}.y"][i] - 0.6) - 0.25 < 0.3 for i in range(len(t))]
+            for name in ("left", "right")}
+    want = [{"kind": "overlap", "robots": ["left", "right"], "t0": a, "t1": b} for a, b in _brute_stretches(t, pair)]
+    for name in ("left", "right"):
+        want += [{"kind": "contact", "robots": [name], "obstacle": "post", "t0": a, "t1": b}
+                 for a, b in _brute_stretches(t, post[name])]
+    want.append({"kind": "stall", "robots": ["left"], "t0": 1.0, "t1": 1.5, "binding": "post"})
+    got = read_run(folder)["marks"]
+    assert sorted(map(json.dumps, got)) == sorted(map(json.dumps, want))
+    assert [m["t0"] for m in got] == sorted(m["t0"] for m in got)
+    kinds = {m["kind"] for m in got}
+    assert kinds == {"overlap", "contact", "stall"}, got  # the run does cross, and right grazes the post
+    assert read_summary(folder)["footprint_overlaps"]["events"] == sum(m["kind"] == "overlap" for m in got)
+
+
+def test_a_live_run_labels_its_live_robots_from_its_summary(run_dir, tmp_path):
+    import shutil
+
+    folder = tmp_path / "run"
+    shutil.copytree(run_dir, folder)
+    # `lvca live --live right`: scenario.toml keeps right's modelled operator, summary.json says live
+    summary = json.loads((folder / "summary.json").read_text())
+    summary["live"] = {"robots": ["right"]}
+    (folder / "summary.json").write_text(json.dumps(summary))
+    assert {r["name"]: r["live"] for r in read_run(folder)["info"]["robots"]} == {"left": False, "right": True}
+    assert {r["name"]: r["live"] for r in read_run(run_dir)["info"]["robots"]} == {"left": False, "right": False}

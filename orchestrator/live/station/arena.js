@@ -121,11 +121,13 @@ export function drawArena() {
 
   // robots: footprint disc, dashed safety disc, heading; the own robot ringed in black
   const labels = [];
+  S.arenaAt = {};  // each robot's centre on the canvas (CSS px), for the tests
   for (const s of S.robots) {
     const r = S.byName[s.name];
     if (!r || s.x === null || s.y === null) continue;
     const cx = X(s.x), cy = Y(s.y), fr = k * (s.footprint_radius || r.footprint_radius);
     const mine = s.name === S.own || (S.mode === "view" && s.name === S.selected);
+    S.arenaAt[s.name] = [cx, cy];
     ctx.setLineDash([6, 4]);
     ctx.strokeStyle = r.color;
     ctx.lineWidth = 1.2;
@@ -156,7 +158,7 @@ export function drawArena() {
 // and red rings on whatever its footprint overlaps
 function drawCues(ctx, X, Y, k) {
   const you = S.you;
-  if (!you || !S.own || S.mode !== "live") return;
+  if (!you || !S.own || S.mode !== "live" || S.ended) { S.freeArrow = null; return; }
   const me = S.robots.find((r) => r.name === S.own);
   if (!me || me.x === null) return;
   const meInfo = S.byName[S.own] || {};

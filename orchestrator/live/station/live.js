@@ -8,6 +8,7 @@ import { setupKeys, steer, rumble } from "./input.js";
 import { setupTouch } from "./touch.js";
 import { logEvent, flushLog, logError, setupLog } from "./log.js";
 import { renderCues, renderLate, trackState, showResult } from "./cues.js";
+import { allowed } from "./panel.js";
 
 const SEND_HZ = 50;        // commands per s while a robot is held
 const TRAIL_STEP = 0.01;   // m, a live trail point every this much motion
@@ -201,7 +202,7 @@ function onState(msg) {
   }
   const sel = msg.robots.find((r) => r.name === S.selected);
   if (sel) {
-    S.history.push([msg.t, sel.v_ref, sel.v_new, sel.v]);
+    S.history.push([msg.t, sel.v_ref, allowed(sel.v_new, sel.v_ref), sel.v]);
     while (S.history.length && S.history[0][0] < msg.t - CHART_SPAN) S.history.shift();
   }
   S.free = msg.robots.filter((r) => S.byName[r.name] && S.byName[r.name].live && !r.taken).map((r) => r.name);

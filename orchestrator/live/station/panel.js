@@ -41,7 +41,7 @@ export function drawBars() {
   $("scale-max").textContent = `+${fmt(vMax)}`;
   for (const key of ["v_ref", "v_new", "v"]) {
     const bar = $("bar-" + key);
-    const v = r ? r[key] : null;
+    const v = !r ? null : key === "v_new" ? allowed(r.v_new, r.v_ref) : r[key];
     const fill = bar.querySelector(".fill");
     const frac = v === null || !isFinite(v) ? 0 : Math.max(-1, Math.min(1, v / vMax));
     fill.style.left = (50 + Math.min(0, frac) * 50) + "%";
@@ -103,7 +103,7 @@ export function drawChart() {
     const t = S.run.times;
     rows = [];
     const lo = frameAt(t[S.frame] - CHART_SPAN);
-    for (let i = lo; i <= S.frame; i++) rows.push([t[i], d.v_ref[i], d.v_new[i], d.v[i]]);
+    for (let i = lo; i <= S.frame; i++) rows.push([t[i], d.v_ref[i], allowed(d.v_new[i], d.v_ref[i]), d.v[i]]);
   } else {
     rows = S.history;
   }
@@ -149,21 +149,34 @@ export function drawChart() {
   }
 }
 
+// m/s: the speed the filter allows, v_new kept between 0 and the command v_ref. The paper's cut
+// never leaves that interval; the safe variant's hold does, to brake: it commands against the
+// motion (v_new = -0.4 m/s while the robot still rolls forward at 0.25 m/s after a stop), which
+// is no speed the operator is allowed but the brake. The tooltip keeps the raw v_new.
+export function allowed(vNew, vRef) {
+  if (vNew === null || vNew === undefined || vRef === null || vRef === undefined) return vNew;
+  return Math.max(Math.min(0, vRef), Math.min(Math.max(0, vRef), vNew));
+}
+
 // Why the actual speed can read 0.5 m/s while the allowed one reads 0: the robot's motors brake
 // at their limit (the paper's plant takes some 1.4 s from 0.5 m/s to rest), so after a stop, a
-// cut or the dead-man the actual speed lags; and once the run has ended the bars keep its last
-// state, which Done (a last stop, then the end at the next step) leaves mid-brake. Say which.
+// cut or the dead-man the actual speed lags (and the safe variant commands the brake, above);
+// once the run has ended the bars keep its last state, which Done (a last stop, then the end at
+// the next step) leaves mid-brake. Say which.
 function note(r) {
   const el = $("note");
   let text = "";
-  if (r && isFinite(r.v) && isFinite(r.v_new) && r.v !== null && r.v_new !== null) {
+  $("bar-v_new").title = "v_new: the speed the filter allows (LVCA's output, the robot's input)" +
+    (r && r.v_new !== null && r.v_new !== allowed(r.v_new, r.v_ref) ? `; now v_new = ${fmt(r.v_new)} m/s: the filter brakes` : "");
+  if (r && r.v !== null && r.v_new !== null && isFinite(r.v) && isFinite(r.v_new)) {
+    const a = allowed(r.v_new, r.v_ref);
     // faster than allowed, or moving against the allowed direction
-    const braking = Math.abs(r.v) > Math.abs(r.v_new) + BRAKING || (r.v * r.v_new < 0 && Math.abs(r.v) > BRAKING);
+    const braking = Math.abs(r.v) > Math.abs(a) + BRAKING || (r.v * a < 0 && Math.abs(r.v) > BRAKING);
     if (S.ended && S.mode === "live") {
       text = `The run has ended: the bars show its last state (t = ${fmt(S.t)} s)` +
         (braking ? `, when the robot was still braking from ${fmt(r.v)} m/s.` : ".");
     } else if (braking) {
-      text = `Still slowing down: allowed ${fmt(r.v_new)} m/s, actual ${fmt(r.v)} m/s (the motors brake at their limit).`;
+      text = `Still slowing down: allowed ${fmt(a)} m/s, actual ${fmt(r.v)} m/s (the robot brakes as hard as its motors can).`;
     }
   }
   el.textContent = text;

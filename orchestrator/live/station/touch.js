@@ -11,7 +11,7 @@ export function isTouch() {
 
 export function setupTouch() {
   const touch = isTouch();
-  document.body.classList.toggle("touch", touch);
+  document.body.classList.toggle("touch-device", touch);
   $("touch").hidden = !touch;
   $("help-touch").hidden = !touch;
   for (const b of document.querySelectorAll("#touch [data-key]")) {
