@@ -17,6 +17,7 @@ import re
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -93,11 +94,27 @@ def _pump(stream, lines: list, found: queue.Queue) -> None:
     found.put(None)
 
 
+def _wait(page, predicate: str, timeout: float = 60.0) -> None:
+    """page.wait_for_function across the page's own reloads (it rejoins the next trial by reloading):
+    a predicate whose page navigated away is asked again on the new page."""
+    from playwright.sync_api import Error
+
+    deadline = time.monotonic() + timeout
+    while True:
+        left = deadline - time.monotonic()
+        assert left > 0, f"timed out waiting for {predicate}"
+        try:
+            page.wait_for_function(predicate, timeout=left * 1000)
+            return
+        except Error as e:
+            if "context was destroyed" not in str(e) and "navigat" not in str(e):
+                raise
+
+
 def _answer(page, trial: str, ratings, item: int) -> None:
     """Wait for the questionnaire of ``trial`` (its label), fill it in the way a person does, submit."""
-    page.wait_for_function(f"document.querySelector('#questionnaire h2') && "
-                           f"document.querySelector('#questionnaire h2').textContent.startsWith({trial.capitalize()!r})",
-                           timeout=60_000)
+    _wait(page, f"document.querySelector('#questionnaire h2') && "
+                f"document.querySelector('#questionnaire h2').textContent.startsWith({trial.capitalize()!r})")
     assert page.locator("#questionnaire input[type=range]").count() == 6
     _keep(page, page.context.tmp_path, f"study_questionnaire_{trial[-1]}.png")
     keys = page.evaluate("S.questionnaire.scales.map((s) => s.key)")
@@ -130,17 +147,17 @@ def test_a_live_study_in_chromium_takes_the_tlx_after_each_trial_into_results_cs
         url = found.get(timeout=60)
         assert url is not None, "".join(lines)
         page.goto(url + "?robot=me")  # the seat's station: it takes its robot
-        page.wait_for_function("S.study && S.study.id === 'g1-t1'", timeout=20_000)
+        _wait(page, "window.S && S.study && S.study.id === 'g1-t1'")
         lobby = page.locator("#robots li[data-robot='me'] .robot-name").inner_text()
         assert lobby == "me — Ann"
         assert page.locator("#start").is_hidden()  # the experimenter starts a study's trial
         assert "trial 1" in page.locator("#study-trial").inner_text()
-        page.wait_for_function("S.ended !== null", timeout=60_000)
+        _wait(page, "window.S && S.ended !== null")
         _answer(page, "trial 1", *ANSWERS[0])
         _keep(page, tmp_path, "study_thanks.png")
         # the page finds the next trial by itself, reloads and takes the seat's robot again
-        page.wait_for_function("S.study && S.study.id === 'g1-t2' && S.own === 'me'", timeout=60_000)
-        page.wait_for_function("S.ended !== null", timeout=60_000)
+        _wait(page, "window.S && S.study && S.study.id === 'g1-t2' && S.own === 'me'")
+        _wait(page, "window.S && S.ended !== null")
         _answer(page, "trial 2", *ANSWERS[1])
         assert proc.wait(timeout=60) == 0, "".join(lines)
     finally:
@@ -148,7 +165,8 @@ def test_a_live_study_in_chromium_takes_the_tlx_after_each_trial_into_results_cs
         if proc.poll() is None:
             proc.kill()
             proc.wait()
-    assert errors == []
+    # between two trials no server listens for a moment: the page's look for the next one fails, as it may
+    assert [e for e in errors if "ERR_CONNECTION_REFUSED" not in e] == []
 
     report = subprocess.run([sys.executable, "-m", "orchestrator.cli", "study", "report", str(out)],
                             capture_output=True, text=True, timeout=120)
