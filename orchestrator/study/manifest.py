@@ -19,8 +19,6 @@ from . import design
 
 FORMAT = "lvca-study/1"
 MANIFEST = "study.json"
-#: what a study folder may hold besides the manifest (``report`` files are helper B's: results.csv...)
-STUDY_ENTRIES = ("trials", "questionnaires", "results.csv", "report.md", "figures")
 
 
 class StudyRefused(LVCAError):

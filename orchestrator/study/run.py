@@ -25,6 +25,7 @@ import sys
 import threading
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable
 
 from ..errors import OutputError
 from ..master import Interrupted
@@ -52,6 +53,8 @@ class LiveOptions:
     state_rate: float = 50.0
     #: start each trial once every seat is taken, instead of on Enter
     auto_start: bool = False
+    #: ``on_listen(host, port)`` each time a trial's server listens (a program driving the stations)
+    on_listen: Callable[[str, int], None] | None = None
 
 
 def trial_scenarios(protocol: Protocol, manifest: dict) -> dict:
@@ -174,7 +177,9 @@ def run_study(protocol: Protocol, out: Path, *, pilot: bool, live: LiveOptions |
     hook = _TestSignal(os.environ[TEST_SIGNAL_ENV]) if os.environ.get(TEST_SIGNAL_ENV) else None
     n_trials, n_practice = len(manifest["trials"]), len(manifest["practice"])
     current, notes = None, _Notes(log)
+    live = live or LiveOptions()
     keys = None if pilot else _Keys(stdin or sys.stdin, log)
+    announce = _announcer(live, log)
     try:
         for trial in order:
             if trial["status"] == "done":
@@ -200,7 +205,7 @@ def run_study(protocol: Protocol, out: Path, *, pilot: bool, live: LiveOptions |
                                                 guard=True, log=notes)
             else:
                 result, summary = _run_live(protocol, manifest, trial, scenarios[trial["id"]], out, head,
-                                            f"{kind} {number} of {total}", live or LiveOptions(), log, keys,
+                                            f"{kind} {number} of {total}", live, log, keys, announce,
                                             quiet, progress)
             trial["run_status"] = summary.get("status")
             asked = (summary.get("study") or {}).get("questionnaire")
@@ -278,7 +283,7 @@ class _Notes:
         self.log.flush()
 
 
-def _run_live(protocol, manifest, trial, scenario, out, head, trial_label, live: LiveOptions, log, keys,
+def _run_live(protocol, manifest, trial, scenario, out, head, trial_label, live: LiveOptions, log, keys, announce,
               quiet, progress):
     """One live trial: announce it, wait for the experimenter (Enter) or the seats (--auto-start), run it,
     and store each participant's answers; Enter after the run skips the answers not given."""
@@ -309,7 +314,7 @@ def _run_live(protocol, manifest, trial, scenario, out, head, trial_label, live:
                                      "position": trial["position"], "practice": trial.get("practice", False)},
                               questionnaire=manifest["questionnaire"] if asks else None, on_answer=on_answer,
                               host=live.host, port=live.port, token=live.token, allow_origins=live.allow_origins,
-                              state_rate=live.state_rate, progress=progress, announce=_announcer(live, log),
+                              state_rate=live.state_rate, progress=progress, announce=announce,
                               start=start, skip=skip, guard=True, log=log)
     finally:
         keys.expect([])
@@ -331,25 +336,41 @@ class _Keys:
     def expect(self, events: list[threading.Event]) -> None:
         with self._lock:
             self._events = list(events)
+            closed = self.closed
+        if events and closed:
+            self._closed_note()
         if events and self._thread is None:
             self._thread = threading.Thread(target=self._read, name="lvca-study-keys", daemon=True)
             self._thread.start()
 
+    closed = False
+
+    def _closed_note(self) -> None:
+        print("lvca study: stdin is closed: Enter can no longer start a trial nor skip its questionnaires; "
+              "stop with Ctrl-C and use --auto-start", file=self.log, flush=True)
+
     def _read(self) -> None:
         while True:
-            line = self.stdin.readline()
-            if not line:
-                print("lvca study: stdin is closed: Enter can no longer start a trial; stop with Ctrl-C and "
-                      "use --auto-start", file=self.log, flush=True)
-                return
+            try:
+                line = self.stdin.readline()
+            except (OSError, ValueError):  # a closed or unreadable stdin: as at its end
+                line = ""
             with self._lock:
-                pending = [e for e in self._events if not e.is_set()]
-                if pending:
-                    pending[0].set()
+                if not line:
+                    self.closed = True
+                    waiting = any(not e.is_set() for e in self._events)
+                else:
+                    pending = [e for e in self._events if not e.is_set()]
+                    if pending:
+                        pending[0].set()
+            if not line:
+                if waiting:
+                    self._closed_note()
+                return
 
 
 def _announcer(live: LiveOptions, log):
-    said = set()
+    said: set[str] = set()
 
     def announce(host: str, port: int, names) -> None:
         from ..live.access import Access
@@ -359,4 +380,6 @@ def _announcer(live: LiveOptions, log):
         if url not in said:  # the same server and URL for every trial: said once
             said.add(url)
             print(f"lvca study: stations at {url}", file=log, flush=True)
+        if live.on_listen is not None:
+            live.on_listen(host, port)
     return announce
