@@ -110,9 +110,9 @@ def test_a_bad_set_is_the_protocols_problem_naming_the_condition_and_the_scenari
 def test_a_robots_key_problem_names_the_set_key_and_the_robot(tmp_path):
     path = _write(tmp_path, "participants = 4",
                   '[[conditions]]\nname = "slow"\nset = { "robots.operator.reaction_delay" = -0.5 }\n')
-    problems = _problems(path)
-    assert problems and all(p.key == "conditions[0] (slow) set.robots.operator.reaction_delay" for p in problems)
-    assert "robots[0].operator.reaction_delay" in problems[0].message
+    (p,) = _problems(path)  # said once for the four robots
+    assert p.key == "conditions[0] (slow) set.robots.operator.reaction_delay" and p.value == -0.5
+    assert "robots[0].operator.reaction_delay" in p.message and p.message.endswith("the same in 3 more robot(s)")
 
 
 def test_a_layout_set_must_be_a_known_layout(tmp_path):
@@ -147,6 +147,15 @@ def test_a_robots_key_goes_into_every_robot():
     assert [r["operator"]["reaction_delay"] for r in out["robots"]] == [0.3] * 4
     assert [r["operator"]["seed"] for r in out["robots"]] == [1, 2, 3, 4]  # the rest of the table stays
     assert all(r["delays"]["command"]["delay"] == 0.1 for r in out["robots"])
+    short = apply_set(_paper(), {"delays.command.delay": 0.05}, 1)  # a robot key without a top-level table
+    assert all(r["delays"] == {"command": {"delay": 0.05}} for r in short["robots"]) and "delays" not in short
+
+
+def test_a_delays_key_problem_names_the_set_key(tmp_path):
+    path = _write(tmp_path, "participants = 4",
+                  '[[conditions]]\nname = "late"\nset = { "delays.command.delay" = -0.1 }\n')
+    problems = _problems(path)
+    assert problems and all(p.key == "conditions[0] (late) set.delays.command.delay" for p in problems)
 
 
 def test_a_layout_places_the_robots_and_random_draws_from_the_trial_seed():

@@ -3,7 +3,8 @@
 ``set = { "filter.k_v" = 0.0, "delays.command.delay" = 0.1 }`` sets keys of the scenario
 as tomllib reads it, creating the tables on the way (``"haptic.passivity"`` without a
 ``[haptic]`` table makes one). A key ``robots.KEY`` sets ``KEY`` in every robot
-(``"robots.operator.reaction_delay" = 0.3``). ``layout = "corners" | "circle" | "grid" |
+(``"robots.operator.reaction_delay" = 0.3``), and so does ``delays.KEY``, a robot key that has no
+top-level table (``"delays.command.delay" = 0.1`` is ``"robots.delays.command.delay"``). ``layout = "corners" | "circle" | "grid" |
 "random"`` (with ``layout_size`` in m, the layout's size as ``lvca new`` takes it) places the
 robots anew (:func:`orchestrator.scenario.layouts.place`), each trial from its own seed: the
 start poses go into the project's plant parameters ``x0``, ``y0``, ``theta0`` and the goals
@@ -71,6 +72,8 @@ def apply_set(raw: dict, table: dict, seed: int) -> dict:
         if key in LAYOUT_KEYS:
             continue
         parts = key.split(".")
+        if parts[0] == "delays" and len(parts) > 1:  # a robot key (no top-level one): in every robot
+            parts = ["robots", *parts]
         if parts[0] == "robots" and len(parts) > 1:
             robots = out.get("robots")
             if not isinstance(robots, list) or not all(isinstance(r, dict) for r in robots):
@@ -114,8 +117,9 @@ def _where(problem_key: str, table: dict) -> str | None:
     import re
 
     plain = re.sub(r"^robots\[\d+\]", "robots", problem_key)
+    bare = re.sub(r"^robots\[\d+\]\.", "", problem_key)  # "delays.command.delay" set in every robot
     for key in sorted(table, key=len, reverse=True):
-        for k in (problem_key, plain):
+        for k in (problem_key, plain, bare):
             if k == key or k.startswith(key + "."):
                 return key
     if any(k in table for k in LAYOUT_KEYS) and re.match(r"^robots\[\d+\]\.(goal|parameters\.(x0|y0|theta0))",
@@ -127,15 +131,28 @@ def _where(problem_key: str, table: dict) -> str | None:
 def scenario_problems(exc: ScenarioError, file: str, label: str, table: dict, scenario_path: Path) -> list[Problem]:
     """The scenario's problems with a condition's ``set`` applied, as the protocol's: each names
     the condition's key that caused it, or the scenario when none did."""
-    out = []
+    import re
+
+    out, same = [], {}
     for pr in exc.problems:
         key = _where(pr.key, table)
         if key is not None:
+            # a key set in every robot fails in every robot alike: said once, with how many more
+            shape = (key, re.sub(r"robots\[\d+\]", "robots[]", pr.key), re.sub(r"^robot '[^']*' \([^)]*\): ", "",
+                                                                             pr.message))
+            if shape in same:
+                same[shape][1] += 1
+                continue
             message = pr.message if pr.key == key else f"{pr.key} = {pr.value!r}: {pr.message}"
+            same[shape] = [len(out), 0]
             out.append(Problem(file, f"{label} set.{key}", table[key], message))
         else:
             out.append(Problem(file, f"{label} set", table, f"the scenario {scenario_path} with this set: "
                                                             f"{pr.key} = {pr.value!r}: {pr.message}"))
+    for index, more in same.values():
+        if more:
+            p = out[index]
+            out[index] = Problem(p.file, p.key, p.value, f"{p.message}; the same in {more} more robot(s)")
     return out
 
 
