@@ -213,3 +213,31 @@ def test_a_folder_holding_another_study_is_refused_and_left_as_it_is(tmp_path):
     proc = _lvca("study", str(proto), "--pilot", "--out", str(junk))
     assert proc.returncode == 2 and "holds no study.json" in proc.stderr
     assert [p.name for p in junk.iterdir()] == ["notes.txt"]
+
+
+def test_practice_trials_run_first_in_the_groups_first_condition_and_apart(tmp_path):
+    proto, out = _short_protocol(tmp_path), tmp_path / "study"
+    proto.write_text(proto.read_text().replace("participants = 8", "participants = 4\npractice = 1"))
+    proc = _lvca("study", str(proto), "--pilot", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    m = _manifest(out)
+    (p,) = m["practice"]
+    assert (p["id"], p["position"], p["practice"], p["status"]) == ("g1-p1", 1, True, "done")
+    assert p["condition"] == m["groups"][0]["order"][0] and p["folder"] == f"trials/g1-p1-{p['condition']}"
+    assert [t["position"] for t in m["trials"]] == [1, 2] and not any(t["practice"] for t in m["trials"])
+    lines = [ln for ln in proc.stderr.splitlines() if ln.startswith(("trial ", "practice "))]
+    assert lines[0].startswith(f"practice 1/1: group 1, condition {p['condition']} ... done")
+    assert [ln.split(":")[0] for ln in lines[1:]] == ["trial 1/2", "trial 2/2"]
+
+
+def test_a_study_still_running_into_the_folder_is_not_disturbed(tmp_path):
+    proto, out = _short_protocol(tmp_path), tmp_path / "study"
+    proto.write_text(proto.read_text().replace("participants = 8", "participants = 4"))
+    assert _lvca("study", str(proto), "--pilot", "--out", str(out)).returncode == 0
+    m = _manifest(out)
+    m.update(status="running", pid=os.getpid())  # this test's process: alive, and not the next study's
+    m["trials"][1]["status"] = "running"
+    (out / "study.json").write_text(json.dumps(m))
+    proc = _lvca("study", str(proto), "--pilot", "--out", str(out))
+    assert proc.returncode == 2 and f"another lvca study (pid {os.getpid()})" in proc.stderr
+    assert not list(out.glob("trials/*.attempt-*"))  # its running trial's folder left where it is

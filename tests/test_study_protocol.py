@@ -195,3 +195,22 @@ def test_the_cli_refuses_a_protocol_that_is_not_toml(tmp_path):
     path.write_text("[study\n")
     proc = _lvca("study", str(path), "--pilot", "--out", str(tmp_path / "out"))
     assert proc.returncode == 2 and "not valid TOML" in proc.stderr and str(path) in proc.stderr
+
+
+def test_each_trial_draws_its_own_random_layout(tmp_path):
+    from orchestrator.study import manifest as mf
+    from orchestrator.study.run import trial_scenarios
+
+    path = _write(tmp_path, "participants = 8", '[[conditions]]\nname = "a"\nset = { layout = "random" }\n'
+                  '[[conditions]]\nname = "b"\nset = { layout = "corners", layout_size = 6.0 }\n')
+    protocol = read_protocol(path)
+    manifest = mf.new(protocol, pilot=False, parameters=None)
+    scenarios = trial_scenarios(protocol, manifest)
+    starts = {}
+    for t in manifest["trials"]:
+        sc = scenarios[t["id"]]
+        starts.setdefault(t["condition"], []).append(
+            tuple((r.plant.parameters["x0"], r.plant.parameters["y0"]) for r in sc.robots))
+        assert [tuple(r.goal) for r in sc.robots] == [(-x, -y) for x, y in starts[t["condition"]][-1]]
+    assert len(set(starts["a"])) == 2  # a random layout per trial
+    assert set(starts["b"]) == {((3.0, 3.0), (-3.0, 3.0), (-3.0, -3.0), (3.0, -3.0))}

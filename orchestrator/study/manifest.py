@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
+import socket
 import time
 from pathlib import Path
 
@@ -53,8 +55,20 @@ def _now() -> str:
     return time.strftime("%Y-%m-%dT%H:%M:%S%z")
 
 
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's process
+        return True
+    return True
+
+
 def save(out: Path, manifest: dict) -> None:
-    manifest["updated"] = _now()
+    """Write the manifest atomically, with this process's pid and host (a second study into the folder
+    is refused while this one runs)."""
+    manifest.update(updated=_now(), pid=os.getpid(), host=socket.gethostname())
     write_atomic(Path(out) / MANIFEST, json.dumps(manifest, indent=2, allow_nan=False))
 
 
@@ -85,6 +99,11 @@ def open_study(out: Path, protocol, pilot: bool, parameters: dict | None) -> tup
             raise StudyRefused(f"the output folder {out} is not empty and holds no study.json: give a new or "
                                "empty --out (nothing was changed)")
         return new(protocol, pilot, parameters), False
+    pid = old.get("pid")
+    if (old.get("status") == "running" and old.get("host") == socket.gethostname() and isinstance(pid, int)
+            and pid != os.getpid() and _alive(pid)):
+        raise StudyRefused(f"another lvca study (pid {pid}) is running into {out}; wait for it, stop it (Ctrl-C "
+                           "there), or give another --out (nothing was changed)")
     where = f"the output folder {out} holds another study"
     if old.get("protocol_text") != protocol.text:
         raise StudyRefused(f"{where}: its protocol ({old.get('protocol')}) differs from {protocol.path}; give "
