@@ -403,3 +403,49 @@ def test_a_page_blocked_past_half_the_dead_man_says_it_sends_late(browser, tmp_p
             page.close()
     assert errors == []
     assert gap >= 400
+
+
+#: JS: the document turns hidden (then visible), with its visibilitychange event
+HIDE = """() => { Object.defineProperty(document, "visibilityState", {value: "hidden", configurable: true});
+  document.dispatchEvent(new Event("visibilitychange")); }"""
+SHOW = """() => { Object.defineProperty(document, "visibilityState", {value: "visible", configurable: true});
+  document.dispatchEvent(new Event("visibilitychange")); }"""
+
+
+def test_the_research_log_holds_keys_visibility_send_rate_and_latency(browser, tmp_path):
+    import csv
+
+    errors: list[str] = []
+    context = browser.new_context(viewport={"width": 1280, "height": 800})
+    page = _watch(context.new_page(), errors)
+    with _live(tmp_path, "log") as (url, out, proc):
+        try:
+            _take(page, url)
+            page.keyboard.down("ArrowUp")
+            page.wait_for_timeout(300)
+            page.keyboard.up("ArrowUp")
+            # the tab hidden, then shown again: headless Chromium never hides a tab (another tab in
+            # front, a minimised window), so the document says so itself, as the browser would
+            page.evaluate(HIDE)
+            page.evaluate(SHOW)
+            # every key and visibility event sent, and a second's send rate and latency
+            page.wait_for_function("!S.logQueue.some(e => e.kind === 'key' || e.kind === 'visibility') && "
+                                   "S.logSent !== null", timeout=10_000)
+            page.wait_for_timeout(1200)
+            page.wait_for_function("!S.logQueue.some(e => e.kind === 'send_rate')", timeout=5_000)
+            _done(page, proc)
+        finally:
+            page.close()
+            context.close()
+    assert errors == []
+    with open(out / "live" / "events" / "me.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    kinds = {r["kind"] for r in rows}
+    assert {"key", "visibility", "send_rate", "latency"} <= kinds, kinds
+    keys = [json.loads(r["detail"]) for r in rows if r["kind"] == "key"]
+    assert {"code": "ArrowUp", "action": "down"} in keys and {"code": "ArrowUp", "action": "up"} in keys
+    states = [json.loads(r["detail"])["state"] for r in rows if r["kind"] == "visibility"]
+    assert "hidden" in states and "visible" in states, states
+    rates = [json.loads(r["detail"]) for r in rows if r["kind"] == "send_rate"]
+    assert all(r["hz"] > 0 and r["max_gap_ms"] >= 0 for r in rates)
+    assert all(float(r["t"]) > 0 for r in rows)
