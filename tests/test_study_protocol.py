@@ -214,3 +214,14 @@ def test_each_trial_draws_its_own_random_layout(tmp_path):
         assert [tuple(r.goal) for r in sc.robots] == [(-x, -y) for x, y in starts[t["condition"]][-1]]
     assert len(set(starts["a"])) == 2  # a random layout per trial
     assert set(starts["b"]) == {((3.0, 3.0), (-3.0, 3.0), (-3.0, -3.0), (3.0, -3.0))}
+
+
+def test_docs_study_lists_every_protocol_key():
+    from orchestrator.study.pilot import PILOT_RANGES
+    from orchestrator.study.protocol import CONDITION_KEYS, QUESTIONNAIRE_KEYS, STUDY_KEYS
+
+    text = (ROOT / "docs" / "study.md").read_text()
+    for key in [*STUDY_KEYS, *CONDITION_KEYS, *QUESTIONNAIRE_KEYS, *PILOT_RANGES]:
+        assert f"| `{key}` |" in text, key
+    for lo, hi in PILOT_RANGES.values():
+        assert f"{lo:g} – {hi:g}" in text

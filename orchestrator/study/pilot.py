@@ -5,7 +5,8 @@ drawn once per participant, uniformly in :data:`PILOT_RANGES`, from the study's 
 participant's number, and kept across all its trials: the sweep's operator ranges (reaction
 time, veer habit, heading gain, speed noise; docs/sweep.md) and the arm holding the handle
 (stiffness k_h, damping b_h) from the literature arm (van Beek et al. 2015, docs/haptics.md:
-K 135 N/m, B 6.45 N·s/m) to the model's own (200 N/m, 10 N·s/m) and a stiffer grip (300 N/m).
+K 135 N/m, B 6.45 N·s/m) to the model's own (200 N/m, 10 N·s/m), the stiffness up to the top
+of the ``--arm-range`` example's grid (300 N/m).
 Its noise seed is its own per trial (from the trial's seed and the participant), so repeated
 trials are not replays. What the scenario's operator gives besides (``patience``, ``goal``,
 ``omega_max``...) stays when the human model takes it.

@@ -9,7 +9,6 @@ condition is loaded once, dry, when the protocol is read).
 """
 from __future__ import annotations
 
-import math
 import re
 import tomllib
 from dataclasses import dataclass, field
@@ -283,7 +282,3 @@ def _questionnaire(table, p: _Problems) -> tuple[str, list[str]]:
         items = []
     return tlx, list(items)
 
-
-def finite(value) -> bool:
-    """Whether ``value`` is a finite number (not a bool)."""
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
