@@ -27,16 +27,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
-from ..errors import OutputError
+from ..errors import OutputError, Problem, ScenarioError, Terminated
 from ..master import Interrupted
 from ..output.folder import write_atomic
 from . import design, manifest as mf
-from .conditions import apply_set, load_applied, label
+from ..scenario.layouts import LayoutError
+from .conditions import SetError, apply_set, label, load_applied
 from .pilot import apply_pilot, participant_parameters
 from .protocol import Protocol, ProtocolError
 
-#: exit statuses: done, a trial failed, invalid input, Ctrl-C
-OK, FAILED, INVALID, INTERRUPTED = 0, 1, 2, 130
+#: exit statuses: every trial done, a trial failed, Ctrl-C
+OK, FAILED, INTERRUPTED = 0, 1, 130
 #: for tests only: "N:KILL" or "N:INT" sends the study itself SIGKILL or SIGINT during the N-th
 #: trial it runs (1-based, in this invocation), once that trial has computed its first rows
 TEST_SIGNAL_ENV = "LVCA_STUDY_TEST_SIGNAL"
@@ -67,7 +68,7 @@ def trial_scenarios(protocol: Protocol, manifest: dict) -> dict:
         where = label(c.index, c.name)
         try:
             raw = apply_set(protocol.scenario_raw, c.set, trial["seed"])
-        except Exception as exc:  # SetError, LayoutError: the dry load saw the study seed's draw only
+        except (SetError, LayoutError) as exc:  # the dry load saw the study seed's draw only
             problems.append(_problem(protocol, f"{where} set", c.set, f"trial {trial['id']}: {exc}"))
             continue
         if pilot:
@@ -91,8 +92,6 @@ def trial_scenarios(protocol: Protocol, manifest: dict) -> dict:
 
 
 def _problem(protocol, key, value, message):
-    from ..errors import Problem
-
     return Problem(str(protocol.path), key, value, message)
 
 
@@ -169,95 +168,122 @@ def run_study(protocol: Protocol, out: Path, *, pilot: bool, live: LiveOptions |
     scenarios = trial_scenarios(protocol, manifest)
     out.mkdir(parents=True, exist_ok=True)
     order = design.run_order(manifest)
-    done = sum(1 for t in order if t["status"] == "done")
     if resumed:
+        done = sum(1 for t in order if t["status"] == "done")
         print(f"lvca study: resuming {out}: {done} of {len(order)} trials done", file=log, flush=True)
     manifest["status"], manifest["interrupted"] = "running", None
     mf.save(out, manifest)
-    hook = _TestSignal(os.environ[TEST_SIGNAL_ENV]) if os.environ.get(TEST_SIGNAL_ENV) else None
-    n_trials, n_practice = len(manifest["trials"]), len(manifest["practice"])
-    current, notes = None, _Notes(log)
-    live = live or LiveOptions()
-    keys = None if pilot else _Keys(stdin or sys.stdin, log)
-    announce = _announcer(live, log)
+    study = _Study(protocol, manifest, scenarios, out, pilot, live or LiveOptions(), log, stdin, quiet)
     try:
         for trial in order:
-            if trial["status"] == "done":
-                continue
-            current = trial
-            practice = trial.get("practice", False)
-            number = (manifest["practice"] if practice else manifest["trials"]).index(trial) + 1
-            kind, total = ("practice", n_practice) if practice else ("trial", n_trials)
-            head = (f"{kind} {number}/{total}: group {trial['group']}, "
-                    + ("" if practice else f"position {trial['position']}, ") + f"condition {trial['condition']}")
-            aside = _move_aside(out, trial)
-            if aside is not None:
-                trial.setdefault("attempts", []).append(aside)
-                print(f"lvca study: {trial['folder']} holds an unfinished attempt: moved to {aside}", file=log)
-            trial["status"] = "running"
-            mf.save(out, manifest)
-            progress = hook.progress() if hook else None
-            if pilot:
-                print(f"{head} ...", end=" ", file=log, flush=True)
-                from ..run import run_to_folder
-
-                result, summary = run_to_folder(scenarios[trial["id"]], out / trial["folder"], progress=progress,
-                                                guard=True, log=notes)
-            else:
-                result, summary = _run_live(protocol, manifest, trial, scenarios[trial["id"]], out, head,
-                                            f"{kind} {number} of {total}", live, log, keys, announce,
-                                            quiet, progress)
-            trial["run_status"] = summary.get("status")
-            asked = (summary.get("study") or {}).get("questionnaire")
-            if asked is not None:  # a live trial: "every seat answered" | "skipped" | "interrupted" | "none"
-                trial["questionnaire"] = asked
-            if result.error is None:
-                trial["status"] = "done"
-                stop = asked == "interrupted"  # Ctrl-C while the answers came: the run is done, the study stops
-                if stop:
-                    manifest["status"], manifest["interrupted"] = "interrupted", trial["id"]
-                mf.save(out, manifest)
-                print(f"{'' if pilot else head + ' ... '}done, {_result_line(summary)}"
-                      + (f", questionnaires: {asked}" if asked not in (None, "none") else ""), file=log, flush=True)
-                notes.show()
-                if stop:
-                    print(f"lvca study: interrupted (Ctrl-C) while {trial['id']}'s questionnaires were answered: "
-                          f"the answers given are kept; `lvca study` with the same protocol and --out {out} "
-                          "goes on with the next trial", file=log, flush=True)
-                    return INTERRUPTED
-                continue
-            if isinstance(result.error, Interrupted) or _signalled(result.error):
-                trial["status"], manifest["status"], manifest["interrupted"] = "interrupted", "interrupted", trial["id"]
-                mf.save(out, manifest)
-                print(f"interrupted\nlvca study: {trial['id']} interrupted ({result.error}); `lvca study` with the "
-                      f"same protocol and --out {out} runs it again", file=log, flush=True)
-                return INTERRUPTED if isinstance(result.error, Interrupted) else 128 + result.error.signum
-            trial["status"], manifest["status"] = "failed", "failed"
-            mf.save(out, manifest)
-            notes.show()
-            print(f"failed\nlvca study: {trial['id']} failed: {result.error}\nlvca study: its folder "
-                  f"{out / trial['folder']} says more; run `lvca study` again to retry it", file=log, flush=True)
-            return FAILED
-    except KeyboardInterrupt:
-        if current is not None and current["status"] == "running":
-            current["status"], manifest["interrupted"] = "interrupted", current["id"]
-        manifest["status"] = "interrupted"
-        mf.save(out, manifest)
-        during = f" during {current['id']}" if current is not None else ""
-        print(f"\nlvca study: interrupted (Ctrl-C){during}; `lvca study` with the same protocol and --out {out} "
-              "resumes", file=log, flush=True)
-        return INTERRUPTED
+            if trial["status"] != "done":
+                code = study.trial(trial)
+                if code is not None:
+                    return code
+    except KeyboardInterrupt:  # between the steps of a trial's run: outside its guard
+        return study.interrupted()
     manifest["status"] = "done"
     mf.save(out, manifest)
+    n_trials, n_practice = len(manifest["trials"]), len(manifest["practice"])
     print(f"lvca study: {n_trials} trials{f' and {n_practice} practice trials' if n_practice else ''} done in "
           f"{out}; `lvca study report {out}` writes the results", file=log, flush=True)
     return OK
 
 
-def _signalled(error) -> bool:
-    from ..errors import Terminated
+class _Study:
+    """One invocation's run through the trials: each trial's run and its record in the manifest."""
 
-    return isinstance(error, Terminated)
+    def __init__(self, protocol, manifest, scenarios, out, pilot, live, log, stdin, quiet):
+        self.protocol, self.manifest, self.scenarios, self.out = protocol, manifest, scenarios, out
+        self.pilot, self.live, self.log, self.quiet = pilot, live, log, quiet
+        self.notes = _Notes(log)
+        self.keys = None if pilot else _Keys(stdin or sys.stdin, log)
+        self.announce = _announcer(live, log)
+        self.hook = _TestSignal(os.environ[TEST_SIGNAL_ENV]) if os.environ.get(TEST_SIGNAL_ENV) else None
+        self.current: dict | None = None
+
+    def _say(self, text: str, **kw) -> None:
+        print(text, file=self.log, flush=True, **kw)
+
+    def trial(self, trial: dict) -> int | None:
+        """Run ``trial`` and record it; the study's exit status when it must stop, else None."""
+        self.current = trial
+        m, out = self.manifest, self.out
+        practice = trial.get("practice", False)
+        listed = m["practice"] if practice else m["trials"]
+        kind, number, total = "practice" if practice else "trial", listed.index(trial) + 1, len(listed)
+        head = (f"{kind} {number}/{total}: group {trial['group']}, "
+                + ("" if practice else f"position {trial['position']}, ") + f"condition {trial['condition']}")
+        aside = _move_aside(out, trial)
+        if aside is not None:
+            trial.setdefault("attempts", []).append(aside)
+            self._say(f"lvca study: {trial['folder']} holds an unfinished attempt: moved to {aside}")
+        trial["status"] = "running"
+        mf.save(out, m)
+        progress = self.hook.progress() if self.hook else None
+        try:
+            if self.pilot:
+                from ..run import run_to_folder
+
+                self._say(f"{head} ...", end=" ")
+                result, summary = run_to_folder(self.scenarios[trial["id"]], out / trial["folder"],
+                                                progress=progress, guard=True, log=self.notes)
+            else:
+                result, summary = _run_live(self.protocol, m, trial, self.scenarios[trial["id"]], out,
+                                            f"{kind} {number} of {total}", self.live, self.log, self.keys,
+                                            self.announce, self.quiet, progress)
+        except (OutputError, ScenarioError) as exc:  # the folder or the server refused, before the run
+            return self._failed(trial, exc)
+        trial["run_status"] = summary.get("status")
+        asked = (summary.get("study") or {}).get("questionnaire")
+        if asked is not None:  # a live trial: "every seat answered" | "skipped" | "interrupted" | "none"
+            trial["questionnaire"] = asked
+        if result.error is None:
+            return self._done(trial, head, summary, asked)
+        if isinstance(result.error, (Interrupted, Terminated)):
+            trial["status"], m["status"], m["interrupted"] = "interrupted", "interrupted", trial["id"]
+            mf.save(out, m)
+            self._say(f"interrupted\nlvca study: {trial['id']} interrupted ({result.error}); `lvca study` with the "
+                      f"same protocol and --out {out} runs it again")
+            return INTERRUPTED if isinstance(result.error, Interrupted) else 128 + result.error.signum
+        return self._failed(trial, result.error)
+
+    def _done(self, trial: dict, head: str, summary: dict, asked: str | None) -> int | None:
+        m = self.manifest
+        trial["status"] = "done"
+        stop = asked == "interrupted"  # Ctrl-C while the answers came: the run is done, the study stops
+        if stop:
+            m["status"], m["interrupted"] = "interrupted", trial["id"]
+        mf.save(self.out, m)
+        self._say(f"{'' if self.pilot else head + ' ... '}done, {_result_line(summary)}"
+                  + (f", questionnaires: {asked}" if asked not in (None, "none") else ""))
+        self.notes.show()
+        if stop:
+            self._say(f"lvca study: interrupted (Ctrl-C) while {trial['id']}'s questionnaires were answered: the "
+                      f"answers given are kept; `lvca study` with the same protocol and --out {self.out} goes on "
+                      "with the next trial")
+            return INTERRUPTED
+        return None
+
+    def _failed(self, trial: dict, error: BaseException) -> int:
+        trial["status"], self.manifest["status"] = "failed", "failed"
+        mf.save(self.out, self.manifest)
+        self.notes.show()
+        self._say(f"failed\nlvca study: {trial['id']} failed: {error}\nlvca study: its folder "
+                  f"{self.out / trial['folder']} says more; run `lvca study` again to retry it")
+        return FAILED
+
+    def interrupted(self) -> int:
+        """A Ctrl-C outside a run's guard: the trial under way is marked interrupted."""
+        m, current = self.manifest, self.current
+        if current is not None and current["status"] == "running":
+            current["status"], m["interrupted"] = "interrupted", current["id"]
+        m["status"] = "interrupted"
+        mf.save(self.out, m)
+        during = f" during {current['id']}" if current is not None else ""
+        self._say(f"\nlvca study: interrupted (Ctrl-C){during}; `lvca study` with the same protocol and --out "
+                  f"{self.out} resumes")
+        return INTERRUPTED
 
 
 class _Notes:
@@ -283,7 +309,7 @@ class _Notes:
         self.log.flush()
 
 
-def _run_live(protocol, manifest, trial, scenario, out, head, trial_label, live: LiveOptions, log, keys, announce,
+def _run_live(protocol, manifest, trial, scenario, out, trial_label, live: LiveOptions, log, keys, announce,
               quiet, progress):
     """One live trial: announce it, wait for the experimenter (Enter) or the seats (--auto-start), run it,
     and store each participant's answers; Enter after the run skips the answers not given."""
