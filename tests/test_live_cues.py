@@ -124,6 +124,18 @@ def test_a_robot_cut_by_a_wall_names_the_wall():
     assert you["slowed_by"] == {"name": "north", "kind": "obstacle"} and you["free_side"] == "right"
 
 
+def test_a_braking_hold_against_the_command_is_slowed_and_a_blocker_dead_ahead_leaves_the_freer_side():
+    # r1 dead ahead of r0 (on its line); r2 on r0's left, behind: the right is freer. r0's v_new is
+    # the safe hold's reverse command, |v_new| = |v_ref|: a cut to 0 all the same
+    cues = Cues(_info(3, method="orca"))
+    rows = _rows([(0.0, 0.0, 0.0), (1.5, 0.0, 0.0), (-0.2, 0.8, 0.0)], v_ref=[0.4, 0, 0], v_new=[-0.4, 0, 0])
+    cues.update(1, rows)
+    assert cues.you(0)["slowed_by"] == {"name": "r1", "kind": "robot"} and cues.you(0)["free_side"] == "right"
+    rows[2, COLUMN["y"]] = -0.8  # now r2 is on the right: the left is freer
+    cues.update(2, rows)
+    assert cues.you(0)["free_side"] == "left"
+
+
 def test_without_lvca_the_nearest_thing_ahead_is_named():
     cues = Cues(_info(3, method="orca"))
     rows = _rows([(0.0, 0.0, 0.0), (2.0, -0.3, 0.0), (1.0, 0.2, 0.0)], v_ref=[0.4, 0, 0], v_new=[0.1, 0, 0])

@@ -412,7 +412,7 @@ SHOW = """() => { Object.defineProperty(document, "visibilityState", {value: "vi
   document.dispatchEvent(new Event("visibilitychange")); }"""
 
 
-def test_the_research_log_holds_keys_visibility_send_rate_and_latency(browser, tmp_path):
+def test_the_research_log_holds_keys_visibility_send_rate_latency_and_late_sending(browser, tmp_path):
     import csv
 
     errors: list[str] = []
@@ -428,9 +428,11 @@ def test_the_research_log_holds_keys_visibility_send_rate_and_latency(browser, t
             # front, a minimised window), so the document says so itself, as the browser would
             page.evaluate(HIDE)
             page.evaluate(SHOW)
+            page.evaluate("() => { const t0 = performance.now(); while (performance.now() - t0 < 400) {} }")
             # every key and visibility event sent, and a second's send rate and latency
-            page.wait_for_function("!S.logQueue.some(e => e.kind === 'key' || e.kind === 'visibility') && "
-                                   "S.logSent !== null", timeout=10_000)
+            page.wait_for_function("S.late !== null && !S.logQueue.some(e => e.kind === 'key' || "
+                                   "e.kind === 'visibility' || e.kind === 'late_sending') && S.logSent !== null",
+                                   timeout=10_000)
             page.wait_for_timeout(1200)
             page.wait_for_function("!S.logQueue.some(e => e.kind === 'send_rate')", timeout=5_000)
             _done(page, proc)
@@ -441,7 +443,8 @@ def test_the_research_log_holds_keys_visibility_send_rate_and_latency(browser, t
     with open(out / "live" / "events" / "me.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     kinds = {r["kind"] for r in rows}
-    assert {"key", "visibility", "send_rate", "latency"} <= kinds, kinds
+    assert {"key", "visibility", "send_rate", "latency", "late_sending"} <= kinds, kinds
+    assert max(json.loads(r["detail"])["gap_ms"] for r in rows if r["kind"] == "late_sending") >= 400
     keys = [json.loads(r["detail"]) for r in rows if r["kind"] == "key"]
     assert {"code": "ArrowUp", "action": "down"} in keys and {"code": "ArrowUp", "action": "up"} in keys
     states = [json.loads(r["detail"])["state"] for r in rows if r["kind"] == "visibility"]

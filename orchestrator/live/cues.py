@@ -9,7 +9,8 @@ diagnostics behind it at most once per snapshot, when some driven robot is cut. 
 those of ``state.you`` and ``state.robots[]`` in docs/live-protocol.md ("state"):
 
 - ``slowed_by``: {name, kind robot | obstacle} or null. The robot is slowed when its allowed
-  speed |v_new| is more than :data:`SLOWED` (m/s) below its command |v_ref|; what slows it is
+  speed |v_new| is more than :data:`SLOWED` (m/s) below its command |v_ref| (a v_new against
+  v_ref, the safe variant's braking hold, allows 0); what slows it is
   the neighbour or obstacle whose bound binds in LVCA's diagnostics
   (``lvca.lvca_filter_diagnostics`` on the snapshot, as :func:`orchestrator.stall.binding_neighbour`
   does), else the nearest robot or obstacle ahead along the commanded direction (as
@@ -123,7 +124,11 @@ class Cues:
         """(name, kind, nearest point (m)) of what slows robot j now, None if it is not slowed."""
         r = self._rows
         v_ref, v_new = r[j, _V_REF], r[j, _V_NEW]
-        if not (math.isfinite(v_ref) and math.isfinite(v_new)) or abs(v_new) >= abs(v_ref) - SLOWED:
+        if not (math.isfinite(v_ref) and math.isfinite(v_new)):
+            return None
+        # the safe variant's hold brakes with a command against the motion: that is a cut to 0
+        allowed = 0.0 if v_new * v_ref < 0 else v_new
+        if abs(allowed) >= abs(v_ref) - SLOWED:
             return None
         pos = r[:, [_X, _Y]]
         diag = self._diagnostics()
@@ -165,23 +170,25 @@ class Cues:
         side = ux * dy - uy * dx  # > 0: the point is on the left of the direction of motion
         if not math.isfinite(side):
             return None
-        if abs(side) < AHEAD:  # dead ahead: the side with more room to the others
-            side = -self._room(j, ux, uy)
+        if abs(side) < AHEAD:  # dead ahead: the side with more room to the others (left on a tie)
+            side = -self._room(j, ux, uy) or -1.0
         return "right" if side > 0 else "left"
 
     def _room(self, j: int, ux: float, uy: float) -> float:
-        """> 0 when robot j has more room on its left than on its right: the sideways distance
-        (m) of the nearest other robot on the right minus that of the nearest on the left."""
+        """> 0 when robot j has more room on its left than on its right (direction (ux, uy)): the
+        distance (m) of the nearest other robot on the left against that on the right (none on
+        a side: room without end; robots on the line itself count on neither)."""
         r = self._rows
-        others = [i for i in range(self.n) if i != j]
-        side = {"l": math.inf, "r": math.inf}
-        for i in others:
+        near = {1: math.inf, -1: math.inf}  # left, right
+        for i in range(self.n):
             dx, dy = r[i, _X] - r[j, _X], r[i, _Y] - r[j, _Y]
             s = ux * dy - uy * dx
-            if math.isfinite(s):
-                key = "l" if s > 0 else "r"
-                side[key] = min(side[key], math.hypot(dx, dy))
-        return side["l"] - side["r"] if math.isfinite(side["l"] - side["r"]) else (1.0 if side["r"] < side["l"] else -1.0)
+            if i != j and math.isfinite(s) and abs(s) >= AHEAD:
+                key = 1 if s > 0 else -1
+                near[key] = min(near[key], math.hypot(dx, dy))
+        if near[1] == near[-1]:
+            return 0.0
+        return 1.0 if near[1] > near[-1] else -1.0
 
     def robot(self, i: int) -> dict:
         """The cue fields of ``state.robots[i]``."""
