@@ -3,8 +3,10 @@
 //           /operator/NAME, and driving it from the keyboard or a gamepad (protocol lvca-live/2,
 //           docs/live-protocol.md); the force comes back as the gauge and the gamepad's rumble.
 //   "view": playback of a run folder from GET /api/run (lvca view DIR).
-// Modules (ES, no bundler): state (shared S), status, lobby, input, live, playback, canvas, arena,
-// panel (bars, gauge, strip chart), and this one, which starts the mode and the draw loop.
+// Modules (ES, no bundler): state (shared S), status, lobby, input (keys, gamepad), touch (the
+// hold-buttons of a phone), live, log (the research log), cues (the banner, goal, "sending late"
+// and the result screen), playback, canvas, arena, panel (bars, gauge, strip chart), and this
+// one, which starts the mode and the draw loop; questionnaire (a study's) loads on its own.
 import { S, $, getJSON } from "./state.js";
 import { setStatus } from "./status.js";
 import { startLive } from "./live.js";
