@@ -69,6 +69,18 @@ def test_a_pilot_of_the_issue_protocol_gives_nine_trials_each_condition_once_in_
     assert all(" ... done, " in ln and " arrived, " in ln and "contact" in ln for ln in lines)
 
 
+def test_lvca_study_report_writes_the_results_of_the_pilot(pilot, tmp_path):
+    out, _, _ = pilot
+    proc = _lvca("study", "report", str(out))
+    assert proc.returncode == 0, proc.stderr
+    assert f"wrote {out / 'results.csv'}" in proc.stdout and f"wrote {out / 'report.md'}" in proc.stdout
+    rows = (out / "results.csv").read_text().splitlines()
+    assert rows[0] == "participant,group,condition,position,trial,metric,value"
+    assert {r.split(",")[4] for r in rows[1:]} == {t["id"] for t in _manifest(out)["trials"]}
+    proc = _lvca("study", "report", str(tmp_path))
+    assert proc.returncode == 2 and "holds no study.json" in proc.stderr
+
+
 def _scenario(out: Path, trial: dict) -> dict:
     return tomllib.loads((out / trial["folder"] / "scenario.toml").read_text())
 
