@@ -151,3 +151,48 @@ def test_without_auto_start_the_trial_waits_for_enter(tmp_path):
     for t in json.loads((out / "study.json").read_text())["trials"]:
         summary = json.loads((out / t["folder"] / "summary.json").read_text())
         assert summary["live"]["started_by"] == "the experimenter"
+
+
+def test_the_cli_runs_a_live_study_with_auto_start(tmp_path):
+    """lvca study PROTOCOL --auto-start --port 0 --no-token: one trial, one seat, nothing asked."""
+    import subprocess
+    import sys
+
+    protocol = _protocol(tmp_path, tlx="none")
+    text = protocol.path.read_text().replace('participants = ["Ann", "Bob"]', 'participants = ["Ann"]')
+    text = text.replace('items = ["The force helped me (1-7)"]', "items = []")
+    text = text[:text.index('[[conditions]]\nname = "no-force"')] + text[text.index("[questionnaire]"):]
+    protocol.path.write_text(text)
+    out = tmp_path / "study"
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "study", str(protocol.path), "--out", str(out),
+                             "--auto-start", "--port", "0", "--no-token", "--quiet"],
+                            stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        seen = []
+        for line in proc.stderr:  # blocks until the server listens: no sleep
+            seen.append(line)
+            if line.startswith("lvca study: stations at "):
+                url = line.split(" at ", 1)[1].strip()
+                break
+        else:
+            raise AssertionError("".join(seen))
+
+        async def drive():
+            async with Station(url, "r0") as st:
+                while await st.recv() is not None:
+                    pass
+                return st.ended
+        ended = asyncio.run(asyncio.wait_for(drive(), 60))
+        rest = proc.stderr.read()
+        assert proc.wait(60) == 0, "".join(seen) + rest
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    text = "".join(seen) + rest
+    assert ended["result"]["robot"] == "r0"
+    assert "trial 1 of 1 (g1-t1): group 1, condition force" in text and "  r0 — Ann" in text
+    assert "starting once every seat is taken" in text and "done, " in text
+    m = json.loads((out / "study.json").read_text())
+    assert m["status"] == "done" and m["trials"][0]["status"] == "done"
+    assert not (out / "questionnaires").exists()
