@@ -150,6 +150,7 @@ function onMessage(ws, e) {
       S.disconnected = false;
       S.lastSent = null;
       S.contacts = 0; S.inContact = false; S.minSep = null; S.arrivedAt = null;
+      $("result").hidden = true;  // a new trial's robot: the last one's result goes
       for (const el of document.querySelectorAll("#dead-man-s, .dead-man-s")) el.textContent = fmt(S.deadMan, 1);
       clearErrors();
       logEvent("ui", { action: "took", robot: msg.robot });
