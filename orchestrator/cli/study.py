@@ -85,7 +85,7 @@ def cmd_study(args) -> int:
     from ..errors import OutputError
     from ..study.manifest import StudyRefused
     from ..study.protocol import ProtocolError, read_protocol
-    from ..study.run import LiveOptions, run_study
+    from ..study.run import LiveOptions, plural, run_study
 
     try:
         protocol = read_protocol(Path(args.protocol))
@@ -109,8 +109,9 @@ def cmd_study(args) -> int:
         if status is not None:
             return status
         live = LiveOptions(args.host, args.port, token, list(args.allow_origin), args.state_rate, args.auto_start)
-    print(f"lvca study: {protocol.path.name}: {len(protocol.participants)} participants in {protocol.groups} "
-          f"group(s) of {len(protocol.seats)}, {len(protocol.conditions)} conditions ({protocol.order} order), "
+    print(f"lvca study: {protocol.path.name}: {plural(len(protocol.participants), 'participant')} in "
+          f"{plural(protocol.groups, 'group')} of {len(protocol.seats)}, "
+          f"{plural(len(protocol.conditions), 'condition')} ({protocol.order} order), "
           f"{'pilot (modelled participants)' if args.pilot else 'live'}, into {out}", file=sys.stderr, flush=True)
     try:
         return run_study(protocol, out, pilot=args.pilot, live=live, quiet=args.quiet)

@@ -185,9 +185,15 @@ def run_study(protocol: Protocol, out: Path, *, pilot: bool, live: LiveOptions |
     manifest["status"] = "done"
     mf.save(out, manifest)
     n_trials, n_practice = len(manifest["trials"]), len(manifest["practice"])
-    print(f"lvca study: {n_trials} trials{f' and {n_practice} practice trials' if n_practice else ''} done in "
-          f"{out}; `lvca study report {out}` writes the results", file=log, flush=True)
+    practice = f" and {plural(n_practice, 'practice trial')}" if n_practice else ""
+    print(f"lvca study: {plural(n_trials, 'trial')}{practice} done in {out}; `lvca study report {out}` writes the "
+          "results", file=log, flush=True)
     return OK
+
+
+def plural(n: int, word: str) -> str:
+    """``n`` and ``word``, with an s unless n is 1."""
+    return f"{n} {word}{'' if n == 1 else 's'}"
 
 
 class _Study:
