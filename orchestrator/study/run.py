@@ -249,6 +249,7 @@ class _Study:
         if isinstance(result.error, (Interrupted, Terminated)):
             trial["status"], m["status"], m["interrupted"] = "interrupted", "interrupted", trial["id"]
             mf.save(out, m)
+            self.notes.show()
             self._say(f"interrupted\nlvca study: {trial['id']} interrupted ({result.error}); `lvca study` with the "
                       f"same protocol and --out {out} runs it again")
             return INTERRUPTED if isinstance(result.error, Interrupted) else 128 + result.error.signum
@@ -293,25 +294,36 @@ class _Study:
 
 
 class _Notes:
-    """The log a pilot trial writes its notes into: shown after the trial's line, each once per study
-    (every trial of a study notes the same safety radius)."""
+    """The log a pilot trial's run writes into: its notes (``lvca: note: ...``, the same in every trial of
+    a study) are shown after the trial's line, each once per study; anything else (a warning, what the
+    run's guard says on Ctrl-C) goes to the log at once."""
+
+    NOTE = "lvca: note: "
 
     def __init__(self, log):
-        self.log, self.text, self.seen = log, "", set()
+        self.log, self.partial, self.notes, self.seen = log, "", [], set()
 
     def write(self, text: str) -> int:
-        self.text += text
+        self.partial += text
+        *lines, self.partial = self.partial.split("\n")
+        for line in lines:
+            if line.startswith(self.NOTE):
+                self.notes.append(line)
+            else:
+                print(line, file=self.log, flush=True)
         return len(text)
 
     def flush(self) -> None:
         pass
 
     def show(self) -> None:
-        for line in self.text.splitlines():
-            if line.strip() and line not in self.seen:
+        if self.partial:
+            self.write("\n")
+        for line in self.notes:
+            if line not in self.seen:
                 self.seen.add(line)
                 print(line, file=self.log)
-        self.text = ""
+        self.notes = []
         self.log.flush()
 
 
