@@ -225,3 +225,18 @@ def test_docs_study_lists_every_protocol_key():
         assert f"| `{key}` |" in text, key
     for lo, hi in PILOT_RANGES.values():
         assert f"{lo:g} – {hi:g}" in text
+
+
+def test_a_set_with_an_infinite_value_is_written_to_the_manifest(tmp_path):
+    import json
+
+    from orchestrator.study import manifest as mf
+
+    path = _write(tmp_path, "participants = 4",
+                  '[[conditions]]\nname = "far"\nset = { "filter.tau" = inf }\n')
+    protocol = read_protocol(path)
+    m = mf.new(protocol, pilot=False, parameters=None)
+    mf.save(tmp_path, m)
+    back = json.loads((tmp_path / "study.json").read_text())
+    assert back["conditions"] == [{"name": "far", "set": {"filter.tau": "inf"}}]
+    assert back["trials"][0]["status"] == "pending" and back["pid"] > 0

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from ..errors import LVCAError
 from ..output.folder import write_atomic
+from ..sweep.config import jsonable
 from . import design
 
 FORMAT = "lvca-study/1"
@@ -41,7 +42,7 @@ def new(protocol, pilot: bool, parameters: dict | None) -> dict:
         "pilot": pilot, "seed": protocol.seed, "seats": list(protocol.seats),
         "participants": list(protocol.participants),
         "order": protocol.order, "design": plan["design"], "repetitions": protocol.repetitions,
-        "conditions": [{"name": c.name, "set": c.set} for c in protocol.conditions],
+        "conditions": [{"name": c.name, "set": jsonable(c.set)} for c in protocol.conditions],  # inf as "inf"
         "questionnaire": protocol.questionnaire,
         "groups": plan["groups"], "trials": plan["trials"], "practice": plan["practice"],
         "status": "pending", "interrupted": None, "created": _now(), "updated": _now(),
