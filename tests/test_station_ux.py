@@ -228,6 +228,7 @@ def test_contact_alarm_arrived_goal_distance_and_the_result_screen(browser, tmp_
             mate.wait_for_timeout(100)
             assert mate.locator("#cue").inner_text() == "Arrived at your goal"
             assert mate.locator("#goal").inner_text().startswith("Arrived (within 0.20 m of your goal)")
+            mate.wait_for_function("S.labelRects.some(r => r.name === 'mate (you) ✓')")  # robots[].arrived
             _keep(page, tmp_path, "station_contact.png")
             _done(mate)
             mate.wait_for_function("S.you && S.you.status === 'done'", timeout=10_000)

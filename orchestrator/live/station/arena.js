@@ -148,7 +148,7 @@ export function drawArena() {
       ctx.lineWidth = mine ? 3 : 2;
       ctx.stroke();
     }
-    labels.push([s.name + (mine && S.own ? " (you)" : ""), cx, cy, fr + 2, mine, fr]);
+    labels.push([s.name + (mine && S.own ? " (you)" : "") + (s.arrived ? " ✓" : ""), cx, cy, fr + 2, mine, fr]);
   }
   drawCues(ctx, X, Y, k);
   placeLabels(ctx, labels, W, H);
