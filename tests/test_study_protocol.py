@@ -240,3 +240,37 @@ def test_a_set_with_an_infinite_value_is_written_to_the_manifest(tmp_path):
     back = json.loads((tmp_path / "study.json").read_text())
     assert back["conditions"] == [{"name": "far", "set": {"filter.tau": "inf"}}]
     assert back["trials"][0]["status"] == "pending" and back["pid"] > 0
+
+
+_VALUES = [0, 1, 3, -2, 2.5, True, "x", "latin", "P01", ["A", "B"], [1, 2], {}, {"a": 1}, float("inf")]
+
+
+def _toml(value) -> str:
+    from orchestrator.scenario import toml_value
+
+    return toml_value(value)
+
+
+def test_any_value_of_any_key_gives_a_protocol_or_protocol_problems(tmp_path):
+    """Fuzz: every study, condition and questionnaire key with values of every kind; nothing but
+    ProtocolError may come out (a KeyError of an unknown layout once did)."""
+    from hypothesis import HealthCheck, given, settings, strategies as st
+
+    keys = ["participants", "seats", "order", "repetitions", "practice", "seed"]
+
+    @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    @given(study=st.dictionaries(st.sampled_from(keys), st.sampled_from(_VALUES), max_size=6),
+           name=st.sampled_from(_VALUES), sets=st.dictionaries(
+               st.sampled_from(["layout", "layout_size", "filter.k_v", "robots.v_max", "t_end", "filter"]),
+               st.sampled_from(_VALUES + ["random", "circle", "spiral"]), max_size=3),
+           tlx=st.sampled_from(_VALUES + ["weighted", "none"]), items=st.sampled_from(_VALUES))
+    def check(study, name, sets, tlx, items):
+        body = "\n".join(f"{k} = {_toml(v)}" for k, v in study.items())
+        conditions = (f"[[conditions]]\nname = {_toml(name)}\nset = {_toml(sets)}\n")
+        path = _write(tmp_path, body, conditions, f"[questionnaire]\ntlx = {_toml(tlx)}\nitems = {_toml(items)}\n")
+        try:
+            read_protocol(path)
+        except ProtocolError as exc:
+            assert exc.problems and all(p.file == str(path) for p in exc.problems)
+
+    check()
