@@ -196,3 +196,22 @@ def test_the_cli_runs_a_live_study_with_auto_start(tmp_path):
     m = json.loads((out / "study.json").read_text())
     assert m["status"] == "done" and m["trials"][0]["status"] == "done"
     assert not (out / "questionnaires").exists()
+
+
+def test_a_port_in_use_stops_the_study_with_exit_2(tmp_path):
+    import socket
+
+    protocol, out = _protocol(tmp_path), tmp_path / "study"
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        log = _Log()
+        live = LiveOptions(port=taken.getsockname()[1], token=None, auto_start=True)
+        read, write = os.pipe()
+        with os.fdopen(read) as stdin:
+            code = run_study(protocol, out, pilot=False, live=live, log=log, stdin=stdin, quiet=True)
+            os.close(write)
+    assert code == 2, log.text
+    m = json.loads((out / "study.json").read_text())
+    assert m["trials"][0]["status"] == "failed" and m["status"] == "failed"
+    assert "g1-t1 failed" in log.text

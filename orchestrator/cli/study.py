@@ -29,7 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
                     "again with the same protocol and --out to resume after a crash or Ctrl-C. "
                     "`lvca study report DIR` writes DIR/results.csv and DIR/report.md. See docs/study.md.",
         epilog="Exit status: 0 when every trial is done, 1 if a trial failed (run again to retry it), 2 for an "
-               "invalid protocol or an --out that holds another study, 130 after Ctrl-C.")
+               "invalid protocol, an --out that holds another study or a port in use, 130 after Ctrl-C.")
     p.add_argument("protocol", help="the study's protocol TOML file")
     p.add_argument("--out", help="the study's folder (default: runs/study-<protocol file stem>)")
     p.add_argument("--pilot", action="store_true",

@@ -36,8 +36,8 @@ from .conditions import SetError, apply_set, label, load_applied
 from .pilot import apply_pilot, participant_parameters
 from .protocol import Protocol, ProtocolError
 
-#: exit statuses: every trial done, a trial failed, Ctrl-C
-OK, FAILED, INTERRUPTED = 0, 1, 130
+#: exit statuses: every trial done, a trial failed, invalid options (the server cannot listen), Ctrl-C
+OK, FAILED, INVALID, INTERRUPTED = 0, 1, 2, 130
 #: for tests only: "N:KILL" or "N:INT" sends the study itself SIGKILL or SIGINT during the N-th
 #: trial it runs (1-based, in this invocation), once that trial has computed its first rows
 TEST_SIGNAL_ENV = "LVCA_STUDY_TEST_SIGNAL"
@@ -253,6 +253,12 @@ class _Study:
             self._say(f"interrupted\nlvca study: {trial['id']} interrupted ({result.error}); `lvca study` with the "
                       f"same protocol and --out {out} runs it again")
             return INTERRUPTED if isinstance(result.error, Interrupted) else 128 + result.error.signum
+        if not self.pilot:
+            from ..live.session import ListenError
+
+            if isinstance(result.error, ListenError):  # nothing ran: the address is the options' fault
+                self._failed(trial, result.error)
+                return INVALID
         return self._failed(trial, result.error)
 
     def _done(self, trial: dict, head: str, summary: dict, asked: str | None) -> int | None:
