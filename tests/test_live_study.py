@@ -11,13 +11,16 @@ import threading
 import time
 import urllib.request
 
+import jsonschema
 import pytest
+from hypothesis import given, settings, strategies as st
 from websockets.asyncio.client import connect
 from websockets.exceptions import ConnectionClosed
 
 from orchestrator.live.board import Board, LiveLimits, Refused
 from orchestrator.live.client import Station
 from orchestrator.live.pacing import lateness_figures, lateness_warning
+from orchestrator.live.protocol import LOG_KINDS, SCHEMAS, parse
 from orchestrator.live.session import robot_result, run_live
 from orchestrator.live.trial import TrialDesk, run_trial_live
 from orchestrator.scenario import load_scenario
@@ -324,3 +327,29 @@ def test_a_slow_run_warns_of_its_p99_lateness(tmp_path, monkeypatch, capsys):
     assert json.loads((out / "summary.json").read_text())["warnings"] == s["warnings"]
     assert "lvca: warning: the p99 step lateness" in capsys.readouterr().err
     assert math.isfinite(s["machine"]["load_end"][0])
+
+
+_EVENT_VALUES = st.one_of(st.none(), st.booleans(), st.integers(-3, 3), st.floats(-10, 10), st.text(max_size=3),
+                          st.sampled_from(["key", "ui", "latency"]), st.dictionaries(st.text(max_size=2),
+                                                                                     st.integers(), max_size=2))
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(st.lists(st.dictionaries(st.sampled_from(["t", "kind", "detail", "other"]), _EVENT_VALUES),
+                          max_size=4),
+                 st.lists(st.fixed_dictionaries({"t": st.floats(-10, 10), "kind": st.sampled_from(list(LOG_KINDS))},
+                                                optional={"detail": st.dictionaries(st.text(max_size=3),
+                                                                                    _EVENT_VALUES, max_size=3),
+                                                          "other": _EVENT_VALUES}),
+                          max_size=4),
+                 _EVENT_VALUES))
+def test_a_log_frame_parses_exactly_when_its_schema_accepts_it(events):
+    """The parser and docs/live-protocol.md's log schema agree (frames well within the size bounds)."""
+    message = {"type": "log", "events": events}
+    by_schema = jsonschema.Draft202012Validator(SCHEMAS["log"]).is_valid(message)
+    try:
+        parse(json.dumps(message), now=0.0)
+        by_parser = True
+    except Refused:
+        by_parser = False
+    assert by_parser == by_schema

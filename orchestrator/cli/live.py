@@ -194,7 +194,9 @@ def _live_report(live: dict) -> str:
         lines.append(f"  {name}: {s['commands']} commands, {s['applied']} applied, {s['superseded']} superseded, "
                      f"{s['clamped']} clamped, {s['errors']} errors"
                      + (f", {s['dropped']} frames dropped (sent too fast)" if s["dropped"] else "")
-                     + ("" if not c2s["n"] else f"; command to step median {c2s['median']:.2f} ms"))
+                     + ("" if not c2s["n"] else f"; command to step median {c2s['median']:.2f} ms")
+                     + (f"; {s['events']['events']} log events in live/events/{name}.csv"
+                        if s.get("events", {}).get("events") else ""))
     return "\n".join(lines)
 
 
