@@ -127,6 +127,15 @@ def test_safety_radius_auto_and_the_note_below_the_recommendation(tmp_path):
     assert json.loads((out / "summary.json").read_text())["robots"]["A"]["safety_radius"] == radii[0]
 
 
+def test_robots_below_the_same_recommendation_get_one_note(tmp_path):
+    robots = [_robot("A", 0.0, 0.0, 0.0, 0.0, 0.0, "safety_radius = 0.31"),
+              _robot("B", 3.0, 0.0, 0.0, 0.0, 0.0, "safety_radius = 0.31")]
+    r = lvca("run", _scenario(tmp_path, "twice", "safe", 0.05, robots), "--out", tmp_path / "run", "--quiet")
+    assert r.returncode == 0, r.stderr
+    notes = [line for line in r.stderr.splitlines() if "is below the" in line]
+    assert len(notes) == 1 and "robots 'A', 'B': safety_radius = 0.31 m" in notes[0], r.stderr
+
+
 @pytest.mark.parametrize("filter_lines, key", [
     ('variant = "safer"', "filter.variant"),
     ('braking = "nowhere/analysis.json"', "filter.braking"),

@@ -97,18 +97,24 @@ def recommended_radii(scenario, braking: lvca.Braking) -> list[float]:
 
 def prepare(scenario, note=None) -> None:
     """Resolve a safe-variant scenario's braking models once (``scenario.filter.braking_model``),
-    give ``safety_radius = "auto"`` its recommendation, and note, once per robot, a safety radius
-    below it: the run stays contact-free, but LVCA's cuts will be harder."""
+    give ``safety_radius = "auto"`` its recommendation, and note a safety radius below it, one
+    note for the robots of one radius and one recommendation: the run stays contact-free, but
+    LVCA's cuts will be harder."""
     f = scenario.filter
     if f.method != "lvca" or getattr(f, "braking_model", None) is not None:
         return
     if f.variant != "safe" and not any(r.safety_auto for r in scenario.robots):
         return  # the paper's filter needs no braking model, unless for its radius
     f.braking_model = braking_for(scenario)
+    below: dict[tuple[str, str], list[str]] = {}  # robots of one radius and one recommendation get one note
     for r, rec in zip(scenario.robots, recommended_radii(scenario, f.braking_model)):
         if r.safety_auto:
             r.safety_radius = rec
-        elif r.safety_radius < rec - 1e-12 and note is not None:
-            note(f"robot {r.name!r}: safety_radius = {r.safety_radius:g} m is below the {rec:.3f} m its plant's "
-                 f"braking model recommends (filter.braking = {str(f.braking)!r}): the run stays contact-free, but "
-                 'LVCA\'s cuts will come later and harder; safety_radius = "auto" takes the recommendation')
+        elif r.safety_radius < rec - 1e-12:
+            below.setdefault((f"{r.safety_radius:g}", f"{rec:.3f}"), []).append(repr(r.name))
+    for (radius, rec), names in below.items():
+        if note is not None:
+            who = f"robot {names[0]}" if len(names) == 1 else f"robots {', '.join(names)}"
+            note(f"{who}: safety_radius = {radius} m is below the {rec} m its plant's braking model recommends "
+                 f"(filter.braking = {str(f.braking)!r}): the run stays contact-free, but LVCA's cuts will come "
+                 'later and harder; safety_radius = "auto" takes the recommendation')
