@@ -152,6 +152,9 @@ def test_a_live_study_in_chromium_takes_the_tlx_after_each_trial_into_results_cs
         assert lobby == "me — Ann"
         assert page.locator("#start").is_hidden()  # the experimenter starts a study's trial
         assert "trial 1" in page.locator("#study-trial").inner_text()
+        # the status line says who starts a study's trial (with --auto-start it may have begun already)
+        assert page.evaluate("S.status !== 'waiting' || "
+                             "document.getElementById('status').textContent.includes('the experimenter starts')")
         _wait(page, "window.S && S.ended !== null")
         _answer(page, "trial 1", *ANSWERS[0])
         _keep(page, tmp_path, "study_thanks.png")

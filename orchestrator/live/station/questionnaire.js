@@ -7,6 +7,7 @@
 // address, same token), the page reloads and takes its seat's robot again (?robot=).
 import { S, $, getJSON, withToken } from "./state.js";
 import { renderLobby } from "./lobby.js";
+import { updateStatus } from "./status.js";
 
 const POLL_MS = 1000;   // ms between two looks for the next trial
 const ROBOT = new URLSearchParams(location.search).get("robot");
@@ -45,7 +46,10 @@ window.addEventListener("load", async () => {
   if (!session || session.mode !== "live" || !session.study) return;
   study = S.study = session.study;
   definition = S.questionnaire = session.questionnaire;
-  if (S.info) renderLobby();  // the trial's label and each seat's participant
+  if (S.info) {
+    renderLobby();  // the trial's label and each seat's participant
+    updateStatus();  // who starts the trial
+  }
   // a page reloaded after the run (its robot in the URL) goes on where it was
   if (session.study.phase === "questionnaire" || session.study.phase === "between") afterTrial(ROBOT);
 });

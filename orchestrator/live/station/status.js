@@ -54,7 +54,7 @@ export function updateStatus() {
   } else if (S.status === "waiting") {
     const live = S.info.robots.filter((r) => r.live).length;
     setStatus("waiting", `waiting: ${live - S.free.length} of ${live} live robot(s) taken; ` +
-      "the run starts when all are, or on Start");
+      (S.study ? "the experimenter starts the trial" : "the run starts when all are, or on Start"));
   } else {
     const sending = S.op && !S.doneSent && S.lastSent && now() - S.lastSent < 1;
     const ack = sending && S.ack ? `; reply time ${fmt(S.ack.ms, 0)} ms` : "";
