@@ -1,8 +1,9 @@
 """The machine a run ran on, for summary.json: its load and this process's priority.
 
-A live run's pacing depends on what else the machine does: the load averages at the start
-and at the end of the run, the CPU count, and the process's nice value and scheduling
-policy say whether a late step was the run's fault (docs/live.md, The run folder).
+A run's speed, and a live run's pacing, depend on what else the machine does: the load
+averages at the start and at the end of the run, the CPU count, and the process's nice value
+and scheduling policy say whether a slow or late step was the run's fault (docs/live.md,
+The run folder). Every run folder's summary.json has them (:func:`orchestrator.run.run_to_folder`).
 """
 from __future__ import annotations
 

@@ -33,7 +33,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import fastcall
+from . import fastcall, machine
 from .avoidance import make_avoidance, prepare
 from .delays import wire_blocks
 from .errors import FMUError, OutputError, Terminated
@@ -180,7 +180,8 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
     n = scenario.n_steps
     head = {**header(scenario, n), "scenario_file": str(Path(scenario.path).resolve()),
             "output_format": scenario.output_format,
-            "output_interval": scenario.output_interval, "isolation": scenario.isolation}
+            "output_interval": scenario.output_interval, "isolation": scenario.isolation,
+            "machine": machine.machine(machine.load(), None)}  # its load_end comes with the final summary
     for name in scenario.robot_names:  # before anything is written or cleared
         run_file(out_dir, "commands", f"{name}.csv")
     folder = RunFolder.prepare(out_dir, head, {"scenario.toml": scenario.text, "replay.toml": replay_toml(scenario)},
@@ -256,6 +257,7 @@ def _final(folder: RunFolder, builder: SummaryBuilder, n: int, wall: float, erro
            ended: str | None = None, extra: dict | None = None) -> dict:
     summary = finish(builder, n, wall, error)
     summary["rows_written"] = rows_written
+    summary["machine"] = {**folder.head["machine"], "load_end": machine.load()}
     if ended is not None:
         summary["ended"] = ended
     summary.update(extra or {})

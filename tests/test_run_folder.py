@@ -165,6 +165,9 @@ def test_signal_keeps_the_rows(tmp_path, signum, code, status):
     assert proc.returncode == code, err
     s = summary_of(out)
     assert s["status"] == status and not s["completed"]
+    # the machine's load at both ends, also of a stopped run (load_end None only without getloadavg)
+    assert s["machine"]["cpus"] == os.cpu_count() and len(s["machine"]["load_start"]) == 3
+    assert len(s["machine"]["load_end"]) == 3 and isinstance(s["machine"]["nice"], int)
     rows = csv_rows(out)
     assert rows == s["rows_written"] > 1000
     sig = read_signals(out)

@@ -17,7 +17,6 @@ from pathlib import Path
 from typing import Callable
 
 
-from .. import machine
 from ..errors import LVCAError, Problem, ScenarioError, Terminated
 from ..master import Interrupted, ProgressCallback, RunResult
 from ..operators import LiveSource, live_robots
@@ -116,7 +115,6 @@ class _Session(RunHooks):
         self.reason: str | None = None
         self.log: CommandLog | None = None
         self.events: EventLog | None = None
-        self.load_start = machine.load()
         self.address: tuple[str, int] | None = None
         self.listening: float | None = None  # board time (s) the server started to listen
         self.live = {}
@@ -166,7 +164,7 @@ class _Session(RunHooks):
             "stations": {name: station_figures(board, name) for name in sorted(board.seats)},
             "run_wall_time": paced,
         }
-        extra = {"live": self.live, "machine": machine.machine(self.load_start, machine.load())}
+        extra = {"live": self.live}
         warning = lateness_warning(self.live["pacing"])
         if warning is not None:
             print(f"lvca: warning: {warning}", file=self.stream or sys.stderr, flush=True)
