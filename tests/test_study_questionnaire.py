@@ -80,6 +80,7 @@ def _good(mode="weighted"):
     (lambda a: a["tlx"].pop("effort"), "tlx.effort"),
     (lambda a: a["tlx"].update(mental=101), "tlx.mental"),
     (lambda a: a["tlx"].update(physical=-1), "tlx.physical"),
+    (lambda a: a["tlx"].update(physical=42), "tlx.physical"),
     (lambda a: a["tlx"].update(temporal=float("nan")), "tlx.temporal"),
     (lambda a: a["tlx"].update(performance=True), "tlx.performance"),
     (lambda a: a["tlx"].update(frustration="50"), "tlx.frustration"),

@@ -115,6 +115,8 @@ def check_answer(questionnaire: dict, answer: dict) -> dict:
             r = given.get(k)
             if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) or not 0 <= r <= 100:
                 raise AnswerError(f"tlx.{k}", r, "give a rating from 0 to 100")
+            if r % TLX_STEP:  # the scales' 21 marks: a rating between them is no answer a person gave
+                raise AnswerError(f"tlx.{k}", r, f"give a rating on the scale's marks, a multiple of {TLX_STEP}")
             ratings[k] = float(r)
         weights = None
         if mode == "weighted":
