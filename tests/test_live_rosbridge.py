@@ -51,8 +51,14 @@ def test_roslibpy_drives_a_robot_and_hears_its_odometry_and_force(live):
         board.request_start()
         twist = {"linear": {"x": 0.45, "y": 0.0, "z": 0.0}, "angular": {"x": 0.0, "y": 0.0, "z": 0.5}}
 
+        sent = [-math.inf]
+
         def moving():
-            cmd_vel.publish(roslibpy.Message(twist))
+            # 20 Hz, as a teleoperation client sends: a 10 ms poll's publishes, bunched by a starved
+            # client loop, would pass the server's burst of 32 frames and get a "too fast" status op
+            if time.monotonic() - sent[0] >= 0.05:
+                cmd_vel.publish(roslibpy.Message(twist))
+                sent[0] = time.monotonic()
             with lock:
                 return bool(odom) and odom[-1]["twist"]["twist"]["linear"]["x"] == V_CUT and bool(force) \
                     and force[-1]["data"] != 0.0 and bool(cmd_seen) and cmd_seen[-1]["linear"]["x"] == 0.45
