@@ -15,8 +15,6 @@ from __future__ import annotations
 import contextlib
 import csv
 import json
-import os
-import shutil
 import subprocess
 import sys
 import threading
@@ -25,14 +23,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from _browser import browser, keep as _keep, new_page as _page  # noqa: F401 (browser: a fixture)
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
 from orchestrator.scenario import load_scenario
 
-CHROMIUM = os.environ.get("LVCA_CHROMIUM", "/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 #: m/s and m/s^2 of the station's keyboard (station.js RAMP_V)
 V_MAX, RAMP_V = 0.4, 0.5
 
@@ -79,37 +75,6 @@ fmu = "{{fmus}}/2.0/Unicycle.fmu"
 def _scenario(path: Path, name: str, t_end: float, me: str) -> Path:
     path.write_text(HEAD.format(name=name, t_end=t_end) + ROBOTS.format(v_max=V_MAX, me=me))
     return path
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not (Path(CHROMIUM).is_file() and os.access(CHROMIUM, os.X_OK)):
-        pytest.fail(f"no chromium at {CHROMIUM}: install Debian's chromium (`apt-get install chromium`), "
-                    "or set LVCA_CHROMIUM to a Chromium executable")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
-
-
-def _page(browser, errors: list):
-    page = browser.new_page(viewport={"width": 1280, "height": 800})
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    return page
-
-
-def _keep(page, tmp_path: Path, name: str) -> Path:
-    shot = tmp_path / name
-    page.screenshot(path=str(shot))
-    where = os.environ.get("LVCA_TEST_ARTIFACTS")
-    if where:
-        Path(where).mkdir(parents=True, exist_ok=True)
-        shot = Path(shutil.copy(shot, Path(where) / name))
-    print(f"screenshot: {shot}")
-    return shot
 
 
 #: JS: pixels of the arena canvas whose colour is within 40 of rgb(r, g, b) (per channel)

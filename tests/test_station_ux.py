@@ -11,8 +11,6 @@ from __future__ import annotations
 
 import contextlib
 import json
-import os
-import shutil
 import subprocess
 import sys
 import threading
@@ -21,14 +19,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from _browser import browser, keep as _keep, new_page as _page, watch as _watch  # noqa: F401 (a fixture)
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
 from orchestrator.scenario import load_scenario
 
-CHROMIUM = os.environ.get("LVCA_CHROMIUM", "/usr/bin/chromium")
-ARGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-        "--disable-background-networking", "--disable-component-update", "--disable-sync"]
 V_MAX = 0.4  # m/s of the live robots
 
 HEAD = """
@@ -68,40 +64,6 @@ TWO = [dict(name="me", goal="[2.0, 0.0]", x=-2.0, y=0.0, theta=0.0, operator="li
 def _write(path: Path, robots: list[dict], name: str) -> Path:
     path.write_text(HEAD.format(name=name) + "".join(ROBOT.format(v_max=V_MAX, **r) for r in robots))
     return path
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not (Path(CHROMIUM).is_file() and os.access(CHROMIUM, os.X_OK)):
-        pytest.fail(f"no chromium at {CHROMIUM}: install Debian's chromium (`apt-get install chromium`), "
-                    "or set LVCA_CHROMIUM to a Chromium executable")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
-
-
-def _watch(page, errors: list):
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    return page
-
-
-def _page(browser, errors: list, width: int = 1280, height: int = 800):
-    return _watch(browser.new_page(viewport={"width": width, "height": height}), errors)
-
-
-def _keep(page, tmp_path: Path, name: str) -> Path:
-    shot = tmp_path / name
-    page.screenshot(path=str(shot))
-    where = os.environ.get("LVCA_TEST_ARTIFACTS")
-    if where:
-        Path(where).mkdir(parents=True, exist_ok=True)
-        shot = Path(shutil.copy(shot, Path(where) / name))
-    print(f"screenshot: {shot}")
-    return shot
 
 
 def _pump(stream, lines: list, ready: threading.Event):

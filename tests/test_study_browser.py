@@ -11,18 +11,16 @@ results.csv: each trial's tlx is the mean of the ratings given, item1 the choice
 from __future__ import annotations
 
 import csv
-import os
 import queue
 import re
 import subprocess
 import sys
 import threading
 import time
-from pathlib import Path
 
 import pytest
 
-from test_live_browser import ARGS, CHROMIUM, _keep, _page
+from _browser import browser, keep as _keep, new_page as _page  # noqa: F401 (browser: a fixture)
 
 SCENARIO = """name = "study_small"
 h = 0.01
@@ -70,19 +68,6 @@ items = ["The force helped me avoid the others (1-7)"]
 #: per trial: the six ratings (mental .. frustration) and the item's choice
 ANSWERS = [((15, 40, 55, 20, 70, 5), 6), ((80, 10, 35, 60, 25, 90), 2)]
 URL = re.compile(r"lvca study: stations at (http://127\.0\.0\.1:\d+/)\s*$")
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not (Path(CHROMIUM).is_file() and os.access(CHROMIUM, os.X_OK)):
-        pytest.fail(f"no chromium at {CHROMIUM}: install Debian's chromium (`apt-get install chromium`), "
-                    "or set LVCA_CHROMIUM to a Chromium executable")
-    from playwright.sync_api import sync_playwright
-
-    with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-        yield b
-        b.close()
 
 
 def _pump(stream, lines: list, found: queue.Queue) -> None:
