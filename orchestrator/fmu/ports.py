@@ -232,25 +232,39 @@ def check_plant_fmu(spec: PlantSpec, md: ModelDescription | None = None) -> list
             problems.append(f"{where}: roles {listed} {'both' if len(roles) == 2 else 'all'} map to the {want} {name!r} "
                             f"({_unit_text(md, variables[name])}), but each role needs a variable of its own: "
                             f"set {' and '.join(f'ports.{r}' for r in roles)} to different {want}s ({hints})")
-    problems += _parameter_problems(spec, md, where, variables)
+    problems += [f"{where}: {message}" for _, message in parameter_problems(spec, md)]
     return problems
 
 
-def _parameter_problems(spec: PlantSpec, md: ModelDescription, where: str, variables: dict) -> list[str]:
+def parameter_problems(spec: PlantSpec, md: ModelDescription) -> list[tuple[str, str]]:
+    """Why each of ``spec.parameters`` cannot be set on the FMU: (parameter name, message).
+
+    A name the FMU lacks gets the closest parameter it has ("did you mean 'init_y'?") and the
+    list of them. The messages name the value but neither robot nor FMU, which the caller
+    says (a scenario names the key ``robots[1].parameters.init_yy``, or the robots that
+    inherit it from ``[defaults.parameters]``).
+    """
+    variables = {v.name: v for v in md.modelVariables}
+    settable = sorted(v.name for v in md.modelVariables if v.causality == "parameter")
     problems = []
     for name, value in spec.parameters.items():
         var = variables.get(name)
+        close = difflib.get_close_matches(name, settable, n=1)
+        if not close:  # 'Init_X' for 'init_x'
+            lower = {n.lower(): n for n in settable}
+            close = [lower[c] for c in difflib.get_close_matches(name.lower(), list(lower), n=1)]
+        guess = f"did you mean {close[0]!r}? " if close else ""
         if var is None:
-            params = sorted(v.name for v in md.modelVariables if v.causality == "parameter")
-            problems.append(f"{where}: parameter {name!r} = {value!r} does not exist in the FMU; "
-                            f"its parameters are {params}")
+            problems.append((name, f"parameter {name!r} = {value!r} does not exist in the FMU; {guess}"
+                                   f"its parameters are {settable}"))
         elif var.causality not in ("parameter", "input") or var.variability == "constant":
-            problems.append(f"{where}: {name!r} has causality {var.causality!r} and variability "
-                            f"{var.variability!r}, so it cannot be set; only parameters can be set")
+            problems.append((name, f"{name!r} = {value!r} has causality {var.causality!r} and variability "
+                                   f"{var.variability!r}, so it cannot be set; only parameters can be set: "
+                                   f"{guess}its parameters are {settable}"))
         elif var.type not in REAL_TYPES or not is_scalar(var):
             kind = var.type if is_scalar(var) else f"{var.type} array of shape {tuple(var.shape or ())}"
-            problems.append(f"{where}: parameter {name!r} is of type {kind}; only scalar Real/Float64 "
-                            "parameters can be set")
+            problems.append((name, f"parameter {name!r} = {value!r} is of type {kind}; only scalar "
+                                   "Real/Float64 parameters can be set"))
     return problems
 
 

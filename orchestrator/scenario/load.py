@@ -8,6 +8,7 @@ each naming the file, the key and the value. The keys are in :mod:`.keys` and
 from __future__ import annotations
 
 import copy
+import dataclasses
 import errno
 import math
 import os
@@ -18,6 +19,7 @@ from pathlib import Path
 
 from ..errors import Problem, ScenarioError
 from ..fmu import DEFAULT_PORTS, INPUT_ROLES, OUTPUT_ROLES, PlantSpec, Port, check_plant_fmu, read_description
+from ..fmu.ports import parameter_problems
 from .fmus import ensure_project_fmu, resolve_fmu
 from .keys import (DICT_NAME, did_you_mean, FILTER_KEYS, FILTER_METHODS, FILTER_VARIANTS, ISOLATION_MODES, MERGED_KEYS, NAME_PATTERN,
                    OUTPUT_FORMATS, PORT_KEYS, ROBOT_KEYS, ROBOT_NAME_PATTERN, ROBOT_NAME_RULE, TOP_KEYS)
@@ -459,6 +461,7 @@ def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool, build_
     seen: set[str] = set()
     # by text: a value may be a table, which does not hash
     reported = {(q.file, q.key, repr(q.value), q.message) for q in c.problems}
+    inherited: dict[tuple, tuple[int, list[str]]] = {}  # a default parameter's problem: where, which robots
     for i, table in enumerate(items):
         p = f"robots[{i}]."
         if not isinstance(table, dict):
@@ -472,6 +475,9 @@ def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool, build_
             rel = problem.key[len(p):]
             if problem.key.startswith(p) and _from_defaults(rel, own, defaults):
                 problem = Problem(problem.file, "defaults." + rel, problem.value, problem.message)
+                if rel.startswith("parameters."):  # whether it fits depends on each robot's FMU
+                    _inherited(problem, i, name, inherited, c.problems)
+                    continue
             else:
                 problem = Problem(problem.file, problem.key, problem.value,
                                   f"{robot_label(i, name)}: {problem.message}")
@@ -482,6 +488,21 @@ def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool, build_
         if robot is not None:
             robots.append(robot)
     return robots
+
+
+def _inherited(problem: Problem, i: int, name, inherited: dict, problems: list[Problem]) -> None:
+    """Report a problem of a ``[defaults.parameters]`` value once, naming every robot that inherits
+    it (``robots[1] ('r2')``): the first robot's report is rewritten as the others come."""
+    seen_as = (problem.file, problem.key, repr(problem.value), problem.message)
+    label = f"robots[{i}]" + (f" ({name!r})" if isinstance(name, str) and ROBOT_NAME_PATTERN.fullmatch(name) else "")
+    if seen_as not in inherited:
+        inherited[seen_as] = (len(problems), [])
+        problems.append(problem)
+    at, labels = inherited[seen_as]
+    labels.append(label)
+    shown = labels if len(labels) <= 4 else labels[:3] + [f"{len(labels) - 3} more robots"]
+    heirs = ", ".join(shown[:-1]) + " and " + shown[-1] if len(shown) > 1 else shown[0]
+    problems[at] = Problem(problem.file, problem.key, problem.value, f"inherited by {heirs}: {problem.message}")
 
 
 def robot_name_hint(name, i: int) -> str:
@@ -578,8 +599,13 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
         if build_fmus:
             ensure_project_fmu(fmu_path)
         where = f"robot {name!r}, "
-        for message in check_plant_fmu(spec, c.description(fmu_path)[0]):
+        md = c.description(fmu_path)[0]
+        # a parameter's problem is the parameter's, at its own key (not the FMU's, maybe a default)
+        for message in check_plant_fmu(dataclasses.replace(spec, parameters={}), md):
             c.add(p + "fmu", fmu, message[len(where):] if message.startswith(where) else message)
+        if md is not None and md.coSimulation is not None:
+            for key, message in parameter_problems(spec, md):
+                c.add(f"{p}parameters.{key}", clean[key], f"FMU {str(fmu_path)!r}: {message}")
     delays = parse_delays(table.get("delays"), p + "delays.", c)
     robot = RobotConfig(name, spec, safety, footprint, v_max, goal, operator, source, delays, safety_auto)
     robot.haptic = parse_haptic(table.get("haptic"), p + "haptic.", c)  # its own keys; load_scenario combines
