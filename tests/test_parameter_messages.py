@@ -136,8 +136,8 @@ def test_a_variable_that_cannot_be_set_is_named_with_the_robot(foreign, tmp_path
     result = lvca("validate", sc)
     assert result.returncode == 2
     (line,) = problem_lines(result.stderr)
-    assert re.match(re.escape(str(sc)) + r": robots\[1\]\.parameters\.pos_x = 1\.0: robot 'bot2' \(the 2nd robot\): FMU '.*"
-                    r"InitBot\.fmu': 'pos_x' = 1\.0 has causality 'output'", line), line
+    assert re.match(re.escape(str(sc)) + r": robots\[1\]\.parameters\.pos_x = 1\.0: robot 'bot2' "
+                    r"\(the 2nd robot\): FMU '.*InitBot\.fmu': 'pos_x' = 1\.0 has causality 'output'", line), line
 
 
 def test_a_good_scenario_on_the_foreign_fmu_still_loads(foreign, tmp_path):

@@ -213,3 +213,102 @@ def test_plot_cli(capsys, tmp_path):
     assert "--fps 0 must be a positive number" in capsys.readouterr().err
     assert main(["plot", str(tmp_path)]) == 2
     assert "signals.csv (or signals.parquet) not found" in capsys.readouterr().err
+
+
+# ---- Fig. 11: each path in its robot's colour, readable at 5, 10 and 30 robots -------------------
+
+def _open_figures(call):
+    """Run ``call()`` with plt.close disabled; return the figures it left open."""
+    close = plt.close
+    before = set(plt.get_fignums())
+    plt.close = lambda *a, **k: None
+    try:
+        call()
+    finally:
+        plt.close = close
+    return [plt.figure(k) for k in sorted(set(plt.get_fignums()) - before)]
+
+
+def _on_white_ramp(colors, rgb):
+    """Per row of ``colors``, the share a of ``rgb`` with colors = (1 - a) white + a rgb, checked
+    for every channel (a colour off that line is another robot's or a colormap's)."""
+    colors, rgb = np.asarray(colors)[:, :3], np.asarray(rgb)
+    j = int(np.argmax(1.0 - rgb))  # the channel farthest from white carries a
+    a = (1.0 - colors[:, j]) / (1.0 - rgb[j])
+    assert np.allclose(colors, (1.0 - a[:, None]) + a[:, None] * rgb[None, :], atol=1e-9)
+    return a
+
+
+@pytest.mark.parametrize("n", [5, 10, 30])
+def test_fig11_draws_each_path_in_its_robots_colour(n, tmp_path, capfd):
+    from orchestrator.plots.trajectories import START_SHADE, dot_interval
+    from orchestrator.scenario.toml import dumps
+
+    sc = circle_scenario(n)
+    sc["t_end"] = 2.0
+    path = tmp_path / f"circle{n}.toml"
+    path.write_text(dumps(sc), encoding="utf-8")
+    out = tmp_path / "run"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    figs = _open_figures(lambda: main(["plot", str(out)]))
+    assert f"wrote {out}/fig11_trajectories.png" in capfd.readouterr().out
+    assert (out / "fig11_trajectories.png").stat().st_size > 0
+    fig = next(f for f in figs if f.axes[0].get_title().startswith("Fig. 11"))
+    ax = fig.axes[0]
+    names = [f"robot{i + 1}" for i in range(n)]
+    colours = color_map(names)
+    sig = read_signals(out)
+    t = sig["time"]
+    try:
+        paths = {c.get_gid().split(":", 1)[1]: c for c in ax.collections if str(c.get_gid()).startswith("path:")}
+        assert list(paths) == names
+        for name, lc in paths.items():
+            # the path is the robot's, segment by segment
+            xy = np.column_stack([sig[f"{name}.x"], sig[f"{name}.y"]])
+            segs = lc.get_segments()
+            assert np.array_equal(np.array([s[0] for s in segs]), xy[:-1])
+            assert np.array_equal(np.array([s[1] for s in segs]), xy[1:])
+            # its colour is the robot's, mixed with white: light at the start, full at the end
+            a = _on_white_ramp(lc.get_colors(), colours[name])
+            assert len(a) == len(segs) and (np.diff(a) >= -1e-12).all()
+            assert a[0] == pytest.approx(START_SHADE, abs=0.02) and a[-1] == pytest.approx(1.0)
+            own = np.array(lc.get_colors()[-1][:3])
+            nearest = min(names, key=lambda m: np.sum((np.array(colours[m]) - own) ** 2))
+            assert nearest == name
+        # a dot every `every` s, in the robot's colour, at the robot's position then
+        every = dot_interval(t[-1] - t[0])
+        for name in names:
+            dots = [ln for ln in ax.lines if ln.get_gid() == f"robot:{name}" and ln.get_markersize() == 3]
+            assert len(dots) == 1 and to_rgb(dots[0].get_markerfacecolor()) == pytest.approx(colours[name])
+            times = np.arange(1, int(round((t[-1] - t[0]) / every)) + 1) * every
+            rows = [int(np.argmin(np.abs(t - s))) for s in times]
+            assert np.array_equal(dots[0].get_xdata(), sig[f"{name}.x"][rows])
+        # the legend names every robot in its colour, beside the axes, its entries apart
+        legend = ax.get_legend()
+        assert [x.get_text() for x in legend.get_texts()] == names
+        assert [to_rgb(h.get_color()) for h in legend.legend_handles] == [pytest.approx(colours[m]) for m in names]
+        renderer = fig.canvas.get_renderer()
+        boxes = [x.get_window_extent(renderer) for x in legend.get_texts()]
+        assert not any(b.overlaps(c) for b, c in itertools.combinations(boxes, 2))
+        assert not legend.get_window_extent(renderer).overlaps(ax.get_window_extent(renderer))
+        assert legend.get_window_extent(renderer).x1 <= fig.bbox.x1  # inside the figure
+        # the start labels that are left do not pile up; five robots 3.5 m apart keep all theirs
+        labels = [x for x in ax.texts if str(x.get_gid()).startswith("label:")]
+        label_boxes = [x.get_window_extent(renderer) for x in labels]
+        assert not any(b.overlaps(c) for b, c in itertools.combinations(label_boxes, 2))
+        assert len(labels) == n if n == 5 else 0 < len(labels) <= n
+    finally:
+        for f in figs:
+            plt.close(f)
+
+
+def test_time_dots_are_a_1_2_5_step():
+    from orchestrator.plots.trajectories import MAX_TIME_DOTS, dot_interval
+
+    steps = sorted(b * 10.0 ** k for b in (1, 2, 5) for k in range(-3, 5))
+    for duration in (0.05, 0.3, 1.0, 2.0, 6.0, 12.0, 13.0, 40.0, 59.7, 100.0, 3600.0):
+        every = dot_interval(duration)
+        assert any(every == pytest.approx(s) for s in steps), duration
+        assert duration / every <= MAX_TIME_DOTS + 1e-9
+        smaller = [s for s in steps if s < every * (1 - 1e-9)]
+        assert duration / max(smaller) > MAX_TIME_DOTS, duration  # the finest such step
