@@ -25,6 +25,7 @@ to the last write, and a summary that says so. See
 """
 from __future__ import annotations
 
+import os
 import sys
 import time
 from dataclasses import asdict
@@ -47,6 +48,7 @@ from .output import Recorder, RunFolder, read_signals, status_of
 from .output.folder import BYTES_PER_VALUE, run_file
 from .output.recorder import FLUSH_EVERY
 from .scenario import Scenario, toml_value
+from .scenario.fmus import FMUS_PLACEHOLDER, fmus_folder
 from .scenario.keys import TOP_KEYS
 from .scenario.world import world_toml
 from .summary import SummaryBuilder, finish, header
@@ -184,8 +186,8 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
             "machine": machine.machine(machine.load(), None)}  # its load_end comes with the final summary
     for name in scenario.robot_names:  # before anything is written or cleared
         run_file(out_dir, "commands", f"{name}.csv")
-    folder = RunFolder.prepare(out_dir, head, {"scenario.toml": scenario.text, "replay.toml": replay_toml(scenario)},
-                               estimate_bytes(scenario))
+    files = {"scenario.toml": scenario.text, "replay.toml": replay_toml(scenario, out_dir)}
+    folder = RunFolder.prepare(out_dir, head, files, estimate_bytes(scenario))
     builder = SummaryBuilder(scenario, warn=lambda text: print(f"lvca: warning: {text}", file=log))
     wall0 = time.perf_counter()
     try:
@@ -292,9 +294,30 @@ def _describe(master: Master, recorder: Recorder) -> str:
     return f"unit {unit.name!r} ({call}) at t = {t:.6g} s"
 
 
-def replay_toml(scenario: Scenario) -> str:
-    """The scenario with each operator replaced by the commands this run recorded."""
-    lines = [f"# Replays the run of {str(scenario.path)!r} from commands/<robot>.csv", ""]
+def _portable(path: Path, folder: Path | None) -> str:
+    """How a replay.toml in ``folder`` names the file ``path``: ``{fmus}/...`` when it is one of
+    the project's own FMUs (so it replays wherever they are built), else relative to ``folder``
+    (so a run folder moved with the files beside it replays; docs/export.md). Absolute when
+    ``folder`` is None or no relative path exists (another drive)."""
+    path = Path(path).resolve()
+    try:
+        return FMUS_PLACEHOLDER + "/" + path.relative_to(fmus_folder().resolve()).as_posix()
+    except ValueError:
+        pass
+    if folder is None:
+        return str(path)
+    try:
+        return Path(os.path.relpath(path, Path(folder).resolve())).as_posix()
+    except ValueError:  # Windows: no relative path between two drives
+        return str(path)
+
+
+def replay_toml(scenario: Scenario, folder: Path | None = None) -> str:
+    """The scenario with each operator replaced by the commands this run recorded, for a
+    replay.toml in ``folder`` (the run folder): its FMUs and filter.braking are named by
+    ``{fmus}`` or relative to ``folder`` (:func:`_portable`), its commands as
+    ``commands/<robot>.csv``, so that the folder replays wherever it is moved."""
+    lines = [f"# Replays the run of {_portable(scenario.path, folder)!r} from commands/<robot>.csv", ""]
     top = {
         "name": scenario.name + "_replay", "h": scenario.h, "t_end": scenario.t_end,
         "start_delay": scenario.start_delay, "delay": scenario.delay,
@@ -307,11 +330,14 @@ def replay_toml(scenario: Scenario) -> str:
         lines.append(f"stall_time = {toml_value(scenario.stall_time)}")
     # every filter key, so that a replay of any method (NH-ORCA's keys too) is the same run;
     # site only when it is not the default, so that old replays stay byte-identical
-    lines += ["", "[filter]"] + [f"{k} = {toml_value(str(v) if k == 'braking' else v)}"
+    braking = scenario.filter.braking  # "auto", or the analysis.json it read
+    braking = braking if isinstance(braking, str) else _portable(braking, folder)
+    lines += ["", "[filter]"] + [f"{k} = {toml_value(braking if k == 'braking' else v)}"
                                  for k, v in asdict(scenario.filter).items()
                                  if (k != "site" or v != "robot") and k != "braking_model"]
     for r in scenario.robots:
-        lines += ["", "[[robots]]", f"name = {toml_value(r.name)}", f"fmu = {toml_value(str(r.plant.fmu))}",
+        lines += ["", "[[robots]]", f"name = {toml_value(r.name)}",
+                  f"fmu = {toml_value(_portable(r.plant.fmu, folder))}",
                   f"safety_radius = {toml_value(r.safety_radius)}", f"footprint_radius = {toml_value(r.footprint_radius)}",
                   f"v_max = {toml_value(r.v_max)}"]
         if r.goal is not None:

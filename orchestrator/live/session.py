@@ -149,7 +149,7 @@ class _Session(RunHooks):
         if result is not None and 0 < result.rows < result.n_steps + 1:
             # the replay ends where the run did, so that it has the same rows
             short = dataclasses.replace(self.scenario, t_end=(result.rows - 1) * self.scenario.h)
-            write_atomic(run_file(self.out_dir, "replay.toml"), replay_toml(short))
+            write_atomic(run_file(self.out_dir, "replay.toml"), replay_toml(short, self.out_dir))
         elif result is None or not result.rows:
             # no row, nothing to replay: a replay.toml would rerun the whole scenario with no commands
             run_file(self.out_dir, "replay.toml").unlink(missing_ok=True)
