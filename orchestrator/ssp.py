@@ -53,8 +53,23 @@ run`` does), the model's delay lengthened by the one step of the parallel
 master; the package then equals ``lvca run`` with ``delay = h`` whose
 braking models' delays are h longer.
 
+What it refuses (:class:`ExportError`, exit 2 from the command line): a filter
+the LVCA FMU does not implement (:data:`LVCA_FMU_METHODS`,
+:data:`LVCA_FMU_VARIANTS`), a transport delay or network delays, operators
+without recorded commands, and obstacles or arena walls: the LVCA FMU has no
+obstacle inputs, so another tool's robots would not avoid them and their
+positions would differ from ``lvca run``'s. ``without_obstacles`` (``lvca
+export --without-obstacles``) exports such a scenario anyway, with a warning:
+the package then equals ``lvca run`` of the scenario without its obstacles.
+
+What it warns of (:attr:`SspExport.warnings`): an FMI 3.0 plant. libcosim
+(libcosimpy, OSP's cosim) loads FMI 2.0 FMUs only and the export has no
+target-tool option, so every FMI 3.0 plant in a package is named, with its
+robots: such a package runs in ecospy, not in libcosim.
+
 ecospy and libcosimpy are optional (the ``cosim`` extra); exporting needs
-neither, and nothing in the core imports this module.
+neither, and nothing in the core imports this module. docs/export.md is the
+user's page.
 """
 from __future__ import annotations
 
@@ -73,6 +88,11 @@ from .errors import LVCAError
 
 #: The name of every component's parameter set in the SSD.
 PARAMETER_SET = "initialValues"
+#: The filter methods the package's LVCA FMU (models/LVCA) implements.
+LVCA_FMU_METHODS = ("lvca",)
+#: The LVCA variants it implements, with the value of its parameter ``variant``
+#: (models/LVCA/model.c; 0, the paper's filter, is its default and is not bound).
+LVCA_FMU_VARIANTS = {"paper": 0.0, "safe": 1.0}
 #: Component names of the filter and the command table (robots keep their own names).
 LVCA_COMPONENT = "lvca"
 COMMANDS_COMPONENT = "operators"
@@ -101,6 +121,8 @@ class SspExport:
     h: float                        #: s, the scenario's communication step
     t_end: float                    #: s
     fmi_version: int                #: of the LVCA and command table FMUs
+    #: what the package's user must know (an FMI 3.0 plant, obstacles left out), one sentence each
+    warnings: tuple[str, ...] = ()
 
 
 # ---- the operator command table FMU ----------------------------------------------------
@@ -388,8 +410,53 @@ def _connection(start: tuple[str, str], end: tuple[str, str], factor: float = 1.
     return text + f'>\n        <ssc:LinearTransformation factor="{_number(factor)}" offset="0"/>\n      </ssd:Connection>'
 
 
+def _refuse_filter(scenario, path) -> None:
+    """ExportError unless the LVCA FMU implements the scenario's filter method and variant."""
+    f = scenario.filter
+    implemented = 'method = "lvca" with variant = ' + " or ".join(f'"{v}"' for v in LVCA_FMU_VARIANTS)
+    if f.method not in LVCA_FMU_METHODS:
+        raise ExportError(f"{path}: filter.method = {f.method!r}: the package carries the LVCA FMU "
+                          f"(models/LVCA), which implements {implemented}, so only method = \"lvca\" can be "
+                          "exported; set filter.method = \"lvca\", or run this method with `lvca run`")
+    if f.variant not in LVCA_FMU_VARIANTS:
+        raise ExportError(f"{path}: filter.variant = {f.variant!r}: the package's LVCA FMU (models/LVCA) "
+                          f"implements {implemented} only, and would run another filter than `lvca run`; "
+                          "export the scenario with one of those variants, or run it with `lvca run`")
+
+
+def _obstacles(scenario, path, without_obstacles: bool) -> list[str]:
+    """ExportError for a scenario with obstacles or arena walls, unless ``without_obstacles``:
+    then the warning that the package leaves them out (empty list without any)."""
+    names = scenario.world.names
+    if not names:
+        return []
+    listed = ", ".join(map(repr, names[:6])) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
+    what = (f"{path}: {len(names)} obstacle(s) or wall(s) ({listed}), but the package's LVCA FMU has no "
+            "obstacle inputs, so in another tool the robots do not avoid them and their positions differ "
+            "from `lvca run`'s wherever LVCA cuts for an obstacle (by metres)")
+    if not without_obstacles:
+        raise ExportError(f"{what}; export a scenario without [[obstacles]] and arena walls, or pass "
+                          "--without-obstacles to export this one without them")
+    return [f"{what}: --without-obstacles leaves them out, so the package equals `lvca run` of the scenario "
+            "without its [[obstacles]] and arena walls, not of this one"]
+
+
+def _fmi3_plants(scenario, descriptions: dict) -> list[str]:
+    """One warning per FMI 3.0 plant FMU, naming its robots: libcosim loads FMI 2.0 only."""
+    robots: dict[Path, list[str]] = {}
+    for robot in scenario.robots:
+        md, _ = descriptions[robot.plant.fmu]
+        if str(md.fmiVersion).startswith("3"):
+            robots.setdefault(robot.plant.fmu, []).append(robot.name)
+    return [f"robot(s) {', '.join(map(repr, names))}: the plant {str(fmu)!r} is an FMI 3.0 FMU, and libcosim "
+            "(libcosimpy, OSP's cosim) loads FMI 2.0 only: this package runs in ecospy, not in libcosim; "
+            "for libcosim, give these robots an FMI 2.0 build of the plant (the same variables) and export again"
+            for fmu, names in robots.items()]
+
+
 def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Path | None = None,
-               fmi_version: int = 2, h: float | None = None, t_end: float | None = None) -> SspExport:
+               fmi_version: int = 2, h: float | None = None, t_end: float | None = None,
+               without_obstacles: bool = False) -> SspExport:
     """Write the scenario as an SSP 1.0 package (see the module docstring).
 
     Parameters
@@ -408,6 +475,10 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     h, t_end
         Override the scenario's communication step and end time (s), as
         ``lvca run --step --t-end`` do.
+    without_obstacles
+        Export a scenario with obstacles or arena walls anyway, without them
+        (the LVCA FMU has no obstacle inputs), with a warning; without it
+        such a scenario is refused.
 
     Returns
     -------
@@ -416,7 +487,8 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     Raises
     ------
     ExportError
-        When the scenario cannot be exported (the message says why).
+        When the scenario cannot be exported (the message says why): a filter the
+        LVCA FMU does not implement, a delay, missing commands, obstacles.
     orchestrator.errors.ScenarioError
         When the scenario itself is invalid.
     models.build.BuildError
@@ -430,9 +502,7 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     if fmi_version not in build.FMI_VERSIONS:
         raise ExportError(f"--fmi-version {fmi_version}: must be one of {build.FMI_VERSIONS}")
     scenario = load_scenario(scenario_path, h=h, t_end=t_end)
-    if scenario.filter.method != "lvca":
-        raise ExportError(f"filter.method = {scenario.filter.method!r}: the package carries the LVCA FMU, "
-                          "so only method = \"lvca\" can be exported")
+    _refuse_filter(scenario, scenario_path)
     if scenario.delay != 0:
         raise ExportError(f"delay = {scenario.delay!r} s: the package has no transport delay block (its "
                           "parallel master adds one step by itself); export the scenario with delay = 0")
@@ -441,6 +511,7 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     if linked:
         raise ExportError(f"robot(s) {linked} have network delays (their [robots.delays] table): the package "
                           "has no network channels; export the scenario without delays")
+    warnings = _obstacles(scenario, scenario_path, without_obstacles)
     if scenario.filter.variant == "safe":  # the braking models, and safety_radius = "auto"
         from .avoidance.braking import prepare
 
@@ -511,8 +582,9 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
         for i, robot in enumerate(scenario.robots, start=1):
             lvca_parameters[f"robot{i}.radius"] = robot.safety_radius
             lvca_parameters[f"robot{i}.v_max"] = robot.v_max
-        if scenario.filter.variant == "safe":
+        if LVCA_FMU_VARIANTS[scenario.filter.variant] == LVCA_FMU_VARIANTS["safe"]:
             lvca_parameters |= _safe_parameters(scenario)
+        warnings += _fmi3_plants(scenario, descriptions)
         components.append(_component(LVCA_COMPONENT, f"resources/{build.LVCA}.fmu", lvca_connectors,
                                      lvca_parameters))
         components.append(_component(COMMANDS_COMPONENT, f"resources/{COMMANDS_MODEL}.fmu",
@@ -543,7 +615,8 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
             for name, path in sorted(resources.items()):
                 zf.write(path, f"resources/{name}")
         shutil.move(partial, out)
-    return SspExport(out, robot_names, tuple(sorted(resources)), scenario.h, scenario.t_end, fmi_version)
+    return SspExport(out, robot_names, tuple(sorted(resources)), scenario.h, scenario.t_end, fmi_version,
+                     tuple(warnings))
 
 
 # ---- the tools that run a package -------------------------------------------------------------

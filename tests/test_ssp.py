@@ -22,6 +22,7 @@ from models import build
 from orchestrator.cli import main
 from orchestrator.run import read_signals
 from orchestrator.ssp import PARAMETER_SET, ExportError, export_ssp
+from tests._skidbot import SKID_PORTS, skidbot
 
 HEAD_ON = Path(__file__).resolve().parent.parent / "scenarios" / "scripted_head_on.toml"
 T_END = 8.0  # s: the pair meets and LVCA cuts both commands from about 2.5 s on
@@ -273,7 +274,7 @@ def test_ecospy_converts_the_units_of_a_mixed_fleet(tmp_path):
     assert np.array_equal(rows[:, 4], reference["robot1.x"])
 
 
-def test_an_infinite_horizon_reaches_both_tools(tmp_path):
+def test_an_infinite_horizon_reaches_both_tools(tmp_path, capfd):
     """tau = inf is written as DBL_MAX, which libcosim parses (it refuses "INF") and the LVCA
     FMU reads as inf."""
     scenario = head_on(tmp_path, 2)
@@ -282,6 +283,7 @@ def test_an_infinite_horizon_reaches_both_tools(tmp_path):
     assert main(["run", str(scenario), "--out", str(run), "--t-end", "1", "--quiet"]) == 0
     ssp = tmp_path / "inf.ssp"
     assert main(["export", str(scenario), "--ssp", str(ssp), "--commands", str(run), "--t-end", "1"]) == 0
+    assert "warning" not in capfd.readouterr().err  # FMI 2.0 plants, no obstacles: nothing to warn of
     c = {"ssp": ssp, "h": 0.01, "n": 2, "robots": ("left", "right")}
     pytest.importorskip("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
@@ -319,3 +321,115 @@ def test_exported_commands_of_a_live_replay_are_not_held_by_the_start_delay(tmp_
     v_ref, omega_ref = _commands(load_scenario(tmp_path / "s.toml"), None)
     assert v_ref[0] == [0.0] * 5 + [0.25] * 6 and omega_ref[0] == [0.0] * 5 + [0.1] * 6
     assert v_ref[1] == [0.25] * 11 and omega_ref[1] == [0.1] * 11
+
+
+# ---- a foreign FMI 3.0 plant through the command line (issue 23) ------------------------------
+
+def skid_scenario(folder: Path, *, extra: str = "") -> Path:
+    """SkidBot (tests/_skidbot.py: FMI 3.0, km/h and deg, init_x) driving +x on recorded
+    commands toward x = 1 m, and a Unicycle (FMI 2.0) parked out of the way; ``extra`` is
+    appended (obstacles, an arena)."""
+    skidbot(folder / "SkidBot.fmu")
+    (folder / "cmds.csv").write_text("time,v_ref,omega_ref\n0.0,0.4,0.0\n")
+    (folder / "parked.csv").write_text("time,v_ref,omega_ref\n0.0,0.0,0.0\n")
+    path = folder / "skid.toml"
+    path.write_text('name = "skid"\nh = 0.01\nt_end = 6.0\nstart_delay = 0.2\n\n'
+                    '[filter]\nvariant = "paper"\n\n'
+                    '[[robots]]\nname = "skid"\nfmu = "SkidBot.fmu"\n[robots.parameters]\ninit_x = -1.5\n'
+                    f'[robots.ports]\n{SKID_PORTS}\n[robots.operator]\ntype = "recorded"\nfile = "cmds.csv"\n\n'
+                    '[[robots]]\nname = "uni"\nfmu = "{fmus}/2.0/Unicycle.fmu"\n'
+                    '[robots.parameters]\nx0 = -1.5\ny0 = 3.0\n'
+                    f'[robots.operator]\ntype = "recorded"\nfile = "parked.csv"\n{extra}')
+    return path
+
+
+def libcosim_loads(ssp: Path) -> bool:
+    pytest.importorskip("libcosimpy")
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimLogging import CosimLogLevel, log_output_level
+
+    log_output_level(CosimLogLevel.ERROR)
+    try:
+        CosimExecution.from_ssp_file(ssp_path=str(ssp), step_size=10_000_000)
+    except AssertionError:  # libcosimpy's way of saying the execution could not be made
+        return False
+    return True
+
+
+def test_export_warns_of_an_fmi3_plant_libcosim_cannot_load(tmp_path, capfd, case):
+    scenario = skid_scenario(tmp_path)
+    ssp = tmp_path / "skid.ssp"
+    assert main(["export", str(scenario), "--ssp", str(ssp)]) == 0
+    err = capfd.readouterr().err
+    [warning] = [line for line in err.splitlines() if line.startswith("lvca export: warning:")]
+    assert "robot(s) 'skid'" in warning and "'uni'" not in warning
+    assert str(tmp_path / "SkidBot.fmu") in warning and "FMI 3.0" in warning
+    assert "libcosim" in warning and "FMI 2.0 build of the plant" in warning and "ecospy" in warning
+    # the warning tells the truth: libcosim refuses this package, and loads one of FMI 2.0 plants
+    # (whose export warns of nothing: test_an_infinite_horizon_reaches_both_tools)
+    assert not libcosim_loads(ssp)
+    assert libcosim_loads(case(2, 0.01, 2)["ssp"])
+
+
+@pytest.mark.parametrize("filter_table, key", [('method = "orca"', "filter.method = 'orca'"),
+                                               ("enabled = false", "filter.method = 'none'"),
+                                               ('variant = "cautious"', "filter.variant = 'cautious'")])
+def test_export_refuses_a_filter_the_lvca_fmu_does_not_implement(tmp_path, capfd, monkeypatch, filter_table, key):
+    """Any variant the loader accepts but models/LVCA does not implement is refused, not exported
+    as the paper's filter (``cautious`` stands for a variant added to the loader only)."""
+    monkeypatch.setattr("orchestrator.scenario.load.FILTER_VARIANTS", ("safe", "paper", "cautious"))
+    scenario = skid_scenario(tmp_path)
+    scenario.write_text(scenario.read_text().replace('[filter]\nvariant = "paper"\n', f"[filter]\n{filter_table}\n"))
+    ssp = tmp_path / "skid.ssp"
+    assert main(["export", str(scenario), "--ssp", str(ssp)]) == 2
+    err = capfd.readouterr().err
+    assert f"lvca export: {scenario}: {key}" in err
+    assert 'implements method = "lvca" with variant = "paper" or "safe"' in err
+    assert not ssp.exists()
+
+
+OBSTACLES = ('\n[arena]\nx = [-3.0, 3.0]\ny = [-1.0, 4.0]\nwalls = true\n'
+             '\n[[obstacles]]\nname = "pillar"\ncenter = [1.2, 0.0]\nradius = 0.3\n')
+
+
+def test_export_refuses_obstacles_and_walls_or_leaves_them_out_loudly(tmp_path, capfd):
+    """The LVCA FMU has no obstacle inputs: refused (exit 2), or with --without-obstacles
+    exported with a warning; the package then runs in ecospy as `lvca run` of the scenario
+    without them (delay = h, see the module docstring), not as the scenario itself."""
+    scenario = skid_scenario(tmp_path, extra=OBSTACLES)
+    ssp = tmp_path / "skid.ssp"
+    assert main(["export", str(scenario), "--ssp", str(ssp)]) == 2
+    err = capfd.readouterr().err
+    assert f"lvca export: {scenario}: 5 obstacle(s) or wall(s) ('pillar', 'arena.left'" in err
+    assert "no obstacle inputs" in err and "positions differ" in err and "--without-obstacles" in err
+    assert not ssp.exists()
+    assert main(["export", str(scenario), "--ssp", str(ssp), "--without-obstacles"]) == 0
+    err = capfd.readouterr().err
+    assert "lvca export: warning: " + str(scenario) + ": 5 obstacle(s)" in err
+    assert "not of this one" in err and "FMI 3.0" in err  # and the plant's warning
+
+    # what the warning says, measured: lvca run with the pillar stops short of it, the package does not
+    text = scenario.read_text().replace("start_delay = 0.2\n", "start_delay = 0.2\ndelay = 0.01\n")
+    with_pillar, without = tmp_path / "with.toml", tmp_path / "without.toml"
+    with_pillar.write_text(text)
+    without.write_text(text.replace(OBSTACLES, ""))
+    for path in (with_pillar, without):
+        assert main(["run", str(path), "--out", str(tmp_path / path.stem), "--quiet"]) == 0
+    runs = {p.stem: read_signals(tmp_path / p.stem) for p in (with_pillar, without)}
+    from orchestrator.ssp import load_ecospy
+
+    try:
+        ecospy = load_ecospy()
+    except ImportError as error:
+        pytest.skip(f"ecospy cannot be loaded: {error}")
+    xs = []
+    with ecospy.EcosSimulation(step_size=0.01, ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        for k in range(601):
+            xs.append(sim.get_real("skid::px"))
+            if k < 600:
+                sim.step(1)
+        sim.terminate()
+    np.testing.assert_allclose(xs, runs["without"]["skid.x"], rtol=0, atol=1e-12)
+    assert runs["with"]["skid.x"][-1] < 1.2 - 0.3 - 0.3  # lvca run: the footprint stays off the pillar
+    assert xs[-1] - runs["with"]["skid.x"][-1] > 0.5  # m: the package's robot drives on

@@ -20,6 +20,9 @@ def add_parser(sub) -> None:
                      help="FMI version of the LVCA and command FMUs (default 2; libcosim loads 2 only)")
     exp.add_argument("--step", type=float, help="communication step h in s (overrides the scenario)")
     exp.add_argument("--t-end", type=float, help="end time in s (overrides the scenario)")
+    exp.add_argument("--without-obstacles", action="store_true",
+                     help="export a scenario with obstacles or arena walls without them (the LVCA FMU has no "
+                          "obstacle inputs, so positions differ from lvca run's); refused otherwise")
     exp.set_defaults(func=cmd_export)
 
 
@@ -34,10 +37,13 @@ def cmd_export(args) -> int:
         return 2
     try:
         export = export_ssp(Path(args.scenario), Path(args.ssp), commands=args.commands,
-                            fmi_version=args.fmi_version, h=args.step, t_end=args.t_end)
+                            fmi_version=args.fmi_version, h=args.step, t_end=args.t_end,
+                            without_obstacles=args.without_obstacles)
     except (ScenarioError, ExportError, BuildError) as exc:
         print(f"lvca export: {exc}", file=sys.stderr)
         return 2
+    for warning in export.warnings:
+        print(f"lvca export: warning: {warning}", file=sys.stderr)
     print(f"wrote {export.path}: {len(export.robots)} robots, resources {', '.join(export.resources)}, "
           f"h = {export.h:g} s, t_end = {export.t_end:g} s; open loop (recorded commands), "
           f"v_new one step late; parameter set {PARAMETER_SET!r}")
