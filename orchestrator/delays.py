@@ -203,3 +203,15 @@ def wire_blocks(scenario, sources: Unit, avoidance: Unit, haptic: Unit) -> list[
             ViewBlock(avoidance, at_robot, inputs=PLANT_OUTPUTS, outputs=filtered),
             ViewBlock(haptic, at_robot, outputs=("force",)),
             DelayBlock(scenario.delay)]
+
+
+def filter_command_channels(scenario) -> list | None:
+    """The channels between the operators and the filter, fresh (their streams at packet 0),
+    as :func:`wire_blocks` builds them: at site "robot" with some robot's ``delays``, each
+    robot's command channel (None where its commands pass at once); None when every filter
+    takes its operator's command as sent (no ``delays`` table, or site "operator"). Replayed
+    on the recorded v_ref, omega_ref they give the command each filter received
+    (:mod:`orchestrator.transparency`)."""
+    if all(r.delays is None for r in scenario.robots) or scenario.filter.site == "operator":
+        return None
+    return _channels(scenario, "command")

@@ -17,6 +17,7 @@ import numpy as np
 from .master import RunResult
 from .scenario import Scenario
 from .stall import StallTracker
+from .transparency import FilterChange
 from .units import COLUMN
 
 
@@ -93,6 +94,7 @@ class SummaryBuilder:
 
         # only where the run has the layer's columns: the paper's summary is unchanged
         self._haptic = HapticFigures(scenario) if extra_columns(scenario) else None
+        self._filter = FilterChange(scenario)
 
     def update(self, times: np.ndarray, rows: np.ndarray) -> None:
         """Take m more rows: ``times`` (m,) s, ``rows`` (m, n_robots, n_signals)."""
@@ -156,6 +158,7 @@ class SummaryBuilder:
                 self._dw_max = max(self._dw_max, float(dw.max()))
                 self._force_sum += float(force.sum())
                 self._force_max = max(self._force_max, float(force.max()))
+        self._filter.update(times, rows, active)
         if self._haptic is not None:
             self._haptic.update(rows, active)
         self.rows += m
@@ -171,7 +174,7 @@ class SummaryBuilder:
             out["stalled_robots"] = []
             out.update(pairs=[], min_distance=None, min_separation=None, footprint_overlaps=None,
                        max_abs_v_new_minus_abs_v_ref=None, max_abs_omega_new_minus_omega_ref=None,
-                       mean_abs_v_ref_minus_v_new=None)
+                       max_abs_omega_filter_minus_omega_in=None, mean_abs_v_ref_minus_v_new=None)
             return out
         pairs, overlaps = [], []
         contacts = self._contacts
@@ -233,9 +236,11 @@ class SummaryBuilder:
             out["transparency"] = {
                 "omega_rms": _f(math.sqrt(self._dw_sq / total)), "omega_max": _f(self._dw_max),
                 "v_rms": _f(math.sqrt(self._gap_sq / total)), "v_max": _f(self._gap_max),
-                "note": "|applied - operator| over all robots from start_delay on; rad/s and m/s",
+                "note": "|applied - operator| over all robots from start_delay on; rad/s and m/s; end to end: "
+                        "the filter's change and the delays' (filter_transparency has the filter's own)",
             }
             out["force"] = {"mean_abs": _f(self._force_sum / total), "peak_abs": _f(self._force_max)}
+        out.update(self._filter.result())
         if self._haptic is not None:
             out["haptic_note"] = self._haptic.note()
         return out

@@ -132,7 +132,7 @@ def test_report_and_summarize_through_the_cli(scene, tmp_path):
     line = f"  mover: final distance to goal {s['robots']['mover']['final_distance_to_goal']:.3f} m, " \
            f"stalled at {st_['start']:.2f} s behind parked (for {st_['duration']:.1f} s)"
     assert line in run.stdout.splitlines()
-    assert "reached at never" not in run.stdout
+    assert "reached at never" not in run.stdout and "not reached by" not in run.stdout  # the stall says why
     assert "stalled (commanded but held still for more than 2 s): mover" in run.stdout
     assert st_ == scene[3]["robots"]["mover"]["stall"]  # streamed block by block: the same as in one block
     again = subprocess.run([sys.executable, "-m", "orchestrator.cli", "summarize", str(out)],

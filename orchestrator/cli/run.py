@@ -122,13 +122,18 @@ def _report(s: dict, out: Path) -> str:
         lines.append(f"minimum centre distance {s['min_distance']:.3f} m; "
                      f"footprint overlaps: {s['footprint_overlaps']['count']}")
         lines += contact_report(s)
+    # the end of the rows: t_end, or where a killed run's rows stop (lvca summarize)
+    end = "t_end" if s.get("completed", True) else f"the last row at {(s['rows_computed'] - 1) * s['h']:.2f} s"
     for name, r in s["robots"].items():
         parts = []
         if "final_distance_to_goal" in r:
-            parts.append(f"final distance to goal {r['final_distance_to_goal']:.3f} m")
-            ct = r["completion_time"]
-            if ct is not None or not r.get("stalled"):
-                parts.append(f"reached at {'never' if ct is None else f'{ct:.2f} s'}")
+            ct, left = r["completion_time"], r["final_distance_to_goal"]
+            if ct is not None:
+                parts.append(f"final distance to goal {left:.3f} m, reached at {ct:.2f} s")
+            elif r.get("stalled"):  # the stall says why
+                parts.append(f"final distance to goal {left:.3f} m")
+            else:
+                parts.append(f"not reached by {end} ({'–' if left is None else f'{left:.2g}'} m to go)")
         if r.get("stalled"):
             parts.append(_stall_text(r["stall"]))
         if parts:
@@ -136,15 +141,28 @@ def _report(s: dict, out: Path) -> str:
     if s.get("stalled_robots"):
         limit = s.get("stall_time")
         lines.append(f"stalled (commanded but held still for more than {limit:g} s): {', '.join(s['stalled_robots'])}")
-    gap = s["mean_abs_v_ref_minus_v_new"]  # None when the run ended before start_delay
-    dw = s.get("max_abs_omega_new_minus_omega_ref")
-    lines.append(f"mean |v_ref - v_new| = {'–' if gap is None else f'{gap:.4f}'} m/s; "
-                 f"max |omega_new - omega_ref| = {'–' if dw is None else f'{dw:.3g}'} rad/s")
+    lines += _transparency_report(s)
     if s.get("wall_time") is not None and s.get("real_time_factor") is not None:
         waited = (s.get("live") or {}).get("waited")
         lobby = "" if not waited else f" ({waited:.2f} s of it waiting for the stations)"
         lines.append(f"wall time {s['wall_time']:.2f} s{lobby}, {s['real_time_factor']:.1f}x real time")
     return "\n".join(lines)
+
+
+def _transparency_report(s: dict) -> list[str]:
+    """The filter's own change of the command, then the change end to end (docs/delays.md,
+    "Transparency"); a figure the run has not got is "–"."""
+    def fig(x, digits: str) -> str:
+        return "–" if x is None else format(x, digits)
+
+    own = s.get("filter_transparency") or {}
+    delay = own.get("end_to_end_delay")
+    return [f"filter (against the command it received): "
+            f"max |ω_filter − ω_in| = {fig(s.get('max_abs_omega_filter_minus_omega_in'), '.3g')} rad/s, "
+            f"mean |v_in − v_filter| = {fig(own.get('v_mean'), '.4f')} m/s",
+            f"end to end{f' (with {delay})' if delay else ''}: "
+            f"max |ω_new − ω_ref| = {fig(s.get('max_abs_omega_new_minus_omega_ref'), '.3g')} rad/s, "
+            f"mean |v_ref − v_new| = {fig(s.get('mean_abs_v_ref_minus_v_new'), '.4f')} m/s"]
 
 
 def _stall_text(stall: dict) -> str:
