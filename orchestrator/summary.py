@@ -96,6 +96,12 @@ class SummaryBuilder:
         self._haptic = HapticFigures(scenario) if extra_columns(scenario) else None
         self._filter = FilterChange(scenario)
 
+    def commands(self, v_ref: np.ndarray, w_ref: np.ndarray) -> None:
+        """The operators' commands of every step from step 0, ``v_ref`` (m/s) and ``w_ref``
+        (rad/s), each (steps, n_robots), before rows that skip steps (:mod:`orchestrator.transparency`:
+        the command each filter received is replayed from them)."""
+        self._filter.input.commands(v_ref, w_ref)
+
     def update(self, times: np.ndarray, rows: np.ndarray) -> None:
         """Take m more rows: ``times`` (m,) s, ``rows`` (m, n_robots, n_signals)."""
         m = len(times)

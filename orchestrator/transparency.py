@@ -34,19 +34,31 @@ def end_to_end_delay(scenario) -> str | None:
 class FilterInput:
     """The command (v_in m/s, ω_in rad/s) each robot's filter received, step by step.
 
-    :meth:`take` must be given every step from step 0 on, in order; given rows that skip a
-    step (a signals file recorded every n-th step), it can no longer replay the channels and
-    says so in :attr:`lost` (then it returns None from there on).
+    :meth:`take` must be given every step from step 0 on, in order, unless the commands of
+    every step were given first (:meth:`commands`, from ``commands/<robot>.csv``); given rows
+    that skip a step without them (a signals file recorded every n-th step), it can no longer
+    replay the channels and says so in :attr:`lost` (then it returns None from there on).
     """
 
     def __init__(self, scenario):
         self.h = scenario.h
+        self._scenario = scenario
         self.channels = filter_command_channels(scenario)
         self.source = ("v_ref, omega_ref as the operators sent them" if self.channels is None else
                        "v_ref, omega_ref as each robot's command channel delivered them to its filter "
                        "(the channels replayed on the recorded commands)")
         self._next = 0  # the step the next row must be
+        self._every: tuple[np.ndarray, np.ndarray] | None = None  # (v_in, w_in) of every step, when known
         self.lost: str | None = None
+
+    def commands(self, v_ref: np.ndarray, w_ref: np.ndarray) -> None:
+        """Replay the channels at once on the operators' commands of every step from step 0,
+        ``v_ref`` (m/s) and ``w_ref`` (rad/s), each (steps, n_robots); :meth:`take` then looks
+        each row's step up, so its rows may skip steps."""
+        if self.channels is None:
+            return
+        got = FilterInput(self._scenario).take(np.arange(len(v_ref)) * self.h, v_ref, w_ref)
+        self._every = got
 
     def take(self, times: np.ndarray, v_ref: np.ndarray, w_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(v_in, ω_in), each (m, n_robots), for the rows at ``times`` (m,) s with the operators'
@@ -56,6 +68,12 @@ class FilterInput:
         if self.lost is not None:
             return None
         steps = np.rint(np.asarray(times) / self.h).astype(np.int64)
+        if self._every is not None:
+            if steps[-1] < len(self._every[0]):
+                return self._every[0][steps], self._every[1][steps]
+            self.lost = (f"the rows go on to step {int(steps[-1])}, the commands only to step "
+                         f"{len(self._every[0]) - 1}: the command channels cannot be replayed there")
+            return None
         if steps[0] != self._next or (np.diff(steps) != 1).any():
             self.lost = (f"the rows skip steps (after step {self._next - 1}, step {int(steps[0])} ...): the command "
                          "channels cannot be replayed; record every step (no output_interval) to have this figure")

@@ -153,14 +153,22 @@ def test_without_links_both_figures_are_the_filter_s(plant, tmp_path):
     assert any(line.startswith("end to end: max |ω_new − ω_ref| = ") for line in run.stdout.splitlines())
 
 
-def test_rows_that_skip_steps_cannot_replay_the_links(plant, tmp_path):
-    """A run recorded every 5th step: the run's own summary has the figure (it sees every step),
-    a summary rebuilt from the rows cannot replay the channels and says so."""
+def test_rows_that_skip_steps_replay_the_links_from_the_commands(plant, tmp_path):
+    """A run recorded every 5th step: the run's own summary has the figure (it sees every step);
+    a summary rebuilt from those rows replays the channels on commands/<robot>.csv (every step),
+    and without them it cannot, and says so."""
     out = tmp_path / "run"
     path = scenario(tmp_path / "thin.toml", plant, "lvca", "robot", LINK)
     run = lvca("run", path, "--out", out, "--quiet", "--output-interval", 5 * H)
     assert run.returncode == 0, run.stderr
     assert json.loads((out / "summary.json").read_text())["max_abs_omega_filter_minus_omega_in"] == 0.0
+    again = lvca("summarize", out)
+    assert again.returncode == 0, again.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["max_abs_omega_filter_minus_omega_in"] == 0.0  # at the recorded rows, against the replayed input
+    assert s["max_abs_omega_new_minus_omega_ref"] > 0.05
+    for f in (out / "commands").iterdir():
+        f.unlink()
     again = lvca("summarize", out)
     assert again.returncode == 0, again.stderr
     s = json.loads((out / "summary.json").read_text())

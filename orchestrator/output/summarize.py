@@ -71,6 +71,8 @@ def rebuild_summary(folder: Path) -> tuple[dict, str]:
             repair_rows(folder, ("commands", f"{r}.csv"), COMMANDS_HEADER.split(","), notes)
     times = columns["time"]
     builder = SummaryBuilder(scenario)
+    if len(times) > 1 and round((times[1] - times[0]) / scenario.h) > 1:
+        _commands(folder, builder, names)  # rows that skip steps: the filter's input from the commands
     if len(times):
         rows = np.stack([np.column_stack([columns[f"{r}.{s}"] for s in per_robot]) for r in names], axis=1)
         builder.update(times, rows)
@@ -100,6 +102,19 @@ def rebuild_summary(folder: Path) -> tuple[dict, str]:
     note = "\n".join([f"{folder}/summary.json rebuilt from {len(times)} row(s) on disk (last at {last}); "
                       f"status {status!r}", *notes])
     return {**head, **summary, "status": status}, note
+
+
+def _commands(folder: Path, builder: SummaryBuilder, names: list[str]) -> None:
+    """Give ``builder`` the operators' commands of every step from ``commands/<robot>.csv``
+    (docs/delays.md, "Transparency"), as far as every robot's file goes; nothing when one is
+    missing."""
+    paths = [run_file(folder, "commands", f"{r}.csv") for r in names]
+    if not all(p.exists() for p in paths):
+        return
+    files = [read_rows(p) for p in paths]
+    steps = min(len(f["time"]) for f in files)
+    builder.commands(np.column_stack([f["v_ref"][:steps] for f in files]),
+                     np.column_stack([f["omega_ref"][:steps] for f in files]))
 
 
 def _signals(folder: Path, expected: list[str], notes: list[str]) -> dict[str, np.ndarray]:
