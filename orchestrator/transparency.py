@@ -55,10 +55,9 @@ class FilterInput:
         """Replay the channels at once on the operators' commands of every step from step 0,
         ``v_ref`` (m/s) and ``w_ref`` (rad/s), each (steps, n_robots); :meth:`take` then looks
         each row's step up, so its rows may skip steps."""
-        if self.channels is None:
+        if self.channels is None or not len(v_ref):
             return
-        got = FilterInput(self._scenario).take(np.arange(len(v_ref)) * self.h, v_ref, w_ref)
-        self._every = got
+        self._every = FilterInput(self._scenario).take(np.arange(len(v_ref)) * self.h, v_ref, w_ref)
 
     def take(self, times: np.ndarray, v_ref: np.ndarray, w_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         """(v_in, ω_in), each (m, n_robots), for the rows at ``times`` (m,) s with the operators'
@@ -76,7 +75,7 @@ class FilterInput:
             return None
         if steps[0] != self._next or (np.diff(steps) != 1).any():
             self.lost = (f"the rows skip steps (after step {self._next - 1}, step {int(steps[0])} ...): the command "
-                         "channels cannot be replayed; record every step (no output_interval) to have this figure")
+                         "channels cannot be replayed without commands/<robot>.csv (every step) or rows of every step")
             return None
         v_in, w_in = v_ref.copy(), w_ref.copy()
         for j, channel in enumerate(self.channels):
