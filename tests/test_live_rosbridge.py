@@ -1,8 +1,10 @@
-"""The rosbridge v2 subset: roslibpy drives a robot through cmd_vel and hears odom and haptic_force."""
+"""The rosbridge v2 subset: roslibpy drives a robot through cmd_vel, hears odom and haptic_force
+(also while the run waits), says done, calls rosapi, and gets no status it cannot handle."""
 from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import math
 import threading
 import time
@@ -92,6 +94,9 @@ async def _ask(ws, message: dict) -> dict:
             return reply
 
 
+SET_LEVEL = json.dumps({"op": "set_level", "level": "error"})  # the statuses of refusals, please
+
+
 def test_everything_outside_the_subset_gets_a_status_error_and_the_session_goes_on(live):
     board, url, _ = live
     ws_url = at(url, "/rosbridge", "ws")
@@ -99,10 +104,17 @@ def test_everything_outside_the_subset_gets_a_status_error_and_the_session_goes_
 
     async def go():
         async with Station(url, "robot2"), connect(ws_url) as ws:
+            await ws.send(SET_LEVEL)
             await ws.send(json.dumps({"op": "publish", "topic": "/robot1/cmd_vel", "msg": twist}))
             asks = [
-                ({"op": "call_service", "id": "c1", "service": "/rosapi/topics"}, "not supported"),
-                ({"op": "set_level", "level": "info"}, "not supported"),
+                ({"op": "advertise_service", "id": "c1", "service": "/x", "type": "std_srvs/Empty"},
+                 "not supported"),
+                ({"op": "set_level", "level": "debug"}, "level must be"),
+                ({"op": "subscribe", "id": "d", "topic": "/robot1/done"}, "publishes nothing"),
+                ({"op": "advertise", "topic": "/robot3/done", "type": "std_msgs/Empty"}, "not live"),
+                ({"op": "publish", "topic": "/robot1/done", "msg": {"data": 3}}, "std_msgs/Bool"),
+                ({"op": "publish", "topic": "/robot2/done", "msg": {}}, "does not drive robot2"),
+                ({"op": "advertise", "topic": "/robot1/done", "type": "std_msgs/String"}, "std_msgs/Empty or"),
                 ({"op": "subscribe", "id": "s1", "topic": "/robot1/camera"}, "unknown topic"),
                 ({"op": "subscribe", "topic": "/robot1/odom", "type": "std_msgs/String"}, "has type"),
                 ({"op": "subscribe", "topic": "/robot1/odom", "compression": "png"}, "compression"),
@@ -196,6 +208,7 @@ def test_legal_but_odd_frames_get_a_status_and_the_connection_stays_open(live):
 
     async def go():
         async with connect(ws_url) as ws:
+            await ws.send(SET_LEVEL)
             replies = []
             for frame, _, _ in frames:
                 await ws.send(frame)
@@ -245,6 +258,7 @@ def test_subscription_ids_per_topic_are_capped_and_the_throttle_is_kept_per_topi
     from orchestrator.live.board import Board, LiveLimits
     from orchestrator.live.rosbridge import MAX_IDS, RosbridgeSession
     session = RosbridgeSession(Board(["r"], {"r": LiveLimits(0.5, 1.0)}), "st")
+    session.level = "error"  # the statuses of refusals
 
     def ask(**message):
         return session.handle(json.dumps({"topic": "/r/odom", **message}))
@@ -266,3 +280,305 @@ def test_odometry_stamps_its_header_in_ros_1_and_ros_2_spellings():
     header = ros_message("odom", "r", 1234, 12.345, [0.0] * len(SIGNALS))["header"]
     assert header["seq"] == 1234 and header["frame_id"] == "odom"
     assert header["stamp"] == {"secs": 12, "nsecs": 345_000_000, "sec": 12, "nanosec": 345_000_000}
+
+
+# -- done, rosapi, statuses, the waiting run (issue 23) ---------------------------------------
+
+async def _next(ws, predicate, what: str, seconds: float = 5.0) -> dict:
+    """The next frame from ``ws`` for which ``predicate`` holds, within ``seconds`` of board time."""
+    try:
+        async with asyncio.timeout(seconds):
+            while True:
+                message = json.loads(await ws.recv())
+                if predicate(message):
+                    return message
+    except TimeoutError:
+        raise AssertionError(f"no {what} within {seconds} s") from None
+
+
+def _on(topic: str):
+    return lambda m: m.get("op") == "publish" and m.get("topic") == topic
+
+
+def test_the_latest_odom_and_force_arrive_while_the_run_waits_and_each_state_once(live):
+    board, url, _ = live
+    ws_url = url.replace("http", "ws")
+
+    async def go():
+        async with connect(ws_url) as ws:
+            await ws.send(json.dumps({"op": "subscribe", "id": "o1", "topic": "/robot1/odom"}))
+            first = await _next(ws, _on("/robot1/odom"), "odom while the run waits")
+            # subscribed later, after the state was sent: the latest state still comes
+            await ws.send(json.dumps({"op": "subscribe", "id": "f", "topic": "/robot2/haptic_force"}))
+            force = await _next(ws, _on("/robot2/haptic_force"), "haptic_force while the run waits")
+            await ws.send(json.dumps({"op": "subscribe", "id": "o2", "topic": "/robot2/odom"}))
+            other = await _next(ws, _on("/robot2/odom"), "a second odom while the run waits")
+            # the waiting state is resent to the stations at the state rate: each topic gets it once
+            again = []
+            try:
+                async with asyncio.timeout(0.3):
+                    while True:
+                        again.append(json.loads(await ws.recv()))
+            except TimeoutError:
+                pass
+            return first, force, other, again
+    first, force, other, again = run(go())
+    assert board.status == "waiting" and not board.started.is_set()
+    assert first["msg"]["header"]["seq"] == 0 and first["msg"]["pose"]["pose"]["position"]["x"] == -2.0
+    assert force["msg"] == {"data": 0.0}
+    assert other["msg"]["pose"]["pose"]["position"]["x"] == 2.0
+    assert _yaw(other["msg"]["pose"]["pose"]["orientation"]) == pytest.approx(math.pi)
+    assert again == []
+
+
+def test_roslibpy_says_done_for_each_robot_it_drives_and_the_run_may_end(live):
+    board, url, server = live
+    ros = roslibpy.Ros(f"ws://127.0.0.1:{server.address[1]}/?token={server.token}", transport="asyncio")
+    ros.run()
+    try:
+        one = roslibpy.Topic(ros, "/robot1/cmd_vel", "geometry_msgs/Twist")
+        two = roslibpy.Topic(ros, "/robot2/cmd_vel", "geometry_msgs/Twist")
+        one.advertise()
+        two.advertise()
+        _wait(lambda: board.holder("robot1") and board.holder("robot2"), "advertise to take both robots")
+        assert not board.all_done()
+        roslibpy.Topic(ros, "/robot1/done", "std_msgs/Empty").publish(roslibpy.Message({}))
+        bool_done = roslibpy.Topic(ros, "/robot2/done", "std_msgs/Bool")
+        bool_done.publish(roslibpy.Message({"data": False}))  # not done: says nothing
+        _wait(lambda: board.seats["robot1"].done, "robot1's done")
+        # frames of one connection are handled in order: once this took, the false was handled
+        roslibpy.Topic(ros, "/robot2/cmd_vel", "geometry_msgs/Twist").publish(roslibpy.Message(
+            {"linear": {"x": 0.2, "y": 0, "z": 0}, "angular": {"x": 0, "y": 0, "z": 0}}))
+        _wait(lambda: len(board.commands) == 1, "robot2's command")
+        false_left_it = not board.seats["robot2"].done and not board.all_done()
+        bool_done.publish(roslibpy.Message({"data": True}))
+        _wait(board.all_done, "every live operator done")
+    finally:
+        ros.close()
+    assert false_left_it
+    assert board.seats["robot1"].counts["errors"] == board.seats["robot2"].counts["errors"] == 0
+
+
+def _call(ros, service: str, service_type: str, args: dict | None = None):
+    return roslibpy.Service(ros, service, service_type).call(roslibpy.ServiceRequest(args or {}), timeout=5)
+
+
+def test_rosapi_answers_topics_types_and_the_run_time_and_refuses_other_services(live):
+    board, url, server = live
+    ros = roslibpy.Ros(f"ws://127.0.0.1:{server.address[1]}/?token={server.token}", transport="asyncio")
+    ros.run()
+    try:
+        topics = _call(ros, "/rosapi/topics", "rosapi/Topics")
+        listed = ros.get_topics()
+        odoms = ros.get_topics_for_type("nav_msgs/msg/Odometry")
+        bools = ros.get_topics_for_type("std_msgs/Bool")
+        kind = ros.get_topic_type("/robot2/haptic_force")
+        unknown_kind = ros.get_topic_type("/robot2/camera")
+        services = ros.get_services()
+        waiting = ros.get_time()
+        board.request_start()
+        _wait(lambda: (board.snapshot().k or 0) >= 20, "the run to move")
+        before = board.snapshot().t
+        moving = ros.get_time()
+        after = board.snapshot().t
+        with pytest.raises(roslibpy.core.ServiceException) as refused:
+            _call(ros, "/rosapi/get_param", "rosapi/GetParam", {"name": "/use_sim_time"})
+        with pytest.raises(roslibpy.core.ServiceException) as bad_args:
+            _call(ros, "/rosapi/topics_for_type", "rosapi/TopicsForType", {"type": 7})
+    finally:
+        ros.close()
+    names = board.robot_names
+    expected = [(f"/{r}/{kind_}", type_) for r in names for kind_, type_ in (
+        ("cmd_vel", "geometry_msgs/Twist"), ("odom", "nav_msgs/Odometry"), ("haptic_force", "std_msgs/Float64"),
+        ("done", "std_msgs/Empty")) if kind_ != "done" or r in board.seats]
+    assert list(zip(topics["topics"], topics["types"])) == expected and listed == topics["topics"]
+    assert odoms == [f"/{r}/odom" for r in names]
+    assert bools == ["/robot1/done", "/robot2/done"]  # the live robots
+    assert (kind, unknown_kind) == ("std_msgs/Float64", "")  # rosapi's answer for an unknown topic
+    assert "/rosapi/topics" in services and "/rosapi/get_time" in services
+    assert (waiting.secs, waiting.nsecs) == (0, 0)
+    t = moving.secs + moving.nsecs * 1e-9
+    assert before <= t + 1e-9 and t <= after + 1e-9 and moving.nsecs % 10_000_000 == 0  # a state's k*h, h = 10 ms
+    assert "not offered" in str(refused.value) and "/rosapi/topics" in str(refused.value)
+    assert "args.type" in str(bad_args.value)
+
+
+def test_a_call_without_a_service_or_before_auth_gets_a_failed_response_with_its_id(live):
+    board, url, server = live
+    bare = f"ws://127.0.0.1:{server.address[1]}/"
+
+    async def go():
+        async with connect(bare) as ws:  # not authenticated yet
+            await ws.send(json.dumps({"op": "call_service", "id": "early", "service": "/rosapi/topics"}))
+            early = json.loads(await ws.recv())
+            await ws.send(json.dumps({"op": "auth", "mac": server.token}))
+            await ws.send(json.dumps({"op": "call_service", "id": 7, "service": ["x"]}))
+            nameless = json.loads(await ws.recv())
+            await ws.send(json.dumps({"op": "call_service", "id": "t", "service": "rosapi/topics", "args": []}))
+            topics = json.loads(await ws.recv())
+            return early, nameless, topics
+    early, nameless, topics = run(go())
+    assert early == {"op": "service_response", "service": "/rosapi/topics", "id": "early", "result": False,
+                     "values": early["values"]} and "authenticate first" in early["values"]
+    assert nameless["result"] is False and nameless["id"] == 7 and nameless["service"] is None
+    assert topics["result"] is True and topics["id"] == "t" and "/robot1/odom" in topics["values"]["topics"]
+
+
+def test_refusals_are_logged_on_the_server_and_roslibpy_never_sees_a_status(live, caplog):
+    board, url, server = live
+    caplog.set_level(logging.WARNING)
+    ros = roslibpy.Ros(f"ws://127.0.0.1:{server.address[1]}/?token={server.token}", transport="asyncio")
+    ros.run()
+    heard = []
+    try:
+        roslibpy.Topic(ros, "/robot1/camera", "sensor_msgs/Image").subscribe(heard.append)  # unknown topic
+        roslibpy.Topic(ros, "/robot9/cmd_vel", "geometry_msgs/Twist").advertise()  # no such robot
+        # answered after both refusals (one connection's frames in order): they have been handled
+        assert "/robot1/odom" in ros.get_topics()
+    finally:
+        ros.close()
+    server_side = [r.getMessage() for r in caplog.records if r.name == "orchestrator.live.rosbridge"]
+    assert len(server_side) == 1 and "unknown topic '/robot1/camera'" in server_side[0]  # one a second
+    client_side = [r for r in caplog.records if r.name == "roslibpy" and r.levelno >= logging.WARNING]
+    assert client_side == [] and heard == []
+
+
+def test_set_level_chooses_which_statuses_a_client_hears():
+    from orchestrator.live.board import Board, LiveLimits
+    from orchestrator.live.rosbridge import RosbridgeSession
+    session = RosbridgeSession(Board(["r"], {"r": LiveLimits(0.5, 1.0)}), "st")
+
+    def ask(**message):
+        return [json.loads(f) for f in session.handle(json.dumps(message))]
+    bad = {"op": "subscribe", "id": "x", "topic": "/r/camera"}
+    assert ask(**bad) == []  # the default, as rosbridge itself: none
+    assert ask(op="set_level", level="error") == []
+    assert [(m["op"], m["level"], m["id"]) for m in ask(**bad)] == [("status", "error", "x")]
+    assert ask(op="set_level", level="loud")[0]["msg"].startswith("set_level: level must be one of")
+    assert session.level == "error"
+    assert ask(op="set_level", level="none") == [] and ask(**bad) == []
+    assert session.say("a warning", level="warning") is None
+    session.level = "info"
+    assert json.loads(session.say("a warning", level="warning"))["level"] == "warning"
+
+
+# -- through the CLI, on a foreign FMI 3.0 plant -----------------------------------------------
+
+#: KinematicLag's variables renamed (its binary reads value references only): a plant FMU the
+#: project does not ship, FMI 3.0, with its own names, km/h, deg/s and deg
+ROVER_NAMES = {"speed_cmd": "drive_kmh", "yaw_rate_cmd": "turn_dps", "pos_x": "east", "pos_y": "north",
+               "heading": "yaw_deg", "speed": "fwd_kmh", "start_x": "init_x", "start_y": "init_y",
+               "start_heading": "init_yaw"}
+
+
+def _rover_fmu(path):
+    from _foreign_fmus import rewrite_fmu
+    from models import build
+
+    def rename(xml: str) -> str:
+        for ours, theirs in ROVER_NAMES.items():
+            xml = xml.replace(f'name="{ours}"', f'name="{theirs}"')
+        return xml.replace('modelName="KinematicLag"', 'modelName="Rover"')
+    return rewrite_fmu(build.fmu_path("KinematicLag", 3), path, rename)
+
+
+def _rover_scenario(path, fmu) -> None:
+    path.write_text(f'''name = "rover_ros"
+h = 0.01
+t_end = 60.0
+[filter]
+variant = "paper"
+[[robots]]
+name = "rover"
+fmu = "{fmu}"
+v_max = 0.5
+goal = [1.0, 4.0]
+[robots.parameters]
+init_x = 1.0
+init_y = -1.0
+init_yaw = 90.0
+[robots.ports]
+v_ref = "drive_kmh"
+omega_ref = "turn_dps"
+x = "east"
+y = "north"
+theta = "yaw_deg"
+v = "fwd_kmh"
+omega = false
+[robots.operator]
+type = "live"
+[[robots]]
+name = "bot"
+fmu = "{{fmus}}/2.0/Unicycle.fmu"
+v_max = 0.5
+goal = [-3.0, -3.0]
+[robots.parameters]
+x0 = -3.0
+y0 = 3.0
+theta0 = -1.5707963267948966
+[robots.operator]
+type = "scripted"
+v_ref = 0.1
+omega_ref = 0.0
+''')
+
+
+def test_lvca_live_on_a_foreign_fmi3_plant_gives_a_ros_client_the_waiting_pose_and_ends_on_its_done(tmp_path):
+    import re
+    import subprocess
+    import sys
+    scenario, out = tmp_path / "rover_ros.toml", tmp_path / "run"
+    _rover_scenario(scenario, _rover_fmu(tmp_path / "Rover.fmu"))
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "live", str(scenario), "--port", "0",
+                             "--out", str(out), "--quiet"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = proc.stdout.readline()
+        found = re.fullmatch(r"lvca: stations at http://(127\.0\.0\.1):(\d+)/\?token=([\w-]{32})\n", line)
+        assert found, (line, proc.stderr.read() if proc.poll() is not None else "")
+        host, port, token = found.groups()
+        ros = roslibpy.Ros(f"ws://{host}:{port}/?token={token}", transport="asyncio")
+        ros.run()
+        odom, lock = [], threading.Lock()
+
+        def keep(message):
+            with lock:
+                odom.append(message)
+        try:
+            topics = ros.get_topics()
+            waiting_time = ros.get_time()
+            roslibpy.Topic(ros, "/rover/odom", "nav_msgs/Odometry").subscribe(keep)
+            _wait(lambda: bool(odom), "the rover's odom while the run waits")
+            with lock:
+                waiting = odom[0]
+            cmd_vel = roslibpy.Topic(ros, "/rover/cmd_vel", "geometry_msgs/Twist")
+            cmd_vel.advertise()  # the only live robot taken: the run starts
+            sent = [-math.inf]
+
+            def driven():
+                if time.monotonic() - sent[0] >= 0.05:  # 20 Hz
+                    cmd_vel.publish(roslibpy.Message({"linear": {"x": 0.3, "y": 0, "z": 0},
+                                                      "angular": {"x": 0, "y": 0, "z": 0}}))
+                    sent[0] = time.monotonic()
+                with lock:
+                    return odom[-1]["header"]["seq"] >= 100
+            _wait(driven, "a second of the run", timeout=30)
+            roslibpy.Topic(ros, "/rover/done", "std_msgs/Empty").publish(roslibpy.Message({}))
+            stdout, stderr = proc.communicate(timeout=30)  # not t_end = 60 s
+        finally:
+            ros.close()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 0, stderr
+    assert "/rover/done" in topics and "/bot/done" not in topics and "/bot/odom" in topics
+    assert (waiting_time.secs, waiting_time.nsecs) == (0, 0)
+    head, pose = waiting["header"], waiting["pose"]["pose"]
+    assert head["seq"] == 0 and head["stamp"]["secs"] == head["stamp"]["nsecs"] == 0
+    assert (pose["position"]["x"], pose["position"]["y"]) == pytest.approx((1.0, -1.0))
+    assert _yaw(pose["orientation"]) == pytest.approx(math.pi / 2)  # init_yaw = 90 deg, in rad
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["live"]["ended_by"] == "every live operator done"
+    assert summary["live"]["stations"]["rover"]["errors"] == 0
+    rows = (out / "signals.csv").read_text().splitlines()
+    assert 100 < len(rows) - 1 < 3000  # ended by the done, long before t_end = 60 s

@@ -94,7 +94,7 @@ def test_allow_origin_lets_a_page_served_elsewhere_use_the_server(info):
             async with connect(at(server.url, "/rosbridge", "ws"), origin="http://192.168.1.20:8000") as ws:
                 await ws.send(json.dumps({"op": "advertise", "topic": "/robot1/cmd_vel",
                                           "type": "geometry_msgs/Twist"}))
-                await ws.send(json.dumps({"op": "call_service", "service": "/x"}))  # its status: advertise is done
+                await ws.send(json.dumps({"op": "call_service", "service": "/x"}))  # its answer: advertise is done
                 first = json.loads(await ws.recv())
                 holder = board.holder("robot1")
             other = await _refused(at(server.url, "/rosbridge", "ws"), origin="http://192.168.1.20:8001")
@@ -103,7 +103,7 @@ def test_allow_origin_lets_a_page_served_elsewhere_use_the_server(info):
     finally:
         server.stop("test over")
         board.finish("test over")
-    assert first["op"] == "status" and "not supported" in first["msg"] and holder.startswith("rosbridge")
+    assert first["op"] == "service_response" and "not offered" in first["values"] and holder.startswith("rosbridge")
     assert other.status_code == 403
 
 
@@ -218,10 +218,11 @@ def test_rosbridge_without_the_token_must_authenticate_first(live):
     board, url, server = live
     bare = f"ws://127.0.0.1:{server.address[1]}/"
     advertise = json.dumps({"op": "advertise", "topic": "/robot1/cmd_vel", "type": "geometry_msgs/Twist"})
-    ask = json.dumps({"op": "call_service", "service": "/x"})  # its status: what went before is done
+    ask = json.dumps({"op": "call_service", "service": "/x"})  # its answer: what went before is done
 
     async def go():
         async with connect(bare) as ws:
+            await ws.send(json.dumps({"op": "set_level", "level": "error"}))  # statuses, before auth too
             await ws.send(advertise)
             first = json.loads(await ws.recv())
             await ws.send(json.dumps({"op": "auth", "mac": "wrong"}))
@@ -236,7 +237,7 @@ def test_rosbridge_without_the_token_must_authenticate_first(live):
                 await ws.send(json.dumps({"op": "auth", field: server.token, "client": "x", "level": "user"}))
                 await ws.send(advertise)
                 await ws.send(ask)
-                assert "not supported" in json.loads(await ws.recv())["msg"]
+                assert "not offered" in json.loads(await ws.recv())["values"]
                 held.append(board.holder("robot1"))
         url_status = await _refused(bare + "?token=wrong")
         return first, wrong, code, after_wrong, held, url_status

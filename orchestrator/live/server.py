@@ -46,7 +46,7 @@ from .board import DEAD_MAN, Board, Command, Refused, Snapshot
 from .cues import Cues
 from .protocol import (PROTOCOL, PROTOCOLS, answered_message, asked_protocol, ended_message, error_message, number,
                        parse, parse_answer, state_head, state_message, welcome_message)
-from .rosbridge import RosbridgeSession, publish_frame, ros_message, status_frame, topic_parts
+from .rosbridge import RosbridgeSession, publish_frame, ros_message, topic_parts
 from .static import static_file
 
 #: bytes a station may leave unread in its write buffer before it misses states
@@ -384,8 +384,9 @@ class LiveServer:
         if robot is not None:
             self.board.count(robot, "dropped")
         n = station.limiter.complaint()
-        if n:
-            await station.conn.send(say(self._too_fast(n)))
+        frame = say(self._too_fast(n)) if n else None
+        if frame is not None:  # None: a rosbridge client that has not asked for statuses
+            await station.conn.send(frame)
         # the rest of a flood waits in its TCP buffers, and TCP makes its sender wait, rather than
         # this thread parsing and dropping every frame (which starves the master of CPU); often
         # enough still that its pongs, queued behind the flood, come back within the keepalive
@@ -595,7 +596,7 @@ class LiveServer:
             async for frame in conn:
                 self._heard[conn] = self.board.clock()
                 if not station.limiter.admit():
-                    await self._drop(station, min(session.held, default=None), status_frame)
+                    await self._drop(station, min(session.held, default=None), session.say)
                     continue
                 was = session.authenticated
                 for reply in session.handle(frame):
@@ -607,7 +608,9 @@ class LiveServer:
                     timer.cancel()
                     full = self._full("viewer", _ip(conn))
                     if full is not None:
-                        await conn.send(status_frame(full))
+                        frame = session.say(full)
+                        if frame is not None:
+                            await conn.send(frame)
                         await conn.close(1013, full[:120])
                         break
                     self._kinds[conn] = ("viewer", _ip(conn))
@@ -674,8 +677,8 @@ class LiveServer:
             if transport is None or transport.get_write_buffer_size() > WRITE_BACKLOG:
                 continue  # a slow station misses states rather than delaying the others
             if station.ros is not None:
-                if fresh:
-                    self._send_ros(station, snap, rows, ros_cache, now)
+                # stale states too: a subscription made while the run waits gets the start poses
+                self._send_ros(station, snap, rows, ros_cache, now, fresh)
                 continue
             if station.robot is None:
                 watch = watch or state_message(head, None)
@@ -711,14 +714,15 @@ class LiveServer:
         you.update(self._cues.you(station.index))
         return you
 
-    def _send_ros(self, station: _Station, snap: Snapshot, rows: list, cache: dict, now: float) -> None:
+    def _send_ros(self, station: _Station, snap: Snapshot, rows: list, cache: dict, now: float,
+                  fresh: bool = True) -> None:
         session = station.ros
-        for topic in session.due(now):
+        for topic in session.due(now, snap.k):  # each topic gets each state once
             robot, kind = topic_parts(topic)
             text = cache.get(topic)
             if text is None:
                 row = rows[self.board.index[robot]]
                 text = cache[topic] = publish_frame(topic, ros_message(kind, robot, snap.k, snap.t, row))
             websockets.broadcast([station.conn], text)
-            if kind == "odom" and robot in session.held:
+            if fresh and kind == "odom" and robot in session.held:
                 self.board.record(robot, "state_to_send", self.board.clock() - snap.stamp)
