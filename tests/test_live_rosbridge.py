@@ -438,7 +438,7 @@ def test_refusals_are_logged_on_the_server_and_roslibpy_never_sees_a_status(live
     finally:
         ros.close()
     server_side = [r.getMessage() for r in caplog.records if r.name == "orchestrator.live.rosbridge"]
-    assert len(server_side) == 1 and "unknown topic '/robot1/camera'" in server_side[0]  # one a second
+    assert "unknown topic '/robot1/camera'" in server_side[0] and len(server_side) <= 2  # at most one a second
     client_side = [r for r in caplog.records if r.name == "roslibpy" and r.levelno >= logging.WARNING]
     assert client_side == [] and heard == []
 
@@ -460,6 +460,24 @@ def test_set_level_chooses_which_statuses_a_client_hears():
     assert session.say("a warning", level="warning") is None
     session.level = "info"
     assert json.loads(session.say("a warning", level="warning"))["level"] == "warning"
+
+
+def test_a_connection_s_refusals_are_logged_at_most_once_a_second_with_the_count_of_the_rest(caplog):
+    from orchestrator.live.board import Board, LiveLimits
+    from orchestrator.live.rosbridge import LOG_PERIOD, RosbridgeSession
+    board = Board(["r"], {"r": LiveLimits(0.5, 1.0)})
+    now = [100.0]
+    board.clock = lambda: now[0]
+    session = RosbridgeSession(board, "st")
+    caplog.set_level(logging.WARNING, logger="orchestrator.live.rosbridge")
+    for t in (0.0, 0.1, 0.5, LOG_PERIOD - 1e-6, LOG_PERIOD, LOG_PERIOD + 0.5, 2 * LOG_PERIOD + 0.1):
+        now[0] = 100.0 + t
+        session.handle(json.dumps({"op": "subscribe", "id": f"at {t}", "topic": "/r/camera"}))
+    logged = [r.getMessage() for r in caplog.records]
+    assert len(logged) == 3 and all("unknown topic '/r/camera'" in m for m in logged)
+    assert '[id "at 0.0"]' in logged[0] and "more not logged" not in logged[0]
+    assert f'[id "at {LOG_PERIOD}"]' in logged[1] and logged[1].endswith("(and 3 more not logged)")
+    assert logged[2].endswith("(and 1 more not logged)")
 
 
 # -- through the CLI, on a foreign FMI 3.0 plant -----------------------------------------------
