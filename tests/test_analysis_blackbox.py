@@ -5,7 +5,7 @@ first-order lag y' = (u - y)/T stopped from v0 travels T·(v0 - v_stop) until it
 speed falls to v_stop; a speed cap v_limit makes a step of a > v_limit deviate by
 1 - v_limit/a from the linear response; the Unicycle's black-box model is checked
 against the white-box PID + unicycle model of analysis.linear, and its lag
-distance against the README's figure. The identification itself is checked on
+distance against docs/control.md's figure. The identification itself is checked on
 responses simulated with scipy (cont2discrete + dlsim), independently of the
 analysis' own discretisation.
 """
@@ -36,7 +36,7 @@ from models.build import ensure_built, fmu_path
 from tests._analysis_fmus import FOREIGN_PORTS, TAU_TURN, TAU_YAW_SPEED, YAW_PORTS, kinematic_yaw_fmu, speed_lag_fmu
 from tests._foreign_fmus import LAG_PORTS, co_simulation_flag, pythonfmu_plant, replace_co_simulation, rewrite_fmu
 
-#: KinematicLag's documented lags (README "Plant FMU"), s
+#: KinematicLag's documented lags (docs/fmus.md, "Plant FMU"), s
 T_V, T_W = 0.3, 0.1
 LAG_TABLE = "{ " + ", ".join(f'{r} = "{v}"' for r, v in LAG_PORTS.items()) + ", omega = false }"
 
@@ -151,7 +151,7 @@ def test_kinematic_lag_time_constants_within_2_percent(fleet):
 def test_unicycle_black_box_agrees_with_the_white_box_model(fleet):
     """Tolerance: step responses within 0.05 % RMS of the step, bandwidths within 1 %.
 
-    The FMU integrates the same linear loops with RK4 at 1 ms (README: FMU vs linear
+    The FMU integrates the same linear loops with RK4 at 1 ms (docs/control.md: FMU vs linear
     model 5e-12 % and 8e-4 % of an unsaturated step), so an exact identification
     would agree to ~1e-3 %. What 10 s steps cannot pin down is the v loop's slow
     PI pole-zero pair (time constant 60 s, 0.8 % of the step): it moves the DC gain
@@ -166,7 +166,7 @@ def test_unicycle_black_box_agrees_with_the_white_box_model(fleet):
         assert black["dc_gain"] == pytest.approx(1.0, abs=0.005), loop
         assert black["rise_time_s"] == pytest.approx(white["rise_time_s"], rel=0.02), loop
         assert black["fit_error"] < 0.01 and black["sweep_error_pct"] < 0.1, loop
-    # the README's 0.388 m is the farthest point; the 1 % stop ends ~2 mm before it
+    # docs/control.md's 0.388 m is the farthest point; the 1 % stop ends ~2 mm before it
     assert plant["lag_distance_m"] == pytest.approx(0.388, abs=0.003)
     assert plant["white_box"]["lag_distance_m"] == pytest.approx(plant["lag_distance_m"], rel=0.02)
     # braking at the torque limit: a_max = 2·tau_max/(r_w·m)

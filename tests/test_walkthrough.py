@@ -1,4 +1,4 @@
-"""The README's walk-through "Your own system", run as it stands.
+"""The walk-through "Your own system" (docs/walkthrough.md), run as it stands.
 
 The files it shows are written from its code blocks (a block whose first line is
 ``# <file name>``), and the commands of its ``sh`` block are run one by one in that
@@ -22,15 +22,16 @@ import pytest
 from analysis.braking import BrakingModel
 from lvca.safe_reference import HOLD_KD_MAX
 
-README = Path(__file__).resolve().parent.parent / "README.md"
+ROOT = Path(__file__).resolve().parent.parent
+WALKTHROUGH = ROOT / "docs" / "walkthrough.md"
 COMMANDS = {"lvca": [sys.executable, "-m", "orchestrator.cli"], "pytest": [sys.executable, "-m", "pytest"],
             "pythonfmu": [sys.executable, "-m", "pythonfmu"]}
 
 
 def walkthrough() -> tuple[dict[str, str], list[str]]:
-    text = README.read_text(encoding="utf-8")
+    text = WALKTHROUGH.read_text(encoding="utf-8")
     section = re.search(r"<!-- walkthrough.*?-->(.*?)<!-- /walkthrough -->", text, re.S)
-    assert section, "README.md has no walk-through section"
+    assert section, "docs/walkthrough.md has no walk-through section"
     files, commands = {}, []
     for lang, body in re.findall(r"```(\w+)\n(.*?)```", section.group(1), re.S):
         first = body.splitlines()[0]
@@ -42,11 +43,11 @@ def walkthrough() -> tuple[dict[str, str], list[str]]:
 
 
 def run(line: str, cwd: Path) -> tuple[int, int, str]:
-    """Run one line of the sh block: (exit status, the status the README expects, output)."""
+    """Run one line of the sh block: (exit status, the status the walk-through expects, output)."""
     command, _, comment = line.partition("  #")
     expected = int(m.group(1)) if (m := re.match(r"\s*exit (\d+)", comment)) else 0
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
-    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(README.parent), env.get("PYTHONPATH")]))
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(ROOT), env.get("PYTHONPATH")]))
     output = ""
     for part in command.split("&&"):
         argv = shlex.split(part)
@@ -68,7 +69,7 @@ def walked(tmp_path_factory):
     outputs = []
     for line in commands:
         status, expected, output = run(line, folder)
-        assert status == expected, f"{line!r} exited {status}, the README says {expected}\n{output[-5000:]}"
+        assert status == expected, f"{line!r} exited {status}, the walk-through says {expected}\n{output[-5000:]}"
         outputs.append((line, output))
     return folder, outputs
 
