@@ -163,3 +163,22 @@ def test_the_link_checker_finds_a_missing_file_and_a_missing_anchor(tmp_path, mo
 def test_the_two_slug_spellings(heading, site, github):
     text = f"# {heading}\n"
     assert site in site_anchors(text) and github in github_anchors(text)
+
+
+def test_lists_render_alike_on_github_and_the_site():
+    """python-markdown (the site) nests a list item only at 4 spaces and starts a list only after a
+    blank line, where GitHub is lenient: a page written for GitHub alone renders flattened on the site."""
+    problems = []
+    for page in pages():
+        lines, fence = page.read_text(encoding="utf-8").splitlines(), False
+        for i, line in enumerate(lines):
+            fence ^= line.startswith(("```", "~~~"))
+            if fence or i == 0:
+                continue
+            where = f"{page.relative_to(ROOT)}:{i + 1}"
+            if re.match(r" {1,3}[-*] ", line):
+                problems.append(f"{where}: a nested item needs 4 spaces of indent")
+            previous = lines[i - 1]
+            if re.match(r"[-*] |\d+\. ", line) and previous.strip() and not re.match(r"\s*([-*] |\d+\. )|\s+\S", previous):
+                problems.append(f"{where}: a list needs a blank line before it")
+    assert not problems, "\n".join(problems)
