@@ -31,7 +31,8 @@ HEADING = re.compile(r"^#{1,6}\s+(.*?)\s*#*\s*$", re.M)
 
 
 def pages() -> list[Path]:
-    return sorted(DOCS.rglob("*.md"))
+    """The pages of the site: docs/**/*.md but npm's packages (mkdocs.yml's exclude_docs)."""
+    return sorted(p for p in DOCS.rglob("*.md") if "node_modules" not in p.relative_to(DOCS).parts)
 
 
 def prose(text: str) -> str:
