@@ -3,9 +3,14 @@ site_description: Co-simulation of multi-operator, multi-robot teleoperation wit
 docs_dir: docs
 strict: true
 use_directory_urls: false
-# a bundled example's npm packages are no pages (tests/test_docs_site.py skips them too)
+# a bundled example's npm packages and the build's own hooks are no pages (tests/test_docs_site.py skips them too)
 exclude_docs: |
   node_modules/
+  hooks/
+
+# the docstrings' Sphinx roles rendered as code
+hooks:
+  - docs/hooks/sphinx_roles.py
 
 # every relative link and anchor checked: a broken one is a warning, and --strict an error
 validation:

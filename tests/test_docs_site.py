@@ -105,6 +105,11 @@ def test_the_site_builds_with_warnings_as_errors(tmp_path):
     for name in lvca.__all__:
         assert f'id="lvca.{name}"' in filt, f"lvca.{name} is missing from the generated docs/reference/lvca.md"
     assert "assert_matches_reference" in (site / "reference" / "testing.html").read_text(encoding="utf-8")
+    # the docstrings' Sphinx roles (lvca's :func:`lvca_filter`, ...) are rendered as code (docs/hooks/sphinx_roles.py)
+    for html in (site / "reference").glob("*.html"):
+        text = html.read_text(encoding="utf-8")
+        assert not re.search(r":(func|class|meth|attr|mod|data|exc):", text), f"{html.name} shows a Sphinx role"
+    assert "<code>lvca_filter</code>" in filt and "<code>Scenario</code>" in api
 
 
 def test_the_readme_is_a_front_door():
