@@ -4,9 +4,10 @@ A :class:`PlantCase` is one plant FMU with its parameters, its port mapping,
 the communication step h and the limits of the experiments (v_max, omega
 limit); the robots that share all of these share one analysis. Each robot
 brings its own radii and transport delay, which only enter its verdict. The
-start pose (the parameters of :data:`orchestrator.fmu.KNOWN_START_PARAMETERS`,
-e.g. the Unicycle's x0, y0, theta0) is no part of a plant's dynamics, so robots
-that differ only there share one analysis, driven from the first robot's start.
+start pose (:func:`robot_start_parameters`: our plants' names, e.g. the Unicycle's
+x0, y0, theta0, else the parameters the FMU declares its initial x, y, theta
+depend on) is no part of a plant's dynamics, so robots that differ only there
+share one analysis, driven from the first robot's start.
 
 The ports of ``--fmu FMU --ports TABLE`` go through the scenario loader itself
 (a one-robot scenario built as a dict), so the same syntax, the same unit
@@ -26,7 +27,7 @@ from orchestrator.fmu import PlantSpec
 from .errors import MISSING_FMU_HINT, AnalysisError
 
 __all__ = ["DEFAULTS", "PlantCase", "RobotCase", "cases_from_fmu", "cases_from_scenario", "parse_ports",
-           "start_parameters"]
+           "robot_start_parameters", "start_parameters"]
 
 #: Settings of a bare FMU (the paper's robot): v_max m/s, omega limit rad/s, h s, radii m.
 DEFAULTS = {"v_max": 0.5, "omega_max": 1.0, "h": 0.01, "safety_radius": 0.5, "footprint_radius": 0.3}
@@ -55,7 +56,9 @@ class PlantCase:
     """One distinct plant: FMU, parameters, ports, h (s), v_max (m/s), omega limit (rad/s).
 
     ``spec.robot`` is the first robot that uses it; ``robots`` lists them all.
-    ``source`` says where the settings came from (for messages and the report).
+    ``source`` says where the settings came from (for messages and the report); ``start``
+    names the parameters of the start pose (:func:`robot_start_parameters`), which the
+    key leaves out.
     """
 
     spec: PlantSpec
@@ -64,6 +67,7 @@ class PlantCase:
     omega_max: float
     source: str
     robots: list[RobotCase] = field(default_factory=list)
+    start: frozenset[str] = frozenset()
 
     @property
     def name(self) -> str:
@@ -76,10 +80,21 @@ class PlantCase:
         return self.source.startswith("--ports")
 
     @property
+    def model_name(self) -> str:
+        """The FMU's ``modelName`` (its file's stem if the description cannot be read)."""
+        return _model_name(Path(self.spec.fmu).resolve())
+
+    @property
+    def plant_name(self) -> str:
+        """The plant as the report names it: model name and file, e.g. SkidBot (`robot_a.fmu`)."""
+        return f"{self.model_name} (`{Path(self.spec.fmu).name}`)"
+
+    @property
     def title(self) -> str:
-        """How the report names the plant: its FMU, and the robots that use it."""
-        fmu = Path(self.spec.fmu).name
-        return f"`{fmu}`" if self.bare else f"`{fmu}` of {', '.join(r.name for r in self.robots)}"
+        """How the report titles the plant: its name, and the robots that share its analysis."""
+        if self.bare:
+            return self.plant_name
+        return f"{self.plant_name} of {', '.join(r.name for r in self.robots)}"
 
     def key(self) -> tuple:
         """What the analysis depends on: the FMU's content (sha256), the parameters but the start
@@ -88,22 +103,79 @@ class PlantCase:
 
         ports = tuple(sorted((r, p.variable, p.scale) for r, p in self.spec.ports.items()))
         fmu = Path(self.spec.fmu).resolve()
-        start = start_parameters(fmu)
-        dynamics = tuple(sorted((k, v) for k, v in self.spec.parameters.items() if k not in start))
+        dynamics = tuple(sorted((k, v) for k, v in self.spec.parameters.items() if k not in self.start))
         return (fmu_sha256(fmu), dynamics, ports, self.h, self.v_max, self.omega_max)
 
 
 @functools.lru_cache(maxsize=None)
-def start_parameters(fmu: Path) -> frozenset[str]:
-    """The FMU's start-pose parameters: the first set of KNOWN_START_PARAMETERS it has all of
-    (the sweep's rule), else none."""
+def _model_name(fmu: Path) -> str:
     from orchestrator.fmu import read_description
-    from orchestrator.fmu import KNOWN_START_PARAMETERS
 
     md, _ = read_description(fmu)
-    names = {v.name for v in md.modelVariables if v.causality == "parameter"} if md is not None else set()
-    known = next((k for k in KNOWN_START_PARAMETERS if set(k.values()) <= names), {})
-    return frozenset(known.values())
+    return md.modelName if md is not None and md.modelName else fmu.stem
+
+
+#: The pose outputs whose initial values a start-pose parameter sets.
+_POSE_ROLES = ("x", "y", "theta")
+
+
+def robot_start_parameters(robot) -> frozenset[str]:
+    """The names of ``robot``'s start-pose parameters: the one place that decides them.
+
+    ``robot`` is a scenario robot (its ``plant`` a :class:`~orchestrator.fmu.PlantSpec`) or a
+    PlantSpec. A start pose the robot declares (a ``start_parameters`` mapping role -> name,
+    if the scenario model has one) comes first; else :func:`start_parameters` of its FMU and
+    port mapping.
+    """
+    spec = getattr(robot, "plant", robot)
+    declared = getattr(robot, "start_parameters", None) or getattr(spec, "start_parameters", None)
+    if declared:
+        return frozenset(_parameter_name(v) for v in (declared.values() if isinstance(declared, dict) else declared))
+    pose = tuple(spec.ports[r].variable if r in spec.ports else r for r in _POSE_ROLES)
+    return start_parameters(Path(spec.fmu).resolve(), pose)
+
+
+def _parameter_name(entry) -> str:
+    """A declared start parameter's name: the name itself, or a table or object holding it."""
+    if isinstance(entry, str):
+        return entry
+    if isinstance(entry, dict):
+        return str(entry.get("name", entry.get("variable")))
+    return str(getattr(entry, "name", getattr(entry, "variable", entry)))
+
+
+@functools.lru_cache(maxsize=None)
+def start_parameters(fmu: Path, pose: tuple[str, str, str] = _POSE_ROLES) -> frozenset[str]:
+    """The FMU's start-pose parameters, given the variables of its x, y, theta outputs ``pose``.
+
+    The first set of KNOWN_START_PARAMETERS (our plants' names) whose x and y the FMU has (the
+    names of that set it has); else what the FMU declares in its ModelStructure: for each pose
+    output, the parameters its initial value depends on (``<InitialUnknown dependencies>``) that
+    no other initial unknown depends on (so a parameter shared by x and y, such as an offset of
+    the reference point, or one of the speed, is dynamics, not start). None if neither tells.
+    """
+    from orchestrator.fmu import KNOWN_START_PARAMETERS, read_description
+
+    md, _ = read_description(fmu)
+    if md is None:
+        return frozenset()
+    names = {v.name for v in md.modelVariables if v.causality == "parameter"}
+    for known in KNOWN_START_PARAMETERS:
+        if known["x"] in names and known["y"] in names:
+            return frozenset(n for n in known.values() if n in names)
+    depends: dict[str, set[str] | None] = {}
+    for unknown in md.initialUnknowns:
+        deps = unknown.dependencies  # None: undeclared, it may depend on anything
+        depends[unknown.variable.name] = (None if deps is None else
+                                          {d.name for d in deps if d.causality == "parameter"})
+    if any(d is None for d in depends.values()):
+        return frozenset()
+    start = set()
+    for variable in pose:
+        own = depends.get(variable) or set()
+        others = set().union(*(d for v, d in depends.items() if v != variable))
+        start |= own - others
+    return frozenset(start)
 
 
 def _positive(name: str, value: float, unit: str) -> float:
@@ -152,7 +224,8 @@ def cases_from_scenario(path, robot: str | None = None, *, h: float | None = Non
         cases.append(PlantCase(spec=r.plant, h=step, v_max=_positive(f"{where}: v_max", v, "m/s"),
                                omega_max=_positive(f"{where}: the omega limit", w, "rad/s"), source=where,
                                robots=[RobotCase(r.name, r.safety_radius, r.footprint_radius, v,
-                                                 (d := loop_delay(sc, r))["counted_s"], d)]))
+                                                 (d := loop_delay(sc, r))["counted_s"], d)],
+                               start=robot_start_parameters(r)))
     return _group(cases)
 
 
@@ -245,7 +318,7 @@ def cases_from_fmu(fmu, ports: str | None = None, parameters: dict[str, float] |
     r = sc.robots[0]
     _positive("--v-max", r.v_max, "m/s")
     return [PlantCase(spec=r.plant, h=sc.h, v_max=r.v_max, omega_max=float(settings["omega_max"]),
-                      source=where,
+                      source=where, start=robot_start_parameters(r),
                       robots=[RobotCase(r.name, r.safety_radius, r.footprint_radius, r.v_max, 0.0,
                                         {"site": "robot", "delay_s": 0.0, "command_s": 0.0, "feedback_s": 0.0,
                                          "loss": 0.0, "counted_s": 0.0})])]

@@ -86,12 +86,17 @@ def _loop_json(loop: LoopAnalysis, h: float) -> dict:
 
 
 def to_json(analyses: list[CaseAnalysis], source: str) -> dict:
-    """The content of analysis.json: per robot its verdict and loops, per plant everything."""
+    """The content of analysis.json: per robot its verdict and loops, per plant everything, and
+    the number of analyses (one per distinct plant)."""
+    from .braking import fmu_sha256
+
     robots, plants = {}, {}
     for a in analyses:
         loops = {k: _loop_json(v, a.case.h) for k, v in a.loops.items()}
         plants[a.case.name] = {
-            "fmu": str(a.case.spec.fmu), "parameters": a.case.spec.parameters,
+            "fmu": str(a.case.spec.fmu), "model_name": a.case.model_name,
+            "fmu_sha256": fmu_sha256(Path(a.case.spec.fmu).resolve()),
+            "parameters": a.case.spec.parameters, "start_parameters": sorted(a.case.start),
             "ports": {r: {"variable": p.variable, "scale": p.scale} for r, p in a.case.spec.ports.items()},
             "h_s": a.case.h, "v_max_mps": a.case.v_max, "omega_max_rad_s": a.case.omega_max,
             "robots": [r.name for r in a.case.robots], "fmu_runs": a.runs,
@@ -118,11 +123,11 @@ def to_json(analyses: list[CaseAnalysis], source: str) -> dict:
                 "loops": {k: {key: loops[k][key] for key in ("num", "den", "fit_error", "rise_time_s",
                                                              "settling_time_s", "overshoot_pct", "bandwidth_rad_s")}
                           for k in loops},
-                "delays": dict(v.robot.delays),
+                "delays": dict(v.robot.delays), "delays_assumed": _delays_text(v.robot.delays, a.case.bare),
             }
             if v.braking is not None:
                 robots[v.robot.name]["braking"] = v.braking.to_json()
-    return {"source": source, "robots": robots, "plants": plants}
+    return {"source": source, "analyses": len(analyses), "robots": robots, "plants": plants}
 
 
 # -- text ------------------------------------------------------------------------------
@@ -137,29 +142,56 @@ def _verdict_line(v) -> str:
             f"of at least {v.recommended_safety_radius:.3f} m, or v_max ≤ {v.max_v_for_radius:.3f} m/s")
 
 
-def _delays_text(d: dict) -> str:
-    """The delays a verdict assumed, in words."""
+#: What a bare FMU's report says of delays: ``--fmu`` has no scenario to take them from.
+NO_DELAYS_BARE = ("none (--fmu analyses the plant alone: no scenario, so no top-level delay, [robots.delays] "
+                  "or filter.site; analyse a scenario to count them)")
+
+
+def _delays_text(d: dict, bare: bool = False) -> str:
+    """The delays a verdict assumed, in words: the site, what was counted, and what was not
+    (the channels at site robot, a packet loss)."""
+    if bare:
+        return NO_DELAYS_BARE
     if not d:
         return "no delay"
-    parts = [f"site {d.get('site', 'robot')}", f"delay {d.get('delay_s', 0):g} s"]
-    if d.get("command_s") or d.get("feedback_s"):
-        parts.append(f"command {d.get('command_s', 0):g} s, feedback {d.get('feedback_s', 0):g} s"
-                     + ("" if d.get("site") == "operator" else " (not counted at site robot)"))
-    text = ", ".join(parts) + f": {d.get('counted_s', 0):g} s counted"
+    site = d.get("site", "robot")
+    command, feedback = d.get("command_s", 0), d.get("feedback_s", 0)
+    text = f"site {site}, delay {d.get('delay_s', 0):g} s"
+    if site == "operator" and (command or feedback):
+        text += f", command {command:g} s, feedback {feedback:g} s"
+    text += f": {d.get('counted_s', 0):g} s counted"
+    if site != "operator" and (command or feedback):
+        text += (f"; the scenario's command {command:g} s, feedback {feedback:g} s delays of [robots.delays] are "
+                 "not part of this analysis (at site robot the filter cuts on the true state)")
     if d.get("loss"):
         text += f"; packet loss {d['loss']:g} is outside the contract (docs/method.md)"
     return text
 
 
+def _file_and_model(c) -> str:
+    """'robot_a.fmu, model SkidBot', or just 'SkidBot.fmu' where the file is named after its model."""
+    fmu = Path(c.spec.fmu)
+    return fmu.name if fmu.stem == c.model_name else f"{fmu.name}, model {c.model_name}"
+
+
+def _sharing(analyses: list[CaseAnalysis]) -> str:
+    """One line: how many robots, how many analyses, and which robots share each."""
+    robots = sum(len(a.case.robots) for a in analyses)
+    parts = [f"{a.case.plant_name} " + ("(--fmu)" if a.case.bare else f"for {', '.join(r.name for r in a.case.robots)}")
+             for a in analyses]
+    return (f"{robots} robot{'s' if robots != 1 else ''}, {len(analyses)} "
+            f"analys{'es' if len(analyses) != 1 else 'is'}: " + "; ".join(parts))
+
+
 def summary(analyses: list[CaseAnalysis]) -> str:
     """A few lines per robot for stdout."""
-    lines = []
+    lines = [_sharing(analyses)]
     for a in analyses:
         for v in a.verdicts:
             b = v.braking
-            lines.append(f"{v.robot.name} ({Path(a.case.spec.fmu).name}): lag distance {v.lag_distance:.3f} m from "
+            lines.append(f"{v.robot.name} ({_file_and_model(a.case)}): lag distance {v.lag_distance:.3f} m from "
                          f"{v.robot.v_max:.3g} m/s; braking while turning B = {b.stopping_distance(v.robot.v_max):.3f} m, "
-                         f"creep {b.creep_m_s:.3g} m/s; {_delays_text(v.robot.delays)}; "
+                         f"creep {b.creep_m_s:.3g} m/s; delays assumed: {_delays_text(v.robot.delays, a.case.bare)}; "
                          f"recommended safety radius {v.recommended_safety_radius:.3f} m; "
                          f"largest v_max for r = {v.robot.safety_radius:.3g} m: {v.max_v_for_radius:.3f} m/s; "
                          + ("suffices" if v.suffices else "TOO SMALL"))
@@ -171,6 +203,30 @@ def summary(analyses: list[CaseAnalysis]) -> str:
     return "\n".join(lines)
 
 
+def _shared_text(c) -> str:
+    """The plant's model name, and which robots share its analysis and why."""
+    from .braking import fmu_sha256
+
+    start = ", ".join(f"`{n}`" for n in sorted(c.start)) or "none known"
+    same = (f"the FMU's content (sha256 {fmu_sha256(Path(c.spec.fmu).resolve())[:12]}…), the parameters but the "
+            f"start pose, the ports, h, v_max and the ω limit")
+    head = f"Model `{c.model_name}`; start-pose parameters (no part of the dynamics): {start}."
+    if c.bare or len(c.robots) == 1:
+        return f"{head}\n"
+    names = ", ".join(r.name for r in c.robots)
+    return (f"{head} One analysis for {len(c.robots)} robots ({names}): they share {same}; it was driven "
+            f"from {c.robots[0].name}'s start.\n")
+
+
+def _assumed_delays_text(a: CaseAnalysis) -> str:
+    """The delays the plant's analysis assumed: none in the experiments; per robot in its radius."""
+    head = ("**Delays assumed.** The experiments below drive the FMU directly, without delay; the delay in each "
+            "robot's loop enters only its recommended radius (v_max·delay, docs/analysis.md \"Braking\"). ")
+    if a.case.bare:
+        return head + f"Delays assumed: {NO_DELAYS_BARE}.\n"
+    return head + "; ".join(f"{v.robot.name}: {_delays_text(v.robot.delays)}" for v in a.verdicts) + ".\n"
+
+
 def _case_markdown(a: CaseAnalysis) -> list[str]:
     c = a.case
     steps, freq, lag, brake = figure_names(a)
@@ -178,6 +234,7 @@ def _case_markdown(a: CaseAnalysis) -> list[str]:
            f"FMU `{c.spec.fmu}` ({c.source}), parameters {c.spec.parameters or 'as the FMU starts'}; "
            f"h = {c.h:g} s; experiments up to v_max = {c.v_max:g} m/s and ω = {c.omega_max:g} rad/s; "
            f"{a.runs} FMU runs.\n",
+           _shared_text(c), _assumed_delays_text(a),
            "| role | variable | scale to SI |", "|---|---|---|"]
     for role, port in c.spec.ports.items():
         out.append(f"| {role} | `{port.variable}` | {'from the FMU unit' if port.scale is None else _f(port.scale)} |")
@@ -307,7 +364,7 @@ def _braking_markdown(a: CaseAnalysis, figure: str) -> list[str]:
     out.append("|---|---|---|---|---|---|---|")
     for v in a.verdicts:
         m, r = v.braking, v.robot
-        out.append(f"| {r.name} | {_delays_text(r.delays)} | {m.delay_s:g} | {m.stopping_distance(r.v_max):.4f} "
+        out.append(f"| {r.name} | {_delays_text(r.delays, a.case.bare)} | {m.delay_s:g} | {m.stopping_distance(r.v_max):.4f} "
                    f"| {m.creep_m_s * m.stopping_time(r.v_max):.4f} | {r.v_max * m.delay_s:.4f} "
                    f"| {v.recommended_safety_radius:.4f} |")
     out.append("")
@@ -316,7 +373,7 @@ def _braking_markdown(a: CaseAnalysis, figure: str) -> list[str]:
 
 
 def _markdown(analyses: list[CaseAnalysis], source: str) -> str:
-    out = ["# Black-box control analysis\n", f"Source: {source}.\n", "## Verdicts\n",
+    out = ["# Black-box control analysis\n", f"Source: {source}.\n", f"{_sharing(analyses)}.\n", "## Verdicts\n",
            "| robot | plant FMU | lag distance (m) | braking path B(v_max) (m) | delays assumed "
            "| recommended safety radius (m) | largest v_max (m/s) | saturated (v / ω) | verdict |",
            "|---|---|---|---|---|---|---|---|---|"]
@@ -324,8 +381,8 @@ def _markdown(analyses: list[CaseAnalysis], source: str) -> str:
         for v in a.verdicts:
             sat = " / ".join("yes" if a.loops[k].saturated else "no" for k in ("v", "omega"))
             braking = "–" if v.braking is None else f"{v.braking.stopping_distance(v.robot.v_max):.4f}"
-            out.append(f"| {v.robot.name} | {Path(a.case.spec.fmu).name} | {v.lag_distance:.4f} | {braking} "
-                       f"| {_delays_text(v.robot.delays)} | {v.recommended_safety_radius:.4f} "
+            out.append(f"| {v.robot.name} | {a.case.plant_name} | {v.lag_distance:.4f} | {braking} "
+                       f"| {_delays_text(v.robot.delays, a.case.bare)} | {v.recommended_safety_radius:.4f} "
                        f"| {v.max_v_for_radius:.4f} | {sat} | {_verdict_line(v)} |")
     out.append("")
     out.append("The recommended radius covers the braking while turning, the creep and the delay (see each "

@@ -268,7 +268,7 @@ def test_lvca_analyze_fmu_writes_the_braking_entry_and_names_the_plant(tmp_path)
     assert result.returncode == 0, result.stderr
     assert "braking while turning B = " in result.stdout
     report = (tmp_path / "report.md").read_text()
-    assert "Plant of plant" not in report and "## Plant `KinematicLag.fmu`" in report
+    assert "Plant of plant" not in report and "## Plant KinematicLag (`KinematicLag.fmu`)" in report
     assert "braking" in json.loads((tmp_path / "analysis.json").read_text())["robots"]["plant"]
 
 

@@ -92,12 +92,12 @@ def cache_key(scenario, robot, n_speeds: int = AUTO_SPEEDS, with_delays: bool = 
     """The hex key of ``robot``'s braking model: sha256 of (FMU sha256, parameters other than the
     start pose, ports, h, v_max, omega_max, delays, site, grid); without ``with_delays`` the key
     of the measurement alone (the delays and the site only enter ``delay_s``)."""
-    from ..fleet import start_parameters
+    from ..fleet import robot_start_parameters
     from lvca.safe_reference import HOLD_KD, HOLD_KD_MAX, HOLD_KP
 
     spec = robot.plant
     fmu = Path(spec.fmu)
-    start = start_parameters(fmu.resolve())
+    start = robot_start_parameters(robot)
     delay = loop_delay(scenario, robot)
     parts = {"fmu_sha256": _sha256(fmu),
              "parameters": sorted((k, float(v)) for k, v in spec.parameters.items() if k not in start),
