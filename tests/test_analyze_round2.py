@@ -159,3 +159,16 @@ def test_robots_of_an_fmu_that_declares_no_start_are_analysed_apart(plants, tmp_
     assert [[r.name for r in c.robots] for c in cases_from_scenario(scenario)] == [["r1"], ["r2"]]
     same = _fleet(tmp_path / "same.toml", [a] * 2, ["init_x = 0.0", "init_x = 2.0"])
     assert [[r.name for r in c.robots] for c in cases_from_scenario(same)] == [["r1", "r2"]]
+
+
+def test_the_braking_cache_at_start_up_shares_the_start_pose_rule(plants, tmp_path):
+    """``lvca run``'s auto braking keys by the same start-pose names: SkidBots that differ only in
+    init_x share one measurement, another a_max does not."""
+    from analysis.braking.startup import cache_key
+    from orchestrator.scenario import load_scenario
+
+    _, a, _ = plants
+    sc = load_scenario(_fleet(tmp_path / "keys.toml", [a] * 3,
+                              ["init_x = 0.0", "init_x = 4.0\ninit_heading = 45.0", "a_max = 0.3"]))
+    r1, r2, r3 = sc.robots
+    assert cache_key(sc, r1) == cache_key(sc, r2) != cache_key(sc, r3)
