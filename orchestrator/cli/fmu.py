@@ -18,6 +18,11 @@ def add_parser(sub) -> None:
         p.add_argument("fmu", help="the FMU file")
         p.add_argument("--scenario", help="check the mapping of a robot of this scenario")
         p.add_argument("--robot", help="the robot's name (needed when the scenario has several)")
+        p.add_argument("--ports", metavar="MAP",
+                       help='check this port mapping, without a scenario: TOML inline table text, e.g. '
+                            '\'{ v_ref = "u_speed", x = "px", omega = false }\', or a TOML file of role = '
+                            '"variable" lines (or a [ports] table); it may hold start_parameters = '
+                            '{ x = "...", y = "...", theta = "..." } too. Over --scenario\'s robot\'s mapping')
         p.set_defaults(func=cmd_fmu)
 
 
@@ -36,6 +41,12 @@ def cmd_fmu(args) -> int:
     if spec is not None:
         spec, h = spec
         spec.fmu = Path(args.fmu)
+    if getattr(args, "ports", None) is not None:
+        try:
+            spec = port_map_spec(args.ports, Path(args.fmu), spec)
+        except ScenarioError as exc:
+            print(f"lvca fmu {args.fmu_command}: {exc}", file=sys.stderr)
+            return 2
     if args.fmu_command == "info":
         md, problems = read_description(Path(args.fmu))
         if md is None:
@@ -54,3 +65,38 @@ def cmd_fmu(args) -> int:
         verdict += f", {len(found.warnings)} warning(s)"
     print(f"{args.fmu}: {verdict}")
     return 1 if found.problems else 0
+
+
+def port_map_spec(text: str, fmu: Path, base=None):
+    """The PlantSpec of ``--ports MAP`` for ``fmu``: MAP is a file (TOML: role = "variable" lines, or a
+    ``[ports]`` table) or TOML inline-table text; it replaces ``base``'s ports (and start parameters
+    if it gives them), keeping its parameters. Raises ScenarioError naming MAP and the key."""
+    import os
+    import tomllib
+
+    from ..errors import Problem
+    from ..fmu import PlantSpec
+    from ..scenario.load import parse_port_map
+
+    is_file = not text.lstrip().startswith("{") and os.path.isfile(text)
+    label = text if is_file else "--ports"
+    try:
+        source = Path(text).read_text(encoding="utf-8") if is_file else text
+    except OSError as exc:
+        raise ScenarioError([Problem(label, "<file>", None, f"cannot read the port map: {exc}")]) from exc
+    try:
+        raw = tomllib.loads(source if is_file or not source.lstrip().startswith("{") else f"ports = {source}")
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError([Problem(label, "<syntax>", text if not is_file else None,
+                                     f"not valid TOML ({exc}); give an inline table such as "
+                                     '\'{ v_ref = "u_speed", x = "px" }\' or a file of role = "variable" '
+                                     "lines")]) from exc
+    table = raw["ports"] if isinstance(raw.get("ports"), dict) and len(raw) == 1 else \
+        ({**raw["ports"], **{k: v for k, v in raw.items() if k != "ports"}} if isinstance(raw.get("ports"), dict)
+         else raw)
+    ports, start, problems = parse_port_map(table, label)
+    if problems:
+        raise ScenarioError(problems)
+    robot = base.robot if base is not None else "(the --ports mapping)"
+    return PlantSpec(robot=robot, fmu=fmu, ports=ports, parameters=dict(base.parameters) if base else {},
+                     start=start if start is not None else (base.start if base is not None else None))

@@ -70,14 +70,22 @@ def cmd_new(args) -> int:
     command += [wanted, f"{size if size is not None else DEFAULT_SIZE[args.layout]:g}"]
     command += ["--seed", str(args.seed)] if args.layout == "random" else []
     command += ["--operator", args.operator]
+    command += ["--fmu", args.fmu] if args.fmu != DEFAULT_FMU else []
+    plant, unread = _read_plant(args.fmu)
     try:
         placements = place(args.layout, args.robots, size, safety_radius=args.safety_radius, seed=args.seed)
         text = scenario_text(args.layout, placements, name=name, command=shlex.join(command), fmu=fmu,
-                             operator=args.operator, safety_radius=args.safety_radius)
+                             operator=args.operator, safety_radius=args.safety_radius, plant=plant)
     except LayoutError as exc:
         return _fail(str(exc))
+    if unread:
+        print(f"lvca new: warning: {unread}; the scenario names our plants' variables and x0, y0, theta0",
+              file=sys.stderr)
+    todo = _to_fill_in(plant)
     if out is None:
         sys.stdout.write(text)
+        if todo:
+            print(f"lvca new: {todo}", file=sys.stderr)
         return 0
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -87,6 +95,30 @@ def cmd_new(args) -> int:
     gap = nearest(placements)
     spread = f", nearest starts {gap:.3g} m apart (>= {min_separation(args.safety_radius):g} m)" \
         if len(placements) > 1 else ""
+    then = (f"{todo}, then run it with" if todo else "run it with")
     print(f"wrote {out}: {len(placements)} robots, {args.layout} layout{spread}; "
-          f"run it with: lvca run {shlex.quote(str(out))}", file=sys.stderr)
+          f"{then}: lvca run {shlex.quote(str(out))}", file=sys.stderr)
     return 0
+
+
+def _read_plant(fmu: str):
+    """(what ``lvca new`` proposes for the plant FMU ``fmu`` as given on the command line, why it
+    could not be read); (None, None) for the project's Unicycle, whose names are the defaults."""
+    from ..fmu import read_description
+    from ..fmu.onboard import propose
+    from ..scenario.fmus import resolve_fmu
+
+    if fmu == DEFAULT_FMU:
+        return None, None
+    md, problems = read_description(resolve_fmu(fmu, Path.cwd()))
+    if md is None:
+        return None, problems[0] if problems else f"cannot read {fmu}"
+    return propose(md), None
+
+
+def _to_fill_in(plant) -> str:
+    """What the user must fill in (the ``# FILL IN`` comments), '' if nothing."""
+    if plant is None:
+        return ""
+    what = [f"ports.{role}" for role in plant.missing] + (["start_parameters"] if plant.start is None else [])
+    return f"fill in {', '.join(what)} (the '# FILL IN' comments say what fits)" if what else ""

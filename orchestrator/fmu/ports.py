@@ -62,6 +62,9 @@ class PlantSpec:
     fmu: Path
     ports: dict[str, Port] = field(default_factory=dict)
     parameters: dict[str, float] = field(default_factory=dict)
+    #: the scenario's ``start_parameters``: role (x, y, theta) -> Port whose variable is the
+    #: parameter (scale None: the FMU's unit); None: our plants' names (:mod:`.start`)
+    start: dict[str, Port] | None = None
 
 
 def listing(items) -> str:
@@ -233,6 +236,10 @@ def check_plant_fmu(spec: PlantSpec, md: ModelDescription | None = None) -> list
                             f"({_unit_text(md, variables[name])}), but each role needs a variable of its own: "
                             f"set {' and '.join(f'ports.{r}' for r in roles)} to different {want}s ({hints})")
     problems += [f"{where}: {message}" for _, message in parameter_problems(spec, md)]
+    if spec.start is not None:
+        from .start import resolve_start  # start.py builds on this module
+        problems += [f"{where}: {key} = {value!r}: {message}" if value is not None else f"{where}: {key}: {message}"
+                     for key, value, message in resolve_start(md, spec.start)[1]]
     return problems
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import ScenarioError
 from ..fmu import DEFAULT_PORTS
-from .keys import DICT_NAME, FILTER_KEYS, MERGED_KEYS, PORT_KEYS, ROBOT_KEYS, TOP_KEYS, Key, port_keys
+from .keys import DICT_NAME, FILTER_KEYS, MERGED_KEYS, PORT_KEYS, ROBOT_KEYS, TOP_KEYS, Key, port_keys, start_keys
 from .load import ordinal
 from .toml import toml_value
 
@@ -101,6 +101,16 @@ def _new_section() -> list[str]:
              "written relative to the output file), `--safety-radius`, `--name`, `-o FILE` (standard",
              "output without it; an existing file is kept unless `--force`).",
              "",
+             "With `--fmu` of a plant of your own, `lvca new` reads the FMU and maps each port role to the",
+             "variable that fits it by causality, unit and name (`u_speed` in km/h for `v_ref`, `px` for",
+             "`x`, `yaw_deg` in deg for `theta`; `omega = false` without an angular-rate output) into",
+             "`[defaults.ports]`. It finds the start parameters by name and unit (`init_x`, `x_start`,",
+             "`initial_heading`...), writes them as `start_parameters` and each robot's pose in them, in",
+             "the FMU's units (a heading of π rad is `init_heading = 180.0` for a parameter in deg). What",
+             "it cannot tell (no variable of the role's unit, two that fit equally well, no start",
+             "parameters) is a `# FILL IN` comment naming what could fit; `lvca new` lists them. Check a",
+             "mapping without a scenario with `lvca fmu validate FMU --ports '{ v_ref = \"u_speed\", ... }'`.",
+             "",
              "| layout | size option | default | robots | goal of each robot |", "|---|---|---|---|---|"]
     for layout in LAYOUTS:
         size = f"`{SIZE_OPTION[layout]}`" + (", `--seed`" if layout == "random" else "")
@@ -184,11 +194,30 @@ def _world_section() -> list[str]:
             "a robot whose footprint overlaps an obstacle at its start or at its goal, and, with walls,",
             "a robot starting outside the arena, and any coordinate (a start, a goal, an obstacle's point",
             "or radius, the arena's bounds) beyond ±10⁶ m, where squared distances would overflow.",
-            "The start is read at load from the start parameters",
-            "of our plants (`x0`, `y0` or `start_x`, `start_y`: the robot's value, else the FMU's",
-            "default); a plant with other parameters is checked at its first row, t = 0, and an overlap",
+            "The start is read at load from the robot's start parameters (`start_parameters`, else",
+            "our plants' `x0`, `y0` or `start_x`, `start_y`: the robot's value, else the FMU's",
+            "default, times the factor of the unit the FMU declares); a plant whose start parameters",
+            "are unknown is checked at its first row, t = 0, and an overlap",
             "there is a warning and `start_obstacle_overlaps` in summary.json. E.g.", "",
             "    " + _refusal(lambda: load_scenario(bad, check_fmus=False))]
+
+
+def _start_section() -> list[str]:
+    return ["### `start_parameters`", "",
+            "Which FMU parameters hold the robot's start pose, per robot or in `[defaults]`:",
+            "`start_parameters = { x = \"init_x\", y = \"init_y\", theta = \"init_heading\" }`, each role",
+            "`\"parameter\"` or `{ variable = \"...\", scale = s }` (value_SI = s·value_FMU) as for ports.",
+            "Without it, the start is in our plants' parameters: `x0`, `y0`, `theta0` (the Unicycle) or",
+            "`start_x`, `start_y`, `start_heading` (KinematicLag), whichever set the FMU has.", "",
+            "The pose itself stays in the FMU's parameters, in the FMU's names and units:",
+            "`[robots.parameters] init_x = 1.0` and `init_heading = 90.0` for a parameter declared in deg.",
+            "The unit the FMU declares for each parameter converts, as for ports (deg to rad by π/180);",
+            "a parameter without a unit is taken in SI. The loader (starts in an obstacle or outside",
+            "the walls), `lvca sweep` (the starts it draws, unless its config's",
+            "`[randomize.start_parameters]` names others) and `lvca analyze` read the start there",
+            "(`orchestrator.fmu.start_names(robot)`). A name the FMU lacks is refused with the closest",
+            "one it has, naming the robot and the FMU.", "",
+            *_table(start_keys(), "start_parameters."), ""]
 
 
 def _delays_section() -> list[str]:
@@ -308,6 +337,7 @@ def render() -> str:
         "",
         *_table(PORT_KEYS, "ports.ROLE."),
         "",
+        *_start_section(),
         "## `[robots.operator]`",
         "",
         "`type` chooses the source: " + ", ".join(f'`"{k}"`' for k in [*PARAMETERS, "live"]) + ". Each takes its own",

@@ -108,6 +108,10 @@ ROBOT_KEYS: dict[str, Key] = {
                                    '"{fmus}/2.0/Unicycle.fmu" for one of the project\'s own FMUs; required'),
     "parameters": Key({}, "", "table", "FMU parameters, name = number, set before initialisation"),
     "ports": Key({}, "", "table", "which FMU variable plays each role, see ports"),
+    "start_parameters": Key(None, "", "table", "which FMU parameters hold the start pose, "
+                                               '{ x = "init_x", y = "init_y", theta = "init_heading" }, '
+                                               "see start_parameters; default: x0, y0, theta0 or start_x, "
+                                               "start_y, start_heading if the FMU has them"),
     "safety_radius": Key(0.5, "m", "float or \"auto\"", "radius of the disc the filter keeps apart, > 0, "
                                            ">= footprint_radius; \"auto\" (LVCA): the radius its plant's "
                                            "braking model recommends (filter.braking)"),
@@ -123,7 +127,7 @@ ROBOT_KEYS: dict[str, Key] = {
                                      "(docs/haptics.md); optional"),
 }
 #: Robot keys whose tables a robot merges key by key with those of ``[defaults]``.
-MERGED_KEYS = ("parameters", "ports", "operator", "delays", "haptic")
+MERGED_KEYS = ("parameters", "ports", "start_parameters", "operator", "delays", "haptic")
 
 #: Meaning of each port role (the unit is the role's SI unit, fmu.ROLE_UNITS).
 ROLE_DOCS = {
@@ -141,6 +145,20 @@ PORT_KEYS: dict[str, Key] = {
     "scale": Key(None, "", "float", "value_SI = scale * value_FMU; default: from the unit the FMU "
                                     "declares, 1 if none"),
 }
+
+
+#: Meaning of each start-pose role, and its SI unit (``start_parameters``).
+START_DOCS = {
+    "x": ("m", "the parameter of the start position x"),
+    "y": ("m", "the parameter of the start position y"),
+    "theta": ("rad", "the parameter of the start heading"),
+}
+
+
+def start_keys() -> dict[str, Key]:
+    """Every start-pose role as a key of ``start_parameters``: SI unit, type and meaning."""
+    return {role: Key(None, unit, "string or {variable, scale}", doc + "; required")
+            for role, (unit, doc) in START_DOCS.items()}
 
 
 def port_keys() -> dict[str, Key]:

@@ -203,9 +203,15 @@ def _line(name: str, value, key: Key | None = None) -> str:
 
 def scenario_text(layout: str, placements: list[Placement], *, name: str, command: str,
                   fmu: str = DEFAULT_FMU, operator: str = "human",
-                  safety_radius: float = ROBOT_KEYS["safety_radius"].default) -> str:
+                  safety_radius: float = ROBOT_KEYS["safety_radius"].default, plant=None) -> str:
     """A commented scenario TOML for ``placements``: shared robot keys in ``[defaults]``, each
-    robot's name, goal, initial pose and operator in its ``[[robots]]`` table."""
+    robot's name, goal, initial pose and operator in its ``[[robots]]`` table.
+
+    ``plant`` is what was read from the FMU (an ``orchestrator.fmu.onboard.Proposal``: its
+    ``ports``, ``missing``, ``start``, ``start_missing``, ``known_start``), None for the
+    project's Unicycle: its port mapping goes into ``[defaults.ports]``, its start parameters
+    into ``start_parameters`` and each robot's pose into them, in the FMU's units; what it
+    could not tell is a ``# FILL IN`` comment saying what to give."""
     if operator not in OPERATORS:
         raise LayoutError(f"--operator must be one of {', '.join(OPERATORS)}, not {operator!r}")
     if not NAME_PATTERN.fullmatch(name):
@@ -241,7 +247,7 @@ def scenario_text(layout: str, placements: list[Placement], *, name: str, comman
         _line("safety_radius", float(safety_radius), ROBOT_KEYS["safety_radius"]),
         _line("footprint_radius", float(footprint), ROBOT_KEYS["footprint_radius"]),
         _line("v_max", v_max, ROBOT_KEYS["v_max"]),
-        "# [defaults.ports]  # role = \"FMU variable\" when your plant names them otherwise",
+        *_plant_lines(plant),
         "[defaults.operator]",
         _line("type", operator),
     ]
@@ -250,19 +256,67 @@ def scenario_text(layout: str, placements: list[Placement], *, name: str, comman
     else:
         lines += [f"# each robot ramps up to {speed:g} m/s, drives straight at its goal and ramps down there;",
                   "# it does not steer, so where paths cross LVCA slows robots that may then block each other"]
+    start = plant.start if plant is not None else None
     for i, p in enumerate(placements):
         first = i == 0  # the comments once, for the first robot
         lines += ["", "[[robots]]", _line("name", f"robot{i + 1}"),
                   _line("goal", list(p.goal), ROBOT_KEYS["goal"] if first else None),
-                  "[robots.parameters]" + ("  # the initial pose, facing the goal: x0, y0 in m, theta0 in rad "
-                                           "(the names of the project's plants)" if first else ""),
-                  _line("x0", p.start[0]), _line("y0", p.start[1]), _line("theta0", p.theta),
+                  *_pose_lines(p, start, first, plant is not None),
                   "[robots.operator]"]
         if operator == "human":
             lines.append(_line("seed", i + 1))
         else:
             lines.append(_line("v_ref", _scripted_v_ref(p.distance, speed)))
     return "\n".join(lines) + "\n"
+
+
+def _plant_lines(plant) -> list[str]:
+    """``[defaults]``'s start_parameters and ``[defaults.ports]`` for a plant read from its FMU."""
+    if plant is None:
+        return ["# [defaults.ports]  # role = \"FMU variable\" when your plant names them otherwise"]
+    lines = []
+    if plant.start is not None and not plant.known_start:
+        table = ", ".join(f"{role} = {toml_value(port.variable)}" for role, port in plant.start.items())
+        units = ", ".join(f"{port.variable} x {port.scale:.10g} = {role} in {'rad' if role == 'theta' else 'm'}"
+                          for role, port in plant.start.items() if port.scale != 1.0)
+        lines += ["# the FMU parameters of the start pose; each robot's values are in the FMU's units"
+                  + (f" ({units})" if units else ""),
+                  f"start_parameters = {{ {table} }}"]
+    elif plant.start is None:
+        lines += ["# FILL IN: start_parameters = { x = \"...\", y = \"...\", theta = \"...\" }, the FMU parameters",
+                  "# of the start pose, and each robot's values of them in [robots.parameters] (the FMU's units):"]
+        lines += [f"#   {m}" for m in plant.start_missing]
+    lines += ["# the FMU's variable of each role, found by name and unit (`lvca fmu info FMU` lists them)",
+              "[defaults.ports]"]
+    for role, variable in plant.ports.items():
+        if variable is False:
+            lines.append(f"{role} = false  # the FMU has no {role} output: estimated from theta")
+        elif variable:
+            lines.append(_line(role, variable))
+    for role, why in plant.missing.items():
+        lines.append(f"# FILL IN: {role} = \"<variable>\"  # {why}")
+    return lines
+
+
+def _fmu_value(value: float, scale: float) -> float:
+    """A value in SI as the FMU's unit gives it (value_FMU = value_SI / scale), to 12 digits."""
+    return value if scale == 1.0 else float(f"{value / scale:.12g}")
+
+
+def _pose_lines(p: Placement, start, first: bool, read: bool) -> list[str]:
+    """A robot's ``[robots.parameters]``: its start pose in the start parameters."""
+    if start is None and read:
+        return ["[robots.parameters]" + ("  # FILL IN the start pose's parameters (see [defaults])" if first else ""),
+                f"# x = {toml_value(p.start[0])} m, y = {toml_value(p.start[1])} m, "
+                f"theta = {toml_value(p.theta)} rad (facing the goal)"]
+    if start is None or (read and [q.variable for q in start.values()] == ["x0", "y0", "theta0"]):
+        return ["[robots.parameters]" + ("  # the initial pose, facing the goal: x0, y0 in m, theta0 in rad "
+                                         "(the names of the project's plants)" if first else ""),
+                _line("x0", p.start[0]), _line("y0", p.start[1]), _line("theta0", p.theta)]
+    names = ", ".join(q.variable for q in start.values())
+    return ["[robots.parameters]" + (f"  # the initial pose, facing the goal: {names} in the FMU's units"
+                                     if first else ""),
+            *(_line(q.variable, _fmu_value(v, q.scale)) for q, v in zip(start.values(), (*p.start, p.theta)))]
 
 
 def _scripted_v_ref(distance: float, speed: float) -> list[dict] | float:

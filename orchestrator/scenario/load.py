@@ -20,6 +20,7 @@ from pathlib import Path
 from ..errors import Problem, ScenarioError
 from ..fmu import DEFAULT_PORTS, INPUT_ROLES, OUTPUT_ROLES, PlantSpec, Port, check_plant_fmu, read_description
 from ..fmu.ports import parameter_problems
+from ..fmu.start import START_ROLES, resolve_start
 from .fmus import ensure_project_fmu, resolve_fmu
 from .keys import (DICT_NAME, did_you_mean, FILTER_KEYS, FILTER_METHODS, FILTER_VARIANTS, ISOLATION_MODES, MERGED_KEYS, NAME_PATTERN,
                    OUTPUT_FORMATS, PORT_KEYS, ROBOT_KEYS, ROBOT_NAME_PATTERN, ROBOT_NAME_RULE, TOP_KEYS)
@@ -389,6 +390,52 @@ def _ports(table, prefix: str, c: _Collector) -> dict[str, Port]:
     return ports
 
 
+def _start_parameters(table, prefix: str, c: _Collector) -> dict[str, Port] | None:
+    """``start_parameters``: role (x, y, theta) -> Port naming the parameter; None if not given
+    (our plants' names apply). Whether the FMU has them is checked with the FMU."""
+    if table is None:
+        return None
+    key = prefix.rstrip(".")
+    if not isinstance(table, dict):
+        c.add(key, table, 'must be a table: start_parameters = { x = "init_x", y = "init_y", theta = "init_heading" }')
+        return None
+    c.unknown(table, START_ROLES, prefix)
+    out: dict[str, Port] = {}
+    for role in START_ROLES:
+        value = table.get(role)
+        if isinstance(value, str) and value:
+            out[role] = Port(role, value)
+        elif isinstance(value, dict) and isinstance(value.get("variable"), str):
+            c.unknown(value, PORT_KEYS, f"{prefix}{role}.")
+            scale = c.number(value, "scale", 1.0, f"{prefix}{role}.") if "scale" in value else None
+            if scale is not None and not (math.isfinite(scale) and scale != 0.0):
+                c.add(f"{prefix}{role}.scale", scale, "must be finite and non-zero (value_SI = scale * value_FMU)")
+                continue
+            out[role] = Port(role, value["variable"], scale)
+        elif value is None:
+            c.add(f"{prefix}{role}", None, f"missing; give the FMU parameter that holds the start's {role} "
+                                           f"({'m' if role != 'theta' else 'rad'} after its unit's factor): all of "
+                                           "x, y and theta are needed")
+        else:
+            c.add(f"{prefix}{role}", value, 'must be "parameter" or { variable = "parameter", scale = 1.0 }')
+    return out if len(out) == len(START_ROLES) else None
+
+
+def parse_port_map(table, file: str) -> tuple[dict[str, Port], dict[str, Port] | None, list[Problem]]:
+    """A robot's port mapping given apart from a scenario (``lvca fmu validate --ports MAP``):
+    ``table`` holds ``role = "variable"`` or ``{ variable, scale }`` as ``[robots.ports]`` does, and
+    optionally ``start_parameters``. Returns (ports, start parameters or None, problems naming ``file``)."""
+    c = _Collector(file)
+    if not isinstance(table, dict):
+        c.add("ports", table, 'must be a table: { v_ref = "...", x = "...", ... }')
+        return dict((r, Port(r, v)) for r, v in DEFAULT_PORTS.items()), None, c.problems
+    rest = {k: v for k, v in table.items() if k != "start_parameters"}
+    c.unknown(rest, INPUT_ROLES + OUTPUT_ROLES + ("start_parameters",), "")
+    ports = _ports({k: v for k, v in rest.items() if k in DEFAULT_PORTS}, "", c)
+    start = _start_parameters(table.get("start_parameters"), "start_parameters.", c)
+    return ports, start, c.problems
+
+
 def ordinal(n: int) -> str:
     """1st, 2nd, 3rd, 4th, ..., 11th, ..., 21st."""
     suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
@@ -565,6 +612,7 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
             if math.isfinite(value):
                 clean[key] = value
     ports = _ports(table.get("ports", {}), p + "ports.", c)
+    start = _start_parameters(table.get("start_parameters"), p + "start_parameters.", c)
     safety_auto = table.get("safety_radius") == "auto"
     safety = ROBOT_KEYS["safety_radius"].default if safety_auto else c.key(table, "safety_radius", ROBOT_KEYS, p,
                                                                             minimum=0.0, strict=True)
@@ -594,18 +642,21 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
         for problem in problems:  # a dict's problems name <dict>, not the folder anchoring its paths
             c.add(problem.key, problem.value, problem.message) if problem.file == str(path) \
                 else c.problems.append(problem)
-    spec = PlantSpec(robot=name, fmu=fmu_path, ports=ports, parameters=clean)
+    spec = PlantSpec(robot=name, fmu=fmu_path, ports=ports, parameters=clean, start=start)
     if check_fmus and fmu_path is not None:
         if build_fmus:
             ensure_project_fmu(fmu_path)
         where = f"robot {name!r}, "
         md = c.description(fmu_path)[0]
         # a parameter's problem is the parameter's, at its own key (not the FMU's, maybe a default)
-        for message in check_plant_fmu(dataclasses.replace(spec, parameters={}), md):
+        for message in check_plant_fmu(dataclasses.replace(spec, parameters={}, start=None), md):
             c.add(p + "fmu", fmu, message[len(where):] if message.startswith(where) else message)
         if md is not None and md.coSimulation is not None:
             for key, message in parameter_problems(spec, md):
                 c.add(f"{p}parameters.{key}", clean[key], f"FMU {str(fmu_path)!r}: {message}")
+            if start is not None:
+                for key, value, message in resolve_start(md, start, p + "start_parameters")[1]:
+                    c.add(key, value, f"FMU {str(fmu_path)!r}: {message}")
     delays = parse_delays(table.get("delays"), p + "delays.", c)
     robot = RobotConfig(name, spec, safety, footprint, v_max, goal, operator, source, delays, safety_auto)
     robot.haptic = parse_haptic(table.get("haptic"), p + "haptic.", c)  # its own keys; load_scenario combines

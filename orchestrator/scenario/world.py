@@ -341,10 +341,11 @@ def check_robots(world: World, robots, raw_robots, c, check_fmus: bool) -> None:
     """Refuse robots whose footprint overlaps an obstacle at the start or at the goal, that
     start or end outside an arena with walls, or beyond :data:`COORDINATE_LIMIT`.
 
-    The start is read at load from the start-pose parameters our plants use (x0, y0 or
-    start_x, start_y, in m): the robot's own value, else the FMU's default. A plant with
-    other start parameters is checked at its first row instead (the summary's
-    ``start_obstacle_overlaps``, with a warning)."""
+    The start is read at load from the robot's start parameters (``start_parameters``, else
+    those our plants use: x0, y0 or start_x, start_y), converted to m by their units: the
+    robot's own value, else the FMU's default. A plant whose start parameters are unknown
+    is checked at its first row instead (the summary's ``start_obstacle_overlaps``, with a
+    warning)."""
     for i, robot in enumerate(robots):
         index = next((k for k, t in enumerate(raw_robots) if isinstance(t, dict) and t.get("name") == robot.name), i)
         start, names = _start_position(robot, c.description if check_fmus else None)
@@ -353,7 +354,9 @@ def check_robots(world: World, robots, raw_robots, c, check_fmus: bool) -> None:
             if point is None:
                 continue
             shown = list(point)
-            value = dict(zip(names, shown)) if what == "start" else shown
+            # the parameters as written (in the FMU's units), else the pose they give (m)
+            value = ({n: robot.plant.parameters.get(n, v) for n, v in zip(names, shown)} if what == "start"
+                     else shown)
             if not all(in_range(v) for v in point):  # the goal's range is checked with its type
                 c.add(key, value, f"robot {robot.name!r} starts at {shown} m, beyond ±{COORDINATE_LIMIT:g} m; "
                                   "move the arena's origin closer")
@@ -374,18 +377,30 @@ def check_robots(world: World, robots, raw_robots, c, check_fmus: bool) -> None:
 
 
 def _start_position(robot, describe):
-    """(x, y) in m from the known start parameters, given or the FMU's defaults (its model
-    description from ``describe``, the loader's once-per-FMU reader; None: not read), and
-    their names; (None, ()) if unknown."""
+    """(x, y) in m of the robot's start and the names of its parameters, (None, ()) if unknown.
+
+    With the FMU's model description (from ``describe``, the loader's once-per-FMU reader):
+    the robot's start parameters (its ``start_parameters``, else our plants' names), the
+    robot's values else the FMU's, times their factors to m. Without it (None: not read):
+    the robot's own values of our plants' names, in m.
+    """
     from ..fmu import KNOWN_START_PARAMETERS
+    from ..fmu.start import start_pose, start_ports
 
     given = robot.plant.parameters
     defaults: dict = {}
     if describe is not None and robot.plant.fmu is not None:
         md, _ = describe(robot.plant.fmu)
-        if md is not None:
-            defaults = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
-    for known in KNOWN_START_PARAMETERS:
+        if md is None:
+            return None, ()
+        ports = start_ports(robot.plant, md)
+        if ports is not None:
+            pose = start_pose(robot.plant, md)
+            return ((pose[0], pose[1]), (ports["x"].variable, ports["y"].variable)) if pose else (None, ())
+        defaults = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
+    if robot.plant.start is not None:
+        return None, ()  # declared but refuted by the FMU (reported), or its units unread
+    for known in KNOWN_START_PARAMETERS:  # a plant with our x0, y0 but no theta0: its position
         names = (known["x"], known["y"])
         try:
             values = [float(given[n]) if n in given else float(defaults[n]) for n in names]

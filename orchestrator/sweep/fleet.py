@@ -2,8 +2,9 @@
 
 A robot's start (x, y in m, theta in rad) lives in FMU parameters. Which ones, and in what
 unit, comes from the sweep config's ``[randomize.start_parameters]`` (for one robot, or for
-all), else from the names our plants use (:data:`KNOWN_START_PARAMETERS`: the Unicycle's
-x0, y0, theta0 and KinematicLag's start_x, start_y, start_heading). The factor to SI is
+all), else from the scenario's ``start_parameters`` and the names our plants use, as
+everywhere (:func:`orchestrator.fmu.start_names`: the Unicycle's x0, y0, theta0 and
+KinematicLag's start_x, start_y, start_heading). The factor to SI is
 the config's ``scale``, else the one of the unit the FMU declares for the parameter (deg
 for start_heading), as for ports (:func:`orchestrator.fmu.resolve_port`).
 """
@@ -17,7 +18,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import Problem, ScenarioError
-from ..fmu import KNOWN_START_PARAMETERS, ROLE_UNITS, Port, read_description, resolve_port
+from ..fmu import KNOWN_START_PARAMETERS, ROLE_UNITS, Port, read_description, resolve_port, resolve_start  # noqa: F401 (re-exported by orchestrator.sweep)
 from .config import SweepConfigError
 from .randomize import START_ROLES, start_spec
 
@@ -175,15 +176,16 @@ def _start(robot, given: dict, key: str):
                    for role, (name, _) in specs.items() if name not in params]
         if unknown:
             return None, None, None, unknown
-    else:
-        known = next((k for k in KNOWN_START_PARAMETERS if all(n in params for n in k.values())), None)
-        if known is None:
+    else:  # the scenario's start_parameters, else our plants' names (orchestrator.fmu.start)
+        ports, _ = resolve_start(md, robot.plant.start)  # a declaration the FMU refutes does not load
+        if ports is None:
             return None, None, (
                 f"{where}: its start pose has no known parameters (x0, y0, theta0 or start_x, start_y, "
-                f"start_heading); its parameters are {sorted(params)}: name them in the sweep config, "
-                f"[{_SP}.{robot.name}] x = \"...\", y = \"...\", theta = \"...\" "
-                "(or { variable = \"...\", scale = <factor to m or rad> })"), []
-        specs = {role: (name, None) for role, name in known.items()}
+                f"start_heading); its parameters are {sorted(params)}: declare them in the scenario, "
+                f"start_parameters = {{ x = \"...\", y = \"...\", theta = \"...\" }} for the robot or in "
+                f"[defaults], or in the sweep config, [{_SP}.{robot.name}] x = \"...\", y = \"...\", "
+                "theta = \"...\" (or { variable = \"...\", scale = <factor to m or rad> })"), []
+        specs = {role: (port.variable, port.scale) for role, port in ports.items()}
     pose, out, problems = [], [], []
     for role in START_ROLES:
         name, scale = specs[role]
