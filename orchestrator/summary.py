@@ -252,6 +252,18 @@ class SummaryBuilder:
         return out
 
 
+def _move_start(robot) -> str:
+    """How to move a robot's start: its start parameters by name (orchestrator.fmu.start_names),
+    or, if they are unknown (so the loader could not check the start), how to declare them."""
+    from .fmu import start_names
+
+    names = start_names(robot)
+    if names is None:
+        return ("move its start (its plant's start parameters); declare them with start_parameters = "
+                '{ x = "...", y = "...", theta = "..." } so that the loader checks the start before a run')
+    return f"move its start ({names['x']}, {names['y']} in its [robots.parameters], in the FMU's units)"
+
+
 def _binding_name(binding, names) -> str | None:
     """A stall's binding: a robot's index, or an obstacle's name (already a string)."""
     return names[binding] if isinstance(binding, int) else binding
@@ -268,6 +280,7 @@ class ObstacleClearance:
     def __init__(self, scenario: Scenario, world, warn=None):
         self.world, self.warn = world, warn
         self.names = scenario.robot_names
+        self.robots = scenario.robots
         n = len(self.names)
         self._footprint = np.array([r.footprint_radius for r in scenario.robots])
         self._min = np.full(n, np.inf)
@@ -290,7 +303,7 @@ class ObstacleClearance:
                 self.start_overlaps.append((name, obstacle, float(-clear[0, j])))
                 if self.warn is not None:
                     self.warn(f"robot {name!r} starts with its footprint overlapping obstacle {obstacle!r} by "
-                              f"{-clear[0, j]:.3g} m; move its start (its plant's start parameters)")
+                              f"{-clear[0, j]:.3g} m; {_move_start(self.robots[j])}")
         row = clear.argmin(axis=0)
         best = clear[row, np.arange(n)]
         better = best < self._min

@@ -13,10 +13,14 @@ from __future__ import annotations
 
 import math
 import tomllib
+import zipfile
 from pathlib import Path
 
+import fmpy
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from _foreign_fmus import rewrite_fmu
 from _skidbot import SKID_PORTS, skidbot
@@ -77,12 +81,15 @@ def test_start_parameters_in_defaults_name_the_start_in_the_fmus_units(skid, tmp
 def test_the_loader_checks_the_declared_start_against_the_obstacles(skid, tmp_path, capsys):
     """Declared in mm by an explicit scale: 2000 mm is on the pillar at x = 2 m, 2 mm is not."""
     pillar = '[[obstacles]]\nname = "pillar"\ncenter = [2.0, 0.0]\nradius = 0.2\n'
-    mm = '{ x = { variable = "init_x", scale = 0.001 }, y = { variable = "init_y", scale = 0.001 }, theta = "init_heading" }'
-    path = scenario(tmp_path, skid, robot("a", init_x=2000.0), defaults=f"start_parameters = {mm}", extra=pillar)
+    mm = ('{ x = { variable = "init_x", scale = 0.001 }, y = { variable = "init_y", scale = 0.001 }, '
+          'theta = "init_heading" }')
+    mm = f"start_parameters = {mm}"
+    path = scenario(tmp_path, skid, robot("a", init_x=2000.0), defaults=mm, extra=pillar)
     assert main(["validate", str(path), "--no-load"]) == 2
     err = capsys.readouterr().err
-    assert "robots[0].parameters = {'init_x': 2000.0, 'init_y': 0.0}" in err and "overlaps obstacle 'pillar'" in err and "[2.0, 0.0] m" in err
-    path = scenario(tmp_path, skid, robot("a", init_x=2.0), defaults=f"start_parameters = {mm}", extra=pillar)
+    assert "robots[0].parameters = {'init_x': 2000.0, 'init_y': 0.0}" in err  # as written, in mm
+    assert "starts at [2.0, 0.0] m" in err and "overlaps obstacle 'pillar'" in err
+    path = scenario(tmp_path, skid, robot("a", init_x=2.0), defaults=mm, extra=pillar)
     assert main(["validate", str(path), "--no-load"]) == 0
 
 
@@ -108,8 +115,8 @@ def test_a_wrong_start_parameter_names_the_robot_the_fmu_and_the_closest_name(sk
 
 
 def test_a_sweep_draws_the_starts_into_the_declared_parameters(skid, tmp_path, capsys):
-    path = scenario(tmp_path, skid, robot("a", init_x=-1.0, init_heading=0.0) + robot("b", init_x=1.0, init_heading=180.0),
-                    defaults=f"start_parameters = {START}")
+    robots = robot("a", init_x=-1.0, init_heading=0.0) + robot("b", init_x=1.0, init_heading=180.0)
+    path = scenario(tmp_path, skid, robots, defaults=f"start_parameters = {START}")
     config = tmp_path / "sweep.toml"
     config.write_text("[randomize]\nstart_jitter = 0.2\nheading_jitter = 0.3\n", encoding="utf-8")
     args = ["sweep", "--scenario", str(path), "--config", str(config), "--print-episode", "0"]
@@ -192,7 +199,8 @@ def test_fmu_validate_checks_a_port_map_without_a_scenario(skid, tmp_path, capsy
     capsys.readouterr()
     assert main(["fmu", "validate", str(skid), "--ports", PORTS_MAP]) == 0
     assert capsys.readouterr().out.strip().endswith(": OK")
-    bad = PORTS_MAP.replace('"px"', '"pxx"')[:-1] + ', start_parameters = { x = "init_x", y = "Init_Y", theta = "init_heading" } }'
+    bad = (PORTS_MAP.replace('"px"', '"pxx"')[:-1]
+           + ', start_parameters = { x = "init_x", y = "Init_Y", theta = "init_heading" } }')
     assert main(["fmu", "validate", str(skid), "--ports", bad]) == 1
     out = capsys.readouterr().out
     assert "role 'x' maps to 'pxx'" in out and "did you mean 'px'?" in out
@@ -205,3 +213,54 @@ def test_fmu_validate_checks_a_port_map_without_a_scenario(skid, tmp_path, capsy
     # what is no mapping is refused before the FMU is looked at, with exit 2
     assert main(["fmu", "validate", str(skid), "--ports", '{ v_reff = "u_speed" }']) == 2
     assert "v_reff" in capsys.readouterr().err
+
+
+def test_an_unknown_start_is_warned_at_the_first_row_and_a_declared_one_refused_at_load(skid, tmp_path, capfd):
+    """The anonymous plant starts at its parameters' defaults, (0, 0), inside the pillar."""
+    fmu = _anonymous(skid, tmp_path / "Anon.fmu")
+    pillar = '[[obstacles]]\nname = "pillar"\ncenter = [0.0, 0.0]\nradius = 0.2\n'
+    ports = SKID_PORTS.replace('"px"', '"a"').replace('"py"', '"b"')
+    text = scenario(tmp_path, fmu, robot("r"), extra=pillar).read_text().replace(SKID_PORTS, ports)
+    path = tmp_path / "s.toml"
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    err = capfd.readouterr().err
+    assert "robot 'r' starts with its footprint overlapping obstacle 'pillar'" in err
+    assert "declare them with start_parameters" in err
+    path.write_text(text.replace("[defaults.ports]", 'start_parameters = { x = "p1", y = "p2", theta = "p3" }\n'
+                                                     "[defaults.ports]"))
+    assert main(["validate", str(path), "--no-load"]) == 2
+    err = capfd.readouterr().err
+    assert "robots[0].parameters = {'p1': 0.0, 'p2': 0.0}" in err and "overlaps obstacle 'pillar'" in err
+
+
+#: SkidBot's variable of each role, and names a plant might give it instead (some say nothing)
+RENAMES = {"u_speed": ("u_speed", "v_cmd", "speedCommand", "in1", "throttle"),
+           "u_turn": ("u_turn", "w_cmd", "yawRateCmd", "in2", "steer"),
+           "px": ("px", "pos_x", "x", "xPos", "a", "out1"),
+           "py": ("py", "pos_y", "y", "yPos", "b", "out2"),
+           "yaw_deg": ("yaw_deg", "heading", "psi", "c", "phi"),
+           "fwd_speed": ("fwd_speed", "v", "velocity", "d", "speed_out")}
+TRUE_ROLE = {"u_speed": "v_ref", "u_turn": "omega_ref", "px": "x", "py": "y", "yaw_deg": "theta", "fwd_speed": "v"}
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.fixed_dictionaries({old: st.sampled_from(names) for old, names in RENAMES.items()}))
+def test_new_never_maps_a_role_to_the_wrong_variable(skid, tmp_path_factory, names):
+    """Whatever the names, a role lvca new maps is mapped to the variable that plays it; the
+    others are listed to fill in, with the right variable among the candidates."""
+    from orchestrator.fmu.onboard import propose
+    assume(len(set(names.values())) == len(names))
+    xml = zipfile.ZipFile(skid).read("modelDescription.xml").decode()
+    for old, new in names.items():
+        xml = xml.replace(f'name="{old}"', f'name="{new}"')
+    path = tmp_path_factory.mktemp("md") / "modelDescription.xml"
+    path.write_text(xml, encoding="utf-8")
+    proposal = propose(fmpy.read_model_description(str(path), validate=False))
+    for old, new in names.items():
+        role = TRUE_ROLE[old]
+        if proposal.ports.get(role):
+            assert proposal.ports[role] == new, (role, proposal)
+        else:
+            assert repr(new) in proposal.missing[role], (role, proposal)
+    assert proposal.ports["omega"] is False  # SkidBot has no angular-rate output

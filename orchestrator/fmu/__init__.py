@@ -7,6 +7,7 @@ This is the one boundary between the orchestrator and fmpy, one module per conce
   refusal at once) and :func:`mapping_warnings` (what is assumed, such as SI);
 - :mod:`.start`: a robot's start pose, :func:`start_names` (which parameters hold it) and
   :func:`start_pose` (its value in SI);
+- :mod:`.onboard`: the port mapping and start parameters ``lvca new --fmu`` proposes;
 - :mod:`.info`: :func:`describe_fmu` for ``lvca fmu info``;
 - :mod:`.validate`: fmpy's validation, our checks and a load check, for ``lvca fmu validate``;
 - :mod:`.plant`: :class:`FMUPlant`, one instance stepped in place on the bus;

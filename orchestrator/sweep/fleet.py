@@ -18,7 +18,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ..errors import Problem, ScenarioError
-from ..fmu import KNOWN_START_PARAMETERS, ROLE_UNITS, Port, read_description, resolve_port, resolve_start  # noqa: F401 (re-exported by orchestrator.sweep)
+# KNOWN_START_PARAMETERS: re-exported by orchestrator.sweep
+from ..fmu import KNOWN_START_PARAMETERS, ROLE_UNITS, Port, read_description, resolve_port, resolve_start  # noqa: F401
 from .config import SweepConfigError
 from .randomize import START_ROLES, start_spec
 
