@@ -16,7 +16,10 @@ the loader, ``lvca new``, sweeps and the analysis alike.
 from __future__ import annotations
 
 import difflib
+import functools
 import math
+import os
+from pathlib import Path
 
 from fmpy.model_description import ModelDescription
 
@@ -131,6 +134,20 @@ def _spec(robot) -> PlantSpec:
     return robot if isinstance(robot, PlantSpec) else robot.plant
 
 
+def _description(fmu) -> ModelDescription | None:
+    """The FMU's model description, read once per file version (a fleet shares one FMU)."""
+    try:
+        st = os.stat(fmu)
+    except OSError:
+        return None
+    return _read(str(Path(fmu).resolve()), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=64)
+def _read(path: str, mtime_ns: int, size: int) -> ModelDescription | None:
+    return read_description(Path(path))[0]
+
+
 def start_ports(robot, md: ModelDescription | None = None) -> dict[str, Port] | None:
     """role -> Port (parameter name, factor to SI) of a robot's start pose; None if unknown
     (no declaration and none of our plants' names, or a declaration the FMU refutes, which
@@ -138,9 +155,7 @@ def start_ports(robot, md: ModelDescription | None = None) -> dict[str, Port] | 
     scenario's RobotConfig); ``md`` its FMU's description, read if not given."""
     spec = _spec(robot)
     if md is None:
-        if spec.fmu is None:
-            return None
-        md, _ = read_description(spec.fmu)
+        md = _description(spec.fmu) if spec.fmu is not None else None
         if md is None:
             return None
     ports, _ = resolve_start(md, spec.start)
@@ -162,9 +177,7 @@ def start_pose(robot, md: ModelDescription | None = None) -> tuple[float, float,
     values, times their factors to SI; None if its start parameters or a value are unknown."""
     spec = _spec(robot)
     if md is None:
-        if spec.fmu is None:
-            return None
-        md, _ = read_description(spec.fmu)
+        md = _description(spec.fmu) if spec.fmu is not None else None
         if md is None:
             return None
     ports = start_ports(spec, md)
