@@ -12,6 +12,7 @@ inputs in km/h and deg/s, a heading in deg and start parameters init_x, init_y, 
 from __future__ import annotations
 
 import math
+import re
 import tomllib
 import zipfile
 from pathlib import Path
@@ -101,6 +102,13 @@ def test_a_wrong_start_parameter_names_the_robot_the_fmu_and_the_closest_name(sk
     line = next(s for s in err.splitlines() if "init_yy" in s)
     assert "robots[0].start_parameters.y = 'init_yy'" in line and "robot 'a'" in line
     assert "SkidBot.fmu" in line and "did you mean 'init_y'?" in line
+    # in [defaults]: reported once, naming every robot that inherits it
+    path = scenario(tmp_path, skid, robot("a") + robot("b"),
+                    defaults='start_parameters = { x = "init_x", y = "init_yy", theta = "init_heading" }')
+    assert main(["validate", str(path), "--no-load"]) == 2
+    lines = [s for s in capsys.readouterr().err.splitlines() if "init_yy" in s]
+    assert len(lines) == 1 and "defaults.start_parameters.y = 'init_yy'" in lines[0]
+    assert "inherited by robots[0] ('a') and robots[1] ('b')" in lines[0] and "did you mean 'init_y'?" in lines[0]
     # a start parameter of another dimension, and a role left out
     path = scenario(tmp_path, skid, robot("a"), defaults='start_parameters = { x = "init_x", y = "init_heading" }')
     assert main(["validate", str(path), "--no-load"]) == 2
@@ -205,6 +213,10 @@ def test_fmu_validate_checks_a_port_map_without_a_scenario(skid, tmp_path, capsy
     out = capsys.readouterr().out
     assert "role 'x' maps to 'pxx'" in out and "did you mean 'px'?" in out
     assert "start_parameters.y = 'Init_Y'" in out and "did you mean 'init_y'?" in out
+    # lvca fmu info shows the mapping and its scales (km/h to m/s)
+    assert main(["fmu", "info", str(skid), "--ports", PORTS_MAP]) == 0
+    info = capsys.readouterr().out
+    assert re.search(r"v_ref +-> u_speed +scale 0\.2777", info) and "check: OK" in info
     # a file of role = "variable" lines
     lines = tmp_path / "ports.toml"
     lines.write_text(SKID_PORTS + "\n", encoding="utf-8")

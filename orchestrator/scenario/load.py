@@ -522,7 +522,7 @@ def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool, build_
             rel = problem.key[len(p):]
             if problem.key.startswith(p) and _from_defaults(rel, own, defaults):
                 problem = Problem(problem.file, "defaults." + rel, problem.value, problem.message)
-                if rel.startswith("parameters."):  # whether it fits depends on each robot's FMU
+                if rel.startswith(("parameters.", "start_parameters.")):  # whether it fits depends on each robot's FMU
                     _inherited(problem, i, name, inherited, c.problems)
                     continue
             else:
