@@ -123,25 +123,19 @@ def robot_start_parameters(robot) -> frozenset[str]:
     """The names of ``robot``'s start-pose parameters: the one place that decides them.
 
     ``robot`` is a scenario robot (its ``plant`` a :class:`~orchestrator.fmu.PlantSpec`) or a
-    PlantSpec. A start pose the robot declares (a ``start_parameters`` mapping role -> name,
-    if the scenario model has one) comes first; else :func:`start_parameters` of its FMU and
-    port mapping.
+    PlantSpec. The scenario's ``start_parameters`` come first
+    (:func:`orchestrator.fmu.start_names`); else :func:`start_parameters` of its FMU and port
+    mapping, which also reads what the FMU itself declares.
     """
     spec = getattr(robot, "plant", robot)
-    declared = getattr(robot, "start_parameters", None) or getattr(spec, "start_parameters", None)
-    if declared:
-        return frozenset(_parameter_name(v) for v in (declared.values() if isinstance(declared, dict) else declared))
+    if spec.start is not None:
+        from orchestrator.fmu import start_names
+
+        declared = start_names(spec)
+        if declared:
+            return frozenset(declared.values())
     pose = tuple(spec.ports[r].variable if r in spec.ports else r for r in _POSE_ROLES)
     return start_parameters(Path(spec.fmu).resolve(), pose)
-
-
-def _parameter_name(entry) -> str:
-    """A declared start parameter's name: the name itself, or a table or object holding it."""
-    if isinstance(entry, str):
-        return entry
-    if isinstance(entry, dict):
-        return str(entry.get("name", entry.get("variable")))
-    return str(getattr(entry, "name", getattr(entry, "variable", entry)))
 
 
 @functools.lru_cache(maxsize=None)

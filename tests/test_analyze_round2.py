@@ -161,6 +161,18 @@ def test_robots_of_an_fmu_that_declares_no_start_are_analysed_apart(plants, tmp_
     assert [[r.name for r in c.robots] for c in cases_from_scenario(same)] == [["r1", "r2"]]
 
 
+def test_a_declared_start_lets_robots_of_an_fmu_that_declares_none_share_one_analysis(plants, tmp_path):
+    """The scenario's start_parameters (orchestrator.fmu.start_names) come before what the FMU says:
+    with them, the robots of the FMU without InitialUnknown dependencies differ only in their start."""
+    _, a, _ = plants
+    undeclared = rewrite_fmu(a, tmp_path / "undeclared.fmu", lambda x: _deps(x, {3: "", 4: "", 5: ""}))
+    scenario = _fleet(tmp_path / "declared.toml", [undeclared] * 2, ["init_x = 0.0", "init_x = 2.0"])
+    text = scenario.read_text(encoding="utf-8").replace(
+        "[robots.ports]", 'start_parameters = { x = "init_x", y = "init_y", theta = "init_heading" }\n[robots.ports]')
+    scenario.write_text(text, encoding="utf-8")
+    assert [[r.name for r in c.robots] for c in cases_from_scenario(scenario)] == [["r1", "r2"]]
+
+
 def test_the_braking_cache_at_start_up_shares_the_start_pose_rule(plants, tmp_path):
     """``lvca run``'s auto braking keys by the same start-pose names: SkidBots that differ only in
     init_x share one measurement, another a_max does not."""
