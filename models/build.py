@@ -9,6 +9,7 @@ Usage::
     python -m models.build --out DIR     # build into DIR instead
     python -m models.build --reference   # also rewrite models/<M>/<M>_out.csv
     python -m models.build --lvca-robots 8   # also build <v>.0/LVCA_8.fmu
+    python -m models.build --lvca-robots 8 --lvca-circles 2 --lvca-segments 20  # <v>.0/LVCA_8_c2_s20.fmu
 
 The FMU folder (:func:`output_dir`, ``{fmus}`` in a scenario) is
 ``$LVCA_FMU_DIR`` when set; else ``fmus/`` at the repository root in a source
@@ -247,8 +248,15 @@ LVCA_DEFAULT_ROBOTS = 4
 LVCA_MAX_ROBOTS = 100_000  #: far more than a co-simulation can step, still a small binary
 KERNEL_DIR = REPO_DIR / "lvca" / "csrc"
 #: the paper kernel, and the safe variant's pass (lvca_safe.h names lvca_obstacles.h's type only)
-_KERNEL = ("lvca_kernel.c", "lvca_kernel.h", "lvca_safe.c", "lvca_safe.h", "lvca_obstacles.h")
+_KERNEL = ("lvca_kernel.c", "lvca_kernel.h", "lvca_safe.c", "lvca_safe.h", "lvca_obstacles.c",
+           "lvca_obstacles.h")
+#: the obstacle capacity of LVCA.fmu and of LVCA_<N>.fmu: circles, segments (a rectangular arena's
+#: 4 walls and a square's 4 edges)
+LVCA_DEFAULT_CIRCLES, LVCA_DEFAULT_SEGMENTS = 4, 8
+LVCA_MAX_OBSTACLES = 10_000  #: per kind; below 0x8f4b, so that the tokens below never meet
 _LVCA_TOKEN = "{{6d0e3c2a-8f4b-4e51-a7c9-{n:012x}}}"  # the last group is N, in hex
+#: another obstacle capacity: the second and third groups are the circles and segments, in hex
+_LVCA_TOKEN_CAPACITY = "{{6d0e3c2a-{c:04x}-{s:04x}-a7c9-{n:012x}}}"
 
 
 @dataclass(frozen=True)
@@ -303,20 +311,50 @@ LVCA_FIELDS = {
     "brake_creep": LvcaVariable("parameter", "m/s", "Creep of robot {i}: the largest speed its plant creeps "
                                 "at while commanded 0 and turning, >= 0", 0.0),
 }
+#: the obstacles (config.h's OBSTACLE_BASE block): the counts, then each circle's and segment's fields
+LVCA_OBSTACLE_COUNTS = {
+    "n_circles": LvcaVariable("parameter", "1", "How many of the circles circle<c> are obstacles, a whole "
+                              "number from 0 to this build's capacity; the others are ignored", 0.0),
+    "n_segments": LvcaVariable("parameter", "1", "How many of the segments segment<s> are obstacles (walls, "
+                               "polygon edges), a whole number from 0 to this build's capacity; the others are "
+                               "ignored", 0.0),
+}
+LVCA_CIRCLE_FIELDS = {
+    "cx": LvcaVariable("parameter", "m", "x of the centre of circle {i} (a static obstacle)", 0.0),
+    "cy": LvcaVariable("parameter", "m", "y of the centre of circle {i}", 0.0),
+    "r": LvcaVariable("parameter", "m", "Radius of circle {i}, > 0", 1.0),
+}
+LVCA_SEGMENT_FIELDS = {
+    "ax": LvcaVariable("parameter", "m", "x of end a of segment {i} (a static obstacle: a wall, a polygon's "
+                       "edge)", 0.0),
+    "ay": LvcaVariable("parameter", "m", "y of end a of segment {i}", 0.0),
+    "bx": LvcaVariable("parameter", "m", "x of end b of segment {i}; |b - a| >= 1e-9 m", 1.0),
+    "by": LvcaVariable("parameter", "m", "y of end b of segment {i}", 0.0),
+}
 _LVCA_UNITS = {"1": {}, "m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "m/s": {"m": 1, "s": -1},
                "m/s2": {"m": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}}
 
 
-def lvca_config(n_robots: int) -> str:
-    """models/LVCA/config.h for ``n_robots`` robots: N_ROBOTS and the token rewritten."""
+def lvca_config(n_robots: int, circles: int = LVCA_DEFAULT_CIRCLES, segments: int = LVCA_DEFAULT_SEGMENTS) -> str:
+    """models/LVCA/config.h for ``n_robots`` robots and room for ``circles`` circles and ``segments``
+    segments: N_ROBOTS, N_CIRCLES, N_SEGMENTS and the token rewritten."""
     if not 1 <= n_robots <= LVCA_MAX_ROBOTS:
         raise BuildError(f"--lvca-robots {n_robots}: the LVCA FMU needs 1 to {LVCA_MAX_ROBOTS} robots")
+    for option, value in (("--lvca-circles", circles), ("--lvca-segments", segments)):
+        if not 0 <= value <= LVCA_MAX_OBSTACLES:
+            raise BuildError(f"{option} {value}: the LVCA FMU takes 0 to {LVCA_MAX_OBSTACLES} of each kind")
     text = (MODELS_DIR / LVCA / "config.h").read_text()
-    text, found_n = re.subn(r"(#define\s+N_ROBOTS\s+)\d+", rf"\g<1>{n_robots}", text)
-    text, found_token = re.subn(r'(#define\s+INSTANTIATION_TOKEN\s+)"[^"]*"',
-                                lambda m: f'{m.group(1)}"{_LVCA_TOKEN.format(n=n_robots)}"', text)
-    if (found_n, found_token) != (1, 1):
-        raise BuildError("models/LVCA/config.h must define N_ROBOTS and INSTANTIATION_TOKEN once each")
+    default = (circles, segments) == (LVCA_DEFAULT_CIRCLES, LVCA_DEFAULT_SEGMENTS)
+    token = (_LVCA_TOKEN.format(n=n_robots) if default
+             else _LVCA_TOKEN_CAPACITY.format(c=circles, s=segments, n=n_robots))
+    found = []
+    for name, value in (("N_ROBOTS", n_robots), ("N_CIRCLES", circles), ("N_SEGMENTS", segments)):
+        text, k = re.subn(rf"(#define\s+{name}\s+)\d+", rf"\g<1>{value}", text)
+        found.append(k)
+    text, k = re.subn(r'(#define\s+INSTANTIATION_TOKEN\s+)"[^"]*"', lambda m: f'{m.group(1)}"{token}"', text)
+    if found + [k] != [1, 1, 1, 1]:
+        raise BuildError("models/LVCA/config.h must define N_ROBOTS, N_CIRCLES, N_SEGMENTS and "
+                         "INSTANTIATION_TOKEN once each")
     return text
 
 
@@ -341,7 +379,36 @@ def _lvca_rows(config: str) -> list[_LvcaRow]:
     rows = [_LvcaRow(name, vr, None, name, LVCA_GLOBALS[name]) for name, vr in globals_.items()]
     rows += [_LvcaRow(f"robot{i}.{field}", base + stride * (i - 1) + k, i, field, LVCA_FIELDS[field])
              for i in range(1, n + 1) for field, k in fields.items()]
+    obstacles = _lvca_obstacle_layout(config)
+    named = (set(obstacles["counts"]), obstacles["fields"]["circle"], obstacles["fields"]["segment"])
+    if named != (set(LVCA_OBSTACLE_COUNTS), set(LVCA_CIRCLE_FIELDS), set(LVCA_SEGMENT_FIELDS)):
+        raise BuildError("models/LVCA/config.h and the LVCA obstacle tables of models/build.py name different "
+                         f"variables: {named} against {sorted(LVCA_CIRCLE_FIELDS)} / {sorted(LVCA_SEGMENT_FIELDS)}")
+    rows += [_LvcaRow(name, vr, None, name, LVCA_OBSTACLE_COUNTS[name]) for name, vr in obstacles["counts"].items()]
+    for kind, table in (("circle", LVCA_CIRCLE_FIELDS), ("segment", LVCA_SEGMENT_FIELDS)):
+        rows += [_LvcaRow(f"{kind}{i}.{field}", vr, i, field, table[field])
+                 for (i, field), vr in obstacles[kind].items()]
     return sorted(rows, key=lambda r: r.vr)
+
+
+def _lvca_obstacle_layout(config: str) -> dict:
+    """The obstacle block of the LVCA config.h (its comment): ``{"counts": {name: vr}, "circle":
+    {(c, field): vr}, "segment": {(s, field): vr}, "fields": {"circle": {co_ names}, "segment":
+    {so_ names}}}``, c and s 1-based; empty without N_CIRCLES."""
+    keys = ("N_ROBOTS", "ROBOT_BASE", "ROBOT_STRIDE", "N_CIRCLES", "N_SEGMENTS", "CIRCLE_STRIDE", "SEGMENT_STRIDE")
+    n, base, stride, nc, ns, cs, ss = (_define(config, key) for key in keys)
+    if None in (n, base, stride, nc, ns, cs, ss):
+        return {"counts": {}, "circle": {}, "segment": {}, "fields": {"circle": set(), "segment": set()}}
+    at = base + stride * n
+    circle_base = at + 2
+    segment_base = circle_base + cs * nc
+    circle = {name: int(k) for name, k in re.findall(r"^\s*co_(\w+)\s*=\s*(\d+)", config, re.MULTILINE)}
+    segment = {name: int(k) for name, k in re.findall(r"^\s*so_(\w+)\s*=\s*(\d+)", config, re.MULTILINE)}
+    return {"counts": {"n_circles": at, "n_segments": at + 1},
+            "circle": {(c, f): circle_base + cs * (c - 1) + k for c in range(1, nc + 1) for f, k in circle.items()},
+            "segment": {(s, f): segment_base + ss * (s - 1) + k for s in range(1, ns + 1)
+                        for f, k in segment.items()},
+            "fields": {"circle": set(circle), "segment": set(segment)}}
 
 
 def _lvca_dependencies(rows: list[_LvcaRow], row: _LvcaRow, initial: bool) -> list[_LvcaRow]:
@@ -367,9 +434,11 @@ def _number(value: float) -> str:
     return repr(float(value)).removesuffix(".0")
 
 
-def lvca_description(n_robots: int, fmi_version: int) -> str:
-    """The FMI 2.0 or 3.0 model description of the LVCA FMU for ``n_robots`` robots."""
-    config = lvca_config(n_robots)
+def lvca_description(n_robots: int, fmi_version: int, circles: int = LVCA_DEFAULT_CIRCLES,
+                     segments: int = LVCA_DEFAULT_SEGMENTS) -> str:
+    """The FMI 2.0 or 3.0 model description of the LVCA FMU for ``n_robots`` robots and room for
+    ``circles`` circles and ``segments`` segments."""
+    config = lvca_config(n_robots, circles, segments)
     rows = _lvca_rows(config)
     token = _TOKEN.search(config).group(1)
     about = (f"LVCA collision avoidance on the linear velocity only, for {n_robots} robots "
@@ -396,7 +465,8 @@ def lvca_description(n_robots: int, fmi_version: int) -> str:
                   '    canSerializeFMUstate="true"', '    providesDirectionalDerivative="false">',
                   "    <SourceFiles>"]
         lines += [f'      <File name="{name}"/>' for name in ("fmi2Functions.c", "instance.c", "model.c",
-                                                              "lvca_kernel.c", "lvca_safe.c")]
+                                                              "lvca_kernel.c", "lvca_safe.c",
+                                                              "lvca_obstacles.c")]
         lines += ["    </SourceFiles>", "  </CoSimulation>", "", "  <UnitDefinitions>", units,
                   "  </UnitDefinitions>", "", "  <LogCategories>",
                   '    <Category name="logStatusError" description="Errors: the call returned fmi2Error; '
@@ -467,51 +537,67 @@ def _write_if_changed(path: Path, text: str) -> None:
         path.write_text(text)
 
 
-def lvca_model_dir(n_robots: int, out_dir: Path) -> Path:
-    """The model folder of the LVCA FMU for ``n_robots``: models/LVCA/ for the default,
-    else a generated copy under ``<out_dir>/.lvca/<n>/LVCA/`` (rewritten only when it changed)."""
-    if n_robots == LVCA_DEFAULT_ROBOTS:
+def _lvca_name(n_robots: int, circles: int, segments: int) -> str:
+    """LVCA for the defaults, LVCA_<n> for another robot count, LVCA_<n>_c<C>_s<S> for another capacity."""
+    if (circles, segments) != (LVCA_DEFAULT_CIRCLES, LVCA_DEFAULT_SEGMENTS):
+        return f"{LVCA}_{n_robots}_c{circles}_s{segments}"
+    return LVCA if n_robots == LVCA_DEFAULT_ROBOTS else f"{LVCA}_{n_robots}"
+
+
+def lvca_model_dir(n_robots: int, out_dir: Path, circles: int = LVCA_DEFAULT_CIRCLES,
+                   segments: int = LVCA_DEFAULT_SEGMENTS) -> Path:
+    """The model folder of the LVCA FMU for ``n_robots`` and room for ``circles`` and ``segments``
+    obstacles: models/LVCA/ for the defaults, else a generated copy under
+    ``<out_dir>/.lvca/<name>/LVCA/`` (rewritten only when it changed)."""
+    name = _lvca_name(n_robots, circles, segments)
+    if name == LVCA:
         return MODELS_DIR / LVCA
-    folder = Path(out_dir) / ".lvca" / str(n_robots) / LVCA
+    key = str(n_robots) if name == f"{LVCA}_{n_robots}" else name.removeprefix(f"{LVCA}_")
+    folder = Path(out_dir) / ".lvca" / key / LVCA
     folder.mkdir(parents=True, exist_ok=True)
-    _write_if_changed(folder / "config.h", lvca_config(n_robots))
+    _write_if_changed(folder / "config.h", lvca_config(n_robots, circles, segments))
     for name in ("model.c", "buildDescription.xml"):
         _write_if_changed(folder / name, (MODELS_DIR / LVCA / name).read_text())
     for version in FMI_VERSIONS:
-        _write_if_changed(folder / f"FMI{version}.xml", lvca_description(n_robots, version))
+        _write_if_changed(folder / f"FMI{version}.xml", lvca_description(n_robots, version, circles, segments))
     return folder
 
 
 def lvca_fmu_path(fmi_version: int = 2, n_robots: int = LVCA_DEFAULT_ROBOTS, *,
-                  out_dir: Path | None = None) -> Path:
-    """``<out_dir>/<v>.0/LVCA.fmu`` for the default number of robots, ``LVCA_<n>.fmu`` otherwise."""
+                  out_dir: Path | None = None, circles: int = LVCA_DEFAULT_CIRCLES,
+                  segments: int = LVCA_DEFAULT_SEGMENTS) -> Path:
+    """``<out_dir>/<v>.0/LVCA.fmu`` for the default number of robots and obstacle capacity,
+    ``LVCA_<n>.fmu`` for another number of robots, ``LVCA_<n>_c<C>_s<S>.fmu`` for another capacity."""
     if fmi_version not in FMI_VERSIONS:
         raise ValueError(f"fmi_version = {fmi_version!r}: must be one of {FMI_VERSIONS}")
-    name = LVCA if n_robots == LVCA_DEFAULT_ROBOTS else f"{LVCA}_{n_robots}"
-    return (out_dir or output_dir()) / f"{fmi_version}.0" / f"{name}.fmu"
+    return (out_dir or output_dir()) / f"{fmi_version}.0" / f"{_lvca_name(n_robots, circles, segments)}.fmu"
 
 
-def lvca_targets(n_robots: int = LVCA_DEFAULT_ROBOTS, out_dir: Path | None = None) -> list[Target]:
-    """The FMI 2.0 and 3.0 targets of the LVCA FMU for ``n_robots``, with the kernel's sources."""
+def lvca_targets(n_robots: int = LVCA_DEFAULT_ROBOTS, out_dir: Path | None = None, *,
+                 circles: int = LVCA_DEFAULT_CIRCLES, segments: int = LVCA_DEFAULT_SEGMENTS) -> list[Target]:
+    """The FMI 2.0 and 3.0 targets of the LVCA FMU for ``n_robots`` and room for ``circles`` and
+    ``segments`` obstacles, with the kernel's sources."""
     out = Path(out_dir or output_dir())
     kernel = tuple((name, KERNEL_DIR / name) for name in _KERNEL)
     missing = [str(path) for _, path in kernel if not path.is_file()]
     if missing:
         raise BuildError(f"the LVCA FMU needs the kernel sources {', '.join(missing)}")
-    return [replace(t, fmu=lvca_fmu_path(t.fmi_version, n_robots, out_dir=out), sources=t.sources + kernel)
-            for t in model_targets(lvca_model_dir(n_robots, out), out)]
+    return [replace(t, fmu=lvca_fmu_path(t.fmi_version, n_robots, out_dir=out, circles=circles, segments=segments),
+                    sources=t.sources + kernel)
+            for t in model_targets(lvca_model_dir(n_robots, out, circles, segments), out)]
 
 
 def _lvca_problems(folder: Path) -> list[str]:
     """Where the LVCA folder's descriptions differ from those generated from its config.h."""
-    n = _define((folder / "config.h").read_text(), "N_ROBOTS")
-    if n is None:
-        return [f"{_relative(folder)}/config.h: N_ROBOTS is not defined"]
+    config = (folder / "config.h").read_text()
+    n, circles, segments = (_define(config, key) for key in ("N_ROBOTS", "N_CIRCLES", "N_SEGMENTS"))
+    if None in (n, circles, segments):
+        return [f"{_relative(folder)}/config.h: N_ROBOTS, N_CIRCLES or N_SEGMENTS is not defined"]
     return [f"{_relative(folder)}/FMI{v}.xml differs from the description generated from config.h; "
             "regenerate it with `python -m models.build --lvca-descriptions`"
             for v in FMI_VERSIONS
             if not (folder / f"FMI{v}.xml").is_file()
-            or (folder / f"FMI{v}.xml").read_text() != lvca_description(n, v)]
+            or (folder / f"FMI{v}.xml").read_text() != lvca_description(n, v, circles, segments)]
 
 
 # ---- consistency of config.h and the descriptions ---------------------------
@@ -544,6 +630,10 @@ def config_value_references(model: str, folder: Path | None = None) -> dict[str,
         for i in range(1, n + 1):
             for field, k in _ROBOT_FIELD.findall(text):
                 result[f"robot{i}.{field}"] = base + stride * (i - 1) + int(k)
+    obstacles = _lvca_obstacle_layout(text)
+    result |= obstacles["counts"]
+    for kind in ("circle", "segment"):
+        result |= {f"{kind}{i}.{field}": vr for (i, field), vr in obstacles[kind].items()}
     return result
 
 
@@ -728,7 +818,8 @@ def build_target(target: Target) -> Path:
 
 
 def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None = None,
-              lvca_robots: int = LVCA_DEFAULT_ROBOTS) -> list[Path]:
+              lvca_robots: int = LVCA_DEFAULT_ROBOTS, lvca_circles: int = LVCA_DEFAULT_CIRCLES,
+              lvca_segments: int = LVCA_DEFAULT_SEGMENTS) -> list[Path]:
     """Build every model's FMI 2.0 and FMI 3.0 FMU that is missing or stale.
 
     Parameters
@@ -742,6 +833,9 @@ def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None 
     lvca_robots
         Also build the LVCA FMU for this many robots (``<v>.0/LVCA_<n>.fmu``)
         besides the default ``LVCA.fmu`` for LVCA_DEFAULT_ROBOTS.
+    lvca_circles, lvca_segments
+        That FMU's obstacle capacity (``LVCA_<n>_c<C>_s<S>.fmu`` unless both are
+        the defaults, LVCA_DEFAULT_CIRCLES and LVCA_DEFAULT_SEGMENTS).
 
     Returns
     -------
@@ -755,8 +849,8 @@ def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None 
     """
     built: list[Path] = []
     all_targets = targets(out_dir)
-    if lvca_robots != LVCA_DEFAULT_ROBOTS:
-        all_targets += lvca_targets(lvca_robots, out_dir)
+    if _lvca_name(lvca_robots, lvca_circles, lvca_segments) != LVCA:
+        all_targets += lvca_targets(lvca_robots, out_dir, circles=lvca_circles, segments=lvca_segments)
     with _build_lock(all_targets[0].fmu.parent.parent if all_targets else output_dir()):
         for target in all_targets:
             reason = "forced" if force else staleness(target)
@@ -810,6 +904,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lvca-robots", type=int, default=LVCA_DEFAULT_ROBOTS, metavar="N",
                         help=f"also build the LVCA FMU for N robots, as <v>.0/LVCA_<N>.fmu "
                              f"(LVCA.fmu always has {LVCA_DEFAULT_ROBOTS})")
+    parser.add_argument("--lvca-circles", type=int, default=LVCA_DEFAULT_CIRCLES, metavar="C",
+                        help=f"room for C circle obstacles in that LVCA FMU, as <v>.0/LVCA_<N>_c<C>_s<S>.fmu "
+                             f"(LVCA.fmu has {LVCA_DEFAULT_CIRCLES})")
+    parser.add_argument("--lvca-segments", type=int, default=LVCA_DEFAULT_SEGMENTS, metavar="S",
+                        help=f"room for S segment obstacles (walls, polygon edges) in that LVCA FMU "
+                             f"(LVCA.fmu has {LVCA_DEFAULT_SEGMENTS})")
     parser.add_argument("--lvca-descriptions", action="store_true",
                         help=f"rewrite models/LVCA/FMI2.xml and FMI3.xml from models/LVCA/config.h "
                              f"(after changing the variables), then build")
@@ -835,7 +935,8 @@ def main(argv: list[str] | None = None) -> int:
             for target, reason in stale:
                 print(f"{_relative(target.fmu)}: {reason}")
             return 1 if stale else 0
-        build_all(force=args.force, quiet=args.quiet, out_dir=out, lvca_robots=args.lvca_robots)
+        build_all(force=args.force, quiet=args.quiet, out_dir=out, lvca_robots=args.lvca_robots,
+                  lvca_circles=args.lvca_circles, lvca_segments=args.lvca_segments)
         if args.reference:
             from models import reference
             for model in reference.SCHEDULES:  # the LVCA FMU has no reference run

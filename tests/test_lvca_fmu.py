@@ -222,8 +222,13 @@ def test_descriptions_are_generated_from_config_h(fmus, tmp_path):
         assert committed == build.lvca_description(build.LVCA_DEFAULT_ROBOTS, version)
     folder = build.lvca_model_dir(OTHER_N, tmp_path)
     expected = build.config_value_references(build.LVCA, folder)
-    assert len(expected) == 5 + 14 * OTHER_N and expected["robot3.force"] == 5 + 14 * 2 + 8
+    obstacles = 2 + 3 * build.LVCA_DEFAULT_CIRCLES + 4 * build.LVCA_DEFAULT_SEGMENTS
+    assert len(expected) == 5 + 14 * OTHER_N + obstacles and expected["robot3.force"] == 5 + 14 * 2 + 8
     assert expected["h"] == 4 and expected["robot2.brake_creep"] == 5 + 14 + 13
+    # the obstacles follow the robots: the counts, the circles, then the segments
+    assert expected["n_circles"] == 5 + 14 * OTHER_N and expected["circle1.cx"] == 5 + 14 * OTHER_N + 2
+    assert expected["segment1.ax"] == 5 + 14 * OTHER_N + 2 + 3 * build.LVCA_DEFAULT_CIRCLES
+    assert expected[f"segment{build.LVCA_DEFAULT_SEGMENTS}.by"] == len(expected) - 1
     for version in build.FMI_VERSIONS:
         assert dict(build.description_value_references(folder / f"FMI{version}.xml")) == expected
     # an edited description is caught before a build
@@ -431,7 +436,7 @@ def safe_setup(n: int, seed: int, h: float = 0.01):
 
 
 def stepped_run(f: Filter, n: int, steps: int, seed: int, footprint, braking, h: float = 0.01,
-                spread: float = 1.0):
+                spread: float = 1.0, obstacles=None):
     """Run the FMU and lvca_filter_safe side by side, the robots moving by their speeds (which lag
     v_new) and turning; v_ref changes every 40 steps. Asserts the same bits at every step; returns
     the modes seen."""
@@ -444,7 +449,8 @@ def stepped_run(f: Filter, n: int, steps: int, seed: int, footprint, braking, h:
         if k % 40 == 0:
             v_ref = rng.choice([0.5, -0.5, 0.0, 0.3], n)
         v_new, force = f(P, th, v, v_ref)
-        d = lvca.lvca_filter_safe_diagnostics(P, th, v, v_ref, 0.5, 0.5, 5.0, h, footprint, braking, state)
+        d = lvca.lvca_filter_safe_diagnostics(P, th, v, v_ref, 0.5, 0.5, 5.0, h, footprint, braking, state,
+                                              obstacles=obstacles)
         assert same_bits(v_new, d.v_new), (k, v_new, d.v_new, d.mode)
         assert same_bits(force, haptic_force(v_ref, d.v_new, 25.0))
         modes |= set(d.mode.tolist())
@@ -525,3 +531,127 @@ def test_safe_variant_crowd_fmu_scans(tmp_path):
     finally:
         f.free()
     assert len(modes) >= 4, modes
+
+
+# ---- static obstacles (circles and segments as parameters) -----------------------------------
+
+def obstacle_parameters(ob: lvca.Obstacles) -> dict[str, float]:
+    """The FMU parameters of ``ob``: the counts, circle<c>.cx/cy/r and segment<s>.ax/ay/bx/by."""
+    parameters = {"n_circles": float(len(ob.circles)), "n_segments": float(len(ob.segments))}
+    for c, row in enumerate(ob.circles, start=1):
+        parameters |= {f"circle{c}.{k}": float(x) for k, x in zip(("cx", "cy", "r"), row)}
+    for s, row in enumerate(ob.segments, start=1):
+        parameters |= {f"segment{s}.{k}": float(x) for k, x in zip(("ax", "ay", "bx", "by"), row)}
+    return parameters
+
+
+def random_obstacles(rng, circles: int, segments: int, polygon: bool) -> lvca.Obstacles:
+    """Circles and segments among the robots of scenes(), and a triangle's edges if ``polygon``."""
+    centres = rng.uniform(-3.0, 3.0, (circles, 2))
+    ends = rng.uniform(-3.0, 3.0, (segments, 2, 2))
+    polygons = [[(-1.0, -1.0), (1.5, -0.5), (0.0, 1.2)]] if polygon else []
+    return lvca.Obstacles.from_shapes(circles=[(c, r) for c, r in zip(centres, rng.uniform(0.1, 0.8, circles))],
+                                      segments=[(a, b) for a, b in ends], polygons=polygons)
+
+
+@pytest.fixture(scope="module")
+def capacity_fmu(tmp_path_factory) -> Path:
+    """An FMI 2.0 LVCA FMU for OTHER_N robots with another obstacle capacity: 1 circle, 12 segments."""
+    out = tmp_path_factory.mktemp("lvca_capacity")
+    target = next(t for t in build.lvca_targets(OTHER_N, out, circles=1, segments=12) if t.fmi_version == 2)
+    return build.build_target(target)
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_obstacles_give_the_bits_of_lvca_filter(fmus, fmi_version):
+    """The paper's filter with circles, segments and a polygon's edges: lvca_filter(..., obstacles) bit
+    for bit, the force following the cut; scenes in which the obstacles cut."""
+    n = build.LVCA_DEFAULT_ROBOTS
+    rng = np.random.default_rng(10 + fmi_version)
+    radius, v_max, tau, k_v = rng.uniform(0.2, 0.6, n), rng.uniform(0.2, 1.0, n), 4.0, 25.0
+    cut_by_obstacles = 0
+    for trial in range(4):
+        ob = random_obstacles(rng, circles=trial % 3 + 1, segments=trial + 1, polygon=trial % 2 == 1)
+        parameters = {"tau": tau, "k_v": k_v} | obstacle_parameters(ob)
+        parameters |= {f"robot{i + 1}.radius": radius[i] for i in range(n)}
+        parameters |= {f"robot{i + 1}.v_max": v_max[i] for i in range(n)}
+        f = Filter(fmus[(fmi_version, n)], parameters)
+        try:
+            for positions, theta, v, v_ref in scenes(n, 100, seed=trial):
+                v_new, force = f(positions, theta, v, v_ref)
+                expected = lvca_filter(positions, theta, v, v_ref, radius, v_max, tau, obstacles=ob)
+                assert same_bits(v_new, expected), (trial, positions, theta, v, v_ref, v_new, expected)
+                assert same_bits(force, haptic_force(v_ref, expected, k_v))
+                without = lvca_filter(positions, theta, v, v_ref, radius, v_max, tau)
+                cut_by_obstacles += int(np.any(expected != without))
+        finally:
+            f.free()
+    assert cut_by_obstacles > 50  # the obstacles do cut, so the equality means something
+
+
+def test_unused_obstacle_slots_are_ignored_and_a_build_takes_another_capacity(capacity_fmu):
+    """Slots past n_circles and n_segments change nothing; a build for 1 circle and 12 segments
+    holds a rectangle's walls and a hexagon's edges and gives lvca_filter's bits."""
+    n = OTHER_N
+    description = read_model_description(str(capacity_fmu))
+    names = {v.name for v in description.modelVariables}
+    assert {"circle1.r", "segment12.by"} <= names and not {"circle2.cx", "segment13.ax"} & names
+    assert capacity_fmu.name == f"LVCA_{n}_c1_s12.fmu" and validate_fmu(str(capacity_fmu)) == []
+    hexagon = [(1.2 * math.cos(a), 1.2 * math.sin(a)) for a in np.arange(6) * math.pi / 3]
+    walls = [((-3, -3), (3, -3)), ((3, -3), (3, 3)), ((3, 3), (-3, 3)), ((-3, 3), (-3, -3))]
+    ob = lvca.Obstacles.from_shapes(circles=[((2.0, 2.0), 0.3)], segments=walls, polygons=[hexagon])
+    assert len(ob.segments) == 10
+    # slots 11 and 12 hold walls across the room, which must not count
+    decoys = {"segment11.ax": -3.0, "segment11.ay": 0.0, "segment11.bx": 3.0, "segment11.by": 0.0,
+              "segment12.ax": 0.0, "segment12.ay": -3.0, "segment12.bx": 0.0, "segment12.by": 3.0}
+    f = Filter(capacity_fmu, obstacle_parameters(ob) | decoys)
+    cut = 0
+    try:
+        for positions, theta, v, v_ref in scenes(n, 150, seed=7):
+            v_new, _ = f(positions, theta, v, v_ref)
+            expected = lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, 5.0, obstacles=ob)
+            assert same_bits(v_new, expected)
+            cut += int(np.any(expected != lvca_filter(positions, theta, v, v_ref, 0.5, 0.5, 5.0)))
+    finally:
+        f.free()
+    assert cut > 20
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_obstacle_counts_and_degenerate_segments_are_refused(fmus, fmi_version):
+    fmu = fmus[(fmi_version, build.LVCA_DEFAULT_ROBOTS)]
+    for name, value in (("n_circles", build.LVCA_DEFAULT_CIRCLES + 1.0), ("n_segments", -1.0),
+                        ("n_segments", 1.5), ("n_circles", math.inf), ("circle1.r", 0.0), ("circle2.r", -1.0),
+                        ("segment1.ax", math.nan)):
+        with pytest.raises(FMICallException):
+            Filter(fmu, {name: value})
+    # a segment's ends are set one by one, so a degenerate one is refused when the filter runs
+    f = Filter(fmu, {"n_segments": 1.0, "segment1.bx": 0.0})
+    try:
+        f.set(f.inputs, [0.0] * len(f.inputs))
+        with pytest.raises(FMICallException):
+            f.get(f.outputs)
+    finally:
+        f.free()
+    f = Filter(fmu, {"n_circles": float(build.LVCA_DEFAULT_CIRCLES), "n_segments": 0.0})
+    try:  # every slot's default is a valid obstacle (r = 1 m), so a full count of them runs
+        assert f.get([f.vr["circle1.r"], f.vr["segment1.bx"], f.vr["n_circles"]]) == [
+            1.0, 1.0, float(build.LVCA_DEFAULT_CIRCLES)]
+        f.set(f.inputs, [0.0] * len(f.inputs))
+        assert len(f.get(f.outputs)) == 2 * f.n
+    finally:
+        f.free()
+
+
+@pytest.mark.parametrize("fmi_version", [2, 3])
+def test_safe_variant_with_obstacles_gives_the_bits_of_lvca_filter_safe(fmus, fmi_version):
+    n = build.LVCA_DEFAULT_ROBOTS
+    parameters, footprint, braking = safe_setup(n, seed=20 + fmi_version)
+    ob = lvca.Obstacles.from_shapes(circles=[((0.3, 0.2), 0.25)],
+                                    segments=[((-1.2, -1.0), (1.2, -1.1)), ((1.1, -1.0), (1.0, 1.2))])
+    f = Filter(fmus[(fmi_version, n)], parameters | obstacle_parameters(ob))
+    try:
+        modes = stepped_run(f, n, 300, seed=fmi_version, footprint=footprint, braking=braking, obstacles=ob)
+    finally:
+        f.free()
+    assert len(modes) >= 3, modes

@@ -28,6 +28,7 @@
       <File name="model.c"/>
       <File name="lvca_kernel.c"/>
       <File name="lvca_safe.c"/>
+      <File name="lvca_obstacles.c"/>
     </SourceFiles>
   </CoSimulation>
 
@@ -309,6 +310,190 @@
     <ScalarVariable name="robot4.brake_creep" valueReference="60" causality="parameter" variability="fixed" initial="exact" description="Creep of robot 4: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0">
       <Real unit="m/s" start="0"/>
     </ScalarVariable>
+    <!-- index 62 -->
+    <ScalarVariable name="n_circles" valueReference="61" causality="parameter" variability="fixed" initial="exact" description="How many of the circles circle&lt;c&gt; are obstacles, a whole number from 0 to this build's capacity; the others are ignored">
+      <Real unit="1" start="0"/>
+    </ScalarVariable>
+    <!-- index 63 -->
+    <ScalarVariable name="n_segments" valueReference="62" causality="parameter" variability="fixed" initial="exact" description="How many of the segments segment&lt;s&gt; are obstacles (walls, polygon edges), a whole number from 0 to this build's capacity; the others are ignored">
+      <Real unit="1" start="0"/>
+    </ScalarVariable>
+    <!-- index 64 -->
+    <ScalarVariable name="circle1.cx" valueReference="63" causality="parameter" variability="fixed" initial="exact" description="x of the centre of circle 1 (a static obstacle)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 65 -->
+    <ScalarVariable name="circle1.cy" valueReference="64" causality="parameter" variability="fixed" initial="exact" description="y of the centre of circle 1">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 66 -->
+    <ScalarVariable name="circle1.r" valueReference="65" causality="parameter" variability="fixed" initial="exact" description="Radius of circle 1, &gt; 0">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 67 -->
+    <ScalarVariable name="circle2.cx" valueReference="66" causality="parameter" variability="fixed" initial="exact" description="x of the centre of circle 2 (a static obstacle)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 68 -->
+    <ScalarVariable name="circle2.cy" valueReference="67" causality="parameter" variability="fixed" initial="exact" description="y of the centre of circle 2">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 69 -->
+    <ScalarVariable name="circle2.r" valueReference="68" causality="parameter" variability="fixed" initial="exact" description="Radius of circle 2, &gt; 0">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 70 -->
+    <ScalarVariable name="circle3.cx" valueReference="69" causality="parameter" variability="fixed" initial="exact" description="x of the centre of circle 3 (a static obstacle)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 71 -->
+    <ScalarVariable name="circle3.cy" valueReference="70" causality="parameter" variability="fixed" initial="exact" description="y of the centre of circle 3">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 72 -->
+    <ScalarVariable name="circle3.r" valueReference="71" causality="parameter" variability="fixed" initial="exact" description="Radius of circle 3, &gt; 0">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 73 -->
+    <ScalarVariable name="circle4.cx" valueReference="72" causality="parameter" variability="fixed" initial="exact" description="x of the centre of circle 4 (a static obstacle)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 74 -->
+    <ScalarVariable name="circle4.cy" valueReference="73" causality="parameter" variability="fixed" initial="exact" description="y of the centre of circle 4">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 75 -->
+    <ScalarVariable name="circle4.r" valueReference="74" causality="parameter" variability="fixed" initial="exact" description="Radius of circle 4, &gt; 0">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 76 -->
+    <ScalarVariable name="segment1.ax" valueReference="75" causality="parameter" variability="fixed" initial="exact" description="x of end a of segment 1 (a static obstacle: a wall, a polygon's edge)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 77 -->
+    <ScalarVariable name="segment1.ay" valueReference="76" causality="parameter" variability="fixed" initial="exact" description="y of end a of segment 1">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 78 -->
+    <ScalarVariable name="segment1.bx" valueReference="77" causality="parameter" variability="fixed" initial="exact" description="x of end b of segment 1; |b - a| &gt;= 1e-9 m">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 79 -->
+    <ScalarVariable name="segment1.by" valueReference="78" causality="parameter" variability="fixed" initial="exact" description="y of end b of segment 1">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 80 -->
+    <ScalarVariable name="segment2.ax" valueReference="79" causality="parameter" variability="fixed" initial="exact" description="x of end a of segment 2 (a static obstacle: a wall, a polygon's edge)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 81 -->
+    <ScalarVariable name="segment2.ay" valueReference="80" causality="parameter" variability="fixed" initial="exact" description="y of end a of segment 2">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 82 -->
+    <ScalarVariable name="segment2.bx" valueReference="81" causality="parameter" variability="fixed" initial="exact" description="x of end b of segment 2; |b - a| &gt;= 1e-9 m">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 83 -->
+    <ScalarVariable name="segment2.by" valueReference="82" causality="parameter" variability="fixed" initial="exact" description="y of end b of segment 2">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 84 -->
+    <ScalarVariable name="segment3.ax" valueReference="83" causality="parameter" variability="fixed" initial="exact" description="x of end a of segment 3 (a static obstacle: a wall, a polygon's edge)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 85 -->
+    <ScalarVariable name="segment3.ay" valueReference="84" causality="parameter" variability="fixed" initial="exact" description="y of end a of segment 3">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 86 -->
+    <ScalarVariable name="segment3.bx" valueReference="85" causality="parameter" variability="fixed" initial="exact" description="x of end b of segment 3; |b - a| &gt;= 1e-9 m">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 87 -->
+    <ScalarVariable name="segment3.by" valueReference="86" causality="parameter" variability="fixed" initial="exact" description="y of end b of segment 3">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 88 -->
+    <ScalarVariable name="segment4.ax" valueReference="87" causality="parameter" variability="fixed" initial="exact" description="x of end a of segment 4 (a static obstacle: a wall, a polygon's edge)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 89 -->
+    <ScalarVariable name="segment4.ay" valueReference="88" causality="parameter" variability="fixed" initial="exact" description="y of end a of segment 4">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 90 -->
+    <ScalarVariable name="segment4.bx" valueReference="89" causality="parameter" variability="fixed" initial="exact" description="x of end b of segment 4; |b - a| &gt;= 1e-9 m">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 91 -->
+    <ScalarVariable name="segment4.by" valueReference="90" causality="parameter" variability="fixed" initial="exact" description="y of end b of segment 4">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 92 -->
+    <ScalarVariable name="segment5.ax" valueReference="91" causality="parameter" variability="fixed" initial="exact" description="x of end a of segment 5 (a static obstacle: a wall, a polygon's edge)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 93 -->
+    <ScalarVariable name="segment5.ay" valueReference="92" causality="parameter" variability="fixed" initial="exact" description="y of end a of segment 5">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 94 -->
+    <ScalarVariable name="segment5.bx" valueReference="93" causality="parameter" variability="fixed" initial="exact" description="x of end b of segment 5; |b - a| &gt;= 1e-9 m">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 95 -->
+    <ScalarVariable name="segment5.by" valueReference="94" causality="parameter" variability="fixed" initial="exact" description="y of end b of segment 5">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 96 -->
+    <ScalarVariable name="segment6.ax" valueReference="95" causality="parameter" variability="fixed" initial="exact" description="x of end a of segment 6 (a static obstacle: a wall, a polygon's edge)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 97 -->
+    <ScalarVariable name="segment6.ay" valueReference="96" causality="parameter" variability="fixed" initial="exact" description="y of end a of segment 6">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 98 -->
+    <ScalarVariable name="segment6.bx" valueReference="97" causality="parameter" variability="fixed" initial="exact" description="x of end b of segment 6; |b - a| &gt;= 1e-9 m">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 99 -->
+    <ScalarVariable name="segment6.by" valueReference="98" causality="parameter" variability="fixed" initial="exact" description="y of end b of segment 6">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 100 -->
+    <ScalarVariable name="segment7.ax" valueReference="99" causality="parameter" variability="fixed" initial="exact" description="x of end a of segment 7 (a static obstacle: a wall, a polygon's edge)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 101 -->
+    <ScalarVariable name="segment7.ay" valueReference="100" causality="parameter" variability="fixed" initial="exact" description="y of end a of segment 7">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 102 -->
+    <ScalarVariable name="segment7.bx" valueReference="101" causality="parameter" variability="fixed" initial="exact" description="x of end b of segment 7; |b - a| &gt;= 1e-9 m">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 103 -->
+    <ScalarVariable name="segment7.by" valueReference="102" causality="parameter" variability="fixed" initial="exact" description="y of end b of segment 7">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 104 -->
+    <ScalarVariable name="segment8.ax" valueReference="103" causality="parameter" variability="fixed" initial="exact" description="x of end a of segment 8 (a static obstacle: a wall, a polygon's edge)">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 105 -->
+    <ScalarVariable name="segment8.ay" valueReference="104" causality="parameter" variability="fixed" initial="exact" description="y of end a of segment 8">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
+    <!-- index 106 -->
+    <ScalarVariable name="segment8.bx" valueReference="105" causality="parameter" variability="fixed" initial="exact" description="x of end b of segment 8; |b - a| &gt;= 1e-9 m">
+      <Real unit="m" start="1"/>
+    </ScalarVariable>
+    <!-- index 107 -->
+    <ScalarVariable name="segment8.by" valueReference="106" causality="parameter" variability="fixed" initial="exact" description="y of end b of segment 8">
+      <Real unit="m" start="0"/>
+    </ScalarVariable>
   </ModelVariables>
 
   <ModelStructure>
@@ -323,14 +508,14 @@
       <Unknown index="56" dependencies="6 7 8 9 20 21 22 23 34 35 36 37 48 49 50 51 52"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="13" dependencies="2 4 5 6 7 8 9 10 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
-      <Unknown index="14" dependencies="2 3 4 5 6 7 8 9 10 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
-      <Unknown index="27" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 24 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
-      <Unknown index="28" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 24 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
-      <Unknown index="41" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 38 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
-      <Unknown index="42" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 38 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61"/>
-      <Unknown index="55" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 52 53 54 57 58 59 60 61"/>
-      <Unknown index="56" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 52 53 54 57 58 59 60 61"/>
+      <Unknown index="13" dependencies="2 4 5 6 7 8 9 10 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107"/>
+      <Unknown index="14" dependencies="2 3 4 5 6 7 8 9 10 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107"/>
+      <Unknown index="27" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 24 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107"/>
+      <Unknown index="28" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 24 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107"/>
+      <Unknown index="41" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 38 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107"/>
+      <Unknown index="42" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 38 39 40 43 44 45 46 47 48 49 50 51 53 54 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107"/>
+      <Unknown index="55" dependencies="2 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 52 53 54 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107"/>
+      <Unknown index="56" dependencies="2 3 4 5 6 7 8 9 11 12 15 16 17 18 19 20 21 22 23 25 26 29 30 31 32 33 34 35 36 37 39 40 43 44 45 46 47 48 49 50 51 52 53 54 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106 107"/>
     </InitialUnknowns>
   </ModelStructure>
 

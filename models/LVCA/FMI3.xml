@@ -179,6 +179,98 @@
       description="Loop delay of robot 4 (command and feedback), whose travel at v_max the safe variant reserves, &gt;= 0"/>
     <Float64 name="robot4.brake_creep" valueReference="60" causality="parameter" variability="fixed" initial="exact" start="0" unit="m/s"
       description="Creep of robot 4: the largest speed its plant creeps at while commanded 0 and turning, &gt;= 0"/>
+    <Float64 name="n_circles" valueReference="61" causality="parameter" variability="fixed" initial="exact" start="0" unit="1"
+      description="How many of the circles circle&lt;c&gt; are obstacles, a whole number from 0 to this build's capacity; the others are ignored"/>
+    <Float64 name="n_segments" valueReference="62" causality="parameter" variability="fixed" initial="exact" start="0" unit="1"
+      description="How many of the segments segment&lt;s&gt; are obstacles (walls, polygon edges), a whole number from 0 to this build's capacity; the others are ignored"/>
+    <Float64 name="circle1.cx" valueReference="63" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of the centre of circle 1 (a static obstacle)"/>
+    <Float64 name="circle1.cy" valueReference="64" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of the centre of circle 1"/>
+    <Float64 name="circle1.r" valueReference="65" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="Radius of circle 1, &gt; 0"/>
+    <Float64 name="circle2.cx" valueReference="66" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of the centre of circle 2 (a static obstacle)"/>
+    <Float64 name="circle2.cy" valueReference="67" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of the centre of circle 2"/>
+    <Float64 name="circle2.r" valueReference="68" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="Radius of circle 2, &gt; 0"/>
+    <Float64 name="circle3.cx" valueReference="69" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of the centre of circle 3 (a static obstacle)"/>
+    <Float64 name="circle3.cy" valueReference="70" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of the centre of circle 3"/>
+    <Float64 name="circle3.r" valueReference="71" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="Radius of circle 3, &gt; 0"/>
+    <Float64 name="circle4.cx" valueReference="72" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of the centre of circle 4 (a static obstacle)"/>
+    <Float64 name="circle4.cy" valueReference="73" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of the centre of circle 4"/>
+    <Float64 name="circle4.r" valueReference="74" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="Radius of circle 4, &gt; 0"/>
+    <Float64 name="segment1.ax" valueReference="75" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of end a of segment 1 (a static obstacle: a wall, a polygon's edge)"/>
+    <Float64 name="segment1.ay" valueReference="76" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end a of segment 1"/>
+    <Float64 name="segment1.bx" valueReference="77" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="x of end b of segment 1; |b - a| &gt;= 1e-9 m"/>
+    <Float64 name="segment1.by" valueReference="78" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end b of segment 1"/>
+    <Float64 name="segment2.ax" valueReference="79" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of end a of segment 2 (a static obstacle: a wall, a polygon's edge)"/>
+    <Float64 name="segment2.ay" valueReference="80" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end a of segment 2"/>
+    <Float64 name="segment2.bx" valueReference="81" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="x of end b of segment 2; |b - a| &gt;= 1e-9 m"/>
+    <Float64 name="segment2.by" valueReference="82" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end b of segment 2"/>
+    <Float64 name="segment3.ax" valueReference="83" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of end a of segment 3 (a static obstacle: a wall, a polygon's edge)"/>
+    <Float64 name="segment3.ay" valueReference="84" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end a of segment 3"/>
+    <Float64 name="segment3.bx" valueReference="85" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="x of end b of segment 3; |b - a| &gt;= 1e-9 m"/>
+    <Float64 name="segment3.by" valueReference="86" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end b of segment 3"/>
+    <Float64 name="segment4.ax" valueReference="87" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of end a of segment 4 (a static obstacle: a wall, a polygon's edge)"/>
+    <Float64 name="segment4.ay" valueReference="88" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end a of segment 4"/>
+    <Float64 name="segment4.bx" valueReference="89" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="x of end b of segment 4; |b - a| &gt;= 1e-9 m"/>
+    <Float64 name="segment4.by" valueReference="90" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end b of segment 4"/>
+    <Float64 name="segment5.ax" valueReference="91" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of end a of segment 5 (a static obstacle: a wall, a polygon's edge)"/>
+    <Float64 name="segment5.ay" valueReference="92" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end a of segment 5"/>
+    <Float64 name="segment5.bx" valueReference="93" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="x of end b of segment 5; |b - a| &gt;= 1e-9 m"/>
+    <Float64 name="segment5.by" valueReference="94" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end b of segment 5"/>
+    <Float64 name="segment6.ax" valueReference="95" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of end a of segment 6 (a static obstacle: a wall, a polygon's edge)"/>
+    <Float64 name="segment6.ay" valueReference="96" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end a of segment 6"/>
+    <Float64 name="segment6.bx" valueReference="97" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="x of end b of segment 6; |b - a| &gt;= 1e-9 m"/>
+    <Float64 name="segment6.by" valueReference="98" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end b of segment 6"/>
+    <Float64 name="segment7.ax" valueReference="99" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of end a of segment 7 (a static obstacle: a wall, a polygon's edge)"/>
+    <Float64 name="segment7.ay" valueReference="100" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end a of segment 7"/>
+    <Float64 name="segment7.bx" valueReference="101" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="x of end b of segment 7; |b - a| &gt;= 1e-9 m"/>
+    <Float64 name="segment7.by" valueReference="102" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end b of segment 7"/>
+    <Float64 name="segment8.ax" valueReference="103" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="x of end a of segment 8 (a static obstacle: a wall, a polygon's edge)"/>
+    <Float64 name="segment8.ay" valueReference="104" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end a of segment 8"/>
+    <Float64 name="segment8.bx" valueReference="105" causality="parameter" variability="fixed" initial="exact" start="1" unit="m"
+      description="x of end b of segment 8; |b - a| &gt;= 1e-9 m"/>
+    <Float64 name="segment8.by" valueReference="106" causality="parameter" variability="fixed" initial="exact" start="0" unit="m"
+      description="y of end b of segment 8"/>
   </ModelVariables>
 
   <ModelStructure>
@@ -190,14 +282,14 @@
     <Output valueReference="41" dependencies="5 6 7 8 19 20 21 22 33 34 35 36 37 47 48 49 50"/>
     <Output valueReference="54" dependencies="5 6 7 8 19 20 21 22 33 34 35 36 47 48 49 50 51"/>
     <Output valueReference="55" dependencies="5 6 7 8 19 20 21 22 33 34 35 36 47 48 49 50 51"/>
-    <InitialUnknown valueReference="12" dependencies="1 3 4 5 6 7 8 9 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
-    <InitialUnknown valueReference="13" dependencies="1 2 3 4 5 6 7 8 9 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
-    <InitialUnknown valueReference="26" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 23 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
-    <InitialUnknown valueReference="27" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 23 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
-    <InitialUnknown valueReference="40" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 37 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
-    <InitialUnknown valueReference="41" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 37 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60"/>
-    <InitialUnknown valueReference="54" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 51 52 53 56 57 58 59 60"/>
-    <InitialUnknown valueReference="55" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 51 52 53 56 57 58 59 60"/>
+    <InitialUnknown valueReference="12" dependencies="1 3 4 5 6 7 8 9 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106"/>
+    <InitialUnknown valueReference="13" dependencies="1 2 3 4 5 6 7 8 9 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106"/>
+    <InitialUnknown valueReference="26" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 23 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106"/>
+    <InitialUnknown valueReference="27" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 23 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106"/>
+    <InitialUnknown valueReference="40" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 37 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106"/>
+    <InitialUnknown valueReference="41" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 37 38 39 42 43 44 45 46 47 48 49 50 52 53 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106"/>
+    <InitialUnknown valueReference="54" dependencies="1 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 51 52 53 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106"/>
+    <InitialUnknown valueReference="55" dependencies="1 2 3 4 5 6 7 8 10 11 14 15 16 17 18 19 20 21 22 24 25 28 29 30 31 32 33 34 35 36 38 39 42 43 44 45 46 47 48 49 50 51 52 53 56 57 58 59 60 61 62 63 64 65 66 67 68 69 70 71 72 73 74 75 76 77 78 79 80 81 82 83 84 85 86 87 88 89 90 91 92 93 94 95 96 97 98 99 100 101 102 103 104 105 106"/>
   </ModelStructure>
 
 </fmiModelDescription>

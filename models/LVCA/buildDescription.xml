@@ -12,6 +12,7 @@
       <SourceFile name="model.c"/>
       <SourceFile name="lvca_kernel.c"/>
       <SourceFile name="lvca_safe.c"/>
+      <SourceFile name="lvca_obstacles.c"/>
     </SourceFileSet>
     <Library name="m" external="true" description="C maths library (sqrt, cos, sin); part of the C runtime on Windows"/>
   </BuildConfiguration>

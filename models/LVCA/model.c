@@ -18,6 +18,12 @@
  * once per step. doStep refuses a step longer than h, the time the bound lets
  * a command hold.
  *
+ * Static obstacles (docs/method.md, "Static obstacles") are parameters: the
+ * first n_circles circles and n_segments segments of the build's capacity
+ * (config.h). Both variants apply them as lvca.lvca_filter and
+ * lvca.lvca_filter_safe do: the paper's filter cuts for them after the
+ * pairs (lvca_obstacles.c), and the safe pass keeps the footprints off them.
+ *
  * The kernel runs lazily, on the first get after any input or parameter
  * changed, rather than in every setter: a master sets 5 N inputs one by one
  * and then reads the outputs once.
@@ -29,6 +35,7 @@
 #include <string.h>
 
 #include "lvca_kernel.h"
+#include "lvca_obstacles.h"
 #include "lvca_safe.h"
 #include "model.h"
 
@@ -46,6 +53,10 @@
 #define DEFAULT_BRAKE_DECEL INFINITY  /* m/s^2: no limit (the descriptions say DBL_MAX) */
 #define DEFAULT_BRAKE_DELAY 0.0       /* s */
 #define DEFAULT_BRAKE_CREEP 0.0       /* m/s */
+/* an unused obstacle slot is still a valid obstacle, so that any slot a
+ * count takes in is one the setters let through */
+#define DEFAULT_CIRCLE_R    1.0       /* m */
+#define DEFAULT_SEGMENT_BX  1.0       /* m: a = (0, 0), b = (1, 0) */
 
 void model_set_defaults(ModelData *m) {
     int i;
@@ -74,6 +85,11 @@ void model_set_defaults(ModelData *m) {
         m->next_anchor[2 * i] = m->next_anchor[2 * i + 1] = 0.0;
         m->next_anchored[i] = 0;
     }
+    m->n_circles = m->n_segments = 0.0;
+    memset(m->circles, 0, sizeof m->circles);
+    memset(m->segments, 0, sizeof m->segments);
+    for (i = 0; i < N_CIRCLES; i++) m->circles[CIRCLE_STRIDE * i + co_r] = DEFAULT_CIRCLE_R;
+    for (i = 0; i < N_SEGMENTS; i++) m->segments[SEGMENT_STRIDE * i + so_bx] = DEFAULT_SEGMENT_BX;
     m->outputs_valid = 0;
 }
 
@@ -106,21 +122,71 @@ static const char *const field_names[ROBOT_STRIDE] = {
     "x", "y", "theta", "v", "v_ref", "radius", "v_max", "v_new", "force",
     "footprint_radius", "brake_lag", "brake_decel", "brake_delay", "brake_creep",
 };
+static const char *const circle_names[CIRCLE_STRIDE] = { "cx", "cy", "r" };
+static const char *const segment_names[SEGMENT_STRIDE] = { "ax", "ay", "bx", "by" };
 
-/* The global's name, or a robot variable's field name ("v_new"); see
- * variable_label for the full "robot<i>.<field>". */
+static int is_robot_vr(ValueReference vr) {
+    return (unsigned)vr >= ROBOT_BASE && (unsigned)vr < OBSTACLE_BASE;
+}
+
+/* The global's name, or a robot's or an obstacle's field name ("v_new",
+ * "cx"); see variable_label for the full "robot<i>.<field>". */
 const char *model_variable_name(ValueReference vr) {
-    if ((unsigned)vr < ROBOT_BASE) return global_names[vr];
-    if ((unsigned)vr < N_VARIABLES) return field_names[((unsigned)vr - ROBOT_BASE) % ROBOT_STRIDE];
+    unsigned u = (unsigned)vr;
+    if (u < ROBOT_BASE) return global_names[vr];
+    if (u < OBSTACLE_BASE) return field_names[(u - ROBOT_BASE) % ROBOT_STRIDE];
+    if (vr == vr_n_circles) return "n_circles";
+    if (vr == vr_n_segments) return "n_segments";
+    if (u < SEGMENT_BASE) return circle_names[(u - CIRCLE_BASE) % CIRCLE_STRIDE];
+    if (u < N_VARIABLES) return segment_names[(u - SEGMENT_BASE) % SEGMENT_STRIDE];
     return "?";
 }
 
-/* The variable's name as the model description spells it ("robot3.v_new"). */
+/* The variable's name as the model description spells it ("robot3.v_new",
+ * "circle1.r", "segment2.bx"). */
 static const char *variable_label(ValueReference vr, char *buffer, size_t size) {
-    if ((unsigned)vr < ROBOT_BASE || (unsigned)vr >= N_VARIABLES) return model_variable_name(vr);
-    snprintf(buffer, size, "robot%u.%s", ((unsigned)vr - ROBOT_BASE) / ROBOT_STRIDE + 1,
-             model_variable_name(vr));
+    unsigned u = (unsigned)vr;
+    if (is_robot_vr(vr))
+        snprintf(buffer, size, "robot%u.%s", (u - ROBOT_BASE) / ROBOT_STRIDE + 1, model_variable_name(vr));
+    else if (u >= CIRCLE_BASE && u < SEGMENT_BASE)
+        snprintf(buffer, size, "circle%u.%s", (u - CIRCLE_BASE) / CIRCLE_STRIDE + 1, model_variable_name(vr));
+    else if (u >= SEGMENT_BASE && u < N_VARIABLES)
+        snprintf(buffer, size, "segment%u.%s", (u - SEGMENT_BASE) / SEGMENT_STRIDE + 1, model_variable_name(vr));
+    else
+        return model_variable_name(vr);
     return buffer;
+}
+
+/* Where an obstacle parameter lives (the counts included), or NULL. */
+static double *obstacle_slot(ModelData *m, ValueReference vr) {
+    unsigned u = (unsigned)vr;
+    if (vr == vr_n_circles) return &m->n_circles;
+    if (vr == vr_n_segments) return &m->n_segments;
+    if (u >= CIRCLE_BASE && u < SEGMENT_BASE) return &m->circles[u - CIRCLE_BASE];
+    if (u >= SEGMENT_BASE && u < N_VARIABLES) return &m->segments[u - SEGMENT_BASE];
+    return NULL;
+}
+
+/* The obstacles in use; a segment shorter than lvca.obstacles.MIN_SEGMENT is
+ * refused here, not by its setters: its ends are set one coordinate at a
+ * time. */
+#define MIN_SEGMENT 1e-9  /* m */
+static ModelStatus used_obstacles(const ModelData *m, lvca_obstacles *ob, char *message, size_t message_size) {
+    int s;
+    ob->n_circles = (int)m->n_circles;
+    ob->circles = m->circles;
+    ob->n_segments = (int)m->n_segments;
+    ob->segments = m->segments;
+    for (s = 0; s < ob->n_segments; s++) {
+        const double *e = m->segments + SEGMENT_STRIDE * s;
+        if (hypot(e[so_bx] - e[so_ax], e[so_by] - e[so_ay]) < MIN_SEGMENT) {
+            snprintf(message, message_size, "segment%d = (%g, %g)-(%g, %g) m is degenerate (its ends closer "
+                     "than %g m): give it two distinct ends, or a circle instead", s + 1, e[so_ax], e[so_ay],
+                     e[so_bx], e[so_by], MIN_SEGMENT);
+            return MODEL_ERROR;
+        }
+    }
+    return MODEL_OK;
 }
 
 /* Runs the kernel on the current inputs (and, in the safe variant, the hold
@@ -141,6 +207,8 @@ static ModelStatus update_outputs(ModelData *m, char *message, size_t message_si
     int bad_index = 0, bad_field, status, i, safe = safe_variant(m);
     lvca_workspace *workspace = NULL;
     void *safe_scratch = NULL;
+    lvca_obstacles ob;
+    if (used_obstacles(m, &ob, message, message_size) != MODEL_OK) return MODEL_ERROR;
 #ifdef SCRATCH_DOUBLES
     double scratch[SCRATCH_DOUBLES];
     workspace = lvca_workspace_init(scratch, sizeof scratch, N_ROBOTS);
@@ -156,12 +224,19 @@ static ModelStatus update_outputs(ModelData *m, char *message, size_t message_si
                  "tau = %g s)", bad_field, bad_index + 1, m->tau);
         return MODEL_ERROR;
     }
+    if (status == LVCA_OK && ob.n_circles + ob.n_segments > 0) {
+        /* after the pairs, as lvca.lvca_filter; the force follows the cut */
+        status = lvca_obstacles_apply(N_ROBOTS, m->x, m->y, m->theta, m->v_ref, m->radius, m->tau, &ob,
+                                      safe ? m->v_paper : m->v_new, NULL);
+        if (status == LVCA_OK && !safe)
+            for (i = 0; i < N_ROBOTS; i++) m->force[i] = -m->k_v * (m->v_ref[i] - m->v_new[i]);  /* eq. 14 */
+    }
     if (status == LVCA_OK && safe) {
         memcpy(m->next_anchor, m->anchor, sizeof m->anchor);
         memcpy(m->next_anchored, m->anchored, sizeof m->anchored);
         status = lvca_safe_solve(N_ROBOTS, m->x, m->y, m->theta, m->v, m->v_ref, m->v_max, m->v_paper, m->h,
                                  m->footprint_radius, m->brake_lag, m->brake_decel, m->brake_delay,
-                                 m->brake_creep, NULL, m->next_anchor, m->next_anchored, m->v_new, NULL,
+                                 m->brake_creep, ob.n_circles + ob.n_segments > 0 ? &ob : NULL, m->next_anchor, m->next_anchored, m->v_new, NULL,
                                  NULL, NULL, safe_scratch, NULL);
         for (i = 0; i < N_ROBOTS; i++) m->force[i] = -m->k_v * (m->v_ref[i] - m->v_new[i]);  /* eq. 14 */
     }
@@ -182,7 +257,8 @@ ModelStatus model_get_float64(const ModelData *m, ValueReference vr, double *val
     if (vr == vr_k_v) { *value = m->k_v; return MODEL_OK; }
     if (vr == vr_variant) { *value = m->variant; return MODEL_OK; }
     if (vr == vr_h) { *value = m->h; return MODEL_OK; }
-    if ((unsigned)vr < ROBOT_BASE || (unsigned)vr >= N_VARIABLES) {
+    if (obstacle_slot((ModelData *)m, vr) != NULL) { *value = *obstacle_slot((ModelData *)m, vr); return MODEL_OK; }
+    if (!is_robot_vr(vr)) {
         /* vr_time is answered by the instance layer, which owns the clock */
         snprintf(message, message_size, "unknown value reference %u", (unsigned)vr);
         return MODEL_ERROR;
@@ -223,7 +299,13 @@ static ParameterSlot parameter_slot(ModelData *m, ValueReference vr) {
     if (vr == vr_k_v) { p.slot = &m->k_v; return p; }
     if (vr == vr_variant) { p.slot = &m->variant; return p; }  /* 0 or 1: model_set_float64 */
     if (vr == vr_h) { p.slot = &m->h; p.must_be_positive = 1; return p; }
-    if ((unsigned)vr < ROBOT_BASE || (unsigned)vr >= N_VARIABLES) return p;
+    if (vr == vr_n_circles || vr == vr_n_segments) { p.slot = obstacle_slot(m, vr); p.must_be_nonnegative = 1; return p; }
+    if (obstacle_slot(m, vr) != NULL) {
+        p.slot = obstacle_slot(m, vr);
+        p.must_be_positive = (unsigned)vr < SEGMENT_BASE && ((unsigned)vr - CIRCLE_BASE) % CIRCLE_STRIDE == co_r;
+        return p;
+    }
+    if (!is_robot_vr(vr)) return p;
     robot = ((unsigned)vr - ROBOT_BASE) / ROBOT_STRIDE;
     field = ((unsigned)vr - ROBOT_BASE) % ROBOT_STRIDE;
     switch (field) {
@@ -241,14 +323,13 @@ static ParameterSlot parameter_slot(ModelData *m, ValueReference vr) {
 
 /* Whether vr is robot field `field` of some robot. */
 static int is_field(ValueReference vr, unsigned field) {
-    return (unsigned)vr >= ROBOT_BASE && (unsigned)vr < N_VARIABLES
-           && ((unsigned)vr - ROBOT_BASE) % ROBOT_STRIDE == field;
+    return is_robot_vr(vr) && ((unsigned)vr - ROBOT_BASE) % ROBOT_STRIDE == field;
 }
 
 /* Where an input lives, or NULL. */
 static double *input_slot(ModelData *m, ValueReference vr) {
     unsigned robot, field;
-    if ((unsigned)vr < ROBOT_BASE || (unsigned)vr >= N_VARIABLES) return NULL;
+    if (!is_robot_vr(vr)) return NULL;
     robot = ((unsigned)vr - ROBOT_BASE) / ROBOT_STRIDE;
     field = ((unsigned)vr - ROBOT_BASE) % ROBOT_STRIDE;
     switch (field) {
@@ -278,6 +359,14 @@ ModelStatus model_set_float64(ModelData *m, ValueReference vr, double value,
     if (vr == vr_variant && value != 0.0 && value != 1.0) {
         snprintf(message, message_size, "variant = %g: must be 0 (the paper's filter) or 1 (the safe "
                  "variant); the value was not set", value);
+        return MODEL_ERROR;
+    }
+    if ((vr == vr_n_circles && !(value >= 0.0 && value <= N_CIRCLES && value == floor(value)))
+        || (vr == vr_n_segments && !(value >= 0.0 && value <= N_SEGMENTS && value == floor(value)))) {
+        snprintf(message, message_size, "%s = %g: must be a whole number from 0 to %d, this build's capacity; "
+                 "build an LVCA FMU with room for more (python -m models.build --lvca-circles C "
+                 "--lvca-segments S); the value was not set", name, value,
+                 vr == vr_n_circles ? N_CIRCLES : N_SEGMENTS);
         return MODEL_ERROR;
     }
     input = input_slot(m, vr);
