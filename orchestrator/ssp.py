@@ -53,14 +53,21 @@ run`` does), the model's delay lengthened by the one step of the parallel
 master; the package then equals ``lvca run`` with ``delay = h`` whose
 braking models' delays are h longer.
 
+Obstacles. The scenario's static obstacles, arena walls included, are the
+LVCA FMU's obstacle parameters (models/LVCA/config.h): its circles as
+``circle<c>.cx, cy, r``, its segments (walls, polygon edges) as
+``segment<s>.ax, ay, bx, by``, in the order of ``lvca.Obstacles`` that ``lvca
+run`` filters with, and their counts ``n_circles`` and ``n_segments``. The
+FMU is built with room for them (at least LVCA.fmu's capacity), so the
+package's filter cuts for them as ``lvca run``'s does, bit for bit, in both
+variants. ``without_obstacles`` (``lvca export --without-obstacles``) leaves
+them out, with a warning: the package then equals ``lvca run`` of the
+scenario without its obstacles.
+
 What it refuses (:class:`ExportError`, exit 2 from the command line): a filter
 the LVCA FMU does not implement (:data:`LVCA_FMU_METHODS`,
-:data:`LVCA_FMU_VARIANTS`), a transport delay or network delays, operators
-without recorded commands, and obstacles or arena walls: the LVCA FMU has no
-obstacle inputs, so another tool's robots would not avoid them and their
-positions would differ from ``lvca run``'s. ``without_obstacles`` (``lvca
-export --without-obstacles``) exports such a scenario anyway, with a warning:
-the package then equals ``lvca run`` of the scenario without its obstacles.
+:data:`LVCA_FMU_VARIANTS`), a transport delay or network delays, and
+operators without recorded commands.
 
 What it warns of (:attr:`SspExport.warnings`): an FMI 3.0 plant. libcosim
 (libcosimpy, OSP's cosim) loads FMI 2.0 FMUs only and the export has no
@@ -424,21 +431,35 @@ def _refuse_filter(scenario, path) -> None:
                           "export the scenario with one of those variants, or run it with `lvca run`")
 
 
-def _obstacles(scenario, path, without_obstacles: bool) -> list[str]:
-    """ExportError for a scenario with obstacles or arena walls, unless ``without_obstacles``:
-    then the warning that the package leaves them out (empty list without any)."""
+def _obstacles(scenario, path, without_obstacles: bool):
+    """The obstacles the package carries (``lvca.Obstacles``, arena walls included, as ``lvca run``
+    filters with), and the warnings: with ``without_obstacles`` none are carried, and the warning
+    says that the package leaves them out (no warning without any)."""
+    import lvca
+
     names = scenario.world.names
-    if not names:
-        return []
+    if not names or not without_obstacles:
+        return scenario.obstacles, []
     listed = ", ".join(map(repr, names[:6])) + (f" and {len(names) - 6} more" if len(names) > 6 else "")
-    what = (f"{path}: {len(names)} obstacle(s) or wall(s) ({listed}), but the package's LVCA FMU has no "
-            "obstacle inputs, so in another tool the robots do not avoid them and their positions differ "
-            "from `lvca run`'s wherever LVCA cuts for an obstacle (by metres)")
-    if not without_obstacles:
-        raise ExportError(f"{what}; export a scenario without [[obstacles]] and arena walls, or pass "
-                          "--without-obstacles to export this one without them")
-    return [f"{what}: --without-obstacles leaves them out, so the package equals `lvca run` of the scenario "
-            "without its [[obstacles]] and arena walls, not of this one"]
+    return lvca.Obstacles(), [
+        f"{path}: {len(names)} obstacle(s) or wall(s) ({listed}): --without-obstacles leaves them out of the "
+        "package's LVCA FMU, so in another tool the robots do not avoid them, and the package equals `lvca run` "
+        "of the scenario without its [[obstacles]] and arena walls, not of this one; export without "
+        "--without-obstacles to carry them"]
+
+
+def obstacle_parameters(obstacles) -> dict[str, float]:
+    """The LVCA FMU's obstacle parameters for ``obstacles`` (an ``lvca.Obstacles``, m): the counts
+    ``n_circles`` and ``n_segments``, then ``circle<c>.cx, cy, r`` and ``segment<s>.ax, ay, bx, by``
+    (1-based, in the order the kernel takes them); empty without obstacles, the FMU's default."""
+    if not len(obstacles):
+        return {}
+    out = {"n_circles": float(len(obstacles.circles)), "n_segments": float(len(obstacles.segments))}
+    for c, row in enumerate(obstacles.circles.tolist(), start=1):
+        out |= {f"circle{c}.{k}": value for k, value in zip(("cx", "cy", "r"), row)}
+    for s, row in enumerate(obstacles.segments.tolist(), start=1):
+        out |= {f"segment{s}.{k}": value for k, value in zip(("ax", "ay", "bx", "by"), row)}
+    return out
 
 
 def _fmi3_plants(scenario, descriptions: dict) -> list[str]:
@@ -476,9 +497,9 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
         Override the scenario's communication step and end time (s), as
         ``lvca run --step --t-end`` do.
     without_obstacles
-        Export a scenario with obstacles or arena walls anyway, without them
-        (the LVCA FMU has no obstacle inputs), with a warning; without it
-        such a scenario is refused.
+        Leave the scenario's obstacles and arena walls out of the package, with
+        a warning; by default the LVCA FMU carries them as parameters (see
+        Obstacles in the module docstring).
 
     Returns
     -------
@@ -488,11 +509,12 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     ------
     ExportError
         When the scenario cannot be exported (the message says why): a filter the
-        LVCA FMU does not implement, a delay, missing commands, obstacles.
+        LVCA FMU does not implement, a delay, missing commands.
     orchestrator.errors.ScenarioError
         When the scenario itself is invalid.
     models.build.BuildError
-        When the LVCA or command table FMU cannot be built.
+        When the LVCA or command table FMU cannot be built (more than
+        ``models.build.LVCA_MAX_OBSTACLES`` circles or segments, too).
     """
     from models import build
 
@@ -511,7 +533,7 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     if linked:
         raise ExportError(f"robot(s) {linked} have network delays (their [robots.delays] table): the package "
                           "has no network channels; export the scenario without delays")
-    warnings = _obstacles(scenario, scenario_path, without_obstacles)
+    obstacles, warnings = _obstacles(scenario, scenario_path, without_obstacles)
     if scenario.filter.variant == "safe":  # the braking models, and safety_radius = "auto"
         from .avoidance.braking import prepare
 
@@ -541,7 +563,11 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
                 by_hash[digest] = name
                 resources[name] = robot.plant.fmu
             plant_sources.append(by_hash[digest])
-        lvca_target = next(t for t in build.lvca_targets(n, tmp / "lvca") if t.fmi_version == fmi_version)
+        # room for the obstacles; LVCA.fmu's capacity at least, so that most scenarios share one build
+        capacity = {"circles": max(build.LVCA_DEFAULT_CIRCLES, len(obstacles.circles)),
+                    "segments": max(build.LVCA_DEFAULT_SEGMENTS, len(obstacles.segments))}
+        lvca_target = next(t for t in build.lvca_targets(n, tmp / "lvca", **capacity)
+                           if t.fmi_version == fmi_version)
         resources[f"{build.LVCA}.fmu"] = build.build_target(lvca_target)
         about = (f"Commands the operators of scenario {scenario.name!r} sent, every {scenario.h!r} s "
                  f"from 0 to {scenario.t_end!r} s (omega_ref one step late)")
@@ -584,6 +610,7 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
             lvca_parameters[f"robot{i}.v_max"] = robot.v_max
         if LVCA_FMU_VARIANTS[scenario.filter.variant] == LVCA_FMU_VARIANTS["safe"]:
             lvca_parameters |= _safe_parameters(scenario)
+        lvca_parameters |= obstacle_parameters(obstacles)
         warnings += _fmi3_plants(scenario, descriptions)
         components.append(_component(LVCA_COMPONENT, f"resources/{build.LVCA}.fmu", lvca_connectors,
                                      lvca_parameters))

@@ -135,7 +135,7 @@ def ecospy_run(c: dict, parameter_set: str | None = PARAMETER_SET) -> dict[str, 
     except ImportError as error:
         pytest.skip(f"ecospy cannot be loaded: {error}")
     names = [f"{r}.{s}" for r in c["robots"] for s in PLANT]
-    names += [f"lvca.robot{i}.{s}" for i in (1, 2) for s in ("v_new", "force")]
+    names += [f"lvca.robot{i}.{s}" for i in range(1, len(c["robots"]) + 1) for s in ("v_new", "force")]
     rows = []
     with ecospy.EcosSimulation(step_size=c["h"], ssp_path=str(c["ssp"])) as sim:
         sim.init(parameter_set=parameter_set)
@@ -162,7 +162,7 @@ def libcosimpy_run(c: dict) -> dict[str, np.ndarray]:
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     names = [(r, s) for r in c["robots"] for s in PLANT]
-    names += [("lvca", f"robot{i}.{s}") for i in (1, 2) for s in ("v_new", "force")]
+    names += [("lvca", f"robot{i}.{s}") for i in range(1, len(c["robots"]) + 1) for s in ("v_new", "force")]
     refs = []
     for slave, variable in names:
         refs.append(next(v.reference for v in execution.slave_variables(index[slave])
@@ -176,8 +176,8 @@ def libcosimpy_run(c: dict) -> dict[str, np.ndarray]:
     return {"time": data[:, 0]} | {f"{s}.{v}": data[:, j + 1] for j, (s, v) in enumerate(names)}
 
 
-def assert_plants_equal(tool: dict, run: dict, rows: slice, atol: float = 0.0):
-    for name in (f"{r}.{s}" for r in ("left", "right") for s in PLANT):
+def assert_plants_equal(tool: dict, run: dict, rows: slice, atol: float = 0.0, robots=("left", "right")):
+    for name in (f"{r}.{s}" for r in robots for s in PLANT):
         expected = run[name][rows]
         if atol == 0.0:
             assert np.array_equal(tool[name], expected), name
@@ -392,23 +392,26 @@ OBSTACLES = ('\n[arena]\nx = [-3.0, 3.0]\ny = [-1.0, 4.0]\nwalls = true\n'
              '\n[[obstacles]]\nname = "pillar"\ncenter = [1.2, 0.0]\nradius = 0.3\n')
 
 
-def test_export_refuses_obstacles_and_walls_or_leaves_them_out_loudly(tmp_path, capfd):
-    """The LVCA FMU has no obstacle inputs: refused (exit 2), or with --without-obstacles
-    exported with a warning; the package then runs in ecospy as `lvca run` of the scenario
-    without them (delay = h, see the module docstring), not as the scenario itself."""
+def test_the_package_carries_obstacles_and_walls_or_leaves_them_out_loudly(tmp_path, capfd):
+    """Obstacles and arena walls go into the LVCA FMU's parameters: the package of a foreign FMI 3.0
+    plant runs in ecospy as `lvca run` of the scenario with them (delay = h, see the module
+    docstring), bit for bit; with --without-obstacles, with a warning, as the run without them."""
     scenario = skid_scenario(tmp_path, extra=OBSTACLES)
-    ssp = tmp_path / "skid.ssp"
-    assert main(["export", str(scenario), "--ssp", str(ssp)]) == 2
+    ssp, left_out = tmp_path / "skid.ssp", tmp_path / "without.ssp"
+    assert main(["export", str(scenario), "--ssp", str(ssp)]) == 0
     err = capfd.readouterr().err
-    assert f"lvca export: {scenario}: 5 obstacle(s) or wall(s) ('pillar', 'arena.left'" in err
-    assert "no obstacle inputs" in err and "positions differ" in err and "--without-obstacles" in err
-    assert not ssp.exists()
-    assert main(["export", str(scenario), "--ssp", str(ssp), "--without-obstacles"]) == 0
+    assert "obstacle" not in err and "FMI 3.0" in err  # only the plant's warning
+    ssd = zipfile.ZipFile(ssp).read("SystemStructure.ssd").decode()
+    # the pillar, then the arena's four walls (left, right, bottom, top), as lvca.Obstacles orders them
+    for name, value in (("n_circles", 1.0), ("n_segments", 4.0), ("circle1.cx", 1.2), ("circle1.r", 0.3),
+                        ("segment1.ax", -3.0), ("segment4.by", 4.0)):
+        assert f'<ssv:Parameter name="{name}"><ssv:Real value="{value!r}"/>' in ssd, name
+    assert main(["export", str(scenario), "--ssp", str(left_out), "--without-obstacles"]) == 0
     err = capfd.readouterr().err
-    assert "lvca export: warning: " + str(scenario) + ": 5 obstacle(s)" in err
-    assert "not of this one" in err and "FMI 3.0" in err  # and the plant's warning
+    assert "lvca export: warning: " + str(scenario) + ": 5 obstacle(s) or wall(s) ('pillar', 'arena.left'" in err
+    assert "--without-obstacles leaves them out" in err and "not of this one" in err and "FMI 3.0" in err
+    assert "n_circles" not in zipfile.ZipFile(left_out).read("SystemStructure.ssd").decode()
 
-    # what the warning says, measured: lvca run with the pillar stops short of it, the package does not
     text = scenario.read_text().replace("start_delay = 0.2\n", "start_delay = 0.2\ndelay = 0.01\n")
     with_pillar, without = tmp_path / "with.toml", tmp_path / "without.toml"
     with_pillar.write_text(text)
@@ -422,14 +425,88 @@ def test_export_refuses_obstacles_and_walls_or_leaves_them_out_loudly(tmp_path, 
         ecospy = load_ecospy()
     except ImportError as error:
         pytest.skip(f"ecospy cannot be loaded: {error}")
-    xs = []
-    with ecospy.EcosSimulation(step_size=0.01, ssp_path=str(ssp)) as sim:
-        sim.init(parameter_set=PARAMETER_SET)
-        for k in range(601):
-            xs.append(sim.get_real("skid::px"))
-            if k < 600:
-                sim.step(1)
-        sim.terminate()
-    np.testing.assert_allclose(xs, runs["without"]["skid.x"], rtol=0, atol=1e-12)
+    names = ("skid::px", "lvca::robot1.x", "lvca::robot1.v_new", "uni::x", "lvca::robot2.v_new")
+    tools = {}
+    for path in (ssp, left_out):
+        rows = []
+        with ecospy.EcosSimulation(step_size=0.01, ssp_path=str(path)) as sim:
+            sim.init(parameter_set=PARAMETER_SET)
+            for k in range(601):
+                rows.append([sim.get_real(name) for name in names])
+                if k < 600:
+                    sim.step(1)
+            sim.terminate()
+        tools[path.stem] = dict(zip(names, np.array(rows).T))
+    for stem, run in (("skid", runs["with"]), ("without", runs["without"])):
+        tool = tools[stem]
+        # SkidBot's px (its own name) in its units, converted on the way to the filter
+        assert np.array_equal(tool["lvca::robot1.x"], run["skid.x"]), stem
+        assert np.array_equal(tool["lvca::robot1.v_new"], run["skid.v_filter"]), stem
+        assert np.array_equal(tool["uni::x"], run["uni.x"]) and np.array_equal(tool["lvca::robot2.v_new"],
+                                                                                run["uni.v_filter"])
     assert runs["with"]["skid.x"][-1] < 1.2 - 0.3 - 0.3  # lvca run: the footprint stays off the pillar
-    assert xs[-1] - runs["with"]["skid.x"][-1] > 0.5  # m: the package's robot drives on
+    assert runs["without"]["skid.x"][-1] - runs["with"]["skid.x"][-1] > 0.5  # m: the pillar matters
+
+
+#: The shipped obstacle scenarios, cut to where LVCA has cut for the obstacles (s), at h = 2^-7 s
+#: (exact in libcosim's nanosecond clock too); corridor_pillar gets a start delay (v_ref = 0 at t = 0)
+OBSTACLE_SCENARIOS = {"corridor_pillar": 16.0, "room_walls": 20.0}
+H_EXACT = 0.0078125
+
+
+@pytest.fixture(scope="module")
+def obstacle_case(tmp_path_factory):
+    """A shipped obstacle scenario: its run (the commands), that run replayed with delay = h (the
+    reference), its package with the obstacles and one without them (FMI 2.0), and one in FMI 3.0."""
+    cache: dict[str, dict] = {}
+
+    def make(name: str) -> dict:
+        if name not in cache:
+            tmp = tmp_path_factory.mktemp(f"ssp_{name}")
+            t_end = OBSTACLE_SCENARIOS[name]
+            text = (HEAD_ON.parent / f"{name}.toml").read_text()
+            if "\nstart_delay" not in text:
+                text = text.replace("\nt_end = ", "\nstart_delay = 0.5\nt_end = ", 1)
+            scenario = tmp / f"{name}.toml"
+            scenario.write_text(text)
+            run = tmp / "run"
+            common = ["--step", repr(H_EXACT), "--t-end", repr(t_end)]
+            assert main(["run", str(scenario), "--out", str(run), "--quiet", *common]) == 0
+            replay = (run / "replay.toml").read_text()
+            assert "\ndelay = 0.0\n" in replay and "[[obstacles]]" in replay
+            delayed = run / "replay_delay.toml"
+            delayed.write_text(replay.replace("\ndelay = 0.0\n", f"\ndelay = {H_EXACT!r}\n"))
+            assert main(["run", str(delayed), "--out", str(tmp / "delayed"), "--quiet"]) == 0
+            packages = {}
+            for key, extra in (("fmi2", []), ("fmi3", ["--fmi-version", "3"]), ("without", ["--without-obstacles"])):
+                packages[key] = tmp / f"{key}.ssp"
+                assert main(["export", str(scenario), "--ssp", str(packages[key]), "--commands", str(run),
+                             *common, *extra]) == 0
+            delayed_signals = read_signals(tmp / "delayed")
+            robots = tuple(dict.fromkeys(k.split(".")[0] for k in delayed_signals if k.endswith(".v_filter")))
+            cache[name] = {"h": H_EXACT, "n": round(t_end / H_EXACT), "robots": robots, "packages": packages,
+                           "delayed": delayed_signals}
+        return cache[name]
+
+    return make
+
+
+@pytest.mark.parametrize("name", list(OBSTACLE_SCENARIOS))
+def test_ecospy_and_libcosimpy_equal_lvca_run_on_the_obstacle_scenarios(obstacle_case, name):
+    """corridor_pillar (a pillar between two walls) and room_walls (8 robots, a pillar, the arena's
+    walls): ecospy (FMI 2.0 and 3.0) and libcosimpy give `lvca run`'s positions with delay = h bit
+    for bit; the package without its obstacles is metres off."""
+    c = obstacle_case(name)
+    robots, delayed, everything = c["robots"], c["delayed"], slice(None)
+    assert len(robots) == {"corridor_pillar": 1, "room_walls": 8}[name]
+    for key in ("fmi2", "fmi3"):
+        tool = ecospy_run(c | {"ssp": c["packages"][key]})
+        assert_plants_equal(tool, delayed, everything, robots=robots)
+        for i, robot in enumerate(robots, start=1):
+            assert np.array_equal(tool[f"lvca.robot{i}.v_new"], delayed[f"{robot}.v_filter"]), (key, robot)
+    k = np.arange(1, c["n"] + 1)
+    assert_plants_equal(libcosimpy_run(c | {"ssp": c["packages"]["fmi2"]}), delayed, k, robots=robots)
+    left_out = ecospy_run(c | {"ssp": c["packages"]["without"]})
+    off = max(np.hypot(left_out[f"{r}.x"] - delayed[f"{r}.x"], left_out[f"{r}.y"] - delayed[f"{r}.y"]).max()
+              for r in robots)
+    assert off > 0.2, off  # m: the obstacles do matter in these runs

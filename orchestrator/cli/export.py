@@ -21,8 +21,8 @@ def add_parser(sub) -> None:
     exp.add_argument("--step", type=float, help="communication step h in s (overrides the scenario)")
     exp.add_argument("--t-end", type=float, help="end time in s (overrides the scenario)")
     exp.add_argument("--without-obstacles", action="store_true",
-                     help="export a scenario with obstacles or arena walls without them (the LVCA FMU has no "
-                          "obstacle inputs, so positions differ from lvca run's); refused otherwise")
+                     help="leave the scenario's obstacles and arena walls out of the package (its robots then "
+                          "do not avoid them); by default the LVCA FMU carries them as parameters")
     exp.set_defaults(func=cmd_export)
 
 
