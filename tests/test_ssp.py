@@ -510,3 +510,51 @@ def test_ecospy_and_libcosimpy_equal_lvca_run_on_the_obstacle_scenarios(obstacle
     off = max(np.hypot(left_out[f"{r}.x"] - delayed[f"{r}.x"], left_out[f"{r}.y"] - delayed[f"{r}.y"]).max()
               for r in robots)
     assert off > 0.2, off  # m: the obstacles do matter in these runs
+
+
+def test_the_safe_variant_carries_the_obstacles_too(tmp_path):
+    """filter.variant = "safe" with the pillar and the arena's walls, on the foreign FMI 3.0 plant:
+    the package in ecospy equals `lvca run` with delay = h and braking delays h longer (the
+    module docstring), bit for bit, and the safe pass kept the footprint off the pillar."""
+    import json
+
+    def analysis(path: Path, delay: float) -> str:
+        model = {"lag_s": 0.3, "decel_m_s2": 1.0, "delay_s": delay, "creep_m_s": 0.0}
+        path.write_text(json.dumps({"robots": {r: {"braking": {"model": model}} for r in ("skid", "uni")}}))
+        return path.as_posix()
+
+    scenario = skid_scenario(tmp_path, extra=OBSTACLES)
+    text = scenario.read_text().replace('[filter]\nvariant = "paper"\n',
+                                        f'[filter]\nvariant = "safe"\nbraking = "{analysis(tmp_path / "a.json", 0.0)}"\n')
+    assert 'variant = "safe"' in text
+    scenario.write_text(text)
+    run, ssp = tmp_path / "run", tmp_path / "safe.ssp"
+    assert main(["run", str(scenario), "--out", str(run), "--quiet"]) == 0
+    assert main(["export", str(scenario), "--ssp", str(ssp), "--commands", str(run)]) == 0
+    replay = (run / "replay.toml").read_text().replace("\ndelay = 0.0\n", "\ndelay = 0.01\n")
+    replay = re.sub(r'braking = "[^"]*"', f'braking = "{analysis(tmp_path / "a_delayed.json", 0.01)}"', replay)
+    (run / "replay_delay.toml").write_text(replay)
+    assert main(["run", str(run / "replay_delay.toml"), "--out", str(tmp_path / "delayed"), "--quiet"]) == 0
+    delayed = read_signals(tmp_path / "delayed")
+    from orchestrator.ssp import load_ecospy
+
+    try:
+        ecospy = load_ecospy()
+    except ImportError as error:
+        pytest.skip(f"ecospy cannot be loaded: {error}")
+    names = ("lvca::robot1.x", "lvca::robot1.y", "lvca::robot1.v_new", "lvca::robot2.v_new")
+    rows = []
+    with ecospy.EcosSimulation(step_size=0.01, ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        for k in range(601):
+            rows.append([sim.get_real(name) for name in names])
+            if k < 600:
+                sim.step(1)
+        sim.terminate()
+    tool = dict(zip(names, np.array(rows).T))
+    assert np.array_equal(tool["lvca::robot1.x"], delayed["skid.x"])
+    assert np.array_equal(tool["lvca::robot1.y"], delayed["skid.y"])
+    assert np.array_equal(tool["lvca::robot1.v_new"], delayed["skid.v_filter"])
+    assert np.array_equal(tool["lvca::robot2.v_new"], delayed["uni.v_filter"])
+    # it drove 1.3 m of the 2.3 m its commands ask for, and stopped off the pillar
+    assert delayed["skid.x"][0] + 1.0 < delayed["skid.x"][-1] < 1.2 - 0.3 - 0.3
