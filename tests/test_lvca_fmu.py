@@ -311,6 +311,8 @@ def test_lvca_robots_option_builds_another_n(tmp_path, monkeypatch, capsys):
     assert build.main(["--lvca-robots", "2"]) == 0  # incremental: nothing rebuilt
     assert "built" not in capsys.readouterr().out
     assert build.main(["--lvca-robots", "0"]) == 2
+    assert build.main(["--lvca-robots", "2", "--lvca-segments", "-1"]) == 2
+    assert "--lvca-segments -1: the LVCA FMU takes 0 to 10000 of each kind" in capsys.readouterr().err
 
 
 # ---- other FMI tools -----------------------------------------------------------------------
