@@ -558,3 +558,45 @@ def test_the_safe_variant_carries_the_obstacles_too(tmp_path):
     assert np.array_equal(tool["lvca::robot2.v_new"], delayed["uni.v_filter"])
     # it drove 1.3 m of the 2.3 m its commands ask for, and stopped off the pillar
     assert delayed["skid.x"][0] + 1.0 < delayed["skid.x"][-1] < 1.2 - 0.3 - 0.3
+
+
+def test_more_obstacles_than_lvca_fmu_holds_get_a_build_with_room(tmp_path):
+    """5 circles and a 12-gon's edges with the arena's 4 walls, past LVCA.fmu's capacity (4 circles,
+    8 segments): the package's LVCA FMU is built for 5 and 16, and equals `lvca run` in ecospy."""
+    from fmpy import read_model_description
+
+    corners = [[round(1.2 + 0.35 * float(np.cos(a)), 12), round(0.35 * float(np.sin(a)), 12)]
+               for a in np.arange(12) * np.pi / 6]
+    extra = "\n[arena]\nx = [-3.0, 3.0]\ny = [-1.0, 4.0]\nwalls = true\n"
+    extra += f'\n[[obstacles]]\nname = "dodecagon"\npoints = {corners}\n'
+    extra += "".join(f'\n[[obstacles]]\nname = "post{k}"\ncenter = [{-2.5 + k}, 2.0]\nradius = 0.1\n' for k in range(5))
+    scenario = skid_scenario(tmp_path, extra=extra)
+    ssp = tmp_path / "many.ssp"
+    assert main(["export", str(scenario), "--ssp", str(ssp)]) == 0
+    with zipfile.ZipFile(ssp) as zf:
+        (tmp_path / "LVCA.fmu").write_bytes(zf.read("resources/LVCA.fmu"))
+        ssd = zf.read("SystemStructure.ssd").decode()
+    names = {v.name for v in read_model_description(str(tmp_path / "LVCA.fmu")).modelVariables}
+    assert {"circle5.r", "segment16.by"} <= names and not {"circle6.cx", "segment17.ax"} & names
+    assert '"n_circles"><ssv:Real value="5.0"' in ssd and '"n_segments"><ssv:Real value="16.0"' in ssd
+
+    scenario.write_text(scenario.read_text().replace("start_delay = 0.2\n", "start_delay = 0.2\ndelay = 0.01\n"))
+    assert main(["run", str(scenario), "--out", str(tmp_path / "run"), "--quiet"]) == 0
+    run = read_signals(tmp_path / "run")
+    from orchestrator.ssp import load_ecospy
+
+    try:
+        ecospy = load_ecospy()
+    except ImportError as error:
+        pytest.skip(f"ecospy cannot be loaded: {error}")
+    xs, v_new = [], []
+    with ecospy.EcosSimulation(step_size=0.01, ssp_path=str(ssp)) as sim:
+        sim.init(parameter_set=PARAMETER_SET)
+        for k in range(601):
+            xs.append(sim.get_real("lvca::robot1.x"))
+            v_new.append(sim.get_real("lvca::robot1.v_new"))
+            if k < 600:
+                sim.step(1)
+        sim.terminate()
+    assert np.array_equal(xs, run["skid.x"]) and np.array_equal(v_new, run["skid.v_filter"])
+    assert run["skid.x"][-1] < 1.2 - 0.35 - 0.3  # the footprint stays off the dodecagon
