@@ -24,7 +24,9 @@ Every model folder (``models/<Name>/`` with ``config.h``, ``model.c``,
 kernel sources of ``lvca/csrc``) has its number of robots fixed at build
 time: ``LVCA.fmu`` has 4, and ``python -m models.build --lvca-robots N``
 also builds ``<v>.0/LVCA_<N>.fmu`` for N robots, from descriptions
-generated for N. Each holds the binary for this platform and its C
+generated for N. Its static obstacles are parameters with a capacity fixed
+likewise: 4 circles and 8 segments, or ``--lvca-circles C --lvca-segments S``
+for ``<v>.0/LVCA_<N>_c<C>_s<S>.fmu`` (docs/export.md). Each holds the binary for this platform and its C
 sources (listed in the FMI 2.0 model description, and in
 ``sources/buildDescription.xml`` for FMI 3.0), so ``fmpy compile`` or any FMI
 tool can rebuild it.

@@ -3,7 +3,7 @@
 The package is what another FMI tool needs to run the scenario without this
 project: ``SystemStructure.ssd`` and, under ``resources/``, the robots' plant
 FMUs (with their parameters bound in the SSD), the LVCA filter FMU
-(models/LVCA, built for the scenario's number of robots) and an operator
+(models/LVCA, built for the scenario's number of robots and obstacles) and an operator
 command table FMU. Connections, for robot i (1-based, in scenario order)::
 
     plant_i.x, y, theta, v ──▶ lvca.robot<i>.x, y, theta, v
