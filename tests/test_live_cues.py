@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import math
-import statistics
 import threading
-import time
 from pathlib import Path
 
 import jsonschema
@@ -146,9 +144,15 @@ def test_without_lvca_the_nearest_thing_ahead_is_named():
     assert cues.you(0)["slowed_by"] is None
 
 
-def test_cues_cost_little_at_20_robots_and_20_stations():
+def test_cues_ask_the_diagnostics_once_per_state_whatever_the_stations(monkeypatch):
     """One state's cues for 20 robots, each driven by a station and all cut: the server sends 50
-    a second, so they must take a small part of 20 ms."""
+    a second, so the costly part, LVCA's diagnostics of the snapshot, runs once per state, not
+    once per station (the time it takes is bench/bench_cues.py's, never a test's)."""
+    import lvca
+
+    calls = []
+    real = lvca.lvca_filter_diagnostics
+    monkeypatch.setattr(lvca, "lvca_filter_diagnostics", lambda *a, **kw: calls.append(1) or real(*a, **kw))
     rng = np.random.default_rng(4)
     n = 20
     poses = np.column_stack([rng.uniform(-4, 4, n), rng.uniform(-4, 4, n), rng.uniform(-math.pi, math.pi, n)])
@@ -156,16 +160,11 @@ def test_cues_cost_little_at_20_robots_and_20_stations():
              for i, p in enumerate([[[-5, -5], [5, -5]], [[5, -5], [5, 5]], [[5, 5], [-5, 5]], [[-5, 5], [-5, -5]]])]
     cues = Cues(_info(n, shapes=walls, goals=[[0.0, 0.0]] * n))
     rows = _rows(poses, v=np.full(n, 0.5), v_ref=np.full(n, 0.5), v_new=np.full(n, 0.1))
-    times = []
-    for k in range(1, 60):
-        t0 = time.perf_counter()
+    for k in range(1, 6):
         cues.update(k, rows)
-        for j in range(n):
-            cues.you(j)
-        times.append(time.perf_counter() - t0)
-    ms = 1000 * statistics.median(times)
-    print(f"cues of one state, 20 robots and 20 stations: {ms:.2f} ms (median)")
-    assert ms < 5.0
+        slowed = [cues.you(j)["slowed_by"] for j in range(n)]
+        assert len(calls) == k, "the diagnostics ran more than once for one state"
+    assert all(s is not None for s in slowed)  # every robot is cut: each has its cause
 
 
 # -- in the server's states ---------------------------------------------------------------
