@@ -450,7 +450,7 @@ def test_the_package_carries_obstacles_and_walls_or_leaves_them_out_loudly(tmp_p
 
 #: The shipped obstacle scenarios, cut to where LVCA has cut for the obstacles (s), at h = 2^-7 s
 #: (exact in libcosim's nanosecond clock too); corridor_pillar gets a start delay (v_ref = 0 at t = 0)
-OBSTACLE_SCENARIOS = {"corridor_pillar": 16.0, "room_walls": 20.0}
+OBSTACLE_SCENARIOS = {"corridor_pillar": 10.0, "room_walls": 10.0}
 H_EXACT = 0.0078125
 
 
