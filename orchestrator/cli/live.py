@@ -48,6 +48,20 @@ def add_access_options(p) -> None:
                    help="ask for no session token (only on a loopback --host: 127.0.0.1, ::1, localhost)")
 
 
+def check_server_options(prog: str, args) -> int | None:
+    """None if --state-rate and --port (shared by lvca live and lvca study) are usable, else exit
+    status 2 after saying what to give."""
+    if not (args.state_rate > 0 and args.state_rate < float("inf")):
+        print(f"{prog}: --state-rate {args.state_rate!r}: give a positive number of states per second (Hz)",
+              file=sys.stderr)
+        return 2
+    if not 0 <= args.port <= 65535:
+        print(f"{prog}: --port {args.port}: give a TCP port from 1 to 65535, or 0 to pick a free one",
+              file=sys.stderr)
+        return 2
+    return None
+
+
 def access_token(prog: str, args) -> tuple[str | None, int | None]:
     """(token or None, None), or (None, exit status 2) after saying why the options do not go together."""
     from ..live.access import Access, is_loopback, new_token
@@ -118,14 +132,9 @@ def cmd_live(args) -> int:
     except ScenarioError as exc:
         print(f"lvca live: {exc}", file=sys.stderr)
         return 2
-    if not (args.state_rate > 0 and args.state_rate < float("inf")):
-        print(f"lvca live: --state-rate {args.state_rate!r}: give a positive number of states per second (Hz)",
-              file=sys.stderr)
-        return 2
-    if not 0 <= args.port <= 65535:
-        print(f"lvca live: --port {args.port}: give a TCP port from 1 to 65535, or 0 to pick a free one",
-              file=sys.stderr)
-        return 2
+    status = check_server_options("lvca live", args)
+    if status is not None:
+        return status
     names = None
     if args.live is not None:
         names = "all" if args.live.strip() == "all" else [n.strip() for n in args.live.split(",") if n.strip()]

@@ -95,16 +95,11 @@ def cmd_study(args) -> int:
     out = Path(args.out) if args.out else Path("runs") / f"study-{Path(args.protocol).stem}"
     live = None
     if not args.pilot:
-        from .live import access_token
+        from .live import access_token, check_server_options
 
-        if not (0 < args.state_rate < float("inf")):
-            print(f"lvca study: --state-rate {args.state_rate!r}: give a positive number of states per second (Hz)",
-                  file=sys.stderr)
-            return 2
-        if not 0 <= args.port <= 65535:
-            print(f"lvca study: --port {args.port}: give a TCP port from 1 to 65535, or 0 to pick a free one",
-                  file=sys.stderr)
-            return 2
+        status = check_server_options("lvca study", args)
+        if status is not None:
+            return status
         token, status = access_token("lvca study", args)
         if status is not None:
             return status
