@@ -15,15 +15,12 @@ from __future__ import annotations
 import contextlib
 import csv
 import json
-import subprocess
-import sys
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from _browser import browser, keep as _keep, new_page as _page  # noqa: F401 (browser: a fixture)
+from _browser import browser, keep as _keep, lvca_live, new_page as _page  # noqa: F401 (browser: a fixture)
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
@@ -137,35 +134,13 @@ def test_playback_draws_the_arena_and_moves_in_time(browser, tmp_path):
     assert errors == []
 
 
-def _pump(stream, lines: list, ready: threading.Event):
-    for line in stream:
-        lines.append(line)
-        if line.startswith("lvca: stations at "):
-            ready.set()
-    ready.set()
-
-
 @contextlib.contextmanager
 def _live(tmp_path: Path, name: str, *extra: str):
     """``lvca live`` of a scenario with one live robot ``me`` (and ``extra`` arguments), in a
     subprocess: yields (url, run folder, process)."""
     scenario = _scenario(tmp_path / f"{name}.toml", name, 30.0, "live")
-    out = tmp_path / name
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "live", str(scenario), "--port", "0",
-                             "--out", str(out), "--quiet", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    lines: list[str] = []
-    ready = threading.Event()
-    threading.Thread(target=_pump, args=(proc.stdout, lines, ready), daemon=True).start()
-    try:
-        assert ready.wait(60), "lvca live printed no address"
-        head = [ln for ln in lines if ln.startswith("lvca: stations at ")]
-        assert head, f"lvca live printed {lines!r}; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
-        yield head[0].split(" at ", 1)[1].strip(), out, proc
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    with lvca_live(scenario, tmp_path / name, *extra) as live:
+        yield live
 
 
 def _take_me(page, url: str) -> None:

@@ -11,15 +11,12 @@ from __future__ import annotations
 
 import contextlib
 import json
-import subprocess
-import sys
-import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from _browser import browser, keep as _keep, new_page as _page, watch as _watch  # noqa: F401 (a fixture)
+from _browser import browser, keep as _keep, lvca_live, new_page as _page, watch as _watch  # noqa: F401 (a fixture)
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
@@ -66,34 +63,11 @@ def _write(path: Path, robots: list[dict], name: str) -> Path:
     return path
 
 
-def _pump(stream, lines: list, ready: threading.Event):
-    for line in stream:
-        lines.append(line)
-        if line.startswith("lvca: stations at "):
-            ready.set()
-    ready.set()
-
-
 @contextlib.contextmanager
 def _live(tmp_path: Path, name: str, robots: list[dict] = TWO, *extra: str):
     """``lvca live`` of a scenario of ``robots`` in a subprocess: yields (url, run folder, process)."""
-    scenario = _write(tmp_path / f"{name}.toml", robots, name)
-    out = tmp_path / name
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "live", str(scenario), "--port", "0",
-                             "--out", str(out), "--quiet", *extra], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True)
-    lines: list[str] = []
-    ready = threading.Event()
-    threading.Thread(target=_pump, args=(proc.stdout, lines, ready), daemon=True).start()
-    try:
-        assert ready.wait(60), "lvca live printed no address"
-        head = [ln for ln in lines if ln.startswith("lvca: stations at ")]
-        assert head, f"lvca live printed {lines!r}; stderr: {proc.stderr.read() if proc.poll() is not None else ''}"
-        yield head[0].split(" at ", 1)[1].strip(), out, proc
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
+    with lvca_live(_write(tmp_path / f"{name}.toml", robots, name), tmp_path / name, *extra) as live:
+        yield live
 
 
 def _take(page, url: str, robot: str = "me", running: bool = True) -> None:
