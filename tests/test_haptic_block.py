@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from orchestrator.cli import main
@@ -112,7 +112,7 @@ def reference(requested, v_ref, f_max, tdpa, g, h):
             w = f * speed * h
             if w > energy:
                 dissipated += w - energy
-                f = energy / (speed * h)
+                f = energy / (speed * h) if speed * h != 0.0 else 0.0  # a motion that underflows: no force
                 w = energy
             energy -= w
         out.append((f, energy, dissipated))
@@ -133,6 +133,7 @@ class _Scenario:
 @settings(max_examples=60, deadline=None)
 @given(st.lists(st.tuples(st.floats(-15, 15), st.floats(-0.5, 0.5)), min_size=1, max_size=60),
        st.sampled_from([8.0, 2.0, math.inf]))
+@example(steps=[(-5.0, -5e-324)], f_max=8.0)  # the handle's motion underflows to 0: once a NaN force
 def test_the_layer_is_the_reference_and_never_gives_out_energy_it_did_not_take(steps, f_max):
     from orchestrator.scenario.haptic import Device, HapticConfig
 

@@ -113,8 +113,10 @@ class HandleLayer:
             work = felt * speed * self._h  # J the device would put into the handle
             over = t & (work > self.energy)
             if over.any():
-                # the force whose work is exactly the energy stored: same sign, smaller
-                felt[over] = self.energy[over] / (speed[over] * self._h)
+                # the force whose work is exactly the energy stored: same sign, smaller; none where
+                # the handle's motion over the step underflows to 0 (0/0 would render NaN)
+                motion = speed[over] * self._h
+                felt[over] = np.divide(self.energy[over], motion, out=np.zeros_like(motion), where=motion != 0.0)
                 self.dissipated[over] += work[over] - self.energy[over]
                 work[over] = self.energy[over]
             self.energy[t] -= work[t]  # exactly >= 0: work <= energy wherever it acts
