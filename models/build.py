@@ -24,7 +24,7 @@ Every model folder (``models/<Name>/`` with ``config.h``, ``model.c``,
 kernel sources of ``lvca/csrc``) has its number of robots fixed at build
 time: ``LVCA.fmu`` has 4, and ``python -m models.build --lvca-robots N``
 also builds ``<v>.0/LVCA_<N>.fmu`` for N robots, from descriptions
-generated for N. Its static obstacles are parameters with a capacity fixed
+generated for N (:mod:`models.lvca_fmu`). Its static obstacles are parameters with a capacity fixed
 likewise: 4 circles and 8 segments, or ``--lvca-circles C --lvca-segments S``
 for ``<v>.0/LVCA_<N>_c<C>_s<S>.fmu`` (docs/export.md). Each holds the binary for this platform and its C
 sources (listed in the FMI 2.0 model description, and in
@@ -46,7 +46,6 @@ import hashlib
 import json
 import os
 import platform
-import re
 import shlex
 import shutil
 import struct
@@ -60,12 +59,17 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator
 
-MODELS_DIR = Path(__file__).resolve().parent
+from models.config import (FMI_VERSIONS, IDENTIFIER, MODELS_DIR, TOKEN, BuildError, config_value_references,
+                           description_value_references)
+# the LVCA FMU's names, also known as models.build.<name> to the callers
+from models.lvca_fmu import (LVCA, LVCA_DEFAULT_CIRCLES, LVCA_DEFAULT_ROBOTS, LVCA_DEFAULT_SEGMENTS,
+                             LVCA_MAX_OBSTACLES, kernel_sources, lvca_config, lvca_description, lvca_model_dir,
+                             lvca_name, lvca_problems)
+
 #: the repository root in a source checkout, else the site-packages folder (lvca/ lies beside models/)
 REPO_DIR = MODELS_DIR.parent
 SHARED_SOURCES = MODELS_DIR / "src"
 FMI_HEADERS = MODELS_DIR / "include"
-FMI_VERSIONS = (2, 3)
 
 # Bump when the layout of a built FMU changes, so that old builds go stale.
 BUILD_FORMAT = "1"
@@ -84,10 +88,6 @@ _FMI_HEADERS = {
     3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h"),
 }
 _SHARED = ("instance.c", "instance.h", "model.h", "rk4.h", "setters.h")
-
-
-class BuildError(RuntimeError):
-    """A model's sources are inconsistent, or compiling them failed."""
 
 
 # ---- platform ---------------------------------------------------------------
@@ -234,336 +234,7 @@ def targets(out_dir: Path | None = None) -> list[Target]:
                       else model_targets(MODELS_DIR / model, out))]
 
 
-# ---- the LVCA filter FMU: N robots fixed at build time ----------------------------
-#
-# models/LVCA/ holds config.h, model.c and buildDescription.xml for any N, and
-# FMI2.xml and FMI3.xml for N = LVCA_DEFAULT_ROBOTS. The descriptions are
-# generated from config.h (the value-reference layout) and the table below
-# (names, units, start values), so they can never disagree with the C; for
-# another N the build writes a complete model folder with config.h's N_ROBOTS
-# and INSTANTIATION_TOKEN lines rewritten, under <out_dir>/.lvca/<N>/LVCA/.
-# The kernel sources (lvca/csrc) are copied into the FMU's sources/ like the
-# shared ones, so the FMU rebuilds on its own with `fmpy compile`.
-
-LVCA = "LVCA"
-LVCA_DEFAULT_ROBOTS = 4
-LVCA_MAX_ROBOTS = 100_000  #: far more than a co-simulation can step, still a small binary
-KERNEL_DIR = REPO_DIR / "lvca" / "csrc"
-#: the paper kernel, and the safe variant's pass (lvca_safe.h names lvca_obstacles.h's type only)
-_KERNEL = ("lvca_kernel.c", "lvca_kernel.h", "lvca_safe.c", "lvca_safe.h", "lvca_obstacles.c",
-           "lvca_obstacles.h")
-#: the obstacle capacity of LVCA.fmu and of LVCA_<N>.fmu: circles, segments (a rectangular arena's
-#: 4 walls and a square's 4 edges)
-LVCA_DEFAULT_CIRCLES, LVCA_DEFAULT_SEGMENTS = 4, 8
-LVCA_MAX_OBSTACLES = 10_000  #: per kind; below 0x8f4b, so that the tokens below never meet
-_LVCA_TOKEN = "{{6d0e3c2a-8f4b-4e51-a7c9-{n:012x}}}"  # the last group is N, in hex
-#: another obstacle capacity: the second and third groups are the circles and segments, in hex
-_LVCA_TOKEN_CAPACITY = "{{6d0e3c2a-{c:04x}-{s:04x}-a7c9-{n:012x}}}"
-
-
-@dataclass(frozen=True)
-class LvcaVariable:
-    """One row of the LVCA model description (a global, or a per-robot field)."""
-
-    causality: str          #: independent, input, parameter or output
-    unit: str
-    description: str        #: ``{i}`` is replaced by the robot's number
-    start: float | None = None
-
-
-#: The globals (by their config.h name after ``vr_``) and the per-robot fields
-#: (after ``ro_``). Parameter start values are model.c's DEFAULT_* (a test
-#: reads them back through both FMUs); inputs start at 0.
-LVCA_GLOBALS = {
-    "time": LvcaVariable("independent", "s", "Simulation time"),
-    "tau": LvcaVariable("parameter", "s", "Time horizon of the velocity obstacles, > 0 (paper: 5 s). "
-                        "+inf (no horizon, VO^inf) is set as IEEE infinity, or as 1.7976931348623157e308 "
-                        "(DBL_MAX) where a file or tool cannot hold inf", 5.0),
-    "k_v": LvcaVariable("parameter", "N.s/m", "Haptic gain of paper eq. 14 (paper: 25 N.s/m)", 25.0),
-    "variant": LvcaVariable("parameter", "1", "The filter: 0, the paper's (the default); 1, the safe variant "
-                            "(docs/method.md, 'The safe variant'), which needs every robot's footprint_radius "
-                            "and braking model brake_* and keeps a hold state that each doStep advances", 0.0),
-    "h": LvcaVariable("parameter", "s", "Communication step the safe variant's bound assumes: a command holds "
-                      "for h; doStep refuses a longer step, > 0", 0.01),
-}
-LVCA_FIELDS = {
-    "x": LvcaVariable("input", "m", "x coordinate of robot {i} (its plant's output)", 0.0),
-    "y": LvcaVariable("input", "m", "y coordinate of robot {i} (its plant's output)", 0.0),
-    "theta": LvcaVariable("input", "rad", "Heading of robot {i}, counter-clockwise from the x axis", 0.0),
-    "v": LvcaVariable("input", "m/s", "Measured signed forward speed of robot {i}, negative when "
-                      "reversing", 0.0),
-    "v_ref": LvcaVariable("input", "m/s", "Linear velocity reference of robot {i}'s operator", 0.0),
-    "radius": LvcaVariable("parameter", "m", "Safety radius of robot {i}: the disc the filter keeps "
-                           "apart from the others, > 0", 0.5),
-    "v_max": LvcaVariable("parameter", "m/s", "Largest admissible |v| of robot {i}, >= 0", 0.5),
-    "v_new": LvcaVariable("output", "m/s", "New linear velocity reference of robot {i} (paper eq. 13): "
-                          "|v_new| <= |v_ref|, with the sign of v_ref or 0; omega_ref passes by the "
-                          "filter untouched"),
-    "force": LvcaVariable("output", "N", "Haptic force for robot {i}'s operator, -k_v (v_ref - v_new) "
-                          "(paper eq. 14)"),
-    "footprint_radius": LvcaVariable("parameter", "m", "Real radius of robot {i}, which the safe variant "
-                                     "keeps apart from the others' and from obstacles, > 0", 0.3),
-    "brake_lag": LvcaVariable("parameter", "s", "Braking model of robot {i} (lvca analyze): the stopping "
-                              "path from speed v is lag |v| + v^2 / (2 decel); lag >= 0", 0.0),
-    "brake_decel": LvcaVariable("parameter", "m/s2", "Braking model of robot {i}: its deceleration, > 0; "
-                                "no limit is IEEE infinity or 1.7976931348623157e308 (DBL_MAX), which the "
-                                "getter answers as infinity", sys.float_info.max),
-    "brake_delay": LvcaVariable("parameter", "s", "Loop delay of robot {i} (command and feedback), whose "
-                                "travel at v_max the safe variant reserves, >= 0", 0.0),
-    "brake_creep": LvcaVariable("parameter", "m/s", "Creep of robot {i}: the largest speed its plant creeps "
-                                "at while commanded 0 and turning, >= 0", 0.0),
-}
-#: the obstacles (config.h's OBSTACLE_BASE block): the counts, then each circle's and segment's fields
-LVCA_OBSTACLE_COUNTS = {
-    "n_circles": LvcaVariable("parameter", "1", "How many of the circles circle<c> are obstacles, a whole "
-                              "number from 0 to this build's capacity; the others are ignored", 0.0),
-    "n_segments": LvcaVariable("parameter", "1", "How many of the segments segment<s> are obstacles (walls, "
-                               "polygon edges), a whole number from 0 to this build's capacity; the others are "
-                               "ignored", 0.0),
-}
-LVCA_CIRCLE_FIELDS = {
-    "cx": LvcaVariable("parameter", "m", "x of the centre of circle {i} (a static obstacle)", 0.0),
-    "cy": LvcaVariable("parameter", "m", "y of the centre of circle {i}", 0.0),
-    "r": LvcaVariable("parameter", "m", "Radius of circle {i}, > 0", 1.0),
-}
-LVCA_SEGMENT_FIELDS = {
-    "ax": LvcaVariable("parameter", "m", "x of end a of segment {i} (a static obstacle: a wall, a polygon's "
-                       "edge)", 0.0),
-    "ay": LvcaVariable("parameter", "m", "y of end a of segment {i}", 0.0),
-    "bx": LvcaVariable("parameter", "m", "x of end b of segment {i}; |b - a| >= 1e-9 m", 1.0),
-    "by": LvcaVariable("parameter", "m", "y of end b of segment {i}", 0.0),
-}
-_LVCA_UNITS = {"1": {}, "m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "m/s": {"m": 1, "s": -1},
-               "m/s2": {"m": 1, "s": -2}, "N": {"kg": 1, "m": 1, "s": -2}, "N.s/m": {"kg": 1, "s": -1}}
-
-
-def lvca_config(n_robots: int, circles: int = LVCA_DEFAULT_CIRCLES, segments: int = LVCA_DEFAULT_SEGMENTS) -> str:
-    """models/LVCA/config.h for ``n_robots`` robots and room for ``circles`` circles and ``segments``
-    segments: N_ROBOTS, N_CIRCLES, N_SEGMENTS and the token rewritten."""
-    if not 1 <= n_robots <= LVCA_MAX_ROBOTS:
-        raise BuildError(f"--lvca-robots {n_robots}: the LVCA FMU needs 1 to {LVCA_MAX_ROBOTS} robots")
-    for option, value in (("--lvca-circles", circles), ("--lvca-segments", segments)):
-        if not 0 <= value <= LVCA_MAX_OBSTACLES:
-            raise BuildError(f"{option} {value}: the LVCA FMU takes 0 to {LVCA_MAX_OBSTACLES} of each kind")
-    text = (MODELS_DIR / LVCA / "config.h").read_text()
-    default = (circles, segments) == (LVCA_DEFAULT_CIRCLES, LVCA_DEFAULT_SEGMENTS)
-    token = (_LVCA_TOKEN.format(n=n_robots) if default
-             else _LVCA_TOKEN_CAPACITY.format(c=circles, s=segments, n=n_robots))
-    found = []
-    for name, value in (("N_ROBOTS", n_robots), ("N_CIRCLES", circles), ("N_SEGMENTS", segments)):
-        text, k = re.subn(rf"(#define\s+{name}\s+)\d+", rf"\g<1>{value}", text)
-        found.append(k)
-    text, k = re.subn(r'(#define\s+INSTANTIATION_TOKEN\s+)"[^"]*"', lambda m: f'{m.group(1)}"{token}"', text)
-    if found + [k] != [1, 1, 1, 1]:
-        raise BuildError("models/LVCA/config.h must define N_ROBOTS, N_CIRCLES, N_SEGMENTS and "
-                         "INSTANTIATION_TOKEN once each")
-    return text
-
-
-@dataclass(frozen=True)
-class _LvcaRow:
-    name: str
-    vr: int
-    robot: int | None       #: 1-based, None for a global
-    field: str
-    meta: LvcaVariable
-
-
-def _lvca_rows(config: str) -> list[_LvcaRow]:
-    """The variables of the LVCA model in value-reference order, from config.h's text."""
-    n, base, stride = (_define(config, key) for key in ("N_ROBOTS", "ROBOT_BASE", "ROBOT_STRIDE"))
-    globals_ = {name: int(vr) for name, vr in _ENUM_ENTRY.findall(config)}
-    fields = {name: int(k) for name, k in _ROBOT_FIELD.findall(config)}
-    if set(globals_) != set(LVCA_GLOBALS) or set(fields) != set(LVCA_FIELDS) or None in (n, base, stride):
-        raise BuildError("models/LVCA/config.h and the LVCA tables of models/build.py name different "
-                         f"variables: vr_{sorted(globals_)} / ro_{sorted(fields)} against "
-                         f"{sorted(LVCA_GLOBALS)} / {sorted(LVCA_FIELDS)}")
-    rows = [_LvcaRow(name, vr, None, name, LVCA_GLOBALS[name]) for name, vr in globals_.items()]
-    rows += [_LvcaRow(f"robot{i}.{field}", base + stride * (i - 1) + k, i, field, LVCA_FIELDS[field])
-             for i in range(1, n + 1) for field, k in fields.items()]
-    obstacles = _lvca_obstacle_layout(config)
-    named = (set(obstacles["counts"]), obstacles["fields"]["circle"], obstacles["fields"]["segment"])
-    if named != (set(LVCA_OBSTACLE_COUNTS), set(LVCA_CIRCLE_FIELDS), set(LVCA_SEGMENT_FIELDS)):
-        raise BuildError("models/LVCA/config.h and the LVCA obstacle tables of models/build.py name different "
-                         f"variables: {named} against {sorted(LVCA_CIRCLE_FIELDS)} / {sorted(LVCA_SEGMENT_FIELDS)}")
-    rows += [_LvcaRow(name, vr, None, name, LVCA_OBSTACLE_COUNTS[name]) for name, vr in obstacles["counts"].items()]
-    for kind, table in (("circle", LVCA_CIRCLE_FIELDS), ("segment", LVCA_SEGMENT_FIELDS)):
-        rows += [_LvcaRow(f"{kind}{i}.{field}", vr, i, field, table[field])
-                 for (i, field), vr in obstacles[kind].items()]
-    return sorted(rows, key=lambda r: r.vr)
-
-
-def _lvca_obstacle_layout(config: str) -> dict:
-    """The obstacle block of the LVCA config.h (its comment): ``{"counts": {name: vr}, "circle":
-    {(c, field): vr}, "segment": {(s, field): vr}, "fields": {"circle": {co_ names}, "segment":
-    {so_ names}}}``, c and s 1-based; empty without N_CIRCLES."""
-    keys = ("N_ROBOTS", "ROBOT_BASE", "ROBOT_STRIDE", "N_CIRCLES", "N_SEGMENTS", "CIRCLE_STRIDE", "SEGMENT_STRIDE")
-    n, base, stride, nc, ns, cs, ss = (_define(config, key) for key in keys)
-    if None in (n, base, stride, nc, ns, cs, ss):
-        return {"counts": {}, "circle": {}, "segment": {}, "fields": {"circle": set(), "segment": set()}}
-    at = base + stride * n
-    circle_base = at + 2
-    segment_base = circle_base + cs * nc
-    circle = {name: int(k) for name, k in re.findall(r"^\s*co_(\w+)\s*=\s*(\d+)", config, re.MULTILINE)}
-    segment = {name: int(k) for name, k in re.findall(r"^\s*so_(\w+)\s*=\s*(\d+)", config, re.MULTILINE)}
-    return {"counts": {"n_circles": at, "n_segments": at + 1},
-            "circle": {(c, f): circle_base + cs * (c - 1) + k for c in range(1, nc + 1) for f, k in circle.items()},
-            "segment": {(s, f): segment_base + ss * (s - 1) + k for s in range(1, ns + 1)
-                        for f, k in segment.items()},
-            "fields": {"circle": set(circle), "segment": set(segment)}}
-
-
-def _lvca_dependencies(rows: list[_LvcaRow], row: _LvcaRow, initial: bool) -> list[_LvcaRow]:
-    """What an output depends on: every robot's x, y, theta, v (the pairs), its own v_ref; at
-    initialisation also every parameter, k_v for the force only (the paper's filter reads every
-    radius, its own v_max and tau; the safe variant also every v_max, footprint and braking model
-    through the reserves and stopping distances, h and variant)."""
-    def needed(other: _LvcaRow) -> bool:
-        if other.meta.causality == "input":
-            return other.field != "v_ref" or other.robot == row.robot
-        if not initial or other.meta.causality != "parameter":
-            return False
-        return other.field != "k_v" or row.field == "force"
-    return [other for other in rows if needed(other)]
-
-
-def _xml(text: str) -> str:
-    """Text for a double-quoted XML attribute."""
-    return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
-
-
-def _number(value: float) -> str:
-    return repr(float(value)).removesuffix(".0")
-
-
-def lvca_description(n_robots: int, fmi_version: int, circles: int = LVCA_DEFAULT_CIRCLES,
-                     segments: int = LVCA_DEFAULT_SEGMENTS) -> str:
-    """The FMI 2.0 or 3.0 model description of the LVCA FMU for ``n_robots`` robots and room for
-    ``circles`` circles and ``segments`` segments."""
-    config = lvca_config(n_robots, circles, segments)
-    rows = _lvca_rows(config)
-    token = _TOKEN.search(config).group(1)
-    about = (f"LVCA collision avoidance on the linear velocity only, for {n_robots} robots "
-             "(docs/method.md; paper eqs. 7-14): a zero-time block with direct feedthrough; "
-             "variant = 1 runs the safe variant, whose hold state each doStep advances")
-    units = "\n".join(f'    <Unit name="{name}">\n      <BaseUnit '
-                      + " ".join(f'{k}="{v}"' for k, v in base.items()) + "/>\n    </Unit>"
-                      for name, base in _LVCA_UNITS.items())
-    outputs = [r for r in rows if r.meta.causality == "output"]
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f"<!-- FMI {fmi_version}.0 model description of the LVCA filter for {n_robots} robots, generated",
-             "     by models/build.py from models/LVCA/config.h: do not edit. Robots are numbered",
-             "     from 1; robot i's variables are robot<i>.<field>. -->"]
-    if fmi_version == 2:
-        index = {r.vr: r.vr + 1 for r in rows}  # listed in value-reference order
-        lines += ["<fmiModelDescription", '  fmiVersion="2.0"', f'  modelName="{LVCA}"', f'  guid="{token}"',
-                  f'  description="{about}"', '  generationTool="lvca-cosim models/build.py"',
-                  '  variableNamingConvention="structured"', '  numberOfEventIndicators="0">', "",
-                  "  <CoSimulation", f'    modelIdentifier="{LVCA}"',
-                  '    canHandleVariableCommunicationStepSize="true"', '    canInterpolateInputs="false"',
-                  '    maxOutputDerivativeOrder="0"', '    canRunAsynchronuously="false"',
-                  '    canBeInstantiatedOnlyOncePerProcess="false"',
-                  '    canNotUseMemoryManagementFunctions="true"', '    canGetAndSetFMUstate="true"',
-                  '    canSerializeFMUstate="true"', '    providesDirectionalDerivative="false">',
-                  "    <SourceFiles>"]
-        lines += [f'      <File name="{name}"/>' for name in ("fmi2Functions.c", "instance.c", "model.c",
-                                                              "lvca_kernel.c", "lvca_safe.c",
-                                                              "lvca_obstacles.c")]
-        lines += ["    </SourceFiles>", "  </CoSimulation>", "", "  <UnitDefinitions>", units,
-                  "  </UnitDefinitions>", "", "  <LogCategories>",
-                  '    <Category name="logStatusError" description="Errors: the call returned fmi2Error; '
-                  'the message says why"/>', "  </LogCategories>", "",
-                  '  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.01"/>', "",
-                  "  <ModelVariables>"]
-        for r in rows:
-            attributes = f'name="{r.name}" valueReference="{r.vr}" causality="{r.meta.causality}"'
-            if r.meta.causality == "parameter":
-                attributes += ' variability="fixed" initial="exact"'
-            elif r.meta.causality in ("input", "output"):
-                attributes += ' variability="continuous"'
-            if r.meta.causality == "output":
-                attributes += ' initial="calculated"'
-            start = "" if r.meta.start is None else f' start="{_number(r.meta.start)}"'
-            description = _xml(r.meta.description.format(i=r.robot))
-            lines += [f"    <!-- index {index[r.vr]} -->",
-                      f'    <ScalarVariable {attributes} description="{description}">',
-                      f'      <Real unit="{r.meta.unit}"{start}/>', "    </ScalarVariable>"]
-        lines += ["  </ModelVariables>", "", "  <ModelStructure>", "    <Outputs>"]
-        lines += [f'      <Unknown index="{index[o.vr]}" dependencies="'
-                  + " ".join(str(index[d.vr]) for d in _lvca_dependencies(rows, o, False)) + '"/>'
-                  for o in outputs]
-        lines += ["    </Outputs>", "    <InitialUnknowns>"]
-        lines += [f'      <Unknown index="{index[o.vr]}" dependencies="'
-                  + " ".join(str(index[d.vr]) for d in _lvca_dependencies(rows, o, True)) + '"/>'
-                  for o in outputs]
-        lines += ["    </InitialUnknowns>", "  </ModelStructure>", "", "</fmiModelDescription>"]
-    else:
-        lines += ["<fmiModelDescription", '  fmiVersion="3.0"', f'  modelName="{LVCA}"',
-                  f'  instantiationToken="{token}"', f'  description="{about}"',
-                  '  generationTool="lvca-cosim models/build.py"', '  variableNamingConvention="structured">',
-                  "", "  <CoSimulation", f'    modelIdentifier="{LVCA}"',
-                  '    canHandleVariableCommunicationStepSize="true"',
-                  '    canBeInstantiatedOnlyOncePerProcess="false"', '    canGetAndSetFMUState="true"',
-                  '    canSerializeFMUState="true"', '    providesDirectionalDerivatives="false"',
-                  '    providesAdjointDerivatives="false"', '    maxOutputDerivativeOrder="0"',
-                  '    hasEventMode="false"', '    providesIntermediateUpdate="false"',
-                  '    canReturnEarlyAfterIntermediateUpdate="false"/>', "", "  <UnitDefinitions>", units,
-                  "  </UnitDefinitions>", "", "  <LogCategories>",
-                  '    <Category name="logStatusError" description="Errors: the call returned fmi3Error; '
-                  'the message says why"/>', "  </LogCategories>", "",
-                  '  <DefaultExperiment startTime="0" stopTime="10" stepSize="0.01"/>', "",
-                  "  <ModelVariables>"]
-        for r in rows:
-            attributes = f'name="{r.name}" valueReference="{r.vr}" causality="{r.meta.causality}"'
-            if r.meta.causality == "parameter":
-                attributes += ' variability="fixed" initial="exact"'
-            else:
-                attributes += ' variability="continuous"'
-            if r.meta.causality == "output":
-                attributes += ' initial="calculated"'
-            if r.meta.start is not None:
-                attributes += f' start="{_number(r.meta.start)}"'
-            lines += [f'    <Float64 {attributes} unit="{r.meta.unit}"',
-                      f'      description="{_xml(r.meta.description.format(i=r.robot))}"/>']
-        lines += ["  </ModelVariables>", "", "  <ModelStructure>"]
-        for kind, initial in (("Output", False), ("InitialUnknown", True)):
-            lines += [f'    <{kind} valueReference="{o.vr}" dependencies="'
-                      + " ".join(str(d.vr) for d in _lvca_dependencies(rows, o, initial)) + '"/>'
-                      for o in outputs]
-        lines += ["  </ModelStructure>", "", "</fmiModelDescription>"]
-    return "\n".join(lines) + "\n"
-
-
-def _write_if_changed(path: Path, text: str) -> None:
-    if not path.is_file() or path.read_text() != text:
-        path.write_text(text)
-
-
-def _lvca_name(n_robots: int, circles: int, segments: int) -> str:
-    """LVCA for the defaults, LVCA_<n> for another robot count, LVCA_<n>_c<C>_s<S> for another capacity."""
-    if (circles, segments) != (LVCA_DEFAULT_CIRCLES, LVCA_DEFAULT_SEGMENTS):
-        return f"{LVCA}_{n_robots}_c{circles}_s{segments}"
-    return LVCA if n_robots == LVCA_DEFAULT_ROBOTS else f"{LVCA}_{n_robots}"
-
-
-def lvca_model_dir(n_robots: int, out_dir: Path, circles: int = LVCA_DEFAULT_CIRCLES,
-                   segments: int = LVCA_DEFAULT_SEGMENTS) -> Path:
-    """The model folder of the LVCA FMU for ``n_robots`` and room for ``circles`` and ``segments``
-    obstacles: models/LVCA/ for the defaults, else a generated copy under
-    ``<out_dir>/.lvca/<name>/LVCA/`` (rewritten only when it changed)."""
-    name = _lvca_name(n_robots, circles, segments)
-    if name == LVCA:
-        return MODELS_DIR / LVCA
-    key = str(n_robots) if name == f"{LVCA}_{n_robots}" else name.removeprefix(f"{LVCA}_")
-    folder = Path(out_dir) / ".lvca" / key / LVCA
-    folder.mkdir(parents=True, exist_ok=True)
-    _write_if_changed(folder / "config.h", lvca_config(n_robots, circles, segments))
-    for name in ("model.c", "buildDescription.xml"):
-        _write_if_changed(folder / name, (MODELS_DIR / LVCA / name).read_text())
-    for version in FMI_VERSIONS:
-        _write_if_changed(folder / f"FMI{version}.xml", lvca_description(n_robots, version, circles, segments))
-    return folder
-
+# ---- the LVCA filter FMU: its targets (models/lvca_fmu.py says what it is) -------------
 
 def lvca_fmu_path(fmi_version: int = 2, n_robots: int = LVCA_DEFAULT_ROBOTS, *,
                   out_dir: Path | None = None, circles: int = LVCA_DEFAULT_CIRCLES,
@@ -572,7 +243,7 @@ def lvca_fmu_path(fmi_version: int = 2, n_robots: int = LVCA_DEFAULT_ROBOTS, *,
     ``LVCA_<n>.fmu`` for another number of robots, ``LVCA_<n>_c<C>_s<S>.fmu`` for another capacity."""
     if fmi_version not in FMI_VERSIONS:
         raise ValueError(f"fmi_version = {fmi_version!r}: must be one of {FMI_VERSIONS}")
-    return (out_dir or output_dir()) / f"{fmi_version}.0" / f"{_lvca_name(n_robots, circles, segments)}.fmu"
+    return (out_dir or output_dir()) / f"{fmi_version}.0" / f"{lvca_name(n_robots, circles, segments)}.fmu"
 
 
 def lvca_targets(n_robots: int = LVCA_DEFAULT_ROBOTS, out_dir: Path | None = None, *,
@@ -580,73 +251,13 @@ def lvca_targets(n_robots: int = LVCA_DEFAULT_ROBOTS, out_dir: Path | None = Non
     """The FMI 2.0 and 3.0 targets of the LVCA FMU for ``n_robots`` and room for ``circles`` and
     ``segments`` obstacles, with the kernel's sources."""
     out = Path(out_dir or output_dir())
-    kernel = tuple((name, KERNEL_DIR / name) for name in _KERNEL)
-    missing = [str(path) for _, path in kernel if not path.is_file()]
-    if missing:
-        raise BuildError(f"the LVCA FMU needs the kernel sources {', '.join(missing)}")
+    kernel = kernel_sources()
     return [replace(t, fmu=lvca_fmu_path(t.fmi_version, n_robots, out_dir=out, circles=circles, segments=segments),
                     sources=t.sources + kernel)
             for t in model_targets(lvca_model_dir(n_robots, out, circles, segments), out)]
 
 
-def _lvca_problems(folder: Path) -> list[str]:
-    """Where the LVCA folder's descriptions differ from those generated from its config.h."""
-    config = (folder / "config.h").read_text()
-    n, circles, segments = (_define(config, key) for key in ("N_ROBOTS", "N_CIRCLES", "N_SEGMENTS"))
-    if None in (n, circles, segments):
-        return [f"{_relative(folder)}/config.h: N_ROBOTS, N_CIRCLES or N_SEGMENTS is not defined"]
-    return [f"{_relative(folder)}/FMI{v}.xml differs from the description generated from config.h; "
-            "regenerate it with `python -m models.build --lvca-descriptions`"
-            for v in FMI_VERSIONS
-            if not (folder / f"FMI{v}.xml").is_file()
-            or (folder / f"FMI{v}.xml").read_text() != lvca_description(n, v, circles, segments)]
-
-
 # ---- consistency of config.h and the descriptions ---------------------------
-
-_ENUM_ENTRY = re.compile(r"^\s*vr_(\w+)\s*=\s*(\d+)\s*,", re.MULTILINE)
-_TOKEN = re.compile(r'#define\s+INSTANTIATION_TOKEN\s+"([^"]+)"')
-_IDENTIFIER = re.compile(r"#define\s+MODEL_IDENTIFIER\s+(\w+)")
-
-
-_ROBOT_FIELD = re.compile(r"^\s*ro_(\w+)\s*=\s*(\d+)\s*,?", re.MULTILINE)
-
-
-def _define(text: str, name: str) -> int | None:
-    found = re.search(rf"#define\s+{name}\s+(\d+)", text)
-    return int(found.group(1)) if found else None
-
-
-def config_value_references(model: str, folder: Path | None = None) -> dict[str, int]:
-    """``{name: value reference}`` from the ``vr_<name> = <n>,`` entries of config.h.
-
-    A config.h with per-robot blocks (``N_ROBOTS``, ``ROBOT_BASE``,
-    ``ROBOT_STRIDE`` and ``ro_<field> = <k>,`` entries, as models/LVCA has)
-    also gives ``robot<i>.<field>`` = ROBOT_BASE + ROBOT_STRIDE (i - 1) + k
-    for i = 1..N_ROBOTS.
-    """
-    text = ((folder or MODELS_DIR / model) / "config.h").read_text()
-    result = {name: int(vr) for name, vr in _ENUM_ENTRY.findall(text)}
-    n, base, stride = (_define(text, key) for key in ("N_ROBOTS", "ROBOT_BASE", "ROBOT_STRIDE"))
-    if None not in (n, base, stride):
-        for i in range(1, n + 1):
-            for field, k in _ROBOT_FIELD.findall(text):
-                result[f"robot{i}.{field}"] = base + stride * (i - 1) + int(k)
-    obstacles = _lvca_obstacle_layout(text)
-    result |= obstacles["counts"]
-    for kind in ("circle", "segment"):
-        result |= {f"{kind}{i}.{field}": vr for (i, field), vr in obstacles[kind].items()}
-    return result
-
-
-def description_value_references(description: Path) -> list[tuple[str, int]]:
-    """``[(name, value reference)]`` in the order of ModelVariables."""
-    root = ET.parse(description).getroot()
-    variables = root.find("ModelVariables")
-    if variables is None:
-        return []
-    return [(v.get("name"), int(v.get("valueReference"))) for v in variables]
-
 
 def check_model(model: str, folder: Path | None = None,
                 versions: tuple[int, ...] = FMI_VERSIONS) -> list[str]:
@@ -657,8 +268,8 @@ def check_model(model: str, folder: Path | None = None,
     config = (folder / "config.h").read_text()
     problems: list[str] = []
     enum = config_value_references(model, folder)
-    token = _TOKEN.search(config)
-    identifier = _IDENTIFIER.search(config)
+    token = TOKEN.search(config)
+    identifier = IDENTIFIER.search(config)
     if identifier is None or identifier.group(1) != model:
         problems.append(f"{where}/config.h: MODEL_IDENTIFIER must be {model}")
     for version in versions:
@@ -694,7 +305,7 @@ def check_model(model: str, folder: Path | None = None,
     else:
         problems.append(f"{where}/buildDescription.xml is missing (needed for FMI 3.0)")
     if model == LVCA:
-        problems += _lvca_problems(folder)
+        problems += lvca_problems(folder, where)
     return problems
 
 
@@ -851,7 +462,7 @@ def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None 
     """
     built: list[Path] = []
     all_targets = targets(out_dir)
-    if _lvca_name(lvca_robots, lvca_circles, lvca_segments) != LVCA:
+    if lvca_name(lvca_robots, lvca_circles, lvca_segments) != LVCA:
         all_targets += lvca_targets(lvca_robots, out_dir, circles=lvca_circles, segments=lvca_segments)
     with _build_lock(all_targets[0].fmu.parent.parent if all_targets else output_dir()):
         for target in all_targets:
@@ -942,7 +553,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.reference:
             from models import reference
             for model in reference.SCHEDULES:  # the LVCA FMU has no reference run
-                path = reference.write_reference(model)
+                path = reference.write_reference(model, fmu_path(model, 2))
                 if not args.quiet:
                     print(f"wrote {_relative(path)}")
     except BuildError as error:

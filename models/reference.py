@@ -3,8 +3,10 @@
 The reference run drives an FMU with a fixed piecewise-constant input schedule
 on a fixed time grid and records every output. ``python -m models.build
 --reference`` rewrites the file; the tests compare fresh runs of both FMUs
-against it with :func:`compare`, the one tolerance-based comparison used for
-every reference result.
+against it within :data:`ATOL` and :data:`RTOL`, with the project's one
+comparison of signal traces, ``orchestrator.regress.departures`` (the check of
+``lvca regress``). This module only runs an FMU and reads and writes the file:
+it imports :mod:`models.config` and fmpy, not the build, which imports it.
 
 CSV layout: a header line, then one row per communication point
 ``t_k = k*step`` (s). The input columns hold the inputs applied over
@@ -21,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from models.build import MODELS_DIR, ensure_built, fmu_path
+from models.config import MODELS_DIR
 
 
 @dataclass(frozen=True)
@@ -89,9 +91,10 @@ KINEMATIC_LAG_SCHEDULE = Schedule(
 
 SCHEDULES = {"Unicycle": UNICYCLE_SCHEDULE, "KinematicLag": KINEMATIC_LAG_SCHEDULE}
 
-#: Tolerance of the regression check: loose enough for another compiler or
-#: libm (last-bit differences in sin/cos), tight enough to catch any change of
-#: the model.
+#: Tolerance of a fresh run against the reference (a row departs when
+#: ``|run - reference| > ATOL + RTOL |reference|``): loose enough for another
+#: compiler or libm (last-bit differences in sin/cos), tight enough to catch any
+#: change of the model.
 RTOL = 1e-9
 ATOL = 1e-9
 
@@ -185,52 +188,15 @@ def read_csv(path: Path) -> dict[str, np.ndarray]:
     return {name: data[:, i] for i, name in enumerate(header)}
 
 
-def write_reference(model: str = "Unicycle") -> Path:
-    """Regenerate ``models/<model>/<model>_out.csv`` from the FMI 2.0 FMU."""
+def write_reference(model: str, fmu: Path) -> Path:
+    """Regenerate ``models/<model>/<model>_out.csv`` from ``fmu``, the model's built FMI 2.0 FMU
+    (``python -m models.build --reference`` builds it first)."""
     from fmpy import read_model_description
 
     if model not in SCHEDULES:
         raise ValueError(f"model = {model!r} has no reference schedule; add one to "
                          f"models.reference.SCHEDULES (known: {', '.join(SCHEDULES)})")
-    ensure_built()
     path = reference_path(model)
-    fmu = fmu_path(model, 2)
     inputs, _ = model_signals(read_model_description(str(fmu)))
     write_csv(path, simulate(fmu, SCHEDULES[model]), inputs)
     return path
-
-
-def compare(result: dict[str, np.ndarray], reference: dict[str, np.ndarray],
-            rtol: float = RTOL, atol: float = ATOL,
-            tolerances: dict[str, tuple[float, float]] | None = None) -> list[str]:
-    """Every column where ``result`` leaves ``|a - b| <= atol + rtol*|b|``, as messages.
-
-    The one comparison helper of the project, for model references and run
-    regressions alike. ``tolerances`` maps a column name, or its last dotted part
-    (``"x"`` for ``"robot1.x"``), to its own ``(atol, rtol)``. Each message names
-    the column, the first time it departs, by how much, and the largest
-    difference. An empty list means the result matches the reference.
-    """
-    tolerances = tolerances or {}
-    problems = []
-    times = reference.get("time")
-    for name, expected in reference.items():
-        if name not in result:
-            problems.append(f"{name}: missing from the result")
-            continue
-        actual = np.asarray(result[name])
-        if actual.shape != expected.shape:
-            problems.append(f"{name}: {actual.shape[0]} rows, the reference has {expected.shape[0]}")
-            continue
-        a_tol, r_tol = tolerances.get(name, tolerances.get(name.rsplit(".", 1)[-1], (atol, rtol)))
-        error = np.abs(actual - expected)
-        # NaN on either side counts as a departure unless both are NaN
-        bad = ~(error <= a_tol + r_tol * np.abs(expected)) & ~(np.isnan(actual) & np.isnan(expected))
-        if bad.any():
-            first = int(np.argmax(bad))
-            k = int(np.nanargmax(np.where(bad, error, -np.inf)))
-            when = (lambda i: f"at time {times[i]:g} s") if times is not None else (lambda i: f"in row {i}")
-            problems.append(f"{name}: {int(bad.sum())} rows outside atol={a_tol:g}, rtol={r_tol:g}; "
-                            f"first departs {when(first)} by {error[first]:.3g}; "
-                            f"largest difference {error[k]:.3g} {when(k)}")
-    return problems
