@@ -13,6 +13,7 @@ from fmpy import extract
 from fmpy.build import build_platform_binary
 
 from models import build, reference
+from orchestrator.regress import departures
 
 from _plant_helpers import Plant, Run, cleanup_unzipped, simulate
 
@@ -190,12 +191,13 @@ def test_reference_file_matches_its_schedule():
 def test_reference_regression(fmi_version):
     ref = reference.read_csv(reference.reference_path("Unicycle"))
     result = reference.simulate(build.fmu_path("Unicycle", fmi_version), reference.UNICYCLE_SCHEDULE)
-    assert reference.compare(result, ref) == []
+    assert departures(result, ref, lambda column: (reference.ATOL, reference.RTOL)) == ([], [])
 
 
 def test_compare_reports_a_difference():
     ref = reference.read_csv(reference.reference_path("Unicycle"))
     changed = {k: v.copy() for k, v in ref.items()}
     changed["v"][500] += 1e-6
-    problems = reference.compare(changed, ref)
-    assert len(problems) == 1 and problems[0].startswith("v: 1 rows") and "at time 5 s" in problems[0]
+    found, problems = departures(changed, ref, lambda column: (reference.ATOL, reference.RTOL))
+    assert problems == [] and [(d.column, d.rows, d.first_time) for d in found] == [("v", 1, 5.0)]
+    assert str(found[0]).startswith("v: 1 of 1001 rows") and "first departs at t = 5 s" in str(found[0])

@@ -42,6 +42,7 @@ from scipy.integrate import solve_ivp
 
 from models import reference as model_reference
 from models.build import check_model, config_value_references, ensure_built, fmu_path
+from orchestrator.regress import departures
 
 from _plant_helpers import Plant, cleanup_unzipped, description
 
@@ -469,7 +470,7 @@ def test_reference_file_matches_its_schedule():
 def test_reference_regression(fmi_version):
     ref = model_reference.read_csv(model_reference.reference_path(MODEL))
     result = model_reference.simulate(fmu_path(MODEL, fmi_version), model_reference.KINEMATIC_LAG_SCHEDULE)
-    assert model_reference.compare(result, ref) == []
+    assert departures(result, ref, lambda column: (model_reference.ATOL, model_reference.RTOL)) == ([], [])
 
 
 def test_a_schedule_for_other_inputs_is_refused():

@@ -1,9 +1,11 @@
 """Where a run departs from its reference: per signal, the first departure, the largest, how often.
 
-The test is that of :func:`models.reference.compare`: a row departs when
+The project's one comparison of signal traces: that of ``lvca regress``, and of
+the tests that hold a plant FMU to its reference result
+(``models/<Model>/<Model>_out.csv``, :mod:`models.reference`). A row departs when
 ``|run - reference| > atol + rtol * |reference|``, NaN on one side only
-counting as a departure. Here each departure is a record, so that a failure can
-be summed up in one line (how many signals, the worst, when it began).
+counting as a departure. Each departure is a record, so that a failure can be
+summed up in one line (how many signals, the worst, when it began).
 """
 from __future__ import annotations
 
