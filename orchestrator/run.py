@@ -25,7 +25,6 @@ to the last write, and a summary that says so. See
 """
 from __future__ import annotations
 
-import os
 import sys
 import time
 from dataclasses import asdict
@@ -40,6 +39,7 @@ from .delays import wire_blocks
 from .errors import FMUError, OutputError, Terminated
 from .fastcall import FMUFleet
 from .fmu import FMUCache, FMUPlant, mapping_warnings, once_per_process
+from .fmu.paths import portable_path
 from .fmu.ports import listing
 from .isolation import IsolatedPlants, plan
 from .master import Interrupted, Master, ProgressCallback, RunResult
@@ -48,7 +48,6 @@ from .output import Recorder, RunFolder, read_signals, status_of
 from .output.folder import BYTES_PER_VALUE, run_file
 from .output.recorder import FLUSH_EVERY
 from .scenario import Scenario, toml_value
-from .scenario.fmus import FMUS_PLACEHOLDER, fmus_folder
 from .scenario.keys import TOP_KEYS
 from .scenario.world import world_toml
 from .summary import SummaryBuilder, finish, header
@@ -294,30 +293,12 @@ def _describe(master: Master, recorder: Recorder) -> str:
     return f"unit {unit.name!r} ({call}) at t = {t:.6g} s"
 
 
-def _portable(path: Path, folder: Path | None) -> str:
-    """How a replay.toml in ``folder`` names the file ``path``: ``{fmus}/...`` when it is one of
-    the project's own FMUs (so it replays wherever they are built), else relative to ``folder``
-    (so a run folder moved with the files beside it replays; docs/export.md). Absolute when
-    ``folder`` is None or no relative path exists (another drive)."""
-    path = Path(path).resolve()
-    try:
-        return FMUS_PLACEHOLDER + "/" + path.relative_to(fmus_folder().resolve()).as_posix()
-    except ValueError:
-        pass
-    if folder is None:
-        return str(path)
-    try:
-        return Path(os.path.relpath(path, Path(folder).resolve())).as_posix()
-    except ValueError:  # Windows: no relative path between two drives
-        return str(path)
-
-
 def replay_toml(scenario: Scenario, folder: Path | None = None) -> str:
     """The scenario with each operator replaced by the commands this run recorded, for a
     replay.toml in ``folder`` (the run folder): its FMUs and filter.braking are named by
-    ``{fmus}`` or relative to ``folder`` (:func:`_portable`), its commands as
+    ``{fmus}`` or relative to ``folder`` (:func:`.fmu.paths.portable_path`), its commands as
     ``commands/<robot>.csv``, so that the folder replays wherever it is moved."""
-    lines = [f"# Replays the run of {_portable(scenario.path, folder)!r} from commands/<robot>.csv", ""]
+    lines = [f"# Replays the run of {portable_path(scenario.path, folder)!r} from commands/<robot>.csv", ""]
     top = {
         "name": scenario.name + "_replay", "h": scenario.h, "t_end": scenario.t_end,
         "start_delay": scenario.start_delay, "delay": scenario.delay,
@@ -331,13 +312,13 @@ def replay_toml(scenario: Scenario, folder: Path | None = None) -> str:
     # every filter key, so that a replay of any method (NH-ORCA's keys too) is the same run;
     # site only when it is not the default, so that old replays stay byte-identical
     braking = scenario.filter.braking  # "auto", or the analysis.json it read
-    braking = braking if isinstance(braking, str) else _portable(braking, folder)
+    braking = braking if isinstance(braking, str) else portable_path(braking, folder)
     lines += ["", "[filter]"] + [f"{k} = {toml_value(braking if k == 'braking' else v)}"
                                  for k, v in asdict(scenario.filter).items()
                                  if (k != "site" or v != "robot") and k != "braking_model"]
     for r in scenario.robots:
         lines += ["", "[[robots]]", f"name = {toml_value(r.name)}",
-                  f"fmu = {toml_value(_portable(r.plant.fmu, folder))}",
+                  f"fmu = {toml_value(portable_path(r.plant.fmu, folder))}",
                   f"safety_radius = {toml_value(r.safety_radius)}", f"footprint_radius = {toml_value(r.footprint_radius)}",
                   f"v_max = {toml_value(r.v_max)}"]
         if r.goal is not None:

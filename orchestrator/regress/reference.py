@@ -13,14 +13,14 @@ from __future__ import annotations
 import difflib
 import hashlib
 import json
-import os
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
 from ..output import read_signals
-from ..scenario import Scenario, fmus_folder
+from ..fmu.paths import portable_path
+from ..scenario import Scenario
 
 PROJECT = Path(__file__).resolve().parents[2]
 #: the built-in cases, examples of regression tests of the shipped scenarios
@@ -59,21 +59,11 @@ def sha256(path: Path) -> str:
     return digest.hexdigest()
 
 
-def fmu_key(fmu: Path, scenario_dir: Path) -> str:
-    """An FMU's name in metadata.json, the same on every machine: ``{fmus}/...`` for the project's
-    own FMUs, else relative to the scenario's folder."""
-    fmu = Path(fmu).resolve()
-    try:
-        return "{fmus}/" + fmu.relative_to(Path(fmus_folder()).resolve()).as_posix()
-    except ValueError:
-        return Path(os.path.relpath(fmu, scenario_dir.resolve())).as_posix()
-
-
 def metadata(scenario: Scenario, stride: int) -> dict:
     """What a reference is computed from: the scenario's and every FMU's SHA-256, h, t_end, stride."""
     fmus: dict[str, dict] = {}
     for r in scenario.robots:
-        key = fmu_key(r.plant.fmu, Path(scenario.path).parent)
+        key = portable_path(r.plant.fmu, Path(scenario.path).parent)
         if key not in fmus:
             fmus[key] = {"sha256": sha256(r.plant.fmu), "robots": []}
         fmus[key]["robots"].append(r.name)
