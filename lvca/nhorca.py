@@ -44,8 +44,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .orca import (HalfPlanes, _det, _obstacle_arrays, _obstacle_lines, _wrap, _xy_array, lp2_disc,
-                   lp3_min_violation, orca_half_planes)
+# lvca.orca's public names only: what the two methods share is part of its interface
+from .orca import (ZERO_SPEED, HalfPlanes, det, lp2_disc, lp3_min_violation, obstacle_arrays, obstacle_lines,
+                   orca_half_planes, wrap_angle, xy_array)
 
 __all__ = [
     "AHVPolygon",
@@ -59,9 +60,6 @@ __all__ = [
     "turn_time",
 ]
 
-# Speeds (m/s) below this are "no velocity": atan2 of rounding noise would be an
-# arbitrary heading (as lvca.orca.heading_tracking).
-_ZERO_SPEED = 1e-9
 # Vertices of P^AHV: its boundary sampled every 5 degrees.
 POLYGON_SAMPLES = 72
 # Directions at which the polygon is checked to lie inside the trackable set.
@@ -140,7 +138,7 @@ class AHVPolygon:
         """Whether world-frame ``velocity`` (m/s) lies in the polygon (violation <= ``tol``)."""
         p, d = self.lines_at(heading, reverse)
         v = np.asarray(velocity, dtype=float)
-        return bool((_det(d, p - v) <= tol).all())
+        return bool((det(d, p - v) <= tol).all())
 
 
 def _radial_extent(points, directions, angles):
@@ -207,12 +205,12 @@ def tracking_commands(velocity_xy, theta, reverse, T, omega_max, v_max):
         v = +-V (theta_H/2)/tan(theta_H/2) (m/s, the sign of the driving direction),
         omega = theta_H / T_i (rad/s); both 0 where |u| < 1e-9 m/s.
     """
-    u = _xy_array("velocity_xy", velocity_xy)
+    u = xy_array("velocity_xy", velocity_xy)
     back = np.asarray(reverse, dtype=bool)
     heading = np.asarray(theta, dtype=float) + np.where(back, np.pi, 0.0)
     speed = np.hypot(u[:, 0], u[:, 1])
-    moving = speed >= _ZERO_SPEED
-    theta_h = _wrap(np.arctan2(u[:, 1], u[:, 0]) - heading)
+    moving = speed >= ZERO_SPEED
+    theta_h = wrap_angle(np.arctan2(u[:, 1], u[:, 0]) - heading)
     omega = np.where(moving, theta_h / turn_time(theta_h, T, omega_max), 0.0)
     v = np.where(moving, np.minimum(speed * arc_speed_factor(theta_h), v_max), 0.0)
     return np.where(back, -v, v), np.clip(omega, -omega_max, omega_max)
@@ -273,10 +271,10 @@ def nh_orca_velocities(positions, velocities, preferred, headings, reverse, radi
         Static circles and segments: lvca.orca's obstacle half-planes (full
         responsibility) for the enlarged radii, hard like P^AHV's lines.
     """
-    pos = _xy_array("positions", positions)
+    pos = xy_array("positions", positions)
     n = pos.shape[0]
-    vel = _xy_array("velocities", velocities, "positions", pos.shape)
-    pref = _xy_array("preferred", preferred, "positions", pos.shape)
+    vel = xy_array("velocities", velocities, "positions", pos.shape)
+    pref = xy_array("preferred", preferred, "positions", pos.shape)
     heading = np.asarray(headings, dtype=float)
     back = np.asarray(reverse, dtype=bool)
     r = np.asarray(radius, dtype=float) + float(epsilon)
@@ -289,8 +287,8 @@ def nh_orca_velocities(positions, velocities, preferred, headings, reverse, radi
                                           r[i_idx] + r[j_idx], inv_tau, 1.0 / float(time_step),
                                           np.sign(j_idx - i_idx).astype(float))
     dist = np.hypot(rel_position[:, 0], rel_position[:, 1])
-    circles, segments = _obstacle_arrays(obstacles)
-    obstacle_points, obstacle_directions, obstacle_relevant = _obstacle_lines(
+    circles, segments = obstacle_arrays(obstacles)
+    obstacle_points, obstacle_directions, obstacle_relevant = obstacle_lines(
         pos, vel, r, vmax, circles, segments, inv_tau, 1.0 / float(time_step))
 
     out = np.zeros((n, 2))

@@ -14,7 +14,7 @@ from scipy.optimize import linprog, minimize
 
 import orchestrator as oc
 from lvca import nhorca
-from lvca.orca import _det
+from lvca.orca import det
 from models import build
 from orchestrator.avoidance import NHORCABlock
 from orchestrator.cli import DEFAULT_SCENARIO, main
@@ -144,7 +144,7 @@ def test_the_chosen_velocity_is_optimal_inside_the_polygon_and_the_half_planes_o
             u = res.velocities[i]
             hp = res.half_planes[i]
             hard_p, hard_d = poly.lines_at(theta[i], bool(reverse[i]))
-            assert (_det(hard_d, hard_p - u) <= 1e-9).all()  # always trackable
+            assert (det(hard_d, hard_p - u) <= 1e-9).all()  # always trackable
             soft = hp.violation(u)
             normal = np.column_stack([hp.directions[:, 1], -hp.directions[:, 0]])
             offset = (normal * hp.points).sum(axis=1)
@@ -214,7 +214,7 @@ def test_static_obstacles_are_hard_like_the_polygon():
         for i in range(n):
             u, hp = res.velocities[i], res.half_planes[i]
             hard_p, hard_d = poly.lines_at(theta[i], bool(reverse[i]))
-            assert (_det(hard_d, hard_p - u) <= 1e-9).all()
+            assert (det(hard_d, hard_p - u) <= 1e-9).all()
             obstacle = hp.neighbours < 0
             viol = hp.violation(u)
             if not res.fallback[i]:

@@ -766,7 +766,7 @@ int orca_solve(int n, const double *positions, const double *velocities,
         }
         sort_candidates(cand, count, ws->cand_tmp);
 
-        /* the obstacles' half-planes (_obstacle_lines), then theirs */
+        /* the obstacles' half-planes (obstacle_lines), then theirs */
         int64_t first = ws->planes;
         if (!reserve_planes(ws, first + n_obstacles + count))
             return ORCA_ERR_NOMEM;

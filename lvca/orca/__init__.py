@@ -38,35 +38,46 @@ nothing of FMI or the orchestrator. Its modules: ``halfplanes`` (agent pairs),
 ``obstacles`` (static obstacles), ``lp`` (the linear programs), ``reference`` (the
 numpy reference), ``tracking`` (heading tracking), ``records``, ``checks`` and
 ``vectors``; ``orca_velocities`` (the C kernel's wrapper) is here.
+
+NH-ORCA (``lvca.nhorca``) builds on the same pieces, by their public names: the
+half-planes (``orca_half_planes``, ``obstacle_arrays``, ``obstacle_lines``,
+``HalfPlanes``), the linear programs (``lp2_disc``, ``lp3_min_violation``), the input
+check ``xy_array``, ``det``, ``wrap_angle`` and ``ZERO_SPEED``.
 """
 from __future__ import annotations
 
 from .. import _orca
 
-# The private names are re-exported: lvca.nhorca, the tests and bench import them from lvca.orca.
+# The private names are re-exported for the tests (the kernel's constants, the pruning rules);
+# what lvca.nhorca shares with ORCA has public names, in __all__.
 # ruff: noqa: F401
-from .checks import _check_finite_rows, _checked, _per_robot, _xy_array
+from .checks import _check_finite_rows, _checked, _per_robot, xy_array
 from .halfplanes import _ignorable_pairs, orca_half_planes
 from .lp import _FEASIBILITY_SLACK, _PARALLEL, lp1_on_line, lp2_disc, lp3_min_violation, solve_lines
-from .obstacles import (_ignorable_obstacles, _obstacle_arrays, _obstacle_lines, _segment_foot,
-                        segment_half_planes)
+from .obstacles import _ignorable_obstacles, _segment_foot, obstacle_arrays, obstacle_lines, segment_half_planes
 from .records import HalfPlanes, OrcaDiagnostics
 from .reference import orca_velocities_reference
-from .tracking import _ZERO_SPEED, heading_tracking
-from .vectors import _det, _dot, _violation, _wrap
+from .tracking import ZERO_SPEED, heading_tracking
+from .vectors import _dot, _violation, det, wrap_angle
 
 __all__ = [
+    "ZERO_SPEED",
     "HalfPlanes",
     "OrcaDiagnostics",
+    "det",
     "heading_tracking",
     "lp1_on_line",
     "lp2_disc",
     "lp3_min_violation",
+    "obstacle_arrays",
+    "obstacle_lines",
     "orca_half_planes",
     "orca_velocities",
     "orca_velocities_reference",
     "segment_half_planes",
     "solve_lines",
+    "wrap_angle",
+    "xy_array",
 ]
 
 
@@ -131,7 +142,7 @@ def orca_velocities(positions, velocities, preferred, radius, v_max, tau, time_s
     alone leave nothing of the disc, the velocity minimises their largest
     violation and the agents' half-planes are not used (``fallback`` is True).
     """
-    extra = () if obstacles is None else _obstacle_arrays(obstacles)
+    extra = () if obstacles is None else obstacle_arrays(obstacles)
     result = _solve(positions, velocities, preferred, radius, v_max, tau, time_step, *extra)
     if result is None:
         # Not the fast kind of input, or a bad value: convert and check here.

@@ -18,7 +18,13 @@ def _check_finite_rows(name, array):
         raise InputError(f"{name}[{i}] (robot {i}) is not finite: {array[i].tolist()}")
 
 
-def _xy_array(name, value, reference_name=None, reference_shape=None):
+def xy_array(name, value, reference_name=None, reference_shape=None):
+    """``value`` (positions in m or velocities in m/s, one row a robot) as a finite float
+    array of shape (n, 2), or of ``reference_shape``, the shape of ``reference_name``.
+
+    Raises an InputError naming ``name``: a wrong shape (with both shapes), or the first
+    robot whose row is not finite.
+    """
     array = np.asarray(value, dtype=float)
     if reference_shape is None:
         if array.ndim != 2 or array.shape[1] != 2:
@@ -60,10 +66,10 @@ def _checked(positions, velocities, preferred, radius, v_max, tau, time_step):
 
     Raises the InputError that ``orca_velocities`` documents.
     """
-    pos = _xy_array("positions", positions)
+    pos = xy_array("positions", positions)
     shape = pos.shape
-    vel = _xy_array("velocities", velocities, "positions", shape)
-    pref = _xy_array("preferred", preferred, "positions", shape)
+    vel = xy_array("velocities", velocities, "positions", shape)
+    pref = xy_array("preferred", preferred, "positions", shape)
     n = shape[0]
     r = _per_robot("radius", radius, n, "positions", shape, "m", ">0")
     vmax = _per_robot("v_max", v_max, n, "positions", shape, "m/s", ">=0")

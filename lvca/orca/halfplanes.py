@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .vectors import _det, _dot
+from .vectors import _dot, det
 
 
 def orca_half_planes(rel_position, rel_velocity, velocity, combined_radius,
@@ -81,7 +81,7 @@ def orca_half_planes(rel_position, rel_velocity, velocity, combined_radius,
         Rl = R[on_legs]
         dl = dist_sq[on_legs]
         leg = np.sqrt(dl - Rl * Rl)
-        left = _det(pl, w[on_legs]) > 0.0
+        left = det(pl, w[on_legs]) > 0.0
         # Project on left leg: p turned counter-clockwise by asin(R/|p|), pointing
         # away from the apex, so the cone lies on its right.
         left_dir = np.column_stack((pl[:, 0] * leg - pl[:, 1] * Rl,

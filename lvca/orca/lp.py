@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .vectors import _det, _violation
+from .vectors import _violation, det
 
 # |sin| of the angle between two line directions below which they count as
 # parallel: their crossing point would be ill-conditioned.
@@ -55,8 +55,8 @@ def lp1_on_line(points, directions, line, radius, target, optimise_direction=Fal
 
     if line > 0:
         # Along p + t d, line j's margin is a + t b.
-        a = _det(directions[:line], p - points[:line])
-        b = _det(directions[:line], d[None, :])
+        a = det(directions[:line], p - points[:line])
+        b = det(directions[:line], d[None, :])
         parallel = np.abs(b) <= _PARALLEL
         if np.any(a[parallel] < -_FEASIBILITY_SLACK):
             # A parallel line j excludes the whole line.
@@ -174,12 +174,12 @@ def lp3_min_violation(points, directions, first_failed, radius, velocity, hard=0
     for i in range(first_failed, points.shape[0]):
         p_i = points[i]
         d_i = directions[i]
-        if _det(d_i, p_i - velocity) <= worst:
+        if det(d_i, p_i - velocity) <= worst:
             continue
         # viol_i(v) - viol_j(v) = c + det(g, v) with g = d_j - d_i: the set where
         # line j is violated no more than line i is a half-plane with direction g.
         g = directions[hard:i] - d_i
-        c = _det(d_i, p_i) - _det(directions[hard:i], points[hard:i])
+        c = det(d_i, p_i) - det(directions[hard:i], points[hard:i])
         g_len = np.hypot(g[:, 0], g[:, 1])
         # Same direction: the difference is a constant, already positive here.
         keep = g_len > _PARALLEL
@@ -196,7 +196,7 @@ def lp3_min_violation(points, directions, first_failed, radius, velocity, hard=0
             velocity = candidate
         # else: rounding made the (non-empty) program look infeasible; keep the
         # previous velocity.
-        worst = float(_det(d_i, p_i - velocity))
+        worst = float(det(d_i, p_i - velocity))
     return velocity, worst
 
 

@@ -8,7 +8,7 @@ import numpy as np
 from ..errors import InputError
 from ..obstacles import Obstacles
 from .halfplanes import orca_half_planes
-from .vectors import _det, _dot
+from .vectors import _dot, det
 
 
 def _segment_foot(rel_a, rel_b):
@@ -109,16 +109,16 @@ def segment_half_planes(rel_a, rel_b, velocity, radius, inv_tau, inv_time_step):
             left_a, right_a = tangents(af)
             left_b, right_b = tangents(bf)
             # The capsule's legs: the outermost of the two discs' tangents.
-            from_a = (_det(left_b, left_a) >= 0.0)[:, None]
+            from_a = (det(left_b, left_a) >= 0.0)[:, None]
             d_left, c_left = np.where(from_a, left_a, left_b), np.where(from_a, A, B)
-            from_a = (_det(right_a, right_b) >= 0.0)[:, None]
+            from_a = (det(right_a, right_b) >= 0.0)[:, None]
             d_right, c_right = np.where(from_a, right_a, right_b), np.where(from_a, A, B)
             m_left = np.column_stack((-d_left[:, 1], d_left[:, 0]))
             m_right = np.column_stack((d_right[:, 1], -d_right[:, 0]))
 
             def in_cone(nu):
                 # outward normals of the boundary between the legs: from m_left to m_right
-                return (_det(m_left, nu) >= 0.0) & (_det(nu, m_right) >= 0.0)
+                return (det(m_left, nu) >= 0.0) & (det(nu, m_right) >= 0.0)
 
             def distance(x):
                 return np.hypot(vf[:, 0] - x[:, 0], vf[:, 1] - x[:, 1])
@@ -168,8 +168,9 @@ def _ignorable_obstacles(dist, combined_radius, speed, v_max, inv_tau):
     return (dist - combined_radius) * inv_tau > v_max + 2.0 * speed
 
 
-def _obstacle_arrays(obstacles):
-    """(circles (k, 3), segments (m, 4)) of an ``lvca.Obstacles`` or None (both empty)."""
+def obstacle_arrays(obstacles):
+    """(circles (k, 3): x, y, radius in m; segments (m, 4): x_a, y_a, x_b, y_b in m) of an
+    ``lvca.Obstacles``, or both empty for None; an InputError for anything else."""
     if obstacles is None:
         return np.zeros((0, 3)), np.zeros((0, 4))
     if not isinstance(obstacles, Obstacles):
@@ -178,11 +179,17 @@ def _obstacle_arrays(obstacles):
     return obstacles.circles, obstacles.segments
 
 
-def _obstacle_lines(pos, vel, r, vmax, circles, segments, inv_tau, inv_time_step):
+def obstacle_lines(pos, vel, r, vmax, circles, segments, inv_tau, inv_time_step):
     """Every (agent, obstacle) half-plane and whether it can bind.
 
-    Returns points, directions (n, k + m, 2) and a mask (n, k + m): circles first,
-    then segments, by index.
+    ``pos`` (n, 2) m, ``vel`` (n, 2) m/s, ``r`` (n,) m and ``vmax`` (n,) m/s are the agents';
+    ``circles``, ``segments`` as :func:`obstacle_arrays` gives them (m); ``inv_tau`` = 1/tau
+    and ``inv_time_step`` = 1/time_step in 1/s (``inv_tau`` 0 for an infinite horizon). The
+    obstacle is at rest and the agent takes full responsibility.
+
+    Returns points (m/s) and unit directions (n, k + m, 2) of the lines, admissible on the
+    left, and a mask (n, k + m) of the pairs that can bind (``_ignorable_obstacles``):
+    circles first, then segments, by index.
     """
     n = pos.shape[0]
     k, m = len(circles), len(segments)

@@ -9,7 +9,7 @@ import numpy as np
 from .checks import _checked
 from .halfplanes import _ignorable_pairs, orca_half_planes
 from .lp import solve_lines
-from .obstacles import _obstacle_arrays, _obstacle_lines
+from .obstacles import obstacle_arrays, obstacle_lines
 from .records import HalfPlanes, OrcaDiagnostics
 
 
@@ -24,7 +24,7 @@ def orca_velocities_reference(positions, velocities, preferred, radius, v_max, t
     ``_ignorable_obstacles`` are dropped; each agent runs ``solve_lines``. Used by
     the tests, not at run time.
     """
-    circles, segments = _obstacle_arrays(obstacles)
+    circles, segments = obstacle_arrays(obstacles)
     pos, vel, pref, r, vmax, tau, time_step = _checked(
         positions, velocities, preferred, radius, v_max, tau, time_step)
     n = pos.shape[0]
@@ -46,7 +46,7 @@ def orca_velocities_reference(positions, velocities, preferred, radius, v_max, t
     speed = np.hypot(vel[:, 0], vel[:, 1])
     relevant = ~_ignorable_pairs(dist, combined, speed, vmax, inv_tau)
     np.fill_diagonal(relevant, False)
-    obstacle_points, obstacle_directions, obstacle_relevant = _obstacle_lines(
+    obstacle_points, obstacle_directions, obstacle_relevant = obstacle_lines(
         pos, vel, r, vmax, circles, segments, inv_tau, 1.0 / time_step)
 
     new_velocities = np.empty((n, 2))

@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .checks import _per_robot, _xy_array
-from .vectors import _wrap
+from .checks import _per_robot, xy_array
+from .vectors import wrap_angle
 
-# Speeds (m/s) below this are "no velocity" for heading_tracking: atan2 of
-# rounding noise would be an arbitrary heading.
-_ZERO_SPEED = 1e-9
+#: Speeds (m/s) below this are "no velocity" for heading_tracking and NH-ORCA's tracking
+#: controller: atan2 of rounding noise would be an arbitrary heading.
+ZERO_SPEED = 1e-9
 
 
 def heading_tracking(velocity_xy, theta, v_current, v_max, omega_max, k_theta):
@@ -59,7 +59,7 @@ def heading_tracking(velocity_xy, theta, v_current, v_max, omega_max, k_theta):
     """
     raw = np.asarray(velocity_xy, dtype=float)
     single = raw.ndim == 1
-    vxy = _xy_array("velocity_xy", raw[None, :] if single and raw.shape == (2,) else raw)
+    vxy = xy_array("velocity_xy", raw[None, :] if single and raw.shape == (2,) else raw)
     n = vxy.shape[0]
     shape = raw.shape
 
@@ -76,8 +76,8 @@ def heading_tracking(velocity_xy, theta, v_current, v_max, omega_max, k_theta):
     gain = robots("k_theta", k_theta, "1/s", ">=0")
 
     speed = np.hypot(vxy[:, 0], vxy[:, 1])
-    moving = speed >= _ZERO_SPEED
-    error = _wrap(np.arctan2(vxy[:, 1], vxy[:, 0]) - heading)
+    moving = speed >= ZERO_SPEED
+    error = wrap_angle(np.arctan2(vxy[:, 1], vxy[:, 0]) - heading)
     omega = np.where(moving, np.clip(gain * error, -omega_limit, omega_limit), 0.0)
     # |e| >= pi/2 stops exactly: cos(pi/2) is 6.1e-17 in floating point, not 0
     forward = np.where(np.abs(error) < 0.5 * np.pi, speed * np.cos(error), 0.0)

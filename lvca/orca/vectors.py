@@ -6,13 +6,16 @@ from __future__ import annotations
 import numpy as np
 
 
-def _wrap(angle):
-    """An angle (rad) into [-pi, pi), elementwise."""
+def wrap_angle(angle):
+    """An angle (rad) into [-pi, pi) (rad), elementwise: the heading error of ``heading_tracking``
+    and of NH-ORCA's tracking controller."""
     return np.mod(np.asarray(angle, dtype=float) + np.pi, 2.0 * np.pi) - np.pi
 
 
-def _det(a, b):
-    """z-component of the 2-D cross product, over the last axis."""
+def det(a, b):
+    """z-component of the 2-D cross product a_x·b_y - a_y·b_x over the last axis (the product of
+    the units of ``a`` and ``b``): det(d, p - v) is the violation (m/s) of the half-plane (p, d)
+    by the velocity v, positive on the wrong side."""
     return a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]
 
 
