@@ -1,5 +1,7 @@
-"""Test-only builders of foreign plant FMUs: copies of the project's FMUs with an edited
-modelDescription.xml or sources, and pythonfmu plants (FMI 2.0 Co-Simulation, no units,
+"""Test-only builders of foreign plant FMUs, the one module the tests take them from: copies
+of the project's FMUs with an edited modelDescription.xml or sources (:func:`rewrite_fmu`),
+KinematicLag's FMI 3.0 binary under other variable names (:func:`renamed_lag_fmu`; SkidBot,
+:func:`skidbot`, is the usual one), and pythonfmu plants (FMI 2.0 Co-Simulation, no units,
 no InitialUnknowns), plus a scenario that drives them."""
 from __future__ import annotations
 
@@ -29,6 +31,44 @@ def rewrite_fmu(src: Path, dst: Path, xml=None, drop=(), members=None) -> Path:
                 data = members(item.filename, data)
             zout.writestr(item, data)
     return dst
+
+
+def renamed_lag_fmu(path: Path, names: dict[str, str], model_name: str | None = None) -> Path:
+    """KinematicLag's FMI 3.0 FMU, written at ``path``, with each variable ``old`` of ``names``
+    renamed ``names[old]`` (each must be there exactly once) and, if given, another modelName.
+
+    Its binary reads value references only, so it runs as before: a plant FMU the project does
+    not ship, with its own names, in KinematicLag's units (km/h, deg/s, deg; no yaw-rate output)."""
+    from models import build
+
+    def rename(xml: str) -> str:
+        if model_name is not None:
+            xml, n = re.subn(r'modelName="KinematicLag"', f'modelName="{model_name}"', xml)
+            assert n == 1, "modelName"
+        for old, new in names.items():
+            xml, n = re.subn(rf'name="{old}"', f'name="{new}"', xml)
+            assert n == 1, old
+        return xml
+    build.ensure_built(quiet=True)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return rewrite_fmu(build.fmu_path("KinematicLag", 3), path, rename)
+
+
+#: SkidBot's names for KinematicLag's variables
+SKID_NAMES = {"speed_cmd": "u_speed", "yaw_rate_cmd": "u_turn", "pos_x": "px", "pos_y": "py",
+              "heading": "yaw_deg", "speed": "fwd_speed", "start_x": "init_x", "start_y": "init_y",
+              "start_heading": "init_heading"}
+#: ``[robots.ports]`` lines for SkidBot (it has no yaw-rate output: omega = false)
+SKID_PORTS = "\n".join(f'{role} = "{SKID_NAMES[var]}"' for role, var in
+                       (("v_ref", "speed_cmd"), ("omega_ref", "yaw_rate_cmd"), ("x", "pos_x"),
+                        ("y", "pos_y"), ("theta", "heading"), ("v", "speed"))) + "\nomega = false"
+
+
+def skidbot(path: Path) -> Path:
+    """SkidBot, an FMI 3.0 plant the project does not ship, written at ``path``: KinematicLag under
+    the model name SkidBot and the names :data:`SKID_NAMES` (inputs in km/h and deg/s, heading in
+    deg, start parameters init_x, init_y, init_heading); :data:`SKID_PORTS` maps the roles onto it."""
+    return renamed_lag_fmu(path, SKID_NAMES, "SkidBot")
 
 
 def replace_co_simulation(xml: str, element: str) -> str:

@@ -1,7 +1,7 @@
 """``lvca analyze`` round two (issue 23): one analysis per distinct plant of a foreign FMI 3.0
 fleet, a report that names the plant and states the delays it assumed.
 
-The plant is SkidBot (tests/_skidbot.py): KinematicLag's binary under another model name,
+The plant is SkidBot (tests/_foreign_fmus.py): KinematicLag's binary under another model name,
 with its own variable and start-parameter names (``init_x``, ``init_y``, ``init_heading``),
 in km/h, deg/s and deg, written under a file name that is not its model name. The analyses
 are counted by :data:`analysis.safety.analyses` (one per :func:`analysis.safety.analyse_case`)
@@ -19,8 +19,7 @@ from analysis import safety
 from analysis.fleet import cases_from_scenario, start_parameters
 from models.build import ensure_built, fmu_path
 from orchestrator.cli import main
-from tests._foreign_fmus import rewrite_fmu
-from tests._skidbot import SKID_PORTS, skidbot
+from tests._foreign_fmus import SKID_PORTS, rewrite_fmu, skidbot
 
 #: SkidBot's ports as ``--ports`` takes them
 SKID_TABLE = "{ " + ", ".join(SKID_PORTS.splitlines()) + " }"

@@ -490,14 +490,9 @@ ROVER_NAMES = {"speed_cmd": "drive_kmh", "yaw_rate_cmd": "turn_dps", "pos_x": "e
 
 
 def _rover_fmu(path):
-    from _foreign_fmus import rewrite_fmu
-    from models import build
+    from _foreign_fmus import renamed_lag_fmu
 
-    def rename(xml: str) -> str:
-        for ours, theirs in ROVER_NAMES.items():
-            xml = xml.replace(f'name="{ours}"', f'name="{theirs}"')
-        return xml.replace('modelName="KinematicLag"', 'modelName="Rover"')
-    return rewrite_fmu(build.fmu_path("KinematicLag", 3), path, rename)
+    return renamed_lag_fmu(path, ROVER_NAMES, "Rover")
 
 
 def _rover_scenario(path, fmu) -> None:

@@ -23,8 +23,7 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
-from _foreign_fmus import rewrite_fmu
-from _skidbot import SKID_PORTS, skidbot
+from _foreign_fmus import SKID_PORTS, rewrite_fmu, skidbot
 from orchestrator.cli import main
 from orchestrator.fmu import start_names, start_pose
 from orchestrator.run import simulate

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from _foreign_fmus import LAG_PORTS, rewrite_fmu
+from _foreign_fmus import LAG_PORTS, renamed_lag_fmu
 from models import build
 from orchestrator.errors import ScenarioError
 from orchestrator.scenario import load_scenario
@@ -27,14 +27,7 @@ RENAMED = {"start_x": "init_x", "start_y": "init_y", "start_heading": "init_head
 
 @pytest.fixture(scope="module")
 def foreign(tmp_path_factory) -> Path:
-    build.ensure_built(quiet=True)
-
-    def rename(xml: str) -> str:
-        for old, new in RENAMED.items():
-            xml = xml.replace(f'name="{old}"', f'name="{new}"')
-        return xml
-    return rewrite_fmu(build.fmu_path("KinematicLag", 3), tmp_path_factory.mktemp("foreign") / "InitBot.fmu",
-                       xml=rename)
+    return renamed_lag_fmu(tmp_path_factory.mktemp("foreign") / "InitBot.fmu", RENAMED)
 
 
 def write(path: Path, fmu: Path, defaults: dict, robots: list[dict], second_fmu: Path | None = None) -> Path:

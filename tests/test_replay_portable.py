@@ -14,7 +14,7 @@ import numpy as np
 from models import build
 from orchestrator.cli import main
 from orchestrator.run import read_signals
-from tests._skidbot import SKID_PORTS, skidbot
+from tests._foreign_fmus import SKID_PORTS, skidbot
 
 
 def site(folder: Path) -> Path:

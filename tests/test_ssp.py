@@ -22,7 +22,7 @@ from models import build
 from orchestrator.cli import main
 from orchestrator.run import read_signals
 from orchestrator.ssp import PARAMETER_SET, ExportError, export_ssp
-from tests._skidbot import SKID_PORTS, skidbot
+from tests._foreign_fmus import SKID_PORTS, skidbot
 
 HEAD_ON = Path(__file__).resolve().parent.parent / "scenarios" / "scripted_head_on.toml"
 T_END = 8.0  # s: the pair meets and LVCA cuts both commands from about 2.5 s on
@@ -326,7 +326,7 @@ def test_exported_commands_of_a_live_replay_are_not_held_by_the_start_delay(tmp_
 # ---- a foreign FMI 3.0 plant through the command line (issue 23) ------------------------------
 
 def skid_scenario(folder: Path, *, extra: str = "") -> Path:
-    """SkidBot (tests/_skidbot.py: FMI 3.0, km/h and deg, init_x) driving +x on recorded
+    """SkidBot (tests/_foreign_fmus.py: FMI 3.0, km/h and deg, init_x) driving +x on recorded
     commands toward x = 1 m, and a Unicycle (FMI 2.0) parked out of the way; ``extra`` is
     appended (obstacles, an arena)."""
     skidbot(folder / "SkidBot.fmu")

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import json
 import math
-import re
 import subprocess
 import sys
 from pathlib import Path
@@ -17,8 +16,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _foreign_fmus import rewrite_fmu
-from models import build
+from _foreign_fmus import renamed_lag_fmu
 from orchestrator.delays import COMMAND, channel_stream
 from orchestrator.output import read_signals
 
@@ -34,14 +32,7 @@ SEED = 3
 
 @pytest.fixture(scope="module")
 def plant(tmp_path_factory) -> Path:
-    build.ensure_built(quiet=True)
-
-    def rename(xml: str) -> str:
-        for old, new in RENAMED.items():
-            xml, n = re.subn(rf'name="{old}"', f'name="{new}"', xml)
-            assert n == 1, old
-        return xml
-    return rewrite_fmu(build.fmu_path("KinematicLag", 3), tmp_path_factory.mktemp("foreign") / "Rover3.fmu", rename)
+    return renamed_lag_fmu(tmp_path_factory.mktemp("foreign") / "Rover3.fmu", RENAMED)
 
 
 def scenario(path: Path, fmu: Path, method: str, site: str, link: dict) -> Path:
