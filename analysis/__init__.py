@@ -11,7 +11,7 @@ unicycle models are built too, as a cross-check. See docs/analysis.md.
 
 Black box, in the order the modules depend on each other:
 
-* :mod:`analysis.drive`: driving the FMU through its ports (the one FMI boundary of the black box);
+* :mod:`analysis.drive`: driving the FMU through its ports (the one FMI driver of the analysis);
 * :mod:`analysis.identify`: fitting low-order transfer functions (exact ZOH);
 * :mod:`analysis.blackbox`: the experiments and measures of one loop;
 * :mod:`analysis.braking`: the braking model (and ``load_braking``, ``auto_braking`` for the filter);
@@ -25,7 +25,7 @@ White box (docs/plant.md's PID + unicycle, for FMUs with its parameters):
 
 * :mod:`analysis.parameters`: the FMU's start values with overrides applied;
 * :mod:`analysis.linear`: the loop models (python-control) and their metrics;
-* :mod:`analysis.plant_fmu`: stepping the FMU with its torque outputs;
+* :mod:`analysis.plant_fmu`: the runs with the torque outputs, through :mod:`analysis.drive`;
 * :mod:`analysis.target`: the plant under analysis, from an FMU or a scenario robot;
 * :mod:`analysis.checks`: small-signal check, lag distance, LVCA approach, margin;
 * :mod:`analysis.report`: the white-box report (``lvca analyze --white-box-report``).

@@ -131,15 +131,16 @@ def _cases(args, parser):
 
 def _white_box_reports(analyses, out: Path) -> list[Path]:
     from .report import render as render_white, run_analysis
-    from .target import from_fmu
+    from .target import from_fmu, ports_of
 
     written = []
     for a in analyses:
         if not a.agreements:
             continue
         robot = a.case.robots[0]
-        plant = from_fmu(a.case.spec.fmu, a.case.spec.parameters, v_max=robot.v_max, h=a.case.h,
-                         safety_radius=robot.safety_radius, footprint_radius=robot.footprint_radius)
+        # driven through the robot's port mapping, as the black box drove it
+        plant = from_fmu(a.case.spec.fmu, a.case.spec.parameters, ports=ports_of(a.case.spec), v_max=robot.v_max,
+                         h=a.case.h, safety_radius=robot.safety_radius, footprint_radius=robot.footprint_radius)
         written.append(render_white(run_analysis(plant), out / "white_box" / a.case.name))
     return written
 
@@ -179,6 +180,12 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"lvca analyze: cannot write the report into {str(args.out)!r}: {exc}", file=sys.stderr)
         return 1
+    except FMUFailure as exc:
+        print(f"lvca analyze: the white-box report: {exc}", file=sys.stderr)
+        return 1
+    except LVCAError as exc:  # a plant with docs/plant.md's parameters but not its torque outputs
+        print(f"lvca analyze: the white-box report: {exc}", file=sys.stderr)
+        return 2
     print(summary(analyses))
     print(f"report: {report}")
     for path in extra:

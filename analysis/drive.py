@@ -10,6 +10,13 @@ fresh instance at rest; the FMU is extracted once per driver. An FMU that may be
 instantiated only once per process is run in a forked child for each run
 (:mod:`analysis.child`), so this process never instantiates it.
 
+:meth:`Driver.run_closed_loop` chooses each step's references from the outputs at
+t_k (the white-box checks' LVCA approach), and both runs can record ``extras``: FMU
+variables that are no bus role (the Unicycle's wheel torques), read after the step's
+references are set, so that an output fed straight through belongs to them. This is
+the analysis' one FMI driver: :mod:`analysis.plant_fmu` (the white-box checks) steps
+through it too.
+
 :class:`Session` is one live instance advanced piece by piece, whose state can be
 saved and restored (FMI ``get/setFMUState`` where the FMU offers it, else a replay
 of the references from rest in a fresh instance): the braking experiments
@@ -19,19 +26,24 @@ from __future__ import annotations
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Callable, Sequence
 
 import numpy as np
 
 from orchestrator.errors import FMUError
-from orchestrator.fmu import OUTPUT_ROLES, FMUCache, FMUPlant, PlantSpec, once_per_process
+from orchestrator.fmu import INPUT_ROLES, OUTPUT_ROLES, FMUCache, FMUPlant, PlantSpec, interfaces, once_per_process
 from orchestrator.units import COLUMN, Bus
 
 from .child import in_child
 from .errors import AnalysisError
 
-__all__ = ["Driver", "FMUFailure", "Record", "ReplaySession", "Session"]
+__all__ = ["Driver", "FMUFailure", "Policy", "Record", "ReplaySession", "Session"]
+
+#: ``policy(k, outputs) -> (v_ref, omega_ref)`` (m/s, rad/s) held over step k, from the bus
+#: outputs at t_k: ``outputs`` maps x, y (m), theta (rad), v (m/s), omega (rad/s) to their SI values
+Policy = Callable[[int, dict[str, float]], tuple[float, float]]
 
 
 class FMUFailure(AnalysisError):
@@ -48,7 +60,9 @@ class Record:
 
     ``v_ref[k]``, ``omega_ref[k]`` (m/s, rad/s) are held over step k (the last
     entry repeats the last reference); ``x``, ``y`` (m), ``theta`` (rad), ``v``
-    (m/s), ``omega`` (rad/s) are the bus row read at t_k, in SI.
+    (m/s), ``omega`` (rad/s) are the bus row read at t_k, in SI. ``extras`` maps each
+    FMU variable asked for (:meth:`Driver.run`) to its values at t_k, in the FMU's own
+    unit, read once the references of step k are set.
     """
 
     time: np.ndarray
@@ -59,6 +73,7 @@ class Record:
     theta: np.ndarray
     v: np.ndarray
     omega: np.ndarray
+    extras: dict[str, np.ndarray] = field(default_factory=dict)
 
     def output(self, loop: str) -> np.ndarray:
         """The controlled velocity of ``loop`` ("v" or "omega")."""
@@ -87,6 +102,11 @@ class Driver:
         except Exception as exc:  # FMUError from a failed build, fmpy's own for a bad archive
             self._cache.close()
             raise AnalysisError(f"cannot load the FMU {str(spec.fmu)!r}: {exc}; export it again") from exc
+        if self._md.coSimulation is None:
+            self._cache.close()
+            offered = " and ".join(interfaces(self._md)) or "no FMI interface"
+            raise AnalysisError(f"{str(spec.fmu)!r} implements {offered}, not Co-Simulation, which the analysis "
+                                "steps; export it as a Co-Simulation FMU")
         self.once = once_per_process(self._md)
         #: whether the FMU declares canGetAndSetFMUstate (a Session then saves and restores it)
         self.can_save = bool(getattr(self._md.coSimulation, "canGetAndSetFMUstate", False))
@@ -100,8 +120,15 @@ class Driver:
     def close(self) -> None:
         self._cache.close()
 
-    def run(self, v_ref, omega_ref) -> Record:
+    @property
+    def variables(self) -> set[str]:
+        """The names of the FMU's variables."""
+        return {v.name for v in self._md.modelVariables}
+
+    def run(self, v_ref, omega_ref, extras: Sequence[str] = ()) -> Record:
         """Drive the FMU from rest with ``v_ref[k]``, ``omega_ref[k]`` (m/s, rad/s) held over step k.
+
+        ``extras`` names FMU variables to record beside the bus row (:attr:`Record.extras`).
 
         Raises
         ------
@@ -115,10 +142,18 @@ class Driver:
         omega_ref = np.asarray(omega_ref, dtype=float)
         if omega_ref.shape != v_ref.shape or v_ref.size == 0:
             raise AnalysisError(f"v_ref and omega_ref must be equally long, got {v_ref.shape} and {omega_ref.shape}")
-        self.runs += 1
-        if self.once:
-            return in_child(self.spec.fmu, self._run, v_ref, omega_ref)
-        return self._run(v_ref, omega_ref)
+        return self._drive(v_ref.size, None, v_ref, omega_ref, tuple(extras))
+
+    def run_closed_loop(self, n_steps: int, policy: Policy, extras: Sequence[str] = ()) -> Record:
+        """Drive the FMU from rest for ``n_steps`` steps, the references of step k chosen by
+        ``policy(k, outputs)`` from the outputs at t_k (:data:`Policy`); as :meth:`run` otherwise.
+
+        For an FMU allowed once per process the policy runs in the forked child: state it keeps
+        is not seen here, so read what it did from the record.
+        """
+        if not (isinstance(n_steps, int | np.integer) and n_steps >= 1):
+            raise AnalysisError(f"n_steps = {n_steps!r} must be a whole number >= 1")
+        return self._drive(int(n_steps), policy, None, None, tuple(extras))
 
     def session(self) -> "Session":
         """A live instance at rest at t_0 = 0 (:class:`Session`); close it (or use ``with``).
@@ -131,13 +166,22 @@ class Driver:
         self.runs += 1
         return Session(self)
 
-    def _run(self, v_ref: np.ndarray, omega_ref: np.ndarray) -> Record:
-        n = v_ref.size
+    def _drive(self, n: int, policy: Policy | None, v_ref, omega_ref, extras: tuple[str, ...]) -> Record:
+        self.runs += 1
+        if self.once:
+            return in_child(self.spec.fmu, self._run, n, policy, v_ref, omega_ref, extras)
+        return self._run(n, policy, v_ref, omega_ref, extras)
+
+    def _run(self, n: int, policy: Policy | None, v_ref, omega_ref, extras: tuple[str, ...]) -> Record:
+        """One run from rest: ``policy`` chooses the references, else ``v_ref``, ``omega_ref`` give them."""
         bus = Bus([self.spec.robot])
         plant = FMUPlant(self.spec, 0, self._unzip, self._md)
         row = bus.data[0]
         cols = [COLUMN[r] for r in OUTPUT_ROLES]
+        iv, iw = COLUMN["v_new"], COLUMN["omega_new"]
         out = np.empty((n + 1, len(cols)))
+        refs = np.zeros((n + 1, 2)) if policy is not None else None  # rows not reached stay 0
+        extra = np.empty((n + 1, len(extras))) if extras else None
         cwd = os.getcwd()
         try:
             try:
@@ -146,25 +190,39 @@ class Driver:
                 raise AnalysisError(f"{exc}. What to do: the FMU does not start with these parameters "
                                     f"{self.spec.parameters or '(its start values)'}; correct them (--param, or "
                                     "the robot's [robots.parameters]) or check the FMU with lvca fmu validate") from exc
+            feed = _Feedthrough(plant, extras) if extras else None
             for k in range(n + 1):
                 plant.read(k)
                 out[k] = row[cols]
                 if not np.isfinite(out[k]).all():
                     self._non_finite(plant, out[k], k)
                 if k < n:
-                    row[COLUMN["v_new"]] = v_ref[k]
-                    row[COLUMN["omega_new"]] = omega_ref[k]
+                    if policy is None:
+                        row[iv] = v_ref[k]
+                        row[iw] = omega_ref[k]
+                    else:
+                        v, w = policy(k, dict(zip(OUTPUT_ROLES, out[k].tolist())))
+                        row[iv], row[iw] = refs[k] = float(v), float(w)
+                if feed is not None:  # the bus holds the references of step k (of the last step at t_N)
+                    extra[k] = feed.read(row[iv], row[iw], k * self.h)
+                if k < n:
                     plant.step(k, k * self.h)  # t_k = k·h: an integer count, never a sum
         except FMUError as exc:
+            v_run, w_run = (v_ref, omega_ref) if policy is None else (refs[:, 0], refs[:, 1])
             raise FMUFailure(f"{exc}. What to do: the FMU failed while `lvca analyze` drove it from rest "
-                             f"with steps up to v_ref = {np.max(np.abs(v_ref)):.4g} m/s and omega_ref = "
-                             f"{np.max(np.abs(omega_ref)):.4g} rad/s; check the robot's parameters, or "
+                             f"with steps up to v_ref = {np.max(np.abs(v_run)):.4g} m/s and omega_ref = "
+                             f"{np.max(np.abs(w_run)):.4g} rad/s; check the robot's parameters, or "
                              "lower --v-max / --omega-max if the plant cannot go that fast") from exc
         finally:
             plant.stop()
             os.chdir(cwd)  # fmpy may leave the binary's folder as the cwd when loading fails
-        refs = np.concatenate((v_ref, v_ref[-1:])), np.concatenate((omega_ref, omega_ref[-1:]))
-        return Record(np.arange(n + 1) * self.h, refs[0], refs[1], *(out[:, i] for i in range(len(cols))))
+        if policy is None:
+            v_all, w_all = np.concatenate((v_ref, v_ref[-1:])), np.concatenate((omega_ref, omega_ref[-1:]))
+        else:
+            refs[n] = refs[n - 1]
+            v_all, w_all = refs[:, 0], refs[:, 1]
+        named = {name: extra[:, i] for i, name in enumerate(extras)}
+        return Record(np.arange(n + 1) * self.h, v_all, w_all, *(out[:, i] for i in range(len(cols))), extras=named)
 
     def _non_finite(self, plant: FMUPlant, values: np.ndarray, k: int) -> None:
         bad = [(role, plant.ports[role].variable if role in plant.ports else "(from theta)", float(value))
@@ -173,6 +231,39 @@ class Driver:
         raise FMUFailure(f"robot {self.spec.robot!r} (FMU {str(self.spec.fmu)!r}): output {names} at "
                          f"t = {k * self.h:.6g} s while driven from rest. What to do: check the FMU's "
                          "parameters and the port mapping; a run would stop at the same point")
+
+
+class _Feedthrough:
+    """Reads FMU variables that are no bus role, once the step's references are set.
+
+    The references go in as :class:`~orchestrator.fmu.FMUPlant` will set them (the bus value
+    divided by the port's scale), so setting them early changes nothing the step sees.
+    """
+
+    def __init__(self, plant: FMUPlant, names: tuple[str, ...]):
+        vr = {v.name: v.valueReference for v in plant.md.modelVariables}
+        self.fmu = plant._fmu
+        self.fmi3 = plant.fmi3
+        self.plant = plant
+        self.names = names
+        self.inputs = [vr[plant.ports[r].variable] for r in INPUT_ROLES]
+        self.scales = [plant.ports[r].scale for r in INPUT_ROLES]
+        self.outputs = [vr[name] for name in names]
+
+    def read(self, v_new: float, omega_new: float, t: float) -> list[float]:
+        """Set the references (m/s, rad/s) and return the variables, FMU units."""
+        values = [float(v_new) / self.scales[0], float(omega_new) / self.scales[1]]
+        try:
+            if self.fmi3:
+                self.fmu.setFloat64(self.inputs, values)
+                return self.fmu.getFloat64(self.outputs)
+            self.fmu.setReal(self.inputs, values)
+            return self.fmu.getReal(self.outputs)
+        except Exception as exc:  # fmpy raises FMICallException or a bare Exception
+            log = "; ".join(self.plant.log) or "no log message"
+            raise FMUFailure(f"robot {self.plant.name!r} (FMU {str(self.plant.spec.fmu)!r}): setting the references "
+                             f"{values} (FMU units) and reading {list(self.names)} failed at t = {t:.6g} s ({exc}). "
+                             f"FMU log: {log}. What to do: check the FMU with lvca fmu validate") from exc
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ from .errors import AnalysisError
 from .parameters import PlantParameters, plant_parameters
 from .plant_fmu import Ports
 
-__all__ = ["AnalysedPlant", "from_fmu", "from_scenario"]
+__all__ = ["AnalysedPlant", "from_fmu", "from_scenario", "ports_of"]
 
 
 @dataclass(frozen=True)
@@ -113,7 +113,7 @@ def from_scenario(scenario, robot: str | None = None) -> AnalysedPlant:
             raise AnalysisError(f"robot {robot!r} is not in {str(sc.path)!r}; its robots are {sc.robot_names}")
         chosen = by_name[robot]
     spec = chosen.plant
-    ports = Ports(names={role: port.variable for role, port in spec.ports.items()}, scales=_scales(spec))
+    ports = ports_of(spec)
     overrides = dict(spec.parameters)
     tau = sc.filter.tau if sc.filter.enabled else float("inf")
     return AnalysedPlant(
@@ -122,6 +122,13 @@ def from_scenario(scenario, robot: str | None = None) -> AnalysedPlant:
         safety_radius=chosen.safety_radius, footprint_radius=chosen.footprint_radius,
         h=sc.h, delay=sc.delay, tau=tau,
     )
+
+
+def ports_of(spec) -> Ports:
+    """The white-box :class:`Ports` of a robot's port mapping (an ``orchestrator.fmu.PlantSpec``):
+    its variable names, and each port's factor to SI (its scale, else the FMU's declared unit's).
+    The torques keep our plant's names, tau_left and tau_right (N·m)."""
+    return Ports(names={role: port.variable for role, port in spec.ports.items()}, scales=_scales(spec))
 
 
 def _scales(spec) -> dict[str, float]:
