@@ -172,24 +172,35 @@ class Driver:
             return in_child(self.spec.fmu, self._run, n, policy, v_ref, omega_ref, extras)
         return self._run(n, policy, v_ref, omega_ref, extras)
 
+    def _start(self, bus: Bus) -> FMUPlant:
+        """A fresh instance on row 0 of ``bus``, initialised at rest at t_0 = 0 (the caller stops it).
+
+        Raises an AnalysisError when it does not start: the parameters or the FMU are at fault.
+        """
+        plant = FMUPlant(self.spec, 0, self._unzip, self._md)
+        cwd = os.getcwd()
+        try:
+            plant.start(bus, self.h, 0.0)
+        except FMUError as exc:
+            plant.stop()
+            raise AnalysisError(f"{exc}. What to do: the FMU does not start with these parameters "
+                                f"{self.spec.parameters or '(its start values)'}; correct them (--param, or "
+                                "the robot's [robots.parameters]) or check the FMU with lvca fmu validate") from exc
+        finally:
+            os.chdir(cwd)  # fmpy may leave the binary's folder as the cwd when loading fails
+        return plant
+
     def _run(self, n: int, policy: Policy | None, v_ref, omega_ref, extras: tuple[str, ...]) -> Record:
         """One run from rest: ``policy`` chooses the references, else ``v_ref``, ``omega_ref`` give them."""
         bus = Bus([self.spec.robot])
-        plant = FMUPlant(self.spec, 0, self._unzip, self._md)
+        plant = self._start(bus)
         row = bus.data[0]
         cols = [COLUMN[r] for r in OUTPUT_ROLES]
         iv, iw = COLUMN["v_new"], COLUMN["omega_new"]
         out = np.empty((n + 1, len(cols)))
         refs = np.zeros((n + 1, 2)) if policy is not None else None  # rows not reached stay 0
         extra = np.empty((n + 1, len(extras))) if extras else None
-        cwd = os.getcwd()
         try:
-            try:
-                plant.start(bus, self.h, 0.0)
-            except FMUError as exc:  # before any step: the parameters or the FMU itself are at fault
-                raise AnalysisError(f"{exc}. What to do: the FMU does not start with these parameters "
-                                    f"{self.spec.parameters or '(its start values)'}; correct them (--param, or "
-                                    "the robot's [robots.parameters]) or check the FMU with lvca fmu validate") from exc
             feed = _Feedthrough(plant, extras) if extras else None
             for k in range(n + 1):
                 plant.read(k)
@@ -215,7 +226,6 @@ class Driver:
                              "lower --v-max / --omega-max if the plant cannot go that fast") from exc
         finally:
             plant.stop()
-            os.chdir(cwd)  # fmpy may leave the binary's folder as the cwd when loading fails
         if policy is None:
             v_all, w_all = np.concatenate((v_ref, v_ref[-1:])), np.concatenate((omega_ref, omega_ref[-1:]))
         else:
@@ -306,19 +316,9 @@ class Session:
 
     def _start(self) -> None:
         self._bus = Bus([self.driver.spec.robot])
-        self._plant = FMUPlant(self.driver.spec, 0, self.driver._unzip, self.driver._md)
+        self._plant = self.driver._start(self._bus)
         self._row = self._bus.data[0]
         self._cols = [COLUMN[r] for r in OUTPUT_ROLES]
-        cwd = os.getcwd()
-        try:
-            self._plant.start(self._bus, self.h, 0.0)
-        except FMUError as exc:
-            self._plant.stop()
-            raise AnalysisError(f"{exc}. What to do: the FMU does not start with these parameters "
-                                f"{self.driver.spec.parameters or '(its start values)'}; correct them or check "
-                                "the FMU with lvca fmu validate") from exc
-        finally:
-            os.chdir(cwd)
         self.k = 0
         self._read()
 
