@@ -7,9 +7,11 @@ as tomllib reads it, creating the tables on the way (``"haptic.passivity"`` with
 top-level table (``"delays.command.delay" = 0.1`` is ``"robots.delays.command.delay"``). ``layout = "corners" | "circle" | "grid" |
 "random"`` (with ``layout_size`` in m, the layout's size as ``lvca new`` takes it) places the
 robots anew (:func:`orchestrator.scenario.layouts.place`), each trial from its own seed: the
-start poses go into the project's plant parameters ``x0``, ``y0``, ``theta0`` and the goals
-into ``goal``. The result is loaded with the scenario loader, whose problems are reported as
-the protocol's, naming the condition and its key (docs/study.md).
+start poses go into each robot's start parameters, in its FMU's units (:func:`layout_start`:
+the robot's or ``[defaults]``' ``start_parameters``, else our plants' names its FMU has,
+``x0``, ``y0``, ``theta0`` or ``start_x``, ``start_y``, ``start_heading``) and the goals into
+``goal``. The result is loaded with the scenario loader, whose problems are reported as the
+protocol's, naming the condition and its key (docs/study.md).
 """
 from __future__ import annotations
 
@@ -17,12 +19,16 @@ import copy
 from pathlib import Path
 
 from ..errors import Problem, ScenarioError
-from ..scenario.layouts import LAYOUTS, LayoutError, place
+from ..fmu import START_ROLES, PlantSpec, Port, start_ports
+from ..scenario import merge_defaults, resolve_fmu
 from ..scenario.keys import ROBOT_KEYS
+from ..scenario.layouts import LAYOUTS, LayoutError, place
+from ..scenario.load import parse_port_map
 
 #: the ``set`` keys that are no scenario key: the start layout
 LAYOUT_KEYS = ("layout", "layout_size")
-#: the plant parameters that hold a start pose (the project's plants: docs/plant.md)
+#: the plant parameters that hold a start pose when the robot's FMU says nothing else (the
+#: Unicycle's, docs/plant.md), each in SI (m, m, rad)
 START_PARAMETERS = ("x0", "y0", "theta0")
 
 
@@ -64,9 +70,10 @@ def _put(table: dict, parts: list[str], value, key: str, where: str) -> None:
     table[parts[-1]] = copy.deepcopy(value)
 
 
-def apply_set(raw: dict, table: dict, seed: int) -> dict:
+def apply_set(raw: dict, table: dict, seed: int, base_dir: Path | None = None) -> dict:
     """``raw`` (a scenario dict, left as it is) with the condition's ``table`` applied; the layout,
-    if any, drawn from ``seed``. Raises :class:`SetError` or :class:`LayoutError`."""
+    if any, drawn from ``seed`` (``base_dir`` anchors the robots' relative FMU paths, default the
+    working directory). Raises :class:`SetError` or :class:`LayoutError`."""
     out = copy.deepcopy(raw)
     for key, value in table.items():
         if key in LAYOUT_KEYS:
@@ -83,7 +90,7 @@ def apply_set(raw: dict, table: dict, seed: int) -> dict:
         else:
             _put(out, parts, value, key, "")
     if "layout" in table:
-        apply_layout(out, table["layout"], table.get("layout_size"), seed)
+        apply_layout(out, table["layout"], table.get("layout_size"), seed, base_dir)
     return out
 
 
@@ -98,22 +105,57 @@ def _safety_radius(raw: dict) -> float:
     return max(radii, default=default)
 
 
-def apply_layout(raw: dict, layout: str, size, seed: int) -> None:
+def layout_start(raw: dict, index: int, base_dir: Path | None = None) -> dict[str, Port]:
+    """role (x, y, theta) -> Port (the FMU parameter, its factor to SI: value_SI = scale *
+    value_FMU) that holds the start pose of robot ``index`` of the scenario dict ``raw``.
+
+    The robot's ``start_parameters`` (over ``[defaults]``'), their factors from the units its
+    FMU declares (a theta in deg: pi/180) unless a ``scale`` is given; without them, our plants'
+    names that its FMU has (x0, y0, theta0, or KinematicLag's start_x, start_y, start_heading
+    in deg). When neither can be known (no FMU, a declaration the FMU refutes), the declared
+    names, else x0, y0, theta0, in SI: the scenario loader then says what is wrong.
+    ``base_dir`` anchors a relative ``fmu`` (default: the working directory)."""
+    defaults = raw.get("defaults") if isinstance(raw.get("defaults"), dict) else {}
+    table = raw["robots"][index]
+    merged, _ = merge_defaults(defaults, table if isinstance(table, dict) else {})
+    declared = None
+    if "start_parameters" in merged:
+        _, declared, _ = parse_port_map({"start_parameters": merged["start_parameters"]}, "<layout>")
+    fmu = merged.get("fmu")
+    ports = None
+    if isinstance(fmu, str) and fmu and "\0" not in fmu:
+        try:
+            path = resolve_fmu(fmu, Path.cwd() if base_dir is None else Path(base_dir))
+            ports = start_ports(PlantSpec(robot=str(merged.get("name")), fmu=path, start=declared))
+        except (OSError, ValueError):
+            ports = None  # no usable path: the loader says so
+    if ports is not None:
+        return ports
+    if declared is not None:
+        return {role: Port(role, p.variable, 1.0 if p.scale is None else p.scale) for role, p in declared.items()}
+    return {role: Port(role, name, 1.0) for role, name in zip(START_ROLES, START_PARAMETERS)}
+
+
+def apply_layout(raw: dict, layout: str, size, seed: int, base_dir: Path | None = None) -> None:
     """Place ``raw``'s robots (in place) on ``layout`` of ``size`` (m, None: the layout's default), drawn
-    from ``seed``: start poses into ``x0``, ``y0``, ``theta0``, goals into ``goal`` (and into a robot's
-    operator ``goal`` when it gives one)."""
+    from ``seed``: start poses (m, m, rad) into each robot's start parameters in its FMU's units
+    (:func:`layout_start`, ``base_dir`` anchoring relative FMU paths), goals into ``goal`` (and into
+    a robot's operator ``goal`` when it gives one)."""
     robots = raw.get("robots", [])
     placements = place(layout, len(robots), size, safety_radius=_safety_radius(raw), seed=seed)
-    for robot, pl in zip(robots, placements):
+    for i, (robot, pl) in enumerate(zip(robots, placements)):
+        ports = layout_start(raw, i, base_dir)
         params = robot.setdefault("parameters", {})
-        params.update(zip(START_PARAMETERS, (pl.start[0], pl.start[1], pl.theta)))
+        for role, value in zip(START_ROLES, (pl.start[0], pl.start[1], pl.theta)):
+            params[ports[role].variable] = value / ports[role].scale  # the FMU's unit (deg for a heading in deg)
         robot["goal"] = list(pl.goal)
         if isinstance(robot.get("operator"), dict) and "goal" in robot["operator"]:
             robot["operator"]["goal"] = list(pl.goal)
 
 
-def _where(problem_key: str, table: dict) -> str | None:
-    """The ``set`` key a scenario problem's key comes from, or None."""
+def _where(problem_key: str, table: dict, start_names: frozenset = frozenset(START_PARAMETERS)) -> str | None:
+    """The ``set`` key a scenario problem's key comes from, or None; ``start_names`` are the
+    parameters a layout writes."""
     import re
 
     plain = re.sub(r"^robots\[\d+\]", "robots", problem_key)
@@ -122,20 +164,27 @@ def _where(problem_key: str, table: dict) -> str | None:
         for k in (problem_key, plain, bare):
             if k == key or k.startswith(key + "."):
                 return key
-    if any(k in table for k in LAYOUT_KEYS) and re.match(r"^robots\[\d+\]\.(goal|parameters\.(x0|y0|theta0))",
-                                                         problem_key):
-        return "layout"
+    if any(k in table for k in LAYOUT_KEYS):
+        parameter = re.match(r"^robots\[\d+\]\.parameters\.([^.\[]+)", problem_key)
+        if re.match(r"^robots\[\d+\]\.goal", problem_key) or (parameter and parameter.group(1) in start_names):
+            return "layout"
     return None
 
 
-def scenario_problems(exc: ScenarioError, file: str, label: str, table: dict, scenario_path: Path) -> list[Problem]:
+def scenario_problems(exc: ScenarioError, file: str, label: str, table: dict, scenario_path: Path,
+                      applied: dict | None = None) -> list[Problem]:
     """The scenario's problems with a condition's ``set`` applied, as the protocol's: each names
-    the condition's key that caused it, or the scenario when none did."""
+    the condition's key that caused it, or the scenario when none did. ``applied`` (the scenario
+    dict with the set applied) tells which start parameters a layout wrote."""
     import re
 
+    names = set(START_PARAMETERS)
+    if applied is not None and "layout" in table and isinstance(applied.get("robots"), list):
+        for i in range(len(applied["robots"])):
+            names.update(p.variable for p in layout_start(applied, i, scenario_path.parent).values())
     out, same = [], {}
     for pr in exc.problems:
-        key = _where(pr.key, table)
+        key = _where(pr.key, table, frozenset(names))
         if key is not None:
             # a key set in every robot fails in every robot alike: said once, with how many more
             shape = (key, re.sub(r"robots\[\d+\]", "robots[]", pr.key), re.sub(r"^robot '[^']*' \([^)]*\): ", "",
@@ -160,7 +209,7 @@ def condition_scenario(raw: dict, table: dict, seed: int, scenario_path: Path, f
     """The Scenario of ``raw`` with ``table`` applied (layout from ``seed``), loaded as a dict anchored at
     the scenario's folder. Returns (Scenario or None, problems as the protocol's)."""
     try:
-        applied = apply_set(raw, table, seed)
+        applied = apply_set(raw, table, seed, scenario_path.parent)
     except SetError as exc:
         return None, [Problem(file, f"{label} set.{exc.key}", exc.value, exc.message)]
     except LayoutError as exc:
@@ -176,7 +225,7 @@ def load_applied(applied: dict, table: dict, scenario_path: Path, file: str, lab
     try:
         return load_scenario(applied, base_dir=scenario_path.parent), []
     except ScenarioError as exc:
-        return None, scenario_problems(exc, file, label, table, scenario_path)
+        return None, scenario_problems(exc, file, label, table, scenario_path, applied)
 
 
 def label(index: int, name: str) -> str:

@@ -67,7 +67,7 @@ def trial_scenarios(protocol: Protocol, manifest: dict) -> dict:
         c = protocol.condition(trial["condition"])
         where = label(c.index, c.name)
         try:
-            raw = apply_set(protocol.scenario_raw, c.set, trial["seed"])
+            raw = apply_set(protocol.scenario_raw, c.set, trial["seed"], protocol.scenario_path.parent)
         except (SetError, LayoutError) as exc:  # the dry load saw the study seed's draw only
             problems.append(_problem(protocol, f"{where} set", c.set, f"trial {trial['id']}: {exc}"))
             continue

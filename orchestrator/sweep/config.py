@@ -19,6 +19,9 @@ from ..errors import Problem, ProblemsError
 from ..scenario import FILTER_METHODS
 from ..scenario.delays import link_problems
 from ..scenario.load import off_the_steps
+from .arena import arena_start, plant_problems, start_problems
+from .errors import SweepConfigError
+from .fleet import Fleet, load_fleet
 from .randomize import (DRAWN_OPERATOR_TYPES, FILTER_RANGES, normalize_randomize, randomize_problems,
                         ranges_problems, to_range, unknown)
 
@@ -49,19 +52,15 @@ EXTENSIBLE_KEYS = ("episodes", "methods")
 INFO_KEYS = ("scenario", "step_timeout")
 #: Keys of the random arena; with ``scenario`` the scenario gives them and the header leaves them out.
 ARENA_KEYS = ("robots", "arena", "safety_radius", "footprint_radius", "v_max", "min_goal_distance",
-              "start_delay", "goal_tolerance", "tau", "k_v", "fmu", "parameters")
+              "start_delay", "goal_tolerance", "tau", "k_v", "fmu", "parameters", "ports", "start_parameters")
 #: Config keys written to the header only when set (added after the first results format).
-_OPTIONAL_KEYS = ("fmu", "parameters", "scenario", "randomize", "delays", "step_timeout")
-#: Plant parameters each arena episode sets per robot.
+_OPTIONAL_KEYS = ("fmu", "parameters", "ports", "start_parameters", "scenario", "randomize", "delays",
+                  "step_timeout")
+#: Plant parameters each arena episode of our Unicycle sets per robot (another ``fmu``: its
+#: start parameters, :mod:`.arena`).
 EPISODE_PARAMETERS = ("x0", "y0", "theta0")
 _FLOAT_KEYS = ("arena", "t_end", "h", "safety_radius", "footprint_radius", "v_max", "spacing_margin",
                "min_goal_distance", "start_delay", "goal_tolerance", "tau", "k_v", "step_timeout")
-
-
-class SweepConfigError(ProblemsError):
-    """A sweep config (flags or TOML file) is invalid; ``problems`` lists every problem."""
-
-    subject = "sweep config"
 
 
 @dataclass(frozen=True)
@@ -113,11 +112,19 @@ class SweepConfig:
         ``[randomize.operator]``.
     fmu : str or None
         Plant FMU of every arena robot (an absolute path; relative to the config
-        file in a TOML file); None (the default) is our Unicycle. It must have
-        our plant's port names and the parameters x0, y0, theta0.
+        file in a TOML file); None (the default) is our Unicycle. Its variables
+        are mapped by ``ports``, its start by ``start_parameters``.
     parameters : dict
         Extra FMU parameters set on every arena robot (name -> number, in the
-        FMU's units); x0, y0 and theta0 come from the episode.
+        FMU's units); the start parameters come from the episode.
+    ports : dict
+        With ``fmu``: role -> FMU variable (or ``{variable, scale}``, ``omega = false``),
+        as a scenario's ``[robots.ports]``; {} (the default): the orchestrator's names.
+    start_parameters : dict
+        With ``fmu``: the FMU parameters of the start pose, ``{x, y, theta}`` -> name (or
+        ``{variable, scale}``), as a scenario's ``start_parameters``; each episode writes
+        the start there in the FMU's units (a heading in deg as deg). {} (the default):
+        our plants' names the FMU has (x0, y0, theta0 or start_x, start_y, start_heading).
     scenario : str or None
         The user's scenario file (an absolute path): every episode runs its robots.
     randomize : dict
@@ -155,6 +162,8 @@ class SweepConfig:
     operator: dict = field(default_factory=lambda: dict(DEFAULT_OPERATOR_RANGES))
     fmu: str | None = None
     parameters: dict = field(default_factory=dict)
+    ports: dict = field(default_factory=dict)
+    start_parameters: dict = field(default_factory=dict)
     scenario: str | None = None
     randomize: dict = field(default_factory=dict)
     delays: dict = field(default_factory=dict)
@@ -174,7 +183,7 @@ class SweepConfig:
         return 2.0 * self.safety_radius + self.spacing_margin
 
     @functools.cached_property
-    def fleet(self):
+    def fleet(self) -> Fleet | None:
         """The scenario's robots (:class:`~orchestrator.sweep.fleet.Fleet`), read once; None for an arena.
 
         Raises :class:`SweepConfigError` for a scenario that does not load, or a robot whose
@@ -182,9 +191,13 @@ class SweepConfig:
         """
         if self.scenario is None:
             return None
-        from .fleet import load_fleet
-
         return load_fleet(self.scenario, self.randomize)
+
+    @functools.cached_property
+    def arena_start(self):
+        """role (x, y, theta) -> :class:`~orchestrator.fmu.Port` (FMU parameter, factor to SI) where
+        an arena episode writes each robot's start; None when it cannot be known (see :meth:`problems`)."""
+        return arena_start(self.fmu, self.start_parameters)
 
     @property
     def n_robots(self) -> int:
@@ -250,11 +263,18 @@ class SweepConfig:
             bad("fmu", self.fmu, "must be the path of an existing FMU file (relative to the config file)")
         if self.step_timeout is not None and (not is_number(self.step_timeout) or not self.step_timeout > 0):
             bad("step_timeout", self.step_timeout, "must be a positive number of seconds (or inf)")
+        starts = [] if not (self.fmu is None or Path(self.fmu).is_file()) else \
+            start_problems(self.fmu, self.start_parameters, file)
+        p += starts
+        written = EPISODE_PARAMETERS if starts or self.arena_start is None else \
+            tuple(port.variable for port in self.arena_start.values())
+        if not isinstance(self.ports, dict):
+            bad("ports", self.ports, 'must be a table: [ports] v_ref = "...", x = "..." (role = FMU variable)')
         if not isinstance(self.parameters, dict):
             bad("parameters", self.parameters, "must be a table: [parameters] name = number")
         else:
             for key, value in self.parameters.items():
-                if key in EPISODE_PARAMETERS:
+                if key in written:
                     bad(f"parameters.{key}", value, "is set by each episode (its start and heading)")
                 elif not is_number(value) or not math.isfinite(value):
                     bad(f"parameters.{key}", value, "must be a finite number")
@@ -273,6 +293,8 @@ class SweepConfig:
             return p  # the checks below combine values that must each be fine
         if problem := off_the_steps(self.t_end, self.h):
             bad("t_end", self.t_end, problem)
+        if self.scenario is None:
+            p += plant_problems(self, file)
         if self.scenario is not None:
             try:
                 fleet = self.fleet

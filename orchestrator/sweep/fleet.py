@@ -20,7 +20,7 @@ from pathlib import Path
 from ..errors import Problem, ScenarioError
 # KNOWN_START_PARAMETERS: re-exported by orchestrator.sweep
 from ..fmu import KNOWN_START_PARAMETERS, ROLE_UNITS, Port, read_description, resolve_port, resolve_start  # noqa: F401
-from .config import SweepConfigError
+from .errors import SweepConfigError
 from .randomize import START_ROLES, start_spec
 
 _SP = "randomize.start_parameters"

@@ -13,9 +13,12 @@ from __future__ import annotations
 import contextlib
 import datetime
 import json
+import math
 import os
 import sys
 from pathlib import Path
+
+import numpy as np
 
 from ..errors import LVCAError
 from .config import EXTENSIBLE_KEYS, INFO_KEYS, SweepConfig, is_int
@@ -231,3 +234,18 @@ class ResultsFile:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+def finite(value):
+    """JSON-safe copy: non-finite floats become None, numpy scalars Python ones."""
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        return float(value) if math.isfinite(value) else None
+    return value

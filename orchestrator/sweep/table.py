@@ -63,7 +63,12 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         does: no obstacles, or records from before); ``min_separation_mean`` and
         ``min_separation_worst`` (m, per-run minimum gap between footprints,
         negative = overlap); ``omega_rms_mean``, ``omega_max_worst`` (rad/s)
-        and ``v_rms_mean`` (m/s) of |applied − operator|; ``completion_rate``
+        and ``v_rms_mean`` (m/s) of |applied − commanded| (end to end: with
+        the delays' part); ``filter_omega_rms_mean``,
+        ``filter_omega_max_worst`` (rad/s) and ``filter_v_rms_mean`` (m/s),
+        the same of the filter's own change against the command it received
+        (records' ``filter_transparency``; 0 for LVCA's ω, None when no
+        record says); ``completion_rate``
         (fraction of all robots that reached their goal);
         ``completion_time_mean`` (s, over the robots that did);
         ``force_mean`` (N, mean over runs of the mean |force|); ``robot_runs``
@@ -90,6 +95,9 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
         reached = [t for t in robot_times if t is not None]
         separations = [r["min_separation"] for r in runs if r["min_separation"] is not None]
         omega_max = [r["transparency"]["omega_max"] for r in runs if r["transparency"]["omega_max"] is not None]
+        # records written before the filter's own figures have none: they count in none of them
+        own = [r["filter_transparency"] for r in runs if isinstance(r.get("filter_transparency"), dict)]
+        own_omega_max = [f["omega_max"] for f in own if f.get("omega_max") is not None]
         stalls = [len(r["stalled_robots"]) for r in runs if r.get("stalled_robots") is not None]
         contacts = [r["obstacle_contacts"] for r in runs if r.get("obstacle_contacts") is not None]
         clearances = [r["obstacle_clearance"]["min"] for r in runs
@@ -114,6 +122,9 @@ def aggregate(records: Iterable[dict]) -> list[dict]:
             "omega_rms_mean": _mean(r["transparency"]["omega_rms"] for r in runs),
             "omega_max_worst": max(omega_max, default=None),
             "v_rms_mean": _mean(r["transparency"]["v_rms"] for r in runs),
+            "filter_omega_rms_mean": _mean(f.get("omega_rms") for f in own),
+            "filter_omega_max_worst": max(own_omega_max, default=None),
+            "filter_v_rms_mean": _mean(f.get("v_rms") for f in own),
             "completion_rate": len(reached) / len(robot_times) if robot_times else None,
             "completion_time_mean": _mean(reached),
             "force_mean": _mean(r["force"]["mean_abs"] for r in runs),
@@ -134,9 +145,12 @@ TABLE_COLUMNS = (
     ("obstacle contacts", "obstacle_contacts", "{}"),
     ("obstacle depth (m)", "obstacle_max_depth", "{:.3f}"),
     ("obstacle clearance worst (m)", "obstacle_clearance_worst", "{:.3f}"),
-    ("ω RMS mean (rad/s)", "omega_rms_mean", "{:.4f}"),
-    ("ω max worst (rad/s)", "omega_max_worst", "{:.3f}"),
-    ("v RMS mean (m/s)", "v_rms_mean", "{:.4f}"),
+    ("filter ω RMS mean (rad/s)", "filter_omega_rms_mean", "{:.4f}"),
+    ("filter ω max worst (rad/s)", "filter_omega_max_worst", "{:.3f}"),
+    ("filter v RMS mean (m/s)", "filter_v_rms_mean", "{:.4f}"),
+    ("end-to-end ω RMS mean (rad/s)", "omega_rms_mean", "{:.4f}"),
+    ("end-to-end ω max worst (rad/s)", "omega_max_worst", "{:.3f}"),
+    ("end-to-end v RMS mean (m/s)", "v_rms_mean", "{:.4f}"),
     ("completion", "completion_rate", "{:.1%}"),
     ("completion time (s)", "completion_time_mean", "{:.1f}"),
     ("force mean (N)", "force_mean", "{:.3f}"),
@@ -174,14 +188,15 @@ def format_table(rows: list[dict]) -> str:
 CSV_COLUMNS = ("method", "episodes", "errors", "hung", "collisions", "collision_rate", "collision_ci_low",
                "collision_ci_high", "overlap_events", "max_depth", "obstacle_runs", "obstacle_contacts",
                "obstacle_max_depth", "obstacle_clearance_mean", "obstacle_clearance_worst", "min_separation_mean",
-               "min_separation_worst", "omega_rms_mean", "omega_max_worst", "v_rms_mean", "completion_rate",
-               "completion_time_mean", "force_mean", "robot_runs", "stalled")
+               "min_separation_worst", "omega_rms_mean", "omega_max_worst", "v_rms_mean", "filter_omega_rms_mean",
+               "filter_omega_max_worst", "filter_v_rms_mean", "completion_rate", "completion_time_mean",
+               "force_mean", "robot_runs", "stalled")
 
 
 def format_csv(rows: list[dict]) -> str:
     """The rows of :func:`aggregate` as CSV, full precision, an empty cell for no data.
-    Units: m (max_depth, obstacle_max_depth, obstacle_clearance_*, min_separation_*), rad/s (omega_*),
-    m/s (v_rms_mean), s, N."""
+    Units: m (max_depth, obstacle_max_depth, obstacle_clearance_*, min_separation_*), rad/s (omega_*,
+    filter_omega_*), m/s (v_rms_mean, filter_v_rms_mean), s, N."""
     out = io.StringIO()
     writer = csv.writer(out, lineterminator="\n")
     writer.writerow(CSV_COLUMNS)

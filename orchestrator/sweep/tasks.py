@@ -9,15 +9,15 @@ operator. :func:`episode_scenario` gives that TOML text, which ``lvca run`` runs
 from __future__ import annotations
 
 import copy
-import math
 import time
 from pathlib import Path
 
-import numpy as np
-
+from ..fmu import START_ROLES, Port
 from ..scenario import dumps, toml_value
-from .config import SweepConfig, method_filter
+from ..scenario.toml import toml_key
+from .config import EPISODE_PARAMETERS, SweepConfig, method_filter
 from .episodes import Episode
+from .results import finite
 
 
 def _filter_lines(config: SweepConfig, method: str) -> list[str]:
@@ -29,7 +29,8 @@ def _filter_lines(config: SweepConfig, method: str) -> list[str]:
 
 
 def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str | Path) -> str:
-    """The scenario file of arena ``episode`` run with ``method``; ``fmu`` is the plant FMU's absolute path."""
+    """The scenario file of arena ``episode`` run with ``method``; ``fmu`` is the plant FMU's absolute path.
+    Each robot's start goes into the config's start parameters (:attr:`SweepConfig.arena_start`)."""
     drawn = episode.filter
     lines = [
         f"# lvca sweep: episode {episode.index} of seed {config.seed}, method {method}",
@@ -45,8 +46,13 @@ def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str |
         f"tau = {toml_value(drawn.get('tau', config.tau))}",
         f"k_v = {toml_value(drawn.get('k_v', config.k_v))}",
         *([f"site = {toml_value(config.site)}"] if config.site != "robot" else []),
-        *(["", "[defaults]", f"delays = {toml_value(config.delays)}"] if config.delays else []),
     ]
+    defaults = {k: getattr(config, k) for k in ("delays", "ports", "start_parameters") if getattr(config, k)}
+    if defaults:
+        lines += ["", "[defaults]", *(f"{k} = {toml_value(v)}" for k, v in defaults.items())]
+    start_ports = config.arena_start
+    if start_ports is None:  # the config was not validated: the loader names what is wrong
+        start_ports = {role: Port(role, name, 1.0) for role, name in zip(START_ROLES, EPISODE_PARAMETERS)}
     for i, (start, goal, heading, op) in enumerate(zip(episode.starts, episode.goals, episode.headings,
                                                         episode.operators)):
         lines += [
@@ -59,9 +65,9 @@ def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str |
             f"v_max = {toml_value(config.v_max)}",
             f"goal = {toml_value(list(goal))}",
             "[robots.parameters]",
-            f"x0 = {toml_value(start[0])}",
-            f"y0 = {toml_value(start[1])}",
-            f"theta0 = {toml_value(heading)}",
+            # in the FMU's units (deg for a heading in deg); our Unicycle's scales are 1
+            *(f"{toml_key(start_ports[role].variable)} = {toml_value(value / start_ports[role].scale)}"
+              for role, value in zip(START_ROLES, (start[0], start[1], heading))),
             *(f"{k} = {toml_value(float(v))}" for k, v in sorted(config.parameters.items())),
             "[robots.operator]",
             f"type = {toml_value(op.get('type', 'human'))}",
@@ -157,7 +163,12 @@ def run_task(config: SweepConfig, episode: Episode, method: str) -> dict:
         obstacle: ``min`` in m, ``robot``, ``obstacle``, ``time`` in s; None
         without obstacles), ``min_separation`` and
         ``min_distance`` (m), ``transparency`` (``omega_rms``, ``omega_max`` in
-        rad/s, ``v_rms``, ``v_max`` in m/s), ``force`` (``mean_abs``,
+        rad/s, ``v_rms``, ``v_max`` in m/s: applied against commanded, so with
+        the delays' part, summary.json's ``transparency``),
+        ``filter_transparency`` (the same keys and units for the filter's own
+        change against the command it received, summary.json's
+        ``filter_transparency``: 0 for LVCA's ω whatever the delays; None
+        each when the summary cannot say), ``force`` (``mean_abs``,
         ``peak_abs`` in N), ``completion_times`` (s per robot, None if not
         reached), ``final_distances`` (m per robot, to its goal at the end),
         ``completion_rate`` (fraction of robots that reached their goal),
@@ -209,6 +220,7 @@ def metrics(s: dict) -> dict:
     times = [r.get("completion_time") for r in robots.values()]
     reached = [t for t in times if t is not None]
     transparency = s.get("transparency") or {}
+    own = s.get("filter_transparency") or {}  # the filter against the command it received
     force = s.get("force") or {}
     if s.get("stalled_robots") is not None:
         stalled = list(s["stalled_robots"])
@@ -231,6 +243,7 @@ def metrics(s: dict) -> dict:
         "min_separation": s.get("min_separation"),
         "min_distance": s.get("min_distance"),
         "transparency": {k: transparency.get(k) for k in ("omega_rms", "omega_max", "v_rms", "v_max")},
+        "filter_transparency": {k: own.get(k) for k in ("omega_rms", "omega_max", "v_rms", "v_max")},
         "force": {k: force.get(k) for k in ("mean_abs", "peak_abs")},
         "completion_times": times,
         "final_distances": [r.get("final_distance_to_goal") for r in robots.values()],
@@ -242,18 +255,3 @@ def metrics(s: dict) -> dict:
         "hung": None,
         "error": None,
     }
-
-
-def finite(value):
-    """JSON-safe copy: non-finite floats become None, numpy scalars Python ones."""
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [finite(v) for v in value]
-    if isinstance(value, (bool, np.bool_)):
-        return bool(value)
-    if isinstance(value, (int, np.integer)):
-        return int(value)
-    if isinstance(value, (float, np.floating)):
-        return float(value) if math.isfinite(value) else None
-    return value

@@ -167,7 +167,7 @@ def _child(scenario, cache, figures, fd: int, beat: mmap.mmap) -> None:
 
 
 def _send(fd: int, message: dict) -> None:
-    from .tasks import finite
+    from .results import finite
 
     view = memoryview(json.dumps(finite(message), allow_nan=False).encode())
     while view:
