@@ -6,7 +6,10 @@ one JSON record per (episode, method) to a results file as soon as it finishes.
 - The **config** (:mod:`.config`, :class:`SweepConfig`, :func:`load_config`) says what
   runs: a random square arena of Unicycles (the default), or the user's scenario
   (``scenario``) with what ``[randomize]`` declares (:mod:`.randomize`) drawn per
-  episode; :mod:`.fleet` reads that scenario's robots and where their starts live.
+  episode; :mod:`.fleet` reads that scenario's robots and where their starts live, and
+  :mod:`.arena` an arena's plant (its ``fmu``, ``ports`` and ``start_parameters``). Its
+  errors are :class:`SweepConfigError` (:mod:`.errors`, at the bottom: config -> fleet ->
+  errors run one way).
 - An **episode** (:mod:`.episodes`, :class:`Episode`, :func:`make_episode`) draws from
   its own stream ``SeedSequence(seed, spawn_key=(i,))``, so it does not depend on how
   many episodes the sweep has nor on the order in which they run.
@@ -16,7 +19,10 @@ one JSON record per (episode, method) to a results file as soon as it finishes.
   in a forked process watched for a hung FMU (:mod:`.watch`): a hang or a crash ends
   only that run, recorded with ``status`` ``"hung"`` or ``"error"``.
 - The **results file** (:mod:`.results`) starts with a header holding the config;
-  every other line is a record, fsync'd as it arrives; rerunning resumes.
+  every other line is a record, fsync'd as it arrives; rerunning resumes. Each record
+  says how much the method changed the command twice: ``filter_transparency`` (the
+  filter's own, against the command it received) and ``transparency`` (applied against
+  commanded, with the delays' part).
 - The tasks **run** on Dask (:mod:`.cluster`, :func:`run_sweep`), with a progress line
   (:mod:`.progress`); the **aggregate** (:mod:`.table`) goes to the terminal and to
   ``results.md`` and ``results.csv`` beside the results file.
