@@ -17,11 +17,17 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import Problem, ScenarioError
-from ..fmu import START_ROLES, PlantSpec, Port, read_description, resolve_start, start_ports
+from ..fmu import (KNOWN_START_PARAMETERS, START_ROLES, PlantSpec, Port, read_description, resolve_start,
+                   start_ports)
 from ..scenario.load import parse_port_map
 
 #: Where an arena episode of our Unicycle writes the start pose: x0, y0 (m), theta0 (rad).
 UNICYCLE_START = {role: Port(role, name, 1.0) for role, name in zip(START_ROLES, ("x0", "y0", "theta0"))}
+
+
+def known_starts() -> str:
+    """Our plants' start-parameter sets in words: "x0, y0, theta0 or start_x, start_y, start_heading"."""
+    return " or ".join(", ".join(names[role] for role in START_ROLES) for names in KNOWN_START_PARAMETERS)
 
 
 def arena_start(fmu: str | None, declared: dict | None = None) -> dict[str, Port] | None:
@@ -62,8 +68,8 @@ def start_problems(fmu: str | None, declared, file: str) -> list[Problem]:
         return [Problem(file, key, value, f"FMU {fmu!r}: {message}") for key, value, message in found]
     if ports is None:
         names = sorted(v.name for v in md.modelVariables if v.causality == "parameter")
-        return [Problem(file, "fmu", fmu, "has none of our plants' start parameters (x0, y0, theta0 or start_x, "
-                                          f"start_y, start_heading); its parameters are {names}: give "
+        return [Problem(file, "fmu", fmu, f"has none of our plants' start parameters ({known_starts()}); "
+                                          f"its parameters are {names}: give "
                                           'start_parameters = { x = "...", y = "...", theta = "..." } '
                                           "(each role also { variable = \"...\", scale = <factor to m or rad> })")]
     return []

@@ -20,6 +20,7 @@ from pathlib import Path
 from ..errors import Problem, ScenarioError
 # KNOWN_START_PARAMETERS: re-exported by orchestrator.sweep
 from ..fmu import KNOWN_START_PARAMETERS, ROLE_UNITS, Port, read_description, resolve_port, resolve_start  # noqa: F401
+from .arena import known_starts
 from .errors import SweepConfigError
 from .randomize import START_ROLES, start_spec
 
@@ -181,8 +182,8 @@ def _start(robot, given: dict, key: str):
         ports, _ = resolve_start(md, robot.plant.start)  # a declaration the FMU refutes does not load
         if ports is None:
             return None, None, (
-                f"{where}: its start pose has no known parameters (x0, y0, theta0 or start_x, start_y, "
-                f"start_heading); its parameters are {sorted(params)}: declare them in the scenario, "
+                f"{where}: its start pose has no known parameters ({known_starts()}); "
+                f"its parameters are {sorted(params)}: declare them in the scenario, "
                 f"start_parameters = {{ x = \"...\", y = \"...\", theta = \"...\" }} for the robot or in "
                 f"[defaults], or in the sweep config, [{_SP}.{robot.name}] x = \"...\", y = \"...\", "
                 "theta = \"...\" (or { variable = \"...\", scale = <factor to m or rad> })"), []
