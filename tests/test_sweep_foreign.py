@@ -330,3 +330,56 @@ def test_the_sweep_package_imports_one_way():
 
     circles = sorted(m for m in graph if m in reach(m))
     assert circles == [], circles
+
+
+# ------------------------------------------------------------------ without a declaration: our plants' names
+
+KINEMATIC_LAG = "{fmus}/3.0/KinematicLag.fmu"
+#: KinematicLag's ports (km/h, deg/s, deg; no yaw-rate output), as scenarios/mixed_fleet.toml maps them
+LAG_PORTS = {"v_ref": "speed_cmd", "omega_ref": "yaw_rate_cmd", "x": "pos_x", "y": "pos_y", "theta": "heading",
+             "v": "speed", "omega": False}
+
+
+def test_a_layout_falls_back_to_the_names_the_fmu_has_in_its_units():
+    """KinematicLag declares no start_parameters: a layout writes start_x, start_y and start_heading (deg),
+    and a declared scale is taken as it is (value_FMU = value_SI / scale)."""
+    from models import build
+    from orchestrator.study.conditions import apply_set
+
+    build.ensure_built(quiet=True)  # {fmus}: the description is read to know its start parameters
+    robots = [{"name": f"r{i}", "operator": {"type": "human"}, "parameters": {"start_x": 3.0 * i}} for i in range(3)]
+    raw = {"name": "lag", "defaults": {"fmu": KINEMATIC_LAG, "ports": LAG_PORTS}, "robots": robots}
+    out = apply_set(raw, {"layout": "circle", "layout_size": 2.0}, seed=1)
+    for r in out["robots"]:
+        p = r["parameters"]
+        x, y = p["start_x"], p["start_y"]
+        assert math.hypot(x, y) == pytest.approx(2.0, abs=1e-6) and not {"x0", "y0", "theta0"} & set(p)
+        assert abs(math.remainder(math.radians(p["start_heading"]) - math.atan2(-y, -x), 2 * math.pi)) < 1e-6
+    assert {n for r in out["robots"] for n in r["parameters"]} == {"start_x", "start_y", "start_heading"}
+    scaled = {**raw, "defaults": {**raw["defaults"], "start_parameters": {
+        "x": "start_x", "y": "start_y", "theta": {"variable": "start_heading", "scale": 0.5}}}}
+    again = apply_set(scaled, {"layout": "circle", "layout_size": 2.0}, seed=1)
+    for a, b in zip(out["robots"], again["robots"]):
+        theta = math.radians(a["parameters"]["start_heading"])
+        assert b["parameters"]["start_heading"] == pytest.approx(theta / 0.5, rel=1e-12)
+        assert b["parameters"]["start_x"] == a["parameters"]["start_x"]
+    assert load_scenario(again).robots[0].plant.parameters["start_heading"] == again["robots"][0]["parameters"][
+        "start_heading"]
+
+
+def test_an_arena_of_kinematic_lags_writes_the_start_in_its_units(tmp_path):
+    """No [start_parameters]: KinematicLag's own start_x, start_y, start_heading (deg)."""
+    from models import build
+
+    config = tmp_path / "lag.toml"
+    ports = "\n".join(f"{k} = {'false' if v is False else repr(v)}" for k, v in LAG_PORTS.items())
+    config.write_text(f'robots = 2\nfmu = "{build.fmu_path("KinematicLag", 3)}"\n[ports]\n{ports}\n', encoding="utf-8")
+    c = sweep.load_config(config)
+    episode = sweep.make_episode(c, 0)
+    anchor, text = sweep.episode_scenario(c, episode, "lvca")
+    scenario = load_scenario(anchor, text=text)
+    for robot, start, heading in zip(scenario.robots, episode.starts, episode.headings):
+        p = robot.plant.parameters
+        assert (p["start_x"], p["start_y"]) == tuple(start)
+        assert p["start_heading"] == pytest.approx(math.degrees(heading), rel=1e-12)
+        assert not {"x0", "y0", "theta0"} & set(p)
