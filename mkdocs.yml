@@ -3,10 +3,12 @@ site_description: Co-simulation of multi-operator, multi-robot teleoperation wit
 docs_dir: docs
 strict: true
 use_directory_urls: false
-# a bundled example's npm packages and the build's own hooks are no pages (tests/test_docs_site.py skips them too)
+# a bundled example's npm packages and the build's own hooks are no pages (tests/test_docs_site.py skips them too);
+# the roslibjs example is a project to build with npm (docs/roslibjs.md), not a page of the site
 exclude_docs: |
   node_modules/
   hooks/
+  examples/
 
 # the docstrings' Sphinx roles rendered as code
 hooks:
@@ -60,6 +62,7 @@ nav:
       - "Live runs": live.md
       - "The operator station": live-station.md
       - "The live station protocol": live-protocol.md
+      - "A browser page with roslibjs": roslibjs.md
       - "Force-feedback devices": devices.md
       - "User studies": study.md
   - The method and the models:
