@@ -1,6 +1,7 @@
 """Fixed-step co-simulation master: operators -> LVCA -> haptic -> plant FMUs.
 
-The Python API (reference: ``docs/api.md``)::
+The Python API (the guide: docs/api.md; the reference, generated from the docstrings:
+docs/reference/orchestrator.md)::
 
     import orchestrator as oc
 
@@ -11,6 +12,10 @@ The Python API (reference: ``docs/api.md``)::
 
 The names are imported on first use (PEP 562), so ``import orchestrator`` and the
 ``lvca`` command start without numpy, fmpy or the C extensions.
+
+Units throughout: times in s, positions and distances in m, angles in rad, speeds in m/s,
+angular rates in rad/s, forces in N. A time is always an integer step count times ``h``,
+never accumulated.
 """
 from __future__ import annotations
 

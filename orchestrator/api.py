@@ -3,7 +3,7 @@
 :func:`simulate` keeps every row in memory; :func:`run_to_folder` streams them
 into a run folder (``lvca run``'s layout) and reads them back only when asked;
 :func:`open_run` opens a run folder written earlier. Each returns a :class:`Result`.
-The reference is ``docs/api.md``.
+The guide, with a quick start and examples, is docs/api.md.
 """
 from __future__ import annotations
 
@@ -23,29 +23,40 @@ from .units import COLUMN, SIGNALS
 
 __all__ = ["Result", "simulate", "run_to_folder", "open_run", "summarize", "SIGNAL_UNITS"]
 
-#: Every recorded signal of a robot and its unit, in the column order of signals.csv (read-only).
 SIGNAL_UNITS = MappingProxyType(dict(SIGNALS))
+"""Every recorded signal of a robot and its unit, in the column order of signals.csv (a read-only mapping).
+
+``x`` m, ``y`` m, ``theta`` rad, ``v`` m/s, ``omega`` rad/s (the plant's outputs); ``v_ref`` m/s,
+``omega_ref`` rad/s (the operator's command); ``v_filter`` m/s, ``omega_filter`` rad/s (the avoidance
+filter's output); ``force`` N (the haptic force); ``v_new`` m/s, ``omega_new`` rad/s (what the plant
+received, after the transport delay if any)."""
 
 PANDAS_HINT = 'to_dataframe() needs pandas: pip install "lvca-cosim[pandas]"'
 
 
 class Result:
-    """What one run computed, with the scenario it ran.
+    """What one run computed, with the scenario it ran: returned by :func:`simulate`,
+    :func:`run_to_folder` and :func:`open_run`.
 
     ``time`` (s) has one entry per recorded row, ``k * h`` for the integer step
-    ``k`` (every step, or every ``output_interval``); every signal has the same
-    length. A run that stopped early holds the rows up to its last one, and
-    ``error`` says why.
+    ``k`` (every step, or every ``output_interval`` from :func:`run_to_folder`); every
+    signal has the same length. A run that stopped early holds the rows up to its last
+    one, and ``error`` says why.
+
+    The arrays (``time``, ``data``, ``signal()``, ``result[...]``, ``signals``) are
+    read-only views of the result's data, not copies: copy one (``.copy()``) to change it.
     """
 
     def __init__(self, scenario: Scenario, run_result: RunResult, *, folder: Path | None = None,
                  summary: dict | None = None):
-        #: the :class:`~orchestrator.scenario.Scenario` that ran
         self.scenario = scenario
-        #: the exception that stopped the run, or None
+        """The :class:`~orchestrator.scenario.Scenario` that ran."""
         self.error: BaseException | None = run_result.error
-        #: the run folder of :func:`run_to_folder` and :func:`open_run`, or None for :func:`simulate`
+        """The exception that stopped the run (an :class:`~orchestrator.errors.LVCAError`: FMUError,
+        SourceError, OutputError, ...), or None. From :func:`open_run`, an LVCAError whose message
+        is the type and message summary.json recorded (``"FMUError: robot 'west' ..."``)."""
         self.folder = folder
+        """The run folder (a Path) of :func:`run_to_folder` and :func:`open_run`, or None for :func:`simulate`."""
         self._run = run_result
         self._summary = summary
         self._time: np.ndarray | None = None
@@ -76,7 +87,7 @@ class Result:
 
     @property
     def h(self) -> float:
-        """The communication step (s)."""
+        """The communication step h (s)."""
         return self.scenario.h
 
     @property
@@ -88,7 +99,7 @@ class Result:
 
     @property
     def time(self) -> np.ndarray:
-        """(n_rows,) time of each recorded row (s), read-only."""
+        """(n_rows,) time of each recorded row (s), ``k * h`` for the integer step k, read-only."""
         self._ensure()
         return self._time
 
@@ -102,7 +113,7 @@ class Result:
     def signal(self, robot: str, name: str) -> np.ndarray:
         """(n_rows,) history of one signal of one robot, in the unit of :data:`SIGNAL_UNITS`, read-only.
 
-        Raises KeyError naming the unknown robot or signal and the known ones.
+        Raises KeyError naming the unknown robot or signal and listing the known ones.
         """
         if robot not in self.robots:
             raise KeyError(f"no robot {robot!r} in scenario {self.scenario.name!r}; robots: {self.robots}")
@@ -111,7 +122,8 @@ class Result:
         return self.data[:, self.robots.index(robot), COLUMN[name]]
 
     def __getitem__(self, key) -> np.ndarray:
-        """``result["robot1", "v"]``, ``result["robot1.v"]`` (a column of signals.csv) or ``result["time"]``."""
+        """``result["robot1", "v"]``, ``result["robot1.v"]`` (a column of signals.csv) or ``result["time"]``:
+        the arrays of :meth:`signal` and :attr:`time`. Raises KeyError for anything else."""
         if isinstance(key, tuple) and len(key) == 2:
             return self.signal(*key)
         if key == "time":
@@ -122,16 +134,18 @@ class Result:
 
     @property
     def signals(self) -> dict[str, np.ndarray]:
-        """``time`` and every ``<robot>.<signal>`` column, as :func:`read_signals` gives a run folder."""
+        """A dict of ``time`` and every ``<robot>.<signal>`` column: the same keys and values as
+        :func:`read_signals` gives for the run folder of the same run."""
         out = {"time": self.time}
         for robot in self.robots:
             out.update({f"{robot}.{name}": self.signal(robot, name) for name in SIGNAL_UNITS})
         return out
 
     def to_dataframe(self):
-        """The signals as a pandas DataFrame: ``<robot>.<signal>`` columns, indexed by ``time`` (s).
+        """The signals as a new pandas DataFrame: ``<robot>.<signal>`` columns, indexed by ``time`` (s).
 
-        Raises ImportError when pandas is not installed (``pip install "lvca-cosim[pandas]"``).
+        pandas is imported here only. Raises ImportError saying ``pip install "lvca-cosim[pandas]"``
+        when it is not installed.
         """
         try:
             import pandas as pd
@@ -144,10 +158,14 @@ class Result:
     # -- the figures --------------------------------------------------------------------
 
     def summary(self) -> dict:
-        """The figures of summary.json: safety (m), transparency (m/s, rad/s), force (N), timing (s).
+        """The figures of summary.json as a dict (docs/cli.md, "The run folder").
 
-        From :func:`run_to_folder`, the run's own summary.json, computed over every step also
-        when ``output_interval`` thins the rows.
+        Safety: ``min_distance`` and ``min_separation`` (m), per ``pairs``, ``footprint_overlaps``;
+        per ``robots`` the completion time (s) and ``mean_abs_v_ref_minus_v_new`` (m/s);
+        ``transparency`` (m/s, rad/s); ``force`` (N); ``completed``, ``error`` (type, message,
+        time), ``wall_time`` (s), ``real_time_factor``. From :func:`run_to_folder` and
+        :func:`open_run`, the run's own summary.json, computed over every step also when
+        ``output_interval`` thins the rows.
         """
         if self._summary is None:
             self._summary = _summarize(self._run, self.scenario)
@@ -184,24 +202,38 @@ def _scenario(source) -> Scenario:
 
 
 def simulate(scenario, *, progress: ProgressCallback | None = None) -> Result:
-    """Run a scenario from t = 0 to t_end with every row in memory.
+    """Run a scenario from t = 0 to t_end with every row in memory; return its :class:`Result`.
 
     ``scenario`` is a :class:`~orchestrator.scenario.Scenario`, or a path or dict
     for :func:`~orchestrator.scenario.load_scenario`. ``progress(k, n_steps)`` is
-    called now and then. A failing run does not raise: the result holds its rows
-    and ``error``. Raises ScenarioError for an invalid path or dict.
+    called about 200 times during the run (k the step). The rows take about
+    8 * 12 * robots * (n_steps + 1) bytes.
+
+    A run that fails (an FMU error, a non-finite plant output, an operator source's bad
+    command, Ctrl-C during the run) does not raise: the result holds the rows computed up
+    to then and ``error``. Raises ScenarioError for an invalid path or dict. Running the
+    same Scenario again gives the same signals (the operator sources restart with the run).
     """
     scenario = _scenario(scenario)
     return Result(scenario, run.simulate(scenario, progress))
 
 
 def run_to_folder(scenario, out_dir: str | os.PathLike, *, progress: ProgressCallback | None = None) -> Result:
-    """Run a scenario into the run folder ``out_dir`` (the layout of ``lvca run``; earlier
-    runs there are cleared), in memory bounded whatever the run's length.
+    """Run a scenario into the run folder ``out_dir`` (``str`` or ``os.PathLike``) exactly as
+    ``lvca run --out OUT_DIR`` does, in memory bounded whatever the run's length; return its :class:`Result`.
 
-    The rows are read back from the folder when first asked for. Raises
-    ScenarioError for an invalid path or dict, OutputError when the folder
-    cannot be used; a failing run does not raise.
+    The folder gets signals.csv (or signals.parquet), summary.json, scenario.toml, commands/
+    and replay.toml (docs/cli.md, "The run folder"); the folder of an earlier run is cleared
+    first. The result's rows are read back from the folder when first asked for (so only the
+    recorded ones: every ``output_interval``), and its ``summary()`` is the run's summary.json
+    (figures over every step).
+
+    Raises ScenarioError for an invalid path or dict; OutputError before the run when the
+    folder cannot be used (not creatable or writable, too little free space, not empty and
+    written by something else than a run, or another run is writing into it). A failing run
+    does not raise: ``result.error``, and the folder keeps every row up to the last write.
+    Unlike ``lvca run``, it installs no signal handlers and no hung-FMU watchdog (those are
+    for the process that owns the terminal; use ``isolation = "process"`` for untrusted FMUs).
     """
     scenario = _scenario(scenario)
     out_dir = Path(out_dir)
@@ -210,13 +242,17 @@ def run_to_folder(scenario, out_dir: str | os.PathLike, *, progress: ProgressCal
 
 
 def open_run(folder: str | os.PathLike) -> Result:
-    """The :class:`Result` of a run folder written earlier (by ``lvca run``, :func:`run_to_folder`).
+    """The :class:`Result` of a run folder (``str`` or ``os.PathLike``) written earlier, by
+    ``lvca run`` or :func:`run_to_folder`.
 
-    Its scenario is the folder's ``scenario.toml``, loaded without checking the FMUs (paths
-    relative to where the scenario file was); ``error`` is an LVCAError with the type and
-    message summary.json recorded. Raises FileNotFoundError when the folder has no readable
-    summary.json, ScenarioError when its scenario no longer loads (a recorded operator's file
-    that has moved).
+    Its rows are the recorded ones, read when first asked for; ``summary()`` is its
+    summary.json and ``status`` the status there (also ``"running"``, ``"killed"`` or
+    ``"incomplete"``). Its scenario is the folder's ``scenario.toml``, loaded without checking
+    the FMUs (paths relative to where the scenario file was); ``error`` is None, or an
+    LVCAError whose message is the type and message summary.json recorded
+    (``"FMUError: robot 'west' ..."``). Raises FileNotFoundError when the folder has no
+    readable summary.json, ScenarioError when its scenario no longer loads (a recorded
+    operator's file that has moved).
     """
     folder = Path(folder)
     summary = read_summary(folder)
@@ -235,8 +271,10 @@ def open_run(folder: str | os.PathLike) -> Result:
 
 
 def summarize(result: Result | RunResult, scenario: Scenario | None = None) -> dict:
-    """The figures of summary.json of a run: ``result.summary()`` for a :class:`Result`;
-    a :class:`~orchestrator.master.RunResult` needs its ``scenario``."""
+    """The figures of summary.json (a dict) of a run: ``result.summary()`` for a :class:`Result`.
+
+    The lower-level :class:`~orchestrator.master.RunResult` of ``orchestrator.run.simulate``
+    needs its ``scenario`` too (else TypeError)."""
     if isinstance(result, Result):
         return result.summary()
     if scenario is None:

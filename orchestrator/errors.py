@@ -11,7 +11,12 @@ from dataclasses import dataclass
 
 
 class LVCAError(Exception):
-    """Base class of every error raised by the orchestrator."""
+    """Base class of every error raised by the orchestrator.
+
+    ScenarioError, FMUError, SourceError and OutputError are LVCAErrors, and so is every error a
+    run stores in ``result.error``: an unexpected exception inside a unit is wrapped in an
+    LVCAError naming the unit, the time and the step (Ctrl-C in one whose message says so).
+    """
 
 
 @dataclass(frozen=True)
@@ -49,21 +54,31 @@ class ProblemsError(LVCAError, ValueError):
 
 
 class ScenarioError(ProblemsError):
-    """A scenario is malformed. ``problems`` lists every problem found."""
+    """A scenario (file or dict) is invalid; a ValueError and an LVCAError.
+
+    ``problems`` is the list of every :class:`Problem` found; ``str(error)`` lists them one per line.
+    """
 
     subject = "scenario"
 
 
 class FMUError(LVCAError, RuntimeError):
-    """An FMU cannot be loaded, lacks something, or failed during the run."""
+    """An FMU cannot be loaded, lacks something, or failed during the run (then ``result.error``).
+
+    Its message names the robot, the FMU file, the FMI call and the FMU's log line."""
 
 
 class SourceError(LVCAError, RuntimeError):
-    """An operator source returned a non-finite or otherwise unusable command."""
+    """An operator source returned a non-finite or otherwise unusable command during a run
+    (``result.error``); its message names the robot and the time (s)."""
 
 
 class OutputError(LVCAError, OSError):
-    """Writing the run folder failed: a full disk, a file-size limit, permissions."""
+    """A run folder cannot be used or written: a full disk, a file-size limit, permissions;
+    an OSError and an LVCAError.
+
+    ``run_to_folder`` raises it before a run (the folder not creatable or writable, too little
+    free space, in use); a write that fails during a run stores it in ``result.error``."""
 
     def __str__(self) -> str:
         return self.strerror or super().__str__()

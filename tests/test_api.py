@@ -18,7 +18,7 @@ import orchestrator as oc
 
 ROOT = Path(__file__).resolve().parent.parent
 HEAD_ON = ROOT / "scenarios" / "scripted_head_on.toml"
-DOCS = ROOT / "docs" / "api.md"
+REFERENCE = ROOT / "docs" / "reference" / "orchestrator.md"
 
 
 def head_on_dict() -> dict:
@@ -269,16 +269,38 @@ def test_a_failing_run_keeps_its_rows_and_error(fault_fmu, tmp_path):
 
 # -- the public names -----------------------------------------------------------------------
 
-def test_every_public_name_imports_and_is_documented():
-    documented = set(re.findall(r"^### `(\w+)", DOCS.read_text(encoding="utf-8"), flags=re.M))
+def test_every_public_name_imports_and_has_a_docstring_in_the_generated_reference(from_file):
+    """Each name of orchestrator.__all__ has its ``:::`` entry in docs/reference/orchestrator.md and a
+    docstring there as griffe (mkdocstrings' reader) reads it, so the generated reference shows it;
+    so have the Result's public members, and the Scenario's fields their line in its Attributes."""
+    import dataclasses
+    import importlib
+
+    import griffe
     assert oc.__all__ and len(set(oc.__all__)) == len(oc.__all__)
+    assert set(oc.__all__) <= set(dir(oc))
+    entries = re.findall(r"^::: ([\w.]+)$", REFERENCE.read_text(encoding="utf-8"), flags=re.M)
+    entry_of = {}
+    for entry in entries:
+        module, _, attr = entry.rpartition(".")
+        entry_of[id(getattr(importlib.import_module(module), attr))] = entry
+    package = griffe.load("orchestrator", search_paths=[str(ROOT)], docstring_parser="numpy")
+
+    def doc(path: str) -> str:
+        found = package[path.removeprefix("orchestrator.")].docstring
+        return "" if found is None else found.value.strip()
     for name in oc.__all__:
         assert getattr(oc, name) is not None
-        assert name in documented, f"{name} is public (orchestrator.__all__) but has no section in docs/api.md"
-    assert set(oc.__all__) <= set(dir(oc))
-    text = DOCS.read_text(encoding="utf-8")
-    for attr in (a for a in dir(oc.Result) if not a.startswith("_")):
-        assert f"`result.{attr}" in text, f"Result.{attr} is not documented in docs/api.md"
+        entry = entry_of.get(id(getattr(oc, name)))
+        assert entry, f"{name} is public (orchestrator.__all__) but has no ::: entry in {REFERENCE.relative_to(ROOT)}"
+        assert doc(entry), f"{entry} (orchestrator.{name}) has no docstring: its generated entry would be empty"
+    members = {a for a in [*dir(oc.Result), *vars(from_file)] if not a.startswith("_")}  # vars: what __init__ sets
+    for attr in sorted(members):
+        assert doc(f"orchestrator.api.Result.{attr}"), f"Result.{attr} has no docstring in orchestrator/api.py"
+    sections = package["scenario.Scenario"].docstring.parse("numpy")
+    listed = {a.name for s in sections if s.kind.value == "attributes" for a in s.value}
+    for field in dataclasses.fields(oc.Scenario):
+        assert field.name in listed, f"Scenario.{field.name} is not in the Attributes of Scenario's docstring"
 
 
 def test_import_orchestrator_loads_nothing_heavy():

@@ -14,10 +14,14 @@ __all__ = ["RunFolder", "Recorder", "CSVRows", "ParquetRows", "read_rows", "read
 
 
 def read_signals(path) -> dict[str, np.ndarray]:
-    """The signals of a run as column name -> array (``time`` in s, then ``<robot>.<signal>``).
+    """The signals of a run as a dict of column name -> numpy array (``time`` in s, then
+    ``<robot>.<signal>`` in the units of ``orchestrator.SIGNAL_UNITS``).
 
     ``path`` is a run folder (its ``signals.csv`` or ``signals.parquet``), or
-    the signals file itself. Both formats give the same arrays.
+    the signals file itself. Both formats give the same arrays, and a CSV cut off
+    mid-line (a crashed run) is read up to its last whole row. Raises
+    FileNotFoundError for a folder with no signals, ValueError for a file that is
+    not a table of numbers.
     """
     path = Path(path)
     if path.is_dir() and path.suffix != ".parquet":

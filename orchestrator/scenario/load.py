@@ -85,10 +85,61 @@ class RobotConfig:
 
 @dataclass
 class Scenario:
-    """A validated scenario. Times in s; ``n_steps`` = t_end / h exactly.
+    """A validated scenario, as :func:`load_scenario` returns it: read it, do not change it.
 
-    ``path`` is the scenario file (``<base_dir>/<dict>`` for a dict), ``text`` its TOML text
-    (for a dict, the dict written as TOML), which a run folder keeps as ``scenario.toml``.
+    A field for each top-level key of a scenario file, in the units of docs/scenario.md
+    (times in s, lengths in m); ``n_steps`` = t_end / h exactly. To change a scenario, edit
+    its dict and load it again (docs/api.md, "Changing a scenario"): assigning a field, or
+    ``dataclasses.replace``, skips the validation (t_end a whole number of steps,
+    safety_radius >= footprint_radius, ...), leaves ``text`` describing the old values, and
+    keeps each robot's operator source as it was built at load from its ``operator`` table
+    and ``v_max`` (a new ``v_max`` would not clamp the operator's v_ref).
+
+    Attributes
+    ----------
+    path : Path
+        The scenario file; ``<base_dir>/<dict>`` for a dict.
+    text : str
+        Its TOML text (for a dict, the dict written by ``scenario_to_toml``), which a run
+        folder keeps as ``scenario.toml``: ``tomllib.loads(text)`` gives back the dict.
+    name : str
+        The run's name (its folder ``runs/<name>/``).
+    description : str
+        Free text.
+    h : float
+        The communication step (s).
+    t_end : float
+        The end time (s), a whole number of steps h.
+    start_delay : float
+        s before which the operators' commands are 0.
+    delay : float
+        s of transport delay from the filter's output to every plant (per-robot links:
+        ``robots[i].delays``, docs/delays.md).
+    goal_tolerance : float
+        m from its goal at which a robot counts as arrived.
+    filter : FilterConfig
+        The avoidance filter: ``method`` ("lvca", "orca", "nh-orca" or "none"), ``tau`` (s),
+        ``k_v`` (N*s/m), ``k_theta`` (1/s), ``omega_max`` (rad/s), ``variant``, ``site``.
+    robots : list of RobotConfig
+        One per robot, in the file's order: ``name``, ``plant`` (its FMU path, port mapping
+        and parameters), ``safety_radius`` (m), ``footprint_radius`` (m), ``v_max`` (m/s),
+        ``goal`` (m, or None) and ``operator`` (its table).
+    output_interval : float or None
+        s between recorded rows, a whole number of steps; None records every step.
+    output_format : str
+        "csv" or "parquet".
+    isolation : str
+        "none" (plants in this process) or "process" (each plant FMU in a worker process).
+    step_timeout : float
+        s an FMU call may take before the FMU counts as hung.
+    stall_time : float
+        s a robot may be commanded to move yet held before it counts as stalled; may be inf.
+    regress : dict
+        The ``[regress]`` table as written; {} without one.
+    world : World
+        The ``[[obstacles]]`` and the ``arena``, walls included.
+    haptic : dict or None
+        The top-level ``[haptic]`` table, parsed; each robot's own is ``RobotConfig.haptic``.
     """
 
     path: Path
@@ -133,6 +184,7 @@ class Scenario:
 
     @property
     def n_steps(self) -> int:
+        """Communication steps from t = 0 to t_end: t_end / h, an integer."""
         return round(self.t_end / self.h)
 
     @property
@@ -142,6 +194,7 @@ class Scenario:
 
     @property
     def robot_names(self) -> list[str]:
+        """The robot names, in the file's order."""
         return [r.name for r in self.robots]
 
 
@@ -210,18 +263,26 @@ class _Collector:
 def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float | None = None,
                   check_fmus: bool = True, text: str | None = None, build_fmus: bool = True,
                   **overrides) -> Scenario:
-    """Read and validate a scenario; raise ScenarioError listing every problem.
+    """Read and validate a scenario; return a :class:`Scenario`, or raise ScenarioError listing every problem.
 
-    ``source`` is a TOML file's path, or a dict as ``tomllib`` would read one (the
-    problems then name the file ``<dict>``, relative paths are anchored at ``base_dir``,
-    default the current directory, and :attr:`Scenario.text` is the dict written as
-    TOML). ``h`` (s) and ``t_end`` (s) override the scenario's values, and so does
-    any other top-level key given in ``overrides`` (``output_interval=0.1``,
-    ``isolation="process"``...) unless it is None. ``text`` is read instead of the
-    file (whose folder still anchors relative paths); it and ``base_dir`` are for a
-    file and for a dict only, respectively. ``build_fmus=False`` never builds the project's
-    own FMUs (``{fmus}/...``) that are missing or stale, as a run does first: ``lvca validate``
-    writes nothing.
+    ``source`` is a TOML file's path (``str`` or ``os.PathLike``; its relative paths are
+    relative to its folder), or a dict with the keys and values ``tomllib`` would read from
+    such a file (docs/scenario-files.md; tuples are taken as lists). For a dict the problems
+    name the file ``<dict>``, its relative paths (a plant ``fmu`` without ``{fmus}``, a
+    recorded operator's ``file``) are anchored at ``base_dir``, default the current
+    directory, and :attr:`Scenario.text` is the dict written as TOML. ``h`` (s) and
+    ``t_end`` (s) override the scenario's values, and so does any other top-level key given
+    in ``overrides`` (``output_interval=0.1``, ``isolation="process"``, ``start_delay=3.0``...)
+    unless it is None. ``text`` is read instead of the file (whose folder still anchors
+    relative paths); it and ``base_dir`` are for a file and for a dict only, respectively.
+    ``check_fmus`` checks each plant FMU (its variables, causalities and units) while
+    loading. ``build_fmus=False`` never builds the project's own FMUs (``{fmus}/...``) that
+    are missing or stale, as a run does first: ``lvca validate`` writes nothing.
+
+    The ScenarioError lists every problem at once, each naming the file, the dotted key
+    (``robots[1].v_max``) and the value, and saying what to do; it is raised too when the
+    file cannot be read or is not valid TOML, or a dict holds a value TOML cannot (None, an
+    object).
     """
     if isinstance(source, dict):
         if text is not None:

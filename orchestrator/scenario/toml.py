@@ -104,8 +104,12 @@ def _table(lines: list[str], path: list[str], table: dict, key: str, header: str
 
 
 def dumps(document: dict) -> str:
-    """A whole TOML document for ``document`` (a scenario dict); ``tomllib.loads`` gives it back equal
-    (tuples come back as lists). Raises :class:`TomlValueError` naming the key of a value TOML cannot hold."""
+    """A whole TOML document (str) for ``document`` (a scenario dict); ``tomllib.loads`` gives it back equal
+    (tuples come back as lists; floats round-trip exactly, ``inf`` and ``nan`` included).
+
+    Exported as ``orchestrator.scenario_to_toml``: to save a scenario built in code as a file for
+    ``lvca run``; :func:`load_scenario` fills ``Scenario.text`` of a dict with it. Raises
+    :class:`TomlValueError` (a TypeError) naming the key of a value TOML cannot hold (None, an object)."""
     if not isinstance(document, dict):
         raise TomlValueError("", document)
     lines: list[str] = []
