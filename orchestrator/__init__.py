@@ -20,7 +20,7 @@ TYPE_CHECKING = False  # typing.TYPE_CHECKING without importing typing (type che
 
 #: public name -> the submodule that defines it (and the name there, when it differs)
 _EXPORTS = {
-    "load_scenario": "scenario",
+    "load_scenario": "load",
     "scenario_to_toml": ("scenario", "dumps"),
     "Scenario": "scenario",
     "simulate": "api",
@@ -44,7 +44,8 @@ if TYPE_CHECKING:  # for type checkers and IDEs; at run time __getattr__ imports
     from .api import SIGNAL_UNITS, Result, open_run, run_to_folder, simulate, summarize
     from .errors import FMUError, LVCAError, OutputError, Problem, ScenarioError, SourceError
     from .output import read_signals
-    from .scenario import Scenario, load_scenario
+    from .load import load_scenario
+    from .scenario import Scenario
     from .scenario import dumps as scenario_to_toml
 
 

@@ -15,9 +15,10 @@ import numpy as np
 
 from . import run
 from .errors import LVCAError
+from .load import load_scenario
 from .master import ProgressCallback, RunResult
 from .output import read_signals, read_summary, status_of
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario
 from .summary import summarize as _summarize
 from .units import COLUMN, SIGNALS
 
@@ -187,7 +188,7 @@ def simulate(scenario, *, progress: ProgressCallback | None = None) -> Result:
     """Run a scenario from t = 0 to t_end with every row in memory.
 
     ``scenario`` is a :class:`~orchestrator.scenario.Scenario`, or a path or dict
-    for :func:`~orchestrator.scenario.load_scenario`. ``progress(k, n_steps)`` is
+    for :func:`~orchestrator.load.load_scenario`. ``progress(k, n_steps)`` is
     called now and then. A failing run does not raise: the result holds its rows
     and ``error``. Raises ScenarioError for an invalid path or dict.
     """

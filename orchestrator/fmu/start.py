@@ -3,7 +3,7 @@
 A plant FMU starts where its start parameters say. Which parameters those are is the
 scenario's ``start_parameters = { x = "init_x", y = "init_y", theta = "init_heading" }``
 (per robot or in ``[defaults]``), else the names our own plants use
-(:data:`~orchestrator.fmu.ports.KNOWN_START_PARAMETERS`: x0, y0, theta0, then start_x,
+(:data:`~orchestrator.scenario.plant.KNOWN_START_PARAMETERS`: x0, y0, theta0, then start_x,
 start_y, start_heading). Each parameter's factor to SI (value_SI = scale * value_FMU, m
 for x and y, rad for theta) is the declared ``scale``, else the one of the unit the FMU
 declares for it, as for ports (a theta in deg gets scale pi/180); a parameter without a
@@ -24,10 +24,8 @@ from pathlib import Path
 from fmpy.model_description import ModelDescription
 
 from .description import REAL_TYPES, dimension_name, is_scalar, read_description
+from ..scenario.plant import START_ROLES  # noqa: F401  (re-exported by orchestrator.fmu)
 from .ports import KNOWN_START_PARAMETERS, ROLE_UNITS, PlantSpec, Port, _fit
-
-#: The roles of a start pose: x, y (m) and theta (rad).
-START_ROLES = ("x", "y", "theta")
 
 
 def _parameters(md: ModelDescription) -> dict:

@@ -19,7 +19,7 @@ import math
 import re
 
 from ..errors import Problem, ProblemsError
-from ..scenario.keys import did_you_mean
+from ..scenario.keys import Key, did_you_mean
 from ..units import SIGNALS
 
 #: Each signal's unit; a tolerance is in the signal's unit.
@@ -36,6 +36,8 @@ DEFAULT_TOLERANCES: dict[str, tuple[float, float]] = {
 #: The keys of a scenario's ``[regress]`` table.
 SETTINGS = {"tolerances": "tolerances per signal: a table of SIGNAL or ROBOT.SIGNAL = ABS (in the signal's SI unit), "
                           "\"REL%\" or \"ABS+REL%\"; see docs/regress.md"}
+#: The same keys as a key table (docs/scenario.md's ``[regress]`` section is written from it).
+KEYS: dict[str, Key] = {name: Key({}, "", "table", doc) for name, doc in SETTINGS.items()}
 
 _NUMBER = r"(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?"
 _VALUE = re.compile(rf"(?P<abs>{_NUMBER})(?:\s*\+\s*(?P<both>{_NUMBER})\s*%)?|(?P<rel>{_NUMBER})\s*%")

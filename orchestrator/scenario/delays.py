@@ -4,6 +4,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from .collect import Collector
 from .keys import FILTER_KEYS, FILTER_SITES, Key
 
 #: Keys of ``delays.command`` and ``delays.feedback``.
@@ -115,9 +116,7 @@ def parse_site(table: dict, c, key: str = "filter.site") -> str:
 
 def link_problems(file: str, delays, site) -> list:
     """The problems of a sweep config's ``delays`` table and ``site`` (keys ``delays.…``, ``site``)."""
-    from .load import _Collector
-
-    c = _Collector(file)
+    c = Collector(file)
     parse_delays(delays, "delays.", c)
     parse_site({"site": site}, c, "site")
     return c.problems

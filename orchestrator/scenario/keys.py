@@ -1,7 +1,7 @@
 """The keys of a scenario file: type, unit, default and meaning of each.
 
 The loader takes its defaults from these tables and ``docs/scenario.md`` is
-generated from them (``python -m orchestrator.scenario.doc``), so the reference
+generated from them (``python -m orchestrator.scenario_doc``), so the reference
 cannot drift from the code. The operator sources' keys live in
 :mod:`orchestrator.operators` (``PARAMETERS``, ``COMPONENT_PARAMETERS``).
 """
@@ -11,7 +11,7 @@ import difflib
 import re
 from typing import NamedTuple
 
-from ..fmu import INPUT_ROLES, OUTPUT_ROLES, OPTIONAL_ROLES, ROLE_UNITS
+from .plant import INPUT_ROLES, OPTIONAL_ROLES, OUTPUT_ROLES, ROLE_UNITS
 
 
 class Key(NamedTuple):
@@ -129,7 +129,7 @@ ROBOT_KEYS: dict[str, Key] = {
 #: Robot keys whose tables a robot merges key by key with those of ``[defaults]``.
 MERGED_KEYS = ("parameters", "ports", "start_parameters", "operator", "delays", "haptic")
 
-#: Meaning of each port role (the unit is the role's SI unit, fmu.ROLE_UNITS).
+#: Meaning of each port role (the unit is the role's SI unit, plant.ROLE_UNITS).
 ROLE_DOCS = {
     "v_ref": "input: the commanded linear velocity (after the filter: v_new)",
     "omega_ref": "input: the commanded angular velocity",

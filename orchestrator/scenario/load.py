@@ -4,11 +4,14 @@ A scenario is validated completely before anything runs: every problem is
 collected and raised together in one :class:`~orchestrator.errors.ScenarioError`,
 each naming the file, the key and the value. The keys are in :mod:`.keys` and
 ``docs/scenario.md``.
+
+:func:`parse_scenario` checks the scenario as data. The checks that need the plant FMUs
+and the operator sources are handed to it (:mod:`.hooks`); ``orchestrator.load_scenario``
+hands in both, and is what runs, validates and sweeps load a scenario with.
 """
 from __future__ import annotations
 
 import copy
-import dataclasses
 import errno
 import math
 import os
@@ -18,16 +21,16 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ..errors import Problem, ScenarioError
-from ..fmu import DEFAULT_PORTS, INPUT_ROLES, OUTPUT_ROLES, PlantSpec, Port, check_plant_fmu, read_description
-from ..fmu.ports import parameter_problems
-from ..fmu.start import START_ROLES, resolve_start
-from .fmus import ensure_project_fmu, resolve_fmu
-from .keys import (DICT_NAME, did_you_mean, FILTER_KEYS, FILTER_METHODS, FILTER_VARIANTS, ISOLATION_MODES, MERGED_KEYS, NAME_PATTERN,
+from .collect import Collector
+from .fmus import resolve_fmu
+from .hooks import PlantChecks, SourceBuilder
+from .keys import (DICT_NAME, FILTER_KEYS, FILTER_METHODS, FILTER_VARIANTS, ISOLATION_MODES, MERGED_KEYS, NAME_PATTERN,
                    OUTPUT_FORMATS, PORT_KEYS, ROBOT_KEYS, ROBOT_NAME_PATTERN, ROBOT_NAME_RULE, TOP_KEYS)
 from .toml import TomlValueError, dumps
 from .world import POINT, Arena, World, check_robots, in_range, parse_world
 from .delays import DelaysConfig, parse_delays, parse_site
 from .haptic import HapticConfig, combine, parse_haptic
+from .plant import DEFAULT_PORTS, INPUT_ROLES, OUTPUT_ROLES, START_ROLES, PlantSpec, Port
 
 #: The "file" of a scenario given as a dict, in messages.
 DICT_FILE = "<dict>"
@@ -157,59 +160,9 @@ def off_the_steps(value: float, h: float, at_least_one: bool = False) -> str | N
     return None
 
 
-class _Collector:
-    """Gathers problems of one file, with typed getters that never raise."""
-
-    def __init__(self, file: str, descriptions: dict | None = None):
-        self.file = file
-        self.problems: list[Problem] = []
-        self._descriptions: dict[str, tuple] = {} if descriptions is None else descriptions
-
-    def description(self, fmu: Path):
-        """``read_description(fmu)``, read once per file however many robots share the FMU."""
-        key = str(fmu)
-        if key not in self._descriptions:
-            self._descriptions[key] = read_description(fmu)
-        return self._descriptions[key]
-
-    def add(self, key: str, value, message: str) -> None:
-        self.problems.append(Problem(self.file, key, value, message))
-
-    def unknown(self, table: dict, known, prefix: str) -> None:
-        for key in table:
-            if key not in known:
-                hint = did_you_mean(key, known, f"known keys: {sorted(known)}")
-                self.add(f"{prefix}{key}", table[key], "unknown key; " + hint)
-
-    def key(self, table: dict, key: str, keys: dict, prefix: str, **kw) -> float:
-        """A number whose default and unit are those of ``keys[key]``."""
-        return self.number(table, key, keys[key].default, prefix, unit=keys[key].unit, **kw)
-
-    def number(self, table: dict, key: str, default, prefix: str, *, minimum=None,
-               strict=False, allow_inf=False, unit="") -> float:
-        if key not in table:
-            if default is None:
-                self.add(f"{prefix}{key}", None, f"missing; give a number{' in ' + unit if unit else ''}")
-                return math.nan
-            return float(default)
-        value = table[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            self.add(f"{prefix}{key}", value, f"must be a number{' in ' + unit if unit else ''}")
-            return math.nan
-        value = float(value)
-        if math.isnan(value) or (math.isinf(value) and not allow_inf):
-            self.add(f"{prefix}{key}", value, "must be finite" + (" (or inf)" if allow_inf else ""))
-            return math.nan
-        if minimum is not None and (value < minimum or (strict and value == minimum)):
-            rel = ">" if strict else ">="
-            self.add(f"{prefix}{key}", value, f"must be {rel} {minimum}{' ' + unit if unit else ''}")
-            return math.nan
-        return value
-
-
-def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float | None = None,
-                  check_fmus: bool = True, text: str | None = None, build_fmus: bool = True,
-                  **overrides) -> Scenario:
+def parse_scenario(source, *, base_dir=None, h: float | None = None, t_end: float | None = None,
+                   text: str | None = None, plants: PlantChecks | None = None,
+                   sources: SourceBuilder | None = None, **overrides) -> Scenario:
     """Read and validate a scenario; raise ScenarioError listing every problem.
 
     ``source`` is a TOML file's path, or a dict as ``tomllib`` would read one (the
@@ -219,13 +172,16 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
     any other top-level key given in ``overrides`` (``output_interval=0.1``,
     ``isolation="process"``...) unless it is None. ``text`` is read instead of the
     file (whose folder still anchors relative paths); it and ``base_dir`` are for a
-    file and for a dict only, respectively. ``build_fmus=False`` never builds the project's
-    own FMUs (``{fmus}/...``) that are missing or stale, as a run does first: ``lvca validate``
-    writes nothing.
+    file and for a dict only, respectively.
+
+    ``plants`` checks each robot's plant FMU (its ports, parameters and start pose); None
+    checks none and takes a start pose from our plants' parameter names the robot gives.
+    ``sources`` builds each robot's operator source (``RobotConfig.source``); None keeps the
+    operator tables as written, with no source. ``orchestrator.load_scenario`` gives both.
     """
     if isinstance(source, dict):
         if text is not None:
-            raise TypeError("load_scenario: text is for a file; a dict is its own text")
+            raise TypeError("parse_scenario: text is for a file; a dict is its own text")
         base = Path.cwd() if base_dir is None else Path(base_dir)
         path, label = base / DICT_FILE, DICT_FILE
         try:
@@ -243,7 +199,7 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
         raw = tomllib.loads(text)  # for a dict too: what runs is what scenario.toml holds
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError([Problem(label, "<syntax>", None, f"not valid TOML: {exc}")]) from exc
-    c = _Collector(label)
+    c = Collector(label)
     if h is not None:
         raw["h"] = h
     if t_end is not None:
@@ -284,12 +240,12 @@ def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float
 
     filt = _filter(raw.get("filter", {}), c)
     defaults = _defaults(raw.get("defaults", {}), c)
-    robots = _robots(raw.get("robots"), defaults, path, c, check_fmus, build_fmus)
+    robots = _robots(raw.get("robots"), defaults, path, c, plants, sources)
     haptic = parse_haptic(raw.get("haptic"), "haptic.", c)
     for robot in robots:  # a robot's own keys (parsed by _robot) over the scenario's
         robot.haptic = combine(haptic, robot.haptic)
     world = parse_world(raw, c)
-    check_robots(world, robots, raw.get("robots"), c, check_fmus)
+    check_robots(world, robots, raw.get("robots"), c, plants)
     if filt.method != "lvca" and any(r.safety_auto for r in robots):
         r = next(r for r in robots if r.safety_auto)
         c.add(f"robots[{robots.index(r)}].safety_radius", "auto",
@@ -322,7 +278,7 @@ def _read_text(path: Path, label: str) -> str:
                                      f"is {exc.reason}; TOML files are UTF-8: save the file as UTF-8")]) from exc
 
 
-def _choice(raw: dict, key: str, choices: tuple[str, ...], c: _Collector) -> str:
+def _choice(raw: dict, key: str, choices: tuple[str, ...], c: Collector) -> str:
     value = raw.get(key, choices[0])
     if value not in choices:
         c.add(key, value, f"must be one of {list(choices)}")
@@ -330,7 +286,7 @@ def _choice(raw: dict, key: str, choices: tuple[str, ...], c: _Collector) -> str
     return value
 
 
-def _filter(table, c: _Collector) -> FilterConfig:
+def _filter(table, c: Collector) -> FilterConfig:
     if not isinstance(table, dict):
         c.add("filter", table, "must be a table: [filter]")
         return FilterConfig()
@@ -368,7 +324,7 @@ def _filter(table, c: _Collector) -> FilterConfig:
                         site=parse_site(table, c), variant=str(variant), braking=braking)
 
 
-def _ports(table, prefix: str, c: _Collector) -> dict[str, Port]:
+def _ports(table, prefix: str, c: Collector) -> dict[str, Port]:
     ports = {role: Port(role, var) for role, var in DEFAULT_PORTS.items()}
     if not isinstance(table, dict):
         c.add(prefix.rstrip("."), table, "must be a table of role = \"variable\"")
@@ -390,7 +346,7 @@ def _ports(table, prefix: str, c: _Collector) -> dict[str, Port]:
     return ports
 
 
-def _start_parameters(table, prefix: str, c: _Collector) -> dict[str, Port] | None:
+def _start_parameters(table, prefix: str, c: Collector) -> dict[str, Port] | None:
     """``start_parameters``: role (x, y, theta) -> Port naming the parameter; None if not given
     (our plants' names apply). Whether the FMU has them is checked with the FMU."""
     if table is None:
@@ -425,7 +381,7 @@ def parse_port_map(table, file: str) -> tuple[dict[str, Port], dict[str, Port] |
     """A robot's port mapping given apart from a scenario (``lvca fmu validate --ports MAP``):
     ``table`` holds ``role = "variable"`` or ``{ variable, scale }`` as ``[robots.ports]`` does, and
     optionally ``start_parameters``. Returns (ports, start parameters or None, problems naming ``file``)."""
-    c = _Collector(file)
+    c = Collector(file)
     if not isinstance(table, dict):
         c.add("ports", table, 'must be a table: { v_ref = "...", x = "...", ... }')
         return dict((r, Port(r, v)) for r, v in DEFAULT_PORTS.items()), None, c.problems
@@ -482,7 +438,7 @@ def _from_defaults(key: str, own: set[str], defaults: dict) -> bool:
     return True
 
 
-def _defaults(table, c: _Collector) -> dict:
+def _defaults(table, c: Collector) -> dict:
     """Check ``[defaults]`` as far as it can be checked without a robot; return it ({} if unusable)."""
     if not isinstance(table, dict):
         c.add("defaults", table, "must be a table: [defaults] with robot keys every robot inherits")
@@ -500,7 +456,8 @@ def _defaults(table, c: _Collector) -> dict:
     return clean
 
 
-def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool, build_fmus: bool) -> list[RobotConfig]:
+def _robots(items, defaults, path: Path, c: Collector, plants: PlantChecks | None,
+            sources: SourceBuilder | None) -> list[RobotConfig]:
     if not isinstance(items, list) or not items:
         c.add("robots", items, "give at least one [[robots]] table")
         return []
@@ -515,8 +472,8 @@ def _robots(items, defaults, path: Path, c: _Collector, check_fmus: bool, build_
             c.add(p.rstrip("."), table, "must be a [[robots]] table")
             continue
         merged, own = merge_defaults(defaults, table)
-        rc = _Collector(c.file, c._descriptions)  # a robot's problems apart, the FMUs read shared
-        robot = _robot(merged, i, seen, path, rc, check_fmus, build_fmus)
+        rc = Collector(c.file)  # a robot's problems apart
+        robot = _robot(merged, i, seen, path, rc, plants, sources)
         name = table.get("name")
         for problem in rc.problems:
             rel = problem.key[len(p):]
@@ -561,7 +518,7 @@ def robot_name_hint(name, i: int) -> str:
     return text if ROBOT_NAME_PATTERN.fullmatch(text) else f"robot{i + 1}"
 
 
-def _fmu_path(fmu, key: str, base: Path, c: _Collector) -> Path | None:
+def _fmu_path(fmu, key: str, base: Path, c: Collector) -> Path | None:
     """The FMU file ``fmu`` names, None (with a problem at ``key``) if it is no usable path.
     A file that does not exist is left to the description's reader, which says so."""
     if not isinstance(fmu, str) or not fmu:
@@ -585,10 +542,8 @@ def _fmu_path(fmu, key: str, base: Path, c: _Collector) -> Path | None:
     return fmu_path
 
 
-def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check_fmus: bool,
-           build_fmus: bool = True) -> RobotConfig:
-    from ..operators import build_source  # the operator sources are their own module
-
+def _robot(table: dict, i: int, seen: set[str], path: Path, c: Collector, plants: PlantChecks | None,
+           sources: SourceBuilder | None) -> RobotConfig:
     p = f"robots[{i}]."
     c.unknown(table, ROBOT_KEYS, p)
     name = table.get("name")
@@ -636,28 +591,17 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: _Collector, check
     if not isinstance(operator, dict):
         c.add(p + "operator", operator, 'give an operator table, e.g. [robots.operator] type = "human"')
         operator = {}
-    elif math.isfinite(v_max):
-        source, problems = build_source(operator, scenario_file=path, key=p + "operator",
+    elif sources is not None and math.isfinite(v_max):
+        source, problems = sources(operator, scenario_file=path, key=p + "operator",
                                         v_max=v_max, goal_default=goal)
         for problem in problems:  # a dict's problems name <dict>, not the folder anchoring its paths
             c.add(problem.key, problem.value, problem.message) if problem.file == str(path) \
                 else c.problems.append(problem)
     spec = PlantSpec(robot=name, fmu=fmu_path, ports=ports, parameters=clean, start=start)
-    if check_fmus and fmu_path is not None:
-        if build_fmus:
-            ensure_project_fmu(fmu_path)
-        where = f"robot {name!r}, "
-        md = c.description(fmu_path)[0]
-        # a parameter's problem is the parameter's, at its own key (not the FMU's, maybe a default)
-        for message in check_plant_fmu(dataclasses.replace(spec, parameters={}, start=None), md):
-            c.add(p + "fmu", fmu, message[len(where):] if message.startswith(where) else message)
-        if md is not None and md.coSimulation is not None:
-            for key, message in parameter_problems(spec, md):
-                c.add(f"{p}parameters.{key}", clean[key], f"FMU {str(fmu_path)!r}: {message}")
-            if start is not None:
-                for key, value, message in resolve_start(md, start, p + "start_parameters")[1]:
-                    c.add(key, value, f"FMU {str(fmu_path)!r}: {message}")
+    if plants is not None and fmu_path is not None:
+        for key, value, message in plants.problems(spec, fmu, p):
+            c.add(key, value, message)
     delays = parse_delays(table.get("delays"), p + "delays.", c)
     robot = RobotConfig(name, spec, safety, footprint, v_max, goal, operator, source, delays, safety_auto)
-    robot.haptic = parse_haptic(table.get("haptic"), p + "haptic.", c)  # its own keys; load_scenario combines
+    robot.haptic = parse_haptic(table.get("haptic"), p + "haptic.", c)  # its own keys; parse_scenario combines
     return robot

@@ -25,6 +25,7 @@ import lvca
 from lvca.obstacles import MIN_SEGMENT
 
 from .keys import Key
+from .plant import KNOWN_START_PARAMETERS
 
 #: largest |coordinate| (m) of a start, a goal, an obstacle or the arena: far beyond any arena,
 #: and small enough that squared distances cannot overflow (1e308 gave NaN distances, so no overlap)
@@ -337,7 +338,7 @@ def _shape(entry, i: int, seen: set[str], c) -> Shape | None:
     return Shape(name, kind, tuple(pts))
 
 
-def check_robots(world: World, robots, raw_robots, c, check_fmus: bool) -> None:
+def check_robots(world: World, robots, raw_robots, c, plants=None) -> None:
     """Refuse robots whose footprint overlaps an obstacle at the start or at the goal, that
     start or end outside an arena with walls, or beyond :data:`COORDINATE_LIMIT`.
 
@@ -345,10 +346,11 @@ def check_robots(world: World, robots, raw_robots, c, check_fmus: bool) -> None:
     those our plants use: x0, y0 or start_x, start_y), converted to m by their units: the
     robot's own value, else the FMU's default. A plant whose start parameters are unknown
     is checked at its first row instead (the summary's ``start_obstacle_overlaps``, with a
-    warning)."""
+    warning). ``plants`` (a :class:`~.hooks.PlantChecks`) reads the FMUs; None reads none.
+    """
     for i, robot in enumerate(robots):
         index = next((k for k, t in enumerate(raw_robots) if isinstance(t, dict) and t.get("name") == robot.name), i)
-        start, names = _start_position(robot, c.description if check_fmus else None)
+        start, names = _start_position(robot, plants)
         places = [("start", start, f"robots[{index}].parameters"), ("goal", robot.goal, f"robots[{index}].goal")]
         for what, point, key in places:
             if point is None:
@@ -376,28 +378,23 @@ def check_robots(world: World, robots, raw_robots, c, check_fmus: bool) -> None:
                                   f"{what} or the obstacle")
 
 
-def _start_position(robot, describe):
+def _start_position(robot, plants):
     """(x, y) in m of the robot's start and the names of its parameters, (None, ()) if unknown.
 
-    With the FMU's model description (from ``describe``, the loader's once-per-FMU reader):
-    the robot's start parameters (its ``start_parameters``, else our plants' names), the
-    robot's values else the FMU's, times their factors to m. Without it (None: not read):
-    the robot's own values of our plants' names, in m.
+    With the FMU read (by ``plants``, the loader's :class:`~.hooks.PlantChecks`): the robot's
+    start parameters (its ``start_parameters``, else our plants' names), the robot's values
+    else the FMU's, times their factors to m. Without it (None: not read): the robot's own
+    values of our plants' names, in m.
     """
-    from ..fmu import KNOWN_START_PARAMETERS
-    from ..fmu.start import start_pose, start_ports
-
     given = robot.plant.parameters
     defaults: dict = {}
-    if describe is not None and robot.plant.fmu is not None:
-        md, _ = describe(robot.plant.fmu)
-        if md is None:
+    if plants is not None and robot.plant.fmu is not None:
+        known = plants.start(robot.plant)
+        if known is None:
             return None, ()
-        ports = start_ports(robot.plant, md)
-        if ports is not None:
-            pose = start_pose(robot.plant, md)
-            return ((pose[0], pose[1]), (ports["x"].variable, ports["y"].variable)) if pose else (None, ())
-        defaults = {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
+        found, defaults = known
+        if found is not None:
+            return found
     if robot.plant.start is not None:
         return None, ()  # declared but refuted by the FMU (reported), or its units unread
     for known in KNOWN_START_PARAMETERS:  # a plant with our x0, y0 but no theta0: its position

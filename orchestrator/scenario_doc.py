@@ -1,12 +1,14 @@
 """Writes ``docs/scenario.md``, the reference of every scenario key, from the code's own key tables.
 
-    python -m orchestrator.scenario.doc            # print it
-    python -m orchestrator.scenario.doc --write    # (re)write docs/scenario.md
-    python -m orchestrator.scenario.doc --check    # exit 1 if docs/scenario.md is stale
+    python -m orchestrator.scenario_doc            # print it
+    python -m orchestrator.scenario_doc --write    # (re)write docs/scenario.md
+    python -m orchestrator.scenario_doc --check    # exit 1 if docs/scenario.md is stale
 
-The tables come from :mod:`.keys` (top level, ``[filter]``, robots, ports), from
-:mod:`orchestrator.operators` (``PARAMETERS``, ``COMPONENT_PARAMETERS``) and from the
-regression settings of :mod:`orchestrator.regress`, so the page cannot drift from the code.
+Each application owns its key table: the data model's are in :mod:`orchestrator.scenario.keys`
+(top level, ``[filter]``, robots, ports) and beside its parsers (delays, haptic, world), the
+operators' in :mod:`orchestrator.operators` (``PARAMETERS``, ``COMPONENT_PARAMETERS``), the
+regression's in :mod:`orchestrator.regress.tolerances` (``KEYS``). This module, above them
+all, gathers them into one page, so the page cannot drift from the code.
 """
 from __future__ import annotations
 
@@ -14,13 +16,21 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..errors import ScenarioError
-from ..fmu import DEFAULT_PORTS
-from .keys import DICT_NAME, FILTER_KEYS, MERGED_KEYS, PORT_KEYS, ROBOT_KEYS, TOP_KEYS, Key, port_keys, start_keys
-from .load import ordinal
-from .toml import toml_value
+from .errors import ScenarioError
+from .load import load_scenario
+from .operators import COMPONENT_PARAMETERS, LIVE_PARAMETERS, PARAMETERS, SHARED_PARAMETERS
+from .regress.tolerances import KEYS as REGRESS_KEYS
+from .scenario.delays import CHANNEL_KEYS, DELAYS_KEYS
+from .scenario.haptic import DEVICE_KEYS, HAPTIC_KEYS
+from .scenario.keys import (DICT_NAME, FILTER_KEYS, MERGED_KEYS, PORT_KEYS, ROBOT_KEYS, ROBOT_NAME_PATTERN,
+                            ROBOT_NAME_RULE, TOP_KEYS, Key, port_keys, start_keys)
+from .scenario.layouts import DEFAULT_FMU, DEFAULT_SIZE, LAYOUTS, MARGIN, OPERATORS, SIZE_OPTION, LayoutError, place
+from .scenario.load import ordinal
+from .scenario.plant import DEFAULT_PORTS
+from .scenario.toml import toml_value
+from .scenario.world import ARENA_KEYS, OBSTACLE_KEYS, WALL_NAMES
 
-PROJECT = Path(__file__).resolve().parents[2]
+PROJECT = Path(__file__).resolve().parents[1]
 TARGET = PROJECT / "docs" / "scenario.md"
 
 #: Types of the operator keys whose default does not tell (None, or a list of points).
@@ -73,24 +83,12 @@ def _operator_keys(kind: str, table: dict) -> dict[str, Key]:
 
 def _example_message() -> str:
     """What the loader says about a robot's bad key (the loader's own words, not a copy)."""
-    from .load import load_scenario
-
     robot = {"fmu": "plant.fmu", "operator": {"type": "scripted"}}
     return _refusal(lambda: load_scenario({"robots": [{"name": "left", **robot},
                                                       {"name": "right", **robot, "v_max": -1.0}]}, check_fmus=False))
 
 
-def _regress_keys() -> dict[str, Key] | None:
-    try:
-        from ..regress.tolerances import SETTINGS
-    except ImportError:
-        return None
-    return {name: Key({}, "", "table", doc) for name, doc in SETTINGS.items()}
-
-
 def _new_section() -> list[str]:
-    from .layouts import DEFAULT_FMU, DEFAULT_SIZE, LAYOUTS, MARGIN, OPERATORS, SIZE_OPTION, place
-
     goals = {"corners": "the diagonally opposite corner", "circle": "the antipodal point"}
     lines = ["## Starting from a layout: `lvca new`", "",
              "    lvca new circle --robots 6 --radius 4 -o my.toml", "",
@@ -147,9 +145,6 @@ def _validate_section() -> list[str]:
 
 
 def _robot_name_section() -> list[str]:
-    from .keys import ROBOT_NAME_PATTERN, ROBOT_NAME_RULE
-    from .load import load_scenario
-
     robot = {"fmu": "plant.fmu", "operator": {"type": "scripted"}}
     return ["### Robot names", "",
             f"A robot's `name` must be {ROBOT_NAME_RULE} (`{ROBOT_NAME_PATTERN.pattern}`): it is",
@@ -162,8 +157,6 @@ def _robot_name_section() -> list[str]:
 
 def _refusal(call) -> str:
     """The message with which ``call`` refuses its input: the first problem of a scenario."""
-    from .layouts import LayoutError
-
     try:
         call()
     except ScenarioError as exc:
@@ -174,13 +167,9 @@ def _refusal(call) -> str:
 
 
 def _world_section() -> list[str]:
-    from .world import ARENA_KEYS, OBSTACLE_KEYS, WALL_NAMES
-
     bad = {"robots": [{"name": "a", "fmu": "plant.fmu", "operator": {"type": "scripted"},
                        "parameters": {"x0": 0.0, "y0": 0.1}}],
            "obstacles": [{"name": "pillar", "center": [0.0, 0.0], "radius": 0.4}]}
-    from .load import load_scenario
-
     return ["## `[[obstacles]]` and `arena`", "",
             "Static obstacles, which never move: each `[[obstacles]]` table is one shape, a circle",
             "(`center`, `radius`), a line segment (`a`, `b`) or a closed polygon (`points`, filled).",
@@ -221,8 +210,6 @@ def _start_section() -> list[str]:
 
 
 def _delays_section() -> list[str]:
-    from .delays import CHANNEL_KEYS, DELAYS_KEYS
-
     return ["### `delays`", "",
             "A robot's network link (docs/delays.md), e.g. `delays = { command = { delay = 0.1, jitter = 0.02,",
             "loss = 0.01 }, feedback = { delay = 0.1 }, seed = 3 }`; in `[defaults]` it is every robot's, and a",
@@ -232,8 +219,6 @@ def _delays_section() -> list[str]:
 
 
 def _haptic_section() -> list[str]:
-    from .haptic import DEVICE_KEYS, HAPTIC_KEYS
-
     return ["## `[haptic]`", "",
             "The passivity layer and the haptic device of every operator station (docs/haptics.md), e.g.",
             "`[haptic] passivity = \"tdpa\"`, `device = \"falcon\"`. A robot's own `[robots.haptic]` (or",
@@ -246,12 +231,10 @@ def _haptic_section() -> list[str]:
 
 def render() -> str:
     """The whole page, as Markdown."""
-    from ..operators import COMPONENT_PARAMETERS, LIVE_PARAMETERS, PARAMETERS, SHARED_PARAMETERS
-
     out = [
         "# Scenario files: every key",
         "",
-        "<!-- Generated by `python -m orchestrator.scenario.doc --write` from the key tables of",
+        "<!-- Generated by `python -m orchestrator.scenario_doc --write` from the key tables of",
         "orchestrator/scenario/keys.py and orchestrator/operators/; do not edit by hand. -->",
         "",
         "A scenario is a TOML file (`lvca run my.toml`), or the same content as a Python dict",
@@ -269,7 +252,7 @@ def render() -> str:
         "## A scenario as a dict",
         "",
         "```python",
-        "from orchestrator.scenario import load_scenario",
+        "from orchestrator import load_scenario",
         "from orchestrator.run import simulate",
         "",
         'scenario = load_scenario({"t_end": 10.0, "defaults": {"fmu": "{fmus}/2.0/Unicycle.fmu",',
@@ -356,17 +339,15 @@ def render() -> str:
     for kind, table in COMPONENT_PARAMETERS.items():
         out += ["", f"#### `type = \"{kind}\"`", "", *_table(_operator_keys(kind, table))]
     out += ["", *_world_section()]
-    regress = _regress_keys()
     out += ["", "## `[regress]`", "",
             "Settings of `lvca regress` for this scenario. The loader keeps the table as written",
             "(`Scenario.regress`); the regress command checks it (see docs/regress.md)."]
-    if regress:
-        out += ["", *_table(regress, "regress.")]
+    out += ["", *_table(REGRESS_KEYS, "regress.")]
     return "\n".join(out) + "\n"
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m orchestrator.scenario.doc", description=__doc__.split("\n")[0])
+    parser = argparse.ArgumentParser(prog="python -m orchestrator.scenario_doc", description=__doc__.split("\n")[0])
     group = parser.add_mutually_exclusive_group()
     group.add_argument("--write", action="store_true", help="write docs/scenario.md")
     group.add_argument("--check", action="store_true", help="exit 1 if docs/scenario.md is stale")
@@ -377,7 +358,7 @@ def main(argv: list[str] | None = None) -> int:
     elif args.check:
         current = TARGET.read_text(encoding="utf-8") if TARGET.exists() else ""
         if current != text:
-            print(f"{TARGET} is stale; run python -m orchestrator.scenario.doc --write", file=sys.stderr)
+            print(f"{TARGET} is stale; run python -m orchestrator.scenario_doc --write", file=sys.stderr)
             return 1
     else:
         sys.stdout.write(text)

@@ -1,0 +1,104 @@
+"""Loading a scenario to run it: the data model's parser with the FMU checks and the operator sources.
+
+:func:`orchestrator.scenario.parse_scenario` checks a scenario as data. :func:`load_scenario`
+hands it what only this floor knows: :class:`PlantChecks` reads each robot's plant FMU
+(through :mod:`orchestrator.fmu`, building the project's own FMUs first if missing) and
+:func:`orchestrator.operators.build_source` builds each operator source. Every problem, of the
+data and of the FMUs alike, is raised together in one ScenarioError (docs/architecture.md).
+"""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from .fmu import check_plant_fmu, read_description
+from .fmu.ports import parameter_problems
+from .fmu.start import resolve_start, start_pose, start_ports
+from .operators import build_source
+from .scenario import Scenario, parse_scenario
+from .scenario.plant import PlantSpec
+
+
+def ensure_project_fmu(fmu_path: Path) -> None:
+    """Build the project's own FMUs on first use, so no user meets a missing one."""
+    try:
+        from models import build
+    except ImportError:
+        return
+    fmus_dir = Path(build.fmu_path()).parent.parent.resolve()
+    if fmus_dir in fmu_path.parents:
+        build.ensure_built()
+
+
+class PlantChecks:
+    """The checks of the robots' plant FMUs for one scenario (:class:`~orchestrator.scenario.hooks.PlantChecks`),
+    each FMU's model description read once however many robots share it. ``build``: build the
+    project's own FMUs (``{fmus}/...``) that are missing or stale first, as a run does."""
+
+    def __init__(self, build: bool = True):
+        self.build = build
+        self._descriptions: dict[str, tuple] = {}
+
+    def description(self, fmu: Path):
+        """``read_description(fmu)``, read once per scenario."""
+        key = str(fmu)
+        if key not in self._descriptions:
+            self._descriptions[key] = read_description(fmu)
+        return self._descriptions[key]
+
+    def problems(self, spec: PlantSpec, fmu: str, prefix: str) -> list[tuple[str, object, str]]:
+        """Why the FMU cannot serve ``spec``: at ``<prefix>fmu`` (the FMU's), ``<prefix>parameters.NAME``
+        and ``<prefix>start_parameters.ROLE`` (the parameters', maybe a default's)."""
+        if self.build:
+            ensure_project_fmu(spec.fmu)
+        out: list[tuple[str, object, str]] = []
+        where = f"robot {spec.robot!r}, "
+        md = self.description(spec.fmu)[0]
+        # a parameter's problem is the parameter's, at its own key (not the FMU's, maybe a default)
+        for message in check_plant_fmu(dataclasses.replace(spec, parameters={}, start=None), md):
+            out.append((prefix + "fmu", fmu, message[len(where):] if message.startswith(where) else message))
+        if md is not None and md.coSimulation is not None:
+            for key, message in parameter_problems(spec, md):
+                out.append((f"{prefix}parameters.{key}", spec.parameters[key], f"FMU {str(spec.fmu)!r}: {message}"))
+            if spec.start is not None:
+                for key, value, message in resolve_start(md, spec.start, prefix + "start_parameters")[1]:
+                    out.append((key, value, f"FMU {str(spec.fmu)!r}: {message}"))
+        return out
+
+    def start(self, spec: PlantSpec):
+        """None if the FMU cannot be read, else (((x, y) m or None, (x name, y name)) when its start
+        parameters are known else None, the FMU's parameter start values by name)."""
+        md, _ = self.description(spec.fmu)
+        if md is None:
+            return None
+        ports = start_ports(spec, md)
+        if ports is not None:
+            pose = start_pose(spec, md)
+            found = ((pose[0], pose[1]), (ports["x"].variable, ports["y"].variable)) if pose else (None, ())
+            return found, {}
+        return None, {v.name: v.start for v in md.modelVariables if v.causality == "parameter"}
+
+
+def load_scenario(source, *, base_dir=None, h: float | None = None, t_end: float | None = None,
+                  check_fmus: bool = True, text: str | None = None, build_fmus: bool = True,
+                  **overrides) -> Scenario:
+    """Read and validate a scenario, its plant FMUs and its operators; raise ScenarioError listing
+    every problem.
+
+    ``source`` is a TOML file's path, or a dict as ``tomllib`` would read one (the
+    problems then name the file ``<dict>``, relative paths are anchored at ``base_dir``,
+    default the current directory, and :attr:`~orchestrator.scenario.Scenario.text` is the
+    dict written as TOML). ``h`` (s) and ``t_end`` (s) override the scenario's values, and so
+    does any other top-level key given in ``overrides`` (``output_interval=0.1``,
+    ``isolation="process"``...) unless it is None. ``text`` is read instead of the
+    file (whose folder still anchors relative paths); it and ``base_dir`` are for a
+    file and for a dict only, respectively. ``check_fmus=False`` reads no FMU (the data and
+    the operators are checked). ``build_fmus=False`` never builds the project's
+    own FMUs (``{fmus}/...``) that are missing or stale, as a run does first: ``lvca validate``
+    writes nothing.
+    """
+    if isinstance(source, dict) and text is not None:
+        raise TypeError("load_scenario: text is for a file; a dict is its own text")
+    plants = PlantChecks(build=build_fmus) if check_fmus else None
+    return parse_scenario(source, base_dir=base_dir, h=h, t_end=t_end, text=text, plants=plants,
+                          sources=build_source, **overrides)
