@@ -199,7 +199,7 @@ def cases_from_scenario(path, robot: str | None = None, *, h: float | None = Non
     the filter's ``omega_max`` (1 rad/s by default), unless ``omega_max`` (rad/s) is given.
     An invalid scenario raises the orchestrator's ScenarioError, which lists every problem.
     """
-    from orchestrator.scenario import load_scenario
+    from orchestrator.load import load_scenario
 
     from .braking import loop_delay
 
@@ -265,7 +265,7 @@ def _fmu_file(fmu) -> Path:
     """The file ``--fmu`` names, as a scenario's ``fmu`` relative to the current directory
     (``{fmus}/...`` for the project's own FMUs, built on first use)."""
     from orchestrator.scenario import resolve_fmu
-    from orchestrator.scenario.fmus import ensure_project_fmu
+    from orchestrator.load import ensure_project_fmu
 
     path = resolve_fmu(str(fmu), Path.cwd())
     ensure_project_fmu(path)
@@ -286,7 +286,7 @@ def cases_from_fmu(fmu, ports: str | None = None, parameters: dict[str, float] |
     a wrong causality, a unit without a factor, a parameter the FMU lacks) raises one
     AnalysisError that names the option, the variable and the value.
     """
-    from orchestrator.scenario import load_scenario
+    from orchestrator.load import load_scenario
 
     settings = {"h": h, "v_max": v_max, "omega_max": omega_max, "safety_radius": safety_radius,
                 "footprint_radius": footprint_radius}

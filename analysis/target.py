@@ -102,7 +102,7 @@ def from_scenario(scenario, robot: str | None = None) -> AnalysedPlant:
         If the robot is not in the scenario. An invalid scenario raises the
         orchestrator's ScenarioError, which lists every problem.
     """
-    from orchestrator.scenario import load_scenario  # only this entry point needs the scenario loader
+    from orchestrator.load import load_scenario  # only this entry point needs the scenario loader
 
     sc = load_scenario(scenario)
     if robot is None:

@@ -24,7 +24,7 @@ sys.path.insert(0, str(ROOT))
 from orchestrator.operators import RECORDED_HEADER, write_recorded_csv  # noqa: E402
 from orchestrator.output import CSVRows  # noqa: E402
 from orchestrator.run import replay_toml, simulate  # noqa: E402
-from orchestrator.scenario import load_scenario  # noqa: E402
+from orchestrator import load_scenario  # noqa: E402
 from orchestrator.summary import summarize  # noqa: E402
 from orchestrator.units import SIGNALS  # noqa: E402
 

@@ -56,7 +56,7 @@ from models import build  # noqa: E402
 from orchestrator.fmu import FMUCache  # noqa: E402
 from orchestrator.master import Master  # noqa: E402
 from orchestrator.run import build_units  # noqa: E402
-from orchestrator.scenario import load_scenario  # noqa: E402
+from orchestrator import load_scenario  # noqa: E402
 
 PAPER = ROOT / "scenarios" / "paper_four_robots.toml"
 #: The plain loop calls the paper's filter (lvca.lvca_filter): the runs it is compared with use the

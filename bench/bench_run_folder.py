@@ -37,7 +37,7 @@ from models import build  # noqa: E402
 from orchestrator.fmu import FMUCache  # noqa: E402
 from orchestrator.master import Master  # noqa: E402
 from orchestrator.run import build_units  # noqa: E402
-from orchestrator.scenario import load_scenario  # noqa: E402
+from orchestrator import load_scenario  # noqa: E402
 
 
 def whole_process(cmd: list[str]) -> tuple[float, float]:

@@ -27,7 +27,7 @@ import numpy as np
 
 from models import build
 from orchestrator.run import simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.summary import summarize
 from orchestrator.sweep.config import SweepConfig
 from orchestrator.sweep.episodes import make_episode

@@ -17,7 +17,7 @@ import numpy as np
 
 from .errors import LVCAError
 from .run import run_to_folder
-from .scenario import load_scenario
+from .load import load_scenario
 
 METHODS = ("lvca", "orca", "nh-orca", "none")
 

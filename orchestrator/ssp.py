@@ -519,7 +519,7 @@ def export_ssp(scenario_path: str | Path, out: str | Path, *, commands: str | Pa
     from models import build
 
     from .fmu import DEFAULT_PORTS, INPUT_ROLES, Port, read_description, resolve_port
-    from .scenario import load_scenario
+    from .load import load_scenario
 
     if fmi_version not in build.FMI_VERSIONS:
         raise ExportError(f"--fmi-version {fmi_version}: must be one of {build.FMI_VERSIONS}")

@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from orchestrator.run import read_signals, run_to_folder
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 H = 0.01
 LATE = 25.0  # s: the force std is taken over t >= 25 s

@@ -177,7 +177,7 @@ def test_the_braking_cache_at_start_up_shares_the_start_pose_rule(plants, tmp_pa
     """``lvca run``'s auto braking keys by the same start-pose names: SkidBots that differ only in
     init_x share one measurement, another a_max does not."""
     from analysis.braking.startup import cache_key
-    from orchestrator.scenario import load_scenario
+    from orchestrator import load_scenario
 
     _, a, _ = plants
     sc = load_scenario(_fleet(tmp_path / "keys.toml", [a] * 3,

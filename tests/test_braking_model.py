@@ -298,7 +298,7 @@ def test_load_braking_reads_each_robot_and_names_what_is_missing(tmp_path, lag_m
 
 
 def test_auto_braking_caches_by_plant(tmp_path, monkeypatch):
-    from orchestrator.scenario import load_scenario
+    from orchestrator import load_scenario
 
     monkeypatch.setenv("LVCA_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(startup, "_MEMORY", {})

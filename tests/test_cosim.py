@@ -18,7 +18,7 @@ from orchestrator.cli import DEFAULT_SCENARIO, main
 from orchestrator.errors import ScenarioError, SourceError
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder, simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 

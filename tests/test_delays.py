@@ -14,7 +14,7 @@ import lvca
 from orchestrator.cli import main
 from orchestrator.delays import COMMAND, FEEDBACK, Channel, channel_stream
 from orchestrator.run import replay_toml, simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.units import COLUMN
 
 PAPER = Path(__file__).resolve().parents[1] / "scenarios" / "paper_four_robots.toml"

@@ -18,7 +18,7 @@ from orchestrator.errors import ScenarioError
 from orchestrator.haptics import FALCON, device_for, haptic_for
 from orchestrator.haptics.layer import HandleLayer, extra_columns
 from orchestrator.run import read_signals, run_to_folder
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 from _haptic_wall import H, LATE, folder, run, wall  # noqa: F401 (folder: a fixture)
 from orchestrator.units import Bus

@@ -21,7 +21,7 @@ from analysis.cli import main as analyze
 from analysis.haptic.loop import HandleLoop
 from orchestrator.haptics.local import LocalDevice, local_rows
 from orchestrator.operators import HumanOperator, HumanParameters
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 from _haptic_wall import H, LATE, folder, run, wall  # noqa: F401 (folder: a fixture)
 

@@ -24,7 +24,7 @@ from _browser import browser, keep as _keep, lvca_live, new_page as _page  # noq
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 #: m/s and m/s^2 of the station's keyboard (station.js RAMP_V)
 V_MAX, RAMP_V = 0.4, 0.5

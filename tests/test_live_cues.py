@@ -21,7 +21,7 @@ from orchestrator.live.cues import SLOWED, Cues
 from orchestrator.live.info import run_info
 from orchestrator.live.protocol import SCHEMAS
 from orchestrator.live.server import LiveServer
-from orchestrator.scenario.load import load_scenario
+from orchestrator import load_scenario
 from orchestrator.units import COLUMN, SIGNALS
 
 ROOT = Path(__file__).resolve().parents[1]

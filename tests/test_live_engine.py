@@ -22,7 +22,7 @@ from orchestrator.live.session import make_live, run_live
 from orchestrator.master import EndRun, Master
 from orchestrator.operators import LiveSource, ScriptedSource, Constant, build_source
 from orchestrator.run import read_signals, simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.units import COLUMN, SIGNALS, Bus, SourcesBlock, Unit
 
 H = 0.02

@@ -26,7 +26,7 @@ from orchestrator.live.client import Station, StationRefused, go_to_goal, statio
 from orchestrator.live.info import run_info
 from orchestrator.live.protocol import PROTOCOL, SCHEMAS, asked_protocol, parse
 from orchestrator.live.server import MAX_PER_IP, LiveServer
-from orchestrator.scenario.load import load_scenario
+from orchestrator import load_scenario
 from orchestrator.units import COLUMN, SIGNALS
 
 ROOT = Path(__file__).resolve().parents[1]

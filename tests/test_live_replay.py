@@ -11,7 +11,7 @@ import pytest
 from orchestrator.cli import main
 from orchestrator.live.session import run_live
 from orchestrator.output import read_signals
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 from test_live_engine import FakeStations, follow
 

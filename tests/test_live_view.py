@@ -22,7 +22,7 @@ from orchestrator.live.view import (DIGITS, FIELDS, FRAME_RATE, SOCKET_TIMEOUT, 
                                     read_run)
 from orchestrator.output import read_signals, read_summary
 from orchestrator.run import run_to_folder
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 SCENARIO = """
 name = "view_small"

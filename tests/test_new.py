@@ -16,7 +16,7 @@ from hypothesis import strategies as st
 
 from orchestrator.cli import main
 from orchestrator.run import simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.scenario.layouts import MARGIN, LayoutError, place
 
 ROOT = Path(__file__).resolve().parent.parent

@@ -15,7 +15,7 @@ import pytest
 
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
 

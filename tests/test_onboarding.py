@@ -28,7 +28,7 @@ from _skidbot import SKID_PORTS, skidbot
 from orchestrator.cli import main
 from orchestrator.fmu import start_names, start_pose
 from orchestrator.run import simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.units import SIGNALS
 
 COL = {name: k for k, (name, _) in enumerate(SIGNALS)}

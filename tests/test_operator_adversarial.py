@@ -27,7 +27,7 @@ import lvca
 from orchestrator.operators import (MODES, AdversarialParameters, AdversarialSource, WorldSource, WorldView,
                                     build_source)
 from orchestrator.run import simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.sweep import episode_scenario, load_config, make_episode, read_results
 from orchestrator.units import COLUMN
 

@@ -259,7 +259,7 @@ def test_a_co_simulation_is_the_same_with_the_c_models_and_the_python_models():
     from orchestrator.fmu import FMUCache
     from orchestrator.master import Master
     from orchestrator.run import build_units
-    from orchestrator.scenario import load_scenario
+    from orchestrator import load_scenario
     from orchestrator.units import SourcesBlock
 
     results = []

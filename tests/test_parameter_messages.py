@@ -19,7 +19,7 @@ import pytest
 from _foreign_fmus import LAG_PORTS, rewrite_fmu
 from models import build
 from orchestrator.errors import ScenarioError
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 PROJECT = Path(__file__).resolve().parent.parent
 RENAMED = {"start_x": "init_x", "start_y": "init_y", "start_heading": "init_heading"}

@@ -25,7 +25,7 @@ from orchestrator.plots import animate_run, color_map, min_separation, plot_run,
 from orchestrator.plots.animation import frame_rows
 from orchestrator.plots.timeseries import PER_PAGE, pages
 from orchestrator.run import run_to_folder
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 N = 20
 T_END, H = 3.0, 0.02

@@ -23,7 +23,7 @@ from orchestrator.fmu import (INPUT_ROLES, OUTPUT_ROLES, FMUCache, PlantSpec, Po
                               describe_fmu, mapping_warnings)
 from orchestrator.isolation import IsolatedPlants
 from orchestrator.run import build_units, simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 PROJECT = Path(__file__).resolve().parent.parent
 

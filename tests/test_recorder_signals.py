@@ -12,7 +12,7 @@ import pytest
 
 from orchestrator.guard import RunGuard
 from orchestrator.output import Recorder, read_signals
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.summary import SummaryBuilder
 from orchestrator.units import SIGNALS
 

@@ -16,7 +16,7 @@ from models import build
 from orchestrator.cli import main
 from orchestrator.regress.tolerances import tolerance_of
 from orchestrator.run import simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.units import SIGNALS
 
 SHIPPED = Path(__file__).resolve().parent.parent / "scenarios" / "scripted_head_on.toml"

@@ -252,7 +252,7 @@ def test_free_space_is_checked_before_the_run(tmp_path, fault_fmu, monkeypatch):
 
     from orchestrator.errors import OutputError
     from orchestrator.run import run_to_folder
-    from orchestrator.scenario import load_scenario
+    from orchestrator import load_scenario
 
     sc = load_scenario(write_fault_scenario(tmp_path / "s.toml", fault_fmu))
     monkeypatch.setattr(shutil, "disk_usage", lambda p: shutil._ntuple_diskusage(10**9, 10**9 - 1000, 1000))

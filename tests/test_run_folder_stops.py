@@ -329,7 +329,7 @@ def test_run_to_folder_refuses_a_path_outside_the_folder(tmp_path, fault_fmu, na
     """Whatever the scenario's checks let through, no file of a run leaves its folder."""
     from orchestrator.output.folder import OutsideRunFolder
     from orchestrator.run import run_to_folder
-    from orchestrator.scenario import load_scenario
+    from orchestrator import load_scenario
 
     sc = load_scenario(write_fault_scenario(tmp_path / "s.toml", fault_fmu, t_end=0.2))
     name = str(tmp_path / "victim") if name == "/victim" else name

@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orchestrator.errors import ScenarioError
-from orchestrator.scenario import DICT_FILE, dumps, load_scenario, ordinal, robot_label, toml_value
+from orchestrator import load_scenario
+from orchestrator.scenario import DICT_FILE, dumps, ordinal, robot_label, toml_value
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"
@@ -237,7 +238,7 @@ def test_cli_messages_name_the_robot_by_name_and_position(tmp_path):
 
 def test_every_key_has_a_type_and_a_meaning():
     from orchestrator.operators import COMPONENT_PARAMETERS, PARAMETERS
-    from orchestrator.scenario.doc import operator_type
+    from orchestrator.scenario_doc import operator_type
     from orchestrator.scenario.keys import FILTER_KEYS, PORT_KEYS, ROBOT_KEYS, TOP_KEYS, port_keys
 
     for table in (TOP_KEYS, FILTER_KEYS, ROBOT_KEYS, PORT_KEYS, port_keys()):
@@ -266,10 +267,10 @@ def test_the_tables_defaults_are_what_the_loader_gives():
 
 
 def test_docs_scenario_md_is_up_to_date():
-    from orchestrator.scenario import doc
+    from orchestrator import scenario_doc as doc
 
     assert (ROOT / "docs" / "scenario.md").read_text(encoding="utf-8") == doc.render(), \
-        "docs/scenario.md is stale: run python -m orchestrator.scenario.doc --write"
+        "docs/scenario.md is stale: run python -m orchestrator.scenario_doc --write"
     text = doc.render()
     from orchestrator.operators import PARAMETERS
     for key in PARAMETERS["human"]:
@@ -278,7 +279,7 @@ def test_docs_scenario_md_is_up_to_date():
 
 
 def test_doc_check_fails_on_a_stale_page(tmp_path, monkeypatch):
-    from orchestrator.scenario import doc
+    from orchestrator import scenario_doc as doc
 
     stale = tmp_path / "scenario.md"
     stale.write_text(doc.render().replace("stall_time", "stall"))
@@ -301,7 +302,7 @@ def test_a_dict_s_run_folder_is_read_back(tmp_path):
 
 
 def test_the_dict_example_of_the_docs_runs(tmp_path, monkeypatch):
-    from orchestrator.scenario import doc
+    from orchestrator import scenario_doc as doc
 
     code = doc.render().split("```python\n", 1)[1].split("```", 1)[0]
     monkeypatch.chdir(tmp_path)

@@ -308,7 +308,7 @@ def test_an_infinite_horizon_reaches_both_tools(tmp_path, capfd):
 def test_exported_commands_of_a_live_replay_are_not_held_by_the_start_delay(tmp_path):
     """A live run's replay marks its live robots delayed = false: the SSP's command table must
     carry their commands from t = 0, as `lvca run replay.toml` sends them."""
-    from orchestrator.scenario import load_scenario
+    from orchestrator import load_scenario
     from orchestrator.ssp import _commands
 
     (tmp_path / "c.csv").write_text("time,v_ref,omega_ref\n0.0,0.25,0.1\n")

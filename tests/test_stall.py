@@ -20,7 +20,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orchestrator.run import simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.stall import RELEASE_TIME, V_BLOCKED, V_COMMANDED, StallTracker, nearest_ahead
 from orchestrator.summary import summarize
 from orchestrator.units import COLUMN, SIGNALS

@@ -20,7 +20,7 @@ from _browser import browser, keep as _keep, lvca_live, new_page as _page, watch
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 V_MAX = 0.4  # m/s of the live robots
 

@@ -15,7 +15,7 @@ from orchestrator.cli import main
 from orchestrator.errors import ScenarioError
 from orchestrator.fmu import DEFAULT_PORTS, PlantSpec, Port, check_plant_fmu, resolve_port, validate_plant_fmu
 from orchestrator.run import simulate
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 ROOT = Path(__file__).resolve().parent.parent
 MIXED = ROOT / "scenarios" / "mixed_fleet.toml"

@@ -21,7 +21,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orchestrator import sweep
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.sweep import (Episode, ResultsMismatch, SweepConfig, SweepConfigError, aggregate, format_table,
                                 load_config, make_episode, run_sweep, run_task, scenario_toml, wilson_interval)
 

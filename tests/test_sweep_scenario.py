@@ -18,7 +18,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from orchestrator import sweep
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 from orchestrator.sweep import (SweepConfigError, aggregate, episode_scenario, format_table, load_config,
                                 make_episode, read_results, run_sweep)
 

@@ -172,7 +172,7 @@ def test_bad_unblocking_parameters_are_named(tmp_path, key, value, words):
 
 def test_patience_inf_in_a_scenario_file_and_a_bad_value_through_the_cli(tmp_path):
     import tomllib
-    from orchestrator.scenario import load_scenario
+    from orchestrator import load_scenario
 
     text = (ROOT / "scenarios" / "paper_four_robots.toml").read_text(encoding="utf-8")
     assert text.count("\npatience = inf") == 4  # the paper's operators: no unblocking turn

@@ -15,7 +15,8 @@ from _foreign_fmus import rewrite_fmu
 from models import build
 from orchestrator.cli import main
 from orchestrator.fmu.validate import load_check_isolated_many
-from orchestrator.scenario import load_scenario, toml_value
+from orchestrator import load_scenario
+from orchestrator.scenario import toml_value
 
 ROOT = Path(__file__).resolve().parent.parent
 SCENARIOS = ROOT / "scenarios"

@@ -15,7 +15,8 @@ from matplotlib.path import Path as MplPath
 import lvca
 from lvca.obstacles import MIN_SEGMENT
 from orchestrator.errors import ScenarioError
-from orchestrator.scenario import dumps, load_scenario
+from orchestrator import load_scenario
+from orchestrator.scenario import dumps
 from orchestrator.scenario.world import (ARENA_KEYS, OBSTACLE_KEYS, WALL_NAMES, Arena, Shape, World,
                                          parse_world, polygon_crossing, read_world, world_toml)
 from orchestrator.stall import nearest_obstacle_ahead

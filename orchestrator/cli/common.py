@@ -62,7 +62,7 @@ class Progress:
 def plant_spec(args):
     """The robot's plant spec and the scenario's step h (s) from --scenario/--robot,
     or None for the default mapping."""
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     if not args.scenario:
         return None
@@ -84,7 +84,7 @@ def live_refusal(scenario, command: str) -> str | None:
     A path that does not load gives None: the command reports its problems itself.
     """
     from ..operators import live_robots
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     if isinstance(scenario, (str, Path)):
         try:

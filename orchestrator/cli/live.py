@@ -125,7 +125,7 @@ def cmd_live(args) -> int:
     from ..errors import OutputError
     from ..live.session import ListenError, run_live
     from ..output.folder import FolderRefused
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     try:
         scenario = load_scenario(Path(args.scenario), h=args.step, t_end=args.t_end)

@@ -43,7 +43,7 @@ def cmd_run(args) -> int:
     from ..errors import FMUError, OutputError
     from ..output.folder import FolderRefused
     from ..run import run_to_folder
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     if args.fmu_dir:  # through the environment, so isolated plants' workers see it too
         os.environ["LVCA_FMU_DIR"] = str(Path(args.fmu_dir).expanduser().resolve())

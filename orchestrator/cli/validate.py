@@ -44,7 +44,7 @@ def add_parser(sub) -> None:
 
 
 def cmd_validate(args) -> int:
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     if args.fmu_dir:
         os.environ["LVCA_FMU_DIR"] = str(Path(args.fmu_dir).expanduser().resolve())

@@ -58,7 +58,7 @@ class NotARun(ValueError):
 
 def _scenario(folder: Path, summary: dict | None):
     """The folder's scenario without its FMUs, or a light stand-in (see :func:`_light`)."""
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     copy = folder / "scenario.toml"
     text = copy.read_text(encoding="utf-8")

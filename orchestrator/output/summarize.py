@@ -29,7 +29,7 @@ import numpy as np
 
 from .folder import RunFolder, _alive, read_summary, run_file
 from .rows import read_rows
-from ..scenario import load_scenario
+from ..load import load_scenario
 from ..summary import SummaryBuilder, finish
 from ..units import SIGNALS
 

@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 
 from ..run import simulate
-from ..scenario import Scenario, load_scenario
+from ..load import load_scenario
+from ..scenario import Scenario
 from ..units import SIGNALS
 from . import reference as ref
 from .departures import Departure, departures

@@ -171,7 +171,7 @@ def condition_scenario(raw: dict, table: dict, seed: int, scenario_path: Path, f
 
 def load_applied(applied: dict, table: dict, scenario_path: Path, file: str, label: str):
     """(Scenario or None, problems): ``applied`` loaded, its problems named as the condition's."""
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     try:
         return load_scenario(applied, base_dir=scenario_path.parent), []
@@ -187,7 +187,7 @@ def label(index: int, name: str) -> str:
 def dry_load(scenario_raw: dict, scenario_path: Path, conditions, seed: int, file: str) -> list[Problem]:
     """Every problem of the scenario and of each condition applied to it (the layout drawn from the
     study's ``seed``), before any trial runs; ``file`` is the protocol, as messages name it."""
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     try:
         load_scenario(scenario_raw, base_dir=scenario_path.parent)

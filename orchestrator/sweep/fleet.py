@@ -133,7 +133,7 @@ def load_fleet(path: str | Path, randomize: dict) -> Fleet:
         The scenario's own problems, naming its file. A start parameter the config names that
         the robot's FMU does not have is kept for :meth:`Fleet.problems`, which knows the config's file.
     """
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     path = Path(path)
     try:

@@ -170,7 +170,7 @@ def run_task(config: SweepConfig, episode: Episode, method: str) -> dict:
     record: dict = {"type": "record", "episode": episode.index, "method": method, "seed": config.seed,
                     "params": episode.to_dict()}
     try:
-        from ..scenario import load_scenario
+        from ..load import load_scenario
         from .watch import run_watched
 
         anchor, text = episode_scenario(config, episode, method)
