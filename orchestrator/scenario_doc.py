@@ -6,8 +6,8 @@
 
 Each application owns its key table: the data model's are in :mod:`orchestrator.scenario.keys`
 (top level, ``[filter]``, robots, ports) and beside its parsers (delays, haptic, world), the
-operators' in :mod:`orchestrator.operators` (``PARAMETERS``, ``COMPONENT_PARAMETERS``), the
-regression's in :mod:`orchestrator.regress.tolerances` (``KEYS``). This module, above them
+operators' in :mod:`orchestrator.operators` (``PARAMETERS``, ``COMPONENT_PARAMETERS``,
+``PARAMETER_TYPES``), the regression's in :mod:`orchestrator.regress.tolerances` (``KEYS``). This module, above them
 all, gathers them into one page, so the page cannot drift from the code.
 """
 from __future__ import annotations
@@ -18,7 +18,7 @@ from pathlib import Path
 
 from .errors import ScenarioError
 from .load import load_scenario
-from .operators import COMPONENT_PARAMETERS, LIVE_PARAMETERS, PARAMETERS, SHARED_PARAMETERS
+from .operators import COMPONENT_PARAMETERS, LIVE_PARAMETERS, PARAMETER_TYPES, PARAMETERS, SHARED_PARAMETERS
 from .regress.tolerances import KEYS as REGRESS_KEYS
 from .scenario.delays import CHANNEL_KEYS, DELAYS_KEYS
 from .scenario.haptic import DEVICE_KEYS, HAPTIC_KEYS
@@ -33,22 +33,13 @@ from .scenario.world import ARENA_KEYS, OBSTACLE_KEYS, WALL_NAMES
 PROJECT = Path(__file__).resolve().parents[1]
 TARGET = PROJECT / "docs" / "scenario.md"
 
-#: Types of the operator keys whose default does not tell (None, or a list of points).
-OPERATOR_TYPES = {
-    ("recorded", "file"): "string",
-    ("scripted", "v_ref"): "float, component or list of components",
-    ("scripted", "omega_ref"): "float, component or list of components",
-    ("human", "goal"): "[x, y]",
-    ("human", "waypoints"): "list of [x, y]",
-    ("any", "delayed"): "bool",
-}
 _PY_TYPES = {bool: "bool", int: "int", float: "float", str: "string", dict: "table", list: "array"}
 
 
 def operator_type(kind: str, key: str, default) -> str:
     """The TOML type of an operator (or component) key: given, or that of its default (a number if none)."""
-    if (kind, key) in OPERATOR_TYPES:
-        return OPERATOR_TYPES[(kind, key)]
+    if (kind, key) in PARAMETER_TYPES:
+        return PARAMETER_TYPES[(kind, key)]
     return "float" if default is None else _PY_TYPES[type(default)]
 
 

@@ -89,6 +89,18 @@ from .scripted import (
     _parse_components,
 )
 
+#: The TOML type of the operator (and component) keys whose default does not tell it (None, or a
+#: list of points), by (operator type or "any" for the shared keys, key): the rest of the
+#: operators' key table beside PARAMETERS, COMPONENT_PARAMETERS and SHARED_PARAMETERS.
+PARAMETER_TYPES: dict[tuple[str, str], str] = {
+    ("recorded", "file"): "string",
+    ("scripted", "v_ref"): "float, component or list of components",
+    ("scripted", "omega_ref"): "float, component or list of components",
+    ("human", "goal"): "[x, y]",
+    ("human", "waypoints"): "list of [x, y]",
+    ("any", "delayed"): "bool",
+}
+
 __all__ = [
     "OperatorSource",
     "WorldSource",
@@ -118,6 +130,7 @@ __all__ = [
     "SHARED_PARAMETERS",
     "OPERATOR_TYPES",
     "COMPONENT_PARAMETERS",
+    "PARAMETER_TYPES",
     "RECORDED_HEADER",
     "HANDLE_SUBSTEP",
     "human_fleet",
