@@ -15,9 +15,10 @@ import numpy as np
 
 from . import run
 from .errors import LVCAError
+from .load import load_scenario
 from .master import ProgressCallback, RunResult
 from .output import read_signals, read_summary, status_of
-from .scenario import Scenario, load_scenario
+from .scenario import Scenario
 from .summary import summarize as _summarize
 from .units import COLUMN, SIGNALS
 
@@ -205,7 +206,7 @@ def simulate(scenario, *, progress: ProgressCallback | None = None) -> Result:
     """Run a scenario from t = 0 to t_end with every row in memory; return its :class:`Result`.
 
     ``scenario`` is a :class:`~orchestrator.scenario.Scenario`, or a path or dict
-    for :func:`~orchestrator.scenario.load_scenario`. ``progress(k, n_steps)`` is
+    for :func:`~orchestrator.load.load_scenario`. ``progress(k, n_steps)`` is
     called about 200 times during the run (k the step). The rows take about
     8 * 12 * robots * (n_steps + 1) bytes.
 

@@ -25,10 +25,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _skidbot import SKID_PORTS, skidbot
+from _foreign_fmus import SKID_PORTS, skidbot
 from orchestrator import sweep
 from orchestrator.output import read_signals
-from orchestrator.scenario import load_scenario
+from orchestrator import load_scenario
 
 PROJECT = Path(__file__).resolve().parent.parent
 H = 0.01  # s

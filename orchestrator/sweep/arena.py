@@ -79,7 +79,7 @@ def plant_problems(config, file: str) -> list[Problem]:
     """Problems of an arena's ``fmu`` with its ``ports``, ``parameters`` and start parameters, as
     the scenario loader finds them for one robot, at the config's keys (``ports.v_ref``,
     ``parameters.T_v``, ``start_parameters.theta``, else ``fmu``)."""
-    from ..scenario import load_scenario
+    from ..load import load_scenario
 
     if config.fmu is None and config.ports:
         return [Problem(file, "ports", config.ports, "goes with fmu = \"...\"; our Unicycle's ports are the "
