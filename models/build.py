@@ -41,7 +41,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import functools
 import hashlib
 import json
 import os
@@ -59,6 +58,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterator
 
+from models.paths import CACHE_NAME, fmus_folder, is_checkout, user_cache_dir  # noqa: F401
 from models.config import (FMI_VERSIONS, IDENTIFIER, MODELS_DIR, TOKEN, BuildError, config_value_references,
                            description_value_references)
 # the LVCA FMU's names, also known as models.build.<name> to the callers
@@ -131,47 +131,16 @@ def model_names() -> list[str]:
                   if (p / "config.h").is_file() and (p / "model.c").is_file())
 
 
-#: the application's folder name in the per-user cache
-CACHE_NAME = "lvca-cosim"
-
-
 def is_source_checkout() -> bool:
     """True when models/ lies in the repository (a clone, an editable install), not in site-packages."""
-    return _is_checkout(REPO_DIR)
-
-
-@functools.lru_cache(maxsize=None)
-def _is_checkout(folder: Path) -> bool:
-    pyproject = folder / "pyproject.toml"
-    # our own pyproject.toml: not a user's project that `pip install --target .` filled
-    return pyproject.is_file() and 'name = "lvca-cosim"' in pyproject.read_text(encoding="utf-8")
-
-
-def user_cache_dir() -> Path:
-    """The per-user cache of lvca-cosim: ``$XDG_CACHE_HOME/lvca-cosim`` (``~/.cache/lvca-cosim``)
-    on Linux and other Unix, ``~/Library/Caches/lvca-cosim`` on macOS,
-    ``%LOCALAPPDATA%\\lvca-cosim`` on Windows."""
-    if sys.platform == "win32":
-        base = os.environ.get("LOCALAPPDATA") or str(Path.home() / "AppData" / "Local")
-    elif sys.platform == "darwin":
-        base = str(Path.home() / "Library" / "Caches")
-    else:
-        xdg = os.environ.get("XDG_CACHE_HOME", "")
-        # the XDG spec says to ignore a relative path
-        base = xdg if os.path.isabs(xdg) else str(Path.home() / ".cache")
-    return Path(base) / CACHE_NAME
+    return is_checkout(REPO_DIR)
 
 
 def output_dir() -> Path:
-    """The folder of the project's FMUs, the one place that decides (``{fmus}`` in a scenario):
+    """The folder of the project's FMUs (``{fmus}`` in a scenario), by :func:`models.paths.fmus_folder`:
     ``$LVCA_FMU_DIR`` when set, else ``<repo>/fmus`` in a source checkout, else
     ``user_cache_dir()/fmus`` (an installed package, whose folder may not be writable)."""
-    env = os.environ.get("LVCA_FMU_DIR")
-    if env:
-        return Path(env).expanduser().resolve()
-    if is_source_checkout():
-        return REPO_DIR / "fmus"
-    return user_cache_dir() / "fmus"
+    return fmus_folder(REPO_DIR)
 
 
 def fmu_path(model: str = "Unicycle", fmi_version: int = 2, *, out_dir: Path | None = None) -> Path:

@@ -5,7 +5,8 @@ level and inside functions (lazy) alike, and so does ``importlib.import_module("
 literal name. The checks:
 
 1. ``orchestrator/scenario/`` (the data model) imports only the standard library, numpy,
-   ``lvca``, ``orchestrator.errors``, ``orchestrator.units`` and its own modules;
+   ``lvca``, ``orchestrator.errors``, ``orchestrator.units``, ``models.paths`` (the ``{fmus}``
+   folder's rule, which imports nothing of the project) and its own modules;
 2. ``lvca`` imports nothing of orchestrator, analysis or models;
 3. nothing imports ``orchestrator.cli`` but ``orchestrator.cli`` itself and ``__main__`` shims;
 4. no import cycle between rooms: a room is a subpackage of a top-level package
@@ -28,7 +29,9 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("lvca", "orchestrator", "analysis", "models")
 
 #: What the data model may import (besides the standard library): a module or package and all below it.
-SCENARIO_MAY_IMPORT = ("numpy", "lvca", "orchestrator.errors", "orchestrator.units", "orchestrator.scenario")
+#: models.paths (the {fmus} folder's rule) imports nothing of the project.
+SCENARIO_MAY_IMPORT = ("numpy", "lvca", "orchestrator.errors", "orchestrator.units", "orchestrator.scenario",
+                       "models.paths")
 
 #: The imports (importing module, imported module) that close the circles between rooms other
 #: work of issue 23 is opening; the cycle check leaves them out. The lead empties this after
@@ -293,8 +296,8 @@ def test_no_import_cycle_between_rooms(imports):
 
 
 def test_fmus_folder_is_the_folder_models_build_builds_in(tmp_path, monkeypatch):
-    """orchestrator/scenario/fmus.py decides ``{fmus}`` without models/: by the same rule as
-    models.build.output_dir, in a checkout, with $LVCA_FMU_DIR, and installed."""
+    """orchestrator/scenario/fmus.py decides ``{fmus}`` without models.build: by models.paths'
+    rule, the one models.build.output_dir builds in, in a checkout, with $LVCA_FMU_DIR, and installed."""
     from models import build
     from orchestrator.scenario import fmus
 
@@ -318,9 +321,10 @@ def test_fmus_folder_is_the_folder_models_build_builds_in(tmp_path, monkeypatch)
 
 
 # The data model parses a foreign plant's scenario with the floors above it unimportable, in a
-# child process: the standard library, numpy, lvca, orchestrator.errors and orchestrator.units
+# child process: the standard library, numpy, lvca, orchestrator.errors, orchestrator.units and models.paths
 # are all it has.
-_BLOCKED = ("fmpy", "models", "analysis", "orchestrator.fmu", "orchestrator.operators", "orchestrator.load",
+_BLOCKED = ("fmpy", "models.build", "models.config", "models.lvca_fmu", "models.reference", "analysis",
+            "orchestrator.fmu", "orchestrator.operators", "orchestrator.load",
             "orchestrator.cli", "orchestrator.run", "orchestrator.regress", "orchestrator.sweep")
 _CHILD = """
 import json, sys
@@ -357,7 +361,7 @@ def _skid_scenario(path: Path, fmu: Path, extra: str = "", parameters: str = "in
 
 def test_the_data_model_parses_a_foreign_plant_s_scenario_with_nothing_above_it(tmp_path):
     """SkidBot (FMI 3.0, km/h, deg, init_x/init_y/init_heading) parsed by orchestrator.scenario in a
-    process where fmpy, models, analysis and the floors above the data model cannot be imported;
+    process where fmpy, models (but models.paths), analysis and the floors above the data model cannot be imported;
     then ``lvca validate`` (the loader with the FMU checks and operators handed in) reports the
     data's problem and the FMU's in one list, as before the split."""
     import json
