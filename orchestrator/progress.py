@@ -4,7 +4,8 @@ without one.
 
 :class:`Ticker` redraws a caller's line from a thread every ``period`` s, so
 the bar (its elapsed time and estimate) moves even while the work reports
-nothing, e.g. during a slow step.
+nothing, e.g. during a slow step. :class:`RunProgress` is the line of a run (``lvca run``,
+``lvca live``, a study's trials); :class:`LateProgress` starts it at the first step.
 """
 from __future__ import annotations
 
@@ -97,3 +98,66 @@ def clock(seconds: float) -> str:
     """``m:ss``, or ``h:mm:ss`` from an hour on."""
     m, s = divmod(int(round(seconds)), 60)
     return f"{m // 60:d}:{m % 60:02d}:{s:02d}" if m >= 60 else f"{m:d}:{s:02d}"
+
+
+class RunProgress:
+    """Progress of a run on stderr: simulated time, percentage, real-time factor, wall time
+    elapsed and left.
+
+    The master reports every n/200 steps; a :class:`Ticker` redraws
+    the line every :attr:`TICK` s in between, so elapsed time, real-time factor and estimate
+    move on even while a step takes long (the simulated time shown is the last reported).
+    """
+
+    #: s between redraws without a report
+    TICK = 0.5
+
+    def __init__(self, h: float, stream=None):
+        self.h = h
+        self.bar = ProgressBar(stream)
+        self.t0 = time.perf_counter()
+        self.state: tuple[int, int] | None = None  # (k, n) last reported, one assignment
+        self._ticker = Ticker(self, self.TICK)
+
+    def __call__(self, k: int, n: int) -> None:
+        self.state = (k, n)
+        self._draw(k, n, redraw=False)
+        if k >= n:
+            self._ticker.stop()
+
+    def tick(self) -> None:
+        """Redraw with the last reported step (the ticker's thread)."""
+        state = self.state
+        if state is not None:
+            self._draw(*state, redraw=True)
+
+    def close(self) -> None:
+        """Stop redrawing and end an unfinished line (after Ctrl-C or a failure)."""
+        self._ticker.stop()
+        self.bar.close()
+
+    def _draw(self, k: int, n: int, redraw: bool) -> None:
+        wall = time.perf_counter() - self.t0
+        rtf = k * self.h / wall if wall > 0 else float("inf")
+        frac = k / n if n else 1.0
+        left = "–" if k == 0 else clock(wall * (n - k) / k)
+        self.bar.show(frac, f"t = {k * self.h:7.2f} / {n * self.h:.2f} s  {100 * frac:5.1f} %  "
+                            f"{rtf:6.1f}x real time  {clock(wall)} elapsed, {left} left", redraw=redraw)
+
+
+class LateProgress:
+    """A :class:`RunProgress` started at the first step: a live run's wait for its stations is
+    not run time. ``h`` is the communication step (s)."""
+
+    def __init__(self, h: float):
+        self.h, self.bar = h, None
+
+    def __call__(self, k: int, n: int) -> None:
+        if self.bar is None:
+            self.bar = RunProgress(self.h)
+        self.bar(k, n)
+
+    def close(self) -> None:
+        """Stop the bar, if it started (after Ctrl-C or a failure)."""
+        if self.bar is not None:
+            self.bar.close()

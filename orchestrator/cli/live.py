@@ -6,7 +6,8 @@ import sys
 from pathlib import Path
 
 from ..errors import ScenarioError
-from .common import PROJECT, Progress
+from ..progress import LateProgress
+from .common import PROJECT
 from .run import _report, stopped
 
 #: the paper's four robots, all driven live
@@ -105,22 +106,6 @@ def live_folder(given: str | None, name: str) -> Path | None:
     return out
 
 
-class _LateProgress:
-    """The progress bar, started at the first step: the wait for the stations is not run time."""
-
-    def __init__(self, h: float):
-        self.h, self.bar = h, None
-
-    def __call__(self, k: int, n: int) -> None:
-        if self.bar is None:
-            self.bar = Progress(self.h)
-        self.bar(k, n)
-
-    def close(self) -> None:
-        if self.bar is not None:
-            self.bar.close()
-
-
 def cmd_live(args) -> int:
     from ..errors import OutputError
     from ..live.session import ListenError, run_live
@@ -166,7 +151,7 @@ def cmd_live(args) -> int:
         faulthandler.enable()  # an in-process FMU that crashes at least leaves a stack on stderr
     except (ValueError, OSError):
         pass  # a stderr without a file descriptor (captured by a caller)
-    progress = None if args.quiet else _LateProgress(scenario.h)
+    progress = None if args.quiet else LateProgress(scenario.h)
     try:
         result, summary = run_live(scenario, out, args.host, args.port, args.state_rate, live_names=names,
                                    progress=progress, guard=True, announce=announce, serve=serve)

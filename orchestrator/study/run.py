@@ -355,9 +355,9 @@ def _run_live(protocol, manifest, trial, scenario, out, trial_label, live: LiveO
         _write_answer(out, trial, participant, robot, answer)
 
     if progress is None and not quiet:
-        from ..cli.live import _LateProgress
+        from ..progress import LateProgress
 
-        progress = _LateProgress(scenario.h)
+        progress = LateProgress(scenario.h)
     try:
         return run_trial_live(scenario, out / trial["folder"], seats=seats,
                               trial={"id": trial["id"], "label": trial_label, "group": trial["group"],
