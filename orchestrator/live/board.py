@@ -22,8 +22,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-#: s without a command after which a live robot's v_ref and omega_ref fall to 0
-DEAD_MAN = 0.5
+# a seat's limits are the live operator's (orchestrator/operators/live.py): operators is below live
+from ..operators.live import DEAD_MAN, LiveLimits
+
 #: research-log events one live robot's stations may leave in a run (``live/events/<robot>.csv``);
 #: more are refused, so that a runaway page cannot fill the disk
 LOG_MAX_EVENTS = 200_000
@@ -40,16 +41,6 @@ class Refused(Exception):
         super().__init__(message)
         self.field = field
         self.value = value
-
-
-@dataclass(frozen=True)
-class LiveLimits:
-    """What a live robot accepts: |v_ref| <= v_max (m/s), |omega_ref| <= omega_max (rad/s);
-    ``dead_man`` (s) without a command brings both to 0."""
-
-    v_max: float
-    omega_max: float
-    dead_man: float = DEAD_MAN
 
 
 @dataclass

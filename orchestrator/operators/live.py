@@ -8,6 +8,8 @@ once the station let go). The board is attached by ``lvca live``
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 from orchestrator.errors import SourceError
 
 from .base import _check_step, _positive
@@ -17,6 +19,19 @@ _LIVE_PARAMETERS = {
     "omega_max": (1.0, "rad/s", "largest |omega_ref| a station may command; beyond it the value is clamped "
                                 "and counted (v_ref is clamped to the robot's v_max)"),
 }
+#: s without a command after which a live robot's v_ref and omega_ref fall to 0
+DEAD_MAN = _LIVE_PARAMETERS["dead_man"][0]
+
+
+@dataclass(frozen=True)
+class LiveLimits:
+    """What a live robot accepts: |v_ref| <= v_max (m/s), |omega_ref| <= omega_max (rad/s);
+    ``dead_man`` (s) without a command brings both to 0. The seat limits of the run's
+    :class:`~orchestrator.live.board.Board`."""
+
+    v_max: float
+    omega_max: float
+    dead_man: float = DEAD_MAN
 
 
 class LiveSource:
@@ -40,9 +55,7 @@ class LiveSource:
 
     @property
     def limits(self):
-        """The :class:`~orchestrator.live.board.LiveLimits` of this robot's seat."""
-        from orchestrator.live.board import LiveLimits
-
+        """The :class:`LiveLimits` of this robot's seat."""
         return LiveLimits(self.v_max, self.omega_max, self.dead_man)
 
     def attach(self, board, robot: str) -> None:
