@@ -1,5 +1,9 @@
 """The questionnaires a study's stations show after each trial: NASA-TLX and the study's own items.
 
+Below both ``orchestrator.study`` (which defines a study's questionnaire) and
+``orchestrator.live`` (whose trial desk checks the stations' answers), so that neither imports
+the other for it; ``orchestrator.study.questionnaire`` is the same module's names.
+
 NASA-TLX (Hart & Staveland 1988) rates a trial's workload on six scales from 0 to 100 in
 steps of 5. ``raw`` (RTLX) scores it as the mean of the six ratings; ``weighted`` asks
 also the 15 pairwise comparisons ("which of the two contributed more to your workload?"):

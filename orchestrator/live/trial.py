@@ -5,7 +5,7 @@ with the seats' robots driven from the stations, started by the experimenter (th
 Event), never on its own. The lobby shows the trial and each seat's participant; after the run
 each station gets ``ended`` with its robot's result and, when the trial has a questionnaire,
 shows it (orchestrator/live/station/questionnaire.js); the answers come over /answer, are checked
-with :func:`orchestrator.study.questionnaire.check_answer` by the :class:`TrialDesk` and handed to
+with :func:`orchestrator.questionnaire.check_answer` by the :class:`TrialDesk` and handed to
 ``on_answer``. The server serves one trial and closes; the next trial's listens on the same port
 with the same token, and the pages, which poll ``/api/session``, rejoin their seat's robot.
 """
@@ -31,7 +31,7 @@ class TrialDesk:
     """The study's side of one trial's server: the session's ``study`` part and the answers.
 
     ``trial`` holds ``id`` and ``label`` (e.g. "trial 3 of 9"), ``seats`` maps robot ->
-    participant id, ``questionnaire`` is :func:`orchestrator.study.questionnaire.definition`'s
+    participant id, ``questionnaire`` is :func:`orchestrator.questionnaire.definition`'s
     dict or None, ``on_answer(participant, robot, answer)`` stores a checked answer. One answer
     per participant and trial: a second is refused (an answer is final).
     """
@@ -69,7 +69,7 @@ class TrialDesk:
     def submit(self, trial: str, robot: str, raw: dict) -> str:
         """Check and store one station's answer; return the participant. :class:`Refused` names the field
         at fault (``answer.tlx.mental`` ...), or says why no answer is taken now."""
-        from ..study.questionnaire import AnswerError, check_answer
+        from ..questionnaire import AnswerError, check_answer
 
         if trial != str(self.trial["id"]):
             raise Refused("trial", trial, f"this is trial {self.trial['id']!r}, not {trial!r}; reload the page")
@@ -129,7 +129,7 @@ def run_trial_live(scenario: Scenario, out_dir: Path, *, seats: dict[str, str], 
     trial : dict
         ``id``, ``label`` ("trial 3 of 9"), and ``group``, ``position``, ``practice``.
     questionnaire : dict, optional
-        :func:`orchestrator.study.questionnaire.definition`; None: none after this trial.
+        :func:`orchestrator.questionnaire.definition`; None: none after this trial.
     on_answer : callable, optional
         ``on_answer(participant, robot, answer)`` with :func:`check_answer`'s dict, once per
         participant, from the server's thread pool; an exception refuses the answer (the page says so).
