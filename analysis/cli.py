@@ -31,15 +31,12 @@ from pathlib import Path
 
 from orchestrator.errors import LVCAError
 
+from .defaults import DEFAULT_OUT, DEFAULT_SCENARIO
 from .drive import FMUFailure
 from .errors import AnalysisError
 from .fleet import DEFAULTS, cases_from_fmu, cases_from_scenario
 
 __all__ = ["main"]
-
-#: The scenario analysed when neither a scenario nor an FMU is given.
-DEFAULT_SCENARIO = Path(__file__).resolve().parent.parent / "scenarios" / "paper_four_robots.toml"
-DEFAULT_OUT = Path("runs") / "analysis"
 
 
 def _parser() -> argparse.ArgumentParser:

@@ -6,6 +6,7 @@ import sys
 
 from orchestrator.errors import LVCAError
 
+from ..defaults import DEFAULT_SCENARIO
 from ..errors import AnalysisError
 from .analyse import analyse_robot
 from .arms import parse_arm, parse_arm_range
@@ -44,9 +45,7 @@ def analyse(scenario_path, robot: str | None, arm: str, arm_range: str | None,
 
 def main(args) -> int:
     """Run the haptic analysis for the parsed ``args`` of ``lvca analyze``; the exit status."""
-    from .. import cli as analysis_cli
-
-    scenario = args.scenario or analysis_cli.DEFAULT_SCENARIO
+    scenario = args.scenario or DEFAULT_SCENARIO
     try:
         if args.fmu is not None:
             raise AnalysisError("--haptic analyses a scenario's robots (their operator, delays and site): "
