@@ -26,8 +26,9 @@ import numpy as np
 import lvca
 
 from .errors import SourceError
-from .operators import _operators as _compiled
-from .operators import HumanOperator, WorldView, human_fleet
+from .operators import HumanOperator, WorldView, human_fleet, load_compiled
+
+_compiled = load_compiled()  # the extension orchestrator._operators, or None
 
 #: Columns of the bus, in storage order, with their units. The plant outputs
 #: come first and contiguously (x ... omega) so an FMU writes them with one

@@ -5,7 +5,9 @@ import numpy as np
 
 import lvca
 
-from ..units import COLUMN, Bus, Unit, copy_columns, _OMEGA_FILTER, _OMEGA_REF, _V_FILTER, _V_REF
+from ..units import COLUMN, Bus, Unit, copy_columns
+
+_V_REF, _OMEGA_REF, _V_FILTER, _OMEGA_FILTER = (COLUMN[s] for s in ("v_ref", "omega_ref", "v_filter", "omega_filter"))
 
 
 class LVCABlock(Unit):

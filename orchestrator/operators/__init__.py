@@ -51,7 +51,7 @@ from .base import (
     wrap_angle,
 )
 from .build import LIVE_PARAMETERS, OPERATOR_TYPES, PARAMETERS, SHARED_PARAMETERS, build_source, operator_delayed
-from .fleet import _load_operators, _operators, human_fleet
+from .fleet import _operators, human_fleet, load_compiled
 from .human import (
     HANDLE_SUBSTEP,
     HumanOperator,
@@ -103,6 +103,7 @@ PARAMETER_TYPES: dict[tuple[str, str], str] = {
 
 __all__ = [
     "OperatorSource",
+    "load_compiled",
     "WorldSource",
     "WorldView",
     "STATE_SIGNALS",

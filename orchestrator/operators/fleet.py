@@ -59,7 +59,10 @@ def human_fleet(operators: Sequence[HumanOperator], rows: Sequence[int], data: n
     return compiled.Fleet(list(operators), list(rows), data, tuple(columns), SourceError)
 
 
-def _load_operators():
+def load_compiled():
+    """The C extension ``orchestrator._operators`` (the human-operator models and the bus loops
+    of a step), or None when it was not built (no compiler at install) or ``LVCA_OPERATORS_C=0``:
+    then the same steps run in Python and numpy with the same results."""
     import os
 
     if os.environ.get("LVCA_OPERATORS_C", "1") == "0":
@@ -71,4 +74,4 @@ def _load_operators():
     return module
 
 
-_operators = _load_operators()
+_operators = load_compiled()
