@@ -11,10 +11,12 @@ unicycle models are built too, as a cross-check. See docs/analysis.md.
 
 Black box, in the order the modules depend on each other:
 
-* :mod:`analysis.drive`: driving the FMU through its ports (the one FMI driver of the analysis);
+* :mod:`analysis.drive`: driving the FMU through its ports (the one FMI driver of the analysis,
+  :mod:`orchestrator.avoidance.measure.drive`, below it because ``filter.braking = "auto"`` needs it);
 * :mod:`analysis.identify`: fitting low-order transfer functions (exact ZOH);
 * :mod:`analysis.blackbox`: the experiments and measures of one loop;
-* :mod:`analysis.braking`: the braking model (and ``load_braking``, ``auto_braking`` for the filter);
+* :mod:`analysis.braking`: the braking model (:mod:`orchestrator.avoidance.measure`'s names, with
+  ``load_braking`` and ``auto_braking``, which the filter's run set-up calls there);
 * :mod:`analysis.fleet`: the distinct plant cases of a scenario, or of ``--fmu --ports``;
 * :mod:`analysis.crosscheck`: the white-box models beside the identified ones;
 * :mod:`analysis.safety`: one plant case analysed, and each robot's verdict;
@@ -30,7 +32,8 @@ White box (docs/plant.md's PID + unicycle, for FMUs with its parameters):
 * :mod:`analysis.checks`: small-signal check, lag distance, LVCA approach, margin;
 * :mod:`analysis.report`: the white-box report (``lvca analyze --white-box-report``).
 
-Nothing in ``lvca`` or ``orchestrator`` imports this package.
+Nothing in ``lvca`` or ``orchestrator`` imports this package but the command line
+(``orchestrator.cli``, for ``lvca analyze`` and ``lvca study report``; tests/test_floors.py).
 """
 from .errors import AnalysisError
 

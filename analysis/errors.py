@@ -6,11 +6,10 @@ which value, and what to do.
 """
 from __future__ import annotations
 
-from orchestrator.errors import LVCAError
+# the braking measurement below the analysis (orchestrator/avoidance/measure/) raises it too
+from orchestrator.avoidance.measure.errors import AnalysisError
 
-
-class AnalysisError(LVCAError, ValueError):
-    """The analysis cannot be done: an unsuitable FMU, parameter, robot or run."""
+__all__ = ["AnalysisError", "MISSING_FMU_HINT"]
 
 
 #: What to do about a missing FMU file, for every message that reports one.

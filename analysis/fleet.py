@@ -4,9 +4,9 @@ A :class:`PlantCase` is one plant FMU with its parameters, its port mapping,
 the communication step h and the limits of the experiments (v_max, omega
 limit); the robots that share all of these share one analysis. Each robot
 brings its own radii and transport delay, which only enter its verdict. The
-start pose (:func:`robot_start_parameters`: our plants' names, e.g. the Unicycle's
-x0, y0, theta0, else the parameters the FMU declares its initial x, y, theta
-depend on) is no part of a plant's dynamics, so robots that differ only there
+start pose (:func:`robot_start_parameters`, from :mod:`orchestrator.avoidance.measure.start`:
+our plants' names, e.g. the Unicycle's x0, y0, theta0, else the parameters the FMU declares
+its initial x, y, theta depend on) is no part of a plant's dynamics, so robots that differ only there
 share one analysis, driven from the first robot's start.
 
 The ports of ``--fmu FMU --ports TABLE`` go through the scenario loader itself
@@ -21,6 +21,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from orchestrator.avoidance.measure.start import robot_start_parameters, start_parameters
 from orchestrator.errors import ScenarioError
 from orchestrator.fmu import PlantSpec
 
@@ -113,63 +114,6 @@ def _model_name(fmu: Path) -> str:
 
     md, _ = read_description(fmu)
     return md.modelName if md is not None and md.modelName else fmu.stem
-
-
-#: The pose outputs whose initial values a start-pose parameter sets.
-_POSE_ROLES = ("x", "y", "theta")
-
-
-def robot_start_parameters(robot) -> frozenset[str]:
-    """The names of ``robot``'s start-pose parameters: the one place that decides them.
-
-    ``robot`` is a scenario robot (its ``plant`` a :class:`~orchestrator.fmu.PlantSpec`) or a
-    PlantSpec. The scenario's ``start_parameters`` come first
-    (:func:`orchestrator.fmu.start_names`); else :func:`start_parameters` of its FMU and port
-    mapping, which also reads what the FMU itself declares.
-    """
-    spec = getattr(robot, "plant", robot)
-    if spec.start is not None:
-        from orchestrator.fmu import start_names
-
-        declared = start_names(spec)
-        if declared:
-            return frozenset(declared.values())
-    pose = tuple(spec.ports[r].variable if r in spec.ports else r for r in _POSE_ROLES)
-    return start_parameters(Path(spec.fmu).resolve(), pose)
-
-
-@functools.lru_cache(maxsize=None)
-def start_parameters(fmu: Path, pose: tuple[str, str, str] = _POSE_ROLES) -> frozenset[str]:
-    """The FMU's start-pose parameters, given the variables of its x, y, theta outputs ``pose``.
-
-    The first set of KNOWN_START_PARAMETERS (our plants' names) whose x and y the FMU has (the
-    names of that set it has); else what the FMU declares in its ModelStructure: for each pose
-    output, the parameters its initial value depends on (``<InitialUnknown dependencies>``) that
-    no other initial unknown depends on (so a parameter shared by x and y, such as an offset of
-    the reference point, or one of the speed, is dynamics, not start). None if neither tells.
-    """
-    from orchestrator.fmu import KNOWN_START_PARAMETERS, read_description
-
-    md, _ = read_description(fmu)
-    if md is None:
-        return frozenset()
-    names = {v.name for v in md.modelVariables if v.causality == "parameter"}
-    for known in KNOWN_START_PARAMETERS:
-        if known["x"] in names and known["y"] in names:
-            return frozenset(n for n in known.values() if n in names)
-    depends: dict[str, set[str] | None] = {}
-    for unknown in md.initialUnknowns:
-        deps = unknown.dependencies  # None: undeclared, it may depend on anything
-        depends[unknown.variable.name] = (None if deps is None else
-                                          {d.name for d in deps if d.causality == "parameter"})
-    if any(d is None for d in depends.values()):
-        return frozenset()
-    start = set()
-    for variable in pose:
-        own = depends.get(variable) or set()
-        others = set().union(*(d for v, d in depends.items() if v != variable))
-        start |= own - others
-    return frozenset(start)
 
 
 def _positive(name: str, value: float, unit: str) -> float:

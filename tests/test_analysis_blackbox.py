@@ -394,7 +394,7 @@ def test_fmu_names_the_project_fmus_as_a_scenario_does(tmp_path, capsys):
 def test_a_flagged_fmu_runs_each_experiment_in_a_child_or_is_refused_without_fork(tmp_path, monkeypatch):
     """Our KinematicLag declared once-only: the runs in forked children give the same numbers;
     where no child can be forked the FMU is refused with the reason."""
-    import analysis.child
+    from orchestrator.avoidance.measure import child
 
     ensure_built(quiet=True)
     flagged = rewrite_fmu(fmu_path("KinematicLag", 2), tmp_path / "KinematicLag.fmu",
@@ -408,7 +408,7 @@ def test_a_flagged_fmu_runs_each_experiment_in_a_child_or_is_refused_without_for
             assert driver.once == (fmu == flagged) and driver.runs == 1
     for name in ("x", "y", "theta", "v", "omega"):
         assert np.array_equal(getattr(records[0], name), getattr(records[1], name)), name
-    monkeypatch.setattr(analysis.child, "can_fork", lambda: False)
+    monkeypatch.setattr(child, "can_fork", lambda: False)
     [case] = cases_from_fmu(flagged, LAG_TABLE)
     with Driver(case.spec, 0.01) as driver, pytest.raises(AnalysisError) as info:
         driver.run(u, u)

@@ -61,10 +61,11 @@ def test_the_white_box_report_drives_a_foreign_plant_through_its_ports(diffbot, 
 
 
 def test_only_drive_py_steps_an_fmu_in_the_analysis():
-    """No other module of analysis/ instantiates or steps an FMU: none imports fmpy's FMI 2/3
-    classes or the orchestrator's FMUPlant, and none calls doStep."""
+    """No other module of analysis/ (or of the braking measurement below it) instantiates or steps
+    an FMU: none imports fmpy's FMI 2/3 classes or the orchestrator's FMUPlant, and none calls doStep."""
     steppers = []
-    for path in sorted((ROOT / "analysis").rglob("*.py")):
+    driver = str(Path("orchestrator") / "avoidance" / "measure" / "drive.py")  # analysis.drive's names
+    for path in sorted([*(ROOT / "analysis").rglob("*.py"), *(ROOT / "orchestrator" / "avoidance" / "measure").rglob("*.py")]):
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for node in ast.walk(tree):
             names = []
@@ -77,5 +78,5 @@ def test_only_drive_py_steps_an_fmu_in_the_analysis():
             for name in names:
                 if re.search(r"fmpy\.fmi[23]|FMUPlant|FMU[23]Slave|doStep", name):
                     steppers.append(f"{path.relative_to(ROOT)}:{node.lineno}: {name}")
-    assert [s for s in steppers if not s.startswith(str(Path("analysis") / "drive.py"))] == []
-    assert any(s.startswith(str(Path("analysis") / "drive.py")) for s in steppers), "the check sees drive.py's"
+    assert [s for s in steppers if not s.startswith(driver)] == []
+    assert any(s.startswith(driver) for s in steppers), "the check sees drive.py's"

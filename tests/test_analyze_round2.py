@@ -175,7 +175,7 @@ def test_a_declared_start_lets_robots_of_an_fmu_that_declares_none_share_one_ana
 def test_the_braking_cache_at_start_up_shares_the_start_pose_rule(plants, tmp_path):
     """``lvca run``'s auto braking keys by the same start-pose names: SkidBots that differ only in
     init_x share one measurement, another a_max does not."""
-    from analysis.braking.startup import cache_key
+    from analysis.braking import cache_key
     from orchestrator import load_scenario
 
     _, a, _ = plants

@@ -1,61 +1,24 @@
 """The plant's braking model, measured as a black box: how far and how long it runs on after a cut.
 
-Modules: :mod:`.model` (the model and its fits), :mod:`.experiments` (the measurement),
-:mod:`.delay` (the loop's delay), :mod:`.startup` (reading and measuring for the filter).
-
-LVCA's safe variant (docs/method.md) needs, for each robot, a bound on the path its plant
-travels after the commanded speed drops to 0, whatever the operator turns meanwhile. This
-module measures it through the robot's ports (:class:`analysis.drive.Session`) and fits a
-conservative model. See docs/analysis.md, "Braking".
-
-The two entry points of the filter's run set-up:
+The measurement lives below the analysis, in :mod:`orchestrator.avoidance.measure` (docs/analysis.md,
+"Braking"; its docstring says what is measured and how the model is fitted), because the filter's
+run set-up measures the plants itself for ``filter.braking = "auto"``; ``lvca analyze`` uses it
+from here. The names and the modules (``analysis.braking.experiments``, ``.model``, ``.delay``,
+``.startup``) are those of :mod:`orchestrator.avoidance.measure`, the same objects.
 
 ``load_braking(path, robot_names) -> dict[str, BrakingModel]``
     Each robot's ``braking`` entry of an ``analysis.json`` written by ``lvca analyze``.
-    A file that cannot be read, a robot missing from it (run ``lvca analyze SCENARIO``)
-    or a missing key raises :class:`~analysis.errors.AnalysisError` naming the file, the
-    robot and the key.
 ``auto_braking(scenario, robots) -> dict[str, BrakingModel]``
-    Measures each distinct plant of ``robots`` (RobotConfig of a loaded scenario) at
-    start-up with a short grid (:data:`AUTO_SPEEDS` speeds), cached by (FMU sha256,
-    parameters other than the start pose, ports, h, v_max, omega_max, delays, site): in
-    memory per process and on disk, one JSON per key, under ``$LVCA_CACHE_DIR`` or else
-    ``$XDG_CACHE_HOME/lvca/braking`` (default ``~/.cache/lvca/braking``), written atomically.
-
-What is measured, per plant case, forward and in reverse (:func:`measure_braking`):
-
-* **stopping distance and time** from each speed of a grid 0 .. v_max: the commanded v
-  becomes 0 at the cut, and the record runs until |v| has stayed below the stop threshold
-  for :data:`CONFIRM` s; the distance is the path length ∫|v| dt (trapezoidal on t_k = k·h)
-  up to the last sample at or above the threshold, the time that sample's time after the cut.
-  After the cut omega_ref is each of :data:`PATTERNS` (0, +omega_max, -omega_max, a sine and
-  a square wave of amplitude omega_max and period :data:`PERIOD`), and the table holds the
-  worst. Each speed is reached realistically: held from rest until settled (straight), and,
-  because the filter sees only the measured speed, also cut *while accelerating* on a step
-  from rest to v_max (turning with the pattern from the start), at the step where the
-  measured |v| passes the grid speed; these cuts are interpolated in the measured speed
-  at the cut. The stop threshold is :data:`STOP_FRACTION` of v_max, or
-  :data:`CREEP_BAND` times the pattern's creep where the plant creeps;
-* **the creep**: the largest |v| with v_ref = 0 while turning (every pattern, 10 s from rest,
-  and the tail of every braking run after its stop), and the path drifted in 10 s;
-* **the delay in the loop** (:func:`loop_delay`): the top-level ``delay``, and at
-  ``filter.site = "operator"`` the robot's feedback and command delays with their jitter
-  (docs/delays.md; at site "robot" the filter cuts on the true state, so the channels do not
-  postpone its cut).
-
-The fit used by the filter is B(v) = lag_s·|v| + v²/(2·decel_m_s2) (m; decel may be inf, then
-that term is 0), the tightest such curve (a linear programme) with B >= 1.02·d + 0.001 m for
-every measured distance d of either direction at its measured speed. T(v) = t0 + |v|/a_t is
-fitted the same way to the stopping times (reported only).
+    Measures each distinct plant of ``robots`` at start-up, cached by FMU hash and parameters.
 """
 from __future__ import annotations
 
-from .delay import loop_delay
-from .experiments import (AUTO_SPEEDS, CONFIRM, CREEP_BAND, PATTERNS, PERIOD, REPLAY_SPEEDS, SPEEDS, STOP_FRACTION,
-                          measure_braking, omega_pattern)
-from .model import BrakingModel, fit_quadratic, fit_time, with_delay
-from .startup import auto_braking, cache_dir, cache_key, fmu_sha256, load_braking
+from orchestrator.avoidance.measure import (AUTO_SPEEDS, CONFIRM, CREEP_BAND, PATTERNS, PERIOD, REPLAY_SPEEDS, SPEEDS,
+                                            STOP_FRACTION, BrakingModel, auto_braking, cache_dir, cache_key,
+                                            delay, experiments, fit_quadratic, fit_time, fmu_sha256, load_braking,
+                                            loop_delay, measure_braking, model, omega_pattern, startup, with_delay)
 
 __all__ = ["AUTO_SPEEDS", "BrakingModel", "CONFIRM", "CREEP_BAND", "PATTERNS", "PERIOD", "REPLAY_SPEEDS", "SPEEDS",
-           "STOP_FRACTION", "auto_braking", "cache_dir", "cache_key", "fit_quadratic", "fit_time", "fmu_sha256",
-           "load_braking", "loop_delay", "measure_braking", "omega_pattern", "with_delay"]
+           "STOP_FRACTION", "auto_braking", "cache_dir", "cache_key", "delay", "experiments", "fit_quadratic",
+           "fit_time", "fmu_sha256", "load_braking", "loop_delay", "measure_braking", "model", "omega_pattern",
+           "startup", "with_delay"]

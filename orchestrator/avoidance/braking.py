@@ -1,13 +1,13 @@
 """The plants' braking models for LVCA's safe variant (docs/method.md, "The safe variant").
 
 ``filter.braking`` names an analysis.json written by ``lvca analyze`` (each robot's
-``braking.model``), or says "auto": then the analysis measures each distinct plant at start-up
-(:func:`analysis.braking.auto_braking`, cached by FMU hash and parameters). The analysis steps
-FMUs with the orchestrator's own tools, so it is imported only when "auto" is asked for.
+``braking.model``), or says "auto": then each distinct plant is measured at start-up
+(:func:`orchestrator.avoidance.measure.auto_braking`, cached by FMU hash and parameters; the
+measurement ``lvca analyze`` reports too). The measurement needs scipy and drives FMUs, so it is
+imported only when "auto" is asked for.
 """
 from __future__ import annotations
 
-import importlib
 import json
 import math
 from pathlib import Path
@@ -71,7 +71,9 @@ def braking_for(scenario) -> lvca.Braking:
     source = scenario.filter.braking
     if source == "auto":
         try:
-            measured = importlib.import_module("analysis.braking").auto_braking(scenario, scenario.robots)
+            from .measure import auto_braking  # scipy and the FMU driver: only for "auto"
+
+            measured = auto_braking(scenario, scenario.robots)
         except Exception as exc:  # the analysis's own errors (a plant that fails, diverges or never stops) too
             raise FMUError(f"filter.braking = \"auto\": the plants' braking could not be measured: {exc}. What to "
                            "do: give filter.braking the analysis.json of `lvca analyze`, or set filter.variant = "

@@ -12,7 +12,7 @@ from __future__ import annotations
 import multiprocessing
 from typing import Callable, TypeVar
 
-from orchestrator.isolation import can_fork
+from ...isolation import can_fork
 
 from .errors import AnalysisError
 

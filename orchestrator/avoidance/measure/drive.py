@@ -8,19 +8,19 @@ ports, the estimate of omega from theta (``omega = false``) and the order of the
 FMI calls are exactly those of ``lvca run``. Each :meth:`Driver.run` starts a
 fresh instance at rest; the FMU is extracted once per driver. An FMU that may be
 instantiated only once per process is run in a forked child for each run
-(:mod:`analysis.child`), so this process never instantiates it.
+(:mod:`.child`), so this process never instantiates it.
 
 :meth:`Driver.run_closed_loop` chooses each step's references from the outputs at
 t_k (the white-box checks' LVCA approach), and both runs can record ``extras``: FMU
 variables that are no bus role (the Unicycle's wheel torques), read after the step's
 references are set, so that an output fed straight through belongs to them. This is
-the analysis' one FMI driver: :mod:`analysis.plant_fmu` (the white-box checks) steps
-through it too.
+also the analysis' one FMI driver (``analysis.drive`` is these names): ``lvca analyze``'s
+black box and its white-box checks step through it.
 
 :class:`Session` is one live instance advanced piece by piece, whose state can be
 saved and restored (FMI ``get/setFMUState`` where the FMU offers it, else a replay
 of the references from rest in a fresh instance): the braking experiments
-(:mod:`analysis.braking`) branch many cuts off one approach this way.
+(:mod:`.experiments`) branch many cuts off one approach this way.
 """
 from __future__ import annotations
 
@@ -32,9 +32,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from orchestrator.errors import FMUError
-from orchestrator.fmu import INPUT_ROLES, OUTPUT_ROLES, FMUCache, FMUPlant, PlantSpec, interfaces, once_per_process
-from orchestrator.units import COLUMN, Bus
+from ...errors import FMUError
+from ...fmu import INPUT_ROLES, OUTPUT_ROLES, FMUCache, FMUPlant, PlantSpec, interfaces, once_per_process
+from ...units import COLUMN, Bus
 
 from .child import in_child
 from .errors import AnalysisError

@@ -7,8 +7,8 @@ from types import SimpleNamespace
 
 import numpy as np
 
-from ..drive import Driver, FMUFailure, Session
-from ..errors import AnalysisError
+from .drive import Driver, FMUFailure, Session
+from .errors import AnalysisError
 from .model import BrakingModel, fit_quadratic, fit_time
 
 __all__ = ["AUTO_SPEEDS", "BRAKE_CHUNK", "BRAKE_LIMIT", "CONFIRM", "CREEP_BAND", "CREEP_WINDOW", "PATTERNS",
@@ -294,7 +294,7 @@ def measure_braking(driver: Driver, v_max: float, omega_max: float, n_speeds: in
     ``v_max`` (m/s) tops the grid of ``n_speeds`` speeds; ``omega_max`` (rad/s) is the turning.
     An FMU allowed once per process is measured in one forked child when it can save its state;
     without, every piece is replayed from rest in a forked child of its own
-    (:class:`analysis.drive.ReplaySession`) on a grid of at most :data:`REPLAY_SPEEDS` speeds.
+    (:class:`.drive.ReplaySession`) on a grid of at most :data:`REPLAY_SPEEDS` speeds.
     """
     global measurements
     if not (math.isfinite(v_max) and v_max > 0 and math.isfinite(omega_max) and omega_max >= 0 and n_speeds >= 2):

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..errors import AnalysisError
+from .errors import AnalysisError
 
 __all__ = ["BrakingModel", "MARGIN_ABS", "MARGIN_REL", "TIME_MARGIN_ABS", "fit_quadratic", "fit_time", "with_delay"]
 
@@ -185,5 +185,5 @@ def fit_time(points) -> tuple[float, float]:
 
 
 def with_delay(model: BrakingModel, delay: dict) -> BrakingModel:
-    """``model`` with the loop delay of :func:`analysis.braking.delay.loop_delay` (its ``counted_s``, s)."""
+    """``model`` with the loop delay of :func:`.delay.loop_delay` (its ``counted_s``, s)."""
     return replace(model, delay_s=float(delay["counted_s"]), delays=dict(delay))

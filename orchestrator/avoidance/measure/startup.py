@@ -8,8 +8,8 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..drive import Driver
-from ..errors import AnalysisError
+from .drive import Driver
+from .errors import AnalysisError
 from .delay import loop_delay
 from .experiments import AUTO_SPEEDS, measure_braking
 from .model import BrakingModel, with_delay
@@ -92,7 +92,7 @@ def cache_key(scenario, robot, n_speeds: int = AUTO_SPEEDS, with_delays: bool = 
     """The hex key of ``robot``'s braking model: sha256 of (FMU sha256, parameters other than the
     start pose, ports, h, v_max, omega_max, delays, site, grid); without ``with_delays`` the key
     of the measurement alone (the delays and the site only enter ``delay_s``)."""
-    from ..fleet import robot_start_parameters
+    from .start import robot_start_parameters
     from lvca.safe_reference import HOLD_KD, HOLD_KD_MAX, HOLD_KP
 
     spec = robot.plant
