@@ -5,14 +5,18 @@ level and inside functions (lazy) alike, and so does ``importlib.import_module("
 literal name. The checks:
 
 1. ``orchestrator/scenario/`` (the data model) imports only the standard library, numpy,
-   ``lvca``, ``orchestrator.errors``, ``orchestrator.units`` and its own modules;
+   ``lvca``, ``orchestrator.errors`` and its own modules;
 2. ``lvca`` imports nothing of orchestrator, analysis or models;
 3. nothing imports ``orchestrator.cli`` but ``orchestrator.cli`` itself and ``__main__`` shims;
-4. no import cycle between rooms: a room is a subpackage of a top-level package
+4. the orchestrator imports nothing of ``analysis`` (floor 4) but from ``orchestrator.cli``, the
+   top floor, whose ``lvca analyze`` and ``lvca study`` hand over to it;
+5. no import cycle between rooms: a room is a subpackage of a top-level package
    (``orchestrator.sweep``) or a top-level module in it (``orchestrator.run``, ``models.build``),
    so a circle inside one room (``sweep/config`` <-> ``sweep/fleet``) does not count.
 
-The checker itself is tested on small synthetic trees, so that it can fail.
+No exceptions are listed: the house is one-way. The checker itself is tested on small synthetic
+trees, so that it can fail; and ``filter.braking = "auto"``, which once reached up into the
+analysis, runs through ``lvca run`` with ``analysis`` unimportable.
 """
 from __future__ import annotations
 
@@ -28,32 +32,7 @@ ROOT = Path(__file__).resolve().parent.parent
 PACKAGES = ("lvca", "orchestrator", "analysis", "models")
 
 #: What the data model may import (besides the standard library): a module or package and all below it.
-SCENARIO_MAY_IMPORT = ("numpy", "lvca", "orchestrator.errors", "orchestrator.units", "orchestrator.scenario")
-
-#: The imports (importing module, imported module) that close the circles between rooms other
-#: work of issue 23 is opening; the cycle check leaves them out. The lead empties this after
-#: merging that work. A circle not closed by one of these fails the test, and so does an entry
-#: whose import is gone (remove it then).
-KNOWN_CYCLES: set[tuple[str, str]] = {
-    # analysis/braking/startup.py takes analysis.fleet's braking fleet, which imports analysis.braking
-    ("analysis.braking.startup", "analysis.fleet"),
-    # analysis/haptic/cli.py takes analysis.cli's helpers, and analysis.cli dispatches to analysis.haptic
-    ("analysis.haptic.cli", "analysis.cli"),
-    # study/run.py prints a live session's progress with orchestrator.cli.live's _LateProgress
-    # (also in KNOWN_CLI_IMPORTS); orchestrator.cli imports orchestrator.study
-    ("orchestrator.study.run", "orchestrator.cli.live"),
-    # live/trial.py checks the questionnaire's answers (orchestrator.study), which runs live sessions
-    ("orchestrator.live.trial", "orchestrator.study.questionnaire"),
-    # operators/live.py's seat limits are orchestrator.live.board's LiveLimits; live imports operators
-    ("orchestrator.operators.live", "orchestrator.live.board"),
-    # filter.braking = "auto" loads the analysis (importlib): the core calls floor 4
-    ("orchestrator.avoidance.braking", "analysis.braking"),
-}
-#: Imports of orchestrator.cli from below it that other work is to remove (the lead empties it).
-KNOWN_CLI_IMPORTS: set[tuple[str, str]] = {
-    ("orchestrator.study.run", "orchestrator.cli.live"),
-}
-
+SCENARIO_MAY_IMPORT = ("numpy", "lvca", "orchestrator.errors", "orchestrator.scenario")
 
 @dataclass(frozen=True)
 class Import:
@@ -149,6 +128,12 @@ def cli_violations(imports: list[Import]) -> list[Import]:
     """Imports of orchestrator.cli by anything but orchestrator.cli itself and __main__ shims."""
     return [i for i in imports if _under(i.target, "orchestrator.cli") and not _under(i.source, "orchestrator.cli")
             and i.source.rpartition(".")[2] != "__main__"]
+
+
+def core_violations(imports: list[Import]) -> list[Import]:
+    """Imports of ``analysis`` by the orchestrator outside ``orchestrator.cli`` (the top floor)."""
+    return [i for i in imports if _under(i.source, "orchestrator") and not _under(i.source, "orchestrator.cli")
+            and _under(i.target, "analysis")]
 
 
 def room(module: str) -> str:
@@ -270,26 +255,23 @@ def test_lvca_imports_nothing_of_the_orchestrator(imports):
     assert not found, _report("lvca/ is floor 1 and imports none of orchestrator, analysis, models", found)
 
 
-def _gone(known: set[tuple[str, str]], imports: list[Import]) -> list[tuple[str, str]]:
-    present = {(i.source, i.target) for i in imports}
-    return sorted(known - present)
-
-
 def test_nothing_imports_the_command_line(imports):
-    found = [i for i in cli_violations(imports) if (i.source, i.target) not in KNOWN_CLI_IMPORTS]
+    found = cli_violations(imports)
     assert not found, _report("orchestrator.cli is the top floor: only it and __main__ shims import it", found)
-    assert not _gone(KNOWN_CLI_IMPORTS, imports), f"KNOWN_CLI_IMPORTS: gone, remove {_gone(KNOWN_CLI_IMPORTS, imports)}"
+
+
+def test_the_orchestrator_imports_nothing_of_the_analysis(imports):
+    assert any(_under(i.target, "analysis") for i in imports)  # orchestrator.cli's are seen
+    found = core_violations(imports)
+    assert not found, _report("analysis/ is floor 4: of the orchestrator only orchestrator.cli imports it; "
+                              "move what the core needs of it down (orchestrator/avoidance/measure/ holds the "
+                              "braking measurement)", found)
 
 
 def test_no_import_cycle_between_rooms(imports):
-    cycles = room_cycles(imports, ignore=KNOWN_CYCLES)
+    cycles = room_cycles(imports)
     assert not cycles, ("import cycles between rooms (a room imports, through others, itself):\n"
                         + _cycles_report(cycles))
-    assert not _gone(KNOWN_CYCLES, imports), f"KNOWN_CYCLES: gone, remove {_gone(KNOWN_CYCLES, imports)}"
-    # each entry still closes a circle: without the list, every one of them is in a cycle's rooms
-    rooms = set().union(*(r for r, _ in room_cycles(imports)))
-    idle = sorted(k for k in KNOWN_CYCLES if not {room(k[0]), room(k[1])} <= rooms)
-    assert not idle, f"KNOWN_CYCLES: these imports close no circle any more, remove them: {idle}"
 
 
 def test_fmus_folder_is_the_folder_models_build_builds_in(tmp_path, monkeypatch):
@@ -318,10 +300,9 @@ def test_fmus_folder_is_the_folder_models_build_builds_in(tmp_path, monkeypatch)
 
 
 # The data model parses a foreign plant's scenario with the floors above it unimportable, in a
-# child process: the standard library, numpy, lvca, orchestrator.errors and orchestrator.units
-# are all it has.
+# child process: the standard library, numpy, lvca and orchestrator.errors are all it has.
 _BLOCKED = ("fmpy", "models", "analysis", "orchestrator.fmu", "orchestrator.operators", "orchestrator.load",
-            "orchestrator.cli", "orchestrator.run", "orchestrator.regress", "orchestrator.sweep")
+            "orchestrator.units", "orchestrator.cli", "orchestrator.run", "orchestrator.regress", "orchestrator.sweep")
 _CHILD = """
 import json, sys
 BLOCKED = {blocked!r}
@@ -391,6 +372,60 @@ def test_the_data_model_parses_a_foreign_plant_s_scenario_with_nothing_above_it(
             f"{str(fmu.resolve())!r}: ") in result.stderr and "did you mean 'init_heading'?" in result.stderr
 
 
+_RUN_CHILD = """
+import sys
+
+class Refuse:
+    def find_spec(self, name, path=None, target=None):
+        if name == "analysis" or name.startswith("analysis."):
+            raise ImportError(f"{{name}}: analysis/ is floor 4, above the run")
+        return None
+
+sys.meta_path.insert(0, Refuse())
+from orchestrator.cli import main
+status = main(sys.argv[1:])
+assert not [m for m in sys.modules if m == "analysis" or m.startswith("analysis.")]
+sys.exit(status)
+"""
+
+
+def test_auto_braking_runs_through_lvca_run_with_the_analysis_unimportable(tmp_path):
+    """``filter.braking = "auto"`` measures a foreign plant (SkidBot: FMI 3.0, km/h, deg,
+    init_x/init_y/init_heading) at start-up in a process where ``analysis`` cannot be imported:
+    the measurement is the orchestrator's (orchestrator/avoidance/measure/), whose cache entry is
+    the one the analysis names (``analysis.braking.cache_key``, the same function)."""
+    import json
+    import subprocess
+
+    from analysis.braking import BrakingModel, cache_key
+    from orchestrator.load import load_scenario
+    from tests._foreign_fmus import SKID_PORTS, skidbot
+
+    fmu = skidbot(tmp_path / "SkidBot.fmu")
+    scenario = tmp_path / "skid_auto.toml"
+    scenario.write_text("\n".join([
+        'name = "skid_auto"', "t_end = 0.3", "h = 0.01", "[filter]", 'variant = "safe"', 'braking = "auto"',
+        "[[robots]]", 'name = "skid"', f'fmu = "{fmu.name}"', "v_max = 0.5", "safety_radius = 0.31",
+        'start_parameters = { x = "init_x", y = "init_y", theta = "init_heading" }',
+        "[robots.ports]", SKID_PORTS, "[robots.parameters]", "init_x = 1.0", "init_heading = 90.0",
+        "[robots.operator]", 'type = "scripted"', "v_ref = 0.3", "omega_ref = 0.0", ""]), encoding="utf-8")
+    cache = tmp_path / "cache"
+    out = tmp_path / "run"
+    child = subprocess.run([sys.executable, "-c", _RUN_CHILD, "run", str(scenario), "--out", str(out), "--quiet"],
+                           cwd=tmp_path, capture_output=True, text=True, timeout=300,
+                           env={**os.environ, "PYTHONPATH": str(ROOT), "LVCA_CACHE_DIR": str(cache)})
+    assert child.returncode == 0, child.stdout + child.stderr
+    assert (out / "summary.json").exists()
+    # the radius is below the measured model's recommendation: the note says so, naming "auto"
+    assert "robot 'skid': safety_radius = 0.31 m is below the" in child.stderr, child.stderr
+    assert "(filter.braking = 'auto')" in child.stderr
+    sc = load_scenario(scenario)
+    entry = cache / f"{cache_key(sc, sc.robots[0])}.json"
+    assert sorted(p.name for p in cache.iterdir()) == [entry.name]
+    model = BrakingModel.from_json(json.loads(entry.read_text(encoding="utf-8")), str(entry))
+    assert model.lag_s >= 0.0 and model.decel_m_s2 > 0.0
+
+
 # --------------------------------------------------------------------------
 # The checker, on synthetic trees
 # --------------------------------------------------------------------------
@@ -428,13 +463,19 @@ def test_the_checker_finds_an_upward_import_a_lazy_one_and_a_cycle(tmp_path):
         "orchestrator/__main__.py": "from .cli import main\n",
         "analysis/__init__.py": "",
         "analysis/report.py": "from orchestrator.cli.common import x\n",
+        "orchestrator/avoidance/__init__.py": "",
+        "orchestrator/avoidance/braking.py": "import importlib\n\ndef auto():\n    importlib.import_module('analysis.braking')\n",
+        "orchestrator/cli/analyze.py": "def analyze():\n    from analysis.cli import main\n",  # the top floor may
         "models/__init__.py": "",
     })
     imports = all_imports(tmp_path)
     assert {(i.source, i.target) for i in scenario_violations(imports)} == {
         ("orchestrator.scenario.load", "orchestrator.fmu.ports"),
         ("orchestrator.scenario.doc", "orchestrator.regress"),
+        ("orchestrator.scenario.plant", "orchestrator.units"),  # the bus is above the data model
     }
+    assert [(i.source, i.target, i.line) for i in core_violations(imports)] == [
+        ("orchestrator.avoidance.braking", "analysis.braking", 4)]
     assert [(i.source, i.target, i.line) for i in lvca_violations(imports)] == [
         ("lvca.kernel", "orchestrator.units", 2)]
     assert [(i.source, i.target) for i in cli_violations(imports)] == [("analysis.report", "orchestrator.cli.common")]

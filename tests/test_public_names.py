@@ -1,6 +1,8 @@
 """A package takes from another only its public names (issue 23, "the house"): NH-ORCA uses
 lvca.orca's half-planes, linear programs and checks by the names lvca.orca exports, not by its
-private helpers. Read from the sources (ast), so nothing is imported.
+private helpers; in the orchestrator, the LVCA block takes the bus columns by ``units.COLUMN``,
+the bus its C loops by ``operators.load_compiled``, a study's trials their progress line by
+``progress.LateProgress``. Read from the sources (ast), so nothing is imported.
 
 Inside one package a module may use its siblings' private names (lvca/orca/lp.py takes
 ``_violation`` from lvca/orca/vectors.py); across packages it may not. A private submodule
@@ -49,7 +51,7 @@ def private_imports(top: str) -> list[str]:
     return found
 
 
-@pytest.mark.parametrize("top", ["lvca", "analysis"])
+@pytest.mark.parametrize("top", ["lvca", "orchestrator", "analysis"])
 def test_no_package_imports_another_packages_private_names(top):
     assert private_imports(top) == []
 
