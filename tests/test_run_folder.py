@@ -1,9 +1,10 @@
 """The run folder under every way a run can stop, through the command line.
 
-Each case runs ``lvca run`` as a subprocess on a scenario with one robot on the
-fault-injection FMU (tests/_fault_fmu.py), and checks the exit status, that the
-message names the robot and the cause, summary.json's status and error, and
-that the rows on disk are exactly those computed before the fault.
+Each case runs ``lvca run`` on a scenario with one robot on the fault-injection FMU
+(tests/_fault_fmu.py), and checks the exit status, that the message names the robot and
+the cause, summary.json's status and error, and that the rows on disk are exactly those
+computed before the fault. A case about the process (a crash, a signal, a hang, a limit, its
+memory) runs ``lvca`` as a subprocess; the others call it in process (tests/_in_process.py).
 """
 from __future__ import annotations
 
@@ -20,6 +21,7 @@ import numpy as np
 import pytest
 
 from _fault_fmu import write_fault_scenario
+from _in_process import lvca_main
 from models import build
 from orchestrator.cli import DEFAULT_SCENARIO
 from orchestrator.output import read_signals
@@ -65,7 +67,9 @@ FAULTS = [
 def test_fmu_fault_is_named_and_rows_kept(tmp_path, fault_fmu, fault, at, rows, cause, isolate):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, {fault: at})
     out = tmp_path / "out"
-    proc = lvca("run", sc, "--out", out, "--quiet", *(["--isolate"] if isolate else []))
+    # one case as a process of its own (its exit status, its stderr), the others in process
+    run = lvca if (fault, at, isolate) == ("error_at", 0.5, True) else lvca_main
+    proc = run("run", sc, "--out", out, "--quiet", *(["--isolate"] if isolate else []))
     assert proc.returncode == 1, proc.stderr
     assert "robot1" in proc.stderr and cause in proc.stderr and "Traceback" not in proc.stderr
     s = summary_of(out)
@@ -79,7 +83,7 @@ def test_fmu_fault_is_named_and_rows_kept(tmp_path, fault_fmu, fault, at, rows, 
 def test_crashing_fmu_in_a_worker_is_an_error(tmp_path, fault_fmu, fault, signame):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, {fault: 0.3})
     out = tmp_path / "out"
-    proc = lvca("run", sc, "--out", out, "--quiet", "--isolate")
+    proc = lvca_main("run", sc, "--out", out, "--quiet", "--isolate")  # the crash is the worker's
     assert proc.returncode == 1, proc.stderr
     assert "robot1" in proc.stderr and signame in proc.stderr and str(fault_fmu) in proc.stderr
     s = summary_of(out)
@@ -95,7 +99,7 @@ def test_crashing_fmu_in_process_leaves_a_folder_summarize_can_rebuild(tmp_path,
     assert summary_of(out)["status"] == "running"  # the process could not say more
     rows = csv_rows(out)
     assert rows >= 1  # the first row is written at once
-    proc = lvca("summarize", out)
+    proc = lvca_main("summarize", out)
     assert proc.returncode == 0, proc.stderr
     s = summary_of(out)
     assert s["status"] == "killed" and s["rows_written"] == rows and "min_distance" in s
@@ -106,11 +110,11 @@ def test_hung_fmu_is_stopped_by_the_watchdog(tmp_path, fault_fmu, isolate):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, {"hang_at": 0.5}, t_end=2.0)
     out = tmp_path / "out"
     t0 = time.monotonic()
-    proc = lvca("run", sc, "--out", out, "--quiet", "--step-timeout", "1", *(["--isolate"] if isolate else []),
+    proc = lvca("run", sc, "--out", out, "--quiet", "--step-timeout", "0.5", *(["--isolate"] if isolate else []),
                 timeout=60)
     assert time.monotonic() - t0 < 30
     assert proc.returncode == 1, proc.stderr
-    assert "robot1" in proc.stderr and "step_timeout = 1 s" in proc.stderr and "doStep" in proc.stderr
+    assert "robot1" in proc.stderr and "step_timeout = 0.5 s" in proc.stderr and "doStep" in proc.stderr
     s = summary_of(out)
     assert s["status"] == "failed" and "step_timeout" in s["error"]["message"]
     assert csv_rows(out) == 51 == s["rows_written"]
@@ -120,7 +124,7 @@ def test_hung_fmu_is_stopped_by_the_watchdog(tmp_path, fault_fmu, isolate):
 def test_refused_parameter_before_the_first_row(tmp_path, fault_fmu, parameters, cause):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, parameters)
     out = tmp_path / "out"
-    proc = lvca("run", sc, "--out", out, "--quiet")
+    proc = lvca_main("run", sc, "--out", out, "--quiet")
     assert proc.returncode == 1, proc.stderr
     assert "Traceback" not in proc.stderr and "robot1" in proc.stderr and "could not be initialised" in proc.stderr
     s = summary_of(out)
@@ -136,21 +140,35 @@ def test_unicycle_refusing_m_names_the_fmu_message(tmp_path):
     assert text.count('variant = "safe"') == 1
     text = text.replace('variant = "safe"', 'variant = "paper"')
     (tmp_path / "s.toml").write_text(text)
-    proc = lvca("run", tmp_path / "s.toml", "--out", tmp_path / "out", "--quiet")
+    proc = lvca_main("run", tmp_path / "s.toml", "--out", tmp_path / "out", "--quiet")
     assert proc.returncode == 1
     assert "m = -30 is out of range" in proc.stderr and "robot1" in proc.stderr
     assert "m = -30 is out of range" in summary_of(tmp_path / "out")["error"]["message"]
 
 
 def long_run(out: Path, *extra) -> subprocess.Popen:
-    """The paper scenario at h = 1 ms for 600 s, started and waited for until it records."""
-    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(DEFAULT_SCENARIO), "--out",
+    """The paper scenario at h = 1 ms for 600 s, started and waited for until more than 1000 rows
+    (1 s of simulated time) are on disk.
+
+    LVCA's paper variant: these are tests of the run folder, and the safe variant would first
+    measure the plant's braking at h = 1 ms, tens of seconds before the first row.
+    """
+    text = DEFAULT_SCENARIO.read_text()
+    assert text.count('variant = "safe"') == 1
+    scenario = out.parent / "paper_variant.toml"
+    scenario.write_text(text.replace('variant = "safe"', 'variant = "paper"'))
+    proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(scenario), "--out",
                              str(out), "--step", "0.001", "--t-end", "600", *extra], cwd=ROOT,
                             stderr=subprocess.PIPE, text=True)
     line = proc.stderr.readline()
     while line and not line.startswith("t ="):
         line = proc.stderr.readline()
-    time.sleep(1.5)  # past the first one-second write
+    assert line, "the run ended before it recorded"
+    signals, deadline = out / "signals.csv", time.monotonic() + 120
+    # polling the file: a whole flush of more than 1000 rows is what we wait for
+    while not (signals.exists() and signals.read_bytes().count(b"\n") > 1001) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert proc.poll() is None, "the run ended before it recorded 1000 rows"
     return proc
 
 
@@ -194,8 +212,8 @@ def test_sigkill_then_summarize(tmp_path):
     assert summary_of(out)["status"] == "running"
     # the kill may stop a write part-way: the reader takes whole rows only
     rows = len(read_signals(out)["time"])
-    assert rows > 500  # at least the first second's worth
-    done = lvca("summarize", out)
+    assert rows > 1000  # at least the first second's worth
+    done = lvca_main("summarize", out)
     assert done.returncode == 0, done.stderr
     assert csv_rows(out) == rows  # and summarize cuts any torn tail off
     s = summary_of(out)
@@ -225,16 +243,16 @@ def test_earlier_run_is_cleared_and_other_folders_refused(tmp_path, fault_fmu):
     out = tmp_path / "o"
     big = write_fault_scenario(tmp_path / "big.toml", fault_fmu, robots=4, t_end=0.5)
     small = write_fault_scenario(tmp_path / "small.toml", fault_fmu, robots=2, t_end=0.2)
-    assert lvca("run", big, "--out", out, "--quiet").returncode == 0
+    assert lvca_main("run", big, "--out", out, "--quiet").returncode == 0
     (out / "fig9_velocities.png").write_bytes(b"old figure")
-    assert lvca("run", small, "--out", out, "--quiet").returncode == 0
+    assert lvca_main("run", small, "--out", out, "--quiet").returncode == 0
     assert sorted(p.name for p in (out / "commands").iterdir()) == ["robot1.csv", "robot2.csv"]
     assert not (out / "fig9_velocities.png").exists()
     assert csv_rows(out) == 21
     other = tmp_path / "mine"
     other.mkdir()
     (other / "notes.txt").write_text("keep me")
-    proc = lvca("run", small, "--out", other, "--quiet")
+    proc = lvca_main("run", small, "--out", other, "--quiet")
     assert proc.returncode == 2 and "not empty" in proc.stderr
     assert (other / "notes.txt").read_text() == "keep me" and len(list(other.iterdir())) == 1
 
@@ -242,7 +260,7 @@ def test_earlier_run_is_cleared_and_other_folders_refused(tmp_path, fault_fmu):
 def test_unusable_output_folder_is_found_before_the_run(tmp_path, fault_fmu):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu)
     (tmp_path / "file").write_text("x")
-    proc = lvca("run", sc, "--out", tmp_path / "file" / "sub", "--quiet")
+    proc = lvca_main("run", sc, "--out", tmp_path / "file" / "sub", "--quiet")
     assert proc.returncode == 1 and "cannot create the output folder" in proc.stderr
     assert "Traceback" not in proc.stderr
 
@@ -263,14 +281,14 @@ def test_free_space_is_checked_before_the_run(tmp_path, fault_fmu, monkeypatch):
 @pytest.mark.parametrize("name", ["", "../x", "a/b", ".hidden", "-x"])
 def test_scenario_name_cannot_leave_runs(tmp_path, fault_fmu, name):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, name=name)
-    proc = lvca("run", sc, "--quiet")
+    proc = lvca_main("run", sc, "--quiet", cwd=tmp_path)  # runs/ of the test's folder, had it been let through
     assert proc.returncode == 2 and "name" in proc.stderr
 
 
 def test_output_interval_thins_rows_only(tmp_path, fault_fmu):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, robots=4, t_end=1.0)
-    assert lvca("run", sc, "--out", tmp_path / "full", "--quiet").returncode == 0
-    assert lvca("run", sc, "--out", tmp_path / "thin", "--quiet", "--output-interval", "0.1").returncode == 0
+    assert lvca_main("run", sc, "--out", tmp_path / "full", "--quiet").returncode == 0
+    assert lvca_main("run", sc, "--out", tmp_path / "thin", "--quiet", "--output-interval", "0.1").returncode == 0
     full, thin = read_signals(tmp_path / "full"), read_signals(tmp_path / "thin")
     assert np.array_equal(thin["time"], np.arange(0, 101, 10) * H)
     for name in full:
@@ -279,13 +297,13 @@ def test_output_interval_thins_rows_only(tmp_path, fault_fmu):
     assert (tmp_path / "thin" / "commands" / "robot1.csv").read_text() == \
         (tmp_path / "full" / "commands" / "robot1.csv").read_text()
     assert summary_of(tmp_path / "thin")["min_distance"] == summary_of(tmp_path / "full")["min_distance"]
-    bad = lvca("run", sc, "--out", tmp_path / "bad", "--quiet", "--output-interval", "0.015")
+    bad = lvca_main("run", sc, "--out", tmp_path / "bad", "--quiet", "--output-interval", "0.015")
     assert bad.returncode == 2 and "output_interval" in bad.stderr
 
 
 def test_isolated_run_equals_in_process_run(tmp_path):
     for flag, name in (([], "a"), (["--isolate"], "b")):
-        proc = lvca("run", DEFAULT_SCENARIO, "--out", tmp_path / name, "--quiet", "--t-end", "8", *flag)
+        proc = lvca_main("run", DEFAULT_SCENARIO, "--out", tmp_path / name, "--quiet", "--t-end", "8", *flag)
         assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "a" / "signals.csv").read_bytes() == (tmp_path / "b" / "signals.csv").read_bytes()
 
@@ -294,15 +312,15 @@ def test_start_overlap_is_warned(tmp_path, fault_fmu):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, robots=2)
     text = sc.read_text().replace("x0 = 1.5\ny0 = 1.5", "x0 = -1.2\ny0 = -1.5")
     sc.write_text(text)
-    proc = lvca("run", sc, "--out", tmp_path / "o", "--quiet")
+    proc = lvca_main("run", sc, "--out", tmp_path / "o", "--quiet")
     assert "warning" in proc.stderr and "'robot1' and 'robot2'" in proc.stderr
     assert summary_of(tmp_path / "o")["start_overlaps"][0]["pair"] == ["robot1", "robot2"]
 
 
 def test_parquet_gives_the_same_arrays_as_csv(tmp_path, fault_fmu):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, robots=3, t_end=2.0)
-    assert lvca("run", sc, "--out", tmp_path / "csv", "--quiet").returncode == 0
-    proc = lvca("run", sc, "--out", tmp_path / "pq", "--quiet", "--format", "parquet")
+    assert lvca_main("run", sc, "--out", tmp_path / "csv", "--quiet").returncode == 0
+    proc = lvca_main("run", sc, "--out", tmp_path / "pq", "--quiet", "--format", "parquet")
     assert proc.returncode == 0, proc.stderr
     assert not (tmp_path / "pq" / "signals.csv").exists()
     parts = sorted((tmp_path / "pq" / "signals.parquet").iterdir())
@@ -312,14 +330,15 @@ def test_parquet_gives_the_same_arrays_as_csv(tmp_path, fault_fmu):
     for name in a:
         assert np.array_equal(a[name], b[name]), name
     assert summary_of(tmp_path / "pq")["output_format"] == "parquet"
-    assert lvca("plot", tmp_path / "pq").returncode == 0
+    assert lvca_main("plot", tmp_path / "pq").returncode == 0
 
 
 def test_memory_does_not_grow_with_the_run(tmp_path):
-    """100 robots at h = 0.01 s: the peak resident memory of 40 s and of 160 s runs.
+    """100 robots at h = 0.01 s: the peak resident memory of 20 s and of 80 s runs.
 
-    In memory the 160 s run would hold 12000 more rows of 100 x 12 doubles than the short
-    one, 115 MB. Stated bound: 400 MB peak, and the long run within 40 MB of the short one.
+    In memory the 80 s run would hold 6000 more rows of 100 x 12 doubles than the short
+    one, 58 MB. Stated bound: 400 MB peak, and the long run within 40 MB of the short one.
+    The short run is past the start's growth (the peak rises to about 10 s, then levels).
     """
     import math
 
@@ -343,15 +362,15 @@ def test_memory_does_not_grow_with_the_run(tmp_path):
                 "sys.argv = ['lvca', *sys.argv[1:]]\n"
                 "runpy.run_module('orchestrator.cli', run_name='__main__')\n")
     peaks = {}
-    for t_end in (40, 160):
+    for t_end in (20, 80):
         proc = subprocess.run([sys.executable, "-c", launcher, "run", str(path), "--t-end", str(t_end),
                                "--out", str(tmp_path / f"o{t_end}"), "--quiet"], cwd=ROOT, capture_output=True,
                               text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr
         peaks[t_end] = int(proc.stderr.split("PEAK")[-1]) / 1024  # kB -> MB
         assert summary_of(tmp_path / f"o{t_end}")["rows_written"] == t_end + 1
-    assert peaks[160] < 400, peaks
-    assert peaks[160] - peaks[40] < 40, peaks
+    assert peaks[80] < 400, peaks
+    assert peaks[80] - peaks[20] < 40, peaks
 
 
 def test_rows_reach_the_disk_during_a_long_step(tmp_path, fault_fmu):
@@ -379,10 +398,10 @@ def test_rows_reach_the_disk_during_a_long_step(tmp_path, fault_fmu):
 def test_summarize_cuts_a_torn_last_line(tmp_path, fault_fmu):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, t_end=0.5)
     out = tmp_path / "o"
-    assert lvca("run", sc, "--out", out, "--quiet").returncode == 0
+    assert lvca_main("run", sc, "--out", out, "--quiet").returncode == 0
     with open(out / "signals.csv", "ab") as f:
         f.write(b"0.51,1.2,3")  # what a kill in the middle of a write leaves
     assert len(read_signals(out)["time"]) == 51
-    done = lvca("summarize", out)
+    done = lvca_main("summarize", out)
     assert done.returncode == 0 and "torn" in done.stdout and "signals.csv" in done.stdout
     assert csv_rows(out) == 51 and summary_of(out)["rows_written"] == 51

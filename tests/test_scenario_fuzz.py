@@ -1,7 +1,9 @@
-"""500 mutated scenarios through `lvca validate`, in process: each exits 0, 1 or 2, never with a
-traceback. Seeded (random.Random(0)), so the same 500 every time.
+"""200 mutated scenarios through `lvca validate`, in process: each exits 0, 1 or 2, never with a
+traceback. Seeded (random.Random(0)), so the same 200 every time (the first 200 of the 500 this
+test once ran: every input of issue 18 and every exit status occur by case 148; the valid ones
+cost a plant check in a worker process each, which made the 500 slow).
 
-The mutations, cycled so that every class occurs about 500/16 times, on the paper's four
+The mutations, cycled so that every class occurs about 200/16 times, on the paper's four
 robots, the scripted head-on pair, the corridor with obstacles and the walled room with
 [defaults]: bytes that are not UTF-8, a raw NUL, a cut file (the text); a NUL in a string, a
 5000-character string, a robot name that is a path or too long, a value of another type, a
@@ -25,7 +27,7 @@ from orchestrator.scenario import dumps
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 BASES = ("paper_four_robots", "scripted_head_on", "corridor_pillar", "room_walls")
-CASES = 500
+CASES = 200
 
 
 def _spots(doc, path=()):
@@ -121,7 +123,7 @@ TEXT_KINDS = ("non_utf8", "raw_nul", "cut")
 DICT_KINDS = ("nul_in_string", "huge_string", "path_name", "long_name", "type_swap", "delete_key", "wrong_table",
               "bad_number", "component_type", "fmu_path", "unknown_key", "several", "valid")
 KINDS = TEXT_KINDS + DICT_KINDS
-#: the inputs that gave tracebacks (issue 18), each of which the 500 cases must contain
+#: the inputs that gave tracebacks (issue 18), each of which the cases must contain
 SIGNATURES = {
     "a byte that is not UTF-8": "not UTF-8: byte offset",
     "a NUL in fmu": "fmu = 'a\\x00b.fmu'",
@@ -152,7 +154,7 @@ def _case(n: int, rng: random.Random, docs: dict, texts: dict, victim: Path) -> 
     return kind, base, dumps(doc).encode("utf-8")
 
 
-def test_500_mutated_scenarios_exit_0_1_or_2_without_a_traceback(tmp_path, capsys, monkeypatch):
+def test_200_mutated_scenarios_exit_0_1_or_2_without_a_traceback(tmp_path, capsys, monkeypatch):
     monkeypatch.chdir(tmp_path)
     victim = tmp_path / "victim"
     texts = {b: (SCENARIOS / f"{b}.toml").read_text(encoding="utf-8") for b in BASES}
