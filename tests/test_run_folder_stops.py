@@ -9,6 +9,9 @@ without losing a row, through the command line.
 - `lvca summarize` cuts a torn tail of any length, summarises a folder of no row, keeps
   (or rebuilds) the live section, and never changes a file it cannot parse;
 - every file of a run is inside its folder, whatever a robot's name.
+
+A case about the process (a limit, a crash, a mount, a signal) runs ``lvca`` as a subprocess;
+the runs and ``lvca summarize`` it only reads or repairs are called in process (tests/_in_process.py).
 """
 from __future__ import annotations
 
@@ -27,6 +30,7 @@ import numpy as np
 import pytest
 
 from _fault_fmu import write_fault_scenario
+from _in_process import lvca_main
 from models import build
 from orchestrator.cli import DEFAULT_SCENARIO
 from orchestrator.output import read_signals
@@ -144,7 +148,7 @@ def test_segfault_in_process_loses_at_most_a_tenth_of_a_second(tmp_path, fault_f
     crashed, isolated = tmp_path / "crashed", tmp_path / "isolated"
     proc = lvca("run", sc, "--out", crashed, "--quiet")
     assert proc.returncode == -signal.SIGSEGV, proc.stderr
-    assert lvca("run", sc, "--out", isolated, "--quiet", "--isolate").returncode == 1
+    assert lvca_main("run", sc, "--out", isolated, "--quiet", "--isolate").returncode == 1
     computed = summary_of(isolated)["rows_written"]
     assert computed == round(at / h) + 1  # the row of the crashing step is recorded before its doStep
     kept = read_signals(crashed)["time"]
@@ -152,7 +156,7 @@ def test_segfault_in_process_loses_at_most_a_tenth_of_a_second(tmp_path, fault_f
     assert np.array_equal(read_signals(isolated)["time"][:len(kept)], kept)
     commands = table(crashed / "commands" / "robot1.csv")
     assert len(commands) == len(kept)  # written together
-    done = lvca("summarize", crashed)
+    done = lvca_main("summarize", crashed)
     assert done.returncode == 0, done.stderr
     assert summary_of(crashed)["rows_written"] == len(kept)
 
@@ -176,7 +180,7 @@ def test_read_only_out_is_a_message(tmp_path, fault_fmu, earlier):
     out = tmp_path / "o"
     out.mkdir()
     if earlier:
-        assert lvca("run", sc, "--out", out, "--quiet").returncode == 0
+        assert lvca_main("run", sc, "--out", out, "--quiet").returncode == 0
     before = sorted((p.relative_to(out), p.stat().st_size) for p in out.rglob("*"))
     proc = _readonly(out, "run", sc, "--out", out, "--quiet")
     assert proc.returncode == 1, proc.stderr
@@ -191,7 +195,7 @@ def test_read_only_out_is_a_message(tmp_path, fault_fmu, earlier):
 def _finished(tmp_path, fault_fmu, **kw) -> Path:
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, t_end=0.5, **kw)
     out = tmp_path / "o"
-    assert lvca("run", sc, "--out", out, "--quiet").returncode == 0
+    assert lvca_main("run", sc, "--out", out, "--quiet").returncode == 0
     return out
 
 
@@ -207,7 +211,7 @@ def test_summarize_cuts_a_torn_tail_longer_than_64_kib(tmp_path, fault_fmu):
     whole = (out / "signals.csv").read_bytes()
     with open(out / "signals.csv", "ab") as f:
         f.write(b"0.51," + b"1234567890," * 20_000)  # a 400-robot row torn after 200 kB
-    done = lvca("summarize", out)
+    done = lvca_main("summarize", out)
     assert done.returncode == 0, done.stderr
     assert "torn" in done.stdout and "51 row(s)" in done.stdout
     assert (out / "signals.csv").read_bytes() == whole
@@ -217,9 +221,9 @@ def test_summarize_cuts_a_torn_tail_longer_than_64_kib(tmp_path, fault_fmu):
 def test_summarize_a_folder_of_no_row(tmp_path, fault_fmu):
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, {"refuse": 1.0})
     out = tmp_path / "o"
-    assert lvca("run", sc, "--out", out, "--quiet").returncode == 1  # fails before its first row
+    assert lvca_main("run", sc, "--out", out, "--quiet").returncode == 1  # fails before its first row
     _as_killed(out)
-    done = lvca("summarize", out)
+    done = lvca_main("summarize", out)
     assert done.returncode == 0, done.stderr
     assert "Traceback" not in done.stderr and "0 row(s)" in done.stdout
     s = summary_of(out)
@@ -231,7 +235,7 @@ def test_summarize_an_empty_signals_file_writes_a_repaired_copy(tmp_path, fault_
     out = _finished(tmp_path, fault_fmu)
     (out / "signals.csv").write_bytes(b"")  # killed before the header reached the disk
     _as_killed(out)
-    done = lvca("summarize", out)
+    done = lvca_main("summarize", out)
     assert done.returncode == 0, done.stderr
     assert (out / "signals.csv").read_bytes() == b""
     assert "signals.repaired.csv" in done.stdout
@@ -246,7 +250,7 @@ def test_summarize_never_cuts_a_file_it_cannot_parse(tmp_path, fault_fmu):
     damaged = b"\n".join(lines) + b"0.51,1.2,3"  # and a torn tail
     (out / "signals.csv").write_bytes(damaged)
     _as_killed(out)
-    done = lvca("summarize", out)
+    done = lvca_main("summarize", out)
     assert done.returncode == 0, done.stderr
     assert (out / "signals.csv").read_bytes() == damaged  # untouched
     assert "signals.repaired.csv" in done.stdout and "line 12" in done.stdout
@@ -263,7 +267,7 @@ def test_summarize_keeps_the_live_section(tmp_path, fault_fmu):
                        "deadline_misses": 0}}
     s["live"] = live
     (out / "summary.json").write_text(json.dumps(s))
-    done = lvca("summarize", out)
+    done = lvca_main("summarize", out)
     assert done.returncode == 0, done.stderr
     assert summary_of(out)["live"] == live and summary_of(out)["status"] == "completed"
 
@@ -301,7 +305,7 @@ def test_summarize_after_a_killed_live_run_rebuilds_its_live_section(tmp_path, f
             proc.kill()
             proc.communicate()
     assert summary_of(out)["status"] == "running" and "live" not in summary_of(out)
-    done = lvca("summarize", out)
+    done = lvca_main("summarize", out)
     assert done.returncode == 0, done.stderr
     s = summary_of(out)
     on_disk = [row for row in (out / "live" / "commands.csv").read_text().splitlines()[1:]]
@@ -318,7 +322,7 @@ def test_robot_name_cannot_write_outside_the_folder_through_the_cli(tmp_path, fa
     victim = tmp_path / "victim"
     sc = write_fault_scenario(tmp_path / "s.toml", fault_fmu, t_end=0.2)
     sc.write_text(sc.read_text().replace('name = "robot2"', f'name = "{victim}"'))
-    proc = lvca("run", sc, "--out", tmp_path / "o", "--quiet")
+    proc = lvca_main("run", sc, "--out", tmp_path / "o", "--quiet")
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr and str(victim) in proc.stderr
     assert not victim.with_suffix(".csv").exists()
