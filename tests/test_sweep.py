@@ -20,6 +20,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from _in_process import lvca_main
 from orchestrator import sweep
 from orchestrator import load_scenario
 from orchestrator.sweep import (Episode, ResultsMismatch, SweepConfig, SweepConfigError, aggregate, format_table,
@@ -479,14 +480,16 @@ def test_an_unreachable_scheduler_fails_fast_and_leaves_no_file(tmp_path):
 
 
 def test_a_silent_scheduler_times_out_within_5_s():
-    """A port that accepts connections but never speaks Dask."""
+    """A port that accepts connections but never speaks Dask: the timeout the test sets (0.5 s, the
+    least connect waits for an answer), not the command line's 3 s."""
     with socket.socket() as server:
         server.bind(("127.0.0.1", 0))
         server.listen()
         address = "tcp://127.0.0.1:%d" % server.getsockname()[1]
         start = time.monotonic()
-        with pytest.raises(sweep.SchedulerError, match=f"cannot connect to the Dask scheduler at {address} within 3 s"):
-            sweep.connect(address)
+        with pytest.raises(sweep.SchedulerError,
+                           match=f"cannot connect to the Dask scheduler at {address} within 0.5 s"):
+            sweep.connect(address, timeout=0.5)
         assert time.monotonic() - start < 5.0
 
 
@@ -497,8 +500,10 @@ def test_a_silent_scheduler_times_out_within_5_s():
     ("127.0.0.1:99999", "port 99999 is not in 1-65535"),
 ])
 def test_a_malformed_scheduler_address_gets_a_message(tmp_path, address, why):
+    """Refused at once, before any connection: in process, but for one address as a process of its own."""
     path = tmp_path / "results.jsonl"
-    result = lvca_sweep("--episodes", "1", "--results", path, "--scheduler", address, "--quiet", timeout=60)
+    run = lvca_sweep if address == "not an address" else lambda *a, timeout: lvca_main("sweep", *a)
+    result = run("--episodes", "1", "--results", path, "--scheduler", address, "--quiet", timeout=60)
     assert result.returncode == 2
     assert f"--scheduler {address!r} is not a Dask scheduler address ({why}" in result.stderr
     assert "Traceback" not in result.stderr and not path.exists()
@@ -540,7 +545,7 @@ def test_a_crashing_fmu_fails_only_its_episodes(tmp_path, fault_fmu):
     run processes die, they are recorded as failed with the signal and the time, and the
     rest run to the end; the sweep ends without a Dask traceback (the heartbeat one included)."""
     config_file = tmp_path / "sweep.toml"
-    config_file.write_text(f'episodes = 4\nrobots = 2\narena = 6.0\nt_end = 2.0\nseed = 2\nmethods = ["none"]\n'
+    config_file.write_text(f'episodes = 4\nrobots = 2\narena = 6.0\nt_end = 1.0\nseed = 2\nmethods = ["none"]\n'
                            f'fmu = "{fault_fmu}"\n[parameters]\nsegfault_at = 0.5\narm_x0_above = 0.0\n',
                            encoding="utf-8")
     config = load_config(config_file)
