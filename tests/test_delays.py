@@ -202,7 +202,7 @@ def test_feedback_loss_one_holds_the_start_state():
 
 
 def test_replay_has_the_links(tmp_path):
-    _, scenario = run("operator", {**NOISY, "seed": 2})
+    _, scenario = run("operator", {**NOISY, "seed": 2}, t_end=0.1)  # the links are the scenario's, not the run's
     text = replay_toml(scenario)
     assert 'site = "operator"' in text
     replayed = tomllib.loads(text)
@@ -320,7 +320,7 @@ def test_a_buffered_jittered_link_runs_as_the_constant_delay(plain):
 def test_replay_keeps_a_buffer(tmp_path):
     link = {"command": {"delay": 0.1, "jitter": 0.02, "loss": 0.0, "buffer": True},
             "feedback": {"delay": 0.0, "jitter": 0.0, "loss": 0.0}, "seed": 1}
-    _, scenario = run("robot", link)
+    _, scenario = run("robot", link, t_end=0.1)  # the links are the scenario's, not the run's
     assert tomllib.loads(replay_toml(scenario))["robots"][0]["delays"] == link
     assert scenario.robots[0].delays.command.constant_steps(H) == 12
     assert scenario.robots[0].delays.feedback.constant_steps(H) == 0

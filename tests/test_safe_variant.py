@@ -7,19 +7,19 @@ from __future__ import annotations
 import csv
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from _in_process import lvca_main
+
 PROJECT = Path(__file__).resolve().parents[1]
 
 
 def lvca(*args, cwd=None):
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *map(str, args)], cwd=cwd or PROJECT,
-                          capture_output=True, text=True, timeout=600)
+    """``lvca ARGS`` in process (none of these cases is about the process): exit status, stdout, stderr."""
+    return lvca_main(*args, cwd=cwd or PROJECT)
 
 
 def _robot(name, x, y, theta, v_ref, omega_ref, extra=""):

@@ -18,14 +18,13 @@ import ast
 import csv
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from _foreign_fmus import SKID_PORTS, skidbot
+from _in_process import lvca_main
 from orchestrator import sweep
 from orchestrator.output import read_signals
 from orchestrator import load_scenario
@@ -38,9 +37,9 @@ SINE = 'omega_ref = { type = "sine", amplitude = 0.3, frequency = 0.5 }'
 START = 'start_parameters = { x = "init_x", y = "init_y", theta = "init_heading" }'
 
 
-def lvca(*args, timeout: float = 300, cwd=PROJECT) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *map(str, args)], cwd=cwd,
-                          capture_output=True, text=True, timeout=timeout)
+def lvca(*args, cwd=PROJECT):
+    """``lvca ARGS`` in process (none of these cases is about the process): exit status, stdout, stderr."""
+    return lvca_main(*args, cwd=cwd)
 
 
 def csv_rows(path: Path) -> dict[str, dict[str, str]]:

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 from _fault_fmu import write_fault_scenario
+from _in_process import lvca_main
 
 from orchestrator import sweep
 from orchestrator.sweep import load_config, make_episode
@@ -73,20 +74,21 @@ def test_an_arena_sweep_records_a_hung_fmu_and_goes_on(tmp_path, fault_fmu):
     assert hanging and set(hanging) != set(range(4))  # the seed gives both kinds
     path = tmp_path / "results.jsonl"
     t0 = time.monotonic()
-    result = lvca_sweep("--config", config_file, "--results", path, "--quiet", "--step-timeout", "1", timeout=120)
+    # the least step_timeout that no healthy step of a loaded machine reaches (a doStep takes microseconds)
+    result = lvca_sweep("--config", config_file, "--results", path, "--quiet", "--step-timeout", "0.5", timeout=120)
     assert result.returncode == 0, result.stderr
-    assert time.monotonic() - t0 < 60  # two 1 s timeouts and a cluster, not a hang
+    assert time.monotonic() - t0 < 60  # two 0.5 s timeouts and a cluster, not a hang
     assert "Traceback" not in result.stderr, result.stderr
     _, records = sweep.read_results(path)
     assert sorted(r["episode"] for r in records) == [0, 1, 2, 3]
-    check_hung(records, hanging, fault_fmu, 1.0)
+    check_hung(records, hanging, fault_fmu, 0.5)
     for i, robot in hanging.items():
         assert (f"lvca sweep: episode {i} / none: hung (recorded, in the hung column): robot '{robot}' "
                 "(FMU FaultPlant.fmu) did not return from doStep at t = 0.5 s") in result.stderr, result.stderr
     md = path.with_suffix(".md").read_text(encoding="utf-8")
     assert "| errors | hung |" in md
     assert "## Hung runs" in md
-    assert all(f"- {hung_line(i, 'none', 1.0, robot)}" in md for i, robot in hanging.items()), md
+    assert all(f"- {hung_line(i, 'none', 0.5, robot)}" in md for i, robot in hanging.items()), md
     head, row = path.with_suffix(".csv").read_text(encoding="utf-8").splitlines()
     cells = dict(zip(head.split(","), row.split(",")))
     assert (cells["episodes"], cells["errors"], cells["hung"]) == (str(4 - len(hanging)), "0", str(len(hanging)))
@@ -94,10 +96,10 @@ def test_an_arena_sweep_records_a_hung_fmu_and_goes_on(tmp_path, fault_fmu):
 
 @pytest.mark.parametrize("isolation", [None, "process"])
 def test_a_scenario_sweep_records_a_hung_fmu_and_goes_on(tmp_path, fault_fmu, isolation):
-    """The scenario's own step_timeout (1 s) applies; robot1 hangs where its jittered start is beyond
+    """The scenario's own step_timeout (0.5 s) applies; robot1 hangs where its jittered start is beyond
     x = -1.5 m. With isolation = "process" the plants' worker process times out by itself."""
     scenario = write_fault_scenario(tmp_path / "fault.toml", fault_fmu, {"hang_at": 0.5, "arm_x0_above": -1.5},
-                                    robots=2, t_end=2.0, extra={"step_timeout": 1.0}, isolation=isolation)
+                                    robots=2, t_end=2.0, extra={"step_timeout": 0.5}, isolation=isolation)
     config_file = tmp_path / "sweep.toml"
     config_file.write_text('episodes = 4\nseed = 1\nmethods = ["lvca", "none"]\n'
                            '[randomize]\nstart_jitter = 0.3\n', encoding="utf-8")
@@ -105,15 +107,17 @@ def test_a_scenario_sweep_records_a_hung_fmu_and_goes_on(tmp_path, fault_fmu, is
     hanging = {i: "robot1" for i in range(4) if make_episode(config, i).starts[0][0] > -1.5}
     assert hanging and set(hanging) != set(range(4))
     path = tmp_path / "results.jsonl"
-    result = lvca_sweep("--scenario", scenario, "--config", config_file, "--results", path, "--quiet", timeout=120)
+    # in process: what is checked is the records and the table (the arena case above checks the process's stderr)
+    result = lvca_main("sweep", "--scenario", scenario, "--config", config_file, "--results", path, "--quiet",
+                       cwd=PROJECT)
     assert result.returncode == 0, result.stderr
     _, records = sweep.read_results(path)
     assert sorted((r["episode"], r["method"]) for r in records) == [(i, m) for i in range(4) for m in ("lvca", "none")]
-    check_hung(records, hanging, fault_fmu, 1.0)
+    check_hung(records, hanging, fault_fmu, 0.5)
     if isolation:
         assert all("its worker process was stopped" in r["error"] for r in records if r["episode"] in hanging)
     md = path.with_suffix(".md").read_text(encoding="utf-8")
-    assert all(f"- {hung_line(i, m, 1.0)}" in md for i in hanging for m in ("lvca", "none")), md
+    assert all(f"- {hung_line(i, m, 0.5)}" in md for i in hanging for m in ("lvca", "none")), md
 
 
 def record_lines(path: Path) -> int:
@@ -133,7 +137,7 @@ def _as_a_background_job(*args) -> list[str]:
 def test_ctrl_c_ends_a_hung_sweep_within_2_s_and_a_rerun_resumes(tmp_path, fault_fmu):
     """Episode 0 hangs with step_timeout = 60 s and holds one worker; once the other worker has
     written a record, SIGINT ends the sweep within 2 s with exit status 130 and that record on
-    disk; the rerun (step_timeout 1 s, which a resume may change) runs only the rest. The sweep
+    disk; the rerun (step_timeout 0.5 s, which a resume may change) runs only the rest. The sweep
     is started as a background job (SIGINT inherited ignored), as CI may run the suite: it takes
     SIGINT itself, so that case covers the terminal's too."""
     config_file = arena_config(tmp_path, fault_fmu, episodes=8, seed=3)
@@ -171,13 +175,13 @@ def test_ctrl_c_ends_a_hung_sweep_within_2_s_and_a_rerun_resumes(tmp_path, fault
     while _processes_with(marker) and time.monotonic() < deadline:
         time.sleep(0.05)  # SIGKILLed processes are gone once reaped
     assert not _processes_with(marker)
-    result = lvca_sweep("--config", config_file, "--results", path, "--quiet", "--step-timeout", "1", timeout=120)
+    result = lvca_sweep("--config", config_file, "--results", path, "--quiet", "--step-timeout", "0.5", timeout=120)
     assert result.returncode == 0, result.stderr
     assert f"8 of 8 tasks in {path} ({8 - len(kept)} run now, {len(kept)} from before)" in result.stderr
     _, records = sweep.read_results(path)
     assert sorted(r["episode"] for r in records) == list(range(8))
     assert records[:len(kept)] == kept
-    check_hung(records, hanging, fault_fmu, 1.0)
+    check_hung(records, hanging, fault_fmu, 0.5)
     assert not any(r["hung"] and r["hung"]["step_timeout"] == 60 for r in records)
 
 

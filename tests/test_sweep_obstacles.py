@@ -5,21 +5,20 @@ records written before these fields resume.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 
+from _in_process import lvca_main
 from orchestrator import sweep
 
 PROJECT = Path(__file__).resolve().parent.parent
 CORRIDOR = PROJECT / "scenarios" / "corridor_pillar.toml"
 
 
-def lvca(*args, timeout: float = 180) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", *map(str, args)], cwd=PROJECT,
-                          capture_output=True, text=True, timeout=timeout)
+def lvca(*args):
+    """``lvca ARGS`` in process (none of these cases is about the process): exit status, stdout, stderr."""
+    return lvca_main(*args, cwd=PROJECT)
 
 
 def csv_rows(path: Path) -> dict[str, dict[str, str]]:

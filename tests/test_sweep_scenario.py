@@ -17,6 +17,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from _in_process import lvca_main
 from orchestrator import sweep
 from orchestrator import load_scenario
 from orchestrator.sweep import (SweepConfigError, aggregate, episode_scenario, format_table, load_config,
@@ -40,9 +41,10 @@ def config_file(tmp_path: Path, randomize: dict, top: str = "", extra: str = "")
     return write(tmp_path / "sweep.toml", "\n".join(lines) + "\n")
 
 
-def lvca_sweep(*args, timeout: float = 120) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "orchestrator.cli", "sweep", *map(str, args)], cwd=PROJECT,
-                          capture_output=True, text=True, timeout=timeout)
+def lvca_sweep(*args):
+    """``lvca sweep ARGS`` in process (the entry point as a process: ``python -m orchestrator.sweep``
+    below): exit status, stdout, stderr."""
+    return lvca_main("sweep", *args, cwd=PROJECT)
 
 
 def episode_plants(config, index: int, method: str = "lvca"):
