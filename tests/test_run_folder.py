@@ -361,6 +361,11 @@ def test_memory_does_not_grow_with_the_run(tmp_path):
                 "atexit.register(peak)\n"
                 "sys.argv = ['lvca', *sys.argv[1:]]\n"
                 "runpy.run_module('orchestrator.cli', run_name='__main__')\n")
+    # the plants' braking measured first, in a run of one step (filter.braking = "auto" caches it for the
+    # session): the measurement's own peak, in the short run, would hide the long run's growth
+    warm = subprocess.run([sys.executable, "-m", "orchestrator.cli", "run", str(path), "--t-end", "0.01", "--out",
+                           str(tmp_path / "warm"), "--quiet"], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert warm.returncode == 0, warm.stderr
     peaks = {}
     for t_end in (20, 80):
         proc = subprocess.run([sys.executable, "-c", launcher, "run", str(path), "--t-end", str(t_end),
