@@ -1,10 +1,13 @@
 """``lvca study --pilot`` end to end through the real CLI: the issue's protocol gives 9 trials (3 groups x
 3 conditions, each condition once in each position), the conditions are really applied, the modelled
-participants keep their drawn parameters, and a study killed or interrupted mid-trial resumes without
+participants keep their drawn parameters, ``lvca study report`` of that one pilot gives its Friedman and
+Wilcoxon rows, and a study killed or interrupted mid-trial resumes without
 overwriting any folder; a folder holding another study is refused."""
 from __future__ import annotations
 
+import itertools
 import json
+import math
 import os
 import subprocess
 import sys
@@ -12,8 +15,11 @@ import tomllib
 from collections import Counter
 from pathlib import Path
 
+import numpy as np
 import pytest
+from scipy import stats as sps
 
+from test_study_report import _edges, _results, _signals_by_hand
 from orchestrator.study.pilot import PILOT_RANGES, apply_pilot, participant_parameters
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -69,16 +75,68 @@ def test_a_pilot_of_the_issue_protocol_gives_nine_trials_each_condition_once_in_
     assert all(" ... done, " in ln and " arrived, " in ln and "contact" in ln for ln in lines)
 
 
-def test_lvca_study_report_writes_the_results_of_the_pilot(pilot, tmp_path):
+@pytest.fixture(scope="module")
+def report(pilot):
+    """``lvca study report`` of the pilot, run once in a process of its own: (out folder, the process)."""
     out, _, _ = pilot
-    proc = _lvca("study", "report", str(out))
+    return out, _lvca("study", "report", str(out))
+
+
+def test_lvca_study_report_writes_the_results_of_the_pilot(report, tmp_path, capsys):
+    from orchestrator.cli import main
+
+    out, proc = report
     assert proc.returncode == 0, proc.stderr
     assert f"wrote {out / 'results.csv'}" in proc.stdout and f"wrote {out / 'report.md'}" in proc.stdout
     rows = (out / "results.csv").read_text().splitlines()
     assert rows[0] == "participant,group,condition,position,trial,metric,value"
     assert {r.split(",")[4] for r in rows[1:]} == {t["id"] for t in _manifest(out)["trials"]}
-    proc = _lvca("study", "report", str(tmp_path))
-    assert proc.returncode == 2 and "holds no study.json" in proc.stderr
+    capsys.readouterr()
+    assert main(["study", "report", str(tmp_path)]) == 2  # the exit status, in process
+    assert "holds no study.json" in capsys.readouterr().err
+
+
+def test_pilot_report_has_friedman_and_wilcoxon(report):
+    out, proc = report
+    assert proc.returncode == 0, proc.stderr
+    assert f"wrote {out / 'report.md'}" in proc.stdout
+    manifest = json.loads((out / "study.json").read_text())
+    assert len(manifest["trials"]) == 9 and all(t["status"] == "done" for t in manifest["trials"])
+    got = _results(out)
+    participants = {k[0] for k in got}
+    assert participants == {f"P{i:02d}" for i in range(1, 13)}
+    # each participant has each metric once per trial, its own robot's; no tlx in a pilot
+    metrics = {k[2] for k in got}
+    assert "tlx" not in metrics and {"completion_time_s", "cut_integral_m", "force_rms_N"} <= metrics
+    assert len(got) == 9 * 4 * len(metrics)
+    # four robots: a robot's contacts and separation are over its own pairs only, checked on the rows
+    trial = next(t for t in manifest["trials"] if t["condition"] == "none")
+    sig = _signals_by_hand(out / trial["folder"])
+    seats = list(trial["participants"])
+    summary = json.loads((out / trial["folder"] / "summary.json").read_text())
+    radius = {name: r["footprint_radius"] for name, r in summary["robots"].items()}
+    for robot, participant in trial["participants"].items():
+        gaps = {o: [math.hypot(sig[f"{robot}.x"][k] - sig[f"{o}.x"][k], sig[f"{robot}.y"][k] - sig[f"{o}.y"][k])
+                    - radius[robot] - radius[o] for k in range(len(sig["time"]))] for o in seats if o != robot}
+        assert got[(participant, trial["id"], "min_separation_m")] == pytest.approx(min(min(g) for g in gaps.values()))
+        assert got[(participant, trial["id"], "contacts_robot")] == sum(_edges([x < 0 for x in g]) for g in gaps.values())
+    assert max(got[(p, trial["id"], "contacts_robot")] for p in trial["participants"].values()) >= 1
+    md = (out / "report.md").read_text()
+    assert "None: every analysed trial gave its rows." in md and "nan" not in md.lower()
+    assert "Each condition is run 1 time(s) at each position: the positions are balanced" in md  # done-when #1
+    # the Friedman row of the force and the Wilcoxon rows of its pairs, with numbers, recomputed here
+    conds = [c["name"] for c in manifest["conditions"]]
+    table = np.array([[got[(p, t["id"], "force_rms_N")] for c in conds for t in manifest["trials"]
+                       if t["condition"] == c and p in t["participants"].values()]
+                      for p in sorted(participants)])
+    f = sps.friedmanchisquare(*table.T)
+    assert f"| force_rms_N | 12 | 0 | {f.statistic:.4g} | 2 | {f.pvalue:.3g} |" in md
+    for (i, a), (j, b) in itertools.combinations(enumerate(conds), 2):
+        d = table[:, i] - table[:, j]
+        if np.any(d != 0):
+            p = sps.wilcoxon(table[:, i], table[:, j]).pvalue
+            assert f"| force_rms_N | {a} | {b} | 12 | {np.count_nonzero(d)} | " in md
+            assert f" | {p:.3g} | " in md
 
 
 def _scenario(out: Path, trial: dict) -> dict:
@@ -207,10 +265,26 @@ def test_ctrl_c_mid_trial_exits_130_names_the_trial_and_the_next_study_reruns_it
     assert json.loads((out / m["trials"][1]["attempts"][0] / "summary.json").read_text())["status"] == "interrupted"
 
 
-def test_a_folder_holding_another_study_is_refused_and_left_as_it_is(tmp_path):
-    proto, out = _short_protocol(tmp_path), tmp_path / "study"
+@pytest.fixture(scope="module")
+def done_study(tmp_path_factory):
+    """A 2-trial study (4 participants) run to its end once: (its protocol, its folder). A test that
+    uses the folder takes a copy of it (:func:`_copy`)."""
+    base = tmp_path_factory.mktemp("done")
+    proto, out = _short_protocol(base), base / "study"
     proto.write_text(proto.read_text().replace("participants = 8", "participants = 4"))
-    assert _lvca("study", str(proto), "--pilot", "--out", str(out)).returncode == 0
+    proc = _lvca("study", str(proto), "--pilot", "--out", str(out))
+    assert proc.returncode == 0, proc.stderr
+    return proto, out
+
+
+def _copy(study: Path, tmp_path: Path) -> Path:
+    import shutil
+
+    return Path(shutil.copytree(study, tmp_path / "study"))
+
+
+def test_a_folder_holding_another_study_is_refused_and_left_as_it_is(done_study, tmp_path):
+    proto, out = done_study[0], _copy(done_study[1], tmp_path)
     manifest = (out / "study.json").read_bytes()
     other = tmp_path / "other.toml"
     other.write_text(proto.read_text().replace("seed = 9", "seed = 10"))
@@ -242,10 +316,8 @@ def test_practice_trials_run_first_in_the_groups_first_condition_and_apart(tmp_p
     assert [ln.split(":")[0] for ln in lines[1:]] == ["trial 1/2", "trial 2/2"]
 
 
-def test_a_study_still_running_into_the_folder_is_not_disturbed(tmp_path):
-    proto, out = _short_protocol(tmp_path), tmp_path / "study"
-    proto.write_text(proto.read_text().replace("participants = 8", "participants = 4"))
-    assert _lvca("study", str(proto), "--pilot", "--out", str(out)).returncode == 0
+def test_a_study_still_running_into_the_folder_is_not_disturbed(done_study, tmp_path):
+    proto, out = done_study[0], _copy(done_study[1], tmp_path)
     m = _manifest(out)
     m.update(status="running", pid=os.getpid())  # this test's process: alive, and not the next study's
     m["trials"][1]["status"] = "running"

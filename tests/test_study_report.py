@@ -388,55 +388,8 @@ def test_pairs_are_every_combination():
     assert [(p.a, p.b) for p in pairs] == list(itertools.combinations("xyz", 2))
 
 
-# ---------------------------------------------------------------- the pilot of the paper's protocol, through the CLI
-
-PROTOCOL = Path(__file__).resolve().parents[1] / "examples" / "study" / "paper_study.toml"
-
-
-def test_pilot_report_has_friedman_and_wilcoxon(tmp_path, capsys):
-    from orchestrator.cli import main
-
-    out = tmp_path / "pilot"
-    assert main(["study", str(PROTOCOL), "--pilot", "--out", str(out), "--quiet"]) == 0
-    assert main(["study", "report", str(out)]) == 0
-    assert f"wrote {out / 'report.md'}" in capsys.readouterr().out
-    manifest = json.loads((out / "study.json").read_text())
-    assert len(manifest["trials"]) == 9 and all(t["status"] == "done" for t in manifest["trials"])
-    got = _results(out)
-    participants = {k[0] for k in got}
-    assert participants == {f"P{i:02d}" for i in range(1, 13)}
-    # each participant has each metric once per trial, its own robot's; no tlx in a pilot
-    metrics = {k[2] for k in got}
-    assert "tlx" not in metrics and {"completion_time_s", "cut_integral_m", "force_rms_N"} <= metrics
-    assert len(got) == 9 * 4 * len(metrics)
-    # four robots: a robot's contacts and separation are over its own pairs only, checked on the rows
-    trial = next(t for t in manifest["trials"] if t["condition"] == "none")
-    sig = _signals_by_hand(out / trial["folder"])
-    seats = list(trial["participants"])
-    summary = json.loads((out / trial["folder"] / "summary.json").read_text())
-    radius = {name: r["footprint_radius"] for name, r in summary["robots"].items()}
-    for robot, participant in trial["participants"].items():
-        gaps = {o: [math.hypot(sig[f"{robot}.x"][k] - sig[f"{o}.x"][k], sig[f"{robot}.y"][k] - sig[f"{o}.y"][k])
-                    - radius[robot] - radius[o] for k in range(len(sig["time"]))] for o in seats if o != robot}
-        assert got[(participant, trial["id"], "min_separation_m")] == pytest.approx(min(min(g) for g in gaps.values()))
-        assert got[(participant, trial["id"], "contacts_robot")] == sum(_edges([x < 0 for x in g]) for g in gaps.values())
-    assert max(got[(p, trial["id"], "contacts_robot")] for p in trial["participants"].values()) >= 1
-    md = (out / "report.md").read_text()
-    assert "None: every analysed trial gave its rows." in md and "nan" not in md.lower()
-    assert "Each condition is run 1 time(s) at each position: the positions are balanced" in md  # done-when #1
-    # the Friedman row of the force and the Wilcoxon rows of its pairs, with numbers, recomputed here
-    conds = [c["name"] for c in manifest["conditions"]]
-    table = np.array([[got[(p, t["id"], "force_rms_N")] for c in conds for t in manifest["trials"]
-                       if t["condition"] == c and p in t["participants"].values()]
-                      for p in sorted(participants)])
-    f = sps.friedmanchisquare(*table.T)
-    assert f"| force_rms_N | 12 | 0 | {f.statistic:.4g} | 2 | {f.pvalue:.3g} |" in md
-    for (i, a), (j, b) in itertools.combinations(enumerate(conds), 2):
-        d = table[:, i] - table[:, j]
-        if np.any(d != 0):
-            p = sps.wilcoxon(table[:, i], table[:, j]).pvalue
-            assert f"| force_rms_N | {a} | {b} | 12 | {np.count_nonzero(d)} | " in md
-            assert f" | {p:.3g} | " in md
+# the pilot of the paper's protocol through the CLI, and its report: tests/test_study_pilot.py (one pilot
+# run serves both files' checks)
 
 
 def test_thinned_rows_integrate_on_their_grid(tmp_path):
