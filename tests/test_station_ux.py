@@ -91,31 +91,6 @@ def _status(page) -> str:
     return page.locator("#status").inner_text()
 
 
-def test_the_status_says_driving_only_while_the_robot_moves_on_your_command(browser, tmp_path):
-    errors: list[str] = []
-    page = _page(browser, errors)
-    with _live(tmp_path, "status") as (url, out, proc):
-        try:
-            _take(page, url)
-            # nothing held: the page sends zeros, the robot is held at 0
-            page.wait_for_function("S.you && S.you.status === 'stopped'", timeout=10_000)
-            page.wait_for_timeout(200)
-            assert "driving" not in _status(page) and "stopped" in _status(page), _status(page)
-            page.keyboard.down("ArrowUp")
-            page.wait_for_function("document.getElementById('status').innerText.includes('driving')",
-                                   timeout=10_000)
-            page.keyboard.up("ArrowUp")
-            # the dead-man: 0.5 s after the key the command is 0, and the status says so
-            page.wait_for_function("S.cmd.v === 0 && S.you && S.you.status === 'stopped'", timeout=10_000)
-            page.wait_for_timeout(200)
-            assert "driving" not in _status(page), _status(page)
-            assert "nothing held: the robot stops" in page.locator("#input").inner_text()
-            _done(page, proc)
-        finally:
-            page.close()
-    assert errors == []
-
-
 def test_slowed_by_names_highlights_and_points_to_the_free_side(browser, tmp_path):
     errors: list[str] = []
     page = _page(browser, errors)
@@ -144,17 +119,27 @@ def test_slowed_by_names_highlights_and_points_to_the_free_side(browser, tmp_pat
     assert got["highlight"] == slowed["name"] and got["arrow"]["side"] == you["free_side"]
 
 
-def test_contact_alarm_arrived_goal_distance_and_the_result_screen(browser, tmp_path):
-    # me starts with its footprint overlapping other's; mate starts on its own goal
+def test_contact_alarm_arrived_goal_distance_the_result_screen_and_the_key_help_inside_1280_by_800(
+        browser, tmp_path):
+    # me starts with its footprint overlapping other's; mate starts on its own goal; three more
+    # (modelled) robots stand on their goals far off, for a robot list as long as a crowded run's
     robots = [dict(name="me", goal="[2.0, 0.0]", x=-2.0, y=0.0, theta=0.0, operator="live"),
               dict(name="other", goal="[-2.4, 0.0]", x=-2.4, y=0.0, theta=0.0, operator="human"),
               dict(name="mate", goal="[2.0, -2.0]", x=2.0, y=-2.0, theta=0.0, operator="live")]
+    robots += [dict(name=f"extra{i}", goal=f"[{x}, 2.1]", x=x, y=2.1, theta=0.0, operator="human")
+               for i, x in enumerate((-2.2, -1.2, 1.6))]
     errors: list[str] = []
     page, mate = _page(browser, errors), _page(browser, errors)
     with _live(tmp_path, "contact", robots) as (url, out, proc):
         try:
             _take(page, url, "me", running=False)
             _take(mate, url, "mate")  # every live robot taken: the run starts
+            page.wait_for_function("S.status === 'running'", timeout=20_000)
+            # the key help, inside a 1280x800 window beside a list of 6 robots
+            help_box = page.locator("#help").bounding_box()
+            assert page.locator("#help").is_visible() and "let go for 0.5 s and the robot stops" in \
+                page.locator("#help").inner_text()
+            _keep(page, tmp_path, "station_help.png")
             page.wait_for_function("S.status === 'running' && S.you && S.you.overlap.length > 0", timeout=20_000)
             page.wait_for_timeout(100)
             assert page.locator("#cue").inner_text() == "Contact with other"
@@ -181,6 +166,8 @@ def test_contact_alarm_arrived_goal_distance_and_the_result_screen(browser, tmp_
     assert "You arrived" in theirs, theirs
     summary = json.loads((out / "summary.json").read_text())
     assert summary["robots"]["mate"]["completion_time"] is not None
+    assert help_box["y"] >= 0 and help_box["y"] + help_box["height"] <= 800 and help_box["x"] >= 0 and \
+        help_box["x"] + help_box["width"] <= 1280, help_box
 
 
 def test_the_note_says_why_the_actual_speed_reads_more_than_the_allowed(browser, tmp_path):
@@ -260,25 +247,6 @@ def test_labels_stay_clear_of_each_other_with_four_robots_within_a_metre(browser
         assert np.hypot(a["x"] + a["w"] / 2 - robot[0], a["y"] + a["h"] / 2 - robot[1]) < 80, (a, robot)
 
 
-def test_the_key_help_is_inside_a_1280_by_800_window(browser, tmp_path):
-    robots = TWO + [dict(name=f"extra{i}", goal="[0.0, 0.0]", x=-2.5 + i, y=-2.0, theta=0.0, operator="human")
-                    for i in range(3)]
-    errors: list[str] = []
-    page = _page(browser, errors)
-    with _live(tmp_path, "help", robots) as (url, out, proc):
-        try:
-            _take(page, url)
-            box = page.locator("#help").bounding_box()
-            assert page.locator("#help").is_visible() and "let go for 0.5 s and the robot stops" in \
-                page.locator("#help").inner_text()
-            _keep(page, tmp_path, "station_help.png")
-            _done(page, proc)
-        finally:
-            page.close()
-    assert errors == []
-    assert box["y"] >= 0 and box["y"] + box["height"] <= 800 and box["x"] >= 0 and box["x"] + box["width"] <= 1280, box
-
-
 def _centre(page, selector: str) -> dict:
     b = page.locator(selector).bounding_box()
     return {"x": b["x"] + b["width"] / 2, "y": b["y"] + b["height"] / 2}
@@ -321,27 +289,6 @@ def test_a_phone_drives_the_robot_with_the_touch_buttons(browser, tmp_path):
     assert sig["me.v_ref"][-1] == 0.0 and sig["me.v"].max() > 0.2
 
 
-def test_a_page_blocked_past_half_the_dead_man_says_it_sends_late(browser, tmp_path):
-    errors: list[str] = []
-    page = _page(browser, errors)
-    with _live(tmp_path, "late") as (url, out, proc):
-        try:
-            _take(page, url)
-            page.wait_for_timeout(300)
-            # the page's thread busy for 400 ms: no command for 400 ms > 250 ms, half the dead-man time
-            page.evaluate("() => { const t0 = performance.now(); while (performance.now() - t0 < 400) {} }")
-            page.wait_for_function("S.late !== null && S.late.gap_ms >= 400", timeout=5_000)
-            late = page.locator("#late")
-            assert late.is_visible() and "Your browser is sending late" in late.inner_text()
-            gap = page.evaluate("S.late.gap_ms")
-            _keep(page, tmp_path, "station_late.png")
-            _done(page, proc)
-        finally:
-            page.close()
-    assert errors == []
-    assert gap >= 400
-
-
 #: JS: the document turns hidden (then visible), with its visibilitychange event
 HIDE = """() => { Object.defineProperty(document, "visibilityState", {value: "hidden", configurable: true});
   document.dispatchEvent(new Event("visibilitychange")); }"""
@@ -349,23 +296,46 @@ SHOW = """() => { Object.defineProperty(document, "visibilityState", {value: "vi
   document.dispatchEvent(new Event("visibilitychange")); }"""
 
 
-def test_the_research_log_holds_keys_visibility_send_rate_latency_and_late_sending(browser, tmp_path):
+#: JS: the page's thread busy for 400 ms: no command for 400 ms > 250 ms, half the dead-man time
+BUSY = "() => { const t0 = performance.now(); while (performance.now() - t0 < 400) {} }"
+
+
+def test_the_status_says_driving_only_on_your_command_a_blocked_page_says_it_sends_late_and_the_log_holds_it(
+        browser, tmp_path):
+    """One drive serves three checks of the station (one ``lvca live`` run instead of three): the status
+    never says driving while the robot is held at 0; a page blocked past half the dead-man time says it
+    sends late; the research log holds the keys, the visibility, the send rate, the latency and the late
+    sending."""
     import csv
 
     errors: list[str] = []
-    context = browser.new_context(viewport={"width": 1280, "height": 800})
-    page = _watch(context.new_page(), errors)
-    with _live(tmp_path, "log") as (url, out, proc):
+    page = _page(browser, errors)
+    with _live(tmp_path, "status") as (url, out, proc):
         try:
             _take(page, url)
+            # nothing held: the page sends zeros, the robot is held at 0
+            page.wait_for_function("S.you && S.you.status === 'stopped'", timeout=10_000)
+            page.wait_for_timeout(200)
+            assert "driving" not in _status(page) and "stopped" in _status(page), _status(page)
             page.keyboard.down("ArrowUp")
-            page.wait_for_timeout(300)
+            page.wait_for_function("document.getElementById('status').innerText.includes('driving')",
+                                   timeout=10_000)
             page.keyboard.up("ArrowUp")
+            # the dead-man: 0.5 s after the key the command is 0, and the status says so
+            page.wait_for_function("S.cmd.v === 0 && S.you && S.you.status === 'stopped'", timeout=10_000)
+            page.wait_for_timeout(200)
+            assert "driving" not in _status(page), _status(page)
+            assert "nothing held: the robot stops" in page.locator("#input").inner_text()
             # the tab hidden, then shown again: headless Chromium never hides a tab (another tab in
             # front, a minimised window), so the document says so itself, as the browser would
             page.evaluate(HIDE)
             page.evaluate(SHOW)
-            page.evaluate("() => { const t0 = performance.now(); while (performance.now() - t0 < 400) {} }")
+            page.evaluate(BUSY)
+            page.wait_for_function("S.late !== null && S.late.gap_ms >= 400", timeout=5_000)
+            late = page.locator("#late")
+            assert late.is_visible() and "Your browser is sending late" in late.inner_text()
+            gap = page.evaluate("S.late.gap_ms")
+            _keep(page, tmp_path, "station_late.png")
             # every key and visibility event sent, and a second's send rate and latency
             page.wait_for_function("S.late !== null && !S.logQueue.some(e => e.kind === 'key' || "
                                    "e.kind === 'visibility' || e.kind === 'late_sending') && S.logSent !== null",
@@ -375,8 +345,8 @@ def test_the_research_log_holds_keys_visibility_send_rate_latency_and_late_sendi
             _done(page, proc)
         finally:
             page.close()
-            context.close()
     assert errors == []
+    assert gap >= 400
     with open(out / "live" / "events" / "me.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     kinds = {r["kind"] for r in rows}
