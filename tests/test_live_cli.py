@@ -178,11 +178,17 @@ def _lvca_live(*args, timeout=60):
                           capture_output=True, text=True, timeout=timeout)
 
 
-@pytest.mark.parametrize("port", [99999, -1])
-def test_lvca_live_refuses_a_port_out_of_range_at_once(tmp_path, port):
+def test_lvca_live_refuses_a_port_out_of_range_at_once(tmp_path, capsys):
+    from orchestrator.cli import main
+
     out = tmp_path / "out"
-    p = _lvca_live(_scenario(tmp_path / "s.toml"), "--port", port, "--out", out)
-    assert p.returncode == 2 and f"--port {port}" in p.stderr and "0 to pick a free one" in p.stderr
+    p = _lvca_live(_scenario(tmp_path / "s.toml"), "--port", 99999, "--out", out)  # the process's exit status
+    assert p.returncode == 2 and "--port 99999" in p.stderr and "0 to pick a free one" in p.stderr
+    assert not out.exists()
+    capsys.readouterr()
+    assert main(["live", str(tmp_path / "s.toml"), "--port", "-1", "--out", str(out), "--quiet"]) == 2  # in process
+    err = capsys.readouterr().err
+    assert "--port -1" in err and "0 to pick a free one" in err
     assert not out.exists()
 
 

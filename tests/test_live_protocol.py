@@ -584,7 +584,17 @@ def test_ack_is_the_latest_applied_command_and_received_seq_the_latest_received(
     assert received == [3 * (i + 1) for i in range(10)]  # every state: the latest seq received
 
 
-def test_a_frozen_station_loses_its_robot_within_a_few_pings(live):
+@pytest.fixture
+def quick_pings(monkeypatch):
+    """The server's ping interval and timeout halved (s), for the tests that wait on them: what they
+    check is stated in those figures, which the tests read back."""
+    import orchestrator.live.server as server_module
+
+    monkeypatch.setattr(server_module, "PING_INTERVAL", server_module.PING_INTERVAL / 2)
+    monkeypatch.setattr(server_module, "PING_TIMEOUT", server_module.PING_TIMEOUT / 2)
+
+
+def test_a_frozen_station_loses_its_robot_within_a_few_pings(quick_pings, live):
     from orchestrator.live.server import PING_INTERVAL, PING_TIMEOUT
     board, url, _ = live
 
@@ -608,7 +618,7 @@ def test_a_frozen_station_loses_its_robot_within_a_few_pings(live):
     assert board.seats["robot1"].connects == 2
 
 
-def test_a_station_that_only_sends_is_alive_though_it_answers_no_ping(live):
+def test_a_station_that_only_sends_is_alive_though_it_answers_no_ping(quick_pings, live):
     from orchestrator.live.server import PING_INTERVAL, PING_TIMEOUT
     board, url, _ = live
 

@@ -1,7 +1,7 @@
 """A live study in a real browser (Debian's chromium through Playwright), through the real CLI.
 
 ``lvca study PROTOCOL --out DIR --port 0 --no-token --auto-start`` runs a 1-seat protocol of two
-conditions (two trials of 2 s) on a two-robot scenario (the seat and a modelled operator). One page
+conditions (two trials of 1 s) on a two-robot scenario (the seat and a modelled operator). One page
 takes the seat's robot; the trial starts once the seat is taken, runs and ends; the page shows the
 questionnaire below the trial's result, the test fills in the six TLX scales and the item and
 submits; the page says "Thank you", finds the next trial on its own, takes the robot again, and
@@ -24,7 +24,7 @@ from _browser import browser, keep as _keep, new_page as _page  # noqa: F401 (br
 
 SCENARIO = """name = "study_small"
 h = 0.01
-t_end = 2.0
+t_end = 1.0
 arena = { x = [-3.0, 3.0], y = [-2.5, 2.5], walls = true }
 [defaults]
 fmu = "{fmus}/2.0/Unicycle.fmu"
@@ -156,9 +156,10 @@ def test_a_live_study_in_chromium_takes_the_tlx_after_each_trial_into_results_cs
     # between two trials no server listens for a moment: the page's look for the next one fails, as it may
     assert [e for e in errors if "ERR_CONNECTION_REFUSED" not in e] == []
 
-    report = subprocess.run([sys.executable, "-m", "orchestrator.cli", "study", "report", str(out)],
-                            capture_output=True, text=True, timeout=120)
-    assert report.returncode == 0, report.stderr
+    from orchestrator.cli import main
+
+    # in process: `lvca study report` as a process of its own is tests/test_study_pilot.py's
+    assert main(["study", "report", str(out)]) == 0
     with open(out / "results.csv", newline="") as f:
         rows = list(csv.DictReader(f))
     for trial, condition, (ratings, item) in zip(("g1-t1", "g1-t2"), ("lvca", "none"), ANSWERS):
