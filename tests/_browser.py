@@ -3,7 +3,7 @@
 ``browser`` is a module-scoped fixture (import it into a test module to use it); ``watch``
 collects a page's errors, ``new_page`` opens one at a viewport, ``keep`` saves a screenshot
 into the test's tmp_path and, if set, into the folder named by LVCA_TEST_ARTIFACTS; ``lvca_live``
-runs ``lvca live`` for a page to drive.
+runs ``lvca live`` for a page to drive, ``lvca_live_here`` the same in this process (a thread).
 """
 from __future__ import annotations
 
@@ -86,3 +86,112 @@ def lvca_live(scenario: Path, out: Path, *extra: str):
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+class _Scan:
+    """sys.stdout while an in-process ``lvca live`` runs: passes every write on, and notes the stations'
+    address line (``announce`` prints it from the run's own threads)."""
+
+    def __init__(self, inner):
+        self.inner, self.lines, self.ready, self._part = inner, [], threading.Event(), ""
+
+    def write(self, text: str) -> int:
+        self._part += text
+        *whole, self._part = self._part.split("\n")
+        for line in whole:
+            self.lines.append(line)
+            if line.startswith("lvca: stations at "):
+                self.ready.set()
+        return self.inner.write(text)
+
+    def flush(self) -> None:
+        self.inner.flush()
+
+    def __getattr__(self, name):
+        return getattr(self.inner, name)
+
+
+class _Run:
+    """An in-process ``lvca live``: ``wait(timeout)`` returns its exit status as the process's would be
+    (``subprocess.TimeoutExpired`` if it is still running); ``stderr.read()`` points at pytest's capture."""
+
+    def __init__(self, argv: list[str]):
+        self.argv, self.code, self.error = argv, None, None
+        self.thread = threading.Thread(target=self._main, name="lvca-live-in-process", daemon=True)
+        self.stderr = self
+
+    def _main(self) -> None:
+        from orchestrator.cli import main
+
+        try:
+            self.code = main(self.argv)
+        except BaseException as exc:  # re-raised by wait()
+            self.error = exc
+
+    def poll(self):
+        return None if self.thread.is_alive() else self.code
+
+    def wait(self, timeout: float | None = None) -> int:
+        self.thread.join(timeout)
+        if self.thread.is_alive():
+            raise subprocess.TimeoutExpired(self.argv, timeout)
+        if self.error is not None:
+            raise self.error
+        return self.code
+
+    def read(self) -> str:
+        return "(in process: its stderr is in pytest's captured stderr)"
+
+
+def _end_run(url: str) -> None:
+    """Say done for every live robot of the run at ``url`` (a test that failed midway): the run ends
+    instead of going on to its t_end in the test process."""
+    import asyncio
+    import json
+    import urllib.parse
+    import urllib.request
+
+    from orchestrator.live.client import Station
+
+    parts = urllib.parse.urlsplit(url)
+    session = json.load(urllib.request.urlopen(urllib.parse.urlunsplit(
+        (parts.scheme, parts.netloc, "/api/session", parts.query, "")), timeout=10))
+
+    async def go():
+        for robot in session["free"]:
+            async with Station(url, robot) as station:
+                await station.start()
+                await station.done()
+
+    asyncio.run(asyncio.wait_for(go(), 20))
+
+
+@contextlib.contextmanager
+def lvca_live_here(scenario: Path, out: Path, *extra: str):
+    """:func:`lvca_live` run in this process (``orchestrator.cli.main`` in a thread), for the tests
+    about what a page shows rather than about the process: no interpreter to start, nothing to import
+    again. Yields (the stations' URL as printed, out, the run: ``wait()`` and ``poll()`` as a process's)."""
+    argv = ["live", str(scenario), "--port", "0", "--out", str(out), "--quiet", *extra]
+    run = _Run(argv)
+    scan = _Scan(sys.stdout)
+    sys.stdout = scan
+    url = None
+    try:
+        run.thread.start()
+        import time
+
+        deadline = time.monotonic() + 60
+        while not scan.ready.wait(0.1):  # or the run's thread ended: it printed why
+            assert run.thread.is_alive(), f"lvca live ended before it printed an address: {scan.lines!r}"
+            assert time.monotonic() < deadline, "lvca live printed no address"
+        url = next(ln for ln in scan.lines if ln.startswith("lvca: stations at ")).split(" at ", 1)[1].strip()
+        yield url, out, run
+    finally:
+        try:
+            if run.thread.is_alive() and url is not None:
+                with contextlib.suppress(Exception):
+                    _end_run(url)
+                run.thread.join(30)
+        finally:
+            if sys.stdout is scan:
+                sys.stdout = scan.inner

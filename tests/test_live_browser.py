@@ -1,14 +1,15 @@
 """The station page in a real browser (Debian's chromium through Playwright).
 
 (1) Playback (``lvca view``'s server) of a small run folder: the page loads, the arena is
-drawn, the slider and play move the time. (2) A live run through the real ``lvca live``: the
-page takes the one live robot, holds the up arrow for 2 s, lets go, says done; signals.csv
-shows the robot's v_ref rising along the keyboard's ramp to v_max, and falling back to 0 by
-the dead-man rule. (3) Two live robots: the page holds the command at 0 while the run waits,
-Enter on the focused Done does nothing, Done (confirmed) stops the sending and the latency
-figure, a refused take shows the server's error until a take succeeds, and killing the server
-shows "disconnected". A screenshot of each page is saved in the
-test's tmp_path and, if set, in the folder named by LVCA_TEST_ARTIFACTS.
+drawn, the slider and play move the time. (2) A live run through the real ``lvca live`` (run
+in the test's process): the page takes the one live robot, holds the up arrow for 2 s, lets
+go, says done; signals.csv shows the robot's v_ref rising along the keyboard's ramp to v_max,
+and falling back to 0 by the dead-man rule. (3) Two live robots, ``lvca live`` in a process of
+its own: the page holds the command at 0 while the run waits, Enter on the focused Done does
+nothing, Done (confirmed) stops the sending and the latency figure, a refused take shows the
+server's error until a take succeeds, and killing the server shows "disconnected". A
+screenshot of each page is saved in the test's tmp_path and, if set, in the folder named by
+LVCA_TEST_ARTIFACTS.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _browser import browser, keep as _keep, lvca_live, new_page as _page  # noqa: F401 (browser: a fixture)
+from _browser import browser, keep as _keep, lvca_live, lvca_live_here, new_page as _page  # noqa: F401 (browser: a fixture)
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
@@ -135,11 +136,12 @@ def test_playback_draws_the_arena_and_moves_in_time(browser, tmp_path):
 
 
 @contextlib.contextmanager
-def _live(tmp_path: Path, name: str, *extra: str):
-    """``lvca live`` of a scenario with one live robot ``me`` (and ``extra`` arguments), in a
-    subprocess: yields (url, run folder, process)."""
+def _live(tmp_path: Path, name: str, *extra: str, process: bool = False):
+    """``lvca live`` of a scenario with one live robot ``me`` (and ``extra`` arguments), in this
+    process (``orchestrator.cli.main`` in a thread) or, with ``process``, in a subprocess: yields
+    (url, run folder, the run or the process)."""
     scenario = _scenario(tmp_path / f"{name}.toml", name, 30.0, "live")
-    with lvca_live(scenario, tmp_path / name, *extra) as live:
+    with (lvca_live if process else lvca_live_here)(scenario, tmp_path / name, *extra) as live:
         yield live
 
 
@@ -254,7 +256,7 @@ def test_live_station_waits_at_zero_says_done_once_asked_and_shows_a_lost_server
     page, other = _page(browser, errors), _page(browser, errors)
     asked = []  # every confirmation the page asks for, accepted
     page.on("dialog", lambda d: (asked.append(d.message), d.accept()))
-    with _live(tmp_path, "two", "--live", "me,other") as (url, out, proc):
+    with _live(tmp_path, "two", "--live", "me,other", process=True) as (url, out, proc):  # killed below
         try:
             page.goto(url)
             page.locator("#robots li[data-robot='me'] button").click()

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _browser import browser, lvca_live, new_page  # noqa: F401 (browser: a fixture)
+from _browser import browser, lvca_live_here, new_page  # noqa: F401 (browser: a fixture)
 from test_live_rosbridge import _rover_fmu, _rover_scenario
 from orchestrator.output import read_signals
 
@@ -85,7 +85,9 @@ def test_the_roslibjs_page_drives_a_foreign_plant_lists_the_topics_and_ends_the_
     errors: list[str] = []
     page = new_page(browser, errors)
     try:
-        with lvca_live(scenario, out, "--allow-origin", origin) as (url, _, proc):
+        # in this process (orchestrator.cli.main in a thread): lvca live as a process of its own, with
+        # a ROS client on this plant, is tests/test_live_rosbridge.py's
+        with lvca_live_here(scenario, out, "--allow-origin", origin) as (url, _, proc):
             query = f"/index.html?address={urllib.parse.quote(url, safe='')}&robot=rover"
             # the same page from http://localhost:PORT, an origin not allowed: refused (403), and it says so
             other_errors: list[str] = []

@@ -1,11 +1,12 @@
 """What an operator sees at the station (issue 21, "a station an operator understands"), in a
-real browser (Debian's chromium through Playwright) on the real ``lvca live``: the status never
-says driving while the robot is held at 0; a "slowed by" banner with the thing highlighted and
-the free side; a contact alarm, "arrived", the goal distance and the result screen; the note
-that explains an actual speed above the allowed one; the labels kept clear of each other with 4
-robots within 1 m; the key help inside a 1280x800 window; touch controls that drive a robot
-from a phone (390x844, touch); the "sending late" warning on a page blocked past half the
-dead-man time. Screenshots go to the test's tmp_path and, if set, LVCA_TEST_ARTIFACTS.
+real browser (Debian's chromium through Playwright) on the real ``lvca live``, run in the test's
+process (``orchestrator.cli.main`` in a thread): the status never says driving while the robot
+is held at 0; a "slowed by" banner with the thing highlighted and the free side; a contact
+alarm, "arrived", the goal distance and the result screen; the note that explains an actual
+speed above the allowed one; the labels kept clear of each other with 4 robots within 1 m; the
+key help inside a 1280x800 window; touch controls that drive a robot from a phone (390x844,
+touch); the "sending late" warning on a page blocked past half the dead-man time. Screenshots
+go to the test's tmp_path and, if set, LVCA_TEST_ARTIFACTS.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _browser import browser, keep as _keep, lvca_live, new_page as _page, watch as _watch  # noqa: F401 (a fixture)
+from _browser import browser, keep as _keep, lvca_live_here, new_page as _page, watch as _watch  # noqa: F401 (a fixture)
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
@@ -65,8 +66,9 @@ def _write(path: Path, robots: list[dict], name: str) -> Path:
 
 @contextlib.contextmanager
 def _live(tmp_path: Path, name: str, robots: list[dict] = TWO, *extra: str):
-    """``lvca live`` of a scenario of ``robots`` in a subprocess: yields (url, run folder, process)."""
-    with lvca_live(_write(tmp_path / f"{name}.toml", robots, name), tmp_path / name, *extra) as live:
+    """``lvca live`` of a scenario of ``robots``, in this process (what the page shows is what these tests
+    are about; tests/test_live_browser.py runs it as a process): yields (url, run folder, the run)."""
+    with lvca_live_here(_write(tmp_path / f"{name}.toml", robots, name), tmp_path / name, *extra) as live:
         yield live
 
 
@@ -182,10 +184,13 @@ def test_the_note_says_why_the_actual_speed_reads_more_than_the_allowed(browser,
             page.keyboard.up("ArrowUp")
             page.keyboard.press("Space")  # stop: allowed 0 at once, the robot brakes at its motors' limit
             page.wait_for_function("S.robots.find(r => r.name === 'me').v_ref === 0", timeout=5_000)
-            page.wait_for_function("!document.getElementById('note').hidden", timeout=5_000)
-            braking = page.locator("#note").inner_text()
-            shown = page.locator("#bar-v_new .value").inner_text()
-            me = page.evaluate("S.robots.find(r => r.name === 'me')")
+            # the note, the bar and the robot's state read in one turn of the page's loop: read one by
+            # one, a loaded machine let the robot come to rest between them
+            seen = page.wait_for_function(
+                "!document.getElementById('note').hidden && {note: document.getElementById('note').innerText,"
+                " shown: document.querySelector('#bar-v_new .value').innerText,"
+                " me: S.robots.find(r => r.name === 'me')}", timeout=5_000).json_value()
+            braking, shown, me = seen["note"], seen["shown"], seen["me"]
             _done(page, proc)  # the run ends at once: its last state is mid-brake
             page.wait_for_timeout(200)
             ended = page.locator("#note").inner_text()

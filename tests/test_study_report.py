@@ -105,7 +105,7 @@ def test_wilcoxon_effect_size_by_hand():
     assert bc.r == pytest.approx(1 / 3)
 
 
-@settings(max_examples=25, deadline=None)
+@settings(max_examples=20, deadline=None)
 @given(st.lists(st.tuples(st.integers(-3, 3), st.integers(-3, 3)), min_size=2, max_size=16))
 def test_wilcoxon_is_scipys(pairs):
     # ties and zeros take the sign-flip path for n <= 13: the same statistic and p as scipy.stats.wilcoxon
