@@ -1,7 +1,7 @@
 """The C formatter of the run folder's rows (orchestrator/csrc/format.c).
 
-Every double it prints must parse back, with Python's float() and numpy, to
-the same bits; the Python fallback ("%.17g") must give files that read back to
+Every double it prints must parse back, with Python's float(), numpy and
+Arrow's CSV reader, to the same bits; the Python fallback ("%.17g") must give files that read back to
 the same arrays; the cached powers must be what gen_powers.py generates.
 """
 from __future__ import annotations
@@ -52,6 +52,22 @@ def c_texts(lib, values) -> list[bytes]:
 
 def parse_numpy(text: bytes) -> np.ndarray:
     return np.array(text.replace(b"\n", b",").split(b",")[:-1], dtype=float)
+
+
+def parse_arrow(text: bytes) -> np.ndarray:
+    """One number a line, as Apache Arrow's CSV reader parses it (fast_float: correctly rounding, as
+    numpy and float() are), some 20 times faster than :func:`parse_numpy` on one column. Every line
+    must be a number: no empty line is skipped and no text stands for a missing value."""
+    import io
+
+    import pyarrow as pa
+    import pyarrow.csv as pcsv
+
+    table = pcsv.read_csv(io.BytesIO(text), read_options=pcsv.ReadOptions(column_names=["v"], use_threads=False),
+                          parse_options=pcsv.ParseOptions(ignore_empty_lines=False),
+                          convert_options=pcsv.ConvertOptions(column_types={"v": pa.float64()}, null_values=[],
+                                                              strings_can_be_null=False))
+    return table.column("v").to_numpy()
 
 
 def assert_same_bits(got: np.ndarray, want: np.ndarray):
@@ -112,7 +128,8 @@ def test_special_values_round_trip_exactly(lib):
     rng = np.random.default_rng(2)
     for values in chunks(special_values()):
         text = c_format(lib, values.reshape(-1, 1))
-        assert_same_bits(parse_numpy(text), values)
+        # every value through Arrow's parser (numpy's own parses every one of the random bit patterns above)
+        assert_same_bits(parse_arrow(text), values)
         # Python's float() on a sample (numpy and float() are both correctly rounding)
         lines = text.split(b"\n")[:-1]
         idx = rng.choice(len(lines), min(len(lines), 40_000), replace=False)
