@@ -586,8 +586,9 @@ def test_ack_is_the_latest_applied_command_and_received_seq_the_latest_received(
 
 @pytest.fixture
 def quick_pings(monkeypatch):
-    """The server's ping interval and timeout halved (s), for the tests that wait on them: what they
-    check is stated in those figures, which the tests read back."""
+    """The server's ping interval and timeout halved (s), for the frozen station's test, which reads them
+    back. Not for the only-sending station's test: at half the figures it sends too briefly to see a
+    server that closes it anyway (the close handshake's own timeout does not shrink with them)."""
     import orchestrator.live.server as server_module
 
     monkeypatch.setattr(server_module, "PING_INTERVAL", server_module.PING_INTERVAL / 2)
@@ -618,7 +619,7 @@ def test_a_frozen_station_loses_its_robot_within_a_few_pings(quick_pings, live):
     assert board.seats["robot1"].connects == 2
 
 
-def test_a_station_that_only_sends_is_alive_though_it_answers_no_ping(quick_pings, live):
+def test_a_station_that_only_sends_is_alive_though_it_answers_no_ping(live):
     from orchestrator.live.server import PING_INTERVAL, PING_TIMEOUT
     board, url, _ = live
 
