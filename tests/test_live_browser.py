@@ -21,7 +21,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _browser import browser, keep as _keep, lvca_live, lvca_live_here, new_page as _page  # noqa: F401 (browser: a fixture)
+from _browser import (browser, keep as _keep, lvca_live, lvca_live_here,  # noqa: F401 (browser: a fixture)
+                      new_page as _page)
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder

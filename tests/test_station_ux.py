@@ -17,7 +17,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from _browser import browser, keep as _keep, lvca_live_here, new_page as _page, watch as _watch  # noqa: F401 (a fixture)
+from _browser import (browser, keep as _keep, lvca_live_here, new_page as _page,  # noqa: F401 (a fixture)
+                      watch as _watch)
 from orchestrator.live.view import ViewServer
 from orchestrator.output import read_signals
 from orchestrator.run import run_to_folder
