@@ -584,7 +584,18 @@ def test_ack_is_the_latest_applied_command_and_received_seq_the_latest_received(
     assert received == [3 * (i + 1) for i in range(10)]  # every state: the latest seq received
 
 
-def test_a_frozen_station_loses_its_robot_within_a_few_pings(live):
+@pytest.fixture
+def quick_pings(monkeypatch):
+    """The server's ping interval and timeout halved (s), for the frozen station's test, which reads them
+    back. Not for the only-sending station's test: at half the figures it sends too briefly to see a
+    server that closes it anyway (the close handshake's own timeout does not shrink with them)."""
+    import orchestrator.live.server as server_module
+
+    monkeypatch.setattr(server_module, "PING_INTERVAL", server_module.PING_INTERVAL / 2)
+    monkeypatch.setattr(server_module, "PING_TIMEOUT", server_module.PING_TIMEOUT / 2)
+
+
+def test_a_frozen_station_loses_its_robot_within_a_few_pings(quick_pings, live):
     from orchestrator.live.server import PING_INTERVAL, PING_TIMEOUT
     board, url, _ = live
 
