@@ -2,7 +2,7 @@
 
 Below both ``orchestrator.study`` (which defines a study's questionnaire) and
 ``orchestrator.live`` (whose trial desk checks the stations' answers), so that neither imports
-the other for it; ``orchestrator.study.questionnaire`` is the same module's names.
+the other for it.
 
 NASA-TLX (Hart & Staveland 1988) rates a trial's workload on six scales from 0 to 100 in
 steps of 5. ``raw`` (RTLX) scores it as the mean of the six ratings; ``weighted`` asks

@@ -24,7 +24,7 @@ from orchestrator.live.protocol import LOG_KINDS, SCHEMAS, parse
 from orchestrator.live.session import robot_result, run_live
 from orchestrator.live.trial import TrialDesk, run_trial_live
 from orchestrator import load_scenario
-from orchestrator.study.questionnaire import TLX_KEYS, definition
+from orchestrator.questionnaire import TLX_KEYS, definition
 
 H = 0.02  # s
 

@@ -14,7 +14,7 @@ from websockets.asyncio.client import connect
 
 from orchestrator.live.client import Station
 from orchestrator.study.protocol import read_protocol
-from orchestrator.study.questionnaire import TLX_KEYS
+from orchestrator.questionnaire import TLX_KEYS
 from orchestrator.study.run import LiveOptions, run_study
 
 H = 0.02  # s

@@ -1,4 +1,4 @@
-"""orchestrator.study.questionnaire: the TLX scores against brute-force sums, and every field an answer
+"""orchestrator.questionnaire: the TLX scores against brute-force sums, and every field an answer
 can get wrong named by its AnswerError."""
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import random
 
 import pytest
 
-from orchestrator.study import questionnaire as q
+from orchestrator import questionnaire as q
 
 SIX = ("mental", "physical", "temporal", "performance", "effort", "frustration")
 

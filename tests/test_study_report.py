@@ -18,7 +18,7 @@ import orchestrator as oc
 from analysis.study import stats, write_report
 from analysis.study.metrics import DEAD_BAND, StudyReportError, steering_reversals
 from orchestrator.run import run_to_folder
-from orchestrator.study.questionnaire import check_answer, definition
+from orchestrator.questionnaire import check_answer, definition
 
 # ---------------------------------------------------------------- statistics
 

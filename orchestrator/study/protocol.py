@@ -16,7 +16,7 @@ from pathlib import Path
 
 from ..errors import Problem, ProblemsError
 from ..scenario.keys import did_you_mean
-from . import questionnaire as q
+from .. import questionnaire as q
 
 #: the orders a protocol's ``[study] order`` may name (docs/study.md, "The design")
 ORDERS = ("latin", "random", "fixed")
@@ -87,7 +87,7 @@ class Protocol:
 
     @property
     def questionnaire(self) -> dict:
-        """The questionnaire's definition (:func:`orchestrator.study.questionnaire.definition`)."""
+        """The questionnaire's definition (:func:`orchestrator.questionnaire.definition`)."""
         return q.definition(self.tlx, self.items)
 
     @property
