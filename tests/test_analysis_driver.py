@@ -27,7 +27,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: DiffBot's names for the Unicycle's inputs and outputs (m/s, rad/s, m, rad as declared)
 DIFF_NAMES = {"v_ref": "cmd_speed", "omega_ref": "cmd_turn", "x": "east", "y": "north", "theta": "yaw",
               "v": "speed", "omega": "yaw_rate"}
-H = 0.02  # s: the communication step (twice the default, for a shorter test)
+H = 0.05  # s: the communication step (5x the default, for a shorter test: both sides use it)
 DIFF_TABLE = "{ " + ", ".join(f'{role} = "{name}"' for role, name in DIFF_NAMES.items()) + " }"
 
 

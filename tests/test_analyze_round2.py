@@ -23,6 +23,9 @@ from tests._foreign_fmus import SKID_PORTS, rewrite_fmu, skidbot
 
 #: SkidBot's ports as ``--ports`` takes them
 SKID_TABLE = "{ " + ", ".join(SKID_PORTS.splitlines()) + " }"
+#: ``lvca analyze --step``: 5x the scenarios' h, for fewer FMU steps (these tests count analyses and
+#: read names and delays, not the plant's numbers; 0.2 s is a whole number of such steps)
+COARSE = ["--step", "0.05"]
 
 
 def _fleet(path, fmus, params, delays=None, site="robot"):
@@ -59,7 +62,7 @@ def fleet_run(plants):
                       delays={1: "{ command = { delay = 0.2 } }"})
     out = folder / "out"
     before = safety.analyses
-    status = main(["analyze", str(scenario), "--out", str(out)])
+    status = main(["analyze", str(scenario), *COARSE, "--out", str(out)])
     return {"status": status, "count": safety.analyses - before, "out": out,
             "json": json.loads((out / "analysis.json").read_text(encoding="utf-8")),
             "report": (out / "report.md").read_text(encoding="utf-8")}
@@ -105,7 +108,7 @@ def test_analyze_fmu_titles_the_section_by_the_model_and_assumes_no_delays(plant
     folder, a, _ = plants
     out = folder / "bare"
     before = safety.analyses
-    assert main(["analyze", "--fmu", str(a), "--ports", SKID_TABLE, "--out", str(out)]) == 0
+    assert main(["analyze", "--fmu", str(a), "--ports", SKID_TABLE, *COARSE, "--out", str(out)]) == 0
     assert safety.analyses == before + 1
     stdout = capsys.readouterr().out
     assert stdout.startswith("1 robot, 1 analysis: SkidBot (`robot_a.fmu`) (--fmu)")

@@ -12,14 +12,12 @@ from __future__ import annotations
 
 import json
 import math
-import subprocess
-import sys
 import textwrap
 
 import numpy as np
 import pytest
 
-from analysis import braking, safety
+from analysis import braking, fleet_report, safety
 from analysis.braking import experiments, startup
 import lvca
 from lvca.safe_reference import HOLD_KD_MAX, HOLD_KP
@@ -190,7 +188,8 @@ def test_two_robots_cut_head_on_at_the_disc_edge_stay_apart():
     assert gap < 2 * footprint + 0.1  # the radius is not wildly more than it takes
 
 
-def _scenario(tmp_path, name, radius, site="robot", delay=0.0, links=None):
+def _scenario(tmp_path, name, radius, site="robot", delay=0.0, links=None, h=0.01):
+    """Five KinematicLags on one plant (the start and ``links``, the delays, differ), at step ``h`` (s)."""
     robots = []
     for i in range(5):
         link = (links or {}).get(i)
@@ -214,7 +213,7 @@ def _scenario(tmp_path, name, radius, site="robot", delay=0.0, links=None):
             """) + KL_TABLE)
     text = textwrap.dedent(f"""
         name = "{name}"
-        h = 0.01
+        h = {h!r}
         t_end = 1.0
         delay = {delay!r}
         [filter]
@@ -225,14 +224,19 @@ def _scenario(tmp_path, name, radius, site="robot", delay=0.0, links=None):
     return path
 
 
+#: s: the step of the counting tests below (every delay of theirs is a multiple of it; 5x the default,
+#: for fewer FMU steps: what they check is which delays are counted, not the plant's numbers)
+COARSE_H = 0.05
+
+
 def test_analyze_counts_the_delays_and_the_site_once_per_case(tmp_path, capsys):
     case = _kl_case()
-    with Driver(case.spec, case.h) as driver:
-        bare = measure_braking(driver, 0.5, 1.0).radius(0.3, 0.5)  # without any delay
+    with Driver(case.spec, COARSE_H) as driver:
+        bare = measure_braking(driver, 0.5, 1.0).radius(0.3, 0.5)  # without any delay, at the scenarios' h
     radius = round(bare + 0.05, 6)  # enough without delay, not with 0.2 s (0.1 m at 0.5 m/s)
     links = {1: "{ command = { delay = 0.1 }, feedback = { delay = 0.1 } }",
              2: "{ command = { delay = 0.1, jitter = 0.05 } }"}
-    operator = _scenario(tmp_path, "operator", radius, site="operator", links=links)
+    operator = _scenario(tmp_path, "operator", radius, site="operator", links=links, h=COARSE_H)
     before = safety.analyses
     assert main([str(operator), "--out", str(tmp_path / "a")]) == 0
     assert safety.analyses == before + 1  # five robots that differ in start pose and delays: one analysis
@@ -251,10 +255,11 @@ def test_analyze_counts_the_delays_and_the_site_once_per_case(tmp_path, capsys):
     report = (tmp_path / "a" / "report.md").read_text()
     assert "### Braking" in report and "site operator" in report and "command 0.1 s, feedback 0.1 s" in report
     # the same 0.2 s at site robot: not counted, the filter cuts on the true state there
-    robot_site = _scenario(tmp_path, "robot", radius, site="robot", links=links)
-    top = _scenario(tmp_path, "top", radius, delay=0.2)
-    assert main([str(top), "--out", str(tmp_path / "b")]) == 0
-    top_robots = json.loads((tmp_path / "b" / "analysis.json").read_text())["robots"]
+    robot_site = _scenario(tmp_path, "robot", radius, site="robot", links=links, h=COARSE_H)
+    top = _scenario(tmp_path, "top", radius, delay=0.2, h=COARSE_H)
+    # analysis.json's content without its figures (the command line wrote them above)
+    top_robots = json.loads(json.dumps(fleet_report.to_json([safety.analyse_case(c) for c in cases_from_scenario(top)],
+                                                            str(top))))["robots"]
     assert not top_robots["r1"]["suffices"]  # the equivalent top-level delay says TOO SMALL, as r2 above
     assert top_robots["r1"]["recommended_safety_radius_m"] == pytest.approx(robots["r2"]["recommended_safety_radius_m"])
     assert "TOO SMALL" in capsys.readouterr().out
@@ -262,11 +267,13 @@ def test_analyze_counts_the_delays_and_the_site_once_per_case(tmp_path, capsys):
     assert len(cases) == 1 and [r.delay for r in cases[0].robots] == [0.0] * 5
 
 
-def test_lvca_analyze_fmu_writes_the_braking_entry_and_names_the_plant(tmp_path):
-    result = subprocess.run([sys.executable, "-m", "orchestrator.cli", "analyze", "--fmu", str(fmu_path("KinematicLag", 2)),
-                             "--ports", KL_PORTS, "--out", str(tmp_path)], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
-    assert "braking while turning B = " in result.stdout
+def test_lvca_analyze_fmu_writes_the_braking_entry_and_names_the_plant(tmp_path, capsys):
+    # in this process (the exit status of a real lvca analyze process: tests/test_analysis_blackbox.py)
+    from orchestrator.cli import main as lvca
+
+    assert lvca(["analyze", "--fmu", str(fmu_path("KinematicLag", 2)), "--ports", KL_PORTS,
+                 "--step", str(COARSE_H), "--out", str(tmp_path)]) == 0, capsys.readouterr().err
+    assert "braking while turning B = " in capsys.readouterr().out
     report = (tmp_path / "report.md").read_text()
     assert "Plant of plant" not in report and "## Plant KinematicLag (`KinematicLag.fmu`)" in report
     assert "braking" in json.loads((tmp_path / "analysis.json").read_text())["robots"]["plant"]
@@ -304,7 +311,7 @@ def test_auto_braking_caches_by_plant(tmp_path, monkeypatch):
     monkeypatch.setattr(startup, "_MEMORY", {})
     monkeypatch.setattr(startup, "_MEASURED", {})
     sc = load_scenario(_scenario(tmp_path, "auto", 0.6, site="operator",
-                                 links={1: "{ command = { delay = 0.1 } }"}))
+                                 links={1: "{ command = { delay = 0.1 } }"}, h=COARSE_H))
     count = experiments.measurements
     first = auto_braking(sc, sc.robots)
     assert experiments.measurements == count + 1  # five robots, one plant: r2 differs only in its delay
@@ -317,7 +324,7 @@ def test_auto_braking_caches_by_plant(tmp_path, monkeypatch):
     again = auto_braking(sc, sc.robots)  # from disk, as a new process would
     assert experiments.measurements == count + 1
     assert again["r4"].to_json() == first["r4"].to_json()
-    text = _scenario(tmp_path, "other", 0.6).read_text().replace("start_heading = 90.0", "start_heading = 90.0\nT_v = 0.2")
+    text = _scenario(tmp_path, "other", 0.6, h=COARSE_H).read_text().replace("start_heading = 90.0", "start_heading = 90.0\nT_v = 0.2")
     (tmp_path / "other.toml").write_text(text)
     changed = load_scenario(tmp_path / "other.toml")
     assert braking.cache_key(changed, changed.robots[0]) != braking.cache_key(sc, sc.robots[0])

@@ -240,8 +240,9 @@ def _on_white_ramp(colors, rgb):
 
 
 @pytest.mark.parametrize("n", [5, 10, 30])
-def test_fig11_draws_each_path_in_its_robots_colour(n, tmp_path, capfd):
-    from orchestrator.plots.trajectories import START_SHADE, dot_interval
+def test_fig11_draws_each_path_in_its_robots_colour(n, tmp_path):
+    from orchestrator.plots import plot_trajectories
+    from orchestrator.plots._base import Run
     from orchestrator.scenario.toml import dumps
 
     sc = circle_scenario(n)
@@ -250,10 +251,19 @@ def test_fig11_draws_each_path_in_its_robots_colour(n, tmp_path, capfd):
     path.write_text(dumps(sc), encoding="utf-8")
     out = tmp_path / "run"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
-    figs = _open_figures(lambda: main(["plot", str(out)]))
-    assert f"wrote {out}/fig11_trajectories.png" in capfd.readouterr().out
+    # Fig. 11 alone, as lvca plot draws it (plot_run; its other figures of 30 robots take four times
+    # as long): that lvca plot writes it is test_plot_cli's
+    figs = _open_figures(lambda: plot_trajectories(Run(out)))
     assert (out / "fig11_trajectories.png").stat().st_size > 0
-    fig = next(f for f in figs if f.axes[0].get_title().startswith("Fig. 11"))
+    [fig] = [f for f in figs if f.axes[0].get_title().startswith("Fig. 11")]
+    _check_fig11(fig, out, n)
+
+
+def _check_fig11(fig, out, n):
+    """Fig. 11 of the run folder ``out`` of ``n`` robots, read back from its artists."""
+    from orchestrator.plots.trajectories import START_SHADE, dot_interval
+
+    figs = [fig]
     ax = fig.axes[0]
     names = [f"robot{i + 1}" for i in range(n)]
     colours = color_map(names)
