@@ -45,6 +45,10 @@ def _png(path) -> bool:
     return path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+#: s: the fleet's step, twice the default (half the FMU steps; the figures below hold at it)
+FLEET_H = 0.02
+
+
 @pytest.fixture(scope="module")
 def fleet(tmp_path_factory):
     """Two Unicycles with the same plant but different starts (one analysis) and a KinematicLag in its
@@ -56,7 +60,7 @@ def fleet(tmp_path_factory):
     robots = [("u1", "{fmus}/2.0/Unicycle.fmu", 0.5, "", ""),
               ("u2", "{fmus}/2.0/Unicycle.fmu", 9.0, "x0 = 2.0\ny0 = -1.5\ntheta0 = 2.5\n", ""),
               ("lag", "{fmus}/3.0/KinematicLag.fmu", 0.5, "a_max = 100.0\n", f"[robots.ports]\n{lag_ports}\nomega = false\n")]
-    text = 'name = "analyze_fleet"\nh = 0.01\nt_end = 1.0\n'
+    text = f'name = "analyze_fleet"\nh = {FLEET_H}\nt_end = 1.0\n'
     for name, fmu, radius, params, ports in robots:
         text += (f'[[robots]]\nname = "{name}"\nfmu = "{fmu}"\nsafety_radius = {radius}\nfootprint_radius = 0.3\n'
                  f"v_max = 0.5\n[robots.parameters]\n{params}{ports}"
@@ -100,8 +104,8 @@ def test_a_scenario_gets_one_verdict_per_robot_and_one_analysis_per_distinct_pla
     # --robot keeps one robot; --v-max and --step change the plant case, hence the grouping key
     [only] = cases_from_scenario(scenario, "u2")
     assert [r.name for r in only.robots] == ["u2"] and only.v_max == 0.5
-    cases = cases_from_scenario(scenario, v_max=0.25, h=0.02)
-    assert [c.name for c in cases] == ["u1", "lag"] and all(c.v_max == 0.25 and c.h == 0.02 for c in cases)
+    cases = cases_from_scenario(scenario, v_max=0.25, h=0.05)
+    assert [c.name for c in cases] == ["u1", "lag"] and all(c.v_max == 0.25 and c.h == 0.05 for c in cases)
 
 
 def test_the_largest_v_max_is_where_footprint_plus_lag_fills_the_radius():
@@ -212,13 +216,16 @@ def test_the_rate_limit_is_found_as_the_deceleration_limit():
     assert lag.distance == pytest.approx(expected, rel=0.01)
 
 
-def test_a_foreign_fmu_is_analysed_through_its_ports(tmp_path):
+def test_a_foreign_fmu_is_analysed_through_its_ports(tmp_path, capsys):
     fmu = speed_lag_fmu(tmp_path)
     out = tmp_path / "out"
-    result = subprocess.run([sys.executable, "-m", "orchestrator.cli", "analyze", "--fmu", str(fmu),
-                             "--ports", FOREIGN_PORTS, "--param", "tau_speed=0.2", "--v-max", "0.4",
-                             "--step", "0.02", "--out", str(out)], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
+    # in this process (a real lvca analyze process's exit status: the static-gain test below)
+    from orchestrator.cli import main as lvca
+
+    code = lvca(["analyze", "--fmu", str(fmu), "--ports", FOREIGN_PORTS, "--param", "tau_speed=0.2", "--v-max", "0.4",
+                 "--step", "0.02", "--out", str(out)])
+    result = capsys.readouterr()
+    assert code == 0, result.err
     data = json.loads((out / "analysis.json").read_text(encoding="utf-8"))
     plant, robot = data["plants"]["plant"], data["robots"]["plant"]
     assert plant["h_s"] == 0.02 and plant["v_max_mps"] == 0.4 and plant["parameters"] == {"tau_speed": 0.2}
@@ -226,7 +233,7 @@ def test_a_foreign_fmu_is_analysed_through_its_ports(tmp_path):
     assert plant["loops"]["omega"]["time_constants_s"][0] == pytest.approx(TAU_TURN, rel=0.02)
     assert robot["lag_distance_m"] == pytest.approx(0.2 * (0.4 - STOPPED * 0.4), rel=0.01)
     assert "none" in plant["white_box"]  # no docs/plant.md parameters: black box only
-    assert "plant (SpeedLag.fmu)" in result.stdout
+    assert "plant (SpeedLag.fmu)" in result.out
 
 
 def test_bad_ports_and_missing_variables_exit_2_naming_them(tmp_path, capsys):
@@ -369,12 +376,16 @@ def test_a_scheduled_execution_only_fmu_is_named_as_such(tmp_path):
     assert "Model Exchange" not in str(info.value)
 
 
-def test_a_once_per_process_fmu_is_never_instantiated_twice_in_one_process(tmp_path, capsys):
+def test_a_once_per_process_fmu_is_never_instantiated_twice_in_one_process(tmp_path):
     """The plant refuses a second instance in a process (as such an FMU may); each of the analysis'
     runs gets a forked child, so it completes. Both of its loops pass their command through: static gains."""
     once = pythonfmu_plant(tmp_path, "OnceAnalysed", once=True, refuse_second=True)
     out = tmp_path / "out"
-    assert main(["--fmu", str(once), "--step", "0.1", "--out", str(out)]) == 0, capsys.readouterr().err
+    # a real lvca process: its ~300 children are forked from it, and a fork's cost grows with the
+    # parent's memory (this test process's, after the other tests, made it minutes)
+    result = subprocess.run([sys.executable, "-m", "orchestrator.cli", "analyze", "--fmu", str(once), "--step", "0.1",
+                             "--out", str(out)], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
     data = _strict_json(out / "analysis.json")
     assert data["plants"]["plant"]["fmu_runs"] > 2
     robot = data["robots"]["plant"]
