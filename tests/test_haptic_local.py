@@ -288,15 +288,17 @@ def test_without_the_local_loop_the_straight_wall_at_500_ms_oscillates(folder):
 
 def test_the_force_rms_agrees_between_1_and_10_ms(folder):
     """The issue's target: a local loop keeps the force loop apart from the network period."""
-    t_end = 25.0
+    # pressed on the wall from t = 10 s on (5.36 N over 15-25 s, 4.67 N over 10-15 s, both within
+    # 0.05 % between the steps): 15 s of run, a third of them at h = 1 ms, suffice
+    t_end = 15.0
     a, _ = run(wall(0.1, {"device": "falcon"}, t_end=t_end, h=0.001), folder / "a")
     b, _ = run(wall(0.1, {"device": "falcon"}, t_end=t_end), folder / "b")
 
     def rms(s):
-        f = s["r.force_felt"][s["time"] >= 15.0]
+        f = s["r.force_felt"][s["time"] >= 10.0]
         return float(np.sqrt((f**2).mean()))
 
-    print(f"force felt RMS over t >= 15 s: {rms(a):.4f} N at h = 1 ms, {rms(b):.4f} N at h = 10 ms")
+    print(f"force felt RMS over t >= 10 s: {rms(a):.4f} N at h = 1 ms, {rms(b):.4f} N at h = 10 ms")
     assert rms(a) > 4.0 and abs(rms(a) - rms(b)) < 0.05 * rms(a), (rms(a), rms(b))
 
 
