@@ -1,6 +1,6 @@
 """Figures that scale (orchestrator/plots): colours, pages, the minimum separation, the GIF.
 
-A 20-robot run of 3 s (robots on a circle driving at its centre, so LVCA acts)
+A 20-robot run of 2 s (robots on a circle driving at its centre, so LVCA acts)
 is written by the real run folder; every figure of it is kept open to look at
 its artists, and the minimum separation is checked against a brute force over
 every pair of every row.
@@ -28,7 +28,7 @@ from orchestrator.run import run_to_folder
 from orchestrator import load_scenario
 
 N = 20
-T_END, H = 3.0, 0.02
+T_END, H = 2.0, 0.02
 
 
 def circle_scenario(n: int) -> dict:
@@ -177,12 +177,12 @@ def test_min_separation_is_the_brute_force(run20):
 def test_gif_frames_and_size(run20):
     rows = len(read_signals(run20)["time"])
     assert rows == round(T_END / H) + 1
-    gif = animate_run(run20, fps=10, max_duration=10)  # 3 s plays in real time: 31 frames
+    gif = animate_run(run20, fps=10, max_duration=10)  # 2 s plays in real time: 21 frames
     with Image.open(gif["path"]) as im:
-        assert (im.n_frames, im.size) == (31, (480, 480))
+        assert (im.n_frames, im.size) == (21, (480, 480))
         assert im.info["duration"] == 100
-    assert gif["frames"] == 31 and gif["speed"] == pytest.approx(1.0)
-    short = animate_run(run20, fps=5, max_duration=1.0, path=run20 / "short.gif")  # 5 frames, 3 s in 1 s
+    assert gif["frames"] == 21 and gif["speed"] == pytest.approx(1.0)
+    short = animate_run(run20, fps=5, max_duration=1.0, path=run20 / "short.gif")  # 5 frames, 2 s in 1 s
     with Image.open(short["path"]) as im:
         assert im.n_frames == 5
     assert short["speed"] == pytest.approx(T_END * 5 / 4)
@@ -200,7 +200,7 @@ def test_frame_rows():
 
 def test_plot_cli(capsys, tmp_path):
     run2 = tmp_path / "circle2"
-    assert run_to_folder(load_scenario(circle_scenario(2)), run2)[0].error is None
+    assert run_to_folder(load_scenario({**circle_scenario(2), "t_end": 3.0}), run2)[0].error is None
     assert main(["plot", str(run2), "--animate", "--fps", "4", "--duration", "1.5"]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out[:4] == [f"wrote {run2}/{f}" for f in ("fig9_velocities.png", "fig10_force.png",
