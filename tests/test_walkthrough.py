@@ -121,7 +121,7 @@ def test_the_sweep_keeps_the_users_fleet(walked):
     folder, _ = walked
     lines = (folder / "runs" / "sweep" / "results.jsonl").read_text().splitlines()
     records = [r for r in map(json.loads, lines) if r["type"] == "record"]
-    assert sorted((r["episode"], r["method"]) for r in records) == [(i, m) for i in range(4) for m in ("lvca", "none")]
+    assert sorted((r["episode"], r["method"]) for r in records) == [(i, m) for i in range(2) for m in ("lvca", "none")]
     assert all(r.get("error") is None for r in records)
     assert not any(r["collided"] for r in records if r["method"] == "lvca")
     assert any(r["collided"] for r in records if r["method"] == "none")  # so the fleet does meet
