@@ -376,16 +376,12 @@ def test_a_scheduled_execution_only_fmu_is_named_as_such(tmp_path):
     assert "Model Exchange" not in str(info.value)
 
 
-def test_a_once_per_process_fmu_is_never_instantiated_twice_in_one_process(tmp_path):
+def test_a_once_per_process_fmu_is_never_instantiated_twice_in_one_process(tmp_path, capsys):
     """The plant refuses a second instance in a process (as such an FMU may); each of the analysis'
     runs gets a forked child, so it completes. Both of its loops pass their command through: static gains."""
     once = pythonfmu_plant(tmp_path, "OnceAnalysed", once=True, refuse_second=True)
     out = tmp_path / "out"
-    # a real lvca process: its ~300 children are forked from it, and a fork's cost grows with the
-    # parent's memory (this test process's, after the other tests, made it minutes)
-    result = subprocess.run([sys.executable, "-m", "orchestrator.cli", "analyze", "--fmu", str(once), "--step", "0.1",
-                             "--out", str(out)], capture_output=True, text=True)
-    assert result.returncode == 0, result.stderr
+    assert main(["--fmu", str(once), "--step", "0.1", "--out", str(out)]) == 0, capsys.readouterr().err
     data = _strict_json(out / "analysis.json")
     assert data["plants"]["plant"]["fmu_runs"] > 2
     robot = data["robots"]["plant"]
