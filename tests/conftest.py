@@ -25,3 +25,10 @@ def braking_cache(tmp_path_factory):
         os.environ.pop("LVCA_CACHE_DIR", None)
     else:
         os.environ["LVCA_CACHE_DIR"] = old
+
+
+@pytest.fixture(scope="session")
+def build_memo_dir(tmp_path_factory):
+    """The session's folder of kept FMU builds (tests/_build_memo.py): each distinct FMU is
+    compiled once per session by the tests that use it."""
+    return tmp_path_factory.mktemp("build-memo")

@@ -1,7 +1,9 @@
 """`lvca fmu validate` loads the FMU: a garbage binary, a wrong GUID, a refused
 parameter and a binary that crashes when loaded are problems (exit 1) that name
 the FMU file, the FMI call and the FMU's own log line; the good FMU is OK (exit 0).
-`lvca fmu info` on a file that is no FMU exits 1. All through the CLI, as a subprocess.
+`lvca fmu info` on a file that is no FMU exits 1. All through the CLI: as a subprocess for the
+good FMU, the crash and `info` (the exit codes of the process), else orchestrator.cli.main in
+this process (validate loads each FMU in a child process of its own either way).
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import pytest
 from _fault_fmu import write_fault_scenario
 from _foreign_fmus import rewrite_fmu
 from models import build
+from orchestrator.cli import main
 
 PROJECT = Path(__file__).resolve().parent.parent
 GUID = b"{b98300b2-376c-4968-b968-93d92e98b3a9}"
@@ -24,6 +27,14 @@ GUID = b"{b98300b2-376c-4968-b968-93d92e98b3a9}"
 def lvca(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run([sys.executable, "-m", "orchestrator.cli", *map(str, args)], cwd=PROJECT,
                           capture_output=True, text=True, timeout=120)
+
+
+def lvca_here(capsys, *args: str) -> subprocess.CompletedProcess:
+    """The same command through orchestrator.cli.main in this process: its exit code and output."""
+    capsys.readouterr()
+    code = main([*map(str, args)])
+    out, err = capsys.readouterr()
+    return subprocess.CompletedProcess(args, code, out, err)
 
 
 @pytest.fixture(scope="module")
@@ -55,10 +66,10 @@ def test_the_good_fmu_is_ok(unicycle, tmp_path):
     assert result.stdout.strip().endswith(f"{unicycle}: OK")
 
 
-def test_a_garbage_binary(unicycle, tmp_path):
+def test_a_garbage_binary(unicycle, tmp_path, capsys):
     bad = rewrite_fmu(unicycle, tmp_path / "garbage.fmu",
                       members=lambda name, data: os.urandom(len(data)) if name.endswith(".so") else data)
-    result = lvca("fmu", "validate", bad)
+    result = lvca_here(capsys, "fmu", "validate", bad)
     assert result.returncode == 1
     assert f"FMU '{bad}'" in result.stdout
     assert "loading the shared library (dlopen) failed" in result.stdout
@@ -66,10 +77,10 @@ def test_a_garbage_binary(unicycle, tmp_path):
     assert "export or build the FMU again" in result.stdout and "1 problem(s)" in result.stdout
 
 
-def test_a_wrong_guid(unicycle, tmp_path):
+def test_a_wrong_guid(unicycle, tmp_path, capsys):
     bad = rewrite_fmu(unicycle, tmp_path / "guid.fmu", members=lambda name, data: data.replace(
         GUID, b"{00000000-376c-4968-b968-93d92e98b3a9}") if name == "modelDescription.xml" else data)
-    result = lvca("fmu", "validate", bad)
+    result = lvca_here(capsys, "fmu", "validate", bad)
     assert result.returncode == 1
     assert f"FMU '{bad}'" in result.stdout and "fmi2Instantiate failed" in result.stdout
     # the FMU's own log line
@@ -79,10 +90,10 @@ def test_a_wrong_guid(unicycle, tmp_path):
 
 
 @pytest.mark.parametrize("fmi_version, call", [(2, "fmi2SetReal"), (3, "fmi3SetFloat64")])
-def test_a_parameter_the_unicycle_refuses(unicycle, tmp_path, fmi_version, call):
+def test_a_parameter_the_unicycle_refuses(unicycle, tmp_path, capsys, fmi_version, call):
     fmu = build.fmu_path("Unicycle", fmi_version)
     scenario = unicycle_scenario(tmp_path / "s.toml", fmu, "m = -30.0")
-    result = lvca("fmu", "validate", fmu, "--scenario", scenario, "--robot", "solo")
+    result = lvca_here(capsys, "fmu", "validate", fmu, "--scenario", scenario, "--robot", "solo")
     assert result.returncode == 1
     assert f"FMU '{fmu}' (robot 'solo'): {call} returned Error. FMU log:" in result.stdout
     assert f"FMU log: [Error] {call}: m = -30 is out of range: it must be > 0" in result.stdout
@@ -93,19 +104,19 @@ def test_a_parameter_the_unicycle_refuses(unicycle, tmp_path, fmi_version, call)
     ("refuse = 1.0", "fmi2SetReal: refuse = 1 is out of range: it must be 0"),
     ("m = 0.0", "fmi2SetReal: m = 0 is out of range: it must be > 0"),
 ])
-def test_a_parameter_the_fault_fmu_refuses(fault_fmu, tmp_path, parameter, line):
+def test_a_parameter_the_fault_fmu_refuses(fault_fmu, tmp_path, parameter, line, capsys):
     name, value = parameter.split(" = ")
     scenario = write_fault_scenario(tmp_path / "s.toml", fault_fmu, {name: float(value)})
-    result = lvca("fmu", "validate", fault_fmu, "--scenario", scenario, "--robot", "robot1")
+    result = lvca_here(capsys, "fmu", "validate", fault_fmu, "--scenario", scenario, "--robot", "robot1")
     assert result.returncode == 1 and line in result.stdout, result.stdout
     # robot2 of the same scenario has no fault
-    ok = lvca("fmu", "validate", fault_fmu, "--scenario", scenario, "--robot", "robot2")
+    ok = lvca_here(capsys, "fmu", "validate", fault_fmu, "--scenario", scenario, "--robot", "robot2")
     assert ok.returncode == 0, ok.stdout
 
 
-def test_nan_outputs_after_initialisation(fault_fmu, tmp_path):
+def test_nan_outputs_after_initialisation(fault_fmu, tmp_path, capsys):
     scenario = write_fault_scenario(tmp_path / "s.toml", fault_fmu, {"nan_at": 0.0}, robots=1)
-    result = lvca("fmu", "validate", fault_fmu, "--scenario", scenario)
+    result = lvca_here(capsys, "fmu", "validate", fault_fmu, "--scenario", scenario)
     assert result.returncode == 1
     assert "fmi2GetReal after initialisation at t = 0 s returned non-finite outputs" in result.stdout
 
@@ -127,12 +138,12 @@ def test_a_binary_that_crashes_when_loaded(unicycle, tmp_path):
 
 
 @pytest.mark.parametrize("content", [None, b"not a zip archive"])
-def test_info_on_a_file_that_is_no_fmu(tmp_path, content):
+def test_info_on_a_file_that_is_no_fmu(tmp_path, content, capsys):
     path = tmp_path / "plant.fmu"
     if content is not None:
         path.write_bytes(content)
     for command in ("info", "validate"):
-        result = lvca("fmu", command, path)
+        result = lvca_here(capsys, "fmu", command, path)
         assert result.returncode == 1, (command, result.stdout, result.stderr)
         text = result.stdout + result.stderr
         assert ("does not exist" if content is None else "is not a zip archive") in text

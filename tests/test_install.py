@@ -148,8 +148,16 @@ def test_regress_of_the_users_scenario_works_installed(installed, tmp_path):
 
 
 def test_lvca_run_fmu_dir_builds_and_reads_the_fmus_there(installed, tmp_path):
+    """--fmu-dir own: the FMUs missing there are built there. The folder starts with copies of the
+    FMUs the install's cache holds (test_lvca_run_with_no_argument_works_installed built them),
+    all but the Unicycle's, so that only those two are compiled again."""
     _, _, env = installed
+    cache = _expected_cache(Path(env["HOME"]), Path(env["XDG_CACHE_HOME"]))
+    if cache.is_dir():
+        shutil.copytree(cache, tmp_path / "own", ignore=shutil.ignore_patterns("Unicycle.fmu*"))
     proc = _python(env, tmp_path, "-m", "orchestrator.cli", "run", "--t-end", "1", "--quiet", "--fmu-dir", "own")
     assert proc.returncode == 0, proc.stderr
     assert f"building {tmp_path / 'own' / '2.0' / 'Unicycle.fmu'}" in proc.stderr
+    if cache.is_dir():  # the copies' stamps are read there: current, so not built again
+        assert "LVCA.fmu" not in proc.stderr, proc.stderr
     assert (tmp_path / "runs" / "paper_four_robots" / "summary.json").is_file()

@@ -6,8 +6,11 @@ runs in fmpy, ecospy (FMI 2.0 and 3.0) and libcosimpy (FMI 2.0; its libcosim
 has no FMI 3.0 loader)."""
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import shutil
+import subprocess
 import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -23,20 +26,58 @@ from fmpy.validation import validate_fmu
 import lvca
 from lvca import _kernel, haptic_force, lvca_filter
 from models import build
+from models.lvca_fmu import KERNEL_DIR
 
 FIELDS = ("x", "y", "theta", "v", "v_ref")
 OTHER_N = 3  #: a second number of robots, built into a temporary folder
 
 
 @pytest.fixture(scope="module")
-def fmus(tmp_path_factory) -> dict[tuple[int, int], Path]:
-    """``{(fmi_version, n_robots): FMU}`` for the default N (in fmus/) and OTHER_N (in a tmp dir)."""
+def fmu_folder(tmp_path_factory) -> tuple[Path, str]:
+    """``(folder, out)``: an FMU folder holding copies of the project's current FMUs (with their
+    build stamps, which name the bytes, not the folder) where `python -m models.build --lvca-robots
+    OTHER_N` (LVCA_FMU_DIR = folder) has built LVCA_<OTHER_N>.fmu, and what that printed. The
+    module's other builds (a crowd, another capacity) go into it too."""
     build.ensure_built(quiet=True)
-    out = tmp_path_factory.mktemp("lvca_fmus")
+    folder = tmp_path_factory.mktemp("lvca_fmus")
+    for target in build.targets():
+        copy = folder / target.fmu.relative_to(build.output_dir())
+        copy.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(target.fmu, copy)
+        shutil.copyfile(target.stamp, copy.with_name(copy.name + ".sha256"))
+    out = io.StringIO()
+    with pytest.MonkeyPatch.context() as patch, contextlib.redirect_stdout(out):
+        patch.setenv("LVCA_FMU_DIR", str(folder))
+        assert build.main(["--lvca-robots", str(OTHER_N)]) == 0
+    return folder, out.getvalue().replace(str(folder) + "/", "")
+
+
+@pytest.fixture(scope="module")
+def fmus(fmu_folder) -> dict[tuple[int, int], Path]:
+    """``{(fmi_version, n_robots): FMU}`` for the default N (in fmus/) and OTHER_N (in a tmp dir)."""
+    folder, _ = fmu_folder
     result = {(v, build.LVCA_DEFAULT_ROBOTS): build.lvca_fmu_path(v) for v in build.FMI_VERSIONS}
-    for target in build.lvca_targets(OTHER_N, out):
-        result[(target.fmi_version, OTHER_N)] = build.build_target(target)
+    for v in build.FMI_VERSIONS:
+        result[(v, OTHER_N)] = build.lvca_fmu_path(v, OTHER_N, out_dir=folder)
+        assert result[(v, OTHER_N)].is_file()
     return result
+
+
+@pytest.fixture(scope="module")
+def lvca_fmu(fmu_folder):
+    """``lvca_fmu(n, circles=..., segments=...)``: the FMI 2.0 LVCA FMU for n robots and that
+    obstacle capacity, built once per module (a crowd's build takes long: its description lists
+    every output's dependence on every robot)."""
+    folder, _ = fmu_folder
+    built: dict[tuple[int, int, int], Path] = {}
+
+    def get(n: int, circles: int = build.LVCA_DEFAULT_CIRCLES, segments: int = build.LVCA_DEFAULT_SEGMENTS) -> Path:
+        if (n, circles, segments) not in built:
+            target = next(t for t in build.lvca_targets(n, folder, circles=circles, segments=segments)
+                          if t.fmi_version == 2)
+            built[(n, circles, segments)] = build.build_target(target)
+        return built[(n, circles, segments)]
+    return get
 
 
 class Filter:
@@ -300,15 +341,17 @@ def test_fmpy_rebuilds_the_fmu_from_its_sources(fmus, fmi_version, tmp_path):
         f.free()
 
 
-def test_lvca_robots_option_builds_another_n(tmp_path, monkeypatch, capsys):
-    monkeypatch.setenv("LVCA_FMU_DIR", str(tmp_path))
-    assert build.main(["--lvca-robots", "2"]) == 0
-    out = capsys.readouterr().out
-    assert "built 2.0/LVCA_2.fmu" in out.replace(str(tmp_path) + "/", "")
-    assert "built 3.0/LVCA.fmu" in out.replace(str(tmp_path) + "/", "")
-    names = [v.name for v in read_model_description(str(tmp_path / "3.0" / "LVCA_2.fmu")).modelVariables]
-    assert "robot2.force" in names and "robot3.x" not in names
-    assert build.main(["--lvca-robots", "2"]) == 0  # incremental: nothing rebuilt
+def test_lvca_robots_option_builds_another_n(fmu_folder, monkeypatch, capsys):
+    """`python -m models.build --lvca-robots N` (run by the fmu_folder fixture, on a folder
+    whose other FMUs are current) builds LVCA_<N>.fmu in both versions besides LVCA.fmu."""
+    folder, out = fmu_folder
+    for version in build.FMI_VERSIONS:
+        assert f"built {version}.0/LVCA_{OTHER_N}.fmu" in out
+        assert f"{version}.0/LVCA.fmu is up to date" in out  # the default one is still a target
+    names = [v.name for v in read_model_description(str(folder / "3.0" / f"LVCA_{OTHER_N}.fmu")).modelVariables]
+    assert f"robot{OTHER_N}.force" in names and f"robot{OTHER_N + 1}.x" not in names
+    monkeypatch.setenv("LVCA_FMU_DIR", str(folder))
+    assert build.main(["--lvca-robots", str(OTHER_N)]) == 0  # incremental: nothing rebuilt
     assert "built" not in capsys.readouterr().out
     assert build.main(["--lvca-robots", "0"]) == 2
     assert build.main(["--lvca-robots", "2", "--lvca-segments", "-1"]) == 2
@@ -400,12 +443,27 @@ def test_libcosimpy_has_no_fmi3_loader(fmus):
     assert "Unsupported FMI version" in get_last_error_message()
 
 
-@pytest.mark.parametrize("n", [60, 400])
-def test_a_crowd_fmu_uses_the_grid_and_gives_the_kernels_bits(tmp_path, n):
+def stack_scratch_bytes(n: int, tmp_path: Path) -> int:
+    """What models/LVCA/model.c needs for n robots on the stack: the larger of the kernels'
+    LVCA_WORKSPACE_BYTES(n) and LVCA_SAFE_SCRATCH_BYTES(n), from their headers (compiled)."""
+    program = tmp_path / "bytes.c"
+    program.write_text('#include <stdio.h>\n#include "lvca_safe.h"\nint main(void) {\n'
+                       f'    long p = LVCA_WORKSPACE_BYTES({n}L), s = LVCA_SAFE_SCRATCH_BYTES({n}L);\n'
+                       '    printf("%ld\\n", p > s ? p : s);\n    return 0;\n}\n')
+    subprocess.run(["cc", f"-I{KERNEL_DIR}", str(program), "-o", str(tmp_path / "bytes")], check=True)
+    return int(subprocess.run([str(tmp_path / "bytes")], capture_output=True, text=True, check=True).stdout)
+
+
+#: a crowd past the stack's 64 KiB (model.c), the smallest of those that are quick to build
+ALLOCATING_CROWD = 250
+
+
+@pytest.mark.parametrize("n", [60, ALLOCATING_CROWD])
+def test_a_crowd_fmu_uses_the_grid_and_gives_the_kernels_bits(lvca_fmu, tmp_path, n):
     """Past 48 robots the kernel searches a grid: on the stack workspace of
-    lvca_workspace_init (n = 60) and on one it allocates (n = 400, over 64 KiB)."""
-    target = next(t for t in build.lvca_targets(n, tmp_path) if t.fmi_version == 2)
-    f = Filter(build.build_target(target))
+    lvca_workspace_init (n = 60) and on one it allocates (n = 250, over 64 KiB)."""
+    assert (stack_scratch_bytes(n, tmp_path) > 65536) == (n == ALLOCATING_CROWD)
+    f = Filter(lvca_fmu(n))
     try:
         rng = np.random.default_rng(n)
         for _ in range(3):
@@ -522,12 +580,11 @@ def test_safe_variant_state_advances_at_each_do_step(fmus, fmi_version):
         f.free()
 
 
-def test_safe_variant_crowd_fmu_scans(tmp_path):
+def test_safe_variant_crowd_fmu_scans(lvca_fmu):
     """60 robots: the safe pass scans the neighbours column by column, on the stack scratch."""
     n = 60
-    target = next(t for t in build.lvca_targets(n, tmp_path) if t.fmi_version == 2)
     parameters, footprint, braking = safe_setup(n, seed=4)
-    f = Filter(build.build_target(target), parameters)
+    f = Filter(lvca_fmu(n), parameters)
     try:
         modes = stepped_run(f, n, 30, seed=5, footprint=footprint, braking=braking, spread=5.0)
     finally:
@@ -557,11 +614,9 @@ def random_obstacles(rng, circles: int, segments: int, polygon: bool) -> lvca.Ob
 
 
 @pytest.fixture(scope="module")
-def capacity_fmu(tmp_path_factory) -> Path:
+def capacity_fmu(lvca_fmu) -> Path:
     """An FMI 2.0 LVCA FMU for OTHER_N robots with another obstacle capacity: 1 circle, 12 segments."""
-    out = tmp_path_factory.mktemp("lvca_capacity")
-    target = next(t for t in build.lvca_targets(OTHER_N, out, circles=1, segments=12) if t.fmi_version == 2)
-    return build.build_target(target)
+    return lvca_fmu(OTHER_N, circles=1, segments=12)
 
 
 @pytest.mark.parametrize("fmi_version", [2, 3])

@@ -2,6 +2,8 @@
 from its own sources with fmpy, and the reference result models/Unicycle/Unicycle_out.csv."""
 from __future__ import annotations
 
+import contextlib
+import io
 import shutil
 import sys
 from pathlib import Path
@@ -88,11 +90,29 @@ def test_every_model_folder_is_discovered():
         (m, v) for m in build.model_names() for v in build.FMI_VERSIONS}
 
 
-def test_build_is_incremental_and_pinned(tmp_path, capsys, monkeypatch):
-    built = build.build_all(out_dir=tmp_path)
-    every = [tmp_path / f"{v}.0" / f"{m}.fmu" for m in build.model_names() for v in build.FMI_VERSIONS]
+@pytest.fixture(scope="module")
+def first_build(tmp_path_factory):
+    """``(folder, built, out)``: build_all into an empty folder, what it returned and printed; done
+    once for the tests that start from a first build (each works on a copy of the folder)."""
+    folder = tmp_path_factory.mktemp("first_build")
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        built = build.build_all(out_dir=folder)
+    return folder, built, out.getvalue()
+
+
+def copy_of(folder: Path, dest: Path) -> Path:
+    """A copy of a build folder (the FMUs, their stamps, the lock file)."""
+    return Path(shutil.copytree(folder, dest))
+
+
+def test_build_is_incremental_and_pinned(first_build, tmp_path, capsys, monkeypatch):
+    folder, built, out = first_build
+    every = [folder / f"{v}.0" / f"{m}.fmu" for m in build.model_names() for v in build.FMI_VERSIONS]
     assert built == every
-    assert "built 2.0/Unicycle.fmu" in capsys.readouterr().out.replace(str(tmp_path) + "/", "")
+    assert "built 2.0/Unicycle.fmu" in out.replace(str(folder) + "/", "")
+    tmp_path = copy_of(folder, tmp_path / "out")  # the stamps name the bytes, not the folder
+    every = [tmp_path / f"{v}.0" / f"{m}.fmu" for m in build.model_names() for v in build.FMI_VERSIONS]
 
     assert build.build_all(out_dir=tmp_path) == []
     assert capsys.readouterr().out.count("is up to date") == len(every)
@@ -101,9 +121,14 @@ def test_build_is_incremental_and_pinned(tmp_path, capsys, monkeypatch):
     assert build.main(["--out", str(tmp_path)]) == 0
     assert capsys.readouterr().out.count("is up to date") == len(every)
 
-    # the builds are reproducible: same sources, same bytes
+    # the builds are reproducible: same sources, same bytes (forced: the Unicycle's targets only,
+    # the cheapest to compile; force applies to each target alike)
     first = (tmp_path / "2.0" / "Unicycle.fmu").read_bytes()
-    assert build.build_all(force=True, quiet=True, out_dir=tmp_path) != []
+    all_targets = build.targets
+    with monkeypatch.context() as patch:
+        patch.setattr(build, "targets", lambda out_dir=None: [t for t in all_targets(out_dir) if t.model == "Unicycle"])
+        unicycles = [p for p in every if p.stem == "Unicycle"]
+        assert build.build_all(force=True, quiet=True, out_dir=tmp_path) == unicycles
     assert (tmp_path / "2.0" / "Unicycle.fmu").read_bytes() == first
     assert capsys.readouterr().out == ""
 
@@ -119,10 +144,16 @@ def test_build_is_incremental_and_pinned(tmp_path, capsys, monkeypatch):
     assert {build.staleness(t) for t in build.targets(tmp_path)} == {"sources changed"}
 
 
-def test_ensure_built_says_what_it_builds(tmp_path, capsys):
+def test_ensure_built_says_what_it_builds(first_build, tmp_path, capsys):
+    """ensure_built on a folder where the Unicycle's FMUs are missing (the rest current: a copy
+    of a first build) builds them and says so; then it is silent."""
+    tmp_path = copy_of(first_build[0], tmp_path / "out")
+    for version in build.FMI_VERSIONS:
+        (tmp_path / f"{version}.0" / "Unicycle.fmu").unlink()
     build.ensure_built(out_dir=tmp_path)
     err = capsys.readouterr().err
     assert "building" in err and "2.0/Unicycle.fmu from models/Unicycle (first use) ..." in err
+    assert "LVCA" not in err and "KinematicLag" not in err  # the current ones are left alone
     assert (tmp_path / "3.0" / "Unicycle.fmu").is_file()
     build.ensure_built(out_dir=tmp_path)
     assert capsys.readouterr().err == ""

@@ -22,6 +22,7 @@ from models import build
 from orchestrator.cli import main
 from orchestrator.run import read_signals
 from orchestrator.ssp import PARAMETER_SET, ExportError, export_ssp
+from tests._build_memo import memoize_build_target
 from tests._foreign_fmus import SKID_PORTS, skidbot
 
 HEAD_ON = Path(__file__).resolve().parent.parent / "scenarios" / "scripted_head_on.toml"
@@ -29,6 +30,14 @@ T_END = 8.0  # s: the pair meets and LVCA cuts both commands from about 2.5 s on
 PLANT = ("x", "y", "theta", "v")
 SSD = "{http://ssp-standard.org/SSP1/SystemStructureDescription}"
 SSV = "{http://ssp-standard.org/SSP1/SystemStructureParameterValues}"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def one_compile_per_fmu(build_memo_dir):
+    """Each export compiles its LVCA FMU and command table anew; the same ones are compiled once
+    per session here (tests/_build_memo.py: the builds are reproducible, so nothing else changes)."""
+    with pytest.MonkeyPatch.context() as patch:
+        yield memoize_build_target(patch, build_memo_dir)
 
 
 def head_on(tmp: Path, plant_version: int) -> Path:
@@ -449,8 +458,10 @@ def test_the_package_carries_obstacles_and_walls_or_leaves_them_out_loudly(tmp_p
 
 
 #: The shipped obstacle scenarios, cut to where LVCA has cut for the obstacles (s), at h = 2^-7 s
-#: (exact in libcosim's nanosecond clock too); corridor_pillar gets a start delay (v_ref = 0 at t = 0)
-OBSTACLE_SCENARIOS = {"corridor_pillar": 10.0, "room_walls": 10.0}
+#: (exact in libcosim's nanosecond clock too); corridor_pillar gets a start delay (v_ref = 0 at t = 0).
+#: The package without its obstacles is off by 0.20 m at 10 s in corridor_pillar, and by 0.43 m
+#: at 6 s in room_walls (8 robots, the costliest to run)
+OBSTACLE_SCENARIOS = {"corridor_pillar": 10.0, "room_walls": 6.0}
 H_EXACT = 0.0078125
 
 

@@ -18,7 +18,7 @@ from models import build
 from orchestrator.cli import main
 from orchestrator.run import read_signals
 from orchestrator.ssp import PARAMETER_SET
-from test_ssp import HEAD_ON, SSD, SSV, assert_plants_equal, ecospy_run
+from test_ssp import HEAD_ON, SSD, SSV, assert_plants_equal, ecospy_run, one_compile_per_fmu  # noqa: F401 (a fixture)
 
 H, T_END = 0.01, 20.0
 #: braking models that make the last-resort bound act before the paper's cut: long stops
