@@ -204,9 +204,10 @@ def test_anti_windup_is_applied():
     assert np.abs(actual - wound_up)[:, :5].max() > 100 * SATURATED_STATE_TOL
 
 
-@pytest.mark.parametrize("term", ["centripetal", "coriolis"])
-def test_offset_centre_of_mass_terms(term):
-    """m.d.omega^2 (centripetal) and m.d.v.omega (coriolis): both change the run."""
+@pytest.fixture(scope="module")
+def offset_run():
+    """``(run, actual)``: a run that turns at speed, the FMU's outputs for it, checked against the
+    full physics' reference (solve_ivp) once for the tests of both terms."""
     # ramps (0.2 s stairs) up to 0.3 m/s and 0.3 rad/s, then the turn reverses: the
     # wheels never saturate, so the 1e-6 tolerance applies at the paper's parameters
     a, n = 0.3, 20
@@ -217,6 +218,13 @@ def test_offset_centre_of_mass_terms(term):
     assert largest_command < DEFAULTS["tau_max"]
     actual = run_fmu(2, run)
     assert_close(actual, expected, UNSATURATED_TOL, UNSATURATED_TOL)
+    return run, actual
+
+
+@pytest.mark.parametrize("term", ["centripetal", "coriolis"])
+def test_offset_centre_of_mass_terms(offset_run, term):
+    """m.d.omega^2 (centripetal) and m.d.v.omega (coriolis): both change the run."""
+    run, actual = offset_run
     without, _ = reference(run, physics=Physics(**{term: False}))
     assert np.abs(actual - without)[:, :5].max() > 100 * UNSATURATED_TOL
 
