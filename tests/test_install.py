@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import importlib.util
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -140,6 +141,10 @@ def test_regress_of_the_users_scenario_works_installed(installed, tmp_path):
     assert proc.returncode == 2 and "tests/references/ of a source checkout" in proc.stderr
     assert _python(env, tmp_path, "-m", "orchestrator.cli", "new", "corners", "--robots", "2",
                    "-o", "mine.toml").returncode == 0
+    mine = (tmp_path / "mine.toml").read_text()
+    shorter, count = re.subn(r"^t_end = [0-9.]+", "t_end = 10.0", mine, flags=re.MULTILINE)
+    assert count == 1, mine  # regress runs it twice: 10 s of it do (what is tested is regress, installed)
+    (tmp_path / "mine.toml").write_text(shorter)
     made = _python(env, tmp_path, "-m", "orchestrator.cli", "regress", "mine.toml", "--update")
     assert made.returncode == 0, made.stdout + made.stderr
     assert (tmp_path / "references" / "mine" / "signals.csv").is_file()

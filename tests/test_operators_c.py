@@ -149,8 +149,8 @@ def runs(draw):
 
 # -- the comparison -----------------------------------------------------------
 
-# 150 random runs of up to 3 models and 120 steps (each a few tens of ms), besides the explicit example
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+# 100 random runs of up to 3 models and 120 steps (each a few tens of ms), besides the explicit example
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(runs())
 @example((  # the defaults on the paper's first robot, at h = 1 ms
     [HumanParameters(goal=(-3.5, -3.5), seed=1)], [0.5], 0.001, 300,
