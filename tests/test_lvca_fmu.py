@@ -7,6 +7,7 @@ has no FMI 3.0 loader)."""
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import math
 import shutil
@@ -25,6 +26,7 @@ from fmpy.validation import validate_fmu
 
 import lvca
 from lvca import _kernel, haptic_force, lvca_filter
+import models.lvca_fmu
 from models import build
 from models.lvca_fmu import KERNEL_DIR
 
@@ -73,9 +75,15 @@ def lvca_fmu(fmu_folder):
 
     def get(n: int, circles: int = build.LVCA_DEFAULT_CIRCLES, segments: int = build.LVCA_DEFAULT_SEGMENTS) -> Path:
         if (n, circles, segments) not in built:
-            target = next(t for t in build.lvca_targets(n, folder, circles=circles, segments=segments)
-                          if t.fmi_version == 2)
-            built[(n, circles, segments)] = build.build_target(target)
+            with pytest.MonkeyPatch.context() as patch:
+                # a build generates each description twice (the model folder, then check_model's
+                # comparison with it); the generator is a pure function, so once is the same text
+                patch.setattr(models.lvca_fmu, "lvca_description",
+                              functools.lru_cache(maxsize=None)(models.lvca_fmu.lvca_description))
+                target = next(t for t in build.lvca_targets(n, folder, circles=circles, segments=segments)
+                              if t.fmi_version == 2)
+                built[(n, circles, segments)] = build.build_target(target)
+                assert models.lvca_fmu.lvca_description.cache_info().hits == len(build.FMI_VERSIONS)
         return built[(n, circles, segments)]
     return get
 
