@@ -32,8 +32,11 @@ def test_roslibpy_drives_a_robot_and_hears_its_odometry_and_force(live):
     board, url, server = live
     host, port = server.address
     ros = roslibpy.Ros(host, port, transport="asyncio")  # no token in the URL: it authenticates
-    ros.authenticate(server.token, "127.0.0.1", host, "", 0, "user", 0)  # the auth op, before any other
     ros.run()
+    # the auth op, before any other: sent once connected, in this thread. roslibpy's own
+    # authenticate() sends it from a "ready" handler that may run after the subscriptions below.
+    ros.send_on_ready(roslibpy.Message({"op": "auth", "mac": server.token, "client": "127.0.0.1", "dest": host,
+                                        "rand": "", "t": 0, "level": "user", "end": 0}))
     try:
         odom, odom2, force, cmd_seen = [], [], [], []
         lock = threading.Lock()
