@@ -51,8 +51,13 @@ class LVCABlock(Unit):
         self._data = bus.data
         self._inputs = (self._pos, self._theta, self._v, self._v_ref, self.radius, self.v_max, self.tau)
         if self.variant == "safe":
-            self.state = lvca.HoldState(bus.data.shape[0])
-            self._inputs += (h, self.footprint, self.braking, self.state, self.obstacles)
+            n = bus.data.shape[0]
+            self.state = lvca.HoldState(n)
+            # checked once here, as (n,) float64 arrays: lvca_filter_safe then takes its fast path
+            braking = lvca.Braking(*self.braking.arrays(n))
+            full = lambda a: np.ascontiguousarray(np.broadcast_to(np.asarray(a, dtype=float), (n,)))  # noqa: E731
+            self._inputs = (self._pos, self._theta, self._v, self._v_ref, full(self.radius), full(self.v_max),
+                            self.tau, h, full(self.footprint), braking, self.state, self.obstacles)
             self._filter = lvca.lvca_filter_safe
         else:
             self._filter = lvca.lvca_filter
