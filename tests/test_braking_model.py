@@ -304,6 +304,17 @@ def test_load_braking_reads_each_robot_and_names_what_is_missing(tmp_path, lag_m
         load_braking(bad, ["a"])
 
 
+def test_the_braking_cache_lives_in_the_per_user_cache_of_lvca_cosim(tmp_path, monkeypatch):
+    """One cache folder for the project (FMUs, compiled loop, braking), so a user clears one folder."""
+    from models.paths import user_cache_dir
+
+    monkeypatch.delenv("LVCA_CACHE_DIR", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    assert startup.cache_dir() == user_cache_dir() / "braking"
+    monkeypatch.setenv("LVCA_CACHE_DIR", str(tmp_path / "own"))
+    assert startup.cache_dir() == tmp_path / "own"
+
+
 def test_auto_braking_caches_by_plant(tmp_path, monkeypatch):
     from orchestrator import load_scenario
 

@@ -26,7 +26,7 @@ The two entry points of the filter's run set-up:
     start-up with a short grid (:data:`AUTO_SPEEDS` speeds), cached by (FMU sha256,
     parameters other than the start pose, ports, h, v_max, omega_max, delays, site): in
     memory per process and on disk, one JSON per key, under ``$LVCA_CACHE_DIR`` or else
-    ``$XDG_CACHE_HOME/lvca/braking`` (default ``~/.cache/lvca/braking``), written atomically.
+    ``braking/`` in the per-user cache (``~/.cache/lvca-cosim/braking`` on Linux), written atomically.
 
 What is measured, per plant case, forward and in reverse (:func:`measure_braking`):
 

@@ -75,11 +75,13 @@ def fmu_sha256(fmu) -> str:
 
 
 def cache_dir() -> Path:
-    """``$LVCA_CACHE_DIR``, else ``$XDG_CACHE_HOME/lvca/braking``, else ``~/.cache/lvca/braking``."""
+    """``$LVCA_CACHE_DIR``, else ``braking/`` in the per-user cache of lvca-cosim
+    (:func:`models.paths.user_cache_dir`, beside the FMUs and the compiled loop)."""
     if os.environ.get("LVCA_CACHE_DIR"):
         return Path(os.environ["LVCA_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "lvca" / "braking"
+    from models.paths import user_cache_dir
+
+    return user_cache_dir() / "braking"
 
 
 def _omega_limit(scenario, robot) -> float:
