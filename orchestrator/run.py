@@ -48,7 +48,7 @@ from .output import Recorder, RunFolder, read_signals, status_of
 from .output.folder import BYTES_PER_VALUE, run_file
 from .output.recorder import FLUSH_EVERY
 from .scenario import Scenario, toml_value
-from .scenario.keys import TOP_KEYS
+from .scenario.keys import FILTER_KEYS, TOP_KEYS
 from .scenario.world import world_toml
 from .summary import SummaryBuilder, finish, header
 from .haptics.block import haptic_units
@@ -313,9 +313,15 @@ def replay_toml(scenario: Scenario, folder: Path | None = None) -> str:
     # site only when it is not the default, so that old replays stay byte-identical
     braking = scenario.filter.braking  # "auto", or the analysis.json it read
     braking = braking if isinstance(braking, str) else portable_path(braking, folder)
+    # ORCA's neighbour rule only when set (its default follows the robots, as here), "all" for no limit
+    f = scenario.filter
+    orca = ("orca_neighbor_dist", "orca_max_neighbors")
     lines += ["", "[filter]"] + [f"{k} = {toml_value(braking if k == 'braking' else v)}"
-                                 for k, v in asdict(scenario.filter).items()
-                                 if (k != "site" or v != "robot") and k != "braking_model"]
+                                 for k, v in asdict(f).items()
+                                 if (k != "site" or v != "robot") and k != "braking_model" and k not in orca]
+    if f.orca_neighbor_dist is not None or f.orca_max_neighbors != FILTER_KEYS["orca_max_neighbors"].default:
+        lines += [f"{k} = {toml_value('all' if v is None or v == float('inf') else v)}"
+                  for k, v in zip(orca, (f.orca_neighbor_dist, f.orca_max_neighbors)) if v is not None or k != orca[0]]
     for r in scenario.robots:
         lines += ["", "[[robots]]", f"name = {toml_value(r.name)}",
                   f"fmu = {toml_value(portable_path(r.plant.fmu, folder))}",

@@ -94,27 +94,44 @@ static const double *obstacle_rows(PyObject *o, int width, int *rows)
 }
 
 PyDoc_STRVAR(solve_doc,
-"solve(positions, velocities, preferred, radius, v_max, tau, time_step[, circles, segments])\n"
+"solve(positions, velocities, preferred, radius, v_max, tau, time_step[, circles, segments\n"
+"      [, neighbor_dist, max_neighbors]])\n"
 "    -> (new_velocities, fallback, violation, offsets, points, directions,\n"
 "        neighbours) or None\n\n"
 "orca_solve on the fast kind of input (see the module docstring); None for\n"
 "any other kind, or a bad value. new_velocities (n, 2) m/s, fallback (n,)\n"
 "bool, violation (n,) m/s, offsets (n + 1,) int64: agent i's half-planes\n"
 "are rows offsets[i]:offsets[i + 1] of points (m, 2), directions (m, 2)\n"
-"and neighbours (m,) int64 (-1 - k for obstacle k).");
+"and neighbours (m,) int64 (-1 - k for obstacle k). circles and segments may\n"
+"be None (no obstacles); neighbor_dist (m, >= 0, inf) and max_neighbors (an\n"
+"int, -1: no limit) select the neighbour rule (orca.h), all neighbours by\n"
+"default.");
 
 static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
 {
     (void)self;
-    if (nargs != 7 && nargs != 9) {
-        PyErr_SetString(PyExc_TypeError, "solve() takes 7 or 9 arguments");
+    if (nargs != 7 && nargs != 9 && nargs != 11) {
+        PyErr_SetString(PyExc_TypeError, "solve() takes 7, 9 or 11 arguments");
         return NULL;
     }
     int n_circles = 0, n_segments = 0;
     const double *circles = NULL, *segments = NULL;
-    if (nargs == 9 && (!(circles = obstacle_rows(args[7], 3, &n_circles))
-                       || !(segments = obstacle_rows(args[8], 4, &n_segments))))
+    if (nargs >= 9 && !(args[7] == Py_None && args[8] == Py_None)
+        && (!(circles = obstacle_rows(args[7], 3, &n_circles))
+            || !(segments = obstacle_rows(args[8], 4, &n_segments))))
         Py_RETURN_NONE;
+    double neighbor_dist = INFINITY;
+    int max_neighbors = -1;
+    if (nargs == 11) {
+        int overflow = 0;
+        long k = PyLong_CheckExact(args[10]) ? PyLong_AsLongAndOverflow(args[10], &overflow) : -2;
+        if (k == -1 && PyErr_Occurred())
+            PyErr_Clear(), k = -2;
+        if (!number(args[9], &neighbor_dist) || !(neighbor_dist >= 0.0) || overflow || k < -1
+            || k > INT_MAX)
+            Py_RETURN_NONE;
+        max_neighbors = (int)k;
+    }
     PyArrayObject *xy[3];
     for (int k = 0; k < 3; k++)
         if (!(xy[k] = f64(args[k], 2)) || PyArray_DIM(xy[k], 1) != 2
@@ -154,7 +171,8 @@ static PyObject *solve(PyObject *self, PyObject *const *args, Py_ssize_t nargs)
     PyObject *points = NULL, *directions = NULL, *neighbours = NULL;
     if (!new_v || !fallback || !violation || !offsets)
         goto fail;
-    int rc = orca_solve((int)n, pos, vel, pref, radius, v_max, tau, time_step, n_circles, circles,
+    int rc = orca_solve((int)n, pos, vel, pref, radius, v_max, tau, time_step, neighbor_dist,
+                        max_neighbors, n_circles, circles,
                         n_segments, segments,
                         (double *)PyArray_DATA((PyArrayObject *)new_v),
                         (uint8_t *)PyArray_DATA((PyArrayObject *)fallback),

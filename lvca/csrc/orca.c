@@ -28,7 +28,8 @@ struct orca_workspace {
     candidate *cand, *cand_tmp;
     double *bisector_points, *bisector_directions;
     double *speed, *reach;
-    int *big, *cell_start, *cell_items;
+    int *big, *big_list, *cell_start, *cell_items;
+    int n_big; /* how many agents big_list holds */
     int64_t *cell_cx, *cell_cy;
     int n_cap, cells_cap;
     size_t bisector_cap; /* lines the bisector scratch holds */
@@ -54,6 +55,7 @@ void orca_workspace_free(orca_workspace *ws)
     free(ws->speed);
     free(ws->reach);
     free(ws->big);
+    free(ws->big_list);
     free(ws->cell_start);
     free(ws->cell_items);
     free(ws->cell_cx);
@@ -97,6 +99,7 @@ static int reserve_agents(orca_workspace *ws, int n)
         || !grow((void **)&ws->speed, m, sizeof(double))
         || !grow((void **)&ws->reach, m, sizeof(double))
         || !grow((void **)&ws->big, m, sizeof(int))
+        || !grow((void **)&ws->big_list, m, sizeof(int))
         || !grow((void **)&ws->cell_items, m, sizeof(int))
         || !grow((void **)&ws->cell_cx, m, sizeof(int64_t))
         || !grow((void **)&ws->cell_cy, m, sizeof(int64_t)))
@@ -532,8 +535,20 @@ static int relevant(const double *positions, const double *radius, const double 
     return !(gap_speed > needed);
 }
 
+/* Whether j is a neighbour of i under RVO2's rule (rvo2_neighbours): its
+ * squared distance, written out as RVO2's absSq(p_i - p_j), strictly below
+ * neighbor_dist^2 (range_sq). Stores that squared distance. */
+static int within_range(const double *positions, double range_sq, int i, int j, double *dist_sq)
+{
+    double dx = positions[2 * i] - positions[2 * j];
+    double dy = positions[2 * i + 1] - positions[2 * j + 1];
+    double d2 = dx * dx + dy * dy;
+    *dist_sq = d2;
+    return d2 < range_sq;
+}
+
 /* Nearest first, ties by index: the reference's stable argsort of the
- * distances over increasing indices. */
+ * distances (or squared distances, under RVO2's rule) over increasing indices. */
 static int before(candidate x, candidate y)
 {
     return x.dist < y.dist || (x.dist == y.dist && x.j < y.j);
@@ -601,19 +616,22 @@ static uint32_t bucket_of(int64_t cx, int64_t cy, uint32_t mask)
 }
 
 /* A pair (i, j) can only be a neighbour when |p_j - p_i| <= reach_i +
- * reach_j, with reach_k = r_k + tau (3 |v_k| + 2 v_max_k): the reference's
- * rule keeps it only if (|p| - r_i - r_j) / tau <= 3 |v_i| + |v_j| + 2 v_max_i.
+ * reach_j, with reach_k = r_k + tau (3 |v_k| + 2 v_max_k) for all neighbours:
+ * the reference's rule keeps it only if (|p| - r_i - r_j) / tau <= 3 |v_i| +
+ * |v_j| + 2 v_max_i; and reach_k = neighbor_dist / 2 under RVO2's rule.
  * Agents of exceptional reach ("big", > 2x the 90th percentile) are not in
  * the grid: they are paired with everyone. Returns 0 when out of memory. */
 static int build_grid(orca_workspace *ws, int n, const double *positions, const double *radius,
-                      const double *v_max, double tau, grid *g)
+                      const double *v_max, double tau, double neighbor_dist, int every_pair, grid *g)
 {
     g->on = 0;
-    if (n < GRID_MIN_AGENTS || isinf(tau))
+    if (n < GRID_MIN_AGENTS || (every_pair ? isinf(tau) : isinf(neighbor_dist)))
         return 1;
     double *reach = ws->reach;
     for (int k = 0; k < n; k++) {
-        reach[k] = radius[k] + tau * (3.0 * ws->speed[k] + 2.0 * v_max[k]);
+        /* RVO2's rule: j is a neighbour of i only within neighbor_dist of it */
+        reach[k] = every_pair ? radius[k] + tau * (3.0 * ws->speed[k] + 2.0 * v_max[k])
+                              : 0.5 * neighbor_dist;
         if (!isfinite(reach[k]))
             return 1;
     }
@@ -623,13 +641,16 @@ static int build_grid(orca_workspace *ws, int n, const double *positions, const 
     qsort(sorted, (size_t)n, sizeof(double), compare_double);
     double cut = 2.0 * sorted[(int)(0.9 * (n - 1))];
     double x0 = INFINITY, y0 = INFINITY, small = 0.0, magnitude = 0.0;
+    ws->n_big = 0;
     for (int k = 0; k < n; k++) {
         double x = positions[2 * k], y = positions[2 * k + 1];
         if (fabs(x) + fabs(y) > magnitude)
             magnitude = fabs(x) + fabs(y);
         ws->big[k] = reach[k] > cut;
-        if (ws->big[k])
+        if (ws->big[k]) {
+            ws->big_list[ws->n_big++] = k;
             continue;
+        }
         if (reach[k] > small)
             small = reach[k];
         if (x < x0) x0 = x;
@@ -695,8 +716,10 @@ static int build_grid(orca_workspace *ws, int n, const double *positions, const 
  * big ones; returns the new count. */
 static int grid_neighbours(orca_workspace *ws, const grid *g, int n, int i, const double *positions,
                            const double *radius, const double *v_max, const double *speed,
-                           double tau, double inv_tau, candidate *cand, int count)
+                           double tau, double inv_tau, int every_pair, double range_sq,
+                           candidate *cand, int count)
 {
+    (void)n;
     double x = positions[2 * i], y = positions[2 * i + 1], dist;
     double search = (ws->reach[i] + g->small_reach) * (1.0 + 1e-9) + g->slack;
     double fx0 = floor((x - search - g->x0) / g->cell), fx1 = floor((x + search - g->x0) / g->cell);
@@ -712,16 +735,20 @@ static int grid_neighbours(orca_workspace *ws, const grid *g, int n, int i, cons
                 if (j == i || ws->cell_cx[s] != cx || ws->cell_cy[s] != cy)
                     continue;
                 ws->candidates++;
-                if (relevant(positions, radius, v_max, speed, tau, inv_tau, i, j, &dist))
+                if (every_pair ? relevant(positions, radius, v_max, speed, tau, inv_tau, i, j, &dist)
+                               : within_range(positions, range_sq, i, j, &dist))
                     cand[count++] = (candidate){dist, j};
             }
         }
-    for (int j = 0; j < n; j++)
-        if (ws->big[j] && j != i) {
+    for (int b = 0; b < ws->n_big; b++) {
+        int j = ws->big_list[b]; /* by increasing index, as the reference's order needs for ties */
+        if (j != i) {
             ws->candidates++;
-            if (relevant(positions, radius, v_max, speed, tau, inv_tau, i, j, &dist))
+            if (every_pair ? relevant(positions, radius, v_max, speed, tau, inv_tau, i, j, &dist)
+                           : within_range(positions, range_sq, i, j, &dist))
                 cand[count++] = (candidate){dist, j};
         }
+    }
     return count;
 }
 
@@ -729,7 +756,8 @@ static int grid_neighbours(orca_workspace *ws, const grid *g, int n, int i, cons
 
 int orca_solve(int n, const double *positions, const double *velocities,
                const double *preferred, const double *radius, const double *v_max,
-               double tau, double time_step, int n_circles, const double *circles,
+               double tau, double time_step, double neighbor_dist, int max_neighbors,
+               int n_circles, const double *circles,
                int n_segments, const double *segments, double *new_velocities,
                uint8_t *fallback, double *violation, int64_t *offsets, orca_workspace *ws)
 {
@@ -746,8 +774,11 @@ int orca_solve(int n, const double *positions, const double *velocities,
     double *speed = ws->speed;
     for (int k = 0; k < n; k++)
         speed[k] = hypot(velocities[2 * k], velocities[2 * k + 1]);
+    /* all neighbours (every pair that can bind), or RVO2's rule */
+    int every_pair = isinf(neighbor_dist) && max_neighbors < 0;
+    double range_sq = neighbor_dist * neighbor_dist;
     grid g;
-    if (!build_grid(ws, n, positions, radius, v_max, tau, &g))
+    if (!build_grid(ws, n, positions, radius, v_max, tau, neighbor_dist, every_pair, &g))
         return ORCA_ERR_NOMEM;
 
     for (int i = 0; i < n; i++) {
@@ -757,14 +788,18 @@ int orca_solve(int n, const double *positions, const double *velocities,
         double dist;
         if (!g.on || ws->big[i]) {
             for (int j = 0; j < n; j++)
-                if (j != i && relevant(positions, radius, v_max, speed, tau, inv_tau, i, j, &dist))
+                if (j != i && (every_pair ? relevant(positions, radius, v_max, speed, tau, inv_tau, i, j, &dist)
+                                          : within_range(positions, range_sq, i, j, &dist)))
                     cand[count++] = (candidate){dist, j};
             ws->candidates += n - 1;
         } else {
             count = grid_neighbours(ws, &g, n, i, positions, radius, v_max, speed, tau, inv_tau,
-                                    cand, 0);
+                                    every_pair, range_sq, cand, 0);
         }
         sort_candidates(cand, count, ws->cand_tmp);
+        /* RVO2 keeps the max_neighbors nearest */
+        if (!every_pair && max_neighbors >= 0 && count > max_neighbors)
+            count = max_neighbors;
 
         /* the obstacles' half-planes (obstacle_lines), then theirs */
         int64_t first = ws->planes;

@@ -58,10 +58,16 @@ void orca_workspace_free(orca_workspace *ws);
  * the caller checks them. No obstacles: n_circles = n_segments = 0 (the
  * pointers are then not read).
  *
- * Neighbours are found on a uniform grid; a pair (i, j) is skipped exactly
+ * The neighbour rule (lvca/orca/neighbours.py): with neighbor_dist INFINITY
+ * and max_neighbors < 0, all neighbours: a pair (i, j) is skipped exactly
  * when lvca.orca._ignorable_pairs says so, so the half-planes are those of
- * the all-pairs reference. Agent i's half-planes are ordered nearest first
- * (ties by index), after the obstacles' (circles, then segments, by index,
+ * the all-pairs reference, nearest first by hypot (ties by index).
+ * Otherwise RVO2's: agent i takes the agents j with (x_i - x_j)^2 +
+ * (y_i - y_j)^2 < neighbor_dist^2, the max_neighbors nearest of them (no
+ * limit when < 0), nearest first by that squared distance (ties by index).
+ * neighbor_dist >= 0 (m). Neighbours are found on a uniform grid (every
+ * pair when neighbor_dist is INFINITY under RVO2's rule). Agent i's
+ * half-planes come after the obstacles' (circles, then segments, by index,
  * skipped exactly when lvca.orca._ignorable_obstacles says so).
  *
  * Outputs: new_velocities (2 n), fallback[i] = 1 where the 3-D program
@@ -71,7 +77,8 @@ void orca_workspace_free(orca_workspace *ws);
  * Returns ORCA_OK or ORCA_ERR_NOMEM. */
 int orca_solve(int n, const double *positions, const double *velocities,
                const double *preferred, const double *radius, const double *v_max,
-               double tau, double time_step, int n_circles, const double *circles,
+               double tau, double time_step, double neighbor_dist, int max_neighbors,
+               int n_circles, const double *circles,
                int n_segments, const double *segments, double *new_velocities,
                uint8_t *fallback, double *violation, int64_t *offsets, orca_workspace *ws);
 

@@ -34,7 +34,8 @@ written out and hypot is libm's (np.hypot), so that both round alike.
 ``heading_tracking`` turns the holonomic velocity into (v, omega) for a unicycle.
 
 Everything is computed from one frozen snapshot; the package holds no state and knows
-nothing of FMI or the orchestrator. Its modules: ``halfplanes`` (agent pairs),
+nothing of FMI or the orchestrator. Its modules: ``neighbours`` (which agents an
+agent takes: all that can bind, or RVO2's rule), ``halfplanes`` (agent pairs),
 ``obstacles`` (static obstacles), ``lp`` (the linear programs), ``reference`` (the
 numpy reference), ``tracking`` (heading tracking), ``records``, ``checks`` and
 ``vectors``; ``orca_velocities`` (the C kernel's wrapper) is here.
@@ -46,6 +47,8 @@ check ``xy_array``, ``det``, ``wrap_angle`` and ``ZERO_SPEED``.
 """
 from __future__ import annotations
 
+import math
+
 from .. import _orca
 
 # The private names are re-exported for the tests (the kernel's constants, the pruning rules);
@@ -53,6 +56,7 @@ from .. import _orca
 # ruff: noqa: F401
 from .checks import _check_finite_rows, _checked, _per_robot, xy_array
 from .halfplanes import _ignorable_pairs, orca_half_planes
+from .neighbours import all_neighbours, neighbour_rule, rvo2_neighbours
 from .lp import _FEASIBILITY_SLACK, _PARALLEL, lp1_on_line, lp2_disc, lp3_min_violation, solve_lines
 from .obstacles import _ignorable_obstacles, _segment_foot, obstacle_arrays, obstacle_lines, segment_half_planes
 from .records import HalfPlanes, OrcaDiagnostics
@@ -74,6 +78,7 @@ __all__ = [
     "orca_half_planes",
     "orca_velocities",
     "orca_velocities_reference",
+    "rvo2_neighbours",
     "segment_half_planes",
     "solve_lines",
     "wrap_angle",
@@ -82,7 +87,7 @@ __all__ = [
 
 
 def orca_velocities(positions, velocities, preferred, radius, v_max, tau, time_step,
-                    obstacles=None):
+                    obstacles=None, neighbor_dist=math.inf, max_neighbors=None):
     """New velocities of n holonomic disc agents by ORCA, from one snapshot.
 
     Parameters
@@ -111,6 +116,15 @@ def orca_velocities(positions, velocities, preferred, radius, v_max, tau, time_s
         and full responsibility, truncated at the same ``tau``; the 3-D fallback
         never relaxes them. An agent already within reach must be out by the end
         of ``time_step``. None: no obstacles (the same result as before).
+    neighbor_dist : float
+        RVO2's ``neighborDist``, m, >= 0: agent i's neighbours are the agents j
+        with |p_i - p_j| < neighbor_dist (strictly, in squared distances as RVO2
+        computes them). inf (the default): no range limit.
+    max_neighbors : int or None
+        RVO2's ``maxNeighbors``, >= 0: at most that many neighbours, the nearest.
+        None (the default): no limit. With both defaults every pair that can
+        bind is a neighbour (all neighbours, as before); otherwise RVO2's rule
+        holds (``lvca/orca/neighbours.py``, ``docs/baselines.md``).
 
     Returns
     -------
@@ -126,23 +140,29 @@ def orca_velocities(positions, velocities, preferred, radius, v_max, tau, time_s
         (a ValueError)
         A non-finite input (naming the field and robot index), mismatched shapes
         (giving both), or a non-positive radius, tau or time step, or a negative
-        v_max; ``obstacles`` not an ``lvca.Obstacles``.
+        v_max; ``obstacles`` not an ``lvca.Obstacles``; a negative or nan
+        ``neighbor_dist``, a ``max_neighbors`` that is not an integer >= 0 or None.
 
     Notes
     -----
     This runs the C kernel (``lvca/csrc/orca.c``, the extension ``lvca._orca``),
     bit-identical to :func:`orca_velocities_reference`, which the tests compare it
-    with. All pairs are considered, except pairs whose half-plane provably contains
-    agent i's whole speed disc (see ``_ignorable_pairs``), which cannot change the
-    result. Each agent's half-planes are ordered nearest neighbour first (ties by
-    index), so relabelling the agents relabels the result. The feasible optimum is
+    with. With all neighbours, all pairs are considered, except pairs whose
+    half-plane provably contains agent i's whole speed disc (see
+    ``_ignorable_pairs``), which cannot change the result. Under RVO2's rule, the
+    neighbours are those of ``rvo2_neighbours``, none dropped. Each agent's
+    half-planes are ordered nearest neighbour first (ties by index), so
+    relabelling the agents relabels the result (up to the ties). The feasible optimum is
     unique; the fallback's minimum violation is unique, its velocity may not be.
     Obstacles whose half-plane provably contains the whole speed disc are
     skipped likewise (``_ignorable_obstacles``). When the obstacle half-planes
     alone leave nothing of the disc, the velocity minimises their largest
     violation and the agents' half-planes are not used (``fallback`` is True).
     """
+    rule = neighbour_rule(neighbor_dist, max_neighbors)
     extra = () if obstacles is None else obstacle_arrays(obstacles)
+    if not all_neighbours(*rule):
+        extra = (extra or (None, None)) + rule
     result = _solve(positions, velocities, preferred, radius, v_max, tau, time_step, *extra)
     if result is None:
         # Not the fast kind of input, or a bad value: convert and check here.

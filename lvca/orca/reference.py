@@ -9,21 +9,25 @@ import numpy as np
 from .checks import _checked
 from .halfplanes import _ignorable_pairs, orca_half_planes
 from .lp import solve_lines
+from .neighbours import all_neighbours, neighbour_rule, rvo2_neighbours
 from .obstacles import obstacle_arrays, obstacle_lines
 from .records import HalfPlanes, OrcaDiagnostics
 
 
 def orca_velocities_reference(positions, velocities, preferred, radius, v_max, tau, time_step,
-                              obstacles=None):
+                              obstacles=None, neighbor_dist=math.inf, max_neighbors=None):
     """``orca_velocities`` in numpy: the readable reference of the C kernel.
 
     Same parameters, results (bit for bit) and errors. Every pair's half-plane
     is computed (``orca_half_planes``), and every (agent, obstacle) pair's
     (``orca_half_planes`` with responsibility 1 for circles,
-    ``segment_half_planes``); the pairs of ``_ignorable_pairs`` and
-    ``_ignorable_obstacles`` are dropped; each agent runs ``solve_lines``. Used by
-    the tests, not at run time.
+    ``segment_half_planes``). With all neighbours (the default) the pairs of
+    ``_ignorable_pairs`` are dropped; under RVO2's rule each agent keeps those of
+    ``rvo2_neighbours``, in its order. The obstacles of ``_ignorable_obstacles`` are
+    dropped; each agent runs ``solve_lines``. Used by the tests, not at run time.
     """
+    neighbor_dist, max_neighbors = neighbour_rule(neighbor_dist, max_neighbors)
+    every_pair = all_neighbours(neighbor_dist, max_neighbors)
     circles, segments = obstacle_arrays(obstacles)
     pos, vel, pref, r, vmax, tau, time_step = _checked(
         positions, velocities, preferred, radius, v_max, tau, time_step)
@@ -55,8 +59,11 @@ def orca_velocities_reference(positions, velocities, preferred, radius, v_max, t
     planes = []
     for i in range(n):
         near = np.flatnonzero(obstacle_relevant[i])
-        neighbours = np.flatnonzero(relevant[i])
-        neighbours = neighbours[np.argsort(dist[i, neighbours], kind="stable")]
+        if every_pair:
+            neighbours = np.flatnonzero(relevant[i])
+            neighbours = neighbours[np.argsort(dist[i, neighbours], kind="stable")]
+        else:
+            neighbours = rvo2_neighbours(pos, i, neighbor_dist, max_neighbors)
         hp = HalfPlanes(np.concatenate((obstacle_points[i, near], points[i, neighbours])),
                         np.concatenate((obstacle_directions[i, near], directions[i, neighbours])),
                         np.concatenate((-1 - near, neighbours)))

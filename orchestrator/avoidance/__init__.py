@@ -25,7 +25,9 @@ def make_avoidance(scenario) -> Unit:
         return NHORCABlock(radius, v_max, f.tau, T=f.nh_T, epsilon=f.nh_epsilon, omega_max=f.omega_max,
                            **_obstacles(NHORCABlock, scenario))
     if f.method == "orca":
+        neighbor_dist, max_neighbors = f.orca_neighbours(radius, v_max)
         return ORCABlock(radius, v_max, f.tau, k_theta=f.k_theta, omega_max=f.omega_max,
+                         neighbor_dist=neighbor_dist, max_neighbors=max_neighbors,
                          **_obstacles(ORCABlock, scenario))
     enabled = f.method == "lvca"
     if not enabled:

@@ -26,12 +26,18 @@ class ORCABlock(Unit):
     ``obstacles`` (an ``lvca.Obstacles``, optional): static circles and segments,
     each one more half-plane with the obstacle taking none of the avoidance
     (``docs/baselines.md``).
+
+    ``neighbor_dist`` (m) and ``max_neighbors`` are RVO2's neighbour rule (each robot
+    takes the at most ``max_neighbors`` nearest robots nearer than ``neighbor_dist``);
+    the defaults (inf, None) take every robot that can bind, the exact mode. A
+    scenario's block gets ``filter.orca_neighbor_dist`` and ``filter.orca_max_neighbors``
+    (``make_avoidance``), 2 r + tau v_max and 10 by default.
     """
 
     name = "orca"
 
     def __init__(self, safety_radius, v_max, tau: float, k_theta: float = 2.0, omega_max: float = 1.0,
-                 obstacles=None):
+                 obstacles=None, neighbor_dist: float = float("inf"), max_neighbors: int | None = None):
         from lvca import Obstacles
         from lvca.errors import InputError
 
@@ -45,6 +51,11 @@ class ORCABlock(Unit):
         self.tau = float(tau)
         self.k_theta = float(k_theta)
         self.omega_max = float(omega_max)
+        from lvca.orca.neighbours import neighbour_rule
+
+        neighbour_rule(neighbor_dist, max_neighbors)  # an InputError naming the bad value, before the run
+        self.neighbor_dist = float(neighbor_dist)
+        self.max_neighbors = max_neighbors
 
     def start(self, bus: Bus, h: float, t0: float) -> None:
         from lvca.orca import orca_velocities  # only ORCA runs need it
@@ -60,7 +71,8 @@ class ORCABlock(Unit):
         pos = b.data[:, COLUMN["x"] : COLUMN["y"] + 1]
         preferred = v_ref[:, None] * heading
         v_o, _ = self._orca(pos, v[:, None] * heading, preferred, self.radius, self.v_max,
-                            self.tau, self.h, obstacles=self.obstacles)
+                            self.tau, self.h, obstacles=self.obstacles, neighbor_dist=self.neighbor_dist,
+                            max_neighbors=self.max_neighbors)
         e = np.remainder(np.arctan2(v_o[:, 1], v_o[:, 0]) - np.arctan2(preferred[:, 1], preferred[:, 0])
                          + np.pi, 2 * np.pi) - np.pi
         speed = np.hypot(v_o[:, 0], v_o[:, 1])

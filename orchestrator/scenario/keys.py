@@ -95,6 +95,15 @@ FILTER_KEYS: dict[str, Key] = {
                                        "delayed state, before the command travels (docs/delays.md)"),
     "k_theta": Key(2.0, "1/s", "float", "ORCA only: heading-tracking gain, > 0"),
     "omega_max": Key(1.0, "rad/s", "float", "ORCA and NH-ORCA only: largest |omega| it commands, > 0"),
+    "orca_neighbor_dist": Key(None, "m", 'float or "all"', "ORCA only: RVO2's neighborDist, a robot's ORCA takes "
+                                                        "the robots nearer than this, > 0; default 2 safety_radius + "
+                                                        "tau v_max (the largest of the robots': 3.5 m in the "
+                                                        'paper\'s scenario); "all" (or inf) with orca_max_neighbors '
+                                                        '"all": every robot that can bind, the exact mode '
+                                                        "(docs/baselines.md)"),
+    "orca_max_neighbors": Key(10, "", 'int or "all"', "ORCA only: RVO2's maxNeighbors, a robot's ORCA takes at most "
+                                                     'this many, the nearest, >= 1; "all": no limit, the default '
+                                                     'when orca_neighbor_dist is "all"'),
     "nh_T": Key(0.5, "s", "float", "NH-ORCA only: time in which the robot reaches the heading of its "
                                    "holonomic velocity, > 0"),
     "nh_epsilon": Key(0.1, "m", "float", "NH-ORCA only: largest tracking error of the holonomic "

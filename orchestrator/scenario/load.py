@@ -30,6 +30,7 @@ from .toml import TomlValueError, dumps
 from .world import POINT, Arena, World, check_robots, in_range, parse_world
 from .delays import DelaysConfig, parse_delays, parse_site
 from .haptic import HapticConfig, combine, parse_haptic
+from .orca import orca_neighbours, parse_orca_neighbours
 from .plant import DEFAULT_PORTS, INPUT_ROLES, OUTPUT_ROLES, START_ROLES, PlantSpec, Port
 
 #: The "file" of a scenario given as a dict, in messages.
@@ -40,7 +41,8 @@ DICT_FILE = "<dict>"
 class FilterConfig:
     """The avoidance filter: ``method`` lvca | orca | nh-orca | none, ``tau`` (s, may be inf),
     ``k_v`` (N*s/m); ORCA's heading-tracking gain ``k_theta`` (1/s) and ``omega_max`` (rad/s,
-    NH-ORCA's too); NH-ORCA's heading time ``nh_T`` (s) and tracking error ``nh_epsilon`` (m).
+    NH-ORCA's too), and its neighbour rule ``orca_neighbor_dist`` (m), ``orca_max_neighbors``;
+    NH-ORCA's heading time ``nh_T`` (s) and tracking error ``nh_epsilon`` (m).
     """
 
     method: str = FILTER_KEYS["method"].default
@@ -58,6 +60,17 @@ class FilterConfig:
     braking: object = FILTER_KEYS["braking"].default
     #: the resolved models (an lvca.Braking), set when the run is prepared; never written out
     braking_model: object = field(default=None, repr=False, compare=False)
+    #: ORCA's neighbour range (m, RVO2's neighborDist): None for the default (2 safety_radius + tau v_max,
+    #: :meth:`orca_neighbours`), inf for no limit
+    orca_neighbor_dist: float | None = None
+    #: ORCA's largest number of neighbours (RVO2's maxNeighbors); None for no limit
+    orca_max_neighbors: int | None = FILTER_KEYS["orca_max_neighbors"].default
+
+    def orca_neighbours(self, safety_radius, v_max) -> tuple[float, int | None]:
+        """(neighbor_dist in m, max_neighbors or None) of ORCA's neighbour rule (docs/baselines.md):
+        the default range is 2 max(safety_radius) + tau max(v_max) over the robots' values (m, m/s);
+        (inf, None) is every robot that can bind."""
+        return orca_neighbours(self, safety_radius, v_max)
 
     @property
     def enabled(self) -> bool:
@@ -372,9 +385,11 @@ def _filter(table, c: Collector) -> FilterConfig:
         if not braking.is_file():
             c.add("filter.braking", str(braking), 'no such file: run `lvca analyze SCENARIO --out DIR` and give '
                                                   'DIR/analysis.json, or say "auto"')
+    neighbor_dist, max_neighbors = parse_orca_neighbours(table, c)
     return FilterConfig(method=str(method), tau=tau, k_v=k_v,
                         k_theta=k_theta, omega_max=omega_max, nh_T=nh_T, nh_epsilon=nh_epsilon,
-                        site=parse_site(table, c), variant=str(variant), braking=braking)
+                        site=parse_site(table, c), variant=str(variant), braking=braking,
+                        orca_neighbor_dist=neighbor_dist, orca_max_neighbors=max_neighbors)
 
 
 def _ports(table, prefix: str, c: Collector) -> dict[str, Port]:

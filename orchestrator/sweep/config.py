@@ -56,6 +56,8 @@ ARENA_KEYS = ("robots", "arena", "safety_radius", "footprint_radius", "v_max", "
 #: Config keys written to the header only when set (added after the first results format).
 _OPTIONAL_KEYS = ("fmu", "parameters", "ports", "start_parameters", "scenario", "randomize", "delays",
                   "step_timeout")
+#: ORCA's neighbour rule, the [filter] keys of every run when set (docs/baselines.md).
+_ORCA_KEYS = ("orca_neighbor_dist", "orca_max_neighbors")
 #: Plant parameters each arena episode of our Unicycle sets per robot (another ``fmu``: its
 #: start parameters, :mod:`.arena`).
 EPISODE_PARAMETERS = ("x0", "y0", "theta0")
@@ -139,6 +141,15 @@ class SweepConfig:
         Time an FMU call may take (s) before the run counts as hung, for every run; None
         (the default) keeps the scenario's (10 s for an arena). Not part of what the
         episodes are: a resumed sweep may change it.
+    orca_neighbor_dist : float, "all" or None
+        ORCA's neighbour range (m, RVO2's neighborDist; ``filter.orca_neighbor_dist`` of
+        every run), > 0, or "all" (inf); None (the default) keeps the scenario's (an
+        arena's: 2 safety_radius + tau v_max). The header records the range the runs use
+        (:meth:`orca_rule`).
+    orca_max_neighbors : int, "all" or None
+        ORCA's largest number of neighbours (RVO2's maxNeighbors, ``filter.orca_max_neighbors``),
+        >= 1, or "all"; None (the default) keeps the scenario's (an arena's: 10, "all" with
+        a range of "all").
     """
 
     episodes: int = 20
@@ -169,6 +180,8 @@ class SweepConfig:
     delays: dict = field(default_factory=dict)
     site: str = "robot"
     step_timeout: float | None = None
+    orca_neighbor_dist: float | str | None = None
+    orca_max_neighbors: int | str | None = None
 
     @property
     def operator_type(self) -> str | None:
@@ -213,6 +226,8 @@ class SweepConfig:
             value = getattr(self, f.name)
             if (f.name in _OPTIONAL_KEYS and not value) or (f.name == "site" and value == "robot"):
                 continue  # unset: headers of older sweeps still match
+            if f.name in _ORCA_KEYS:
+                continue  # recorded as the rule the runs use, below
             if self.scenario is not None and f.name in ARENA_KEYS:
                 continue
             if f.name == "operator":
@@ -228,7 +243,40 @@ class SweepConfig:
         out["lvca_variant"] = own.get("variant", "safe") if isinstance(own, dict) else "safe"
         if out.get("braking") == "auto":
             out.pop("braking")
+        # ORCA's neighbour rule (before these keys every pair: such a file is not resumed)
+        out["orca_neighbor_dist"], out["orca_max_neighbors"] = self.orca_rule()
         return out
+
+    def orca_rule(self) -> tuple[object, object]:
+        """(orca_neighbor_dist, orca_max_neighbors) of the sweep's ORCA runs, as the header records
+        them: the range in m, or "all"; the count, or "all". The config's, else the scenario's,
+        else the default 2 safety_radius + tau v_max (the largest over the robots) and 10; the
+        range is that formula, as a string, where the episodes draw tau or the safety radii."""
+        from ..scenario import FilterConfig, merge_defaults
+        from ..scenario.collect import Collector
+        from ..scenario.keys import ROBOT_KEYS
+        from ..scenario.orca import parse_orca_neighbours
+
+        raw = self.fleet.raw if self.scenario is not None else {}
+        own = raw.get("filter") if isinstance(raw.get("filter"), dict) else {}
+        table = {k: v for k, v in own.items() if k in _ORCA_KEYS}
+        table.update({k: getattr(self, k) for k in _ORCA_KEYS if getattr(self, k) is not None})
+        dist, count = parse_orca_neighbours(table, Collector("<sweep config>"))  # problems() reports them
+        if dist is None:
+            drawn = self.randomize.get("filter", {}) if isinstance(self.randomize, dict) else {}
+            if "tau" in drawn or "safety_radius" in drawn:
+                dist = "2 safety_radius + tau v_max"
+            elif self.scenario is None:
+                dist = FilterConfig(tau=self.tau).orca_neighbours([self.safety_radius], [self.v_max])[0]
+            else:
+                defaults = raw.get("defaults") if isinstance(raw.get("defaults"), dict) else {}
+                v_max = [merge_defaults(defaults, t)[0].get("v_max", ROBOT_KEYS["v_max"].default)
+                         for t in raw.get("robots", []) if isinstance(t, dict)]
+                tau = own.get("tau", FilterConfig.tau)
+                dist = FilterConfig(tau=tau).orca_neighbours([r.safety_radius for r in self.fleet.robots], v_max)[0]
+        if isinstance(dist, float):
+            dist = "all" if math.isinf(dist) else dist
+        return dist, "all" if count is None else count
 
     def problems(self, file: str = "<sweep config>") -> list[Problem]:
         """Every problem of this config, each with the key and the value."""
@@ -263,6 +311,7 @@ class SweepConfig:
             bad("fmu", self.fmu, "must be the path of an existing FMU file (relative to the config file)")
         if self.step_timeout is not None and (not is_number(self.step_timeout) or not self.step_timeout > 0):
             bad("step_timeout", self.step_timeout, "must be a positive number of seconds (or inf)")
+        p += _orca_problems(self, file)
         starts = [] if not (self.fmu is None or Path(self.fmu).is_file()) else \
             start_problems(self.fmu, self.start_parameters, file)
         p += starts
@@ -324,6 +373,16 @@ class SweepConfig:
         if problems:
             raise SweepConfigError(problems)
         return self
+
+
+def _orca_problems(config: SweepConfig, file: str) -> list[Problem]:
+    """The problems of the config's ORCA neighbour keys, as [filter] would report them."""
+    from ..scenario.collect import Collector
+    from ..scenario.orca import parse_orca_neighbours
+
+    c = Collector(file)
+    parse_orca_neighbours({k: getattr(config, k) for k in _ORCA_KEYS if getattr(config, k) is not None}, c)
+    return [dataclasses.replace(q, key=q.key.removeprefix("filter.")) for q in c.problems]
 
 
 def human_checks() -> dict[str, Callable[[object], str | None]]:

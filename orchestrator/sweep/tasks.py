@@ -28,6 +28,16 @@ def _filter_lines(config: SweepConfig, method: str) -> list[str]:
             f"braking = {toml_value(str(config.braking))}"]
 
 
+def _orca_lines(config: SweepConfig) -> list[str]:
+    """ORCA's neighbour keys of the config, for every run's [filter], where it sets them."""
+    return [f"{k} = {toml_value(v)}" for k, v in _orca_keys(config).items()]
+
+
+def _orca_keys(config: SweepConfig) -> dict:
+    return {k: getattr(config, k) for k in ("orca_neighbor_dist", "orca_max_neighbors")
+            if getattr(config, k) is not None}
+
+
 def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str | Path) -> str:
     """The scenario file of arena ``episode`` run with ``method``; ``fmu`` is the plant FMU's absolute path.
     Each robot's start goes into the config's start parameters (:attr:`SweepConfig.arena_start`)."""
@@ -46,6 +56,7 @@ def scenario_toml(config: SweepConfig, episode: Episode, method: str, fmu: str |
         f"tau = {toml_value(drawn.get('tau', config.tau))}",
         f"k_v = {toml_value(drawn.get('k_v', config.k_v))}",
         *([f"site = {toml_value(config.site)}"] if config.site != "robot" else []),
+        *_orca_lines(config),
     ]
     defaults = {k: getattr(config, k) for k in ("delays", "ports", "start_parameters") if getattr(config, k)}
     if defaults:
@@ -95,6 +106,7 @@ def fleet_toml(config: SweepConfig, episode: Episode, method: str) -> str:
         filt.pop("variant", None)
     if config.site != "robot":
         filt["site"] = config.site
+    filt.update(_orca_keys(config))
     if config.delays:  # the sweep's link replaces every robot's, defaults included
         raw.get("defaults", {}).pop("delays", None)
     filt.update({k: v for k, v in episode.filter.items() if k != "safety_radius"})
