@@ -13,7 +13,23 @@
 2. The cost of static obstacles: n = 1000 agents (the scene above) with 200
    random segments of 1 to 3 m in the same square (``walls``) against none,
    kernel and reference, as the ratio with / without.
-3. One ``lvca sweep`` task (``orchestrator.sweep.run_task``, default config:
+3. ORCA with RVO2's neighbour rule (neighbor_dist 3.5 m = 2 r + tau v_max,
+   max_neighbors 10, the [filter] defaults) against RVO2 itself, built from a
+   fetched copy by ``bench/rvo2_build.py`` (skipped with a message when it
+   cannot be): on random crowds (the scene above, n = 100, 1000, 3000, three
+   seeds each) every agent's neighbours must be RVO2's, in RVO2's order; the
+   velocities equal RVO2's double-precision build to 1e-12 where the 2-D program
+   is feasible (its optimum is unique), and the 3-D fallback's minimised
+   violation to 1e-9 (its velocity need not be unique, and the two builds
+   construct its bisector lines differently); RVO2's float build is reported
+   against ours, as the float error it is.
+4. The same call against Python-RVO2 (its Cython module ``rvo2``, built by
+   ``bench/rvo2_build.py``) with the state set and read, the contract of one
+   filter step: set every agent's position, velocity and preferred velocity,
+   ``doStep``, read every velocity; and ``doStep`` alone (set and step, less
+   set). n = 100, 1000, 10^4.
+   Target: ours <= Python-RVO2 with state set and read.
+5. One ``lvca sweep`` task (``orchestrator.sweep.run_task``, default config:
    4 robots, 40 s at h = 0.01 s, episode 0) per method: lvca, orca with the
    kernel, orca with the numpy reference (patched into the ORCA block), none.
    Wall time of the task (FMU loading included), best of a few runs, as
@@ -91,6 +107,89 @@ def bench_obstacles(quick, n=1000):
               f"{lines:>14} | {int(d_got.fallback.sum())}/{n}")
 
 
+#: RVO2's neighbour settings of the paper's scenario: 2 r + tau v_max = 3.5 m, 10 neighbours.
+RULE = dict(neighbor_dist=3.5, max_neighbors=10)
+
+
+def bench_rvo2_equality(quick):
+    from rvo2_build import RVO2, rvo2_library
+
+    print(f"\nORCA (RVO2's rule: {RULE}) against RVO2 built in double and in float (bench/rvo2_build.py)")
+    libraries = {p: rvo2_library(p) for p in ("double", "float")}
+    if libraries["double"] is None:
+        print("  skipped: RVO2 could not be built (the reason is above)")
+        return
+    print(f"{'build':<7} | {'n':>5} | seed | neighbours equal | feasible max|dv| | fallback max|dv| | "
+          f"max |viol - RVO2's| | fallbacks")
+    ok = True
+    for precision, lib in libraries.items():
+        if lib is None:
+            continue
+        for n in (100, 1000) if quick else (100, 1000, 3000):
+            for seed in range(1 if quick else 3):
+                pos, vel, pref, r, vm, tau, dt = crowd(n, seed)
+                theirs, their_nb = RVO2(lib, dt, RULE["neighbor_dist"], RULE["max_neighbors"], tau).solve(
+                    pos, vel, pref, r, vm)
+                ours, d = orca.orca_velocities(pos, vel, pref, r, vm, tau, dt, **RULE)
+                same = sum(np.array_equal(a, hp.neighbours) for a, hp in zip(their_nb, d.half_planes))
+                dv = np.abs(theirs - ours).max(axis=1)
+                # RVO2's velocity in our half-planes: the fallback's objective
+                theirs_viol = np.array([max(0.0, float(hp.violation(theirs[i]).max())) if len(hp.neighbours)
+                                        else 0.0 for i, hp in enumerate(d.half_planes)])
+                fb = d.fallback
+                feasible = float(dv[~fb].max()) if (~fb).any() else 0.0
+                fallback = float(dv[fb].max()) if fb.any() else 0.0
+                viol = float(np.abs(theirs_viol - d.violation)[fb].max()) if fb.any() else 0.0
+                print(f"{precision:<7} | {n:>5} | {seed:>4} | {same:>7}/{n:<8} | {feasible:>16.2g} | "
+                      f"{fallback:>16.2g} | {viol:>20.2g} | {int(fb.sum())}/{n}")
+                if precision == "double":
+                    ok &= same == n and feasible <= 1e-12 and viol <= 1e-9
+    print(f"equal to RVO2's double build (neighbours, feasible velocities to 1e-12, fallback violation "
+          f"to 1e-9): {'yes' if ok else 'NO'}")
+
+
+def bench_python_rvo2(quick):
+    from rvo2_build import python_rvo2
+
+    print(f"\nORCA (RVO2's rule: {RULE}) per call against Python-RVO2 (same run, 1 robot per 4 m^2)")
+    rvo2 = python_rvo2()
+    if rvo2 is None:
+        print("  skipped: Python-RVO2 could not be built (the reason is above)")
+        return
+    print(f"{'n':>6} | {'ours best / median':>20} | {'RVO2 set+step+read':>20} | {'RVO2 doStep alone':>20} | "
+          f"ours / RVO2 (set+read)")
+    for n in (100, 1000, 10_000):
+        pos, vel, pref, r, vm, tau, dt = crowd(n)
+        sim = rvo2.PyRVOSimulator(dt, RULE["neighbor_dist"], RULE["max_neighbors"], tau, tau, r, vm)
+        for p in pos.tolist():
+            sim.addAgent(tuple(p))
+
+        def set_state():
+            for i, (p, v, w) in enumerate(zip(pos.tolist(), vel.tolist(), pref.tolist())):
+                sim.setAgentPosition(i, tuple(p))
+                sim.setAgentVelocity(i, tuple(v))
+                sim.setAgentPrefVelocity(i, tuple(w))
+
+        def theirs():
+            set_state()
+            sim.doStep()
+            return np.array([sim.getAgentVelocity(i) for i in range(n)])
+
+        def set_and_step():  # doStep moves the agents: each call starts from the same state
+            set_state()
+            sim.doStep()
+
+        seconds = 0.5 if quick else 2.0
+        o_best, o_med = per_call(lambda *a: orca.orca_velocities(*a, **RULE), (pos, vel, pref, r, vm, tau, dt),
+                                 seconds)
+        t_best, t_med = per_call(lambda: theirs(), (), seconds)
+        set_best, set_med = per_call(set_state, (), seconds)
+        step_best, step_med = per_call(set_and_step, (), seconds)
+        s_best, s_med = step_best - set_best, step_med - set_med  # doStep alone
+        print(f"{n:>6} | {fmt(o_best):>9} / {fmt(o_med):>8} | {fmt(t_best):>9} / {fmt(t_med):>8} | "
+              f"{fmt(s_best):>9} / {fmt(s_med):>8} | {o_best / t_best:>6.2f} (target <= 1)")
+
+
 def bench_sweep_task(quick):
     from orchestrator.sweep import SweepConfig, make_episode, run_task
 
@@ -134,6 +233,8 @@ def main(argv=None):
     args = p.parse_args(argv)
     bench_calls(args.quick)
     bench_obstacles(args.quick)
+    bench_rvo2_equality(args.quick)
+    bench_python_rvo2(args.quick)
     bench_sweep_task(args.quick)
 
 

@@ -133,11 +133,25 @@ def _staged(env: str, default: Path, subdir: str, what: str) -> tuple[Path, Path
         _say(f"cannot read {what} at {root} ({exc}); skipping")
         return None
     if key is None:
+        shutil.rmtree(stage, ignore_errors=True)
         _say(f"{root} is neither a work tree with {subdir}/ nor a git directory; skipping")
         return None
     build = Path(tempfile.gettempdir()) / f"lvca-rvo2-{what.replace('/', '+')}-{key}"
     build.mkdir(exist_ok=True)
     return build, stage / subdir
+
+
+def _cleaned(function):
+    """``function(build, src)`` on the staged sources, which are removed afterwards."""
+    def run(staged):
+        if staged is None:
+            return None
+        build, src = staged
+        try:
+            return function(build, src)
+        finally:
+            shutil.rmtree(src.parent, ignore_errors=True)
+    return run
 
 
 def _double(text: str) -> str:
@@ -148,10 +162,11 @@ def _double(text: str) -> str:
 
 def rvo2_library(precision: str = "double"):
     """RVO2 with :data:`WRAPPER` as a ctypes library, built if needed; None (and why) if it cannot be."""
-    staged = _staged("LVCA_RVO2_SRC", DEFAULT_RVO2, "src", "snape/RVO2")
-    if staged is None:
-        return None
-    build, src = staged
+    return _cleaned(lambda build, src: _build_rvo2(build, src, precision))(
+        _staged("LVCA_RVO2_SRC", DEFAULT_RVO2, "src", "snape/RVO2"))
+
+
+def _build_rvo2(build: Path, src: Path, precision: str):
     lib = build / f"librvo2_{precision}.so"
     if not lib.exists():
         work = build / precision
@@ -212,10 +227,10 @@ class RVO2:
 
 def python_rvo2():
     """Python-RVO2's module ``rvo2``, built if needed; None (and why) if it cannot be."""
-    staged = _staged("LVCA_PYRVO2_SRC", DEFAULT_PYRVO2, "src", "sybrenstuvel/Python-RVO2")
-    if staged is None:
-        return None
-    build, src = staged
+    return _cleaned(_build_python_rvo2)(_staged("LVCA_PYRVO2_SRC", DEFAULT_PYRVO2, "src", "sybrenstuvel/Python-RVO2"))
+
+
+def _build_python_rvo2(build: Path, src: Path):
     suffix = sysconfig.get_config_var("EXT_SUFFIX")
     module = build / f"rvo2{suffix}"
     if not module.exists():
@@ -229,7 +244,8 @@ def python_rvo2():
         shutil.rmtree(work, ignore_errors=True)
         shutil.copytree(src, work)
         done = subprocess.run([sys.executable, "-m", "cython", "--cplus", "-3", "rvo2.pyx", "-o", "rvo2.cpp"],
-                              cwd=work, capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
+                              cwd=work, capture_output=True, text=True,
+                              env=dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path)))
         if done.returncode:
             _say(f"cythonizing Python-RVO2 failed: {done.stderr.strip()[-800:]}; skipping")
             return None
