@@ -107,10 +107,20 @@ def compare_methods(scenario_path: Path, out_dir: Path, methods=METHODS, progres
         if result.error is not None:
             raise MethodRunError(method, result.error, out_dir / method) from result.error
     (out_dir / "comparison.md").write_text(format_table(summaries) + "\n", encoding="utf-8")
-    (out_dir / "comparison.json").write_text(json.dumps(
-        {m: {h: f(s) for h, _, f in columns(summaries)} for m, s in summaries.items()}, indent=2), encoding="utf-8")
+    table = {m: {h: f(s) for h, _, f in columns(summaries)} for m, s in summaries.items()}
+    if "orca" in table:  # the neighbour rule ORCA ran with (docs/baselines.md)
+        table["orca"].update(orca_rule(scenarios["orca"]))
+    (out_dir / "comparison.json").write_text(json.dumps(table, indent=2), encoding="utf-8")
     plot_comparison(out_dir, list(methods), scenarios)
     return summaries
+
+
+def orca_rule(scenario) -> dict:
+    """``orca_neighbor_dist`` (m, or "all") and ``orca_max_neighbors`` (or "all") of a scenario's ORCA."""
+    dist, count = scenario.filter.orca_neighbours([r.safety_radius for r in scenario.robots],
+                                                  [r.v_max for r in scenario.robots])
+    return {"orca_neighbor_dist": "all" if dist == float("inf") else dist,
+            "orca_max_neighbors": "all" if count is None else count}
 
 
 def format_table(summaries: dict[str, dict]) -> str:

@@ -166,3 +166,12 @@ def test_bad_sweep_values_name_the_key(key, value):
     with pytest.raises(SweepConfigError) as info:
         load_config(None, **SMALL, **{key: value})
     assert [p.key for p in info.value.problems] == [key]
+
+
+@pytest.mark.parametrize("table, want", [({}, (3.5, 10)), ({"orca_neighbor_dist": "all"}, ("all", "all")),
+                                         ({"orca_max_neighbors": "all"}, (3.5, "all"))])
+def test_compare_records_the_rule(table, want):
+    from orchestrator.compare import orca_rule
+
+    rule = orca_rule(load_scenario(_scenario(table), check_fmus=False))
+    assert (rule["orca_neighbor_dist"], rule["orca_max_neighbors"]) == want
