@@ -26,8 +26,8 @@
 4. The same call against Python-RVO2 (its Cython module ``rvo2``, built by
    ``bench/rvo2_build.py``) with the state set and read, the contract of one
    filter step: set every agent's position, velocity and preferred velocity,
-   ``doStep``, read every velocity; and ``doStep`` alone (set and step, less
-   set). n = 100, 1000, 10^4.
+   ``doStep``, read every velocity; and without the read. n = 100, 1000, 10^4,
+   in interleaved rounds.
    Target: ours <= Python-RVO2 with state set and read.
 5. One ``lvca sweep`` task (``orchestrator.sweep.run_task``, default config:
    4 robots, 40 s at h = 0.01 s, episode 0) per method: lvca, orca with the
@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import sys
 from pathlib import Path
 
@@ -156,8 +157,8 @@ def bench_python_rvo2(quick):
     if rvo2 is None:
         print("  skipped: Python-RVO2 could not be built (the reason is above)")
         return
-    print(f"{'n':>6} | {'ours best / median':>20} | {'RVO2 set+step+read':>20} | {'RVO2 doStep alone':>20} | "
-          f"ours / RVO2 (set+read)")
+    print(f"{'n':>6} | {'ours best / median':>20} | {'RVO2 set+step+read':>20} | {'RVO2 set+step':>20} | "
+          f"ours / RVO2 (set+step+read)")
     for n in (100, 1000, 10_000):
         pos, vel, pref, r, vm, tau, dt = crowd(n)
         sim = rvo2.PyRVOSimulator(dt, RULE["neighbor_dist"], RULE["max_neighbors"], tau, tau, r, vm)
@@ -179,15 +180,19 @@ def bench_python_rvo2(quick):
             set_state()
             sim.doStep()
 
-        seconds = 0.5 if quick else 2.0
-        o_best, o_med = per_call(lambda *a: orca.orca_velocities(*a, **RULE), (pos, vel, pref, r, vm, tau, dt),
-                                 seconds)
-        t_best, t_med = per_call(lambda: theirs(), (), seconds)
-        set_best, set_med = per_call(set_state, (), seconds)
-        step_best, step_med = per_call(set_and_step, (), seconds)
-        s_best, s_med = step_best - set_best, step_med - set_med  # doStep alone
-        print(f"{n:>6} | {fmt(o_best):>9} / {fmt(o_med):>8} | {fmt(t_best):>9} / {fmt(t_med):>8} | "
-              f"{fmt(s_best):>9} / {fmt(s_med):>8} | {o_best / t_best:>6.2f} (target <= 1)")
+        # interleaved rounds: the machine is shared, so each figure is the best (and the median
+        # of the medians) over rounds that alternate the solvers
+        seconds, rounds = (0.3, 1) if quick else (1.0, 3)
+        ours_call = (lambda *a: orca.orca_velocities(*a, **RULE)), (pos, vel, pref, r, vm, tau, dt)
+        figures = {"ours": [], "set+step+read": [], "set+step": []}
+        for _ in range(rounds):
+            figures["ours"].append(per_call(*ours_call, seconds))
+            figures["set+step+read"].append(per_call(theirs, (), seconds))
+            figures["set+step"].append(per_call(set_and_step, (), seconds))
+        best = {k: min(b for b, _ in v) for k, v in figures.items()}
+        med = {k: statistics.median(m for _, m in v) for k, v in figures.items()}
+        cells = " | ".join(f"{fmt(best[k]):>9} / {fmt(med[k]):>8}" for k in figures)
+        print(f"{n:>6} | {cells} | {best['ours'] / best['set+step+read']:>6.2f} (target <= 1)")
 
 
 def bench_sweep_task(quick):
