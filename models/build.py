@@ -449,13 +449,24 @@ def build_all(force: bool = False, quiet: bool = False, *, out_dir: Path | None 
     return built
 
 
-def ensure_built(quiet: bool = False, *, out_dir: Path | None = None) -> None:
+def ensure_built(quiet: bool = False, *, out_dir: Path | None = None, fmus=None) -> None:
     """Build the FMUs that are missing or stale, saying so on stderr; silent when all are current.
 
     The orchestrator calls this before it loads an FMU, so that a new user never
-    meets a missing or outdated FMU.
+    meets a missing or outdated FMU. ``fmus`` (paths of built FMUs) checks only the targets
+    that build them, a scenario's plants: their sources are hashed, not every model's (a run
+    calls this once per distinct FMU file, so a fleet costs what one robot does). When one of
+    them is missing or stale, every stale target is built, as without ``fmus``; a path no
+    default target builds (``LVCA_8.fmu``) checks them all.
     """
-    stale = [(t, r) for t in targets(out_dir) if (r := staleness(t)) is not None]
+    every = targets(out_dir)
+    chosen = every
+    if fmus is not None:
+        wanted = {Path(f).resolve() for f in fmus}
+        chosen = [t for t in every if t.fmu.resolve() in wanted] or every
+    stale = [(t, r) for t in chosen if (r := staleness(t)) is not None]
+    if stale and chosen is not every:
+        stale = [(t, r) for t in every if (r := staleness(t)) is not None]
     if not stale:
         return
     lock_dir = stale[0][0].fmu.parent.parent

@@ -20,14 +20,17 @@ from .scenario.plant import PlantSpec
 
 
 def ensure_project_fmu(fmu_path: Path) -> None:
-    """Build the project's own FMUs on first use, so no user meets a missing one."""
+    """Build the project's own FMUs on first use, so no user meets a missing one: when
+    ``fmu_path`` is one of them, its sources are hashed and, if it is missing or stale, every
+    stale one is built (:func:`models.build.ensure_built`). :class:`PlantChecks` calls this
+    once per distinct FMU file of a scenario, not once per robot."""
     try:
         from models import build
     except ImportError:
         return
-    fmus_dir = Path(build.fmu_path()).parent.parent.resolve()
-    if fmus_dir in fmu_path.parents:
-        build.ensure_built()
+    fmu_path = Path(fmu_path).resolve()
+    if build.output_dir().resolve() in fmu_path.parents:
+        build.ensure_built(fmus=[fmu_path])
 
 
 class PlantChecks:
@@ -38,6 +41,7 @@ class PlantChecks:
     def __init__(self, build: bool = True):
         self.build = build
         self._descriptions: dict[str, tuple] = {}
+        self._ensured: set[str] = set()  # the FMU files whose build was checked
 
     def description(self, fmu: Path):
         """``read_description(fmu)``, read once per scenario."""
@@ -49,8 +53,9 @@ class PlantChecks:
     def problems(self, spec: PlantSpec, fmu: str, prefix: str) -> list[tuple[str, object, str]]:
         """Why the FMU cannot serve ``spec``: at ``<prefix>fmu`` (the FMU's), ``<prefix>parameters.NAME``
         and ``<prefix>start_parameters.ROLE`` (the parameters', maybe a default's)."""
-        if self.build:
+        if self.build and str(spec.fmu) not in self._ensured:
             ensure_project_fmu(spec.fmu)
+            self._ensured.add(str(spec.fmu))
         out: list[tuple[str, object, str]] = []
         where = f"robot {spec.robot!r}, "
         md = self.description(spec.fmu)[0]

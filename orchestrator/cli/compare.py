@@ -6,11 +6,12 @@ from pathlib import Path
 
 from ..errors import ScenarioError
 from ..master import Interrupted
+from .commands import HELP
 from .common import DEFAULT_SCENARIO, Progress, live_refusal
 
 
 def add_parser(sub) -> None:
-    cmp_ = sub.add_parser("compare", help="run a scenario once per avoidance method and compare them")
+    cmp_ = sub.add_parser("compare", help=HELP["compare"])
     cmp_.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO), help="scenario (default: the paper's)")
     cmp_.add_argument("--methods", default="lvca,orca,none", help="comma-separated: lvca, orca, nh-orca, none")
     cmp_.add_argument("--out", default="runs/compare", help="output folder (default runs/compare)")

@@ -5,12 +5,12 @@ import sys
 from pathlib import Path
 
 from ..errors import ScenarioError
+from .commands import HELP
 from .common import live_refusal
 
 
 def add_parser(sub) -> None:
-    exp = sub.add_parser("export", help="write a scenario as an SSP 1.0 package for other FMI tools "
-                                        "(plants, the LVCA FMU, the recorded commands; open loop)")
+    exp = sub.add_parser("export", help=HELP["export"])
     exp.add_argument("scenario", help="scenario TOML file")
     exp.add_argument("--ssp", required=True, metavar="OUT.ssp", help="the package to write")
     exp.add_argument("--commands", metavar="RUN_DIR",

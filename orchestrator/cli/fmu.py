@@ -5,11 +5,12 @@ import sys
 from pathlib import Path
 
 from ..errors import ScenarioError
+from .commands import HELP
 from .common import plant_spec
 
 
 def add_parser(sub) -> None:
-    fmu = sub.add_parser("fmu", help="inspect or validate a plant FMU")
+    fmu = sub.add_parser("fmu", help=HELP["fmu"])
     fmu_sub = fmu.add_subparsers(dest="fmu_command", required=True)
     for name, text in (("info", "variables, capabilities and the port mapping check"),
                        ("validate", "fmpy's validation, our plant checks, and a load check: instantiate, "

@@ -9,14 +9,14 @@ from ..errors import ScenarioError
 from ..progress import LateProgress
 from .common import PROJECT
 from .run import _report, stopped
+from .commands import HELP
 
 #: the paper's four robots, all driven live
 DEFAULT_LIVE_SCENARIO = PROJECT / "scenarios" / "live_paper.toml"
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("live", help="drive a scenario's robots live from operator stations (browser or any "
-                                    "client of docs/live-protocol.md), paced by the wall clock",
+    p = sub.add_parser("live", help=HELP["live"],
                        description="Serves operator stations at http://HOST:PORT/ and runs the scenario "
                                    "against the wall clock once every live robot is taken (or on a station's "
                                    "Start). The run folder is that of lvca run plus live/commands.csv and the "

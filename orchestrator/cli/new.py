@@ -9,13 +9,13 @@ from pathlib import Path
 from ..scenario.layouts import (DEFAULT_FMU, DEFAULT_SIZE, LAYOUTS, OPERATORS, SIZE_OPTION, LayoutError,
                                 min_separation, nearest, place, scenario_text)
 from ..scenario.keys import NAME_PATTERN, ROBOT_KEYS
+from .commands import HELP
 
 _SIZE_DEST = {"--radius": "radius", "--spacing": "spacing", "--arena": "arena"}
 
 
 def add_parser(sub) -> None:
-    new = sub.add_parser("new", help="write a starting scenario: robots on corners, a circle, a grid or at "
-                                     "random, each heading for the opposite point",
+    new = sub.add_parser("new", help=HELP["new"],
                          description="Write a commented scenario TOML that loads and runs, with the shared "
                                      "robot keys in [defaults]. Starts are at least 2 * safety_radius + 0.2 m "
                                      "apart; a request that cannot be met is refused, saying what to change.")

@@ -5,10 +5,11 @@ import math
 import sys
 from pathlib import Path
 
+from .commands import HELP
+
 
 def add_parser(sub) -> None:
-    plot = sub.add_parser("plot", help="draw Figs. 9-11 and the minimum separation of a run folder as PNG, "
-                                       "and with --animate an animated GIF")
+    plot = sub.add_parser("plot", help=HELP["plot"])
     plot.add_argument("dir", nargs="?", default="runs/paper_four_robots", help="run folder")
     plot.add_argument("--animate", action="store_true",
                       help="also write DIR/animation.gif: footprints, safety circles, headings, trails, goals")

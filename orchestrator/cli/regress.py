@@ -5,12 +5,13 @@ import sys
 from pathlib import Path
 
 from ..errors import ProblemsError
+from .commands import HELP
 from .common import live_refusal
 
 
 def add_parser(sub) -> None:
     reg = sub.add_parser(
-        "regress", help="compare a scenario's run with its fixed-step reference, or (re)make the reference",
+        "regress", help=HELP["regress"],
         description="Reruns each scenario and compares every signal with its reference, by default in "
                     "<scenario folder>/references/<scenario file name without .toml>/ (tests/references/<case>/ for the "
                     "built-in cases). Exit status: 0 when every signal matches, 1 when one departs or a "

@@ -9,11 +9,12 @@ from pathlib import Path
 from ..errors import ScenarioError
 from ..master import Interrupted
 from ..summary import contact_report, obstacle_report
+from .commands import HELP
 from .common import DEFAULT_SCENARIO, Progress, live_refusal
 
 
 def add_parser(sub) -> None:
-    run = sub.add_parser("run", help="run a scenario and write a run folder")
+    run = sub.add_parser("run", help=HELP["run"])
     run.add_argument("scenario", nargs="?", default=str(DEFAULT_SCENARIO),
                      help="scenario TOML file (default: the paper's four robots)")
     run.add_argument("--out", help="output folder (default: runs/<scenario name>)")
@@ -33,8 +34,7 @@ def add_parser(sub) -> None:
                      help="s an FMU call may take before the FMU counts as hung (default 10)")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
     run.set_defaults(func=cmd_run)
-    summ = sub.add_parser("summarize", help="rebuild a run folder's summary.json from the rows on disk "
-                                            "(after a kill)")
+    summ = sub.add_parser("summarize", help=HELP["summarize"])
     summ.add_argument("dir", help="run folder")
     summ.set_defaults(func=cmd_summarize)
 

@@ -10,13 +10,12 @@ import argparse
 import sys
 from pathlib import Path
 
-HELP = ("run a user study's trials from its protocol (docs/study.md), with people at stations or with "
-        "--pilot modelled participants: lvca study PROTOCOL.toml [--out DIR] [--pilot]; "
-        "lvca study report DIR writes its results")
+from .commands import HELP
+
 
 
 def add_parser(sub) -> None:
-    sub.add_parser("study", help=HELP)
+    sub.add_parser("study", help=HELP["study"])
 
 
 def build_parser() -> argparse.ArgumentParser:

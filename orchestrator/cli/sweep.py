@@ -9,21 +9,20 @@ import sys
 import threading
 from contextlib import contextmanager
 
+from .commands import HELP
 from .common import live_refusal
 
-#: the help line of ``lvca sweep``
-SWEEP_HELP = "Monte-Carlo sweep of random arenas or of your scenario, per method on Dask, resumable"
 
 
 def add_parser(sub, full: bool = True) -> argparse.ArgumentParser:
     """Register ``sweep`` on an argparse subparsers object; ``func`` is :func:`cmd_sweep`."""
     if not full:
-        return sub.add_parser("sweep", help=SWEEP_HELP)
+        return sub.add_parser("sweep", help=HELP["sweep"])
     from ..sweep import DEFAULT_RESULTS, SweepConfig
     from ..sweep.randomize import DRAWN_OPERATOR_TYPES
 
     p = sub.add_parser(
-        "sweep", help=SWEEP_HELP,
+        "sweep", help=HELP["sweep"],
         description="Run random episodes once per method on a Dask cluster: random square arenas of "
                     "Unicycles, or with --scenario the robots of your scenario (their FMUs, ports, "
                     "parameters, operators and filter) with what the --config's [randomize] table "

@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from ..errors import ScenarioError
+from .commands import HELP
 from .common import DEFAULT_SCENARIO
 
 #: load checks done in this process: (file, size, mtime, robot's spec, h) -> problems; an
@@ -28,7 +29,7 @@ _LOADED_MAX = 1024
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("validate", help="check a scenario and load its FMUs, without running it; writes nothing",
+    p = sub.add_parser("validate", help=HELP["validate"],
                        description="Check a scenario as `lvca run` would before its first step, and load "
                                    "each robot's plant FMU (instantiate, set its parameters, initialise), "
                                    "without running it or writing anything. Exit 0: a run would start; "

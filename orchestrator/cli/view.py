@@ -13,11 +13,11 @@ import threading
 from contextlib import contextmanager
 
 from .live import access_token, add_access_options
+from .commands import HELP
 
 
 def add_parser(sub) -> None:
-    p = sub.add_parser("view", help="watch a run folder (live or simulated) in the browser: arena, bars, "
-                                    "time slider, play/pause, speed")
+    p = sub.add_parser("view", help=HELP["view"])
     p.add_argument("dir", help="run folder written by `lvca run` or `lvca live` (one still going shows what is on disk)")
     p.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1, this machine "
                                                        "only; 0.0.0.0 for the LAN)")

@@ -1,11 +1,15 @@
 """Reading an FMU's model description: the file, its interfaces, its variables' units."""
 from __future__ import annotations
 
+import os
 import zipfile
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import fmpy
-from fmpy.model_description import ModelDescription
+from .modelxml import Description, Unsupported, parse_description
+
+if TYPE_CHECKING:  # fmpy's reader is imported only for what ours leaves to it (modelxml.py)
+    from fmpy.model_description import ModelDescription
 
 #: FMI types a role can be mapped to (FMI 2, FMI 3).
 REAL_TYPES = ("Real", "Float64")
@@ -19,8 +23,14 @@ _DIMENSION_NAMES = {frozenset(d.items()): name for d, name in (
 _SHOWN = ("kg", "m", "rad", "s", "A", "K", "mol", "cd")
 
 
-def read_description(path: Path) -> tuple[ModelDescription | None, list[str]]:
-    """Read an FMU's model description; return it and the problems found."""
+def read_description(path: Path) -> tuple[ModelDescription | Description | None, list[str]]:
+    """Read an FMU's model description; return it and the problems found.
+
+    The description is read by :func:`~orchestrator.fmu.modelxml.parse_description` (the
+    standard library, the attributes of fmpy's ``ModelDescription``); what that reader leaves
+    to fmpy (FMI 1.0, a description it does not read the same way, one fmpy refuses) is read
+    by ``fmpy.read_model_description(path, validate=False)``, with fmpy's own errors.
+    """
     path = Path(path)
     if not path.exists():
         return None, [f"the FMU file {str(path)!r} does not exist; fix the path, or for one of the project's own "
@@ -29,10 +39,45 @@ def read_description(path: Path) -> tuple[ModelDescription | None, list[str]]:
     if not zipfile.is_zipfile(path):
         return None, [f"{str(path)!r} is not a zip archive, so it is not an FMU; export it again from your tool"]
     try:
-        md = fmpy.read_model_description(str(path), validate=False)
+        md = load_description(path)
     except Exception as exc:  # fmpy raises bare exceptions for malformed XML
         return None, [f"{str(path)!r} has no readable modelDescription.xml ({exc}); export it again"]
     return md, []
+
+
+def load_description(path: Path):
+    """The model description of the FMU file ``path`` (our reader, else fmpy's); raise what
+    fmpy raises for one it cannot read."""
+    try:
+        with zipfile.ZipFile(path) as zf:
+            data = zf.read("modelDescription.xml")
+        return parse_description(data, str(path))
+    except Exception:  # Unsupported, or anything else ours does not read as fmpy would: fmpy's answer
+        import fmpy
+
+        return fmpy.read_model_description(str(path), validate=False)
+
+
+#: supported_platforms by (path, size, mtime): a fleet's robots share their FMU file
+_PLATFORMS: dict[tuple, list[str]] = {}
+
+
+def supported_platforms(path: Path) -> list[str]:
+    """``fmpy.supported_platforms(path)`` (``"linux64"``, ``"c-code"``...), listed once per FMU
+    file and version of it, not once per robot."""
+    try:
+        st = os.stat(path)
+        key = (str(path), st.st_size, st.st_mtime_ns, st.st_ino)
+    except OSError:
+        key = None
+    if key is None or key not in _PLATFORMS:
+        import fmpy
+
+        found = fmpy.supported_platforms(str(path))
+        if key is None:
+            return found
+        _PLATFORMS[key] = found
+    return list(_PLATFORMS[key])
 
 
 def interfaces(md: ModelDescription) -> list[str]:

@@ -17,7 +17,8 @@ from fmpy.model_description import ModelDescription
 # the roles, Port and PlantSpec are the scenario's data (re-exported by orchestrator.fmu)
 from ..scenario.plant import (DEFAULT_PORTS, INPUT_ROLES, KNOWN_START_PARAMETERS, OPTIONAL_ROLES,  # noqa: F401
                               OUTPUT_ROLES, ROLE_UNITS, PlantSpec, Port)
-from .description import REAL_TYPES, dimension_name, exponents, interfaces, is_scalar, read_description, unit_of
+from .description import (REAL_TYPES, dimension_name, exponents, interfaces, is_scalar, read_description,
+                          supported_platforms, unit_of)
 
 #: unit names understood without a UnitDefinition, with their base-unit exponents (factor 1)
 _SI_NAMES = {"m": {"m": 1}, "rad": {"rad": 1}, "s": {"s": 1}, "m/s": {"m": 1, "s": -1},
@@ -143,7 +144,7 @@ def check_plant_fmu(spec: PlantSpec, md: ModelDescription | None = None) -> list
     if md.coSimulation is None:
         return [f"{where}: {_no_co_simulation(md)}"]
     problems: list[str] = []
-    platforms = fmpy.supported_platforms(str(spec.fmu))
+    platforms = supported_platforms(spec.fmu)
     if fmpy.platform not in platforms and "c-code" not in platforms:
         problems.append(
             f"{where}: no binary for this platform ({fmpy.platform}) and no C sources to build one; "
@@ -213,23 +214,27 @@ def parameter_problems(spec: PlantSpec, md: ModelDescription) -> list[tuple[str,
     problems = []
     for name, value in spec.parameters.items():
         var = variables.get(name)
-        close = difflib.get_close_matches(name, settable, n=1)
-        if not close:  # 'Init_X' for 'init_x'
-            lower = {n.lower(): n for n in settable}
-            close = [lower[c] for c in difflib.get_close_matches(name.lower(), list(lower), n=1)]
-        guess = f"did you mean {close[0]!r}? " if close else ""
         if var is None:
-            problems.append((name, f"parameter {name!r} = {value!r} does not exist in the FMU; {guess}"
-                                   f"its parameters are {settable}"))
+            problems.append((name, f"parameter {name!r} = {value!r} does not exist in the FMU; "
+                                   f"{_guess(name, settable)}its parameters are {settable}"))
         elif var.causality not in ("parameter", "input") or var.variability == "constant":
             problems.append((name, f"{name!r} = {value!r} has causality {var.causality!r} and variability "
                                    f"{var.variability!r}, so it cannot be set; only parameters can be set: "
-                                   f"{guess}its parameters are {settable}"))
+                                   f"{_guess(name, settable)}its parameters are {settable}"))
         elif var.type not in REAL_TYPES or not is_scalar(var):
             kind = var.type if is_scalar(var) else f"{var.type} array of shape {tuple(var.shape or ())}"
             problems.append((name, f"parameter {name!r} = {value!r} is of type {kind}; only scalar "
                                    "Real/Float64 parameters can be set"))
     return problems
+
+
+def _guess(name: str, settable: list[str]) -> str:
+    """"did you mean 'init_y'? " for the closest of ``settable`` to ``name``, or ""."""
+    close = difflib.get_close_matches(name, settable, n=1)
+    if not close:  # 'Init_X' for 'init_x'
+        lower = {n.lower(): n for n in settable}
+        close = [lower[c] for c in difflib.get_close_matches(name.lower(), list(lower), n=1)]
+    return f"did you mean {close[0]!r}? " if close else ""
 
 
 def mapping_warnings(spec: PlantSpec, md: ModelDescription | None = None,

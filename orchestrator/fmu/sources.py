@@ -11,6 +11,7 @@ import fmpy
 from fmpy.model_description import ModelDescription
 
 from ..errors import FMUError
+from .description import load_description, supported_platforms
 
 #: Preprocessor definitions for building a source-only FMU into a shared library.
 #: Source FMUs that follow the Reference-FMUs convention prefix every FMI function with
@@ -30,9 +31,9 @@ class FMUCache:
     def get(self, path: Path) -> tuple[Path, ModelDescription]:
         path = Path(path).resolve()
         if path not in self._dirs:
-            md = fmpy.read_model_description(str(path), validate=False)
+            md = load_description(path)
             unzip = Path(fmpy.extract(str(path)))
-            platforms = fmpy.supported_platforms(str(path))
+            platforms = supported_platforms(path)
             if fmpy.platform not in platforms:
                 compile_from_sources(path, unzip)
             self._dirs[path] = (unzip, md)

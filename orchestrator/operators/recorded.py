@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 import bisect
+import io
 import math
 import pathlib
+import re
+import warnings
 from typing import Iterable, Sequence
 
 from orchestrator.errors import Problem, ScenarioError
@@ -119,9 +122,13 @@ def write_recorded_csv(path: str | pathlib.Path, times: Iterable[float],
 
 def _parse_recorded_csv(path: pathlib.Path, key: str, value: object
                         ) -> tuple[list[float], list[float], list[float], list[Problem]]:
-    """Parse a recorded CSV; problems name the file, the line and the value."""
+    """Parse a recorded CSV; problems name the file, the line and the value.
+
+    A file as lvca writes it (the header, then rows of plain decimal numbers) is read by
+    numpy (:func:`_parse_fast`); any other, and any file with a problem, by the line-by-line
+    reader :func:`_parse_text`, the reference, which says what is wrong where. Both give the
+    same floats, those of ``float(cell)`` (tests/test_recorded_csv.py)."""
     file = str(path)
-    problems: list[Problem] = []
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -129,7 +136,47 @@ def _parse_recorded_csv(path: pathlib.Path, key: str, value: object
                                     "file not found; give a path relative to the scenario file")]
     except (OSError, UnicodeDecodeError) as exc:
         return [], [], [], [Problem(file, key, value, f"cannot read the file ({exc}); give a readable UTF-8 CSV")]
+    fast = _parse_fast(text)
+    if fast is not None:
+        return (*fast, [])
+    return _parse_text(text, file, key, value)
 
+
+#: the rows of a file lvca writes: digits, signs, points, exponents, commas and line ends only
+#: (no blank, comment, CR, inf or nan: such a file is the line-by-line reader's)
+_PLAIN_ROWS = re.compile(r"[0-9eE+\-.,\n]*")
+
+
+def _parse_fast(text: str) -> tuple[list[float], list[float], list[float]] | None:
+    """``(times, v_ref, omega_ref)`` of a well-formed file of plain rows, parsed by numpy; None
+    for anything else (another layout, a cell numpy does not take, a problem of any kind), which
+    :func:`_parse_text` then reads or reports. numpy's decimal parser rounds correctly, as
+    ``float`` does: the same bits."""
+    head = RECORDED_HEADER + "\n"
+    if not text.startswith(head) or not _PLAIN_ROWS.fullmatch(text, len(head)):
+        return None
+    import numpy as np
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")  # numpy warns of an empty file: the reader says it
+            table = np.loadtxt(io.StringIO(text[len(head):]), delimiter=",", dtype=np.float64, ndmin=2,
+                               comments=None)
+    except (ValueError, Warning):
+        return None
+    if table.ndim != 2 or table.shape[0] == 0 or table.shape[1] != 3 or not np.isfinite(table).all():
+        return None
+    times = table[:, 0]
+    if not (times[1:] > times[:-1]).all():
+        return None
+    return times.tolist(), table[:, 1].tolist(), table[:, 2].tolist()
+
+
+def _parse_text(text: str, file: str, key: str, value: object
+                ) -> tuple[list[float], list[float], list[float], list[Problem]]:
+    """The line-by-line reader of a recorded CSV's text, the reference of :func:`_parse_fast`:
+    blank and ``#`` lines skipped, cells stripped, each problem at its line."""
+    problems: list[Problem] = []
     times: list[float] = []
     v_ref: list[float] = []
     omega_ref: list[float] = []
