@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import math
 
-from ..plots.colors import color_map
-
+from ..plots.colors import color_map  # no matplotlib: orchestrator/plots/colors.py
 from ..scenario.keys import TOP_KEYS
 
 

@@ -14,8 +14,11 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-from matplotlib import colormaps
-from matplotlib.colors import hsv_to_rgb
+
+# matplotlib's tab20 (its _cm.py), here so that a station's colours (orchestrator/live/info.py)
+# need not import matplotlib, seconds on a cold start; tests/test_colors_alone.py checks both
+_TAB20 = ("1f77b4", "aec7e8", "ff7f0e", "ffbb78", "2ca02c", "98df8a", "d62728", "ff9896", "9467bd", "c5b0d5",
+          "8c564b", "c49c94", "e377c2", "f7b6d2", "7f7f7f", "c7c7c7", "bcbd22", "dbdb8d", "17becf", "9edae5")
 
 #: saturations and values of the HSV grid after tab20 (no greys, no near-blacks)
 _SATURATIONS = (0.55, 0.8, 1.0)
@@ -38,7 +41,7 @@ def color_map(names) -> dict[str, tuple[float, float, float]]:
 
 @lru_cache(maxsize=8)
 def _sequence(n: int) -> np.ndarray:
-    tab20 = np.array(colormaps["tab20"].colors)
+    tab20 = np.array([[int(c[i:i + 2], 16) / 255 for i in (0, 2, 4)] for c in _TAB20])
     first = np.vstack([tab20[0::2], tab20[1::2]])  # tab20's dark shades are tab10
     if n <= len(first):
         return first
@@ -52,3 +55,20 @@ def _sequence(n: int) -> np.ndarray:
         out.append(grid[j])
         d2 = np.minimum(d2, ((grid - grid[j]) ** 2).sum(axis=1))
     return np.array(out)
+
+
+def hsv_to_rgb(hsv: np.ndarray) -> np.ndarray:
+    """(m, 3) HSV (0..1) to RGB (0..1) of float64 rows, as matplotlib.colors.hsv_to_rgb computes it."""
+    h, s, v = hsv[:, 0], hsv[:, 1], hsv[:, 2]
+    i = (h * 6.0).astype(int)
+    f = (h * 6.0) - i
+    p = v * (1.0 - s)
+    q = v * (1.0 - s * f)
+    t = v * (1.0 - s * (1.0 - f))
+    rgb = np.empty_like(hsv)
+    for sector, (r, g, b) in enumerate(((v, t, p), (q, v, p), (p, v, t), (p, q, v), (t, p, v), (v, p, q))):
+        idx = i % 6 == 0 if sector == 0 else i == sector
+        rgb[idx, 0], rgb[idx, 1], rgb[idx, 2] = r[idx], g[idx], b[idx]
+    grey = s == 0
+    rgb[grey] = v[grey, None]
+    return rgb
