@@ -18,6 +18,8 @@ only says what the FMU is, and imports :mod:`models.config` alone.
 """
 from __future__ import annotations
 
+import bisect
+import itertools
 import re
 import sys
 from dataclasses import dataclass
@@ -187,6 +189,40 @@ def _lvca_dependencies(rows: list[_LvcaRow], row: _LvcaRow, initial: bool) -> li
     return [other for other in rows if needed(other)]
 
 
+def _dependency_texts(rows: list[_LvcaRow], outputs: list[_LvcaRow], initial: bool, label) -> list[str]:
+    """Each output's ``dependencies`` attribute, ``label(row)`` of every row of
+    :func:`_lvca_dependencies` joined by spaces, the same text in O(n) per output at C speed
+    rather than a Python test of every row (7 s at 400 robots): the rows every output of a kind
+    needs are listed once, and an output's own v_ref is inserted at its place in them."""
+    def shared(force: bool) -> list[int]:  # positions in rows, in their order
+        return [i for i, r in enumerate(rows)
+                if (r.meta.causality == "input" and r.field != "v_ref")
+                or (initial and r.meta.causality == "parameter" and (r.field != "k_v" or force))]
+    base = {force: shared(force) for force in (False, True)}
+    joined, starts = {}, {}
+    for force, positions in base.items():
+        names = [label(rows[i]) for i in positions]
+        joined[force] = " ".join(names)
+        starts[force] = list(itertools.accumulate((len(n) + 1 for n in names), initial=0))  # of each name
+    own = {r.robot: i for i, r in enumerate(rows) if r.meta.causality == "input" and r.field == "v_ref"}
+    out = []
+    for o in outputs:
+        force = o.field == "force"
+        text = joined[force]
+        if o.robot in own:
+            at = bisect.bisect_left(base[force], own[o.robot])
+            mine = label(rows[own[o.robot]])
+            cut = starts[force][at]
+            if not text:
+                text = mine
+            elif at == len(base[force]):
+                text = f"{text} {mine}"
+            else:
+                text = f"{text[:cut]}{mine} {text[cut:]}"
+        out.append(text)
+    return out
+
+
 def _xml(text: str) -> str:
     """Text for a double-quoted XML attribute."""
     return text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;")
@@ -261,13 +297,12 @@ def lvca_description(n_robots: int, fmi_version: int, circles: int = LVCA_DEFAUL
                       f'    <ScalarVariable {attributes} description="{description}">',
                       f'      <Real unit="{r.meta.unit}"{start}/>', "    </ScalarVariable>"]
         lines += ["  </ModelVariables>", "", "  <ModelStructure>", "    <Outputs>"]
-        lines += [f'      <Unknown index="{index[o.vr]}" dependencies="'
-                  + " ".join(str(index[d.vr]) for d in _lvca_dependencies(rows, o, False)) + '"/>'
-                  for o in outputs]
+        label = lambda d: str(index[d.vr])  # noqa: E731
+        lines += [f'      <Unknown index="{index[o.vr]}" dependencies="{deps}"/>'
+                  for o, deps in zip(outputs, _dependency_texts(rows, outputs, False, label))]
         lines += ["    </Outputs>", "    <InitialUnknowns>"]
-        lines += [f'      <Unknown index="{index[o.vr]}" dependencies="'
-                  + " ".join(str(index[d.vr]) for d in _lvca_dependencies(rows, o, True)) + '"/>'
-                  for o in outputs]
+        lines += [f'      <Unknown index="{index[o.vr]}" dependencies="{deps}"/>'
+                  for o, deps in zip(outputs, _dependency_texts(rows, outputs, True, label))]
         lines += ["    </InitialUnknowns>", "  </ModelStructure>", "", "</fmiModelDescription>"]
     else:
         lines += ["<fmiModelDescription", '  fmiVersion="3.0"', f'  modelName="{LVCA}"',
@@ -288,9 +323,8 @@ def lvca_description(n_robots: int, fmi_version: int, circles: int = LVCA_DEFAUL
                       f'      description="{_xml(r.meta.description.format(i=r.robot))}"/>']
         lines += ["  </ModelVariables>", "", "  <ModelStructure>"]
         for kind, initial in (("Output", False), ("InitialUnknown", True)):
-            lines += [f'    <{kind} valueReference="{o.vr}" dependencies="'
-                      + " ".join(str(d.vr) for d in _lvca_dependencies(rows, o, initial)) + '"/>'
-                      for o in outputs]
+            lines += [f'    <{kind} valueReference="{o.vr}" dependencies="{deps}"/>'
+                      for o, deps in zip(outputs, _dependency_texts(rows, outputs, initial, lambda d: str(d.vr)))]
         lines += ["  </ModelStructure>", "", "</fmiModelDescription>"]
     return "\n".join(lines) + "\n"
 

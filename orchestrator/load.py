@@ -42,6 +42,7 @@ class PlantChecks:
         self.build = build
         self._descriptions: dict[str, tuple] = {}
         self._ensured: set[str] = set()  # the FMU files whose build was checked
+        self._mappings: dict[str, list] = {}  # an FMU and port mapping's problems, by repr of both
 
     def description(self, fmu: Path):
         """``read_description(fmu)``, read once per scenario."""
@@ -59,9 +60,16 @@ class PlantChecks:
         out: list[tuple[str, object, str]] = []
         where = f"robot {spec.robot!r}, "
         md = self.description(spec.fmu)[0]
-        # a parameter's problem is the parameter's, at its own key (not the FMU's, maybe a default)
-        for message in check_plant_fmu(dataclasses.replace(spec, parameters={}, start=None), md):
-            out.append((prefix + "fmu", fmu, message[len(where):] if message.startswith(where) else message))
+        # a parameter's problem is the parameter's, at its own key (not the FMU's, maybe a default);
+        # what is left depends on the FMU and the ports only, the same for a fleet's robots
+        mapping = repr((str(spec.fmu), spec.ports))
+        found = self._mappings.get(mapping)
+        if found is None:
+            said = check_plant_fmu(dataclasses.replace(spec, parameters={}, start=None), md)
+            found = [message[len(where):] if message.startswith(where) else message for message in said]
+            if all(message.startswith(where) for message in said):  # none names the robot: kept
+                self._mappings[mapping] = found
+        out += [(prefix + "fmu", fmu, message) for message in found]
         if md is not None and md.coSimulation is not None:
             for key, message in parameter_problems(spec, md):
                 out.append((f"{prefix}parameters.{key}", spec.parameters[key], f"FMU {str(spec.fmu)!r}: {message}"))

@@ -102,3 +102,41 @@ def test_a_written_run_round_trips(tmp_path):
     write_recorded_csv(path, times, v, w)
     got = _same(path)
     assert [_bits(c) for c in got[:3]] == [_bits(times), _bits(v), _bits(w)]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.tuples(st.floats(-1e3, 1e3), st.floats(-5, 5), st.floats(-5, 5)), min_size=1, max_size=30),
+       st.sampled_from(["zoh", "linear"]), st.sampled_from([0.001, 0.01, 0.1, 0.37]), st.floats(-2.0, 2.0),
+       st.integers(0, 400))
+def test_on_grid_is_step_at_the_masters_times(rows, interpolation, h, t0, n_steps):
+    """RecordedSource.on_grid against step(k, t0 + k * h) one by one: the same bits, held before
+    the first row and after the last, rows hit within the tolerance, linear in between."""
+    from orchestrator.operators.recorded import RecordedSource
+
+    rows = sorted({round(t, 3): (t, v, w) for t, v, w in rows}.values())
+    times = [t for t, _, _ in rows]
+    if any(b <= a for a, b in zip(times, times[1:])):
+        return
+    source = RecordedSource(times, [v for _, v, _ in rows], [w for _, _, w in rows], interpolation)
+    v, w = source.on_grid(t0, h, n_steps)
+    want = [source.step(k, t0 + k * h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) for k in range(n_steps + 1)]
+    assert _bits(v.tolist()) == _bits([a for a, _ in want])
+    assert _bits(w.tolist()) == _bits([b for _, b in want])
+
+
+@pytest.mark.parametrize("interpolation", ["zoh", "linear"])
+@pytest.mark.parametrize("offset", [0.0, 0.0005, 1e-13, -1e-13])
+def test_on_grid_of_a_run_recorded_at_its_step(interpolation, offset):
+    """A replay's table: a row per step (or between steps), at the same h."""
+    import random
+
+    from orchestrator.operators.recorded import RecordedSource
+
+    rng = random.Random(3)
+    h = 0.001
+    times = [k * h + offset for k in range(300)]
+    source = RecordedSource(times, [rng.uniform(-1, 1) for _ in times], [rng.uniform(-1, 1) for _ in times],
+                            interpolation)
+    v, w = source.on_grid(0.0, h, 320)
+    want = [source.step(k, k * h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) for k in range(321)]
+    assert _bits(v.tolist()) == _bits([a for a, _ in want]) and _bits(w.tolist()) == _bits([b for _, b in want])

@@ -68,6 +68,34 @@ class RecordedSource:
         times, v_ref, omega_ref = read_recorded_csv(path)
         return cls(times, v_ref, omega_ref, interpolation)
 
+    def on_grid(self, t0: float, h: float, n_steps: int):
+        """``(v_ref, omega_ref)``, two float64 arrays of ``n_steps + 1`` (m/s, rad/s): what
+        :meth:`step` returns at ``t = t0 + k * h`` (the master's times) for k = 0 .. n_steps, bit
+        for bit (the same operations, elementwise), so that a block may replay the whole table by
+        one array read per step instead of a Python call per robot and step."""
+        import numpy as np
+
+        k = np.arange(n_steps + 1, dtype=np.float64)
+        t = t0 + k * h
+        times = np.asarray(self.times, dtype=np.float64)
+        v = np.asarray(self.v_ref, dtype=np.float64)
+        w = np.asarray(self.omega_ref, dtype=np.float64)
+        slack = 1e-9 * np.maximum(1.0, np.abs(t))
+        i = np.searchsorted(times, t + slack, side="right") - 1
+        held = np.clip(i, 0, len(times) - 1)
+        out_v, out_w = v[held].copy(), w[held].copy()
+        if self._linear:
+            between = (i >= 0) & (i < len(times) - 1)
+            j = np.nonzero(between)[0]
+            j = j[(t[j] - times[i[j]]) > slack[j]]  # a row time hit within the tolerance: that row
+            if len(j):
+                lo = i[j]
+                t_lo = times[lo]
+                frac = (t[j] - t_lo) / (times[lo + 1] - t_lo)
+                out_v[j] = v[lo] + (v[lo + 1] - v[lo]) * frac
+                out_w[j] = w[lo] + (w[lo + 1] - w[lo]) * frac
+        return out_v, out_w
+
     def reset(self, h: float) -> None:
         """Nothing to reset: the output is a function of ``t`` only."""
         _check_step(h)

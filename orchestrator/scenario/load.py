@@ -519,6 +519,7 @@ def _robots(items, defaults, path: Path, c: Collector, plants: PlantChecks | Non
     # by text: a value may be a table, which does not hash
     reported = {(q.file, q.key, repr(q.value), q.message) for q in c.problems}
     inherited: dict[tuple, tuple[int, list[str]]] = {}  # a default parameter's problem: where, which robots
+    fmus: dict = {}  # the FMU paths resolved, once per distinct text
     for i, table in enumerate(items):
         p = f"robots[{i}]."
         if not isinstance(table, dict):
@@ -526,7 +527,7 @@ def _robots(items, defaults, path: Path, c: Collector, plants: PlantChecks | Non
             continue
         merged, own = merge_defaults(defaults, table)
         rc = Collector(c.file)  # a robot's problems apart
-        robot = _robot(merged, i, seen, path, rc, plants, sources)
+        robot = _robot(merged, i, seen, path, rc, plants, sources, fmus)
         name = table.get("name")
         for problem in rc.problems:
             rel = problem.key[len(p):]
@@ -571,9 +572,10 @@ def robot_name_hint(name, i: int) -> str:
     return text if ROBOT_NAME_PATTERN.fullmatch(text) else f"robot{i + 1}"
 
 
-def _fmu_path(fmu, key: str, base: Path, c: Collector) -> Path | None:
+def _fmu_path(fmu, key: str, base: Path, c: Collector, known: dict | None = None) -> Path | None:
     """The FMU file ``fmu`` names, None (with a problem at ``key``) if it is no usable path.
-    A file that does not exist is left to the description's reader, which says so."""
+    A file that does not exist is left to the description's reader, which says so. ``known``
+    keeps the paths found during one load, so that a fleet's robots resolve their shared FMU once."""
     if not isinstance(fmu, str) or not fmu:
         c.add(key, fmu, "must be the path of the plant FMU, relative to the scenario file, "
                         'or "{fmus}/2.0/Unicycle.fmu" for one of the project\'s own FMUs')
@@ -581,22 +583,26 @@ def _fmu_path(fmu, key: str, base: Path, c: Collector) -> Path | None:
     if "\0" in fmu:
         c.add(key, fmu, "contains a NUL character, which no file name can hold; give the FMU's path")
         return None
+    if known is not None and (fmu, base) in known:
+        return known[fmu, base]
     try:
         fmu_path = resolve_fmu(fmu, base)
         os.stat(fmu_path)
     except (FileNotFoundError, NotADirectoryError):
-        return fmu_path
+        pass
     except (OSError, ValueError) as exc:  # ENAMETOOLONG, ELOOP, EACCES...
         why = exc.strerror if isinstance(exc, OSError) and exc.strerror else str(exc)
         if isinstance(exc, OSError) and exc.errno == errno.ENAMETOOLONG:
             why += f" ({len(fmu)} characters)"
         c.add(key, fmu, f"cannot be used as the FMU's path: {why}; give the path of the plant FMU")
         return None
+    if known is not None:
+        known[fmu, base] = fmu_path
     return fmu_path
 
 
 def _robot(table: dict, i: int, seen: set[str], path: Path, c: Collector, plants: PlantChecks | None,
-           sources: SourceBuilder | None) -> RobotConfig:
+           sources: SourceBuilder | None, fmus: dict | None = None) -> RobotConfig:
     p = f"robots[{i}]."
     c.unknown(table, ROBOT_KEYS, p)
     name = table.get("name")
@@ -609,7 +615,7 @@ def _robot(table: dict, i: int, seen: set[str], path: Path, c: Collector, plants
         c.add(p + "name", name, "is used by another robot; robot names must be unique")
     seen.add(name)
     fmu = table.get("fmu")
-    fmu_path = _fmu_path(fmu, p + "fmu", path.parent, c)
+    fmu_path = _fmu_path(fmu, p + "fmu", path.parent, c, fmus)
     params = table.get("parameters", {})
     clean: dict[str, float] = {}
     if not isinstance(params, dict):

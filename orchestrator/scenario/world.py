@@ -348,8 +348,12 @@ def check_robots(world: World, robots, raw_robots, c, plants=None) -> None:
     is checked at its first row instead (the summary's ``start_obstacle_overlaps``, with a
     warning). ``plants`` (a :class:`~.hooks.PlantChecks`) reads the FMUs; None reads none.
     """
+    indices: dict = {}  # each name's first table, found once rather than per robot (a fleet's n^2)
+    for k, t in enumerate(raw_robots if isinstance(raw_robots, (list, tuple)) else ()):
+        if isinstance(t, dict) and isinstance(t.get("name"), str):
+            indices.setdefault(t["name"], k)
     for i, robot in enumerate(robots):
-        index = next((k for k, t in enumerate(raw_robots) if isinstance(t, dict) and t.get("name") == robot.name), i)
+        index = indices.get(robot.name, i)
         start, names = _start_position(robot, plants)
         places = [("start", start, f"robots[{index}].parameters"), ("goal", robot.goal, f"robots[{index}].goal")]
         for what, point, key in places:
