@@ -88,6 +88,7 @@ def test_a_run_imports_no_plots_live_server_or_lxml(tmp_path):
     assert _loaded(modules, "orchestrator.plots", "orchestrator.live", "orchestrator.sweep", "analysis") == []
     others = {f"orchestrator.cli.{module}" for module, _ in COMMANDS.values()} - {"orchestrator.cli.run"}
     assert sorted(others & modules) == []
+    assert "orchestrator.progress" not in modules  # --quiet: no bar
     assert (tmp_path / "r" / "signals.csv").is_file()
 
 

@@ -15,7 +15,7 @@ import signal
 import sys
 
 from .commands import COMMANDS
-from .common import DEFAULT_SCENARIO, PROJECT, Progress
+from .common import DEFAULT_SCENARIO, PROJECT
 
 #: exit statuses after Ctrl-C, SIGTERM and SIGHUP
 STOPPED = (130, 143, 129)
@@ -26,6 +26,14 @@ __all__ = ["DEFAULT_SCENARIO", "PROJECT", "Progress", "build_parser", "main"]
 MODULES = tuple(dict.fromkeys(module for module, _ in COMMANDS.values()))
 #: every module: :func:`build_parser`'s default
 ALL = "all"
+
+
+def __getattr__(name: str):
+    if name == "Progress":  # imported on first use (cli/common.py)
+        from .common import Progress
+
+        return Progress
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def command_module(name: str):

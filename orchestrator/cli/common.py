@@ -5,12 +5,21 @@ from __future__ import annotations
 from pathlib import Path
 
 from ..errors import Problem, ScenarioError
-from ..progress import RunProgress as Progress  # the name the commands use
 
 #: the folder holding the packages: the repository root in a source checkout, site-packages when
 #: installed; the shipped scenarios lie in its ``scenarios/`` either way (package data)
 PROJECT = Path(__file__).resolve().parent.parent.parent
 DEFAULT_SCENARIO = PROJECT / "scenarios" / "paper_four_robots.toml"
+
+
+def __getattr__(name: str):
+    # ``Progress``, orchestrator.progress's RunProgress by the name the commands use: imported when a
+    # bar is drawn, not by ``lvca run --quiet``
+    if name == "Progress":
+        from ..progress import RunProgress
+
+        return RunProgress
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def plant_spec(args):

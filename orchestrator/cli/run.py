@@ -10,7 +10,7 @@ from ..errors import ScenarioError
 from ..master import Interrupted
 from ..summary import contact_report, obstacle_report
 from .commands import HELP
-from .common import DEFAULT_SCENARIO, Progress, live_refusal
+from .common import DEFAULT_SCENARIO, live_refusal
 
 
 def add_parser(sub) -> None:
@@ -64,7 +64,12 @@ def cmd_run(args) -> int:
           f"{f' ({scenario.filter.variant} variant)' if scenario.filter.method == 'lvca' else ''}"
           f"{', plants isolated in worker processes' if scenario.isolation == 'process' else ''}", file=sys.stderr)
     faulthandler.enable()  # an in-process FMU that crashes at least leaves a stack on stderr
-    progress = None if args.quiet else Progress(scenario.h)
+    if args.quiet:
+        progress = None
+    else:
+        from .common import Progress
+
+        progress = Progress(scenario.h)
     try:
         result, summary = run_to_folder(scenario, out, progress=progress, guard=True)
     except (FolderRefused, ScenarioError) as exc:
