@@ -109,7 +109,7 @@ def test_a_written_run_round_trips(tmp_path):
        st.sampled_from(["zoh", "linear"]), st.sampled_from([0.001, 0.01, 0.1, 0.37]), st.floats(-2.0, 2.0),
        st.integers(0, 400))
 def test_on_grid_is_step_at_the_masters_times(rows, interpolation, h, t0, n_steps):
-    """RecordedSource.on_grid against step(k, t0 + k * h) one by one: the same bits, held before
+    """RecordedSource.on_grid against at(t0 + k * h), the rule, one by one: the same bits, held before
     the first row and after the last, rows hit within the tolerance, linear in between."""
     from orchestrator.operators.recorded import RecordedSource
 
@@ -119,7 +119,7 @@ def test_on_grid_is_step_at_the_masters_times(rows, interpolation, h, t0, n_step
         return
     source = RecordedSource(times, [v for _, v, _ in rows], [w for _, _, w in rows], interpolation)
     v, w = source.on_grid(t0, h, n_steps)
-    want = [source.step(k, t0 + k * h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) for k in range(n_steps + 1)]
+    want = [source.at(t0 + k * h) for k in range(n_steps + 1)]
     assert _bits(v.tolist()) == _bits([a for a, _ in want])
     assert _bits(w.tolist()) == _bits([b for _, b in want])
 
@@ -138,5 +138,29 @@ def test_on_grid_of_a_run_recorded_at_its_step(interpolation, offset):
     source = RecordedSource(times, [rng.uniform(-1, 1) for _ in times], [rng.uniform(-1, 1) for _ in times],
                             interpolation)
     v, w = source.on_grid(0.0, h, 320)
-    want = [source.step(k, k * h, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) for k in range(321)]
+    want = [source.at(k * h) for k in range(321)]
     assert _bits(v.tolist()) == _bits([a for a, _ in want]) and _bits(w.tolist()) == _bits([b for _, b in want])
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.sampled_from(["zoh", "linear"]), st.sampled_from([0.001, 0.01, 0.3]), st.floats(-1.0, 3.0),
+       st.lists(st.floats(-0.5, 5.0), max_size=20))
+def test_step_after_reset_is_the_rule(interpolation, h, first, extra_times):
+    """step(k, t) after reset(h): the tabled commands where t is the run's k * h, the rule
+    (at) for any other t, the same bits either way."""
+    import random
+
+    from orchestrator.operators.recorded import RecordedSource
+
+    rng = random.Random(7)
+    times = [first + 0.0137 * i for i in range(120)]
+    source = RecordedSource(times, [rng.uniform(-1, 1) for _ in times], [rng.uniform(-1, 1) for _ in times],
+                            interpolation)
+    source.reset(h)
+    ks = list(range(int((times[-1] + 1.0) / h)))
+    for k in ks:
+        assert _bits(source.step(k, k * h, 0, 0, 0, 0, 0, 0)) == _bits(source.at(k * h))
+    for t in extra_times:  # off the grid, or k and t that do not match
+        k = int(t / h)
+        assert _bits(source.step(k, t, 0, 0, 0, 0, 0, 0)) == _bits(source.at(t))
+        assert _bits(source.step(k + 1, t, 0, 0, 0, 0, 0, 0)) == _bits(source.at(t))

@@ -17,6 +17,8 @@ from .base import _check_step
 RECORDED_HEADER = "time,v_ref,omega_ref"
 
 _MAX_CSV_PROBLEMS = 20
+#: the most steps a source tables at reset (three lists of floats, 24 bytes a step and more)
+_GRID_STEPS = 2_000_000
 
 
 class RecordedSource:
@@ -41,7 +43,7 @@ class RecordedSource:
         exactly.
     """
 
-    __slots__ = ("times", "v_ref", "omega_ref", "interpolation", "_linear")
+    __slots__ = ("times", "v_ref", "omega_ref", "interpolation", "_linear", "_grid")
 
     def __init__(self, times: Sequence[float], v_ref: Sequence[float],
                  omega_ref: Sequence[float], interpolation: str = "zoh"):
@@ -61,6 +63,7 @@ class RecordedSource:
         self.omega_ref = omega_ref
         self.interpolation = interpolation
         self._linear = interpolation == "linear"
+        self._grid = None  # (times, v_ref, omega_ref) at k * h, set by reset
 
     @classmethod
     def from_csv(cls, path: str | pathlib.Path, interpolation: str = "zoh") -> "RecordedSource":
@@ -97,12 +100,27 @@ class RecordedSource:
         return out_v, out_w
 
     def reset(self, h: float) -> None:
-        """Nothing to reset: the output is a function of ``t`` only."""
+        """The output is a function of ``t`` only: nothing to reset. The commands at the times
+        ``k * h`` of a run (from t0 = 0) up to the last row are tabled now (:meth:`on_grid`), so
+        that :meth:`step` at those times is a look-up; any other time is computed by :meth:`at`."""
         _check_step(h)
+        self._grid = None
+        steps = (self.times[-1] - min(0.0, self.times[0])) / h
+        if 0.0 <= steps < _GRID_STEPS:
+            n = int(steps) + 2
+            v, w = self.on_grid(0.0, h, n)
+            self._grid = ([k * h for k in range(n + 1)], v.tolist(), w.tolist())
 
     def step(self, k: int, t: float, x: float, y: float, theta: float,
              v: float, omega: float, force: float) -> tuple[float, float]:
         """Return the recorded ``(v_ref, omega_ref)`` (m/s, rad/s) at time ``t`` (s)."""
+        grid = self._grid
+        if grid is not None and 0 <= k < len(grid[0]) and grid[0][k] == t:
+            return grid[1][k], grid[2][k]
+        return self.at(t)
+
+    def at(self, t: float) -> tuple[float, float]:
+        """The recorded ``(v_ref, omega_ref)`` (m/s, rad/s) at time ``t`` (s): the rule itself."""
         times = self.times
         i = bisect.bisect_right(times, t + 1e-9 * max(1.0, abs(t))) - 1
         if i < 0:
