@@ -11,7 +11,7 @@ import fmpy
 import pytest
 
 from _description_compare import differences
-from _foreign_fmus import as_array, rewrite_fmu, skidbot
+from _foreign_fmus import as_array, prefixed_sources_fmu, pythonfmu_plant, rewrite_fmu, skidbot
 from models import build
 from orchestrator.fmu import read_description
 from orchestrator.fmu.description import load_description
@@ -50,9 +50,12 @@ def test_foreign_fmus_read_as_fmpy_reads_them(tmp_path, shipped):
     for path in (skidbot(tmp_path / "SkidBot.fmu"),
                  rewrite_fmu(lag3, tmp_path / "arrays.fmu", as_array("pos_x", 3)),
                  rewrite_fmu(build.fmu_path("Unicycle", 2), tmp_path / "plain.fmu",
-                             lambda xml: xml.replace('unit="m/s"', ""))):
+                             lambda xml: xml.replace('unit="m/s"', "")),
+                 prefixed_sources_fmu(lag3, tmp_path / "sources.fmu"),  # FMI 3 build description
+                 pythonfmu_plant(tmp_path / "py")):  # another tool's description
         ours, theirs = _ours_and_fmpys(path)
         assert differences(ours, theirs) == [], path
+        assert _build_configurations(ours) == _build_configurations(theirs), path
     ours, _ = _ours_and_fmpys(tmp_path / "arrays.fmu")
     assert next(v for v in ours.modelVariables if v.name == "pos_x").shape == (3,)
 
