@@ -1,4 +1,5 @@
-"""The ``lvca`` command line: one module per command, each with ``add_parser(sub)``.
+"""The ``lvca`` command line: one module per command, each with ``add_parser(sub)``; their help
+lines are in :mod:`.commands`, so that ``lvca COMMAND`` imports that command's module only.
 
 ``lvca run [SCENARIO]`` runs a scenario (the paper's four robots by default)
 into a run folder; ``lvca plot DIR`` draws its figures; ``lvca COMMAND -h``
