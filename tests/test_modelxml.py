@@ -195,3 +195,21 @@ def test_what_ours_leaves_to_fmpy_gives_fmpys_answer(tmp_path, edit):
         assert md is None and problems == [f"{str(fmu)!r} has no readable modelDescription.xml ({exc}); export it again"]
     else:
         assert problems == [] and type(md) is type(want) and md.fmiVersion == want.fmiVersion
+
+
+@pytest.mark.parametrize("build_xml", ['<fmiBuildDescription fmiVersion="2.0"/>', "<fmiBuildDescription",
+                                       '<fmiBuildDescription fmiVersion="3.0"><BuildConfiguration '
+                                       'modelIdentifier="KinematicLag"/></fmiBuildDescription>'])
+def test_an_fmi3_build_description_is_checked_as_fmpy_does(tmp_path, shipped, build_xml):
+    """fmpy reads an FMI 3 FMU's build description with its model description and refuses one
+    of another version or not well formed: so does read_description, with fmpy's message."""
+    fmu = rewrite_fmu(build.fmu_path("KinematicLag", 3), tmp_path / "b.fmu",
+                      members=lambda name, data: build_xml.encode() if name == "sources/buildDescription.xml" else data)
+    md, problems = read_description(fmu)
+    try:
+        want = fmpy.read_model_description(str(fmu), validate=False)
+    except Exception as exc:
+        assert md is None and problems == [f"{str(fmu)!r} has no readable modelDescription.xml ({exc}); export it again"]
+    else:
+        assert problems == [] and isinstance(md, Description)
+        assert differences(md, want) == [] and _build_configurations(md) == _build_configurations(want)

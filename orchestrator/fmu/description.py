@@ -45,13 +45,17 @@ def read_description(path: Path) -> tuple[ModelDescription | Description | None,
     return md, []
 
 
+_BUILD = "sources/buildDescription.xml"
+
+
 def load_description(path: Path):
     """The model description of the FMU file ``path`` (our reader, else fmpy's); raise what
     fmpy raises for one it cannot read."""
     try:
         with zipfile.ZipFile(path) as zf:
             data = zf.read("modelDescription.xml")
-        return parse_description(data, str(path))
+            build = zf.read(_BUILD) if _BUILD in zf.namelist() else None
+        return parse_description(data, str(path), build)
     except Exception:  # Unsupported, or anything else ours does not read as fmpy would: fmpy's answer
         import fmpy
 

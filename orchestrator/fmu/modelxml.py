@@ -271,9 +271,13 @@ _INITIAL = {
 }
 
 
-def parse_description(data: bytes, path=None) -> Description:
+def parse_description(data: bytes, path=None, build_description: bytes | None = None) -> Description:
     """The model description in the bytes of a modelDescription.xml (``path``: the FMU, for
-    its build description if asked for); raise :class:`Unsupported` for what fmpy must read."""
+    its build description if asked for); raise :class:`Unsupported` for what fmpy must read.
+
+    ``build_description``, the bytes of the FMU's sources/buildDescription.xml if it has one:
+    fmpy reads an FMI 3 FMU's at once and refuses the FMU if it is not well formed or not of
+    FMI 3.0, so that one is checked here too (and read only when asked for)."""
     root = _tree(data)
     if root.tag != "fmiModelDescription":
         raise Unsupported("not a plain fmiModelDescription")
@@ -281,6 +285,10 @@ def parse_description(data: bytes, path=None) -> Description:
     fmi2, fmi3 = version == "2.0", version is not None and version.startswith("3.")
     if not (fmi2 or fmi3):
         raise Unsupported(f"FMI version {version!r}")
+    if fmi3 and build_description is not None:
+        build = _tree(build_description)
+        if not (build.get("fmiVersion") or "").startswith("3.0"):
+            raise Unsupported(f"a build description of fmiVersion {build.get('fmiVersion')!r}")
     md = Description(_path=path)
     _copy(root, md, ["fmiVersion", "modelName", "description", "author", "version", "copyright", "license",
                      "generationTool", "generationDateAndTime", "variableNamingConvention"])
