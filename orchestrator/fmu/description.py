@@ -6,7 +6,7 @@ import zipfile
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from .modelxml import Description, Unsupported, parse_description
+from .modelxml import Description, parse_description
 
 if TYPE_CHECKING:  # fmpy's reader is imported only for what ours leaves to it (modelxml.py)
     from fmpy.model_description import ModelDescription
