@@ -1,6 +1,7 @@
 """Recorded commands: replay of a CSV ``time,v_ref,omega_ref`` (docs/operators.md source 1)."""
 from __future__ import annotations
 
+import array
 import bisect
 import io
 import math
@@ -17,8 +18,8 @@ from .base import _check_step
 RECORDED_HEADER = "time,v_ref,omega_ref"
 
 _MAX_CSV_PROBLEMS = 20
-#: the most steps a source tables at reset (three lists of floats, 24 bytes a step and more)
-_GRID_STEPS = 2_000_000
+#: the most steps a source tables at reset (16 bytes a step: 16 MB at most)
+_GRID_STEPS = 1_000_000
 
 
 class RecordedSource:
@@ -63,7 +64,7 @@ class RecordedSource:
         self.omega_ref = omega_ref
         self.interpolation = interpolation
         self._linear = interpolation == "linear"
-        self._grid = None  # (times, v_ref, omega_ref) at k * h, set by reset
+        self._grid = None  # (h, v_ref, omega_ref at k * h), set by reset
 
     @classmethod
     def from_csv(cls, path: str | pathlib.Path, interpolation: str = "zoh") -> "RecordedSource":
@@ -107,15 +108,14 @@ class RecordedSource:
         self._grid = None
         steps = (self.times[-1] - min(0.0, self.times[0])) / h
         if 0.0 <= steps < _GRID_STEPS:
-            n = int(steps) + 2
-            v, w = self.on_grid(0.0, h, n)
-            self._grid = ([k * h for k in range(n + 1)], v.tolist(), w.tolist())
+            v, w = self.on_grid(0.0, h, int(steps) + 2)
+            self._grid = (h, array.array("d", v.tobytes()), array.array("d", w.tobytes()))
 
     def step(self, k: int, t: float, x: float, y: float, theta: float,
              v: float, omega: float, force: float) -> tuple[float, float]:
         """Return the recorded ``(v_ref, omega_ref)`` (m/s, rad/s) at time ``t`` (s)."""
         grid = self._grid
-        if grid is not None and 0 <= k < len(grid[0]) and grid[0][k] == t:
+        if grid is not None and 0 <= k < len(grid[1]) and k * grid[0] == t:  # the run's t = 0 + k h
             return grid[1][k], grid[2][k]
         return self.at(t)
 
