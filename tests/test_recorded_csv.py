@@ -164,3 +164,17 @@ def test_step_after_reset_is_the_rule(interpolation, h, first, extra_times):
         k = int(t / h)
         assert _bits(source.step(k, t, 0, 0, 0, 0, 0, 0)) == _bits(source.at(t))
         assert _bits(source.step(k + 1, t, 0, 0, 0, 0, 0, 0)) == _bits(source.at(t))
+
+
+@pytest.mark.parametrize("n", [3, 200])
+@pytest.mark.parametrize("bad, row", [(math.nan, 1), (math.inf, 2), (-1.0, 2), ("same", 2)])
+def test_a_bad_time_is_refused_at_its_row(n, bad, row):
+    """RecordedSource refuses times that are not finite and increasing, naming the first bad row,
+    short table or long (numpy's check)."""
+    from orchestrator.operators.recorded import RecordedSource
+
+    times = [0.1 * i for i in range(n)]
+    times[row] = times[row - 1] if bad == "same" else bad
+    with pytest.raises(ValueError, match=rf"row {row} has time"):
+        RecordedSource(times, [0.0] * n, [0.0] * n)
+    RecordedSource([0.1 * i for i in range(n)], [0.0] * n, [0.0] * n)  # a good one is taken

@@ -54,9 +54,10 @@ class RecordedSource:
         if not (len(times) == len(v_ref) == len(omega_ref)) or not times:
             raise ValueError("times, v_ref and omega_ref must be non-empty and of equal length, got "
                              f"{len(times)}, {len(v_ref)}, {len(omega_ref)}")
-        for i, t in enumerate(times):
-            if not math.isfinite(t) or (i and t <= times[i - 1]):
-                raise ValueError(f"times must be finite and strictly increasing; row {i} has time {t!r}")
+        if not _finite_increasing(times):
+            for i, t in enumerate(times):  # the first row that is not, for the message
+                if not math.isfinite(t) or (i and t <= times[i - 1]):
+                    raise ValueError(f"times must be finite and strictly increasing; row {i} has time {t!r}")
         if interpolation not in ("zoh", "linear"):
             raise ValueError(f'interpolation must be "zoh" or "linear", got {interpolation!r}')
         self.times = times
@@ -134,6 +135,16 @@ class RecordedSource:
         v0 = self.v_ref[i]
         w0 = self.omega_ref[i]
         return v0 + (self.v_ref[i + 1] - v0) * s, w0 + (self.omega_ref[i + 1] - w0) * s
+
+
+def _finite_increasing(times: list[float]) -> bool:
+    """Whether every time is finite and each greater than the one before (numpy for a long table)."""
+    if len(times) < 64:
+        return all(math.isfinite(t) for t in times) and all(b > a for a, b in zip(times, times[1:]))
+    import numpy as np
+
+    t = np.array(times, dtype=np.float64)
+    return bool(np.isfinite(t).all() and (t[1:] > t[:-1]).all())
 
 
 def write_recorded_csv(path: str | pathlib.Path, times: Iterable[float],
