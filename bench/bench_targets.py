@@ -142,7 +142,7 @@ class Row:
     speedup: bool = False
     note: str = ""
     skipped: bool = False
-    at_least: float | None = None  # when the run was stopped: the time it had run (s)
+    at_least: float | None = None  # when the run did not complete: the figure it had reached
     ratio: float | None = field(default=None)
     verdict: str = field(default="")
 
@@ -171,7 +171,7 @@ def format_table(rows: list[Row]) -> str:
         if r.measured is not None:
             measured = _figure(r.measured, r.unit)
         elif r.at_least is not None:
-            measured = f"> {fmt_time(r.at_least)}"
+            measured = f">= {_figure(r.at_least, r.unit)}"
         else:
             measured = "skipped" if r.skipped else "failed"
         baseline = f"{r.baseline_name} {_figure(r.baseline, r.unit)}" if r.baseline_name else "-"
@@ -190,12 +190,14 @@ def format_table(rows: list[Row]) -> str:
 
 @dataclass
 class Child:
-    """One whole process: wall time (s), peak RSS (bytes), whether it succeeded, and why not."""
+    """One whole process: wall time and CPU time (user + system) in s, peak RSS (bytes), whether
+    it succeeded, and why not."""
     wall: float
     rss: int
     ok: bool
     stopped: bool = False
     error: str = ""
+    cpu: float = 0.0
 
 
 def child_env(tmp: Path) -> dict[str, str]:
@@ -215,15 +217,15 @@ def run_child(cmd: list[str], env: dict[str, str], cwd: Path, timeout: float,
     """Run ``cmd`` to its end, or stop it (its whole process group) after ``timeout`` s; with
     ``address_space`` (bytes) its virtual memory is capped there. Its wall time and peak RSS."""
     log = cwd / f"stderr-{os.getpid()}-{time.monotonic_ns()}.txt"
-
-    def limit():
-        if address_space:
-            resource.setrlimit(resource.RLIMIT_AS, (int(address_space), int(address_space)))
-
     with open(log, "wb") as err:
         t0 = time.perf_counter()
         proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=subprocess.DEVNULL, stderr=err,
-                                start_new_session=True, preexec_fn=limit if address_space else None)
+                                start_new_session=True)
+        if address_space:  # set from here: a preexec_fn is unsafe beside the timer threads
+            try:
+                resource.prlimit(proc.pid, resource.RLIMIT_AS, (int(address_space), int(address_space)))
+            except ProcessLookupError:  # it has ended already: wait4 tells how
+                pass
         stopped = threading.Event()
 
         def stop():
@@ -244,14 +246,15 @@ def run_child(cmd: list[str], env: dict[str, str], cwd: Path, timeout: float,
     text = log.read_text(errors="replace").strip().splitlines()
     log.unlink()
     rss = usage.ru_maxrss * 1024  # KiB on Linux
-    if stopped.is_set():
-        return Child(wall, rss, False, True, f"stopped after {timeout:.0f} s")
+    cpu = usage.ru_utime + usage.ru_stime
+    if stopped.is_set() and os.WIFSIGNALED(status):
+        return Child(wall, rss, False, True, f"stopped after {timeout:.0f} s", cpu)
     if proc.returncode != 0:
         last = next((line for line in reversed(text) if line.strip()), "")
         memory = any("MemoryError" in line or "Unable to allocate" in line for line in text)
         why = "out of the address-space cap (MemoryError)" if memory else f"exit {proc.returncode}"
-        return Child(wall, rss, False, False, f"{why}: {last[:160]}")
-    return Child(wall, rss, True)
+        return Child(wall, rss, False, False, f"{why} after {wall:.1f} s: {last[:160]}", cpu)
+    return Child(wall, rss, True, cpu=cpu)
 
 
 class Runner:
@@ -287,8 +290,10 @@ class Runner:
         for name, rs in runs.items():
             self.raw[name] = [asdict(c) for c in rs]
             walls = [c.wall for c in rs if c.ok]
+            cpus = [c.cpu for c in rs if c.ok]
             shown = (f"median {fmt_time(statistics.median(walls))} of {len(walls)} "
-                     f"({fmt_time(min(walls))} .. {fmt_time(max(walls))}), peak RSS {fmt_bytes(max(c.rss for c in rs))}"
+                     f"({fmt_time(min(walls))} .. {fmt_time(max(walls))}), CPU median "
+                     f"{fmt_time(statistics.median(cpus))}, peak RSS {fmt_bytes(max(c.rss for c in rs))}"
                      if walls else "")
             failed = next((c.error for c in rs if not c.ok), "")
             print(f"    {name}: {shown}{'; ' if shown and failed else ''}{failed}", flush=True)
@@ -300,6 +305,18 @@ def median_wall(runs: list[Child]) -> float | None:
     if not runs or not all(c.ok for c in runs):
         return None
     return statistics.median(c.wall for c in runs)
+
+
+def best_ratio(a: list[Child], b: list[Child]) -> str:
+    """The ratio of the best wall times, A / B: the least disturbed figures on a shared machine."""
+    if not (a and b and all(c.ok for c in a + b)):
+        return ""
+    x, y = min(c.wall for c in a), min(c.wall for c in b)
+    return f"best runs {fmt_time(x)} / {fmt_time(y)} = {x / y:.2f}x"
+
+
+def notes(*parts: str) -> str:
+    return "; ".join(p for p in parts if p)
 
 
 def stopped_at(runs: list[Child]) -> float | None:
@@ -365,27 +382,32 @@ def paper_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     med = {name: median_wall(rs) for name, rs in runs.items()}
     run, short = med["lvca run"], med["lvca run 0.01 s"]
     span = f"{t_end:g} s"
-    rows = []
     eco_note = "" if export.ok else f"lvca export --ssp failed: {export.error}"
     eco_free = med.get("ecospy, no writer")
     if eco_free:
-        eco_note = f"ecospy without a writer: {fmt_time(eco_free)} (lvca run {eco_free / run:.2f}x faster)" \
-            if run else f"ecospy without a writer: {fmt_time(eco_free)}"
-    rows.append(Row("paper", f"paper {span}: lvca run vs ecospy", run, "ecospy", med.get("ecospy"), ">=", 1.5,
-                    speedup=True, at_least=stopped_at(runs["lvca run"]),
-                    note="; ".join(filter(None, [failure(runs["lvca run"]), failure(runs.get("ecospy", [])),
-                                                 eco_note]))))
-    rows.append(Row("paper", f"paper {span}: lvca run vs hand fmpy loop", run, "plain", med["plain fmpy loop"],
-                    ">=", 4.0, speedup=True, at_least=stopped_at(runs["lvca run"]),
-                    note=failure(runs["plain fmpy loop"])))
-    rows.append(Row("paper", "paper: fixed cost (--t-end 0.01)", short, "import numpy", med["import numpy"],
-                    "<=", 1.5, at_least=stopped_at(runs["lvca run 0.01 s"]), note=failure(runs["lvca run 0.01 s"])))
+        eco_note = f"ecospy without a writer {fmt_time(eco_free)}" + (f" ({eco_free / run:.2f}x)" if run else "")
+    r = runs
+    eco = r.get("ecospy", [])
     marginal = (run - short) / (steps - short_steps) if run and short else None
-    rows.append(Row("paper", f"paper: marginal per step ({span} - 0.01 s)", marginal, "target", 4e-6, "<=", 1.0,
-                    note=f"over {steps - short_steps} steps, signals.csv written"))
-    rows.append(Row("paper", f"paper {span}: replay.toml vs its run", med["replay"], "run", run, "<=", 1.0,
-                    at_least=stopped_at(runs["replay"]), note=failure(runs["replay"])))
-    return rows
+    best_marginal = ""
+    if marginal is not None:
+        best = (min(c.wall for c in r["lvca run"]) - min(c.wall for c in r["lvca run 0.01 s"])) / (steps - short_steps)
+        best_marginal = f"best runs {fmt_time(best)}"
+    return [
+        Row("paper", f"paper {span}: lvca run vs ecospy", run, "ecospy", med.get("ecospy"), ">=", 1.5, speedup=True,
+            at_least=stopped_at(r["lvca run"]),
+            note=notes(failure(r["lvca run"]), failure(eco), best_ratio(eco, r["lvca run"]), eco_note)),
+        Row("paper", f"paper {span}: lvca run vs hand fmpy loop", run, "plain", med["plain fmpy loop"], ">=", 4.0,
+            speedup=True, at_least=stopped_at(r["lvca run"]),
+            note=notes(failure(r["plain fmpy loop"]), best_ratio(r["plain fmpy loop"], r["lvca run"]))),
+        Row("paper", "paper: fixed cost (--t-end 0.01)", short, "import numpy", med["import numpy"], "<=", 1.5,
+            at_least=stopped_at(r["lvca run 0.01 s"]),
+            note=notes(failure(r["lvca run 0.01 s"]), best_ratio(r["lvca run 0.01 s"], r["import numpy"]))),
+        Row("paper", f"paper: marginal per step ({span} - 0.01 s)", marginal, "target", 4e-6, "<=", 1.0,
+            note=notes(f"over {steps - short_steps} steps, signals.csv written", best_marginal)),
+        Row("paper", f"paper {span}: replay.toml vs its run", med["replay"], "run", run, "<=", 1.0,
+            at_least=stopped_at(r["replay"]), note=notes(failure(r["replay"]), best_ratio(r["replay"], r["lvca run"]))),
+    ]
 
 
 def fleet_scenario(runner: Runner, robots: int, arena: float, name: str) -> Path:
@@ -432,8 +454,8 @@ def fleet_rows(runner: Runner, label: str, cases: list[tuple[str, Path, Path]], 
         rows.append(Row(label, f"{name}: wall", wall, "target", wall_target, "<=", 1.0, at_least=stopped_at(rs),
                         note=why or f"h = {h * 1e3:g} ms, {t_end:g} s simulated"))
         rows.append(Row(label, f"{name}: peak RSS", peak if wall is not None else None, "target", memory_target,
-                        "<=", 1.0, unit="B",
-                        note=f"did not complete (peak {fmt_bytes(peak)} when it ended)" if wall is None else ""))
+                        "<=", 1.0, unit="B", at_least=peak if wall is None else None,
+                        note="the run did not complete: its peak when it ended" if wall is None else ""))
     return rows
 
 
@@ -529,7 +551,7 @@ def git_commit() -> str:
 
 
 def summary_line(rows: list[Row]) -> str:
-    """"P of N targets met" (N without the skipped ones), and how many were skipped."""
+    """How many targets were met, of those not skipped, and how many were skipped."""
     passed, skipped = (sum(r.verdict == v for r in rows) for v in ("PASS", "SKIP"))
     return f"{passed} of {len(rows) - skipped} targets met" + (f", {skipped} skipped" if skipped else "")
 
@@ -549,7 +571,7 @@ def main(argv=None) -> int:
     if args.repeat is not None and args.repeat < 1:
         p.error(f"--repeat {args.repeat}: give at least 1")
     repeat = args.repeat or (2 if args.quick else 5)
-    started = time.time()
+    started, load_at_start = time.time(), os.getloadavg()
     rows: list[Row] = []
     with tempfile.TemporaryDirectory(prefix="bench_targets-") as tmp:
         runner = Runner(Path(tmp))
@@ -560,14 +582,16 @@ def main(argv=None) -> int:
                 print(f"    {group}: {error}", flush=True)
                 rows.append(Row(group, f"{group}: set-up", None, "", None, "<=", 1.0, note=str(error)))
         raw = runner.raw
+    load = (load_at_start, os.getloadavg())
     print(f"\nissue 22's targets ({'quick' if args.quick else 'full'}, {repeat} runs each, medians; "
-          f"{time.time() - started:.0f} s)\n")
+          f"{time.time() - started:.0f} s; load average {load[0][0]:.1f} at the start, {load[1][0]:.1f} at the end, "
+          f"{os.cpu_count()} CPUs)\n")
     print(format_table(rows))
     print("\n" + summary_line(rows))
     if args.json:
         doc = {"commit": git_commit(), "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started)),
                "quick": args.quick, "repeat": repeat, "groups": groups, "python": sys.version.split()[0],
-               "machine": platform.platform(), "cpus": os.cpu_count(),
+               "machine": platform.platform(), "cpus": os.cpu_count(), "load_average": load,
                "targets": [asdict(r) for r in rows], "runs": raw}
         Path(args.json).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")

@@ -47,7 +47,7 @@ def test_table_shows_every_row_its_figures_and_verdict():
     assert [line.split()[-1] for line in body] == ["PASS", "PASS", "MISS", "MISS", "SKIP"]
     assert "500.00 ms" in body[0] and "ecospy 1.00 s" in body[0] and "2.00x faster" in body[0]
     assert "512 MiB" in body[1] and "target 1.00 GiB" in body[1] and "0.50x" in body[1]
-    assert "> 24.00 s" in body[2]
+    assert ">= 24.00 s" in body[2]
     assert "20.00 us" in body[3] and "1.11x" in body[3]
     assert "skipped" in body[4]
     assert "  lvca run vs ecospy: a note" in lines
