@@ -387,6 +387,8 @@ def paper_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     if eco_free:
         eco_note = f"ecospy without a writer {fmt_time(eco_free)}" + (f" ({eco_free / run:.2f}x)" if run else "")
     r = runs
+    same_plain = same_rows(out["run"], out["plain"], "the hand loop's")
+    same_replay = same_rows(out["run"], out["replay"], "the replay's")
     eco = r.get("ecospy", [])
     marginal = (run - short) / (steps - short_steps) if run and short else None
     best_marginal = ""
@@ -399,15 +401,28 @@ def paper_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
             note=notes(failure(r["lvca run"]), failure(eco), best_ratio(eco, r["lvca run"]), eco_note)),
         Row("paper", f"paper {span}: lvca run vs hand fmpy loop", run, "plain", med["plain fmpy loop"], ">=", 4.0,
             speedup=True, at_least=stopped_at(r["lvca run"]),
-            note=notes(failure(r["plain fmpy loop"]), best_ratio(r["plain fmpy loop"], r["lvca run"]))),
+            note=notes(failure(r["plain fmpy loop"]), best_ratio(r["plain fmpy loop"], r["lvca run"]), same_plain)),
         Row("paper", "paper: fixed cost (--t-end 0.01)", short, "import numpy", med["import numpy"], "<=", 1.5,
             at_least=stopped_at(r["lvca run 0.01 s"]),
             note=notes(failure(r["lvca run 0.01 s"]), best_ratio(r["lvca run 0.01 s"], r["import numpy"]))),
         Row("paper", f"paper: marginal per step ({span} - 0.01 s)", marginal, "target", 4e-6, "<=", 1.0,
             note=notes(f"over {steps - short_steps} steps, signals.csv written", best_marginal)),
         Row("paper", f"paper {span}: replay.toml vs its run", med["replay"], "run", run, "<=", 1.0,
-            at_least=stopped_at(r["replay"]), note=notes(failure(r["replay"]), best_ratio(r["replay"], r["lvca run"]))),
+            at_least=stopped_at(r["replay"]),
+            note=notes(failure(r["replay"]), best_ratio(r["replay"], r["lvca run"]), same_replay)),
     ]
+
+
+def same_rows(a: Path, b: Path, label: str) -> str:
+    """Whether the signals.csv of run folders ``a`` and ``b`` hold the same numbers (the two programs
+    computed the same thing, or their comparison means little)."""
+    import numpy as np
+
+    try:
+        x, y = (np.loadtxt(d / "signals.csv", delimiter=",", skiprows=1) for d in (a, b))
+    except (OSError, ValueError) as error:
+        return f"{label} rows not compared ({error})"
+    return f"{label} rows {'equal' if x.shape == y.shape and np.array_equal(x, y) else 'DIFFER'}"
 
 
 def fleet_scenario(runner: Runner, robots: int, arena: float, name: str) -> Path:
