@@ -43,6 +43,12 @@ targets are ratios, after 3 x their simulated time) and reported MISS with
 its time; a fleet's address space is capped at 2 x its memory target (a
 run that needs more fails with a MemoryError: MISS).
 
+The table gives medians of wall time; its notes add the ratio of the best
+runs and of the CPU times (user + system, which a loaded machine changes
+least), and whether the hand loop's and the replay's signals.csv hold the
+same numbers as lvca run's. ecospy's CSV writer prints 6 decimals, lvca
+run's 17 significant digits: ecospy writes fewer bytes for the same rows.
+
 --quick (about 2 minutes): the paper at 10 s simulated (the marginal cost
 over 10 000 - 10 steps), 2 repeats, fleets once, no 10^4, the kernel's
 shorter budget. The machine is shared: compare ratios taken in one run.
@@ -70,6 +76,7 @@ from pathlib import Path
 sys.dont_write_bytecode = True  # this process writes nothing into the tree
 ROOT = Path(__file__).resolve().parent.parent
 BENCH = Path(__file__).resolve().parent
+sys.path[:0] = [str(ROOT), str(BENCH)]  # the kernel and rvo2 groups import this tree's lvca and benches
 PAPER = ROOT / "scenarios" / "paper_four_robots.toml"
 PLAIN_LOOP = BENCH / "_plain_loop.py"
 GROUPS = ("paper", "fleet1000", "fleet10k", "kernel", "rvo2")
@@ -308,20 +315,22 @@ def median_wall(runs: list[Child]) -> float | None:
 
 
 def best_ratio(a: list[Child], b: list[Child]) -> str:
-    """The ratio of the best wall times, A / B: the least disturbed figures on a shared machine."""
+    """A / B of the best wall times (the least disturbed on a shared machine) and of the median
+    CPU times (user + system: what the load on the machine changes least)."""
     if not (a and b and all(c.ok for c in a + b)):
         return ""
-    x, y = min(c.wall for c in a), min(c.wall for c in b)
-    return f"best runs {fmt_time(x)} / {fmt_time(y)} = {x / y:.2f}x"
+    best = min(c.wall for c in a) / min(c.wall for c in b)
+    cpu = statistics.median(c.cpu for c in a) / statistics.median(c.cpu for c in b)
+    return f"best runs {best:.2f}x, CPU {cpu:.2f}x"
 
 
 def notes(*parts: str) -> str:
     return "; ".join(p for p in parts if p)
 
 
-def stopped_at(runs: list[Child]) -> float | None:
-    """The wall time (s) of a run that was stopped, if one was."""
-    return next((c.wall for c in runs if c.stopped), None)
+def incomplete_at(runs: list[Child]) -> float | None:
+    """The wall time (s) of a run that was stopped or failed, if one was: the least its time would be."""
+    return next((c.wall for c in runs if not c.ok), None)
 
 
 def failure(runs: list[Child]) -> str:
@@ -345,22 +354,19 @@ def paper_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     timeout = 3 * t_end
     print(f"paper: h = 1 ms, {t_end:g} s simulated, variant 'paper', {repeat} runs each", flush=True)
 
-    # the commands the package replays: one run of the scenario, kept (not timed)
-    ref = tmp / "paper-ref"
-    first = runner.once(lvca("run", str(scenario), "--step", str(h), "--t-end", str(t_end), "--quiet",
-                             "--out", str(ref)), 600)
+    run_args = ["run", str(scenario), "--step", str(h), "--quiet", "--out"]
+    ref = tmp / "paper-ref"  # the run whose commands the package and the replay replay (not timed)
+    first = runner.once(lvca(*run_args, str(ref), "--t-end", str(t_end)), 600)
     if not first.ok:
         raise RuntimeError(f"lvca run of the paper scenario failed: {first.error}")
     ssp = tmp / "paper.ssp"
     export = runner.once(lvca("export", str(scenario), "--ssp", str(ssp), "--commands", str(ref), "--step", str(h),
                               "--t-end", str(t_end)), 600)
     robots = re.findall(r'(?m)^name = "(robot\d+)"', text)
-    out = {name: tmp / f"out-{name}" for name in ("run", "run 0.01 s", "replay", "plain")}
+    out = {name: tmp / f"out-{i}" for i, name in enumerate(("lvca run", "lvca run 0.01 s", "replay", "plain"))}
     commands = {
-        "lvca run": (lvca("run", str(scenario), "--step", str(h), "--t-end", str(t_end), "--quiet",
-                          "--out", str(out["run"])), timeout),
-        "lvca run 0.01 s": (lvca("run", str(scenario), "--step", str(h), "--t-end", "0.01", "--quiet",
-                                 "--out", str(out["run 0.01 s"])), timeout),
+        "lvca run": (lvca(*run_args, str(out["lvca run"]), "--t-end", str(t_end)), timeout),
+        "lvca run 0.01 s": (lvca(*run_args, str(out["lvca run 0.01 s"]), "--t-end", "0.01"), timeout),
         "replay": (lvca("run", str(ref / "replay.toml"), "--quiet", "--out", str(out["replay"])), timeout),
         "plain fmpy loop": ([sys.executable, str(PLAIN_LOOP), str(scenario), "--step", str(h), "--t-end",
                              str(t_end), "--out", str(out["plain"])], timeout),
@@ -373,10 +379,9 @@ def paper_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     else:
         print(f"    lvca export --ssp failed: {export.error}", flush=True)
 
-    def fresh(name):  # each lvca run into a new folder, cleared outside the timing
-        key = {"lvca run": "run", "lvca run 0.01 s": "run 0.01 s", "replay": "replay"}.get(name)
-        if key:
-            shutil.rmtree(out[key], ignore_errors=True)
+    def fresh(name):  # each run into a new folder, cleared outside the timing
+        if name in out:
+            shutil.rmtree(out[name], ignore_errors=True)
 
     runs = runner.measure(commands, repeat, before=fresh)
     med = {name: median_wall(rs) for name, rs in runs.items()}
@@ -387,28 +392,29 @@ def paper_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     if eco_free:
         eco_note = f"ecospy without a writer {fmt_time(eco_free)}" + (f" ({eco_free / run:.2f}x)" if run else "")
     r = runs
-    same_plain = same_rows(out["run"], out["plain"], "the hand loop's")
-    same_replay = same_rows(out["run"], out["replay"], "the replay's")
+    same_plain = same_rows(out["lvca run"], out["plain"], "the hand loop's")
+    same_replay = same_rows(out["lvca run"], out["replay"], "the replay's")
     eco = r.get("ecospy", [])
     marginal = (run - short) / (steps - short_steps) if run and short else None
     best_marginal = ""
     if marginal is not None:
         best = (min(c.wall for c in r["lvca run"]) - min(c.wall for c in r["lvca run 0.01 s"])) / (steps - short_steps)
-        best_marginal = f"best runs {fmt_time(best)}"
+        cpu = (statistics.median(c.cpu for c in r["lvca run"]) - statistics.median(c.cpu for c in r["lvca run 0.01 s"]))
+        best_marginal = f"best runs {fmt_time(best)}, CPU {fmt_time(cpu / (steps - short_steps))}"
     return [
         Row("paper", f"paper {span}: lvca run vs ecospy", run, "ecospy", med.get("ecospy"), ">=", 1.5, speedup=True,
-            at_least=stopped_at(r["lvca run"]),
+            at_least=incomplete_at(r["lvca run"]),
             note=notes(failure(r["lvca run"]), failure(eco), best_ratio(eco, r["lvca run"]), eco_note)),
         Row("paper", f"paper {span}: lvca run vs hand fmpy loop", run, "plain", med["plain fmpy loop"], ">=", 4.0,
-            speedup=True, at_least=stopped_at(r["lvca run"]),
+            speedup=True, at_least=incomplete_at(r["lvca run"]),
             note=notes(failure(r["plain fmpy loop"]), best_ratio(r["plain fmpy loop"], r["lvca run"]), same_plain)),
         Row("paper", "paper: fixed cost (--t-end 0.01)", short, "import numpy", med["import numpy"], "<=", 1.5,
-            at_least=stopped_at(r["lvca run 0.01 s"]),
+            at_least=incomplete_at(r["lvca run 0.01 s"]),
             note=notes(failure(r["lvca run 0.01 s"]), best_ratio(r["lvca run 0.01 s"], r["import numpy"]))),
         Row("paper", f"paper: marginal per step ({span} - 0.01 s)", marginal, "target", 4e-6, "<=", 1.0,
             note=notes(f"over {steps - short_steps} steps, signals.csv written", best_marginal)),
         Row("paper", f"paper {span}: replay.toml vs its run", med["replay"], "run", run, "<=", 1.0,
-            at_least=stopped_at(r["replay"]),
+            at_least=incomplete_at(r["replay"]),
             note=notes(failure(r["replay"]), best_ratio(r["replay"], r["lvca run"]), same_replay)),
     ]
 
@@ -466,7 +472,7 @@ def fleet_rows(runner: Runner, label: str, cases: list[tuple[str, Path, Path]], 
         wall = median_wall(rs)
         why = failure(rs)
         peak = max(c.rss for c in rs) if rs else None
-        rows.append(Row(label, f"{name}: wall", wall, "target", wall_target, "<=", 1.0, at_least=stopped_at(rs),
+        rows.append(Row(label, f"{name}: wall", wall, "target", wall_target, "<=", 1.0, at_least=incomplete_at(rs),
                         note=why or f"h = {h * 1e3:g} ms, {t_end:g} s simulated"))
         rows.append(Row(label, f"{name}: peak RSS", peak if wall is not None else None, "target", memory_target,
                         "<=", 1.0, unit="B", at_least=peak if wall is None else None,
@@ -495,8 +501,6 @@ KERNEL_TARGETS_S = {100: 18e-6, 1000: 0.3e-3, 10000: 3.5e-3}
 
 def kernel_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     """In this process, bench_lvca.py's method: best seconds per call over batches."""
-    sys.path.insert(0, str(BENCH))
-    sys.path.insert(0, str(ROOT))
     import lvca as kernel
     from bench_lvca import crowd, per_call
 
@@ -514,8 +518,6 @@ def kernel_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
 def rvo2_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     """bench_orca.rvo2_timings(quick) when it exists: {n: (ours, rvo2)} s per call, or a reason."""
     print("rvo2: ORCA (RVO2 semantics) vs Python-RVO2, state set and read", flush=True)
-    sys.path.insert(0, str(BENCH))
-    sys.path.insert(0, str(ROOT))
     reason = ""
     try:
         import bench_orca
@@ -530,14 +532,13 @@ def rvo2_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
         reason = f"bench/bench_orca.py failed: {type(error).__name__}: {error}"
     if reason:
         print(f"    skipped: {reason}", flush=True)
-        return [Row("rvo2", f"ORCA vs RVO2 n = {n}", None, "", None, "<=", 1.0, skipped=True,
-                    note=reason if n == 100 else "") for n in (100, 1000, 10000)]
     rows = []
     for n in (100, 1000, 10000):
-        ours, rvo2 = result.get(n, (None, None))
+        ours, rvo2 = (None, None) if reason else result.get(n, (None, None))
         runner.raw[f"rvo2 n={n}"] = [{"ours": ours, "rvo2": rvo2}]
-        rows.append(Row("rvo2", f"ORCA vs RVO2 n = {n}", ours, "RVO2", rvo2, "<=", 1.0,
-                        note="" if ours is not None else "no figure for this n"))
+        rows.append(Row("rvo2", f"ORCA vs RVO2 n = {n}", ours, "RVO2" if rvo2 else "", rvo2, "<=", 1.0,
+                        skipped=bool(reason), note=(reason if n == 100 else "") if reason else
+                        ("" if ours is not None else "no figure for this n")))
     return rows
 
 
@@ -558,11 +559,8 @@ def parse_only(text: str | None, quick: bool) -> list[str]:
 
 
 def git_commit() -> str:
-    try:
-        return subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True,
-                              timeout=10).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return ""
+    done = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=30)
+    return done.stdout.strip()
 
 
 def summary_line(rows: list[Row]) -> str:
