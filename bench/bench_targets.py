@@ -154,8 +154,8 @@ class Row:
     verdict: str = field(default="")
 
     def __post_init__(self):
-        if self.skipped:
-            self.verdict = "SKIP"
+        if self.skipped or (self.measured is not None and self.baseline is None and self.baseline_name):
+            self.verdict = "SKIP"  # skipped, or no baseline to compare with (its note says why)
             return
         if self.measured is not None and self.baseline:
             self.ratio = self.baseline / self.measured if self.speedup else self.measured / self.baseline
@@ -168,7 +168,7 @@ def _figure(value: float | None, unit: str) -> str:
 
 def format_table(rows: list[Row]) -> str:
     """The rows as a table a person reads at a glance, notes below it."""
-    head = ("target", "measured", "baseline", "ratio", "target", "verdict")
+    head = ("target", "measured", "baseline", "ratio", "needed", "verdict")
     lines = []
     for r in rows:
         ratio = "-" if r.ratio is None else f"{r.ratio:.2f}x"

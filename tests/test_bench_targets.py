@@ -34,6 +34,8 @@ def test_ratio_is_a_speedup_or_measured_over_baseline():
     stopped = bt.Row("fleet", "wall", None, "target", 8.0, "<=", 1.0, at_least=24.0)
     assert stopped.ratio is None and stopped.verdict == "MISS"
     assert bt.Row("rvo2", "n = 100", None, "", None, "<=", 1.0, skipped=True).verdict == "SKIP"
+    # no baseline (ecospy failed to load): nothing to compare, not a miss of the measured program
+    assert bt.Row("paper", "vs ecospy", 0.5, "ecospy", None, ">=", 1.5, speedup=True).verdict == "SKIP"
 
 
 def test_table_shows_every_row_its_figures_and_verdict():
