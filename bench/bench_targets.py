@@ -4,54 +4,44 @@
 
 Groups (``--only``), each target measured as the issue defines it:
 
-- ``paper``: the paper's scenario (scenarios/paper_four_robots.toml with
-  ``filter.variant = "paper"``, the filter the hand loop computes, as in
-  bench_cosim.py) at h = 1 ms, 30 s simulated, whole processes:
-  ``lvca run`` against ecospy on the package ``lvca export --ssp`` makes of
-  the same scenario and commands (ecospy writing a CSV of the same signals:
-  each plant's ports, the commands, the filter's v_new and force; >= 1.5x
-  faster) and against the hand fmpy loop bench/_plain_loop.py (>= 4x
-  faster); the fixed cost, ``lvca run --t-end 0.01``, against
-  ``python -c "import numpy"`` (<= 1.5x); the marginal cost per step,
-  (run of 30 s - run of 0.01 s) / (30 000 - 10) steps, signals.csv written
-  (<= 4 us); ``lvca run RUN/replay.toml`` against the run it replays
-  (<= 1x). ecospy without any writer is shown beside, without a target.
-- ``fleet1000``: ``lvca new random --robots 1000 --arena 63``, h = 10 ms,
-  10 s simulated, default settings: wall <= 8 s, peak RSS <= 1 GiB.
-- ``fleet10k``: ``lvca new random --robots 10000 --arena 200``, 2 s
-  simulated, with the LVCA filter and with ``method = "orca"``: wall
-  <= 60 s, peak RSS <= 4 GiB each.
-- ``kernel``: one ``lvca.lvca_filter`` call from Python on bench_lvca.py's
-  crowd (1 robot per 4 m^2), its method (best of batches), n = 100, 1000,
-  10^4: <= 18 us, 0.3 ms, 3.5 ms.
-- ``rvo2``: ORCA with RVO2's neighbour semantics against Python-RVO2 with
-  its state set and read, n = 100, 1000, 10^4 (ours <= RVO2's). Taken from
-  bench/bench_orca.py's ``rvo2_timings(quick)`` when it has one: it returns
-  {n: (ours, rvo2)} in s per call, or a str saying why it cannot (RVO2 not
-  built, ...); without it the group is skipped, saying why.
+- ``paper``: scenarios/paper_four_robots.toml with ``filter.variant = "paper"`` (the filter
+  the hand loop computes, as in bench_cosim.py; ``--variant safe``: the shipped file's, which
+  the hand loop does not reproduce), h = 1 ms, 30 s simulated. ``lvca run`` against ecospy on
+  the package ``lvca export --ssp`` makes of the same scenario and commands (ecospy writing a
+  CSV of the same signals: each plant's ports, the commands, v_new and force; >= 1.5x faster;
+  ecospy without a writer shown beside) and against the hand fmpy loop bench/_plain_loop.py
+  (>= 4x faster); the fixed cost, ``lvca run --t-end 0.01``, against ``python -c "import
+  numpy"`` (<= 1.5x); the marginal cost, (run of 30 s - run of 0.01 s) / (30 000 - 10) steps
+  with signals.csv written (<= 4 us); ``lvca run RUN/replay.toml`` against its run (<= 1x).
+- ``fleet1000``: ``lvca new random --robots 1000 --arena 63``, h = 10 ms, 10 s simulated,
+  default settings: wall <= 8 s, peak RSS <= 1 GiB. ``fleet10k``: ``--robots 10000 --arena
+  200``, 2 s simulated, LVCA and ``method = "orca"``: wall <= 60 s, peak RSS <= 4 GiB each.
+- ``kernel``: one ``lvca.lvca_filter`` call from Python on bench_lvca.py's crowd (1 robot per
+  4 m^2), its method (best of batches), n = 100, 1000, 10^4: <= 18 us, 0.3 ms, 3.5 ms.
+- ``rvo2``: ORCA with RVO2's neighbour semantics against Python-RVO2 with its state set and
+  read, n = 100, 1000, 10^4 (ours <= RVO2's). Taken from bench/bench_orca.py's
+  ``rvo2_timings(quick)`` when it has one: it returns {n: (ours, rvo2)} in s per call, or a
+  str saying why it cannot (RVO2 not built, ...); without it the group is skipped, saying why.
 
 Whole processes run as a user's would, with warm bytecode: Python caches it
-(PYTHONDONTWRITEBYTECODE unset, PYTHONPYCACHEPREFIX in the temporary
-folder), after one unmeasured run of each command (of a 16-robot fleet for
-the fleets, which warms the same code). Each command is repeated R times
-(default 5, 2 with --quick; fleets at most 3 times, 10^4 once), alternated,
-and the median is taken. Every child runs with the tree first on its path,
-its caches (``XDG_CACHE_HOME``, ``LVCA_CACHE_DIR``, ``TMPDIR``) in the
-temporary folder, so nothing is written outside it. Limits: a child whose
-target is a time is stopped after 3 x that time (the paper's runs, whose
-targets are ratios, after 3 x their simulated time) and reported MISS with
-its time; a fleet's address space is capped at 2 x its memory target (a
-run that needs more fails with a MemoryError: MISS).
+(PYTHONDONTWRITEBYTECODE unset, PYTHONPYCACHEPREFIX in the temporary folder), after one
+unmeasured run of each command (of a 16-robot fleet for the fleets, which warms the same
+code). Each command is repeated R times (default 5, 2 with --quick; fleets at most 3 times,
+10^4 once), alternated, and the median is taken. Every child runs with the tree first on its
+path, its caches (``XDG_CACHE_HOME``, ``LVCA_CACHE_DIR``, ``TMPDIR``) in the temporary folder,
+so nothing is written outside it. Limits: a child whose target is a time is stopped after 3 x
+that time (the paper's runs, whose targets are ratios, after 3 x their simulated time) and
+reported MISS with its time; a fleet's address space is capped at 2 x its memory target (a run
+that needs more fails with a MemoryError: MISS).
 
-The table gives medians of wall time; its notes add the ratio of the best
-runs and of the CPU times (user + system, which a loaded machine changes
-least), and whether the hand loop's and the replay's signals.csv hold the
-same numbers as lvca run's. ecospy's CSV writer prints 6 decimals, lvca
-run's 17 significant digits: ecospy writes fewer bytes for the same rows.
+The table gives medians of wall time; its notes add the ratio of the best runs and of the CPU
+times (user + system, which a loaded machine changes least), and whether the hand loop's and
+the replay's signals.csv hold the same numbers as lvca run's. ecospy's CSV writer prints 6
+decimals, lvca run's 17 significant digits: ecospy writes fewer bytes for the same rows.
 
---quick (about 2 minutes): the paper at 10 s simulated (the marginal cost
-over 10 000 - 10 steps), 2 repeats, fleets once, no 10^4, the kernel's
-shorter budget. The machine is shared: compare ratios taken in one run.
+--quick (about 2 minutes): the paper at 10 s simulated (the marginal cost over 10 000 - 10
+steps), 2 repeats, fleets once, no 10^4, the kernel's shorter budget. The machine is shared:
+compare ratios taken in one run.
 """
 from __future__ import annotations
 
@@ -267,8 +257,8 @@ def run_child(cmd: list[str], env: dict[str, str], cwd: Path, timeout: float,
 class Runner:
     """Runs the named commands: once each unmeasured, then ``repeat`` times alternated."""
 
-    def __init__(self, tmp: Path):
-        self.tmp = tmp
+    def __init__(self, tmp: Path, variant: str = "paper"):
+        self.tmp, self.variant = tmp, variant  # the paper group's filter.variant
         self.env = child_env(tmp)
         self.raw: dict[str, list[dict]] = {}
 
@@ -350,9 +340,9 @@ def paper_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     steps, short_steps = round(t_end / h), round(0.01 / h)
     scenario = tmp / "paper.toml"
     text = PAPER.read_text(encoding="utf-8").replace('"{fmus}', f'"{ROOT / "fmus"}')
-    scenario.write_text(re.sub(r'(?m)^variant = "\w+"', 'variant = "paper"', text), encoding="utf-8")
+    scenario.write_text(re.sub(r'(?m)^variant = "\w+"', f'variant = "{runner.variant}"', text), encoding="utf-8")
     timeout = 3 * t_end
-    print(f"paper: h = 1 ms, {t_end:g} s simulated, variant 'paper', {repeat} runs each", flush=True)
+    print(f"paper: h = 1 ms, {t_end:g} s simulated, variant {runner.variant!r}, {repeat} runs each", flush=True)
 
     run_args = ["run", str(scenario), "--step", str(h), "--quiet", "--out"]
     ref = tmp / "paper-ref"  # the run whose commands the package and the replay replay (not timed)
@@ -576,6 +566,8 @@ def main(argv=None) -> int:
     p.add_argument("--repeat", type=int, help="measured runs per command (default 5, 2 with --quick)")
     p.add_argument("--only", metavar="GROUP,...", help=f"run only these groups ({', '.join(GROUPS)})")
     p.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON")
+    p.add_argument("--variant", choices=("paper", "safe"), default="paper",
+                   help="filter.variant of the paper group's scenario (default paper: what the hand loop computes)")
     args = p.parse_args(argv)
     try:
         groups = parse_only(args.only, args.quick)
@@ -587,7 +579,7 @@ def main(argv=None) -> int:
     started, load_at_start = time.time(), os.getloadavg()
     rows: list[Row] = []
     with tempfile.TemporaryDirectory(prefix="bench_targets-") as tmp:
-        runner = Runner(Path(tmp))
+        runner = Runner(Path(tmp), args.variant)
         for group in groups:
             try:
                 rows += RUNNERS[group](runner, repeat, args.quick)
@@ -603,9 +595,9 @@ def main(argv=None) -> int:
     print("\n" + summary_line(rows))
     if args.json:
         doc = {"commit": git_commit(), "date": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(started)),
-               "quick": args.quick, "repeat": repeat, "groups": groups, "python": sys.version.split()[0],
-               "machine": platform.platform(), "cpus": os.cpu_count(), "load_average": load,
-               "targets": [asdict(r) for r in rows], "runs": raw}
+               "quick": args.quick, "repeat": repeat, "groups": groups, "variant": args.variant,
+               "python": sys.version.split()[0], "machine": platform.platform(), "cpus": os.cpu_count(),
+               "load_average": load, "targets": [asdict(r) for r in rows], "runs": raw}
         Path(args.json).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")
     return 0
