@@ -26,7 +26,7 @@ Groups (``--only``), each target measured as the issue defines it:
 Whole processes run as a user's would, with warm bytecode: Python caches it
 (PYTHONDONTWRITEBYTECODE unset, PYTHONPYCACHEPREFIX in the temporary folder), after one
 unmeasured run of each command (of a 16-robot fleet for the fleets, which warms the same
-code). Each command is repeated R times (default 5, 2 with --quick; fleets at most 3 times,
+code). Each command is repeated R times (default 5, 3 with --quick; fleets at most 3 times,
 10^4 once), alternated, and the median is taken. Every child runs with the tree first on its
 path, its caches (``XDG_CACHE_HOME``, ``LVCA_CACHE_DIR``, ``TMPDIR``) in the temporary folder,
 so nothing is written outside it. Limits: a child whose target is a time is stopped after 3 x
@@ -40,7 +40,7 @@ the replay's signals.csv hold the same numbers as lvca run's. ecospy's CSV write
 decimals, lvca run's 17 significant digits: ecospy writes fewer bytes for the same rows.
 
 --quick (about 2 minutes): the paper at 10 s simulated (the marginal cost over 10 000 - 10
-steps), 2 repeats, fleets once, no 10^4, the kernel's shorter budget. The machine is shared:
+steps), 3 repeats, fleets once, no 10^4, the kernel's shorter budget. The machine is shared:
 compare ratios taken in one run.
 """
 from __future__ import annotations
@@ -563,7 +563,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                 epilog="groups: " + ", ".join(GROUPS) + " (see the module docstring)")
     p.add_argument("--quick", action="store_true", help="about 2 minutes: shorter runs, fewer repeats, no 10^4")
-    p.add_argument("--repeat", type=int, help="measured runs per command (default 5, 2 with --quick)")
+    p.add_argument("--repeat", type=int, help="measured runs per command (default 5, 3 with --quick)")
     p.add_argument("--only", metavar="GROUP,...", help=f"run only these groups ({', '.join(GROUPS)})")
     p.add_argument("--json", metavar="FILE", help="also write the figures to FILE as JSON")
     p.add_argument("--variant", choices=("paper", "safe"), default="paper",
@@ -575,7 +575,7 @@ def main(argv=None) -> int:
         p.error(str(error))
     if args.repeat is not None and args.repeat < 1:
         p.error(f"--repeat {args.repeat}: give at least 1")
-    repeat = args.repeat or (2 if args.quick else 5)
+    repeat = args.repeat or (3 if args.quick else 5)
     started, load_at_start = time.time(), os.getloadavg()
     rows: list[Row] = []
     with tempfile.TemporaryDirectory(prefix="bench_targets-") as tmp:
