@@ -19,9 +19,10 @@ Groups (``--only``), each target measured as the issue defines it:
 - ``kernel``: one ``lvca.lvca_filter`` call from Python on bench_lvca.py's crowd (1 robot per
   4 m^2), its method (best of batches), n = 100, 1000, 10^4: <= 18 us, 0.3 ms, 3.5 ms.
 - ``rvo2``: ORCA with RVO2's neighbour semantics against Python-RVO2 with its state set and
-  read, n = 100, 1000, 10^4 (ours <= RVO2's). Taken from bench/bench_orca.py's
-  ``rvo2_timings(quick)`` when it has one: it returns {n: (ours, rvo2)} in s per call, or a
-  str saying why it cannot (RVO2 not built, ...); without it the group is skipped, saying why.
+  read, n = 100, 1000, 10^4 (ours <= RVO2's): from bench/bench_orca.py's ``rvo2_timings(quick)``
+  ({n: (ours, rvo2)} in s per call, or a str saying why not) when it has one, else measured
+  here with bench/rvo2_build.py's ``python_rvo2()`` and bench_orca's ``RULE`` and ``crowd``
+  (its method) when they exist, else skipped, saying why.
 
 Whole processes run as a user's would, with warm bytecode: Python caches it
 (PYTHONDONTWRITEBYTECODE unset, PYTHONPYCACHEPREFIX in the temporary folder), after one
@@ -505,26 +506,69 @@ def kernel_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
     return rows
 
 
+RVO2_SIZES = (100, 1000, 10000)
+
+
+def rvo2_measured(quick: bool) -> dict[int, tuple[float, float]] | str:
+    """bench_orca.py's method where it has no ``rvo2_timings``: best s per call of ours
+    (``orca_velocities(..., **bench_orca.RULE)``) and of Python-RVO2 (``rvo2_build.python_rvo2()``)
+    with every agent's position, velocity and preferred velocity set, doStep, velocities read."""
+    import numpy as np
+
+    import bench_orca
+    from bench_lvca import per_call
+    from lvca import orca
+    from rvo2_build import python_rvo2
+
+    rule, rvo2 = bench_orca.RULE, python_rvo2()
+    if rvo2 is None:
+        return "Python-RVO2 could not be built (bench/rvo2_build.py says why above)"
+    figures = {}
+    for n in RVO2_SIZES:
+        args = bench_orca.crowd(n)
+        pos, vel, pref, r, vm, tau, dt = args
+        sim = rvo2.PyRVOSimulator(dt, rule["neighbor_dist"], rule["max_neighbors"], tau, tau, r, vm)
+        state = list(zip(pos.tolist(), vel.tolist(), pref.tolist()))
+        for p, _, _ in state:
+            sim.addAgent(tuple(p))
+
+        def theirs():
+            for i, (p, v, w) in enumerate(state):
+                sim.setAgentPosition(i, tuple(p))
+                sim.setAgentVelocity(i, tuple(v))
+                sim.setAgentPrefVelocity(i, tuple(w))
+            sim.doStep()
+            return np.array([sim.getAgentVelocity(i) for i in range(n)])
+
+        budget = 0.3 if quick else 1.0
+        figures[n] = (per_call(lambda *a: orca.orca_velocities(*a, **rule), args, budget)[0],
+                      per_call(theirs, (), budget)[0])
+    return figures
+
+
 def rvo2_group(runner: Runner, repeat: int, quick: bool) -> list[Row]:
-    """bench_orca.rvo2_timings(quick) when it exists: {n: (ours, rvo2)} s per call, or a reason."""
+    """bench_orca.rvo2_timings(quick) when it exists ({n: (ours, rvo2)} s per call, or a str saying
+    why not), else rvo2_measured(quick) when bench/rvo2_build.py is there, else skipped."""
     print("rvo2: ORCA (RVO2 semantics) vs Python-RVO2, state set and read", flush=True)
-    reason = ""
+    result: dict | str = {}
     try:
         import bench_orca
-        timings = getattr(bench_orca, "rvo2_timings", None)
-        if timings is None:
-            reason = "bench/bench_orca.py has no rvo2_timings(quick) (no RVO2 comparison in this tree)"
+        if hasattr(bench_orca, "rvo2_timings"):
+            result = bench_orca.rvo2_timings(quick)
+        elif (BENCH / "rvo2_build.py").is_file() and hasattr(bench_orca, "RULE"):
+            result = rvo2_measured(quick)
         else:
-            result = timings(quick)
-            if isinstance(result, str):
-                reason = result
-    except Exception as error:  # a bench of another helper: its failure is reported, not raised
-        reason = f"bench/bench_orca.py failed: {type(error).__name__}: {error}"
+            result = "no RVO2 comparison in this tree (bench_orca.rvo2_timings, bench/rvo2_build.py)"
+    except Exception as error:  # another helper's bench: its failure is reported, not raised
+        result = f"the RVO2 comparison failed: {type(error).__name__}: {error}"
+    reason = result if isinstance(result, str) else ""
     if reason:
         print(f"    skipped: {reason}", flush=True)
     rows = []
-    for n in (100, 1000, 10000):
+    for n in RVO2_SIZES:
         ours, rvo2 = (None, None) if reason else result.get(n, (None, None))
+        if not reason:
+            print(f"    n = {n}: ours {fmt_time(ours)}, RVO2 {fmt_time(rvo2)}", flush=True)
         runner.raw[f"rvo2 n={n}"] = [{"ours": ours, "rvo2": rvo2}]
         rows.append(Row("rvo2", f"ORCA vs RVO2 n = {n}", ours, "RVO2" if rvo2 else "", rvo2, "<=", 1.0,
                         skipped=bool(reason), note=(reason if n == 100 else "") if reason else
