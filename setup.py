@@ -43,5 +43,16 @@ setup(
             extra_compile_args=KERNEL_CFLAGS,
             libraries=[] if sys.platform == "win32" else ["m"],
         ),
+        # a whole communication step of the master in one C call (orchestrator.chain): the
+        # kernel's sources again, with its flags, so the blocks round as lvca._kernel does
+        Extension(
+            "orchestrator._step",
+            sources=["orchestrator/csrc/step.c", "lvca/csrc/lvca_kernel.c", "lvca/csrc/lvca_obstacles.c",
+                     "lvca/csrc/lvca_safe.c"],
+            depends=["lvca/csrc/lvca_kernel.h", "lvca/csrc/lvca_obstacles.h", "lvca/csrc/lvca_safe.h"],
+            include_dirs=["lvca/csrc"],
+            extra_compile_args=KERNEL_CFLAGS,
+            libraries=[] if sys.platform == "win32" else ["m"],
+        ),
     ]
 )

@@ -32,6 +32,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import FMUError, LVCAError
+from .chain import build as build_chain
 from .units import COLUMN, PLANT_OUTPUTS, SIGNALS, Bus, Unit, columns_finite
 
 #: s of wall time between progress reports at most (also every 1/200 of the run)
@@ -48,6 +49,15 @@ class MemoryRecorder:
     def row(self, data: np.ndarray) -> None:
         self.data[self.rows] = data
         self.rows += 1
+
+    def buffer(self) -> np.ndarray:
+        """The block of rows to fill next (B, n_robots, n_signals), C-contiguous float64: the
+        recorder protocol of the C step (:mod:`orchestrator.chain`); :meth:`commit` takes them."""
+        return self.data[self.rows :]
+
+    def commit(self, rows: int) -> None:
+        """The first ``rows`` rows of the last :meth:`buffer` are complete."""
+        self.rows += rows
 
 
 @dataclass
@@ -117,6 +127,8 @@ class Master:
         #: the unit being called and the phase, for a watchdog in another thread
         self.unit: Unit | None = None
         self.phase = "start"
+        #: the C step of the run (orchestrator.chain.Chain), None while the Python loop runs
+        self.chain = None
 
     def run(self, n_steps: int, progress: ProgressCallback | None = None, recorder=None) -> RunResult:
         """Run from t0 to t0 + n_steps*h; never raises for a failing unit.
@@ -144,12 +156,19 @@ class Master:
         wall0 = time.perf_counter()
         next_report = wall0 + PROGRESS_PERIOD
         started: list[Unit] = []
+        chain = None
         try:
             for unit in self.schedule:
                 started.append(unit)
                 self.unit = unit
                 unit.start(bus, h, t0)
-            for k in range(n_rows):
+            unit = self.unit = None
+            chain = self.chain = build_chain(self)
+            if chain is not None:  # the same step in one C call (orchestrator.chain)
+                self.phase = "step"
+                chain.run(n_steps, recorder, progress, every, PROGRESS_PERIOD)
+                rows = chain.rows
+            for k in range(0 if chain is None else n_rows, n_rows):
                 t = t0 + k * h
                 self.phase = "read"
                 for unit in readers:
@@ -179,7 +198,11 @@ class Master:
                     next_report = time.perf_counter() + PROGRESS_PERIOD
         except EndRun as exc:
             ended = str(exc) or "ended by a unit"
+            if chain is not None:
+                rows = chain.rows
         except (Exception, KeyboardInterrupt) as exc:
+            if chain is not None:
+                k, unit, rows = chain.k, chain.unit, chain.rows
             error = exc if isinstance(exc, LVCAError) else _wrap(exc, unit, k, t0 + k * h)
         finally:
             for u in started:

@@ -1,0 +1,871 @@
+/* orchestrator._step: a whole communication step of the master in one C call
+ * (orchestrator/chain.py builds it; orchestrator/master.py is the readable
+ * reference, and the tests compare the rows of the two with ==).
+ *
+ * A Chain holds, in schedule order, the zero-time blocks of a run and its
+ * plant fleet, each as the C description its Python unit gave at start:
+ *
+ *   python   any other zero-time unit: its step(k, t), called back;
+ *   sources  the operator sources when the C human-operator fleet drives
+ *            every robot (units.SourcesBlock): zero commands before k_start,
+ *            then Fleet.step(k) of orchestrator._operators, called directly;
+ *   lvca     the LVCA block (avoidance/lvca.py): the paper filter
+ *            (lvca_solve, then lvca_obstacles_apply) and the safe variant's
+ *            pass (lvca_safe_solve, on the block's own HoldState arrays), or
+ *            the pass-through of method "none";
+ *   haptic   the HapticBlock, f = -k_v (v_ref - v_filter), with the device
+ *            layer (haptics/layer.py, HandleLayer.render) when it has one;
+ *   delay    the DelayBlock's ring (delays.py), in the block's own array;
+ *
+ * and the plants: the FMI function pointers of fastcall.FMUFleet's records
+ * (the same calls, in the same order, as csrc/fastcall.c), with the scaled
+ * ports of FMUPlant._gather_inputs / _scatter_outputs.
+ *
+ * Chain.run(k0, k1, n_steps, t0, h, buffer, row) steps k0 ... k1 - 1: read
+ * the plants (unless the last advance read them), test their outputs, the
+ * blocks, the row (a copy into the recorder's buffer at row k - k0, or
+ * row(data) when buffer is 0), then the plants' advance when k < n_steps.
+ * It returns 0, or an error code with the chain's fields (k, op, index,
+ * status, phase) saying where, for chain.py to raise the error the Python
+ * master raises; a Python exception (from a callback) propagates with op set.
+ *
+ * Same build rules as the kernel (setup.py KERNEL_CFLAGS: no FMA contraction,
+ * no fast-math), so the blocks round as their Python and numpy references do.
+ */
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>
+#include <structmember.h>
+
+#include <math.h>
+#include <stdbool.h>
+#include <string.h>
+
+#include "lvca_kernel.h"
+#include "lvca_obstacles.h"
+#include "lvca_safe.h"
+
+/* bus columns (orchestrator.units.SIGNALS; chain.py checks them) */
+enum { C_X, C_Y, C_THETA, C_V, C_OMEGA, C_V_REF, C_OMEGA_REF, C_V_FILTER, C_OMEGA_FILTER, C_FORCE,
+       C_V_NEW, C_OMEGA_NEW };
+#define N_OUTPUTS 5
+/* math.tau */
+#define TAU 6.2831853071795864769252867665590057683943
+
+/* error codes of run() (chain.py: STEP_ERRORS) */
+#define E_OK 0
+#define E_READ 1         /* a plant's get outputs failed: index, status */
+#define E_ADVANCE 2      /* set / doStep / get outputs of the advance: index, status, phase */
+#define E_NON_FINITE 3   /* a plant output is not finite */
+#define E_SOURCES 4      /* the fleet's commands of robot index are not finite */
+#define E_REDO 5         /* the block op refused its inputs: chain.py runs it in Python */
+#define TERMINATE_REQUESTED 100
+
+/* ------------------------------------------------------------------------ */
+/* the plants: fastcall.c's plant_t (fastcall.PlantRecord), and the scaling  */
+
+typedef int (*get2_t)(void *, const unsigned *, size_t, double *);
+typedef int (*set2_t)(void *, const unsigned *, size_t, const double *);
+typedef int (*do2_t)(void *, double, double, int);
+typedef int (*get3_t)(void *, const unsigned *, size_t, double *, size_t);
+typedef int (*set3_t)(void *, const unsigned *, size_t, const double *, size_t);
+typedef int (*do3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
+
+typedef struct {
+    int fmi_version;
+    void *instance;
+    void *get, *set, *do_step;
+    const unsigned *vr_out;
+    size_t n_out;
+    double *out;
+    const unsigned *vr_in;
+    size_t n_in;
+    const double *in;
+} plant_t;
+
+/* FMUPlant's ports other than the bus's own (not _direct) */
+typedef struct {
+    Py_ssize_t plant, row;
+    int n_out, cols[N_OUTPUTS], has_omega, have_prev;
+    double scale[N_OUTPUTS], in_scale[2], theta_prev;
+    double *out, *in; /* the plant's _out_buf and _in_buf */
+} scaled_t;
+
+#define FAILED(s) ((s) > 1)
+
+/* ------------------------------------------------------------------------ */
+
+enum { OP_PYTHON, OP_SOURCES, OP_LVCA, OP_HAPTIC, OP_DELAY };
+
+typedef struct {
+    int kind;
+    PyObject *call;           /* python: unit.step; sources: Fleet.step (bound) */
+    PyCFunction cfunc;        /* sources: Fleet.step's C function, called with cself */
+    PyObject *cself;
+    long long k_start;
+    /* lvca */
+    int enabled, safe, with_ob;
+    double tau, h;
+    double *radius, *v_max, *fp, *lag, *decel, *delay, *creep; /* owned copies, n each */
+    double *circles, *segments;                               /* owned copies */
+    lvca_obstacles ob;
+    double *anchor;           /* the HoldState's arrays, borrowed (the Python chain keeps them) */
+    unsigned char *anchored;
+    /* haptic */
+    double k_v;
+    int layer;
+    double *f_max, *gain, *energy, *dissipated, *last;   /* energy ... last borrowed */
+    unsigned char *tdpa, *acts, *mine;                   /* owned copies */
+    Py_ssize_t c_req, c_felt, c_e, c_diss;
+    /* delay */
+    long long m;
+    double *ring;             /* borrowed: (m + 1, n, 2) */
+} op_t;
+
+typedef struct {
+    PyObject_HEAD
+    PyObject *data_obj;       /* the bus's array (row(data) gets it) */
+    double *data;
+    Py_ssize_t n, width;
+    op_t *ops;
+    Py_ssize_t n_ops;
+    plant_t *plants;
+    Py_ssize_t n_plants;
+    volatile long *current;   /* fastcall.FMUFleet._current: the plant in an FMU call, -1 between */
+    scaled_t *scaled;
+    Py_ssize_t n_scaled;
+    int fresh, any_python;
+    double h;                 /* s, the run's step (the scaled plants' omega estimate) */
+    lvca_workspace *ws;
+    double *scratch;          /* x, y, theta, v, v_ref, v_paper, v_new, share, bound (n each) */
+    void *safe_scratch;
+    signed char *mode;
+    /* where run() stopped, and the counters the watchdog reads */
+    long long k, rows, calls;
+    Py_ssize_t op, index;
+    int status, phase;
+} Chain;
+
+static void free_op(op_t *o)
+{
+    Py_XDECREF(o->call);
+    Py_XDECREF(o->cself);
+    PyMem_Free(o->radius);
+    PyMem_Free(o->v_max);
+    PyMem_Free(o->fp);
+    PyMem_Free(o->lag);
+    PyMem_Free(o->decel);
+    PyMem_Free(o->delay);
+    PyMem_Free(o->creep);
+    PyMem_Free(o->circles);
+    PyMem_Free(o->segments);
+    PyMem_Free(o->f_max);
+    PyMem_Free(o->gain);
+    PyMem_Free(o->tdpa);
+    PyMem_Free(o->acts);
+    PyMem_Free(o->mine);
+}
+
+static void Chain_dealloc(Chain *c)
+{
+    for (Py_ssize_t i = 0; i < c->n_ops; i++)
+        free_op(&c->ops[i]);
+    PyMem_Free(c->ops);
+    PyMem_Free(c->scaled);
+    PyMem_Free(c->scratch);
+    PyMem_Free(c->safe_scratch);
+    PyMem_Free(c->mode);
+    lvca_workspace_free(c->ws);
+    Py_XDECREF(c->data_obj);
+    Py_TYPE(c)->tp_free((PyObject *)c);
+}
+
+static int Chain_init(Chain *c, PyObject *args, PyObject *kwds)
+{
+    static char *names[] = {"data", "address", "n", "width", NULL};
+    PyObject *data;
+    Py_ssize_t address;
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "Onnn", names, &data, &address, &c->n, &c->width))
+        return -1;
+    if (c->data_obj) {
+        PyErr_SetString(PyExc_RuntimeError, "Chain is already initialised");
+        return -1;
+    }
+    if (c->n < 0 || c->n > INT_MAX / 128 || c->width <= C_OMEGA_NEW) {
+        PyErr_Format(PyExc_ValueError, "Chain: %zd robots by %zd columns is not a bus", c->n, c->width);
+        return -1;
+    }
+    Py_INCREF(data);
+    c->data_obj = data;
+    c->data = (double *)address;
+    Py_ssize_t m = c->n < 1 ? 1 : c->n;
+    c->scratch = PyMem_Calloc((size_t)m * 9, sizeof(double));
+    c->mode = PyMem_Calloc((size_t)m, 1);
+    c->ws = lvca_workspace_new();
+    if (!c->scratch || !c->mode || !c->ws) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    c->op = -1;
+    return 0;
+}
+
+/* a new op at the end; NULL with MemoryError */
+static op_t *new_op(Chain *c, int kind)
+{
+    op_t *ops = PyMem_Realloc(c->ops, (size_t)(c->n_ops + 1) * sizeof(op_t));
+    if (!ops) {
+        PyErr_NoMemory();
+        return NULL;
+    }
+    c->ops = ops;
+    op_t *o = &ops[c->n_ops++];
+    memset(o, 0, sizeof *o);
+    o->kind = kind;
+    return o;
+}
+
+/* n doubles at address into a new owned array (NULL address: NULL) */
+static int copy_doubles(Py_ssize_t address, Py_ssize_t n, double **out)
+{
+    *out = NULL;
+    if (!address)
+        return 0;
+    *out = PyMem_Malloc((size_t)(n < 1 ? 1 : n) * sizeof(double));
+    if (!*out) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    memcpy(*out, (const double *)address, (size_t)n * sizeof(double));
+    return 0;
+}
+
+static int copy_bytes(Py_ssize_t address, Py_ssize_t n, unsigned char **out)
+{
+    *out = PyMem_Malloc((size_t)(n < 1 ? 1 : n));
+    if (!*out) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    memcpy(*out, (const unsigned char *)address, (size_t)n);
+    return 0;
+}
+
+static PyObject *Chain_add_python(Chain *c, PyObject *step)
+{
+    op_t *o = new_op(c, OP_PYTHON);
+    if (!o)
+        return NULL;
+    Py_INCREF(step);
+    o->call = step;
+    c->any_python = 1;
+    Py_RETURN_NONE;
+}
+
+static PyObject *Chain_add_sources(Chain *c, PyObject *args)
+{
+    long long k_start;
+    PyObject *step;
+    if (!PyArg_ParseTuple(args, "LO", &k_start, &step))
+        return NULL;
+    op_t *o = new_op(c, OP_SOURCES);
+    if (!o)
+        return NULL;
+    o->k_start = k_start;
+    Py_INCREF(step);
+    o->call = step;
+    /* Fleet.step is METH_O: its C function, without the call machinery */
+    if (PyCFunction_Check(step) && (PyCFunction_GET_FLAGS(step) & ~METH_COEXIST) == METH_O
+        && PyCFunction_GET_SELF(step)) {
+        o->cfunc = PyCFunction_GET_FUNCTION(step);
+        o->cself = PyCFunction_GET_SELF(step);
+        Py_INCREF(o->cself);
+    }
+    Py_RETURN_NONE;
+}
+
+static PyObject *Chain_add_lvca(Chain *c, PyObject *args)
+{
+    int enabled, safe;
+    double tau, h;
+    Py_ssize_t radius, v_max, circles, n_circles, segments, n_segments, fp, lag, decel, delay, creep, anchor,
+        anchored;
+    if (!PyArg_ParseTuple(args, "ppddnnnnnnnnnnnnn", &enabled, &safe, &tau, &h, &radius, &v_max, &circles,
+                          &n_circles, &segments, &n_segments, &fp, &lag, &decel, &delay, &creep, &anchor,
+                          &anchored))
+        return NULL;
+    op_t *o = new_op(c, OP_LVCA);
+    if (!o)
+        return NULL;
+    Py_ssize_t n = c->n;
+    o->enabled = enabled;
+    o->safe = safe;
+    o->tau = tau;
+    o->h = h;
+    if (copy_doubles(radius, n, &o->radius) < 0 || copy_doubles(v_max, n, &o->v_max) < 0
+        || copy_doubles(circles, 3 * n_circles, &o->circles) < 0
+        || copy_doubles(segments, 4 * n_segments, &o->segments) < 0 || copy_doubles(fp, n, &o->fp) < 0
+        || copy_doubles(lag, n, &o->lag) < 0 || copy_doubles(decel, n, &o->decel) < 0
+        || copy_doubles(delay, n, &o->delay) < 0 || copy_doubles(creep, n, &o->creep) < 0)
+        return NULL;
+    o->with_ob = n_circles + n_segments > 0;
+    o->ob.n_circles = (int)n_circles;
+    o->ob.circles = o->circles;
+    o->ob.n_segments = (int)n_segments;
+    o->ob.segments = o->segments;
+    o->anchor = (double *)anchor;
+    o->anchored = (unsigned char *)anchored;
+    if (safe && !c->safe_scratch) {
+        c->safe_scratch = PyMem_Malloc(lvca_safe_scratch_size((int)n));
+        if (!c->safe_scratch)
+            return PyErr_NoMemory();
+    }
+    Py_RETURN_NONE;
+}
+
+static PyObject *Chain_add_haptic(Chain *c, PyObject *args)
+{
+    double k_v, h;
+    int layer;
+    Py_ssize_t f_max, gain, tdpa, acts, mine, energy, dissipated, last, c_req, c_felt, c_e, c_diss;
+    if (!PyArg_ParseTuple(args, "dpdnnnnnnnnnnnn", &k_v, &layer, &h, &f_max, &gain, &tdpa, &acts, &mine,
+                          &energy, &dissipated, &last, &c_req, &c_felt, &c_e, &c_diss))
+        return NULL;
+    op_t *o = new_op(c, OP_HAPTIC);
+    if (!o)
+        return NULL;
+    o->k_v = k_v;
+    o->layer = layer;
+    o->h = h;
+    if (layer) {
+        Py_ssize_t cols[4] = {c_req, c_felt, c_e, c_diss};
+        for (int j = 0; j < 4; j++)
+            if (cols[j] < 0 || cols[j] >= c->width) {
+                PyErr_Format(PyExc_IndexError, "column %zd is outside the bus's %zd columns", cols[j], c->width);
+                return NULL;
+            }
+        if (copy_doubles(f_max, c->n, &o->f_max) < 0 || copy_doubles(gain, c->n, &o->gain) < 0
+            || copy_bytes(tdpa, c->n, &o->tdpa) < 0 || copy_bytes(acts, c->n, &o->acts) < 0
+            || copy_bytes(mine, c->n, &o->mine) < 0)
+            return NULL;
+        o->energy = (double *)energy;
+        o->dissipated = (double *)dissipated;
+        o->last = (double *)last;
+        o->c_req = c_req;
+        o->c_felt = c_felt;
+        o->c_e = c_e;
+        o->c_diss = c_diss;
+    }
+    Py_RETURN_NONE;
+}
+
+static PyObject *Chain_add_delay(Chain *c, PyObject *args)
+{
+    long long m;
+    Py_ssize_t ring;
+    if (!PyArg_ParseTuple(args, "Ln", &m, &ring))
+        return NULL;
+    if (m < 0) {
+        PyErr_SetString(PyExc_ValueError, "delay: m must be >= 0 steps");
+        return NULL;
+    }
+    op_t *o = new_op(c, OP_DELAY);
+    if (!o)
+        return NULL;
+    o->m = m;
+    o->ring = (double *)ring;
+    Py_RETURN_NONE;
+}
+
+/* add_plants(records, n, current, scaled): scaled is a list of
+ * (plant, row, out_cols, out_scales, in_scales, has_omega, out, in) */
+static PyObject *Chain_add_plants(Chain *c, PyObject *args)
+{
+    Py_ssize_t records, n, current;
+    PyObject *scaled;
+    if (!PyArg_ParseTuple(args, "nnnO!", &records, &n, &current, &PyList_Type, &scaled))
+        return NULL;
+    if (c->plants) {
+        PyErr_SetString(PyExc_RuntimeError, "Chain: one plant fleet only");
+        return NULL;
+    }
+    c->plants = (plant_t *)records;
+    c->n_plants = n;
+    c->current = (volatile long *)current;
+    Py_ssize_t ns = PyList_GET_SIZE(scaled);
+    c->scaled = PyMem_Calloc((size_t)(ns < 1 ? 1 : ns), sizeof(scaled_t));
+    if (!c->scaled)
+        return PyErr_NoMemory();
+    c->n_scaled = ns;
+    for (Py_ssize_t j = 0; j < ns; j++) {
+        scaled_t *s = &c->scaled[j];
+        PyObject *cols, *scales, *in_scales;
+        Py_ssize_t out, in;
+        if (!PyArg_ParseTuple(PyList_GET_ITEM(scaled, j), "nnO!O!(dd)pnn", &s->plant, &s->row, &PyTuple_Type,
+                              &cols, &PyTuple_Type, &scales, &s->in_scale[0], &s->in_scale[1], &s->has_omega,
+                              &out, &in))
+            return NULL;
+        s->n_out = (int)PyTuple_GET_SIZE(cols);
+        if (s->n_out > N_OUTPUTS || PyTuple_GET_SIZE(scales) != s->n_out || s->row < 0 || s->row >= c->n) {
+            PyErr_SetString(PyExc_ValueError, "add_plants: bad scaled port description");
+            return NULL;
+        }
+        for (int q = 0; q < s->n_out; q++) {
+            s->cols[q] = (int)PyLong_AsLong(PyTuple_GET_ITEM(cols, q));
+            s->scale[q] = PyFloat_AsDouble(PyTuple_GET_ITEM(scales, q));
+            if (PyErr_Occurred())
+                return NULL;
+        }
+        s->out = (double *)out;
+        s->in = (double *)in;
+    }
+    Py_RETURN_NONE;
+}
+
+/* ------------------------------------------------------------------------ */
+/* one step                                                                  */
+
+/* every plant's outputs (fastcall.c lvca_read_all); the failing index or -1 */
+static long read_all(Chain *c, int *status)
+{
+    plant_t *p = c->plants;
+    for (Py_ssize_t i = 0; i < c->n_plants; i++) {
+        *c->current = (long)i;
+        int s = p[i].fmi_version == 3
+            ? ((get3_t)p[i].get)(p[i].instance, p[i].vr_out, p[i].n_out, p[i].out, p[i].n_out)
+            : ((get2_t)p[i].get)(p[i].instance, p[i].vr_out, p[i].n_out, p[i].out);
+        *c->current = -1;
+        c->calls++;
+        if (FAILED(s)) {
+            *status = s;
+            return (long)i;
+        }
+    }
+    return -1;
+}
+
+/* set inputs and doStep of every plant (fastcall.c lvca_step_all) */
+static long step_all(Chain *c, double t, double h, int *status, int *phase)
+{
+    plant_t *p = c->plants;
+    bool event, terminate, early;
+    double last;
+    for (Py_ssize_t i = 0; i < c->n_plants; i++) {
+        int s;
+        *c->current = (long)i;
+        if (p[i].fmi_version == 3) {
+            s = ((set3_t)p[i].set)(p[i].instance, p[i].vr_in, p[i].n_in, p[i].in, p[i].n_in);
+            if (FAILED(s)) {
+                *c->current = -1;
+                *status = s;
+                *phase = 0;
+                return (long)i;
+            }
+            terminate = false;
+            s = ((do3_t)p[i].do_step)(p[i].instance, t, h, true, &event, &terminate, &early, &last);
+            if (!FAILED(s) && terminate)
+                s = TERMINATE_REQUESTED;
+        } else {
+            s = ((set2_t)p[i].set)(p[i].instance, p[i].vr_in, p[i].n_in, p[i].in);
+            if (FAILED(s)) {
+                *c->current = -1;
+                *status = s;
+                *phase = 0;
+                return (long)i;
+            }
+            s = ((do2_t)p[i].do_step)(p[i].instance, t, h, 1);
+        }
+        *c->current = -1;
+        c->calls++;
+        if (FAILED(s)) {
+            *status = s;
+            *phase = 1;
+            return (long)i;
+        }
+    }
+    return -1;
+}
+
+/* FMUPlant._scatter_outputs of every scaled plant; -1 with ValueError as math.remainder raises */
+static int scatter(Chain *c)
+{
+    for (Py_ssize_t j = 0; j < c->n_scaled; j++) {
+        scaled_t *s = &c->scaled[j];
+        double *d = c->data + s->row * c->width;
+        for (int q = 0; q < s->n_out; q++)
+            d[s->cols[q]] = s->scale[q] * s->out[q];
+        if (!s->has_omega) {
+            double theta = d[C_THETA];
+            if (!s->have_prev) {
+                d[C_OMEGA] = 0.0;
+            } else {
+                double x = theta - s->theta_prev;
+                if (isinf(x)) {
+                    s->theta_prev = theta;
+                    PyErr_SetString(PyExc_ValueError, "math domain error");
+                    return -1;
+                }
+                d[C_OMEGA] = (isnan(x) ? x : remainder(x, TAU)) / c->h;
+            }
+            s->theta_prev = theta;
+            s->have_prev = 1;
+        }
+    }
+    return 0;
+}
+
+static void gather(Chain *c)
+{
+    for (Py_ssize_t j = 0; j < c->n_scaled; j++) {
+        scaled_t *s = &c->scaled[j];
+        const double *d = c->data + s->row * c->width;
+        s->in[0] = d[C_V_NEW] / s->in_scale[0];
+        s->in[1] = d[C_OMEGA_NEW] / s->in_scale[1];
+    }
+}
+
+/* the LVCA block; 0, E_REDO (bad inputs: Python words them), or -1 with an exception */
+static int lvca_op(Chain *c, op_t *o)
+{
+    Py_ssize_t n = c->n, w = c->width;
+    double *d = c->data;
+    if (!o->enabled) {
+        for (Py_ssize_t i = 0; i < n; i++, d += w) {
+            d[C_V_FILTER] = d[C_V_REF];
+            d[C_OMEGA_FILTER] = d[C_OMEGA_REF];
+        }
+        return 0;
+    }
+    double *x = c->scratch, *y = x + n, *theta = y + n, *v = theta + n, *v_ref = v + n, *v_paper = v_ref + n,
+           *v_new = v_paper + n, *share = v_new + n, *bound = share + n;
+    for (Py_ssize_t i = 0; i < n; i++, d += w) {
+        d[C_OMEGA_FILTER] = d[C_OMEGA_REF];
+        x[i] = d[C_X];
+        y[i] = d[C_Y];
+        theta[i] = d[C_THETA];
+        v[i] = d[C_V];
+        v_ref[i] = d[C_V_REF];
+    }
+    int rc = lvca_solve((int)n, x, y, theta, v, v_ref, o->radius, o->v_max, o->tau, 0.0, v_paper, NULL, c->ws);
+    if (rc == LVCA_ERR_INPUT)
+        return E_REDO;
+    if (rc == LVCA_OK && o->with_ob)
+        rc = lvca_obstacles_apply((int)n, x, y, theta, v_ref, o->radius, o->tau, &o->ob, v_paper, NULL);
+    if (rc != LVCA_OK) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    const double *out = v_paper;
+    if (o->safe) {
+        int index;
+        if (lvca_find_bad_input((int)n, x, y, theta, v, v_ref, o->fp, (int)n, o->v_max, (int)n, 1.0, &index)
+                != LVCA_FIELD_NONE
+            || lvca_safe_find_bad_input((int)n, o->h, o->fp, o->lag, o->decel, o->delay, o->creep, &index)
+                != LVCA_SAFE_FIELD_NONE)
+            return E_REDO;
+        rc = lvca_safe_solve((int)n, x, y, theta, v, v_ref, o->v_max, v_paper, o->h, o->fp, o->lag, o->decel,
+                             o->delay, o->creep, o->with_ob ? &o->ob : NULL, o->anchor, o->anchored, v_new,
+                             (int8_t *)c->mode, share, bound, c->safe_scratch, NULL);
+        if (rc != LVCA_OK) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        out = v_new;
+    }
+    d = c->data;
+    for (Py_ssize_t i = 0; i < n; i++, d += w)
+        d[C_V_FILTER] = out[i];
+    return 0;
+}
+
+/* HapticBlock.step: the force, then HandleLayer.render, element by element in numpy's order */
+static void haptic_op(Chain *c, op_t *o)
+{
+    Py_ssize_t n = c->n, w = c->width;
+    double neg_k_v = -o->k_v, *d = c->data;
+    for (Py_ssize_t i = 0; i < n; i++, d += w)
+        d[C_FORCE] = neg_k_v * (d[C_V_REF] - d[C_V_FILTER]);
+    if (!o->layer)
+        return;
+    double h = o->h;
+    d = c->data;
+    for (Py_ssize_t i = 0; i < n; i++, d += w) {
+        double requested = d[C_FORCE], v_ref = d[C_V_REF];
+        double speed = (v_ref - o->last[i]) / (o->gain[i] * h);
+        o->last[i] = v_ref;
+        double lo = -o->f_max[i], hi = o->f_max[i], felt = requested;
+        /* np.clip: NaN stays NaN */
+        if (felt < lo)
+            felt = lo;
+        if (felt > hi)
+            felt = hi;
+        if (o->tdpa[i]) {
+            double work = felt * speed * h;
+            if (work > o->energy[i]) {
+                double motion = speed * h;
+                felt = motion != 0.0 ? o->energy[i] / motion : 0.0;
+                o->dissipated[i] += work - o->energy[i];
+                work = o->energy[i];
+            }
+            o->energy[i] -= work;
+        }
+        double force = o->acts[i] ? felt : requested;
+        d[C_FORCE] = force;
+        if (o->mine[i]) {
+            d[o->c_req] = requested;
+            d[o->c_felt] = force;
+            d[o->c_e] = o->energy[i];
+            d[o->c_diss] = o->dissipated[i];
+        }
+    }
+}
+
+static void delay_op(Chain *c, op_t *o, long long k)
+{
+    Py_ssize_t n = c->n, w = c->width;
+    double *d = c->data;
+    if (o->m == 0) {
+        for (Py_ssize_t i = 0; i < n; i++, d += w) {
+            d[C_V_NEW] = d[C_V_FILTER];
+            d[C_OMEGA_NEW] = d[C_OMEGA_FILTER];
+        }
+        return;
+    }
+    long long size = o->m + 1;
+    double *slot = o->ring + (k % size) * n * 2;
+    for (Py_ssize_t i = 0; i < n; i++, d += w) {
+        slot[2 * i] = d[C_V_FILTER];
+        slot[2 * i + 1] = d[C_OMEGA_FILTER];
+    }
+    d = c->data;
+    if (k >= o->m) {
+        const double *src = o->ring + ((k - o->m) % size) * n * 2;
+        for (Py_ssize_t i = 0; i < n; i++, d += w) {
+            d[C_V_NEW] = src[2 * i];
+            d[C_OMEGA_NEW] = src[2 * i + 1];
+        }
+    } else {
+        for (Py_ssize_t i = 0; i < n; i++, d += w) {
+            d[C_V_NEW] = 0.0;
+            d[C_OMEGA_NEW] = 0.0;
+        }
+    }
+}
+
+/* the op's result from a Python call: 0, E_SOURCES (c->index set) or -1 */
+static int sources_result(Chain *c, PyObject *r)
+{
+    if (!r)
+        return -1;
+    Py_ssize_t bad = PyLong_AsSsize_t(r);
+    Py_DECREF(r);
+    if (bad == -1 && PyErr_Occurred())
+        return -1;
+    if (bad >= 0) {
+        c->index = bad;
+        return E_SOURCES;
+    }
+    return 0;
+}
+
+/* the zero-time blocks of step k in schedule order: 0, an error code (c->op set) or -1 */
+static int blocks(Chain *c, long long k, double t)
+{
+    PyObject *k_obj = NULL, *t_obj = NULL;
+    int rc = 0;
+    for (Py_ssize_t j = 0; j < c->n_ops && rc == 0; j++) {
+        op_t *o = &c->ops[j];
+        c->op = j;
+        switch (o->kind) {
+        case OP_PYTHON: {
+            if (!k_obj && (!(k_obj = PyLong_FromLongLong(k)) || !(t_obj = PyFloat_FromDouble(t)))) {
+                rc = -1;
+                break;
+            }
+            PyObject *argv[2] = {k_obj, t_obj};
+            PyObject *r = PyObject_Vectorcall(o->call, argv, 2, NULL);
+            if (!r)
+                rc = -1;
+            Py_XDECREF(r);
+            break;
+        }
+        case OP_SOURCES:
+            if (k < o->k_start) {
+                double *d = c->data;
+                for (Py_ssize_t i = 0; i < c->n; i++, d += c->width)
+                    d[C_V_REF] = d[C_OMEGA_REF] = 0.0;
+                break;
+            }
+            if (!k_obj && !(k_obj = PyLong_FromLongLong(k))) {
+                rc = -1;
+                break;
+            }
+            rc = sources_result(c, o->cfunc ? o->cfunc(o->cself, k_obj) : PyObject_CallOneArg(o->call, k_obj));
+            break;
+        case OP_LVCA:
+            rc = lvca_op(c, o);
+            break;
+        case OP_HAPTIC:
+            haptic_op(c, o);
+            break;
+        case OP_DELAY:
+            delay_op(c, o, k);
+            break;
+        }
+    }
+    Py_XDECREF(k_obj);
+    Py_XDECREF(t_obj);
+    if (rc == 0)
+        c->op = -1;
+    return rc;
+}
+
+static int finite_outputs(Chain *c)
+{
+    const double *d = c->data;
+    int ok = 1;
+    for (Py_ssize_t i = 0; ok && i < c->n; i++, d += c->width)
+        for (int j = 0; j < N_OUTPUTS; j++)
+            ok &= isfinite(d[j]) != 0;
+    return ok;
+}
+
+PyDoc_STRVAR(run_doc,
+"run(k0, k1, n_steps, t0, h, buffer, row) -> int\n\n"
+"Steps k0 ... k1 - 1 (see the module docstring): 0, or an error code with the\n"
+"chain's k, op, index, status and phase. buffer: the address of the recorder's\n"
+"block (k1 - k0 rows of n * width float64), or 0 to call row(data) instead.\n"
+"rows says how many rows this call recorded.");
+
+static PyObject *Chain_run(Chain *c, PyObject *args)
+{
+    long long k0, k1, n_steps;
+    double t0, h;
+    Py_ssize_t buffer;
+    PyObject *row;
+    if (!PyArg_ParseTuple(args, "LLLddnO", &k0, &k1, &n_steps, &t0, &h, &buffer, &row))
+        return NULL;
+    if (!c->data_obj) {
+        PyErr_SetString(PyExc_RuntimeError, "Chain is not initialised");
+        return NULL;
+    }
+    size_t size = (size_t)(c->n * c->width);
+    double *buf = (double *)buffer;
+    c->rows = 0;
+    c->op = -1;
+    c->h = h;
+    for (long long k = k0; k < k1; k++) {
+        c->k = k;
+        double t = t0 + (double)k * h;
+        int status = 0, phase = 0;
+        long i;
+        if (c->fresh) {
+            c->fresh = 0;
+        } else if (c->n_plants) {
+            c->phase = 0;
+            if ((i = read_all(c, &status)) >= 0) {
+                c->index = i;
+                c->status = status;
+                return PyLong_FromLong(E_READ);
+            }
+            c->op = -2;  /* a failure of the plants' unit */
+            if (scatter(c) < 0)
+                return NULL;
+            c->op = -1;
+        }
+        if (!finite_outputs(c))
+            return PyLong_FromLong(E_NON_FINITE);
+        int rc = blocks(c, k, t);
+        if (rc < 0)
+            return NULL;
+        if (rc > 0)
+            return PyLong_FromLong(rc);
+        if (buf) {
+            memcpy(buf + (size_t)(k - k0) * size, c->data, size * sizeof(double));
+        } else {
+            PyObject *r = PyObject_CallOneArg(row, c->data_obj);
+            if (!r)
+                return NULL;
+            Py_DECREF(r);
+        }
+        c->rows = k - k0 + 1;
+        if (k < n_steps && c->n_plants) {
+            gather(c);
+            if ((i = step_all(c, t, h, &status, &phase)) < 0) {
+                phase = 2;
+                i = read_all(c, &status);
+            }
+            if (i >= 0) {
+                c->index = i;
+                c->status = status;
+                c->phase = phase;
+                return PyLong_FromLong(E_ADVANCE);
+            }
+            c->op = -2;
+            if (scatter(c) < 0)
+                return NULL;
+            c->op = -1;
+            c->fresh = 1;
+        }
+        if (PyErr_CheckSignals() < 0)
+            return NULL;
+    }
+    return PyLong_FromLong(E_OK);
+}
+
+static PyMethodDef Chain_methods[] = {
+    {"add_python", (PyCFunction)Chain_add_python, METH_O, "add_python(step): a zero-time unit called back"},
+    {"add_sources", (PyCFunction)Chain_add_sources, METH_VARARGS, "add_sources(k_start, fleet_step)"},
+    {"add_lvca", (PyCFunction)Chain_add_lvca, METH_VARARGS, "add_lvca(...): the LVCA block (chain.py)"},
+    {"add_haptic", (PyCFunction)Chain_add_haptic, METH_VARARGS, "add_haptic(...): the haptic block (chain.py)"},
+    {"add_delay", (PyCFunction)Chain_add_delay, METH_VARARGS, "add_delay(m, ring): the transport delay"},
+    {"add_plants", (PyCFunction)Chain_add_plants, METH_VARARGS, "add_plants(records, n, current, scaled)"},
+    {"run", (PyCFunction)Chain_run, METH_VARARGS, run_doc},
+    {NULL, NULL, 0, NULL},
+};
+
+static PyMemberDef Chain_members[] = {
+    {"k", T_LONGLONG, offsetof(Chain, k), READONLY, "the step run() is at, or stopped at"},
+    {"rows", T_LONGLONG, offsetof(Chain, rows), READONLY, "rows the last run() recorded"},
+    {"calls", T_LONGLONG, offsetof(Chain, calls), READONLY, "FMU calls returned so far (the watchdog's count)"},
+    {"op", T_PYSSIZET, offsetof(Chain, op), READONLY,
+     "the block that failed (its index), -2 the plants, -1 the master (the row, a signal)"},
+    {"index", T_PYSSIZET, offsetof(Chain, index), READONLY, "the plant or robot that failed"},
+    {"status", T_INT, offsetof(Chain, status), READONLY, "the failing FMI status"},
+    {"phase", T_INT, offsetof(Chain, phase), READONLY, "the advance's failing call: 0 set, 1 doStep, 2 get"},
+    {"fresh", T_INT, offsetof(Chain, fresh), 0, "whether the plants' outputs of the next step are read"},
+    {NULL, 0, 0, 0, NULL},
+};
+
+static PyTypeObject ChainType = {
+    PyVarObject_HEAD_INIT(NULL, 0)
+    .tp_name = "orchestrator._step.Chain",
+    .tp_basicsize = sizeof(Chain),
+    .tp_dealloc = (destructor)Chain_dealloc,
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_doc = "Chain(data, address, n, width): a run's blocks and plants, one C call per step",
+    .tp_methods = Chain_methods,
+    .tp_members = Chain_members,
+    .tp_init = (initproc)Chain_init,
+    .tp_new = PyType_GenericNew,
+};
+
+static struct PyModuleDef module = {
+    PyModuleDef_HEAD_INIT, "orchestrator._step",
+    "A communication step of the master in one C call (orchestrator.chain).", -1, NULL, NULL, NULL, NULL, NULL,
+};
+
+PyMODINIT_FUNC PyInit__step(void)
+{
+    if (PyType_Ready(&ChainType) < 0)
+        return NULL;
+    PyObject *m = PyModule_Create(&module);
+    if (!m)
+        return NULL;
+    Py_INCREF(&ChainType);
+    if (PyModule_AddObject(m, "Chain", (PyObject *)&ChainType) < 0) {
+        Py_DECREF(&ChainType);
+        Py_DECREF(m);
+        return NULL;
+    }
+    return m;
+}
