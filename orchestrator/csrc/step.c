@@ -398,7 +398,7 @@ static PyObject *Chain_add_plants(Chain *c, PyObject *args)
     c->n_scaled = ns;
     for (Py_ssize_t j = 0; j < ns; j++) {
         scaled_t *s = &c->scaled[j];
-        PyObject *cols, *scales, *in_scales;
+        PyObject *cols, *scales;
         Py_ssize_t out, in;
         if (!PyArg_ParseTuple(PyList_GET_ITEM(scaled, j), "nnO!O!(dd)pnn", &s->plant, &s->row, &PyTuple_Type,
                               &cols, &PyTuple_Type, &scales, &s->in_scale[0], &s->in_scale[1], &s->has_omega,
@@ -677,7 +677,7 @@ static int blocks(Chain *c, long long k, double t)
         c->op = j;
         switch (o->kind) {
         case OP_PYTHON: {
-            if (!k_obj && (!(k_obj = PyLong_FromLongLong(k)) || !(t_obj = PyFloat_FromDouble(t)))) {
+            if ((!k_obj && !(k_obj = PyLong_FromLongLong(k))) || (!t_obj && !(t_obj = PyFloat_FromDouble(t)))) {
                 rc = -1;
                 break;
             }

@@ -1,0 +1,231 @@
+"""The C step (orchestrator.chain, csrc/step.c) against the Python master, its reference: the
+same rows bit for bit (np.array_equal, NaN-aware) and the same errors, on every shipped
+scenario, on variants that reach every block C takes (delay ring, device layer, links, the
+paper filter with obstacles, method none) and those it calls back (ORCA, links, scripted and
+local-device operators), on a foreign FMI 3.0 plant with its own names and units, and on a
+plant that fails or diverges mid-run."""
+from __future__ import annotations
+
+import copy
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from _foreign_fmus import SKID_PORTS, skidbot
+from _fault_fmu import write_fault_scenario
+from orchestrator import chain, load_scenario
+from orchestrator.avoidance import prepare
+from orchestrator.avoidance.lvca import LVCABlock
+from orchestrator.fmu import FMUCache
+from orchestrator.master import EndRun, Master, MemoryRecorder
+from orchestrator.run import build_units
+from orchestrator.units import Unit
+
+ROOT = Path(__file__).resolve().parents[1]
+SHIPPED = sorted((ROOT / "scenarios").glob("**/*.toml"))
+PAPER = tomllib.loads((ROOT / "scenarios" / "paper_four_robots.toml").read_text())
+
+
+def _units(scenario):
+    cache = FMUCache()
+    prepare(scenario)
+    units, bus = build_units(scenario, cache)
+    return units, bus, cache
+
+
+def run_both(source, *, t_end=None, base_dir=None, edit=None, recorder=None, expect_c=True):
+    """The scenario run by the Python master and by the C step: (python, c) RunResults, and the C
+    run's chain (None when it ran the Python loop). ``edit(units, bus)`` changes the units first."""
+    results, chains = [], []
+    for mode in ("python", "c"):
+        with pytest.MonkeyPatch.context() as mp:
+            mp.setenv(chain.STEP_ENV, mode)
+            scenario = load_scenario(source, t_end=t_end, base_dir=base_dir)
+            units, bus, cache = _units(scenario)
+            try:
+                if edit is not None:
+                    units = edit(units, bus)
+                master = Master(units, bus, scenario.h)
+                rec = None if recorder is None else recorder(scenario.n_steps + 1, bus.data.shape)
+                results.append(master.run(scenario.n_steps, recorder=rec))
+                if rec is not None:
+                    results[-1].signals = rec.data[: rec.rows]
+                chains.append(master.chain)
+            finally:
+                cache.close()
+    py, c = results
+    assert chains[0] is None
+    assert (chains[1] is not None) == expect_c
+    return py, c, chains[1]
+
+
+def assert_same(py, c):
+    assert py.signals.shape == c.signals.shape
+    assert np.array_equal(py.signals, c.signals, equal_nan=True)
+    assert py.signals.tobytes() == c.signals.tobytes()  # -0.0 and NaN payloads too
+    assert np.array_equal(py.times, c.times)
+    assert (py.rows, py.ended) == (c.rows, c.ended)
+    assert type(py.error) is type(c.error)
+    assert str(py.error) == str(c.error)
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.stem for p in SHIPPED])
+def test_every_shipped_scenario_gives_the_python_masters_rows(path):
+    text = tomllib.loads(path.read_text())
+    operators = {r.get("operator", {}).get("type") for r in text.get("robots", [])}
+    # a live operator is refused before the run, the same way by both
+    py, c, ch = run_both(path, t_end=min(text.get("t_end", 12.0), 12.0), expect_c="live" not in operators)
+    assert_same(py, c)
+    if "live" not in operators:
+        assert py.completed and len(py.signals) == py.n_steps + 1
+        assert ch.in_c[1:] == [True, True, True]  # the filter, the haptic block and the delay in C
+
+
+def _paper(**top) -> dict:
+    d = copy.deepcopy(PAPER)
+    d.update(top)
+    return d
+
+
+def _filter(d: dict, **keys) -> dict:
+    d["filter"].update(keys)
+    return d
+
+
+def _robots(d: dict, **keys) -> dict:
+    for r in d["robots"]:
+        r.update(copy.deepcopy(keys))
+    return d
+
+
+VARIANTS = {
+    # the ring of a 50 ms transport delay, the paper filter
+    "delay_paper": lambda: _filter(_paper(delay=0.05), variant="paper"),
+    # the device layer: saturation and the passivity controller (haptics/layer.py) in C
+    "tdpa_falcon": lambda: _paper(haptic={"passivity": "tdpa", "device": "falcon"}),
+    # links: the blocks run in views (called back), the station's layer with them
+    "links_robot": lambda: _robots(_paper(haptic={"passivity": "tdpa", "device": "falcon"}),
+                                   delays={"command": {"delay": 0.05, "jitter": 0.02},
+                                           "feedback": {"delay": 0.03}}),
+    "links_operator": lambda: _robots(_filter(_paper(), site="operator"), delays={"command": {"delay": 0.04}}),
+    # a device that renders locally: its station is called back, the layer of the others in C
+    "local_device": lambda: _paper(haptic={"passivity": "tdpa", "device": {"f_max": 3.0, "rate": 500.0}}),
+    "orca": lambda: _filter(_paper(), method="orca"),
+    "none": lambda: _filter(_paper(), method="none"),
+}
+
+
+@pytest.mark.parametrize("name", list(VARIANTS))
+def test_variants_give_the_python_masters_rows(name, tmp_path):
+    py, c, ch = run_both(VARIANTS[name](), t_end=12.0, base_dir=tmp_path)
+    assert_same(py, c)
+    assert py.completed
+    if name in ("delay_paper", "tdpa_falcon", "none"):
+        assert ch.in_c[1:] == [True, True, True]
+    if name in ("delay_paper", "none"):
+        assert ch.in_c[0]  # the C human-operator fleet (the falcon's handle is stepped in Python)
+    if name == "orca":
+        assert ch.in_c == [True, False, True, True]
+
+
+def test_a_recorder_without_buffer_gets_every_row_through_row(tmp_path):
+    class RowsOnly:
+        def __init__(self, n_rows, shape):
+            self.data, self.rows = np.empty((n_rows, *shape)), 0
+
+        def row(self, data):
+            self.data[self.rows] = data
+            self.rows += 1
+
+    class Small(MemoryRecorder):  # blocks of 7 rows: a run crosses many of them
+        def buffer(self):
+            return self.data[self.rows : self.rows + 7]
+
+    d = _filter(_paper(delay=0.03), variant="paper")
+    py, c, _ = run_both(d, t_end=6.0, base_dir=tmp_path, recorder=RowsOnly)
+    assert_same(py, c)
+    py2, c2, _ = run_both(d, t_end=6.0, base_dir=tmp_path, recorder=Small)
+    assert_same(py2, c2)
+    assert np.array_equal(c.signals, c2.signals)
+
+
+@pytest.fixture(scope="module")
+def skid(tmp_path_factory) -> Path:
+    return skidbot(tmp_path_factory.mktemp("skidbot") / "SkidBot.fmu")
+
+
+def test_a_foreign_fmi3_plant_with_its_own_names_and_units(skid, tmp_path):
+    """SkidBot (FMI 3.0, km/h and deg, no yaw-rate output: the scaled ports and the omega
+    estimate of FMUPlant) beside a Unicycle."""
+    lines = ['name = "skid"', "h = 0.01", "t_end = 6.0", "start_delay = 0.0", "[filter]", 'variant = "paper"']
+    for name, x, heading, fmu, ports in (("s1", -2.0, 0.0, skid, SKID_PORTS), ("u2", 2.0, 180.0, None, None)):
+        lines += ["[[robots]]", f'name = "{name}"', f"goal = [{-x}, 0.0]"]
+        if fmu is None:
+            lines += ['fmu = "{fmus}/2.0/Unicycle.fmu"', "[robots.parameters]", f"x0 = {x}",
+                      f"theta0 = {float(np.radians(heading))!r}"]
+        else:
+            lines += [f'fmu = "{fmu}"', "[robots.parameters]", f"init_x = {x}", f"init_heading = {heading}",
+                      "[robots.ports]", ports]
+        lines += ["[robots.operator]", 'type = "scripted"', "v_ref = 0.4",
+                  'omega_ref = { type = "sine", amplitude = 0.3, frequency = 0.5 }']
+    path = tmp_path / "skid.toml"
+    path.write_text("\n".join(lines) + "\n")
+    py, c, ch = run_both(path)
+    assert_same(py, c)
+    assert py.completed
+    assert not all(ch.fleet.plants[i]._direct for i in range(2))  # the scaled path was taken
+
+
+@pytest.mark.parametrize("fault", ["error_at", "nan_at"])
+def test_a_plant_that_fails_mid_run_gives_the_same_error_and_rows(fault_fmu, tmp_path, fault):
+    path = write_fault_scenario(tmp_path / "fault.toml", fault_fmu, {fault: 0.5}, robots=3, t_end=1.0)
+    py, c, _ = run_both(path)
+    assert_same(py, c)
+    assert py.error is not None and not py.completed and 0 < py.rows < py.n_steps + 1
+
+
+class Boom(Unit):
+    """A user's zero-time unit: raises ``exc`` at step ``at``."""
+
+    name = "boom"
+
+    def __init__(self, at, exc):
+        self.at, self.exc = at, exc
+
+    def step(self, k, t):
+        if k == self.at:
+            raise self.exc
+
+
+@pytest.mark.parametrize("exc", [ValueError("bad value"), EndRun("the operators are done")],
+                         ids=["error", "end"])
+def test_a_user_unit_is_called_back_at_its_place(exc, tmp_path):
+    d = _filter(_paper(), variant="paper")
+    py, c, ch = run_both(d, t_end=5.0, base_dir=tmp_path, edit=lambda units, bus: units[:2] + [Boom(123, exc)]
+                         + units[2:])
+    assert_same(py, c)
+    assert ch.in_c == [True, True, False, True, True]
+    assert py.rows == 123
+
+
+def test_inputs_the_kernel_refuses_are_worded_by_the_block(tmp_path):
+    def zero_radius(units, bus):
+        for u in units:
+            if isinstance(u, LVCABlock):
+                u.radius = np.zeros(len(bus))
+        return units
+
+    d = _filter(_paper(), variant="paper")
+    py, c, _ = run_both(d, t_end=1.0, base_dir=tmp_path, edit=zero_radius)
+    assert_same(py, c)
+    assert "radius" in str(py.error) and py.rows == 0
+
+
+def test_lvca_step_python_selects_the_python_master(monkeypatch):
+    monkeypatch.setenv(chain.STEP_ENV, "python")
+    assert not chain.selected()
+    monkeypatch.setenv(chain.STEP_ENV, "fast")
+    with pytest.raises(ValueError, match="LVCA_STEP"):
+        chain.selected()
