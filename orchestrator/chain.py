@@ -213,7 +213,7 @@ class Chain:
         master = self.master
         t0, h = master.t0, master.h
         n_rows = n_steps + 1
-        buffered = callable(getattr(recorder, "buffer", None))
+        buffered = _buffered(recorder)
         row = None if buffered else recorder.row
         buf, filled = None, 0
         next_report = time.perf_counter() + period
@@ -300,6 +300,21 @@ class Chain:
             raise RuntimeError(f"the C step refused the inputs of block {block.name!r} at step {k} that its Python "
                                "step took: please report this as a bug (LVCA_STEP=python runs the Python master)")
         raise RuntimeError(f"orchestrator._step: unknown error code {code}")
+
+
+def _defines(cls: type, name: str) -> type | None:
+    return next((c for c in cls.__mro__ if name in vars(c)), None)
+
+
+def _buffered(recorder) -> bool:
+    """Whether ``recorder`` takes the buffer protocol: it has ``buffer`` and ``commit``, from a
+    class no less derived than its ``row`` (a subclass that only overrides ``row`` gets its rows
+    through ``row``)."""
+    cls = type(recorder)
+    row, buffer, commit = _defines(cls, "row"), _defines(cls, "buffer"), _defines(cls, "commit")
+    if buffer is None or commit is None or not callable(recorder.buffer):
+        return False
+    return row is None or (issubclass(buffer, row) and issubclass(commit, row))
 
 
 def build(master) -> Chain | None:

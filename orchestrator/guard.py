@@ -11,7 +11,9 @@ While a :class:`RunGuard` is active:
   which the C-level handler writes even while the main thread is stuck inside
   an FMU call, where Python cannot interrupt it). If the main thread has not
   started to write the folder ``grace`` s after a signal, or if no row was
-  recorded for ``step_timeout`` s (a hung FMU), the thread calls
+  recorded for ``step_timeout`` s (a hung FMU) while an FMU call was under way
+  all that time (``fmu_state``: the master's own work, a slow block, is never
+  timed), the thread calls
   ``on_abandon(message, code)`` to write the folder from the rows flushed so
   far, then ends the process with exit status ``code``; and after a second
   without a new row it calls ``on_idle()`` (write the rows kept so far), so
@@ -53,12 +55,18 @@ class RunGuard:
         ``on_abandon(message, exit_code)``: write the folder from another thread.
     step_timeout : float
         s without progress before the run is declared hung (inf: never).
+    fmu_state : callable, optional
+        Returns (whether an FMU call is under way, FMU calls returned so far)
+        (:meth:`orchestrator.master.Master.fmu_state`): only the time spent in one FMU call
+        counts toward ``step_timeout``. None times every stretch without a new row.
     """
 
     def __init__(self, heartbeat: Callable[[], int], describe: Callable[[], str],
                  on_abandon: Callable[[str, int], None], step_timeout: float = 10.0, grace: float = 3.0,
-                 stream=None, on_idle: Callable[[], object] | None = None):
+                 stream=None, on_idle: Callable[[], object] | None = None,
+                 fmu_state: Callable[[], tuple[bool, int]] | None = None):
         self.heartbeat, self.describe, self.on_abandon = heartbeat, describe, on_abandon
+        self.fmu_state = fmu_state
         self.on_idle = on_idle
         self.step_timeout, self.grace = step_timeout, grace
         self.stream = stream or sys.stderr
@@ -145,6 +153,7 @@ class RunGuard:
 
     def _watch(self) -> None:
         beat, since, idle_done = self.heartbeat(), time.monotonic(), False
+        stuck, last_calls = since, None  # since when one FMU call is under way (fmu_state)
         while not self._done.is_set():
             ready, _, _ = select.select([self._r], [], [], 0.1)
             now = time.monotonic()
@@ -169,7 +178,14 @@ class RunGuard:
                 # a slow step: the rows computed before it reach the disk anyway
                 self.on_idle()
                 idle_done = True
-            if b == beat and now - since >= self.step_timeout:
+            if self.fmu_state is not None:
+                # only one FMU call's own time is timed: not the master's work, nor a slow block
+                in_fmu, calls = self.fmu_state()
+                if not in_fmu or calls != last_calls:
+                    stuck, last_calls = now, calls
+            else:
+                stuck = since
+            if b == beat and now - max(since, stuck) >= self.step_timeout:
                 self._abandon(f"{self.describe()} did not return within step_timeout = {self.step_timeout:g} s: "
                               "the FMU hangs (or is slower than that: raise step_timeout in the scenario or "
                               "--step-timeout; isolation = \"process\" / --isolate stops only the FMU)", 1)

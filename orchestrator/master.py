@@ -156,7 +156,7 @@ class Master:
         wall0 = time.perf_counter()
         next_report = wall0 + PROGRESS_PERIOD
         started: list[Unit] = []
-        chain = None
+        chain = self.chain = None
         try:
             for unit in self.schedule:
                 started.append(unit)
@@ -165,7 +165,7 @@ class Master:
             unit = self.unit = None
             chain = self.chain = build_chain(self)
             if chain is not None:  # the same step in one C call (orchestrator.chain)
-                self.phase = "step"
+                self.unit, self.phase = chain.fleet, "step"  # the plant in an FMU call, for a watchdog
                 chain.run(n_steps, recorder, progress, every, PROGRESS_PERIOD)
                 rows = chain.rows
             for k in range(0 if chain is None else n_rows, n_rows):
@@ -216,6 +216,16 @@ class Master:
         else:
             times, signals = np.empty(0), np.empty((0, *bus.data.shape))
         return RunResult(list(bus.robot_names), h, times, signals, n_steps, wall, error, rows, ended)
+
+    def fmu_state(self) -> tuple[bool, int]:
+        """(whether an FMU call is under way, FMU calls returned so far), for a watchdog in another
+        thread (:class:`orchestrator.guard.RunGuard`): the C step says which plant is in a call;
+        the Python loop, whether the unit being called advances time."""
+        chain = self.chain
+        if chain is not None and chain.fleet is not None:
+            return chain.fleet._current.value >= 0, chain.calls
+        unit = self.unit
+        return unit is not None and unit.advances_time, 0
 
     def _non_finite_message(self, k: int, t: float) -> str:
         data = self.bus.data

@@ -222,7 +222,7 @@ def run_to_folder(scenario: Scenario, out_dir: Path, progress: ProgressCallback 
 
         with RunGuard(lambda: recorder.rows + hooks.heartbeat(), lambda: _describe(master, recorder), abandon,
                       step_timeout=_watchdog_timeout(scenario, units), stream=log,
-                      on_idle=lambda: recorder.flush(timeout=0, owner=False)) as g:
+                      on_idle=lambda: recorder.flush(timeout=0, owner=False), fmu_state=master.fmu_state) as g:
             recorder.shield = g.deferred  # a signal never parts a block from its summary
             result = master.run(n, progress, recorder)
             with g.finishing():

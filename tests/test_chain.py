@@ -229,3 +229,18 @@ def test_lvca_step_python_selects_the_python_master(monkeypatch):
     monkeypatch.setenv(chain.STEP_ENV, "fast")
     with pytest.raises(ValueError, match="LVCA_STEP"):
         chain.selected()
+
+
+def test_a_subclass_that_overrides_row_only_gets_its_rows_through_row(tmp_path):
+    """(the sweep's SharedRows counts its rows in row(): the C step must call it)"""
+    class Counting(MemoryRecorder):
+        calls = 0
+
+        def row(self, data):
+            super().row(data)
+            type(self).calls += 1
+
+    py, c, _ = run_both(_filter(_paper(), variant="paper"), t_end=1.0, base_dir=tmp_path, recorder=Counting)
+    assert_same(py, c)
+    assert Counting.calls == 2 * len(py.signals)
+    assert chain._buffered(MemoryRecorder(1, (1, 1))) and not chain._buffered(Counting(1, (1, 1)))

@@ -762,7 +762,11 @@ static PyObject *Chain_run(Chain *c, PyObject *args)
             c->fresh = 0;
         } else if (c->n_plants) {
             c->phase = 0;
-            if ((i = read_all(c, &status)) >= 0) {
+            /* FMU calls without the GIL, as ctypes makes them: the watchdog's thread runs meanwhile */
+            Py_BEGIN_ALLOW_THREADS
+            i = read_all(c, &status);
+            Py_END_ALLOW_THREADS
+            if (i >= 0) {
                 c->index = i;
                 c->status = status;
                 return PyLong_FromLong(E_READ);
@@ -790,10 +794,12 @@ static PyObject *Chain_run(Chain *c, PyObject *args)
         c->rows = k - k0 + 1;
         if (k < n_steps && c->n_plants) {
             gather(c);
+            Py_BEGIN_ALLOW_THREADS
             if ((i = step_all(c, t, h, &status, &phase)) < 0) {
                 phase = 2;
                 i = read_all(c, &status);
             }
+            Py_END_ALLOW_THREADS
             if (i >= 0) {
                 c->index = i;
                 c->status = status;
