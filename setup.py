@@ -47,9 +47,10 @@ setup(
         # kernel's sources again, with its flags, so the blocks round as lvca._kernel does
         Extension(
             "orchestrator._step",
-            sources=["orchestrator/csrc/step.c", "lvca/csrc/lvca_kernel.c", "lvca/csrc/lvca_obstacles.c",
-                     "lvca/csrc/lvca_safe.c"],
-            depends=["lvca/csrc/lvca_kernel.h", "lvca/csrc/lvca_obstacles.h", "lvca/csrc/lvca_safe.h"],
+            sources=["orchestrator/csrc/step.c", "orchestrator/csrc/step_ops.c", "lvca/csrc/lvca_kernel.c",
+                     "lvca/csrc/lvca_obstacles.c", "lvca/csrc/lvca_safe.c"],
+            depends=["orchestrator/csrc/step.h", "lvca/csrc/lvca_kernel.h", "lvca/csrc/lvca_obstacles.h",
+                     "lvca/csrc/lvca_safe.h"],
             include_dirs=["lvca/csrc"],
             extra_compile_args=KERNEL_CFLAGS,
             libraries=[] if sys.platform == "win32" else ["m"],

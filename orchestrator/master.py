@@ -22,6 +22,13 @@ kept (by the recorder: in memory, or streamed to a run folder by
 :class:`orchestrator.output.Recorder`) together with the error. A zero-time unit
 that raises :class:`EndRun` ends the run normally before the step it was called in
 (a live run whose operators are all done); :attr:`RunResult.ended` says why.
+
+This loop is the readable reference. Where the extension ``orchestrator._step`` is built, a
+run whose plants are one :class:`~orchestrator.fastcall.FMUFleet` makes each step one C call
+instead (:mod:`orchestrator.chain`: the same steps in the same order, bit-identical rows, the
+same errors); ``LVCA_STEP=python`` in the environment keeps this loop for every run. A
+recorder with ``buffer()`` and ``commit(rows)`` (:class:`MemoryRecorder`) gets the C step's
+rows in blocks; any other gets ``row(data)``.
 """
 from __future__ import annotations
 

@@ -244,3 +244,28 @@ def test_a_subclass_that_overrides_row_only_gets_its_rows_through_row(tmp_path):
     assert_same(py, c)
     assert Counting.calls == 2 * len(py.signals)
     assert chain._buffered(MemoryRecorder(1, (1, 1))) and not chain._buffered(Counting(1, (1, 1)))
+
+
+def test_isolated_plants_run_the_python_loop(tmp_path):
+    py, c, _ = run_both(_filter(_paper(isolation="process"), variant="paper"), t_end=1.0, base_dir=tmp_path,
+                        expect_c=False)
+    assert_same(py, c)
+    assert py.completed
+
+
+def test_non_finite_commands_of_the_c_operator_fleet(tmp_path):
+    import math
+
+    from orchestrator.units import SourcesBlock
+
+    def nan_goal(units, bus):
+        sources = next(u for u in units if isinstance(u, SourcesBlock))
+        op = sources.sources[2]
+        params = copy.copy(op.params)
+        object.__setattr__(params, "goal", (math.nan, math.nan))  # past the parameters' own check
+        op.params = params
+        return units
+
+    py, c, ch = run_both(_filter(_paper(), variant="paper"), t_end=5.0, base_dir=tmp_path, edit=nan_goal)
+    assert_same(py, c)
+    assert ch.in_c[0] and "robot3" in str(py.error) and "omega_ref=nan" in str(py.error)

@@ -32,118 +32,9 @@
  * Same build rules as the kernel (setup.py KERNEL_CFLAGS: no FMA contraction,
  * no fast-math), so the blocks round as their Python and numpy references do.
  */
-#define PY_SSIZE_T_CLEAN
-#include <Python.h>
+#include "step.h"
+
 #include <structmember.h>
-
-#include <math.h>
-#include <stdbool.h>
-#include <string.h>
-
-#include "lvca_kernel.h"
-#include "lvca_obstacles.h"
-#include "lvca_safe.h"
-
-/* bus columns (orchestrator.units.SIGNALS; chain.py checks them) */
-enum { C_X, C_Y, C_THETA, C_V, C_OMEGA, C_V_REF, C_OMEGA_REF, C_V_FILTER, C_OMEGA_FILTER, C_FORCE,
-       C_V_NEW, C_OMEGA_NEW };
-#define N_OUTPUTS 5
-/* math.tau */
-#define TAU 6.2831853071795864769252867665590057683943
-
-/* error codes of run() (chain.py: STEP_ERRORS) */
-#define E_OK 0
-#define E_READ 1         /* a plant's get outputs failed: index, status */
-#define E_ADVANCE 2      /* set / doStep / get outputs of the advance: index, status, phase */
-#define E_NON_FINITE 3   /* a plant output is not finite */
-#define E_SOURCES 4      /* the fleet's commands of robot index are not finite */
-#define E_REDO 5         /* the block op refused its inputs: chain.py runs it in Python */
-#define TERMINATE_REQUESTED 100
-
-/* ------------------------------------------------------------------------ */
-/* the plants: fastcall.c's plant_t (fastcall.PlantRecord), and the scaling  */
-
-typedef int (*get2_t)(void *, const unsigned *, size_t, double *);
-typedef int (*set2_t)(void *, const unsigned *, size_t, const double *);
-typedef int (*do2_t)(void *, double, double, int);
-typedef int (*get3_t)(void *, const unsigned *, size_t, double *, size_t);
-typedef int (*set3_t)(void *, const unsigned *, size_t, const double *, size_t);
-typedef int (*do3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
-
-typedef struct {
-    int fmi_version;
-    void *instance;
-    void *get, *set, *do_step;
-    const unsigned *vr_out;
-    size_t n_out;
-    double *out;
-    const unsigned *vr_in;
-    size_t n_in;
-    const double *in;
-} plant_t;
-
-/* FMUPlant's ports other than the bus's own (not _direct) */
-typedef struct {
-    Py_ssize_t plant, row;
-    int n_out, cols[N_OUTPUTS], has_omega, have_prev;
-    double scale[N_OUTPUTS], in_scale[2], theta_prev;
-    double *out, *in; /* the plant's _out_buf and _in_buf */
-} scaled_t;
-
-#define FAILED(s) ((s) > 1)
-
-/* ------------------------------------------------------------------------ */
-
-enum { OP_PYTHON, OP_SOURCES, OP_LVCA, OP_HAPTIC, OP_DELAY };
-
-typedef struct {
-    int kind;
-    PyObject *call;           /* python: unit.step; sources: Fleet.step (bound) */
-    PyCFunction cfunc;        /* sources: Fleet.step's C function, called with cself */
-    PyObject *cself;
-    long long k_start;
-    /* lvca */
-    int enabled, safe, with_ob;
-    double tau, h;
-    double *radius, *v_max, *fp, *lag, *decel, *delay, *creep; /* owned copies, n each */
-    double *circles, *segments;                               /* owned copies */
-    lvca_obstacles ob;
-    double *anchor;           /* the HoldState's arrays, borrowed (the Python chain keeps them) */
-    unsigned char *anchored;
-    /* haptic */
-    double k_v;
-    int layer;
-    double *f_max, *gain, *energy, *dissipated, *last;   /* energy ... last borrowed */
-    unsigned char *tdpa, *acts, *mine;                   /* owned copies */
-    Py_ssize_t c_req, c_felt, c_e, c_diss;
-    /* delay */
-    long long m;
-    double *ring;             /* borrowed: (m + 1, n, 2) */
-} op_t;
-
-typedef struct {
-    PyObject_HEAD
-    PyObject *data_obj;       /* the bus's array (row(data) gets it) */
-    double *data;
-    Py_ssize_t n, width;
-    op_t *ops;
-    Py_ssize_t n_ops;
-    plant_t *plants;
-    Py_ssize_t n_plants;
-    volatile long *current;   /* fastcall.FMUFleet._current: the plant in an FMU call, -1 between */
-    scaled_t *scaled;
-    Py_ssize_t n_scaled;
-    int fresh, any_python;
-    double h;                 /* s, the run's step (the scaled plants' omega estimate) */
-    lvca_workspace *ws;
-    double *scratch;          /* x, y, theta, v, v_ref, v_paper, v_new, share, bound (n each) */
-    void *safe_scratch;
-    signed char *mode;
-    /* where run() stopped, and the counters the watchdog reads */
-    long long k, rows, calls;
-    Py_ssize_t op, index;
-    int status, phase;
-} Chain;
 
 static void free_op(op_t *o)
 {
@@ -421,236 +312,6 @@ static PyObject *Chain_add_plants(Chain *c, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* ------------------------------------------------------------------------ */
-/* one step                                                                  */
-
-/* every plant's outputs (fastcall.c lvca_read_all); the failing index or -1 */
-static long read_all(Chain *c, int *status)
-{
-    plant_t *p = c->plants;
-    for (Py_ssize_t i = 0; i < c->n_plants; i++) {
-        *c->current = (long)i;
-        int s = p[i].fmi_version == 3
-            ? ((get3_t)p[i].get)(p[i].instance, p[i].vr_out, p[i].n_out, p[i].out, p[i].n_out)
-            : ((get2_t)p[i].get)(p[i].instance, p[i].vr_out, p[i].n_out, p[i].out);
-        *c->current = -1;
-        c->calls++;
-        if (FAILED(s)) {
-            *status = s;
-            return (long)i;
-        }
-    }
-    return -1;
-}
-
-/* set inputs and doStep of every plant (fastcall.c lvca_step_all) */
-static long step_all(Chain *c, double t, double h, int *status, int *phase)
-{
-    plant_t *p = c->plants;
-    bool event, terminate, early;
-    double last;
-    for (Py_ssize_t i = 0; i < c->n_plants; i++) {
-        int s;
-        *c->current = (long)i;
-        if (p[i].fmi_version == 3) {
-            s = ((set3_t)p[i].set)(p[i].instance, p[i].vr_in, p[i].n_in, p[i].in, p[i].n_in);
-            if (FAILED(s)) {
-                *c->current = -1;
-                *status = s;
-                *phase = 0;
-                return (long)i;
-            }
-            terminate = false;
-            s = ((do3_t)p[i].do_step)(p[i].instance, t, h, true, &event, &terminate, &early, &last);
-            if (!FAILED(s) && terminate)
-                s = TERMINATE_REQUESTED;
-        } else {
-            s = ((set2_t)p[i].set)(p[i].instance, p[i].vr_in, p[i].n_in, p[i].in);
-            if (FAILED(s)) {
-                *c->current = -1;
-                *status = s;
-                *phase = 0;
-                return (long)i;
-            }
-            s = ((do2_t)p[i].do_step)(p[i].instance, t, h, 1);
-        }
-        *c->current = -1;
-        c->calls++;
-        if (FAILED(s)) {
-            *status = s;
-            *phase = 1;
-            return (long)i;
-        }
-    }
-    return -1;
-}
-
-/* FMUPlant._scatter_outputs of every scaled plant; -1 with ValueError as math.remainder raises */
-static int scatter(Chain *c)
-{
-    for (Py_ssize_t j = 0; j < c->n_scaled; j++) {
-        scaled_t *s = &c->scaled[j];
-        double *d = c->data + s->row * c->width;
-        for (int q = 0; q < s->n_out; q++)
-            d[s->cols[q]] = s->scale[q] * s->out[q];
-        if (!s->has_omega) {
-            double theta = d[C_THETA];
-            if (!s->have_prev) {
-                d[C_OMEGA] = 0.0;
-            } else {
-                double x = theta - s->theta_prev;
-                if (isinf(x)) {
-                    s->theta_prev = theta;
-                    PyErr_SetString(PyExc_ValueError, "math domain error");
-                    return -1;
-                }
-                d[C_OMEGA] = (isnan(x) ? x : remainder(x, TAU)) / c->h;
-            }
-            s->theta_prev = theta;
-            s->have_prev = 1;
-        }
-    }
-    return 0;
-}
-
-static void gather(Chain *c)
-{
-    for (Py_ssize_t j = 0; j < c->n_scaled; j++) {
-        scaled_t *s = &c->scaled[j];
-        const double *d = c->data + s->row * c->width;
-        s->in[0] = d[C_V_NEW] / s->in_scale[0];
-        s->in[1] = d[C_OMEGA_NEW] / s->in_scale[1];
-    }
-}
-
-/* the LVCA block; 0, E_REDO (bad inputs: Python words them), or -1 with an exception */
-static int lvca_op(Chain *c, op_t *o)
-{
-    Py_ssize_t n = c->n, w = c->width;
-    double *d = c->data;
-    if (!o->enabled) {
-        for (Py_ssize_t i = 0; i < n; i++, d += w) {
-            d[C_V_FILTER] = d[C_V_REF];
-            d[C_OMEGA_FILTER] = d[C_OMEGA_REF];
-        }
-        return 0;
-    }
-    double *x = c->scratch, *y = x + n, *theta = y + n, *v = theta + n, *v_ref = v + n, *v_paper = v_ref + n,
-           *v_new = v_paper + n, *share = v_new + n, *bound = share + n;
-    for (Py_ssize_t i = 0; i < n; i++, d += w) {
-        d[C_OMEGA_FILTER] = d[C_OMEGA_REF];
-        x[i] = d[C_X];
-        y[i] = d[C_Y];
-        theta[i] = d[C_THETA];
-        v[i] = d[C_V];
-        v_ref[i] = d[C_V_REF];
-    }
-    int rc = lvca_solve((int)n, x, y, theta, v, v_ref, o->radius, o->v_max, o->tau, 0.0, v_paper, NULL, c->ws);
-    if (rc == LVCA_ERR_INPUT)
-        return E_REDO;
-    if (rc == LVCA_OK && o->with_ob)
-        rc = lvca_obstacles_apply((int)n, x, y, theta, v_ref, o->radius, o->tau, &o->ob, v_paper, NULL);
-    if (rc != LVCA_OK) {
-        PyErr_NoMemory();
-        return -1;
-    }
-    const double *out = v_paper;
-    if (o->safe) {
-        int index;
-        if (lvca_find_bad_input((int)n, x, y, theta, v, v_ref, o->fp, (int)n, o->v_max, (int)n, 1.0, &index)
-                != LVCA_FIELD_NONE
-            || lvca_safe_find_bad_input((int)n, o->h, o->fp, o->lag, o->decel, o->delay, o->creep, &index)
-                != LVCA_SAFE_FIELD_NONE)
-            return E_REDO;
-        rc = lvca_safe_solve((int)n, x, y, theta, v, v_ref, o->v_max, v_paper, o->h, o->fp, o->lag, o->decel,
-                             o->delay, o->creep, o->with_ob ? &o->ob : NULL, o->anchor, o->anchored, v_new,
-                             (int8_t *)c->mode, share, bound, c->safe_scratch, NULL);
-        if (rc != LVCA_OK) {
-            PyErr_NoMemory();
-            return -1;
-        }
-        out = v_new;
-    }
-    d = c->data;
-    for (Py_ssize_t i = 0; i < n; i++, d += w)
-        d[C_V_FILTER] = out[i];
-    return 0;
-}
-
-/* HapticBlock.step: the force, then HandleLayer.render, element by element in numpy's order */
-static void haptic_op(Chain *c, op_t *o)
-{
-    Py_ssize_t n = c->n, w = c->width;
-    double neg_k_v = -o->k_v, *d = c->data;
-    for (Py_ssize_t i = 0; i < n; i++, d += w)
-        d[C_FORCE] = neg_k_v * (d[C_V_REF] - d[C_V_FILTER]);
-    if (!o->layer)
-        return;
-    double h = o->h;
-    d = c->data;
-    for (Py_ssize_t i = 0; i < n; i++, d += w) {
-        double requested = d[C_FORCE], v_ref = d[C_V_REF];
-        double speed = (v_ref - o->last[i]) / (o->gain[i] * h);
-        o->last[i] = v_ref;
-        double lo = -o->f_max[i], hi = o->f_max[i], felt = requested;
-        /* np.clip: NaN stays NaN */
-        if (felt < lo)
-            felt = lo;
-        if (felt > hi)
-            felt = hi;
-        if (o->tdpa[i]) {
-            double work = felt * speed * h;
-            if (work > o->energy[i]) {
-                double motion = speed * h;
-                felt = motion != 0.0 ? o->energy[i] / motion : 0.0;
-                o->dissipated[i] += work - o->energy[i];
-                work = o->energy[i];
-            }
-            o->energy[i] -= work;
-        }
-        double force = o->acts[i] ? felt : requested;
-        d[C_FORCE] = force;
-        if (o->mine[i]) {
-            d[o->c_req] = requested;
-            d[o->c_felt] = force;
-            d[o->c_e] = o->energy[i];
-            d[o->c_diss] = o->dissipated[i];
-        }
-    }
-}
-
-static void delay_op(Chain *c, op_t *o, long long k)
-{
-    Py_ssize_t n = c->n, w = c->width;
-    double *d = c->data;
-    if (o->m == 0) {
-        for (Py_ssize_t i = 0; i < n; i++, d += w) {
-            d[C_V_NEW] = d[C_V_FILTER];
-            d[C_OMEGA_NEW] = d[C_OMEGA_FILTER];
-        }
-        return;
-    }
-    long long size = o->m + 1;
-    double *slot = o->ring + (k % size) * n * 2;
-    for (Py_ssize_t i = 0; i < n; i++, d += w) {
-        slot[2 * i] = d[C_V_FILTER];
-        slot[2 * i + 1] = d[C_OMEGA_FILTER];
-    }
-    d = c->data;
-    if (k >= o->m) {
-        const double *src = o->ring + ((k - o->m) % size) * n * 2;
-        for (Py_ssize_t i = 0; i < n; i++, d += w) {
-            d[C_V_NEW] = src[2 * i];
-            d[C_OMEGA_NEW] = src[2 * i + 1];
-        }
-    } else {
-        for (Py_ssize_t i = 0; i < n; i++, d += w) {
-            d[C_V_NEW] = 0.0;
-            d[C_OMEGA_NEW] = 0.0;
-        }
-    }
-}
-
 /* the op's result from a Python call: 0, E_SOURCES (c->index set) or -1 */
 static int sources_result(Chain *c, PyObject *r)
 {
@@ -702,13 +363,13 @@ static int blocks(Chain *c, long long k, double t)
             rc = sources_result(c, o->cfunc ? o->cfunc(o->cself, k_obj) : PyObject_CallOneArg(o->call, k_obj));
             break;
         case OP_LVCA:
-            rc = lvca_op(c, o);
+            rc = step_lvca(c, o);
             break;
         case OP_HAPTIC:
-            haptic_op(c, o);
+            step_haptic(c, o);
             break;
         case OP_DELAY:
-            delay_op(c, o, k);
+            step_delay(c, o, k);
             break;
         }
     }
@@ -717,16 +378,6 @@ static int blocks(Chain *c, long long k, double t)
     if (rc == 0)
         c->op = -1;
     return rc;
-}
-
-static int finite_outputs(Chain *c)
-{
-    const double *d = c->data;
-    int ok = 1;
-    for (Py_ssize_t i = 0; ok && i < c->n; i++, d += c->width)
-        for (int j = 0; j < N_OUTPUTS; j++)
-            ok &= isfinite(d[j]) != 0;
-    return ok;
 }
 
 PyDoc_STRVAR(run_doc,
@@ -764,7 +415,7 @@ static PyObject *Chain_run(Chain *c, PyObject *args)
             c->phase = 0;
             /* FMU calls without the GIL, as ctypes makes them: the watchdog's thread runs meanwhile */
             Py_BEGIN_ALLOW_THREADS
-            i = read_all(c, &status);
+            i = step_read_all(c, &status);
             Py_END_ALLOW_THREADS
             if (i >= 0) {
                 c->index = i;
@@ -772,11 +423,11 @@ static PyObject *Chain_run(Chain *c, PyObject *args)
                 return PyLong_FromLong(E_READ);
             }
             c->op = -2;  /* a failure of the plants' unit */
-            if (scatter(c) < 0)
+            if (step_scatter(c) < 0)
                 return NULL;
             c->op = -1;
         }
-        if (!finite_outputs(c))
+        if (!step_finite_outputs(c))
             return PyLong_FromLong(E_NON_FINITE);
         int rc = blocks(c, k, t);
         if (rc < 0)
@@ -793,11 +444,11 @@ static PyObject *Chain_run(Chain *c, PyObject *args)
         }
         c->rows = k - k0 + 1;
         if (k < n_steps && c->n_plants) {
-            gather(c);
+            step_gather(c);
             Py_BEGIN_ALLOW_THREADS
-            if ((i = step_all(c, t, h, &status, &phase)) < 0) {
+            if ((i = step_step_all(c, t, h, &status, &phase)) < 0) {
                 phase = 2;
-                i = read_all(c, &status);
+                i = step_read_all(c, &status);
             }
             Py_END_ALLOW_THREADS
             if (i >= 0) {
@@ -807,7 +458,7 @@ static PyObject *Chain_run(Chain *c, PyObject *args)
                 return PyLong_FromLong(E_ADVANCE);
             }
             c->op = -2;
-            if (scatter(c) < 0)
+            if (step_scatter(c) < 0)
                 return NULL;
             c->op = -1;
             c->fresh = 1;
