@@ -136,6 +136,15 @@ class Master:
         self.phase = "start"
         #: the C step of the run (orchestrator.chain.Chain), None while the Python loop runs
         self.chain = None
+        self.k = 0
+
+    @property
+    def current_step(self) -> int:
+        """The communication step being computed (k of t_k = t0 + k*h), for a watchdog in
+        another thread: exact also while the C step runs, where the recorder's row count lags
+        behind by up to a block."""
+        chain = self.chain
+        return chain.c.k if chain is not None else self.k
 
     def run(self, n_steps: int, progress: ProgressCallback | None = None, recorder=None) -> RunResult:
         """Run from t0 to t0 + n_steps*h; never raises for a failing unit.
@@ -176,6 +185,7 @@ class Master:
                 chain.run(n_steps, recorder, progress, every, PROGRESS_PERIOD)
                 rows = chain.rows
             for k in range(0 if chain is None else n_rows, n_rows):
+                self.k = k
                 t = t0 + k * h
                 self.phase = "read"
                 for unit in readers:

@@ -269,3 +269,32 @@ def test_non_finite_commands_of_the_c_operator_fleet(tmp_path):
     py, c, ch = run_both(_filter(_paper(), variant="paper"), t_end=5.0, base_dir=tmp_path, edit=nan_goal)
     assert_same(py, c)
     assert ch.in_c[0] and "robot3" in str(py.error) and "omega_ref=nan" in str(py.error)
+
+
+def test_the_master_says_which_step_it_computes(tmp_path):
+    seen = []
+
+    class Spy(Unit):
+        name = "spy"
+
+        def __init__(self, master_of):
+            self.master_of = master_of
+
+        def step(self, k, t):
+            seen.append((k, self.master_of[0].current_step))
+
+    holder = []
+
+    def edit(units, bus):
+        return units + [Spy(holder)]
+
+    real = Master.__init__
+
+    def init(self, *a, **kw):
+        real(self, *a, **kw)
+        holder[:] = [self]
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(Master, "__init__", init)
+        run_both(_filter(_paper(), variant="paper"), t_end=0.2, base_dir=tmp_path, edit=edit)
+    assert seen == [(k, k) for k in range(21)] * 2
