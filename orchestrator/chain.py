@@ -228,7 +228,7 @@ class Chain:
                 if buffered:
                     end = min(end, k + len(buf) - filled)
                 address = _address(buf) + filled * buf[0].nbytes if buffered else 0
-                self.k, self.unit = k, master.plants[0] if master.plants else None
+                self.k, self.unit = k, None
                 try:
                     code = self.c.run(k, end, n_steps, t0, h, address, row)
                 except BaseException:
@@ -240,6 +240,7 @@ class Chain:
                 if code != E_OK:
                     self._where(k)
                     self._raise(code)
+                self.unit = None  # the recorder and the progress line are the master's own work
                 k = end
                 if buffered and filled == len(buf):
                     buf = None

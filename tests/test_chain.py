@@ -298,3 +298,23 @@ def test_the_master_says_which_step_it_computes(tmp_path):
         mp.setattr(Master, "__init__", init)
         run_both(_filter(_paper(), variant="paper"), t_end=0.2, base_dir=tmp_path, edit=edit)
     assert seen == [(k, k) for k in range(21)] * 2
+
+
+from hypothesis import HealthCheck, given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(h=st.sampled_from([0.005, 0.01, 0.02]), delay_steps=st.integers(0, 4),
+       variant=st.sampled_from(["paper", "safe"]), passivity=st.sampled_from([None, "none", "tdpa"]),
+       k_v=st.floats(0.0, 60.0), start_delay=st.sampled_from([0.0, 0.5, 3.0]),
+       shift=st.floats(-0.5, 0.5))
+def test_random_settings_give_the_python_masters_rows(tmp_path, h, delay_steps, variant, passivity, k_v,
+                                                       start_delay, shift):
+    d = _filter(_paper(h=h, delay=delay_steps * h, start_delay=start_delay), variant=variant, k_v=k_v)
+    if passivity is not None:
+        d["haptic"] = {"passivity": passivity, "device": "falcon"}
+    d["robots"][0]["parameters"]["x0"] += shift
+    py, c, ch = run_both(d, t_end=6.0, base_dir=tmp_path)
+    assert_same(py, c)
+    assert ch.in_c[1:] == [True, True, True]
