@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parent.parent
 #: what the installed package must hold of the source tree: (folder, glob)
 SHIPPED = [("scenarios", "**/*.toml"), ("scenarios", "**/*.csv"), ("models", "*/*.*"),
            ("lvca/csrc", "*.[ch]"), ("orchestrator/csrc", "*.[ch]")]
-EXTENSIONS = ["lvca/_kernel", "lvca/_orca", "orchestrator/_operators"]
+EXTENSIONS = ["lvca/_kernel", "lvca/_orca", "orchestrator/_operators", "orchestrator/_step"]
 
 
 def _can_build_wheels() -> bool:
