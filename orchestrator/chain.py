@@ -35,6 +35,7 @@ import time
 
 import numpy as np
 
+from .avoidance.lvca import LVCABlock
 from .errors import FMUError
 from .units import COLUMN, SIGNALS, DelayBlock, HapticBlock, SourcesBlock, Unit
 
@@ -51,6 +52,10 @@ E_OK, E_READ, E_ADVANCE, E_NON_FINITE, E_SOURCES, E_REDO = range(6)
 _C_COLUMNS = ("x", "y", "theta", "v", "omega", "v_ref", "omega_ref", "v_filter", "omega_filter", "force",
               "v_new", "omega_new")
 assert tuple(name for name, _ in SIGNALS) == _C_COLUMNS
+
+
+#: the steps C repeats, as their classes define them (a class patched later is called back)
+_STEPS = {cls: cls.step for cls in (SourcesBlock, DelayBlock, HapticBlock, LVCABlock)}
 
 
 def selected() -> bool:
@@ -108,6 +113,9 @@ class Chain:
     def _add_c(self, unit: Unit) -> bool:
         data = self.data
         kind = type(unit)
+        # only the blocks whose step is the one C repeats (a spy or a patch is called back)
+        if kind.step is not _STEPS.get(kind) or "step" in vars(unit):
+            return False
         if kind is SourcesBlock:
             if unit._fleet is None or unit._others or unit.bus.data is not data:
                 return False
@@ -123,11 +131,7 @@ class Chain:
             return True
         if kind is HapticBlock:
             return self._add_haptic(unit)
-        from .avoidance.lvca import LVCABlock  # the avoidance package imports the units
-
-        if kind is LVCABlock:
-            return self._add_lvca(unit)
-        return False
+        return self._add_lvca(unit)
 
     def _add_haptic(self, unit: HapticBlock) -> bool:
         if unit._data is not self.data:

@@ -318,3 +318,17 @@ def test_random_settings_give_the_python_masters_rows(tmp_path, h, delay_steps, 
     py, c, ch = run_both(d, t_end=6.0, base_dir=tmp_path)
     assert_same(py, c)
     assert ch.in_c[1:] == [True, True, True]
+
+
+def test_a_patched_block_step_is_called_back(tmp_path, monkeypatch):
+    calls = []
+    real = LVCABlock.step
+
+    def spy(self, k, t):
+        calls.append(k)
+        real(self, k, t)
+
+    monkeypatch.setattr(LVCABlock, "step", spy)
+    py, c, ch = run_both(_filter(_paper(), variant="paper"), t_end=0.5, base_dir=tmp_path)
+    assert_same(py, c)
+    assert ch.in_c == [True, False, True, True] and calls == list(range(51)) * 2
