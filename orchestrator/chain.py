@@ -220,6 +220,10 @@ class Chain:
         buffered = _buffered(recorder)
         row = None if buffered else recorder.row
         buf, filled = None, 0
+        # a recorder's count of the rows complete in its block (Recorder.filled), kept after each row
+        count = getattr(recorder, "filled", None) if buffered else None
+        count = count if (isinstance(count, np.ndarray) and count.dtype == np.int64 and count.size
+                          and count.flags.writeable) else None
         next_report = time.perf_counter() + period
         k = 0
         try:
@@ -234,7 +238,8 @@ class Chain:
                 address = _address(buf) + filled * buf[0].nbytes if buffered else 0
                 self.k, self.unit = k, None
                 try:
-                    code = self.c.run(k, end, n_steps, t0, h, address, row)
+                    code = self.c.run(k, end, n_steps, t0, h, address, row,
+                                      0 if count is None else _address(count), filled)
                 except BaseException:
                     self._where(k)
                     raise

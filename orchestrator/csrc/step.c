@@ -381,20 +381,24 @@ static int blocks(Chain *c, long long k, double t)
 }
 
 PyDoc_STRVAR(run_doc,
-"run(k0, k1, n_steps, t0, h, buffer, row) -> int\n\n"
+"run(k0, k1, n_steps, t0, h, buffer, row[, filled, base]) -> int\n\n"
 "Steps k0 ... k1 - 1 (see the module docstring): 0, or an error code with the\n"
 "chain's k, op, index, status and phase. buffer: the address of the recorder's\n"
 "block (k1 - k0 rows of n * width float64), or 0 to call row(data) instead.\n"
-"rows says how many rows this call recorded.");
+"filled: the address of an int64 that gets base + the rows written, after each\n"
+"row (0: none). rows says how many rows this call recorded.");
 
 static PyObject *Chain_run(Chain *c, PyObject *args)
 {
     long long k0, k1, n_steps;
     double t0, h;
-    Py_ssize_t buffer;
+    Py_ssize_t buffer, filled_address = 0;
+    long long filled_base = 0;
     PyObject *row;
-    if (!PyArg_ParseTuple(args, "LLLddnO", &k0, &k1, &n_steps, &t0, &h, &buffer, &row))
+    if (!PyArg_ParseTuple(args, "LLLddnO|nL", &k0, &k1, &n_steps, &t0, &h, &buffer, &row, &filled_address,
+                          &filled_base))
         return NULL;
+    volatile int64_t *filled = (volatile int64_t *)filled_address;
     if (!c->data_obj) {
         PyErr_SetString(PyExc_RuntimeError, "Chain is not initialised");
         return NULL;
@@ -436,6 +440,10 @@ static PyObject *Chain_run(Chain *c, PyObject *args)
             return PyLong_FromLong(rc);
         if (buf) {
             memcpy(buf + (size_t)(k - k0) * size, c->data, size * sizeof(double));
+            /* the recorder's count of complete rows, for a flush from another thread (which
+             * runs only while this one has let the GIL go: after the row is written) */
+            if (filled)
+                *filled = filled_base + (k - k0 + 1);
         } else {
             PyObject *r = PyObject_CallOneArg(row, c->data_obj);
             if (!r)
