@@ -12,8 +12,8 @@ description (:func:`build`), and each communication step is then one C loop over
    (:class:`~orchestrator.units.DelayBlock`); any other zero-time unit (a scripted,
    recorded or live operator, ORCA, NH-ORCA, a link, a user's own Unit) is called back in
    Python, ``unit.step(k, t)``, at its place in the schedule;
-3. the row: a copy into the recorder's buffer (``recorder.buffer()`` / ``commit(rows)``), or
-   ``recorder.row(data)`` for a recorder without ``buffer``;
+3. the row: a copy into the recorder's buffer, or ``recorder.row(data)`` for a recorder
+   without the buffer protocol (or one whose class overrides ``row`` below its ``buffer``);
 4. the plants' advance: the FMI functions of :class:`~orchestrator.fastcall.FMUFleet`, the
    same calls in the same order.
 
@@ -22,6 +22,15 @@ every shipped scenario). A run whose time-advancing units are not one FMUFleet (
 plants, plants stepped one by one), or with a zero-time unit that publishes outputs in
 ``read``, runs the Python master unchanged. Errors are raised as the Python master raises
 them, with the same messages.
+
+The recorder protocol: ``recorder.buffer()`` gives the block to fill next, a float64
+C-contiguous array (B, n_robots, n_signals), the same one until ``recorder.commit(rows)``
+says its first ``rows`` rows are complete; the C step commits a block when it is full, at the
+end and on an error. A recorder with an int64 array ``filled`` gets the count of complete
+rows of its block after each row (for a flush from another thread). FMU calls are made
+without the GIL, as ctypes makes them, so the watchdog's thread runs during a hung call; the
+plant in a call is ``FMUFleet.current`` (-1 between calls), and :attr:`Chain.calls` counts the
+calls returned (:meth:`orchestrator.master.Master.fmu_state`).
 
 ``LVCA_STEP=python`` in the environment selects the Python master for every run (the
 reference); the default, ``LVCA_STEP=c``, takes the C step wherever it can.
