@@ -5,11 +5,11 @@ same step in C when it can take the whole schedule: at start each unit is asked 
 description (:func:`build`), and each communication step is then one C loop over
 
 1. the plants' outputs (unless the advance before read them) and their finiteness test;
-2. the zero-time blocks in schedule order: the operator sources when the C human-operator
-   fleet drives every robot (:class:`~orchestrator.units.SourcesBlock`), the LVCA block
+2. the zero-time blocks in schedule order: the operator sources when each robot's is a C
+   human-operator model or a scripted source (:class:`~orchestrator.units.SourcesBlock`), the LVCA block
    (paper and safe variant, static obstacles, the HoldState), the haptic block with its
    device layer (:class:`~orchestrator.haptics.layer.HandleLayer`), the transport delay
-   (:class:`~orchestrator.units.DelayBlock`); any other zero-time unit (a scripted,
+   (:class:`~orchestrator.units.DelayBlock`); any other zero-time unit (the sources of a
    recorded or live operator, ORCA, NH-ORCA, a link, a user's own Unit) is called back in
    Python, ``unit.step(k, t)``, at its place in the schedule;
 3. the row: a copy into the recorder's buffer, or ``recorder.row(data)`` for a recorder
@@ -46,6 +46,7 @@ import numpy as np
 
 from .avoidance.lvca import LVCABlock
 from .errors import FMUError
+from .operators.scripted import ScriptedSource
 from .units import COLUMN, SIGNALS, DelayBlock, HapticBlock, SourcesBlock, Unit
 
 try:
@@ -65,6 +66,17 @@ assert tuple(name for name, _ in SIGNALS) == _C_COLUMNS
 
 #: the steps C repeats, as their classes define them (a class patched later is called back)
 _STEPS = {cls: cls.step for cls in (SourcesBlock, DelayBlock, HapticBlock, LVCABlock)}
+_SCRIPTED_STEP = ScriptedSource.step
+
+
+def _components(compiled: tuple) -> list[tuple]:
+    """A scripted signal's compiled components (operators/scripted.py ``_compile``) as the C
+    step's (kind, start, value, e0, e1)."""
+    out = []
+    for kind, start, value, extra in compiled:
+        e0, e1 = extra if kind == 2 else (extra, 0.0)
+        out.append((int(kind), float(start), float(value), float(e0), float(e1)))
+    return out
 
 
 def selected() -> bool:
@@ -126,10 +138,7 @@ class Chain:
         if kind.step is not _STEPS.get(kind) or "step" in vars(unit):
             return False
         if kind is SourcesBlock:
-            if unit._fleet is None or unit._others or unit.bus.data is not data:
-                return False
-            self.c.add_sources(unit.k_start, unit._fleet.step)
-            return True
+            return self._add_sources(unit)
         if kind is DelayBlock:
             if unit._data is not data:
                 return False
@@ -141,6 +150,21 @@ class Chain:
         if kind is HapticBlock:
             return self._add_haptic(unit)
         return self._add_lvca(unit)
+
+    def _add_sources(self, unit: SourcesBlock) -> bool:
+        """The C human-operator fleet and the scripted sources; any other source: called back."""
+        if unit.bus.data is not self.data or unit._early:
+            return False
+        scripted = []
+        for row, step in unit._others:
+            source = getattr(step, "__self__", None)
+            if type(source) is not ScriptedSource or getattr(step, "__func__", None) is not _SCRIPTED_STEP:
+                return False
+            scripted.append((row, source._v[0], _components(source._v[1]), source._w[0],
+                             _components(source._w[1]), float(source.v_max)))
+        fleet = unit._fleet
+        self.c.add_sources(unit.k_start, None if fleet is None else fleet.step, list(unit._fleet_rows), scripted)
+        return True
 
     def _add_haptic(self, unit: HapticBlock) -> bool:
         if unit._data is not self.data:
@@ -311,9 +335,7 @@ class Chain:
             raise FMUError(self.master._non_finite_message(k, t))
         block = self.master.blocks[c.op]
         if code == E_SOURCES:
-            last = block._fleet_rows[c.index]
-            d = self.data
-            block._fail(last, float(d[last, COLUMN["v_ref"]]), float(d[last, COLUMN["omega_ref"]]), k, t)
+            block._fail(c.index, c.bad_v, c.bad_w, k, t)
         if code == E_REDO:  # C refused the block's inputs: the block itself words why
             block.step(k, t)
             raise RuntimeError(f"the C step refused the inputs of block {block.name!r} at step {k} that its Python "

@@ -332,3 +332,33 @@ def test_a_patched_block_step_is_called_back(tmp_path, monkeypatch):
     py, c, ch = run_both(_filter(_paper(), variant="paper"), t_end=0.5, base_dir=tmp_path)
     assert_same(py, c)
     assert ch.in_c == [True, False, True, True] and calls == list(range(51)) * 2
+
+
+@pytest.mark.parametrize("bad", [None, "scripted", "human"])
+def test_scripted_sources_beside_the_c_fleet(tmp_path, bad):
+    """Robot 2 scripted (steps, ramps, sines; its omega_ref overflowing to inf with ``bad``),
+    the others human-operator models (robot 3's goal NaN with ``bad = "human"``): all in C."""
+    import math
+
+    from orchestrator.operators.scripted import Constant, Ramp, ScriptedSource, Sine, Step
+    from orchestrator.units import SourcesBlock
+
+    def mixed(units, bus):
+        sources = next(u for u in units if isinstance(u, SourcesBlock))
+        omega = [Sine(0.3, 0.5, 0.2, 3.5), Step(4.0, -0.1)] + ([Constant(1e308)] * 2 if bad == "scripted" else [])
+        sources.sources[1] = ScriptedSource([Constant(0.1), Ramp(3.0, 4.5, 0.3), Sine(0.05, 1.5)], omega,
+                                            v_max=0.5)
+        if bad == "human":
+            op = sources.sources[2]
+            params = copy.copy(op.params)
+            object.__setattr__(params, "goal", (math.nan, math.nan))
+            op.params = params
+        return units
+
+    py, c, ch = run_both(_filter(_paper(), variant="paper"), t_end=6.0, base_dir=tmp_path, edit=mixed)
+    assert_same(py, c)
+    assert ch.in_c == [True, True, True, True]
+    if bad is None:
+        assert py.completed
+    else:
+        assert f"robot{2 if bad == 'scripted' else 3}" in str(py.error) and py.rows == 300  # from start_delay = 3 s

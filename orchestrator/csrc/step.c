@@ -6,9 +6,10 @@
  * plant fleet, each as the C description its Python unit gave at start:
  *
  *   python   any other zero-time unit: its step(k, t), called back;
- *   sources  the operator sources when the C human-operator fleet drives
- *            every robot (units.SourcesBlock): zero commands before k_start,
- *            then Fleet.step(k) of orchestrator._operators, called directly;
+ *   sources  the operator sources when each robot's is a C human-operator
+ *            model or a scripted source (units.SourcesBlock): zero commands
+ *            before k_start, then Fleet.step(k) of orchestrator._operators,
+ *            called directly, and ScriptedSource.step's sums of components;
  *   lvca     the LVCA block (avoidance/lvca.py): the paper filter
  *            (lvca_solve, then lvca_obstacles_apply) and the safe variant's
  *            pass (lvca_safe_solve, on the block's own HoldState arrays), or
@@ -54,6 +55,9 @@ static void free_op(op_t *o)
     PyMem_Free(o->tdpa);
     PyMem_Free(o->acts);
     PyMem_Free(o->mine);
+    PyMem_Free(o->fleet_rows);
+    PyMem_Free(o->scripted);
+    PyMem_Free(o->components);
 }
 
 static void Chain_dealloc(Chain *c)
@@ -152,25 +156,80 @@ static PyObject *Chain_add_python(Chain *c, PyObject *step)
     Py_RETURN_NONE;
 }
 
+/* components: a list of (kind, start, value, e0, e1); into comp, *n of them */
+static int parse_components(PyObject *list, component_t *comp, Py_ssize_t *n)
+{
+    if (!PyList_Check(list)) {
+        PyErr_SetString(PyExc_TypeError, "add_sources: components must be a list");
+        return -1;
+    }
+    *n = PyList_GET_SIZE(list);
+    for (Py_ssize_t j = 0; j < *n; j++)
+        if (!PyArg_ParseTuple(PyList_GET_ITEM(list, j), "idddd", &comp[j].kind, &comp[j].start, &comp[j].value,
+                              &comp[j].e0, &comp[j].e1))
+            return -1;
+    return 0;
+}
+
+/* add_sources(k_start, fleet_step or None, fleet_rows, scripted): scripted is a list of
+ * (row, v_offset, v_components, w_offset, w_components, v_max) */
 static PyObject *Chain_add_sources(Chain *c, PyObject *args)
 {
     long long k_start;
-    PyObject *step;
-    if (!PyArg_ParseTuple(args, "LO", &k_start, &step))
+    PyObject *step, *rows, *scripted;
+    if (!PyArg_ParseTuple(args, "LOO!O!", &k_start, &step, &PyList_Type, &rows, &PyList_Type, &scripted))
         return NULL;
     op_t *o = new_op(c, OP_SOURCES);
     if (!o)
         return NULL;
     o->k_start = k_start;
-    Py_INCREF(step);
-    o->call = step;
-    /* Fleet.step is METH_O: its C function, without the call machinery */
-    if (PyCFunction_Check(step) && (PyCFunction_GET_FLAGS(step) & ~METH_COEXIST) == METH_O
-        && PyCFunction_GET_SELF(step)) {
-        o->cfunc = PyCFunction_GET_FUNCTION(step);
-        o->cself = PyCFunction_GET_SELF(step);
-        Py_INCREF(o->cself);
+    if (step != Py_None) {
+        Py_INCREF(step);
+        o->call = step;
+        /* Fleet.step is METH_O: its C function, without the call machinery */
+        if (PyCFunction_Check(step) && (PyCFunction_GET_FLAGS(step) & ~METH_COEXIST) == METH_O
+            && PyCFunction_GET_SELF(step)) {
+            o->cfunc = PyCFunction_GET_FUNCTION(step);
+            o->cself = PyCFunction_GET_SELF(step);
+            Py_INCREF(o->cself);
+        }
     }
+    Py_ssize_t nr = PyList_GET_SIZE(rows), ns = PyList_GET_SIZE(scripted), total = 0;
+    o->fleet_rows = PyMem_Calloc((size_t)(nr < 1 ? 1 : nr), sizeof(Py_ssize_t));
+    o->scripted = PyMem_Calloc((size_t)(ns < 1 ? 1 : ns), sizeof(scripted_t));
+    if (!o->fleet_rows || !o->scripted)
+        return PyErr_NoMemory();
+    for (Py_ssize_t j = 0; j < nr; j++)
+        if ((o->fleet_rows[j] = PyLong_AsSsize_t(PyList_GET_ITEM(rows, j))) == -1 && PyErr_Occurred())
+            return NULL;
+    for (Py_ssize_t j = 0; j < ns; j++) {
+        PyObject *item = PyList_GET_ITEM(scripted, j), *vc, *wc;
+        scripted_t *s = &o->scripted[j];
+        if (!PyArg_ParseTuple(item, "ndO!dO!d", &s->row, &s->v_offset, &PyList_Type, &vc, &s->w_offset,
+                              &PyList_Type, &wc, &s->v_max))
+            return NULL;
+        if (s->row < 0 || s->row >= c->n) {
+            PyErr_SetString(PyExc_IndexError, "add_sources: a scripted row outside the bus");
+            return NULL;
+        }
+        total += PyList_GET_SIZE(vc) + PyList_GET_SIZE(wc);
+    }
+    o->components = PyMem_Calloc((size_t)(total < 1 ? 1 : total), sizeof(component_t));
+    if (!o->components)
+        return PyErr_NoMemory();
+    component_t *next = o->components;
+    for (Py_ssize_t j = 0; j < ns; j++) {
+        scripted_t *s = &o->scripted[j];
+        PyObject *item = PyList_GET_ITEM(scripted, j);
+        s->v = next;
+        if (parse_components(PyTuple_GET_ITEM(item, 2), s->v, &s->n_v) < 0)
+            return NULL;
+        s->w = next += s->n_v;
+        if (parse_components(PyTuple_GET_ITEM(item, 4), s->w, &s->n_w) < 0)
+            return NULL;
+        next += s->n_w;
+    }
+    o->n_scripted = ns;
     Py_RETURN_NONE;
 }
 
@@ -312,17 +371,35 @@ static PyObject *Chain_add_plants(Chain *c, PyObject *args)
     Py_RETURN_NONE;
 }
 
-/* the op's result from a Python call: 0, E_SOURCES (c->index set) or -1 */
-static int sources_result(Chain *c, PyObject *r)
+/* SourcesBlock.step from k_start on: the fleet, then the scripted sources up to the fleet's
+ * first bad row; 0, E_SOURCES (index, bad_v, bad_w set) or -1 */
+static int sources(Chain *c, op_t *o, long long k, double t, PyObject **k_obj)
 {
-    if (!r)
-        return -1;
-    Py_ssize_t bad = PyLong_AsSsize_t(r);
-    Py_DECREF(r);
-    if (bad == -1 && PyErr_Occurred())
-        return -1;
-    if (bad >= 0) {
-        c->index = bad;
+    Py_ssize_t last = c->n;  /* the first row whose commands are not finite, if any */
+    if (o->call) {
+        if (!*k_obj && !(*k_obj = PyLong_FromLongLong(k)))
+            return -1;
+        PyObject *r = o->cfunc ? o->cfunc(o->cself, *k_obj) : PyObject_CallOneArg(o->call, *k_obj);
+        if (!r)
+            return -1;
+        Py_ssize_t bad = PyLong_AsSsize_t(r);
+        Py_DECREF(r);
+        if (bad == -1 && PyErr_Occurred())
+            return -1;
+        if (bad >= 0) {
+            last = o->fleet_rows[bad];
+            const double *d = c->data + last * c->width;
+            c->bad_v = d[C_V_REF];
+            c->bad_w = d[C_OMEGA_REF];
+        }
+    }
+    Py_ssize_t row = step_scripted(c, o, t, last);
+    if (row >= 0) {
+        c->index = row;
+        return E_SOURCES;
+    }
+    if (last < c->n) {
+        c->index = last;
         return E_SOURCES;
     }
     return 0;
@@ -356,11 +433,7 @@ static int blocks(Chain *c, long long k, double t)
                     d[C_V_REF] = d[C_OMEGA_REF] = 0.0;
                 break;
             }
-            if (!k_obj && !(k_obj = PyLong_FromLongLong(k))) {
-                rc = -1;
-                break;
-            }
-            rc = sources_result(c, o->cfunc ? o->cfunc(o->cself, k_obj) : PyObject_CallOneArg(o->call, k_obj));
+            rc = sources(c, o, k, t, &k_obj);
             break;
         case OP_LVCA:
             rc = step_lvca(c, o);
@@ -479,7 +552,8 @@ static PyObject *Chain_run(Chain *c, PyObject *args)
 
 static PyMethodDef Chain_methods[] = {
     {"add_python", (PyCFunction)Chain_add_python, METH_O, "add_python(step): a zero-time unit called back"},
-    {"add_sources", (PyCFunction)Chain_add_sources, METH_VARARGS, "add_sources(k_start, fleet_step)"},
+    {"add_sources", (PyCFunction)Chain_add_sources, METH_VARARGS,
+     "add_sources(k_start, fleet_step, fleet_rows, scripted): the operator sources (chain.py)"},
     {"add_lvca", (PyCFunction)Chain_add_lvca, METH_VARARGS, "add_lvca(...): the LVCA block (chain.py)"},
     {"add_haptic", (PyCFunction)Chain_add_haptic, METH_VARARGS, "add_haptic(...): the haptic block (chain.py)"},
     {"add_delay", (PyCFunction)Chain_add_delay, METH_VARARGS, "add_delay(m, ring): the transport delay"},
@@ -494,7 +568,9 @@ static PyMemberDef Chain_members[] = {
     {"calls", T_LONGLONG, offsetof(Chain, calls), READONLY, "FMU calls returned so far (the watchdog's count)"},
     {"op", T_PYSSIZET, offsetof(Chain, op), READONLY,
      "the block that failed (its index), -2 the plants, -1 the master (the row, a signal)"},
-    {"index", T_PYSSIZET, offsetof(Chain, index), READONLY, "the plant or robot that failed"},
+    {"index", T_PYSSIZET, offsetof(Chain, index), READONLY, "the plant or robot (bus row) that failed"},
+    {"bad_v", T_DOUBLE, offsetof(Chain, bad_v), READONLY, "E_SOURCES: the robot's v_ref (m/s)"},
+    {"bad_w", T_DOUBLE, offsetof(Chain, bad_w), READONLY, "E_SOURCES: the robot's omega_ref (rad/s)"},
     {"status", T_INT, offsetof(Chain, status), READONLY, "the failing FMI status"},
     {"phase", T_INT, offsetof(Chain, phase), READONLY, "the advance's failing call: 0 set, 1 doStep, 2 get"},
     {"fresh", T_INT, offsetof(Chain, fresh), 0, "whether the plants' outputs of the next step are read"},

@@ -26,7 +26,7 @@ enum { C_X, C_Y, C_THETA, C_V, C_OMEGA, C_V_REF, C_OMEGA_REF, C_V_FILTER, C_OMEG
 #define E_READ 1         /* a plant's get outputs failed: index, status */
 #define E_ADVANCE 2      /* set / doStep / get outputs of the advance: index, status, phase */
 #define E_NON_FINITE 3   /* a plant output is not finite */
-#define E_SOURCES 4      /* the fleet's commands of robot index are not finite */
+#define E_SOURCES 4      /* the commands of robot (row) index are not finite: bad_v, bad_w */
 #define E_REDO 5         /* the block op refused its inputs: chain.py runs it in Python */
 #define TERMINATE_REQUESTED 100
 
@@ -62,6 +62,19 @@ typedef struct {
 
 #define FAILED(s) ((s) > 1)
 
+/* a scripted operator source (operators/scripted.py ScriptedSource): its compiled components */
+typedef struct {
+    int kind;                 /* 0 step, 1 ramp, 2 sine (scripted._compile) */
+    double start, value, e0, e1;
+} component_t;
+
+typedef struct {
+    Py_ssize_t row;
+    double v_offset, w_offset, v_max;
+    component_t *v, *w;       /* into the op's components */
+    Py_ssize_t n_v, n_w;
+} scripted_t;
+
 /* ------------------------------------------------------------------------ */
 
 enum { OP_PYTHON, OP_SOURCES, OP_LVCA, OP_HAPTIC, OP_DELAY };
@@ -72,6 +85,10 @@ typedef struct {
     PyCFunction cfunc;        /* sources: Fleet.step's C function, called with cself */
     PyObject *cself;
     long long k_start;
+    Py_ssize_t *fleet_rows;   /* sources: the bus row of each fleet model */
+    scripted_t *scripted;     /* sources: the scripted ones, in SourcesBlock._others' order */
+    Py_ssize_t n_scripted;
+    component_t *components;
     /* lvca */
     int enabled, safe, with_ob;
     double tau, h;
@@ -113,6 +130,7 @@ typedef struct {
     long long k, rows, calls;
     Py_ssize_t op, index;
     int status, phase;
+    double bad_v, bad_w;      /* E_SOURCES: the robot's non-finite commands */
 } Chain;
 
 
@@ -124,6 +142,7 @@ void step_gather(Chain *c);
 int step_lvca(Chain *c, op_t *o);
 void step_haptic(Chain *c, op_t *o);
 void step_delay(Chain *c, op_t *o, long long k);
+Py_ssize_t step_scripted(Chain *c, op_t *o, double t, Py_ssize_t last);
 int step_finite_outputs(Chain *c);
 
 #endif /* LVCA_STEP_H */

@@ -242,3 +242,53 @@ int step_finite_outputs(Chain *c)
             ok &= isfinite(d[j]) != 0;
     return ok;
 }
+
+/* scripted._evaluate: the components' sum at t (s), in its order of operations */
+static double evaluate(double offset, const component_t *comp, Py_ssize_t n, double t, double tol)
+{
+    double total = offset;
+    for (Py_ssize_t j = 0; j < n; j++) {
+        const component_t *q = &comp[j];
+        if (t < q->start - tol)
+            continue;
+        if (q->kind == 0) {
+            total += q->value;
+        } else if (q->kind == 1) {
+            double x = (t - q->start) * q->e0;
+            x = x > 0.0 ? x : 0.0;  /* max(0.0, x), min(1.0, x) as Python picks */
+            x = x < 1.0 ? x : 1.0;
+            total += q->value * x;
+        } else {
+            total += q->value * sin(q->e0 * (t - q->start) + q->e1);
+        }
+    }
+    return total;
+}
+
+/* ScriptedSource.step of the scripted rows up to row last (SourcesBlock._call): their commands
+ * into the bus; the row of the first non-finite one (its commands in bad_v, bad_w, not
+ * written), or -1 */
+Py_ssize_t step_scripted(Chain *c, op_t *o, double t, Py_ssize_t last)
+{
+    double a = fabs(t), tol = 1e-9 * (a > 1.0 ? a : 1.0);
+    for (Py_ssize_t j = 0; j < o->n_scripted; j++) {
+        const scripted_t *s = &o->scripted[j];
+        if (s->row > last)
+            break;
+        double v = evaluate(s->v_offset, s->v, s->n_v, t, tol);
+        if (v > s->v_max)
+            v = s->v_max;
+        else if (v < -s->v_max)
+            v = -s->v_max;
+        double w = evaluate(s->w_offset, s->w, s->n_w, t, tol);
+        if (!(isfinite(v) && isfinite(w))) {
+            c->bad_v = v;
+            c->bad_w = w;
+            return s->row;
+        }
+        double *d = c->data + s->row * c->width;
+        d[C_V_REF] = v;
+        d[C_OMEGA_REF] = w;
+    }
+    return -1;
+}
