@@ -6,11 +6,12 @@ description (:func:`build`), and each communication step is then one C loop over
 
 1. the plants' outputs (unless the advance before read them) and their finiteness test;
 2. the zero-time blocks in schedule order: the operator sources when each robot's is a C
-   human-operator model or a scripted source (:class:`~orchestrator.units.SourcesBlock`), the LVCA block
+   human-operator model, a scripted or a recorded source (:class:`~orchestrator.units.SourcesBlock`),
+   the LVCA block
    (paper and safe variant, static obstacles, the HoldState), the haptic block with its
    device layer (:class:`~orchestrator.haptics.layer.HandleLayer`), the transport delay
    (:class:`~orchestrator.units.DelayBlock`); any other zero-time unit (the sources of a
-   recorded or live operator, ORCA, NH-ORCA, a link, a user's own Unit) is called back in
+   live or adversarial operator, ORCA, NH-ORCA, a link, a user's own Unit) is called back in
    Python, ``unit.step(k, t)``, at its place in the schedule;
 3. the row: a copy into the recorder's buffer, or ``recorder.row(data)`` for a recorder
    without the buffer protocol (or one whose class overrides ``row`` below its ``buffer``);
@@ -46,6 +47,7 @@ import numpy as np
 
 from .avoidance.lvca import LVCABlock
 from .errors import FMUError
+from .operators.recorded import RecordedSource
 from .operators.scripted import ScriptedSource
 from .units import COLUMN, SIGNALS, DelayBlock, HapticBlock, SourcesBlock, Unit
 
@@ -66,7 +68,7 @@ assert tuple(name for name, _ in SIGNALS) == _C_COLUMNS
 
 #: the steps C repeats, as their classes define them (a class patched later is called back)
 _STEPS = {cls: cls.step for cls in (SourcesBlock, DelayBlock, HapticBlock, LVCABlock)}
-_SCRIPTED_STEP = ScriptedSource.step
+_SCRIPTED_STEP, _RECORDED_STEP = ScriptedSource.step, RecordedSource.step
 
 
 def _components(compiled: tuple) -> list[tuple]:
@@ -152,18 +154,23 @@ class Chain:
         return self._add_lvca(unit)
 
     def _add_sources(self, unit: SourcesBlock) -> bool:
-        """The C human-operator fleet and the scripted sources; any other source: called back."""
+        """The C human-operator fleet, the scripted and the recorded sources; any other: called back."""
         if unit.bus.data is not self.data or unit._early:
             return False
-        scripted = []
+        others = []
         for row, step in unit._others:
-            source = getattr(step, "__self__", None)
-            if type(source) is not ScriptedSource or getattr(step, "__func__", None) is not _SCRIPTED_STEP:
+            source, func = getattr(step, "__self__", None), getattr(step, "__func__", None)
+            if type(source) is ScriptedSource and func is _SCRIPTED_STEP:
+                others.append((0, row, source._v[0], _components(source._v[1]), source._w[0],
+                               _components(source._w[1]), float(source.v_max)))
+            elif type(source) is RecordedSource and func is _RECORDED_STEP:
+                columns = [self._keep_array(np.array(getattr(source, name), dtype=float))
+                           for name in ("times", "v_ref", "omega_ref")]
+                others.append((1, row, *columns, len(source.times), bool(source._linear)))
+            else:
                 return False
-            scripted.append((row, source._v[0], _components(source._v[1]), source._w[0],
-                             _components(source._w[1]), float(source.v_max)))
         fleet = unit._fleet
-        self.c.add_sources(unit.k_start, None if fleet is None else fleet.step, list(unit._fleet_rows), scripted)
+        self.c.add_sources(unit.k_start, None if fleet is None else fleet.step, list(unit._fleet_rows), others)
         return True
 
     def _add_haptic(self, unit: HapticBlock) -> bool:

@@ -362,3 +362,46 @@ def test_scripted_sources_beside_the_c_fleet(tmp_path, bad):
         assert py.completed
     else:
         assert f"robot{2 if bad == 'scripted' else 3}" in str(py.error) and py.rows == 300  # from start_delay = 3 s
+
+
+@pytest.mark.parametrize("interpolation", ["zoh", "linear"])
+def test_recorded_sources_in_c(tmp_path, interpolation):
+    """Robots 1 and 4 replay tables (off the step grid, starting after t = 0), beside scripted and
+    human-operator sources."""
+    from orchestrator.operators.recorded import RecordedSource
+    from orchestrator.operators.scripted import ScriptedSource, Sine
+    from orchestrator.units import SourcesBlock
+
+    rng = np.random.default_rng(7)
+    times = np.cumsum(rng.uniform(0.003, 0.04, 200)) + 3.1
+    v, w = rng.uniform(-0.3, 0.5, 200), rng.uniform(-0.5, 0.5, 200)
+
+    def replay(units, bus):
+        sources = next(u for u in units if isinstance(u, SourcesBlock))
+        sources.sources[0] = RecordedSource(times, v, w, interpolation)
+        sources.sources[3] = RecordedSource(times[::3], w[::3], v[::3], interpolation)
+        sources.sources[1] = ScriptedSource([Sine(0.2, 0.3)], [Sine(0.4, 0.7, 1.0)], v_max=0.5)
+        return units
+
+    py, c, ch = run_both(_filter(_paper(), variant="paper"), t_end=6.0, base_dir=tmp_path, edit=replay)
+    assert_same(py, c)
+    assert py.completed and ch.in_c == [True, True, True, True]
+    if interpolation == "zoh":  # an independent look-up: the last row at or before each t, from 3 s on
+        t = np.arange(601) * 0.01
+        i = np.searchsorted(times, t + 1e-9 * np.maximum(1.0, t), side="right") - 1
+        expected = np.where(t >= 3.0 - 1e-12, v[np.maximum(i, 0)], 0.0)
+        assert np.array_equal(c.signals[:, 0, 5], expected)
+
+
+def test_a_run_and_its_replay_in_c(tmp_path):
+    from orchestrator.run import run_to_folder, read_signals
+
+    d = _filter(_paper(), variant="paper")
+    sc = load_scenario(d, t_end=5.0, base_dir=tmp_path)
+    with open(tmp_path / "log.txt", "w") as log:
+        run_to_folder(sc, tmp_path / "run", log=log)
+    py, c, ch = run_both(tmp_path / "run" / "replay.toml")
+    assert_same(py, c)
+    assert ch.in_c[0]
+    original = read_signals(tmp_path / "run")
+    assert np.array_equal(original["robot1.x"], c.signals[:, 0, 0])  # the replay is the run, bit for bit

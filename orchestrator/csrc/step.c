@@ -7,9 +7,10 @@
  *
  *   python   any other zero-time unit: its step(k, t), called back;
  *   sources  the operator sources when each robot's is a C human-operator
- *            model or a scripted source (units.SourcesBlock): zero commands
- *            before k_start, then Fleet.step(k) of orchestrator._operators,
- *            called directly, and ScriptedSource.step's sums of components;
+ *            model, a scripted or a recorded source (units.SourcesBlock): zero
+ *            commands before k_start, then Fleet.step(k) of
+ *            orchestrator._operators, called directly, ScriptedSource.step's
+ *            sums of components and RecordedSource.step's rows;
  *   lvca     the LVCA block (avoidance/lvca.py): the paper filter
  *            (lvca_solve, then lvca_obstacles_apply) and the safe variant's
  *            pass (lvca_safe_solve, on the block's own HoldState arrays), or
@@ -171,8 +172,9 @@ static int parse_components(PyObject *list, component_t *comp, Py_ssize_t *n)
     return 0;
 }
 
-/* add_sources(k_start, fleet_step or None, fleet_rows, scripted): scripted is a list of
- * (row, v_offset, v_components, w_offset, w_components, v_max) */
+/* add_sources(k_start, fleet_step or None, fleet_rows, others): others is a list, in row order,
+ * of (0, row, v_offset, v_components, w_offset, w_components, v_max) for a scripted source and
+ * (1, row, times, v_ref, omega_ref, n, linear) (addresses of n doubles) for a recorded one */
 static PyObject *Chain_add_sources(Chain *c, PyObject *args)
 {
     long long k_start;
@@ -205,14 +207,34 @@ static PyObject *Chain_add_sources(Chain *c, PyObject *args)
     for (Py_ssize_t j = 0; j < ns; j++) {
         PyObject *item = PyList_GET_ITEM(scripted, j), *vc, *wc;
         scripted_t *s = &o->scripted[j];
-        if (!PyArg_ParseTuple(item, "ndO!dO!d", &s->row, &s->v_offset, &PyList_Type, &vc, &s->w_offset,
-                              &PyList_Type, &wc, &s->v_max))
-            return NULL;
-        if (s->row < 0 || s->row >= c->n) {
-            PyErr_SetString(PyExc_IndexError, "add_sources: a scripted row outside the bus");
+        int kind;
+        Py_ssize_t times, rv, rw;
+        if (!PyTuple_Check(item) || PyTuple_GET_SIZE(item) < 1) {
+            PyErr_SetString(PyExc_TypeError, "add_sources: each source is a tuple");
             return NULL;
         }
-        total += PyList_GET_SIZE(vc) + PyList_GET_SIZE(wc);
+        kind = (int)PyLong_AsLong(PyTuple_GET_ITEM(item, 0));
+        if (kind == 0) {
+            if (!PyArg_ParseTuple(item, "indO!dO!d", &kind, &s->row, &s->v_offset, &PyList_Type, &vc, &s->w_offset,
+                                  &PyList_Type, &wc, &s->v_max))
+                return NULL;
+            total += PyList_GET_SIZE(vc) + PyList_GET_SIZE(wc);
+        } else {
+            if (!PyArg_ParseTuple(item, "innnnnp", &kind, &s->row, &times, &rv, &rw, &s->n, &s->linear))
+                return NULL;
+            if (s->n < 1) {
+                PyErr_SetString(PyExc_ValueError, "add_sources: a recorded source without rows");
+                return NULL;
+            }
+            s->recorded = 1;
+            s->times = (const double *)times;
+            s->rv = (const double *)rv;
+            s->rw = (const double *)rw;
+        }
+        if (s->row < 0 || s->row >= c->n) {
+            PyErr_SetString(PyExc_IndexError, "add_sources: a source's row outside the bus");
+            return NULL;
+        }
     }
     o->components = PyMem_Calloc((size_t)(total < 1 ? 1 : total), sizeof(component_t));
     if (!o->components)
@@ -221,11 +243,13 @@ static PyObject *Chain_add_sources(Chain *c, PyObject *args)
     for (Py_ssize_t j = 0; j < ns; j++) {
         scripted_t *s = &o->scripted[j];
         PyObject *item = PyList_GET_ITEM(scripted, j);
+        if (s->recorded)
+            continue;
         s->v = next;
-        if (parse_components(PyTuple_GET_ITEM(item, 2), s->v, &s->n_v) < 0)
+        if (parse_components(PyTuple_GET_ITEM(item, 3), s->v, &s->n_v) < 0)
             return NULL;
         s->w = next += s->n_v;
-        if (parse_components(PyTuple_GET_ITEM(item, 4), s->w, &s->n_w) < 0)
+        if (parse_components(PyTuple_GET_ITEM(item, 5), s->w, &s->n_w) < 0)
             return NULL;
         next += s->n_w;
     }

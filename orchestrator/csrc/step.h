@@ -68,11 +68,16 @@ typedef struct {
     double start, value, e0, e1;
 } component_t;
 
+/* a scripted source, or a recorded one (operators/recorded.py RecordedSource) */
 typedef struct {
+    int recorded;
     Py_ssize_t row;
     double v_offset, w_offset, v_max;
-    component_t *v, *w;       /* into the op's components */
+    component_t *v, *w;       /* scripted: into the op's components */
     Py_ssize_t n_v, n_w;
+    const double *times, *rv, *rw;  /* recorded: n rows, borrowed (chain.py keeps them) */
+    Py_ssize_t n;
+    int linear;
 } scripted_t;
 
 /* ------------------------------------------------------------------------ */
@@ -86,7 +91,7 @@ typedef struct {
     PyObject *cself;
     long long k_start;
     Py_ssize_t *fleet_rows;   /* sources: the bus row of each fleet model */
-    scripted_t *scripted;     /* sources: the scripted ones, in SourcesBlock._others' order */
+    scripted_t *scripted;     /* sources: the scripted and recorded ones, in SourcesBlock._others' order */
     Py_ssize_t n_scripted;
     component_t *components;
     /* lvca */

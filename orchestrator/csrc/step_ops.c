@@ -265,7 +265,37 @@ static double evaluate(double offset, const component_t *comp, Py_ssize_t n, dou
     return total;
 }
 
-/* ScriptedSource.step of the scripted rows up to row last (SourcesBlock._call): their commands
+/* RecordedSource.step: the row at t (s), held or interpolated, as it picks it */
+static void recorded(const scripted_t *s, double t, double tol, double *v, double *w)
+{
+    const double *times = s->times;
+    double key = t + tol;
+    Py_ssize_t lo = 0, hi = s->n;
+    while (lo < hi) {  /* bisect.bisect_right */
+        Py_ssize_t mid = (lo + hi) / 2;
+        if (key < times[mid])
+            hi = mid;
+        else
+            lo = mid + 1;
+    }
+    Py_ssize_t i = lo - 1;
+    if (i < 0) {
+        *v = s->rv[0];
+        *w = s->rw[0];
+        return;
+    }
+    double t0 = times[i];
+    if (!s->linear || i == s->n - 1 || t - t0 <= tol) {
+        *v = s->rv[i];
+        *w = s->rw[i];
+        return;
+    }
+    double f = (t - t0) / (times[i + 1] - t0), v0 = s->rv[i], w0 = s->rw[i];
+    *v = v0 + (s->rv[i + 1] - v0) * f;
+    *w = w0 + (s->rw[i + 1] - w0) * f;
+}
+
+/* ScriptedSource.step and RecordedSource.step of their rows up to row last (SourcesBlock._call): their commands
  * into the bus; the row of the first non-finite one (its commands in bad_v, bad_w, not
  * written), or -1 */
 Py_ssize_t step_scripted(Chain *c, op_t *o, double t, Py_ssize_t last)
@@ -275,12 +305,17 @@ Py_ssize_t step_scripted(Chain *c, op_t *o, double t, Py_ssize_t last)
         const scripted_t *s = &o->scripted[j];
         if (s->row > last)
             break;
-        double v = evaluate(s->v_offset, s->v, s->n_v, t, tol);
-        if (v > s->v_max)
-            v = s->v_max;
-        else if (v < -s->v_max)
-            v = -s->v_max;
-        double w = evaluate(s->w_offset, s->w, s->n_w, t, tol);
+        double v, w;
+        if (s->recorded) {
+            recorded(s, t, tol, &v, &w);
+        } else {
+            v = evaluate(s->v_offset, s->v, s->n_v, t, tol);
+            if (v > s->v_max)
+                v = s->v_max;
+            else if (v < -s->v_max)
+                v = -s->v_max;
+            w = evaluate(s->w_offset, s->w, s->n_w, t, tol);
+        }
         if (!(isfinite(v) && isfinite(w))) {
             c->bad_v = v;
             c->bad_w = w;
