@@ -137,6 +137,7 @@ class Master:
         #: the C step of the run (orchestrator.chain.Chain), None while the Python loop runs
         self.chain = None
         self.k = 0
+        self._stopping = False
 
     @property
     def current_step(self) -> int:
@@ -173,6 +174,7 @@ class Master:
         next_report = wall0 + PROGRESS_PERIOD
         started: list[Unit] = []
         chain = self.chain = None
+        self._stopping = False
         try:
             for unit in self.schedule:
                 started.append(unit)
@@ -222,11 +224,14 @@ class Master:
                 k, unit, rows = chain.k, chain.unit, chain.rows
             error = exc if isinstance(exc, LVCAError) else _wrap(exc, unit, k, t0 + k * h)
         finally:
+            self._stopping = True  # an FMU's terminate and free are timed by a watchdog too
             for u in started:
+                self.unit = u
                 try:
                     u.stop()
                 except Exception:
                     pass  # a unit that fails to stop must not hide the run's own error
+            self.unit = None
         wall = time.perf_counter() - wall0
         if memory:
             times, signals = t0 + np.arange(rows) * h, recorder.data[:rows]
@@ -239,7 +244,7 @@ class Master:
         thread (:class:`orchestrator.guard.RunGuard`): the C step says which plant is in a call;
         the Python loop, whether the unit being called advances time."""
         chain = self.chain
-        if chain is not None and chain.fleet is not None:
+        if chain is not None and chain.fleet is not None and not self._stopping:
             return chain.fleet._current.value >= 0, chain.calls
         unit = self.unit
         return unit is not None and unit.advances_time, 0

@@ -70,3 +70,40 @@ def test_a_slow_block_is_not_blamed_on_an_fmu(tmp_path, fault_fmu, step):
     assert "hangs" not in proc.stderr and "step_timeout" not in proc.stderr
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["status"] == "completed" and summary["rows_written"] == 51
+
+
+def test_fmu_state_says_when_a_plant_is_being_called():
+    """Master.fmu_state, the watchdog's view: a plant's start, step and stop are FMU calls; a
+    block's, and the master's own work between them, are not."""
+    from orchestrator.master import Master
+    from orchestrator.units import Bus, Unit
+
+    seen = []
+
+    class Plant(Unit):
+        name, advances_time = "plant", True
+
+        def start(self, bus, h, t0):
+            seen.append(("plant start", master.fmu_state()[0]))
+
+        def step(self, k, t):
+            seen.append(("plant step", master.fmu_state()[0]))
+
+        def stop(self):
+            seen.append(("plant stop", master.fmu_state()[0]))
+
+    class Block(Unit):
+        name = "block"
+
+        def step(self, k, t):
+            seen.append(("block step", master.fmu_state()[0]))
+
+        def stop(self):
+            seen.append(("block stop", master.fmu_state()[0]))
+
+    master = Master([Block(), Plant()], Bus(["r"]), 0.1)
+    result = master.run(1)
+    assert result.completed and master.chain is None  # not an FMUFleet: the Python loop
+    assert seen == [("plant start", True), ("block step", False), ("plant step", True), ("block step", False),
+                    ("block stop", False), ("plant stop", True)]
+    assert master.fmu_state() == (False, 0)
