@@ -61,8 +61,29 @@ static void free_op(op_t *o)
     PyMem_Free(o->components);
 }
 
+/* the chain holds its units' step methods: the cycle collector sees them */
+static int Chain_traverse(Chain *c, visitproc visit, void *arg)
+{
+    Py_VISIT(c->data_obj);
+    for (Py_ssize_t i = 0; i < c->n_ops; i++) {
+        Py_VISIT(c->ops[i].call);
+        Py_VISIT(c->ops[i].cself);
+    }
+    return 0;
+}
+
+static int Chain_clear(Chain *c)
+{
+    for (Py_ssize_t i = 0; i < c->n_ops; i++) {
+        Py_CLEAR(c->ops[i].call);
+        Py_CLEAR(c->ops[i].cself);
+    }
+    return 0;  /* data_obj stays: the chain points into it until it is freed */
+}
+
 static void Chain_dealloc(Chain *c)
 {
+    PyObject_GC_UnTrack(c);
     for (Py_ssize_t i = 0; i < c->n_ops; i++)
         free_op(&c->ops[i]);
     PyMem_Free(c->ops);
@@ -606,7 +627,9 @@ static PyTypeObject ChainType = {
     .tp_name = "orchestrator._step.Chain",
     .tp_basicsize = sizeof(Chain),
     .tp_dealloc = (destructor)Chain_dealloc,
-    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_flags = Py_TPFLAGS_DEFAULT | Py_TPFLAGS_HAVE_GC,
+    .tp_traverse = (traverseproc)Chain_traverse,
+    .tp_clear = (inquiry)Chain_clear,
     .tp_doc = "Chain(data, address, n, width): a run's blocks and plants, one C call per step",
     .tp_methods = Chain_methods,
     .tp_members = Chain_members,
