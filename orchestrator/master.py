@@ -22,6 +22,13 @@ kept (by the recorder: in memory, or streamed to a run folder by
 :class:`orchestrator.output.Recorder`) together with the error. A zero-time unit
 that raises :class:`EndRun` ends the run normally before the step it was called in
 (a live run whose operators are all done); :attr:`RunResult.ended` says why.
+
+This loop is the readable reference. Where the extension ``orchestrator._step`` is built, a
+run whose plants are one :class:`~orchestrator.fastcall.FMUFleet` makes each step one C call
+instead (:mod:`orchestrator.chain`: the same steps in the same order, bit-identical rows, the
+same errors); ``LVCA_STEP=python`` in the environment keeps this loop for every run. A
+recorder with ``buffer()`` and ``commit(rows)`` (:class:`MemoryRecorder`) gets the C step's
+rows in blocks; any other gets ``row(data)``.
 """
 from __future__ import annotations
 
@@ -32,6 +39,7 @@ from typing import Callable
 import numpy as np
 
 from .errors import FMUError, LVCAError
+from .chain import build as build_chain
 from .units import COLUMN, PLANT_OUTPUTS, SIGNALS, Bus, Unit, columns_finite
 
 #: s of wall time between progress reports at most (also every 1/200 of the run)
@@ -48,6 +56,15 @@ class MemoryRecorder:
     def row(self, data: np.ndarray) -> None:
         self.data[self.rows] = data
         self.rows += 1
+
+    def buffer(self) -> np.ndarray:
+        """The block of rows to fill next (B, n_robots, n_signals), C-contiguous float64: the
+        recorder protocol of the C step (:mod:`orchestrator.chain`); :meth:`commit` takes them."""
+        return self.data[self.rows :]
+
+    def commit(self, rows: int) -> None:
+        """The first ``rows`` rows of the last :meth:`buffer` are complete."""
+        self.rows += rows
 
 
 @dataclass
@@ -117,6 +134,18 @@ class Master:
         #: the unit being called and the phase, for a watchdog in another thread
         self.unit: Unit | None = None
         self.phase = "start"
+        #: the C step of the run (orchestrator.chain.Chain), None while the Python loop runs
+        self.chain = None
+        self.k = 0
+        self._stopping = False
+
+    @property
+    def current_step(self) -> int:
+        """The communication step being computed (k of t_k = t0 + k*h), for a watchdog in
+        another thread: exact also while the C step runs, where the recorder's row count lags
+        behind by up to a block."""
+        chain = self.chain
+        return chain.c.k if chain is not None else self.k
 
     def run(self, n_steps: int, progress: ProgressCallback | None = None, recorder=None) -> RunResult:
         """Run from t0 to t0 + n_steps*h; never raises for a failing unit.
@@ -144,12 +173,21 @@ class Master:
         wall0 = time.perf_counter()
         next_report = wall0 + PROGRESS_PERIOD
         started: list[Unit] = []
+        chain = self.chain = None
+        self._stopping = False
         try:
             for unit in self.schedule:
                 started.append(unit)
                 self.unit = unit
                 unit.start(bus, h, t0)
-            for k in range(n_rows):
+            unit = self.unit = None
+            chain = self.chain = build_chain(self)
+            if chain is not None:  # the same step in one C call (orchestrator.chain)
+                self.unit, self.phase = chain.fleet, "step"  # the plant in an FMU call, for a watchdog
+                chain.run(n_steps, recorder, progress, every, PROGRESS_PERIOD)
+                rows = chain.rows
+            for k in range(0 if chain is None else n_rows, n_rows):
+                self.k = k
                 t = t0 + k * h
                 self.phase = "read"
                 for unit in readers:
@@ -179,20 +217,37 @@ class Master:
                     next_report = time.perf_counter() + PROGRESS_PERIOD
         except EndRun as exc:
             ended = str(exc) or "ended by a unit"
+            if chain is not None:
+                rows = chain.rows
         except (Exception, KeyboardInterrupt) as exc:
+            if chain is not None:
+                k, unit, rows = chain.k, chain.unit, chain.rows
             error = exc if isinstance(exc, LVCAError) else _wrap(exc, unit, k, t0 + k * h)
         finally:
+            self._stopping = True  # an FMU's terminate and free are timed by a watchdog too
             for u in started:
+                self.unit = u
                 try:
                     u.stop()
                 except Exception:
                     pass  # a unit that fails to stop must not hide the run's own error
+            self.unit = None
         wall = time.perf_counter() - wall0
         if memory:
             times, signals = t0 + np.arange(rows) * h, recorder.data[:rows]
         else:
             times, signals = np.empty(0), np.empty((0, *bus.data.shape))
         return RunResult(list(bus.robot_names), h, times, signals, n_steps, wall, error, rows, ended)
+
+    def fmu_state(self) -> tuple[bool, int]:
+        """(whether an FMU call is under way, FMU calls returned so far), for a watchdog in another
+        thread (:class:`orchestrator.guard.RunGuard`): the C step says which plant is in a call;
+        the Python loop, whether the unit being called advances time."""
+        chain = self.chain
+        if chain is not None and chain.fleet is not None and not self._stopping:
+            return chain.fleet._current.value >= 0, chain.calls
+        unit = self.unit
+        return unit is not None and unit.advances_time, 0
 
     def _non_finite_message(self, k: int, t: float) -> str:
         data = self.bus.data
