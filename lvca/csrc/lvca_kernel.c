@@ -93,6 +93,7 @@ typedef struct {
     double tau;
     double slack;  /* pruning margin per metre of |p| (m/s) */
     int wide;      /* screen on the wide lanes (AVX2) */
+    int moderate;  /* no input near overflow: the screening's sums stay finite */
     long long evaluated;  /* pair_bounds calls (lvca_workspace_evaluated) */
 } ctx;
 
@@ -303,11 +304,24 @@ static int shared_may_bind(const ctx *c, int i, int j, double gap, const double 
 /* inputs, workspace, per-robot quantities                               */
 /* -------------------------------------------------------------------- */
 
+#if defined(__GLIBC__) && !defined(LVCA_NO_SINCOS)
+/* glibc's sincos runs the code of its cos and sin, sharing the argument
+ * reduction: the same bits in less time (glibc 2.36: checked on 2e8
+ * arguments, huge ones included; and the reference takes its headings from
+ * here too). Declared here: -std=c99 hides it. */
+extern void sincos(double x, double *sin_x, double *cos_x);
+#define LVCA_SINCOS 1
+#endif
+
 void lvca_headings(int n, const double *theta, double *hx, double *hy)
 {
     for (int i = 0; i < n; i++) {
+#ifdef LVCA_SINCOS
+        sincos(theta[i], hy + i, hx + i);
+#else
         hx[i] = cos(theta[i]);
         hy[i] = sin(theta[i]);
+#endif
     }
 }
 
@@ -482,6 +496,16 @@ static void load_inputs(lvca_workspace *ws, int n, const int *order, const doubl
     }
 }
 
+/* A bound on the magnitudes for which the screening needs no test of
+ * finiteness (prepare(): c->moderate). */
+#define MODERATE 1e40
+
+static double speed_or_radius(double v, double r)
+{
+    double a = fabs(v);
+    return a >= r ? a : r;
+}
+
 /* The per-robot quantities of reference.robots(), from the inputs that
  * load_inputs put into ws; u = cap. */
 static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
@@ -495,8 +519,13 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
     double *sig = b + R_SIG * m, *cap = b + R_CAP * m, *bx = b + R_BX * m, *by = b + R_BY * m;
     double *nb = b + R_NB * m, *na = b + R_NA * m, *u = b + R_U * m;
     lvca_headings(n, theta, hx, hy);
-    double na_max = 0.0, cap_max = 0.0;
+    const double *x = in, *y = in + m, *r = in + 5 * m;
+    double na_max = 0.0, cap_max = 0.0, mag = 0.0;
     for (int i = 0; i < n; i++) {
+        double ax = fabs(x[i]), ay = fabs(y[i]), axy = ax >= ay ? ax : ay;
+        double sr = speed_or_radius(v[i], r[i]);
+        mag = axy > mag ? axy : mag;
+        mag = sr > mag ? sr : mag;
         vx[i] = v[i] * hx[i];
         vy[i] = v[i] * hy[i];
         ww[i] = vx[i] * vx[i] + vy[i] * vy[i];
@@ -517,9 +546,9 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
     }
     for (int k = 0; k < PAD; k++)  /* the padding the screening loads */
         vx[n + k] = vy[n + k] = ww[n + k] = bx[n + k] = by[n + k] = u[n + k] = 0.0;
-    c->x = in;
-    c->y = in + m;
-    c->r = in + 5 * m;
+    c->x = x;
+    c->y = y;
+    c->r = r;
     c->hx = hx;
     c->hy = hy;
     c->vx = vx;
@@ -537,6 +566,9 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
     /* relative to the largest |a|, |b| and cap, so that it dwarfs the entry
      * tests' TOL slack */
     c->slack = LVCA_PRUNE_REL * (na_max + 2.0 + cap_max) + LVCA_PRUNE_ABS;
+    /* every coordinate, radius, speed, cap and a finite tau below MODERATE:
+     * the screening's products (of up to six such factors) stay finite */
+    c->moderate = mag <= MODERATE && cap_max <= MODERATE && (tau == INF || tau <= MODERATE);
     c->evaluated = 0;
 #if LVCA_WIDE
     c->wide = !ws->narrow && __builtin_cpu_supports("avx2");
@@ -601,35 +633,51 @@ static int ray_meets_cone(double dt0, double cr0, double dtb, double crb, double
            | !(all - all == 0.0);
 }
 
-/* The rest of the tests, for the tasks screen() left (mask): the cone of
- * each ray, and the shared bound (t_c / tau) |v| >= gap |v| / ((|v_a| +
- * |v_b|) tau) against the running bound. 1 if a task may bind. */
-static int may_bind(const ctx *c, int a, int b, int mask, const double *u)
+/* What evaluate() does with a screened pair (a, b). */
+enum { TASK_NONE, TASK_PAIR, TASK_RAY_A, TASK_RAY_B };
+
+/* The rest of the tests, for the tasks screen() left (mask): the
+ * situation, as pair_bounds finds it, then the one task it has: the shared
+ * bounds, (t_c / tau) |v| >= gap |v| / ((|v_a| + |v_b|) tau) against the
+ * running bounds, or the cone of the adapter's ray. TASK_PAIR: evaluate the
+ * pair in full (lower()); TASK_RAY_A (B): only a's (b's) ray bound can
+ * lower a running bound; TASK_NONE: nothing can. a_first: a has the lower
+ * index in the caller's numbering (the out-out tie). */
+static int may_bind(const ctx *c, int a, int b, int mask, int a_first, const double *u)
 {
     if (mask & MAY_KEEP)
-        return 1;
+        return TASK_PAIR;
     double px = c->x[b] - c->x[a], py = c->y[b] - c->y[a];
     double R = c->r[a] + c->r[b], R2 = R * R, d2 = px * px + py * py;
-    if (mask & MAY_SHARED) {
+    /* d2 > R2 here (no MAY_KEEP): pair_bounds' in_cone tests, bit for bit */
+    int in_a = in_cone(c->vx[a], c->vy[a], px, py, R2, c->ww[a], c->vx[a] * px + c->vy[a] * py);
+    int in_b = in_cone(c->vx[b], c->vy[b], -px, -py, R2, c->ww[b], c->vx[b] * -px + c->vy[b] * -py);
+    if (in_a && in_b) {  /* in-in: the shared bounds only */
+        if (!(mask & MAY_SHARED))
+            return TASK_NONE;
         double d = sqrt(d2);
         double gap = (d - R) - LVCA_PRUNE_REL * d;
-        if (shared_may_bind(c, a, b, gap, u) || shared_may_bind(c, b, a, gap, u))
-            return 1;
+        return shared_may_bind(c, a, b, gap, u) || shared_may_bind(c, b, a, gap, u) ? TASK_PAIR
+                                                                                   : TASK_NONE;
     }
-    if (!(mask & (MAY_RAY_A | MAY_RAY_B)))
-        return 0;
+    /* ray mode: one robot adapts (pair_bounds' rule; on equal speeds the
+     * robot of the lower index is the obstacle) */
+    int a_adapts = in_a || (!in_b && (a_first ? c->speed[a] < c->speed[b] : !(c->speed[b] < c->speed[a])));
+    if (!(mask & (a_adapts ? MAY_RAY_A : MAY_RAY_B)) || c->sig[a_adapts ? a : b] == 0.0)
+        return TASK_NONE;
     double L = sqrt(d2 - R2);
-    /* the ray of a: q = p, from -v_b along b_a */
-    if ((mask & MAY_RAY_A)
-        && ray_meets_cone(-(c->vx[b] * px + c->vy[b] * py), -(px * c->vy[b] - py * c->vx[b]),
-                          c->bx[a] * px + c->by[a] * py, px * c->by[a] - py * c->bx[a], u[a], R, L,
-                          d2, c->slack))
-        return 1;
+    if (a_adapts)  /* the ray of a: q = p, from -v_b along b_a */
+        return ray_meets_cone(-(c->vx[b] * px + c->vy[b] * py), -(px * c->vy[b] - py * c->vx[b]),
+                              c->bx[a] * px + c->by[a] * py, px * c->by[a] - py * c->bx[a], u[a], R, L,
+                              d2, c->slack)
+                   ? TASK_RAY_A
+                   : TASK_NONE;
     /* the ray of b: q = -p, from -v_a along b_b */
-    return (mask & MAY_RAY_B)
-           && ray_meets_cone(c->vx[a] * px + c->vy[a] * py, px * c->vy[a] - py * c->vx[a],
-                             -(c->bx[b] * px + c->by[b] * py), -(px * c->by[b] - py * c->bx[b]),
-                             u[b], R, L, d2, c->slack);
+    return ray_meets_cone(c->vx[a] * px + c->vy[a] * py, px * c->vy[a] - py * c->vx[a],
+                          -(c->bx[b] * px + c->by[b] * py), -(px * c->by[b] - py * c->bx[b]), u[b], R, L,
+                          d2, c->slack)
+               ? TASK_RAY_B
+               : TASK_NONE;
 }
 
 /* Lowers u[I] and u[J] by the bounds of pair (I, J): pair_bounds' own, so
@@ -646,6 +694,20 @@ static void lower(ctx *c, int I, int J, double *u)
     u[J] = uJ < u[J] ? uJ : u[J];
 }
 
+/* Lowers u[A] by the ray-mode bound of adapter A against obstacle O:
+ * pair_bounds' own line_entry call, with p from A to O (its px, or -px),
+ * R = r_A + r_O and d2 the same, bit for bit. */
+static void lower_ray(ctx *c, int A, int O, double *u)
+{
+    c->evaluated++;
+    double px = c->x[O] - c->x[A], py = c->y[O] - c->y[A];
+    double R = c->r[A] + c->r[O];
+    double tol = LVCA_TOL * (c->nb[A] + c->na[O]);
+    double uA = line_entry(-c->vx[O], -c->vy[O], c->bx[A], c->by[A], px, py, R, R * R,
+                           px * px + py * py, c->tau, tol);
+    u[A] = uA < u[A] ? uA : u[A];
+}
+
 /* Evaluates robot a's screened candidates (keep, masks: kept of them) that
  * may_bind lets through. orig: the caller's index of each slot, whose
  * order decides the out-out tie (NULL when slots are the caller's). */
@@ -654,10 +716,20 @@ static void evaluate(ctx *c, int a, const int *keep, const int *masks, int kept,
 {
     for (int s = 0; s < kept; s++) {
         int b = keep[s];
-        if (!may_bind(c, a, b, masks[s], u))
-            continue;
         int first = !orig || orig[a] < orig[b];  /* random in slot order: no branch */
-        lower(c, first ? a : b, first ? b : a, u);
+        switch (may_bind(c, a, b, masks[s], first, u)) {
+        case TASK_PAIR:
+            lower(c, first ? a : b, first ? b : a, u);
+            break;
+        case TASK_RAY_A:
+            lower_ray(c, a, b, u);
+            break;
+        case TASK_RAY_B:
+            lower_ray(c, b, a, u);
+            break;
+        default:
+            break;
+        }
     }
 }
 
@@ -996,6 +1068,12 @@ int lvca_diagnose(int n, const double *x, const double *y, const double *theta,
 #define veq(a, b) _mm256_cmp_pd(a, b, _CMP_EQ_OQ)
 #define vbits(m) _mm256_movemask_pd(m)
 #define vpos(a) _mm256_and_pd(a, _mm256_cmp_pd(_mm256_setzero_pd(), a, _CMP_LT_OQ))
+#define vm __m256d
+#define vand(a, b) _mm256_and_pd(a, b)
+#define vor(a, b) _mm256_or_pd(a, b)
+#define vandn(a, b) _mm256_andnot_pd(a, b)
+#define vnotfin(a) _mm256_cmp_pd(_mm256_sub_pd(a, a), _mm256_setzero_pd(), _CMP_NEQ_UQ)
+#define vmask(k) _mm256_castsi256_pd(_mm256_set1_epi64x(k ? -1 : 0))
 #elif defined(__GNUC__) && (LVCA_WIDE || defined(__SSE2__)) && !defined(LVCA_SCALAR_SCREENING)
 #include <emmintrin.h>
 #define LANES 2
@@ -1009,6 +1087,12 @@ int lvca_diagnose(int n, const double *x, const double *y, const double *theta,
 #define veq(a, b) _mm_cmpeq_pd(a, b)
 #define vbits(m) _mm_movemask_pd(m)
 #define vpos(a) _mm_and_pd(a, _mm_cmplt_pd(_mm_setzero_pd(), a))
+#define vm __m128d
+#define vand(a, b) _mm_and_pd(a, b)
+#define vor(a, b) _mm_or_pd(a, b)
+#define vandn(a, b) _mm_andnot_pd(a, b)
+#define vnotfin(a) _mm_cmpneq_pd(_mm_sub_pd(a, a), _mm_setzero_pd())
+#define vmask(k) _mm_castsi128_pd(_mm_set1_epi64x(k ? -1 : 0))
 #else
 #define LANES 1
 #define LANE_FN(name) name##_narrow
@@ -1021,7 +1105,15 @@ int lvca_diagnose(int n, const double *x, const double *y, const double *theta,
 #define veq(a, b) ((a) == (b))
 #define vbits(m) (m)
 #define vpos(a) ((a) > 0.0 ? (a) : 0.0)
+#define vm int
+#define vand(a, b) ((a) & (b))
+#define vor(a, b) ((a) | (b))
+#define vandn(a, b) (!(a) & (b))
+#define vnotfin(a) (!((a) - (a) == 0.0))
+#define vmask(k) ((k) ? 1 : 0)
 #endif
+/* vm: a mask of LANES lanes; vand, vor, vandn (~a & b) combine masks;
+ * vnotfin(a): lanes where a is not finite; vmask(k): all lanes k (0 or 1) */
 /* the lanes k < count */
 #define VHEAD(count) ((count) >= LANES ? (1 << LANES) - 1 : (1 << (count)) - 1)
 
@@ -1051,49 +1143,55 @@ static LANE_ATTR int LANE_FN(screen)(const ctx *c, int a, const int *runs, int n
     const vd vxa = vset(c->vx[a]), vya = vset(c->vy[a]), wwa = vset(c->ww[a]);
     const vd bxa = vset(c->bx[a]), bya = vset(c->by[a]);
     const vd tslack = vset(c->tau * c->slack), slack2 = vset(c->slack * c->slack);
-    const int finite_tau = c->tau != INF;
-    const int ua_pos = u[a] > 0.0 ? (1 << LANES) - 1 : 0, wwa_ok = c->ww[a] > 1e-250 ? (1 << LANES) - 1 : 0;
+    const vd R2wwa = vset(c->ww[a] * (1.0 + 1e-6));
+    const int finite_tau = c->tau != INF, check_all = !c->moderate;
+    const vm ua_pos = vmask(u[a] > 0.0), wwa_ok = vmask(c->ww[a] > 1e-250);
     for (int run = 0; run < nruns; run++)
     for (int b = runs[2 * run], hi = runs[2 * run + 1]; b < hi; b += LANES) {
         vd px = vload(c->x + b) - xa, py = vload(c->y + b) - ya;
         vd d2 = px * px + py * py;
-        int near = vbits(vle(d2, lim)) & VHEAD(hi - b);
+        vm near = vle(d2, lim);
         vd R = ra + vload(c->r + b), R2 = R * R;
         vd ub = vload(u + b), vxb = vload(c->vx + b), vyb = vload(c->vy + b);
         vd wwb = vload(c->ww + b);
         vd wpa = vxa * px + vya * py, wpb = -(vxb * px + vyb * py);
         vd bpa = bxa * px + bya * py, bpb = vload(c->bx + b) * px + vload(c->by + b) * py;
         vd rA = wpb + ua * vpos(bpa), rB = wpa + ub * vpos(-bpb);
-        int ray_a, ray_b;
-        vd all;
+        vm ray_a, ray_b;
+        vd all = zero;
         if (finite_tau) {
             vd Rs = R + tslack, Rs2d2 = Rs * Rs * d2 * vset(1.0 + 1e-9);
             vd ea = d2 - tau * rA, eb = d2 - tau * rB;
-            ray_a = vbits(vle(ea, zero)) | vbits(vle(ea * ea, Rs2d2));
-            ray_b = vbits(vle(eb, zero)) | vbits(vle(eb * eb, Rs2d2));
-            all = ea * ea + eb * eb + Rs2d2;
+            ray_a = vor(vle(ea, zero), vle(ea * ea, Rs2d2));
+            ray_b = vor(vle(eb, zero), vle(eb * eb, Rs2d2));
+            if (check_all)
+                all = ea * ea + eb * eb + Rs2d2;
         } else {  /* the half-plane through the apex, w.q >= -slack |q| */
             vd s2d2 = slack2 * d2 * vset(1.0 + 1e-9);
-            ray_a = vbits(vle(zero, rA)) | vbits(vle(rA * rA, s2d2));
-            ray_b = vbits(vle(zero, rB)) | vbits(vle(rB * rB, s2d2));
-            all = rA * rA + rB * rB + s2d2;
+            ray_a = vor(vle(zero, rA), vle(rA * rA, s2d2));
+            ray_b = vor(vle(zero, rB), vle(rB * rB, s2d2));
+            if (check_all)
+                all = rA * rA + rB * rB + s2d2;
         }
-        ray_a &= ua_pos;
-        ray_b &= vbits(vlt(zero, ub));
+        ray_a = vand(ray_a, ua_pos);
+        ray_b = vand(ray_b, vlt(zero, ub));
         vd cra = px * vya - py * vxa, crb = px * vyb - py * vxb;
-        int tight = vbits(vlt(d2, vset(1e6) * R2)) & wwa_ok & vbits(vlt(vset(1e-250), wwb));
-        int toward = vbits(vlt(zero, wpa)) & vbits(vlt(zero, wpb))
-                     & (~tight | (vbits(vle(cra * cra, R2 * wwa * vset(1.0 + 1e-6)))
-                                  & vbits(vle(crb * crb, R2 * wwb * vset(1.0 + 1e-6)))));
-        all += cra * cra + crb * crb + R2 * (wwa + wwb);
-        int keep_pair = vbits(vle(d2, R2)) | (vbits(veq(all - all, zero)) ^ ((1 << LANES) - 1));
-        int in = (keep_pair | ray_a | ray_b | toward) & near;
+        vd cra2 = cra * cra, crb2 = crb * crb;
+        vm tight = vand(vand(vlt(d2, vset(1e6) * R2), wwa_ok), vlt(vset(1e-250), wwb));
+        vm cross = vand(vle(cra2, R2 * R2wwa), vle(crb2, R2 * wwb * vset(1.0 + 1e-6)));
+        /* toward: both w.p > 0, and (where tight) both crosses within R */
+        vm toward = vandn(vandn(cross, tight), vand(vlt(zero, wpa), vlt(zero, wpb)));
+        vm keep_pair = vle(d2, R2);
+        if (check_all)  /* something not finite (inputs near overflow): evaluate the pair */
+            keep_pair = vor(keep_pair, vnotfin(all + cra2 + crb2 + R2 * (wwa + wwb)));
+        int in = vbits(vand(vor(vor(keep_pair, ray_a), vor(ray_b, toward)), near)) & VHEAD(hi - b);
         if (!in)
             continue;
+        int kp = vbits(keep_pair), ka = vbits(ray_a), kb = vbits(ray_b), kt = vbits(toward);
         for (int k = 0; k < LANES; k++) {  /* without branches: lanes are unpredictable */
             keep[kept] = b + k;
-            masks[kept] = (keep_pair >> k & 1) * MAY_KEEP | (ray_a >> k & 1) * MAY_RAY_A
-                          | (ray_b >> k & 1) * MAY_RAY_B | (toward >> k & 1) * MAY_SHARED;
+            masks[kept] = (kp >> k & 1) * MAY_KEEP | (ka >> k & 1) * MAY_RAY_A
+                          | (kb >> k & 1) * MAY_RAY_B | (kt >> k & 1) * MAY_SHARED;
             kept += in >> k & 1;
         }
     }
@@ -1144,6 +1242,12 @@ static LANE_ATTR int LANE_FN(strip)(const ctx *c, int i, const int *runs, int nr
 #undef veq
 #undef vbits
 #undef vpos
+#undef vm
+#undef vand
+#undef vor
+#undef vandn
+#undef vnotfin
+#undef vmask
 #undef VHEAD
 
 #endif /* LVCA_LANES_PASS */
