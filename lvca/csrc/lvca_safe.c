@@ -15,7 +15,10 @@
  * From LVCA_SAFE_SCAN_MIN robots the robots are sorted into columns (strips
  * of x, each sorted by y), and each robot evaluates its constraints from its
  * own column outwards, only those of the robots within a limit in x and in y
- * beyond which no pair can bind it (reach_x, scan_robot).
+ * beyond which no pair can bind it (reach_x, scan_robot). The sort is two
+ * counting sorts (by bins of y, each bin then put in order, and by column,
+ * stable); a column's first robot within the limit in y is found from a
+ * cursor that follows the scanning robot up the columns.
  */
 #include <math.h>
 #include <stdlib.h>
@@ -29,10 +32,12 @@ static double np_max(double a, double b) { return (a > b || a != a) ? a : b; }
 /* np.sign (v_ref is finite). */
 static double np_sign(double a) { return a > 0.0 ? 1.0 : (a < 0.0 ? -1.0 : 0.0); }
 
-/* A robot's position, index and column (the scan sorts them by column, then y, then index). */
+/* A robot's position, K = footprint + reserve + b_now (m) and index: the
+ * scan sorts them by column, then y, then index, so that a column's
+ * neighbours are read in order (no random access into the per-robot arrays). */
 typedef struct {
-    double x, y;
-    int i, col;
+    double x, y, k;
+    int i, unused;
 } keyed;
 
 /* Per-robot quantities and running minima of one pass. */
@@ -153,13 +158,19 @@ static double reach_x(const pass *p, int i, double k_i, double k_max)
     return (2.0 * (s - p->b_now[i]) + k_i + k_max) * (1.0 + LVCA_PRUNE_REL) + LVCA_PRUNE_ABS;
 }
 
-/* Robot i against robot j, from i's side (the pair's operands in index order). */
-static void from_side(pass *p, int i, int j)
+/* Robot e against robot o (keyed entries), from e's side: pair(I, J, 1 or 2)
+ * with I < J, on the entries' copies of x, y and K (the same doubles). */
+static void from_side(pass *p, const keyed *e, const keyed *o)
 {
-    if (i < j)
-        pair(p, i, j, 1);
-    else
-        pair(p, j, i, 2);
+    int first = e->i < o->i;
+    const keyed *I = first ? e : o, *J = first ? o : e;
+    double dx = J->x - I->x;
+    double dy = J->y - I->y;
+    double dist = sqrt(dx * dx + dy * dy);
+    double spare = (dist - (I->k + J->k)) * 0.5;
+    int i = e->i;
+    constrain(p, i, p->b_now[i] + spare, first ? dx : -dx, first ? dy : -dy, dist);
+    p->evaluated++;
 }
 
 /* The scan's columns: robots sorted by column (a strip of x of width g),
@@ -170,40 +181,47 @@ typedef struct {
     const keyed *ks;
     const int *start;
     const double *lo, *hi;
+    int *cursor;  /* per column: the place its last first_at returned */
     int count;
     double x0, g;
 } columns;
 
-/* First place in column c with y >= y_min (binary search). */
+/* First place in column c with y >= y_min (a binary search's answer), walked
+ * to from the column's cursor: the scanning robot moves up its column, and
+ * its neighbours' columns with it, so the walks are short. For a NaN or -inf
+ * y_min (no limit) the column's start, as the binary search would give. */
 static int first_at(const columns *C, int c, double y_min)
 {
     int a = C->start[c], b = C->start[c + 1];
-    while (a < b) {
-        int mid = a + (b - a) / 2;
-        if (C->ks[mid].y < y_min)
-            a = mid + 1;
-        else
-            b = mid;
-    }
-    return a;
+    if (!(y_min > -INFINITY))
+        return a;
+    int s = C->cursor[c];
+    while (s > a && C->ks[s - 1].y >= y_min)
+        s--;
+    while (s < b && C->ks[s].y < y_min)
+        s++;
+    C->cursor[c] = s;
+    return s;
 }
 
 /* Robot i against the robots of column c within limit of it in y and in x,
  * the limit shrinking as i's share_ok does; returns the limit. */
-static double scan_column(pass *p, const columns *C, int c, int i, double xi, double yi, double limit,
-                          double k_i, double k_max)
+static double scan_column(pass *p, const columns *C, int c, const keyed *e, double limit, double k_max)
 {
+    int i = e->i;
+    double xi = e->x, yi = e->y;
     /* the comparisons are so written that a NaN limit (no limit) skips nothing */
     if (xi - C->hi[c] > limit || C->lo[c] - xi > limit)
         return limit;  /* every robot of it is farther in x (also: empty) */
-    for (int s = first_at(C, c, yi - limit); s < C->start[c + 1] && !(C->ks[s].y - yi > limit); s++) {
-        int j = C->ks[s].i;
-        if (j == i || fabs(C->ks[s].x - xi) > limit)
+    const keyed *ks = C->ks;
+    for (int s = first_at(C, c, yi - limit), end = C->start[c + 1]; s < end && !(ks[s].y - yi > limit);
+         s++) {
+        if (ks[s].i == i || fabs(ks[s].x - xi) > limit)
             continue;
         double before = p->share_ok[i];
-        from_side(p, i, j);
+        from_side(p, e, ks + s);
         if (p->share_ok[i] != before)
-            limit = reach_x(p, i, k_i, k_max);
+            limit = reach_x(p, i, e->k, k_max);
     }
     return limit;
 }
@@ -216,27 +234,26 @@ static double scan_column(pass *p, const columns *C, int c, int i, double xi, do
  * within the limit in y and x are evaluated. */
 static void scan_robot(pass *p, const columns *C, int n, int k, int c, double k_max)
 {
-    const keyed *ks = C->ks;
-    int i = ks[k].i;
-    double xi = ks[k].x, yi = ks[k].y;
-    double k_i = p->fp[i] + p->reserve[i] + p->b_now[i];
+    const keyed *ks = C->ks, *e = ks + k;
+    int i = e->i;
+    double xi = e->x;
     int first = k - 2 < 0 ? 0 : k - 2, last = k + 2 >= n ? n - 1 : k + 2;
     for (int s = first; s <= last; s++)
         if (s != k)
-            from_side(p, i, ks[s].i);
-    double limit = reach_x(p, i, k_i, k_max);
-    limit = scan_column(p, C, c, i, xi, yi, limit, k_i, k_max);
+            from_side(p, e, ks + s);
+    double limit = reach_x(p, i, e->k, k_max);
+    limit = scan_column(p, C, c, e, limit, k_max);
     int left = c - 1, right = c + 1;
     while (left >= 0 || right < C->count) {
         int go = 0;
         if (left >= 0 && !(xi - (C->x0 + (left + 1) * C->g) > limit + C->g)) {
-            limit = scan_column(p, C, left--, i, xi, yi, limit, k_i, k_max);
+            limit = scan_column(p, C, left--, e, limit, k_max);
             go = 1;
         } else {
             left = -1;
         }
         if (right < C->count && !((C->x0 + right * C->g) - xi > limit + C->g)) {
-            limit = scan_column(p, C, right++, i, xi, yi, limit, k_i, k_max);
+            limit = scan_column(p, C, right++, e, limit, k_max);
             go = 1;
         } else {
             right = C->count;
@@ -246,22 +263,25 @@ static void scan_robot(pass *p, const columns *C, int n, int k, int c, double k_
     }
 }
 
-/* Sorted by column, then y, then index: a total order. */
-static int by_column(const void *a, const void *b)
+/* By y, then index: the order within a column (a total order). */
+static int by_y(const void *a, const void *b)
 {
     const keyed *u = a, *w = b;
-    if (u->col != w->col)
-        return u->col < w->col ? -1 : 1;
     if (u->y != w->y)
         return u->y < w->y ? -1 : 1;
     return (u->i > w->i) - (u->i < w->i);
 }
 
-/* The columns of n robots (their x and y), into ks (sorted), start, lo and
- * hi (col: n ints of scratch): about two robot spacings wide, at most n of
+/* Bins of y holding more robots than this are sorted by qsort (by_y), the
+ * others by insertion. */
+#define SORT_BIN_MAX 24
+
+/* The columns of n robots (their x, y and K), into ks (sorted by column,
+ * then y, then index), start, lo, hi and cursor (col: n ints of scratch;
+ * tmp: n keyed rows of scratch): about two robot spacings wide, at most n of
  * them. */
-static void make_columns(int n, const double *x, const double *y, keyed *ks, int *start, int *col,
-                         double *lo, double *hi, columns *C)
+static void make_columns(int n, const double *x, const double *y, const double *K, keyed *ks, keyed *tmp,
+                         int *start, int *col, double *lo, double *hi, columns *C)
 {
     double x_min = x[0], x_max = x[0], y_min = y[0], y_max = y[0];
     for (int i = 1; i < n; i++) {
@@ -281,39 +301,72 @@ static void make_columns(int n, const double *x, const double *y, keyed *ks, int
     } else {
         g = 1.0;  /* every x equal: one column */
     }
-    /* a counting sort by column, then each column by y */
+    /* 1: by bins of y (n bins; the bin of y is monotonic in y), in index
+     * order within a bin, into tmp; start counts the bins here */
+    double bin = span_y / n, inv_bin = bin > 0.0 && isfinite(1.0 / bin) ? 1.0 / bin : 0.0;
+    for (int b = 0; b <= n; b++)
+        start[b] = 0;
+    for (int i = 0; i < n; i++) {
+        double f = floor((y[i] - y_min) * inv_bin);
+        col[i] = f < 0.0 ? 0 : (f >= n ? n - 1 : (int)f);
+        start[col[i] + 1]++;
+    }
+    for (int b = 0; b < n; b++)
+        start[b + 1] += start[b];
+    for (int i = 0; i < n; i++) {
+        keyed *k = tmp + start[col[i]]++;
+        k->x = x[i];
+        k->y = y[i];
+        k->k = K[i];
+        k->i = i;
+        k->unused = 0;
+    }
+    /* each bin by y, then index (start[b] is now the end of bin b) */
+    for (int b = 0, a = 0; b < n; a = start[b++]) {
+        int end = start[b];
+        if (end - a > SORT_BIN_MAX) {
+            qsort(tmp + a, (size_t)(end - a), sizeof *tmp, by_y);
+            continue;
+        }
+        for (int s = a + 1; s < end; s++) {
+            keyed row = tmp[s];
+            int t = s;
+            while (t > a && by_y(tmp + t - 1, &row) > 0) {
+                tmp[t] = tmp[t - 1];
+                t--;
+            }
+            tmp[t] = row;
+        }
+    }
+    /* 2: by column, stable, into ks: each column stays in the order of y */
     for (int c = 0; c <= count; c++)
         start[c] = 0;
-    for (int i = 0; i < n; i++) {
-        double f = floor((x[i] - x_min) / g);
-        col[i] = f < 0.0 ? 0 : (f >= count ? count - 1 : (int)f);
-        start[col[i] + 1]++;
+    for (int s = 0; s < n; s++) {
+        double f = floor((tmp[s].x - x_min) / g);
+        col[s] = f < 0.0 ? 0 : (f >= count ? count - 1 : (int)f);
+        start[col[s] + 1]++;
     }
     for (int c = 0; c < count; c++)
         start[c + 1] += start[c];
-    for (int i = 0; i < n; i++) {
-        keyed *k = ks + start[col[i]]++;
-        k->x = x[i];
-        k->y = y[i];
-        k->i = i;
-        k->col = col[i];
-    }
+    for (int s = 0; s < n; s++)
+        ks[start[col[s]]++] = tmp[s];
     for (int c = count; c > 0; c--)  /* back to each column's first place */
         start[c] = start[c - 1];
     start[0] = 0;
     for (int c = 0; c < count; c++) {
-        qsort(ks + start[c], (size_t)(start[c + 1] - start[c]), sizeof *ks, by_column);
         lo[c] = INFINITY;
         hi[c] = -INFINITY;
         for (int s = start[c]; s < start[c + 1]; s++) {
             lo[c] = ks[s].x < lo[c] ? ks[s].x : lo[c];
             hi[c] = ks[s].x > hi[c] ? ks[s].x : hi[c];
         }
+        col[c] = start[c];  /* the cursors (col is free now) */
     }
     C->ks = ks;
     C->start = start;
     C->lo = lo;
     C->hi = hi;
+    C->cursor = col;
     C->count = count;
     C->x0 = x_min;
     C->g = g;
@@ -379,16 +432,19 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
     void *own = NULL;
     if (!scratch && !(scratch = own = malloc(lvca_safe_scratch_size(n))))
         return LVCA_ERR_NOMEM;
-    /* 8-byte alignment for the doubles and the keyed rows */
+    /* 8-byte alignment for the doubles and the keyed rows; the sort's scratch
+     * (tmp: n keyed rows, and K) overlays what is not in use yet */
     char *base = (char *)scratch + ((8 - (uintptr_t)scratch % 8) % 8);
     double *hx = (double *)base, *hy = hx + n, *sig = hy + n, *b_now = sig + n;
     double *reserve = b_now + n, *share_ok = reserve + n, *away = share_ok + n;
-    if (!share)
-        share = away + n;  /* the caller does not want it: the scratch's own */
-    keyed *ks = (keyed *)(away + 2 * n);
-    double *col_lo = (double *)(ks + n), *col_hi = col_lo + n;
-    int *col_start = (int *)(col_hi + n), *col_of = col_start + n + 1;
+    double *own_share = away + n, *col_lo = own_share + n, *col_hi = col_lo + n;
+    keyed *tmp = (keyed *)share_ok;  /* 4 n doubles over share_ok ... col_lo */
+    keyed *ks = (keyed *)(col_hi + n);
+    double *K = (double *)ks;  /* read into tmp before ks is written */
+    int *col_start = (int *)(ks + n), *col_of = col_start + n + 1;
     unsigned char *violated = (unsigned char *)(col_of + n);
+    if (!share)
+        share = own_share;  /* the caller does not want it: the scratch's own */
 
     lvca_headings(n, theta, hx, hy);
     for (int i = 0; i < n; i++) {
@@ -397,21 +453,29 @@ int lvca_safe_solve(int n, const double *x, const double *y, const double *theta
         double quad = isinf(decel[i]) ? 0.0 : a * a / (2.0 * decel[i]);
         b_now[i] = lag[i] * a + quad;
         reserve[i] = gap_reserve(v_max[i], delay[i], creep[i]);
+    }
+    pass p = {x, y, footprint, hx, hy, sig, b_now, reserve, share, share_ok, away, violated, 0};
+    double k_max = 0.0;
+    int scan = n >= LVCA_SAFE_SCAN_MIN && may_scan(n, &p, &k_max);
+    columns C;
+    if (scan) {
+        for (int i = 0; i < n; i++)
+            K[i] = footprint[i] + reserve[i] + b_now[i];  /* pair()'s k_i, the same bits */
+        make_columns(n, x, y, K, ks, tmp, col_start, col_of, col_lo, col_hi, &C);
+    }
+    for (int i = 0; i < n; i++) {  /* after the sort, whose scratch this was */
         share[i] = INFINITY;
         share_ok[i] = INFINITY;
         away[i] = INFINITY;
         violated[i] = 0;
     }
-    pass p = {x, y, footprint, hx, hy, sig, b_now, reserve, share, share_ok, away, violated, 0};
     if (ob)
         for (int i = 0; i < n; i++)
             obstacles(&p, i, ob);
-    double k_max;
-    if (n >= LVCA_SAFE_SCAN_MIN && may_scan(n, &p, &k_max)) {
-        columns C;
-        make_columns(n, x, y, ks, col_start, col_of, col_lo, col_hi, &C);
-        for (int k = 0; k < n; k++)
-            scan_robot(&p, &C, n, k, ks[k].col, k_max);
+    if (scan) {
+        for (int c = 0; c < C.count; c++)
+            for (int k = C.start[c]; k < C.start[c + 1]; k++)
+                scan_robot(&p, &C, n, k, c, k_max);
     } else {
         for (int I = 0; I < n; I++)
             for (int J = I + 1; J < n; J++)

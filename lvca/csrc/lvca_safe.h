@@ -66,7 +66,7 @@ extern "C" {
 /* The scratch bytes of a pass with n robots (any alignment is fine: the
  * pass aligns the buffer itself): an integer constant expression when n is
  * one, so that the LVCA FMU can size a static buffer. */
-#define LVCA_SAFE_SCRATCH_BYTES(n) (72L + 113L * (n))
+#define LVCA_SAFE_SCRATCH_BYTES(n) (72L + 121L * (n))
 size_t lvca_safe_scratch_size(int n);
 
 /* The first bad value among h, footprint, lag, decel, delay, creep (robot
