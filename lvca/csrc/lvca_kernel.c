@@ -313,16 +313,22 @@ extern void sincos(double x, double *sin_x, double *cos_x);
 #define LVCA_SINCOS 1
 #endif
 
+/* The heading vector of theta: the one libm call site of the kernel (the
+ * solver calls it through prepare(), the reference through lvca_headings). */
+static void heading(double theta, double *hx, double *hy)
+{
+#ifdef LVCA_SINCOS
+    sincos(theta, hy, hx);
+#else
+    *hx = cos(theta);
+    *hy = sin(theta);
+#endif
+}
+
 void lvca_headings(int n, const double *theta, double *hx, double *hy)
 {
-    for (int i = 0; i < n; i++) {
-#ifdef LVCA_SINCOS
-        sincos(theta[i], hy + i, hx + i);
-#else
-        hx[i] = cos(theta[i]);
-        hy[i] = sin(theta[i]);
-#endif
-    }
+    for (int i = 0; i < n; i++)
+        heading(theta[i], hx + i, hy + i);
 }
 
 int lvca_find_bad_input(int n, const double *x, const double *y, const double *theta,
@@ -363,21 +369,6 @@ int lvca_find_bad_input(int n, const double *x, const double *y, const double *t
     return LVCA_FIELD_NONE;
 }
 
-
-/* 1 when lvca_find_bad_input would find nothing (per-robot radius and
- * v_max), without its branches: t - t is 0 exactly for a finite t. */
-static int inputs_good(int n, const double *x, const double *y, const double *theta,
-                       const double *v, const double *v_ref, const double *radius,
-                       const double *v_max, double tau)
-{
-    int bad = !(tau > 0.0) | (n < 0);
-    for (int i = 0; i < n; i++) {
-        double f = (x[i] - x[i]) + (y[i] - y[i]) + (theta[i] - theta[i]) + (v[i] - v[i])
-                   + (v_ref[i] - v_ref[i]) + (radius[i] - radius[i]) + (v_max[i] - v_max[i]);
-        bad |= !(f == 0.0) | !(radius[i] > 0.0) | !(v_max[i] >= 0.0);
-    }
-    return !bad;
-}
 
 /* -------------------------------------------------------------------- */
 /* workspace                                                             */
@@ -477,25 +468,6 @@ static int reserve_cells(lvca_workspace *ws, long cells)
     return LVCA_OK;
 }
 
-/* The seven inputs into ws, robot order[s] (s when order is NULL) at slot
- * s, the padding zeroed: what the screening loads. */
-static void load_inputs(lvca_workspace *ws, int n, const int *order, const double *x,
-                        const double *y, const double *theta, const double *v,
-                        const double *v_ref, const double *radius, const double *v_max)
-{
-    size_t m = stride(ws->n_alloc);
-    const double *src[7] = {x, y, theta, v, v_ref, radius, v_max};
-    for (int f = 0; f < 7; f++) {
-        double *dst = ws->robots + (R_INPUTS + f) * m;
-        if (order)
-            for (int s = 0; s < n; s++)
-                dst[s] = src[f][order[s]];
-        else
-            memcpy(dst, src[f], (size_t)n * sizeof(double));
-        memset(dst + n, 0, PAD * sizeof(double));
-    }
-}
-
 /* A bound on the magnitudes for which the screening needs no test of
  * finiteness (prepare(): c->moderate). */
 #define MODERATE 1e40
@@ -506,46 +478,58 @@ static double speed_or_radius(double v, double r)
     return a >= r ? a : r;
 }
 
-/* The per-robot quantities of reference.robots(), from the inputs that
- * load_inputs put into ws; u = cap. */
-static void prepare(ctx *c, lvca_workspace *ws, int n, double tau)
+/* The robots into ws, robot order[s] (s when order is NULL) at slot s: x,
+ * y and radius, and the per-robot quantities of reference.robots(); u =
+ * cap; the padding that the screening loads zeroed. */
+static void prepare(ctx *c, lvca_workspace *ws, int n, const int *order, const double *x_in,
+                    const double *y_in, const double *theta, const double *v_in, const double *v_ref,
+                    const double *radius, const double *v_max, double tau)
 {
     double *b = ws->robots;
     size_t m = stride(ws->n_alloc);
-    const double *in = b + R_INPUTS * m;
-    const double *theta = in + 2 * m, *v = in + 3 * m, *v_ref = in + 4 * m, *v_max = in + 6 * m;
+    double *x = b + R_INPUTS * m, *y = x + m, *r = x + 5 * m;  /* the other input slots are unused */
     double *hx = b + R_HX * m, *hy = b + R_HY * m, *vx = b + R_VX * m, *vy = b + R_VY * m;
     double *ww = b + R_WW * m, *speed = b + R_SPEED * m, *sv = b + R_SV * m;
     double *sig = b + R_SIG * m, *cap = b + R_CAP * m, *bx = b + R_BX * m, *by = b + R_BY * m;
     double *nb = b + R_NB * m, *na = b + R_NA * m, *u = b + R_U * m;
-    lvca_headings(n, theta, hx, hy);
-    const double *x = in, *y = in + m, *r = in + 5 * m;
     double na_max = 0.0, cap_max = 0.0, mag = 0.0;
-    for (int i = 0; i < n; i++) {
-        double ax = fabs(x[i]), ay = fabs(y[i]), axy = ax >= ay ? ax : ay;
-        double sr = speed_or_radius(v[i], r[i]);
+    for (int s = 0; s < n; s++) {
+        int i = order ? order[s] : s;
+        x[s] = x_in[i];
+        y[s] = y_in[i];
+        r[s] = radius[i];
+        hx[s] = theta[i];
+    }
+    for (int s = 0; s < n; s++)  /* apart: the calls would split the loop below */
+        heading(hx[s], hx + s, hy + s);
+    for (int s = 0; s < n; s++) {
+        int i = order ? order[s] : s;
+        double v = v_in[i];
+        double ax = fabs(x[s]), ay = fabs(y[s]), axy = ax >= ay ? ax : ay;
+        double sr = speed_or_radius(v, r[s]);
         mag = axy > mag ? axy : mag;
         mag = sr > mag ? sr : mag;
-        vx[i] = v[i] * hx[i];
-        vy[i] = v[i] * hy[i];
-        ww[i] = vx[i] * vx[i] + vy[i] * vy[i];
-        speed[i] = fabs(v[i]);
-        sv[i] = sign(v[i]);
-        sig[i] = sign(v_ref[i]);
+        vx[s] = v * hx[s];
+        vy[s] = v * hy[s];
+        ww[s] = vx[s] * vx[s] + vy[s] * vy[s];
+        speed[s] = fabs(v);
+        sv[s] = sign(v);
+        sig[s] = sign(v_ref[i]);
         double a = fabs(v_ref[i]);
-        cap[i] = a <= v_max[i] ? a : v_max[i];
-        bx[i] = sig[i] * hx[i];
-        by[i] = sig[i] * hy[i];
-        nb[i] = fabs(bx[i]) + fabs(by[i]);
-        na[i] = fabs(vx[i]) + fabs(vy[i]);
-        u[i] = cap[i];
-        if (na[i] > na_max)
-            na_max = na[i];
-        if (cap[i] > cap_max)
-            cap_max = cap[i];
+        cap[s] = a <= v_max[i] ? a : v_max[i];
+        bx[s] = sig[s] * hx[s];
+        by[s] = sig[s] * hy[s];
+        nb[s] = fabs(bx[s]) + fabs(by[s]);
+        na[s] = fabs(vx[s]) + fabs(vy[s]);
+        u[s] = cap[s];
+        if (na[s] > na_max)
+            na_max = na[s];
+        if (cap[s] > cap_max)
+            cap_max = cap[s];
     }
     for (int k = 0; k < PAD; k++)  /* the padding the screening loads */
-        vx[n + k] = vy[n + k] = ww[n + k] = bx[n + k] = by[n + k] = u[n + k] = 0.0;
+        x[n + k] = y[n + k] = r[n + k] = vx[n + k] = vy[n + k] = ww[n + k] = bx[n + k] = by[n + k]
+            = u[n + k] = 0.0;
     c->x = x;
     c->y = y;
     c->r = r;
@@ -902,22 +886,17 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
                double *force, lvca_workspace *ws)
 {
     const double PR = LVCA_PRUNE_REL, PA = LVCA_PRUNE_ABS;
-    int index;
-    if (!inputs_good(n, x, y, theta, v, v_ref, radius, v_max, tau)
-        && lvca_find_bad_input(n, x, y, theta, v, v_ref, radius, n, v_max, n, tau, &index)
-               != LVCA_FIELD_NONE)
-        return LVCA_ERR_INPUT;
-    lvca_workspace *own = NULL;
-    if (!ws && !(ws = own = lvca_workspace_new()))
-        return LVCA_ERR_NOMEM;
-    int rc = reserve_robots(ws, n);
-    if (rc != LVCA_OK)
-        goto done;
-    /* the extent of the crowd, and r1 with |v h|_1 <= sqrt(2) |v| for the
-     * largest |v_x| + |v_y| (a larger r1 is only slower) */
+    /* the inputs checked (as lvca_find_bad_input, without its branches: t - t
+     * is 0 exactly for a finite t), and in the same pass the extent of the
+     * crowd, for r1 with |v h|_1 <= sqrt(2) |v| for the largest |v_x| + |v_y|
+     * (a larger r1 is only slower) */
+    int index, bad = !(tau > 0.0) | (n < 0);
     double sp_max = 0.0, r_max = 0.0, cap_max = 0.0;
-    double lo_x = n ? x[0] : 0.0, hi_x = lo_x, lo_y = n ? y[0] : 0.0, hi_y = lo_y;
+    double lo_x = n > 0 ? x[0] : 0.0, hi_x = lo_x, lo_y = n > 0 ? y[0] : 0.0, hi_y = lo_y;
     for (int i = 0; i < n; i++) {
+        double f = (x[i] - x[i]) + (y[i] - y[i]) + (theta[i] - theta[i]) + (v[i] - v[i])
+                   + (v_ref[i] - v_ref[i]) + (radius[i] - radius[i]) + (v_max[i] - v_max[i]);
+        bad |= !(f == 0.0) | !(radius[i] > 0.0) | !(v_max[i] >= 0.0);
         double s = fabs(v[i]), a = fabs(v_ref[i]), cap = a <= v_max[i] ? a : v_max[i];
         sp_max = s > sp_max ? s : sp_max;
         r_max = radius[i] > r_max ? radius[i] : r_max;
@@ -927,6 +906,15 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
         lo_y = y[i] < lo_y ? y[i] : lo_y;
         hi_y = y[i] > hi_y ? y[i] : hi_y;
     }
+    if (bad && lvca_find_bad_input(n, x, y, theta, v, v_ref, radius, n, v_max, n, tau, &index)
+                   != LVCA_FIELD_NONE)
+        return LVCA_ERR_INPUT;
+    lvca_workspace *own = NULL;
+    if (!ws && !(ws = own = lvca_workspace_new()))
+        return LVCA_ERR_NOMEM;
+    int rc = reserve_robots(ws, n);
+    if (rc != LVCA_OK)
+        goto done;
     double R_max = 2.0 * r_max;
     double r1 = (R_max + (cap_max + sp_max) * tau) * (1.0 + PR) + PA
                 + tau * PR * (1.4142135623730951 * sp_max * (1.0 + 1e-12) + 2.0);
@@ -937,8 +925,7 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
     ctx c;
     if (n <= ALL_PAIRS_MAX_N || !isfinite(r1) || !isfinite(span_x) || !isfinite(span_y)
         || r1 >= span_x + span_y) {
-        load_inputs(ws, n, NULL, x, y, theta, v, v_ref, radius, v_max);
-        prepare(&c, ws, n, tau);
+        prepare(&c, ws, n, NULL, x, y, theta, v, v_ref, radius, v_max, tau);
         all_pairs(&c, n, u, ws->cell_of, ws->masks);
     } else {
         /* the grid: cells of side r1 / GRID_SUB, coarser for a sparse
@@ -974,8 +961,7 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
         first[0] = 0;
         /* the inputs in slot order, so that neighbours are neighbours in memory */
         order = G.order;
-        load_inputs(ws, n, order, x, y, theta, v, v_ref, radius, v_max);
-        prepare(&c, ws, n, tau);
+        prepare(&c, ws, n, order, x, y, theta, v, v_ref, radius, v_max, tau);
         near_pairs(&c, &G, r1, u, cell_of, ws->masks);  /* cell_of is free now */
         far_in_in(&c, &G, n, r1, R_max, sp_max, sqrt(span_x * span_x + span_y * span_y) + R_max, u,
                   ws->masks);
@@ -1008,8 +994,7 @@ int lvca_diagnose(int n, const double *x, const double *y, const double *theta,
     int rc = reserve_robots(ws, n);
     if (rc == LVCA_OK) {
         ctx c;
-        load_inputs(ws, n, NULL, x, y, theta, v, v_ref, radius, v_max);
-        prepare(&c, ws, n, tau);
+        prepare(&c, ws, n, NULL, x, y, theta, v, v_ref, radius, v_max, tau);
         size_t nn = (size_t)n;
         for (size_t i = 0; i < nn; i++) {
             situation[i * nn + i] = LVCA_SELF;
