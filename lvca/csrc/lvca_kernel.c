@@ -946,7 +946,7 @@ int lvca_solve(int n, const double *x, const double *y, const double *theta,
         int *cell_of = ws->cell_of, *first = G.first, *slot_of = G.order;
         memset(first, 0, (size_t)(cells + 1) * sizeof(int));
         for (int i = 0; i < n; i++) {
-            long qx = (long)((x[i] - lo_x) / g), qy = (long)((y[i] - lo_y) / g);
+            long qx = (long)((x[i] - lo_x) * G.inv_g), qy = (long)((y[i] - lo_y) * G.inv_g);  /* as cell_at */
             qx = qx < G.cx ? qx : G.cx - 1;
             qy = qy < G.cy ? qy : G.cy - 1;
             cell_of[i] = (int)(qy * G.cx + qx);
