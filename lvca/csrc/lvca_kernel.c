@@ -15,7 +15,10 @@
  * The screening, which only decides which pairs are evaluated, runs two or
  * four candidates at a time (SSE2 or AVX2; one elsewhere); its tests are
  * necessary conditions with margins, so how it rounds cannot change a
- * result. The bounds themselves are scalar code.
+ * result. A pair it lets through then has its situation found by the pair
+ * code's own in_cone tests (may_bind), and only the task that situation
+ * gives is evaluated: in ray mode the adapter's line entry alone
+ * (lower_ray). The bounds themselves are scalar code.
  */
 #ifndef LVCA_LANES_PASS  /* the kernel (the screening's lanes: at the end) */
 
@@ -498,7 +501,7 @@ static void prepare(ctx *c, lvca_workspace *ws, int n, const int *order, const d
         x[s] = x_in[i];
         y[s] = y_in[i];
         r[s] = radius[i];
-        hx[s] = theta[i];
+        hx[s] = theta[i];  /* theta in slot order, turned into the heading below */
     }
     for (int s = 0; s < n; s++)  /* apart: the calls would split the loop below */
         heading(hx[s], hx + s, hy + s);
@@ -1093,7 +1096,7 @@ int lvca_diagnose(int n, const double *x, const double *y, const double *theta,
 #define vm int
 #define vand(a, b) ((a) & (b))
 #define vor(a, b) ((a) | (b))
-#define vandn(a, b) (!(a) & (b))
+#define vandn(a, b) ((!(a)) & (b))
 #define vnotfin(a) (!((a) - (a) == 0.0))
 #define vmask(k) ((k) ? 1 : 0)
 #endif

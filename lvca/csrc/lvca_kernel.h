@@ -12,8 +12,8 @@
  * never -ffast-math: the results are bit-identical to the numpy reference
  * (lvca/reference.py on lvca/geometry.py), which uses the same + - * / sqrt
  * in the same order. The only libm calls besides sqrt are cos and sin of the
- * headings, made in lvca_headings() alone, which the numpy reference calls
- * too.
+ * headings (one sincos call where glibc has it: the same bits), made at one
+ * call site, which lvca_headings() shares and the numpy reference calls too.
  *
  * Units: positions m, headings rad, speeds and v_ref and v_max m/s, radius
  * m, tau s (may be INFINITY), k_v N*s/m, force N.
