@@ -20,13 +20,13 @@ from 4 to 10000, and from 100 to 10000), and the whole process
 
 Then the safe variant (``lvca.lvca_filter_safe``: the paper filter, then the
 last-resort pass in the C kernel lvca/csrc/lvca_safe.c) on the same crowds at
-n = 4, 100, 1000, with footprints of 0.2 m, h = 0.05 s and one braking model
+n = 4, 100, 1000, 10000, with footprints of 0.2 m, h = 0.05 s and one braking model
 for all (lag 0.1 s, decel 2 m/s^2, delay 0.02 s, creep 0.01 m/s), the hold's
 state carried from call to call: its time per call, the ratio safe/paper, the
 share of the n (n - 1) robot-robot constraints its pass evaluated, and the
-numpy path it replaced (lvca_filter, then lvca.safe_reference.solve), whose
-v_new is checked to be the kernel's, bit for bit. ``--safe-only`` runs this
-part alone.
+numpy path it replaced (lvca_filter, then lvca.safe_reference.solve; up to
+n = 1000), whose v_new is checked to be the kernel's, bit for bit.
+``--safe-only`` runs this part alone.
 
 Both tables set the kernel of today against a baseline kernel timed in the
 same run: lvca._kernel built from the sources of commit ``--baseline``
@@ -34,9 +34,9 @@ same run: lvca._kernel built from the sources of commit ``--baseline``
 the flags of setup.py, into a temporary directory) and called through
 today's lvca_filter and lvca_filter_safe, so that only the C differs. Their
 v_new are checked to be equal, bit for bit; the rounds alternate between the
-two, and the ratios (today / baseline) are of the medians, then of the bests.
-The issue's targets for the kernel from Python (n = 100, 1000, 10000) are
-printed against them at the end. Without git or a C compiler the baseline is
+two, and the tables' ratios (today / baseline) are of the medians. The
+issue's targets for the kernel from Python (n = 100, 1000, 10000) are
+printed at the end, against today's median and best and with both ratios. Without git or a C compiler the baseline is
 skipped with a message (``--no-baseline`` skips it too).
 """
 from __future__ import annotations
