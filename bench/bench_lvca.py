@@ -34,7 +34,8 @@ same run: lvca._kernel built from the sources of commit ``--baseline``
 the flags of setup.py, into a temporary directory) and called through
 today's lvca_filter and lvca_filter_safe, so that only the C differs. Their
 v_new are checked to be equal, bit for bit; the rounds alternate between the
-two, and the tables' ratios (today / baseline) are of the medians. The
+two, timed by the thread's CPU time (robust on a shared machine), and the
+tables' ratios (today / baseline) are of the medians. The
 issue's targets for the kernel from Python (n = 100, 1000, 10000) are
 printed at the end, against today's median and best and with both ratios. Without git or a C compiler the baseline is
 skipped with a message (``--no-baseline`` skips it too).
@@ -103,13 +104,15 @@ def per_call(fn, args, budget_s: float):
 def alternating(entries, args, budget_s: float, rounds: int = 7):
     """Best and median seconds per call of each (fn, kernel) entry's fn(*args), with that
     build of lvca._kernel in use (kernel_in_use; None: today's), the entries timed in turn in
-    each of `rounds` rounds, so that a disturbance of the shared machine hits them alike."""
+    each of `rounds` rounds, so that a disturbance of the shared machine hits them alike.
+    The seconds are the thread's CPU time (time.thread_time): the wall time on an idle
+    machine, and not lengthened when other jobs take the core away."""
     def batch(fn, kernel, calls):
         with kernel_in_use(kernel) if kernel else contextlib.nullcontext():
-            t0 = time.perf_counter()
+            t0 = time.thread_time()
             for _ in range(calls):
                 fn(*args)
-            return (time.perf_counter() - t0) / calls
+            return (time.thread_time() - t0) / calls
 
     once = max(batch(*entries[0], 1), batch(*entries[0], 1), 1e-7)
     per_batch = max(1, int(budget_s / rounds / once))
