@@ -11,6 +11,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -214,7 +215,8 @@ def test_the_watcher_leaves_isolated_plants_to_time_their_own_calls(tmp_path):
 
     unit = IsolatedPlants.__new__(IsolatedPlants)  # never started: the master "waits" on it for good
     unit.name = "plants of 'a', 'b'"
-    master = SimpleNamespace(unit=unit, phase="read", h=0.01)
+    # the plants' read is under way and never returns (the master's own view of it)
+    master = SimpleNamespace(unit=unit, phase="read", h=0.01, current_step=7, fmu_state=lambda: (True, 0))
     scenario = SimpleNamespace(step_timeout=0.1)
     read_fd, write_fd = os.pipe()
     t0 = time.monotonic()
@@ -241,3 +243,54 @@ def test_the_watcher_leaves_isolated_plants_to_time_their_own_calls(tmp_path):
     assert report["status"] == "hung"
     assert report["hung"] == {"robot": None, "fmu": None, "call": "get outputs", "t": 0.07,
                               "step_timeout": 0.1, "unit": "plants of 'a', 'b'"}
+
+
+class _Master:
+    """What the sweep watcher reads of a master: ``fmu_state`` says whether an FMU call is under way."""
+
+    unit, phase, h, current_step = None, "step", 0.01, 7
+
+    def __init__(self, in_call: bool, polls: int):
+        self.in_call, self.polls, self.seen = in_call, polls, 0
+        self.enough = threading.Event()
+
+    def fmu_state(self):
+        self.seen += 1
+        if self.seen >= self.polls:
+            self.enough.set()
+        return self.in_call, 0
+
+
+class _Rows:
+    rows = 7  # never a new row: every stretch is as long as the watcher's life
+
+
+@pytest.mark.parametrize("in_call", [False, True])
+def test_the_sweep_watcher_blames_an_fmu_only_for_time_inside_an_fmu_call(monkeypatch, in_call):
+    """A master busy with its own work (a slow block, the summary) is not a hung FMU; a call that does
+    not return is, with the time of the step being computed."""
+    from orchestrator.sweep import watch
+
+    sent, exited = [], threading.Event()
+    monkeypatch.setattr(watch, "_send", lambda fd, message: sent.append(message))
+
+    def exit_thread(code):
+        exited.set()
+        raise SystemExit(code)
+
+    monkeypatch.setattr(watch.os, "_exit", exit_thread)
+    scenario = type("S", (), {"step_timeout": 0.1})()
+    # 3x step_timeout of polls, so a watcher that timed the master's own work would have reported
+    master = _Master(in_call, polls=int(3 * 0.1 / watch.WATCH_PERIOD) + 2)
+    beat = bytearray(16)
+    thread = threading.Thread(target=watch._watch, args=(master, _Rows(), scenario, -1, beat, threading.Event(),
+                                                         threading.Lock()), daemon=True)
+    thread.start()
+    if in_call:
+        assert exited.wait(30)
+        thread.join(5)
+        (message,) = sent
+        assert message["hung"]["t"] == pytest.approx(0.07) and "did not return from doStep" in message["error"]
+    else:
+        assert master.enough.wait(30)
+        assert sent == [] and not exited.is_set()

@@ -5,7 +5,8 @@ A Dask task runs in a worker thread, where neither a signal nor the watchdog of
 :func:`run_watched` forks a child that runs the whole scenario (its plants stepped
 in that process, as ``lvca run`` steps them, at no cost per step) and sends the
 task's figures back on a pipe. A thread of the child watches the master: when no
-row has been recorded for the scenario's ``step_timeout`` s, it names the robot,
+row has been recorded for the scenario's ``step_timeout`` s while one FMU call was under way
+all that time (never for the master's own work), it names the robot,
 its FMU, the FMI call and the time (as ``lvca run``'s watchdog does) and the child
 ends; a crashing FMU takes down only the child. The parent keeps a backstop of
 its own (the child ticks in a shared page from its start, while it builds its
@@ -246,19 +247,22 @@ def _finished(result, scenario, figures) -> dict:
 def _watch(master, recorder, scenario, fd: int, beat: mmap.mmap, done: threading.Event,
            sent: threading.Lock) -> None:
     """The child's watcher: tick until the process ends (the summary too is work), and report a
-    master that records no row for step_timeout s while it runs."""
-    rows, since, ticks = -1, time.monotonic(), 0
+    master that records no row for step_timeout s while one FMU call is under way all that time
+    (:meth:`~orchestrator.master.Master.fmu_state`: the master's own work, a slow block, is never
+    blamed on an FMU, as in ``lvca run``'s watchdog)."""
+    rows, calls, since, ticks = -1, -1, time.monotonic(), 0
     while True:
         time.sleep(WATCH_PERIOD)
         ticks += 1
         beat[:8] = _BEAT.pack(ticks, 0)[:8]
         now_rows, now = recorder.rows, time.monotonic()
-        if done.is_set() or now_rows != rows:
-            rows, since = now_rows, now
+        in_call, now_calls = master.fmu_state()
+        if done.is_set() or now_rows != rows or not in_call or now_calls != calls:
+            rows, calls, since = now_rows, now_calls, now
             continue
         if now - since < _limit(master.unit, scenario.step_timeout) or not sent.acquire(blocking=False):
             continue
-        hung = _describe(master, recorder, scenario)
+        hung = _describe(master, scenario)
         where = f"robot {hung['robot']!r} (FMU {hung['fmu']!r})" if hung["robot"] else f"unit {hung['unit']!r}"
         log = hung.pop("log")
         if hung["robot"] is not None:
@@ -278,14 +282,13 @@ def _limit(unit, step_timeout: float) -> float:
     return backstop(step_timeout) if isinstance(unit, IsolatedPlants) else step_timeout
 
 
-def _describe(master, recorder, scenario) -> dict:
+def _describe(master, scenario) -> dict:
     """Who the master is calling now: robot, FMU, call, t (s), as ``lvca run``'s watchdog says it."""
     from ..fastcall import FMUFleet
     from ..fmu import FMUPlant
 
     unit, phase = master.unit, master.phase
-    k = recorder.rows - 1 if phase == "step" else recorder.rows
-    t = max(k, 0) * master.h
+    t = max(master.current_step, 0) * master.h  # exact, where the recorder's count may lag a block
     if isinstance(unit, FMUFleet):
         unit = unit.current or unit
     out = {"robot": None, "fmu": None, "call": _CALLS.get(phase, phase), "t": t,
