@@ -2,8 +2,10 @@
 prepared once, reading and writing the robot's row of the bus."""
 from __future__ import annotations
 
+import copy
 import ctypes
 import math
+import threading
 from collections import deque
 from pathlib import Path
 
@@ -54,11 +56,10 @@ class FMUPlant(Unit):
             instanceName=self.name,
         )
         try:
+            self._fmu = _bound_slave(fmpy.fmi3.FMU3Slave if self.fmi3 else fmpy.fmi2.FMU2Slave, kwargs)
             if self.fmi3:
-                self._fmu = fmpy.fmi3.FMU3Slave(**kwargs)
                 self._fmu.instantiate(logMessage=self._log3)
             else:
-                self._fmu = fmpy.fmi2.FMU2Slave(**kwargs)
                 self._fmu.instantiate(callbacks=self._callbacks2())
             self._instantiated = True
             # parameters are start values: set them before initialisation
@@ -122,6 +123,7 @@ class FMUPlant(Unit):
                 f.freeLibrary()
         except Exception:
             pass
+        _release_slave(f)
 
     # -- hot path -----------------------------------------------------------
     def read(self, k: int) -> None:
@@ -205,6 +207,49 @@ class FMUPlant(Unit):
             pass
         self._cb2 = cb  # keep the callbacks alive as long as the instance
         return cb
+
+
+# fmpy binds a library's FMI functions per slave object, about 3 ms each (inspect.signature of
+# every function): 30 s for 10^4 robots. dlopen of the same file returns the same handle, so the
+# robots of one FMU already share the library and its state; here they also share the binding.
+# Each robot gets a copy of one bound slave (its own component, callbacks and name) and one more
+# dlopen reference, so that its freeInstance/freeLibrary closes only its own.
+_BOUND: dict[tuple, list] = {}  # (class, unzip dir, model identifier) -> [bound slave, robots using it]
+_BOUND_LOCK = threading.Lock()
+
+
+def _bound_slave(cls, kwargs: dict):
+    """A fresh fmpy slave of ``cls`` for ``kwargs``, its FMI functions bound once per library."""
+    key = (cls, kwargs["unzipDirectory"], kwargs["modelIdentifier"])
+    with _BOUND_LOCK:
+        entry = _BOUND.get(key)
+        if entry is None:
+            entry = _BOUND[key] = [cls(**kwargs), 0]
+        bound = entry[0]
+        slave = copy.copy(bound)
+        slave._lvca_key = key
+        slave._lvca_reference = ctypes.CDLL(bound.dll._name)  # dlopen again: one reference a robot
+        slave.instanceName = kwargs["instanceName"]
+        slave.guid = kwargs["guid"]
+        slave.component = None
+        entry[1] += 1
+        return slave
+
+
+def _release_slave(slave) -> None:
+    """Drop a robot's slave; the last robot of a library also closes the bound slave's reference."""
+    key = getattr(slave, "_lvca_key", None)
+    with _BOUND_LOCK:
+        entry = _BOUND.get(key)
+        if entry is None:
+            return
+        entry[1] -= 1
+        if entry[1] == 0:
+            del _BOUND[key]
+            try:
+                entry[0].freeLibrary()
+            except Exception:
+                pass
 
 
 def _format_log(status: int, message: bytes | None) -> str:
