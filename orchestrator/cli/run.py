@@ -113,6 +113,10 @@ def cmd_summarize(args) -> int:
     return 0
 
 
+#: robots reported one line each at most; a larger fleet is summed up
+ROBOT_LINES = 12
+
+
 def _report(s: dict, out: Path) -> str:
     signals = "signals.parquet/" if s.get("output_format") == "parquet" else "signals.csv"
     lines = [f"wrote {out}/{signals} ({s['rows_written']} rows), summary.json, "
@@ -129,6 +133,7 @@ def _report(s: dict, out: Path) -> str:
         lines += contact_report(s)
     # the end of the rows: t_end, or where a killed run's rows stop (lvca summarize)
     end = "t_end" if s.get("completed", True) else f"the last row at {(s['rows_computed'] - 1) * s['h']:.2f} s"
+    robot_lines = []
     for name, r in s["robots"].items():
         parts = []
         if "final_distance_to_goal" in r:
@@ -142,10 +147,20 @@ def _report(s: dict, out: Path) -> str:
         if r.get("stalled"):
             parts.append(_stall_text(r["stall"]))
         if parts:
-            lines.append(f"  {name}: " + ", ".join(parts))
+            robot_lines.append(f"  {name}: " + ", ".join(parts))
+    if len(robot_lines) > ROBOT_LINES:  # a fleet: the count, and the first robots as a sample
+        goals = [r for r in s["robots"].values() if "final_distance_to_goal" in r]
+        reached = sum(r["completion_time"] is not None for r in goals)
+        lines.append(f"goals reached by {end}: {reached} of {len(goals)} robots")
+        robot_lines[ROBOT_LINES:] = [f"  ... and {len(robot_lines) - ROBOT_LINES} more robots "
+                                     f"(summary.json has every robot)"]
+    lines += robot_lines
     if s.get("stalled_robots"):
         limit = s.get("stall_time")
-        lines.append(f"stalled (commanded but held still for more than {limit:g} s): {', '.join(s['stalled_robots'])}")
+        names = s["stalled_robots"]
+        more = f" and {len(names) - ROBOT_LINES} more" if len(names) > ROBOT_LINES else ""
+        lines.append(f"stalled (commanded but held still for more than {limit:g} s): "
+                     f"{', '.join(names[:ROBOT_LINES])}{more}")
     lines += _transparency_report(s)
     if s.get("wall_time") is not None and s.get("real_time_factor") is not None:
         waited = (s.get("live") or {}).get("waited")
