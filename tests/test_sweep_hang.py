@@ -274,16 +274,25 @@ def test_the_sweep_watcher_blames_an_fmu_only_for_time_inside_an_fmu_call(monkey
     sent, exited = [], threading.Event()
     monkeypatch.setattr(watch, "_send", lambda fd, message: sent.append(message))
 
+    class Exited(Exception):
+        pass
+
     def exit_thread(code):
         exited.set()
-        raise SystemExit(code)
+        raise Exited(code)
+
+    def watcher(*args):
+        try:
+            watch._watch(*args)
+        except Exited:
+            pass  # where the child process would have ended
 
     monkeypatch.setattr(watch.os, "_exit", exit_thread)
     scenario = type("S", (), {"step_timeout": 0.1})()
     # 3x step_timeout of polls, so a watcher that timed the master's own work would have reported
     master = _Master(in_call, polls=int(3 * 0.1 / watch.WATCH_PERIOD) + 2)
     beat = bytearray(16)
-    thread = threading.Thread(target=watch._watch, args=(master, _Rows(), scenario, -1, beat, threading.Event(),
+    thread = threading.Thread(target=watcher, args=(master, _Rows(), scenario, -1, beat, threading.Event(),
                                                          threading.Lock()), daemon=True)
     thread.start()
     if in_call:
