@@ -33,7 +33,7 @@ from .units import Bus, Unit
 CSRC = Path(__file__).resolve().parent / "csrc"
 SOURCES = [CSRC / "fastcall.c", CSRC / "format.c"]
 #: what the sources include; part of the cache key
-HEADERS = [CSRC / "format_powers.h"]
+HEADERS = [CSRC / "format_powers.h", CSRC / "fmi_plant.h"]
 TERMINATE_REQUESTED = 100
 
 

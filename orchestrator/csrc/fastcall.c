@@ -6,32 +6,10 @@
  * pointers, so results are identical to the per-unit path, with one crossing of
  * the Python/C boundary per communication step instead of three per robot.
  */
-#include <stdbool.h>
-#include <stddef.h>
-
-typedef int (*get2_t)(void *, const unsigned *, size_t, double *);
-typedef int (*set2_t)(void *, const unsigned *, size_t, const double *);
-typedef int (*do2_t)(void *, double, double, int);
-typedef int (*get3_t)(void *, const unsigned *, size_t, double *, size_t);
-typedef int (*set3_t)(void *, const unsigned *, size_t, const double *, size_t);
-typedef int (*do3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
-
-typedef struct {
-    int fmi_version;          /* 2 or 3 */
-    void *instance;
-    void *get, *set, *do_step;
-    const unsigned *vr_out;
-    size_t n_out;
-    double *out;
-    const unsigned *vr_in;
-    size_t n_in;
-    const double *in;
-} plant_t;
+#include "fmi_plant.h"
 
 /* FMI status above Warning is a failure for a fixed-step master. */
 #define FAILED(s) ((s) > 1)
-/* Returned in *status when an FMI 3 FMU asks to terminate the simulation. */
-#define TERMINATE_REQUESTED 100
 
 /* Reads every plant's outputs; returns the index of the first failure or -1.
  * *current names the plant being called, for a watchdog in another thread. */

@@ -13,6 +13,7 @@
 #include "lvca_kernel.h"
 #include "lvca_obstacles.h"
 #include "lvca_safe.h"
+#include "fmi_plant.h"
 
 /* bus columns (orchestrator.units.SIGNALS; chain.py checks them) */
 enum { C_X, C_Y, C_THETA, C_V, C_OMEGA, C_V_REF, C_OMEGA_REF, C_V_FILTER, C_OMEGA_FILTER, C_FORCE,
@@ -28,29 +29,9 @@ enum { C_X, C_Y, C_THETA, C_V, C_OMEGA, C_V_REF, C_OMEGA_REF, C_V_FILTER, C_OMEG
 #define E_NON_FINITE 3   /* a plant output is not finite */
 #define E_SOURCES 4      /* the commands of robot (row) index are not finite: bad_v, bad_w */
 #define E_REDO 5         /* the block op refused its inputs: chain.py runs it in Python */
-#define TERMINATE_REQUESTED 100
 
 /* ------------------------------------------------------------------------ */
-/* the plants: fastcall.c's plant_t (fastcall.PlantRecord), and the scaling  */
-
-typedef int (*get2_t)(void *, const unsigned *, size_t, double *);
-typedef int (*set2_t)(void *, const unsigned *, size_t, const double *);
-typedef int (*do2_t)(void *, double, double, int);
-typedef int (*get3_t)(void *, const unsigned *, size_t, double *, size_t);
-typedef int (*set3_t)(void *, const unsigned *, size_t, const double *, size_t);
-typedef int (*do3_t)(void *, double, double, bool, bool *, bool *, bool *, double *);
-
-typedef struct {
-    int fmi_version;
-    void *instance;
-    void *get, *set, *do_step;
-    const unsigned *vr_out;
-    size_t n_out;
-    double *out;
-    const unsigned *vr_in;
-    size_t n_in;
-    const double *in;
-} plant_t;
+/* the plants (plant_t: fmi_plant.h), and the scaling                        */
 
 /* FMUPlant's ports other than the bus's own (not _direct) */
 typedef struct {
