@@ -26,6 +26,7 @@ from fmpy.fmi2 import FMU2Slave
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 import lvca  # noqa: E402
+from orchestrator.scenario.fmus import resolve_fmu  # noqa: E402  ("{fmus}/..." or relative)
 from orchestrator.operators import HumanOperator, HumanParameters  # noqa: E402
 
 SIGNALS = ("x", "y", "theta", "v", "omega", "v_ref", "omega_ref", "v_filter", "omega_filter", "force",
@@ -48,7 +49,7 @@ def main() -> None:
 
     fmus, operators = [], []
     for r in robots:
-        fmu = str((path.parent / r["fmu"]).resolve())
+        fmu = str(resolve_fmu(r.get("fmu", scenario.get("defaults", {}).get("fmu", "")), path.parent))
         md = fmpy.read_model_description(fmu)
         vr = {v.name: v.valueReference for v in md.modelVariables}
         f = FMU2Slave(guid=md.guid, unzipDirectory=fmpy.extract(fmu),
