@@ -1,8 +1,11 @@
 """Figures of merit of a run, as written to summary.json.
 
 :class:`SummaryBuilder` takes the rows of a run block by block, as the master
-computes them, and keeps only O(robots²) running figures, so a run of any
-length is summarised in bounded memory. Every step is summarised, also when
+computes them, and keeps only running figures, so a run of any length is
+summarised in bounded memory: O(robots²) for a fleet of at most
+:data:`~orchestrator.proximity.TOP_PAIRS` pairs, whose every pair is listed,
+and O(robots) beyond, where only the pairs within range are followed
+(:mod:`orchestrator.proximity`). Every step is summarised, also when
 only some rows are recorded (``output_interval``), so thinning the output
 never hides a collision, and stalls (:mod:`orchestrator.stall`) are timed to
 the step. :func:`summarize` is the one-shot form for a
@@ -15,6 +18,7 @@ import math
 import numpy as np
 
 from .master import RunResult
+from .proximity import TOP_PAIRS, AllPairs, Contacts, FleetPairs
 from .scenario import Scenario
 from .stall import StallTracker
 from .transparency import FilterChange
@@ -25,27 +29,6 @@ def _f(x) -> float | None:
     """JSON-safe float: None for NaN/inf."""
     x = float(x)
     return x if math.isfinite(x) else None
-
-
-class Contacts:
-    """Contiguous stretches of contact of ``n`` items (pairs of robots, robots at obstacles),
-    taken block by block: ``events`` stretches and ``steps`` rows in contact, ``first`` the time
-    (s) of the first row in contact (nan: none). A stretch goes on across blocks."""
-
-    def __init__(self, n: int):
-        self.events = np.zeros(n, dtype=np.int64)
-        self.steps = np.zeros(n, dtype=np.int64)
-        self.first = np.full(n, np.nan)
-        self._was = np.zeros(n, dtype=bool)
-
-    def update(self, times: np.ndarray, hit: np.ndarray) -> None:
-        """Take ``hit`` (m, n), whether each item is in contact at ``times`` (m,) s."""
-        prev = np.vstack([self._was[None], hit[:-1]])
-        self.events += np.count_nonzero(hit & ~prev, axis=0)
-        self.steps += hit.sum(axis=0)
-        new = np.isnan(self.first) & hit.any(axis=0)
-        self.first[new] = times[np.argmax(hit, axis=0)[new]]
-        self._was = hit[-1]
 
 
 class SummaryBuilder:
@@ -61,15 +44,10 @@ class SummaryBuilder:
         self.n = n
         self.rows = 0
         self.last_time: float | None = None
-        self._iu, self._ju = np.triu_indices(n, 1)
-        p = len(self._iu)
         footprint = np.array([r.footprint_radius for r in scenario.robots])
-        self._contact = footprint[self._iu] + footprint[self._ju]
-        self._contact2 = self._contact**2
-        self._min_d = np.full(p, np.inf)
-        self._min_d_t = np.full(p, np.nan)
-        self._contacts = Contacts(p)
-        self._max_depth = np.full(p, -np.inf)
+        small = n * (n - 1) // 2 <= TOP_PAIRS
+        self._pairs = (AllPairs(footprint, scenario.robot_names, warn) if small
+                       else FleetPairs(footprint, scenario.robot_names, scenario.h, warn))
         self._goals = np.array([r.goal if r.goal is not None else (np.nan, np.nan) for r in scenario.robots])
         self._reached = np.full(n, np.nan)
         self._final_dist = np.full(n, np.nan)
@@ -85,7 +63,6 @@ class SummaryBuilder:
         self._force_max = 0.0
         self._v_excess = -np.inf
         self._w_dev = 0.0
-        self.start_overlaps: list[tuple[str, str, float]] = []
         self._stalls = StallTracker(scenario)
         world = getattr(scenario, "world", None)
         self._obstacles = ObstacleClearance(scenario, world, warn) if world is not None and len(world) else None
@@ -95,6 +72,11 @@ class SummaryBuilder:
         # only where the run has the layer's columns: the paper's summary is unchanged
         self._haptic = HapticFigures(scenario) if extra_columns(scenario) else None
         self._filter = FilterChange(scenario)
+
+    @property
+    def start_overlaps(self) -> list[tuple[str, str, float]]:
+        """The pairs whose footprints overlap at the first row: (robot, robot, depth in m)."""
+        return self._pairs.start_overlaps
 
     def commands(self, v_ref: np.ndarray, w_ref: np.ndarray) -> None:
         """The operators' commands of every step from step 0, ``v_ref`` (m/s) and ``w_ref``
@@ -111,29 +93,7 @@ class SummaryBuilder:
         if self._start is None:
             self._start = np.column_stack([x[0], y[0]])
         if self.n > 1:
-            # squared distances: one square root per pair and block, not per row
-            d2 = x[:, self._ju] - x[:, self._iu]
-            d2 *= d2
-            dy = y[:, self._ju] - y[:, self._iu]
-            dy *= dy
-            d2 += dy
-            k = np.argmin(d2, axis=0)
-            best = np.sqrt(d2[k, np.arange(d2.shape[1])])
-            better = best < self._min_d
-            self._min_d[better] = best[better]
-            self._min_d_t[better] = times[k[better]]
-            self._max_depth = np.maximum(self._max_depth, self._contact - best)
-            hit = d2 < self._contact2
-            if self.rows == 0:
-                names = self.scenario.robot_names
-                for q in np.flatnonzero(hit[0]):
-                    a, b = names[self._iu[q]], names[self._ju[q]]
-                    dq = float(self._contact[q] - np.sqrt(d2[0, q]))
-                    self.start_overlaps.append((a, b, dq))
-                    if self.warn is not None:
-                        self.warn(f"robots {a!r} and {b!r} start with their footprints overlapping by {dq:.3g} m; "
-                                  "the filter can only keep them from closing in further")
-            self._contacts.update(times, hit)
+            self._pairs.update(times, x, y)
         dist = np.hypot(x - self._goals[:, 0], y - self._goals[:, 1])
         reached = dist <= self.scenario.goal_tolerance
         first = np.argmax(reached, axis=0)
@@ -182,25 +142,11 @@ class SummaryBuilder:
                        max_abs_v_new_minus_abs_v_ref=None, max_abs_omega_new_minus_omega_ref=None,
                        max_abs_omega_filter_minus_omega_in=None, mean_abs_v_ref_minus_v_new=None)
             return out
-        pairs, overlaps = [], []
-        contacts = self._contacts
-        for q, (i, j) in enumerate(zip(self._iu, self._ju)):
-            pairs.append({"pair": [names[i], names[j]], "min_distance": _f(self._min_d[q]),
-                          "time": _f(self._min_d_t[q]), "min_separation": _f(-self._max_depth[q])})
-            if contacts.steps[q]:
-                overlaps.append({"pair": [names[i], names[j]], "events": int(contacts.events[q]),
-                                 "steps": int(contacts.steps[q]), "first_time": _f(contacts.first[q]),
-                                 "max_depth": _f(self._max_depth[q]), "deepest_time": _f(self._min_d_t[q])})
-        out["pairs"] = pairs
-        out["min_distance"] = min((p["min_distance"] for p in pairs), default=None)
-        out["min_separation"] = min((p["min_separation"] for p in pairs), default=None)
-        out["footprint_overlaps"] = {
-            "count": len(overlaps),
-            "events": sum(o["events"] for o in overlaps),
-            "max_depth": max((o["max_depth"] for o in overlaps), default=0.0),
-            "variant": variant(sc),
-            "pairs": overlaps,
-        }
+        close = self._pairs.result()
+        overlaps = close.pop("footprint_overlaps")
+        listed = overlaps.pop("pairs")
+        out.update(close)
+        out["footprint_overlaps"] = {**overlaps, "variant": variant(sc), "pairs": listed}
         if self.start_overlaps:
             out["start_overlaps"] = [{"pair": [a, b], "depth": _f(d)} for a, b, d in self.start_overlaps]
         robots = {}
@@ -223,6 +169,7 @@ class SummaryBuilder:
                 "binding_kind": None if stalls[i][2] is None else "robot" if isinstance(stalls[i][2], int)
                 else "obstacle", "distance": stalls[i][3],
             }
+            entry.update(self._pairs.robot(i))
             if self._obstacles is not None:
                 entry.update(self._obstacles.robot(i))
             if self._haptic is not None:
