@@ -172,6 +172,7 @@ class FleetPairs:
         self.robot_t = np.full(n, np.nan)
         self.robot_near = np.full(n, -1, dtype=np.int64)
         self.robot_sep = np.full(n, np.inf)
+        self.robot_events = np.zeros(n, dtype=np.int64)  # contact events with any other robot
         self.start_overlaps: list[tuple[str, str, float]] = []
         self.rows = 0
         self.screened = 0  # candidate pair-rows computed, for the record
@@ -298,7 +299,10 @@ class FleetPairs:
         self._min_d[at[better]] = b[better]
         self._min_t[at[better]] = t[better]
         prev = np.vstack([was[at][None], h[:-1]])
-        self._events[at] += np.count_nonzero(h & ~prev, axis=0)
+        events = np.count_nonzero(h & ~prev, axis=0)
+        self._events[at] += events
+        for who in divmod(code[take], self.n):
+            np.add.at(self.robot_events, who, events)
         self._steps[at] += h.sum(axis=0)
         first = np.isnan(self._first[at]) & h.any(axis=0)
         self._first[at[first]] = times[np.argmax(h, axis=0)[first]]
@@ -308,10 +312,12 @@ class FleetPairs:
     # ------------------------------------------------------------------ result
 
     def robot(self, r: int) -> dict:
-        """Robot r's entries: its closest approach to any other robot."""
+        """Robot r's entries: its closest approach to any other robot (m, s), its smallest separation
+        (m) and its contact events with other robots."""
         near = int(self.robot_near[r])
         return {"min_distance": _f(self.robot_d[r]), "min_distance_time": _f(self.robot_t[r]),
-                "nearest": self.names[near] if near >= 0 else None, "min_separation": _f(self.robot_sep[r])}
+                "nearest": self.names[near] if near >= 0 else None, "min_separation": _f(self.robot_sep[r]),
+                "contact_events": int(self.robot_events[r])}
 
     def _pair(self, q: int) -> tuple[str, str, float]:
         i, j = divmod(int(self._code[q]), self.n)
@@ -340,7 +346,7 @@ class FleetPairs:
             "pairs": pairs,
             "pairs_note": (f"the {len(pairs)} pairs of smallest centre distance of {self.n * (self.n - 1) // 2}, "
                            "closest first; each robot's own closest approach is in robots.<name> "
-                           "(min_distance, nearest, min_separation); footprint_overlaps lists the "
+                           "(min_distance, nearest, min_separation, contact_events); footprint_overlaps lists the "
                            f"{TOP_PAIRS} deepest contacts at most and counts them all"),
             "min_distance": _f(self.robot_d.min()),
             "min_separation": _f(self.robot_sep.min()),

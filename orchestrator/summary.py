@@ -199,6 +199,28 @@ class SummaryBuilder:
         return out
 
 
+def robot_min_separation(summary: dict, robot: str) -> float | None:
+    """``robot``'s smallest footprint separation to another robot over the run (m, negative: an
+    overlap) from a summary.json: its own entry in a large fleet, else the smallest of its pairs
+    (every pair is listed); None for a robot alone, or without rows."""
+    entry = (summary.get("robots") or {}).get(robot) or {}
+    if "min_separation" in entry:
+        return entry["min_separation"]
+    seps = [p["min_separation"] for p in summary.get("pairs") or []
+            if robot in p["pair"] and p.get("min_separation") is not None]
+    return min(seps) if seps else None
+
+
+def robot_contact_events(summary: dict, robot: str) -> int:
+    """``robot``'s footprint contact events with other robots from a summary.json: its own entry
+    in a large fleet (whose list of contacts is cut), else the sum over the listed contacts."""
+    entry = (summary.get("robots") or {}).get(robot) or {}
+    if "contact_events" in entry:
+        return int(entry["contact_events"])
+    overlaps = (summary.get("footprint_overlaps") or {}).get("pairs") or []
+    return sum(int(o["events"]) for o in overlaps if robot in o["pair"])
+
+
 def _move_start(robot) -> str:
     """How to move a robot's start: its start parameters by name (orchestrator.fmu.start_names),
     or, if they are unknown (so the loader could not check the start), how to declare them."""

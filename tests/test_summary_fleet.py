@@ -12,7 +12,8 @@ import pytest
 from orchestrator import load_scenario
 from orchestrator.proximity import TOP_PAIRS, AllPairs, Contacts, FleetPairs
 from orchestrator.scenario.layouts import place, scenario_text
-from orchestrator.summary import SummaryBuilder, finish
+from orchestrator.live.session import robot_result
+from orchestrator.summary import SummaryBuilder, finish, robot_contact_events, robot_min_separation
 from orchestrator.units import COLUMN, SIGNALS
 
 
@@ -83,6 +84,10 @@ def test_fleet_figures_equal_a_brute_force_over_all_pairs(seed):
     assert [p["pair"] for p in o["pairs"]] == [[names[i[q]], names[j[q]]] for q in deepest]
     assert [(p["events"], p["steps"], p["first_time"]) for p in o["pairs"]] == \
         [(int(contacts.events[q]), int(contacts.steps[q]), float(contacts.first[q])) for q in deepest]
+    events = np.zeros(n, dtype=np.int64)
+    for who in (i, j):
+        np.add.at(events, who, contacts.events)
+    assert np.array_equal(fleet.robot_events, events)
     # the first row's overlaps, in pair order
     hit0 = (x[0, j] - x[0, i]) ** 2 + (y[0, j] - y[0, i]) ** 2 < c**2
     assert [(a, b) for a, b, _ in fleet.start_overlaps] == [(names[i[q]], names[j[q]]) for q in np.flatnonzero(hit0)]
@@ -132,3 +137,15 @@ def test_summary_json_of_a_300_robot_crowd_is_o_of_n_bytes(tmp_path):
     entry = s["robots"]["robot1"]
     assert entry["min_separation"] == pytest.approx(entry["min_distance"] - 2 * sc.robots[0].footprint_radius)
     assert s["min_separation"] == min(r["min_separation"] for r in s["robots"].values())
+    # the readers take a robot's own figures where the pairs are cut, the pairs where they are not
+    s["rows_written"] = m
+    for name, r in s["robots"].items():
+        assert robot_min_separation(s, name) == r["min_separation"]
+        assert robot_contact_events(s, name) == r["contact_events"]
+    assert robot_result(s, "robot1")["min_separation_m"] == entry["min_separation"]
+    small = {"robots": {"a": {}, "b": {}, "c": {}},
+             "pairs": [{"pair": ["a", "b"], "min_separation": -0.02}, {"pair": ["a", "c"], "min_separation": 0.4},
+                       {"pair": ["b", "c"], "min_separation": None}],
+             "footprint_overlaps": {"pairs": [{"pair": ["a", "b"], "events": 3}]}}
+    assert [robot_min_separation(small, r) for r in "abc"] == [-0.02, -0.02, 0.4]
+    assert [robot_contact_events(small, r) for r in "abc"] == [3, 3, 0]

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 from orchestrator.output import read_signals, read_summary
+from orchestrator.summary import robot_contact_events, robot_min_separation
 
 from ..errors import AnalysisError
 
@@ -182,12 +183,11 @@ def robot_metrics(folder: Path, robot: str, summary: dict | None = None,
         reached = r.get("completion_time")
         out["completion_time_s"] = float(s["t_end"]) if reached is None else float(reached)
         out["arrived"] = 0 if reached is None else 1
-    overlaps = (s.get("footprint_overlaps") or {}).get("pairs", [])
-    out["contacts_robot"] = sum(int(o["events"]) for o in overlaps if robot in o["pair"])
+    out["contacts_robot"] = robot_contact_events(s, robot)
     out["contacts_obstacle"] = int((r.get("obstacle_contacts") or {}).get("events", 0))
-    seps = [p["min_separation"] for p in s.get("pairs", []) if robot in p["pair"] and p["min_separation"] is not None]
-    if seps:
-        out["min_separation_m"] = float(min(seps))
+    sep = robot_min_separation(s, robot)  # a large fleet's summary lists 100 pairs: the robot's own figure
+    if sep is not None:
+        out["min_separation_m"] = float(sep)
     clearance = (r.get("obstacle_clearance") or {}).get("min")
     if clearance is not None:
         out["obstacle_clearance_m"] = float(clearance)

@@ -23,6 +23,7 @@ from ..operators import LiveSource, live_robots
 from ..output.folder import run_file, write_atomic
 from ..run import RunHooks, replay_toml, run_to_folder
 from ..scenario import Scenario
+from ..summary import robot_contact_events, robot_min_separation
 from .board import Board
 from .info import run_info
 from .pacing import Pacer, Publisher, lateness_warning, ms_figures
@@ -77,14 +78,10 @@ def robot_result(summary: dict, robot: str) -> dict | None:
     if entry is None or not summary.get("rows_written"):
         return None
     reached = entry.get("completion_time")
-    pairs = [p for p in summary.get("pairs") or [] if robot in p["pair"]]
-    overlaps = (summary.get("footprint_overlaps") or {}).get("pairs") or []
-    contacts = sum(o["events"] for o in overlaps if robot in o["pair"])
-    contacts += (entry.get("obstacle_contacts") or {}).get("events", 0)
-    separations = [p["min_separation"] for p in pairs if p.get("min_separation") is not None]
+    contacts = robot_contact_events(summary, robot) + (entry.get("obstacle_contacts") or {}).get("events", 0)
     return {"robot": robot, "arrived": reached is not None, "time_s": reached,
             "goal_distance_m": entry.get("final_distance_to_goal"), "contacts": int(contacts),
-            "min_separation_m": min(separations) if separations else None}
+            "min_separation_m": robot_min_separation(summary, robot)}
 
 
 def ended_by(result: RunResult | None, error: BaseException | None) -> str:
