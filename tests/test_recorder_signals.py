@@ -30,6 +30,13 @@ def scenario():
     return load_scenario(SCENARIO, check_fmus=False)
 
 
+@pytest.fixture(autouse=True)
+def one_block_a_write(monkeypatch):
+    """The writer writes each block by itself (it takes those waiting together otherwise, as many
+    as the threads' timing gives), so that which write fails is which block."""
+    monkeypatch.setattr(recorder_module, "BATCH", 1)
+
+
 def rows_of(n_rows: int, n_robots: int, seed: int = 0) -> np.ndarray:
     """Random rows, robots far apart (no overlap warnings)."""
     rows = np.random.default_rng(seed).normal(size=(n_rows, n_robots, len(SIGNALS)))
@@ -236,7 +243,8 @@ def test_buffer_commit_row_and_a_flush_from_another_thread_write_the_same_bytes(
 
 
 def test_memory_is_two_blocks_whatever_the_run(tmp_path):
-    """The master only ever gets the same two blocks, of at most BLOCK_BYTES bytes each."""
+    """The master only ever gets the same two blocks (SIM_FLUSH s of rows), of at most BLOCK_BYTES
+    bytes each."""
     sc = scenario()
     builder = SummaryBuilder(sc)
     recorder = Recorder(tmp_path, sc.robot_names, sc.h, builder, sim_flush=0.05)
@@ -248,7 +256,7 @@ def test_memory_is_two_blocks_whatever_the_run(tmp_path):
         block[...] = row
         recorder.commit(len(block))
     recorder.close()
-    assert len(seen) == recorder_module.BLOCKS == 2
+    assert len(seen) == recorder.blocks == 2
     assert recorder.capacity == 2  # half of 0.05 s at h = 0.01 s
     (tmp_path / "big").mkdir()
     big = Recorder(tmp_path / "big", [f"r{i}" for i in range(2000)], 0.001, SummaryBuilder(sc))

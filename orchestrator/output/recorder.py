@@ -15,14 +15,21 @@ master's critical path:
   (``output_interval``), and hands it to the
   :class:`~orchestrator.summary.SummaryBuilder` (every step).
 
-There are two blocks: the master fills one while the writer writes the other, and
-:meth:`Recorder.buffer` waits for the writer when it is behind (back-pressure), so
-memory is two blocks of at most :data:`BLOCK_BYTES` bytes whatever the run's length
-and the fleet's size, and a crash of the process (an FMU's segfault in process)
-loses at most two blocks: a block is at most half of :data:`SIM_FLUSH` s of
-simulated time (and one row at least), and about ``flush_every`` s of wall time
-(its length follows the rate of the last block). The first block is one row, so
-row 0 is on disk at once.
+A block is at most half of :data:`SIM_FLUSH` s of simulated time (:data:`PARTS`; one row at
+least) and about ``flush_every`` s of wall time (its length follows the rate of
+the last block); the first block is one row, so row 0 is on disk at once. There
+are a few blocks (:attr:`Recorder.blocks`, :data:`SIM_FLUSH` s of rows in all, and
+at most :data:`POOL_BYTES` bytes): the master fills one while the writer writes
+the others, and :meth:`Recorder.buffer` waits for the writer when all are taken
+(back-pressure). So memory is bounded whatever the run's length and the fleet's
+size, and a crash of the process (an FMU's segfault in process) loses at most
+:data:`SIM_FLUSH` s of rows. The writer takes the blocks waiting for it together
+(up to :data:`BATCH` rows): one write per file for all of them.
+
+Python threads share one interpreter lock: the writer runs beside the master
+while the master is in C with the lock released (the FMUs' and the filter's
+calls, a step in C) and while the writer itself is in C (the CSV formatter,
+``os.write``); its Python and numpy work still takes turns with the master's.
 
 The files of one block form a unit: when one of them fails (a full disk, a
 file-size limit, a formatting error), those already appended are cut back to
@@ -52,8 +59,13 @@ from .rows import FORMATS, CSVRows
 BLOCK = 1024
 #: Bytes of a block, at most (a fleet's rows are large: 10⁴ robots make 1.1 MB a row).
 BLOCK_BYTES = 8 << 20
-#: Blocks in memory: the one being filled and the one being written.
-BLOCKS = 2
+#: A block is SIM_FLUSH / PARTS s of rows at most, and there are PARTS blocks: every block the
+#: writer wakes for costs the master GIL hand-overs, so few and large (measured: 2 beat 4).
+PARTS = 2
+#: Rows the writer writes at once, at most (the blocks waiting for it go together).
+BATCH = BLOCK
+#: Bytes of all the blocks, at most (two blocks at least).
+POOL_BYTES = 64 << 20
 #: Rows the summary takes at a time, at most: it takes row 0 alone, then rows 1 ... SUMMARY_ROWS,
 #: and so on, whatever the blocks, so that its sums are the same from run to run.
 SUMMARY_ROWS = 1024
@@ -62,7 +74,7 @@ SUMMARY_BYTES = 32 << 20
 #: s of wall time between writes, at most.
 FLUSH_EVERY = 1.0
 #: s of simulated time between writes, at most: what a crash of the process (an FMU's
-#: segfault in process) can lose (two blocks of half as much).
+#: segfault in process) can lose: the rows of all the blocks.
 SIM_FLUSH = 0.1
 
 
@@ -95,15 +107,11 @@ class Recorder:
     extra : tuple of str
         The bus's columns after SIGNALS (:class:`orchestrator.units.Bus`), written after each
         robot's SIGNALS columns as ``<robot>.<name>`` (the haptic layer's, docs/haptics.md).
-    blocks : int
-        Blocks in memory (default :data:`BLOCKS`, at least 2; more let the master run further
-        ahead of the writer, and a crash lose more).
     """
 
     def __init__(self, folder: Path, robot_names: list[str], h: float, summary: SummaryBuilder,
                  stride: int = 1, fmt: str = "csv", recorded_header: str = "time,v_ref,omega_ref",
-                 flush_every: float = FLUSH_EVERY, sim_flush: float | None = None, extra: tuple[str, ...] = (),
-                 blocks: int = BLOCKS):
+                 flush_every: float = FLUSH_EVERY, sim_flush: float | None = None, extra: tuple[str, ...] = ()):
         self.h = h
         self.flush_every = float(flush_every)
         sim_flush = SIM_FLUSH if sim_flush is None else sim_flush
@@ -113,7 +121,10 @@ class Recorder:
         n = len(robot_names)
         width = len(SIGNALS) + len(extra)
         #: rows of a block at most
-        self.capacity = max(1, min(self.write_rows // 2, BLOCK_BYTES // max(1, 8 * n * width)))
+        row_bytes = max(1, 8 * n * width)
+        self.capacity = max(1, min(self.write_rows // PARTS, BLOCK_BYTES // row_bytes))
+        #: blocks in memory: SIM_FLUSH s of rows, at most POOL_BYTES, two at least
+        self.blocks = max(2, min(self.write_rows // self.capacity, POOL_BYTES // (self.capacity * row_bytes)))
         # the writer's copy of the rows not yet summarised, a chunk of the run's rows
         self._chunk = max(1, min(SUMMARY_ROWS, SUMMARY_BYTES // max(1, 8 * n * width)))
         self._stage = np.empty((self._chunk, n, width))
@@ -121,7 +132,7 @@ class Recorder:
         self._stage_k = 0  # the run's row of its first
         self._stage_marks: list | None = None  # the files' marks where it begins
         self._pool: queue.SimpleQueue = queue.SimpleQueue()  # free blocks
-        for _ in range(max(2, blocks)):
+        for _ in range(self.blocks):
             self._pool.put(np.empty((self.capacity, n, width)))
         self._queue: queue.SimpleQueue = queue.SimpleQueue()  # pieces of blocks for the writer, in order
         self._cur: np.ndarray | None = None  # the block being filled
@@ -282,8 +293,11 @@ class Recorder:
     # ------------------------------------------------------------ the writer's thread
 
     def _run(self) -> None:
+        nothing = object()
+        pending = nothing  # an item taken while looking for more blocks
         while True:
-            item = self._queue.get()
+            item = self._queue.get() if pending is nothing else pending
+            pending = nothing
             if item is None:
                 self._finish_chunk()
                 return
@@ -291,15 +305,31 @@ class Recorder:
                 self._finish_chunk()
                 item.set()
                 continue
-            k0, block, lo, hi, last = item
+            batch, rows = [item], item[3] - item[2]
+            while rows < BATCH:  # the blocks already waiting go with it, in one write per file
+                try:
+                    more = self._queue.get_nowait()
+                except queue.Empty:
+                    break
+                if not isinstance(more, tuple):
+                    pending = more
+                    break
+                batch.append(more)
+                rows += more[3] - more[2]
+            k0, lo = batch[0][0], batch[0][2]
             try:
-                if hi > lo and self.error is None:
-                    self._write(k0, block, lo, hi)
+                if rows and self.error is None:
+                    if len(batch) == 1:
+                        block, hi = batch[0][1], batch[0][3]
+                        self._write(k0, block, lo, hi)
+                    else:
+                        self._write(k0 + lo, np.concatenate([b[lo_:hi_] for _, b, lo_, hi_, _ in batch]), 0, rows)
             except BaseException as exc:  # noqa: BLE001 - kept for the master's thread
-                self.error = exc if isinstance(exc, OutputError) else self._describe(exc, k0 + lo, k0 + hi)
+                self.error = exc if isinstance(exc, OutputError) else self._describe(exc, k0 + lo, k0 + lo + rows)
             finally:
-                if last:
-                    self._pool.put(block)
+                for _, block, _, _, last in batch:
+                    if last:
+                        self._pool.put(block)
 
     def _finish_chunk(self) -> None:
         """The summary takes the rows of the chunk so far (a flush, the end)."""
