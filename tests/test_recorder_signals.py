@@ -55,7 +55,7 @@ def test_ctrl_c_while_the_writer_writes_a_block_leaves_block_and_summary_togethe
     finishes the block and its summary; the master stops at its next Python instruction."""
     sc = scenario()
     builder = SummaryBuilder(sc)
-    recorder = Recorder(tmp_path, sc.robot_names, sc.h, builder, flush_every=float("inf"))
+    recorder = Recorder(tmp_path, sc.robot_names, sc.h, builder, flush_every=float("inf"), thread=True)
     append = recorder.signals.append
     caught = threading.Event()
     calls = []
@@ -85,6 +85,33 @@ def test_ctrl_c_while_the_writer_writes_a_block_leaves_block_and_summary_togethe
     assert np.array_equal(read_signals(tmp_path)["time"], np.arange(signals) * sc.h)
 
 
+def test_ctrl_c_inside_an_inline_write_takes_effect_after_it(tmp_path):
+    """Without a writer thread (a master in Python, row()), the master writes each block itself,
+    inside the guard's shield: Ctrl-C there takes effect after the block and its summary."""
+    sc = scenario()
+    builder = SummaryBuilder(sc)
+    recorder = Recorder(tmp_path, sc.robot_names, sc.h, builder)
+    append = recorder.signals.append
+    calls = []
+
+    def append_then_signal(*args):
+        append(*args)
+        calls.append(1)
+        if len(calls) == 2:
+            os.kill(os.getpid(), signal.SIGINT)  # the handler runs at the next bytecode boundary
+
+    recorder.signals.append = append_then_signal
+    with RunGuard(lambda: recorder.rows, lambda: "", lambda message, code: None) as guard:
+        recorder.shield = guard.deferred
+        with pytest.raises(KeyboardInterrupt):
+            for row in rows_of(1000, len(sc.robots)):
+                recorder.row(row)
+    recorder.close()
+    assert recorder._thread is None and guard.signum == signal.SIGINT
+    signals, commands = on_disk(tmp_path, sc.robot_names)
+    assert signals == recorder.rows_written == builder.rows == 1 + recorder.capacity == commands[0]
+
+
 def _failing_writes(monkeypatch, path: Path, fail_at: int):
     """os.write to ``path`` fails with ENOSPC from its ``fail_at``-th call on (its header is call 0)."""
     real, calls = os.write, {}
@@ -103,7 +130,7 @@ def _failing_writes(monkeypatch, path: Path, fail_at: int):
     monkeypatch.setattr("orchestrator.output.rows.os.write", write)
 
 
-@pytest.mark.parametrize("protocol", ["row", "buffer"])
+@pytest.mark.parametrize("protocol", ["row", "buffer"])  # without a writer thread, and with one
 def test_a_failed_write_keeps_every_row_before_it_and_raises_in_the_master(tmp_path, monkeypatch, protocol):
     """The third block's write to signals.csv fails (a full disk): the two blocks before it stay in
     every file and in the summary, that block leaves every file, nothing more is written, and the
@@ -113,8 +140,7 @@ def test_a_failed_write_keeps_every_row_before_it_and_raises_in_the_master(tmp_p
     builder = SummaryBuilder(sc)
     _failing_writes(monkeypatch, (tmp_path / "signals.csv").resolve(), 3)
     recorder = Recorder(tmp_path, sc.robot_names, sc.h, builder, flush_every=float("inf"))
-    cap = recorder.capacity
-    rows = rows_of(40 * cap, len(sc.robots))
+    rows = rows_of(400, len(sc.robots))
     given = 0
     with pytest.raises(OutputError) as err:
         if protocol == "row":
@@ -130,10 +156,11 @@ def test_a_failed_write_keeps_every_row_before_it_and_raises_in_the_master(tmp_p
     recorder.close()  # raised once only
     message = str(err.value)
     assert "signals.csv" in message and "the disk is full" in message and "free some space" in message
+    cap = recorder.capacity  # without a writer thread (row), the master writes blocks twice as long
     kept = 1 + cap  # row 0 alone, then blocks of capacity rows
     signals, commands = on_disk(tmp_path, sc.robot_names)
     assert signals == recorder.rows_written == builder.rows == kept and commands == [kept] * len(sc.robots)
-    assert given > kept + cap
+    assert given >= kept + cap - 1
     got = read_signals(tmp_path)
     assert np.array_equal(got[f"{sc.robot_names[1]}.x"], rows[:kept, 1, COLUMN["x"]])
     again = SummaryBuilder(sc)
@@ -145,7 +172,7 @@ def test_a_failed_write_keeps_every_row_before_it_and_raises_in_the_master(tmp_p
 def test_a_formatting_error_names_the_file_and_is_raised_by_close(tmp_path):
     sc = scenario()
     builder = SummaryBuilder(sc)
-    recorder = Recorder(tmp_path, sc.robot_names, sc.h, builder, flush_every=float("inf"))
+    recorder = Recorder(tmp_path, sc.robot_names, sc.h, builder, flush_every=float("inf"), thread=True)
     fmt = recorder.signals._format
     calls = []
 
@@ -156,7 +183,9 @@ def test_a_formatting_error_names_the_file_and_is_raised_by_close(tmp_path):
         return fmt(table)
 
     recorder.signals._format = broken
-    recorder.row(rows_of(1, len(sc.robots))[0])  # row 0, alone
+    block = recorder.buffer()
+    block[...] = rows_of(1, len(sc.robots))  # row 0, alone
+    recorder.commit(1)
     block = recorder.buffer()
     block[...] = rows_of(len(block), len(sc.robots), seed=1)
     recorder.commit(len(block) - 1)  # the master may commit fewer rows than the block holds
@@ -198,10 +227,10 @@ def test_buffer_commit_row_and_a_flush_from_another_thread_write_the_same_bytes(
     reference = _files(tmp_path / "ref")
     summaries = []
 
-    def run(name: str, fill) -> None:
+    def run(name: str, fill, thread=None) -> None:
         (tmp_path / name).mkdir()
         builder = SummaryBuilder(sc)
-        recorder = Recorder(tmp_path / name, sc.robot_names, sc.h, builder)
+        recorder = Recorder(tmp_path / name, sc.robot_names, sc.h, builder, thread=thread)
         fill(recorder)
         recorder.close()
         assert _files(tmp_path / name) == reference, name
@@ -209,6 +238,7 @@ def test_buffer_commit_row_and_a_flush_from_another_thread_write_the_same_bytes(
         summaries.append(builder.result())
 
     run("row", lambda rec: [rec.row(r) for r in rows])
+    run("row-thread", lambda rec: [rec.row(r) for r in rows], thread=True)
 
     def blocks(rec, flushes: bool, rng=np.random.default_rng(3)):
         k = 0
@@ -234,12 +264,13 @@ def test_buffer_commit_row_and_a_flush_from_another_thread_write_the_same_bytes(
                 assert rec.flush(timeout=60, owner=False) and rec.rows_written == k + 1
 
     run("flush", rows_and_flushes)
+    run("flush-thread", rows_and_flushes, thread=True)
     # the summary takes row 0, then chunks of SUMMARY_ROWS rows, however the blocks came (a flush
     # from another thread hands it the rows so far: its sums may differ in the last bits)
     one = SummaryBuilder(sc)
     one.update(np.zeros(1), rows[:1])
     one.update(np.arange(1, len(rows)) * sc.h, rows[1:])
-    assert summaries[0] == one.result() == summaries[1]
+    assert summaries[0] == one.result() == summaries[1] == summaries[2]
 
 
 def test_memory_is_two_blocks_whatever_the_run(tmp_path):

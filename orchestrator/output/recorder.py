@@ -42,6 +42,7 @@ summary in the writer thread.
 from __future__ import annotations
 
 import contextlib
+import os
 import queue
 import threading
 import time
@@ -107,11 +108,18 @@ class Recorder:
     extra : tuple of str
         The bus's columns after SIGNALS (:class:`orchestrator.units.Bus`), written after each
         robot's SIGNALS columns as ``<robot>.<name>`` (the haptic layer's, docs/haptics.md).
+    thread : bool, optional
+        Whether a writer thread writes the blocks. None (the default): yes for a master that
+        fills blocks (:meth:`buffer`), no for one that gives rows (:meth:`row`: a master in
+        Python, which would only take turns with the thread for the interpreter lock; it
+        writes each block itself, as it commits it). The environment variable
+        ``LVCA_RECORDER_THREAD`` (1 or 0) decides for every recorder.
     """
 
     def __init__(self, folder: Path, robot_names: list[str], h: float, summary: SummaryBuilder,
                  stride: int = 1, fmt: str = "csv", recorded_header: str = "time,v_ref,omega_ref",
-                 flush_every: float = FLUSH_EVERY, sim_flush: float | None = None, extra: tuple[str, ...] = ()):
+                 flush_every: float = FLUSH_EVERY, sim_flush: float | None = None, extra: tuple[str, ...] = (),
+                 thread: bool | None = None):
         self.h = h
         self.flush_every = float(flush_every)
         sim_flush = SIM_FLUSH if sim_flush is None else sim_flush
@@ -122,9 +130,15 @@ class Recorder:
         width = len(SIGNALS) + len(extra)
         #: rows of a block at most
         row_bytes = max(1, 8 * n * width)
-        self.capacity = max(1, min(self.write_rows // PARTS, BLOCK_BYTES // row_bytes))
+        most = max(1, min(self.write_rows, BLOCK_BYTES // row_bytes))  # rows of a block written inline
+        #: rows of a block at most (with a writer thread: SIM_FLUSH / PARTS s of rows)
+        self.capacity = max(1, min(self.write_rows // PARTS, most))
         #: blocks in memory: SIM_FLUSH s of rows, at most POOL_BYTES, two at least
-        self.blocks = max(2, min(self.write_rows // self.capacity, POOL_BYTES // (self.capacity * row_bytes)))
+        self.blocks = max(2, min(self.write_rows // self.capacity, POOL_BYTES // (most * row_bytes)))
+        self._most = most
+        env = os.environ.get("LVCA_RECORDER_THREAD", "")
+        self._threaded: bool | None = thread if env not in ("0", "1") else env == "1"
+        self._thread: threading.Thread | None = None
         # the writer's copy of the rows not yet summarised, a chunk of the run's rows
         self._chunk = max(1, min(SUMMARY_ROWS, SUMMARY_BYTES // max(1, 8 * n * width)))
         self._stage = np.empty((self._chunk, n, width))
@@ -133,7 +147,7 @@ class Recorder:
         self._stage_marks: list | None = None  # the files' marks where it begins
         self._pool: queue.SimpleQueue = queue.SimpleQueue()  # free blocks
         for _ in range(self.blocks):
-            self._pool.put(np.empty((self.capacity, n, width)))
+            self._pool.put(np.empty((most, n, width)))
         self._queue: queue.SimpleQueue = queue.SimpleQueue()  # pieces of blocks for the writer, in order
         self._cur: np.ndarray | None = None  # the block being filled
         self._view: np.ndarray | None = None  # its first rows, what buffer() gave
@@ -171,8 +185,16 @@ class Recorder:
             raise
         self.files = [*self._commands, self.signals]
         self._cmd_cols = [COLUMN["v_ref"], COLUMN["omega_ref"]]
-        self._thread = threading.Thread(target=self._run, name="lvca-recorder", daemon=True)
-        self._thread.start()
+
+    def _mode(self, threaded: bool) -> None:
+        """Settle, at the first block, whether a writer thread writes the blocks."""
+        if self._threaded is None:
+            self._threaded = threaded
+        if not self._threaded:
+            self.capacity = self._most  # the master writes: the block being written is all a crash loses
+        elif self._thread is None:
+            self._thread = threading.Thread(target=self._run, name="lvca-recorder", daemon=True)
+            self._thread.start()
 
     @property
     def rows_written(self) -> int:
@@ -190,6 +212,8 @@ class Recorder:
         error (an :class:`~orchestrator.errors.OutputError`) once, if it failed.
         """
         if self._view is None:
+            if self._threaded is not False and self._thread is None:
+                self._mode(True)
             self._check()
             block = self._pool.get()  # back-pressure: the writer gives it back
             self._i = self._w = 0
@@ -226,12 +250,16 @@ class Recorder:
             self._cur = self._view = None
             self._i = self._w = 0
             self.filled[0] = 0
+            if not self._threaded:
+                self._drain()  # written here, under the lock: a flush from another thread waits
         if rows:  # the next block: about flush_every s of rows at this block's rate
             rate = rows / elapsed if elapsed > 0 else float("inf")
             self._size = int(max(1, min(self.capacity, rate * self.flush_every)))
 
     def row(self, data: np.ndarray) -> None:
         """Take the bus of the next communication point (n_robots, n_signals)."""
+        if self._view is None and self._threaded is not True:
+            self._mode(False)
         view = self._view if self._view is not None else self.buffer()
         i = self._i
         view[i] = data
@@ -267,10 +295,17 @@ class Recorder:
                     if hi > self._w:
                         self._queue.put((self._k, self._cur, self._w, hi, False))
                         self._w = hi
+                if not self._threaded:
+                    self._queue.put(threading.Event())
+                    self._drain()
+                    return True
             finally:
                 self._lock.release()
         done = threading.Event()
         self._queue.put(done)
+        if not self._threaded:
+            with self._lock:
+                self._drain()
         return done.wait(None if end is None else max(0.0, end - time.monotonic()))
 
     def close(self) -> None:
@@ -281,7 +316,11 @@ class Recorder:
                 with self.shield():
                     self._hand(max(self._i, int(self.filled[0])))
             self._queue.put(None)
-            self._thread.join()
+            if self._thread is not None:
+                self._thread.join()
+            else:
+                with self._lock:
+                    self._drain()
             if self.error is None:
                 for f in self.files:
                     f.sync()
@@ -293,43 +332,56 @@ class Recorder:
     # ------------------------------------------------------------ the writer's thread
 
     def _run(self) -> None:
-        nothing = object()
-        pending = nothing  # an item taken while looking for more blocks
+        while self._serve(self._queue.get()):
+            pass
+
+    def _drain(self) -> None:
+        """Without a writer thread: serve what is waiting, in this thread."""
         while True:
-            item = self._queue.get() if pending is nothing else pending
-            pending = nothing
-            if item is None:
-                self._finish_chunk()
-                return
-            if isinstance(item, threading.Event):
-                self._finish_chunk()
-                item.set()
-                continue
-            batch, rows = [item], item[3] - item[2]
-            while rows < BATCH:  # the blocks already waiting go with it, in one write per file
-                try:
-                    more = self._queue.get_nowait()
-                except queue.Empty:
-                    break
-                if not isinstance(more, tuple):
-                    pending = more
-                    break
-                batch.append(more)
-                rows += more[3] - more[2]
-            k0, lo = batch[0][0], batch[0][2]
             try:
-                if rows and self.error is None:
-                    if len(batch) == 1:
-                        block, hi = batch[0][1], batch[0][3]
-                        self._write(k0, block, lo, hi)
-                    else:
-                        self._write(k0 + lo, np.concatenate([b[lo_:hi_] for _, b, lo_, hi_, _ in batch]), 0, rows)
-            except BaseException as exc:  # noqa: BLE001 - kept for the master's thread
-                self.error = exc if isinstance(exc, OutputError) else self._describe(exc, k0 + lo, k0 + lo + rows)
-            finally:
-                for _, block, _, _, last in batch:
-                    if last:
-                        self._pool.put(block)
+                item = self._queue.get_nowait()
+            except queue.Empty:
+                return
+            self._serve(item)
+
+    def _serve(self, item) -> bool:
+        """Write a piece of a block (with those waiting behind it), or answer a flush (an
+        Event) or the end (None: False)."""
+        if item is None:
+            self._finish_chunk()
+            return False
+        if isinstance(item, threading.Event):
+            self._finish_chunk()
+            item.set()
+            return True
+        batch, rows, after = [item], item[3] - item[2], None
+        while rows < BATCH:  # the blocks already waiting go with it, in one write per file
+            try:
+                more = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if not isinstance(more, tuple):
+                after = more
+                break
+            batch.append(more)
+            rows += more[3] - more[2]
+        k0, lo = batch[0][0], batch[0][2]
+        try:
+            if rows and self.error is None:
+                if len(batch) == 1:
+                    self._write(k0, batch[0][1], lo, batch[0][3])
+                else:
+                    self._write(k0 + lo, np.concatenate([b[lo_:hi_] for _, b, lo_, hi_, _ in batch]), 0, rows)
+        except BaseException as exc:  # noqa: BLE001 - kept for the master's thread
+            if not self._threaded:  # a signal's exception, or the write's, in the master's own thread
+                self.error, self._raised = exc, True  # nothing more is written: the files stay as they are
+                raise
+            self.error = exc if isinstance(exc, OutputError) else self._describe(exc, k0 + lo, k0 + lo + rows)
+        finally:
+            for _, block, _, _, last in batch:
+                if last:
+                    self._pool.put(block)
+        return True if after is None else self._serve(after)
 
     def _finish_chunk(self) -> None:
         """The summary takes the rows of the chunk so far (a flush, the end)."""
@@ -392,6 +444,8 @@ class Recorder:
             self.summary.update((self._stage_k + np.arange(m)) * self.h, self._stage[:m])
         except BaseException as exc:
             self._rollback(self._stage_marks)
+            if not isinstance(exc, Exception):  # a signal's, without a writer thread: it stays what it is
+                raise
             raise self._describe(exc, self._stage_k, self._stage_k + m) from exc
         finally:
             self._staged = 0
