@@ -293,3 +293,45 @@ def test_memory_is_two_blocks_whatever_the_run(tmp_path):
     big = Recorder(tmp_path / "big", [f"r{i}" for i in range(2000)], 0.001, SummaryBuilder(sc))
     assert big.capacity * 2000 * len(SIGNALS) * 8 <= recorder_module.BLOCK_BYTES < (big.capacity + 1) * 2000 * 112
     big.close()
+
+
+def test_blocks_waiting_behind_a_slow_write_go_together_and_close_waits_for_them(tmp_path, monkeypatch):
+    """The writer takes the blocks waiting for it together, up to the end marker: close() returns
+    with every row on disk (the marker taken with them is not lost)."""
+    monkeypatch.setattr(recorder_module, "BATCH", recorder_module.BLOCK)
+    sc = scenario()
+    builder = SummaryBuilder(sc)
+    recorder = Recorder(tmp_path, sc.robot_names, sc.h, builder, flush_every=float("inf"), thread=True)
+    go, real = threading.Event(), recorder._queue
+
+    class Queue:  # lets the writer go on once the end marker is queued behind the blocks
+        def put(self, item):
+            real.put(item)
+            if item is None:
+                go.set()
+
+        def get(self):
+            return real.get()
+
+        def get_nowait(self):
+            return real.get_nowait()
+
+    recorder._queue = Queue()
+    append = recorder.signals.append
+
+    def slow(*args):
+        assert go.wait(60)
+        append(*args)
+
+    recorder.signals.append = slow
+    rows = rows_of(1 + recorder.capacity, len(sc.robots))
+    for block_rows in (rows[:1], rows[1:]):  # row 0 (the writer waits inside its write), then a block
+        block = recorder.buffer()
+        block[:len(block_rows)] = block_rows
+        recorder.commit(len(block_rows))
+    closing = threading.Thread(target=recorder.close)
+    closing.start()
+    closing.join(60)
+    assert not closing.is_alive()
+    assert on_disk(tmp_path, sc.robot_names) == (len(rows), [len(rows)] * len(sc.robots))
+    assert builder.rows == recorder.rows_written == len(rows)

@@ -1,7 +1,8 @@
 """The master's recorder for a run folder: rows are streamed, never accumulated.
 
 The master fills blocks of rows; a writer thread puts them on disk, off the
-master's critical path:
+master's critical path (a master in Python, which gives rows one at a time, writes
+each block itself as it commits it: see ``thread`` in :class:`Recorder`):
 
 - the master asks :meth:`Recorder.buffer` for the block to fill next, a float64
   C-contiguous array (B, n_robots, n_signals), writes the bus of each
@@ -9,7 +10,7 @@ master's critical path:
   :meth:`Recorder.commit` with the number of rows done when the block is full,
   and at the end or on an error (a master in Python may call :meth:`Recorder.row`
   instead, which does the same one row at a time);
-- a committed block goes to the writer thread, which writes it to the operator
+- a committed block goes to the writer, which writes it to the operator
   commands, ``commands/<robot>.csv``, at every step (so that replaying them is
   bit-identical), to the signals file every ``stride``-th step
   (``output_interval``), and hands it to the
@@ -77,6 +78,9 @@ FLUSH_EVERY = 1.0
 #: s of simulated time between writes, at most: what a crash of the process (an FMU's
 #: segfault in process) can lose: the rows of all the blocks.
 SIM_FLUSH = 0.1
+
+
+_NOTHING = object()  # no item taken after a batch
 
 
 class WriterError(OutputError):
@@ -354,7 +358,7 @@ class Recorder:
             self._finish_chunk()
             item.set()
             return True
-        batch, rows, after = [item], item[3] - item[2], None
+        batch, rows, after = [item], item[3] - item[2], _NOTHING
         while rows < BATCH:  # the blocks already waiting go with it, in one write per file
             try:
                 more = self._queue.get_nowait()
@@ -381,7 +385,7 @@ class Recorder:
             for _, block, _, _, last in batch:
                 if last:
                     self._pool.put(block)
-        return True if after is None else self._serve(after)
+        return True if after is _NOTHING else self._serve(after)
 
     def _finish_chunk(self) -> None:
         """The summary takes the rows of the chunk so far (a flush, the end)."""
