@@ -230,8 +230,10 @@ def test_fmu_failure_mid_run_exits_nonzero_with_partial_output(tmp_path):
 
 def test_ctrl_c_writes_partial_results(tmp_path):
     out = tmp_path / "o"
+    # the scenario's own h, whose braking models other tests have measured already (at h = 1 ms the
+    # start-up measurement alone takes 10 s); long enough to be still running when interrupted
     proc = subprocess.Popen([sys.executable, "-m", "orchestrator.cli", "run", str(DEFAULT_SCENARIO), "--out", str(out),
-                             "--step", "0.001", "--t-end", "600"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
+                             "--t-end", "60000"], cwd=ROOT, stderr=subprocess.PIPE, text=True)
     # wait for the first progress line, then interrupt as a user would
     line = proc.stderr.readline()
     while line and not line.startswith("t ="):
