@@ -291,8 +291,15 @@ def test_the_force_rms_agrees_between_1_and_10_ms(folder):
     # pressed on the wall from t = 10 s on (5.36 N over 15-25 s, 4.67 N over 10-15 s, both within
     # 0.05 % between the steps): 15 s of run, a third of them at h = 1 ms, suffice
     t_end = 15.0
-    a, _ = run(wall(0.1, {"device": "falcon"}, t_end=t_end, h=0.001), folder / "a")
-    b, _ = run(wall(0.1, {"device": "falcon"}, t_end=t_end), folder / "b")
+
+    def paper_filter(d: dict) -> dict:
+        # the safe variant would first measure the plant's braking at h = 1 ms (10 s of start-up);
+        # the paper's filter cuts at the wall alike at both steps
+        d["filter"]["variant"] = "paper"
+        return d
+
+    a, _ = run(paper_filter(wall(0.1, {"device": "falcon"}, t_end=t_end, h=0.001)), folder / "a")
+    b, _ = run(paper_filter(wall(0.1, {"device": "falcon"}, t_end=t_end)), folder / "b")
 
     def rms(s):
         f = s["r.force_felt"][s["time"] >= 10.0]
